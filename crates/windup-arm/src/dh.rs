@@ -1,0 +1,245 @@
+use nalgebra::{Matrix4, SMatrix, SVector, Vector3, U6};
+use windup_core::error::SetupError;
+use windup_core::{ForwardMap, Plant};
+
+/// Degrees to radians.
+pub fn deg(x: f64) -> f64 {
+    x.to_radians()
+}
+
+/// Radians to degrees.
+pub fn to_deg(x: f64) -> f64 {
+    x.to_degrees()
+}
+
+/// Revolute (rotates about z) or prismatic (slides along z).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum JointKind {
+    /// Joint variable is θ (radians).
+    Revolute,
+    /// Joint variable is d (inches).
+    Prismatic,
+}
+
+/// One row of a standard Denavit–Hartenberg table:
+/// A = Rot(z, θ)·Trans(z, d)·Trans(x, a)·Rot(x, α).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DhLink {
+    /// Revolute or prismatic.
+    pub kind: JointKind,
+    /// Link length a (inches).
+    pub a: f64,
+    /// Link twist α (radians).
+    pub alpha: f64,
+    /// Link offset d (inches); for a prismatic joint, added to the joint variable.
+    pub d: f64,
+    /// Joint angle θ offset (radians); for a revolute joint, added to the joint variable.
+    pub theta: f64,
+}
+
+impl DhLink {
+    /// A revolute link with a (in), α (rad), d (in) and no angle offset.
+    pub fn revolute(a: f64, alpha: f64, d: f64) -> Self {
+        Self { kind: JointKind::Revolute, a, alpha, d, theta: 0.0 }
+    }
+
+    /// The link transform ʲ⁻¹A_j at joint variable `q` (radians or inches).
+    pub fn transform(&self, q: f64) -> Matrix4<f64> {
+        let (theta, d) = match self.kind {
+            JointKind::Revolute => (self.theta + q, self.d),
+            JointKind::Prismatic => (self.theta, self.d + q),
+        };
+        let (st, ct) = theta.sin_cos();
+        let (sa, ca) = self.alpha.sin_cos();
+        Matrix4::new(
+            ct,
+            -st * ca,
+            st * sa,
+            self.a * ct,
+            st,
+            ct * ca,
+            -ct * sa,
+            self.a * st,
+            0.0,
+            sa,
+            ca,
+            d,
+            0.0,
+            0.0,
+            0.0,
+            1.0,
+        )
+    }
+}
+
+/// A serial arm of `N` joints given by a DH table, with joint limits.
+///
+/// Joint variables are radians (revolute) or inches (prismatic); limits are in the same units
+/// (rates per second).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SerialArm<const N: usize> {
+    links: [DhLink; N],
+    lower: SVector<f64, N>,
+    upper: SVector<f64, N>,
+    max_rate: SVector<f64, N>,
+}
+
+impl<const N: usize> SerialArm<N> {
+    /// An arm from its DH table and limits (joint units; rates per second).
+    pub fn new(
+        links: [DhLink; N],
+        lower: SVector<f64, N>,
+        upper: SVector<f64, N>,
+        max_rate: SVector<f64, N>,
+    ) -> Result<Self, SetupError> {
+        for (i, l) in links.iter().enumerate() {
+            if ![l.a, l.alpha, l.d, l.theta].iter().all(|v| v.is_finite()) {
+                return Err(SetupError::InvalidLimit { actuator: i, reason: "DH parameters must be finite".into() });
+            }
+            let (lo, hi, r) = (lower[i], upper[i], max_rate[i]);
+            if lo.is_nan() || hi.is_nan() || lo > hi {
+                return Err(SetupError::InvalidLimit { actuator: i, reason: format!("range [{lo}, {hi}] is empty") });
+            }
+            if r.is_nan() || r < 0.0 {
+                return Err(SetupError::InvalidLimit { actuator: i, reason: format!("rate {r} must be >= 0") });
+            }
+        }
+        Ok(Self { links, lower, upper, max_rate })
+    }
+
+    /// The DH table.
+    pub fn links(&self) -> &[DhLink; N] {
+        &self.links
+    }
+
+    /// Lower joint limits (radians or inches).
+    pub fn lower(&self) -> &SVector<f64, N> {
+        &self.lower
+    }
+
+    /// Upper joint limits (radians or inches).
+    pub fn upper(&self) -> &SVector<f64, N> {
+        &self.upper
+    }
+
+    /// Rate limits (radians or inches per second).
+    pub fn max_rate(&self) -> &SVector<f64, N> {
+        &self.max_rate
+    }
+
+    /// ⁰T_N, the gripper pose in base coordinates, at joint variables `q`.
+    pub fn forward_kinematics(&self, q: &SVector<f64, N>) -> Matrix4<f64> {
+        let mut t = Matrix4::identity();
+        for (link, &qi) in self.links.iter().zip(q.iter()) {
+            t *= link.transform(qi);
+        }
+        t
+    }
+
+    /// The Jacobian of the paper (Paul's differential formulation in gripper coordinates):
+    /// column i from ⁱ⁻¹T_N, rows (d_x, d_y, d_z, δ_x, δ_y, δ_z). Position rows in inches per
+    /// joint unit, orientation rows in radians per joint unit.
+    pub fn jacobian_into(&self, q: &SVector<f64, N>, j: &mut SMatrix<f64, 6, N>) {
+        // Walk back from the gripper: u = ⁱ⁻¹T_N = A_i · ⁱT_N.
+        let mut u = Matrix4::identity();
+        for i in (0..N).rev() {
+            u = self.links[i].transform(q[i]) * u;
+            let n = Vector3::new(u[(0, 0)], u[(1, 0)], u[(2, 0)]);
+            let o = Vector3::new(u[(0, 1)], u[(1, 1)], u[(2, 1)]);
+            let a = Vector3::new(u[(0, 2)], u[(1, 2)], u[(2, 2)]);
+            let p = Vector3::new(u[(0, 3)], u[(1, 3)], u[(2, 3)]);
+            let (d, delta) = match self.links[i].kind {
+                // Paul: d = 0, δ = (0,0,1) for a rotation; d = (0,0,1), δ = 0 for a slide.
+                JointKind::Revolute => (Vector3::zeros(), Vector3::z()),
+                JointKind::Prismatic => (Vector3::z(), Vector3::zeros()),
+            };
+            let dd = delta.cross(&p) + d;
+            let col = [n.dot(&dd), o.dot(&dd), a.dot(&dd), n.dot(&delta), o.dot(&delta), a.dot(&delta)];
+            for (r, v) in col.into_iter().enumerate() {
+                j[(r, i)] = v;
+            }
+        }
+    }
+
+    /// The Jacobian as a new matrix; see [`SerialArm::jacobian_into`].
+    pub fn jacobian(&self, q: &SVector<f64, N>) -> SMatrix<f64, 6, N> {
+        let mut j = SMatrix::<f64, 6, N>::zeros();
+        self.jacobian_into(q, &mut j);
+        j
+    }
+}
+
+/// Gripper position p of a pose (inches).
+pub fn position(t: &Matrix4<f64>) -> Vector3<f64> {
+    Vector3::new(t[(0, 3)], t[(1, 3)], t[(2, 3)])
+}
+
+/// Approach vector a of a pose (unit vector, the direction the gripper points).
+pub fn approach(t: &Matrix4<f64>) -> Vector3<f64> {
+    Vector3::new(t[(0, 2)], t[(1, 2)], t[(2, 2)])
+}
+
+impl SerialArm<6> {
+    /// The elbow arm of NASA TM-107330 with its Table I limits (see the crate docs for the
+    /// recovered DH table).
+    pub fn elbow() -> Self {
+        use core::f64::consts::FRAC_PI_2 as HALF_PI;
+        let links = [
+            DhLink::revolute(0.0, HALF_PI, 6.0),
+            DhLink::revolute(10.0, 0.0, 0.0),
+            DhLink::revolute(10.0, 0.0, 0.0),
+            DhLink::revolute(10.0, -HALF_PI, 0.0),
+            DhLink::revolute(0.0, HALF_PI, 0.0),
+            DhLink::revolute(0.0, 0.0, 6.0),
+        ];
+        let lower = SVector::<f64, 6>::from([-90.0, 0.0, -90.0, -90.0, 0.0, -90.0]).map(deg);
+        let upper = SVector::<f64, 6>::from([90.0, 180.0, 90.0, 90.0, 180.0, 90.0]).map(deg);
+        let rate = SVector::<f64, 6>::from_element(deg(90.0));
+        Self::new(links, lower, upper, rate).expect("the paper's table is valid")
+    }
+}
+
+impl<const N: usize> Plant for SerialArm<N> {
+    type Outputs = U6;
+    type Actuators = nalgebra::Const<N>;
+
+    fn dims(&self) -> (U6, nalgebra::Const<N>) {
+        (U6, nalgebra::Const::<N>)
+    }
+
+    fn effectiveness(&self, command: &SVector<f64, N>, j: &mut SMatrix<f64, 6, N>) {
+        self.jacobian_into(command, j);
+    }
+}
+
+impl<const N: usize> ForwardMap for SerialArm<N> {
+    type Output = Matrix4<f64>;
+
+    fn forward(&self, command: &SVector<f64, N>) -> Matrix4<f64> {
+        self.forward_kinematics(command)
+    }
+
+    /// Paul's differential motion from `actual` to `desired` in gripper coordinates:
+    /// actual⁻¹·desired ≈ I + Δ, read as (d_x, d_y, d_z, δ_x, δ_y, δ_z).
+    fn output_error(&self, desired: &Matrix4<f64>, actual: &Matrix4<f64>, out: &mut SVector<f64, 6>) {
+        let inv = rigid_inverse(actual);
+        let delta = inv * desired;
+        out[0] = delta[(0, 3)];
+        out[1] = delta[(1, 3)];
+        out[2] = delta[(2, 3)];
+        out[3] = 0.5 * (delta[(2, 1)] - delta[(1, 2)]);
+        out[4] = 0.5 * (delta[(0, 2)] - delta[(2, 0)]);
+        out[5] = 0.5 * (delta[(1, 0)] - delta[(0, 1)]);
+    }
+}
+
+/// Inverse of a homogeneous rigid transform (Rᵀ, −Rᵀp).
+pub fn rigid_inverse(t: &Matrix4<f64>) -> Matrix4<f64> {
+    let r = t.fixed_view::<3, 3>(0, 0).transpose();
+    let p = position(t);
+    let rp = -(r * p);
+    let mut inv = Matrix4::identity();
+    inv.fixed_view_mut::<3, 3>(0, 0).copy_from(&r);
+    inv.fixed_view_mut::<3, 1>(0, 3).copy_from(&rp);
+    inv
+}

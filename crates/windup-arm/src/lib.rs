@@ -1,0 +1,42 @@
+//! # windup-arm
+//!
+//! Serial manipulators described by a (standard, Paul's) Denavit–Hartenberg table, with forward
+//! kinematics and the Jacobian exactly as NASA TM-107330 defines it: Paul's differential
+//! formulation in gripper (T6) coordinates, column i from the transform ⁱ⁻¹T₆.
+//!
+//! ## Units
+//!
+//! Lengths are **inches**, joint variables are **radians** (revolute) or inches (prismatic).
+//! The paper's weights (Q = diag(100,100,100,1,1,1), R = 10·I₆) assume exactly these units: J's
+//! position rows in inches per radian, orientation rows in radians per radian. Use
+//! [`deg`]/[`to_deg`] at the edges; the command-line output is in degrees.
+//!
+//! ## The elbow arm of the paper, recovered
+//!
+//! The paper prints no link lengths. Fitting the four printed T matrices (T_initial and T_final
+//! of both examples, Tables II and III) gives this table (standard DH,
+//! A_i = Rot(z,θ_i)·Trans(z,d_i)·Trans(x,a_i)·Rot(x,α_i)):
+//!
+//! | joint | θ (variable) | d (in) | a (in) | α (deg) | Table I range (deg) | rate (deg/s) |
+//! |---|---|---|---|---|---|---|
+//! | 1 (waist) | θ₁ | 6 | 0 | +90 | −90 … 90 | 90 |
+//! | 2 (shoulder) | θ₂ | 0 | 10 | 0 | 0 … 180 | 90 |
+//! | 3 (elbow) | θ₃ | 0 | 10 | 0 | −90 … 90 | 90 |
+//! | 4 (wrist pitch) | θ₄ | 0 | 10 | −90 | −90 … 90 | 90 |
+//! | 5 (wrist yaw) | θ₅ | 0 | 0 | +90 | 0 … 180 | 90 |
+//! | 6 (wrist roll) | θ₆ | 6 | 0 | 0 | −90 … 90 | 90 |
+//!
+//! No joint offsets. How it was recovered: the y entry of p in the position-limit example,
+//! −4.24 = −d₆·cos θ₅ with θ₅ = 45°, gives d₆ = 6; with θ₄ = 0 the x entries of its two poses give
+//! a₃ + a₄ = 20 and a₂ = 10; the rate-limit example's x entries split a₃ = a₄ = 10, and its z
+//! entries give d₁ = 6. A search over α ∈ {0, ±90°} and offsets in multiples of 90° leaves this
+//! single table (up to the equivalent sign flip of joint 5's α with a 180° offset). All 48
+//! printed entries are reproduced to within 0.0042, inside the paper's two-decimal rounding
+//! (tested in `tests/paper_fk.rs`).
+
+mod dh;
+
+pub use dh::{approach, deg, position, rigid_inverse, to_deg, DhLink, JointKind, SerialArm};
+
+/// The six-joint elbow arm of NASA TM-107330 (Figure 1), a [`SerialArm<6>`].
+pub type ElbowArm = SerialArm<6>;

@@ -1,0 +1,139 @@
+//! The paper's Figures 3–14 built from a reproduction.
+
+use windup_plot::{Figure, LineKind, Panel, Path3d, Series};
+use windup_sim::paper::{Example, Reproduction, Row};
+
+const IDEAL: usize = 0;
+const COMPENSATED: usize = 1;
+const UNCOMPENSATED: usize = 2;
+
+fn series(name: &str, color: usize, kind: LineKind, points: Vec<(f64, f64)>) -> Series {
+    Series { name: name.to_string(), points, color, kind }
+}
+
+fn three(rows: &[Row], f: impl Fn(&Row, usize) -> f64) -> Vec<Series> {
+    let pts = |c: usize| rows.iter().map(|r| (r.sample as f64, f(r, c))).collect::<Vec<_>>();
+    vec![
+        series("ideal", IDEAL, LineKind::Solid, pts(0)),
+        series("compensated (Windup Feedback)", COMPENSATED, LineKind::Solid, pts(1)),
+        series("saturated, uncompensated", UNCOMPENSATED, LineKind::Dashed, pts(2)),
+    ]
+}
+
+fn single(title: String, y_label: &str, series: Vec<Series>) -> Figure {
+    Figure {
+        title,
+        grid: (1, 1),
+        panels: vec![Panel { title: String::new(), x_label: "sample (50 Hz)".into(), y_label: y_label.into(), series }],
+        size: (1000, 650),
+    }
+}
+
+/// One figure of a reproduction, ready to write.
+pub enum Fig {
+    /// A grid of 2-D panels.
+    Plot(Figure),
+    /// A 3-D path.
+    Path(Path3d),
+}
+
+/// The six figures of one example with their file stems (`fig03` … `fig08` for the rate-limit
+/// example, `fig09` … `fig14` for the position-limit one), in the paper's order.
+pub fn figures(rep: &Reproduction, rows: &[Row]) -> Vec<(String, Fig)> {
+    let first = match rep.example {
+        Example::RateLimit => 3,
+        Example::PositionLimit => 9,
+    };
+    let what = match rep.example {
+        Example::RateLimit => "rate-limited example",
+        Example::PositionLimit => "position-limited example",
+    };
+    let mut out = Vec::new();
+    let stem = |k: usize| format!("fig{:02}", first + k);
+
+    let path = |c: usize| rows.iter().map(|r| r.xyz[c]).collect::<Vec<_>>();
+    out.push((
+        stem(0),
+        Fig::Path(Path3d {
+            title: format!("Fig. {}: gripper path in 3-D with projections, {what}", first),
+            labels: ["x (in)".into(), "y (in)".into(), "z (in)".into()],
+            series: vec![
+                ("ideal".into(), IDEAL, path(0)),
+                ("compensated (Windup Feedback)".into(), COMPENSATED, path(1)),
+                ("saturated, uncompensated".into(), UNCOMPENSATED, path(2)),
+            ],
+            size: (1000, 800),
+        }),
+    ));
+
+    let axis_panel = |a: usize, name: &str| Panel {
+        title: format!("gripper {name}"),
+        x_label: "sample (50 Hz)".into(),
+        y_label: format!("{name} (in)"),
+        series: three(rows, |r, c| r.xyz[c][a]),
+    };
+    out.push((
+        stem(1),
+        Fig::Plot(Figure {
+            title: format!("Fig. {}: gripper position vs sample, {what}", first + 1),
+            grid: (3, 1),
+            panels: vec![axis_panel(0, "x"), axis_panel(1, "y"), axis_panel(2, "z")],
+            size: (1000, 1000),
+        }),
+    ));
+
+    let qstar = (0..6)
+        .map(|j| {
+            series(
+                &format!("q*{}", j + 1),
+                if j == 0 { 6 } else { j },
+                LineKind::Marked,
+                rows.iter().map(|r| (r.sample as f64, r.qstar[j])).collect(),
+            )
+        })
+        .collect();
+    out.push((
+        stem(2),
+        Fig::Plot(single(format!("Fig. {}: supplemental commands q* vs sample, {what}", first + 2), "q* (deg)", qstar)),
+    ));
+
+    let joint_panel = |j: usize| Panel {
+        title: format!("joint {}", j + 1),
+        x_label: "sample (50 Hz)".into(),
+        y_label: format!("θ{} command (deg)", j + 1),
+        series: three(rows, |r, c| [r.ideal_q, r.compensated_q, r.uncompensated_q][c][j]),
+    };
+    out.push((
+        stem(3),
+        Fig::Plot(Figure {
+            title: format!("Fig. {}: ideal, compensated and saturated joint commands, {what}", first + 3),
+            grid: (3, 2),
+            panels: (0..6).map(joint_panel).collect(),
+            size: (1200, 1100),
+        }),
+    ));
+
+    let pair = |f: &dyn Fn(&Row) -> (f64, f64)| {
+        vec![
+            series("compensated (Windup Feedback)", COMPENSATED, LineKind::Solid, rows.iter().map(|r| (r.sample as f64, f(r).0)).collect()),
+            series("saturated, uncompensated", UNCOMPENSATED, LineKind::Dashed, rows.iter().map(|r| (r.sample as f64, f(r).1)).collect()),
+        ]
+    };
+    out.push((
+        stem(4),
+        Fig::Plot(single(
+            format!("Fig. {}: error in gripper position vs sample, {what}", first + 4),
+            "position error (in)",
+            pair(&|r| (r.position_error.compensated, r.position_error.uncompensated)),
+        )),
+    ));
+    out.push((
+        stem(5),
+        Fig::Plot(single(
+            format!("Fig. {}: angle error in approach vector vs sample, {what}", first + 5),
+            "approach error (deg)",
+            pair(&|r| (r.approach_error_deg.compensated, r.approach_error_deg.uncompensated)),
+        )),
+    ));
+    out
+}

@@ -1,0 +1,123 @@
+//! `windup`: the command-line program of the windup workspace.
+
+mod figures;
+mod reproduce;
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand, ValueEnum};
+use windup_core::{OrderPolicy, WindupSettings};
+use windup_sim::paper::PaperSettings;
+use windup_sim::{Linearization, Profile};
+
+/// Windup Feedback control allocation (NASA TM-107330): keep the output on track when actuators saturate.
+#[derive(Parser)]
+#[command(name = "windup", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Reproduce both worked examples of the paper: CSV, Figures 3–14 (SVG, PNG), summary.json/.md.
+    Reproduce {
+        /// Output directory.
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
+        /// Path-planner profile.
+        #[arg(long, value_enum, default_value_t = ProfileArg::Bell)]
+        profile: ProfileArg,
+        /// Where the Jacobian is evaluated each tick.
+        #[arg(long, value_enum, default_value_t = LinearizeArg::Ideal)]
+        linearize: LinearizeArg,
+        /// Order of redistribution (`by-overshoot` re-sorts every tick and shows the chatter it causes).
+        #[arg(long, value_enum, default_value_t = OrderArg::Stable)]
+        order: OrderArg,
+        /// Skip the figures (CSV and summary only).
+        #[arg(long)]
+        no_figures: bool,
+    },
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum ProfileArg {
+    Bell,
+    RaisedCosine,
+    Linear,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum LinearizeArg {
+    Ideal,
+    Clipped,
+    Previous,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum OrderArg {
+    Stable,
+    ByOvershoot,
+}
+
+/// What can go wrong in the program; printed as one line, never a backtrace.
+#[derive(Debug, thiserror::Error)]
+pub enum CliError {
+    /// File system error.
+    #[error("{path}: {message}")]
+    Io {
+        /// The file or directory.
+        path: String,
+        /// The OS message.
+        message: String,
+    },
+    /// CSV error.
+    #[error("{0}: {1}")]
+    Csv(String, String),
+    /// Solver error.
+    #[error("solve failed: {0}")]
+    Solve(String),
+    /// Plot error.
+    #[error("figure: {0}")]
+    Plot(String),
+}
+
+impl CliError {
+    fn io(path: &Path, e: std::io::Error) -> Self {
+        CliError::Io { path: path.display().to_string(), message: e.to_string() }
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Reproduce { out, profile, linearize, order, no_figures } => {
+            let settings = PaperSettings {
+                profile: match profile {
+                    ProfileArg::Bell => Profile::Bell,
+                    ProfileArg::RaisedCosine => Profile::RaisedCosine,
+                    ProfileArg::Linear => Profile::Linear,
+                },
+                linearization: match linearize {
+                    LinearizeArg::Ideal => Linearization::Ideal,
+                    LinearizeArg::Clipped => Linearization::Clipped,
+                    LinearizeArg::Previous => Linearization::Previous,
+                },
+                windup: WindupSettings::default().with_order(match order {
+                    OrderArg::Stable => OrderPolicy::Stable,
+                    OrderArg::ByOvershoot => OrderPolicy::ByOvershoot,
+                }),
+                ..PaperSettings::default()
+            };
+            reproduce::run(&out, &settings, !no_figures)
+        }
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("windup: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,146 @@
+//! `windup reproduce`: both worked examples of the paper, as CSV, figures and a summary.
+
+use std::fmt::Write as _;
+use std::fs;
+use std::path::Path;
+
+use serde::Serialize;
+use windup_arm::ElbowArm;
+use windup_sim::paper::{fk_check, reproduce, Example, ExampleSummary, FkCheck, PaperSettings, Row};
+
+use crate::figures::{figures, Fig};
+use crate::CliError;
+
+#[derive(Serialize)]
+struct Settings {
+    profile: &'static str,
+    linearization: String,
+    order: String,
+    samples: usize,
+    dt_s: f64,
+    weights: &'static str,
+}
+
+#[derive(Serialize)]
+struct Summary {
+    settings: Settings,
+    fk_check: Vec<FkCheck>,
+    examples: Vec<ExampleSummary>,
+}
+
+/// Run both examples and write everything into `out`.
+pub fn run(out: &Path, settings: &PaperSettings, with_figures: bool) -> Result<(), CliError> {
+    fs::create_dir_all(out).map_err(|e| CliError::io(out, e))?;
+    let arm = ElbowArm::elbow();
+    let mut summaries = Vec::new();
+    for ex in Example::ALL {
+        let rep = reproduce(&arm, ex, settings).map_err(|e| CliError::Solve(format!("{}: {e}", ex.name())))?;
+        let rows = rep.rows();
+        write_csv(&out.join(format!("{}.csv", ex.name())), &rows)?;
+        if with_figures {
+            for (stem, fig) in figures(&rep, &rows) {
+                match fig {
+                    Fig::Plot(f) => f.write(out, &stem),
+                    Fig::Path(p) => p.write(out, &stem),
+                }
+                .map_err(|e| CliError::Plot(e.to_string()))?;
+            }
+        }
+        summaries.push(rep.summary());
+    }
+    let summary = Summary {
+        settings: Settings {
+            profile: settings.profile.name(),
+            linearization: format!("{:?}", settings.linearization).to_lowercase(),
+            order: format!("{:?}", settings.windup.order()).to_lowercase(),
+            samples: settings.intervals + 1,
+            dt_s: settings.duration / settings.intervals.max(1) as f64,
+            weights: "Q = diag(100,100,100,1,1,1), R = 10 I (J in inches and radians per radian)",
+        },
+        fk_check: fk_check(&arm),
+        examples: summaries,
+    };
+    let json = serde_json::to_string_pretty(&summary).map_err(|e| CliError::Solve(e.to_string()))?;
+    let p = out.join("summary.json");
+    fs::write(&p, json + "\n").map_err(|e| CliError::io(&p, e))?;
+    let p = out.join("summary.md");
+    fs::write(&p, markdown(&summary)).map_err(|e| CliError::io(&p, e))?;
+    println!("{}", short_report(&summary, out, with_figures));
+    Ok(())
+}
+
+fn write_csv(path: &Path, rows: &[Row]) -> Result<(), CliError> {
+    let mut w = csv::Writer::from_path(path).map_err(|e| CliError::Csv(path.display().to_string(), e.to_string()))?;
+    let err = |e: csv::Error| CliError::Csv(path.display().to_string(), e.to_string());
+    w.write_record(Row::header()).map_err(err)?;
+    for r in rows {
+        w.write_record(r.record()).map_err(err)?;
+    }
+    w.flush().map_err(|e| CliError::io(path, e))
+}
+
+fn spans(s: &ExampleSummary) -> String {
+    if s.saturations.is_empty() {
+        return "none".into();
+    }
+    s.saturations
+        .iter()
+        .map(|x| format!("q{} {} samples {}–{} ({} ticks)", x.joint, x.kind, x.first_sample, x.last_sample, x.samples))
+        .collect::<Vec<_>>()
+        .join("; ")
+}
+
+fn markdown(s: &Summary) -> String {
+    let mut m = String::new();
+    let _ = writeln!(m, "# Reproduction of NASA TM-107330\n");
+    let _ = writeln!(
+        m,
+        "Profile `{}`, J evaluated at the `{}` command, order `{}`, {} samples at dt = {} s; {}.\n",
+        s.settings.profile, s.settings.linearization, s.settings.order, s.settings.samples, s.settings.dt_s, s.settings.weights
+    );
+    let _ = writeln!(m, "## Forward kinematics against the printed T matrices\n");
+    let _ = writeln!(m, "| example | pose | joint angles (deg) | max abs diff |\n|---|---|---|---|");
+    for c in &s.fk_check {
+        let _ = writeln!(m, "| {} | {} | {:?} | {:.4} |", c.example, c.pose, c.angles_deg, c.max_abs_diff);
+    }
+    for e in &s.examples {
+        let _ = writeln!(m, "\n## {}\n", e.name);
+        let _ = writeln!(m, "| measure | compensated | uncompensated | ratio |\n|---|---|---|---|");
+        for (name, p) in [
+            ("max position error (in)", e.max_position_error),
+            ("final position error (in)", e.final_position_error),
+            ("max approach error (deg)", e.max_approach_error_deg),
+        ] {
+            let ratio = if p.uncompensated > 0.0 { format!("{:.1}%", 100.0 * p.compensated / p.uncompensated) } else { "–".into() };
+            let _ = writeln!(m, "| {name} | {:.4} | {:.4} | {ratio} |", p.compensated, p.uncompensated);
+        }
+        let _ = writeln!(m, "\nSaturations (compensated case): {}.\n", spans(e));
+        let _ = writeln!(
+            m,
+            "Every compensated command admissible (position and rate, 1e-9 deg): **{}**. Rate sign changes per joint: {:?}.",
+            e.admissible, e.rate_sign_changes
+        );
+    }
+    m
+}
+
+fn short_report(s: &Summary, out: &Path, with_figures: bool) -> String {
+    let mut r = String::new();
+    let fk = s.fk_check.iter().map(|c| c.max_abs_diff).fold(0.0, f64::max);
+    let _ = writeln!(r, "forward kinematics vs the paper's four T matrices: max abs diff {fk:.4} (rounding 0.01)");
+    for e in &s.examples {
+        let _ = writeln!(
+            r,
+            "{:<15} max position error {:.3} in compensated vs {:.3} in uncompensated ({:.1}%), admissible: {}",
+            e.name,
+            e.max_position_error.compensated,
+            e.max_position_error.uncompensated,
+            100.0 * e.max_position_error.compensated / e.max_position_error.uncompensated,
+            e.admissible
+        );
+        let _ = writeln!(r, "{:<15} saturations: {}", "", spans(e));
+    }
+    let figs = if with_figures { ", fig03..fig14 (.svg, .png)" } else { "" };
+    let _ = write!(r, "wrote {}: rate-limit.csv, position-limit.csv{figs}, summary.json, summary.md", out.display());
+    r
+}

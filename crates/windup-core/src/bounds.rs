@@ -1,0 +1,193 @@
+//! The admissible box `lower <= u <= upper` of one tick, with the reason for each side.
+
+use nalgebra::{allocator::Allocator, DefaultAllocator, Dim, OVector};
+
+use crate::error::{Quantity, TickError};
+
+/// Why a side of an actuator's box is where it is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+#[non_exhaustive]
+pub enum Limit {
+    /// No limit applies (the side is infinite).
+    #[default]
+    None,
+    /// Position range (e.g. Table I's joint range).
+    Position,
+    /// Rate limit: previous command ± rate·dt.
+    Rate,
+    /// Acceleration limit using the current velocity.
+    Acceleration,
+    /// The actuator has failed and holds its value.
+    Frozen,
+    /// A keep-out region turned into a bound.
+    Obstacle,
+    /// A user-defined limiter; the number is the user's own tag.
+    Custom(u16),
+}
+
+impl Limit {
+    /// Short lower-case name used in CSV and JSON output (`position`, `rate`, ...).
+    pub fn name(self) -> &'static str {
+        match self {
+            Limit::None => "none",
+            Limit::Position => "position",
+            Limit::Rate => "rate",
+            Limit::Acceleration => "acceleration",
+            Limit::Frozen => "frozen",
+            Limit::Obstacle => "obstacle",
+            Limit::Custom(_) => "custom",
+        }
+    }
+}
+
+/// Which side of its box an actuator is held at.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Side {
+    /// Held at the lower bound.
+    Lower,
+    /// Held at the upper bound.
+    Upper,
+}
+
+/// The admissible box of one tick: `lower[i] <= u[i] <= upper[i]`, in the actuators' own units.
+///
+/// Limiters build it by intersection ([`Bounds::tighten_lower`], [`Bounds::tighten_upper`]),
+/// starting from [`Bounds::unbounded`] or [`Bounds::reset`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Bounds<N: Dim>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    /// Lower bound per actuator (actuator units; `-inf` when unbounded).
+    pub lower: OVector<f64, N>,
+    /// Upper bound per actuator (actuator units; `+inf` when unbounded).
+    pub upper: OVector<f64, N>,
+    /// Which limit set each lower bound.
+    pub lower_limit: OVector<Limit, N>,
+    /// Which limit set each upper bound.
+    pub upper_limit: OVector<Limit, N>,
+}
+
+impl<N: Dim> Bounds<N>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    /// A box with every side infinite, for `n` actuators (`n` is `Const::<K>` or `Dyn(k)`).
+    pub fn unbounded(n: N) -> Self {
+        Self {
+            lower: OVector::from_element_generic(n, nalgebra::U1, f64::NEG_INFINITY),
+            upper: OVector::from_element_generic(n, nalgebra::U1, f64::INFINITY),
+            lower_limit: OVector::from_element_generic(n, nalgebra::U1, Limit::None),
+            upper_limit: OVector::from_element_generic(n, nalgebra::U1, Limit::None),
+        }
+    }
+
+    /// A box from explicit bounds; every side is tagged with `limit`.
+    pub fn from_bounds(lower: OVector<f64, N>, upper: OVector<f64, N>, limit: Limit) -> Self {
+        let (n, _) = lower.shape_generic();
+        let mut b = Self::unbounded(n);
+        for i in 0..lower.len() {
+            b.tighten_lower(i, lower[i], limit);
+            b.tighten_upper(i, upper[i], limit);
+        }
+        b
+    }
+
+    /// Number of actuators.
+    pub fn len(&self) -> usize {
+        self.lower.len()
+    }
+
+    /// True when there are no actuators.
+    pub fn is_empty(&self) -> bool {
+        self.lower.is_empty()
+    }
+
+    /// Make every side infinite again, keeping the storage (no allocation).
+    pub fn reset(&mut self) {
+        self.lower.fill(f64::NEG_INFINITY);
+        self.upper.fill(f64::INFINITY);
+        self.lower_limit.fill(Limit::None);
+        self.upper_limit.fill(Limit::None);
+    }
+
+    /// Raise the lower bound of actuator `i` to `value` if that is tighter, recording `limit`.
+    pub fn tighten_lower(&mut self, i: usize, value: f64, limit: Limit) {
+        if value > self.lower[i] {
+            self.lower[i] = value;
+            self.lower_limit[i] = limit;
+        }
+    }
+
+    /// Lower the upper bound of actuator `i` to `value` if that is tighter, recording `limit`.
+    pub fn tighten_upper(&mut self, i: usize, value: f64, limit: Limit) {
+        if value < self.upper[i] {
+            self.upper[i] = value;
+            self.upper_limit[i] = limit;
+        }
+    }
+
+    /// Set both sides of actuator `i` to `value` (a frozen actuator), recording `limit`.
+    pub fn pin(&mut self, i: usize, value: f64, limit: Limit) {
+        self.lower[i] = value;
+        self.upper[i] = value;
+        self.lower_limit[i] = limit;
+        self.upper_limit[i] = limit;
+    }
+
+    /// Check that no side is NaN, that `lower <= upper` and that no side is `+inf` below or `-inf` above.
+    pub fn validate(&self) -> Result<(), TickError> {
+        for i in 0..self.len() {
+            let (lo, hi) = (self.lower[i], self.upper[i]);
+            if lo.is_nan() || lo == f64::INFINITY {
+                return Err(TickError::NonFinite {
+                    quantity: Quantity::LowerBound,
+                    index: i,
+                    value: lo,
+                });
+            }
+            if hi.is_nan() || hi == f64::NEG_INFINITY {
+                return Err(TickError::NonFinite {
+                    quantity: Quantity::UpperBound,
+                    index: i,
+                    value: hi,
+                });
+            }
+            if lo > hi {
+                return Err(TickError::EmptyBox {
+                    actuator: i,
+                    lower: lo,
+                    upper: hi,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// Whether `u` lies in the box, each side widened by `tolerance` (actuator units).
+    pub fn contains(&self, u: &OVector<f64, N>, tolerance: f64) -> bool {
+        u.iter()
+            .zip(self.lower.iter().zip(self.upper.iter()))
+            .all(|(&x, (&lo, &hi))| x >= lo - tolerance && x <= hi + tolerance)
+    }
+
+    /// Write `clamp(q, lower, upper)` into `out` (plain clipping).
+    pub fn clamp_into(&self, q: &OVector<f64, N>, out: &mut OVector<f64, N>) {
+        for i in 0..q.len() {
+            // max/min rather than f64::clamp: never panics, even on an unvalidated box.
+            out[i] = q[i].max(self.lower[i]).min(self.upper[i]);
+        }
+    }
+
+    /// Signed distance of `x` outside actuator `i`'s box: positive above `upper`, negative below
+    /// `lower`, zero inside.
+    pub fn excess(&self, i: usize, x: f64) -> f64 {
+        if x > self.upper[i] {
+            x - self.upper[i]
+        } else if x < self.lower[i] {
+            x - self.lower[i]
+        } else {
+            0.0
+        }
+    }
+}

@@ -1,0 +1,132 @@
+//! Typed errors: [`SetupError`] when building a solver or limiter,
+//! [`TickError`] when a tick's data cannot be used.
+
+use thiserror::Error;
+
+/// Which input of a tick a [`TickError`] refers to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum Quantity {
+    /// The effectiveness matrix J.
+    Effectiveness,
+    /// The ideal command q.
+    Command,
+    /// The lower bound of the admissible box.
+    LowerBound,
+    /// The upper bound of the admissible box.
+    UpperBound,
+    /// The previous achieved command given to a limiter.
+    PreviousCommand,
+    /// The output weights Q.
+    OutputWeight,
+    /// The actuator weights R.
+    ActuatorWeight,
+}
+
+impl core::fmt::Display for Quantity {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        let s = match self {
+            Quantity::Effectiveness => "effectiveness matrix J",
+            Quantity::Command => "command",
+            Quantity::LowerBound => "lower bound",
+            Quantity::UpperBound => "upper bound",
+            Quantity::PreviousCommand => "previous command",
+            Quantity::OutputWeight => "output weight Q",
+            Quantity::ActuatorWeight => "actuator weight R",
+        };
+        f.write_str(s)
+    }
+}
+
+/// An error found while building a solver, a limiter or a plant.
+#[derive(Debug, Clone, PartialEq, Error)]
+#[non_exhaustive]
+pub enum SetupError {
+    /// An output weight Q_ii is negative or not finite (Q must be diagonal positive semidefinite).
+    #[error("output weight Q[{index}] = {value} must be finite and >= 0")]
+    InvalidOutputWeight {
+        /// 0-based output index.
+        index: usize,
+        /// The offending value.
+        value: f64,
+    },
+    /// An actuator weight R_ii is not strictly positive or not finite (R must be diagonal positive definite).
+    #[error("actuator weight R[{index}] = {value} must be finite and > 0")]
+    InvalidActuatorWeight {
+        /// 0-based actuator index.
+        index: usize,
+        /// The offending value.
+        value: f64,
+    },
+    /// Two sizes that must agree do not.
+    #[error("dimension mismatch for {what}: expected {expected}, found {found}")]
+    DimensionMismatch {
+        /// What was being sized.
+        what: &'static str,
+        /// The size required.
+        expected: usize,
+        /// The size given.
+        found: usize,
+    },
+    /// A limit has lower > upper, or a rate/acceleration that is negative or NaN.
+    #[error("invalid limit for actuator {actuator}: {reason}")]
+    InvalidLimit {
+        /// 0-based actuator index.
+        actuator: usize,
+        /// Human-readable reason.
+        reason: String,
+    },
+    /// A scalar setting is out of range.
+    #[error("invalid setting {name} = {value}: {reason}")]
+    InvalidSetting {
+        /// Setting name.
+        name: &'static str,
+        /// The offending value.
+        value: f64,
+        /// What is allowed.
+        reason: &'static str,
+    },
+}
+
+/// An error that stops one tick. The previous tick's state is left untouched.
+#[derive(Debug, Clone, PartialEq, Error)]
+#[non_exhaustive]
+pub enum TickError {
+    /// A NaN or infinite entry where a finite number is needed.
+    #[error("{quantity} has a non-finite entry {value} at index {index}")]
+    NonFinite {
+        /// Which input.
+        quantity: Quantity,
+        /// Linear index (column-major for matrices).
+        index: usize,
+        /// The offending value.
+        value: f64,
+    },
+    /// The admissible box of an actuator is empty (lower > upper).
+    #[error("empty admissible box for actuator {actuator}: lower {lower} > upper {upper}")]
+    EmptyBox {
+        /// 0-based actuator index.
+        actuator: usize,
+        /// Lower bound.
+        lower: f64,
+        /// Upper bound.
+        upper: f64,
+    },
+    /// Sizes of a tick's inputs disagree with the solver's.
+    #[error("dimension mismatch for {quantity}: expected {expected}, found {found}")]
+    DimensionMismatch {
+        /// Which input.
+        quantity: Quantity,
+        /// The size required.
+        expected: usize,
+        /// The size given.
+        found: usize,
+    },
+    /// The reduced normal matrix could not be factorised. Appendix B proves this cannot happen in
+    /// exact arithmetic with R > 0; it means the data overflowed f64.
+    #[error("the masked normal matrix (J^T Q J + R, free actuators) is not numerically positive definite at stage {stage}")]
+    NotPositiveDefinite {
+        /// Redistribution stage (0-based) at which the factorisation failed.
+        stage: usize,
+    },
+}

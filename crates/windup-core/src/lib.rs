@@ -1,0 +1,56 @@
+//! # windup-core
+//!
+//! The three roles of the Windup Feedback scheme of NASA TM-107330 (Litt, Hickman & Guo, 1996),
+//! kept apart by traits so that a user can plug in a new plant or limiter without touching this
+//! crate:
+//!
+//! - a [`Plant`] gives the effectiveness matrix J (output sensitivity to each actuator) at a
+//!   command, and optionally its forward map ([`ForwardMap`]);
+//! - a [`Limiter`] turns limits into this tick's admissible box ([`Bounds`]); limiters compose by
+//!   intersection;
+//! - a [`ControlAllocator`] turns the ideal command and the box into an admissible command:
+//!   [`WindupFeedback`] is the paper's closed-form masked gain (eq. 3) applied sequentially;
+//!   [`Clip`] is plain clipping.
+//!
+//! All types are generic over nalgebra dimensions: `Const<N>` gives stack-allocated fixed-size
+//! matrices (the allocation-free tick path), `Dyn` gives heap storage sized once.
+//!
+//! ## Symbols
+//!
+//! | paper | meaning | code |
+//! |---|---|---|
+//! | q | ideal command | [`Problem::command`] |
+//! | J | effectiveness matrix / Jacobian (eq. 1) | [`Problem::jacobian`], [`Plant::effectiveness`] |
+//! | Q | output weights, diagonal ≥ 0 | [`Weights::q`] |
+//! | R | actuator weights, diagonal > 0 | [`Weights::r`] |
+//! | I* | identity without the saturated columns | actuators not yet held (see [`WindupFeedback`]) |
+//! | Δq | unmet demand of a saturated actuator | [`Saturation::overshoot`] |
+//! | q* | supplemental command | [`Allocation::supplemental`] |
+//! | PI | performance index (eq. 2) | [`performance_index`], [`TickInfo::cost`] |
+//!
+//! ## Why the order is stable
+//!
+//! With the order re-sorted every tick by overshoot, the paper's position-limit example
+//! limit-cycles: joint 4, whose *ideal* command lies below its rate box while the compensation for
+//! joint 3 pushes it above, is held at alternate sides on alternate ticks (a full 1.8° step up and
+//! down). [`OrderPolicy::Stable`] processes the previous tick's saturated actuators first, in
+//! their previous order, so joint 3's demand is redistributed before joint 4 is judged.
+
+pub mod allocator;
+pub mod bounds;
+pub mod error;
+pub mod limiter;
+pub mod plant;
+pub mod weights;
+pub mod windup;
+
+pub use allocator::{performance_index, Allocation, Clip, ControlAllocator, Problem, Saturation, TickInfo, TickStatus};
+pub use bounds::{Bounds, Limit, Side};
+pub use error::{Quantity, SetupError, TickError};
+pub use limiter::{Limiter, PositionLimiter, RateLimiter, TickContext, Unlimited};
+pub use plant::{ForwardMap, Plant};
+pub use weights::Weights;
+pub use windup::{OrderPolicy, WindupFeedback, WindupSettings};
+
+/// Re-export of the linear-algebra crate the traits are written in.
+pub use nalgebra;

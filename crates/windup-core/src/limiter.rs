@@ -1,0 +1,207 @@
+//! Limiters turn an actuator's limits and the previous achieved command into this tick's
+//! admissible box. Limiters compose: the box is the intersection of every limiter's box.
+
+use nalgebra::{allocator::Allocator, DefaultAllocator, Dim, OVector};
+
+use crate::bounds::{Bounds, Limit};
+use crate::error::SetupError;
+
+/// What a limiter may look at when it sets this tick's box.
+#[derive(Debug, Clone, Copy)]
+pub struct TickContext<'a, N: Dim>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    /// The command achieved (sent) on the previous tick, actuator units.
+    pub previous: &'a OVector<f64, N>,
+    /// The command rate over the previous tick, actuator units per second.
+    pub previous_velocity: &'a OVector<f64, N>,
+    /// Time of this tick, seconds from the start of the run.
+    pub time: f64,
+    /// Tick period, seconds (0.02 s at the paper's 50 Hz).
+    pub dt: f64,
+}
+
+/// Turns limits into this tick's admissible box by tightening `bounds`.
+///
+/// Implementations must only *tighten* (call [`Bounds::tighten_lower`], [`Bounds::tighten_upper`]
+/// or [`Bounds::pin`]) so that any set of limiters composes by intersection, in any order.
+pub trait Limiter<N: Dim>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    /// Tighten `bounds` with this limiter's constraints for the tick described by `ctx`.
+    fn tighten(&mut self, ctx: &TickContext<'_, N>, bounds: &mut Bounds<N>);
+
+    /// Forget any internal state (start of a new run). Stateless limiters need not override it.
+    fn reset(&mut self) {}
+}
+
+impl<N: Dim, L: Limiter<N> + ?Sized> Limiter<N> for &mut L
+where
+    DefaultAllocator: Allocator<N>,
+{
+    fn tighten(&mut self, ctx: &TickContext<'_, N>, bounds: &mut Bounds<N>) {
+        (**self).tighten(ctx, bounds);
+    }
+    fn reset(&mut self) {
+        (**self).reset();
+    }
+}
+
+impl<N: Dim, L: Limiter<N> + ?Sized> Limiter<N> for Box<L>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    fn tighten(&mut self, ctx: &TickContext<'_, N>, bounds: &mut Bounds<N>) {
+        (**self).tighten(ctx, bounds);
+    }
+    fn reset(&mut self) {
+        (**self).reset();
+    }
+}
+
+impl<N: Dim, A: Limiter<N>, B: Limiter<N>> Limiter<N> for (A, B)
+where
+    DefaultAllocator: Allocator<N>,
+{
+    fn tighten(&mut self, ctx: &TickContext<'_, N>, bounds: &mut Bounds<N>) {
+        self.0.tighten(ctx, bounds);
+        self.1.tighten(ctx, bounds);
+    }
+    fn reset(&mut self) {
+        self.0.reset();
+        self.1.reset();
+    }
+}
+
+impl<N: Dim, L: Limiter<N>> Limiter<N> for Vec<L>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    fn tighten(&mut self, ctx: &TickContext<'_, N>, bounds: &mut Bounds<N>) {
+        for l in self.iter_mut() {
+            l.tighten(ctx, bounds);
+        }
+    }
+    fn reset(&mut self) {
+        for l in self.iter_mut() {
+            l.reset();
+        }
+    }
+}
+
+/// No limits at all: the ideal (unlimited) case.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Unlimited;
+
+impl<N: Dim> Limiter<N> for Unlimited
+where
+    DefaultAllocator: Allocator<N>,
+{
+    fn tighten(&mut self, _ctx: &TickContext<'_, N>, _bounds: &mut Bounds<N>) {}
+}
+
+/// A fixed position range per actuator, e.g. Table I's joint ranges (actuator units).
+#[derive(Debug, Clone, PartialEq)]
+pub struct PositionLimiter<N: Dim>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    lower: OVector<f64, N>,
+    upper: OVector<f64, N>,
+}
+
+impl<N: Dim> PositionLimiter<N>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    /// A position range `lower[i] <= u[i] <= upper[i]` (actuator units). Infinite sides are allowed.
+    pub fn new(lower: OVector<f64, N>, upper: OVector<f64, N>) -> Result<Self, SetupError> {
+        if lower.len() != upper.len() {
+            return Err(SetupError::DimensionMismatch {
+                what: "position limit upper bounds",
+                expected: lower.len(),
+                found: upper.len(),
+            });
+        }
+        for i in 0..lower.len() {
+            let (lo, hi) = (lower[i], upper[i]);
+            if lo.is_nan() || hi.is_nan() || lo > hi || lo == f64::INFINITY || hi == f64::NEG_INFINITY {
+                return Err(SetupError::InvalidLimit {
+                    actuator: i,
+                    reason: format!("position range [{lo}, {hi}] is empty or NaN"),
+                });
+            }
+        }
+        Ok(Self { lower, upper })
+    }
+
+    /// Lower ends of the ranges (actuator units).
+    pub fn lower(&self) -> &OVector<f64, N> {
+        &self.lower
+    }
+
+    /// Upper ends of the ranges (actuator units).
+    pub fn upper(&self) -> &OVector<f64, N> {
+        &self.upper
+    }
+}
+
+impl<N: Dim> Limiter<N> for PositionLimiter<N>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    fn tighten(&mut self, _ctx: &TickContext<'_, N>, bounds: &mut Bounds<N>) {
+        for i in 0..self.lower.len() {
+            bounds.tighten_lower(i, self.lower[i], Limit::Position);
+            bounds.tighten_upper(i, self.upper[i], Limit::Position);
+        }
+    }
+}
+
+/// A rate limit per actuator, as in the paper: the command may change by at most `rate·dt`
+/// from the previous achieved command (rate in actuator units per second).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RateLimiter<N: Dim>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    max_rate: OVector<f64, N>,
+}
+
+impl<N: Dim> RateLimiter<N>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    /// Maximum rate per actuator, actuator units per second; each must be `>= 0` (may be `+inf`).
+    pub fn new(max_rate: OVector<f64, N>) -> Result<Self, SetupError> {
+        for (i, &r) in max_rate.iter().enumerate() {
+            if r.is_nan() || r < 0.0 {
+                return Err(SetupError::InvalidLimit {
+                    actuator: i,
+                    reason: format!("rate limit {r} must be >= 0"),
+                });
+            }
+        }
+        Ok(Self { max_rate })
+    }
+
+    /// Maximum rates, actuator units per second.
+    pub fn max_rate(&self) -> &OVector<f64, N> {
+        &self.max_rate
+    }
+}
+
+impl<N: Dim> Limiter<N> for RateLimiter<N>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    fn tighten(&mut self, ctx: &TickContext<'_, N>, bounds: &mut Bounds<N>) {
+        for i in 0..self.max_rate.len() {
+            let step = self.max_rate[i] * ctx.dt;
+            bounds.tighten_lower(i, ctx.previous[i] - step, Limit::Rate);
+            bounds.tighten_upper(i, ctx.previous[i] + step, Limit::Rate);
+        }
+    }
+}

@@ -1,0 +1,286 @@
+//! # windup-plot
+//!
+//! Figures of windup runs as SVG and PNG, drawn with [plotters]. The crate knows nothing of
+//! the solver: it draws [`Figure`]s (grids of 2-D panels) and [`Path3d`]s (3-D paths with their
+//! projections on the three back planes) from plain data.
+//!
+//! Text is rendered with an embedded DejaVu Sans font (see `assets/DejaVuSans-LICENSE.txt`), so
+//! figures look the same on any machine, with no system font lookup.
+
+use std::path::Path;
+use std::sync::Once;
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use plotters::style::{register_font, FontStyle};
+use thiserror::Error;
+
+/// An error while drawing or writing a figure.
+#[derive(Debug, Error)]
+#[non_exhaustive]
+pub enum PlotError {
+    /// The drawing backend failed (file not writable, encoder error, ...).
+    #[error("could not draw {file}: {message}")]
+    Draw {
+        /// The file being written.
+        file: String,
+        /// The backend's message.
+        message: String,
+    },
+    /// A series has no finite point, so no axis range can be chosen.
+    #[error("figure {figure}: panel {panel} has no finite data")]
+    NoData {
+        /// Figure title.
+        figure: String,
+        /// Panel title.
+        panel: String,
+    },
+}
+
+/// How a series is drawn.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LineKind {
+    /// Solid line.
+    Solid,
+    /// Dashed line.
+    Dashed,
+    /// Solid line with a marker at each point.
+    Marked,
+}
+
+/// One curve of a panel.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Series {
+    /// Legend label.
+    pub name: String,
+    /// (x, y) points.
+    pub points: Vec<(f64, f64)>,
+    /// Palette index (see [`color`]).
+    pub color: usize,
+    /// Line style.
+    pub kind: LineKind,
+}
+
+/// One 2-D plot: axes, labels and curves.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Panel {
+    /// Panel caption.
+    pub title: String,
+    /// X-axis label with units.
+    pub x_label: String,
+    /// Y-axis label with units.
+    pub y_label: String,
+    /// The curves.
+    pub series: Vec<Series>,
+}
+
+/// A figure: a title over a grid of panels.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Figure {
+    /// Figure title.
+    pub title: String,
+    /// Grid (rows, columns); panels fill it row by row.
+    pub grid: (usize, usize),
+    /// The panels.
+    pub panels: Vec<Panel>,
+    /// Pixel size (width, height).
+    pub size: (u32, u32),
+}
+
+/// A 3-D path figure with projections on the three back planes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Path3d {
+    /// Figure title.
+    pub title: String,
+    /// Axis labels (x, y, z) with units.
+    pub labels: [String; 3],
+    /// (legend label, palette index, points).
+    pub series: Vec<(String, usize, Vec<[f64; 3]>)>,
+    /// Pixel size (width, height).
+    pub size: (u32, u32),
+}
+
+/// The palette: 0 black, 1 blue, 2 red, then distinguishable colours.
+pub fn color(i: usize) -> RGBColor {
+    const P: [RGBColor; 8] = [
+        RGBColor(0, 0, 0),
+        RGBColor(31, 119, 180),
+        RGBColor(214, 39, 40),
+        RGBColor(44, 160, 44),
+        RGBColor(148, 103, 189),
+        RGBColor(255, 127, 14),
+        RGBColor(140, 86, 75),
+        RGBColor(23, 190, 207),
+    ];
+    P[i % P.len()]
+}
+
+static FONT: Once = Once::new();
+
+fn ensure_font() {
+    FONT.call_once(|| {
+        let bytes: &'static [u8] = include_bytes!("../assets/DejaVuSans.ttf");
+        // The embedded font is known-good; a failure would only leave text unrendered.
+        let _ = register_font("sans-serif", FontStyle::Normal, bytes);
+    });
+}
+
+fn range(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
+    let (lo, hi) = values.filter(|v| v.is_finite()).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
+    if lo > hi {
+        return None;
+    }
+    let span = (hi - lo).max(1e-9 * (1.0 + lo.abs().max(hi.abs())));
+    let pad = if hi - lo < 1e-12 { 1.0_f64.max(lo.abs() * 0.05) } else { 0.05 * span };
+    Some((lo - pad, hi + pad))
+}
+
+type DrawResult<DB> = Result<(), DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>>;
+
+fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, panel: &Panel, x: (f64, f64), y: (f64, f64)) -> DrawResult<DB> {
+    let mut chart = ChartBuilder::on(area)
+        .caption(&panel.title, ("sans-serif", 18))
+        .margin(8)
+        .x_label_area_size(40)
+        .y_label_area_size(64)
+        .build_cartesian_2d(x.0..x.1, y.0..y.1)?;
+    chart
+        .configure_mesh()
+        .x_desc(&panel.x_label)
+        .y_desc(&panel.y_label)
+        .label_style(("sans-serif", 13))
+        .axis_desc_style(("sans-serif", 14))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()?;
+    for s in &panel.series {
+        let c = color(s.color);
+        let style = ShapeStyle { color: c.to_rgba(), filled: false, stroke_width: 2 };
+        let pts = s.points.iter().copied().filter(|(a, b)| a.is_finite() && b.is_finite());
+        let anno = match s.kind {
+            LineKind::Solid => chart.draw_series(LineSeries::new(pts, style))?,
+            LineKind::Dashed => chart.draw_series(DashedLineSeries::new(pts, 8, 5, style))?,
+            LineKind::Marked => {
+                chart.draw_series(pts.clone().map(|p| Circle::new(p, 3, c.filled())))?;
+                chart.draw_series(LineSeries::new(pts, style))?
+            }
+        };
+        anno.label(&s.name).legend(move |(lx, ly)| PathElement::new(vec![(lx, ly), (lx + 20, ly)], style));
+    }
+    if panel.series.iter().any(|s| !s.name.is_empty()) {
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(RGBColor(180, 180, 180))
+            .label_font(("sans-serif", 13))
+            .position(SeriesLabelPosition::UpperLeft)
+            .draw()?;
+    }
+    Ok(())
+}
+
+fn draw_figure<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, fig: &Figure, ranges: &[((f64, f64), (f64, f64))]) -> DrawResult<DB> {
+    root.fill(&WHITE)?;
+    let root = root.titled(&fig.title, ("sans-serif", 22))?;
+    let areas = root.split_evenly(fig.grid);
+    for ((panel, area), (x, y)) in fig.panels.iter().zip(areas.iter()).zip(ranges.iter()) {
+        draw_panel(area, panel, *x, *y)?;
+    }
+    root.present()
+}
+
+fn draw_path3d<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, fig: &Path3d, r: [(f64, f64); 3]) -> DrawResult<DB> {
+    root.fill(&WHITE)?;
+    let root = root.titled(&fig.title, ("sans-serif", 22))?;
+    let mut chart = ChartBuilder::on(&root)
+        .margin(20)
+        .build_cartesian_3d(r[0].0..r[0].1, r[2].0..r[2].1, r[1].0..r[1].1)?;
+    chart.with_projection(|mut p| {
+        p.pitch = 0.45;
+        p.yaw = 0.75;
+        p.scale = 0.85;
+        p.into_matrix()
+    });
+    chart
+        .configure_axes()
+        .label_style(("sans-serif", 13))
+        .light_grid_style(RGBColor(235, 235, 235))
+        .max_light_lines(4)
+        .draw()?;
+    // Plotters' 3-D coordinates are (x, y-up, z-depth): map the gripper's (x, y, z) to (x, z, y).
+    let (x0, y1, z0) = (r[0].0, r[1].1, r[2].0);
+    for (name, ci, pts) in &fig.series {
+        let c = color(*ci);
+        let style = ShapeStyle { color: c.to_rgba(), filled: false, stroke_width: 2 };
+        chart
+            .draw_series(LineSeries::new(pts.iter().map(|p| (p[0], p[2], p[1])), style))?
+            .label(name)
+            .legend(move |(lx, ly)| PathElement::new(vec![(lx, ly), (lx + 20, ly)], style));
+        let thin = ShapeStyle { color: c.mix(0.45), filled: false, stroke_width: 1 };
+        // Projections: on the floor (z = min), the back wall (y = max) and the side wall (x = min).
+        chart.draw_series(LineSeries::new(pts.iter().map(|p| (p[0], z0, p[1])), thin))?;
+        chart.draw_series(LineSeries::new(pts.iter().map(|p| (p[0], p[2], y1)), thin))?;
+        chart.draw_series(LineSeries::new(pts.iter().map(|p| (x0, p[2], p[1])), thin))?;
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(RGBColor(180, 180, 180))
+        .label_font(("sans-serif", 14))
+        .position(SeriesLabelPosition::UpperRight)
+        .draw()?;
+    // Axis names: plotters' 3-D axes carry no description, so say it under the title.
+    let note = format!("axes: {}, {}, {}; thin lines are projections on the back planes", fig.labels[0], fig.labels[1], fig.labels[2]);
+    root.draw(&Text::new(note, (20, fig.size.1 as i32 - 70), ("sans-serif", 14)))?;
+    root.present()
+}
+
+fn to_plot_err<E: std::fmt::Debug>(file: &Path) -> impl FnOnce(E) -> PlotError + '_ {
+    move |e| PlotError::Draw { file: file.display().to_string(), message: format!("{e:?}") }
+}
+
+impl Figure {
+    fn ranges(&self) -> Result<Vec<((f64, f64), (f64, f64))>, PlotError> {
+        self.panels
+            .iter()
+            .map(|p| {
+                let no_data = || PlotError::NoData { figure: self.title.clone(), panel: p.title.clone() };
+                let x = range(p.series.iter().flat_map(|s| s.points.iter().map(|q| q.0))).ok_or_else(no_data)?;
+                let y = range(p.series.iter().flat_map(|s| s.points.iter().map(|q| q.1))).ok_or_else(no_data)?;
+                Ok((x, y))
+            })
+            .collect()
+    }
+
+    /// Write `dir/stem.svg` and `dir/stem.png`.
+    pub fn write(&self, dir: &Path, stem: &str) -> Result<(), PlotError> {
+        ensure_font();
+        let ranges = self.ranges()?;
+        let svg = dir.join(format!("{stem}.svg"));
+        draw_figure(SVGBackend::new(&svg, self.size).into_drawing_area(), self, &ranges).map_err(to_plot_err(&svg))?;
+        let png = dir.join(format!("{stem}.png"));
+        draw_figure(BitMapBackend::new(&png, self.size).into_drawing_area(), self, &ranges).map_err(to_plot_err(&png))?;
+        Ok(())
+    }
+}
+
+impl Path3d {
+    fn ranges(&self) -> Result<[(f64, f64); 3], PlotError> {
+        let mut out = [(0.0, 0.0); 3];
+        for (a, o) in out.iter_mut().enumerate() {
+            *o = range(self.series.iter().flat_map(|s| s.2.iter().map(move |p| p[a])))
+                .ok_or_else(|| PlotError::NoData { figure: self.title.clone(), panel: "3-D path".into() })?;
+        }
+        Ok(out)
+    }
+
+    /// Write `dir/stem.svg` and `dir/stem.png`.
+    pub fn write(&self, dir: &Path, stem: &str) -> Result<(), PlotError> {
+        ensure_font();
+        let r = self.ranges()?;
+        let svg = dir.join(format!("{stem}.svg"));
+        draw_path3d(SVGBackend::new(&svg, self.size).into_drawing_area(), self, r).map_err(to_plot_err(&svg))?;
+        let png = dir.join(format!("{stem}.png"));
+        draw_path3d(BitMapBackend::new(&png, self.size).into_drawing_area(), self, r).map_err(to_plot_err(&png))?;
+        Ok(())
+    }
+}

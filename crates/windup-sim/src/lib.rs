@@ -1,0 +1,12 @@
+//! # windup-sim
+//!
+//! Trajectories ([`profile`]), closed-loop simulation of a plant through a limiter and an
+//! allocator ([`simulate`]), and the reproduction of the two worked examples of NASA TM-107330
+//! ([`paper`]).
+
+pub mod paper;
+pub mod profile;
+pub mod simulate;
+
+pub use profile::{interpolate, Profile};
+pub use simulate::{simulate, Linearization, SimSettings, TickRecord};

@@ -1,0 +1,440 @@
+//! The two worked examples of NASA TM-107330 and their reproduction: ideal, saturated without
+//! compensation (plain clipping) and compensated with Windup Feedback, side by side.
+
+use nalgebra::{Matrix4, SVector, U6};
+use serde::Serialize;
+use windup_arm::{approach, deg, position, to_deg, ElbowArm};
+use windup_core::{
+    Clip, Limit, PositionLimiter, RateLimiter, TickError, Unlimited, Weights, WindupFeedback,
+    WindupSettings,
+};
+
+use crate::profile::{interpolate, Profile};
+use crate::simulate::{simulate, Linearization, SimSettings, TickRecord};
+
+/// Joint vector of the elbow arm (radians unless a name says degrees).
+pub type Joints = SVector<f64, 6>;
+
+/// One of the paper's two examples.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Example {
+    /// Table II: joint 3 (then 2) rate-limits.
+    RateLimit,
+    /// Table III: joint 3 hits its position limit; joint 4 rides its rate limit.
+    PositionLimit,
+}
+
+impl Example {
+    /// Both examples, in the paper's order.
+    pub const ALL: [Example; 2] = [Example::RateLimit, Example::PositionLimit];
+
+    /// `rate-limit` or `position-limit`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Example::RateLimit => "rate-limit",
+            Example::PositionLimit => "position-limit",
+        }
+    }
+
+    /// Start joint angles, degrees (Tables II and III).
+    pub fn start_deg(self) -> [f64; 6] {
+        match self {
+            Example::RateLimit => [0.0, 40.0, 70.0, 30.0, 90.0, 0.0],
+            Example::PositionLimit => [0.0, 45.0, -75.0, 0.0, 45.0, 0.0],
+        }
+    }
+
+    /// End joint angles, degrees (Tables II and III).
+    pub fn end_deg(self) -> [f64; 6] {
+        match self {
+            Example::RateLimit => [0.0, 0.0, 10.0, 60.0, 90.0, 0.0],
+            Example::PositionLimit => [0.0, 45.0, -110.0, 0.0, 45.0, 0.0],
+        }
+    }
+
+    /// The printed T_initial (top three rows), inches for the last column.
+    pub fn printed_initial(self) -> [[f64; 4]; 3] {
+        match self {
+            Example::RateLimit => [[0.0, -0.64, -0.77, -8.02], [1.0, 0.0, 0.0, 0.0], [0.0, -0.77, 0.64, 32.11]],
+            Example::PositionLimit => [[0.61, 0.50, 0.61, 28.07], [0.71, 0.0, -0.71, -4.24], [-0.35, 0.87, -0.35, 0.95]],
+        }
+    }
+
+    /// The printed T_final (top three rows).
+    pub fn printed_final(self) -> [[f64; 4]; 3] {
+        match self {
+            Example::RateLimit => [[0.0, -0.94, 0.34, 25.32], [1.0, 0.0, 0.0, 0.0], [0.0, 0.34, 0.94, 22.77]],
+            Example::PositionLimit => [[0.30, 0.91, 0.30, 17.32], [0.71, 0.0, -0.71, -4.24], [-0.64, 0.42, -0.64, -8.90]],
+        }
+    }
+}
+
+/// Degrees array to a joint vector in radians.
+pub fn joints_from_deg(d: [f64; 6]) -> Joints {
+    Joints::from(d).map(deg)
+}
+
+/// One printed-versus-computed forward-kinematics comparison.
+#[derive(Debug, Clone, Serialize)]
+pub struct FkCheck {
+    /// `rate-limit` or `position-limit`.
+    pub example: &'static str,
+    /// `initial` or `final`.
+    pub pose: &'static str,
+    /// Joint angles, degrees.
+    pub angles_deg: [f64; 6],
+    /// The paper's matrix, top three rows.
+    pub printed: [[f64; 4]; 3],
+    /// Our forward kinematics, top three rows.
+    pub computed: [[f64; 4]; 3],
+    /// Largest |printed − computed| over the 12 entries.
+    pub max_abs_diff: f64,
+}
+
+/// Forward kinematics of Tables II and III against the four printed T matrices.
+pub fn fk_check(arm: &ElbowArm) -> Vec<FkCheck> {
+    let mut out = Vec::new();
+    for ex in Example::ALL {
+        for (pose, angles, printed) in
+            [("initial", ex.start_deg(), ex.printed_initial()), ("final", ex.end_deg(), ex.printed_final())]
+        {
+            let t = arm.forward_kinematics(&joints_from_deg(angles));
+            let mut computed = [[0.0; 4]; 3];
+            let mut max_abs_diff: f64 = 0.0;
+            for (r, row) in computed.iter_mut().enumerate() {
+                for (c, v) in row.iter_mut().enumerate() {
+                    *v = t[(r, c)];
+                    max_abs_diff = max_abs_diff.max((t[(r, c)] - printed[r][c]).abs());
+                }
+            }
+            out.push(FkCheck { example: ex.name(), pose, angles_deg: angles, printed, computed, max_abs_diff });
+        }
+    }
+    out
+}
+
+/// How a reproduction is run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PaperSettings {
+    /// Path-planner profile (the paper's is [`Profile::Bell`]).
+    pub profile: Profile,
+    /// Number of intervals (50 at 50 Hz for the paper's 1 s move: samples 0..=50).
+    pub intervals: usize,
+    /// Duration of the move, seconds.
+    pub duration: f64,
+    /// Windup Feedback settings.
+    pub windup: WindupSettings,
+    /// Where J is evaluated.
+    pub linearization: Linearization,
+}
+
+impl Default for PaperSettings {
+    fn default() -> Self {
+        Self {
+            profile: Profile::Bell,
+            intervals: 50,
+            duration: 1.0,
+            windup: WindupSettings::default(),
+            linearization: Linearization::default(),
+        }
+    }
+}
+
+/// The three cases of one example, tick by tick.
+#[derive(Debug, Clone)]
+pub struct Reproduction {
+    /// Which example.
+    pub example: Example,
+    /// Tick period, seconds.
+    pub dt: f64,
+    /// No limits.
+    pub ideal: Vec<TickRecord<U6>>,
+    /// Limits with plain clipping.
+    pub uncompensated: Vec<TickRecord<U6>>,
+    /// Limits with Windup Feedback.
+    pub compensated: Vec<TickRecord<U6>>,
+    /// Gripper poses of the ideal case.
+    pub ideal_poses: Vec<Matrix4<f64>>,
+    /// Gripper poses of the uncompensated case.
+    pub uncompensated_poses: Vec<Matrix4<f64>>,
+    /// Gripper poses of the compensated case.
+    pub compensated_poses: Vec<Matrix4<f64>>,
+}
+
+/// Run one example in its three cases.
+pub fn reproduce(arm: &ElbowArm, example: Example, settings: &PaperSettings) -> Result<Reproduction, TickError> {
+    let start = joints_from_deg(example.start_deg());
+    let end = joints_from_deg(example.end_deg());
+    let ideal_path = interpolate(&start, &end, settings.intervals, settings.profile);
+    let dt = settings.duration / settings.intervals.max(1) as f64;
+    let sim = SimSettings { dt, linearization: settings.linearization };
+    let limits = || -> (PositionLimiter<U6>, RateLimiter<U6>) {
+        (
+            PositionLimiter::new(*arm.lower(), *arm.upper()).expect("arm limits are validated"),
+            RateLimiter::new(*arm.max_rate()).expect("arm limits are validated"),
+        )
+    };
+    let ideal = simulate(arm, &mut Unlimited, &mut Clip, &start, &ideal_path, sim)?;
+    let uncompensated = simulate(arm, &mut limits(), &mut Clip, &start, &ideal_path, sim)?;
+    let mut windup = WindupFeedback::new(Weights::paper_arm(), settings.windup);
+    let compensated = simulate(arm, &mut limits(), &mut windup, &start, &ideal_path, sim)?;
+    let fk = |recs: &Vec<TickRecord<U6>>| recs.iter().map(|r| arm.forward_kinematics(&r.command)).collect::<Vec<_>>();
+    Ok(Reproduction {
+        example,
+        dt,
+        ideal_poses: fk(&ideal),
+        uncompensated_poses: fk(&uncompensated),
+        compensated_poses: fk(&compensated),
+        ideal,
+        uncompensated,
+        compensated,
+    })
+}
+
+/// Angle between two approach vectors, degrees.
+pub fn approach_error_deg(desired: &Matrix4<f64>, actual: &Matrix4<f64>) -> f64 {
+    to_deg(approach(desired).dot(&approach(actual)).clamp(-1.0, 1.0).acos())
+}
+
+/// Distance between two gripper positions, inches.
+pub fn position_error(desired: &Matrix4<f64>, actual: &Matrix4<f64>) -> f64 {
+    (position(desired) - position(actual)).norm()
+}
+
+/// `q3:rate;q2:rate` — the saturations of a tick in order of redistribution (1-based joints).
+pub fn saturation_label(rec: &TickRecord<U6>) -> String {
+    rec.saturations.iter().map(|s| format!("q{}:{}", s.actuator + 1, s.limit.name())).collect::<Vec<_>>().join(";")
+}
+
+/// A compensated/uncompensated pair of numbers.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct Pair {
+    /// With Windup Feedback.
+    pub compensated: f64,
+    /// Plain clipping.
+    pub uncompensated: f64,
+}
+
+/// One joint's saturation span in the compensated case.
+#[derive(Debug, Clone, Serialize)]
+pub struct SaturationSpan {
+    /// 1-based joint number.
+    pub joint: usize,
+    /// `position`, `rate`, ...
+    pub kind: &'static str,
+    /// First sample held at that limit.
+    pub first_sample: usize,
+    /// Last sample held at that limit.
+    pub last_sample: usize,
+    /// Number of samples held at that limit.
+    pub samples: usize,
+}
+
+/// The figures of merit of one example.
+#[derive(Debug, Clone, Serialize)]
+pub struct ExampleSummary {
+    /// `rate-limit` or `position-limit`.
+    pub name: &'static str,
+    /// Largest gripper position error over the run, inches.
+    pub max_position_error: Pair,
+    /// Position error at the last sample, inches.
+    pub final_position_error: Pair,
+    /// Largest approach-vector angle error, degrees.
+    pub max_approach_error_deg: Pair,
+    /// Compensated-case saturations, ordered by first sample.
+    pub saturations: Vec<SaturationSpan>,
+    /// Whether every compensated command lay in its tick's box (to 1e-9 degrees).
+    pub admissible: bool,
+    /// Sign changes of each joint's compensated command rate over the run (joints 1..6).
+    pub rate_sign_changes: [usize; 6],
+}
+
+/// Admissibility tolerance of the summary, degrees.
+pub const ADMISSIBLE_TOL_DEG: f64 = 1e-9;
+
+/// Increments smaller than this (degrees per tick) count as "not moving" for sign changes.
+pub const RATE_ZERO_DEG: f64 = 1e-9;
+
+impl Reproduction {
+    /// Position and approach errors of (compensated, uncompensated) at each sample.
+    pub fn errors(&self) -> Vec<(Pair, Pair)> {
+        let (ideal, unc, comp) = (&self.ideal_poses, &self.uncompensated_poses, &self.compensated_poses);
+        (0..ideal.len())
+            .map(|k| {
+                (
+                    Pair { compensated: position_error(&ideal[k], &comp[k]), uncompensated: position_error(&ideal[k], &unc[k]) },
+                    Pair {
+                        compensated: approach_error_deg(&ideal[k], &comp[k]),
+                        uncompensated: approach_error_deg(&ideal[k], &unc[k]),
+                    },
+                )
+            })
+            .collect()
+    }
+
+    /// Sign changes of each joint's command rate in `records`.
+    pub fn rate_sign_changes(records: &[TickRecord<U6>]) -> [usize; 6] {
+        let mut out = [0; 6];
+        for (j, count) in out.iter_mut().enumerate() {
+            let mut last_sign = 0.0;
+            for w in records.windows(2) {
+                let step = to_deg(w[1].command[j] - w[0].command[j]);
+                if step.abs() <= RATE_ZERO_DEG {
+                    continue;
+                }
+                let s = step.signum();
+                if last_sign != 0.0 && s != last_sign {
+                    *count += 1;
+                }
+                last_sign = s;
+            }
+        }
+        out
+    }
+
+    /// Whether every command of `records` lies in its box to `tol_deg` degrees.
+    pub fn admissible(records: &[TickRecord<U6>], tol_deg: f64) -> bool {
+        records.iter().all(|r| r.bounds.contains(&r.command, deg(tol_deg)))
+    }
+
+    /// Saturation spans per (joint, limit) of `records`, ordered by first sample.
+    pub fn saturation_spans(records: &[TickRecord<U6>]) -> Vec<SaturationSpan> {
+        let mut spans: Vec<(usize, Limit, SaturationSpan)> = Vec::new();
+        for (k, r) in records.iter().enumerate() {
+            for s in &r.saturations {
+                match spans.iter_mut().find(|(a, l, _)| *a == s.actuator && *l == s.limit) {
+                    Some((_, _, span)) => {
+                        span.last_sample = k;
+                        span.samples += 1;
+                    }
+                    None => spans.push((
+                        s.actuator,
+                        s.limit,
+                        SaturationSpan { joint: s.actuator + 1, kind: s.limit.name(), first_sample: k, last_sample: k, samples: 1 },
+                    )),
+                }
+            }
+        }
+        spans.into_iter().map(|(_, _, s)| s).collect()
+    }
+
+    /// The figures of merit.
+    pub fn summary(&self) -> ExampleSummary {
+        let errs = self.errors();
+        let max = |f: &dyn Fn(&(Pair, Pair)) -> Pair| {
+            errs.iter().map(f).fold(Pair { compensated: 0.0, uncompensated: 0.0 }, |a, p| Pair {
+                compensated: a.compensated.max(p.compensated),
+                uncompensated: a.uncompensated.max(p.uncompensated),
+            })
+        };
+        ExampleSummary {
+            name: self.example.name(),
+            max_position_error: max(&|e| e.0),
+            final_position_error: errs.last().map(|e| e.0).unwrap_or(Pair { compensated: 0.0, uncompensated: 0.0 }),
+            max_approach_error_deg: max(&|e| e.1),
+            saturations: Self::saturation_spans(&self.compensated),
+            admissible: Self::admissible(&self.compensated, ADMISSIBLE_TOL_DEG),
+            rate_sign_changes: Self::rate_sign_changes(&self.compensated),
+        }
+    }
+}
+
+/// One CSV row of a reproduction: angles in degrees, positions in inches.
+#[derive(Debug, Clone)]
+pub struct Row {
+    /// Sample number 0..=intervals.
+    pub sample: usize,
+    /// Time, seconds.
+    pub time_s: f64,
+    /// Ideal joint commands, degrees.
+    pub ideal_q: [f64; 6],
+    /// Compensated joint commands, degrees.
+    pub compensated_q: [f64; 6],
+    /// Uncompensated (clipped) joint commands, degrees.
+    pub uncompensated_q: [f64; 6],
+    /// Supplemental commands q* of the compensated case, degrees.
+    pub qstar: [f64; 6],
+    /// Gripper positions (ideal, compensated, uncompensated), inches.
+    pub xyz: [[f64; 3]; 3],
+    /// Position error (compensated, uncompensated), inches.
+    pub position_error: Pair,
+    /// Approach error (compensated, uncompensated), degrees.
+    pub approach_error_deg: Pair,
+    /// Compensated-case saturations in order, e.g. `q3:rate;q2:rate`.
+    pub saturated: String,
+}
+
+impl Row {
+    /// Column names, in the order of [`Row::record`].
+    pub fn header() -> Vec<String> {
+        let mut h = vec!["sample".to_string(), "time_s".to_string()];
+        for case in ["ideal", "compensated", "uncompensated"] {
+            h.extend((1..=6).map(|i| format!("{case}_q{i}")));
+        }
+        h.extend((1..=6).map(|i| format!("qstar_{i}")));
+        for case in ["ideal", "compensated", "uncompensated"] {
+            h.extend(["x", "y", "z"].iter().map(|a| format!("{case}_{a}")));
+        }
+        h.extend(
+            [
+                "compensated_position_error",
+                "uncompensated_position_error",
+                "compensated_approach_error_deg",
+                "uncompensated_approach_error_deg",
+                "saturated",
+            ]
+            .map(String::from),
+        );
+        h
+    }
+
+    /// The row's fields as text, full precision.
+    pub fn record(&self) -> Vec<String> {
+        let mut r = vec![self.sample.to_string(), format!("{}", self.time_s)];
+        for v in [&self.ideal_q, &self.compensated_q, &self.uncompensated_q, &self.qstar] {
+            r.extend(v.iter().map(|x| format!("{x}")));
+        }
+        for p in &self.xyz {
+            r.extend(p.iter().map(|x| format!("{x}")));
+        }
+        for x in [
+            self.position_error.compensated,
+            self.position_error.uncompensated,
+            self.approach_error_deg.compensated,
+            self.approach_error_deg.uncompensated,
+        ] {
+            r.push(format!("{x}"));
+        }
+        r.push(self.saturated.clone());
+        r
+    }
+}
+
+impl Reproduction {
+    /// One [`Row`] per sample.
+    pub fn rows(&self) -> Vec<Row> {
+        let errs = self.errors();
+        let d6 = |v: &Joints| -> [f64; 6] { core::array::from_fn(|i| to_deg(v[i])) };
+        (0..self.ideal.len())
+            .map(|k| {
+                let xyz = [&self.ideal_poses[k], &self.compensated_poses[k], &self.uncompensated_poses[k]].map(|t| {
+                    let p = position(t);
+                    [p.x, p.y, p.z]
+                });
+                Row {
+                    sample: k,
+                    time_s: k as f64 * self.dt,
+                    ideal_q: d6(&self.ideal[k].command),
+                    compensated_q: d6(&self.compensated[k].command),
+                    uncompensated_q: d6(&self.uncompensated[k].command),
+                    qstar: d6(&self.compensated[k].supplemental),
+                    xyz,
+                    position_error: errs[k].0,
+                    approach_error_deg: errs[k].1,
+                    saturated: saturation_label(&self.compensated[k]),
+                }
+            })
+            .collect()
+    }
+}

@@ -1,0 +1,108 @@
+//! Closed-loop simulation of a trajectory of ideal commands through limiter + allocator.
+
+use nalgebra::{allocator::Allocator, DefaultAllocator, OMatrix, OVector};
+use windup_core::{Allocation, Bounds, ControlAllocator, Limiter, Plant, Problem, Saturation, TickContext, TickError, TickStatus};
+
+/// Where the effectiveness matrix J is evaluated each tick.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Linearization {
+    /// At the previous tick's achieved command (the state a real controller knows).
+    Previous,
+    /// At this tick's plainly clipped command clamp(q): the admissible point nearest the ideal.
+    Clipped,
+    /// At the ideal command q, as in the paper's Figure 2 where J is computed from the joint
+    /// commands. The default: on the position-limit example it is the choice under which joint 4
+    /// rides its rate limit for several ticks, as the paper reports (see `docs/reproduction.md`).
+    #[default]
+    Ideal,
+}
+
+/// One tick of a run, in actuator units.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TickRecord<N: nalgebra::Dim>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    /// Ideal command q.
+    pub ideal: OVector<f64, N>,
+    /// The tick's box.
+    pub bounds: Bounds<N>,
+    /// Achieved (admissible) command u.
+    pub command: OVector<f64, N>,
+    /// Supplemental command q* = u − clamp(q).
+    pub supplemental: OVector<f64, N>,
+    /// Actuators held at a bound, in order of redistribution.
+    pub saturations: Vec<Saturation>,
+    /// Outcome.
+    pub status: TickStatus,
+    /// Number of Windup Feedback columns computed.
+    pub stages: usize,
+}
+
+/// Simulation settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SimSettings {
+    /// Tick period, seconds.
+    pub dt: f64,
+    /// Where J is evaluated.
+    pub linearization: Linearization,
+}
+
+/// Run `ideal` (one command per tick, starting at tick 0) through `limiter` and `allocator`.
+///
+/// The run starts at rest at `initial` (the achieved command before tick 0, usually `ideal[0]`).
+pub fn simulate<P, L, A>(
+    plant: &P,
+    limiter: &mut L,
+    allocator: &mut A,
+    initial: &OVector<f64, P::Actuators>,
+    ideal: &[OVector<f64, P::Actuators>],
+    settings: SimSettings,
+) -> Result<Vec<TickRecord<P::Actuators>>, TickError>
+where
+    P: Plant,
+    L: Limiter<P::Actuators>,
+    A: ControlAllocator<P::Outputs, P::Actuators>,
+    DefaultAllocator: Allocator<P::Outputs, P::Actuators> + Allocator<P::Actuators> + Allocator<P::Outputs>,
+{
+    let (m, n) = plant.dims();
+    let mut j = OMatrix::<f64, P::Outputs, P::Actuators>::zeros_generic(m, n);
+    let mut bounds = Bounds::unbounded(n);
+    let mut out = Allocation::new(n);
+    let mut previous = initial.clone();
+    let mut velocity = OVector::<f64, P::Actuators>::zeros_generic(n, nalgebra::U1);
+    let mut clipped = previous.clone();
+    limiter.reset();
+    allocator.reset();
+    let mut records = Vec::with_capacity(ideal.len());
+    for (k, q) in ideal.iter().enumerate() {
+        bounds.reset();
+        let ctx = TickContext { previous: &previous, previous_velocity: &velocity, time: k as f64 * settings.dt, dt: settings.dt };
+        limiter.tighten(&ctx, &mut bounds);
+        bounds.validate()?;
+        let at = match settings.linearization {
+            Linearization::Previous => &previous,
+            Linearization::Clipped => {
+                bounds.clamp_into(q, &mut clipped);
+                &clipped
+            }
+            Linearization::Ideal => q,
+        };
+        plant.effectiveness(at, &mut j);
+        let status = allocator.allocate(&Problem { jacobian: &j, command: q, bounds: &bounds }, &mut out)?;
+        velocity.copy_from(&out.command);
+        velocity -= &previous;
+        velocity /= settings.dt;
+        previous.copy_from(&out.command);
+        records.push(TickRecord {
+            ideal: q.clone(),
+            bounds: bounds.clone(),
+            command: out.command.clone(),
+            supplemental: out.supplemental.clone(),
+            saturations: out.info.saturations.clone(),
+            status,
+            stages: out.info.stages,
+        });
+    }
+    Ok(records)
+}
