@@ -11,3 +11,8 @@
 pub use windup_arm as arm;
 pub use windup_core as core;
 pub use windup_sim as sim;
+
+/// The README's code blocks are compiled and run as doctests.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+struct ReadmeDoctests;

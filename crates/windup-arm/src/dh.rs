@@ -40,7 +40,13 @@ pub struct DhLink {
 impl DhLink {
     /// A revolute link with a (in), α (rad), d (in) and no angle offset.
     pub fn revolute(a: f64, alpha: f64, d: f64) -> Self {
-        Self { kind: JointKind::Revolute, a, alpha, d, theta: 0.0 }
+        Self {
+            kind: JointKind::Revolute,
+            a,
+            alpha,
+            d,
+            theta: 0.0,
+        }
     }
 
     /// The link transform ʲ⁻¹A_j at joint variable `q` (radians or inches).
@@ -94,17 +100,31 @@ impl<const N: usize> SerialArm<N> {
     ) -> Result<Self, SetupError> {
         for (i, l) in links.iter().enumerate() {
             if ![l.a, l.alpha, l.d, l.theta].iter().all(|v| v.is_finite()) {
-                return Err(SetupError::InvalidLimit { actuator: i, reason: "DH parameters must be finite".into() });
+                return Err(SetupError::InvalidLimit {
+                    actuator: i,
+                    reason: "DH parameters must be finite".into(),
+                });
             }
             let (lo, hi, r) = (lower[i], upper[i], max_rate[i]);
             if lo.is_nan() || hi.is_nan() || lo > hi {
-                return Err(SetupError::InvalidLimit { actuator: i, reason: format!("range [{lo}, {hi}] is empty") });
+                return Err(SetupError::InvalidLimit {
+                    actuator: i,
+                    reason: format!("range [{lo}, {hi}] is empty"),
+                });
             }
             if r.is_nan() || r < 0.0 {
-                return Err(SetupError::InvalidLimit { actuator: i, reason: format!("rate {r} must be >= 0") });
+                return Err(SetupError::InvalidLimit {
+                    actuator: i,
+                    reason: format!("rate {r} must be >= 0"),
+                });
             }
         }
-        Ok(Self { links, lower, upper, max_rate })
+        Ok(Self {
+            links,
+            lower,
+            upper,
+            max_rate,
+        })
     }
 
     /// The DH table.
@@ -154,7 +174,14 @@ impl<const N: usize> SerialArm<N> {
                 JointKind::Prismatic => (Vector3::z(), Vector3::zeros()),
             };
             let dd = delta.cross(&p) + d;
-            let col = [n.dot(&dd), o.dot(&dd), a.dot(&dd), n.dot(&delta), o.dot(&delta), a.dot(&delta)];
+            let col = [
+                n.dot(&dd),
+                o.dot(&dd),
+                a.dot(&dd),
+                n.dot(&delta),
+                o.dot(&delta),
+                a.dot(&delta),
+            ];
             for (r, v) in col.into_iter().enumerate() {
                 j[(r, i)] = v;
             }

@@ -8,7 +8,12 @@ const COMPENSATED: usize = 1;
 const UNCOMPENSATED: usize = 2;
 
 fn series(name: &str, color: usize, kind: LineKind, points: Vec<(f64, f64)>) -> Series {
-    Series { name: name.to_string(), points, color, kind }
+    Series {
+        name: name.to_string(),
+        points,
+        color,
+        kind,
+    }
 }
 
 fn three(rows: &[Row], f: impl Fn(&Row, usize) -> f64) -> Vec<Series> {
@@ -24,7 +29,12 @@ fn single(title: String, y_label: &str, series: Vec<Series>) -> Figure {
     Figure {
         title,
         grid: (1, 1),
-        panels: vec![Panel { title: String::new(), x_label: "sample (50 Hz)".into(), y_label: y_label.into(), series }],
+        panels: vec![Panel {
+            title: String::new(),
+            x_label: "sample (50 Hz)".into(),
+            y_label: y_label.into(),
+            series,
+        }],
         size: (1000, 650),
     }
 }
@@ -82,19 +92,29 @@ pub fn figures(rep: &Reproduction, rows: &[Row]) -> Vec<(String, Fig)> {
         }),
     ));
 
+    // What the compensation adds over plain clipping along the run. Per tick, q* = u − clamp(q)
+    // (the CSV's qstar columns) is measured against a rate box that itself follows u, so for a
+    // joint carried far from its ideal (θ4 here) it shows only the last step; the difference of
+    // the two runs shows the whole supplement, as the paper's Figures 5 and 11 do.
     let qstar = (0..6)
         .map(|j| {
             series(
-                &format!("q*{}", j + 1),
+                &format!("joint {}", j + 1),
                 if j == 0 { 6 } else { j },
                 LineKind::Marked,
-                rows.iter().map(|r| (r.sample as f64, r.qstar[j])).collect(),
+                rows.iter()
+                    .map(|r| (r.sample as f64, r.compensated_q[j] - r.uncompensated_q[j]))
+                    .collect(),
             )
         })
         .collect();
     out.push((
         stem(2),
-        Fig::Plot(single(format!("Fig. {}: supplemental commands q* vs sample, {what}", first + 2), "q* (deg)", qstar)),
+        Fig::Plot(single(
+            format!("Fig. {}: supplemental commands vs sample, {what}", first + 2),
+            "compensated − uncompensated command (deg)",
+            qstar,
+        )),
     ));
 
     let joint_panel = |j: usize| Panel {
@@ -106,7 +126,10 @@ pub fn figures(rep: &Reproduction, rows: &[Row]) -> Vec<(String, Fig)> {
     out.push((
         stem(3),
         Fig::Plot(Figure {
-            title: format!("Fig. {}: ideal, compensated and saturated joint commands, {what}", first + 3),
+            title: format!(
+                "Fig. {}: ideal, compensated and saturated joint commands, {what}",
+                first + 3
+            ),
             grid: (3, 2),
             panels: (0..6).map(joint_panel).collect(),
             size: (1200, 1100),
@@ -115,8 +138,18 @@ pub fn figures(rep: &Reproduction, rows: &[Row]) -> Vec<(String, Fig)> {
 
     let pair = |f: &dyn Fn(&Row) -> (f64, f64)| {
         vec![
-            series("compensated (Windup Feedback)", COMPENSATED, LineKind::Solid, rows.iter().map(|r| (r.sample as f64, f(r).0)).collect()),
-            series("saturated, uncompensated", UNCOMPENSATED, LineKind::Dashed, rows.iter().map(|r| (r.sample as f64, f(r).1)).collect()),
+            series(
+                "compensated (Windup Feedback)",
+                COMPENSATED,
+                LineKind::Solid,
+                rows.iter().map(|r| (r.sample as f64, f(r).0)).collect(),
+            ),
+            series(
+                "saturated, uncompensated",
+                UNCOMPENSATED,
+                LineKind::Dashed,
+                rows.iter().map(|r| (r.sample as f64, f(r).1)).collect(),
+            ),
         ]
     };
     out.push((

@@ -85,14 +85,23 @@ pub enum CliError {
 
 impl CliError {
     fn io(path: &Path, e: std::io::Error) -> Self {
-        CliError::Io { path: path.display().to_string(), message: e.to_string() }
+        CliError::Io {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        }
     }
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Reproduce { out, profile, linearize, order, no_figures } => {
+        Command::Reproduce {
+            out,
+            profile,
+            linearize,
+            order,
+            no_figures,
+        } => {
             let settings = PaperSettings {
                 profile: match profile {
                     ProfileArg::Bell => Profile::Bell,

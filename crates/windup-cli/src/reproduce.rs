@@ -85,7 +85,12 @@ fn spans(s: &ExampleSummary) -> String {
     }
     s.saturations
         .iter()
-        .map(|x| format!("q{} {} samples {}–{} ({} ticks)", x.joint, x.kind, x.first_sample, x.last_sample, x.samples))
+        .map(|x| {
+            format!(
+                "q{} {} samples {}–{} ({} ticks)",
+                x.joint, x.kind, x.first_sample, x.last_sample, x.samples
+            )
+        })
         .collect::<Vec<_>>()
         .join("; ")
 }
@@ -96,23 +101,46 @@ fn markdown(s: &Summary) -> String {
     let _ = writeln!(
         m,
         "Profile `{}`, J evaluated at the `{}` command, order `{}`, {} samples at dt = {} s; {}.\n",
-        s.settings.profile, s.settings.linearization, s.settings.order, s.settings.samples, s.settings.dt_s, s.settings.weights
+        s.settings.profile,
+        s.settings.linearization,
+        s.settings.order,
+        s.settings.samples,
+        s.settings.dt_s,
+        s.settings.weights
     );
     let _ = writeln!(m, "## Forward kinematics against the printed T matrices\n");
-    let _ = writeln!(m, "| example | pose | joint angles (deg) | max abs diff |\n|---|---|---|---|");
+    let _ = writeln!(
+        m,
+        "| example | pose | joint angles (deg) | max abs diff |\n|---|---|---|---|"
+    );
     for c in &s.fk_check {
-        let _ = writeln!(m, "| {} | {} | {:?} | {:.4} |", c.example, c.pose, c.angles_deg, c.max_abs_diff);
+        let _ = writeln!(
+            m,
+            "| {} | {} | {:?} | {:.4} |",
+            c.example, c.pose, c.angles_deg, c.max_abs_diff
+        );
     }
     for e in &s.examples {
         let _ = writeln!(m, "\n## {}\n", e.name);
-        let _ = writeln!(m, "| measure | compensated | uncompensated | ratio |\n|---|---|---|---|");
+        let _ = writeln!(
+            m,
+            "| measure | compensated | uncompensated | ratio |\n|---|---|---|---|"
+        );
         for (name, p) in [
             ("max position error (in)", e.max_position_error),
             ("final position error (in)", e.final_position_error),
             ("max approach error (deg)", e.max_approach_error_deg),
         ] {
-            let ratio = if p.uncompensated > 0.0 { format!("{:.1}%", 100.0 * p.compensated / p.uncompensated) } else { "–".into() };
-            let _ = writeln!(m, "| {name} | {:.4} | {:.4} | {ratio} |", p.compensated, p.uncompensated);
+            let ratio = if p.uncompensated > 0.0 {
+                format!("{:.1}%", 100.0 * p.compensated / p.uncompensated)
+            } else {
+                "–".into()
+            };
+            let _ = writeln!(
+                m,
+                "| {name} | {:.4} | {:.4} | {ratio} |",
+                p.compensated, p.uncompensated
+            );
         }
         let _ = writeln!(m, "\nSaturations (compensated case): {}.\n", spans(e));
         let _ = writeln!(
@@ -127,7 +155,10 @@ fn markdown(s: &Summary) -> String {
 fn short_report(s: &Summary, out: &Path, with_figures: bool) -> String {
     let mut r = String::new();
     let fk = s.fk_check.iter().map(|c| c.max_abs_diff).fold(0.0, f64::max);
-    let _ = writeln!(r, "forward kinematics vs the paper's four T matrices: max abs diff {fk:.4} (rounding 0.01)");
+    let _ = writeln!(
+        r,
+        "forward kinematics vs the paper's four T matrices: max abs diff {fk:.4} (rounding 0.01)"
+    );
     for e in &s.examples {
         let _ = writeln!(
             r,
@@ -140,7 +171,15 @@ fn short_report(s: &Summary, out: &Path, with_figures: bool) -> String {
         );
         let _ = writeln!(r, "{:<15} saturations: {}", "", spans(e));
     }
-    let figs = if with_figures { ", fig03..fig14 (.svg, .png)" } else { "" };
-    let _ = write!(r, "wrote {}: rate-limit.csv, position-limit.csv{figs}, summary.json, summary.md", out.display());
+    let figs = if with_figures {
+        ", fig03..fig14 (.svg, .png)"
+    } else {
+        ""
+    };
+    let _ = write!(
+        r,
+        "wrote {}: rate-limit.csv, position-limit.csv{figs}, summary.json, summary.md",
+        out.display()
+    );
     r
 }

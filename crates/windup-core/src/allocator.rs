@@ -38,14 +38,26 @@ where
         ];
         for (quantity, expected, found) in checks {
             if expected != found {
-                return Err(TickError::DimensionMismatch { quantity, expected, found });
+                return Err(TickError::DimensionMismatch {
+                    quantity,
+                    expected,
+                    found,
+                });
             }
         }
         if let Some((index, &value)) = self.jacobian.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-            return Err(TickError::NonFinite { quantity: Quantity::Effectiveness, index, value });
+            return Err(TickError::NonFinite {
+                quantity: Quantity::Effectiveness,
+                index,
+                value,
+            });
         }
         if let Some((index, &value)) = self.command.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-            return Err(TickError::NonFinite { quantity: Quantity::Command, index, value });
+            return Err(TickError::NonFinite {
+                quantity: Quantity::Command,
+                index,
+                value,
+            });
         }
         self.bounds.validate()
     }
@@ -97,7 +109,10 @@ pub struct TickInfo {
 impl TickInfo {
     /// Info with room for `n` saturations.
     pub fn with_capacity(n: usize) -> Self {
-        Self { saturations: Vec::with_capacity(n), ..Self::default() }
+        Self {
+            saturations: Vec::with_capacity(n),
+            ..Self::default()
+        }
     }
 
     /// Whether actuator `i` was held at a bound.
@@ -196,7 +211,11 @@ where
 {
     fn allocate(&mut self, problem: &Problem<'_, M, N>, out: &mut Allocation<N>) -> Result<TickStatus, TickError> {
         if let Some((index, &value)) = problem.command.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-            return Err(TickError::NonFinite { quantity: Quantity::Command, index, value });
+            return Err(TickError::NonFinite {
+                quantity: Quantity::Command,
+                index,
+                value,
+            });
         }
         problem.bounds.validate()?;
         let b = problem.bounds;
@@ -212,7 +231,12 @@ where
                 } else {
                     (Side::Lower, b.lower_limit[i])
                 };
-                out.info.saturations.push(Saturation { actuator: i, side, limit, overshoot: excess });
+                out.info.saturations.push(Saturation {
+                    actuator: i,
+                    side,
+                    limit,
+                    overshoot: excess,
+                });
             }
         }
         out.info.stages = 0;

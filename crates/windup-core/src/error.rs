@@ -124,7 +124,9 @@ pub enum TickError {
     },
     /// The reduced normal matrix could not be factorised. Appendix B proves this cannot happen in
     /// exact arithmetic with R > 0; it means the data overflowed f64.
-    #[error("the masked normal matrix (J^T Q J + R, free actuators) is not numerically positive definite at stage {stage}")]
+    #[error(
+        "the masked normal matrix (J^T Q J + R, free actuators) is not numerically positive definite at stage {stage}"
+    )]
     NotPositiveDefinite {
         /// Redistribution stage (0-based) at which the factorisation failed.
         stage: usize,

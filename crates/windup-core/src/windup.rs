@@ -19,7 +19,7 @@ use nalgebra::{allocator::Allocator, Cholesky, DefaultAllocator, Dim, OMatrix, O
 
 use crate::allocator::{performance_index, Allocation, ControlAllocator, Problem, Saturation, TickStatus};
 use crate::bounds::Side;
-use crate::error::{SetupError, TickError};
+use crate::error::{Quantity, SetupError, TickError};
 use crate::weights::Weights;
 
 /// The order in which actuators that leave their box are held and redistributed.
@@ -45,7 +45,10 @@ pub struct WindupSettings {
 
 impl Default for WindupSettings {
     fn default() -> Self {
-        Self { order: OrderPolicy::Stable, boundary_tolerance: 1e-12 }
+        Self {
+            order: OrderPolicy::Stable,
+            boundary_tolerance: 1e-12,
+        }
     }
 }
 
@@ -97,6 +100,8 @@ where
     desired: OVector<f64, N>,
     /// Right-hand side, then solution, of one column's solve.
     column: OVector<f64, N>,
+    /// Unmet demand q − anchor of stage 0.
+    demand: OVector<f64, N>,
     /// Whether each actuator is held at a bound.
     held: OVector<bool, N>,
 }
@@ -112,9 +117,15 @@ where
 /// | Δq | [`Saturation::overshoot`] of each held actuator |
 /// | q* | [`Allocation::supplemental`] |
 ///
-/// Given the final held set S, the result is exactly the minimiser of the performance index
-/// with u_S at its bounds (each column re-optimises the free actuators from a stationary point),
-/// so the order decides *which* actuators are held, not the answer for a given set.
+/// The scheme starts from the ideal command q (the paper's q* is a supplement to it). Each column
+/// re-optimises the free actuators from a stationary point, so given the final held set S the
+/// result minimises ½‖J(u − q)‖²_Q + ½‖u − q‖²_R over the free actuators with u_S at its bounds:
+/// the order decides *which* actuators are held, not the answer for a given set. When every
+/// actuator whose ideal command lies outside its box ends up held (the usual case), that is also
+/// the minimiser of the performance index PI(u) = ½‖J(u − q)‖²_Q + ½‖u − clamp(q)‖²_R with u_S
+/// at its bounds, [`WindupFeedback::solve_with_held`]. They differ only for an actuator whose
+/// ideal command is outside its box but which the supplements bring back inside: the sequential
+/// scheme anchors its R penalty at the ideal command, PI at the clipped one.
 #[derive(Debug, Clone)]
 pub struct WindupFeedback<M: Dim, N: Dim>
 where
@@ -141,9 +152,15 @@ where
             factor: Some(OMatrix::zeros_generic(n, n)),
             desired: OVector::zeros_generic(n, nalgebra::U1),
             column: OVector::zeros_generic(n, nalgebra::U1),
+            demand: OVector::zeros_generic(n, nalgebra::U1),
             held: OVector::from_element_generic(n, nalgebra::U1, false),
         };
-        Self { weights, settings, ws, previous_order: Vec::with_capacity(n.value()) }
+        Self {
+            weights,
+            settings,
+            ws,
+            previous_order: Vec::with_capacity(n.value()),
+        }
     }
 
     /// The weights Q and R.
@@ -175,9 +192,10 @@ where
         }
     }
 
-    /// Redistribute the overshoot `delta` of the just-held actuator `i` over the free actuators:
-    /// one column of the Windup Feedback matrix, added to `desired`.
-    fn redistribute(&mut self, i: usize, delta: f64, stage: usize) -> Result<(), TickError> {
+    /// Solve the masked system (I*ᵀHI*) x = I*ᵀ·column in place and add x to `desired` on the
+    /// free actuators. The reduced matrix is the full H with held rows/columns set to the
+    /// identity: the same solution, a fixed shape, no allocation.
+    fn solve_free(&mut self, stage: usize) -> Result<(), TickError> {
         let ws = &mut self.ws;
         let n = ws.desired.len();
         let mut a = match ws.factor.take() {
@@ -194,9 +212,6 @@ where
                 a.column_mut(k).fill(0.0);
                 a[(k, k)] = 1.0;
                 ws.column[k] = 0.0;
-            } else {
-                // I*ᵀ JᵀQJ e_i δ: R is diagonal, so H's off-diagonal column i is JᵀQJ's.
-                ws.column[k] = ws.normal[(k, i)] * delta;
             }
         }
         let chol = Cholesky::new(a).ok_or(TickError::NotPositiveDefinite { stage })?;
@@ -208,6 +223,135 @@ where
             }
         }
         Ok(())
+    }
+
+    /// One column of the Windup Feedback matrix: redistribute the overshoot `delta` of the
+    /// just-held actuator `i` over the free ones.
+    fn redistribute(&mut self, i: usize, delta: f64, stage: usize) -> Result<(), TickError> {
+        // I*ᵀ JᵀQJ e_i δ: R is diagonal, so H's off-diagonal column i is JᵀQJ's.
+        for k in 0..self.ws.column.len() {
+            self.ws.column[k] = self.ws.normal[(k, i)] * delta;
+        }
+        self.solve_free(stage)
+    }
+
+    /// Start a tick: validate, form H, write clamp(q) into `clipped`, release every actuator.
+    fn begin(&mut self, problem: &Problem<'_, M, N>, out: &mut Allocation<N>) -> Result<(), TickError> {
+        problem.validate(&self.weights)?;
+        if out.command.len() != problem.command.len() {
+            return Err(TickError::DimensionMismatch {
+                quantity: Quantity::Command,
+                expected: problem.command.len(),
+                found: out.command.len(),
+            });
+        }
+        self.form_normal(problem.jacobian);
+        problem.bounds.clamp_into(problem.command, &mut out.clipped);
+        self.ws.held.fill(false);
+        out.info.saturations.clear();
+        Ok(())
+    }
+
+    /// Set `desired` to the minimiser of PI over the free actuators with the held ones at
+    /// `anchor` (their bounds) and the free ones anchored at `anchor` too (clamp(q)):
+    /// desired_F = anchor_F + (I*ᵀHI*)⁻¹ I*ᵀ JᵀQJ (q − anchor). Returns the number of solves (0 or 1).
+    fn solve_from_anchor(
+        &mut self,
+        command: &OVector<f64, N>,
+        anchor: &OVector<f64, N>,
+        stage: usize,
+    ) -> Result<usize, TickError> {
+        let ws = &mut self.ws;
+        ws.demand.copy_from(command);
+        ws.demand -= anchor;
+        ws.desired.copy_from(anchor);
+        if ws.demand.iter().all(|d| *d == 0.0) {
+            return Ok(0);
+        }
+        // JᵀQJ·Δ = H·Δ − R·Δ.
+        ws.column.gemv(1.0, &ws.normal, &ws.demand, 0.0);
+        for (k, &rw) in self.weights.r().iter().enumerate() {
+            ws.column[k] -= rw * ws.demand[k];
+        }
+        self.solve_free(stage)?;
+        Ok(1)
+    }
+
+    /// Finish a tick: clamp the slop, q* = u − c, cost, status.
+    fn finish(&mut self, problem: &Problem<'_, M, N>, out: &mut Allocation<N>, stages: usize) -> TickStatus {
+        let n = problem.command.len();
+        problem.bounds.clamp_into(&self.ws.desired, &mut out.command);
+        out.supplemental.copy_from(&out.command);
+        out.supplemental -= &out.clipped;
+        out.info.stages = stages;
+        out.info.cost = performance_index(
+            problem.jacobian,
+            &self.weights,
+            problem.command,
+            &out.clipped,
+            &out.command,
+        );
+        let held = out.info.saturations.len();
+        out.info.status = if held == 0 {
+            TickStatus::Unsaturated
+        } else if held == n {
+            TickStatus::Exhausted
+        } else {
+            TickStatus::Compensated
+        };
+        out.info.status
+    }
+
+    /// The closed form for a *given* held set: minimise PI(u) with `u_i` fixed at the `side` bound
+    /// of each `(i, side)` in `held`, the others free and unconstrained (so the result may leave
+    /// the box). This is eq. (3) in one shot for that set — what an active-set QP with the same
+    /// active set solves. The result goes to `out.command` *without* clamping.
+    pub fn solve_with_held(
+        &mut self,
+        problem: &Problem<'_, M, N>,
+        held: &[(usize, Side)],
+        out: &mut Allocation<N>,
+    ) -> Result<TickStatus, TickError> {
+        self.begin(problem, out)?;
+        let b = problem.bounds;
+        // The anchor: clamp(q) on the free actuators, the chosen bound on the held ones.
+        let mut anchor = out.clipped.clone();
+        for &(i, side) in held {
+            if i >= anchor.len() {
+                return Err(TickError::DimensionMismatch {
+                    quantity: Quantity::Command,
+                    expected: anchor.len(),
+                    found: i + 1,
+                });
+            }
+            let (bound, limit) = match side {
+                Side::Upper => (b.upper[i], b.upper_limit[i]),
+                Side::Lower => (b.lower[i], b.lower_limit[i]),
+            };
+            anchor[i] = bound;
+            if !self.ws.held[i] {
+                self.ws.held[i] = true;
+                out.info.saturations.push(Saturation {
+                    actuator: i,
+                    side,
+                    limit,
+                    overshoot: problem.command[i] - bound,
+                });
+            }
+        }
+        let stages = self.solve_from_anchor(problem.command, &anchor, 0)?;
+        let status = self.finish(problem, out, stages);
+        out.command.copy_from(&self.ws.desired);
+        out.supplemental.copy_from(&out.command);
+        out.supplemental -= &out.clipped;
+        out.info.cost = performance_index(
+            problem.jacobian,
+            &self.weights,
+            problem.command,
+            &out.clipped,
+            &out.command,
+        );
+        Ok(status)
     }
 
     /// The next actuator to hold, if any: `(index, side)`.
@@ -257,24 +401,13 @@ where
     DefaultAllocator: Allocator<M, N> + Allocator<N, N> + Allocator<N> + Allocator<M>,
 {
     fn allocate(&mut self, problem: &Problem<'_, M, N>, out: &mut Allocation<N>) -> Result<TickStatus, TickError> {
-        problem.validate(&self.weights)?;
-        if out.command.len() != problem.command.len() {
-            return Err(TickError::DimensionMismatch {
-                quantity: crate::error::Quantity::Command,
-                expected: problem.command.len(),
-                found: out.command.len(),
-            });
-        }
+        self.begin(problem, out)?;
         let b = problem.bounds;
         let n = problem.command.len();
-        self.form_normal(problem.jacobian);
+        // The paper's q* is a supplement to the *ideal* command: start from q, hold violators.
         self.ws.desired.copy_from(problem.command);
-        self.ws.held.fill(false);
-        out.info.saturations.clear();
-
-        let mut prev_cursor = 0;
         let mut stages = 0;
-        let mut held_count = 0;
+        let mut prev_cursor = 0;
         while let Some((i, side)) = self.next_to_hold(problem, &mut prev_cursor) {
             let (bound, limit) = match side {
                 Side::Upper => (b.upper[i], b.upper_limit[i]),
@@ -283,34 +416,23 @@ where
             let delta = self.ws.desired[i] - bound;
             self.ws.desired[i] = bound;
             self.ws.held[i] = true;
-            held_count += 1;
-            out.info.saturations.push(Saturation { actuator: i, side, limit, overshoot: delta });
-            if held_count == n {
+            out.info.saturations.push(Saturation {
+                actuator: i,
+                side,
+                limit,
+                overshoot: delta,
+            });
+            if out.info.saturations.len() == n {
                 break;
             }
-            if let Err(e) = self.redistribute(i, delta, stages) {
-                return Err(e);
-            }
+            self.redistribute(i, delta, stages)?;
             stages += 1;
         }
-
-        // Everything left is inside its box up to the tolerance; clamping removes that slop.
-        b.clamp_into(&self.ws.desired, &mut out.command);
-        b.clamp_into(problem.command, &mut out.clipped);
-        out.supplemental.copy_from(&out.command);
-        out.supplemental -= &out.clipped;
-        out.info.stages = stages;
-        out.info.cost = performance_index(problem.jacobian, &self.weights, problem.command, &out.clipped, &out.command);
-        out.info.status = if held_count == 0 {
-            TickStatus::Unsaturated
-        } else if held_count == n {
-            TickStatus::Exhausted
-        } else {
-            TickStatus::Compensated
-        };
+        let status = self.finish(problem, out, stages);
         self.previous_order.clear();
-        self.previous_order.extend(out.info.saturations.iter().map(|s| s.actuator));
-        Ok(out.info.status)
+        self.previous_order
+            .extend(out.info.saturations.iter().map(|s| s.actuator));
+        Ok(status)
     }
 
     fn reset(&mut self) {
@@ -319,5 +441,74 @@ where
 
     fn name(&self) -> &'static str {
         "windup"
+    }
+}
+
+/// The one-shot masked gain: eq. (3) applied once with *every* actuator whose ideal command is
+/// outside its box held at its nearest bound, then clamped into the box.
+///
+/// Cheaper than [`WindupFeedback`] (at most one solve) but blind to overflow: an actuator pushed
+/// out of its box by the supplement is simply clipped, so the result can be worse than the
+/// sequential scheme. Provided for comparison (`"method": "masked"` in `windup solve`).
+#[derive(Debug, Clone)]
+pub struct MaskedGain<M: Dim, N: Dim>
+where
+    DefaultAllocator: Allocator<M, N> + Allocator<N, N> + Allocator<N> + Allocator<M>,
+{
+    inner: WindupFeedback<M, N>,
+    held: Vec<(usize, Side)>,
+}
+
+impl<M: Dim, N: Dim> MaskedGain<M, N>
+where
+    DefaultAllocator: Allocator<M, N> + Allocator<N, N> + Allocator<N> + Allocator<M>,
+{
+    /// Build with the weights Q and R.
+    pub fn new(weights: Weights<M, N>) -> Self {
+        let n = weights.actuators();
+        Self {
+            inner: WindupFeedback::new(weights, WindupSettings::default()),
+            held: Vec::with_capacity(n),
+        }
+    }
+}
+
+impl<M: Dim, N: Dim> ControlAllocator<M, N> for MaskedGain<M, N>
+where
+    DefaultAllocator: Allocator<M, N> + Allocator<N, N> + Allocator<N> + Allocator<M>,
+{
+    fn allocate(&mut self, problem: &Problem<'_, M, N>, out: &mut Allocation<N>) -> Result<TickStatus, TickError> {
+        problem.validate(&self.inner.weights)?;
+        self.held.clear();
+        let b = problem.bounds;
+        for i in 0..problem.command.len() {
+            let e = b.excess(i, problem.command[i]);
+            if e > 0.0 {
+                self.held.push((i, Side::Upper));
+            } else if e < 0.0 {
+                self.held.push((i, Side::Lower));
+            }
+        }
+        let held = core::mem::take(&mut self.held);
+        let result = self.inner.solve_with_held(problem, &held, out);
+        self.held = held;
+        result?;
+        // Clip what the supplement pushed out of the box (no second column: that is the point).
+        let raw = out.command.clone_owned();
+        b.clamp_into(&raw, &mut out.command);
+        out.supplemental.copy_from(&out.command);
+        out.supplemental -= &out.clipped;
+        out.info.cost = performance_index(
+            problem.jacobian,
+            &self.inner.weights,
+            problem.command,
+            &out.clipped,
+            &out.command,
+        );
+        Ok(out.info.status)
+    }
+
+    fn name(&self) -> &'static str {
+        "masked"
     }
 }

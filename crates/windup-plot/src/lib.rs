@@ -126,18 +126,85 @@ fn ensure_font() {
 }
 
 fn range(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
-    let (lo, hi) = values.filter(|v| v.is_finite()).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
+    let (lo, hi) = values
+        .filter(|v| v.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
     if lo > hi {
         return None;
     }
     let span = (hi - lo).max(1e-9 * (1.0 + lo.abs().max(hi.abs())));
-    let pad = if hi - lo < 1e-12 { 1.0_f64.max(lo.abs() * 0.05) } else { 0.05 * span };
+    let pad = if hi - lo < 1e-12 {
+        1.0_f64.max(lo.abs() * 0.05)
+    } else {
+        0.05 * span
+    };
     Some((lo - pad, hi + pad))
 }
 
+/// Axis ranges of one panel: ((x_min, x_max), (y_min, y_max)).
+type PanelRange = ((f64, f64), (f64, f64));
+
 type DrawResult<DB> = Result<(), DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>>;
 
-fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, panel: &Panel, x: (f64, f64), y: (f64, f64)) -> DrawResult<DB> {
+/// Tick labels with as many decimals as the axis span needs, and no "-0".
+fn tick_label(v: f64, span: f64) -> String {
+    let decimals = (1.0 - span.abs().max(1e-12).log10().floor()).clamp(0.0, 6.0) as usize;
+    let s = format!("{:.*}", decimals, v);
+    if s.trim_start_matches('-').chars().all(|c| c == '0' || c == '.') {
+        s.trim_start_matches('-').to_string()
+    } else {
+        s
+    }
+}
+
+/// The corner whose legend-sized box (a third of the width, a quarter of the height per entry
+/// group) holds the fewest data points: keeps the legend off the curves.
+fn legend_corner(panel: &Panel, x: (f64, f64), y: (f64, f64)) -> SeriesLabelPosition {
+    let rows = panel.series.len() as f64;
+    let (w, h) = (0.4 * (x.1 - x.0), (0.07 * rows + 0.05).min(0.6) * (y.1 - y.0));
+    let corners = [
+        (SeriesLabelPosition::UpperLeft, x.0, y.1 - h),
+        (SeriesLabelPosition::UpperRight, x.1 - w, y.1 - h),
+        (SeriesLabelPosition::LowerRight, x.1 - w, y.0),
+        (SeriesLabelPosition::LowerLeft, x.0, y.0),
+    ];
+    let count = |x0: f64, y0: f64| {
+        panel
+            .series
+            .iter()
+            .flat_map(|s| s.points.windows(2))
+            .filter(|seg| {
+                // Sample each segment so that lines crossing the box count, not only vertices.
+                (0..=4).any(|k| {
+                    let t = k as f64 / 4.0;
+                    let (px, py) = (
+                        seg[0].0 + t * (seg[1].0 - seg[0].0),
+                        seg[0].1 + t * (seg[1].1 - seg[0].1),
+                    );
+                    px >= x0 && px <= x0 + w && py >= y0 && py <= y0 + h
+                })
+            })
+            .count()
+    };
+    let mut best = (SeriesLabelPosition::UpperLeft, usize::MAX);
+    for (pos, x0, y0) in corners {
+        let c = count(x0, y0);
+        if c < best.1 {
+            best = (pos, c);
+        }
+    }
+    best.0
+}
+
+fn draw_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    panel: &Panel,
+    x: (f64, f64),
+    y: (f64, f64),
+) -> DrawResult<DB> {
+    let (xs, ys) = (x.1 - x.0, y.1 - y.0);
+    let x_fmt = move |v: &f64| tick_label(*v, xs);
+    let y_fmt = move |v: &f64| tick_label(*v, ys);
     let mut chart = ChartBuilder::on(area)
         .caption(&panel.title, ("sans-serif", 18))
         .margin(8)
@@ -151,10 +218,16 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, panel: &Panel, 
         .label_style(("sans-serif", 13))
         .axis_desc_style(("sans-serif", 14))
         .light_line_style(RGBColor(235, 235, 235))
+        .x_label_formatter(&x_fmt)
+        .y_label_formatter(&y_fmt)
         .draw()?;
     for s in &panel.series {
         let c = color(s.color);
-        let style = ShapeStyle { color: c.to_rgba(), filled: false, stroke_width: 2 };
+        let style = ShapeStyle {
+            color: c.to_rgba(),
+            filled: false,
+            stroke_width: 2,
+        };
         let pts = s.points.iter().copied().filter(|(a, b)| a.is_finite() && b.is_finite());
         let anno = match s.kind {
             LineKind::Solid => chart.draw_series(LineSeries::new(pts, style))?,
@@ -164,7 +237,8 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, panel: &Panel, 
                 chart.draw_series(LineSeries::new(pts, style))?
             }
         };
-        anno.label(&s.name).legend(move |(lx, ly)| PathElement::new(vec![(lx, ly), (lx + 20, ly)], style));
+        anno.label(&s.name)
+            .legend(move |(lx, ly)| PathElement::new(vec![(lx, ly), (lx + 20, ly)], style));
     }
     if panel.series.iter().any(|s| !s.name.is_empty()) {
         chart
@@ -172,13 +246,17 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, panel: &Panel, 
             .background_style(WHITE.mix(0.85))
             .border_style(RGBColor(180, 180, 180))
             .label_font(("sans-serif", 13))
-            .position(SeriesLabelPosition::UpperLeft)
+            .position(legend_corner(panel, x, y))
             .draw()?;
     }
     Ok(())
 }
 
-fn draw_figure<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, fig: &Figure, ranges: &[((f64, f64), (f64, f64))]) -> DrawResult<DB> {
+fn draw_figure<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    fig: &Figure,
+    ranges: &[PanelRange],
+) -> DrawResult<DB> {
     root.fill(&WHITE)?;
     let root = root.titled(&fig.title, ("sans-serif", 22))?;
     let areas = root.split_evenly(fig.grid);
@@ -191,9 +269,10 @@ fn draw_figure<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, fig: &Figure, r
 fn draw_path3d<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, fig: &Path3d, r: [(f64, f64); 3]) -> DrawResult<DB> {
     root.fill(&WHITE)?;
     let root = root.titled(&fig.title, ("sans-serif", 22))?;
-    let mut chart = ChartBuilder::on(&root)
-        .margin(20)
-        .build_cartesian_3d(r[0].0..r[0].1, r[2].0..r[2].1, r[1].0..r[1].1)?;
+    let mut chart =
+        ChartBuilder::on(&root)
+            .margin(20)
+            .build_cartesian_3d(r[0].0..r[0].1, r[2].0..r[2].1, r[1].0..r[1].1)?;
     chart.with_projection(|mut p| {
         p.pitch = 0.45;
         p.yaw = 0.75;
@@ -208,14 +287,28 @@ fn draw_path3d<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, fig: &Path3d, r
         .draw()?;
     // Plotters' 3-D coordinates are (x, y-up, z-depth): map the gripper's (x, y, z) to (x, z, y).
     let (x0, y1, z0) = (r[0].0, r[1].1, r[2].0);
-    for (name, ci, pts) in &fig.series {
+    // Later series are drawn thinner, on top, so a path that coincides with an earlier one (the
+    // uncompensated path stopping dead on the ideal one) still shows.
+    let count = fig.series.len() as u32;
+    for (k, (name, ci, pts)) in fig.series.iter().enumerate() {
         let c = color(*ci);
-        let style = ShapeStyle { color: c.to_rgba(), filled: false, stroke_width: 2 };
+        let style = ShapeStyle {
+            color: c.to_rgba(),
+            filled: false,
+            stroke_width: 2 + count - k as u32,
+        };
         chart
             .draw_series(LineSeries::new(pts.iter().map(|p| (p[0], p[2], p[1])), style))?
             .label(name)
             .legend(move |(lx, ly)| PathElement::new(vec![(lx, ly), (lx + 20, ly)], style));
-        let thin = ShapeStyle { color: c.mix(0.45), filled: false, stroke_width: 1 };
+        if let Some(last) = pts.last() {
+            chart.draw_series(std::iter::once(Circle::new((last[0], last[2], last[1]), 5, c.filled())))?;
+        }
+        let thin = ShapeStyle {
+            color: c.mix(0.45),
+            filled: false,
+            stroke_width: 1,
+        };
         // Projections: on the floor (z = min), the back wall (y = max) and the side wall (x = min).
         chart.draw_series(LineSeries::new(pts.iter().map(|p| (p[0], z0, p[1])), thin))?;
         chart.draw_series(LineSeries::new(pts.iter().map(|p| (p[0], p[2], y1)), thin))?;
@@ -229,21 +322,30 @@ fn draw_path3d<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, fig: &Path3d, r
         .position(SeriesLabelPosition::UpperRight)
         .draw()?;
     // Axis names: plotters' 3-D axes carry no description, so say it under the title.
-    let note = format!("axes: {}, {}, {}; thin lines are projections on the back planes", fig.labels[0], fig.labels[1], fig.labels[2]);
-    root.draw(&Text::new(note, (20, fig.size.1 as i32 - 70), ("sans-serif", 14)))?;
+    let note = format!(
+        "axes: {}, {}, {}; dots mark where each path ends; thin lines are projections on the back planes",
+        fig.labels[0], fig.labels[1], fig.labels[2]
+    );
+    root.draw(&Text::new(note, (20, 8), ("sans-serif", 14)))?;
     root.present()
 }
 
 fn to_plot_err<E: std::fmt::Debug>(file: &Path) -> impl FnOnce(E) -> PlotError + '_ {
-    move |e| PlotError::Draw { file: file.display().to_string(), message: format!("{e:?}") }
+    move |e| PlotError::Draw {
+        file: file.display().to_string(),
+        message: format!("{e:?}"),
+    }
 }
 
 impl Figure {
-    fn ranges(&self) -> Result<Vec<((f64, f64), (f64, f64))>, PlotError> {
+    fn ranges(&self) -> Result<Vec<PanelRange>, PlotError> {
         self.panels
             .iter()
             .map(|p| {
-                let no_data = || PlotError::NoData { figure: self.title.clone(), panel: p.title.clone() };
+                let no_data = || PlotError::NoData {
+                    figure: self.title.clone(),
+                    panel: p.title.clone(),
+                };
                 let x = range(p.series.iter().flat_map(|s| s.points.iter().map(|q| q.0))).ok_or_else(no_data)?;
                 let y = range(p.series.iter().flat_map(|s| s.points.iter().map(|q| q.1))).ok_or_else(no_data)?;
                 Ok((x, y))
@@ -258,7 +360,8 @@ impl Figure {
         let svg = dir.join(format!("{stem}.svg"));
         draw_figure(SVGBackend::new(&svg, self.size).into_drawing_area(), self, &ranges).map_err(to_plot_err(&svg))?;
         let png = dir.join(format!("{stem}.png"));
-        draw_figure(BitMapBackend::new(&png, self.size).into_drawing_area(), self, &ranges).map_err(to_plot_err(&png))?;
+        draw_figure(BitMapBackend::new(&png, self.size).into_drawing_area(), self, &ranges)
+            .map_err(to_plot_err(&png))?;
         Ok(())
     }
 }
@@ -267,8 +370,19 @@ impl Path3d {
     fn ranges(&self) -> Result<[(f64, f64); 3], PlotError> {
         let mut out = [(0.0, 0.0); 3];
         for (a, o) in out.iter_mut().enumerate() {
-            *o = range(self.series.iter().flat_map(|s| s.2.iter().map(move |p| p[a])))
-                .ok_or_else(|| PlotError::NoData { figure: self.title.clone(), panel: "3-D path".into() })?;
+            *o = range(self.series.iter().flat_map(|s| s.2.iter().map(move |p| p[a]))).ok_or_else(|| {
+                PlotError::NoData {
+                    figure: self.title.clone(),
+                    panel: "3-D path".into(),
+                }
+            })?;
+        }
+        // Equal spans on the three axes: the view keeps the path's true shape (a 0.1 inch
+        // wobble must not look like a 10 inch one).
+        let span = out.iter().map(|(lo, hi)| hi - lo).fold(0.0, f64::max);
+        for o in out.iter_mut() {
+            let mid = 0.5 * (o.0 + o.1);
+            *o = (mid - 0.5 * span, mid + 0.5 * span);
         }
         Ok(out)
     }

@@ -1,7 +1,7 @@
 //! # windup-sim
 //!
 //! Trajectories ([`profile`]), closed-loop simulation of a plant through a limiter and an
-//! allocator ([`simulate`]), and the reproduction of the two worked examples of NASA TM-107330
+//! allocator ([`simulate()`]), and the reproduction of the two worked examples of NASA TM-107330
 //! ([`paper`]).
 
 pub mod paper;

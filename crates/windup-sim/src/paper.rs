@@ -5,8 +5,7 @@ use nalgebra::{Matrix4, SVector, U6};
 use serde::Serialize;
 use windup_arm::{approach, deg, position, to_deg, ElbowArm};
 use windup_core::{
-    Clip, Limit, PositionLimiter, RateLimiter, TickError, Unlimited, Weights, WindupFeedback,
-    WindupSettings,
+    Clip, Limit, PositionLimiter, RateLimiter, TickError, Unlimited, Weights, WindupFeedback, WindupSettings,
 };
 
 use crate::profile::{interpolate, Profile};
@@ -56,16 +55,32 @@ impl Example {
     /// The printed T_initial (top three rows), inches for the last column.
     pub fn printed_initial(self) -> [[f64; 4]; 3] {
         match self {
-            Example::RateLimit => [[0.0, -0.64, -0.77, -8.02], [1.0, 0.0, 0.0, 0.0], [0.0, -0.77, 0.64, 32.11]],
-            Example::PositionLimit => [[0.61, 0.50, 0.61, 28.07], [0.71, 0.0, -0.71, -4.24], [-0.35, 0.87, -0.35, 0.95]],
+            Example::RateLimit => [
+                [0.0, -0.64, -0.77, -8.02],
+                [1.0, 0.0, 0.0, 0.0],
+                [0.0, -0.77, 0.64, 32.11],
+            ],
+            Example::PositionLimit => [
+                [0.61, 0.50, 0.61, 28.07],
+                [0.71, 0.0, -0.71, -4.24],
+                [-0.35, 0.87, -0.35, 0.95],
+            ],
         }
     }
 
     /// The printed T_final (top three rows).
     pub fn printed_final(self) -> [[f64; 4]; 3] {
         match self {
-            Example::RateLimit => [[0.0, -0.94, 0.34, 25.32], [1.0, 0.0, 0.0, 0.0], [0.0, 0.34, 0.94, 22.77]],
-            Example::PositionLimit => [[0.30, 0.91, 0.30, 17.32], [0.71, 0.0, -0.71, -4.24], [-0.64, 0.42, -0.64, -8.90]],
+            Example::RateLimit => [
+                [0.0, -0.94, 0.34, 25.32],
+                [1.0, 0.0, 0.0, 0.0],
+                [0.0, 0.34, 0.94, 22.77],
+            ],
+            Example::PositionLimit => [
+                [0.30, 0.91, 0.30, 17.32],
+                [0.71, 0.0, -0.71, -4.24],
+                [-0.64, 0.42, -0.64, -8.90],
+            ],
         }
     }
 }
@@ -96,9 +111,10 @@ pub struct FkCheck {
 pub fn fk_check(arm: &ElbowArm) -> Vec<FkCheck> {
     let mut out = Vec::new();
     for ex in Example::ALL {
-        for (pose, angles, printed) in
-            [("initial", ex.start_deg(), ex.printed_initial()), ("final", ex.end_deg(), ex.printed_final())]
-        {
+        for (pose, angles, printed) in [
+            ("initial", ex.start_deg(), ex.printed_initial()),
+            ("final", ex.end_deg(), ex.printed_final()),
+        ] {
             let t = arm.forward_kinematics(&joints_from_deg(angles));
             let mut computed = [[0.0; 4]; 3];
             let mut max_abs_diff: f64 = 0.0;
@@ -108,7 +124,14 @@ pub fn fk_check(arm: &ElbowArm) -> Vec<FkCheck> {
                     max_abs_diff = max_abs_diff.max((t[(r, c)] - printed[r][c]).abs());
                 }
             }
-            out.push(FkCheck { example: ex.name(), pose, angles_deg: angles, printed, computed, max_abs_diff });
+            out.push(FkCheck {
+                example: ex.name(),
+                pose,
+                angles_deg: angles,
+                printed,
+                computed,
+                max_abs_diff,
+            });
         }
     }
     out
@@ -168,7 +191,10 @@ pub fn reproduce(arm: &ElbowArm, example: Example, settings: &PaperSettings) -> 
     let end = joints_from_deg(example.end_deg());
     let ideal_path = interpolate(&start, &end, settings.intervals, settings.profile);
     let dt = settings.duration / settings.intervals.max(1) as f64;
-    let sim = SimSettings { dt, linearization: settings.linearization };
+    let sim = SimSettings {
+        dt,
+        linearization: settings.linearization,
+    };
     let limits = || -> (PositionLimiter<U6>, RateLimiter<U6>) {
         (
             PositionLimiter::new(*arm.lower(), *arm.upper()).expect("arm limits are validated"),
@@ -179,7 +205,11 @@ pub fn reproduce(arm: &ElbowArm, example: Example, settings: &PaperSettings) -> 
     let uncompensated = simulate(arm, &mut limits(), &mut Clip, &start, &ideal_path, sim)?;
     let mut windup = WindupFeedback::new(Weights::paper_arm(), settings.windup);
     let compensated = simulate(arm, &mut limits(), &mut windup, &start, &ideal_path, sim)?;
-    let fk = |recs: &Vec<TickRecord<U6>>| recs.iter().map(|r| arm.forward_kinematics(&r.command)).collect::<Vec<_>>();
+    let fk = |recs: &Vec<TickRecord<U6>>| {
+        recs.iter()
+            .map(|r| arm.forward_kinematics(&r.command))
+            .collect::<Vec<_>>()
+    };
     Ok(Reproduction {
         example,
         dt,
@@ -204,7 +234,11 @@ pub fn position_error(desired: &Matrix4<f64>, actual: &Matrix4<f64>) -> f64 {
 
 /// `q3:rate;q2:rate` — the saturations of a tick in order of redistribution (1-based joints).
 pub fn saturation_label(rec: &TickRecord<U6>) -> String {
-    rec.saturations.iter().map(|s| format!("q{}:{}", s.actuator + 1, s.limit.name())).collect::<Vec<_>>().join(";")
+    rec.saturations
+        .iter()
+        .map(|s| format!("q{}:{}", s.actuator + 1, s.limit.name()))
+        .collect::<Vec<_>>()
+        .join(";")
 }
 
 /// A compensated/uncompensated pair of numbers.
@@ -263,7 +297,10 @@ impl Reproduction {
         (0..ideal.len())
             .map(|k| {
                 (
-                    Pair { compensated: position_error(&ideal[k], &comp[k]), uncompensated: position_error(&ideal[k], &unc[k]) },
+                    Pair {
+                        compensated: position_error(&ideal[k], &comp[k]),
+                        uncompensated: position_error(&ideal[k], &unc[k]),
+                    },
                     Pair {
                         compensated: approach_error_deg(&ideal[k], &comp[k]),
                         uncompensated: approach_error_deg(&ideal[k], &unc[k]),
@@ -311,7 +348,13 @@ impl Reproduction {
                     None => spans.push((
                         s.actuator,
                         s.limit,
-                        SaturationSpan { joint: s.actuator + 1, kind: s.limit.name(), first_sample: k, last_sample: k, samples: 1 },
+                        SaturationSpan {
+                            joint: s.actuator + 1,
+                            kind: s.limit.name(),
+                            first_sample: k,
+                            last_sample: k,
+                            samples: 1,
+                        },
                     )),
                 }
             }
@@ -323,15 +366,24 @@ impl Reproduction {
     pub fn summary(&self) -> ExampleSummary {
         let errs = self.errors();
         let max = |f: &dyn Fn(&(Pair, Pair)) -> Pair| {
-            errs.iter().map(f).fold(Pair { compensated: 0.0, uncompensated: 0.0 }, |a, p| Pair {
-                compensated: a.compensated.max(p.compensated),
-                uncompensated: a.uncompensated.max(p.uncompensated),
-            })
+            errs.iter().map(f).fold(
+                Pair {
+                    compensated: 0.0,
+                    uncompensated: 0.0,
+                },
+                |a, p| Pair {
+                    compensated: a.compensated.max(p.compensated),
+                    uncompensated: a.uncompensated.max(p.uncompensated),
+                },
+            )
         };
         ExampleSummary {
             name: self.example.name(),
             max_position_error: max(&|e| e.0),
-            final_position_error: errs.last().map(|e| e.0).unwrap_or(Pair { compensated: 0.0, uncompensated: 0.0 }),
+            final_position_error: errs.last().map(|e| e.0).unwrap_or(Pair {
+                compensated: 0.0,
+                uncompensated: 0.0,
+            }),
             max_approach_error_deg: max(&|e| e.1),
             saturations: Self::saturation_spans(&self.compensated),
             admissible: Self::admissible(&self.compensated, ADMISSIBLE_TOL_DEG),
@@ -418,7 +470,12 @@ impl Reproduction {
         let d6 = |v: &Joints| -> [f64; 6] { core::array::from_fn(|i| to_deg(v[i])) };
         (0..self.ideal.len())
             .map(|k| {
-                let xyz = [&self.ideal_poses[k], &self.compensated_poses[k], &self.uncompensated_poses[k]].map(|t| {
+                let xyz = [
+                    &self.ideal_poses[k],
+                    &self.compensated_poses[k],
+                    &self.uncompensated_poses[k],
+                ]
+                .map(|t| {
                     let p = position(t);
                     [p.x, p.y, p.z]
                 });

@@ -63,7 +63,11 @@ where
 {
     (0..=intervals)
         .map(|k| {
-            let s = if intervals == 0 { 1.0 } else { profile.fraction(k as f64 / intervals as f64) };
+            let s = if intervals == 0 {
+                1.0
+            } else {
+                profile.fraction(k as f64 / intervals as f64)
+            };
             start + (end - start) * s
         })
         .collect()

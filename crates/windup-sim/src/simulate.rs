@@ -1,7 +1,9 @@
 //! Closed-loop simulation of a trajectory of ideal commands through limiter + allocator.
 
 use nalgebra::{allocator::Allocator, DefaultAllocator, OMatrix, OVector};
-use windup_core::{Allocation, Bounds, ControlAllocator, Limiter, Plant, Problem, Saturation, TickContext, TickError, TickStatus};
+use windup_core::{
+    Allocation, Bounds, ControlAllocator, Limiter, Plant, Problem, Saturation, TickContext, TickError, TickStatus,
+};
 
 /// Where the effectiveness matrix J is evaluated each tick.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -77,7 +79,12 @@ where
     let mut records = Vec::with_capacity(ideal.len());
     for (k, q) in ideal.iter().enumerate() {
         bounds.reset();
-        let ctx = TickContext { previous: &previous, previous_velocity: &velocity, time: k as f64 * settings.dt, dt: settings.dt };
+        let ctx = TickContext {
+            previous: &previous,
+            previous_velocity: &velocity,
+            time: k as f64 * settings.dt,
+            dt: settings.dt,
+        };
         limiter.tighten(&ctx, &mut bounds);
         bounds.validate()?;
         let at = match settings.linearization {
@@ -89,7 +96,14 @@ where
             Linearization::Ideal => q,
         };
         plant.effectiveness(at, &mut j);
-        let status = allocator.allocate(&Problem { jacobian: &j, command: q, bounds: &bounds }, &mut out)?;
+        let status = allocator.allocate(
+            &Problem {
+                jacobian: &j,
+                command: q,
+                bounds: &bounds,
+            },
+            &mut out,
+        )?;
         velocity.copy_from(&out.command);
         velocity -= &previous;
         velocity /= settings.dt;

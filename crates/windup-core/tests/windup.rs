@@ -1,0 +1,281 @@
+//! Behaviour and input validation of the Windup Feedback allocator.
+
+use nalgebra::{DMatrix, DVector, Dyn, Matrix3, SMatrix, SVector, Vector3, U3};
+use windup_core::{
+    Allocation, Bounds, Clip, ControlAllocator, Limit, Problem, Quantity, SetupError, Side, TickError, TickStatus,
+    Weights, WindupFeedback, WindupSettings,
+};
+
+fn weights3() -> Weights<U3, U3> {
+    Weights::new(Vector3::new(1.0, 1.0, 1.0), Vector3::new(0.1, 0.1, 0.1)).unwrap()
+}
+
+fn boxed(lo: [f64; 3], hi: [f64; 3]) -> Bounds<U3> {
+    Bounds::from_bounds(Vector3::from(lo), Vector3::from(hi), Limit::Position)
+}
+
+fn solve(j: &Matrix3<f64>, q: Vector3<f64>, b: &Bounds<U3>) -> Result<Allocation<U3>, TickError> {
+    let mut s = WindupFeedback::new(weights3(), WindupSettings::default());
+    let mut out = Allocation::new(U3);
+    s.allocate(
+        &Problem {
+            jacobian: j,
+            command: &q,
+            bounds: b,
+        },
+        &mut out,
+    )?;
+    Ok(out)
+}
+
+#[test]
+fn admissible_command_passes_through() {
+    let j = Matrix3::new(1.0, 0.5, 0.0, 0.0, 1.0, 0.3, 0.2, 0.0, 1.0);
+    let out = solve(&j, Vector3::new(0.1, -0.2, 0.3), &boxed([-1.0; 3], [1.0; 3])).unwrap();
+    assert_eq!(out.command, Vector3::new(0.1, -0.2, 0.3));
+    assert_eq!(out.info.status, TickStatus::Unsaturated);
+    assert_eq!(out.supplemental, Vector3::zeros());
+    assert_eq!(out.info.cost, 0.0);
+}
+
+#[test]
+fn one_saturation_matches_the_closed_form_of_eq_3() {
+    // Two redundant actuators on one output: y = u0 + u1. u0 is capped at 1.
+    let j = Matrix3::new(1.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0);
+    let out = solve(&j, Vector3::new(3.0, 0.0, 0.0), &boxed([-10.0; 3], [1.0, 10.0, 10.0])).unwrap();
+    // Unmet demand 2 on u0; q*_1 = (1·1)/(1 + 0.1) · 2 for the free actuator 1.
+    assert!((out.command[0] - 1.0).abs() < 1e-15);
+    assert!((out.command[1] - 2.0 / 1.1).abs() < 1e-12, "{}", out.command[1]);
+    assert!(out.command[2].abs() < 1e-15);
+    assert_eq!(out.info.saturations.len(), 1);
+    let s = out.info.saturations[0];
+    assert_eq!((s.actuator, s.side, s.limit), (0, Side::Upper, Limit::Position));
+    assert!((s.overshoot - 2.0).abs() < 1e-15);
+    assert_eq!(out.info.status, TickStatus::Compensated);
+}
+
+#[test]
+fn a_second_column_redistributes_an_overflow() {
+    // y = u0 + u1 + u2; u0 and u1 capped; the overflow cascades to u2.
+    let j = Matrix3::new(1.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+    let out = solve(&j, Vector3::new(3.0, 0.9, 0.0), &boxed([-10.0; 3], [1.0, 1.0, 10.0])).unwrap();
+    let order: Vec<usize> = out.info.saturations.iter().map(|s| s.actuator).collect();
+    assert_eq!(order, vec![0, 1]);
+    assert_eq!(out.info.stages, 2);
+    // Final answer is the optimum with u0 = u1 = 1 held: u2 = 1/(1+0.1) · (3.9 − 2).
+    assert!((out.command[2] - 1.9 / 1.1).abs() < 1e-12, "{}", out.command[2]);
+}
+
+#[test]
+fn all_held_reports_exhausted_and_stays_admissible() {
+    let j = Matrix3::identity();
+    let out = solve(&j, Vector3::new(5.0, -5.0, 5.0), &boxed([-1.0; 3], [1.0; 3])).unwrap();
+    assert_eq!(out.info.status, TickStatus::Exhausted);
+    assert_eq!(out.command, Vector3::new(1.0, -1.0, 1.0));
+}
+
+#[test]
+fn dynamic_and_fixed_sizes_agree() {
+    let j = Matrix3::new(0.3, 1.0, 0.2, -0.5, 0.4, 1.0, 1.0, 0.1, -0.3);
+    let q = Vector3::new(2.0, 0.5, -1.5);
+    let b = boxed([-1.0; 3], [1.0; 3]);
+    let fixed = solve(&j, q, &b).unwrap();
+    let w = Weights::new(DVector::from_element(3, 1.0), DVector::from_element(3, 0.1)).unwrap();
+    let mut s = WindupFeedback::new(w, WindupSettings::default());
+    let mut out = Allocation::new(Dyn(3));
+    let jd = DMatrix::from_column_slice(3, 3, j.as_slice());
+    let qd = DVector::from_column_slice(q.as_slice());
+    let bd = Bounds::from_bounds(
+        DVector::from_element(3, -1.0),
+        DVector::from_element(3, 1.0),
+        Limit::Position,
+    );
+    s.allocate(
+        &Problem {
+            jacobian: &jd,
+            command: &qd,
+            bounds: &bd,
+        },
+        &mut out,
+    )
+    .unwrap();
+    for i in 0..3 {
+        assert!((out.command[i] - fixed.command[i]).abs() < 1e-14);
+    }
+}
+
+#[test]
+fn bad_tick_input_is_a_typed_error() {
+    let j = Matrix3::identity();
+    let b = boxed([-1.0; 3], [1.0; 3]);
+    let mut jn = j;
+    jn[(1, 2)] = f64::NAN;
+    assert!(matches!(
+        solve(&jn, Vector3::zeros(), &b),
+        Err(TickError::NonFinite {
+            quantity: Quantity::Effectiveness,
+            index: 7,
+            ..
+        })
+    ));
+    let mut ji = j;
+    ji[(0, 0)] = f64::INFINITY;
+    assert!(matches!(
+        solve(&ji, Vector3::zeros(), &b),
+        Err(TickError::NonFinite {
+            quantity: Quantity::Effectiveness,
+            ..
+        })
+    ));
+    assert!(matches!(
+        solve(&j, Vector3::new(0.0, f64::NAN, 0.0), &b),
+        Err(TickError::NonFinite {
+            quantity: Quantity::Command,
+            index: 1,
+            ..
+        })
+    ));
+    assert!(matches!(
+        solve(&j, Vector3::new(0.0, f64::NEG_INFINITY, 0.0), &b),
+        Err(TickError::NonFinite {
+            quantity: Quantity::Command,
+            ..
+        })
+    ));
+    let mut empty = b.clone();
+    empty.lower[2] = 2.0;
+    assert!(matches!(
+        solve(&j, Vector3::zeros(), &empty),
+        Err(TickError::EmptyBox { actuator: 2, .. })
+    ));
+    let mut nan_box = b.clone();
+    nan_box.upper[0] = f64::NAN;
+    assert!(matches!(
+        solve(&j, Vector3::zeros(), &nan_box),
+        Err(TickError::NonFinite {
+            quantity: Quantity::UpperBound,
+            ..
+        })
+    ));
+    // The clipping allocator validates too.
+    let mut out = Allocation::new(U3);
+    assert!(ControlAllocator::<U3, U3>::allocate(
+        &mut Clip,
+        &Problem {
+            jacobian: &j,
+            command: &Vector3::zeros(),
+            bounds: &empty
+        },
+        &mut out
+    )
+    .is_err());
+}
+
+#[test]
+fn mismatched_dimensions_are_a_typed_error() {
+    let w = Weights::new(DVector::from_element(3, 1.0), DVector::from_element(4, 1.0)).unwrap();
+    let mut s = WindupFeedback::new(w, WindupSettings::default());
+    let mut out = Allocation::new(Dyn(4));
+    let bd = Bounds::from_bounds(
+        DVector::from_element(4, -1.0),
+        DVector::from_element(4, 1.0),
+        Limit::Position,
+    );
+    let q = DVector::zeros(4);
+    let wrong_j = DMatrix::zeros(2, 4);
+    assert!(matches!(
+        s.allocate(
+            &Problem {
+                jacobian: &wrong_j,
+                command: &q,
+                bounds: &bd
+            },
+            &mut out
+        ),
+        Err(TickError::DimensionMismatch {
+            quantity: Quantity::Effectiveness,
+            expected: 3,
+            found: 2
+        })
+    ));
+    let j = DMatrix::zeros(3, 4);
+    let short_q = DVector::zeros(3);
+    assert!(matches!(
+        s.allocate(
+            &Problem {
+                jacobian: &j,
+                command: &short_q,
+                bounds: &bd
+            },
+            &mut out
+        ),
+        Err(TickError::DimensionMismatch {
+            quantity: Quantity::Command,
+            ..
+        })
+    ));
+    let short_b = Bounds::from_bounds(
+        DVector::from_element(3, -1.0),
+        DVector::from_element(3, 1.0),
+        Limit::Position,
+    );
+    assert!(matches!(
+        s.allocate(
+            &Problem {
+                jacobian: &j,
+                command: &q,
+                bounds: &short_b
+            },
+            &mut out
+        ),
+        Err(TickError::DimensionMismatch { .. })
+    ));
+    let mut small_out = Allocation::new(Dyn(2));
+    assert!(s
+        .allocate(
+            &Problem {
+                jacobian: &j,
+                command: &q,
+                bounds: &bd
+            },
+            &mut small_out
+        )
+        .is_err());
+}
+
+#[test]
+fn bad_weights_and_settings_are_setup_errors() {
+    let bad_r = Weights::new(Vector3::new(1.0, 1.0, 1.0), Vector3::new(1.0, 0.0, 1.0));
+    assert_eq!(bad_r, Err(SetupError::InvalidActuatorWeight { index: 1, value: 0.0 }));
+    assert!(matches!(
+        Weights::new(Vector3::new(1.0, 1.0, 1.0), Vector3::new(1.0, -2.0, 1.0)),
+        Err(SetupError::InvalidActuatorWeight { .. })
+    ));
+    assert!(matches!(
+        Weights::new(Vector3::new(1.0, 1.0, 1.0), Vector3::new(f64::NAN, 1.0, 1.0)),
+        Err(SetupError::InvalidActuatorWeight { .. })
+    ));
+    assert_eq!(
+        Weights::new(Vector3::new(1.0, -1e-9, 1.0), Vector3::new(1.0, 1.0, 1.0)),
+        Err(SetupError::InvalidOutputWeight { index: 1, value: -1e-9 })
+    );
+    assert!(matches!(
+        Weights::new(Vector3::new(f64::INFINITY, 1.0, 1.0), Vector3::new(1.0, 1.0, 1.0)),
+        Err(SetupError::InvalidOutputWeight { .. })
+    ));
+    // Q = 0 is allowed (positive semidefinite).
+    assert!(Weights::new(Vector3::new(0.0, 0.0, 0.0), Vector3::new(1.0, 1.0, 1.0)).is_ok());
+    assert!(WindupSettings::default().with_boundary_tolerance(-1.0).is_err());
+    assert!(WindupSettings::default().with_boundary_tolerance(f64::NAN).is_err());
+    assert!(windup_core::PositionLimiter::new(Vector3::new(0.0, 2.0, 0.0), Vector3::new(1.0, 1.0, 1.0)).is_err());
+    assert!(windup_core::RateLimiter::new(Vector3::new(1.0, -1.0, 1.0)).is_err());
+}
+
+#[test]
+fn rank_deficient_jacobian_still_solves() {
+    // Appendix B: R > 0 makes the masked matrix invertible whatever J's rank.
+    let j = SMatrix::<f64, 3, 3>::from_row_slice(&[1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 0.0, 0.0, 0.0]);
+    let out = solve(&j, SVector::<f64, 3>::new(4.0, 0.0, 0.0), &boxed([-1.0; 3], [1.0; 3])).unwrap();
+    assert!(out.command.iter().all(|v| v.abs() <= 1.0));
+    assert_eq!(out.info.saturations[0].actuator, 0);
+}

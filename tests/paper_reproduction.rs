@@ -1,0 +1,159 @@
+//! Acceptance of the reproduction of NASA TM-107330's two examples (issue: foundation).
+
+use windup::arm::ElbowArm;
+use windup::core::{OrderPolicy, WindupSettings};
+use windup::sim::paper::{fk_check, reproduce, Example, ExampleSummary, PaperSettings, Reproduction};
+
+fn run(ex: Example) -> (Reproduction, ExampleSummary) {
+    let rep = reproduce(&ElbowArm::elbow(), ex, &PaperSettings::default()).expect("reproduction runs");
+    let s = rep.summary();
+    (rep, s)
+}
+
+fn span<'a>(s: &'a ExampleSummary, joint: usize, kind: &str) -> &'a windup::sim::paper::SaturationSpan {
+    s.saturations
+        .iter()
+        .find(|x| x.joint == joint && x.kind == kind)
+        .unwrap_or_else(|| panic!("q{joint} never hits its {kind} limit: {:?}", s.saturations))
+}
+
+#[test]
+fn forward_kinematics_matches_all_four_printed_matrices() {
+    let checks = fk_check(&ElbowArm::elbow());
+    assert_eq!(checks.len(), 4);
+    for c in checks {
+        assert!(
+            c.max_abs_diff <= 0.01,
+            "{} {}: max diff {}",
+            c.example,
+            c.pose,
+            c.max_abs_diff
+        );
+    }
+}
+
+#[test]
+fn rate_limit_example_matches_the_paper() {
+    let (rep, s) = run(Example::RateLimit);
+    assert_eq!(rep.ideal.len(), 51);
+    let q3 = span(&s, 3, "rate");
+    let q2 = span(&s, 2, "rate");
+    // q3 first, about a third of the way through (samples 0..50).
+    assert!(
+        q3.first_sample < q2.first_sample,
+        "q3 {q3:?} must rate-limit before q2 {q2:?}"
+    );
+    assert!(
+        (12..=22).contains(&q3.first_sample),
+        "q3 first rate-limits at sample {}",
+        q3.first_sample
+    );
+    // q2 comes off before q3 does.
+    assert!(
+        q2.last_sample < q3.last_sample,
+        "q2 {q2:?} must come off before q3 {q3:?}"
+    );
+    assert!(q3.last_sample < 50, "q3 must come off before the end");
+    let ratio = s.max_position_error.compensated / s.max_position_error.uncompensated;
+    assert!(ratio <= 0.05, "compensated/uncompensated max position error = {ratio}");
+    assert!(s.admissible);
+}
+
+#[test]
+fn position_limit_example_matches_the_paper() {
+    let (_, s) = run(Example::PositionLimit);
+    let q3 = span(&s, 3, "position");
+    assert!(
+        (20..=27).contains(&q3.first_sample),
+        "q3 hits its position limit at sample {}",
+        q3.first_sample
+    );
+    assert_eq!(q3.last_sample, 50, "q3 stays on its position limit to the end");
+    let q4 = span(&s, 4, "rate");
+    assert!(q4.first_sample >= q3.first_sample);
+    assert!(
+        q4.samples >= 3,
+        "q4 rides its rate limit for {} samples only",
+        q4.samples
+    );
+    assert_eq!(
+        q4.last_sample - q4.first_sample + 1,
+        q4.samples,
+        "q4's rate-limited samples are consecutive"
+    );
+    assert!(q4.last_sample < 50, "q4 comes off its rate limit");
+    let max_ratio = s.max_position_error.compensated / s.max_position_error.uncompensated;
+    let final_ratio = s.final_position_error.compensated / s.final_position_error.uncompensated;
+    assert!(max_ratio <= 0.10, "max position error ratio {max_ratio}");
+    assert!(final_ratio <= 0.10, "final position error ratio {final_ratio}");
+    assert!(s.max_approach_error_deg.compensated <= s.max_approach_error_deg.uncompensated);
+    assert!(s.admissible);
+}
+
+#[test]
+fn every_compensated_command_is_admissible_at_every_tick() {
+    for ex in Example::ALL {
+        let (rep, _) = run(ex);
+        for (k, r) in rep.compensated.iter().enumerate() {
+            assert!(
+                r.bounds.contains(&r.command, 1e-9_f64.to_radians()),
+                "{}: tick {k} outside its box",
+                ex.name()
+            );
+        }
+        assert!(Reproduction::admissible(&rep.uncompensated, 1e-9));
+    }
+}
+
+#[test]
+fn no_chatter_with_the_stable_order() {
+    for ex in Example::ALL {
+        let (_, s) = run(ex);
+        for (j, &c) in s.rate_sign_changes.iter().enumerate() {
+            assert!(c <= 2, "{}: joint {} rate changes sign {c} times", ex.name(), j + 1);
+        }
+    }
+}
+
+#[test]
+fn re_sorting_by_overshoot_every_tick_chatters() {
+    // The reason the stable order is the default: the ablation must show the limit cycle.
+    let settings = PaperSettings {
+        windup: WindupSettings::default().with_order(OrderPolicy::ByOvershoot),
+        ..Default::default()
+    };
+    let rep = reproduce(&ElbowArm::elbow(), Example::PositionLimit, &settings).unwrap();
+    let changes = Reproduction::rate_sign_changes(&rep.compensated);
+    assert!(
+        changes[3] > 2,
+        "expected q4 to chatter when re-sorted every tick, got {changes:?}"
+    );
+}
+
+#[test]
+fn rows_have_the_documented_columns() {
+    let (rep, _) = run(Example::RateLimit);
+    let header = windup::sim::paper::Row::header();
+    for col in [
+        "sample",
+        "time_s",
+        "ideal_q1",
+        "compensated_q6",
+        "uncompensated_q3",
+        "qstar_1",
+        "ideal_x",
+        "compensated_y",
+        "uncompensated_z",
+        "compensated_position_error",
+        "uncompensated_position_error",
+        "compensated_approach_error_deg",
+        "uncompensated_approach_error_deg",
+        "saturated",
+    ] {
+        assert!(header.iter().any(|h| h == col), "missing column {col}");
+    }
+    let rows = rep.rows();
+    assert_eq!(rows.len(), 51);
+    assert!(rows.iter().all(|r| r.record().len() == header.len()));
+    assert!(rows.iter().any(|r| r.saturated.contains("q3:rate")));
+}
