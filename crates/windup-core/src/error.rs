@@ -131,4 +131,8 @@ pub enum TickError {
         /// Redistribution stage (0-based) at which the factorisation failed.
         stage: usize,
     },
+    /// The inputs are finite but so large that the computation overflowed f64 (e.g. |J|² beyond
+    /// 1e308); no command is produced rather than a meaningless one.
+    #[error("the computation overflowed f64 (inputs too large to combine)")]
+    Overflow,
 }

@@ -278,7 +278,15 @@ where
     }
 
     /// Finish a tick: clamp the slop, q* = u − c, cost, status.
-    fn finish(&mut self, problem: &Problem<'_, M, N>, out: &mut Allocation<N>, stages: usize) -> TickStatus {
+    fn finish(
+        &mut self,
+        problem: &Problem<'_, M, N>,
+        out: &mut Allocation<N>,
+        stages: usize,
+    ) -> Result<TickStatus, TickError> {
+        if self.ws.desired.iter().any(|v| !v.is_finite()) {
+            return Err(TickError::Overflow);
+        }
         let n = problem.command.len();
         problem.bounds.clamp_into(&self.ws.desired, &mut out.command);
         out.supplemental.copy_from(&out.command);
@@ -299,7 +307,10 @@ where
         } else {
             TickStatus::Compensated
         };
-        out.info.status
+        if !out.info.cost.is_finite() {
+            return Err(TickError::Overflow);
+        }
+        Ok(out.info.status)
     }
 
     /// The closed form for a *given* held set: minimise PI(u) with `u_i` fixed at the `side` bound
@@ -340,7 +351,7 @@ where
             }
         }
         let stages = self.solve_from_anchor(problem.command, &anchor, 0)?;
-        let status = self.finish(problem, out, stages);
+        let status = self.finish(problem, out, stages)?;
         out.command.copy_from(&self.ws.desired);
         out.supplemental.copy_from(&out.command);
         out.supplemental -= &out.clipped;
@@ -428,7 +439,7 @@ where
             self.redistribute(i, delta, stages)?;
             stages += 1;
         }
-        let status = self.finish(problem, out, stages);
+        let status = self.finish(problem, out, stages)?;
         self.previous_order.clear();
         self.previous_order
             .extend(out.info.saturations.iter().map(|s| s.actuator));

@@ -1,0 +1,73 @@
+//! Appendix B: I*ᵀJᵀQJI* + I*ᵀRI* is positive definite for every J, Q ≥ 0, R > 0 and mask, with
+//! smallest eigenvalue ≥ min R_ii over the free actuators.
+
+use nalgebra::{DMatrix, DVector};
+use proptest::prelude::*;
+
+/// J with the structures the appendix must survive: generic, rank-deficient (a product of thin
+/// factors), zero rows, repeated columns.
+fn jacobian() -> impl Strategy<Value = DMatrix<f64>> {
+    (1usize..=6, 1usize..=8, 0u8..4).prop_flat_map(|(m, n, kind)| {
+        let rank = 1usize.max(m.min(n) / 2);
+        (
+            proptest::collection::vec(-5.0f64..5.0, m * n),
+            proptest::collection::vec(-3.0f64..3.0, m * rank),
+            proptest::collection::vec(-3.0f64..3.0, rank * n),
+            0..m,
+            0..n,
+        )
+            .prop_map(move |(full, a, b, row, col)| {
+                let mut j = DMatrix::from_vec(m, n, full);
+                match kind {
+                    1 => j = DMatrix::from_vec(m, rank, a) * DMatrix::from_vec(rank, n, b),
+                    2 => j.row_mut(row).fill(0.0),
+                    3 if n > 1 => {
+                        let c = j.column((col + 1) % n).clone_owned();
+                        j.set_column(col, &c);
+                    }
+                    _ => {}
+                }
+                j
+            })
+    })
+}
+
+fn case() -> impl Strategy<Value = (DMatrix<f64>, DVector<f64>, DVector<f64>, Vec<bool>)> {
+    jacobian().prop_flat_map(|j| {
+        let (m, n) = j.shape();
+        (
+            Just(j),
+            proptest::collection::vec(prop_oneof![Just(0.0), 0.0f64..100.0], m).prop_map(DVector::from_vec),
+            proptest::collection::vec(1e-4f64..50.0, n).prop_map(DVector::from_vec),
+            proptest::collection::vec(any::<bool>(), n),
+        )
+    })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(256))]
+    #[test]
+    fn masked_normal_matrix_is_positive_definite((j, q, r, free) in case()) {
+        let idx: Vec<usize> = (0..free.len()).filter(|&i| free[i]).collect();
+        prop_assume!(!idx.is_empty());
+        let qs = DMatrix::from_diagonal(&q.map(f64::sqrt));
+        let wj = &qs * &j;
+        let jqj = wj.transpose() * &wj;
+        let k = idx.len();
+        let m = DMatrix::from_fn(k, k, |a, b| jqj[(idx[a], idx[b])] + if a == b { r[idx[a]] } else { 0.0 });
+        prop_assert!(m.clone().cholesky().is_some(), "Cholesky failed for {m}");
+        let min_r = idx.iter().map(|&i| r[i]).fold(f64::INFINITY, f64::min);
+        let lambda = m.clone().symmetric_eigenvalues().min();
+        let roundoff = 1e-12 * m.norm();
+        prop_assert!(lambda >= min_r - roundoff, "smallest eigenvalue {lambda} < min R {min_r}");
+    }
+}
+
+#[test]
+fn straight_arm_singularity_is_covered() {
+    // All columns identical in orientation rows and a zero position block: rank 1.
+    let j = DMatrix::from_fn(6, 6, |r, _| if r >= 3 { 1.0 } else { 0.0 });
+    let m = j.transpose() * &j + DMatrix::identity(6, 6) * 10.0;
+    assert!(m.clone().cholesky().is_some());
+    assert!(m.symmetric_eigenvalues().min() >= 10.0 - 1e-9);
+}

@@ -1,0 +1,276 @@
+//! Property tests of the paper's guarantees against the Clarabel references.
+
+use nalgebra::{DMatrix, DVector, Dyn};
+use proptest::prelude::*;
+use windup_core::{
+    Allocation, Bounds, ControlAllocator, Limit, MaskedGain, Problem, Side, TickError, Weights, WindupFeedback,
+    WindupSettings,
+};
+use windup_qp::{ActiveSetQp, BoxQp, QpSettings};
+
+#[derive(Debug, Clone)]
+struct Case {
+    j: DMatrix<f64>,
+    q_w: DVector<f64>,
+    r_w: DVector<f64>,
+    command: DVector<f64>,
+    lower: DVector<f64>,
+    upper: DVector<f64>,
+    mask: Vec<bool>,
+}
+
+impl Case {
+    fn bounds(&self) -> Bounds<Dyn> {
+        Bounds::from_bounds(self.lower.clone(), self.upper.clone(), Limit::Position)
+    }
+    fn weights(&self) -> Weights<Dyn, Dyn> {
+        Weights::new(self.q_w.clone(), self.r_w.clone()).unwrap()
+    }
+    fn n(&self) -> usize {
+        self.command.len()
+    }
+    /// Held set from the mask, each at the bound nearest its command.
+    fn held(&self) -> Vec<(usize, Side)> {
+        (0..self.n())
+            .filter(|&i| self.mask[i])
+            .map(|i| (i, windup_qp::nearest_side(&self.bounds(), i, self.command[i])))
+            .collect()
+    }
+}
+
+fn case() -> impl Strategy<Value = Case> {
+    (1usize..=6, 1usize..=8, 0u8..4).prop_flat_map(|(m, n, kind)| {
+        (
+            proptest::collection::vec(-3.0f64..3.0, m * n),
+            proptest::collection::vec(prop_oneof![1 => Just(0.0), 4 => 0.01f64..100.0], m),
+            proptest::collection::vec(1e-3f64..10.0, n),
+            proptest::collection::vec(-3.0f64..3.0, n),
+            proptest::collection::vec((-2.0f64..0.0, 0.0f64..2.0), n),
+            proptest::collection::vec(any::<bool>(), n),
+        )
+            .prop_map(move |(jv, q_w, r_w, command, bx, mask)| {
+                let mut j = DMatrix::from_vec(m, n, jv);
+                match kind {
+                    1 if n > 1 => {
+                        let c = j.column(0).clone_owned();
+                        j.set_column(n - 1, &c);
+                    }
+                    2 => j.row_mut(0).fill(0.0),
+                    _ => {}
+                }
+                Case {
+                    j,
+                    q_w: DVector::from_vec(q_w),
+                    r_w: DVector::from_vec(r_w),
+                    command: DVector::from_vec(command),
+                    lower: DVector::from_iterator(n, bx.iter().map(|b| b.0)),
+                    upper: DVector::from_iterator(n, bx.iter().map(|b| b.1)),
+                    mask,
+                }
+            })
+    })
+}
+
+/// ∇PI(u) = JᵀQJ(u − q) + R(u − clamp(q)).
+fn gradient(c: &Case, u: &DVector<f64>) -> DVector<f64> {
+    let clipped = DVector::from_iterator(c.n(), (0..c.n()).map(|i| c.command[i].clamp(c.lower[i], c.upper[i])));
+    let qd = DMatrix::from_diagonal(&c.q_w);
+    c.j.transpose() * qd * &c.j * (u - &c.command) + c.r_w.component_mul(&(u - clipped))
+}
+
+fn scale(c: &Case) -> f64 {
+    let h = c.j.transpose() * DMatrix::from_diagonal(&c.q_w) * &c.j;
+    1.0 + h.amax() + c.r_w.amax()
+}
+
+fn windup(c: &Case) -> Allocation<Dyn> {
+    let mut s = WindupFeedback::new(c.weights(), WindupSettings::default());
+    let mut out = Allocation::new(Dyn(c.n()));
+    let b = c.bounds();
+    s.allocate(
+        &Problem {
+            jacobian: &c.j,
+            command: &c.command,
+            bounds: &b,
+        },
+        &mut out,
+    )
+    .unwrap();
+    out
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(128))]
+
+    #[test]
+    fn closed_form_is_stationary_over_the_free_actuators(c in case()) {
+        let mut s = WindupFeedback::new(c.weights(), WindupSettings::default());
+        let mut out = Allocation::new(Dyn(c.n()));
+        let b = c.bounds();
+        s.solve_with_held(&Problem { jacobian: &c.j, command: &c.command, bounds: &b }, &c.held(), &mut out).unwrap();
+        let g = gradient(&c, &out.command);
+        let tol = 1e-9 * scale(&c) * (1.0 + out.command.amax() + c.command.amax());
+        for i in 0..c.n() {
+            if !c.mask[i] {
+                prop_assert!(g[i].abs() <= tol, "dPI/du[{i}] = {} (tol {tol})", g[i]);
+            }
+        }
+    }
+
+    #[test]
+    fn closed_form_equals_the_active_set_qp(c in case()) {
+        let held = c.held();
+        let b = c.bounds();
+        let p = Problem { jacobian: &c.j, command: &c.command, bounds: &b };
+        let mut s = WindupFeedback::new(c.weights(), WindupSettings::default());
+        let mut cf = Allocation::new(Dyn(c.n()));
+        s.solve_with_held(&p, &held, &mut cf).unwrap();
+        let mut qp = ActiveSetQp::new(c.weights(), QpSettings::default());
+        let mut reference = Allocation::new(Dyn(c.n()));
+        qp.solve(&p, &held, &mut reference).unwrap();
+        let rel = (&cf.command - &reference.command).amax() / (1.0 + reference.command.amax());
+        prop_assert!(rel <= 1e-8, "closed form {} vs QP {} (rel {rel})", cf.command, reference.command);
+    }
+
+    #[test]
+    fn windup_equals_its_closed_form_when_every_violator_is_held(c in case()) {
+        let out = windup(&c);
+        let b = c.bounds();
+        let violators: Vec<usize> = (0..c.n()).filter(|&i| b.excess(i, c.command[i]) != 0.0).collect();
+        prop_assume!(violators.iter().all(|&i| out.info.is_saturated(i)));
+        let held: Vec<(usize, Side)> = out.info.saturations.iter().map(|s| (s.actuator, s.side)).collect();
+        let mut s = WindupFeedback::new(c.weights(), WindupSettings::default());
+        let mut cf = Allocation::new(Dyn(c.n()));
+        s.solve_with_held(&Problem { jacobian: &c.j, command: &c.command, bounds: &b }, &held, &mut cf).unwrap();
+        let tol = 1e-9 * (1.0 + cf.command.amax());
+        let clamped = DVector::from_iterator(c.n(), (0..c.n()).map(|i| cf.command[i].clamp(c.lower[i], c.upper[i])));
+        prop_assert!((&out.command - clamped).amax() <= tol);
+    }
+
+    #[test]
+    fn box_qp_satisfies_kkt(c in case()) {
+        let b = c.bounds();
+        let mut qp = BoxQp::new(c.weights(), QpSettings::default());
+        let mut out = Allocation::new(Dyn(c.n()));
+        qp.solve(&Problem { jacobian: &c.j, command: &c.command, bounds: &b }, &mut out).unwrap();
+        prop_assert!(qp.last_polished, "the interior-point solution could not be polished");
+        let g = gradient(&c, &out.command);
+        let tol = 1e-9 * scale(&c) * (1.0 + out.command.amax() + c.command.amax());
+        for i in 0..c.n() {
+            let (u, lo, hi) = (out.command[i], c.lower[i], c.upper[i]);
+            let width = 1e-12 * (1.0 + hi - lo);
+            if u - lo > width && hi - u > width {
+                prop_assert!(g[i].abs() <= tol, "interior u[{i}] has gradient {}", g[i]);
+            } else if u - lo <= width && hi - u > width {
+                prop_assert!(g[i] >= -tol, "at lower bound u[{i}] gradient {} must be >= 0", g[i]);
+            } else if hi - u <= width && u - lo > width {
+                prop_assert!(g[i] <= tol, "at upper bound u[{i}] gradient {} must be <= 0", g[i]);
+            }
+        }
+    }
+
+    #[test]
+    fn every_method_stays_in_the_box(c in case()) {
+        let b = c.bounds();
+        let p = Problem { jacobian: &c.j, command: &c.command, bounds: &b };
+        let mut out = Allocation::new(Dyn(c.n()));
+        WindupFeedback::new(c.weights(), WindupSettings::default()).allocate(&p, &mut out).unwrap();
+        prop_assert!(b.contains(&out.command, 0.0));
+        MaskedGain::new(c.weights()).allocate(&p, &mut out).unwrap();
+        prop_assert!(b.contains(&out.command, 0.0));
+        BoxQp::new(c.weights(), QpSettings::default()).allocate(&p, &mut out).unwrap();
+        prop_assert!(b.contains(&out.command, 0.0));
+    }
+
+    #[test]
+    fn scaling_q_and_r_together_leaves_the_supplement_unchanged(c in case(), alpha in 1e-3f64..1e3) {
+        let a = windup(&c);
+        let scaled = Case { q_w: &c.q_w * alpha, r_w: &c.r_w * alpha, ..c.clone() };
+        let b = windup(&scaled);
+        let tol = 1e-9 * (1.0 + a.supplemental.amax());
+        prop_assert!((&a.supplemental - &b.supplemental).amax() <= tol, "{} vs {}", a.supplemental, b.supplemental);
+    }
+
+    #[test]
+    fn small_r_tends_to_least_squares(c in case()) {
+        // Free set = actuators not masked; needs J_F of full column rank.
+        let free: Vec<usize> = (0..c.n()).filter(|&i| !c.mask[i]).collect();
+        prop_assume!(!free.is_empty() && free.len() <= c.j.nrows());
+        let qs = DMatrix::from_diagonal(&c.q_w.map(f64::sqrt));
+        let jf = DMatrix::from_fn(c.j.nrows(), free.len(), |r, k| c.j[(r, free[k])]);
+        let wjf = &qs * &jf;
+        let sv = wjf.clone().singular_values();
+        prop_assume!(sv.min() > 1e-2 * sv.max().max(1e-12) && sv.min() > 1e-3);
+        let b = c.bounds();
+        let held = c.held();
+        let mut fixed = c.command.clone();
+        for &(i, side) in &held {
+            fixed[i] = if side == Side::Upper { b.upper[i] } else { b.lower[i] };
+        }
+        // Least squares: min ‖√Q (J_F u_F + J_S u_S − J q)‖.
+        let mut target = &c.j * &c.command;
+        for &(i, _) in &held {
+            target -= c.j.column(i) * fixed[i];
+        }
+        let ls = wjf.clone().svd(true, true).solve(&(&qs * target), 1e-14).unwrap();
+        let mut errs = Vec::new();
+        for k in [1e-2, 1e-4, 1e-6] {
+            let w = Weights::new(c.q_w.clone(), DVector::from_element(c.n(), k)).unwrap();
+            let mut s = WindupFeedback::new(w, WindupSettings::default());
+            let mut out = Allocation::new(Dyn(c.n()));
+            s.solve_with_held(&Problem { jacobian: &c.j, command: &c.command, bounds: &b }, &held, &mut out).unwrap();
+            let e = free.iter().enumerate().map(|(kk, &i)| (out.command[i] - ls[kk]).abs()).fold(0.0, f64::max);
+            errs.push(e);
+        }
+        let tol = 1e-6 * (1.0 + ls.amax());
+        prop_assert!(errs[2] <= errs[0] + tol, "not converging: {errs:?}");
+        prop_assert!(errs[2] <= 1e-3 * (1.0 + ls.amax()), "k = 1e-6 still {} from least squares", errs[2]);
+    }
+}
+
+fn wild() -> impl Strategy<Value = f64> {
+    prop_oneof![
+        Just(f64::NAN),
+        Just(f64::INFINITY),
+        Just(f64::NEG_INFINITY),
+        Just(f64::MAX),
+        Just(-f64::MAX),
+        Just(f64::MIN_POSITIVE),
+        Just(0.0),
+        Just(-0.0),
+        Just(1e300),
+        Just(-1e-300),
+        -1e3f64..1e3,
+        any::<f64>(),
+    ]
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(512))]
+    #[test]
+    fn arbitrary_f64_input_never_panics(
+        (m, n) in (1usize..=4, 1usize..=4),
+        vals in proptest::collection::vec(wild(), 4 * 4 + 4 + 4 + 4 + 4 + 4),
+    ) {
+        let j = DMatrix::from_iterator(m, n, vals[..m * n].iter().copied());
+        let qw = DVector::from_iterator(m, vals[16..16 + m].iter().map(|v| v.abs()));
+        let rw = DVector::from_iterator(n, vals[20..20 + n].iter().map(|v| v.abs()));
+        let cmd = DVector::from_iterator(n, vals[24..24 + n].iter().copied());
+        let lo = DVector::from_iterator(n, vals[28..28 + n].iter().copied());
+        let hi = DVector::from_iterator(n, vals[32..32 + n].iter().copied());
+        let Ok(w) = Weights::new(qw, rw) else { return Ok(()); };
+        let mut b = Bounds::unbounded(Dyn(n));
+        b.lower.copy_from(&lo);
+        b.upper.copy_from(&hi);
+        let p = Problem { jacobian: &j, command: &cmd, bounds: &b };
+        let mut out = Allocation::new(Dyn(n));
+        let results: [Result<_, TickError>; 2] = [
+            WindupFeedback::new(w.clone(), WindupSettings::default()).allocate(&p, &mut out).map(|_| out.command.clone()),
+            MaskedGain::new(w).allocate(&p, &mut out).map(|_| out.command.clone()),
+        ];
+        for u in results.into_iter().flatten() {
+            prop_assert!(u.iter().all(|v| v.is_finite()));
+            prop_assert!(b.contains(&u, 0.0), "{u} outside [{lo}, {hi}]");
+        }
+    }
+}
