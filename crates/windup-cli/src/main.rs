@@ -1,7 +1,10 @@
 //! `windup`: the command-line program of the windup workspace.
 
+#[cfg(feature = "qp")]
+mod compare;
 mod figures;
 mod reproduce;
+mod solve;
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -38,6 +41,26 @@ enum Command {
         /// Skip the figures (CSV and summary only).
         #[arg(long)]
         no_figures: bool,
+    },
+    /// Solve allocation problems given as JSON Lines on stdin, one answer per line on stdout.
+    ///
+    /// In: {"J": [[..n..], ..m rows], "Q": [m], "R": [n], "command": [n], "lower": [n], "upper": [n],
+    /// "method": "windup" | "masked" | "qp-box" | "qp-active", "saturated": [0-based, qp-active only]}.
+    /// Out: {"command", "supplemental", "saturated", "sides", "cost", "status": "ok", "outcome"}
+    /// or {"error": "line K: ..."}. Exits non-zero if any line failed.
+    Solve,
+    /// Compare the closed forms with Clarabel QPs on the paper's ticks and seeded random problems.
+    #[cfg(feature = "qp")]
+    Compare {
+        /// Number of random problems.
+        #[arg(long, default_value_t = 2000)]
+        random: usize,
+        /// Seed of the random problems.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Output directory (compare.md, compare.json).
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
     },
 }
 
@@ -121,6 +144,20 @@ fn main() -> ExitCode {
             };
             reproduce::run(&out, &settings, !no_figures)
         }
+        Command::Solve => {
+            let stdin = std::io::stdin();
+            let stdout = std::io::stdout();
+            match solve::run(stdin.lock(), stdout.lock()) {
+                Ok(0) => Ok(()),
+                Ok(k) => Err(CliError::Solve(format!("{k} line(s) failed"))),
+                Err(e) => Err(CliError::Io {
+                    path: "stdin/stdout".into(),
+                    message: e.to_string(),
+                }),
+            }
+        }
+        #[cfg(feature = "qp")]
+        Command::Compare { random, seed, out } => compare::run(&out, random, seed, &PaperSettings::default()),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,0 +1,306 @@
+//! `windup compare`: the closed forms against Clarabel on the paper's ticks and on seeded random
+//! problems.
+
+use std::fmt::Write as _;
+use std::fs;
+use std::path::Path;
+use std::time::Instant;
+
+use nalgebra::{DMatrix, DVector, Dyn};
+use rand::rngs::StdRng;
+use rand::{Rng, SeedableRng};
+use serde::Serialize;
+use windup_arm::ElbowArm;
+use windup_core::{
+    Allocation, Bounds, Clip, ControlAllocator, Limit, MaskedGain, Problem, Side, Weights, WindupFeedback,
+    WindupSettings,
+};
+use windup_qp::{ActiveSetQp, BoxQp, QpSettings};
+use windup_sim::paper::{reproduce, Example, PaperSettings};
+
+use crate::CliError;
+
+/// One allocation problem (dynamic sizes).
+struct Case {
+    j: DMatrix<f64>,
+    weights: Weights<Dyn, Dyn>,
+    command: DVector<f64>,
+    bounds: Bounds<Dyn>,
+}
+
+/// A run of problems solved in sequence (a trajectory, so that the stable order carries over).
+struct Sequence {
+    name: String,
+    cases: Vec<Case>,
+}
+
+fn paper_sequences(settings: &PaperSettings) -> Result<Vec<Sequence>, CliError> {
+    let arm = ElbowArm::elbow();
+    let w = Weights::new(
+        DVector::from_vec(vec![100.0, 100.0, 100.0, 1.0, 1.0, 1.0]),
+        DVector::from_element(6, 10.0),
+    )
+    .expect("paper weights are valid");
+    Example::ALL
+        .iter()
+        .map(|&ex| {
+            let rep = reproduce(&arm, ex, settings).map_err(|e| CliError::Solve(e.to_string()))?;
+            let cases = rep
+                .compensated
+                .iter()
+                .map(|r| {
+                    let j = arm.jacobian(&r.ideal);
+                    let mut bounds = Bounds::unbounded(Dyn(6));
+                    bounds.lower.copy_from_slice(r.bounds.lower.as_slice());
+                    bounds.upper.copy_from_slice(r.bounds.upper.as_slice());
+                    bounds.lower_limit.copy_from_slice(r.bounds.lower_limit.as_slice());
+                    bounds.upper_limit.copy_from_slice(r.bounds.upper_limit.as_slice());
+                    Case {
+                        j: DMatrix::from_column_slice(6, 6, j.as_slice()),
+                        weights: w.clone(),
+                        command: DVector::from_column_slice(r.ideal.as_slice()),
+                        bounds,
+                    }
+                })
+                .collect();
+            Ok(Sequence {
+                name: ex.name().to_string(),
+                cases,
+            })
+        })
+        .collect()
+}
+
+/// Redundant allocation problems: m outputs ≤ n actuators ≤ 8, J entries in [−1, 1], Q in
+/// [0.5, 10], R in [0.01, 1], commands in [−2, 2], boxes around 0 with half-widths in [0.3, 1.5].
+fn random_case(rng: &mut StdRng) -> Case {
+    let m = rng.random_range(2..=6);
+    let n = rng.random_range(m..=8);
+    let j = DMatrix::from_fn(m, n, |_, _| rng.random_range(-1.0..1.0));
+    let q = DVector::from_fn(m, |_, _| rng.random_range(0.5..10.0));
+    let r = DVector::from_fn(n, |_, _| rng.random_range(0.01..1.0));
+    let command = DVector::from_fn(n, |_, _| rng.random_range(-2.0..2.0));
+    let lower = DVector::from_fn(n, |_, _| -rng.random_range(0.3..1.5));
+    let upper = DVector::from_fn(n, |_, _| rng.random_range(0.3..1.5));
+    Case {
+        j,
+        weights: Weights::new(q, r).expect("ranges are valid"),
+        command,
+        bounds: Bounds::from_bounds(lower, upper, Limit::Position),
+    }
+}
+
+#[derive(Default, Serialize)]
+struct MethodStats {
+    method: &'static str,
+    /// Cases where the method's command equals the box-QP optimum (to 1e-6 relative).
+    optimal: usize,
+    /// Normalised gaps (PI − PI_opt)/(PI_clip − PI_opt) over saturated cases.
+    #[serde(skip)]
+    gaps: Vec<f64>,
+    gap_median: f64,
+    gap_p90: f64,
+    gap_max: f64,
+    /// Cases where PI is larger than plain clipping's.
+    worse_than_clipping: usize,
+    #[serde(skip)]
+    times_ns: Vec<f64>,
+    median_time_us: f64,
+}
+
+#[derive(Serialize)]
+struct Report {
+    build: &'static str,
+    seed: u64,
+    random_cases: usize,
+    paper_ticks: usize,
+    saturated_cases: usize,
+    /// max |closed form (eq. 3 for the windup's held set) − active-set QP|, relative to 1 + |u|.
+    max_closed_form_vs_active_qp: f64,
+    /// Share of saturated cases where the sequential scheme equals the box-QP optimum.
+    windup_optimal_share: f64,
+    methods: Vec<MethodStats>,
+    box_qp_median_time_us: f64,
+    active_qp_median_time_us: f64,
+}
+
+fn percentile(sorted: &[f64], p: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    let k = ((sorted.len() - 1) as f64 * p).round() as usize;
+    sorted[k]
+}
+
+fn timed<T>(times: &mut Vec<f64>, f: impl FnOnce() -> T) -> T {
+    let t = Instant::now();
+    let r = f();
+    times.push(t.elapsed().as_nanos() as f64);
+    r
+}
+
+/// Run the comparison and write `compare.md` and `compare.json` into `out`.
+pub fn run(out: &Path, random: usize, seed: u64, paper: &PaperSettings) -> Result<(), CliError> {
+    let mut rng = StdRng::seed_from_u64(seed);
+    let mut sequences = paper_sequences(paper)?;
+    let paper_ticks: usize = sequences.iter().map(|s| s.cases.len()).sum();
+    // Random cases are independent problems: one sequence each, so no order carries over.
+    sequences.extend((0..random).map(|k| Sequence {
+        name: format!("random-{k}"),
+        cases: vec![random_case(&mut rng)],
+    }));
+
+    let names = ["windup", "masked", "clip"];
+    let mut stats: Vec<MethodStats> = names
+        .iter()
+        .map(|&m| MethodStats {
+            method: m,
+            ..Default::default()
+        })
+        .collect();
+    let (mut box_times, mut active_times) = (Vec::new(), Vec::new());
+    let mut max_cf_vs_active: f64 = 0.0;
+    let mut saturated_cases = 0;
+    let mut windup_optimal = 0;
+
+    for seq in &sequences {
+        let n = seq.cases[0].command.len();
+        let w = seq.cases[0].weights.clone();
+        let mut windup = WindupFeedback::new(w.clone(), WindupSettings::default());
+        let mut closed_form = WindupFeedback::new(w.clone(), WindupSettings::default());
+        let mut masked = MaskedGain::new(w.clone());
+        let mut box_qp = BoxQp::new(w.clone(), QpSettings::default());
+        let mut active_qp = ActiveSetQp::new(w.clone(), QpSettings::default());
+        let mut outs: Vec<Allocation<Dyn>> = (0..6).map(|_| Allocation::new(Dyn(n))).collect();
+        for case in &seq.cases {
+            let p = Problem {
+                jacobian: &case.j,
+                command: &case.command,
+                bounds: &case.bounds,
+            };
+            let [o_w, o_m, o_c, o_box, o_act, o_cf] = &mut outs[..] else {
+                unreachable!("six outputs")
+            };
+            let err = |e: windup_core::TickError| CliError::Solve(format!("{}: {e}", seq.name));
+            timed(&mut stats[0].times_ns, || windup.allocate(&p, o_w)).map_err(err)?;
+            timed(&mut stats[1].times_ns, || masked.allocate(&p, o_m)).map_err(err)?;
+            timed(&mut stats[2].times_ns, || {
+                ControlAllocator::<Dyn, Dyn>::allocate(&mut Clip, &p, o_c)
+            })
+            .map_err(err)?;
+            let qerr = |e: windup_qp::QpError| CliError::Solve(format!("{}: {e}", seq.name));
+            timed(&mut box_times, || box_qp.solve(&p, o_box)).map_err(qerr)?;
+            let held: Vec<(usize, Side)> = o_w.info.saturations.iter().map(|s| (s.actuator, s.side)).collect();
+            timed(&mut active_times, || active_qp.solve(&p, &held, o_act)).map_err(qerr)?;
+            closed_form.solve_with_held(&p, &held, o_cf).map_err(err)?;
+            let diff = (&o_cf.command - &o_act.command).amax() / (1.0 + o_act.command.amax());
+            max_cf_vs_active = max_cf_vs_active.max(diff);
+
+            let pi_opt = o_box.info.cost;
+            let pi_clip =
+                windup_core::performance_index(&case.j, &case.weights, &case.command, &o_w.clipped, &o_w.clipped);
+            let saturated = !o_w.info.saturations.is_empty();
+            if saturated {
+                saturated_cases += 1;
+            }
+            for (s, o) in stats.iter_mut().zip([&*o_w, &*o_m, &*o_c]) {
+                let pi = if s.method == "clip" { pi_clip } else { o.info.cost };
+                let same = (&o.command - &o_box.command).amax() <= 1e-6 * (1.0 + o_box.command.amax());
+                if saturated && same {
+                    s.optimal += 1;
+                }
+                if pi > pi_clip * (1.0 + 1e-12) + 1e-15 {
+                    s.worse_than_clipping += 1;
+                }
+                let denom = pi_clip - pi_opt;
+                if saturated && denom > 1e-12 * (1.0 + pi_clip) {
+                    s.gaps.push(((pi - pi_opt) / denom).max(0.0));
+                }
+            }
+            if saturated && (&o_w.command - &o_box.command).amax() <= 1e-6 * (1.0 + o_box.command.amax()) {
+                windup_optimal += 1;
+            }
+        }
+    }
+    for s in &mut stats {
+        s.gaps.sort_by(f64::total_cmp);
+        s.gap_median = percentile(&s.gaps, 0.5);
+        s.gap_p90 = percentile(&s.gaps, 0.9);
+        s.gap_max = s.gaps.last().copied().unwrap_or(f64::NAN);
+        s.times_ns.sort_by(f64::total_cmp);
+        s.median_time_us = percentile(&s.times_ns, 0.5) / 1e3;
+    }
+    box_times.sort_by(f64::total_cmp);
+    active_times.sort_by(f64::total_cmp);
+    let report = Report {
+        build: if cfg!(debug_assertions) { "debug" } else { "release" },
+        seed,
+        random_cases: random,
+        paper_ticks,
+        saturated_cases,
+        max_closed_form_vs_active_qp: max_cf_vs_active,
+        windup_optimal_share: windup_optimal as f64 / saturated_cases.max(1) as f64,
+        methods: stats,
+        box_qp_median_time_us: percentile(&box_times, 0.5) / 1e3,
+        active_qp_median_time_us: percentile(&active_times, 0.5) / 1e3,
+    };
+    let md = markdown(&report);
+    fs::create_dir_all(out).map_err(|e| CliError::io(out, e))?;
+    let p = out.join("compare.md");
+    fs::write(&p, &md).map_err(|e| CliError::io(&p, e))?;
+    let p = out.join("compare.json");
+    let json = serde_json::to_string_pretty(&report).map_err(|e| CliError::Solve(e.to_string()))? + "\n";
+    fs::write(&p, json).map_err(|e| CliError::io(&p, e))?;
+    print!("{md}");
+    println!("wrote {}: compare.md, compare.json", out.display());
+    Ok(())
+}
+
+fn markdown(r: &Report) -> String {
+    let mut m = String::new();
+    let _ = writeln!(m, "# Closed forms against Clarabel\n");
+    let _ = writeln!(
+        m,
+        "{} paper ticks (both examples) + {} random problems (seed {}), {} of them saturated; {} build.\n",
+        r.paper_ticks, r.random_cases, r.seed, r.saturated_cases, r.build
+    );
+    let _ = writeln!(
+        m,
+        "max |closed form (eq. 3, windup's held set) − active-set QP| / (1 + |u|): **{:.2e}**\n",
+        r.max_closed_form_vs_active_qp
+    );
+    let _ = writeln!(
+        m,
+        "| method | equals box-QP optimum (saturated cases) | normalised gap median | p90 | max | worse than clipping | median time per solve |\n|---|---|---|---|---|---|---|"
+    );
+    for s in &r.methods {
+        let _ = writeln!(
+            m,
+            "| {} | {} / {} ({:.1}%) | {:.3} | {:.3} | {:.3} | {} | {:.2} µs |",
+            s.method,
+            s.optimal,
+            r.saturated_cases,
+            100.0 * s.optimal as f64 / r.saturated_cases.max(1) as f64,
+            s.gap_median,
+            s.gap_p90,
+            s.gap_max,
+            s.worse_than_clipping,
+            s.median_time_us
+        );
+    }
+    let _ = writeln!(
+        m,
+        "| Clarabel box QP | (reference) | 0 | 0 | 0 | 0 | {:.2} µs |",
+        r.box_qp_median_time_us
+    );
+    let _ = writeln!(
+        m,
+        "| Clarabel active-set QP | – | – | – | – | – | {:.2} µs |\n",
+        r.active_qp_median_time_us
+    );
+    let _ = writeln!(
+        m,
+        "Normalised gap = (PI − PI_opt)/(PI_clip − PI_opt): 0 is the box-QP optimum, 1 is plain clipping. PI(u) = ½‖J(u − q)‖²_Q + ½‖u − clamp(q)‖²_R."
+    );
+    m
+}

@@ -1,0 +1,218 @@
+//! `windup solve`: one allocation problem per JSON line on stdin, one answer per line on stdout.
+
+use std::io::{BufRead, Write};
+
+use nalgebra::{DMatrix, DVector, Dyn};
+use serde::{Deserialize, Serialize};
+use windup_core::{
+    Allocation, Bounds, ControlAllocator, Limit, MaskedGain, Problem, Side, TickStatus, Weights, WindupFeedback,
+    WindupSettings,
+};
+
+/// Which solver a line asks for.
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum Method {
+    /// The paper's sequential Windup Feedback.
+    Windup,
+    /// One-shot eq. (3) with every out-of-box actuator held at its nearest bound, then clipped.
+    Masked,
+    /// Clarabel, box-constrained optimum of PI.
+    QpBox,
+    /// Clarabel, optimum of PI with the given `saturated` set held at its nearest bounds.
+    QpActive,
+}
+
+/// One input line.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Request {
+    /// Effectiveness matrix, m rows of n entries.
+    #[serde(rename = "J")]
+    pub j: Vec<Vec<f64>>,
+    /// Output weights (m), each ≥ 0.
+    #[serde(rename = "Q")]
+    pub q: Vec<f64>,
+    /// Actuator weights (n), each > 0.
+    #[serde(rename = "R")]
+    pub r: Vec<f64>,
+    /// Ideal command (n).
+    pub command: Vec<f64>,
+    /// Lower bounds (n).
+    pub lower: Vec<f64>,
+    /// Upper bounds (n).
+    pub upper: Vec<f64>,
+    /// Solver; `windup` when absent.
+    #[serde(default = "default_method")]
+    pub method: Method,
+    /// 0-based indices held at their nearest bound (`qp-active` only).
+    #[serde(default)]
+    pub saturated: Option<Vec<usize>>,
+}
+
+fn default_method() -> Method {
+    Method::Windup
+}
+
+/// One output line on success.
+#[derive(Debug, Serialize)]
+pub struct Response {
+    /// Admissible command u (n).
+    pub command: Vec<f64>,
+    /// q* = u − clamp(q) (n).
+    pub supplemental: Vec<f64>,
+    /// 0-based indices held at a bound, in order of redistribution.
+    pub saturated: Vec<usize>,
+    /// `lower` or `upper`, one per entry of `saturated`.
+    pub sides: Vec<&'static str>,
+    /// PI(u) = ½‖J(u − q)‖²_Q + ½‖u − clamp(q)‖²_R.
+    pub cost: f64,
+    /// `ok`.
+    pub status: &'static str,
+    /// `unsaturated`, `compensated`, `exhausted` (every actuator at a bound) or `clipped`.
+    pub outcome: &'static str,
+}
+
+fn outcome(s: TickStatus) -> &'static str {
+    match s {
+        TickStatus::Unsaturated => "unsaturated",
+        TickStatus::Compensated => "compensated",
+        TickStatus::Exhausted => "exhausted",
+        TickStatus::Clipped => "clipped",
+        _ => "other",
+    }
+}
+
+/// Solve one request.
+pub fn solve_request(req: &Request) -> Result<Response, String> {
+    let m = req.j.len();
+    if m == 0 {
+        return Err("J must have at least one row".into());
+    }
+    let n = req.j[0].len();
+    if n == 0 {
+        return Err("J must have at least one column".into());
+    }
+    if let Some((row, r)) = req.j.iter().enumerate().find(|(_, r)| r.len() != n) {
+        return Err(format!("J row {row} has {} entries, row 0 has {n}", r.len()));
+    }
+    for (name, v, want) in [
+        ("Q", &req.q, m),
+        ("R", &req.r, n),
+        ("command", &req.command, n),
+        ("lower", &req.lower, n),
+        ("upper", &req.upper, n),
+    ] {
+        if v.len() != want {
+            return Err(format!("{name} has {} entries, expected {want}", v.len()));
+        }
+    }
+    if req.saturated.is_some() && req.method != Method::QpActive {
+        return Err("\"saturated\" is only used with \"method\": \"qp-active\"".into());
+    }
+    let j = DMatrix::from_fn(m, n, |r, c| req.j[r][c]);
+    let weights =
+        Weights::new(DVector::from_vec(req.q.clone()), DVector::from_vec(req.r.clone())).map_err(|e| e.to_string())?;
+    let mut bounds = Bounds::unbounded(Dyn(n));
+    bounds.lower.copy_from_slice(&req.lower);
+    bounds.upper.copy_from_slice(&req.upper);
+    bounds.lower_limit.fill(Limit::Position);
+    bounds.upper_limit.fill(Limit::Position);
+    let command = DVector::from_vec(req.command.clone());
+    let problem = Problem {
+        jacobian: &j,
+        command: &command,
+        bounds: &bounds,
+    };
+    let mut out = Allocation::new(Dyn(n));
+    let status = match req.method {
+        Method::Windup => WindupFeedback::new(weights, WindupSettings::default())
+            .allocate(&problem, &mut out)
+            .map_err(|e| e.to_string())?,
+        Method::Masked => MaskedGain::new(weights)
+            .allocate(&problem, &mut out)
+            .map_err(|e| e.to_string())?,
+        Method::QpBox | Method::QpActive => qp(req, weights, &problem, &mut out)?,
+    };
+    Ok(Response {
+        command: out.command.iter().copied().collect(),
+        supplemental: out.supplemental.iter().copied().collect(),
+        saturated: out.info.saturations.iter().map(|s| s.actuator).collect(),
+        sides: out
+            .info
+            .saturations
+            .iter()
+            .map(|s| if s.side == Side::Upper { "upper" } else { "lower" })
+            .collect(),
+        cost: out.info.cost,
+        status: "ok",
+        outcome: outcome(status),
+    })
+}
+
+#[cfg(feature = "qp")]
+fn qp(
+    req: &Request,
+    weights: Weights<Dyn, Dyn>,
+    problem: &Problem<'_, Dyn, Dyn>,
+    out: &mut Allocation<Dyn>,
+) -> Result<TickStatus, String> {
+    use windup_qp::{nearest_side, ActiveSetQp, BoxQp, QpSettings};
+    if req.method == Method::QpBox {
+        return BoxQp::new(weights, QpSettings::default())
+            .solve(problem, out)
+            .map_err(|e| e.to_string());
+    }
+    let idx = req
+        .saturated
+        .as_ref()
+        .ok_or("\"method\": \"qp-active\" needs \"saturated\": [0-based indices]")?;
+    let held: Vec<(usize, Side)> = idx
+        .iter()
+        .map(|&i| {
+            if i >= req.command.len() {
+                Err(format!("saturated index {i} is out of range 0..{}", req.command.len()))
+            } else {
+                Ok((i, nearest_side(problem.bounds, i, req.command[i])))
+            }
+        })
+        .collect::<Result<_, _>>()?;
+    ActiveSetQp::new(weights, QpSettings::default())
+        .solve(problem, &held, out)
+        .map_err(|e| e.to_string())
+}
+
+#[cfg(not(feature = "qp"))]
+fn qp(
+    _req: &Request,
+    _w: Weights<Dyn, Dyn>,
+    _p: &Problem<'_, Dyn, Dyn>,
+    _out: &mut Allocation<Dyn>,
+) -> Result<TickStatus, String> {
+    Err("this windup was built without the `qp` feature; rebuild with `--features qp` for qp-box and qp-active".into())
+}
+
+/// Read JSON Lines from `input`, write one line per non-blank input line to `output`.
+/// Returns the number of failed lines.
+pub fn run(input: impl BufRead, mut output: impl Write) -> std::io::Result<usize> {
+    let mut failures = 0;
+    for (k, line) in input.lines().enumerate() {
+        let line = line?;
+        if line.trim().is_empty() {
+            continue;
+        }
+        let result = serde_json::from_str::<Request>(&line)
+            .map_err(|e| format!("invalid JSON: {e}"))
+            .and_then(|r| solve_request(&r));
+        let text = match result {
+            Ok(resp) => serde_json::to_string(&resp).map_err(std::io::Error::other)?,
+            Err(msg) => {
+                failures += 1;
+                serde_json::json!({ "error": format!("line {}: {msg}", k + 1) }).to_string()
+            }
+        };
+        writeln!(output, "{text}")?;
+    }
+    output.flush()?;
+    Ok(failures)
+}

@@ -1,0 +1,180 @@
+//! The `windup` program end to end.
+
+use std::io::Write;
+use std::path::PathBuf;
+use std::process::{Command, Stdio};
+
+fn windup() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_windup"))
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("windup-cli-test-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn solve(input: &str) -> (bool, Vec<serde_json::Value>) {
+    let mut child = windup()
+        .arg("solve")
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    child.stdin.take().unwrap().write_all(input.as_bytes()).unwrap();
+    let out = child.wait_with_output().unwrap();
+    let lines = String::from_utf8(out.stdout)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    (out.status.success(), lines)
+}
+
+const GOOD: &str = r#"{"J": [[1, 1, 0], [0, 0, 1]], "Q": [1, 1], "R": [0.1, 0.1, 0.1], "command": [3, 0, 0], "lower": [-10, -10, -10], "upper": [1, 10, 10], "method": "windup"}"#;
+
+#[test]
+fn reproduce_writes_every_output() {
+    let dir = scratch("reproduce");
+    let out = windup().args(["reproduce", "--out"]).arg(&dir).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    for ex in ["rate-limit", "position-limit"] {
+        let text = std::fs::read_to_string(dir.join(format!("{ex}.csv"))).unwrap();
+        assert_eq!(text.lines().count(), 52, "{ex}: header + 51 samples");
+    }
+    for k in 3..=14 {
+        for ext in ["svg", "png"] {
+            let p = dir.join(format!("fig{k:02}.{ext}"));
+            assert!(
+                std::fs::metadata(&p).map(|m| m.len() > 1000).unwrap_or(false),
+                "{} missing or empty",
+                p.display()
+            );
+        }
+    }
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["fk_check"].as_array().unwrap().len(), 4);
+    let examples = summary["examples"].as_array().unwrap();
+    assert_eq!(examples[0]["name"], "rate-limit");
+    assert_eq!(examples[1]["name"], "position-limit");
+    for e in examples {
+        assert_eq!(e["admissible"], true);
+        assert!(
+            e["max_position_error"]["compensated"].as_f64().unwrap()
+                < e["max_position_error"]["uncompensated"].as_f64().unwrap()
+        );
+        let sat = &e["saturations"][0];
+        assert!(sat["joint"].as_u64().is_some() && sat["first_sample"].as_u64().is_some());
+    }
+    assert!(std::fs::read_to_string(dir.join("summary.md"))
+        .unwrap()
+        .contains("position-limit"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn solve_answers_each_line_in_order() {
+    let masked = GOOD.replace("\"windup\"", "\"masked\"");
+    let (ok, lines) = solve(&format!("{GOOD}\n\n{masked}\n"));
+    assert!(ok);
+    assert_eq!(lines.len(), 2);
+    let first = &lines[0];
+    assert_eq!(first["status"], "ok");
+    assert_eq!(first["saturated"], serde_json::json!([0]));
+    assert_eq!(first["sides"], serde_json::json!(["upper"]));
+    let u = first["command"].as_array().unwrap();
+    assert!((u[0].as_f64().unwrap() - 1.0).abs() < 1e-12);
+    assert!((u[1].as_f64().unwrap() - 2.0 / 1.1).abs() < 1e-12);
+    assert!(first["cost"].as_f64().unwrap() > 0.0);
+}
+
+#[test]
+fn bad_lines_get_an_error_line_and_the_others_still_solve() {
+    let bad = [
+        "not json",
+        r#"{"J": [[1, 2], [1]], "Q": [1, 1], "R": [1, 1], "command": [0, 0], "lower": [-1, -1], "upper": [1, 1]}"#,
+        r#"{"J": [[1]], "Q": [1], "R": [0], "command": [0], "lower": [-1], "upper": [1]}"#,
+        r#"{"J": [[1]], "Q": [-1], "R": [1], "command": [0], "lower": [-1], "upper": [1]}"#,
+        r#"{"J": [[1]], "Q": [1], "R": [1], "command": [0], "lower": [2], "upper": [1]}"#,
+        r#"{"J": [[1]], "Q": [1], "R": [1], "command": [0, 1], "lower": [-1], "upper": [1]}"#,
+        r#"{"J": [[1]], "Q": [1], "R": [1], "command": [0], "lower": [-1], "upper": [1], "method": "simplex"}"#,
+        r#"{"J": [[1]], "Q": [1], "R": [1], "command": [0], "lower": [-1], "upper": [1], "extra": 1}"#,
+        r#"{"J": [[1]], "Q": [1], "R": [1], "command": [0], "lower": [-1], "upper": [1], "saturated": [0]}"#,
+        r#"{"J": [[1e300]], "Q": [1e300], "R": [1], "command": [1e300], "lower": [-1], "upper": [1]}"#,
+    ];
+    let input = bad.iter().flat_map(|b| [*b, GOOD]).collect::<Vec<_>>().join("\n");
+    let (ok, lines) = solve(&input);
+    assert!(!ok, "exit code must be non-zero when a line fails");
+    assert_eq!(lines.len(), 2 * bad.len());
+    for (k, pair) in lines.chunks(2).enumerate() {
+        let msg = pair[0]["error"]
+            .as_str()
+            .unwrap_or_else(|| panic!("line {} should fail: {}", 2 * k + 1, pair[0]));
+        assert!(msg.starts_with(&format!("line {}:", 2 * k + 1)), "{msg}");
+        assert_eq!(pair[1]["status"], "ok");
+    }
+    let msgs: Vec<&str> = lines.iter().step_by(2).map(|l| l["error"].as_str().unwrap()).collect();
+    assert!(msgs[1].contains("J row 1"), "{}", msgs[1]);
+    assert!(msgs[2].contains("R[0]"), "{}", msgs[2]);
+    assert!(msgs[3].contains("Q[0]"), "{}", msgs[3]);
+    assert!(msgs[4].contains("empty admissible box"), "{}", msgs[4]);
+    assert!(msgs[5].contains("command has 2 entries"), "{}", msgs[5]);
+    assert!(msgs[6].contains("unknown variant"), "{}", msgs[6]);
+    assert!(msgs[7].contains("unknown field"), "{}", msgs[7]);
+    assert!(msgs[8].contains("only used with"), "{}", msgs[8]);
+    assert!(msgs[9].contains("overflow"), "{}", msgs[9]);
+}
+
+#[cfg(feature = "qp")]
+#[test]
+fn solve_qp_methods_agree_with_the_closed_form() {
+    let active = GOOD.replace("\"windup\"", "\"qp-active\", \"saturated\": [0]");
+    let boxed = GOOD.replace("\"windup\"", "\"qp-box\"");
+    let (ok, lines) = solve(&format!("{GOOD}\n{active}\n{boxed}\n"));
+    assert!(ok, "{lines:?}");
+    for l in &lines[1..] {
+        for (a, b) in lines[0]["command"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .zip(l["command"].as_array().unwrap())
+        {
+            assert!(
+                (a.as_f64().unwrap() - b.as_f64().unwrap()).abs() < 1e-8,
+                "{} vs {}",
+                lines[0],
+                l
+            );
+        }
+    }
+    let (ok, lines) = solve(&GOOD.replace("\"windup\"", "\"qp-active\""));
+    assert!(!ok);
+    assert!(lines[0]["error"].as_str().unwrap().contains("needs \"saturated\""));
+}
+
+#[cfg(feature = "qp")]
+#[test]
+fn compare_reports_the_cross_check() {
+    let dir = scratch("compare");
+    let out = windup()
+        .args(["compare", "--random", "200", "--seed", "7", "--out"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("compare.json")).unwrap()).unwrap();
+    assert_eq!(r["random_cases"], 200);
+    assert_eq!(r["paper_ticks"], 102);
+    assert!(
+        r["max_closed_form_vs_active_qp"].as_f64().unwrap() <= 1e-8,
+        "{}",
+        r["max_closed_form_vs_active_qp"]
+    );
+    let windup = &r["methods"][0];
+    assert_eq!(windup["method"], "windup");
+    assert!(windup["gap_median"].as_f64().unwrap() < 0.5);
+    let _ = std::fs::remove_dir_all(&dir);
+}
