@@ -50,7 +50,7 @@ pub use error::{Quantity, SetupError, TickError};
 pub use limiter::{Limiter, PositionLimiter, RateLimiter, TickContext, Unlimited};
 pub use plant::{ForwardMap, Plant};
 pub use weights::Weights;
-pub use windup::{MaskedGain, OrderPolicy, WindupFeedback, WindupSettings};
+pub use windup::{MaskedGain, OrderPolicy, Selection, WindupFeedback, WindupSettings};
 
 /// Re-export of the linear-algebra crate the traits are written in.
 pub use nalgebra;

@@ -367,37 +367,71 @@ where
 
     /// The next actuator to hold, if any: `(index, side)`.
     fn next_to_hold(&self, problem: &Problem<'_, M, N>, prev_cursor: &mut usize) -> Option<(usize, Side)> {
-        let b = problem.bounds;
-        let ws = &self.ws;
-        let tol = self.settings.boundary_tolerance;
-        let side_of = |i: usize| {
-            let x = ws.desired[i];
-            if x > b.upper[i] + tol {
-                Some(Side::Upper)
-            } else if x < b.lower[i] - tol {
-                Some(Side::Lower)
-            } else {
-                None
-            }
-        };
-        if self.settings.order == OrderPolicy::Stable {
+        Selection {
+            order: self.settings.order,
+            previous_order: &self.previous_order,
+            tolerance: self.settings.boundary_tolerance,
+            lower: problem.bounds.lower.as_slice(),
+            upper: problem.bounds.upper.as_slice(),
+        }
+        .next(self.ws.desired.as_slice(), self.ws.held.as_slice(), prev_cursor)
+    }
+}
+
+/// The redistribution order of the sequential scheme, on plain slices so that every
+/// implementation (fixed-size, faer) picks the same actuator.
+#[derive(Debug, Clone, Copy)]
+pub struct Selection<'a> {
+    /// Order policy.
+    pub order: OrderPolicy,
+    /// The previous tick's saturation order (0-based indices).
+    pub previous_order: &'a [usize],
+    /// How far outside its box a command may lie before it counts (actuator units).
+    pub tolerance: f64,
+    /// Lower bounds.
+    pub lower: &'a [f64],
+    /// Upper bounds.
+    pub upper: &'a [f64],
+}
+
+impl Selection<'_> {
+    fn side_of(&self, i: usize, x: f64) -> Option<Side> {
+        if x > self.upper[i] + self.tolerance {
+            Some(Side::Upper)
+        } else if x < self.lower[i] - self.tolerance {
+            Some(Side::Lower)
+        } else {
+            None
+        }
+    }
+
+    /// The next actuator to hold given the commands built so far (`desired`) and who is held:
+    /// under [`OrderPolicy::Stable`] the previous tick's saturated actuators first, in their order
+    /// (`prev_cursor` walks that list and starts at 0 each tick); then the free actuator with the
+    /// largest overshoot.
+    pub fn next(&self, desired: &[f64], held: &[bool], prev_cursor: &mut usize) -> Option<(usize, Side)> {
+        if self.order == OrderPolicy::Stable {
             while *prev_cursor < self.previous_order.len() {
                 let i = self.previous_order[*prev_cursor];
                 *prev_cursor += 1;
-                if !ws.held[i] {
-                    if let Some(side) = side_of(i) {
+                if i < desired.len() && !held[i] {
+                    if let Some(side) = self.side_of(i, desired[i]) {
                         return Some((i, side));
                     }
                 }
             }
         }
         let mut best: Option<(usize, Side, f64)> = None;
-        for i in 0..ws.desired.len() {
-            if ws.held[i] {
+        for (i, &x) in desired.iter().enumerate() {
+            if held[i] {
                 continue;
             }
-            if let Some(side) = side_of(i) {
-                let over = b.excess(i, ws.desired[i]).abs();
+            if let Some(side) = self.side_of(i, x) {
+                let over = if side == Side::Upper {
+                    x - self.upper[i]
+                } else {
+                    self.lower[i] - x
+                };
                 if best.is_none_or(|(_, _, o)| over > o) {
                     best = Some((i, side, over));
                 }

@@ -1,0 +1,273 @@
+//! # windup-faer
+//!
+//! The paper's sequential Windup Feedback for systems with many actuators — adaptive-optics
+//! mirrors, large flight-control allocation, cable robots — on [faer] dense kernels.
+//!
+//! [`FaerWindup`] gives the same answers as [`windup_core::WindupFeedback`] (same order policy,
+//! same held set, same command; tested) but organises the work for large n:
+//!
+//! - H = JᵀQJ + R is formed once per tick with a lower-triangular product (mn²) and factorised
+//!   once as LDLᵀ (n³/3), only on ticks where some actuator leaves its box;
+//! - when one more actuator saturates its row and column are **deleted from the factor**
+//!   (faer's `delete_rows_and_cols_clobber`, O(n²)) instead of refactorising the reduced matrix;
+//!   each Windup Feedback column is then two triangular solves (O(n²));
+//! - every buffer (matrices, factor, scratch) is allocated once, in [`FaerWindup::new`].
+//!
+//! It implements the same [`ControlAllocator`] trait on nalgebra `Dyn` data, so it drops into
+//! any loop written for the core allocator.
+
+use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
+use faer::linalg::cholesky::ldlt;
+use faer::linalg::matmul::triangular::{self, BlockStructure};
+use faer::{Accum, Mat, Par};
+use nalgebra::Dyn;
+use windup_core::{
+    performance_index, Allocation, ControlAllocator, Problem, Saturation, Selection, Side, TickError, TickStatus,
+    Weights, WindupSettings,
+};
+
+/// Sequential Windup Feedback on faer, with factor downdates as actuators saturate.
+pub struct FaerWindup {
+    weights: Weights<Dyn, Dyn>,
+    settings: WindupSettings,
+    sqrt_q: Vec<f64>,
+    /// √Q·J (m × n).
+    wj: Mat<f64>,
+    /// Lower triangle of H = JᵀQJ + R (n × n).
+    h: Mat<f64>,
+    /// LDLᵀ factor of the free block of H, compacted to its top-left k × k corner.
+    ld: Mat<f64>,
+    /// Right-hand side / solution of one column (n × 1, first k rows used).
+    rhs: Mat<f64>,
+    /// Actuator index of each position of the compacted factor.
+    free: Vec<usize>,
+    desired: Vec<f64>,
+    held: Vec<bool>,
+    previous_order: Vec<usize>,
+    scratch: MemBuffer,
+}
+
+impl std::fmt::Debug for FaerWindup {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("FaerWindup")
+            .field("outputs", &self.wj.nrows())
+            .field("actuators", &self.wj.ncols())
+            .field("settings", &self.settings)
+            .field("previous_order", &self.previous_order)
+            .finish_non_exhaustive()
+    }
+}
+
+impl FaerWindup {
+    /// Build for the sizes of `weights`, allocating every buffer.
+    pub fn new(weights: Weights<Dyn, Dyn>, settings: WindupSettings) -> Self {
+        let (m, n) = (weights.outputs(), weights.actuators());
+        let req = StackReq::any_of(&[
+            ldlt::factor::cholesky_in_place_scratch::<f64>(n, Par::Seq, Default::default()),
+            ldlt::update::delete_rows_and_cols_clobber_scratch::<f64>(n, 1),
+            ldlt::solve::solve_in_place_scratch::<f64>(n, 1, Par::Seq),
+        ]);
+        Self {
+            sqrt_q: weights.q().iter().map(|v| v.sqrt()).collect(),
+            weights,
+            settings,
+            wj: Mat::zeros(m, n),
+            h: Mat::zeros(n, n),
+            ld: Mat::zeros(n, n),
+            rhs: Mat::zeros(n, 1),
+            free: Vec::with_capacity(n),
+            desired: vec![0.0; n],
+            held: vec![false; n],
+            previous_order: Vec::with_capacity(n),
+            scratch: MemBuffer::new(req),
+        }
+    }
+
+    /// H_{ij} from the stored lower triangle.
+    fn h_at(&self, i: usize, j: usize) -> f64 {
+        if i >= j {
+            self.h[(i, j)]
+        } else {
+            self.h[(j, i)]
+        }
+    }
+
+    fn form_normal(&mut self, problem: &Problem<'_, Dyn, Dyn>) {
+        let (m, n) = problem.jacobian.shape();
+        for c in 0..n {
+            for r in 0..m {
+                self.wj[(r, c)] = self.sqrt_q[r] * problem.jacobian[(r, c)];
+            }
+        }
+        triangular::matmul(
+            self.h.as_mut(),
+            BlockStructure::TriangularLower,
+            Accum::Replace,
+            self.wj.transpose(),
+            BlockStructure::Rectangular,
+            self.wj.as_ref(),
+            BlockStructure::Rectangular,
+            1.0,
+            Par::Seq,
+        );
+        for (i, &rw) in self.weights.r().iter().enumerate() {
+            self.h[(i, i)] += rw;
+        }
+    }
+
+    /// Factorise the full H as LDLᵀ (all actuators free).
+    fn factorise(&mut self) -> Result<(), TickError> {
+        let n = self.free.len();
+        for j in 0..n {
+            for i in j..n {
+                self.ld[(i, j)] = self.h[(i, j)];
+            }
+        }
+        let stack = MemStack::new(&mut self.scratch);
+        ldlt::factor::cholesky_in_place(
+            self.ld.as_mut(),
+            Default::default(),
+            Par::Seq,
+            stack,
+            Default::default(),
+        )
+        .map_err(|_| TickError::NotPositiveDefinite { stage: 0 })?;
+        Ok(())
+    }
+
+    /// Hold actuator `i`: delete its row and column from the factor (O(k²)), then redistribute
+    /// `delta` over the remaining free actuators with one column of eq. (3).
+    fn hold_and_redistribute(&mut self, i: usize, delta: f64) {
+        let k = self.free.len();
+        let Some(p) = self.free.iter().position(|&a| a == i) else {
+            return;
+        };
+        let mut idx = [p];
+        {
+            let stack = MemStack::new(&mut self.scratch);
+            ldlt::update::delete_rows_and_cols_clobber(
+                self.ld.as_mut().submatrix_mut(0, 0, k, k),
+                &mut idx,
+                Par::Seq,
+                stack,
+            );
+        }
+        self.free.remove(p);
+        let k = k - 1;
+        for a in 0..k {
+            self.rhs[(a, 0)] = self.h_at(self.free[a], i) * delta;
+        }
+        let stack = MemStack::new(&mut self.scratch);
+        let l = self.ld.as_ref().submatrix(0, 0, k, k);
+        ldlt::solve::solve_in_place(
+            l,
+            l.diagonal(),
+            self.rhs.as_mut().submatrix_mut(0, 0, k, 1),
+            Par::Seq,
+            stack,
+        );
+        for a in 0..k {
+            self.desired[self.free[a]] += self.rhs[(a, 0)];
+        }
+    }
+}
+
+impl ControlAllocator<Dyn, Dyn> for FaerWindup {
+    fn allocate(
+        &mut self,
+        problem: &Problem<'_, Dyn, Dyn>,
+        out: &mut Allocation<Dyn>,
+    ) -> Result<TickStatus, TickError> {
+        problem.validate(&self.weights)?;
+        let n = problem.command.len();
+        if out.command.len() != n {
+            return Err(TickError::DimensionMismatch {
+                quantity: windup_core::Quantity::Command,
+                expected: n,
+                found: out.command.len(),
+            });
+        }
+        let b = problem.bounds;
+        self.desired.copy_from_slice(problem.command.as_slice());
+        self.held.fill(false);
+        self.free.clear();
+        self.free.extend(0..n);
+        out.info.saturations.clear();
+        let mut factored = false;
+        let mut stages = 0;
+        let mut cursor = 0;
+        loop {
+            let selection = Selection {
+                order: self.settings.order(),
+                previous_order: &self.previous_order,
+                tolerance: self.settings.boundary_tolerance(),
+                lower: b.lower.as_slice(),
+                upper: b.upper.as_slice(),
+            };
+            let Some((i, side)) = selection.next(&self.desired, &self.held, &mut cursor) else {
+                break;
+            };
+            if !factored {
+                // Only ticks with a saturation pay for H and its factor.
+                self.form_normal(problem);
+                self.factorise()?;
+                factored = true;
+            }
+            let (bound, limit) = match side {
+                Side::Upper => (b.upper[i], b.upper_limit[i]),
+                Side::Lower => (b.lower[i], b.lower_limit[i]),
+            };
+            let delta = self.desired[i] - bound;
+            self.desired[i] = bound;
+            self.held[i] = true;
+            out.info.saturations.push(Saturation {
+                actuator: i,
+                side,
+                limit,
+                overshoot: delta,
+            });
+            if out.info.saturations.len() == n {
+                break;
+            }
+            self.hold_and_redistribute(i, delta);
+            stages += 1;
+        }
+        if self.desired.iter().any(|v| !v.is_finite()) {
+            return Err(TickError::Overflow);
+        }
+        for i in 0..n {
+            out.command[i] = self.desired[i].max(b.lower[i]).min(b.upper[i]);
+        }
+        b.clamp_into(problem.command, &mut out.clipped);
+        out.supplemental.copy_from(&out.command);
+        out.supplemental -= &out.clipped;
+        out.info.stages = stages;
+        out.info.cost = performance_index(
+            problem.jacobian,
+            &self.weights,
+            problem.command,
+            &out.clipped,
+            &out.command,
+        );
+        if !out.info.cost.is_finite() {
+            return Err(TickError::Overflow);
+        }
+        out.info.status = match out.info.saturations.len() {
+            0 => TickStatus::Unsaturated,
+            k if k == n => TickStatus::Exhausted,
+            _ => TickStatus::Compensated,
+        };
+        self.previous_order.clear();
+        self.previous_order
+            .extend(out.info.saturations.iter().map(|s| s.actuator));
+        Ok(out.info.status)
+    }
+
+    fn reset(&mut self) {
+        self.previous_order.clear();
+    }
+
+    fn name(&self) -> &'static str {
+        "windup-faer"
+    }
+}

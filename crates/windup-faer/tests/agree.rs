@@ -1,0 +1,88 @@
+//! The faer path gives the same answers as the fixed/dynamic nalgebra path.
+
+use nalgebra::{DMatrix, DVector, Dyn};
+use proptest::prelude::*;
+use windup_core::{
+    Allocation, Bounds, ControlAllocator, Limit, OrderPolicy, Problem, Weights, WindupFeedback, WindupSettings,
+};
+use windup_faer::FaerWindup;
+
+fn problem() -> impl Strategy<
+    Value = (
+        DMatrix<f64>,
+        DVector<f64>,
+        DVector<f64>,
+        Vec<DVector<f64>>,
+        DVector<f64>,
+        DVector<f64>,
+    ),
+> {
+    (1usize..=12, 1usize..=24).prop_flat_map(|(m, n)| {
+        (
+            proptest::collection::vec(-2.0f64..2.0, m * n).prop_map(move |v| DMatrix::from_vec(m, n, v)),
+            proptest::collection::vec(0.0f64..10.0, m).prop_map(DVector::from_vec),
+            proptest::collection::vec(0.01f64..5.0, n).prop_map(DVector::from_vec),
+            proptest::collection::vec(
+                proptest::collection::vec(-3.0f64..3.0, n).prop_map(DVector::from_vec),
+                1..4,
+            ),
+            proptest::collection::vec(-1.5f64..-0.1, n).prop_map(DVector::from_vec),
+            proptest::collection::vec(0.1f64..1.5, n).prop_map(DVector::from_vec),
+        )
+    })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(128))]
+    #[test]
+    fn faer_and_nalgebra_paths_agree((j, q, r, commands, lo, hi) in problem(), by_overshoot in any::<bool>()) {
+        let n = r.len();
+        let w = Weights::new(q, r).unwrap();
+        let order = if by_overshoot { OrderPolicy::ByOvershoot } else { OrderPolicy::Stable };
+        let settings = WindupSettings::default().with_order(order);
+        let mut reference = WindupFeedback::new(w.clone(), settings);
+        let mut fast = FaerWindup::new(w, settings);
+        let b = Bounds::from_bounds(lo, hi, Limit::Position);
+        let (mut a, mut c) = (Allocation::new(Dyn(n)), Allocation::new(Dyn(n)));
+        // A short sequence, so that the stable order's memory is exercised too.
+        for cmd in &commands {
+            let p = Problem { jacobian: &j, command: cmd, bounds: &b };
+            reference.allocate(&p, &mut a).unwrap();
+            fast.allocate(&p, &mut c).unwrap();
+            let order_a: Vec<usize> = a.info.saturations.iter().map(|s| s.actuator).collect();
+            let order_c: Vec<usize> = c.info.saturations.iter().map(|s| s.actuator).collect();
+            prop_assert_eq!(&order_a, &order_c);
+            let diff = (&a.command - &c.command).amax();
+            prop_assert!(diff <= 1e-9 * (1.0 + a.command.amax()), "commands differ by {}", diff);
+            prop_assert!((a.info.cost - c.info.cost).abs() <= 1e-9 * (1.0 + a.info.cost));
+            prop_assert_eq!(a.info.status, c.info.status);
+        }
+    }
+}
+
+#[test]
+fn large_system_agrees() {
+    let (m, n) = (64, 128);
+    let j = DMatrix::from_fn(m, n, |r, c| ((r * 31 + c * 17) % 23) as f64 / 11.0 - 1.0);
+    let w = Weights::new(DVector::from_element(m, 1.0), DVector::from_element(n, 0.05)).unwrap();
+    let cmd = DVector::from_fn(n, |i, _| if i % 4 == 0 { 3.0 } else { 0.1 * ((i % 7) as f64 - 3.0) });
+    let b = Bounds::from_bounds(
+        DVector::from_element(n, -1.0),
+        DVector::from_element(n, 1.0),
+        Limit::Position,
+    );
+    let p = Problem {
+        jacobian: &j,
+        command: &cmd,
+        bounds: &b,
+    };
+    let (mut a, mut c) = (Allocation::new(Dyn(n)), Allocation::new(Dyn(n)));
+    WindupFeedback::new(w.clone(), WindupSettings::default())
+        .allocate(&p, &mut a)
+        .unwrap();
+    FaerWindup::new(w, WindupSettings::default())
+        .allocate(&p, &mut c)
+        .unwrap();
+    assert!(a.info.saturations.len() >= n / 4);
+    assert!((&a.command - &c.command).amax() < 1e-9);
+}
