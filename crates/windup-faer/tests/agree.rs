@@ -7,16 +7,17 @@ use windup_core::{
 };
 use windup_faer::FaerWindup;
 
-fn problem() -> impl Strategy<
-    Value = (
-        DMatrix<f64>,
-        DVector<f64>,
-        DVector<f64>,
-        Vec<DVector<f64>>,
-        DVector<f64>,
-        DVector<f64>,
-    ),
-> {
+/// (J, Q, R, a few commands, lower, upper).
+type Case = (
+    DMatrix<f64>,
+    DVector<f64>,
+    DVector<f64>,
+    Vec<DVector<f64>>,
+    DVector<f64>,
+    DVector<f64>,
+);
+
+fn problem() -> impl Strategy<Value = Case> {
     (1usize..=12, 1usize..=24).prop_flat_map(|(m, n)| {
         (
             proptest::collection::vec(-2.0f64..2.0, m * n).prop_map(move |v| DMatrix::from_vec(m, n, v)),
