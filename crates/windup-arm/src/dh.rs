@@ -160,6 +160,10 @@ impl<const N: usize> SerialArm<N> {
     /// column i from ⁱ⁻¹T_N, rows (d_x, d_y, d_z, δ_x, δ_y, δ_z). Position rows in inches per
     /// joint unit, orientation rows in radians per joint unit.
     pub fn jacobian_into(&self, q: &SVector<f64, N>, j: &mut SMatrix<f64, 6, N>) {
+        self.jacobian_walk(q, j);
+    }
+
+    fn jacobian_walk(&self, q: &SVector<f64, N>, j: &mut SMatrix<f64, 6, N>) -> Matrix4<f64> {
         // Walk back from the gripper: u = ⁱ⁻¹T_N = A_i · ⁱT_N.
         let mut u = Matrix4::identity();
         for i in (0..N).rev() {
@@ -186,6 +190,13 @@ impl<const N: usize> SerialArm<N> {
                 j[(r, i)] = v;
             }
         }
+        u
+    }
+
+    /// ⁰T_N and the Jacobian in one backward pass (the last product of that pass is ⁰T_N), so
+    /// the control loop pays for the link transforms once.
+    pub fn forward_and_jacobian(&self, q: &SVector<f64, N>, j: &mut SMatrix<f64, 6, N>) -> Matrix4<f64> {
+        self.jacobian_walk(q, j)
     }
 
     /// The Jacobian as a new matrix; see [`SerialArm::jacobian_into`].

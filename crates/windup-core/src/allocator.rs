@@ -45,19 +45,26 @@ where
                 });
             }
         }
-        if let Some((index, &value)) = self.jacobian.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-            return Err(TickError::NonFinite {
-                quantity: Quantity::Effectiveness,
-                index,
-                value,
-            });
+        // Fast path first (a branch-free fold the compiler vectorises); locate the culprit only
+        // on failure. 0·v is 0 for finite v and NaN for NaN and ±inf.
+        let finite = |s: &[f64]| s.iter().fold(0.0, |acc, v| acc + 0.0 * v) == 0.0;
+        if !finite(self.jacobian.as_slice()) {
+            if let Some((index, &value)) = self.jacobian.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+                return Err(TickError::NonFinite {
+                    quantity: Quantity::Effectiveness,
+                    index,
+                    value,
+                });
+            }
         }
-        if let Some((index, &value)) = self.command.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-            return Err(TickError::NonFinite {
-                quantity: Quantity::Command,
-                index,
-                value,
-            });
+        if !finite(self.command.as_slice()) {
+            if let Some((index, &value)) = self.command.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+                return Err(TickError::NonFinite {
+                    quantity: Quantity::Command,
+                    index,
+                    value,
+                });
+            }
         }
         self.bounds.validate()
     }

@@ -137,6 +137,13 @@ where
 
     /// Check that no side is NaN, that `lower <= upper` and that no side is `+inf` below or `-inf` above.
     pub fn validate(&self) -> Result<(), TickError> {
+        // Fast path: every lower ≤ upper, no NaN (NaN fails `<=`), no +inf below or −inf above.
+        let ok = self.lower.iter().zip(self.upper.iter()).fold(true, |acc, (&lo, &hi)| {
+            acc & (lo <= hi) & (lo != f64::INFINITY) & (hi != f64::NEG_INFINITY)
+        });
+        if ok {
+            return Ok(());
+        }
         for i in 0..self.len() {
             let (lo, hi) = (self.lower[i], self.upper[i]);
             if lo.is_nan() || lo == f64::INFINITY {

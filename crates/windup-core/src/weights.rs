@@ -13,6 +13,8 @@ where
 {
     q: OVector<f64, M>,
     r: OVector<f64, N>,
+    /// √Q, kept so that forming √Q·J costs no square roots per tick.
+    sqrt_q: OVector<f64, M>,
 }
 
 impl<M: Dim, N: Dim> Weights<M, N>
@@ -27,12 +29,18 @@ where
         if let Some((index, &value)) = r.iter().enumerate().find(|(_, v)| !(v.is_finite() && **v > 0.0)) {
             return Err(SetupError::InvalidActuatorWeight { index, value });
         }
-        Ok(Self { q, r })
+        let sqrt_q = q.map(f64::sqrt);
+        Ok(Self { q, r, sqrt_q })
     }
 
     /// The diagonal of Q (one weight per output).
     pub fn q(&self) -> &OVector<f64, M> {
         &self.q
+    }
+
+    /// The diagonal of √Q.
+    pub fn sqrt_q(&self) -> &OVector<f64, M> {
+        &self.sqrt_q
     }
 
     /// The diagonal of R (one weight per actuator).
@@ -55,9 +63,10 @@ impl Weights<U6, U6> {
     /// The paper's weights for the elbow arm: Q = diag(100, 100, 100, 1, 1, 1) (position rows in
     /// inches, orientation rows in radians) and R = 10·I₆ (joint commands in radians).
     pub fn paper_arm() -> Self {
-        Self {
-            q: OVector::<f64, U6>::from([100.0, 100.0, 100.0, 1.0, 1.0, 1.0]),
-            r: OVector::<f64, U6>::from_element(10.0),
-        }
+        Self::new(
+            OVector::<f64, U6>::from([100.0, 100.0, 100.0, 1.0, 1.0, 1.0]),
+            OVector::<f64, U6>::from_element(10.0),
+        )
+        .expect("the paper's weights are valid")
     }
 }

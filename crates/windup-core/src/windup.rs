@@ -102,6 +102,11 @@ where
     column: OVector<f64, N>,
     /// Unmet demand q − anchor of stage 0.
     demand: OVector<f64, N>,
+    /// The tick's factor H = LLᵀ (taken and put back across ticks, so no allocation).
+    chol: Option<Cholesky<f64, N>>,
+    /// Column l: the inverse column of the actuator held at stage l, downdated for the stages
+    /// before it.
+    columns: OMatrix<f64, N, N>,
     /// Whether each actuator is held at a bound.
     held: OVector<bool, N>,
 }
@@ -153,6 +158,8 @@ where
             desired: OVector::zeros_generic(n, nalgebra::U1),
             column: OVector::zeros_generic(n, nalgebra::U1),
             demand: OVector::zeros_generic(n, nalgebra::U1),
+            chol: None,
+            columns: OMatrix::zeros_generic(n, n),
             held: OVector::from_element_generic(n, nalgebra::U1, false),
         };
         Self {
@@ -183,8 +190,8 @@ where
     fn form_normal(&mut self, jacobian: &OMatrix<f64, M, N>) {
         let ws = &mut self.ws;
         ws.weighted_j.copy_from(jacobian);
-        for (mut row, &qw) in ws.weighted_j.row_iter_mut().zip(self.weights.q().iter()) {
-            row *= qw.sqrt();
+        for mut col in ws.weighted_j.column_iter_mut() {
+            col.component_mul_assign(self.weights.sqrt_q());
         }
         ws.normal.gemm_tr(1.0, &ws.weighted_j, &ws.weighted_j, 0.0);
         for (i, &rw) in self.weights.r().iter().enumerate() {
@@ -225,14 +232,46 @@ where
         Ok(())
     }
 
-    /// One column of the Windup Feedback matrix: redistribute the overshoot `delta` of the
-    /// just-held actuator `i` over the free ones.
-    fn redistribute(&mut self, i: usize, delta: f64, stage: usize) -> Result<(), TickError> {
-        // I*ᵀ JᵀQJ e_i δ: R is diagonal, so H's off-diagonal column i is JᵀQJ's.
-        for k in 0..self.ws.column.len() {
-            self.ws.column[k] = self.ws.normal[(k, i)] * delta;
+    /// Factorise H = LLᵀ once per tick, only on ticks with a saturation.
+    fn factor_normal(&mut self) -> Result<(), TickError> {
+        let ws = &mut self.ws;
+        let mut a = match ws.chol.take() {
+            Some(c) => c.unpack_dirty(),
+            None => {
+                let d = N::from_usize(ws.desired.len());
+                OMatrix::zeros_generic(d, d)
+            }
+        };
+        a.copy_from(&ws.normal);
+        ws.chol = Some(Cholesky::new(a).ok_or(TickError::NotPositiveDefinite { stage: 0 })?);
+        Ok(())
+    }
+
+    /// One column of the Windup Feedback matrix for actuator `i`, held at stage `stage`.
+    ///
+    /// With B the inverse of the normal matrix of the actuators free before `i` was held, the
+    /// block inverse gives (H_F'F')⁻¹ H_F'i = −B_F'i / B_ii (F' = F without i): the column is read
+    /// off B. B's column i is H⁻¹e_i (one pair of triangular solves with the tick's single LLᵀ)
+    /// minus the rank-1 downdates of the stages before, c_l c_l[i] / c_l[i_l] — O(n²) per stage,
+    /// no refactorisation.
+    fn redistribute(&mut self, i: usize, delta: f64, stage: usize, earlier: &[Saturation]) {
+        let ws = &mut self.ws;
+        let Some(chol) = ws.chol.as_ref() else { return };
+        ws.column.fill(0.0);
+        ws.column[i] = 1.0;
+        chol.solve_mut(&mut ws.column);
+        for (l, sat) in earlier.iter().enumerate().take(stage) {
+            let cl = ws.columns.column(l);
+            let coef = cl[i] / cl[sat.actuator];
+            ws.column.axpy(-coef, &cl, 1.0);
         }
-        self.solve_free(stage)
+        ws.columns.set_column(stage, &ws.column);
+        let bii = ws.column[i];
+        for (k, held) in ws.held.iter().enumerate() {
+            if !held {
+                ws.desired[k] -= ws.column[k] / bii * delta;
+            }
+        }
     }
 
     /// Start a tick: validate, form H, write clamp(q) into `clipped`, release every actuator.
@@ -245,7 +284,6 @@ where
                 found: out.command.len(),
             });
         }
-        self.form_normal(problem.jacobian);
         problem.bounds.clamp_into(problem.command, &mut out.clipped);
         self.ws.held.fill(false);
         out.info.saturations.clear();
@@ -292,14 +330,13 @@ where
         out.supplemental.copy_from(&out.command);
         out.supplemental -= &out.clipped;
         out.info.stages = stages;
-        out.info.cost = performance_index(
-            problem.jacobian,
-            &self.weights,
-            problem.command,
-            &out.clipped,
-            &out.command,
-        );
         let held = out.info.saturations.len();
+        // Nothing held: u = q = clamp(q), so PI is exactly 0.
+        out.info.cost = if held == 0 && stages == 0 {
+            0.0
+        } else {
+            self.cost_from_normal(problem, out)
+        };
         out.info.status = if held == 0 {
             TickStatus::Unsaturated
         } else if held == n {
@@ -313,6 +350,21 @@ where
         Ok(out.info.status)
     }
 
+    /// PI(u) from the normal matrix already formed this tick: with d = u − q,
+    /// ‖Jd‖²_Q = dᵀ(H − R)d, so no second pass over J.
+    fn cost_from_normal(&mut self, problem: &Problem<'_, M, N>, out: &Allocation<N>) -> f64 {
+        let ws = &mut self.ws;
+        ws.demand.copy_from(&out.command);
+        ws.demand -= problem.command;
+        ws.column.gemv(1.0, &ws.normal, &ws.demand, 0.0);
+        let mut quad = ws.demand.dot(&ws.column);
+        for (i, &rw) in self.weights.r().iter().enumerate() {
+            let (d, s) = (ws.demand[i], out.command[i] - out.clipped[i]);
+            quad += rw * (s * s - d * d);
+        }
+        0.5 * quad
+    }
+
     /// The closed form for a *given* held set: minimise PI(u) with `u_i` fixed at the `side` bound
     /// of each `(i, side)` in `held`, the others free and unconstrained (so the result may leave
     /// the box). This is eq. (3) in one shot for that set — what an active-set QP with the same
@@ -324,6 +376,7 @@ where
         out: &mut Allocation<N>,
     ) -> Result<TickStatus, TickError> {
         self.begin(problem, out)?;
+        self.form_normal(problem.jacobian);
         let b = problem.bounds;
         // The anchor: clamp(q) on the free actuators, the chosen bound on the held ones.
         let mut anchor = out.clipped.clone();
@@ -453,7 +506,14 @@ where
         self.ws.desired.copy_from(problem.command);
         let mut stages = 0;
         let mut prev_cursor = 0;
+        let mut inverted = false;
         while let Some((i, side)) = self.next_to_hold(problem, &mut prev_cursor) {
+            if !inverted {
+                // Only ticks with a saturation pay for H and its inverse.
+                self.form_normal(problem.jacobian);
+                self.factor_normal()?;
+                inverted = true;
+            }
             let (bound, limit) = match side {
                 Side::Upper => (b.upper[i], b.upper_limit[i]),
                 Side::Lower => (b.lower[i], b.lower_limit[i]),
@@ -470,7 +530,7 @@ where
             if out.info.saturations.len() == n {
                 break;
             }
-            self.redistribute(i, delta, stages)?;
+            self.redistribute(i, delta, stages, &out.info.saturations);
             stages += 1;
         }
         let status = self.finish(problem, out, stages)?;

@@ -279,3 +279,55 @@ fn rank_deficient_jacobian_still_solves() {
     assert!(out.command.iter().all(|v| v.abs() <= 1.0));
     assert_eq!(out.info.saturations[0].actuator, 0);
 }
+
+#[test]
+fn windup_cascade_matches_a_direct_solve_for_its_held_set() {
+    // Six actuators, three outputs: several stages exercise the column downdates.
+    let j = SMatrix::<f64, 3, 6>::from_row_slice(&[
+        1.0, 0.8, 0.1, -0.3, 0.5, 0.2, //
+        0.0, 0.4, 1.0, 0.7, -0.2, 0.1, //
+        0.3, -0.1, 0.2, 0.9, 1.0, -0.6,
+    ]);
+    let (qw, rw) = (
+        SVector::<f64, 3>::new(2.0, 1.0, 0.5),
+        SVector::<f64, 6>::from_element(0.05),
+    );
+    let w = Weights::new(qw, rw).unwrap();
+    let q = SVector::<f64, 6>::new(3.0, -3.0, 3.0, 0.5, -0.5, 0.2);
+    let b = Bounds::from_bounds(
+        SVector::<f64, 6>::from_element(-1.0),
+        SVector::<f64, 6>::from_element(1.0),
+        Limit::Position,
+    );
+    let mut s = WindupFeedback::new(w, WindupSettings::default());
+    let mut out = Allocation::new(nalgebra::U6);
+    s.allocate(
+        &Problem {
+            jacobian: &j,
+            command: &q,
+            bounds: &b,
+        },
+        &mut out,
+    )
+    .unwrap();
+    assert!(out.info.saturations.len() >= 3, "{:?}", out.info.saturations);
+    // The sequential scheme's answer for its held set S: u_S at the bounds, and over the free
+    // set the minimiser of ½‖J(u − q)‖²_Q + ½‖u − q‖²_R — one direct dense solve.
+    let h = j.transpose() * SMatrix::<f64, 3, 3>::from_diagonal(&qw) * j + SMatrix::<f64, 6, 6>::from_diagonal(&rw);
+    let mut u = q;
+    for sat in &out.info.saturations {
+        u[sat.actuator] = if sat.side == Side::Upper { 1.0 } else { -1.0 };
+    }
+    let free: Vec<usize> = (0..6).filter(|&i| !out.info.is_saturated(i)).collect();
+    let hff = DMatrix::from_fn(free.len(), free.len(), |a, c| h[(free[a], free[c])]);
+    let rhs = DVector::from_fn(free.len(), |a, _| {
+        -(0..6).map(|k| h[(free[a], k)] * (u[k] - q[k])).sum::<f64>()
+    });
+    let x = hff.cholesky().unwrap().solve(&rhs);
+    for (a, &i) in free.iter().enumerate() {
+        u[i] = q[i] + x[a];
+    }
+    for i in 0..6 {
+        assert!((out.command[i] - u[i]).abs() < 1e-12, "{} vs {}", out.command, u);
+    }
+}

@@ -1,0 +1,235 @@
+//! Per-tick cost. Seeded inputs, sizes in the names, setup outside the timed closures.
+//!
+//! `cargo bench --bench ticks`, then `cargo run --release --example bench_report` for the table
+//! of docs/benchmarks.md.
+
+use std::hint::black_box;
+use std::time::Duration;
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use nalgebra::{DMatrix, DVector, Dyn, SMatrix, SVector, U6};
+use rand::rngs::StdRng;
+use rand::{Rng, SeedableRng};
+use windup::arm::ElbowArm;
+use windup::core::{
+    Allocation, Bounds, ControlAllocator, Limit, Limiter, Plant, PositionLimiter, Problem, RateLimiter, Side,
+    TickContext, Weights, WindupFeedback, WindupSettings,
+};
+use windup::sim::paper::{joints_from_deg, Example};
+use windup::sim::{interpolate, Profile};
+use windup_faer::FaerWindup;
+use windup_qp::{ActiveSetQp, BoxQp, QpSettings};
+
+/// The arm's Jacobian at the rate-limit example's start, with a box that makes exactly
+/// `saturated` joints leave it (wide boxes elsewhere, so no overflow cascades).
+fn arm_problem(saturated: usize) -> (SMatrix<f64, 6, 6>, SVector<f64, 6>, Bounds<U6>) {
+    let arm = ElbowArm::elbow();
+    let q0 = joints_from_deg(Example::RateLimit.start_deg());
+    let j = arm.jacobian(&q0);
+    let mut rng = StdRng::seed_from_u64(6);
+    let command = SVector::<f64, 6>::from_fn(|_, _| rng.random_range(-0.05..0.05));
+    let mut lower = SVector::<f64, 6>::from_element(-10.0);
+    let mut upper = SVector::<f64, 6>::from_element(10.0);
+    for i in 0..saturated {
+        lower[i] = command[i] + 0.02;
+        upper[i] = command[i] + 0.05;
+    }
+    (j, command, Bounds::from_bounds(lower, upper, Limit::Position))
+}
+
+fn config() -> Criterion {
+    Criterion::default()
+        .warm_up_time(Duration::from_millis(500))
+        .measurement_time(Duration::from_secs(2))
+        .sample_size(40)
+}
+
+fn paper_tick(c: &mut Criterion) {
+    let mut g = c.benchmark_group("paper_tick");
+    for k in 0..=3 {
+        let (j, q, b) = arm_problem(k);
+        let mut solver = WindupFeedback::new(Weights::paper_arm(), WindupSettings::default());
+        let mut out = Allocation::new(U6);
+        let p = Problem {
+            jacobian: &j,
+            command: &q,
+            bounds: &b,
+        };
+        solver.allocate(&p, &mut out).unwrap();
+        assert_eq!(out.info.saturations.len(), k, "setup must saturate exactly {k}");
+        g.bench_function(BenchmarkId::new("6x6", format!("saturated_{k}")), |bch| {
+            bch.iter(|| solver.allocate(black_box(&p), &mut out).unwrap())
+        });
+    }
+    g.finish();
+}
+
+fn clarabel(c: &mut Criterion) {
+    let mut g = c.benchmark_group("clarabel");
+    let (j, q, b) = arm_problem(2);
+    let jd = DMatrix::from_column_slice(6, 6, j.as_slice());
+    let qd = DVector::from_column_slice(q.as_slice());
+    let mut bd = Bounds::unbounded(Dyn(6));
+    bd.lower.copy_from_slice(b.lower.as_slice());
+    bd.upper.copy_from_slice(b.upper.as_slice());
+    let w = Weights::new(
+        DVector::from_vec(vec![100.0, 100.0, 100.0, 1.0, 1.0, 1.0]),
+        DVector::from_element(6, 10.0),
+    )
+    .unwrap();
+    let p = Problem {
+        jacobian: &jd,
+        command: &qd,
+        bounds: &bd,
+    };
+    let mut out = Allocation::new(Dyn(6));
+    let mut box_qp = BoxQp::new(w.clone(), QpSettings::default());
+    box_qp.solve(&p, &mut out).unwrap();
+    g.bench_function("box_qp/6x6/saturated_2", |bch| {
+        bch.iter(|| box_qp.solve(black_box(&p), &mut out).unwrap())
+    });
+    let held = [(0, Side::Lower), (1, Side::Lower)];
+    let mut active = ActiveSetQp::new(w, QpSettings::default());
+    active.solve(&p, &held, &mut out).unwrap();
+    g.bench_function("active_qp/6x6/saturated_2", |bch| {
+        bch.iter(|| active.solve(black_box(&p), &held, &mut out).unwrap())
+    });
+    g.finish();
+}
+
+fn arm(c: &mut Criterion) {
+    let arm = ElbowArm::elbow();
+    let q = joints_from_deg(Example::PositionLimit.start_deg());
+    let mut j = SMatrix::<f64, 6, 6>::zeros();
+    c.bench_function("arm/fk_jacobian/6dof", |bch| {
+        bch.iter(|| {
+            let t = arm.forward_and_jacobian(black_box(&q), &mut j);
+            black_box(t)
+        })
+    });
+}
+
+fn arm_tick(c: &mut Criterion) {
+    let arm = ElbowArm::elbow();
+    let ex = Example::PositionLimit;
+    let path = interpolate(
+        &joints_from_deg(ex.start_deg()),
+        &joints_from_deg(ex.end_deg()),
+        50,
+        Profile::Bell,
+    );
+    let mut limiter = (
+        PositionLimiter::new(*arm.lower(), *arm.upper()).unwrap(),
+        RateLimiter::new(*arm.max_rate()).unwrap(),
+    );
+    let mut solver = WindupFeedback::new(Weights::paper_arm(), WindupSettings::default());
+    let mut out = Allocation::new(U6);
+    let mut bounds = Bounds::unbounded(U6);
+    let mut j = SMatrix::<f64, 6, 6>::zeros();
+    let velocity = SVector::<f64, 6>::zeros();
+    let mut g = c.benchmark_group("arm_tick");
+    g.throughput(Throughput::Elements(path.len() as u64));
+    g.bench_function("position_limit/51_ticks", |bch| {
+        bch.iter(|| {
+            let mut previous = path[0];
+            ControlAllocator::<U6, U6>::reset(&mut solver);
+            for q in &path {
+                bounds.reset();
+                let ctx = TickContext {
+                    previous: &previous,
+                    previous_velocity: &velocity,
+                    time: 0.0,
+                    dt: 0.02,
+                };
+                limiter.tighten(&ctx, &mut bounds);
+                arm.effectiveness(q, &mut j);
+                solver
+                    .allocate(
+                        &Problem {
+                            jacobian: &j,
+                            command: q,
+                            bounds: &bounds,
+                        },
+                        &mut out,
+                    )
+                    .unwrap();
+                previous = out.command;
+            }
+            black_box(previous)
+        })
+    });
+    g.finish();
+}
+
+/// m = n/2 outputs, `saturated` actuators pinned (frozen) off their command, the rest free in
+/// wide boxes: exactly `saturated` are held, whatever the supplements do.
+fn dynamic_problem(n: usize, saturated: usize) -> (DMatrix<f64>, Weights<Dyn, Dyn>, DVector<f64>, Bounds<Dyn>) {
+    let m = (n / 2).max(1);
+    let mut rng = StdRng::seed_from_u64(n as u64);
+    let j = DMatrix::from_fn(m, n, |_, _| rng.random_range(-1.0..1.0) / (n as f64).sqrt());
+    let w = Weights::new(DVector::from_element(m, 1.0), DVector::from_element(n, 1e-3)).unwrap();
+    let cmd = DVector::from_fn(n, |_, _| rng.random_range(-0.1..0.1));
+    let mut lo = DVector::from_element(n, -1e3);
+    let mut hi = DVector::from_element(n, 1e3);
+    for i in 0..saturated {
+        let k = (i * n) / saturated.max(1);
+        lo[k] = cmd[k] + 0.05;
+        hi[k] = cmd[k] + 0.05;
+    }
+    (j, w, cmd, Bounds::from_bounds(lo, hi, Limit::Position))
+}
+
+fn dynamic(c: &mut Criterion) {
+    let mut g = c.benchmark_group("dynamic");
+    for n in [8usize, 16, 32, 64, 128, 256, 512] {
+        let s = n / 4;
+        let (j, w, cmd, b) = dynamic_problem(n, s);
+        let p = Problem {
+            jacobian: &j,
+            command: &cmd,
+            bounds: &b,
+        };
+        let mut out = Allocation::new(Dyn(n));
+        let mut faer = FaerWindup::new(w.clone(), WindupSettings::default());
+        faer.allocate(&p, &mut out).unwrap();
+        assert_eq!(out.info.saturations.len(), s, "setup must saturate exactly n/4");
+        g.throughput(Throughput::Elements(n as u64));
+        g.bench_function(BenchmarkId::new("faer", format!("n{n}_m{}_sat{s}", n / 2)), |bch| {
+            bch.iter(|| faer.allocate(black_box(&p), &mut out).unwrap())
+        });
+        if n <= 128 {
+            // The nalgebra path refactorises the masked matrix per saturation: O(s·n³).
+            let mut na = WindupFeedback::new(w, WindupSettings::default());
+            g.bench_function(
+                BenchmarkId::new("nalgebra_refactor", format!("n{n}_m{}_sat{s}", n / 2)),
+                |bch| bch.iter(|| na.allocate(black_box(&p), &mut out).unwrap()),
+            );
+        }
+    }
+    // The cost of one more saturation at n = 256: 1 vs 64 saturated actuators.
+    for s in [1usize, 64] {
+        let n = 256;
+        let (j, w, cmd, b) = dynamic_problem(n, s);
+        let p = Problem {
+            jacobian: &j,
+            command: &cmd,
+            bounds: &b,
+        };
+        let mut out = Allocation::new(Dyn(n));
+        let mut faer = FaerWindup::new(w, WindupSettings::default());
+        faer.allocate(&p, &mut out).unwrap();
+        assert_eq!(out.info.saturations.len(), s);
+        g.bench_function(
+            BenchmarkId::new("faer_saturations", format!("n{n}_m128_sat{s}")),
+            |bch| bch.iter(|| faer.allocate(black_box(&p), &mut out).unwrap()),
+        );
+    }
+    g.finish();
+}
+
+criterion_group! {
+    name = benches;
+    config = config();
+    targets = paper_tick, arm, arm_tick, clarabel, dynamic
+}
+criterion_main!(benches);
