@@ -198,12 +198,11 @@ fn dynamic(c: &mut Criterion) {
             bch.iter(|| faer.allocate(black_box(&p), &mut out).unwrap())
         });
         if n <= 128 {
-            // The nalgebra path refactorises the masked matrix per saturation: O(s·n³).
+            // The core path (nalgebra, heap) at the same sizes: one factor per tick, inverse columns per saturation.
             let mut na = WindupFeedback::new(w, WindupSettings::default());
-            g.bench_function(
-                BenchmarkId::new("nalgebra_refactor", format!("n{n}_m{}_sat{s}", n / 2)),
-                |bch| bch.iter(|| na.allocate(black_box(&p), &mut out).unwrap()),
-            );
+            g.bench_function(BenchmarkId::new("nalgebra", format!("n{n}_m{}_sat{s}", n / 2)), |bch| {
+                bch.iter(|| na.allocate(black_box(&p), &mut out).unwrap())
+            });
         }
     }
     // The cost of one more saturation at n = 256: 1 vs 64 saturated actuators.
