@@ -237,6 +237,161 @@ impl SerialArm<6> {
     }
 }
 
+impl SerialArm<6> {
+    /// The Unimation PUMA 560 with the standard-DH parameters and joint ranges most used in the
+    /// literature (P. Corke's Robotics Toolbox `mdl_puma560`, after Corke & Armstrong-Hélouvry
+    /// 1994 and Wang & Chen 1991). **Lengths in metres**, angles in radians.
+    ///
+    /// | joint | d (m) | a (m) | α | range (deg) |
+    /// |---|---|---|---|---|
+    /// | 1 | 0 | 0 | +90° | −160 … 160 |
+    /// | 2 | 0 | 0.4318 | 0 | −45 … 225 |
+    /// | 3 | 0.15005 | 0.0203 | −90° | −225 … 45 |
+    /// | 4 | 0.4318 | 0 | +90° | −110 … 170 |
+    /// | 5 | 0 | 0 | −90° | −100 … 100 |
+    /// | 6 | 0 | 0 | 0 | −266 … 266 |
+    ///
+    /// That model carries no rate limits; `max_rate_deg_s` sets them (degrees per second).
+    pub fn puma560(max_rate_deg_s: [f64; 6]) -> Result<Self, SetupError> {
+        use core::f64::consts::FRAC_PI_2 as HALF_PI;
+        let links = [
+            DhLink::revolute(0.0, HALF_PI, 0.0),
+            DhLink::revolute(0.4318, 0.0, 0.0),
+            DhLink::revolute(0.0203, -HALF_PI, 0.15005),
+            DhLink::revolute(0.0, HALF_PI, 0.4318),
+            DhLink::revolute(0.0, -HALF_PI, 0.0),
+            DhLink::revolute(0.0, 0.0, 0.0),
+        ];
+        let lower = SVector::<f64, 6>::from([-160.0, -45.0, -225.0, -110.0, -100.0, -266.0]).map(deg);
+        let upper = SVector::<f64, 6>::from([160.0, 225.0, 45.0, 170.0, 100.0, 266.0]).map(deg);
+        Self::new(links, lower, upper, SVector::<f64, 6>::from(max_rate_deg_s).map(deg))
+    }
+}
+
+impl<const N: usize> SerialArm<N> {
+    /// Position of the origin of frame `k` (0 = base, N = gripper) in base coordinates (length
+    /// unit of the table).
+    pub fn frame_position(&self, q: &SVector<f64, N>, k: usize) -> Vector3<f64> {
+        let mut t = Matrix4::identity();
+        for (link, &qi) in self.links.iter().zip(q.iter()).take(k.min(N)) {
+            t *= link.transform(qi);
+        }
+        position(&t)
+    }
+
+    /// Position of frame `k`'s origin and its 3×N positional Jacobian in base coordinates:
+    /// column j is z_{j−1} × (p_k − p_{j−1}) for a revolute joint j ≤ k, z_{j−1} for a prismatic
+    /// one, and 0 for joints beyond k (length unit per joint unit).
+    pub fn point_jacobian(&self, q: &SVector<f64, N>, k: usize, jp: &mut SMatrix<f64, 3, N>) -> Vector3<f64> {
+        let k = k.min(N);
+        let mut origins = [Vector3::zeros(); N];
+        let mut axes = [Vector3::z(); N];
+        let mut t = Matrix4::identity();
+        for j in 0..k {
+            origins[j] = position(&t);
+            axes[j] = Vector3::new(t[(0, 2)], t[(1, 2)], t[(2, 2)]);
+            t *= self.links[j].transform(q[j]);
+        }
+        let pk = position(&t);
+        jp.fill(0.0);
+        for j in 0..k {
+            let col = match self.links[j].kind {
+                JointKind::Revolute => axes[j].cross(&(pk - origins[j])),
+                JointKind::Prismatic => axes[j],
+            };
+            jp.set_column(j, &col);
+        }
+        pk
+    }
+}
+
+/// A workspace keep-out for a point of the arm (the origin of frame `frame`: 6 is the gripper,
+/// 4 or 5 the wrist): it must stay on the side `normal·p ≥ offset + margin` of a plane (base
+/// coordinates, the table's length unit).
+///
+/// Each tick the plane is linearised through the point's Jacobian at the previous command and the
+/// remaining slack s = normal·p − offset − margin is shared among the joints that move the point
+/// toward the plane: joint j may use s/k of it (k such joints), a box on each joint. The boxes
+/// together keep the linearised point outside; `margin` absorbs the linearisation error of one
+/// tick. When the point is already at the margin the joints that would push it in are stopped
+/// on that side.
+#[derive(Debug, Clone)]
+pub struct WorkspaceKeepOut<const N: usize> {
+    arm: SerialArm<N>,
+    frame: usize,
+    normal: Vector3<f64>,
+    offset: f64,
+    margin: f64,
+}
+
+impl<const N: usize> WorkspaceKeepOut<N> {
+    /// Keep frame `frame`'s origin on the side `normal·p ≥ offset + margin` (normal need not be
+    /// unit; it is normalised).
+    pub fn new(
+        arm: SerialArm<N>,
+        frame: usize,
+        normal: Vector3<f64>,
+        offset: f64,
+        margin: f64,
+    ) -> Result<Self, SetupError> {
+        let norm = normal.norm();
+        if !(norm.is_finite() && norm > 0.0) || !offset.is_finite() || !(margin.is_finite() && margin >= 0.0) {
+            return Err(SetupError::InvalidSetting {
+                name: "half-space",
+                value: norm,
+                reason: "normal must be finite and non-zero, offset finite, margin >= 0",
+            });
+        }
+        if frame == 0 || frame > N {
+            return Err(SetupError::InvalidSetting {
+                name: "frame",
+                value: frame as f64,
+                reason: "must be 1..=number of joints",
+            });
+        }
+        Ok(Self {
+            arm,
+            frame,
+            normal: normal / norm,
+            offset: offset / norm,
+            margin,
+        })
+    }
+
+    /// Signed clearance normal·p − offset of the point at `q` (length unit; ≥ 0 is outside).
+    pub fn clearance(&self, q: &SVector<f64, N>) -> f64 {
+        self.normal.dot(&self.arm.frame_position(q, self.frame)) - self.offset
+    }
+}
+
+impl<const N: usize> windup_core::Limiter<nalgebra::Const<N>> for WorkspaceKeepOut<N> {
+    fn tighten(
+        &mut self,
+        ctx: &windup_core::TickContext<'_, nalgebra::Const<N>>,
+        bounds: &mut windup_core::Bounds<nalgebra::Const<N>>,
+    ) {
+        let mut jp = SMatrix::<f64, 3, N>::zeros();
+        let p = self.arm.point_jacobian(ctx.previous, self.frame, &mut jp);
+        let slack = (self.normal.dot(&p) - self.offset - self.margin).max(0.0);
+        let g: SVector<f64, N> = (self.normal.transpose() * jp).transpose();
+        let scale = g.amax();
+        let movers = g.iter().filter(|v| v.abs() > 1e-9 * scale.max(1e-300)).count().max(1) as f64;
+        for j in 0..N {
+            let gj = g[j];
+            if gj.abs() <= 1e-9 * scale.max(1e-300) {
+                continue;
+            }
+            // g_j·Δu_j ≥ −slack/k keeps Σ g_j Δu_j ≥ −slack.
+            let step = slack / movers / gj.abs();
+            if gj > 0.0 {
+                bounds.tighten_lower(j, ctx.previous[j] - step, windup_core::Limit::Obstacle);
+            } else {
+                bounds.tighten_upper(j, ctx.previous[j] + step, windup_core::Limit::Obstacle);
+            }
+        }
+    }
+}
+
 impl<const N: usize> Plant for SerialArm<N> {
     type Outputs = U6;
     type Actuators = nalgebra::Const<N>;

@@ -36,7 +36,7 @@
 
 mod dh;
 
-pub use dh::{approach, deg, position, rigid_inverse, to_deg, DhLink, JointKind, SerialArm};
+pub use dh::{approach, deg, position, rigid_inverse, to_deg, DhLink, JointKind, SerialArm, WorkspaceKeepOut};
 
 /// The six-joint elbow arm of NASA TM-107330 (Figure 1), a [`SerialArm<6>`].
 pub type ElbowArm = SerialArm<6>;

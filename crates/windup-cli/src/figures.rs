@@ -50,22 +50,35 @@ pub enum Fig {
 /// The six figures of one example with their file stems (`fig03` … `fig08` for the rate-limit
 /// example, `fig09` … `fig14` for the position-limit one), in the paper's order.
 pub fn figures(rep: &Reproduction, rows: &[Row]) -> Vec<(String, Fig)> {
-    let first = match rep.example {
-        Example::RateLimit => 3,
-        Example::PositionLimit => 9,
+    // Paper examples get the paper's figure numbers; scenarios get names by role.
+    let (first, what) = match rep.example {
+        Some(Example::RateLimit) => (Some(3), "rate-limited example".to_string()),
+        Some(Example::PositionLimit) => (Some(9), "position-limited example".to_string()),
+        None => (None, rep.name.clone()),
     };
-    let what = match rep.example {
-        Example::RateLimit => "rate-limited example",
-        Example::PositionLimit => "position-limited example",
-    };
+    const ROLES: [&str; 6] = [
+        "path3d",
+        "position",
+        "supplemental",
+        "joints",
+        "position-error",
+        "approach-error",
+    ];
     let mut out = Vec::new();
-    let stem = |k: usize| format!("fig{:02}", first + k);
+    let stem = |k: usize| match first {
+        Some(f) => format!("fig{:02}", f + k),
+        None => ROLES[k].to_string(),
+    };
+    let fig_no = |k: usize| match first {
+        Some(f) => format!("Fig. {}: ", f + k),
+        None => String::new(),
+    };
 
     let path = |c: usize| rows.iter().map(|r| r.xyz[c]).collect::<Vec<_>>();
     out.push((
         stem(0),
         Fig::Path(Path3d {
-            title: format!("Fig. {}: gripper path in 3-D with projections, {what}", first),
+            title: format!("{}gripper path in 3-D with projections, {what}", fig_no(0)),
             labels: ["x (in)".into(), "y (in)".into(), "z (in)".into()],
             series: vec![
                 ("ideal".into(), IDEAL, path(0)),
@@ -85,7 +98,7 @@ pub fn figures(rep: &Reproduction, rows: &[Row]) -> Vec<(String, Fig)> {
     out.push((
         stem(1),
         Fig::Plot(Figure {
-            title: format!("Fig. {}: gripper position vs sample, {what}", first + 1),
+            title: format!("{}gripper position vs sample, {what}", fig_no(1)),
             grid: (3, 1),
             panels: vec![axis_panel(0, "x"), axis_panel(1, "y"), axis_panel(2, "z")],
             size: (1000, 1000),
@@ -111,7 +124,7 @@ pub fn figures(rep: &Reproduction, rows: &[Row]) -> Vec<(String, Fig)> {
     out.push((
         stem(2),
         Fig::Plot(single(
-            format!("Fig. {}: supplemental commands vs sample, {what}", first + 2),
+            format!("{}supplemental commands vs sample, {what}", fig_no(2)),
             "compensated − uncompensated command (deg)",
             qstar,
         )),
@@ -126,10 +139,7 @@ pub fn figures(rep: &Reproduction, rows: &[Row]) -> Vec<(String, Fig)> {
     out.push((
         stem(3),
         Fig::Plot(Figure {
-            title: format!(
-                "Fig. {}: ideal, compensated and saturated joint commands, {what}",
-                first + 3
-            ),
+            title: format!("{}ideal, compensated and saturated joint commands, {what}", fig_no(3)),
             grid: (3, 2),
             panels: (0..6).map(joint_panel).collect(),
             size: (1200, 1100),
@@ -155,7 +165,7 @@ pub fn figures(rep: &Reproduction, rows: &[Row]) -> Vec<(String, Fig)> {
     out.push((
         stem(4),
         Fig::Plot(single(
-            format!("Fig. {}: error in gripper position vs sample, {what}", first + 4),
+            format!("{}error in gripper position vs sample, {what}", fig_no(4)),
             "position error (in)",
             pair(&|r| (r.position_error.compensated, r.position_error.uncompensated)),
         )),
@@ -163,7 +173,7 @@ pub fn figures(rep: &Reproduction, rows: &[Row]) -> Vec<(String, Fig)> {
     out.push((
         stem(5),
         Fig::Plot(single(
-            format!("Fig. {}: angle error in approach vector vs sample, {what}", first + 5),
+            format!("{}angle error in approach vector vs sample, {what}", fig_no(5)),
             "approach error (deg)",
             pair(&|r| (r.approach_error_deg.compensated, r.approach_error_deg.uncompensated)),
         )),

@@ -2,7 +2,7 @@
 
 use nalgebra::{allocator::Allocator, DefaultAllocator, Dim, OMatrix, OVector};
 
-use crate::bounds::{Bounds, Limit, Side};
+use crate::bounds::{Bounds, Conflict, Limit, Side};
 use crate::error::{Quantity, TickError};
 use crate::weights::Weights;
 
@@ -109,8 +109,11 @@ pub struct TickInfo {
     pub saturations: Vec<Saturation>,
     /// Number of Windup Feedback columns computed (factorisations + solves).
     pub stages: usize,
-    /// The performance index PI(u) = ½‖J(u − q)‖²_Q + ½‖u − clamp(q)‖²_R at the result.
+    /// The performance index PI(u) = ½‖J(u − q)‖²_Q + ½‖u − clamp(q)‖²_R at the result (NaN for
+    /// allocators without weights, such as [`Clip`]).
     pub cost: f64,
+    /// Limit conflicts resolved in this tick's box (copied from [`Bounds::conflicts`]).
+    pub conflicts: Vec<Conflict>,
 }
 
 impl TickInfo {
@@ -230,6 +233,8 @@ where
         out.command.copy_from(&out.clipped);
         out.supplemental.fill(0.0);
         out.info.saturations.clear();
+        out.info.conflicts.clear();
+        out.info.conflicts.extend_from_slice(&b.conflicts);
         for i in 0..problem.command.len() {
             let excess = b.excess(i, problem.command[i]);
             if excess != 0.0 {

@@ -26,6 +26,20 @@ pub enum Limit {
 }
 
 impl Limit {
+    /// Which side wins when two limits leave an empty box (higher wins): a frozen actuator
+    /// cannot move whatever is asked (5); the position range is the mechanism's hard stop (4);
+    /// rate and acceleration limits are the actuator's physics (3); an obstacle bound is a task
+    /// keep-out derived from a linearisation (1); custom and none lose (0).
+    pub fn priority(self) -> u8 {
+        match self {
+            Limit::Frozen => 5,
+            Limit::Position => 4,
+            Limit::Rate | Limit::Acceleration => 3,
+            Limit::Obstacle => 1,
+            Limit::Custom(_) | Limit::None => 0,
+        }
+    }
+
     /// Short lower-case name used in CSV and JSON output (`position`, `rate`, ...).
     pub fn name(self) -> &'static str {
         match self {
@@ -49,6 +63,24 @@ pub enum Side {
     Upper,
 }
 
+/// Two limits that left an actuator's box empty this tick, and how it was resolved.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Conflict {
+    /// 0-based actuator index.
+    pub actuator: usize,
+    /// The lower bound asked for (actuator units).
+    pub lower: f64,
+    /// The upper bound asked for (actuator units), below `lower`.
+    pub upper: f64,
+    /// The limit that set the lower bound.
+    pub lower_limit: Limit,
+    /// The limit that set the upper bound.
+    pub upper_limit: Limit,
+    /// The limit kept (higher [`Limit::priority`]; the upper side on a tie): the box collapses to
+    /// its value.
+    pub kept: Limit,
+}
+
 /// The admissible box of one tick: `lower[i] <= u[i] <= upper[i]`, in the actuators' own units.
 ///
 /// Limiters build it by intersection ([`Bounds::tighten_lower`], [`Bounds::tighten_upper`]),
@@ -66,6 +98,8 @@ where
     pub lower_limit: OVector<Limit, N>,
     /// Which limit set each upper bound.
     pub upper_limit: OVector<Limit, N>,
+    /// Conflicts resolved by [`Bounds::resolve_conflicts`] this tick (capacity n, no allocation).
+    pub conflicts: Vec<Conflict>,
 }
 
 impl<N: Dim> Bounds<N>
@@ -79,6 +113,7 @@ where
             upper: OVector::from_element_generic(n, nalgebra::U1, f64::INFINITY),
             lower_limit: OVector::from_element_generic(n, nalgebra::U1, Limit::None),
             upper_limit: OVector::from_element_generic(n, nalgebra::U1, Limit::None),
+            conflicts: Vec::with_capacity(n.value()),
         }
     }
 
@@ -109,6 +144,38 @@ where
         self.upper.fill(f64::INFINITY);
         self.lower_limit.fill(Limit::None);
         self.upper_limit.fill(Limit::None);
+        self.conflicts.clear();
+    }
+
+    /// Make every box non-empty by the documented rule, recording each conflict: where
+    /// lower > upper, the side whose limit has the higher [`Limit::priority`] is kept (the upper
+    /// side on a tie) and the box collapses to that value. Hard limits (frozen, position, rate)
+    /// therefore always hold against an obstacle bound; a frozen actuator stays where it is.
+    /// Call it after all limiters have tightened; returns the number of conflicts.
+    pub fn resolve_conflicts(&mut self) -> usize {
+        for i in 0..self.len() {
+            let (lo, hi) = (self.lower[i], self.upper[i]);
+            if lo > hi {
+                let (ll, ul) = (self.lower_limit[i], self.upper_limit[i]);
+                let keep_lower = ll.priority() > ul.priority();
+                let (v, kept) = if keep_lower { (lo, ll) } else { (hi, ul) };
+                self.lower[i] = v;
+                self.upper[i] = v;
+                self.lower_limit[i] = kept;
+                self.upper_limit[i] = kept;
+                if self.conflicts.len() < self.conflicts.capacity() {
+                    self.conflicts.push(Conflict {
+                        actuator: i,
+                        lower: lo,
+                        upper: hi,
+                        lower_limit: ll,
+                        upper_limit: ul,
+                        kept,
+                    });
+                }
+            }
+        }
+        self.conflicts.len()
     }
 
     /// Raise the lower bound of actuator `i` to `value` if that is tighter, recording `limit`.

@@ -45,10 +45,12 @@ pub mod weights;
 pub mod windup;
 
 pub use allocator::{performance_index, Allocation, Clip, ControlAllocator, Problem, Saturation, TickInfo, TickStatus};
-pub use bounds::{Bounds, Limit, Side};
+pub use bounds::{Bounds, Conflict, Limit, Side};
 pub use error::{Quantity, SetupError, TickError};
-pub use limiter::{Limiter, PositionLimiter, RateLimiter, TickContext, Unlimited};
-pub use plant::{ForwardMap, Plant};
+pub use limiter::{
+    AccelerationLimiter, FrozenLimiter, KeepOutInterval, Limiter, PositionLimiter, RateLimiter, TickContext, Unlimited,
+};
+pub use plant::{ForwardMap, LinearPlant, Plant};
 pub use weights::Weights;
 pub use windup::{MaskedGain, OrderPolicy, Selection, WindupFeedback, WindupSettings};
 

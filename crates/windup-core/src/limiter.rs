@@ -205,3 +205,175 @@ where
         }
     }
 }
+
+/// An acceleration limit using the current velocity: the command rate may change by at most
+/// `max_accel·dt` per tick, so this tick's command lies in
+/// previous + (v ± max_accel·dt)·dt, v the previous tick's rate. Optionally (with a position
+/// range) it also keeps the actuator able to stop before that range: |v| ≤ √(2·a·distance).
+/// The paper notes such a check "would not change the Windup Feedback algorithm in any way":
+/// it only changes the box.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AccelerationLimiter<N: Dim>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    max_accel: OVector<f64, N>,
+    range: Option<(OVector<f64, N>, OVector<f64, N>)>,
+}
+
+impl<N: Dim> AccelerationLimiter<N>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    /// Maximum acceleration per actuator (actuator units per second², each > 0).
+    pub fn new(max_accel: OVector<f64, N>) -> Result<Self, SetupError> {
+        for (i, &a) in max_accel.iter().enumerate() {
+            if !(a > 0.0) {
+                return Err(SetupError::InvalidLimit {
+                    actuator: i,
+                    reason: format!("acceleration limit {a} must be > 0"),
+                });
+            }
+        }
+        Ok(Self { max_accel, range: None })
+    }
+
+    /// Also brake in time for the range [lower, upper] (actuator units).
+    pub fn with_stopping_range(mut self, lower: OVector<f64, N>, upper: OVector<f64, N>) -> Result<Self, SetupError> {
+        let p = PositionLimiter::new(lower, upper)?;
+        self.range = Some((p.lower, p.upper));
+        Ok(self)
+    }
+}
+
+impl<N: Dim> Limiter<N> for AccelerationLimiter<N>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    fn tighten(&mut self, ctx: &TickContext<'_, N>, bounds: &mut Bounds<N>) {
+        let dt = ctx.dt;
+        for i in 0..self.max_accel.len() {
+            let a = self.max_accel[i];
+            let (x, v) = (ctx.previous[i], ctx.previous_velocity[i]);
+            let mut v_hi = v + a * dt;
+            let mut v_lo = v - a * dt;
+            if let Some((lo, hi)) = &self.range {
+                // Fastest approach from which a stop inside the range is still possible.
+                v_hi = v_hi.min((2.0 * a * (hi[i] - x).max(0.0)).sqrt());
+                v_lo = v_lo.max(-(2.0 * a * (x - lo[i]).max(0.0)).sqrt());
+            }
+            bounds.tighten_lower(i, x + v_lo * dt, Limit::Acceleration);
+            bounds.tighten_upper(i, x + v_hi * dt, Limit::Acceleration);
+        }
+    }
+}
+
+/// An actuator that fails at `time` (seconds) and from then on holds a value: its last command
+/// (a jammed joint) or a given one (a dead motor produces zero thrust). The others compensate.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FrozenLimiter {
+    actuator: usize,
+    time: f64,
+    value: Option<f64>,
+    held: Option<f64>,
+}
+
+impl FrozenLimiter {
+    /// Actuator `actuator` (0-based) freezes at `time` (s); `value` None holds its last command.
+    pub fn new(actuator: usize, time: f64, value: Option<f64>) -> Result<Self, SetupError> {
+        if !time.is_finite() {
+            return Err(SetupError::InvalidSetting {
+                name: "fault time",
+                value: time,
+                reason: "must be finite",
+            });
+        }
+        if let Some(v) = value {
+            if !v.is_finite() {
+                return Err(SetupError::InvalidSetting {
+                    name: "frozen value",
+                    value: v,
+                    reason: "must be finite",
+                });
+            }
+        }
+        Ok(Self {
+            actuator,
+            time,
+            value,
+            held: None,
+        })
+    }
+
+    /// The failed actuator (0-based).
+    pub fn actuator(&self) -> usize {
+        self.actuator
+    }
+}
+
+impl<N: Dim> Limiter<N> for FrozenLimiter
+where
+    DefaultAllocator: Allocator<N>,
+{
+    fn tighten(&mut self, ctx: &TickContext<'_, N>, bounds: &mut Bounds<N>) {
+        // Half a tick of slack so a fault time given as k·dt hits tick k despite round-off.
+        if self.actuator >= bounds.len() || ctx.time + 0.5 * ctx.dt < self.time {
+            return;
+        }
+        let v = *self
+            .held
+            .get_or_insert(self.value.unwrap_or(ctx.previous[self.actuator]));
+        bounds.pin(self.actuator, v, Limit::Frozen);
+    }
+
+    fn reset(&mut self) {
+        self.held = None;
+    }
+}
+
+/// A forbidden interval (lower, upper) of one actuator — e.g. a joint angle range where the arm
+/// would hit a fixture. The command may approach it from the side it is on but never cross.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct KeepOutInterval {
+    actuator: usize,
+    lower: f64,
+    upper: f64,
+}
+
+impl KeepOutInterval {
+    /// Actuator `actuator` (0-based) must stay out of (lower, upper) (actuator units).
+    pub fn new(actuator: usize, lower: f64, upper: f64) -> Result<Self, SetupError> {
+        if !(lower.is_finite() && upper.is_finite() && lower < upper) {
+            return Err(SetupError::InvalidLimit {
+                actuator,
+                reason: format!("keep-out interval ({lower}, {upper}) is empty or not finite"),
+            });
+        }
+        Ok(Self { actuator, lower, upper })
+    }
+}
+
+impl<N: Dim> Limiter<N> for KeepOutInterval
+where
+    DefaultAllocator: Allocator<N>,
+{
+    fn tighten(&mut self, ctx: &TickContext<'_, N>, bounds: &mut Bounds<N>) {
+        let i = self.actuator;
+        if i >= bounds.len() {
+            return;
+        }
+        let x = ctx.previous[i];
+        if x <= self.lower {
+            bounds.tighten_upper(i, self.lower, Limit::Obstacle);
+        } else if x >= self.upper {
+            bounds.tighten_lower(i, self.upper, Limit::Obstacle);
+        } else {
+            // Already inside (started there): leave by the nearer side.
+            if x - self.lower < self.upper - x {
+                bounds.tighten_upper(i, self.lower, Limit::Obstacle);
+            } else {
+                bounds.tighten_lower(i, self.upper, Limit::Obstacle);
+            }
+        }
+    }
+}

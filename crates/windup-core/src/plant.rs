@@ -44,3 +44,67 @@ where
     /// coordinates as the rows of J (so that `J·du ≈ output_error` for a small correction `du`).
     fn output_error(&self, desired: &Self::Output, actual: &Self::Output, out: &mut OVector<f64, Self::Outputs>);
 }
+
+/// A plant with a constant effectiveness matrix: y = J·u (any m × n). Control-allocation
+/// problems (aircraft surfaces, thrusters, rotors) are usually of this form.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LinearPlant<M: Dim, N: Dim>
+where
+    DefaultAllocator: Allocator<M, N>,
+{
+    j: OMatrix<f64, M, N>,
+}
+
+impl<M: Dim, N: Dim> LinearPlant<M, N>
+where
+    DefaultAllocator: Allocator<M, N>,
+{
+    /// A plant with effectiveness `j` (output units per actuator unit); every entry must be finite.
+    pub fn new(j: OMatrix<f64, M, N>) -> Result<Self, crate::SetupError> {
+        if let Some(v) = j.iter().find(|v| !v.is_finite()) {
+            return Err(crate::SetupError::InvalidSetting {
+                name: "effectiveness",
+                value: *v,
+                reason: "entries must be finite",
+            });
+        }
+        Ok(Self { j })
+    }
+
+    /// The effectiveness matrix.
+    pub fn matrix(&self) -> &OMatrix<f64, M, N> {
+        &self.j
+    }
+}
+
+impl<M: Dim, N: Dim> Plant for LinearPlant<M, N>
+where
+    DefaultAllocator: Allocator<M, N> + Allocator<N> + Allocator<M>,
+{
+    type Outputs = M;
+    type Actuators = N;
+
+    fn dims(&self) -> (M, N) {
+        self.j.shape_generic()
+    }
+
+    fn effectiveness(&self, _command: &OVector<f64, N>, j: &mut OMatrix<f64, M, N>) {
+        j.copy_from(&self.j);
+    }
+}
+
+impl<M: Dim, N: Dim> ForwardMap for LinearPlant<M, N>
+where
+    DefaultAllocator: Allocator<M, N> + Allocator<N> + Allocator<M>,
+{
+    type Output = OVector<f64, M>;
+
+    fn forward(&self, command: &OVector<f64, N>) -> OVector<f64, M> {
+        &self.j * command
+    }
+
+    fn output_error(&self, desired: &OVector<f64, M>, actual: &OVector<f64, M>, out: &mut OVector<f64, M>) {
+        out.copy_from(desired);
+        *out -= actual;
+    }
+}

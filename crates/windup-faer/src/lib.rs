@@ -193,6 +193,8 @@ impl ControlAllocator<Dyn, Dyn> for FaerWindup {
         self.free.clear();
         self.free.extend(0..n);
         out.info.saturations.clear();
+        out.info.conflicts.clear();
+        out.info.conflicts.extend_from_slice(&b.conflicts);
         let mut factored = false;
         let mut stages = 0;
         let mut cursor = 0;

@@ -4,6 +4,8 @@
 //! allocator ([`simulate()`]), and the reproduction of the two worked examples of NASA TM-107330
 //! ([`paper`]).
 
+pub mod metrics;
+pub mod multirotor;
 pub mod paper;
 pub mod profile;
 pub mod simulate;

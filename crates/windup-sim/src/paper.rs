@@ -5,7 +5,7 @@ use nalgebra::{Matrix4, SVector, U6};
 use serde::Serialize;
 use windup_arm::{approach, deg, position, to_deg, ElbowArm};
 use windup_core::{
-    Clip, Limit, PositionLimiter, RateLimiter, TickError, Unlimited, Weights, WindupFeedback, WindupSettings,
+    Clip, Limiter, PositionLimiter, RateLimiter, TickError, Unlimited, Weights, WindupFeedback, WindupSettings,
 };
 
 use crate::profile::{interpolate, Profile};
@@ -164,11 +164,13 @@ impl Default for PaperSettings {
     }
 }
 
-/// The three cases of one example, tick by tick.
+/// The three cases of one arm run (a paper example or a scenario), tick by tick.
 #[derive(Debug, Clone)]
 pub struct Reproduction {
-    /// Which example.
-    pub example: Example,
+    /// Name of the run (`rate-limit`, `position-limit`, or a scenario's name).
+    pub name: String,
+    /// Which paper example, if it is one (decides the figure numbers).
+    pub example: Option<Example>,
     /// Tick period, seconds.
     pub dt: f64,
     /// No limits.
@@ -190,36 +192,82 @@ pub fn reproduce(arm: &ElbowArm, example: Example, settings: &PaperSettings) -> 
     let start = joints_from_deg(example.start_deg());
     let end = joints_from_deg(example.end_deg());
     let ideal_path = interpolate(&start, &end, settings.intervals, settings.profile);
-    let dt = settings.duration / settings.intervals.max(1) as f64;
-    let sim = SimSettings {
-        dt,
-        linearization: settings.linearization,
-    };
     let limits = || -> (PositionLimiter<U6>, RateLimiter<U6>) {
         (
             PositionLimiter::new(*arm.lower(), *arm.upper()).expect("arm limits are validated"),
             RateLimiter::new(*arm.max_rate()).expect("arm limits are validated"),
         )
     };
-    let ideal = simulate(arm, &mut Unlimited, &mut Clip, &start, &ideal_path, sim)?;
-    let uncompensated = simulate(arm, &mut limits(), &mut Clip, &start, &ideal_path, sim)?;
-    let mut windup = WindupFeedback::new(Weights::paper_arm(), settings.windup);
-    let compensated = simulate(arm, &mut limits(), &mut windup, &start, &ideal_path, sim)?;
-    let fk = |recs: &Vec<TickRecord<U6>>| {
-        recs.iter()
-            .map(|r| arm.forward_kinematics(&r.command))
-            .collect::<Vec<_>>()
+    let run = ArmRun {
+        name: example.name().to_string(),
+        example: Some(example),
+        dt: settings.duration / settings.intervals.max(1) as f64,
+        linearization: settings.linearization,
+        weights: Weights::paper_arm(),
+        windup: settings.windup,
     };
-    Ok(Reproduction {
-        example,
-        dt,
-        ideal_poses: fk(&ideal),
-        uncompensated_poses: fk(&uncompensated),
-        compensated_poses: fk(&compensated),
-        ideal,
-        uncompensated,
-        compensated,
-    })
+    run.run(arm, &ideal_path, limits)
+}
+
+/// How to run a 6-joint arm through a trajectory in the three cases.
+#[derive(Debug, Clone)]
+pub struct ArmRun {
+    /// Name of the run.
+    pub name: String,
+    /// The paper example it is, if any.
+    pub example: Option<Example>,
+    /// Tick period, seconds.
+    pub dt: f64,
+    /// Where J is evaluated.
+    pub linearization: Linearization,
+    /// Q and R (J in the arm's length unit and radians per radian).
+    pub weights: Weights<U6, U6>,
+    /// Windup Feedback settings.
+    pub windup: WindupSettings,
+}
+
+impl ArmRun {
+    /// Run `ideal_path` (radians, one command per tick, the first the start at rest): ideal (no
+    /// limits), uncompensated (plain clipping) and compensated (Windup Feedback), each with a
+    /// fresh limiter from `limits`.
+    pub fn run<L: Limiter<U6>>(
+        &self,
+        arm: &ElbowArm,
+        ideal_path: &[Joints],
+        limits: impl Fn() -> L,
+    ) -> Result<Reproduction, TickError> {
+        let Some(start) = ideal_path.first() else {
+            return Err(TickError::DimensionMismatch {
+                quantity: windup_core::Quantity::Command,
+                expected: 1,
+                found: 0,
+            });
+        };
+        let sim = SimSettings {
+            dt: self.dt,
+            linearization: self.linearization,
+        };
+        let ideal = simulate(arm, &mut Unlimited, &mut Clip, start, ideal_path, sim)?;
+        let uncompensated = simulate(arm, &mut limits(), &mut Clip, start, ideal_path, sim)?;
+        let mut windup = WindupFeedback::new(self.weights.clone(), self.windup);
+        let compensated = simulate(arm, &mut limits(), &mut windup, start, ideal_path, sim)?;
+        let fk = |recs: &Vec<TickRecord<U6>>| {
+            recs.iter()
+                .map(|r| arm.forward_kinematics(&r.command))
+                .collect::<Vec<_>>()
+        };
+        Ok(Reproduction {
+            name: self.name.clone(),
+            example: self.example,
+            dt: self.dt,
+            ideal_poses: fk(&ideal),
+            uncompensated_poses: fk(&uncompensated),
+            compensated_poses: fk(&compensated),
+            ideal,
+            uncompensated,
+            compensated,
+        })
+    }
 }
 
 /// Angle between two approach vectors, degrees.
@@ -250,26 +298,13 @@ pub struct Pair {
     pub uncompensated: f64,
 }
 
-/// One joint's saturation span in the compensated case.
-#[derive(Debug, Clone, Serialize)]
-pub struct SaturationSpan {
-    /// 1-based joint number.
-    pub joint: usize,
-    /// `position`, `rate`, ...
-    pub kind: &'static str,
-    /// First sample held at that limit.
-    pub first_sample: usize,
-    /// Last sample held at that limit.
-    pub last_sample: usize,
-    /// Number of samples held at that limit.
-    pub samples: usize,
-}
+pub use crate::metrics::SaturationSpan;
 
 /// The figures of merit of one example.
 #[derive(Debug, Clone, Serialize)]
 pub struct ExampleSummary {
-    /// `rate-limit` or `position-limit`.
-    pub name: &'static str,
+    /// `rate-limit`, `position-limit` or the scenario's name.
+    pub name: String,
     /// Largest gripper position error over the run, inches.
     pub max_position_error: Pair,
     /// Position error at the last sample, inches.
@@ -312,54 +347,18 @@ impl Reproduction {
 
     /// Sign changes of each joint's command rate in `records`.
     pub fn rate_sign_changes(records: &[TickRecord<U6>]) -> [usize; 6] {
-        let mut out = [0; 6];
-        for (j, count) in out.iter_mut().enumerate() {
-            let mut last_sign = 0.0;
-            for w in records.windows(2) {
-                let step = to_deg(w[1].command[j] - w[0].command[j]);
-                if step.abs() <= RATE_ZERO_DEG {
-                    continue;
-                }
-                let s = step.signum();
-                if last_sign != 0.0 && s != last_sign {
-                    *count += 1;
-                }
-                last_sign = s;
-            }
-        }
-        out
+        let v = crate::metrics::rate_sign_changes(records, deg(RATE_ZERO_DEG));
+        core::array::from_fn(|j| v[j])
     }
 
     /// Whether every command of `records` lies in its box to `tol_deg` degrees.
     pub fn admissible(records: &[TickRecord<U6>], tol_deg: f64) -> bool {
-        records.iter().all(|r| r.bounds.contains(&r.command, deg(tol_deg)))
+        crate::metrics::admissible(records, deg(tol_deg))
     }
 
     /// Saturation spans per (joint, limit) of `records`, ordered by first sample.
     pub fn saturation_spans(records: &[TickRecord<U6>]) -> Vec<SaturationSpan> {
-        let mut spans: Vec<(usize, Limit, SaturationSpan)> = Vec::new();
-        for (k, r) in records.iter().enumerate() {
-            for s in &r.saturations {
-                match spans.iter_mut().find(|(a, l, _)| *a == s.actuator && *l == s.limit) {
-                    Some((_, _, span)) => {
-                        span.last_sample = k;
-                        span.samples += 1;
-                    }
-                    None => spans.push((
-                        s.actuator,
-                        s.limit,
-                        SaturationSpan {
-                            joint: s.actuator + 1,
-                            kind: s.limit.name(),
-                            first_sample: k,
-                            last_sample: k,
-                            samples: 1,
-                        },
-                    )),
-                }
-            }
-        }
-        spans.into_iter().map(|(_, _, s)| s).collect()
+        crate::metrics::saturation_spans(records)
     }
 
     /// The figures of merit.
@@ -378,7 +377,7 @@ impl Reproduction {
             )
         };
         ExampleSummary {
-            name: self.example.name(),
+            name: self.name.clone(),
             max_position_error: max(&|e| e.0),
             final_position_error: errs.last().map(|e| e.0).unwrap_or(Pair {
                 compensated: 0.0,

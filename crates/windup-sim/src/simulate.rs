@@ -86,6 +86,9 @@ where
             dt: settings.dt,
         };
         limiter.tighten(&ctx, &mut bounds);
+        // Conflicting limits (e.g. a frozen joint outside an obstacle bound) are resolved by
+        // priority and recorded in the box, then reported in the tick's info.
+        bounds.resolve_conflicts();
         bounds.validate()?;
         let at = match settings.linearization {
             Linearization::Previous => &previous,
