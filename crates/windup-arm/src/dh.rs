@@ -335,7 +335,7 @@ impl<const N: usize> WorkspaceKeepOut<N> {
         margin: f64,
     ) -> Result<Self, SetupError> {
         let norm = normal.norm();
-        if !(norm.is_finite() && norm > 0.0) || !offset.is_finite() || !(margin.is_finite() && margin >= 0.0) {
+        if !(norm.is_finite() && norm > 0.0 && offset.is_finite() && margin.is_finite() && margin >= 0.0) {
             return Err(SetupError::InvalidSetting {
                 name: "half-space",
                 value: norm,

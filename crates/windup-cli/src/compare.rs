@@ -251,8 +251,7 @@ pub fn run(out: &Path, random: usize, seed: u64, paper: &PaperSettings) -> Resul
     let p = out.join("compare.json");
     let json = serde_json::to_string_pretty(&report).map_err(|e| CliError::Solve(e.to_string()))? + "\n";
     fs::write(&p, json).map_err(|e| CliError::io(&p, e))?;
-    print!("{md}");
-    println!("wrote {}: compare.md, compare.json", out.display());
+    crate::say(&format!("{md}wrote {}: compare.md, compare.json", out.display()));
     Ok(())
 }
 

@@ -180,3 +180,150 @@ pub fn figures(rep: &Reproduction, rows: &[Row]) -> Vec<(String, Fig)> {
     ));
     out
 }
+
+/// Figures of a linear-plant run: outputs, actuator commands, supplements, output error.
+pub fn linear_figures(run: &windup_sim::linear::LinearRun, hexacopter: bool) -> Vec<(String, Fig)> {
+    let len = run.ideal.len();
+    let n = run.ideal.first().map_or(0, |r| r.command.len());
+    let m = run.outputs[0].first().map_or(0, |y| y.len());
+    let x = |k: usize| k as f64;
+    let output_name = |i: usize| -> String {
+        if hexacopter {
+            [
+                "collective thrust (N)",
+                "roll torque τx (N·m)",
+                "pitch torque τy (N·m)",
+                "yaw torque τz (N·m)",
+            ][i.min(3)]
+            .to_string()
+        } else {
+            format!("output y{}", i + 1)
+        }
+    };
+    let actuator_name = |i: usize| {
+        if hexacopter {
+            format!("rotor {} thrust (N)", i + 1)
+        } else {
+            format!("actuator u{}", i + 1)
+        }
+    };
+    let grid = |k: usize| {
+        let cols = if k > 3 { 2 } else { 1 };
+        (k.div_ceil(cols), cols)
+    };
+    let mut out = Vec::new();
+    let output_panels = (0..m)
+        .map(|i| Panel {
+            title: output_name(i),
+            x_label: "sample".into(),
+            y_label: output_name(i),
+            series: vec![
+                series(
+                    "ideal",
+                    IDEAL,
+                    LineKind::Solid,
+                    (0..len).map(|k| (x(k), run.outputs[0][k][i])).collect(),
+                ),
+                series(
+                    "compensated (Windup Feedback)",
+                    COMPENSATED,
+                    LineKind::Solid,
+                    (0..len).map(|k| (x(k), run.outputs[1][k][i])).collect(),
+                ),
+                series(
+                    "saturated, uncompensated",
+                    UNCOMPENSATED,
+                    LineKind::Dashed,
+                    (0..len).map(|k| (x(k), run.outputs[2][k][i])).collect(),
+                ),
+            ],
+        })
+        .collect::<Vec<_>>();
+    let (r, c) = grid(m);
+    out.push((
+        "outputs".to_string(),
+        Fig::Plot(Figure {
+            title: format!("{}: outputs vs sample", run.name),
+            grid: (r, c),
+            panels: output_panels,
+            size: (1100, 300 * r as u32 + 100),
+        }),
+    ));
+    let actuator_panels = (0..n)
+        .map(|i| Panel {
+            title: actuator_name(i),
+            x_label: "sample".into(),
+            y_label: actuator_name(i),
+            series: vec![
+                series(
+                    "ideal",
+                    IDEAL,
+                    LineKind::Solid,
+                    (0..len).map(|k| (x(k), run.ideal[k].command[i])).collect(),
+                ),
+                series(
+                    "compensated (Windup Feedback)",
+                    COMPENSATED,
+                    LineKind::Solid,
+                    (0..len).map(|k| (x(k), run.compensated[k].command[i])).collect(),
+                ),
+                series(
+                    "saturated, uncompensated",
+                    UNCOMPENSATED,
+                    LineKind::Dashed,
+                    (0..len).map(|k| (x(k), run.uncompensated[k].command[i])).collect(),
+                ),
+            ],
+        })
+        .collect::<Vec<_>>();
+    let (r, c) = grid(n);
+    out.push((
+        "commands".to_string(),
+        Fig::Plot(Figure {
+            title: format!("{}: actuator commands vs sample", run.name),
+            grid: (r, c),
+            panels: actuator_panels,
+            size: (1200, 280 * r as u32 + 100),
+        }),
+    ));
+    let supplement = (0..n)
+        .map(|i| {
+            series(
+                &actuator_name(i),
+                if i == 0 { 6 } else { i },
+                LineKind::Marked,
+                (0..len)
+                    .map(|k| (x(k), run.compensated[k].command[i] - run.uncompensated[k].command[i]))
+                    .collect(),
+            )
+        })
+        .collect();
+    out.push((
+        "supplemental".to_string(),
+        Fig::Plot(single(
+            format!("{}: supplemental commands vs sample", run.name),
+            "compensated − uncompensated command",
+            supplement,
+        )),
+    ));
+    let err = |case: usize| {
+        (0..len)
+            .map(|k| {
+                let e = &run.outputs[0][k] - &run.outputs[case][k];
+                (x(k), e.component_mul(&run.q.map(f64::sqrt)).norm())
+            })
+            .collect::<Vec<_>>()
+    };
+    out.push((
+        "output-error".to_string(),
+        Fig::Plot(single(
+            format!("{}: output error vs sample", run.name),
+            "‖√Q (y_ideal − y)‖",
+            vec![
+                series("compensated (Windup Feedback)", COMPENSATED, LineKind::Solid, err(1)),
+                series("saturated, uncompensated", UNCOMPENSATED, LineKind::Dashed, err(2)),
+            ],
+        )),
+    ));
+    out
+}

@@ -4,6 +4,7 @@
 mod compare;
 mod figures;
 mod reproduce;
+mod scenario;
 mod solve;
 
 use std::path::{Path, PathBuf};
@@ -39,6 +40,18 @@ enum Command {
         #[arg(long, value_enum, default_value_t = OrderArg::Stable)]
         order: OrderArg,
         /// Skip the figures (CSV and summary only).
+        #[arg(long)]
+        no_figures: bool,
+    },
+    /// Run a scenario file (TOML: plant, limits, weights, trajectory, faults, obstacles) in the
+    /// three cases and write its CSV, figures and summary.
+    Run {
+        /// The scenario file (see scenarios/README.md).
+        scenario: PathBuf,
+        /// Output directory.
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
+        /// Skip the figures.
         #[arg(long)]
         no_figures: bool,
     },
@@ -104,6 +117,9 @@ pub enum CliError {
     /// Plot error.
     #[error("figure: {0}")]
     Plot(String),
+    /// A refused scenario (file:line: key: message).
+    #[error("{0}")]
+    Scenario(String),
 }
 
 impl CliError {
@@ -113,6 +129,12 @@ impl CliError {
             message: e.to_string(),
         }
     }
+}
+
+/// Print a report line; a closed stdout (`| head`) is not an error worth a panic.
+pub(crate) fn say(text: &str) {
+    use std::io::Write;
+    let _ = writeln!(std::io::stdout(), "{text}");
 }
 
 fn main() -> ExitCode {
@@ -144,6 +166,14 @@ fn main() -> ExitCode {
             };
             reproduce::run(&out, &settings, !no_figures)
         }
+        Command::Run {
+            scenario,
+            out,
+            no_figures,
+        } => match scenario::Scenario::load(&scenario) {
+            Ok(s) => s.run(&out, !no_figures).map(|report| say(&report)),
+            Err(e) => Err(CliError::Scenario(e.to_string())),
+        },
         Command::Solve => {
             let stdin = std::io::stdin();
             let stdout = std::io::stdout();

@@ -65,11 +65,11 @@ pub fn run(out: &Path, settings: &PaperSettings, with_figures: bool) -> Result<(
     fs::write(&p, json + "\n").map_err(|e| CliError::io(&p, e))?;
     let p = out.join("summary.md");
     fs::write(&p, markdown(&summary)).map_err(|e| CliError::io(&p, e))?;
-    println!("{}", short_report(&summary, out, with_figures));
+    crate::say(&short_report(&summary, out, with_figures));
     Ok(())
 }
 
-fn write_csv(path: &Path, rows: &[Row]) -> Result<(), CliError> {
+pub(crate) fn write_csv(path: &Path, rows: &[Row]) -> Result<(), CliError> {
     let mut w = csv::Writer::from_path(path).map_err(|e| CliError::Csv(path.display().to_string(), e.to_string()))?;
     let err = |e: csv::Error| CliError::Csv(path.display().to_string(), e.to_string());
     w.write_record(Row::header()).map_err(err)?;

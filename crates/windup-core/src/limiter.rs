@@ -228,7 +228,7 @@ where
     /// Maximum acceleration per actuator (actuator units per second², each > 0).
     pub fn new(max_accel: OVector<f64, N>) -> Result<Self, SetupError> {
         for (i, &a) in max_accel.iter().enumerate() {
-            if !(a > 0.0) {
+            if a.is_nan() || a <= 0.0 {
                 return Err(SetupError::InvalidLimit {
                     actuator: i,
                     reason: format!("acceleration limit {a} must be > 0"),

@@ -1,0 +1,1189 @@
+//! `windup run SCENARIO`: a TOML description of plant, limits, weights, trajectory, faults and
+//! obstacles, run in the three cases like `reproduce`. See `scenarios/README.md` for the format.
+
+use std::fmt::Write as _;
+use std::fs;
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+
+use nalgebra::{DMatrix, DVector, Dyn, SVector, Vector3, U6};
+use serde::{Deserialize, Serialize};
+use toml::Spanned;
+use windup_arm::{deg, DhLink, ElbowArm, JointKind, WorkspaceKeepOut};
+use windup_core::{
+    AccelerationLimiter, FrozenLimiter, KeepOutInterval, Limiter, LinearPlant, OrderPolicy, PositionLimiter,
+    RateLimiter, Weights, WindupSettings,
+};
+use windup_sim::linear::run_linear;
+use windup_sim::paper::{ArmRun, Example, Joints, Reproduction};
+use windup_sim::{interpolate, Linearization, Profile};
+
+use crate::figures::{figures, linear_figures, Fig};
+use crate::CliError;
+
+/// A refused scenario: the file, the key and, where known, the line.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ScenarioError {
+    /// The scenario file.
+    pub file: String,
+    /// 1-based line of the offending value, when known.
+    pub line: Option<usize>,
+    /// Dotted key path (`limits.lower`), when known.
+    pub key: Option<String>,
+    /// What is wrong.
+    pub message: String,
+}
+
+impl std::fmt::Display for ScenarioError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}", self.file)?;
+        if let Some(l) = self.line {
+            write!(f, ":{l}")?;
+        }
+        if let Some(k) = &self.key {
+            write!(f, ": {k}")?;
+        }
+        write!(f, ": {}", self.message)
+    }
+}
+
+type Sp<T> = Spanned<T>;
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ScenarioFile {
+    name: Option<Sp<String>>,
+    #[allow(dead_code)]
+    description: Option<String>,
+    plant: PlantSpec,
+    #[serde(default)]
+    limits: LimitsSpec,
+    weights: Option<WeightsSpec>,
+    trajectory: TrajectorySpec,
+    #[serde(default)]
+    faults: Vec<FaultSpec>,
+    #[serde(default)]
+    obstacles: Vec<ObstacleSpec>,
+    #[serde(default)]
+    solver: SolverSpec,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PlantSpec {
+    kind: Sp<String>,
+    /// `dh`: six links.
+    links: Option<Sp<Vec<LinkSpec>>>,
+    /// `linear`: rows of J.
+    effectiveness: Option<Sp<Vec<Vec<f64>>>>,
+    /// `hexacopter`: arm length (m).
+    arm_length: Option<Sp<f64>>,
+    /// `hexacopter`: yaw torque per thrust (N·m/N).
+    yaw_coefficient: Option<Sp<f64>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct LinkSpec {
+    a: f64,
+    alpha_deg: f64,
+    d: f64,
+    #[serde(default)]
+    theta_deg: f64,
+    #[serde(default)]
+    prismatic: bool,
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct LimitsSpec {
+    lower: Option<Sp<Vec<f64>>>,
+    upper: Option<Sp<Vec<f64>>>,
+    rate: Option<Sp<Vec<f64>>>,
+    acceleration: Option<Sp<Vec<f64>>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct WeightsSpec {
+    preset: Option<Sp<String>>,
+    q: Option<Sp<Vec<f64>>>,
+    r: Option<Sp<Vec<f64>>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct TrajectorySpec {
+    dt: Sp<f64>,
+    #[serde(default)]
+    profile: Option<Sp<String>>,
+    waypoints: Option<Sp<Vec<Vec<f64>>>>,
+    segment_duration: Option<Sp<f64>>,
+    csv: Option<Sp<String>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FaultSpec {
+    actuator: Sp<usize>,
+    time: Sp<f64>,
+    value: Option<Sp<f64>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ObstacleSpec {
+    kind: Sp<String>,
+    joint: Option<Sp<usize>>,
+    lower: Option<Sp<f64>>,
+    upper: Option<Sp<f64>>,
+    point: Option<Sp<String>>,
+    normal: Option<Sp<Vec<f64>>>,
+    offset: Option<Sp<f64>>,
+    #[serde(default)]
+    margin: Option<Sp<f64>>,
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SolverSpec {
+    linearization: Option<Sp<String>>,
+    order: Option<Sp<String>>,
+}
+
+/// Reports errors with the file's name and line numbers.
+struct Ctx<'a> {
+    file: String,
+    text: &'a str,
+}
+
+impl Ctx<'_> {
+    fn line_of(&self, span: Range<usize>) -> usize {
+        self.text[..span.start.min(self.text.len())].matches('\n').count() + 1
+    }
+
+    fn err<T>(&self, key: &str, span: Option<Range<usize>>, message: impl Into<String>) -> Result<T, ScenarioError> {
+        Err(ScenarioError {
+            file: self.file.clone(),
+            line: span.map(|s| self.line_of(s)),
+            key: Some(key.to_string()),
+            message: message.into(),
+        })
+    }
+
+    fn len<T>(&self, key: &str, v: &Sp<Vec<T>>, n: usize) -> Result<(), ScenarioError> {
+        if v.get_ref().len() != n {
+            return self.err(
+                key,
+                Some(v.span()),
+                format!("has {} entries, expected {n} (one per actuator)", v.get_ref().len()),
+            );
+        }
+        Ok(())
+    }
+
+    fn finite(&self, key: &str, v: &Sp<Vec<f64>>) -> Result<(), ScenarioError> {
+        if let Some((i, x)) = v.get_ref().iter().enumerate().find(|(_, x)| !x.is_finite()) {
+            return self.err(key, Some(v.span()), format!("entry {} is {x}, must be finite", i + 1));
+        }
+        Ok(())
+    }
+}
+
+/// The plant of a scenario, with its default limits (actuator units: degrees for arms).
+enum Plant {
+    Arm { arm: Box<ElbowArm>, kind: String },
+    Linear { plant: LinearPlant<Dyn, Dyn>, kind: String },
+}
+
+/// Limits in scenario units (degrees for arm joints).
+struct Limits {
+    lower: Vec<f64>,
+    upper: Vec<f64>,
+    rate: Option<Vec<f64>>,
+    acceleration: Option<Vec<f64>>,
+}
+
+enum Obstacle {
+    Interval {
+        joint: usize,
+        lower: f64,
+        upper: f64,
+    },
+    HalfSpace {
+        frame: usize,
+        normal: Vector3<f64>,
+        offset: f64,
+        margin: f64,
+    },
+}
+
+/// A validated scenario, ready to run.
+pub struct Scenario {
+    name: String,
+    plant: Plant,
+    limits: Limits,
+    weights_q: Vec<f64>,
+    weights_r: Vec<f64>,
+    dt: f64,
+    /// Commands per tick in scenario units (degrees for arms).
+    path: Vec<Vec<f64>>,
+    /// The waypoints, ticks per segment and profile, when the path came from waypoints: arm
+    /// paths are interpolated again in radians, exactly as `reproduce` does.
+    waypoints: Option<(Vec<Vec<f64>>, usize, Profile)>,
+    faults: Vec<(usize, f64, Option<f64>)>,
+    obstacles: Vec<Obstacle>,
+    linearization: Linearization,
+    order: OrderPolicy,
+}
+
+impl Scenario {
+    /// Read and validate `path`.
+    pub fn load(path: &Path) -> Result<Self, ScenarioError> {
+        let file = path.display().to_string();
+        let text = fs::read_to_string(path).map_err(|e| ScenarioError {
+            file: file.clone(),
+            line: None,
+            key: None,
+            message: e.to_string(),
+        })?;
+        Self::parse(&text, &file, path.parent().unwrap_or(Path::new(".")))
+    }
+
+    /// Validate scenario `text` (named `file` in messages; CSV paths are relative to `dir`).
+    pub fn parse(text: &str, file: &str, dir: &Path) -> Result<Self, ScenarioError> {
+        let cx = Ctx {
+            file: file.to_string(),
+            text,
+        };
+        let raw: ScenarioFile = toml::from_str(text).map_err(|e| {
+            let line = e.span().map(|s| cx.line_of(s));
+            let message = e.message().trim().to_string();
+            // toml names unknown keys in its message ("unknown field `x`").
+            ScenarioError {
+                file: file.to_string(),
+                line,
+                key: None,
+                message,
+            }
+        })?;
+        let name = match &raw.name {
+            Some(n) if n.get_ref().is_empty() || n.get_ref().contains(['/', '\\']) => {
+                return cx.err(
+                    "name",
+                    Some(n.span()),
+                    "must be non-empty and contain no path separator",
+                )
+            }
+            Some(n) => n.get_ref().clone(),
+            None => Path::new(file)
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_else(|| "scenario".into()),
+        };
+        let plant = parse_plant(&cx, &raw.plant)?;
+        let n = match &plant {
+            Plant::Arm { .. } => 6,
+            Plant::Linear { plant, .. } => plant.matrix().ncols(),
+        };
+        let m = match &plant {
+            Plant::Arm { .. } => 6,
+            Plant::Linear { plant, .. } => plant.matrix().nrows(),
+        };
+        let limits = parse_limits(&cx, &raw.limits, &plant, n)?;
+        let (weights_q, weights_r) = parse_weights(&cx, raw.weights.as_ref(), &plant, m, n)?;
+        let (dt, path, waypoints) = parse_trajectory(&cx, &raw.trajectory, n, dir)?;
+        for (k, q) in path.iter().enumerate() {
+            let start_ok = k > 0
+                || q.iter()
+                    .zip(limits.lower.iter().zip(&limits.upper))
+                    .all(|(x, (lo, hi))| x >= lo && x <= hi);
+            if !start_ok {
+                return cx.err(
+                    "trajectory",
+                    None,
+                    "the first command (the start, at rest) must lie inside the position limits",
+                );
+            }
+        }
+        let mut faults = Vec::new();
+        for (k, f) in raw.faults.iter().enumerate() {
+            let key = format!("faults[{k}]");
+            let a = *f.actuator.get_ref();
+            if a == 0 || a > n {
+                return cx.err(
+                    &format!("{key}.actuator"),
+                    Some(f.actuator.span()),
+                    format!("{a} is not an actuator 1..={n}"),
+                );
+            }
+            let t = *f.time.get_ref();
+            if !(t.is_finite() && t >= 0.0) {
+                return cx.err(
+                    &format!("{key}.time"),
+                    Some(f.time.span()),
+                    format!("{t} must be a time >= 0 (s)"),
+                );
+            }
+            let v = f.value.as_ref().map(|v| *v.get_ref());
+            if let (Some(v), Some(sp)) = (v, f.value.as_ref()) {
+                let (lo, hi) = (limits.lower[a - 1], limits.upper[a - 1]);
+                if !(v >= lo && v <= hi) {
+                    return cx.err(
+                        &format!("{key}.value"),
+                        Some(sp.span()),
+                        format!("{v} lies outside the position range [{lo}, {hi}]"),
+                    );
+                }
+            }
+            faults.push((a - 1, t, v));
+        }
+        let obstacles = raw
+            .obstacles
+            .iter()
+            .enumerate()
+            .map(|(k, o)| parse_obstacle(&cx, k, o, &plant, n))
+            .collect::<Result<_, _>>()?;
+        let linearization = match raw
+            .solver
+            .linearization
+            .as_ref()
+            .map(|s| (s.get_ref().as_str(), s.span()))
+        {
+            None | Some(("ideal", _)) => Linearization::Ideal,
+            Some(("clipped", _)) => Linearization::Clipped,
+            Some(("previous", _)) => Linearization::Previous,
+            Some((other, sp)) => {
+                return cx.err(
+                    "solver.linearization",
+                    Some(sp),
+                    format!("`{other}`: expected ideal, clipped or previous"),
+                )
+            }
+        };
+        let order = match raw.solver.order.as_ref().map(|s| (s.get_ref().as_str(), s.span())) {
+            None | Some(("stable", _)) => OrderPolicy::Stable,
+            Some(("by-overshoot", _)) => OrderPolicy::ByOvershoot,
+            Some((other, sp)) => {
+                return cx.err(
+                    "solver.order",
+                    Some(sp),
+                    format!("`{other}`: expected stable or by-overshoot"),
+                )
+            }
+        };
+        Ok(Self {
+            name,
+            plant,
+            limits,
+            weights_q,
+            weights_r,
+            dt,
+            path,
+            waypoints,
+            faults,
+            obstacles,
+            linearization,
+            order,
+        })
+    }
+}
+
+fn parse_plant(cx: &Ctx<'_>, p: &PlantSpec) -> Result<Plant, ScenarioError> {
+    let kind = p.kind.get_ref().as_str();
+    let unexpected = |key: &str, present: bool, span: Option<Range<usize>>| -> Result<(), ScenarioError> {
+        if present {
+            return cx.err(
+                &format!("plant.{key}"),
+                span,
+                format!("is not used by a `{kind}` plant"),
+            );
+        }
+        Ok(())
+    };
+    match kind {
+        "elbow-arm" | "puma560" | "dh" => {
+            unexpected(
+                "effectiveness",
+                p.effectiveness.is_some(),
+                p.effectiveness.as_ref().map(|s| s.span()),
+            )?;
+            unexpected(
+                "arm_length",
+                p.arm_length.is_some(),
+                p.arm_length.as_ref().map(|s| s.span()),
+            )?;
+            unexpected(
+                "yaw_coefficient",
+                p.yaw_coefficient.is_some(),
+                p.yaw_coefficient.as_ref().map(|s| s.span()),
+            )?;
+            if kind != "dh" {
+                unexpected("links", p.links.is_some(), p.links.as_ref().map(|s| s.span()))?;
+            }
+            let arm = match kind {
+                "elbow-arm" => ElbowArm::elbow(),
+                // Rates are the scenario's (`limits.rate`); the model itself has none.
+                "puma560" => ElbowArm::puma560([f64::INFINITY; 6]).map_err(|e| ScenarioError {
+                    file: cx.file.clone(),
+                    line: None,
+                    key: Some("plant".into()),
+                    message: e.to_string(),
+                })?,
+                _ => {
+                    let Some(links) = &p.links else {
+                        return cx.err(
+                            "plant.links",
+                            Some(p.kind.span()),
+                            "a `dh` plant needs `links` (six tables of a, alpha_deg, d)",
+                        );
+                    };
+                    if links.get_ref().len() != 6 {
+                        return cx.err(
+                            "plant.links",
+                            Some(links.span()),
+                            format!("has {} links; the arm runner takes 6", links.get_ref().len()),
+                        );
+                    }
+                    let table: [DhLink; 6] = core::array::from_fn(|i| {
+                        let l = &links.get_ref()[i];
+                        DhLink {
+                            kind: if l.prismatic {
+                                JointKind::Prismatic
+                            } else {
+                                JointKind::Revolute
+                            },
+                            a: l.a,
+                            alpha: deg(l.alpha_deg),
+                            d: l.d,
+                            theta: deg(l.theta_deg),
+                        }
+                    });
+                    let inf = SVector::<f64, 6>::from_element(f64::INFINITY);
+                    ElbowArm::new(table, -inf, inf, inf).map_err(|e| ScenarioError {
+                        file: cx.file.clone(),
+                        line: Some(cx.line_of(links.span())),
+                        key: Some("plant.links".into()),
+                        message: e.to_string(),
+                    })?
+                }
+            };
+            Ok(Plant::Arm {
+                arm: Box::new(arm),
+                kind: kind.to_string(),
+            })
+        }
+        "linear" => {
+            unexpected("links", p.links.is_some(), p.links.as_ref().map(|s| s.span()))?;
+            let Some(e) = &p.effectiveness else {
+                return cx.err(
+                    "plant.effectiveness",
+                    Some(p.kind.span()),
+                    "a `linear` plant needs `effectiveness` (rows of J)",
+                );
+            };
+            let rows = e.get_ref();
+            let n = rows.first().map_or(0, |r| r.len());
+            if rows.is_empty() || n == 0 {
+                return cx.err(
+                    "plant.effectiveness",
+                    Some(e.span()),
+                    "must have at least one row and one column",
+                );
+            }
+            if let Some((r, row)) = rows.iter().enumerate().find(|(_, r)| r.len() != n) {
+                return cx.err(
+                    "plant.effectiveness",
+                    Some(e.span()),
+                    format!("row {} has {} entries, row 1 has {n}", r + 1, row.len()),
+                );
+            }
+            let j = DMatrix::from_fn(rows.len(), n, |r, c| rows[r][c]);
+            let plant = LinearPlant::new(j).map_err(|err| ScenarioError {
+                file: cx.file.clone(),
+                line: Some(cx.line_of(e.span())),
+                key: Some("plant.effectiveness".into()),
+                message: err.to_string(),
+            })?;
+            Ok(Plant::Linear {
+                plant,
+                kind: kind.to_string(),
+            })
+        }
+        "hexacopter" => {
+            unexpected("links", p.links.is_some(), p.links.as_ref().map(|s| s.span()))?;
+            unexpected(
+                "effectiveness",
+                p.effectiveness.is_some(),
+                p.effectiveness.as_ref().map(|s| s.span()),
+            )?;
+            let get = |key: &str, v: &Option<Sp<f64>>| -> Result<f64, ScenarioError> {
+                match v {
+                    Some(x) if *x.get_ref() > 0.0 && x.get_ref().is_finite() => Ok(*x.get_ref()),
+                    Some(x) => cx.err(
+                        &format!("plant.{key}"),
+                        Some(x.span()),
+                        format!("{} must be > 0", x.get_ref()),
+                    ),
+                    None => cx.err(
+                        &format!("plant.{key}"),
+                        Some(p.kind.span()),
+                        "is required for a `hexacopter` plant",
+                    ),
+                }
+            };
+            let hex = windup_sim::multirotor::hexacopter(
+                get("arm_length", &p.arm_length)?,
+                get("yaw_coefficient", &p.yaw_coefficient)?,
+            )
+            .map_err(|e| ScenarioError {
+                file: cx.file.clone(),
+                line: None,
+                key: Some("plant".into()),
+                message: e.to_string(),
+            })?;
+            let j = hex.matrix();
+            let plant = LinearPlant::new(DMatrix::from_fn(4, 6, |r, c| j[(r, c)])).expect("finite");
+            Ok(Plant::Linear {
+                plant,
+                kind: kind.to_string(),
+            })
+        }
+        other => cx.err(
+            "plant.kind",
+            Some(p.kind.span()),
+            format!("`{other}`: expected elbow-arm, puma560, dh, linear or hexacopter"),
+        ),
+    }
+}
+
+fn parse_limits(cx: &Ctx<'_>, l: &LimitsSpec, plant: &Plant, n: usize) -> Result<Limits, ScenarioError> {
+    let (default_lo, default_hi, default_rate) = match plant {
+        Plant::Arm { arm, .. } => (
+            arm.lower().iter().map(|v| v.to_degrees()).collect::<Vec<_>>(),
+            arm.upper().iter().map(|v| v.to_degrees()).collect::<Vec<_>>(),
+            arm.max_rate()
+                .iter()
+                .all(|r| r.is_finite())
+                .then(|| arm.max_rate().iter().map(|v| v.to_degrees()).collect::<Vec<_>>()),
+        ),
+        Plant::Linear { .. } => (vec![f64::NEG_INFINITY; n], vec![f64::INFINITY; n], None),
+    };
+    let take =
+        |key: &str, v: &Option<Sp<Vec<f64>>>, default: Option<Vec<f64>>| -> Result<Option<Vec<f64>>, ScenarioError> {
+            match v {
+                Some(v) => {
+                    cx.len(key, v, n)?;
+                    cx.finite(key, v)?;
+                    Ok(Some(v.get_ref().clone()))
+                }
+                None => Ok(default),
+            }
+        };
+    let lower = take("limits.lower", &l.lower, Some(default_lo))?.unwrap_or_default();
+    let upper = take("limits.upper", &l.upper, Some(default_hi))?.unwrap_or_default();
+    for i in 0..n {
+        if lower[i] > upper[i] {
+            let span = l.lower.as_ref().or(l.upper.as_ref()).map(|s| s.span());
+            return cx.err(
+                "limits",
+                span,
+                format!("actuator {}: lower {} > upper {}", i + 1, lower[i], upper[i]),
+            );
+        }
+    }
+    let rate = take("limits.rate", &l.rate, default_rate)?;
+    if let (Some(r), Some(sp)) = (&rate, &l.rate) {
+        if let Some((i, v)) = r.iter().enumerate().find(|(_, v)| **v < 0.0) {
+            return cx.err(
+                "limits.rate",
+                Some(sp.span()),
+                format!("actuator {}: rate {v} must be >= 0", i + 1),
+            );
+        }
+    }
+    let acceleration = take("limits.acceleration", &l.acceleration, None)?;
+    if let (Some(a), Some(sp)) = (&acceleration, &l.acceleration) {
+        if let Some((i, v)) = a.iter().enumerate().find(|(_, v)| **v <= 0.0) {
+            return cx.err(
+                "limits.acceleration",
+                Some(sp.span()),
+                format!("actuator {}: acceleration {v} must be > 0", i + 1),
+            );
+        }
+    }
+    Ok(Limits {
+        lower,
+        upper,
+        rate,
+        acceleration,
+    })
+}
+
+fn parse_weights(
+    cx: &Ctx<'_>,
+    w: Option<&WeightsSpec>,
+    plant: &Plant,
+    m: usize,
+    n: usize,
+) -> Result<(Vec<f64>, Vec<f64>), ScenarioError> {
+    let is_arm = matches!(plant, Plant::Arm { .. });
+    let Some(w) = w else {
+        if is_arm {
+            return Ok((vec![100.0, 100.0, 100.0, 1.0, 1.0, 1.0], vec![10.0; 6]));
+        }
+        return cx.err(
+            "weights",
+            None,
+            "a linear plant needs [weights] q (one per output) and r (one per actuator)",
+        );
+    };
+    if let Some(p) = &w.preset {
+        if p.get_ref() != "paper" {
+            return cx.err(
+                "weights.preset",
+                Some(p.span()),
+                format!("`{}`: the only preset is `paper`", p.get_ref()),
+            );
+        }
+        if !is_arm {
+            return cx.err(
+                "weights.preset",
+                Some(p.span()),
+                "the `paper` preset is for 6-joint arms",
+            );
+        }
+        if w.q.is_some() || w.r.is_some() {
+            return cx.err(
+                "weights.preset",
+                Some(p.span()),
+                "give either `preset` or `q` and `r`, not both",
+            );
+        }
+        return Ok((vec![100.0, 100.0, 100.0, 1.0, 1.0, 1.0], vec![10.0; 6]));
+    }
+    let (Some(q), Some(r)) = (&w.q, &w.r) else {
+        return cx.err("weights", None, "needs both `q` and `r` (or `preset = \"paper\"`)");
+    };
+    cx.len("weights.q", q, m).map_err(|mut e| {
+        e.message = format!("has {} entries, expected {m} (one per output)", q.get_ref().len());
+        e
+    })?;
+    cx.len("weights.r", r, n)?;
+    if let Some((i, v)) = q
+        .get_ref()
+        .iter()
+        .enumerate()
+        .find(|(_, v)| !(v.is_finite() && **v >= 0.0))
+    {
+        return cx.err(
+            "weights.q",
+            Some(q.span()),
+            format!("entry {} is {v}: Q must be finite and >= 0", i + 1),
+        );
+    }
+    if let Some((i, v)) = r
+        .get_ref()
+        .iter()
+        .enumerate()
+        .find(|(_, v)| !(v.is_finite() && **v > 0.0))
+    {
+        return cx.err(
+            "weights.r",
+            Some(r.span()),
+            format!("entry {} is {v}: R must be finite and > 0", i + 1),
+        );
+    }
+    Ok((q.get_ref().clone(), r.get_ref().clone()))
+}
+
+/// The tick period, the commands per tick, and the waypoints they came from (if any).
+type Trajectory = (f64, Vec<Vec<f64>>, Option<(Vec<Vec<f64>>, usize, Profile)>);
+
+fn parse_trajectory(cx: &Ctx<'_>, t: &TrajectorySpec, n: usize, dir: &Path) -> Result<Trajectory, ScenarioError> {
+    let dt = *t.dt.get_ref();
+    if !(dt.is_finite() && dt > 0.0) {
+        return cx.err("trajectory.dt", Some(t.dt.span()), format!("{dt} must be > 0 (s)"));
+    }
+    let profile = match t.profile.as_ref().map(|p| (p.get_ref().as_str(), p.span())) {
+        None | Some(("bell", _)) => Profile::Bell,
+        Some(("raised-cosine", _)) => Profile::RaisedCosine,
+        Some(("linear", _)) => Profile::Linear,
+        Some((other, sp)) => {
+            return cx.err(
+                "trajectory.profile",
+                Some(sp),
+                format!("`{other}`: expected bell, raised-cosine or linear"),
+            )
+        }
+    };
+    match (&t.waypoints, &t.csv) {
+        (Some(_), Some(c)) => cx.err(
+            "trajectory.csv",
+            Some(c.span()),
+            "give either `waypoints` or `csv`, not both",
+        ),
+        (None, None) => cx.err(
+            "trajectory",
+            Some(t.dt.span()),
+            "needs `waypoints` (with `segment_duration`) or `csv`",
+        ),
+        (Some(w), None) => {
+            let pts = w.get_ref();
+            if pts.len() < 2 {
+                return cx.err("trajectory.waypoints", Some(w.span()), "needs at least two waypoints");
+            }
+            if let Some((k, p)) = pts.iter().enumerate().find(|(_, p)| p.len() != n) {
+                return cx.err(
+                    "trajectory.waypoints",
+                    Some(w.span()),
+                    format!("waypoint {} has {} entries, expected {n}", k + 1, p.len()),
+                );
+            }
+            if pts.iter().flatten().any(|v| !v.is_finite()) {
+                return cx.err("trajectory.waypoints", Some(w.span()), "entries must be finite");
+            }
+            let Some(seg) = &t.segment_duration else {
+                return cx.err(
+                    "trajectory.segment_duration",
+                    Some(w.span()),
+                    "is required with `waypoints` (s per segment)",
+                );
+            };
+            let d = *seg.get_ref();
+            let ticks = (d / dt).round();
+            if !(d.is_finite() && d > 0.0) || ticks < 1.0 || (ticks * dt - d).abs() > 1e-9 * d.max(1.0) {
+                return cx.err(
+                    "trajectory.segment_duration",
+                    Some(seg.span()),
+                    format!("{d} must be > 0 and a whole number of dt = {dt}"),
+                );
+            }
+            let ticks = ticks as usize;
+            let path = along(pts, ticks, profile, |v| DVector::from_vec(v.to_vec()))
+                .into_iter()
+                .map(|v| v.iter().copied().collect())
+                .collect();
+            Ok((dt, path, Some((pts.clone(), ticks, profile))))
+        }
+        (None, Some(c)) => {
+            let file = dir.join(c.get_ref());
+            let mut rdr = csv::ReaderBuilder::new()
+                .has_headers(true)
+                .from_path(&file)
+                .map_err(|e| ScenarioError {
+                    file: cx.file.clone(),
+                    line: Some(cx.line_of(c.span())),
+                    key: Some("trajectory.csv".into()),
+                    message: format!("{}: {e}", file.display()),
+                })?;
+            let mut path = Vec::new();
+            for (k, rec) in rdr.records().enumerate() {
+                let rec = rec.map_err(|e| ScenarioError {
+                    file: file.display().to_string(),
+                    line: Some(k + 2),
+                    key: None,
+                    message: e.to_string(),
+                })?;
+                let row: Result<Vec<f64>, _> = rec.iter().map(|f| f.trim().parse::<f64>()).collect();
+                let row = row.map_err(|e| ScenarioError {
+                    file: file.display().to_string(),
+                    line: Some(k + 2),
+                    key: None,
+                    message: e.to_string(),
+                })?;
+                if row.len() != n || row.iter().any(|v| !v.is_finite()) {
+                    return Err(ScenarioError {
+                        file: file.display().to_string(),
+                        line: Some(k + 2),
+                        key: None,
+                        message: format!("expected {n} finite numbers, got {}", row.len()),
+                    });
+                }
+                path.push(row);
+            }
+            if path.len() < 2 {
+                return cx.err(
+                    "trajectory.csv",
+                    Some(c.span()),
+                    "the CSV needs at least two rows of commands",
+                );
+            }
+            Ok((dt, path, None))
+        }
+    }
+}
+
+/// Interpolate `waypoints` segment by segment (`ticks` per segment, consecutive segments share
+/// their joining waypoint), after mapping each waypoint with `to`.
+fn along<V>(waypoints: &[Vec<f64>], ticks: usize, profile: Profile, to: impl Fn(&[f64]) -> V) -> Vec<V>
+where
+    V: InterpolateVector,
+{
+    let mut path = Vec::new();
+    for (k, pair) in waypoints.windows(2).enumerate() {
+        let seg = V::interpolate(&to(&pair[0]), &to(&pair[1]), ticks, profile);
+        path.extend(seg.into_iter().skip(usize::from(k > 0)));
+    }
+    path
+}
+
+/// The two vector types paths are built in: degrees-as-given (dynamic) and radians (arm).
+trait InterpolateVector: Sized {
+    fn interpolate(a: &Self, b: &Self, ticks: usize, profile: Profile) -> Vec<Self>;
+}
+
+impl InterpolateVector for DVector<f64> {
+    fn interpolate(a: &Self, b: &Self, ticks: usize, profile: Profile) -> Vec<Self> {
+        interpolate(a, b, ticks, profile)
+    }
+}
+
+impl InterpolateVector for Joints {
+    fn interpolate(a: &Self, b: &Self, ticks: usize, profile: Profile) -> Vec<Self> {
+        interpolate(a, b, ticks, profile)
+    }
+}
+
+fn parse_obstacle(
+    cx: &Ctx<'_>,
+    k: usize,
+    o: &ObstacleSpec,
+    plant: &Plant,
+    n: usize,
+) -> Result<Obstacle, ScenarioError> {
+    let key = format!("obstacles[{k}]");
+    match o.kind.get_ref().as_str() {
+        "joint-interval" => {
+            let Some(j) = &o.joint else {
+                return cx.err(&format!("{key}.joint"), Some(o.kind.span()), "is required (1-based)");
+            };
+            if *j.get_ref() == 0 || *j.get_ref() > n {
+                return cx.err(
+                    &format!("{key}.joint"),
+                    Some(j.span()),
+                    format!("{} is not an actuator 1..={n}", j.get_ref()),
+                );
+            }
+            let (Some(lo), Some(hi)) = (&o.lower, &o.upper) else {
+                return cx.err(&key, Some(o.kind.span()), "a joint-interval needs `lower` and `upper`");
+            };
+            if lo.get_ref().is_nan() || hi.get_ref().is_nan() || lo.get_ref() >= hi.get_ref() {
+                return cx.err(
+                    &format!("{key}.lower"),
+                    Some(lo.span()),
+                    format!("lower {} must be < upper {}", lo.get_ref(), hi.get_ref()),
+                );
+            }
+            Ok(Obstacle::Interval {
+                joint: j.get_ref() - 1,
+                lower: *lo.get_ref(),
+                upper: *hi.get_ref(),
+            })
+        }
+        "half-space" => {
+            if !matches!(plant, Plant::Arm { .. }) {
+                return cx.err(
+                    &format!("{key}.kind"),
+                    Some(o.kind.span()),
+                    "a half-space keep-out needs an arm plant",
+                );
+            }
+            let frame = match o.point.as_ref().map(|p| (p.get_ref().as_str(), p.span())) {
+                Some(("gripper", _)) => 6,
+                Some(("wrist", _)) => 4,
+                Some((other, sp)) => {
+                    return cx.err(
+                        &format!("{key}.point"),
+                        Some(sp),
+                        format!("`{other}`: expected gripper or wrist"),
+                    )
+                }
+                None => {
+                    return cx.err(
+                        &format!("{key}.point"),
+                        Some(o.kind.span()),
+                        "is required (gripper or wrist)",
+                    )
+                }
+            };
+            let Some(nv) = &o.normal else {
+                return cx.err(&format!("{key}.normal"), Some(o.kind.span()), "is required ([x, y, z])");
+            };
+            if nv.get_ref().len() != 3
+                || nv.get_ref().iter().all(|v| *v == 0.0)
+                || nv.get_ref().iter().any(|v| !v.is_finite())
+            {
+                return cx.err(
+                    &format!("{key}.normal"),
+                    Some(nv.span()),
+                    "must be three finite numbers, not all zero",
+                );
+            }
+            let Some(off) = &o.offset else {
+                return cx.err(&format!("{key}.offset"), Some(o.kind.span()), "is required");
+            };
+            let margin = o.margin.as_ref().map_or(0.0, |m| *m.get_ref());
+            if !(margin.is_finite() && margin >= 0.0) {
+                return cx.err(
+                    &format!("{key}.margin"),
+                    o.margin.as_ref().map(|m| m.span()),
+                    format!("{margin} must be >= 0"),
+                );
+            }
+            let v = nv.get_ref();
+            Ok(Obstacle::HalfSpace {
+                frame,
+                normal: Vector3::new(v[0], v[1], v[2]),
+                offset: *off.get_ref(),
+                margin,
+            })
+        }
+        other => cx.err(
+            &format!("{key}.kind"),
+            Some(o.kind.span()),
+            format!("`{other}`: expected joint-interval or half-space"),
+        ),
+    }
+}
+
+#[derive(Serialize)]
+struct KeepOutReport {
+    point: &'static str,
+    /// Smallest clearance normal·p − offset over the run (length unit; < 0 means inside).
+    min_clearance_ideal: f64,
+    min_clearance_compensated: f64,
+    min_clearance_uncompensated: f64,
+    entered_compensated: bool,
+}
+
+#[derive(Serialize)]
+struct ArmSummary<'a> {
+    scenario: &'a str,
+    plant: &'a str,
+    examples: Vec<windup_sim::paper::ExampleSummary>,
+    conflict_ticks: usize,
+    conflict_joints: Vec<usize>,
+    keep_outs: Vec<KeepOutReport>,
+}
+
+#[derive(Serialize)]
+struct LinearSummaryFile<'a> {
+    scenario: &'a str,
+    plant: &'a str,
+    summary: windup_sim::linear::LinearSummary,
+}
+
+impl Scenario {
+    fn arm_limiters(&self, arm: &ElbowArm) -> Vec<Box<dyn Limiter<U6>>> {
+        let v = |x: &[f64]| SVector::<f64, 6>::from_iterator(x.iter().map(|d| deg(*d)));
+        let (lo, hi) = (v(&self.limits.lower), v(&self.limits.upper));
+        let mut out: Vec<Box<dyn Limiter<U6>>> = vec![Box::new(PositionLimiter::new(lo, hi).expect("validated"))];
+        if let Some(r) = &self.limits.rate {
+            out.push(Box::new(RateLimiter::new(v(r)).expect("validated")));
+        }
+        if let Some(a) = &self.limits.acceleration {
+            out.push(Box::new(
+                AccelerationLimiter::new(v(a))
+                    .expect("validated")
+                    .with_stopping_range(lo, hi)
+                    .expect("validated"),
+            ));
+        }
+        for &(i, t, val) in &self.faults {
+            out.push(Box::new(FrozenLimiter::new(i, t, val.map(deg)).expect("validated")));
+        }
+        for o in &self.obstacles {
+            match *o {
+                Obstacle::Interval { joint, lower, upper } => out.push(Box::new(
+                    KeepOutInterval::new(joint, deg(lower), deg(upper)).expect("validated"),
+                )),
+                Obstacle::HalfSpace {
+                    frame,
+                    normal,
+                    offset,
+                    margin,
+                } => out.push(Box::new(
+                    WorkspaceKeepOut::new(arm.clone(), frame, normal, offset, margin).expect("validated"),
+                )),
+            }
+        }
+        out
+    }
+
+    fn linear_limiters(&self) -> Vec<Box<dyn Limiter<Dyn>>> {
+        let v = |x: &[f64]| DVector::from_vec(x.to_vec());
+        let mut out: Vec<Box<dyn Limiter<Dyn>>> = vec![Box::new(
+            PositionLimiter::new(v(&self.limits.lower), v(&self.limits.upper)).expect("validated"),
+        )];
+        if let Some(r) = &self.limits.rate {
+            out.push(Box::new(RateLimiter::new(v(r)).expect("validated")));
+        }
+        if let Some(a) = &self.limits.acceleration {
+            out.push(Box::new(AccelerationLimiter::new(v(a)).expect("validated")));
+        }
+        for &(i, t, val) in &self.faults {
+            out.push(Box::new(FrozenLimiter::new(i, t, val).expect("validated")));
+        }
+        for o in &self.obstacles {
+            if let Obstacle::Interval { joint, lower, upper } = *o {
+                out.push(Box::new(KeepOutInterval::new(joint, lower, upper).expect("validated")));
+            }
+        }
+        out
+    }
+
+    /// Run the scenario and write `<name>.csv`, its figures, `summary.json` and `summary.md`
+    /// into `out`.
+    pub fn run(&self, out: &Path, with_figures: bool) -> Result<String, CliError> {
+        fs::create_dir_all(out).map_err(|e| CliError::io(out, e))?;
+        let windup = WindupSettings::default().with_order(self.order);
+        let solve_err = |e: windup_core::TickError| CliError::Solve(format!("{}: {e}", self.name));
+        let mut report = String::new();
+        match &self.plant {
+            Plant::Arm { arm, kind } => {
+                // Radians first, then interpolate: the same arithmetic as `reproduce`.
+                let to_rad = |p: &[f64]| Joints::from_iterator(p.iter().map(|d| deg(*d)));
+                let path: Vec<Joints> = match &self.waypoints {
+                    Some((pts, ticks, profile)) => along(pts, *ticks, *profile, to_rad),
+                    None => self.path.iter().map(|p| to_rad(p)).collect(),
+                };
+                let example = Example::ALL.into_iter().find(|e| e.name() == self.name);
+                let w = Weights::new(
+                    SVector::from_column_slice(&self.weights_q),
+                    SVector::from_column_slice(&self.weights_r),
+                )
+                .expect("validated");
+                let run = ArmRun {
+                    name: self.name.clone(),
+                    example,
+                    dt: self.dt,
+                    linearization: self.linearization,
+                    weights: w,
+                    windup,
+                };
+                let rep: Reproduction = run.run(arm, &path, || self.arm_limiters(arm)).map_err(solve_err)?;
+                let rows = rep.rows();
+                crate::reproduce::write_csv(&out.join(format!("{}.csv", self.name)), &rows)?;
+                if with_figures {
+                    for (stem, fig) in figures(&rep, &rows) {
+                        write_fig(out, &stem, fig)?;
+                    }
+                }
+                let summary = rep.summary();
+                let (conflict_ticks, conflict_joints) = windup_sim::metrics::conflicts(&rep.compensated);
+                let keep_outs = self
+                    .obstacles
+                    .iter()
+                    .filter_map(|o| match *o {
+                        Obstacle::HalfSpace {
+                            frame, normal, offset, ..
+                        } => {
+                            let k =
+                                WorkspaceKeepOut::new((**arm).clone(), frame, normal, offset, 0.0).expect("validated");
+                            let min = |r: &[windup_sim::TickRecord<U6>]| {
+                                r.iter().map(|t| k.clearance(&t.command)).fold(f64::INFINITY, f64::min)
+                            };
+                            let c = min(&rep.compensated);
+                            Some(KeepOutReport {
+                                point: if frame == 6 { "gripper" } else { "wrist" },
+                                min_clearance_ideal: min(&rep.ideal),
+                                min_clearance_compensated: c,
+                                min_clearance_uncompensated: min(&rep.uncompensated),
+                                entered_compensated: c < 0.0,
+                            })
+                        }
+                        Obstacle::Interval { .. } => None,
+                    })
+                    .collect::<Vec<_>>();
+                let _ = writeln!(
+                    report,
+                    "{}: max position error {:.4} compensated vs {:.4} uncompensated, admissible: {}",
+                    self.name,
+                    summary.max_position_error.compensated,
+                    summary.max_position_error.uncompensated,
+                    summary.admissible
+                );
+                for k in &keep_outs {
+                    let _ = writeln!(
+                        report,
+                        "{}: {} keep-out min clearance {:.4} (compensated), entered: {}",
+                        self.name, k.point, k.min_clearance_compensated, k.entered_compensated
+                    );
+                }
+                let file = ArmSummary {
+                    scenario: &self.name,
+                    plant: kind,
+                    examples: vec![summary],
+                    conflict_ticks,
+                    conflict_joints,
+                    keep_outs,
+                };
+                write_json(out, &file)?;
+                let md = format!("# Scenario {}\n\nPlant `{kind}`.\n\n```text\n{report}```\n", self.name);
+                write_text(out, "summary.md", &md)?;
+            }
+            Plant::Linear { plant, kind } => {
+                let path: Vec<DVector<f64>> = self.path.iter().map(|p| DVector::from_vec(p.clone())).collect();
+                let w = Weights::new(
+                    DVector::from_vec(self.weights_q.clone()),
+                    DVector::from_vec(self.weights_r.clone()),
+                )
+                .expect("validated");
+                let run = run_linear(&self.name, plant, w, windup, self.dt, &path, || self.linear_limiters())
+                    .map_err(solve_err)?;
+                let (header, rows) = run.table();
+                let p = out.join(format!("{}.csv", self.name));
+                let mut wr =
+                    csv::Writer::from_path(&p).map_err(|e| CliError::Csv(p.display().to_string(), e.to_string()))?;
+                for r in std::iter::once(&header).chain(rows.iter()) {
+                    wr.write_record(r)
+                        .map_err(|e| CliError::Csv(p.display().to_string(), e.to_string()))?;
+                }
+                wr.flush().map_err(|e| CliError::io(&p, e))?;
+                if with_figures {
+                    for (stem, fig) in linear_figures(&run, kind == "hexacopter") {
+                        write_fig(out, &stem, fig)?;
+                    }
+                }
+                let summary = run.summary();
+                let _ = writeln!(
+                    report,
+                    "{}: max weighted output error {:.4} compensated vs {:.4} uncompensated, admissible: {}",
+                    self.name,
+                    summary.max_output_error.compensated,
+                    summary.max_output_error.uncompensated,
+                    summary.admissible
+                );
+                let file = LinearSummaryFile {
+                    scenario: &self.name,
+                    plant: kind,
+                    summary,
+                };
+                write_json(out, &file)?;
+                let md = format!("# Scenario {}\n\nPlant `{kind}`.\n\n```text\n{report}```\n", self.name);
+                write_text(out, "summary.md", &md)?;
+            }
+        }
+        let _ = write!(report, "wrote {}", out.display());
+        Ok(report)
+    }
+}
+
+fn write_fig(out: &Path, stem: &str, fig: Fig) -> Result<(), CliError> {
+    match fig {
+        Fig::Plot(f) => f.write(out, stem),
+        Fig::Path(p) => p.write(out, stem),
+    }
+    .map_err(|e| CliError::Plot(e.to_string()))
+}
+
+fn write_json<T: Serialize>(out: &Path, value: &T) -> Result<(), CliError> {
+    let json = serde_json::to_string_pretty(value).map_err(|e| CliError::Solve(e.to_string()))?;
+    write_text(out, "summary.json", &(json + "\n"))
+}
+
+fn write_text(out: &Path, name: &str, text: &str) -> Result<(), CliError> {
+    let p: PathBuf = out.join(name);
+    fs::write(&p, text).map_err(|e| CliError::io(&p, e))
+}

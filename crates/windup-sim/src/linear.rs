@@ -1,0 +1,181 @@
+//! Runs of plants with a constant effectiveness matrix (any m × n, dynamic sizes): ideal,
+//! uncompensated and compensated, with outputs y = J·u.
+
+use nalgebra::{DVector, Dyn};
+use serde::Serialize;
+use windup_core::{
+    Clip, ForwardMap, Limiter, LinearPlant, TickError, Unlimited, Weights, WindupFeedback, WindupSettings,
+};
+
+use crate::metrics::{self, SaturationSpan};
+use crate::paper::Pair;
+use crate::simulate::{simulate, Linearization, SimSettings, TickRecord};
+
+/// The three cases of a linear-plant run.
+#[derive(Debug, Clone)]
+pub struct LinearRun {
+    /// Run name.
+    pub name: String,
+    /// Tick period, seconds.
+    pub dt: f64,
+    /// Output weights used (to weigh the output error).
+    pub q: DVector<f64>,
+    /// No limits.
+    pub ideal: Vec<TickRecord<Dyn>>,
+    /// Limits, plain clipping.
+    pub uncompensated: Vec<TickRecord<Dyn>>,
+    /// Limits, Windup Feedback.
+    pub compensated: Vec<TickRecord<Dyn>>,
+    /// Outputs y = J·u of the three cases (ideal, compensated, uncompensated).
+    pub outputs: [Vec<DVector<f64>>; 3],
+}
+
+/// Figures of merit of a linear-plant run.
+#[derive(Debug, Clone, Serialize)]
+pub struct LinearSummary {
+    /// Run name.
+    pub name: String,
+    /// Largest ‖√Q·(y_ideal − y)‖ over the run.
+    pub max_output_error: Pair,
+    /// ‖√Q·(y_ideal − y)‖ at the last sample.
+    pub final_output_error: Pair,
+    /// Largest |y_ideal − y| of each output (output units).
+    pub max_abs_error_per_output: Vec<Pair>,
+    /// Compensated-case saturations.
+    pub saturations: Vec<SaturationSpan>,
+    /// Whether every compensated command lay in its tick's box (1e-9 actuator units).
+    pub admissible: bool,
+    /// Sign changes of each actuator's compensated command rate.
+    pub rate_sign_changes: Vec<usize>,
+    /// Ticks with a limit conflict resolved by priority, and the actuators involved (1-based).
+    pub conflict_ticks: usize,
+    /// Actuators (1-based) involved in conflicts.
+    pub conflict_actuators: Vec<usize>,
+}
+
+/// Run `ideal_path` (actuator units, starting at rest at its first entry) in the three cases.
+#[allow(clippy::too_many_arguments)]
+pub fn run_linear<L: Limiter<Dyn>>(
+    name: &str,
+    plant: &LinearPlant<Dyn, Dyn>,
+    weights: Weights<Dyn, Dyn>,
+    windup: WindupSettings,
+    dt: f64,
+    ideal_path: &[DVector<f64>],
+    limits: impl Fn() -> L,
+) -> Result<LinearRun, TickError> {
+    let Some(start) = ideal_path.first() else {
+        return Err(TickError::DimensionMismatch {
+            quantity: windup_core::Quantity::Command,
+            expected: 1,
+            found: 0,
+        });
+    };
+    let sim = SimSettings {
+        dt,
+        linearization: Linearization::Ideal,
+    };
+    let ideal = simulate(plant, &mut Unlimited, &mut Clip, start, ideal_path, sim)?;
+    let uncompensated = simulate(plant, &mut limits(), &mut Clip, start, ideal_path, sim)?;
+    let q = weights.q().clone();
+    let mut solver = WindupFeedback::new(weights, windup);
+    let compensated = simulate(plant, &mut limits(), &mut solver, start, ideal_path, sim)?;
+    let y = |r: &Vec<TickRecord<Dyn>>| r.iter().map(|t| plant.forward(&t.command)).collect::<Vec<_>>();
+    let outputs = [y(&ideal), y(&compensated), y(&uncompensated)];
+    Ok(LinearRun {
+        name: name.to_string(),
+        dt,
+        q,
+        ideal,
+        uncompensated,
+        compensated,
+        outputs,
+    })
+}
+
+impl LinearRun {
+    fn weighted_error(&self, k: usize, case: usize) -> f64 {
+        let e = &self.outputs[0][k] - &self.outputs[case][k];
+        e.component_mul(&self.q.map(f64::sqrt)).norm()
+    }
+
+    /// CSV header and rows: sample, time, the three cases' commands, q*, the three cases'
+    /// outputs, weighted output errors and the saturations of the compensated case.
+    pub fn table(&self) -> (Vec<String>, Vec<Vec<String>>) {
+        let n = self.ideal.first().map_or(0, |r| r.command.len());
+        let m = self.outputs[0].first().map_or(0, |y| y.len());
+        let mut header = vec!["sample".to_string(), "time_s".to_string()];
+        for case in ["ideal", "compensated", "uncompensated"] {
+            header.extend((1..=n).map(|i| format!("{case}_u{i}")));
+        }
+        header.extend((1..=n).map(|i| format!("qstar_{i}")));
+        for case in ["ideal", "compensated", "uncompensated"] {
+            header.extend((1..=m).map(|i| format!("{case}_y{i}")));
+        }
+        header.extend(["compensated_output_error", "uncompensated_output_error", "saturated"].map(String::from));
+        let rows = (0..self.ideal.len())
+            .map(|k| {
+                let mut r = vec![k.to_string(), format!("{}", k as f64 * self.dt)];
+                for recs in [&self.ideal, &self.compensated, &self.uncompensated] {
+                    r.extend(recs[k].command.iter().map(|v| format!("{v}")));
+                }
+                r.extend(self.compensated[k].supplemental.iter().map(|v| format!("{v}")));
+                for ys in &self.outputs {
+                    r.extend(ys[k].iter().map(|v| format!("{v}")));
+                }
+                r.push(format!("{}", self.weighted_error(k, 1)));
+                r.push(format!("{}", self.weighted_error(k, 2)));
+                r.push(
+                    self.compensated[k]
+                        .saturations
+                        .iter()
+                        .map(|s| format!("u{}:{}", s.actuator + 1, s.limit.name()))
+                        .collect::<Vec<_>>()
+                        .join(";"),
+                );
+                r
+            })
+            .collect();
+        (header, rows)
+    }
+
+    /// The figures of merit.
+    pub fn summary(&self) -> LinearSummary {
+        let len = self.ideal.len();
+        let err = |case| (0..len).map(|k| self.weighted_error(k, case)).collect::<Vec<_>>();
+        let (c, u) = (err(1), err(2));
+        let max = |v: &[f64]| v.iter().copied().fold(0.0, f64::max);
+        let m = self.outputs[0].first().map_or(0, |y| y.len());
+        let per_output = (0..m)
+            .map(|i| {
+                let col = |case: usize| {
+                    (0..len)
+                        .map(|k| (self.outputs[0][k][i] - self.outputs[case][k][i]).abs())
+                        .fold(0.0, f64::max)
+                };
+                Pair {
+                    compensated: col(1),
+                    uncompensated: col(2),
+                }
+            })
+            .collect();
+        let (conflict_ticks, conflict_actuators) = metrics::conflicts(&self.compensated);
+        LinearSummary {
+            name: self.name.clone(),
+            max_output_error: Pair {
+                compensated: max(&c),
+                uncompensated: max(&u),
+            },
+            final_output_error: Pair {
+                compensated: c.last().copied().unwrap_or(0.0),
+                uncompensated: u.last().copied().unwrap_or(0.0),
+            },
+            max_abs_error_per_output: per_output,
+            saturations: metrics::saturation_spans(&self.compensated),
+            admissible: metrics::admissible(&self.compensated, 1e-9),
+            rate_sign_changes: metrics::rate_sign_changes(&self.compensated, 1e-9),
+            conflict_ticks,
+            conflict_actuators,
+        }
+    }
+}
