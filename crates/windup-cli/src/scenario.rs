@@ -350,8 +350,8 @@ impl Scenario {
             .as_ref()
             .map(|s| (s.get_ref().as_str(), s.span()))
         {
-            None | Some(("ideal", _)) => Linearization::Ideal,
-            Some(("clipped", _)) => Linearization::Clipped,
+            Some(("ideal", _)) => Linearization::Ideal,
+            None | Some(("clipped", _)) => Linearization::Clipped,
             Some(("previous", _)) => Linearization::Previous,
             Some((other, sp)) => {
                 return cx.err(

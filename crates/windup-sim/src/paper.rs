@@ -159,7 +159,8 @@ impl Default for PaperSettings {
             intervals: 50,
             duration: 1.0,
             windup: WindupSettings::default(),
-            linearization: Linearization::default(),
+            // The reading of the paper's Figure 2 (J from the joint commands); see docs/reproduction.md.
+            linearization: Linearization::Ideal,
         }
     }
 }

@@ -11,11 +11,15 @@ pub enum Linearization {
     /// At the previous tick's achieved command (the state a real controller knows).
     Previous,
     /// At this tick's plainly clipped command clamp(q): the admissible point nearest the ideal.
+    /// The default: the linearisation is then taken where the answer will be, which matters
+    /// when the unmet demand is large (see `examples/custom_plant.rs`: 0.08 m tip error here
+    /// against 1.09 m at the ideal command).
+    #[default]
     Clipped,
     /// At the ideal command q, as in the paper's Figure 2 where J is computed from the joint
-    /// commands. The default: on the position-limit example it is the choice under which joint 4
-    /// rides its rate limit for several ticks, as the paper reports (see `docs/reproduction.md`).
-    #[default]
+    /// commands. The paper reproduction uses it: on the position-limit example it is the choice
+    /// under which joint 4 rides its rate limit for several ticks, as the paper reports (see
+    /// `docs/reproduction.md`).
     Ideal,
 }
 

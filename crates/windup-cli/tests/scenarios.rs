@@ -1,0 +1,250 @@
+//! The shipped scenarios, and every refusal of a bad one.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn windup() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_windup"))
+}
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("windup-scenario-test-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn run(scenario: &Path, out: &Path, figures: bool) -> serde_json::Value {
+    let mut cmd = windup();
+    cmd.arg("run").arg(scenario).arg("--out").arg(out);
+    if !figures {
+        cmd.arg("--no-figures");
+    }
+    let o = cmd.output().unwrap();
+    assert!(
+        o.status.success(),
+        "{}: {}",
+        scenario.display(),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap()
+}
+
+fn csv_column(path: &Path, name: &str) -> Vec<f64> {
+    let mut r = csv::Reader::from_path(path).unwrap();
+    let idx = r
+        .headers()
+        .unwrap()
+        .iter()
+        .position(|h| h == name)
+        .unwrap_or_else(|| panic!("no column {name}"));
+    r.records().map(|rec| rec.unwrap()[idx].parse().unwrap()).collect()
+}
+
+#[test]
+fn every_shipped_scenario_compensates_and_stays_admissible() {
+    let dir = root().join("scenarios");
+    let mut count = 0;
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let p = entry.unwrap().path();
+        if p.extension().is_none_or(|e| e != "toml") {
+            continue;
+        }
+        count += 1;
+        let out = scratch(p.file_stem().unwrap().to_str().unwrap());
+        let s = run(&p, &out, false);
+        let (c, u, ok) = match s.get("examples") {
+            Some(ex) => (
+                ex[0]["max_position_error"]["compensated"].as_f64().unwrap(),
+                ex[0]["max_position_error"]["uncompensated"].as_f64().unwrap(),
+                ex[0]["admissible"].as_bool().unwrap(),
+            ),
+            None => (
+                s["summary"]["max_output_error"]["compensated"].as_f64().unwrap(),
+                s["summary"]["max_output_error"]["uncompensated"].as_f64().unwrap(),
+                s["summary"]["admissible"].as_bool().unwrap(),
+            ),
+        };
+        assert!(
+            c < u,
+            "{}: compensated error {c} is not below uncompensated {u}",
+            p.display()
+        );
+        assert!(ok, "{}: a command left its box", p.display());
+        let _ = std::fs::remove_dir_all(&out);
+    }
+    assert!(count >= 7, "expected the seven shipped scenarios, found {count}");
+}
+
+#[test]
+fn paper_scenarios_equal_reproduce() {
+    let rep = scratch("reproduce");
+    let o = windup()
+        .args(["reproduce", "--no-figures", "--out"])
+        .arg(&rep)
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(rep.join("summary.json")).unwrap()).unwrap();
+    for (k, name) in ["rate-limit", "position-limit"].iter().enumerate() {
+        let out = scratch(name);
+        let s = run(&root().join(format!("scenarios/{name}.toml")), &out, false);
+        let a = std::fs::read(rep.join(format!("{name}.csv"))).unwrap();
+        let b = std::fs::read(out.join(format!("{name}.csv"))).unwrap();
+        assert!(a == b, "{name}: scenario CSV differs from reproduce's");
+        assert_eq!(s["examples"][0], summary["examples"][k]);
+    }
+}
+
+#[test]
+fn frozen_joint_holds_and_the_others_take_over() {
+    let out = scratch("frozen");
+    let s = run(&root().join("scenarios/frozen-joint.toml"), &out, true);
+    let q2 = csv_column(&out.join("frozen-joint.csv"), "compensated_q2");
+    let t = csv_column(&out.join("frozen-joint.csv"), "time_s");
+    let k0 = t.iter().position(|&x| x >= 0.3 - 1e-9).unwrap();
+    assert!(
+        q2[k0..].iter().all(|&v| (v - q2[k0]).abs() < 1e-9),
+        "joint 2 moved after its failure"
+    );
+    let ideal_q3 = csv_column(&out.join("frozen-joint.csv"), "ideal_q3");
+    let comp_q3 = csv_column(&out.join("frozen-joint.csv"), "compensated_q3");
+    assert!(
+        (ideal_q3[40] - comp_q3[40]).abs() > 1.0,
+        "the other joints must compensate"
+    );
+    assert!(s["examples"][0]["saturations"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|x| x["kind"] == "frozen" && x["joint"] == 2));
+    assert!(out.join("joints.png").exists() && out.join("path3d.svg").exists());
+}
+
+#[test]
+fn the_obstacle_is_never_entered() {
+    let out = scratch("obstacle");
+    let s = run(&root().join("scenarios/obstacle.toml"), &out, false);
+    let k = &s["keep_outs"][0];
+    assert_eq!(k["entered_compensated"], false);
+    assert!(k["min_clearance_compensated"].as_f64().unwrap() >= 0.0);
+    assert!(
+        k["min_clearance_ideal"].as_f64().unwrap() < 0.0,
+        "the ideal path must cross the floor for the test to mean anything"
+    );
+    let z = csv_column(&out.join("obstacle.csv"), "compensated_z");
+    assert!(
+        z.iter().all(|&v| v >= 24.0),
+        "gripper z went below the floor: {:?}",
+        z.iter().cloned().fold(f64::INFINITY, f64::min)
+    );
+}
+
+fn refused(name: &str, text: &str) -> String {
+    let dir = scratch(&format!("bad-{name}"));
+    let p = dir.join(format!("{name}.toml"));
+    std::fs::write(&p, text).unwrap();
+    let o = windup()
+        .arg("run")
+        .arg(&p)
+        .arg("--out")
+        .arg(dir.join("out"))
+        .arg("--no-figures")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr).to_string();
+    assert!(!o.status.success(), "{name} must be refused");
+    assert!(!err.contains("panicked") && !err.contains("backtrace"), "{name}: {err}");
+    assert!(
+        err.contains(&format!("{name}.toml")),
+        "{name}: message must name the file: {err}"
+    );
+    err
+}
+
+const GOOD: &str = r#"
+name = "t"
+[plant]
+kind = "linear"
+effectiveness = [[1.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
+[limits]
+lower = [-1.0, -1.0, -1.0]
+upper = [1.0, 1.0, 1.0]
+rate = [10.0, 10.0, 10.0]
+[weights]
+q = [1.0, 1.0]
+r = [0.1, 0.1, 0.1]
+[trajectory]
+dt = 0.1
+segment_duration = 1.0
+waypoints = [[0.0, 0.0, 0.0], [2.0, 0.0, 0.5]]
+"#;
+
+#[test]
+fn a_good_linear_scenario_runs() {
+    let dir = scratch("good");
+    let p = dir.join("good.toml");
+    std::fs::write(&p, GOOD).unwrap();
+    let s = run(&p, &dir.join("out"), true);
+    assert!(
+        s["summary"]["max_output_error"]["compensated"].as_f64().unwrap()
+            < s["summary"]["max_output_error"]["uncompensated"].as_f64().unwrap()
+    );
+    assert!(dir.join("out/outputs.png").exists());
+}
+
+#[test]
+fn malformed_scenarios_are_refused_with_file_key_and_line() {
+    let e = refused("syntax", &GOOD.replace("dt = 0.1", "dt = = 0.1"));
+    assert!(e.contains("syntax.toml:"), "{e}");
+    let e = refused("unknown", &GOOD.replace("dt = 0.1", "dt = 0.1\nspeed = 3"));
+    assert!(
+        e.contains("unknown field") && e.contains("speed") && e.contains("unknown.toml:"),
+        "{e}"
+    );
+    let e = refused("dims", &GOOD.replace("r = [0.1, 0.1, 0.1]", "r = [0.1, 0.1]"));
+    assert!(e.contains("weights.r") && e.contains("dims.toml:12"), "{e}");
+    let e = refused(
+        "order",
+        &GOOD.replace("lower = [-1.0, -1.0, -1.0]", "lower = [-1.0, 2.0, -1.0]"),
+    );
+    assert!(
+        e.contains("limits") && e.contains("lower 2 > upper 1") && e.contains("order.toml:7"),
+        "{e}"
+    );
+    let e = refused(
+        "rate",
+        &GOOD.replace("rate = [10.0, 10.0, 10.0]", "rate = [10.0, -1.0, 10.0]"),
+    );
+    assert!(e.contains("limits.rate") && e.contains("rate.toml:9"), "{e}");
+    let e = refused("rzero", &GOOD.replace("r = [0.1, 0.1, 0.1]", "r = [0.1, 0.0, 0.1]"));
+    assert!(
+        e.contains("weights.r") && e.contains("R must be finite and > 0") && e.contains("rzero.toml:12"),
+        "{e}"
+    );
+    let e = refused("qneg", &GOOD.replace("q = [1.0, 1.0]", "q = [1.0, -1.0]"));
+    assert!(e.contains("weights.q") && e.contains("qneg.toml:11"), "{e}");
+    let e = refused("kind", &GOOD.replace("kind = \"linear\"", "kind = \"submarine\""));
+    assert!(e.contains("plant.kind") && e.contains("kind.toml:4"), "{e}");
+    let e = refused(
+        "jrow",
+        &GOOD.replace("[[1.0, 1.0, 0.0], [0.0, 0.0, 1.0]]", "[[1.0, 1.0, 0.0], [0.0, 1.0]]"),
+    );
+    assert!(e.contains("plant.effectiveness") && e.contains("row 2"), "{e}");
+    let e = refused("way", &GOOD.replace("[2.0, 0.0, 0.5]]", "[2.0, 0.0]]"));
+    assert!(e.contains("trajectory.waypoints") && e.contains("way.toml:16"), "{e}");
+    let e = refused("fault", &format!("{GOOD}\n[[faults]]\nactuator = 4\ntime = 0.1\n"));
+    assert!(e.contains("faults[0].actuator"), "{e}");
+    let e = refused("dt", &GOOD.replace("dt = 0.1", "dt = -0.1"));
+    assert!(e.contains("trajectory.dt") && e.contains("dt.toml:14"), "{e}");
+    let e = refused("missing", "name = \"x\"\n");
+    assert!(e.contains("missing") && e.contains("plant"), "{e}");
+    let dir = scratch("nofile");
+    let o = windup().arg("run").arg(dir.join("absent.toml")).output().unwrap();
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("absent.toml"));
+}
