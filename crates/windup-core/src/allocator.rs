@@ -99,6 +99,17 @@ pub enum TickStatus {
     Clipped,
 }
 
+impl TickStatus {
+    /// The status of a tick that held `held` of `n` actuators at a bound.
+    pub fn from_held(held: usize, n: usize) -> Self {
+        match held {
+            0 => TickStatus::Unsaturated,
+            k if k >= n => TickStatus::Exhausted,
+            _ => TickStatus::Compensated,
+        }
+    }
+}
+
 /// What happened during a tick: which actuators saturated, in what order, and how much work it took.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct TickInfo {

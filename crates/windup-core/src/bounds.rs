@@ -202,6 +202,14 @@ where
         self.upper_limit[i] = limit;
     }
 
+    /// The value and the limit of side `side` of actuator `i`'s box.
+    pub fn side(&self, i: usize, side: Side) -> (f64, Limit) {
+        match side {
+            Side::Upper => (self.upper[i], self.upper_limit[i]),
+            Side::Lower => (self.lower[i], self.lower_limit[i]),
+        }
+    }
+
     /// Check that no side is NaN, that `lower <= upper` and that no side is `+inf` below or `-inf` above.
     pub fn validate(&self) -> Result<(), TickError> {
         // Fast path: every lower ≤ upper, no NaN (NaN fails `<=`), no +inf below or −inf above.

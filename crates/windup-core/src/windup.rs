@@ -339,13 +339,7 @@ where
         } else {
             self.cost_from_normal(problem, out)
         };
-        out.info.status = if held == 0 {
-            TickStatus::Unsaturated
-        } else if held == n {
-            TickStatus::Exhausted
-        } else {
-            TickStatus::Compensated
-        };
+        out.info.status = TickStatus::from_held(held, n);
         if !out.info.cost.is_finite() {
             return Err(TickError::Overflow);
         }
@@ -390,10 +384,7 @@ where
                     found: i + 1,
                 });
             }
-            let (bound, limit) = match side {
-                Side::Upper => (b.upper[i], b.upper_limit[i]),
-                Side::Lower => (b.lower[i], b.lower_limit[i]),
-            };
+            let (bound, limit) = b.side(i, side);
             anchor[i] = bound;
             if !self.ws.held[i] {
                 self.ws.held[i] = true;
@@ -516,10 +507,7 @@ where
                 self.factor_normal()?;
                 inverted = true;
             }
-            let (bound, limit) = match side {
-                Side::Upper => (b.upper[i], b.upper_limit[i]),
-                Side::Lower => (b.lower[i], b.lower_limit[i]),
-            };
+            let (bound, limit) = b.side(i, side);
             let delta = self.ws.desired[i] - bound;
             self.ws.desired[i] = bound;
             self.ws.held[i] = true;

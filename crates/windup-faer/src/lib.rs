@@ -215,10 +215,7 @@ impl ControlAllocator<Dyn, Dyn> for FaerWindup {
                 self.factorise()?;
                 factored = true;
             }
-            let (bound, limit) = match side {
-                Side::Upper => (b.upper[i], b.upper_limit[i]),
-                Side::Lower => (b.lower[i], b.lower_limit[i]),
-            };
+            let (bound, limit) = b.side(i, side);
             let delta = self.desired[i] - bound;
             self.desired[i] = bound;
             self.held[i] = true;
@@ -254,11 +251,7 @@ impl ControlAllocator<Dyn, Dyn> for FaerWindup {
         if !out.info.cost.is_finite() {
             return Err(TickError::Overflow);
         }
-        out.info.status = match out.info.saturations.len() {
-            0 => TickStatus::Unsaturated,
-            k if k == n => TickStatus::Exhausted,
-            _ => TickStatus::Compensated,
-        };
+        out.info.status = TickStatus::from_held(out.info.saturations.len(), n);
         self.previous_order.clear();
         self.previous_order
             .extend(out.info.saturations.iter().map(|s| s.actuator));

@@ -370,11 +370,7 @@ where
             &out.clipped,
             &out.command,
         );
-        out.info.status = match out.info.saturations.len() {
-            0 => TickStatus::Unsaturated,
-            k if k == n => TickStatus::Exhausted,
-            _ => TickStatus::Compensated,
-        };
+        out.info.status = TickStatus::from_held(out.info.saturations.len(), n);
         Ok(out.info.status)
     }
 }
@@ -444,10 +440,7 @@ where
                 )));
             }
             is_held[i] = true;
-            let (bound, limit) = match side {
-                Side::Upper => (b.upper[i], b.upper_limit[i]),
-                Side::Lower => (b.lower[i], b.lower_limit[i]),
-            };
+            let (bound, limit) = b.side(i, side);
             u[i] = bound;
             out.info.saturations.push(Saturation {
                 actuator: i,
@@ -504,11 +497,7 @@ where
             &out.clipped,
             &out.command,
         );
-        out.info.status = match held.len() {
-            0 => TickStatus::Unsaturated,
-            k if k == n => TickStatus::Exhausted,
-            _ => TickStatus::Compensated,
-        };
+        out.info.status = TickStatus::from_held(held.len(), n);
         Ok(out.info.status)
     }
 }
