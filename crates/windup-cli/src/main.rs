@@ -57,10 +57,10 @@ enum Command {
     },
     /// Solve allocation problems given as JSON Lines on stdin, one answer per line on stdout.
     ///
-    /// In: {"J": [[..n..], ..m rows], "Q": [m], "R": [n], "command": [n], "lower": [n], "upper": [n],
-    /// "method": "windup" | "masked" | "qp-box" | "qp-active", "saturated": [0-based, qp-active only]}.
-    /// Out: {"command", "supplemental", "saturated", "sides", "cost", "status": "ok", "outcome"}
-    /// or {"error": "line K: ..."}. Exits non-zero if any line failed.
+    /// In: `{"J": [[..n..], ..m rows], "Q": [m], "R": [n], "command": [n], "lower": [n], "upper": [n],
+    /// "method": "windup" | "masked" | "qp-box" | "qp-active", "saturated": [0-based, qp-active only]}`.
+    /// Out: `{"command", "supplemental", "saturated", "sides", "cost", "status": "ok", "outcome"}`
+    /// or `{"error": "line K: ..."}`. Exits non-zero if any line failed.
     Solve,
     /// Compare the closed forms with Clarabel QPs on the paper's ticks and seeded random problems.
     #[cfg(feature = "qp")]

@@ -22,8 +22,8 @@ use faer::linalg::matmul::triangular::{self, BlockStructure};
 use faer::{Accum, Mat, Par};
 use nalgebra::Dyn;
 use windup_core::{
-    performance_index, Allocation, ControlAllocator, Problem, Saturation, Selection, Side, TickError, TickStatus,
-    Weights, WindupSettings,
+    performance_index, Allocation, ControlAllocator, Problem, Saturation, Selection, TickError, TickStatus, Weights,
+    WindupSettings,
 };
 
 /// Sequential Windup Feedback on faer, with factor downdates as actuators saturate.
