@@ -34,7 +34,7 @@ fn arm_problem(saturated: usize) -> (SMatrix<f64, 6, 6>, SVector<f64, 6>, Bounds
         lower[i] = command[i] + 0.02;
         upper[i] = command[i] + 0.05;
     }
-    (j, command, Bounds::from_bounds(lower, upper, Limit::Position))
+    (j, command, Bounds::from_bounds(lower, upper, Limit::Position).unwrap())
 }
 
 fn config() -> Criterion {
@@ -176,7 +176,7 @@ fn dynamic_problem(n: usize, saturated: usize) -> (DMatrix<f64>, Weights<Dyn, Dy
         lo[k] = cmd[k] + 0.05;
         hi[k] = cmd[k] + 0.05;
     }
-    (j, w, cmd, Bounds::from_bounds(lo, hi, Limit::Position))
+    (j, w, cmd, Bounds::from_bounds(lo, hi, Limit::Position).unwrap())
 }
 
 fn dynamic(c: &mut Criterion) {

@@ -86,7 +86,7 @@ fn random_case(rng: &mut StdRng) -> Case {
         j,
         weights: Weights::new(q, r).expect("ranges are valid"),
         command,
-        bounds: Bounds::from_bounds(lower, upper, Limit::Position),
+        bounds: Bounds::from_bounds(lower, upper, Limit::Position).expect("bounds of equal length"),
     }
 }
 

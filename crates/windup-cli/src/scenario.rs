@@ -328,7 +328,7 @@ impl Scenario {
             let v = f.value.as_ref().map(|v| *v.get_ref());
             if let (Some(v), Some(sp)) = (v, f.value.as_ref()) {
                 let (lo, hi) = (limits.lower[a - 1], limits.upper[a - 1]);
-                if !(v >= lo && v <= hi) {
+                if !(v.is_finite() && v >= lo && v <= hi) {
                     return cx.err(
                         &format!("{key}.value"),
                         Some(sp.span()),
@@ -868,7 +868,7 @@ fn parse_obstacle(
             let (Some(lo), Some(hi)) = (&o.lower, &o.upper) else {
                 return cx.err(&key, Some(o.kind.span()), "a joint-interval needs `lower` and `upper`");
             };
-            if lo.get_ref().is_nan() || hi.get_ref().is_nan() || lo.get_ref() >= hi.get_ref() {
+            if !(lo.get_ref().is_finite() && hi.get_ref().is_finite()) || lo.get_ref() >= hi.get_ref() {
                 return cx.err(
                     &format!("{key}.lower"),
                     Some(lo.span()),
@@ -923,6 +923,9 @@ fn parse_obstacle(
             let Some(off) = &o.offset else {
                 return cx.err(&format!("{key}.offset"), Some(o.kind.span()), "is required");
             };
+            if !off.get_ref().is_finite() {
+                return cx.err(&format!("{key}.offset"), Some(off.span()), "must be finite");
+            }
             let margin = o.margin.as_ref().map_or(0.0, |m| *m.get_ref());
             if !(margin.is_finite() && margin >= 0.0) {
                 return cx.err(

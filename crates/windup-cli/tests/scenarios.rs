@@ -242,6 +242,22 @@ fn malformed_scenarios_are_refused_with_file_key_and_line() {
     assert!(e.contains("faults[0].actuator"), "{e}");
     let e = refused("dt", &GOOD.replace("dt = 0.1", "dt = -0.1"));
     assert!(e.contains("trajectory.dt") && e.contains("dt.toml:14"), "{e}");
+    // TOML has inf and nan literals: they must be refused, not reach a constructor.
+    let e = refused(
+        "infinterval",
+        &format!("{GOOD}\n[[obstacles]]\nkind = \"joint-interval\"\njoint = 1\nlower = -inf\nupper = 0.5\n"),
+    );
+    assert!(e.contains("obstacles[0].lower"), "{e}");
+    let e = refused(
+        "inffault",
+        &format!("{GOOD}\n[[faults]]\nactuator = 1\ntime = 0.1\nvalue = inf\n"),
+    );
+    assert!(e.contains("faults[0].value"), "{e}");
+    let e = refused(
+        "nanrate",
+        &GOOD.replace("rate = [10.0, 10.0, 10.0]", "rate = [10.0, nan, 10.0]"),
+    );
+    assert!(e.contains("limits.rate") && e.contains("finite"), "{e}");
     let e = refused("missing", "name = \"x\"\n");
     assert!(e.contains("missing") && e.contains("plant"), "{e}");
     let dir = scratch("nofile");

@@ -2,7 +2,7 @@
 
 use nalgebra::{allocator::Allocator, DefaultAllocator, Dim, OVector};
 
-use crate::error::{Quantity, TickError};
+use crate::error::{Quantity, SetupError, TickError};
 
 /// Why a side of an actuator's box is where it is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
@@ -117,15 +117,23 @@ where
         }
     }
 
-    /// A box from explicit bounds; every side is tagged with `limit`.
-    pub fn from_bounds(lower: OVector<f64, N>, upper: OVector<f64, N>, limit: Limit) -> Self {
+    /// A box from explicit bounds; every side is tagged with `limit`. The two vectors must have
+    /// the same length (only possible to get wrong with `Dyn` sizes).
+    pub fn from_bounds(lower: OVector<f64, N>, upper: OVector<f64, N>, limit: Limit) -> Result<Self, SetupError> {
+        if lower.len() != upper.len() {
+            return Err(SetupError::DimensionMismatch {
+                what: "upper bounds",
+                expected: lower.len(),
+                found: upper.len(),
+            });
+        }
         let (n, _) = lower.shape_generic();
         let mut b = Self::unbounded(n);
         for i in 0..lower.len() {
             b.tighten_lower(i, lower[i], limit);
             b.tighten_upper(i, upper[i], limit);
         }
-        b
+        Ok(b)
     }
 
     /// Number of actuators.

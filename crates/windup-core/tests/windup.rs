@@ -11,7 +11,7 @@ fn weights3() -> Weights<U3, U3> {
 }
 
 fn boxed(lo: [f64; 3], hi: [f64; 3]) -> Bounds<U3> {
-    Bounds::from_bounds(Vector3::from(lo), Vector3::from(hi), Limit::Position)
+    Bounds::from_bounds(Vector3::from(lo), Vector3::from(hi), Limit::Position).unwrap()
 }
 
 fn solve(j: &Matrix3<f64>, q: Vector3<f64>, b: &Bounds<U3>) -> Result<Allocation<U3>, TickError> {
@@ -89,7 +89,8 @@ fn dynamic_and_fixed_sizes_agree() {
         DVector::from_element(3, -1.0),
         DVector::from_element(3, 1.0),
         Limit::Position,
-    );
+    )
+    .unwrap();
     s.allocate(
         &Problem {
             jacobian: &jd,
@@ -180,7 +181,8 @@ fn mismatched_dimensions_are_a_typed_error() {
         DVector::from_element(4, -1.0),
         DVector::from_element(4, 1.0),
         Limit::Position,
-    );
+    )
+    .unwrap();
     let q = DVector::zeros(4);
     let wrong_j = DMatrix::zeros(2, 4);
     assert!(matches!(
@@ -218,7 +220,8 @@ fn mismatched_dimensions_are_a_typed_error() {
         DVector::from_element(3, -1.0),
         DVector::from_element(3, 1.0),
         Limit::Position,
-    );
+    )
+    .unwrap();
     assert!(matches!(
         s.allocate(
             &Problem {
@@ -298,7 +301,8 @@ fn windup_cascade_matches_a_direct_solve_for_its_held_set() {
         SVector::<f64, 6>::from_element(-1.0),
         SVector::<f64, 6>::from_element(1.0),
         Limit::Position,
-    );
+    )
+    .unwrap();
     let mut s = WindupFeedback::new(w, WindupSettings::default());
     let mut out = Allocation::new(nalgebra::U6);
     s.allocate(

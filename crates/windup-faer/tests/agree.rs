@@ -43,7 +43,7 @@ proptest! {
         let settings = WindupSettings::default().with_order(order);
         let mut reference = WindupFeedback::new(w.clone(), settings);
         let mut fast = FaerWindup::new(w, settings);
-        let b = Bounds::from_bounds(lo, hi, Limit::Position);
+        let b = Bounds::from_bounds(lo, hi, Limit::Position).unwrap();
         let (mut a, mut c) = (Allocation::new(Dyn(n)), Allocation::new(Dyn(n)));
         // A short sequence, so that the stable order's memory is exercised too.
         for cmd in &commands {
@@ -71,7 +71,8 @@ fn large_system_agrees() {
         DVector::from_element(n, -1.0),
         DVector::from_element(n, 1.0),
         Limit::Position,
-    );
+    )
+    .unwrap();
     let p = Problem {
         jacobian: &j,
         command: &cmd,

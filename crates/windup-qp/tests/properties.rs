@@ -21,7 +21,7 @@ struct Case {
 
 impl Case {
     fn bounds(&self) -> Bounds<Dyn> {
-        Bounds::from_bounds(self.lower.clone(), self.upper.clone(), Limit::Position)
+        Bounds::from_bounds(self.lower.clone(), self.upper.clone(), Limit::Position).unwrap()
     }
     fn weights(&self) -> Weights<Dyn, Dyn> {
         Weights::new(self.q_w.clone(), self.r_w.clone()).unwrap()
