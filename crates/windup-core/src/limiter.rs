@@ -153,7 +153,8 @@ where
     DefaultAllocator: Allocator<N>,
 {
     fn tighten(&mut self, _ctx: &TickContext<'_, N>, bounds: &mut Bounds<N>) {
-        for i in 0..self.lower.len() {
+        // `min`: a limiter sized for other `Dyn` dimensions must not index out of range.
+        for i in 0..self.lower.len().min(bounds.len()) {
             bounds.tighten_lower(i, self.lower[i], Limit::Position);
             bounds.tighten_upper(i, self.upper[i], Limit::Position);
         }
@@ -198,7 +199,7 @@ where
     DefaultAllocator: Allocator<N>,
 {
     fn tighten(&mut self, ctx: &TickContext<'_, N>, bounds: &mut Bounds<N>) {
-        for i in 0..self.max_rate.len() {
+        for i in 0..self.max_rate.len().min(bounds.len()).min(ctx.previous.len()) {
             let step = self.max_rate[i] * ctx.dt;
             bounds.tighten_lower(i, ctx.previous[i] - step, Limit::Rate);
             bounds.tighten_upper(i, ctx.previous[i] + step, Limit::Rate);
@@ -252,7 +253,13 @@ where
 {
     fn tighten(&mut self, ctx: &TickContext<'_, N>, bounds: &mut Bounds<N>) {
         let dt = ctx.dt;
-        for i in 0..self.max_accel.len() {
+        for i in 0..self
+            .max_accel
+            .len()
+            .min(bounds.len())
+            .min(ctx.previous.len())
+            .min(ctx.previous_velocity.len())
+        {
             let a = self.max_accel[i];
             let (x, v) = (ctx.previous[i], ctx.previous_velocity[i]);
             let mut v_hi = v + a * dt;
@@ -317,7 +324,7 @@ where
 {
     fn tighten(&mut self, ctx: &TickContext<'_, N>, bounds: &mut Bounds<N>) {
         // Half a tick of slack so a fault time given as k·dt hits tick k despite round-off.
-        if self.actuator >= bounds.len() || ctx.time + 0.5 * ctx.dt < self.time {
+        if self.actuator >= bounds.len().min(ctx.previous.len()) || ctx.time + 0.5 * ctx.dt < self.time {
             return;
         }
         let v = *self
@@ -359,7 +366,7 @@ where
 {
     fn tighten(&mut self, ctx: &TickContext<'_, N>, bounds: &mut Bounds<N>) {
         let i = self.actuator;
-        if i >= bounds.len() {
+        if i >= bounds.len().min(ctx.previous.len()) {
             return;
         }
         let x = ctx.previous[i];
