@@ -274,7 +274,7 @@ where
         }
     }
 
-    /// Start a tick: validate, form H, write clamp(q) into `clipped`, release every actuator.
+    /// Start a tick: validate, write clamp(q) into `clipped`, release every actuator.
     fn begin(&mut self, problem: &Problem<'_, M, N>, out: &mut Allocation<N>) -> Result<(), TickError> {
         problem.validate(&self.weights)?;
         if out.command.len() != problem.command.len() {
