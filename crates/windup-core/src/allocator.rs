@@ -174,6 +174,22 @@ where
     }
 }
 
+impl<N: Dim> Allocation<N>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    /// Derive what follows from `command` and `clipped`: q* = u − clamp(q) into `supplemental`
+    /// and PI(u) into `info.cost`.
+    pub fn complete<M: Dim>(&mut self, problem: &Problem<'_, M, N>, weights: &Weights<M, N>)
+    where
+        DefaultAllocator: Allocator<M, N> + Allocator<M>,
+    {
+        self.supplemental.copy_from(&self.command);
+        self.supplemental -= &self.clipped;
+        self.info.cost = performance_index(problem.jacobian, weights, problem.command, &self.clipped, &self.command);
+    }
+}
+
 /// An allocator: turns the ideal command and this tick's box into an admissible command.
 ///
 /// Allocators may keep state between ticks (the previous saturation order, a warm-start active

@@ -17,7 +17,7 @@
 
 use nalgebra::{allocator::Allocator, Cholesky, DefaultAllocator, Dim, OMatrix, OVector};
 
-use crate::allocator::{performance_index, Allocation, ControlAllocator, Problem, Saturation, TickStatus};
+use crate::allocator::{Allocation, ControlAllocator, Problem, Saturation, TickStatus};
 use crate::bounds::Side;
 use crate::error::{Quantity, SetupError, TickError};
 use crate::weights::Weights;
@@ -399,15 +399,7 @@ where
         let stages = self.solve_from_anchor(problem.command, &anchor, 0)?;
         let status = self.finish(problem, out, stages)?;
         out.command.copy_from(&self.ws.desired);
-        out.supplemental.copy_from(&out.command);
-        out.supplemental -= &out.clipped;
-        out.info.cost = performance_index(
-            problem.jacobian,
-            &self.weights,
-            problem.command,
-            &out.clipped,
-            &out.command,
-        );
+        out.complete(problem, &self.weights);
         Ok(status)
     }
 
@@ -591,15 +583,7 @@ where
         // Clip what the supplement pushed out of the box (no second column: that is the point).
         let raw = out.command.clone_owned();
         b.clamp_into(&raw, &mut out.command);
-        out.supplemental.copy_from(&out.command);
-        out.supplemental -= &out.clipped;
-        out.info.cost = performance_index(
-            problem.jacobian,
-            &self.inner.weights,
-            problem.command,
-            &out.clipped,
-            &out.command,
-        );
+        out.complete(problem, &self.inner.weights);
         Ok(out.info.status)
     }
 

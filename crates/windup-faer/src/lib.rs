@@ -22,8 +22,7 @@ use faer::linalg::matmul::triangular::{self, BlockStructure};
 use faer::{Accum, Mat, Par};
 use nalgebra::Dyn;
 use windup_core::{
-    performance_index, Allocation, ControlAllocator, Problem, Saturation, Selection, TickError, TickStatus, Weights,
-    WindupSettings,
+    Allocation, ControlAllocator, Problem, Saturation, Selection, TickError, TickStatus, Weights, WindupSettings,
 };
 
 /// Sequential Windup Feedback on faer, with factor downdates as actuators saturate.
@@ -238,16 +237,8 @@ impl ControlAllocator<Dyn, Dyn> for FaerWindup {
             out.command[i] = self.desired[i].max(b.lower[i]).min(b.upper[i]);
         }
         b.clamp_into(problem.command, &mut out.clipped);
-        out.supplemental.copy_from(&out.command);
-        out.supplemental -= &out.clipped;
         out.info.stages = stages;
-        out.info.cost = performance_index(
-            problem.jacobian,
-            &self.weights,
-            problem.command,
-            &out.clipped,
-            &out.command,
-        );
+        out.complete(problem, &self.weights);
         if !out.info.cost.is_finite() {
             return Err(TickError::Overflow);
         }

@@ -4,9 +4,7 @@ use clarabel::solver::{
 };
 use nalgebra::{allocator::Allocator, DMatrix, DefaultAllocator, Dim};
 use thiserror::Error;
-use windup_core::{
-    performance_index, Allocation, Bounds, ControlAllocator, Problem, Saturation, Side, TickError, TickStatus, Weights,
-};
+use windup_core::{Allocation, Bounds, ControlAllocator, Problem, Saturation, Side, TickError, TickStatus, Weights};
 
 /// An error of the QP references.
 #[derive(Debug, Clone, PartialEq, Error)]
@@ -360,16 +358,8 @@ where
                 });
             }
         }
-        out.supplemental.copy_from(&out.command);
-        out.supplemental -= &out.clipped;
         out.info.stages = 1;
-        out.info.cost = performance_index(
-            problem.jacobian,
-            &self.weights,
-            problem.command,
-            &out.clipped,
-            &out.command,
-        );
+        out.complete(problem, &self.weights);
         out.info.status = TickStatus::from_held(out.info.saturations.len(), n);
         Ok(out.info.status)
     }
@@ -487,16 +477,8 @@ where
             }
         }
         out.command.copy_from(&u);
-        out.supplemental.copy_from(&out.command);
-        out.supplemental -= &out.clipped;
         out.info.stages = 1;
-        out.info.cost = performance_index(
-            problem.jacobian,
-            &self.weights,
-            problem.command,
-            &out.clipped,
-            &out.command,
-        );
+        out.complete(problem, &self.weights);
         out.info.status = TickStatus::from_held(held.len(), n);
         Ok(out.info.status)
     }
