@@ -48,9 +48,10 @@ enum Command {
     Run {
         /// The scenario file (see scenarios/README.md).
         scenario: PathBuf,
-        /// Output directory.
-        #[arg(long, default_value = "out")]
-        out: PathBuf,
+        /// Output directory (default `out/<scenario name>`, so runs never overwrite each other or
+        /// `reproduce`'s summary).
+        #[arg(long)]
+        out: Option<PathBuf>,
         /// Skip the figures.
         #[arg(long)]
         no_figures: bool,
@@ -171,7 +172,10 @@ fn main() -> ExitCode {
             out,
             no_figures,
         } => match scenario::Scenario::load(&scenario) {
-            Ok(s) => s.run(&out, !no_figures).map(|report| say(&report)),
+            Ok(s) => {
+                let out = out.unwrap_or_else(|| Path::new("out").join(s.name()));
+                s.run(&out, !no_figures).map(|report| say(&report))
+            }
             Err(e) => Err(CliError::Scenario(e.to_string())),
         },
         Command::Solve => {

@@ -1036,6 +1036,11 @@ impl Scenario {
         out
     }
 
+    /// The scenario's name (`name`, or the file stem).
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
     /// Run the scenario and write `<name>.csv`, its figures, `summary.json` and `summary.md`
     /// into `out`.
     pub fn run(&self, out: &Path, with_figures: bool) -> Result<String, CliError> {
