@@ -293,18 +293,18 @@ impl Scenario {
         let limits = parse_limits(&cx, &raw.limits, &plant, n)?;
         let (weights_q, weights_r) = parse_weights(&cx, raw.weights.as_ref(), &plant, m, n)?;
         let (dt, path, waypoints) = parse_trajectory(&cx, &raw.trajectory, n, dir)?;
-        for (k, q) in path.iter().enumerate() {
-            let start_ok = k > 0
-                || q.iter()
-                    .zip(limits.lower.iter().zip(&limits.upper))
-                    .all(|(x, (lo, hi))| x >= lo && x <= hi);
-            if !start_ok {
-                return cx.err(
-                    "trajectory",
-                    None,
-                    "the first command (the start, at rest) must lie inside the position limits",
-                );
-            }
+        // The run starts at rest at the first command: it must be admissible.
+        let start_ok = path.first().is_some_and(|q| {
+            q.iter()
+                .zip(limits.lower.iter().zip(&limits.upper))
+                .all(|(x, (lo, hi))| x >= lo && x <= hi)
+        });
+        if !start_ok {
+            return cx.err(
+                "trajectory",
+                None,
+                "the first command (the start, at rest) must lie inside the position limits",
+            );
         }
         let mut faults = Vec::new();
         for (k, f) in raw.faults.iter().enumerate() {
