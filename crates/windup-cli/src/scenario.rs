@@ -975,6 +975,22 @@ struct LinearSummaryFile<'a> {
     scenario: &'a str,
     plant: &'a str,
     summary: windup_sim::linear::LinearSummary,
+    /// Hexacopters only: the PX4-style sequential desaturation baseline on the same run.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    px4_style: Option<BaselineReport>,
+}
+
+/// The PX4-style baseline's errors, to set beside the compensated ones.
+#[derive(Serialize)]
+struct BaselineReport {
+    /// Largest ‖√Q·(y_ideal − y)‖ over the run.
+    max_output_error: f64,
+    /// ‖√Q·(y_ideal − y)‖ at the last sample.
+    final_output_error: f64,
+    /// Largest |y_ideal − y| of each output.
+    max_abs_error_per_output: Vec<f64>,
+    /// Whether every command lay in its box.
+    admissible: bool,
 }
 
 impl Scenario {
@@ -1163,10 +1179,22 @@ impl Scenario {
                     summary.max_output_error.uncompensated,
                     summary.admissible
                 );
+                let px4_style = if kind == "hexacopter" {
+                    let b = self.px4_baseline(plant, &path, &run).map_err(solve_err)?;
+                    let _ = writeln!(
+                        report,
+                        "{}: PX4-style sequential desaturation on the same run: max weighted output error {:.4}",
+                        self.name, b.max_output_error
+                    );
+                    Some(b)
+                } else {
+                    None
+                };
                 let file = LinearSummaryFile {
                     scenario: &self.name,
                     plant: kind,
                     summary,
+                    px4_style,
                 };
                 write_json(out, &file)?;
                 let md = format!("# Scenario {}\n\nPlant `{kind}`.\n\n```text\n{report}```\n", self.name);
@@ -1175,6 +1203,43 @@ impl Scenario {
         }
         let _ = write!(report, "wrote {}", out.display());
         Ok(report)
+    }
+}
+
+impl Scenario {
+    /// Run the PX4-style baseline through the same limits and weigh its output error like the
+    /// compensated run's.
+    fn px4_baseline(
+        &self,
+        plant: &LinearPlant<Dyn, Dyn>,
+        path: &[DVector<f64>],
+        run: &windup_sim::linear::LinearRun,
+    ) -> Result<BaselineReport, windup_core::TickError> {
+        use windup_core::ForwardMap;
+        let settings = windup_sim::SimSettings {
+            dt: self.dt,
+            linearization: Linearization::Ideal,
+        };
+        let mut px4 =
+            windup_sim::multirotor::SequentialDesaturation::new(self.limits.lower.clone(), self.limits.upper.clone())
+                .map_err(|_| windup_core::TickError::NotPositiveDefinite { stage: 0 })?;
+        let recs = windup_sim::simulate(plant, &mut self.linear_limiters(), &mut px4, &path[0], path, settings)?;
+        let sq = run.q.map(f64::sqrt);
+        let errs: Vec<DVector<f64>> = recs
+            .iter()
+            .zip(&run.outputs[0])
+            .map(|(r, y)| y - plant.forward(&r.command))
+            .collect();
+        let weighted: Vec<f64> = errs.iter().map(|e| e.component_mul(&sq).norm()).collect();
+        let m = run.q.len();
+        Ok(BaselineReport {
+            max_output_error: weighted.iter().copied().fold(0.0, f64::max),
+            final_output_error: weighted.last().copied().unwrap_or(0.0),
+            max_abs_error_per_output: (0..m)
+                .map(|i| errs.iter().map(|e| e[i].abs()).fold(0.0, f64::max))
+                .collect(),
+            admissible: windup_sim::metrics::admissible(&recs, 1e-9),
+        })
     }
 }
 

@@ -127,6 +127,20 @@ fn frozen_joint_holds_and_the_others_take_over() {
 }
 
 #[test]
+fn hexacopter_reports_the_px4_style_baseline() {
+    let out = scratch("hexacopter");
+    let s = run(&root().join("scenarios/hexacopter-motor-failure.toml"), &out, false);
+    let px4 = &s["px4_style"];
+    assert_eq!(px4["admissible"], true);
+    assert!(
+        px4["max_output_error"].as_f64().unwrap() < s["summary"]["max_output_error"]["uncompensated"].as_f64().unwrap()
+    );
+    // The frozen rotor stays at 0 N in the compensated run.
+    let f1 = csv_column(&out.join("hexacopter-motor-failure.csv"), "compensated_u1");
+    assert!(f1[50..].iter().all(|&v| v == 0.0));
+}
+
+#[test]
 fn the_obstacle_is_never_entered() {
     let out = scratch("obstacle");
     let s = run(&root().join("scenarios/obstacle.toml"), &out, false);

@@ -200,7 +200,9 @@ proptest! {
         let jf = DMatrix::from_fn(c.j.nrows(), free.len(), |r, k| c.j[(r, free[k])]);
         let wjf = &qs * &jf;
         let sv = wjf.clone().singular_values();
-        prop_assume!(sv.min() > 1e-2 * sv.max().max(1e-12) && sv.min() > 1e-3);
+        // The regularised answer differs from least squares by about k/σ_min² (relative), so the
+        // claim is only testable where σ_min² ≫ k: σ_min ≥ 0.1 gives 1e-4 at k = 1e-6.
+        prop_assume!(sv.min() >= 0.1);
         let b = c.bounds();
         let held = c.held();
         let mut fixed = c.command.clone();

@@ -31,3 +31,46 @@ fn linear_plant_maps_commands_to_outputs() {
     assert_eq!(e, DVector::from_vec(vec![1.0, 1.0]));
     assert!(LinearPlant::new(DMatrix::from_element(1, 1, f64::NAN)).is_err());
 }
+
+#[test]
+fn px4_style_baseline_mixes_and_handles_a_dead_motor() {
+    use windup_core::{Allocation, Bounds, ControlAllocator, Limit, Problem};
+    let hex = windup_sim::multirotor::hexacopter(0.25, 0.016).unwrap();
+    let j = DMatrix::from_fn(4, 6, |r, c| hex.matrix()[(r, c)]);
+    let mut px4 = windup_sim::multirotor::SequentialDesaturation::new(vec![0.0; 6], vec![8.0; 6]).unwrap();
+    let mut out = Allocation::new(nalgebra::Dyn(6));
+    // A feasible wrench from all six rotors: the mix reproduces it exactly.
+    let w = DVector::from_vec(vec![16.0, 0.2, -0.1, 0.01]);
+    let q = j.clone().pseudo_inverse(1e-12).unwrap() * &w;
+    let open = Bounds::from_bounds(
+        DVector::from_element(6, 0.0),
+        DVector::from_element(6, 8.0),
+        Limit::Position,
+    )
+    .unwrap();
+    px4.allocate(
+        &Problem {
+            jacobian: &j,
+            command: &q,
+            bounds: &open,
+        },
+        &mut out,
+    )
+    .unwrap();
+    assert!((&j * &out.command - &w).norm() < 1e-9);
+    // Rotor 1 dead (pinned at 0): the other five still produce the wrench.
+    let mut dead = open.clone();
+    dead.pin(0, 0.0, Limit::Frozen);
+    px4.allocate(
+        &Problem {
+            jacobian: &j,
+            command: &q,
+            bounds: &dead,
+        },
+        &mut out,
+    )
+    .unwrap();
+    assert_eq!(out.command[0], 0.0);
+    assert!((&j * &out.command - &w).norm() < 1e-6, "{}", &j * &out.command);
+    assert!(windup_sim::multirotor::SequentialDesaturation::new(vec![1.0], vec![0.0]).is_err());
+}
