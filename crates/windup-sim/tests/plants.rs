@@ -58,9 +58,24 @@ fn px4_style_baseline_mixes_and_handles_a_dead_motor() {
     )
     .unwrap();
     assert!((&j * &out.command - &w).norm() < 1e-9);
-    // Rotor 1 dead (pinned at 0): the other five still produce the wrench.
+    // Rotor 1 dead (pinned at 0): a wrench the other five can make (the opposite rotor must slow
+    // down, so it needs pitch toward the dead rotor) is still produced exactly.
+    let w5 = DVector::from_vec(vec![16.0, 0.1, 0.3, 0.0]);
+    let q5 = j.clone().pseudo_inverse(1e-12).unwrap() * &w5;
     let mut dead = open.clone();
     dead.pin(0, 0.0, Limit::Frozen);
+    px4.allocate(
+        &Problem {
+            jacobian: &j,
+            command: &q5,
+            bounds: &dead,
+        },
+        &mut out,
+    )
+    .unwrap();
+    assert_eq!(out.command[0], 0.0);
+    assert!((&j * &out.command - &w5).norm() < 1e-6, "{}", &j * &out.command);
+    // One it cannot (hover needs the opposite rotor below 0 N): PX4 keeps thrust, gives up pitch.
     px4.allocate(
         &Problem {
             jacobian: &j,
@@ -70,7 +85,7 @@ fn px4_style_baseline_mixes_and_handles_a_dead_motor() {
         &mut out,
     )
     .unwrap();
-    assert_eq!(out.command[0], 0.0);
-    assert!((&j * &out.command - &w).norm() < 1e-6, "{}", &j * &out.command);
+    let got = &j * &out.command;
+    assert!((got[0] - 16.0).abs() < 1e-6 && got[2].abs() < 1e-9, "{got}");
     assert!(windup_sim::multirotor::SequentialDesaturation::new(vec![1.0], vec![0.0]).is_err());
 }
