@@ -52,7 +52,7 @@ pub use limiter::{
 };
 pub use plant::{ForwardMap, LinearPlant, Plant};
 pub use weights::Weights;
-pub use windup::{MaskedGain, OrderPolicy, Selection, WindupFeedback, WindupSettings};
+pub use windup::{hold_at_bound, MaskedGain, OrderPolicy, Selection, WindupFeedback, WindupSettings};
 
 /// Re-export of the linear-algebra crate the traits are written in.
 pub use nalgebra;

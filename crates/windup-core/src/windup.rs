@@ -18,7 +18,7 @@
 use nalgebra::{allocator::Allocator, Cholesky, DefaultAllocator, Dim, OMatrix, OVector};
 
 use crate::allocator::{Allocation, ControlAllocator, Problem, Saturation, TickStatus};
-use crate::bounds::Side;
+use crate::bounds::{Bounds, Side};
 use crate::error::{Quantity, SetupError, TickError};
 use crate::weights::Weights;
 
@@ -416,6 +416,33 @@ where
     }
 }
 
+/// Hold actuator `i` at the `side` bound of its box: set `desired[i]` to the bound, mark it held,
+/// record the saturation, and return its overshoot δ (the demand to redistribute). Shared by
+/// every implementation of the sequential scheme.
+pub fn hold_at_bound<N: Dim>(
+    bounds: &Bounds<N>,
+    i: usize,
+    side: Side,
+    desired: &mut [f64],
+    held: &mut [bool],
+    saturations: &mut Vec<Saturation>,
+) -> f64
+where
+    DefaultAllocator: Allocator<N>,
+{
+    let (bound, limit) = bounds.side(i, side);
+    let delta = desired[i] - bound;
+    desired[i] = bound;
+    held[i] = true;
+    saturations.push(Saturation {
+        actuator: i,
+        side,
+        limit,
+        overshoot: delta,
+    });
+    delta
+}
+
 /// The redistribution order of the sequential scheme, on plain slices so that every
 /// implementation (fixed-size, faer) picks the same actuator.
 #[derive(Debug, Clone, Copy)]
@@ -499,16 +526,14 @@ where
                 self.factor_normal()?;
                 inverted = true;
             }
-            let (bound, limit) = b.side(i, side);
-            let delta = self.ws.desired[i] - bound;
-            self.ws.desired[i] = bound;
-            self.ws.held[i] = true;
-            out.info.saturations.push(Saturation {
-                actuator: i,
+            let delta = hold_at_bound(
+                b,
+                i,
                 side,
-                limit,
-                overshoot: delta,
-            });
+                self.ws.desired.as_mut_slice(),
+                self.ws.held.as_mut_slice(),
+                &mut out.info.saturations,
+            );
             if out.info.saturations.len() == n {
                 break;
             }

@@ -22,7 +22,7 @@ use faer::linalg::matmul::triangular::{self, BlockStructure};
 use faer::{Accum, Mat, Par};
 use nalgebra::Dyn;
 use windup_core::{
-    Allocation, ControlAllocator, Problem, Saturation, Selection, TickError, TickStatus, Weights, WindupSettings,
+    hold_at_bound, Allocation, ControlAllocator, Problem, Selection, TickError, TickStatus, Weights, WindupSettings,
 };
 
 /// Sequential Windup Feedback on faer, with factor downdates as actuators saturate.
@@ -214,16 +214,7 @@ impl ControlAllocator<Dyn, Dyn> for FaerWindup {
                 self.factorise()?;
                 factored = true;
             }
-            let (bound, limit) = b.side(i, side);
-            let delta = self.desired[i] - bound;
-            self.desired[i] = bound;
-            self.held[i] = true;
-            out.info.saturations.push(Saturation {
-                actuator: i,
-                side,
-                limit,
-                overshoot: delta,
-            });
+            let delta = hold_at_bound(b, i, side, &mut self.desired, &mut self.held, &mut out.info.saturations);
             if out.info.saturations.len() == n {
                 break;
             }

@@ -3,13 +3,11 @@
 
 use nalgebra::{DVector, Dyn};
 use serde::Serialize;
-use windup_core::{
-    Clip, ForwardMap, Limiter, LinearPlant, TickError, Unlimited, Weights, WindupFeedback, WindupSettings,
-};
+use windup_core::{ForwardMap, Limiter, LinearPlant, TickError, Weights, WindupSettings};
 
 use crate::metrics::{self, SaturationSpan};
 use crate::paper::Pair;
-use crate::simulate::{simulate, Linearization, SimSettings, TickRecord};
+use crate::simulate::{three_cases, Linearization, SimSettings, ThreeCases, TickRecord};
 
 /// The three cases of a linear-plant run.
 #[derive(Debug, Clone)]
@@ -64,22 +62,16 @@ pub fn run_linear<L: Limiter<Dyn>>(
     ideal_path: &[DVector<f64>],
     limits: impl Fn() -> L,
 ) -> Result<LinearRun, TickError> {
-    let Some(start) = ideal_path.first() else {
-        return Err(TickError::DimensionMismatch {
-            quantity: windup_core::Quantity::Command,
-            expected: 1,
-            found: 0,
-        });
-    };
+    let q = weights.q().clone();
     let sim = SimSettings {
         dt,
         linearization: Linearization::Ideal,
     };
-    let ideal = simulate(plant, &mut Unlimited, &mut Clip, start, ideal_path, sim)?;
-    let uncompensated = simulate(plant, &mut limits(), &mut Clip, start, ideal_path, sim)?;
-    let q = weights.q().clone();
-    let mut solver = WindupFeedback::new(weights, windup);
-    let compensated = simulate(plant, &mut limits(), &mut solver, start, ideal_path, sim)?;
+    let ThreeCases {
+        ideal,
+        uncompensated,
+        compensated,
+    } = three_cases(plant, weights, windup, ideal_path, sim, limits)?;
     let y = |r: &Vec<TickRecord<Dyn>>| r.iter().map(|t| plant.forward(&t.command)).collect::<Vec<_>>();
     let outputs = [y(&ideal), y(&compensated), y(&uncompensated)];
     Ok(LinearRun {

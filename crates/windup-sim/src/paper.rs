@@ -4,12 +4,10 @@
 use nalgebra::{Matrix4, SVector, U6};
 use serde::Serialize;
 use windup_arm::{approach, deg, position, to_deg, ElbowArm};
-use windup_core::{
-    Clip, Limiter, PositionLimiter, RateLimiter, TickError, Unlimited, Weights, WindupFeedback, WindupSettings,
-};
+use windup_core::{Limiter, PositionLimiter, RateLimiter, TickError, Weights, WindupSettings};
 
 use crate::profile::{interpolate, Profile};
-use crate::simulate::{simulate, Linearization, SimSettings, TickRecord};
+use crate::simulate::{three_cases, Linearization, SimSettings, ThreeCases, TickRecord};
 
 /// Joint vector of the elbow arm (radians unless a name says degrees).
 pub type Joints = SVector<f64, 6>;
@@ -237,21 +235,15 @@ impl ArmRun {
         ideal_path: &[Joints],
         limits: impl Fn() -> L,
     ) -> Result<Reproduction, TickError> {
-        let Some(start) = ideal_path.first() else {
-            return Err(TickError::DimensionMismatch {
-                quantity: windup_core::Quantity::Command,
-                expected: 1,
-                found: 0,
-            });
-        };
         let sim = SimSettings {
             dt: self.dt,
             linearization: self.linearization,
         };
-        let ideal = simulate(arm, &mut Unlimited, &mut Clip, start, ideal_path, sim)?;
-        let uncompensated = simulate(arm, &mut limits(), &mut Clip, start, ideal_path, sim)?;
-        let mut windup = WindupFeedback::new(self.weights.clone(), self.windup);
-        let compensated = simulate(arm, &mut limits(), &mut windup, start, ideal_path, sim)?;
+        let ThreeCases {
+            ideal,
+            uncompensated,
+            compensated,
+        } = three_cases(arm, self.weights.clone(), self.windup, ideal_path, sim, limits)?;
         let fk = |recs: &Vec<TickRecord<U6>>| {
             recs.iter()
                 .map(|r| arm.forward_kinematics(&r.command))

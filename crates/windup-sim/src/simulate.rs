@@ -127,3 +127,58 @@ where
     }
     Ok(records)
 }
+
+/// The three cases of a run, tick by tick.
+#[derive(Debug, Clone)]
+pub struct ThreeCases<N: nalgebra::Dim>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    /// No limits.
+    pub ideal: Vec<TickRecord<N>>,
+    /// Limits with plain clipping.
+    pub uncompensated: Vec<TickRecord<N>>,
+    /// Limits with Windup Feedback.
+    pub compensated: Vec<TickRecord<N>>,
+}
+
+/// Run `ideal` (starting at rest at its first command) ideal (no limits), uncompensated (plain
+/// clipping) and compensated (Windup Feedback with `weights`, `windup`), each case with a fresh
+/// limiter from `limits`.
+pub fn three_cases<P, L>(
+    plant: &P,
+    weights: windup_core::Weights<P::Outputs, P::Actuators>,
+    windup: windup_core::WindupSettings,
+    ideal: &[OVector<f64, P::Actuators>],
+    settings: SimSettings,
+    limits: impl Fn() -> L,
+) -> Result<ThreeCases<P::Actuators>, TickError>
+where
+    P: Plant,
+    L: Limiter<P::Actuators>,
+    DefaultAllocator: Allocator<P::Outputs, P::Actuators>
+        + Allocator<P::Actuators, P::Actuators>
+        + Allocator<P::Actuators>
+        + Allocator<P::Outputs>,
+{
+    let Some(start) = ideal.first() else {
+        return Err(TickError::DimensionMismatch {
+            quantity: windup_core::Quantity::Command,
+            expected: 1,
+            found: 0,
+        });
+    };
+    let mut solver = windup_core::WindupFeedback::new(weights, windup);
+    Ok(ThreeCases {
+        ideal: simulate(
+            plant,
+            &mut windup_core::Unlimited,
+            &mut windup_core::Clip,
+            start,
+            ideal,
+            settings,
+        )?,
+        uncompensated: simulate(plant, &mut limits(), &mut windup_core::Clip, start, ideal, settings)?,
+        compensated: simulate(plant, &mut limits(), &mut solver, start, ideal, settings)?,
+    })
+}
