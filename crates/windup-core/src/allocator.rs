@@ -6,6 +6,27 @@ use crate::bounds::{Bounds, Conflict, Limit, Side};
 use crate::error::{Quantity, TickError};
 use crate::weights::Weights;
 
+/// Every nalgebra storage an allocator over m outputs and n actuators needs, in one bound:
+/// write `DefaultAllocator: Allocates<M, N>` in generic code instead of four `Allocator` bounds.
+///
+/// ```
+/// use windup_core::{Allocates, Allocation, ControlAllocator, Problem, TickError};
+/// use windup_core::nalgebra::{DefaultAllocator, Dim};
+///
+/// fn solve_twice<M: Dim, N: Dim, A: ControlAllocator<M, N>>(
+///     solver: &mut A, problem: &Problem<'_, M, N>, out: &mut Allocation<N>,
+/// ) -> Result<(), TickError>
+/// where
+///     DefaultAllocator: Allocates<M, N>,
+/// {
+///     solver.allocate(problem, out)?;
+///     solver.allocate(problem, out).map(|_| ())
+/// }
+/// ```
+pub trait Allocates<M: Dim, N: Dim>: Allocator<M, N> + Allocator<N, N> + Allocator<N> + Allocator<M> {}
+
+impl<M: Dim, N: Dim, T> Allocates<M, N> for T where T: Allocator<M, N> + Allocator<N, N> + Allocator<N> + Allocator<M> {}
+
 /// The data of one tick.
 #[derive(Debug, Clone, Copy)]
 pub struct Problem<'a, M: Dim, N: Dim>
@@ -29,45 +50,83 @@ where
     where
         DefaultAllocator: Allocator<M>,
     {
-        let (m, n) = self.jacobian.shape();
-        let checks = [
-            (Quantity::Effectiveness, weights.outputs(), m),
-            (Quantity::Command, weights.actuators(), self.command.len()),
-            (Quantity::Effectiveness, weights.actuators(), n),
-            (Quantity::LowerBound, weights.actuators(), self.bounds.len()),
-        ];
-        for (quantity, expected, found) in checks {
-            if expected != found {
-                return Err(TickError::DimensionMismatch {
-                    quantity,
-                    expected,
-                    found,
-                });
-            }
-        }
-        // Fast path first (a branch-free fold the compiler vectorises); locate the culprit only
-        // on failure. 0·v is 0 for finite v and NaN for NaN and ±inf.
-        let finite = |s: &[f64]| s.iter().fold(0.0, |acc, v| acc + 0.0 * v) == 0.0;
-        if !finite(self.jacobian.as_slice()) {
-            if let Some((index, &value)) = self.jacobian.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-                return Err(TickError::NonFinite {
-                    quantity: Quantity::Effectiveness,
-                    index,
-                    value,
-                });
-            }
-        }
-        if !finite(self.command.as_slice()) {
-            if let Some((index, &value)) = self.command.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-                return Err(TickError::NonFinite {
-                    quantity: Quantity::Command,
-                    index,
-                    value,
-                });
-            }
-        }
-        self.bounds.validate()
+        check_len(Quantity::Command, weights.actuators(), self.command.len())?;
+        check_jacobian_and_bounds(self.jacobian, self.bounds, weights)?;
+        check_finite(Quantity::Command, self.command.as_slice())
     }
+}
+
+/// The data of one tick in the control-allocation form that flight-control users write: a desired
+/// output v and a preferred command u_p, minimising ½‖J·u − v‖²_Q + ½‖u − u_p‖²_R over the box.
+///
+/// The paper's form ([`Problem`]) is the special case v = J·q, u_p = clamp(q).
+#[derive(Debug, Clone, Copy)]
+pub struct TargetProblem<'a, M: Dim, N: Dim>
+where
+    DefaultAllocator: Allocator<M, N> + Allocator<N> + Allocator<M>,
+{
+    /// Effectiveness matrix J (m × n): output change per unit actuator change.
+    pub jacobian: &'a OMatrix<f64, M, N>,
+    /// Desired output v (m, output units), e.g. a wrench in N and N·m.
+    pub target: &'a OVector<f64, M>,
+    /// Preferred command u_p (n, actuator units): where the actuators should sit when the output
+    /// leaves them free (trim, the previous command, or the ideal command).
+    pub preferred: &'a OVector<f64, N>,
+    /// This tick's admissible box (actuator units).
+    pub bounds: &'a Bounds<N>,
+}
+
+impl<M: Dim, N: Dim> TargetProblem<'_, M, N>
+where
+    DefaultAllocator: Allocator<M, N> + Allocator<N> + Allocator<M>,
+{
+    /// Check that the problem is finite, its box non-empty and its sizes those of `weights`.
+    pub fn validate(&self, weights: &Weights<M, N>) -> Result<(), TickError> {
+        check_len(Quantity::Target, weights.outputs(), self.target.len())?;
+        check_len(Quantity::Preferred, weights.actuators(), self.preferred.len())?;
+        check_jacobian_and_bounds(self.jacobian, self.bounds, weights)?;
+        check_finite(Quantity::Target, self.target.as_slice())?;
+        check_finite(Quantity::Preferred, self.preferred.as_slice())
+    }
+}
+
+fn check_len(quantity: Quantity, expected: usize, found: usize) -> Result<(), TickError> {
+    if expected != found {
+        return Err(TickError::DimensionMismatch {
+            quantity,
+            expected,
+            found,
+        });
+    }
+    Ok(())
+}
+
+/// A branch-free fold the compiler vectorises on the fast path; the culprit is located only on
+/// failure. 0·v is 0 for finite v and NaN for NaN and ±inf.
+fn check_finite(quantity: Quantity, values: &[f64]) -> Result<(), TickError> {
+    if values.iter().fold(0.0, |acc, v| acc + 0.0 * v) == 0.0 {
+        return Ok(());
+    }
+    match values.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+        Some((index, &value)) => Err(TickError::NonFinite { quantity, index, value }),
+        None => Ok(()),
+    }
+}
+
+fn check_jacobian_and_bounds<M: Dim, N: Dim>(
+    jacobian: &OMatrix<f64, M, N>,
+    bounds: &Bounds<N>,
+    weights: &Weights<M, N>,
+) -> Result<(), TickError>
+where
+    DefaultAllocator: Allocator<M, N> + Allocator<N> + Allocator<M>,
+{
+    let (m, n) = jacobian.shape();
+    check_len(Quantity::Effectiveness, weights.outputs(), m)?;
+    check_len(Quantity::Effectiveness, weights.actuators(), n)?;
+    check_len(Quantity::LowerBound, weights.actuators(), bounds.len())?;
+    check_finite(Quantity::Effectiveness, jacobian.as_slice())?;
+    bounds.validate()
 }
 
 /// One actuator held at a bound during a tick.
@@ -80,8 +139,15 @@ pub struct Saturation {
     /// Which limit set that side.
     pub limit: Limit,
     /// How far the command it was asked for lay outside the box when it was held (actuator
-    /// units, signed: positive above the upper bound). This is the demand redistributed.
+    /// units, signed: positive above the upper bound). For the sequential scheme this is the
+    /// demand redistributed; for [`crate::ActiveSetWls`] it is the ideal (paper form) or
+    /// preferred (target form) command minus the bound, which is zero or of the other sign when
+    /// the optimum holds an actuator whose own request lay inside its box.
     pub overshoot: f64,
+    /// The price of the bound: the Lagrange multiplier λ ≥ 0 of the held side at the answer, i.e.
+    /// how fast the cost would fall per actuator unit the bound were relaxed (cost units per
+    /// actuator unit). NaN for allocators that do not compute it.
+    pub multiplier: f64,
 }
 
 /// Outcome of a tick that produced an admissible command.
@@ -97,6 +163,9 @@ pub enum TickStatus {
     Exhausted,
     /// Clipped without redistribution (the plain-clipping allocator).
     Clipped,
+    /// An iterative allocator hit its iteration cap: the command is the best admissible iterate
+    /// found, not necessarily the optimum.
+    IterationLimit,
 }
 
 impl TickStatus {
@@ -118,13 +187,20 @@ pub struct TickInfo {
     /// Actuators held at a bound, in order of redistribution. Capacity is reserved once, so
     /// filling it never allocates.
     pub saturations: Vec<Saturation>,
-    /// Number of Windup Feedback columns computed (factorisations + solves).
-    pub stages: usize,
+    /// Number of linear solves: Windup Feedback columns for the sequential scheme, subproblem
+    /// solves (iterations) for [`crate::ActiveSetWls`]; 0 when nothing saturated.
+    pub iterations: usize,
     /// The performance index PI(u) = ½‖J(u − q)‖²_Q + ½‖u − clamp(q)‖²_R at the result (NaN for
     /// allocators without weights, such as [`Clip`]).
     pub cost: f64,
     /// Limit conflicts resolved in this tick's box (copied from [`Bounds::conflicts`]).
     pub conflicts: Vec<Conflict>,
+    /// Unmet output demand J·u − v, one entry per output (output units): J(u − q) in the paper's
+    /// form. What an outer loop's anti-windup needs. Empty for allocators that do not compute it.
+    pub unmet: Vec<f64>,
+    /// The largest distance the final clamp into the box moved any actuator (actuator units):
+    /// round-off only, never more than the allocator's boundary tolerance.
+    pub final_clamp: f64,
 }
 
 impl TickInfo {
@@ -132,6 +208,8 @@ impl TickInfo {
     pub fn with_capacity(n: usize) -> Self {
         Self {
             saturations: Vec::with_capacity(n),
+            conflicts: Vec::with_capacity(n),
+            unmet: Vec::with_capacity(n),
             ..Self::default()
         }
     }
@@ -178,6 +256,19 @@ impl<N: Dim> Allocation<N>
 where
     DefaultAllocator: Allocator<N>,
 {
+    /// Write the unmet output demand J·(u − q) of the paper's form into `info.unmet`.
+    pub fn record_unmet<M: Dim>(&mut self, jacobian: &OMatrix<f64, M, N>, command: &OVector<f64, N>)
+    where
+        DefaultAllocator: Allocator<M, N>,
+    {
+        let (m, n) = jacobian.shape();
+        self.info.unmet.clear();
+        for r in 0..m {
+            let e: f64 = (0..n).map(|c| jacobian[(r, c)] * (self.command[c] - command[c])).sum();
+            self.info.unmet.push(e);
+        }
+    }
+
     /// Derive what follows from `command` and `clipped`: q* = u − clamp(q) into `supplemental`
     /// and PI(u) into `info.cost`.
     pub fn complete<M: Dim>(&mut self, problem: &Problem<'_, M, N>, weights: &Weights<M, N>)
@@ -187,6 +278,7 @@ where
         self.supplemental.copy_from(&self.command);
         self.supplemental -= &self.clipped;
         self.info.cost = performance_index(problem.jacobian, weights, problem.command, &self.clipped, &self.command);
+        self.record_unmet(problem.jacobian, problem.command);
     }
 }
 
@@ -197,10 +289,22 @@ where
 /// the box into `out.command` when they return `Ok`.
 pub trait ControlAllocator<M: Dim, N: Dim>
 where
-    DefaultAllocator: Allocator<M, N> + Allocator<N>,
+    DefaultAllocator: Allocator<M, N> + Allocator<N> + Allocator<M>,
 {
     /// Solve one tick. On error `out` is unspecified and the allocator's state is unchanged.
     fn allocate(&mut self, problem: &Problem<'_, M, N>, out: &mut Allocation<N>) -> Result<TickStatus, TickError>;
+
+    /// Solve one tick in the control-allocation form (desired output, preferred command). The
+    /// default refuses with [`TickError::UnsupportedForm`]: the paper's sequential scheme needs an
+    /// ideal command.
+    fn allocate_target(
+        &mut self,
+        problem: &TargetProblem<'_, M, N>,
+        out: &mut Allocation<N>,
+    ) -> Result<TickStatus, TickError> {
+        let _ = (problem, out);
+        Err(TickError::UnsupportedForm { allocator: self.name() })
+    }
 
     /// Forget state carried between ticks (start of a new run).
     fn reset(&mut self) {}
@@ -238,54 +342,69 @@ where
     0.5 * (output_term + actuator_term)
 }
 
+/// Write clamp(asked) into `out` with one saturation per clipped actuator.
+fn clip_into<N: Dim>(asked: &OVector<f64, N>, b: &Bounds<N>, out: &mut Allocation<N>) -> TickStatus
+where
+    DefaultAllocator: Allocator<N>,
+{
+    b.clamp_into(asked, &mut out.clipped);
+    out.command.copy_from(&out.clipped);
+    out.supplemental.fill(0.0);
+    out.info.saturations.clear();
+    out.info.conflicts.clear();
+    out.info.conflicts.extend_from_slice(&b.conflicts);
+    out.info.unmet.clear();
+    out.info.final_clamp = 0.0;
+    for i in 0..asked.len() {
+        let excess = b.excess(i, asked[i]);
+        if excess != 0.0 {
+            let (side, limit) = if excess > 0.0 {
+                (Side::Upper, b.upper_limit[i])
+            } else {
+                (Side::Lower, b.lower_limit[i])
+            };
+            out.info.saturations.push(Saturation {
+                actuator: i,
+                side,
+                limit,
+                overshoot: excess,
+                multiplier: f64::NAN,
+            });
+        }
+    }
+    out.info.iterations = 0;
+    out.info.cost = f64::NAN;
+    out.info.status = if out.info.saturations.is_empty() {
+        TickStatus::Unsaturated
+    } else {
+        TickStatus::Clipped
+    };
+    out.info.status
+}
+
 /// Plain clipping: u = clamp(q, lower, upper). The "saturated without compensation" case.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct Clip;
 
 impl<M: Dim, N: Dim> ControlAllocator<M, N> for Clip
 where
-    DefaultAllocator: Allocator<M, N> + Allocator<N>,
+    DefaultAllocator: Allocator<M, N> + Allocator<N> + Allocator<M>,
 {
     fn allocate(&mut self, problem: &Problem<'_, M, N>, out: &mut Allocation<N>) -> Result<TickStatus, TickError> {
-        if let Some((index, &value)) = problem.command.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-            return Err(TickError::NonFinite {
-                quantity: Quantity::Command,
-                index,
-                value,
-            });
-        }
+        check_finite(Quantity::Command, problem.command.as_slice())?;
         problem.bounds.validate()?;
-        let b = problem.bounds;
-        b.clamp_into(problem.command, &mut out.clipped);
-        out.command.copy_from(&out.clipped);
-        out.supplemental.fill(0.0);
-        out.info.saturations.clear();
-        out.info.conflicts.clear();
-        out.info.conflicts.extend_from_slice(&b.conflicts);
-        for i in 0..problem.command.len() {
-            let excess = b.excess(i, problem.command[i]);
-            if excess != 0.0 {
-                let (side, limit) = if excess > 0.0 {
-                    (Side::Upper, b.upper_limit[i])
-                } else {
-                    (Side::Lower, b.lower_limit[i])
-                };
-                out.info.saturations.push(Saturation {
-                    actuator: i,
-                    side,
-                    limit,
-                    overshoot: excess,
-                });
-            }
-        }
-        out.info.stages = 0;
-        out.info.cost = f64::NAN;
-        out.info.status = if out.info.saturations.is_empty() {
-            TickStatus::Unsaturated
-        } else {
-            TickStatus::Clipped
-        };
-        Ok(out.info.status)
+        Ok(clip_into(problem.command, problem.bounds, out))
+    }
+
+    /// u = clamp(u_p): the preferred command clipped, the target ignored.
+    fn allocate_target(
+        &mut self,
+        problem: &TargetProblem<'_, M, N>,
+        out: &mut Allocation<N>,
+    ) -> Result<TickStatus, TickError> {
+        check_finite(Quantity::Preferred, problem.preferred.as_slice())?;
+        problem.bounds.validate()?;
+        Ok(clip_into(problem.preferred, problem.bounds, out))
     }
 
     fn name(&self) -> &'static str {

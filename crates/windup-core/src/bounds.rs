@@ -261,12 +261,21 @@ where
             .all(|(&x, (&lo, &hi))| x >= lo - tolerance && x <= hi + tolerance)
     }
 
-    /// Write `clamp(q, lower, upper)` into `out` (plain clipping).
-    pub fn clamp_into(&self, q: &OVector<f64, N>, out: &mut OVector<f64, N>) {
-        for i in 0..q.len() {
+    /// Write `clamp(q, lower, upper)` into `out` (plain clipping); returns the largest distance
+    /// any entry moved (actuator units).
+    pub fn clamp_into(&self, q: &OVector<f64, N>, out: &mut OVector<f64, N>) -> f64 {
+        self.clamp_into_slice(q.as_slice(), out.as_mut_slice())
+    }
+
+    /// [`Bounds::clamp_into`] on slices of the same length.
+    pub fn clamp_into_slice(&self, q: &[f64], out: &mut [f64]) -> f64 {
+        let mut moved = 0.0_f64;
+        for (i, (o, &x)) in out.iter_mut().zip(q).enumerate() {
             // max/min rather than f64::clamp: never panics, even on an unvalidated box.
-            out[i] = q[i].max(self.lower[i]).min(self.upper[i]);
+            *o = x.max(self.lower[i]).min(self.upper[i]);
+            moved = moved.max((*o - x).abs());
         }
+        moved
     }
 
     /// Signed distance of `x` outside actuator `i`'s box: positive above `upper`, negative below

@@ -11,6 +11,10 @@ pub enum Quantity {
     Effectiveness,
     /// The ideal command q.
     Command,
+    /// The desired output v of the control-allocation form.
+    Target,
+    /// The preferred command u_p of the control-allocation form.
+    Preferred,
     /// The lower bound of the admissible box.
     LowerBound,
     /// The upper bound of the admissible box.
@@ -28,6 +32,8 @@ impl core::fmt::Display for Quantity {
         let s = match self {
             Quantity::Effectiveness => "effectiveness matrix J",
             Quantity::Command => "command",
+            Quantity::Target => "target output",
+            Quantity::Preferred => "preferred command",
             Quantity::LowerBound => "lower bound",
             Quantity::UpperBound => "upper bound",
             Quantity::PreviousCommand => "previous command",
@@ -130,6 +136,13 @@ pub enum TickError {
     NotPositiveDefinite {
         /// Redistribution stage (0-based) at which the factorisation failed.
         stage: usize,
+    },
+    /// The allocator does not accept the control-allocation form (desired output, preferred
+    /// command); the paper's sequential scheme needs an ideal command.
+    #[error("allocator {allocator} does not accept a target output and preferred command; give it an ideal command")]
+    UnsupportedForm {
+        /// The allocator's [`crate::ControlAllocator::name`].
+        allocator: &'static str,
     },
     /// The inputs are finite but so large that the computation overflowed f64 (e.g. |J|² beyond
     /// 1e308); no command is produced rather than a meaningless one.

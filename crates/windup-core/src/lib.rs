@@ -10,7 +10,8 @@
 //!   intersection;
 //! - a [`ControlAllocator`] turns the ideal command and the box into an admissible command:
 //!   [`WindupFeedback`] is the paper's closed-form masked gain (eq. 3) applied sequentially;
-//!   [`Clip`] is plain clipping.
+//!   [`ActiveSetWls`] is the exact box-constrained optimum of the same criterion (the default
+//!   answer); [`Clip`] is plain clipping.
 //!
 //! All types are generic over nalgebra dimensions: `Const<N>` gives stack-allocated fixed-size
 //! matrices (the allocation-free tick path), `Dyn` gives heap storage sized once.
@@ -36,6 +37,7 @@
 //! down). [`OrderPolicy::Stable`] processes the previous tick's saturated actuators first, in
 //! their previous order, so joint 3's demand is redistributed before joint 4 is judged.
 
+pub mod active_set;
 pub mod allocator;
 pub mod bounds;
 pub mod error;
@@ -44,7 +46,11 @@ pub mod plant;
 pub mod weights;
 pub mod windup;
 
-pub use allocator::{performance_index, Allocation, Clip, ControlAllocator, Problem, Saturation, TickInfo, TickStatus};
+pub use active_set::{kkt_violation, ActiveSetSettings, ActiveSetWls, DenseKernels, PlainKernels, WarmStart};
+pub use allocator::{
+    performance_index, Allocates, Allocation, Clip, ControlAllocator, Problem, Saturation, TargetProblem, TickInfo,
+    TickStatus,
+};
 pub use bounds::{Bounds, Conflict, Limit, Side};
 pub use error::{Quantity, SetupError, TickError};
 pub use limiter::{

@@ -328,10 +328,11 @@ where
             return Err(TickError::Overflow);
         }
         let n = problem.command.len();
-        problem.bounds.clamp_into(&self.ws.desired, &mut out.command);
+        out.info.final_clamp = problem.bounds.clamp_into(&self.ws.desired, &mut out.command);
+        out.record_unmet(problem.jacobian, problem.command);
         out.supplemental.copy_from(&out.command);
         out.supplemental -= &out.clipped;
-        out.info.stages = stages;
+        out.info.iterations = stages;
         let held = out.info.saturations.len();
         // Nothing held: u = q = clamp(q), so PI is exactly 0.
         out.info.cost = if held == 0 && stages == 0 {
@@ -393,6 +394,7 @@ where
                     side,
                     limit,
                     overshoot: problem.command[i] - bound,
+                    multiplier: f64::NAN,
                 });
             }
         }
@@ -439,6 +441,7 @@ where
         side,
         limit,
         overshoot: delta,
+        multiplier: f64::NAN,
     });
     delta
 }
@@ -607,7 +610,7 @@ where
         result?;
         // Clip what the supplement pushed out of the box (no second column: that is the point).
         let raw = out.command.clone_owned();
-        b.clamp_into(&raw, &mut out.command);
+        out.info.final_clamp = b.clamp_into(&raw, &mut out.command);
         out.complete(problem, &self.inner.weights);
         Ok(out.info.status)
     }

@@ -61,7 +61,7 @@ fn a_second_column_redistributes_an_overflow() {
     let out = solve(&j, Vector3::new(3.0, 0.9, 0.0), &boxed([-10.0; 3], [1.0, 1.0, 10.0])).unwrap();
     let order: Vec<usize> = out.info.saturations.iter().map(|s| s.actuator).collect();
     assert_eq!(order, vec![0, 1]);
-    assert_eq!(out.info.stages, 2);
+    assert_eq!(out.info.iterations, 2);
     // Final answer is the optimum with u0 = u1 = 1 held: u2 = 1/(1+0.1) · (3.9 − 2).
     assert!((out.command[2] - 1.9 / 1.1).abs() < 1e-12, "{}", out.command[2]);
 }

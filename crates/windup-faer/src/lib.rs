@@ -224,11 +224,9 @@ impl ControlAllocator<Dyn, Dyn> for FaerWindup {
         if self.desired.iter().any(|v| !v.is_finite()) {
             return Err(TickError::Overflow);
         }
-        for i in 0..n {
-            out.command[i] = self.desired[i].max(b.lower[i]).min(b.upper[i]);
-        }
+        out.info.final_clamp = b.clamp_into_slice(&self.desired, out.command.as_mut_slice());
         b.clamp_into(problem.command, &mut out.clipped);
-        out.info.stages = stages;
+        out.info.iterations = stages;
         out.complete(problem, &self.weights);
         if !out.info.cost.is_finite() {
             return Err(TickError::Overflow);

@@ -355,10 +355,11 @@ where
                     side,
                     limit,
                     overshoot: problem.command[i] - bound,
+                    multiplier: f64::NAN,
                 });
             }
         }
-        out.info.stages = 1;
+        out.info.iterations = 1;
         out.complete(problem, &self.weights);
         out.info.status = TickStatus::from_held(out.info.saturations.len(), n);
         Ok(out.info.status)
@@ -437,6 +438,7 @@ where
                 side,
                 limit,
                 overshoot: problem.command[i] - bound,
+                multiplier: f64::NAN,
             });
         }
         let free: Vec<usize> = (0..n).filter(|&i| !is_held[i]).collect();
@@ -477,7 +479,7 @@ where
             }
         }
         out.command.copy_from(&u);
-        out.info.stages = 1;
+        out.info.iterations = 1;
         out.complete(problem, &self.weights);
         out.info.status = TickStatus::from_held(held.len(), n);
         Ok(out.info.status)

@@ -178,8 +178,10 @@ impl ControlAllocator<Dyn, Dyn> for SequentialDesaturation {
         Self::desaturate(&mut u, &yaw, lo, &headroom, false);
         Self::desaturate(&mut u, &thrust, lo, hi, true);
         // Then the tick's box (slew limits, a dead motor's 0), as PX4's slew-rate limiter does.
-        b.clamp_into(&u, &mut out.command);
+        // The slew clamp is part of the scheme, not round-off: final_clamp reports it.
+        out.info.final_clamp = b.clamp_into(&u, &mut out.command);
         b.clamp_into(problem.command, &mut out.clipped);
+        out.record_unmet(problem.jacobian, problem.command);
         out.supplemental.copy_from(&out.command);
         out.supplemental -= &out.clipped;
         out.info.saturations.clear();
@@ -199,10 +201,11 @@ impl ControlAllocator<Dyn, Dyn> for SequentialDesaturation {
                     side,
                     limit,
                     overshoot: x - bound,
+                    multiplier: f64::NAN,
                 });
             }
         }
-        out.info.stages = 0;
+        out.info.iterations = 0;
         out.info.cost = f64::NAN;
         out.info.status = TickStatus::from_held(out.info.saturations.len(), n);
         Ok(out.info.status)

@@ -41,8 +41,8 @@ where
     pub saturations: Vec<Saturation>,
     /// Outcome.
     pub status: TickStatus,
-    /// Number of Windup Feedback columns computed.
-    pub stages: usize,
+    /// Number of linear solves ([`windup_core::TickInfo::iterations`]).
+    pub iterations: usize,
 }
 
 /// Simulation settings.
@@ -122,7 +122,7 @@ where
             supplemental: out.supplemental.clone(),
             saturations: out.info.saturations.clone(),
             status,
-            stages: out.info.stages,
+            iterations: out.info.iterations,
         });
     }
     Ok(records)

@@ -1,0 +1,836 @@
+//! The exact box-constrained optimum of the paper's criterion: a primal active-set method.
+//!
+//! [`ActiveSetWls`] minimises
+//!
+//! ```text
+//! PI(u) = ½‖J·u − v‖²_Q + ½‖u − u_p‖²_R      subject to  lower ≤ u ≤ upper
+//! ```
+//!
+//! exactly (to round-off), where the paper's form is v = J·q and u_p = clamp(q). With R > 0 the
+//! Hessian H = JᵀQJ + R is positive definite, so the optimum is unique and the KKT conditions
+//! characterise it: the gradient g = H·u − b (b = JᵀQ·v + R·u_p) vanishes on the free actuators,
+//! is ≥ 0 at a lower bound and ≤ 0 at an upper bound.
+//!
+//! | symbol | meaning | code |
+//! |---|---|---|
+//! | W | working set: actuators held at a side | [`TickInfo::saturations`], in order of entry |
+//! | F | free actuators | the others |
+//! | H_FF | normal matrix of the free actuators | its Cholesky factor is updated, not rebuilt |
+//! | λ_i | price of a held bound (multiplier, ≥ 0 at the optimum) | [`Saturation::multiplier`] |
+//! | J·u − v | unmet output demand | [`TickInfo::unmet`] |
+//!
+//! Each iteration solves H_FF·x_F = b_F − H_FW·u_W for the free actuators with the held ones at
+//! their bounds. If x leaves the box the step from the current admissible iterate stops at the
+//! first bound it meets (the ratio test) and that actuator joins W; otherwise the iterate moves
+//! to x and the held bound with the most negative multiplier is released. Every full step lowers
+//! the cost strictly, so no working set repeats at a subproblem minimiser and the method ends in
+//! finitely many iterations; ties are broken by the lowest index. The factor of H_FF is updated
+//! in O(k²) per change: a deleted row and column is a rank-one update of the trailing block, an
+//! appended one a triangular solve.
+//!
+//! The iterate is admissible at every iteration, so a hit iteration cap
+//! ([`TickStatus::IterationLimit`]) still returns an admissible command: the best found.
+
+use core::fmt::Debug;
+
+use nalgebra::{allocator::Allocator, DefaultAllocator, Dim, OVector};
+
+use crate::allocator::{Allocates, Allocation, ControlAllocator, Problem, Saturation, TargetProblem, TickStatus};
+use crate::bounds::{Bounds, Side};
+use crate::error::{Quantity, SetupError, TickError};
+use crate::weights::Weights;
+
+/// Where a tick's working set starts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum WarmStart {
+    /// The previous tick's final working set (actuators and sides whose bound is finite this
+    /// tick), plus every actuator whose asked-for command lies outside its box. Consecutive
+    /// ticks of a trajectory usually share their working set, so most need one iteration.
+    #[default]
+    PreviousTick,
+    /// Only the actuators whose asked-for command (ideal in the paper's form, preferred in the
+    /// target form) lies outside the box, at the side they violate: the Windup Feedback pass's
+    /// first held set.
+    Violators,
+    /// Nothing held but single-point boxes: a cold start.
+    Empty,
+}
+
+/// Settings of [`ActiveSetWls`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ActiveSetSettings {
+    max_iterations: Option<usize>,
+    kkt_tolerance: f64,
+    boundary_tolerance: f64,
+    warm_start: WarmStart,
+}
+
+impl Default for ActiveSetSettings {
+    fn default() -> Self {
+        Self {
+            max_iterations: None,
+            kkt_tolerance: 1e-12,
+            boundary_tolerance: 1e-12,
+            warm_start: WarmStart::PreviousTick,
+        }
+    }
+}
+
+impl ActiveSetSettings {
+    /// The iteration cap (subproblem solves per tick); `None` means 4n + 16.
+    pub fn max_iterations(&self) -> Option<usize> {
+        self.max_iterations
+    }
+
+    /// Relative tolerance on the multipliers: a held bound is released when its multiplier is
+    /// below −tolerance · (max|b| + max H_ii · max|u|).
+    pub fn kkt_tolerance(&self) -> f64 {
+        self.kkt_tolerance
+    }
+
+    /// How far outside its box (actuator units) a subproblem solution may lie and still count as
+    /// inside (round-off); the final clamp removes at most this much.
+    pub fn boundary_tolerance(&self) -> f64 {
+        self.boundary_tolerance
+    }
+
+    /// Where each tick's working set starts.
+    pub fn warm_start(&self) -> WarmStart {
+        self.warm_start
+    }
+
+    /// Cap the iterations per tick (≥ 1).
+    pub fn with_max_iterations(mut self, max_iterations: usize) -> Result<Self, SetupError> {
+        if max_iterations == 0 {
+            return Err(SetupError::InvalidSetting {
+                name: "max_iterations",
+                value: 0.0,
+                reason: "must be at least 1",
+            });
+        }
+        self.max_iterations = Some(max_iterations);
+        Ok(self)
+    }
+
+    /// Set the relative multiplier tolerance (finite, ≥ 0).
+    pub fn with_kkt_tolerance(mut self, tolerance: f64) -> Result<Self, SetupError> {
+        self.kkt_tolerance = non_negative("kkt_tolerance", tolerance)?;
+        Ok(self)
+    }
+
+    /// Set the boundary tolerance (actuator units, finite, ≥ 0).
+    pub fn with_boundary_tolerance(mut self, tolerance: f64) -> Result<Self, SetupError> {
+        self.boundary_tolerance = non_negative("boundary_tolerance", tolerance)?;
+        Ok(self)
+    }
+
+    /// Set the warm-start policy.
+    pub fn with_warm_start(mut self, warm_start: WarmStart) -> Self {
+        self.warm_start = warm_start;
+        self
+    }
+}
+
+fn non_negative(name: &'static str, value: f64) -> Result<f64, SetupError> {
+    if value.is_finite() && value >= 0.0 {
+        Ok(value)
+    } else {
+        Err(SetupError::InvalidSetting {
+            name,
+            value,
+            reason: "must be finite and >= 0",
+        })
+    }
+}
+
+/// The two dense kernels whose cost grows fastest with size, so that a large-size backend (faer)
+/// can replace them; everything else in [`ActiveSetWls`] is O(n²) per iteration.
+///
+/// Matrices are column-major slices.
+pub trait DenseKernels: Debug {
+    /// Write H = AᵀA + diag(r) (full, symmetric, n × n) into `h`, where `a` is m × n.
+    fn normal_matrix(&mut self, a: &[f64], m: usize, n: usize, r: &[f64], h: &mut [f64]);
+
+    /// Factor the leading k × k block of `l` (leading dimension `ld`, lower triangle read and
+    /// written) in place as L·Lᵀ. Returns false if it is not numerically positive definite.
+    fn cholesky(&mut self, l: &mut [f64], ld: usize, k: usize) -> bool;
+}
+
+/// Plain loops, written so that the compiler vectorises the inner ones; the right choice up to
+/// a few dozen actuators.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct PlainKernels;
+
+impl DenseKernels for PlainKernels {
+    fn normal_matrix(&mut self, a: &[f64], m: usize, n: usize, r: &[f64], h: &mut [f64]) {
+        for j in 0..n {
+            let aj = &a[j * m..(j + 1) * m];
+            for i in j..n {
+                let ai = &a[i * m..(i + 1) * m];
+                let dot: f64 = ai.iter().zip(aj).map(|(x, y)| x * y).sum();
+                h[i + j * n] = dot;
+                h[j + i * n] = dot;
+            }
+            h[j + j * n] += r[j];
+        }
+    }
+
+    fn cholesky(&mut self, l: &mut [f64], ld: usize, k: usize) -> bool {
+        // Right-looking: the inner loops run down contiguous columns.
+        for j in 0..k {
+            let d = l[j + j * ld];
+            if !(d > 0.0) || !d.is_finite() {
+                return false;
+            }
+            let ljj = d.sqrt();
+            l[j + j * ld] = ljj;
+            for v in &mut l[j + 1 + j * ld..k + j * ld] {
+                *v /= ljj;
+            }
+            for c in j + 1..k {
+                let f = l[c + j * ld];
+                let (head, tail) = l.split_at_mut(c * ld);
+                let src = &head[c + j * ld..k + j * ld];
+                for (dst, s) in tail[c..k].iter_mut().zip(src) {
+                    *dst -= s * f;
+                }
+            }
+        }
+        true
+    }
+}
+
+/// Where an actuator stands in the working set.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Held {
+    Free,
+    Lower,
+    Upper,
+    /// Its box is a single point: held for good.
+    Pinned,
+}
+
+/// Which problem form a tick was given.
+#[derive(Clone, Copy)]
+enum Form<'a> {
+    /// The paper's: the ideal command q (v = J·q, u_p = clamp(q)).
+    Ideal(&'a [f64]),
+    /// The control-allocation form: desired output v and preferred command u_p.
+    Target { target: &'a [f64], preferred: &'a [f64] },
+}
+
+impl Form<'_> {
+    /// The command asked for: ideal q or preferred u_p.
+    fn asked(&self) -> &[f64] {
+        match self {
+            Form::Ideal(q) => q,
+            Form::Target { preferred, .. } => preferred,
+        }
+    }
+}
+
+/// The exact minimiser of PI(u) over the box, by a warm-started primal active-set method on the
+/// reduced normal equations (see the [module docs](self)). Allocation-free per tick on every
+/// size once built; accepts both the paper's form ([`Problem`]) and the control-allocation form
+/// ([`TargetProblem`]).
+///
+/// ```
+/// use windup_core::{ActiveSetSettings, ActiveSetWls, Allocation, Bounds, ControlAllocator, Limit,
+///                   Problem, Weights};
+/// use windup_core::nalgebra::{SMatrix, SVector, U3};
+///
+/// let j = SMatrix::<f64, 2, 3>::new(1.0, 1.0, 0.0,
+///                                    0.0, 0.0, 1.0);
+/// let weights = Weights::new(SVector::from([1.0, 1.0]), SVector::from([0.1, 0.1, 0.1])).unwrap();
+/// let bounds = Bounds::from_bounds(SVector::from([-10.0, -10.0, -10.0]), SVector::from([1.0, 10.0, 10.0]),
+///                                  Limit::Position).unwrap();
+/// let mut solver = ActiveSetWls::new(weights, ActiveSetSettings::default());
+/// let mut out = Allocation::new(U3);
+/// let q = SVector::from([3.0, 0.0, 0.0]);
+/// solver.allocate(&Problem { jacobian: &j, command: &q, bounds: &bounds }, &mut out).unwrap();
+/// assert_eq!(out.command[0], 1.0);                 // held at its upper bound
+/// assert!((out.command[1] - 20.0 / 11.0).abs() < 1e-12); // actuator 1 takes over
+/// assert!(out.info.saturations[0].multiplier > 0.0);    // the bound has a price
+/// ```
+#[derive(Debug, Clone)]
+pub struct ActiveSetWls<M: Dim, N: Dim, K = PlainKernels>
+where
+    DefaultAllocator: Allocator<M> + Allocator<N>,
+{
+    weights: Weights<M, N>,
+    settings: ActiveSetSettings,
+    kernels: K,
+    m: usize,
+    n: usize,
+    /// √Q·J (m × n, column-major).
+    a: Vec<f64>,
+    /// √Q·v (m).
+    sv: Vec<f64>,
+    /// H = JᵀQJ + R (n × n, full, column-major).
+    h: Vec<f64>,
+    /// b = JᵀQ·v + R·u_p, so that the gradient is H·u − b.
+    b: Vec<f64>,
+    /// Cholesky factor of H_FF in the order of `free` (leading dimension n).
+    l: Vec<f64>,
+    /// Free actuators in factor order.
+    free: Vec<usize>,
+    state: Vec<Held>,
+    /// Held actuators in order of entry (pinned ones first).
+    working: Vec<usize>,
+    /// The admissible iterate.
+    u: Vec<f64>,
+    /// Right-hand side, then solution, of a subproblem (factor order).
+    x: Vec<f64>,
+    /// b − H_FW·u_W at full size.
+    rhs: Vec<f64>,
+    /// Rank-one update vector of a factor deletion.
+    w: Vec<f64>,
+    /// The previous tick's final working set.
+    previous: Vec<(usize, Side)>,
+}
+
+impl<M: Dim, N: Dim> ActiveSetWls<M, N, PlainKernels>
+where
+    DefaultAllocator: Allocator<M> + Allocator<N>,
+{
+    /// Build the allocator and its workspace for the sizes of `weights`.
+    pub fn new(weights: Weights<M, N>, settings: ActiveSetSettings) -> Self {
+        Self::with_kernels(weights, settings, PlainKernels)
+    }
+}
+
+impl<M: Dim, N: Dim, K: DenseKernels> ActiveSetWls<M, N, K>
+where
+    DefaultAllocator: Allocator<M> + Allocator<N>,
+{
+    /// Build with other dense kernels (e.g. faer's for hundreds of actuators).
+    pub fn with_kernels(weights: Weights<M, N>, settings: ActiveSetSettings, kernels: K) -> Self {
+        let (m, n) = (weights.outputs(), weights.actuators());
+        Self {
+            weights,
+            settings,
+            kernels,
+            m,
+            n,
+            a: vec![0.0; m * n],
+            sv: vec![0.0; m],
+            h: vec![0.0; n * n],
+            b: vec![0.0; n],
+            l: vec![0.0; n * n],
+            free: Vec::with_capacity(n),
+            state: vec![Held::Free; n],
+            working: Vec::with_capacity(n),
+            u: vec![0.0; n],
+            x: vec![0.0; n],
+            rhs: vec![0.0; n],
+            w: vec![0.0; n],
+            previous: Vec::with_capacity(n),
+        }
+    }
+
+    /// The weights Q and R.
+    pub fn weights(&self) -> &Weights<M, N> {
+        &self.weights
+    }
+
+    /// The settings.
+    pub fn settings(&self) -> &ActiveSetSettings {
+        &self.settings
+    }
+
+    /// The previous tick's final working set (actuator, side), the warm start of the next.
+    pub fn previous_working_set(&self) -> &[(usize, Side)] {
+        &self.previous
+    }
+
+    fn check_out(&self, out: &Allocation<N>) -> Result<(), TickError> {
+        if out.command.len() != self.n {
+            return Err(TickError::DimensionMismatch {
+                quantity: Quantity::Command,
+                expected: self.n,
+                found: out.command.len(),
+            });
+        }
+        Ok(())
+    }
+
+    /// √Q·J into `a`.
+    fn weigh_jacobian(&mut self, jacobian: &[f64]) {
+        let m = self.m;
+        let sq = self.weights.sqrt_q().as_slice();
+        for (col, src) in self.a.chunks_exact_mut(m).zip(jacobian.chunks_exact(m)) {
+            for ((dst, &j), &s) in col.iter_mut().zip(src).zip(sq) {
+                *dst = s * j;
+            }
+        }
+    }
+
+    /// H, and b = Aᵀ·(√Q v) + R·u_p with √Q v already in `sv`.
+    fn form(&mut self, preferred: &[f64]) -> Result<(), TickError> {
+        let (m, n) = (self.m, self.n);
+        self.kernels.normal_matrix(&self.a, m, n, self.weights.r().as_slice(), &mut self.h);
+        for (i, bi) in self.b.iter_mut().enumerate() {
+            let col = &self.a[i * m..(i + 1) * m];
+            let dot: f64 = col.iter().zip(&self.sv).map(|(x, y)| x * y).sum();
+            *bi = dot + self.weights.r()[i] * preferred[i];
+        }
+        let finite = |s: &[f64]| s.iter().fold(0.0, |acc, v| acc + 0.0 * v) == 0.0;
+        if !(finite(&self.h) && finite(&self.b)) {
+            return Err(TickError::Overflow);
+        }
+        Ok(())
+    }
+
+    /// The initial working set and admissible iterate.
+    fn start(&mut self, bounds: &Bounds<N>, asked: &[f64], clipped: &[f64]) {
+        let (lo, hi) = (bounds.lower.as_slice(), bounds.upper.as_slice());
+        self.state.fill(Held::Free);
+        self.working.clear();
+        for i in 0..self.n {
+            if lo[i] == hi[i] {
+                self.state[i] = Held::Pinned;
+                self.working.push(i);
+            }
+        }
+        if self.settings.warm_start == WarmStart::PreviousTick {
+            for &(i, side) in &self.previous {
+                let finite = match side {
+                    Side::Lower => lo[i].is_finite(),
+                    Side::Upper => hi[i].is_finite(),
+                };
+                if self.state[i] == Held::Free && finite {
+                    self.state[i] = if side == Side::Lower { Held::Lower } else { Held::Upper };
+                    self.working.push(i);
+                }
+            }
+        }
+        if self.settings.warm_start != WarmStart::Empty {
+            for (i, &x) in asked.iter().enumerate() {
+                let side = if x > hi[i] {
+                    Held::Upper
+                } else if x < lo[i] {
+                    Held::Lower
+                } else {
+                    continue;
+                };
+                match self.state[i] {
+                    Held::Free => {
+                        self.state[i] = side;
+                        self.working.push(i);
+                    }
+                    Held::Pinned => {}
+                    _ => self.state[i] = side,
+                }
+            }
+        }
+        for i in 0..self.n {
+            self.u[i] = match self.state[i] {
+                Held::Free => clipped[i],
+                Held::Lower | Held::Pinned => lo[i],
+                Held::Upper => hi[i],
+            };
+        }
+    }
+
+    /// Gather H_FF into the factor's storage and factor it.
+    fn refactor(&mut self, stage: usize) -> Result<(), TickError> {
+        let n = self.n;
+        self.free.clear();
+        self.free.extend((0..n).filter(|&i| self.state[i] == Held::Free));
+        let k = self.free.len();
+        for (c, &jc) in self.free.iter().enumerate() {
+            for (r, &ir) in self.free.iter().enumerate().skip(c) {
+                self.l[r + c * n] = self.h[ir + jc * n];
+            }
+        }
+        if self.kernels.cholesky(&mut self.l, n, k) {
+            Ok(())
+        } else {
+            Err(TickError::NotPositiveDefinite { stage })
+        }
+    }
+
+    /// Remove position `p` of the factor: the trailing block takes a rank-one update with the
+    /// deleted column below the diagonal.
+    fn delete_from_factor(&mut self, p: usize) {
+        let (n, k) = (self.n, self.free.len());
+        let l = &mut self.l;
+        let len = k - 1 - p;
+        for t in 0..len {
+            self.w[t] = l[p + 1 + t + p * n];
+        }
+        for c in 0..p {
+            for r in p..k - 1 {
+                l[r + c * n] = l[r + 1 + c * n];
+            }
+        }
+        for c in p..k - 1 {
+            for r in c..k - 1 {
+                l[r + c * n] = l[r + 1 + (c + 1) * n];
+            }
+        }
+        let w = &mut self.w[..len];
+        for j in 0..len {
+            let d = p + j;
+            let ljj = l[d + d * n];
+            let r = ljj.hypot(w[j]);
+            let (c, s) = (r / ljj, w[j] / ljj);
+            l[d + d * n] = r;
+            for i in j + 1..len {
+                let lij = (l[p + i + d * n] + s * w[i]) / c;
+                w[i] = c * w[i] - s * lij;
+                l[p + i + d * n] = lij;
+            }
+        }
+        self.free.remove(p);
+    }
+
+    /// Append actuator `i` as the factor's last position. Returns false if the new pivot is not
+    /// positive (round-off on a nearly singular H_FF): the caller refactors.
+    fn append_to_factor(&mut self, i: usize) -> bool {
+        let (n, k) = (self.n, self.free.len());
+        // Solve L·y = H_F,i into row k of the factor.
+        for r in 0..k {
+            let mut acc = self.h[self.free[r] + i * n];
+            for c in 0..r {
+                acc -= self.l[r + c * n] * self.l[k + c * n];
+            }
+            self.l[k + r * n] = acc / self.l[r + r * n];
+        }
+        let mut d = self.h[i + i * n];
+        for c in 0..k {
+            d -= self.l[k + c * n] * self.l[k + c * n];
+        }
+        if !(d > 0.0) {
+            return false;
+        }
+        self.l[k + k * n] = d.sqrt();
+        self.free.push(i);
+        true
+    }
+
+    /// Solve the subproblem for the free actuators into `x` (factor order).
+    fn solve_subproblem(&mut self) {
+        let n = self.n;
+        self.rhs.copy_from_slice(&self.b);
+        for &j in &self.working {
+            let uj = self.u[j];
+            if uj != 0.0 {
+                for (r, &h) in self.rhs.iter_mut().zip(&self.h[j * n..(j + 1) * n]) {
+                    *r -= h * uj;
+                }
+            }
+        }
+        let k = self.free.len();
+        for (t, &i) in self.free.iter().enumerate() {
+            self.x[t] = self.rhs[i];
+        }
+        let (l, x) = (&self.l, &mut self.x[..k]);
+        for c in 0..k {
+            x[c] /= l[c + c * n];
+            let xc = x[c];
+            for (xr, lr) in x[c + 1..].iter_mut().zip(&l[c + 1 + c * n..k + c * n]) {
+                *xr -= lr * xc;
+            }
+        }
+        for c in (0..k).rev() {
+            let col = &l[c + 1 + c * n..k + c * n];
+            let dot: f64 = col.iter().zip(&x[c + 1..]).map(|(a, b)| a * b).sum();
+            x[c] = (x[c] - dot) / l[c + c * n];
+        }
+    }
+
+    /// The gradient H_i·u − b_i of actuator i.
+    fn gradient(&self, i: usize) -> f64 {
+        let n = self.n;
+        let dot: f64 = self.h[i * n..(i + 1) * n].iter().zip(&self.u).map(|(a, b)| a * b).sum();
+        dot - self.b[i]
+    }
+
+    /// The multiplier of a held actuator (≥ 0 at the optimum).
+    fn multiplier(&self, i: usize) -> f64 {
+        let g = self.gradient(i);
+        match self.state[i] {
+            Held::Lower => g,
+            Held::Upper => -g,
+            Held::Pinned | Held::Free => g.abs(),
+        }
+    }
+
+    /// The active-set iterations from the start in `state`/`u`. Returns (iterations, converged).
+    fn iterate(&mut self, bounds: &Bounds<N>) -> Result<(usize, bool), TickError> {
+        let (lo, hi) = (bounds.lower.as_slice(), bounds.upper.as_slice());
+        let tol = self.settings.boundary_tolerance;
+        let cap = self.settings.max_iterations.unwrap_or(4 * self.n + 16);
+        let bmax = self.b.iter().fold(0.0_f64, |acc, v| acc.max(v.abs()));
+        let hmax = (0..self.n).fold(0.0_f64, |acc, i| acc.max(self.h[i + i * self.n]));
+        self.refactor(0)?;
+        let mut iterations = 0;
+        while iterations < cap {
+            iterations += 1;
+            self.solve_subproblem();
+            // Ratio test: the first bound the step u → x meets (lowest index on a tie).
+            let mut step = 1.0;
+            let mut blocking: Option<(usize, Held)> = None;
+            for (t, &i) in self.free.iter().enumerate() {
+                let (xi, ui) = (self.x[t], self.u[i]);
+                let (bound, side) = if xi > hi[i] + tol {
+                    (hi[i], Held::Upper)
+                } else if xi < lo[i] - tol {
+                    (lo[i], Held::Lower)
+                } else {
+                    continue;
+                };
+                let ratio = ((bound - ui) / (xi - ui)).clamp(0.0, 1.0);
+                if ratio < step || blocking.is_none() {
+                    step = ratio;
+                    blocking = Some((t, side));
+                }
+            }
+            if let Some((t, side)) = blocking {
+                for (s, &i) in self.free.iter().enumerate() {
+                    self.u[i] += step * (self.x[s] - self.u[i]);
+                }
+                let i = self.free[t];
+                self.u[i] = if side == Held::Upper { hi[i] } else { lo[i] };
+                self.state[i] = side;
+                self.working.push(i);
+                self.delete_from_factor(t);
+                continue;
+            }
+            for (t, &i) in self.free.iter().enumerate() {
+                self.u[i] = self.x[t];
+            }
+            // Optimal unless some held bound has a negative price.
+            let umax = self.u.iter().fold(0.0_f64, |acc, v| acc.max(v.abs()));
+            let threshold = -self.settings.kkt_tolerance * (bmax + hmax * umax);
+            let mut release: Option<(usize, f64)> = None;
+            for (pos, &i) in self.working.iter().enumerate() {
+                if self.state[i] == Held::Pinned {
+                    continue;
+                }
+                let lambda = self.multiplier(i);
+                if lambda < threshold && release.is_none_or(|(_, best)| lambda < best) {
+                    release = Some((pos, lambda));
+                }
+            }
+            let Some((pos, _)) = release else {
+                return Ok((iterations, true));
+            };
+            let i = self.working.remove(pos);
+            self.state[i] = Held::Free;
+            if !self.append_to_factor(i) {
+                self.refactor(iterations)?;
+            }
+        }
+        Ok((iterations, false))
+    }
+
+    /// One tick in either form.
+    fn solve(
+        &mut self,
+        jacobian: &[f64],
+        form: Form<'_>,
+        bounds: &Bounds<N>,
+        out: &mut Allocation<N>,
+    ) -> Result<TickStatus, TickError> {
+        self.check_out(out)?;
+        let asked = form.asked();
+        bounds.clamp_into_slice(asked, out.clipped.as_mut_slice());
+        out.info.saturations.clear();
+        out.info.conflicts.clear();
+        out.info.conflicts.extend_from_slice(&bounds.conflicts);
+        out.info.unmet.clear();
+        if let Form::Ideal(q) = form {
+            if q == out.clipped.as_slice() {
+                // The ideal command is admissible: u = q, PI = 0, nothing unmet.
+                out.command.copy_from(&out.clipped);
+                out.supplemental.fill(0.0);
+                out.info.unmet.resize(self.m, 0.0);
+                out.info.iterations = 0;
+                out.info.cost = 0.0;
+                out.info.final_clamp = 0.0;
+                out.info.status = TickStatus::Unsaturated;
+                self.previous.clear();
+                return Ok(out.info.status);
+            }
+        }
+        self.weigh_jacobian(jacobian);
+        let m = self.m;
+        match form {
+            Form::Ideal(q) => {
+                for (r, s) in self.sv.iter_mut().enumerate() {
+                    *s = (0..self.n).map(|c| self.a[r + c * m] * q[c]).sum();
+                }
+            }
+            Form::Target { target, .. } => {
+                for ((s, &v), &w) in self.sv.iter_mut().zip(target).zip(self.weights.sqrt_q().iter()) {
+                    *s = w * v;
+                }
+            }
+        }
+        // The R anchor: clamp(q) in the paper's form, u_p itself in the target form.
+        let anchor: &[f64] = match form {
+            Form::Ideal(_) => out.clipped.as_slice(),
+            Form::Target { preferred, .. } => preferred,
+        };
+        self.form(anchor)?;
+        self.start(bounds, asked, out.clipped.as_slice());
+        let (iterations, converged) = self.iterate(bounds)?;
+        if self.u.iter().any(|v| !v.is_finite()) {
+            return Err(TickError::Overflow);
+        }
+        // Report, then keep the working set for the next tick.
+        let mut final_clamp = 0.0_f64;
+        for i in 0..self.n {
+            let c = self.u[i].max(bounds.lower[i]).min(bounds.upper[i]);
+            final_clamp = final_clamp.max((c - self.u[i]).abs());
+            out.command[i] = c;
+        }
+        out.supplemental.copy_from(&out.command);
+        out.supplemental -= &out.clipped;
+        self.previous.clear();
+        for &i in &self.working {
+            let lambda = self.multiplier(i);
+            let side = match self.state[i] {
+                Held::Upper => Side::Upper,
+                Held::Lower => Side::Lower,
+                // A single-point box: report the side whose relaxation would lower the cost.
+                _ if self.gradient(i) < 0.0 => Side::Upper,
+                _ => Side::Lower,
+            };
+            if matches!(self.state[i], Held::Lower | Held::Upper) {
+                self.previous.push((i, side));
+            }
+            let (bound, limit) = bounds.side(i, side);
+            out.info.saturations.push(Saturation {
+                actuator: i,
+                side,
+                limit,
+                overshoot: asked[i] - bound,
+                multiplier: lambda,
+            });
+        }
+        // Unmet demand J·u − v (J(u − q) in the paper's form) and the cost from it.
+        let mut cost = 0.0;
+        for r in 0..m {
+            let mut e = 0.0;
+            for c in 0..self.n {
+                let du = match form {
+                    Form::Ideal(q) => out.command[c] - q[c],
+                    Form::Target { .. } => out.command[c],
+                };
+                e += jacobian[r + c * m] * du;
+            }
+            if let Form::Target { target, .. } = form {
+                e -= target[r];
+            }
+            out.info.unmet.push(e);
+            cost += self.weights.q()[r] * e * e;
+        }
+        for (c, &rw) in self.weights.r().iter().enumerate() {
+            let d = out.command[c] - anchor[c];
+            cost += rw * d * d;
+        }
+        out.info.cost = 0.5 * cost;
+        if !out.info.cost.is_finite() {
+            return Err(TickError::Overflow);
+        }
+        out.info.iterations = iterations;
+        out.info.final_clamp = final_clamp;
+        out.info.status = if converged {
+            TickStatus::from_held(self.working.len(), self.n)
+        } else {
+            TickStatus::IterationLimit
+        };
+        Ok(out.info.status)
+    }
+}
+
+impl<M: Dim, N: Dim, K: DenseKernels> ControlAllocator<M, N> for ActiveSetWls<M, N, K>
+where
+    DefaultAllocator: Allocates<M, N>,
+{
+    fn allocate(&mut self, problem: &Problem<'_, M, N>, out: &mut Allocation<N>) -> Result<TickStatus, TickError> {
+        problem.validate(&self.weights)?;
+        self.solve(
+            problem.jacobian.as_slice(),
+            Form::Ideal(problem.command.as_slice()),
+            problem.bounds,
+            out,
+        )
+    }
+
+    fn allocate_target(
+        &mut self,
+        problem: &TargetProblem<'_, M, N>,
+        out: &mut Allocation<N>,
+    ) -> Result<TickStatus, TickError> {
+        problem.validate(&self.weights)?;
+        let form = Form::Target {
+            target: problem.target.as_slice(),
+            preferred: problem.preferred.as_slice(),
+        };
+        self.solve(problem.jacobian.as_slice(), form, problem.bounds, out)
+    }
+
+    fn reset(&mut self) {
+        self.previous.clear();
+    }
+
+    fn name(&self) -> &'static str {
+        "active-set"
+    }
+}
+
+/// How far `u` is from satisfying the KKT conditions of min ½‖J·u − v‖²_Q + ½‖u − u_p‖²_R over
+/// the box, relative to the problem's scale max|b| + max|H|·max|u| (dimensionless): the worst of
+/// the gradient on actuators strictly inside the box, a wrong-signed gradient at a bound, and
+/// the distance outside the box. An independent check for any allocator's answer (it forms H
+/// and b itself, allocating); 0 for the exact optimum up to round-off.
+pub fn kkt_violation<M: Dim, N: Dim>(
+    problem: &TargetProblem<'_, M, N>,
+    weights: &Weights<M, N>,
+    u: &OVector<f64, N>,
+) -> f64
+where
+    DefaultAllocator: Allocates<M, N>,
+{
+    let (m, n) = problem.jacobian.shape();
+    let j = problem.jacobian;
+    let q = weights.q();
+    // g = Jᵀ Q (J u − v) + R (u − u_p).
+    let residual: Vec<f64> = (0..m)
+        .map(|r| (0..n).map(|c| j[(r, c)] * u[c]).sum::<f64>() - problem.target[r])
+        .collect();
+    let mut scale = 0.0_f64;
+    let umax = u.iter().fold(0.0_f64, |acc, v| acc.max(v.abs()));
+    for c in 0..n {
+        let b: f64 = (0..m).map(|r| j[(r, c)] * q[r] * problem.target[r]).sum::<f64>()
+            + weights.r()[c] * problem.preferred[c];
+        let hrow: f64 = (0..n)
+            .map(|k| (0..m).map(|r| j[(r, c)] * q[r] * j[(r, k)]).sum::<f64>().abs())
+            .fold(0.0, f64::max)
+            .max(weights.r()[c]);
+        scale = scale.max(b.abs()).max(hrow * umax);
+    }
+    let scale = scale.max(f64::MIN_POSITIVE);
+    let b = problem.bounds;
+    let mut worst = 0.0_f64;
+    for c in 0..n {
+        let g: f64 = (0..m).map(|r| j[(r, c)] * q[r] * residual[r]).sum::<f64>()
+            + weights.r()[c] * (u[c] - problem.preferred[c]);
+        let (lo, hi) = (b.lower[c], b.upper[c]);
+        let outside = (lo - u[c]).max(u[c] - hi).max(0.0);
+        let at_lower = u[c] <= lo;
+        let at_upper = u[c] >= hi;
+        let wrong = match (at_lower, at_upper) {
+            (true, true) => 0.0,
+            (true, false) => (-g).max(0.0),
+            (false, true) => g.max(0.0),
+            (false, false) => g.abs(),
+        };
+        worst = worst.max(wrong / scale).max(outside / (1.0 + lo.abs().max(hi.abs()).min(umax.max(1.0))));
+    }
+    worst
+}

@@ -1,0 +1,486 @@
+//! The exact allocator: KKT, optimality against an exhaustive search and against the other
+//! allocators, warm start, degenerate data, both problem forms, bad input.
+
+use nalgebra::{DMatrix, DVector, Dyn, SMatrix, SVector, U3};
+use proptest::prelude::*;
+use proptest::strategy::ValueTree;
+use windup_core::{
+    kkt_violation, ActiveSetSettings, ActiveSetWls, Allocation, Bounds, Clip, ControlAllocator, Limit, Problem,
+    Quantity, SetupError, Side, TargetProblem, TickError, TickStatus, WarmStart, Weights, WindupFeedback,
+    WindupSettings,
+};
+
+/// One box-constrained problem in the control-allocation form (dynamic sizes).
+#[derive(Debug, Clone)]
+struct Case {
+    j: DMatrix<f64>,
+    q_w: DVector<f64>,
+    r_w: DVector<f64>,
+    /// Ideal command q (paper form).
+    command: DVector<f64>,
+    lower: DVector<f64>,
+    upper: DVector<f64>,
+}
+
+impl Case {
+    fn bounds(&self) -> Bounds<Dyn> {
+        Bounds::from_bounds(self.lower.clone(), self.upper.clone(), Limit::Position).unwrap()
+    }
+    fn weights(&self) -> Weights<Dyn, Dyn> {
+        Weights::new(self.q_w.clone(), self.r_w.clone()).unwrap()
+    }
+    fn n(&self) -> usize {
+        self.command.len()
+    }
+    /// The paper's form as a target problem: v = J·q, u_p = clamp(q).
+    fn target_and_preferred(&self) -> (DVector<f64>, DVector<f64>) {
+        let mut clipped = DVector::zeros(self.n());
+        self.bounds().clamp_into(&self.command, &mut clipped);
+        (&self.j * &self.command, clipped)
+    }
+}
+
+/// Random problems with the degenerate draws the issue lists: rank-deficient J, zero rows of Q
+/// and J, repeated columns, R tiny relative to JᵀQJ, single-point boxes, infinite sides.
+fn case(max_m: usize, max_n: usize) -> impl Strategy<Value = Case> {
+    (1usize..=max_m, 1usize..=max_n, 0u8..8).prop_flat_map(|(m, n, kind)| {
+        (
+            proptest::collection::vec(-3.0f64..3.0, m * n),
+            proptest::collection::vec(prop_oneof![1 => Just(0.0), 4 => 0.01f64..100.0], m),
+            proptest::collection::vec(1e-3f64..10.0, n),
+            proptest::collection::vec(-3.0f64..3.0, n),
+            proptest::collection::vec((-2.0f64..0.5, -0.5f64..2.0), n),
+        )
+            .prop_map(move |(jv, q_w, r_w, command, bx)| {
+                let mut j = DMatrix::from_vec(m, n, jv);
+                let mut r_w = DVector::from_vec(r_w);
+                let mut lower = DVector::from_fn(n, |i, _| bx[i].0.min(bx[i].1));
+                let mut upper = DVector::from_fn(n, |i, _| bx[i].0.max(bx[i].1));
+                match kind {
+                    1 if n > 1 => {
+                        let c = j.column(0).clone_owned();
+                        j.set_column(n - 1, &c);
+                    }
+                    2 => j.row_mut(0).fill(0.0),
+                    3 => {
+                        // Rank one.
+                        let (a, b) = (j.column(0).clone_owned(), j.row(0).clone_owned());
+                        j = &a * &b;
+                    }
+                    4 => r_w *= 1e-6,
+                    5 => upper[0] = lower[0],
+                    6 => {
+                        lower[0] = f64::NEG_INFINITY;
+                        upper[n - 1] = f64::INFINITY;
+                    }
+                    _ => {}
+                }
+                Case {
+                    j,
+                    q_w: DVector::from_vec(q_w),
+                    r_w,
+                    command: DVector::from_vec(command),
+                    lower,
+                    upper,
+                }
+            })
+    })
+}
+
+fn exact(c: &Case, settings: ActiveSetSettings) -> Allocation<Dyn> {
+    let mut solver = ActiveSetWls::new(c.weights(), settings);
+    let mut out = Allocation::new(Dyn(c.n()));
+    let b = c.bounds();
+    let status = solver
+        .allocate(
+            &Problem {
+                jacobian: &c.j,
+                command: &c.command,
+                bounds: &b,
+            },
+            &mut out,
+        )
+        .unwrap();
+    assert_ne!(status, TickStatus::IterationLimit);
+    out
+}
+
+fn violation(c: &Case, u: &DVector<f64>) -> f64 {
+    let (v, p) = c.target_and_preferred();
+    let b = c.bounds();
+    kkt_violation(
+        &TargetProblem {
+            jacobian: &c.j,
+            target: &v,
+            preferred: &p,
+            bounds: &b,
+        },
+        &c.weights(),
+        u,
+    )
+}
+
+/// The optimum by exhaustive search over every assignment free / lower / upper (3ⁿ), each solved
+/// with nalgebra's Cholesky: the first that is admissible with multipliers of the right sign.
+fn exhaustive(c: &Case) -> DVector<f64> {
+    let n = c.n();
+    let (v, p) = c.target_and_preferred();
+    let qj = DMatrix::from_diagonal(&c.q_w) * &c.j;
+    let h = c.j.transpose() * &qj + DMatrix::from_diagonal(&c.r_w);
+    let b = qj.transpose() * &v + c.r_w.component_mul(&p);
+    let mut best: Option<(f64, DVector<f64>)> = None;
+    for code in 0..3usize.pow(n as u32) {
+        let mut state = vec![0u8; n];
+        let mut x = code;
+        for s in state.iter_mut() {
+            *s = (x % 3) as u8;
+            x /= 3;
+        }
+        if (0..n).any(|i| (state[i] == 1 && !c.lower[i].is_finite()) || (state[i] == 2 && !c.upper[i].is_finite())) {
+            continue;
+        }
+        let mut u = DVector::from_fn(n, |i, _| match state[i] {
+            1 => c.lower[i],
+            2 => c.upper[i],
+            _ => 0.0,
+        });
+        let free: Vec<usize> = (0..n).filter(|&i| state[i] == 0).collect();
+        if !free.is_empty() {
+            let hff = DMatrix::from_fn(free.len(), free.len(), |a, d| h[(free[a], free[d])]);
+            let rhs = DVector::from_fn(free.len(), |a, _| {
+                let i = free[a];
+                b[i] - (0..n).filter(|&k| state[k] != 0).map(|k| h[(i, k)] * u[k]).sum::<f64>()
+            });
+            let x = hff.cholesky().unwrap().solve(&rhs);
+            for (a, &i) in free.iter().enumerate() {
+                u[i] = x[a];
+            }
+        }
+        if !(0..n).all(|i| u[i] >= c.lower[i] - 1e-9 && u[i] <= c.upper[i] + 1e-9) {
+            continue;
+        }
+        let cost = 0.5 * u.dot(&(&h * &u)) - b.dot(&u);
+        if best.as_ref().is_none_or(|(bc, _)| cost < *bc) {
+            best = Some((cost, u));
+        }
+    }
+    best.unwrap().1
+}
+
+fn pi(c: &Case, u: &DVector<f64>) -> f64 {
+    let (v, p) = c.target_and_preferred();
+    let e = &c.j * u - v;
+    let d = u - p;
+    0.5 * (e.component_mul(&e).dot(&c.q_w) + d.component_mul(&d).dot(&c.r_w))
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(512))]
+
+    #[test]
+    fn the_answer_satisfies_kkt(c in case(8, 12)) {
+        let out = exact(&c, ActiveSetSettings::default());
+        // Inside the box before the final clamp: the clamp only removes round-off.
+        prop_assert!(out.info.final_clamp <= ActiveSetSettings::default().boundary_tolerance());
+        prop_assert!(c.bounds().contains(&out.command, 0.0));
+        let k = violation(&c, &out.command);
+        prop_assert!(k <= 1e-9, "KKT violation {k:e}");
+    }
+
+    #[test]
+    fn the_answer_is_the_exhaustive_optimum(c in case(4, 5)) {
+        let out = exact(&c, ActiveSetSettings::default());
+        let best = exhaustive(&c);
+        let (a, b) = (pi(&c, &out.command), pi(&c, &best));
+        prop_assert!(a <= b + 1e-9 * (1.0 + b.abs()), "active set {a} vs exhaustive {b}");
+    }
+
+    #[test]
+    fn never_costs_more_than_windup_feedback_or_clipping(c in case(8, 12)) {
+        let out = exact(&c, ActiveSetSettings::default());
+        let b = c.bounds();
+        let problem = Problem { jacobian: &c.j, command: &c.command, bounds: &b };
+        let mut wf = Allocation::new(Dyn(c.n()));
+        WindupFeedback::new(c.weights(), WindupSettings::default()).allocate(&problem, &mut wf).unwrap();
+        let mut clip = Allocation::new(Dyn(c.n()));
+        Clip.allocate(&problem, &mut clip).unwrap();
+        let ours = out.info.cost;
+        prop_assert!((ours - pi(&c, &out.command)).abs() <= 1e-9 * (1.0 + ours), "reported cost is PI");
+        prop_assert!(ours <= wf.info.cost + 1e-9 * (1.0 + wf.info.cost), "{ours} > windup {}", wf.info.cost);
+        let clipped = pi(&c, &clip.command);
+        prop_assert!(ours <= clipped + 1e-9 * (1.0 + clipped), "{ours} > clip {clipped}");
+    }
+
+    #[test]
+    fn warm_start_gives_the_cold_start_answer(first in case(6, 10), shift in proptest::collection::vec(-1.0f64..1.0, 10)) {
+        // Solve `first`, then a neighbouring tick with the warm solver and a cold one.
+        let mut warm = ActiveSetWls::new(first.weights(), ActiveSetSettings::default());
+        let mut out = Allocation::new(Dyn(first.n()));
+        let b = first.bounds();
+        warm.allocate(&Problem { jacobian: &first.j, command: &first.command, bounds: &b }, &mut out).unwrap();
+        let mut next = first.clone();
+        for i in 0..next.n() {
+            next.command[i] += shift[i];
+        }
+        let b = next.bounds();
+        let problem = Problem { jacobian: &next.j, command: &next.command, bounds: &b };
+        warm.allocate(&problem, &mut out).unwrap();
+        for start in [WarmStart::Empty, WarmStart::Violators] {
+            let cold = exact(&next, ActiveSetSettings::default().with_warm_start(start));
+            if next.r_w.min() >= 1e-4 {
+                let scale = 1.0 + cold.command.amax();
+                prop_assert!((&out.command - &cold.command).amax() <= 1e-9 * scale,
+                    "warm {} vs {start:?} {}", out.command, cold.command);
+            }
+            prop_assert!((out.info.cost - cold.info.cost).abs() <= 1e-9 * (1.0 + cold.info.cost));
+        }
+    }
+
+    #[test]
+    fn the_target_form_with_v_jq_and_clamped_preferred_is_the_paper_form(c in case(6, 10)) {
+        let paper = exact(&c, ActiveSetSettings::default());
+        let (v, p) = c.target_and_preferred();
+        let b = c.bounds();
+        let mut out = Allocation::new(Dyn(c.n()));
+        ActiveSetWls::new(c.weights(), ActiveSetSettings::default())
+            .allocate_target(&TargetProblem { jacobian: &c.j, target: &v, preferred: &p, bounds: &b }, &mut out)
+            .unwrap();
+        // With R ≪ JᵀQJ the null-space direction of J has curvature R only, so round-off moves the
+        // minimiser by ~ε/R while the cost stays put: compare commands where that is small.
+        if c.r_w.min() >= 1e-4 {
+            let scale = 1.0 + paper.command.amax();
+            prop_assert!((&out.command - &paper.command).amax() <= 1e-9 * scale);
+        }
+        prop_assert!((out.info.cost - paper.info.cost).abs() <= 1e-9 * (1.0 + paper.info.cost));
+        prop_assert!(violation(&c, &out.command) <= 1e-9);
+        for (a, b) in out.info.unmet.iter().zip(&paper.info.unmet) {
+            prop_assert!((a - b).abs() <= 1e-8 * (1.0 + b.abs()));
+        }
+    }
+
+    #[test]
+    fn multipliers_are_the_prices_of_the_held_bounds(c in case(6, 10)) {
+        let out = exact(&c, ActiveSetSettings::default());
+        let (v, p) = c.target_and_preferred();
+        let qj = DMatrix::from_diagonal(&c.q_w) * &c.j;
+        let g = qj.transpose() * (&c.j * &out.command - v) + c.r_w.component_mul(&(&out.command - p));
+        let scale = 1.0 + g.amax();
+        for s in &out.info.saturations {
+            let expected = if s.side == Side::Lower { g[s.actuator] } else { -g[s.actuator] };
+            prop_assert!(s.multiplier >= -1e-9 * scale);
+            prop_assert!((s.multiplier - expected).abs() <= 1e-9 * scale);
+            let bound = if s.side == Side::Lower { c.lower[s.actuator] } else { c.upper[s.actuator] };
+            prop_assert_eq!(out.command[s.actuator], bound);
+        }
+    }
+}
+
+#[test]
+fn worked_example_holds_one_and_redistributes_exactly() {
+    let j = SMatrix::<f64, 2, 3>::new(1.0, 1.0, 0.0, 0.0, 0.0, 1.0);
+    let w = Weights::new(SVector::from([1.0, 1.0]), SVector::from([0.1, 0.1, 0.1])).unwrap();
+    let b = Bounds::from_bounds(SVector::from([-10.0; 3]), SVector::from([1.0, 10.0, 10.0]), Limit::Position).unwrap();
+    let q = SVector::from([3.0, 0.0, 0.0]);
+    let mut solver = ActiveSetWls::new(w, ActiveSetSettings::default());
+    let mut out = Allocation::new(U3);
+    let status = solver
+        .allocate(
+            &Problem {
+                jacobian: &j,
+                command: &q,
+                bounds: &b,
+            },
+            &mut out,
+        )
+        .unwrap();
+    assert_eq!(status, TickStatus::Compensated);
+    // min ½(u0 + u1 − 3)² + ½·0.1(u1)² with u0 = 1: u1 = 2/1.1.
+    assert_eq!(out.command[0], 1.0);
+    assert!((out.command[1] - 2.0 / 1.1).abs() < 1e-12);
+    assert_eq!(out.info.iterations, 1, "the violator start is already optimal");
+    let s = out.info.saturations[0];
+    assert_eq!((s.actuator, s.side, s.limit), (0, Side::Upper, Limit::Position));
+    // λ = −g_0 = −(u0 + u1 − 3) = 3 − 1 − 2/1.1.
+    assert!((s.multiplier - (2.0 - 2.0 / 1.1)).abs() < 1e-12);
+    assert!((out.info.unmet[0] - (1.0 + 2.0 / 1.1 - 3.0)).abs() < 1e-12);
+}
+
+#[test]
+fn a_held_bound_with_the_wrong_price_is_released() {
+    // Both ideals lie outside the box, but with actuator 1 at its lower bound the output
+    // overshoots, so the optimum pulls actuator 0 back inside: the violator start must release it.
+    let j = DMatrix::from_row_slice(1, 2, &[1.0, 1.0]);
+    let w = Weights::new(DVector::from_vec(vec![1.0]), DVector::from_vec(vec![0.01, 0.01])).unwrap();
+    let b = Bounds::from_bounds(
+        DVector::from_vec(vec![-1.0, -1.0]),
+        DVector::from_vec(vec![1.0, 1.0]),
+        Limit::Position,
+    )
+    .unwrap();
+    let q = DVector::from_vec(vec![1.5, -3.0]);
+    let mut out = Allocation::new(Dyn(2));
+    let mut solver = ActiveSetWls::new(w.clone(), ActiveSetSettings::default());
+    let problem = Problem {
+        jacobian: &j,
+        command: &q,
+        bounds: &b,
+    };
+    solver.allocate(&problem, &mut out).unwrap();
+    // u0 = argmin ½(u0 + 0.5)² + ½·0.01(u0 − 1)².
+    assert!((out.command[0] - (-0.49 / 1.01)).abs() < 1e-12, "released: {}", out.command);
+    assert!(out.info.iterations >= 2);
+    let (v, p) = (&j * &q, DVector::from_vec(vec![1.0, -1.0]));
+    let k = kkt_violation(
+        &TargetProblem {
+            jacobian: &j,
+            target: &v,
+            preferred: &p,
+            bounds: &b,
+        },
+        &w,
+        &out.command,
+    );
+    assert!(k < 1e-12, "{k}");
+    // Windup Feedback keeps it held and pays for it.
+    let mut wf = Allocation::new(Dyn(2));
+    WindupFeedback::new(w, WindupSettings::default())
+        .allocate(&problem, &mut wf)
+        .unwrap();
+    assert!(out.info.cost < wf.info.cost);
+}
+
+#[test]
+fn the_iteration_cap_still_gives_an_admissible_command() {
+    let mut runner = proptest::test_runner::TestRunner::deterministic();
+    let mut capped = 0;
+    for _ in 0..200 {
+        let c = case(6, 12).new_tree(&mut runner).unwrap().current();
+        let settings = ActiveSetSettings::default()
+            .with_max_iterations(1)
+            .unwrap()
+            .with_warm_start(WarmStart::Empty);
+        let mut solver = ActiveSetWls::new(c.weights(), settings);
+        let mut out = Allocation::new(Dyn(c.n()));
+        let b = c.bounds();
+        let status = solver
+            .allocate(
+                &Problem {
+                    jacobian: &c.j,
+                    command: &c.command,
+                    bounds: &b,
+                },
+                &mut out,
+            )
+            .unwrap();
+        if status == TickStatus::IterationLimit {
+            capped += 1;
+            assert!(out.info.final_clamp <= 1e-12, "the iterate is admissible before the clamp");
+        }
+    }
+    assert!(capped > 10, "the cap must be hit in this sample ({capped})");
+}
+
+#[test]
+fn bad_input_gets_typed_errors() {
+    let j = SMatrix::<f64, 2, 3>::new(1.0, 1.0, 0.0, 0.0, 0.0, 1.0);
+    let w = Weights::new(SVector::from([1.0, 1.0]), SVector::from([0.1, 0.1, 0.1])).unwrap();
+    let b = Bounds::from_bounds(SVector::from([-1.0; 3]), SVector::from([1.0; 3]), Limit::Position).unwrap();
+    let mut solver = ActiveSetWls::new(w, ActiveSetSettings::default());
+    let mut out = Allocation::new(U3);
+    let nan = SVector::from([0.0, f64::NAN, 0.0]);
+    let err = solver
+        .allocate(
+            &Problem {
+                jacobian: &j,
+                command: &nan,
+                bounds: &b,
+            },
+            &mut out,
+        )
+        .unwrap_err();
+    assert!(matches!(
+        err,
+        TickError::NonFinite {
+            quantity: Quantity::Command,
+            index: 1,
+            ..
+        }
+    ));
+    let v = SVector::from([f64::INFINITY, 0.0]);
+    let p = SVector::from([0.0; 3]);
+    let err = solver
+        .allocate_target(
+            &TargetProblem {
+                jacobian: &j,
+                target: &v,
+                preferred: &p,
+                bounds: &b,
+            },
+            &mut out,
+        )
+        .unwrap_err();
+    assert!(matches!(
+        err,
+        TickError::NonFinite {
+            quantity: Quantity::Target,
+            index: 0,
+            ..
+        }
+    ));
+    let mut empty = b.clone();
+    empty.lower[2] = 2.0;
+    let q = SVector::from([0.0; 3]);
+    let err = solver
+        .allocate(
+            &Problem {
+                jacobian: &j,
+                command: &q,
+                bounds: &empty,
+            },
+            &mut out,
+        )
+        .unwrap_err();
+    assert!(matches!(err, TickError::EmptyBox { actuator: 2, .. }));
+    let huge = SMatrix::<f64, 2, 3>::from_element(1e200);
+    let q = SVector::from([1e100, 0.0, 0.0]);
+    let err = solver
+        .allocate(
+            &Problem {
+                jacobian: &huge,
+                command: &q,
+                bounds: &b,
+            },
+            &mut out,
+        )
+        .unwrap_err();
+    assert_eq!(err, TickError::Overflow);
+    assert!(matches!(
+        ActiveSetSettings::default().with_max_iterations(0),
+        Err(SetupError::InvalidSetting {
+            name: "max_iterations",
+            ..
+        })
+    ));
+    assert!(ActiveSetSettings::default().with_kkt_tolerance(f64::NAN).is_err());
+    assert!(ActiveSetSettings::default().with_boundary_tolerance(-1.0).is_err());
+}
+
+#[test]
+fn windup_feedback_refuses_the_target_form_by_name() {
+    let j = SMatrix::<f64, 2, 3>::new(1.0, 1.0, 0.0, 0.0, 0.0, 1.0);
+    let w = Weights::new(SVector::from([1.0, 1.0]), SVector::from([0.1, 0.1, 0.1])).unwrap();
+    let b = Bounds::from_bounds(SVector::from([-1.0; 3]), SVector::from([1.0; 3]), Limit::Position).unwrap();
+    let (v, p) = (SVector::from([1.0, 0.0]), SVector::from([0.0; 3]));
+    let err = WindupFeedback::new(w, WindupSettings::default())
+        .allocate_target(
+            &TargetProblem {
+                jacobian: &j,
+                target: &v,
+                preferred: &p,
+                bounds: &b,
+            },
+            &mut Allocation::new(U3),
+        )
+        .unwrap_err();
+    assert_eq!(err, TickError::UnsupportedForm { allocator: "windup" });
+}
