@@ -35,7 +35,7 @@ use core::fmt::Debug;
 
 use nalgebra::{allocator::Allocator, DefaultAllocator, Dim, OVector};
 
-use crate::allocator::{Allocates, Allocation, ControlAllocator, Problem, Saturation, TargetProblem, TickStatus};
+use crate::allocator::{all_finite, Allocates, Allocation, ControlAllocator, Problem, Saturation, TargetProblem, TickStatus};
 use crate::bounds::{Bounds, Side};
 use crate::error::{Quantity, SetupError, TickError};
 use crate::weights::Weights;
@@ -162,6 +162,7 @@ pub trait DenseKernels: Debug {
 pub struct PlainKernels;
 
 impl DenseKernels for PlainKernels {
+    #[inline]
     fn normal_matrix(&mut self, a: &[f64], m: usize, n: usize, r: &[f64], h: &mut [f64]) {
         for j in 0..n {
             let aj = &a[j * m..(j + 1) * m];
@@ -175,6 +176,7 @@ impl DenseKernels for PlainKernels {
         }
     }
 
+    #[inline]
     fn cholesky(&mut self, l: &mut [f64], ld: usize, k: usize) -> bool {
         // Right-looking: the inner loops run down contiguous columns.
         for j in 0..k {
@@ -184,8 +186,9 @@ impl DenseKernels for PlainKernels {
             }
             let ljj = d.sqrt();
             l[j + j * ld] = ljj;
+            let inv = 1.0 / ljj;
             for v in &mut l[j + 1 + j * ld..k + j * ld] {
-                *v /= ljj;
+                *v *= inv;
             }
             for c in j + 1..k {
                 let f = l[c + j * ld];
@@ -260,8 +263,10 @@ where
     weights: Weights<M, N>,
     settings: ActiveSetSettings,
     kernels: K,
-    m: usize,
-    n: usize,
+    /// m and n for `Dyn` sizes (for `Const` sizes [`Self::m`] and [`Self::n`] are constants, so
+    /// the loops over them unroll).
+    m_len: usize,
+    n_len: usize,
     /// √Q·J (m × n, column-major).
     a: Vec<f64>,
     /// √Q·v (m).
@@ -272,6 +277,8 @@ where
     b: Vec<f64>,
     /// Cholesky factor of H_FF in the order of `free` (leading dimension n).
     l: Vec<f64>,
+    /// 1 / diag(L): the triangular solves multiply instead of dividing on their critical path.
+    inv_diag: Vec<f64>,
     /// Free actuators in factor order.
     free: Vec<usize>,
     state: Vec<Held>,
@@ -310,13 +317,14 @@ where
             weights,
             settings,
             kernels,
-            m,
-            n,
+            m_len: m,
+            n_len: n,
             a: vec![0.0; m * n],
             sv: vec![0.0; m],
             h: vec![0.0; n * n],
             b: vec![0.0; n],
             l: vec![0.0; n * n],
+            inv_diag: vec![0.0; n],
             free: Vec::with_capacity(n),
             state: vec![Held::Free; n],
             working: Vec::with_capacity(n),
@@ -333,6 +341,16 @@ where
         &self.weights
     }
 
+    #[inline(always)]
+    fn m(&self) -> usize {
+        M::try_to_usize().unwrap_or(self.m_len)
+    }
+
+    #[inline(always)]
+    fn n(&self) -> usize {
+        N::try_to_usize().unwrap_or(self.n_len)
+    }
+
     /// The settings.
     pub fn settings(&self) -> &ActiveSetSettings {
         &self.settings
@@ -344,10 +362,10 @@ where
     }
 
     fn check_out(&self, out: &Allocation<N>) -> Result<(), TickError> {
-        if out.command.len() != self.n {
+        if out.command.len() != self.n() {
             return Err(TickError::DimensionMismatch {
                 quantity: Quantity::Command,
-                expected: self.n,
+                expected: self.n(),
                 found: out.command.len(),
             });
         }
@@ -356,7 +374,7 @@ where
 
     /// √Q·J into `a`.
     fn weigh_jacobian(&mut self, jacobian: &[f64]) {
-        let m = self.m;
+        let m = self.m();
         let sq = self.weights.sqrt_q().as_slice();
         for (col, src) in self.a.chunks_exact_mut(m).zip(jacobian.chunks_exact(m)) {
             for ((dst, &j), &s) in col.iter_mut().zip(src).zip(sq) {
@@ -367,15 +385,14 @@ where
 
     /// H, and b = Aᵀ·(√Q v) + R·u_p with √Q v already in `sv`.
     fn form(&mut self, preferred: &[f64]) -> Result<(), TickError> {
-        let (m, n) = (self.m, self.n);
+        let (m, n) = (self.m(), self.n());
         self.kernels.normal_matrix(&self.a, m, n, self.weights.r().as_slice(), &mut self.h);
         for (i, bi) in self.b.iter_mut().enumerate() {
             let col = &self.a[i * m..(i + 1) * m];
             let dot: f64 = col.iter().zip(&self.sv).map(|(x, y)| x * y).sum();
             *bi = dot + self.weights.r()[i] * preferred[i];
         }
-        let finite = |s: &[f64]| s.iter().fold(0.0, |acc, v| acc + 0.0 * v) == 0.0;
-        if !(finite(&self.h) && finite(&self.b)) {
+        if !(all_finite(&self.h) && all_finite(&self.b)) {
             return Err(TickError::Overflow);
         }
         Ok(())
@@ -386,7 +403,7 @@ where
         let (lo, hi) = (bounds.lower.as_slice(), bounds.upper.as_slice());
         self.state.fill(Held::Free);
         self.working.clear();
-        for i in 0..self.n {
+        for i in 0..self.n() {
             if lo[i] == hi[i] {
                 self.state[i] = Held::Pinned;
                 self.working.push(i);
@@ -423,7 +440,7 @@ where
                 }
             }
         }
-        for i in 0..self.n {
+        for i in 0..self.n() {
             self.u[i] = match self.state[i] {
                 Held::Free => clipped[i],
                 Held::Lower | Held::Pinned => lo[i],
@@ -434,7 +451,7 @@ where
 
     /// Gather H_FF into the factor's storage and factor it.
     fn refactor(&mut self, stage: usize) -> Result<(), TickError> {
-        let n = self.n;
+        let n = self.n();
         self.free.clear();
         self.free.extend((0..n).filter(|&i| self.state[i] == Held::Free));
         let k = self.free.len();
@@ -444,16 +461,25 @@ where
             }
         }
         if self.kernels.cholesky(&mut self.l, n, k) {
+            self.invert_diagonal(0, k);
             Ok(())
         } else {
             Err(TickError::NotPositiveDefinite { stage })
         }
     }
 
+    /// Refresh 1 / L_jj for positions `from..to` (independent divisions, pipelined).
+    fn invert_diagonal(&mut self, from: usize, to: usize) {
+        let n = self.n();
+        for j in from..to {
+            self.inv_diag[j] = 1.0 / self.l[j + j * n];
+        }
+    }
+
     /// Remove position `p` of the factor: the trailing block takes a rank-one update with the
     /// deleted column below the diagonal.
     fn delete_from_factor(&mut self, p: usize) {
-        let (n, k) = (self.n, self.free.len());
+        let (n, k) = (self.n(), self.free.len());
         let l = &mut self.l;
         let len = k - 1 - p;
         for t in 0..len {
@@ -483,19 +509,20 @@ where
             }
         }
         self.free.remove(p);
+        self.invert_diagonal(p, k - 1);
     }
 
     /// Append actuator `i` as the factor's last position. Returns false if the new pivot is not
     /// positive (round-off on a nearly singular H_FF): the caller refactors.
     fn append_to_factor(&mut self, i: usize) -> bool {
-        let (n, k) = (self.n, self.free.len());
+        let (n, k) = (self.n(), self.free.len());
         // Solve L·y = H_F,i into row k of the factor.
         for r in 0..k {
             let mut acc = self.h[self.free[r] + i * n];
             for c in 0..r {
                 acc -= self.l[r + c * n] * self.l[k + c * n];
             }
-            self.l[k + r * n] = acc / self.l[r + r * n];
+            self.l[k + r * n] = acc * self.inv_diag[r];
         }
         let mut d = self.h[i + i * n];
         for c in 0..k {
@@ -505,13 +532,14 @@ where
             return false;
         }
         self.l[k + k * n] = d.sqrt();
+        self.inv_diag[k] = 1.0 / self.l[k + k * n];
         self.free.push(i);
         true
     }
 
     /// Solve the subproblem for the free actuators into `x` (factor order).
     fn solve_subproblem(&mut self) {
-        let n = self.n;
+        let n = self.n();
         self.rhs.copy_from_slice(&self.b);
         for &j in &self.working {
             let uj = self.u[j];
@@ -525,9 +553,9 @@ where
         for (t, &i) in self.free.iter().enumerate() {
             self.x[t] = self.rhs[i];
         }
-        let (l, x) = (&self.l, &mut self.x[..k]);
+        let (l, inv, x) = (&self.l, &self.inv_diag[..k], &mut self.x[..k]);
         for c in 0..k {
-            x[c] /= l[c + c * n];
+            x[c] *= inv[c];
             let xc = x[c];
             for (xr, lr) in x[c + 1..].iter_mut().zip(&l[c + 1 + c * n..k + c * n]) {
                 *xr -= lr * xc;
@@ -536,13 +564,13 @@ where
         for c in (0..k).rev() {
             let col = &l[c + 1 + c * n..k + c * n];
             let dot: f64 = col.iter().zip(&x[c + 1..]).map(|(a, b)| a * b).sum();
-            x[c] = (x[c] - dot) / l[c + c * n];
+            x[c] = (x[c] - dot) * inv[c];
         }
     }
 
     /// The gradient H_i·u − b_i of actuator i.
     fn gradient(&self, i: usize) -> f64 {
-        let n = self.n;
+        let n = self.n();
         let dot: f64 = self.h[i * n..(i + 1) * n].iter().zip(&self.u).map(|(a, b)| a * b).sum();
         dot - self.b[i]
     }
@@ -561,9 +589,9 @@ where
     fn iterate(&mut self, bounds: &Bounds<N>) -> Result<(usize, bool), TickError> {
         let (lo, hi) = (bounds.lower.as_slice(), bounds.upper.as_slice());
         let tol = self.settings.boundary_tolerance;
-        let cap = self.settings.max_iterations.unwrap_or(4 * self.n + 16);
+        let cap = self.settings.max_iterations.unwrap_or(4 * self.n() + 16);
         let bmax = self.b.iter().fold(0.0_f64, |acc, v| acc.max(v.abs()));
-        let hmax = (0..self.n).fold(0.0_f64, |acc, i| acc.max(self.h[i + i * self.n]));
+        let hmax = (0..self.n()).fold(0.0_f64, |acc, i| acc.max(self.h[i + i * self.n()]));
         self.refactor(0)?;
         let mut iterations = 0;
         while iterations < cap {
@@ -646,7 +674,7 @@ where
                 // The ideal command is admissible: u = q, PI = 0, nothing unmet.
                 out.command.copy_from(&out.clipped);
                 out.supplemental.fill(0.0);
-                out.info.unmet.resize(self.m, 0.0);
+                out.info.unmet.resize(self.m(), 0.0);
                 out.info.iterations = 0;
                 out.info.cost = 0.0;
                 out.info.final_clamp = 0.0;
@@ -656,11 +684,14 @@ where
             }
         }
         self.weigh_jacobian(jacobian);
-        let m = self.m;
+        let m = self.m();
         match form {
             Form::Ideal(q) => {
-                for (r, s) in self.sv.iter_mut().enumerate() {
-                    *s = (0..self.n).map(|c| self.a[r + c * m] * q[c]).sum();
+                self.sv[..m].fill(0.0);
+                for (col, &qc) in self.a.chunks_exact(m).zip(q) {
+                    for (s, &a) in self.sv[..m].iter_mut().zip(col) {
+                        *s += a * qc;
+                    }
                 }
             }
             Form::Target { target, .. } => {
@@ -682,7 +713,7 @@ where
         }
         // Report, then keep the working set for the next tick.
         let mut final_clamp = 0.0_f64;
-        for i in 0..self.n {
+        for i in 0..self.n() {
             let c = self.u[i].max(bounds.lower[i]).min(bounds.upper[i]);
             final_clamp = final_clamp.max((c - self.u[i]).abs());
             out.command[i] = c;
@@ -711,22 +742,29 @@ where
                 multiplier: lambda,
             });
         }
-        // Unmet demand J·u − v (J(u − q) in the paper's form) and the cost from it.
+        // Unmet demand J·u − v (J(u − q) in the paper's form, no cancellation) and the cost.
+        let e = &mut self.sv[..m];
+        match form {
+            Form::Ideal(_) => e.fill(0.0),
+            Form::Target { target, .. } => {
+                for (e, &v) in e.iter_mut().zip(target) {
+                    *e = -v;
+                }
+            }
+        }
+        for (c, col) in jacobian.chunks_exact(m).enumerate() {
+            let du = match form {
+                Form::Ideal(q) => out.command[c] - q[c],
+                Form::Target { .. } => out.command[c],
+            };
+            for (e, &j) in e.iter_mut().zip(col) {
+                *e += j * du;
+            }
+        }
         let mut cost = 0.0;
-        for r in 0..m {
-            let mut e = 0.0;
-            for c in 0..self.n {
-                let du = match form {
-                    Form::Ideal(q) => out.command[c] - q[c],
-                    Form::Target { .. } => out.command[c],
-                };
-                e += jacobian[r + c * m] * du;
-            }
-            if let Form::Target { target, .. } = form {
-                e -= target[r];
-            }
+        for (&e, &qw) in e.iter().zip(self.weights.q().iter()) {
             out.info.unmet.push(e);
-            cost += self.weights.q()[r] * e * e;
+            cost += qw * e * e;
         }
         for (c, &rw) in self.weights.r().iter().enumerate() {
             let d = out.command[c] - anchor[c];
@@ -739,7 +777,7 @@ where
         out.info.iterations = iterations;
         out.info.final_clamp = final_clamp;
         out.info.status = if converged {
-            TickStatus::from_held(self.working.len(), self.n)
+            TickStatus::from_held(self.working.len(), self.n())
         } else {
             TickStatus::IterationLimit
         };

@@ -101,10 +101,16 @@ fn check_len(quantity: Quantity, expected: usize, found: usize) -> Result<(), Ti
     Ok(())
 }
 
-/// A branch-free fold the compiler vectorises on the fast path; the culprit is located only on
-/// failure. 0·v is 0 for finite v and NaN for NaN and ±inf.
+/// Whether every entry is finite: an integer test of the exponent bits, folded without branches
+/// or a floating-point dependency chain, so the compiler vectorises it.
+pub(crate) fn all_finite(values: &[f64]) -> bool {
+    const EXPONENT: u64 = 0x7ff0_0000_0000_0000;
+    !values.iter().fold(false, |acc, v| acc | (v.to_bits() & EXPONENT == EXPONENT))
+}
+
+/// The fast path is [`all_finite`]; the culprit is located only on failure.
 fn check_finite(quantity: Quantity, values: &[f64]) -> Result<(), TickError> {
-    if values.iter().fold(0.0, |acc, v| acc + 0.0 * v) == 0.0 {
+    if all_finite(values) {
         return Ok(());
     }
     match values.iter().enumerate().find(|(_, v)| !v.is_finite()) {
