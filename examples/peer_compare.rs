@@ -78,7 +78,13 @@ fn export(path: &str) {
         for c in &fam.cases {
             let (m, n) = c.j.shape();
             writeln!(s, "problem {} {m} {n}", fam.name).unwrap();
-            line(&mut s, "J", &mut (0..m).flat_map(|r| (0..n).map(move |k| (r, k))).map(|(r, k)| c.j[(r, k)]));
+            line(
+                &mut s,
+                "J",
+                &mut (0..m)
+                    .flat_map(|r| (0..n).map(move |k| (r, k)))
+                    .map(|(r, k)| c.j[(r, k)]),
+            );
             line(&mut s, "Q", &mut c.q_w.iter().copied());
             line(&mut s, "R", &mut c.r_w.iter().copied());
             let v = &c.j * &c.command;
@@ -208,9 +214,7 @@ fn table(ours: &str, peer: &str, peer_warm: Option<&str>) {
     let peer = read_csv(peer);
     let warm = peer_warm.map(read_csv);
     let by_index = |rows: &[BTreeMap<String, String>]| -> BTreeMap<usize, BTreeMap<String, String>> {
-        rows.iter()
-            .map(|r| (r["index"].parse().unwrap(), r.clone()))
-            .collect()
+        rows.iter().map(|r| (r["index"].parse().unwrap(), r.clone())).collect()
     };
     let (peer, warm) = (by_index(&peer), warm.as_deref().map(by_index));
     let mut fams: Vec<String> = Vec::new();
@@ -236,7 +240,11 @@ fn table(ours: &str, peer: &str, peer_warm: Option<&str>) {
         let peer_warm = warm
             .as_ref()
             .map(|w| {
-                let key = if w[&idx[0]].contains_key("median_ns") { "median_ns" } else { "warm_median_ns" };
+                let key = if w[&idx[0]].contains_key("median_ns") {
+                    "median_ns"
+                } else {
+                    "warm_median_ns"
+                };
                 med(idx.iter().map(|i| num(&w[i], key)).collect())
             })
             .unwrap_or(f64::NAN);

@@ -1,33 +1,45 @@
-//! The fixed-size tick path allocates nothing: Jacobian + limiter + Windup Feedback over the
-//! paper's position-limit example, counted by a global allocator.
+//! The tick path allocates nothing: Jacobian + limiter + allocator (Windup Feedback and the exact
+//! active-set allocator) over the paper's position-limit example, counted by a global allocator.
 #![allow(unsafe_code)] // a counting GlobalAlloc needs `unsafe impl`
 
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::cell::Cell;
 
 use nalgebra::{SMatrix, SVector, U6};
 use windup::arm::ElbowArm;
 use windup::core::{
-    Allocation, Bounds, ControlAllocator, Limiter, Plant, PositionLimiter, Problem, RateLimiter, TickContext, Weights,
-    WindupFeedback, WindupSettings,
+    ActiveSetSettings, ActiveSetWls, Allocation, Bounds, ControlAllocator, Limiter, Plant, PositionLimiter, Problem,
+    RateLimiter, TickContext, Weights, WindupFeedback, WindupSettings,
 };
 use windup::sim::paper::{joints_from_deg, Example};
 use windup::sim::{interpolate, Profile};
 
 struct Counting;
 
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+thread_local! {
+    // Per thread, so that tests running in parallel (and the harness) do not count each other.
+    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
+}
+
+fn allocations() -> usize {
+    ALLOCATIONS.with(Cell::get)
+}
+
+fn count_one() {
+    // `try_with`: a thread being torn down has no counter left, and must still allocate.
+    let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
+}
 
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        count_one();
         unsafe { System.alloc(layout) }
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        count_one();
         unsafe { System.realloc(ptr, layout, new_size) }
     }
 }
@@ -35,8 +47,9 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
-#[test]
-fn arm_ticks_allocate_nothing() {
+/// The paper's position-limit example through Jacobian + limiters + `solver`, 20 times over;
+/// returns (allocations, saturated ticks).
+fn count_arm_ticks<A: ControlAllocator<U6, U6>>(solver: &mut A) -> (usize, usize) {
     let arm = ElbowArm::elbow();
     let ex = Example::PositionLimit;
     let path = interpolate(
@@ -49,17 +62,16 @@ fn arm_ticks_allocate_nothing() {
         PositionLimiter::new(*arm.lower(), *arm.upper()).unwrap(),
         RateLimiter::new(*arm.max_rate()).unwrap(),
     );
-    let mut solver = WindupFeedback::new(Weights::paper_arm(), WindupSettings::default());
     let mut out = Allocation::new(U6);
     let mut bounds = Bounds::unbounded(U6);
     let mut j = SMatrix::<f64, 6, 6>::zeros();
     let velocity = SVector::<f64, 6>::zeros();
     let mut saturated_ticks = 0;
 
-    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    let before = allocations();
     for _ in 0..20 {
         let mut previous = path[0];
-        ControlAllocator::<U6, U6>::reset(&mut solver);
+        solver.reset();
         for q in &path {
             bounds.reset();
             limiter.tighten(
@@ -88,10 +100,71 @@ fn arm_ticks_allocate_nothing() {
             previous = out.command;
         }
     }
-    let after = ALLOCATIONS.load(Ordering::SeqCst);
+    (allocations() - before, saturated_ticks)
+}
+
+#[test]
+fn windup_feedback_arm_ticks_allocate_nothing() {
+    let mut solver = WindupFeedback::new(Weights::paper_arm(), WindupSettings::default());
+    let (allocations, saturated) = count_arm_ticks(&mut solver);
     assert!(
-        saturated_ticks > 20 * 20,
-        "the run must exercise saturation (got {saturated_ticks} saturated ticks)"
+        saturated > 20 * 20,
+        "the run must exercise saturation (got {saturated} saturated ticks)"
     );
-    assert_eq!(after - before, 0, "the tick path allocated {} times", after - before);
+    assert_eq!(allocations, 0, "the tick path allocated {allocations} times");
+}
+
+#[test]
+fn active_set_arm_ticks_allocate_nothing() {
+    let mut solver = ActiveSetWls::new(Weights::paper_arm(), ActiveSetSettings::default());
+    let (allocations, saturated) = count_arm_ticks(&mut solver);
+    assert!(
+        saturated > 20 * 20,
+        "the run must exercise saturation (got {saturated} saturated ticks)"
+    );
+    assert_eq!(allocations, 0, "the tick path allocated {allocations} times");
+}
+
+#[test]
+fn active_set_target_form_allocates_nothing_on_dynamic_sizes_either() {
+    // Dyn storage is sized once in `new`; releases and blocking bounds exercise every update.
+    use nalgebra::{DMatrix, DVector, Dyn};
+    use windup::core::{Limit, TargetProblem};
+    let (m, n) = (4, 9);
+    let j = DMatrix::from_fn(m, n, |r, c| ((r * n + c) as f64 * 0.37).sin());
+    let w = Weights::new(DVector::from_element(m, 1.0), DVector::from_element(n, 0.05)).unwrap();
+    let b = Bounds::from_bounds(
+        DVector::from_element(n, -0.3),
+        DVector::from_element(n, 0.3),
+        Limit::Position,
+    )
+    .unwrap();
+    let preferred = DVector::zeros(n);
+    let targets: Vec<DVector<f64>> = (0..50)
+        .map(|k| DVector::from_fn(m, |r, _| 8.0 * ((k * m + r) as f64 * 0.7).cos()))
+        .collect();
+    let mut solver = ActiveSetWls::new(w, ActiveSetSettings::default());
+    let mut out = Allocation::new(Dyn(n));
+    let mut iterations = 0;
+    let before = allocations();
+    for v in &targets {
+        solver
+            .allocate_target(
+                &TargetProblem {
+                    jacobian: &j,
+                    target: v,
+                    preferred: &preferred,
+                    bounds: &b,
+                },
+                &mut out,
+            )
+            .unwrap();
+        iterations += out.info.iterations;
+    }
+    let allocations = allocations() - before;
+    assert!(
+        iterations > 2 * targets.len(),
+        "the run must change working sets ({iterations} iterations)"
+    );
+    assert_eq!(allocations, 0, "the tick path allocated {allocations} times");
 }

@@ -3,6 +3,7 @@
 use windup::arm::ElbowArm;
 use windup::core::{OrderPolicy, WindupSettings};
 use windup::sim::paper::{fk_check, reproduce, Example, ExampleSummary, PaperSettings, Reproduction};
+use windup::sim::Compensation;
 
 fn run(ex: Example) -> (Reproduction, ExampleSummary) {
     let rep = reproduce(&ElbowArm::elbow(), ex, &PaperSettings::default()).expect("reproduction runs");
@@ -119,7 +120,7 @@ fn no_chatter_with_the_stable_order() {
 fn re_sorting_by_overshoot_every_tick_chatters() {
     // The reason the stable order is the default: the ablation must show the limit cycle.
     let settings = PaperSettings {
-        windup: WindupSettings::default().with_order(OrderPolicy::ByOvershoot),
+        compensation: Compensation::Windup(WindupSettings::default().with_order(OrderPolicy::ByOvershoot)),
         ..Default::default()
     };
     let rep = reproduce(&ElbowArm::elbow(), Example::PositionLimit, &settings).unwrap();
@@ -156,4 +157,38 @@ fn rows_have_the_documented_columns() {
     assert_eq!(rows.len(), 51);
     assert!(rows.iter().all(|r| r.record().len() == header.len()));
     assert!(rows.iter().any(|r| r.saturated.contains("q3:rate")));
+}
+
+#[test]
+fn the_exact_allocator_on_the_paper_examples_needs_about_one_iteration_per_saturated_tick() {
+    let arm = ElbowArm::elbow();
+    let settings = PaperSettings {
+        compensation: Compensation::ActiveSet(windup::core::ActiveSetSettings::default()),
+        ..PaperSettings::default()
+    };
+    let (mut saturated, mut iterations) = (0usize, 0usize);
+    for ex in Example::ALL {
+        let rep = reproduce(&arm, ex, &settings).unwrap();
+        let s = rep.summary();
+        assert!(s.admissible, "{}", ex.name());
+        // The per-tick optimum of PI is not the best tracker of the trajectory (PI anchors R at
+        // clamp(q) and J is a linearisation); it must still beat plain clipping by far.
+        assert!(
+            s.max_position_error.compensated < 0.2 * s.max_position_error.uncompensated,
+            "{}: {} vs clipping {}",
+            ex.name(),
+            s.max_position_error.compensated,
+            s.max_position_error.uncompensated
+        );
+        for r in rep.compensated.iter().filter(|r| !r.saturations.is_empty()) {
+            saturated += 1;
+            iterations += r.iterations;
+        }
+    }
+    let mean = iterations as f64 / saturated as f64;
+    assert!(saturated > 40, "{saturated} saturated ticks");
+    assert!(
+        mean <= 1.2,
+        "mean iterations per saturated tick {mean} over {saturated} ticks"
+    );
 }

@@ -13,7 +13,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand, ValueEnum};
 use windup_core::{OrderPolicy, WindupSettings};
 use windup_sim::paper::PaperSettings;
-use windup_sim::{Linearization, Profile};
+use windup_sim::{Compensation, Linearization, Profile};
 
 /// Windup Feedback control allocation (NASA TM-107330): keep the output on track when actuators saturate.
 #[derive(Parser)]
@@ -159,10 +159,10 @@ fn main() -> ExitCode {
                     LinearizeArg::Clipped => Linearization::Clipped,
                     LinearizeArg::Previous => Linearization::Previous,
                 },
-                windup: WindupSettings::default().with_order(match order {
+                compensation: Compensation::Windup(WindupSettings::default().with_order(match order {
                     OrderArg::Stable => OrderPolicy::Stable,
                     OrderArg::ByOvershoot => OrderPolicy::ByOvershoot,
-                }),
+                })),
                 ..PaperSettings::default()
             };
             reproduce::run(&out, &settings, !no_figures)

@@ -6,7 +6,9 @@ use std::path::Path;
 
 use serde::Serialize;
 use windup_arm::ElbowArm;
-use windup_sim::paper::{fk_check, reproduce, Example, ExampleSummary, FkCheck, PaperSettings, Row};
+use windup_core::ActiveSetSettings;
+use windup_sim::paper::{fk_check, reproduce, Example, ExampleSummary, FkCheck, PaperSettings, Reproduction, Row};
+use windup_sim::Compensation;
 
 use crate::figures::{figures, Fig};
 use crate::CliError;
@@ -26,6 +28,51 @@ struct Summary {
     settings: Settings,
     fk_check: Vec<FkCheck>,
     examples: Vec<ExampleSummary>,
+    /// The same examples with the exact allocator in place of the paper's scheme.
+    exact_allocator: Vec<ExactBeside>,
+}
+
+/// One example run with [`windup_core::ActiveSetWls`], beside the paper's scheme.
+#[derive(Serialize)]
+struct ExactBeside {
+    name: String,
+    /// Max gripper position error, inches: exact allocator, then the paper's scheme.
+    max_position_error_in: [f64; 2],
+    /// Final gripper position error, inches: exact, paper's scheme.
+    final_position_error_in: [f64; 2],
+    /// Max approach-vector error, degrees: exact, paper's scheme.
+    max_approach_error_deg: [f64; 2],
+    admissible: bool,
+    saturated_ticks: usize,
+    /// Active-set iterations per saturated tick (warm start from the previous tick).
+    mean_iterations_per_saturated_tick: f64,
+}
+
+impl ExactBeside {
+    fn new(exact: &Reproduction, paper: &ExampleSummary) -> Self {
+        let e = exact.summary();
+        let saturated: Vec<usize> = exact
+            .compensated
+            .iter()
+            .filter(|r| !r.saturations.is_empty())
+            .map(|r| r.iterations)
+            .collect();
+        Self {
+            name: e.name.clone(),
+            max_position_error_in: [e.max_position_error.compensated, paper.max_position_error.compensated],
+            final_position_error_in: [
+                e.final_position_error.compensated,
+                paper.final_position_error.compensated,
+            ],
+            max_approach_error_deg: [
+                e.max_approach_error_deg.compensated,
+                paper.max_approach_error_deg.compensated,
+            ],
+            admissible: e.admissible,
+            saturated_ticks: saturated.len(),
+            mean_iterations_per_saturated_tick: saturated.iter().sum::<usize>() as f64 / saturated.len().max(1) as f64,
+        }
+    }
 }
 
 /// Run both examples and write everything into `out`.
@@ -33,6 +80,7 @@ pub fn run(out: &Path, settings: &PaperSettings, with_figures: bool) -> Result<(
     fs::create_dir_all(out).map_err(|e| CliError::io(out, e))?;
     let arm = ElbowArm::elbow();
     let mut summaries = Vec::new();
+    let mut exact_beside = Vec::new();
     for ex in Example::ALL {
         let rep = reproduce(&arm, ex, settings).map_err(|e| CliError::Solve(format!("{}: {e}", ex.name())))?;
         let rows = rep.rows();
@@ -46,19 +94,30 @@ pub fn run(out: &Path, settings: &PaperSettings, with_figures: bool) -> Result<(
                 .map_err(|e| CliError::Plot(e.to_string()))?;
             }
         }
-        summaries.push(rep.summary());
+        let summary = rep.summary();
+        let exact_settings = PaperSettings {
+            compensation: Compensation::ActiveSet(ActiveSetSettings::default()),
+            ..*settings
+        };
+        let exact = reproduce(&arm, ex, &exact_settings).map_err(|e| CliError::Solve(format!("{}: {e}", ex.name())))?;
+        exact_beside.push(ExactBeside::new(&exact, &summary));
+        summaries.push(summary);
     }
     let summary = Summary {
         settings: Settings {
             profile: settings.profile.name(),
             linearization: format!("{:?}", settings.linearization).to_lowercase(),
-            order: format!("{:?}", settings.windup.order()).to_lowercase(),
+            order: match settings.compensation {
+                Compensation::Windup(w) => format!("{:?}", w.order()).to_lowercase(),
+                Compensation::ActiveSet(_) => "none (exact)".into(),
+            },
             samples: settings.intervals + 1,
             dt_s: settings.duration / settings.intervals.max(1) as f64,
             weights: "Q = diag(100,100,100,1,1,1), R = 10 I (J in inches and radians per radian)",
         },
         fk_check: fk_check(&arm),
         examples: summaries,
+        exact_allocator: exact_beside,
     };
     let json = serde_json::to_string_pretty(&summary).map_err(|e| CliError::Solve(e.to_string()))?;
     let p = out.join("summary.json");
@@ -149,6 +208,31 @@ fn markdown(s: &Summary) -> String {
             e.admissible, e.rate_sign_changes
         );
     }
+    let _ = writeln!(
+        m,
+        "\n## The exact allocator beside the paper's scheme\n\nThe same runs with `ActiveSetWls` (the \
+         box-constrained optimum of the same criterion every tick) as the compensated case.\n"
+    );
+    let _ = writeln!(
+        m,
+        "| example | max position error (in) exact / paper | final (in) exact / paper | max approach (deg) exact / paper | admissible | iterations per saturated tick |\n|---|---|---|---|---|---|"
+    );
+    for e in &s.exact_allocator {
+        let _ = writeln!(
+            m,
+            "| {} | {:.4} / {:.4} | {:.4} / {:.4} | {:.3} / {:.3} | {} | {:.2} ({} ticks) |",
+            e.name,
+            e.max_position_error_in[0],
+            e.max_position_error_in[1],
+            e.final_position_error_in[0],
+            e.final_position_error_in[1],
+            e.max_approach_error_deg[0],
+            e.max_approach_error_deg[1],
+            e.admissible,
+            e.mean_iterations_per_saturated_tick,
+            e.saturated_ticks
+        );
+    }
     m
 }
 
@@ -170,6 +254,13 @@ fn short_report(s: &Summary, out: &Path, with_figures: bool) -> String {
             e.admissible
         );
         let _ = writeln!(r, "{:<15} saturations: {}", "", spans(e));
+    }
+    for e in &s.exact_allocator {
+        let _ = writeln!(
+            r,
+            "{:<15} exact allocator: max position error {:.3} in (paper's scheme {:.3}), {:.2} iterations per saturated tick",
+            e.name, e.max_position_error_in[0], e.max_position_error_in[1], e.mean_iterations_per_saturated_tick
+        );
     }
     let figs = if with_figures {
         ", fig03..fig14 (.svg, .png)"

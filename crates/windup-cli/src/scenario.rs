@@ -11,12 +11,12 @@ use serde::{Deserialize, Serialize};
 use toml::Spanned;
 use windup_arm::{deg, DhLink, ElbowArm, JointKind, WorkspaceKeepOut};
 use windup_core::{
-    AccelerationLimiter, FrozenLimiter, KeepOutInterval, Limiter, LinearPlant, OrderPolicy, PositionLimiter,
-    RateLimiter, Weights, WindupSettings,
+    AccelerationLimiter, ActiveSetSettings, FrozenLimiter, KeepOutInterval, Limiter, LinearPlant, OrderPolicy,
+    PositionLimiter, RateLimiter, Weights, WindupSettings,
 };
 use windup_sim::linear::run_linear;
 use windup_sim::paper::{ArmRun, Example, Joints, Reproduction};
-use windup_sim::{interpolate, Linearization, Profile};
+use windup_sim::{interpolate, Compensation, Linearization, Profile};
 
 use crate::figures::{figures, linear_figures, Fig};
 use crate::CliError;
@@ -147,6 +147,7 @@ struct ObstacleSpec {
 #[derive(Debug, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct SolverSpec {
+    method: Option<Sp<String>>,
     linearization: Option<Sp<String>>,
     order: Option<Sp<String>>,
 }
@@ -235,6 +236,8 @@ pub struct Scenario {
     obstacles: Vec<Obstacle>,
     linearization: Linearization,
     order: OrderPolicy,
+    /// `solver.method = "active-set"`: the exact allocator instead of the paper's scheme.
+    exact: bool,
 }
 
 impl Scenario {
@@ -361,6 +364,17 @@ impl Scenario {
                 )
             }
         };
+        let exact = match raw.solver.method.as_ref().map(|s| (s.get_ref().as_str(), s.span())) {
+            None | Some(("windup", _)) => false,
+            Some(("active-set", _)) => true,
+            Some((other, sp)) => {
+                return cx.err(
+                    "solver.method",
+                    Some(sp),
+                    format!("`{other}`: expected windup or active-set"),
+                )
+            }
+        };
         let order = match raw.solver.order.as_ref().map(|s| (s.get_ref().as_str(), s.span())) {
             None | Some(("stable", _)) => OrderPolicy::Stable,
             Some(("by-overshoot", _)) => OrderPolicy::ByOvershoot,
@@ -385,6 +399,7 @@ impl Scenario {
             obstacles,
             linearization,
             order,
+            exact,
         })
     }
 }
@@ -1061,7 +1076,11 @@ impl Scenario {
     /// into `out`.
     pub fn run(&self, out: &Path, with_figures: bool) -> Result<String, CliError> {
         fs::create_dir_all(out).map_err(|e| CliError::io(out, e))?;
-        let windup = WindupSettings::default().with_order(self.order);
+        let windup = if self.exact {
+            Compensation::ActiveSet(ActiveSetSettings::default())
+        } else {
+            Compensation::Windup(WindupSettings::default().with_order(self.order))
+        };
         let solve_err = |e: windup_core::TickError| CliError::Solve(format!("{}: {e}", self.name));
         let mut report = String::new();
         match &self.plant {
@@ -1084,7 +1103,7 @@ impl Scenario {
                     dt: self.dt,
                     linearization: self.linearization,
                     weights: w,
-                    windup,
+                    compensation: windup,
                 };
                 let rep: Reproduction = run.run(arm, &path, || self.arm_limiters(arm)).map_err(solve_err)?;
                 let rows = rep.rows();

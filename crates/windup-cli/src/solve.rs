@@ -5,14 +5,16 @@ use std::io::{BufRead, Write};
 use nalgebra::{DMatrix, DVector, Dyn};
 use serde::{Deserialize, Serialize};
 use windup_core::{
-    Allocation, Bounds, ControlAllocator, Limit, MaskedGain, Problem, Side, TickStatus, Weights, WindupFeedback,
-    WindupSettings,
+    ActiveSetSettings, ActiveSetWls, Allocation, Bounds, ControlAllocator, Limit, MaskedGain, Problem, Side,
+    TargetProblem, TickStatus, Weights, WindupFeedback, WindupSettings,
 };
 
 /// Which solver a line asks for.
 #[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
 #[serde(rename_all = "kebab-case")]
 pub enum Method {
+    /// The exact box-constrained optimum (the default).
+    ActiveSet,
     /// The paper's sequential Windup Feedback.
     Windup,
     /// One-shot eq. (3) with every out-of-box actuator held at its nearest bound, then clipped.
@@ -36,13 +38,20 @@ pub struct Request {
     /// Actuator weights (n), each > 0.
     #[serde(rename = "R")]
     pub r: Vec<f64>,
-    /// Ideal command (n).
-    pub command: Vec<f64>,
+    /// Ideal command q (n): the paper's form. Give either this or `target` and `preferred`.
+    #[serde(default)]
+    pub command: Option<Vec<f64>>,
+    /// Desired output v (m): the control-allocation form, with `preferred`.
+    #[serde(default)]
+    pub target: Option<Vec<f64>>,
+    /// Preferred command u_p (n): the control-allocation form, with `target`.
+    #[serde(default)]
+    pub preferred: Option<Vec<f64>>,
     /// Lower bounds (n).
     pub lower: Vec<f64>,
     /// Upper bounds (n).
     pub upper: Vec<f64>,
-    /// Solver; `windup` when absent.
+    /// Solver; `active-set` when absent.
     #[serde(default = "default_method")]
     pub method: Method,
     /// 0-based indices held at their nearest bound (`qp-active` only).
@@ -51,7 +60,7 @@ pub struct Request {
 }
 
 fn default_method() -> Method {
-    Method::Windup
+    Method::ActiveSet
 }
 
 /// One output line on success.
@@ -65,7 +74,13 @@ pub struct Response {
     pub saturated: Vec<usize>,
     /// `lower` or `upper`, one per entry of `saturated`.
     pub sides: Vec<&'static str>,
-    /// PI(u) = ½‖J(u − q)‖²_Q + ½‖u − clamp(q)‖²_R.
+    /// Price of each held bound (`active-set` only; null otherwise), one per entry of `saturated`.
+    pub multipliers: Vec<Option<f64>>,
+    /// Unmet output demand J·u − v (m; J(u − q) in the paper's form).
+    pub unmet: Vec<f64>,
+    /// Linear solves: active-set iterations, or Windup Feedback columns.
+    pub iterations: usize,
+    /// PI(u) = ½‖J·u − v‖²_Q + ½‖u − u_p‖²_R (v = J·q, u_p = clamp(q) in the paper's form).
     pub cost: f64,
     /// `ok`.
     pub status: &'static str,
@@ -79,6 +94,7 @@ fn outcome(s: TickStatus) -> &'static str {
         TickStatus::Compensated => "compensated",
         TickStatus::Exhausted => "exhausted",
         TickStatus::Clipped => "clipped",
+        TickStatus::IterationLimit => "iteration-limit",
         _ => "other",
     }
 }
@@ -96,13 +112,24 @@ pub fn solve_request(req: &Request) -> Result<Response, String> {
     if let Some((row, r)) = req.j.iter().enumerate().find(|(_, r)| r.len() != n) {
         return Err(format!("J row {row} has {} entries, row 0 has {n}", r.len()));
     }
-    for (name, v, want) in [
+    let form = match (&req.command, &req.target, &req.preferred) {
+        (Some(q), None, None) => Form::Command(q),
+        (None, Some(v), Some(p)) => Form::Target(v, p),
+        (None, Some(_), None) | (None, None, Some(_)) => return Err("\"target\" and \"preferred\" go together".into()),
+        (None, None, None) => return Err("give \"command\", or \"target\" and \"preferred\"".into()),
+        (Some(_), _, _) => return Err("give \"command\" or \"target\" and \"preferred\", not both".into()),
+    };
+    let mut sizes = vec![
         ("Q", &req.q, m),
         ("R", &req.r, n),
-        ("command", &req.command, n),
         ("lower", &req.lower, n),
         ("upper", &req.upper, n),
-    ] {
+    ];
+    match form {
+        Form::Command(q) => sizes.push(("command", q, n)),
+        Form::Target(v, p) => sizes.extend([("target", v, m), ("preferred", p, n)]),
+    }
+    for (name, v, want) in sizes {
         if v.len() != want {
             return Err(format!("{name} has {} entries, expected {want}", v.len()));
         }
@@ -118,22 +145,58 @@ pub fn solve_request(req: &Request) -> Result<Response, String> {
     bounds.upper.copy_from_slice(&req.upper);
     bounds.lower_limit.fill(Limit::Position);
     bounds.upper_limit.fill(Limit::Position);
-    let command = DVector::from_vec(req.command.clone());
-    let problem = Problem {
-        jacobian: &j,
-        command: &command,
-        bounds: &bounds,
-    };
     let mut out = Allocation::new(Dyn(n));
-    let status = match req.method {
-        Method::Windup => WindupFeedback::new(weights, WindupSettings::default())
-            .allocate(&problem, &mut out)
-            .map_err(|e| e.to_string())?,
-        Method::Masked => MaskedGain::new(weights)
-            .allocate(&problem, &mut out)
-            .map_err(|e| e.to_string())?,
-        Method::QpBox | Method::QpActive => qp(req, weights, &problem, &mut out)?,
-    };
+    let status = match form {
+        Form::Command(q) => {
+            let command = DVector::from_vec(q.clone());
+            let problem = Problem {
+                jacobian: &j,
+                command: &command,
+                bounds: &bounds,
+            };
+            match req.method {
+                Method::ActiveSet => {
+                    ActiveSetWls::new(weights, ActiveSetSettings::default()).allocate(&problem, &mut out)
+                }
+                Method::Windup => WindupFeedback::new(weights, WindupSettings::default()).allocate(&problem, &mut out),
+                Method::Masked => MaskedGain::new(weights).allocate(&problem, &mut out),
+                Method::QpBox | Method::QpActive => return finish(qp(req, weights, &problem, &mut out)?, &out),
+            }
+        }
+        Form::Target(v, p) => {
+            let (target, preferred) = (DVector::from_vec(v.clone()), DVector::from_vec(p.clone()));
+            let problem = TargetProblem {
+                jacobian: &j,
+                target: &target,
+                preferred: &preferred,
+                bounds: &bounds,
+            };
+            match req.method {
+                Method::ActiveSet => {
+                    ActiveSetWls::new(weights, ActiveSetSettings::default()).allocate_target(&problem, &mut out)
+                }
+                Method::Windup => {
+                    WindupFeedback::new(weights, WindupSettings::default()).allocate_target(&problem, &mut out)
+                }
+                Method::Masked => MaskedGain::new(weights).allocate_target(&problem, &mut out),
+                Method::QpBox | Method::QpActive => {
+                    return Err("\"qp-box\" and \"qp-active\" take \"command\" (the paper's form)".into())
+                }
+            }
+        }
+    }
+    .map_err(|e| e.to_string())?;
+    finish(status, &out)
+}
+
+/// The two problem forms a line can give.
+#[derive(Clone, Copy)]
+enum Form<'a> {
+    Command(&'a Vec<f64>),
+    Target(&'a Vec<f64>, &'a Vec<f64>),
+}
+
+fn finish(status: TickStatus, out: &Allocation<Dyn>) -> Result<Response, String> {
     Ok(Response {
         command: out.command.iter().copied().collect(),
         supplemental: out.supplemental.iter().copied().collect(),
@@ -144,6 +207,14 @@ pub fn solve_request(req: &Request) -> Result<Response, String> {
             .iter()
             .map(|s| if s.side == Side::Upper { "upper" } else { "lower" })
             .collect(),
+        multipliers: out
+            .info
+            .saturations
+            .iter()
+            .map(|s| Some(s.multiplier).filter(|v| !v.is_nan()))
+            .collect(),
+        unmet: out.info.unmet.clone(),
+        iterations: out.info.iterations,
         cost: out.info.cost,
         status: "ok",
         outcome: outcome(status),
@@ -170,10 +241,13 @@ fn qp(
     let held: Vec<(usize, Side)> = idx
         .iter()
         .map(|&i| {
-            if i >= req.command.len() {
-                Err(format!("saturated index {i} is out of range 0..{}", req.command.len()))
+            if i >= problem.command.len() {
+                Err(format!(
+                    "saturated index {i} is out of range 0..{}",
+                    problem.command.len()
+                ))
             } else {
-                Ok((i, nearest_side(problem.bounds, i, req.command[i])))
+                Ok((i, nearest_side(problem.bounds, i, problem.command[i])))
             }
         })
         .collect::<Result<_, _>>()?;

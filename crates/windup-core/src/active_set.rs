@@ -35,7 +35,9 @@ use core::fmt::Debug;
 
 use nalgebra::{allocator::Allocator, DefaultAllocator, Dim, OVector};
 
-use crate::allocator::{all_finite, Allocates, Allocation, ControlAllocator, Problem, Saturation, TargetProblem, TickStatus};
+use crate::allocator::{
+    all_finite, Allocates, Allocation, ControlAllocator, Problem, Saturation, TargetProblem, TickStatus,
+};
 use crate::bounds::{Bounds, Side};
 use crate::error::{Quantity, SetupError, TickError};
 use crate::weights::Weights;
@@ -44,8 +46,8 @@ use crate::weights::Weights;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum WarmStart {
     /// The previous tick's final working set (actuators and sides whose bound is finite this
-    /// tick), plus every actuator whose asked-for command lies outside its box. Consecutive
-    /// ticks of a trajectory usually share their working set, so most need one iteration.
+    /// tick), or the violators when the previous tick held nothing. Consecutive ticks of a
+    /// trajectory usually share their working set, so most need one iteration.
     #[default]
     PreviousTick,
     /// Only the actuators whose asked-for command (ideal in the paper's form, preferred in the
@@ -386,7 +388,8 @@ where
     /// H, and b = Aᵀ·(√Q v) + R·u_p with √Q v already in `sv`.
     fn form(&mut self, preferred: &[f64]) -> Result<(), TickError> {
         let (m, n) = (self.m(), self.n());
-        self.kernels.normal_matrix(&self.a, m, n, self.weights.r().as_slice(), &mut self.h);
+        self.kernels
+            .normal_matrix(&self.a, m, n, self.weights.r().as_slice(), &mut self.h);
         for (i, bi) in self.b.iter_mut().enumerate() {
             let col = &self.a[i * m..(i + 1) * m];
             let dot: f64 = col.iter().zip(&self.sv).map(|(x, y)| x * y).sum();
@@ -421,7 +424,16 @@ where
                 }
             }
         }
-        if self.settings.warm_start != WarmStart::Empty {
+        // Violators seed the set on a cold start, and on a warm one only when the previous tick
+        // held nothing: along a trajectory the ideal command of a compensating actuator often
+        // lies outside its (rate) box although the optimum leaves it free, and each wrong guess
+        // costs an iteration to release.
+        let seed_violators = match self.settings.warm_start {
+            WarmStart::PreviousTick => self.previous.is_empty(),
+            WarmStart::Violators => true,
+            WarmStart::Empty => false,
+        };
+        if seed_violators {
             for (i, &x) in asked.iter().enumerate() {
                 let side = if x > hi[i] {
                     Held::Upper
@@ -844,8 +856,8 @@ where
     let mut scale = 0.0_f64;
     let umax = u.iter().fold(0.0_f64, |acc, v| acc.max(v.abs()));
     for c in 0..n {
-        let b: f64 = (0..m).map(|r| j[(r, c)] * q[r] * problem.target[r]).sum::<f64>()
-            + weights.r()[c] * problem.preferred[c];
+        let b: f64 =
+            (0..m).map(|r| j[(r, c)] * q[r] * problem.target[r]).sum::<f64>() + weights.r()[c] * problem.preferred[c];
         let hrow: f64 = (0..n)
             .map(|k| (0..m).map(|r| j[(r, c)] * q[r] * j[(r, k)]).sum::<f64>().abs())
             .fold(0.0, f64::max)
@@ -868,7 +880,9 @@ where
             (false, true) => g.max(0.0),
             (false, false) => g.abs(),
         };
-        worst = worst.max(wrong / scale).max(outside / (1.0 + lo.abs().max(hi.abs()).min(umax.max(1.0))));
+        worst = worst
+            .max(wrong / scale)
+            .max(outside / (1.0 + lo.abs().max(hi.abs()).min(umax.max(1.0))));
     }
     worst
 }

@@ -105,7 +105,9 @@ fn check_len(quantity: Quantity, expected: usize, found: usize) -> Result<(), Ti
 /// or a floating-point dependency chain, so the compiler vectorises it.
 pub(crate) fn all_finite(values: &[f64]) -> bool {
     const EXPONENT: u64 = 0x7ff0_0000_0000_0000;
-    !values.iter().fold(false, |acc, v| acc | (v.to_bits() & EXPONENT == EXPONENT))
+    !values
+        .iter()
+        .fold(false, |acc, v| acc | (v.to_bits() & EXPONENT == EXPONENT))
 }
 
 /// The fast path is [`all_finite`]; the culprit is located only on failure.

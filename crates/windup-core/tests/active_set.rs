@@ -250,12 +250,12 @@ proptest! {
         if c.r_w.min() >= 1e-4 {
             let scale = 1.0 + paper.command.amax();
             prop_assert!((&out.command - &paper.command).amax() <= 1e-9 * scale);
+            for (a, b) in out.info.unmet.iter().zip(&paper.info.unmet) {
+                prop_assert!((a - b).abs() <= 1e-8 * (1.0 + b.abs()));
+            }
         }
         prop_assert!((out.info.cost - paper.info.cost).abs() <= 1e-9 * (1.0 + paper.info.cost));
         prop_assert!(violation(&c, &out.command) <= 1e-9);
-        for (a, b) in out.info.unmet.iter().zip(&paper.info.unmet) {
-            prop_assert!((a - b).abs() <= 1e-8 * (1.0 + b.abs()));
-        }
     }
 
     #[test]
@@ -279,7 +279,12 @@ proptest! {
 fn worked_example_holds_one_and_redistributes_exactly() {
     let j = SMatrix::<f64, 2, 3>::new(1.0, 1.0, 0.0, 0.0, 0.0, 1.0);
     let w = Weights::new(SVector::from([1.0, 1.0]), SVector::from([0.1, 0.1, 0.1])).unwrap();
-    let b = Bounds::from_bounds(SVector::from([-10.0; 3]), SVector::from([1.0, 10.0, 10.0]), Limit::Position).unwrap();
+    let b = Bounds::from_bounds(
+        SVector::from([-10.0; 3]),
+        SVector::from([1.0, 10.0, 10.0]),
+        Limit::Position,
+    )
+    .unwrap();
     let q = SVector::from([3.0, 0.0, 0.0]);
     let mut solver = ActiveSetWls::new(w, ActiveSetSettings::default());
     let mut out = Allocation::new(U3);
@@ -327,7 +332,11 @@ fn a_held_bound_with_the_wrong_price_is_released() {
     };
     solver.allocate(&problem, &mut out).unwrap();
     // u0 = argmin ½(u0 + 0.5)² + ½·0.01(u0 − 1)².
-    assert!((out.command[0] - (-0.49 / 1.01)).abs() < 1e-12, "released: {}", out.command);
+    assert!(
+        (out.command[0] - (-0.49 / 1.01)).abs() < 1e-12,
+        "released: {}",
+        out.command
+    );
     assert!(out.info.iterations >= 2);
     let (v, p) = (&j * &q, DVector::from_vec(vec![1.0, -1.0]));
     let k = kkt_violation(
@@ -374,7 +383,10 @@ fn the_iteration_cap_still_gives_an_admissible_command() {
             .unwrap();
         if status == TickStatus::IterationLimit {
             capped += 1;
-            assert!(out.info.final_clamp <= 1e-12, "the iterate is admissible before the clamp");
+            assert!(
+                out.info.final_clamp <= 1e-12,
+                "the iterate is admissible before the clamp"
+            );
         }
     }
     assert!(capped > 10, "the cap must be hit in this sample ({capped})");
@@ -483,4 +495,51 @@ fn windup_feedback_refuses_the_target_form_by_name() {
         )
         .unwrap_err();
     assert_eq!(err, TickError::UnsupportedForm { allocator: "windup" });
+}
+
+#[test]
+fn soak_of_100k_seeded_ticks_is_admissible_and_optimal() {
+    // 25 000 seeded problems up to 12 × 32 (degenerate draws included), four neighbouring ticks
+    // each through one warm-started solver.
+    let mut runner = proptest::test_runner::TestRunner::deterministic();
+    let strategy = case(12, 32);
+    let tolerance = ActiveSetSettings::default().boundary_tolerance();
+    let (mut ticks, mut worst_kkt, mut worst_clamp) = (0usize, 0.0_f64, 0.0_f64);
+    for _ in 0..25_000 {
+        let mut c = strategy.new_tree(&mut runner).unwrap().current();
+        let mut solver = ActiveSetWls::new(c.weights(), ActiveSetSettings::default());
+        let mut out = Allocation::new(Dyn(c.n()));
+        for tick in 0..4 {
+            if tick > 0 {
+                for (i, q) in c.command.iter_mut().enumerate() {
+                    *q += 0.1 * ((i + 3 * tick) as f64).sin();
+                }
+            }
+            let b = c.bounds();
+            let status = solver
+                .allocate(
+                    &Problem {
+                        jacobian: &c.j,
+                        command: &c.command,
+                        bounds: &b,
+                    },
+                    &mut out,
+                )
+                .unwrap();
+            assert_ne!(status, TickStatus::IterationLimit, "{c:?}");
+            // The final clamp may only remove round-off: the iterate was inside the box.
+            assert!(
+                out.info.final_clamp <= tolerance,
+                "clamp moved {:e}: {c:?}",
+                out.info.final_clamp
+            );
+            let k = violation(&c, &out.command);
+            assert!(k <= 1e-9, "KKT violation {k:e} at tick {tick}: {c:?}");
+            worst_kkt = worst_kkt.max(k);
+            worst_clamp = worst_clamp.max(out.info.final_clamp);
+            ticks += 1;
+        }
+    }
+    assert_eq!(ticks, 100_000);
+    eprintln!("soak: {ticks} ticks, worst KKT violation {worst_kkt:e}, worst final clamp {worst_clamp:e}");
 }

@@ -15,14 +15,18 @@
 //!
 //! It implements the same [`ControlAllocator`] trait on nalgebra `Dyn` data, so it drops into
 //! any loop written for the core allocator.
+//!
+//! [`FaerActiveSet`] ([`faer_active_set`]) is the exact allocator
+//! ([`windup_core::ActiveSetWls`]) with its two heaviest kernels on faer ([`FaerKernels`]).
 
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
-use faer::linalg::cholesky::ldlt;
+use faer::linalg::cholesky::{ldlt, llt};
 use faer::linalg::matmul::triangular::{self, BlockStructure};
-use faer::{Accum, Mat, Par};
+use faer::{Accum, Mat, MatMut, MatRef, Par};
 use nalgebra::Dyn;
 use windup_core::{
-    hold_at_bound, Allocation, ControlAllocator, Problem, Selection, TickError, TickStatus, Weights, WindupSettings,
+    hold_at_bound, ActiveSetSettings, ActiveSetWls, Allocation, ControlAllocator, DenseKernels, Problem, Selection,
+    TickError, TickStatus, Weights, WindupSettings,
 };
 
 /// Sequential Windup Feedback on faer, with factor downdates as actuators saturate.
@@ -245,4 +249,74 @@ impl ControlAllocator<Dyn, Dyn> for FaerWindup {
     fn name(&self) -> &'static str {
         "windup-faer"
     }
+}
+
+/// faer's kernels for the exact allocator: H = AᵀA + R by a lower-triangular product and the
+/// free block's Cholesky factor blocked, the two O(mn²) and O(k³) steps of a tick. Everything
+/// else (working-set changes as O(k²) factor updates) is [`ActiveSetWls`]'s own.
+pub struct FaerKernels {
+    scratch: MemBuffer,
+}
+
+impl std::fmt::Debug for FaerKernels {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("FaerKernels").finish_non_exhaustive()
+    }
+}
+
+impl FaerKernels {
+    /// Scratch for n actuators, allocated once.
+    pub fn new(n: usize) -> Self {
+        Self {
+            scratch: MemBuffer::new(llt::factor::cholesky_in_place_scratch::<f64>(
+                n,
+                Par::Seq,
+                Default::default(),
+            )),
+        }
+    }
+}
+
+impl DenseKernels for FaerKernels {
+    fn normal_matrix(&mut self, a: &[f64], m: usize, n: usize, r: &[f64], h: &mut [f64]) {
+        let a = MatRef::from_column_major_slice(a, m, n);
+        triangular::matmul(
+            MatMut::from_column_major_slice_mut(h, n, n),
+            BlockStructure::TriangularLower,
+            Accum::Replace,
+            a.transpose(),
+            BlockStructure::Rectangular,
+            a,
+            BlockStructure::Rectangular,
+            1.0,
+            Par::Seq,
+        );
+        for j in 0..n {
+            h[j + j * n] += r[j];
+            for i in j + 1..n {
+                h[j + i * n] = h[i + j * n];
+            }
+        }
+    }
+
+    fn cholesky(&mut self, l: &mut [f64], ld: usize, k: usize) -> bool {
+        let block = MatMut::from_column_major_slice_with_stride_mut(l, k, k, ld);
+        llt::factor::cholesky_in_place(
+            block,
+            Default::default(),
+            Par::Seq,
+            MemStack::new(&mut self.scratch),
+            Default::default(),
+        )
+        .is_ok()
+    }
+}
+
+/// The exact allocator on faer kernels, for hundreds of actuators.
+pub type FaerActiveSet = ActiveSetWls<Dyn, Dyn, FaerKernels>;
+
+/// Build [`FaerActiveSet`] for the sizes of `weights`.
+pub fn faer_active_set(weights: Weights<Dyn, Dyn>, settings: ActiveSetSettings) -> FaerActiveSet {
+    let n = weights.actuators();
+    ActiveSetWls::with_kernels(weights, settings, FaerKernels::new(n))
 }

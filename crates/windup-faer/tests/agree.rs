@@ -88,3 +88,69 @@ fn large_system_agrees() {
     assert!(a.info.saturations.len() >= n / 4);
     assert!((&a.command - &c.command).amax() < 1e-9);
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(128))]
+    #[test]
+    fn faer_kernels_give_the_exact_allocators_answer((j, q, r, commands, lo, hi) in problem()) {
+        use windup_core::{ActiveSetSettings, ActiveSetWls};
+        let n = r.len();
+        let w = Weights::new(q, r).unwrap();
+        let b = Bounds::from_bounds(lo, hi, Limit::Position).unwrap();
+        let mut plain = ActiveSetWls::new(w.clone(), ActiveSetSettings::default());
+        let mut faer = windup_faer::faer_active_set(w, ActiveSetSettings::default());
+        let (mut a, mut f) = (Allocation::new(Dyn(n)), Allocation::new(Dyn(n)));
+        for cmd in &commands {
+            let p = Problem { jacobian: &j, command: cmd, bounds: &b };
+            plain.allocate(&p, &mut a).unwrap();
+            faer.allocate(&p, &mut f).unwrap();
+            prop_assert!((&a.command - &f.command).amax() <= 1e-9 * (1.0 + a.command.amax()));
+            prop_assert!((a.info.cost - f.info.cost).abs() <= 1e-9 * (1.0 + a.info.cost));
+        }
+    }
+}
+
+#[test]
+fn faer_exact_allocator_at_n_256_is_optimal() {
+    use windup_core::{kkt_violation, ActiveSetSettings, TargetProblem};
+    let (m, n) = (128, 256);
+    let j = DMatrix::from_fn(m, n, |r, c| {
+        (((r * 7919 + c * 104729) % 1000) as f64 / 500.0 - 1.0) / 16.0
+    });
+    let w = Weights::new(DVector::from_element(m, 1.0), DVector::from_element(n, 1e-3)).unwrap();
+    let cmd = DVector::from_fn(n, |i, _| ((i * 37) % 100) as f64 / 500.0 - 0.1);
+    let mut lo = DVector::from_element(n, -0.15);
+    let mut hi = DVector::from_element(n, 0.15);
+    for i in (0..n).step_by(4) {
+        lo[i] = cmd[i] + 0.05;
+        hi[i] = cmd[i] + 0.05;
+    }
+    let b = Bounds::from_bounds(lo, hi, Limit::Position).unwrap();
+    let mut solver = windup_faer::faer_active_set(w.clone(), ActiveSetSettings::default());
+    let mut out = Allocation::new(Dyn(n));
+    solver
+        .allocate(
+            &Problem {
+                jacobian: &j,
+                command: &cmd,
+                bounds: &b,
+            },
+            &mut out,
+        )
+        .unwrap();
+    let mut p = DVector::zeros(n);
+    b.clamp_into(&cmd, &mut p);
+    let v = &j * &cmd;
+    let k = kkt_violation(
+        &TargetProblem {
+            jacobian: &j,
+            target: &v,
+            preferred: &p,
+            bounds: &b,
+        },
+        &w,
+        &out.command,
+    );
+    assert!(k <= 1e-9, "{k:e}");
+    assert!(out.info.saturations.len() >= n / 4);
+}

@@ -3,11 +3,11 @@
 
 use nalgebra::{DVector, Dyn};
 use serde::Serialize;
-use windup_core::{ForwardMap, Limiter, LinearPlant, TickError, Weights, WindupSettings};
+use windup_core::{ForwardMap, Limiter, LinearPlant, TickError, Weights};
 
 use crate::metrics::{self, SaturationSpan};
 use crate::paper::Pair;
-use crate::simulate::{three_cases, Linearization, SimSettings, ThreeCases, TickRecord};
+use crate::simulate::{three_cases, Compensation, Linearization, SimSettings, ThreeCases, TickRecord};
 
 /// The three cases of a linear-plant run.
 #[derive(Debug, Clone)]
@@ -57,7 +57,7 @@ pub fn run_linear<L: Limiter<Dyn>>(
     name: &str,
     plant: &LinearPlant<Dyn, Dyn>,
     weights: Weights<Dyn, Dyn>,
-    windup: WindupSettings,
+    compensation: Compensation,
     dt: f64,
     ideal_path: &[DVector<f64>],
     limits: impl Fn() -> L,
@@ -71,7 +71,7 @@ pub fn run_linear<L: Limiter<Dyn>>(
         ideal,
         uncompensated,
         compensated,
-    } = three_cases(plant, weights, windup, ideal_path, sim, limits)?;
+    } = three_cases(plant, weights, compensation, ideal_path, sim, limits)?;
     let y = |r: &Vec<TickRecord<Dyn>>| r.iter().map(|t| plant.forward(&t.command)).collect::<Vec<_>>();
     let outputs = [y(&ideal), y(&compensated), y(&uncompensated)];
     Ok(LinearRun {

@@ -4,10 +4,10 @@
 use nalgebra::{Matrix4, SVector, U6};
 use serde::Serialize;
 use windup_arm::{approach, deg, position, to_deg, ElbowArm};
-use windup_core::{Limiter, PositionLimiter, RateLimiter, TickError, Weights, WindupSettings};
+use windup_core::{Limiter, PositionLimiter, RateLimiter, TickError, Weights};
 
 use crate::profile::{interpolate, Profile};
-use crate::simulate::{three_cases, Linearization, SimSettings, ThreeCases, TickRecord};
+use crate::simulate::{three_cases, Compensation, Linearization, SimSettings, ThreeCases, TickRecord};
 
 /// Joint vector of the elbow arm (radians unless a name says degrees).
 pub type Joints = SVector<f64, 6>;
@@ -144,8 +144,8 @@ pub struct PaperSettings {
     pub intervals: usize,
     /// Duration of the move, seconds.
     pub duration: f64,
-    /// Windup Feedback settings.
-    pub windup: WindupSettings,
+    /// The compensated case's allocator (the paper's scheme by default).
+    pub compensation: Compensation,
     /// Where J is evaluated.
     pub linearization: Linearization,
 }
@@ -156,7 +156,7 @@ impl Default for PaperSettings {
             profile: Profile::Bell,
             intervals: 50,
             duration: 1.0,
-            windup: WindupSettings::default(),
+            compensation: Compensation::default(),
             // The reading of the paper's Figure 2 (J from the joint commands); see docs/reproduction.md.
             linearization: Linearization::Ideal,
         }
@@ -203,7 +203,7 @@ pub fn reproduce(arm: &ElbowArm, example: Example, settings: &PaperSettings) -> 
         dt: settings.duration / settings.intervals.max(1) as f64,
         linearization: settings.linearization,
         weights: Weights::paper_arm(),
-        windup: settings.windup,
+        compensation: settings.compensation,
     };
     run.run(arm, &ideal_path, limits)
 }
@@ -221,8 +221,8 @@ pub struct ArmRun {
     pub linearization: Linearization,
     /// Q and R (J in the arm's length unit and radians per radian).
     pub weights: Weights<U6, U6>,
-    /// Windup Feedback settings.
-    pub windup: WindupSettings,
+    /// The compensated case's allocator.
+    pub compensation: Compensation,
 }
 
 impl ArmRun {
@@ -243,7 +243,7 @@ impl ArmRun {
             ideal,
             uncompensated,
             compensated,
-        } = three_cases(arm, self.weights.clone(), self.windup, ideal_path, sim, limits)?;
+        } = three_cases(arm, self.weights.clone(), self.compensation, ideal_path, sim, limits)?;
         let fk = |recs: &Vec<TickRecord<U6>>| {
             recs.iter()
                 .map(|r| arm.forward_kinematics(&r.command))

@@ -128,6 +128,32 @@ where
     Ok(records)
 }
 
+/// Which allocator runs the compensated case.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Compensation {
+    /// The paper's sequential Windup Feedback.
+    Windup(windup_core::WindupSettings),
+    /// The exact box-constrained optimum of the same criterion.
+    ActiveSet(windup_core::ActiveSetSettings),
+}
+
+impl Default for Compensation {
+    /// The paper's scheme, which the reproduction and the shipped scenarios measure.
+    fn default() -> Self {
+        Compensation::Windup(windup_core::WindupSettings::default())
+    }
+}
+
+impl Compensation {
+    /// The allocator's name (`windup` or `active-set`).
+    pub fn name(&self) -> &'static str {
+        match self {
+            Compensation::Windup(_) => "windup",
+            Compensation::ActiveSet(_) => "active-set",
+        }
+    }
+}
+
 /// The three cases of a run, tick by tick.
 #[derive(Debug, Clone)]
 pub struct ThreeCases<N: nalgebra::Dim>
@@ -143,12 +169,12 @@ where
 }
 
 /// Run `ideal` (starting at rest at its first command) ideal (no limits), uncompensated (plain
-/// clipping) and compensated (Windup Feedback with `weights`, `windup`), each case with a fresh
-/// limiter from `limits`.
+/// clipping) and compensated (the allocator of `compensation` with `weights`), each case with a
+/// fresh limiter from `limits`.
 pub fn three_cases<P, L>(
     plant: &P,
     weights: windup_core::Weights<P::Outputs, P::Actuators>,
-    windup: windup_core::WindupSettings,
+    compensation: Compensation,
     ideal: &[OVector<f64, P::Actuators>],
     settings: SimSettings,
     limits: impl Fn() -> L,
@@ -168,7 +194,16 @@ where
             found: 0,
         });
     };
-    let mut solver = windup_core::WindupFeedback::new(weights, windup);
+    let compensated = match compensation {
+        Compensation::Windup(s) => {
+            let mut solver = windup_core::WindupFeedback::new(weights, s);
+            simulate(plant, &mut limits(), &mut solver, start, ideal, settings)?
+        }
+        Compensation::ActiveSet(s) => {
+            let mut solver = windup_core::ActiveSetWls::new(weights, s);
+            simulate(plant, &mut limits(), &mut solver, start, ideal, settings)?
+        }
+    };
     Ok(ThreeCases {
         ideal: simulate(
             plant,
@@ -179,6 +214,6 @@ where
             settings,
         )?,
         uncompensated: simulate(plant, &mut limits(), &mut windup_core::Clip, start, ideal, settings)?,
-        compensated: simulate(plant, &mut limits(), &mut solver, start, ideal, settings)?,
+        compensated,
     })
 }
