@@ -3,6 +3,9 @@
 //! `cargo bench --bench ticks`, then `cargo run --release --example bench_report` for the table
 //! of docs/benchmarks.md.
 
+#[path = "common/families.rs"]
+mod families;
+
 use std::hint::black_box;
 use std::time::Duration;
 
@@ -12,29 +15,19 @@ use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 use windup::arm::ElbowArm;
 use windup::core::{
-    Allocation, Bounds, ControlAllocator, Limit, Limiter, Plant, PositionLimiter, Problem, RateLimiter, Side,
-    TickContext, Weights, WindupFeedback, WindupSettings,
+    ActiveSetSettings, ActiveSetWls, Allocation, Bounds, ControlAllocator, Limit, Limiter, Plant, PositionLimiter,
+    Problem, RateLimiter, Side, TickContext, WarmStart, Weights, WindupFeedback, WindupSettings,
 };
 use windup::sim::paper::{joints_from_deg, Example};
 use windup::sim::{interpolate, Profile};
 use windup_faer::FaerWindup;
 use windup_qp::{ActiveSetQp, BoxQp, QpSettings};
 
-/// The arm's Jacobian at the rate-limit example's start, with a box that makes exactly
-/// `saturated` joints leave it (wide boxes elsewhere, so no overflow cascades).
+/// The paper's arm tick with exactly `saturated` joints outside their box
+/// ([`families::arm_case`], the problem the peer comparison uses too).
 fn arm_problem(saturated: usize) -> (SMatrix<f64, 6, 6>, SVector<f64, 6>, Bounds<U6>) {
-    let arm = ElbowArm::elbow();
-    let q0 = joints_from_deg(Example::RateLimit.start_deg());
-    let j = arm.jacobian(&q0);
-    let mut rng = StdRng::seed_from_u64(6);
-    let command = SVector::<f64, 6>::from_fn(|_, _| rng.random_range(-0.05..0.05));
-    let mut lower = SVector::<f64, 6>::from_element(-10.0);
-    let mut upper = SVector::<f64, 6>::from_element(10.0);
-    for i in 0..saturated {
-        lower[i] = command[i] + 0.02;
-        upper[i] = command[i] + 0.05;
-    }
-    (j, command, Bounds::from_bounds(lower, upper, Limit::Position).unwrap())
+    let (j, _, q, b) = families::arm_case(saturated).fixed();
+    (j, q, b)
 }
 
 fn config() -> Criterion {
@@ -59,6 +52,100 @@ fn paper_tick(c: &mut Criterion) {
         assert_eq!(out.info.saturations.len(), k, "setup must saturate exactly {k}");
         g.bench_function(BenchmarkId::new("6x6", format!("saturated_{k}")), |bch| {
             bch.iter(|| solver.allocate(black_box(&p), &mut out).unwrap())
+        });
+        // The exact allocator on the same problem, cold (from the violators: no memory of the
+        // previous solve) and warm (from the previous solve's working set).
+        for (label, start) in [("cold", WarmStart::Violators), ("warm", WarmStart::PreviousTick)] {
+            let settings = ActiveSetSettings::default().with_warm_start(start);
+            let mut exact = ActiveSetWls::new(Weights::paper_arm(), settings);
+            exact.allocate(&p, &mut out).unwrap();
+            assert_eq!(out.info.saturations.len(), k, "the optimum holds the same {k}");
+            g.bench_function(
+                BenchmarkId::new(format!("exact_{label}/6x6"), format!("saturated_{k}")),
+                |bch| bch.iter(|| exact.allocate(black_box(&p), &mut out).unwrap()),
+            );
+        }
+    }
+    g.finish();
+}
+
+/// The seeded families of `common/families.rs` (the problems `examples/peer_compare.rs` hands a
+/// peer solver): every problem of a family solved once per iteration, cold, so the time per
+/// element is the mean time per problem.
+fn family_solves(c: &mut Criterion) {
+    let mut g = c.benchmark_group("families");
+    let cold = ActiveSetSettings::default().with_warm_start(WarmStart::Violators);
+    for fam in families::all().into_iter().filter(|f| f.cases.len() > 1) {
+        g.throughput(Throughput::Elements(fam.cases.len() as u64));
+        let dyn_cases: Vec<_> = fam
+            .cases
+            .iter()
+            .map(|c| (c.j.clone(), c.command.clone(), c.bounds(), c.weights()))
+            .collect();
+        let mut exact: Vec<_> = dyn_cases
+            .iter()
+            .map(|(.., w)| ActiveSetWls::new(w.clone(), cold))
+            .collect();
+        let mut windup: Vec<_> = dyn_cases
+            .iter()
+            .map(|(.., w)| WindupFeedback::new(w.clone(), WindupSettings::default()))
+            .collect();
+        let n = fam.cases[0].command.len();
+        let mut out = Allocation::new(Dyn(n));
+        if n == 6 {
+            // 6 × 6: the fixed-size path, as an arm user runs it.
+            let fixed: Vec<_> = fam.cases.iter().map(|c| c.fixed()).collect();
+            let mut exact6: Vec<_> = fixed
+                .iter()
+                .map(|(_, w, ..)| ActiveSetWls::new(w.clone(), cold))
+                .collect();
+            let mut out6 = Allocation::new(U6);
+            g.bench_function(BenchmarkId::new("exact_cold", &fam.name), |bch| {
+                bch.iter(|| {
+                    for ((j, _, q, b), s) in fixed.iter().zip(&mut exact6) {
+                        s.allocate(
+                            black_box(&Problem {
+                                jacobian: j,
+                                command: q,
+                                bounds: b,
+                            }),
+                            &mut out6,
+                        )
+                        .unwrap();
+                    }
+                })
+            });
+        } else {
+            g.bench_function(BenchmarkId::new("exact_cold", &fam.name), |bch| {
+                bch.iter(|| {
+                    for ((j, q, b, _), s) in dyn_cases.iter().zip(&mut exact) {
+                        s.allocate(
+                            black_box(&Problem {
+                                jacobian: j,
+                                command: q,
+                                bounds: b,
+                            }),
+                            &mut out,
+                        )
+                        .unwrap();
+                    }
+                })
+            });
+        }
+        g.bench_function(BenchmarkId::new("windup", &fam.name), |bch| {
+            bch.iter(|| {
+                for ((j, q, b, _), s) in dyn_cases.iter().zip(&mut windup) {
+                    s.allocate(
+                        black_box(&Problem {
+                            jacobian: j,
+                            command: q,
+                            bounds: b,
+                        }),
+                        &mut out,
+                    )
+                    .unwrap();
+                }
+            })
         });
     }
     g.finish();
@@ -205,6 +292,28 @@ fn dynamic(c: &mut Criterion) {
             });
         }
     }
+    // The exact allocator on faer kernels at n = 256, m = 128, 64 pinned: warm (the previous
+    // tick's working set) and cold (violators only).
+    {
+        let (n, s) = (256, 64);
+        let (j, w, cmd, b) = dynamic_problem(n, s);
+        let p = Problem {
+            jacobian: &j,
+            command: &cmd,
+            bounds: &b,
+        };
+        let mut out = Allocation::new(Dyn(n));
+        for (label, start) in [("warm", WarmStart::PreviousTick), ("cold", WarmStart::Violators)] {
+            let settings = ActiveSetSettings::default().with_warm_start(start);
+            let mut exact = windup_faer::faer_active_set(w.clone(), settings);
+            exact.allocate(&p, &mut out).unwrap();
+            assert!(out.info.saturations.len() >= s);
+            g.bench_function(
+                BenchmarkId::new(format!("faer_exact_{label}"), format!("n{n}_m128_sat{s}")),
+                |bch| bch.iter(|| exact.allocate(black_box(&p), &mut out).unwrap()),
+            );
+        }
+    }
     // The cost of one more saturation at n = 256: 1 vs 64 saturated actuators.
     for s in [1usize, 64] {
         let n = 256;
@@ -229,6 +338,6 @@ fn dynamic(c: &mut Criterion) {
 criterion_group! {
     name = benches;
     config = config();
-    targets = paper_tick, arm, arm_tick, clarabel, dynamic
+    targets = paper_tick, family_solves, arm, arm_tick, clarabel, dynamic
 }
 criterion_main!(benches);

@@ -12,8 +12,8 @@ use rand::{Rng, SeedableRng};
 use serde::Serialize;
 use windup_arm::ElbowArm;
 use windup_core::{
-    Allocation, Bounds, Clip, ControlAllocator, Limit, MaskedGain, Problem, Side, Weights, WindupFeedback,
-    WindupSettings,
+    kkt_violation, ActiveSetSettings, ActiveSetWls, Allocation, Bounds, Clip, ControlAllocator, Limit, MaskedGain,
+    Problem, Side, TargetProblem, Weights, WindupFeedback, WindupSettings,
 };
 use windup_qp::{ActiveSetQp, BoxQp, QpSettings};
 use windup_sim::paper::{reproduce, Example, PaperSettings};
@@ -93,8 +93,12 @@ fn random_case(rng: &mut StdRng) -> Case {
 #[derive(Default, Serialize)]
 struct MethodStats {
     method: &'static str,
-    /// Cases where the method's command equals the box-QP optimum (to 1e-6 relative).
+    /// Saturated cases where the method's command satisfies the KKT conditions of PI over the
+    /// box to 1e-9 relative ([`windup_core::kkt_violation`]): an optimality certificate that
+    /// needs no reference solver.
     optimal: usize,
+    /// Largest KKT violation over all cases (relative).
+    kkt_max: f64,
     /// Normalised gaps (PI − PI_opt)/(PI_clip − PI_opt) over saturated cases.
     #[serde(skip)]
     gaps: Vec<f64>,
@@ -117,9 +121,15 @@ struct Report {
     saturated_cases: usize,
     /// max |closed form (eq. 3 for the windup's held set) − active-set QP|, relative to 1 + |u|.
     max_closed_form_vs_active_qp: f64,
-    /// Share of saturated cases where the sequential scheme equals the box-QP optimum.
+    /// Share of saturated cases where the sequential scheme is optimal (KKT).
     windup_optimal_share: f64,
+    /// Share of saturated cases where the exact allocator is optimal (KKT).
+    active_set_optimal_share: f64,
     methods: Vec<MethodStats>,
+    /// Cases where Clarabel's box-QP answer fails KKT by more than 1e-7 relative.
+    box_qp_kkt_failures: usize,
+    /// Largest KKT violation of Clarabel's box-QP answer.
+    box_qp_kkt_max: f64,
     box_qp_median_time_us: f64,
     active_qp_median_time_us: f64,
 }
@@ -150,7 +160,7 @@ pub fn run(out: &Path, random: usize, seed: u64, paper: &PaperSettings) -> Resul
         cases: vec![random_case(&mut rng)],
     }));
 
-    let names = ["windup", "masked", "clip"];
+    let names = ["active-set", "windup", "masked", "clip"];
     let mut stats: Vec<MethodStats> = names
         .iter()
         .map(|&m| MethodStats {
@@ -161,30 +171,32 @@ pub fn run(out: &Path, random: usize, seed: u64, paper: &PaperSettings) -> Resul
     let (mut box_times, mut active_times) = (Vec::new(), Vec::new());
     let mut max_cf_vs_active: f64 = 0.0;
     let mut saturated_cases = 0;
-    let mut windup_optimal = 0;
+    let (mut box_kkt_failures, mut box_kkt_max) = (0, 0.0_f64);
 
     for seq in &sequences {
         let n = seq.cases[0].command.len();
         let w = seq.cases[0].weights.clone();
+        let mut exact = ActiveSetWls::new(w.clone(), ActiveSetSettings::default());
         let mut windup = WindupFeedback::new(w.clone(), WindupSettings::default());
         let mut closed_form = WindupFeedback::new(w.clone(), WindupSettings::default());
         let mut masked = MaskedGain::new(w.clone());
         let mut box_qp = BoxQp::new(w.clone(), QpSettings::default());
         let mut active_qp = ActiveSetQp::new(w.clone(), QpSettings::default());
-        let mut outs: Vec<Allocation<Dyn>> = (0..6).map(|_| Allocation::new(Dyn(n))).collect();
+        let mut outs: Vec<Allocation<Dyn>> = (0..7).map(|_| Allocation::new(Dyn(n))).collect();
         for case in &seq.cases {
             let p = Problem {
                 jacobian: &case.j,
                 command: &case.command,
                 bounds: &case.bounds,
             };
-            let [o_w, o_m, o_c, o_box, o_act, o_cf] = &mut outs[..] else {
-                unreachable!("six outputs")
+            let [o_x, o_w, o_m, o_c, o_box, o_act, o_cf] = &mut outs[..] else {
+                unreachable!("seven outputs")
             };
             let err = |e: windup_core::TickError| CliError::Solve(format!("{}: {e}", seq.name));
-            timed(&mut stats[0].times_ns, || windup.allocate(&p, o_w)).map_err(err)?;
-            timed(&mut stats[1].times_ns, || masked.allocate(&p, o_m)).map_err(err)?;
-            timed(&mut stats[2].times_ns, || {
+            timed(&mut stats[0].times_ns, || exact.allocate(&p, o_x)).map_err(err)?;
+            timed(&mut stats[1].times_ns, || windup.allocate(&p, o_w)).map_err(err)?;
+            timed(&mut stats[2].times_ns, || masked.allocate(&p, o_m)).map_err(err)?;
+            timed(&mut stats[3].times_ns, || {
                 ControlAllocator::<Dyn, Dyn>::allocate(&mut Clip, &p, o_c)
             })
             .map_err(err)?;
@@ -196,17 +208,32 @@ pub fn run(out: &Path, random: usize, seed: u64, paper: &PaperSettings) -> Resul
             let diff = (&o_cf.command - &o_act.command).amax() / (1.0 + o_act.command.amax());
             max_cf_vs_active = max_cf_vs_active.max(diff);
 
-            let pi_opt = o_box.info.cost;
+            // KKT certificates of PI over the box: v = J·q, u_p = clamp(q).
+            let target = &case.j * &case.command;
+            let tp = TargetProblem {
+                jacobian: &case.j,
+                target: &target,
+                preferred: &o_w.clipped,
+                bounds: &case.bounds,
+            };
+            let kkt = |u: &DVector<f64>| kkt_violation(&tp, &case.weights, u);
+            let box_kkt = kkt(&o_box.command);
+            box_kkt_max = box_kkt_max.max(box_kkt);
+            if box_kkt > 1e-7 {
+                box_kkt_failures += 1;
+            }
+            let pi_opt = o_box.info.cost.min(o_x.info.cost);
             let pi_clip =
                 windup_core::performance_index(&case.j, &case.weights, &case.command, &o_w.clipped, &o_w.clipped);
-            let saturated = !o_w.info.saturations.is_empty();
+            let saturated = !o_w.info.saturations.is_empty() || !o_x.info.saturations.is_empty();
             if saturated {
                 saturated_cases += 1;
             }
-            for (s, o) in stats.iter_mut().zip([&*o_w, &*o_m, &*o_c]) {
+            for (s, o) in stats.iter_mut().zip([&*o_x, &*o_w, &*o_m, &*o_c]) {
                 let pi = if s.method == "clip" { pi_clip } else { o.info.cost };
-                let same = (&o.command - &o_box.command).amax() <= 1e-6 * (1.0 + o_box.command.amax());
-                if saturated && same {
+                let violation = kkt(&o.command);
+                s.kkt_max = s.kkt_max.max(violation);
+                if saturated && violation <= 1e-9 {
                     s.optimal += 1;
                 }
                 if pi > pi_clip * (1.0 + 1e-12) + 1e-15 {
@@ -216,9 +243,6 @@ pub fn run(out: &Path, random: usize, seed: u64, paper: &PaperSettings) -> Resul
                 if saturated && denom > 1e-12 * (1.0 + pi_clip) {
                     s.gaps.push(((pi - pi_opt) / denom).max(0.0));
                 }
-            }
-            if saturated && (&o_w.command - &o_box.command).amax() <= 1e-6 * (1.0 + o_box.command.amax()) {
-                windup_optimal += 1;
             }
         }
     }
@@ -239,8 +263,11 @@ pub fn run(out: &Path, random: usize, seed: u64, paper: &PaperSettings) -> Resul
         paper_ticks,
         saturated_cases,
         max_closed_form_vs_active_qp: max_cf_vs_active,
-        windup_optimal_share: windup_optimal as f64 / saturated_cases.max(1) as f64,
+        windup_optimal_share: stats[1].optimal as f64 / saturated_cases.max(1) as f64,
+        active_set_optimal_share: stats[0].optimal as f64 / saturated_cases.max(1) as f64,
         methods: stats,
+        box_qp_kkt_failures: box_kkt_failures,
+        box_qp_kkt_max: box_kkt_max,
         box_qp_median_time_us: percentile(&box_times, 0.5) / 1e3,
         active_qp_median_time_us: percentile(&active_times, 0.5) / 1e3,
     };
@@ -270,16 +297,17 @@ fn markdown(r: &Report) -> String {
     );
     let _ = writeln!(
         m,
-        "| method | equals box-QP optimum (saturated cases) | normalised gap median | p90 | max | worse than clipping | median time per solve |\n|---|---|---|---|---|---|---|"
+        "| method | optimal by KKT (saturated cases) | max KKT violation | normalised gap median | p90 | max | worse than clipping | median time per solve |\n|---|---|---|---|---|---|---|---|"
     );
     for s in &r.methods {
         let _ = writeln!(
             m,
-            "| {} | {} / {} ({:.1}%) | {:.3} | {:.3} | {:.3} | {} | {:.2} µs |",
+            "| {} | {} / {} ({:.1}%) | {:.1e} | {:.3} | {:.3} | {:.3} | {} | {:.2} µs |",
             s.method,
             s.optimal,
             r.saturated_cases,
             100.0 * s.optimal as f64 / r.saturated_cases.max(1) as f64,
+            s.kkt_max,
             s.gap_median,
             s.gap_p90,
             s.gap_max,
@@ -289,8 +317,8 @@ fn markdown(r: &Report) -> String {
     }
     let _ = writeln!(
         m,
-        "| Clarabel box QP | (reference) | 0 | 0 | 0 | 0 | {:.2} µs |",
-        r.box_qp_median_time_us
+        "| Clarabel box QP | fails KKT (> 1e-7) in {} cases | {:.1e} | – | – | – | – | {:.2} µs |",
+        r.box_qp_kkt_failures, r.box_qp_kkt_max, r.box_qp_median_time_us
     );
     let _ = writeln!(
         m,
@@ -299,7 +327,7 @@ fn markdown(r: &Report) -> String {
     );
     let _ = writeln!(
         m,
-        "Normalised gap = (PI − PI_opt)/(PI_clip − PI_opt): 0 is the box-QP optimum, 1 is plain clipping. PI(u) = ½‖J(u − q)‖²_Q + ½‖u − clamp(q)‖²_R."
+        "Normalised gap = (PI − PI_opt)/(PI_clip − PI_opt), PI_opt the lower of the exact allocator's and Clarabel's cost: 0 is the optimum, 1 is plain clipping. PI(u) = ½‖J(u − q)‖²_Q + ½‖u − clamp(q)‖²_R. Optimal means the KKT conditions hold to 1e-9 relative (windup_core::kkt_violation)."
     );
     m
 }

@@ -183,7 +183,7 @@ impl DenseKernels for PlainKernels {
         // Right-looking: the inner loops run down contiguous columns.
         for j in 0..k {
             let d = l[j + j * ld];
-            if !(d > 0.0) || !d.is_finite() {
+            if !(d.is_finite() && d > 0.0) {
                 return false;
             }
             let ljj = d.sqrt();
@@ -540,7 +540,7 @@ where
         for c in 0..k {
             d -= self.l[k + c * n] * self.l[k + c * n];
         }
-        if !(d > 0.0) {
+        if d.is_nan() || d <= 0.0 {
             return false;
         }
         self.l[k + k * n] = d.sqrt();

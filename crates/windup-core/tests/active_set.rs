@@ -219,8 +219,8 @@ proptest! {
         let b = first.bounds();
         warm.allocate(&Problem { jacobian: &first.j, command: &first.command, bounds: &b }, &mut out).unwrap();
         let mut next = first.clone();
-        for i in 0..next.n() {
-            next.command[i] += shift[i];
+        for (q, d) in next.command.iter_mut().zip(&shift) {
+            *q += d;
         }
         let b = next.bounds();
         let problem = Problem { jacobian: &next.j, command: &next.command, bounds: &b };
