@@ -173,8 +173,13 @@ fn compare_reports_the_cross_check() {
         "{}",
         r["max_closed_form_vs_active_qp"]
     );
-    let windup = &r["methods"][0];
+    let exact = &r["methods"][0];
+    assert_eq!(exact["method"], "active-set");
+    assert_eq!(r["active_set_optimal_share"], 1.0, "the exact allocator is optimal in every saturated case");
+    assert!(exact["kkt_max"].as_f64().unwrap() <= 1e-9);
+    let windup = &r["methods"][1];
     assert_eq!(windup["method"], "windup");
     assert!(windup["gap_median"].as_f64().unwrap() < 0.5);
+    assert!(r["windup_optimal_share"].as_f64().unwrap() < 1.0, "the heuristic is not always optimal");
     let _ = std::fs::remove_dir_all(&dir);
 }
