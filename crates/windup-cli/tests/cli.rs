@@ -175,11 +175,17 @@ fn compare_reports_the_cross_check() {
     );
     let exact = &r["methods"][0];
     assert_eq!(exact["method"], "active-set");
-    assert_eq!(r["active_set_optimal_share"], 1.0, "the exact allocator is optimal in every saturated case");
+    assert_eq!(
+        r["active_set_optimal_share"], 1.0,
+        "the exact allocator is optimal in every saturated case"
+    );
     assert!(exact["kkt_max"].as_f64().unwrap() <= 1e-9);
     let windup = &r["methods"][1];
     assert_eq!(windup["method"], "windup");
     assert!(windup["gap_median"].as_f64().unwrap() < 0.5);
-    assert!(r["windup_optimal_share"].as_f64().unwrap() < 1.0, "the heuristic is not always optimal");
+    assert!(
+        r["windup_optimal_share"].as_f64().unwrap() < 1.0,
+        "the heuristic is not always optimal"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }

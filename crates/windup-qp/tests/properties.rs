@@ -148,6 +148,19 @@ proptest! {
     }
 
     #[test]
+    fn the_exact_allocator_never_costs_more_than_clarabels_box_qp(c in case()) {
+        use windup_core::{ActiveSetSettings, ActiveSetWls};
+        let b = c.bounds();
+        let p = Problem { jacobian: &c.j, command: &c.command, bounds: &b };
+        let mut qp_out = Allocation::new(Dyn(c.n()));
+        BoxQp::new(c.weights(), QpSettings::default()).solve(&p, &mut qp_out).unwrap();
+        let mut out = Allocation::new(Dyn(c.n()));
+        ActiveSetWls::new(c.weights(), ActiveSetSettings::default()).allocate(&p, &mut out).unwrap();
+        let (ours, clarabel) = (out.info.cost, qp_out.info.cost);
+        prop_assert!(ours <= clarabel + 1e-7 * (1.0 + clarabel.abs()), "exact {ours} > Clarabel {clarabel}");
+    }
+
+    #[test]
     fn box_qp_satisfies_kkt(c in case()) {
         let b = c.bounds();
         let mut qp = BoxQp::new(c.weights(), QpSettings::default());
