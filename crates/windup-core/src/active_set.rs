@@ -13,11 +13,11 @@
 //!
 //! | symbol | meaning | code |
 //! |---|---|---|
-//! | W | working set: actuators held at a side | [`TickInfo::saturations`], in order of entry |
+//! | W | working set: actuators held at a side | [`TickInfo::saturations`](crate::TickInfo::saturations), in order of entry |
 //! | F | free actuators | the others |
 //! | H_FF | normal matrix of the free actuators | its Cholesky factor is updated, not rebuilt |
 //! | λ_i | price of a held bound (multiplier, ≥ 0 at the optimum) | [`Saturation::multiplier`] |
-//! | J·u − v | unmet output demand | [`TickInfo::unmet`] |
+//! | J·u − v | unmet output demand | [`TickInfo::unmet`](crate::TickInfo::unmet) |
 //!
 //! Each iteration solves H_FF·x_F = b_F − H_FW·u_W for the free actuators with the held ones at
 //! their bounds. If x leaves the box the step from the current admissible iterate stops at the
