@@ -263,8 +263,11 @@ proptest! {
         let out = exact(&c, ActiveSetSettings::default());
         let (v, p) = c.target_and_preferred();
         let qj = DMatrix::from_diagonal(&c.q_w) * &c.j;
+        let b = qj.transpose() * &v + c.r_w.component_mul(&p);
         let g = qj.transpose() * (&c.j * &out.command - v) + c.r_w.component_mul(&(&out.command - p));
-        let scale = 1.0 + g.amax();
+        // The solver's own scale (ActiveSetSettings::kkt_tolerance): max|b| + max H_ii · max|u|.
+        let h = c.j.transpose() * &qj + DMatrix::from_diagonal(&c.r_w);
+        let scale = b.amax() + h.diagonal().max() * out.command.amax();
         for s in &out.info.saturations {
             let expected = if s.side == Side::Lower { g[s.actuator] } else { -g[s.actuator] };
             prop_assert!(s.multiplier >= -1e-9 * scale);
