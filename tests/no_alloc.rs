@@ -103,9 +103,8 @@ fn count_arm_ticks<A: ControlAllocator<U6, U6>>(solver: &mut A) -> (usize, usize
     (allocations() - before, saturated_ticks)
 }
 
-#[test]
-fn windup_feedback_arm_ticks_allocate_nothing() {
-    let mut solver = WindupFeedback::new(Weights::paper_arm(), WindupSettings::default());
+/// The arm run must saturate often and allocate nothing.
+fn assert_arm_ticks_allocate_nothing<A: ControlAllocator<U6, U6>>(mut solver: A) {
     let (allocations, saturated) = count_arm_ticks(&mut solver);
     assert!(
         saturated > 20 * 20,
@@ -115,14 +114,13 @@ fn windup_feedback_arm_ticks_allocate_nothing() {
 }
 
 #[test]
+fn windup_feedback_arm_ticks_allocate_nothing() {
+    assert_arm_ticks_allocate_nothing(WindupFeedback::new(Weights::paper_arm(), WindupSettings::default()));
+}
+
+#[test]
 fn active_set_arm_ticks_allocate_nothing() {
-    let mut solver = ActiveSetWls::new(Weights::paper_arm(), ActiveSetSettings::default());
-    let (allocations, saturated) = count_arm_ticks(&mut solver);
-    assert!(
-        saturated > 20 * 20,
-        "the run must exercise saturation (got {saturated} saturated ticks)"
-    );
-    assert_eq!(allocations, 0, "the tick path allocated {allocations} times");
+    assert_arm_ticks_allocate_nothing(ActiveSetWls::new(Weights::paper_arm(), ActiveSetSettings::default()));
 }
 
 #[test]
