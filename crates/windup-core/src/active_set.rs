@@ -36,7 +36,7 @@ use core::fmt::Debug;
 use nalgebra::{allocator::Allocator, DefaultAllocator, Dim, OVector};
 
 use crate::allocator::{
-    all_finite, Allocates, Allocation, ControlAllocator, Problem, Saturation, TargetProblem, TickStatus,
+    Allocates, Allocation, ControlAllocator, Problem, Saturation, TargetProblem, TickStatus,
 };
 use crate::bounds::{Bounds, Side};
 use crate::error::{Quantity, SetupError, TickError};
@@ -146,12 +146,13 @@ fn non_negative(name: &'static str, value: f64) -> Result<f64, SetupError> {
 }
 
 /// The two dense kernels whose cost grows fastest with size, so that a large-size backend (faer)
-/// can replace them; everything else in [`ActiveSetWls`] is O(n²) per iteration.
+/// can replace them; everything else in [`ActiveSetWls`] is O(mn + k²) per iteration.
 ///
 /// Matrices are column-major slices.
 pub trait DenseKernels: Debug {
-    /// Write H = AᵀA + diag(r) (full, symmetric, n × n) into `h`, where `a` is m × n.
-    fn normal_matrix(&mut self, a: &[f64], m: usize, n: usize, r: &[f64], h: &mut [f64]);
+    /// Write the lower triangle of A_FᵀA_F + diag(r_F) (k × k) into the leading block of `l`
+    /// (leading dimension `ld`), where `a_free` holds the k free columns of A (m × k).
+    fn free_block(&mut self, a_free: &[f64], m: usize, k: usize, r_free: &[f64], l: &mut [f64], ld: usize);
 
     /// Factor the leading k × k block of `l` (leading dimension `ld`, lower triangle read and
     /// written) in place as L·Lᵀ. Returns false if it is not numerically positive definite.
@@ -165,16 +166,12 @@ pub struct PlainKernels;
 
 impl DenseKernels for PlainKernels {
     #[inline]
-    fn normal_matrix(&mut self, a: &[f64], m: usize, n: usize, r: &[f64], h: &mut [f64]) {
-        for j in 0..n {
-            let aj = &a[j * m..(j + 1) * m];
-            for i in j..n {
-                let ai = &a[i * m..(i + 1) * m];
-                let dot: f64 = ai.iter().zip(aj).map(|(x, y)| x * y).sum();
-                h[i + j * n] = dot;
-                h[j + i * n] = dot;
+    fn free_block(&mut self, a_free: &[f64], m: usize, k: usize, r_free: &[f64], l: &mut [f64], ld: usize) {
+        for (c, ac) in a_free.chunks_exact(m).take(k).enumerate() {
+            for (r, ar) in a_free.chunks_exact(m).take(k).enumerate().skip(c) {
+                l[r + c * ld] = dot(ar, ac);
             }
-            h[j + j * n] += r[j];
+            l[c + c * ld] += r_free[c];
         }
     }
 
@@ -203,6 +200,11 @@ impl DenseKernels for PlainKernels {
         }
         true
     }
+}
+
+#[inline(always)]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
 /// Where an actuator stands in the working set.
@@ -239,6 +241,10 @@ impl Form<'_> {
 /// size once built; accepts both the paper's form ([`Problem`]) and the control-allocation form
 /// ([`TargetProblem`]).
 ///
+/// It never forms the full H = JᵀQJ + R: the free block H_FF is built from the free columns of
+/// A = √Q·J, the right-hand side as A_Fᵀ(√Q·v − A_W·u_W) + R_F·u_p, and each gradient from the
+/// output residual A·u − √Q·v.
+///
 /// ```
 /// use windup_core::{ActiveSetSettings, ActiveSetWls, Allocation, Bounds, ControlAllocator, Limit,
 ///                   Problem, Weights};
@@ -271,12 +277,16 @@ where
     n_len: usize,
     /// √Q·J (m × n, column-major).
     a: Vec<f64>,
+    /// The free columns of A in factor order, gathered for the kernel (m × k).
+    a_free: Vec<f64>,
+    /// R of the free actuators in factor order.
+    r_free: Vec<f64>,
     /// √Q·v (m).
     sv: Vec<f64>,
-    /// H = JᵀQJ + R (n × n, full, column-major).
-    h: Vec<f64>,
-    /// b = JᵀQ·v + R·u_p, so that the gradient is H·u − b.
-    b: Vec<f64>,
+    /// An m-vector of scratch: √Q·v − A_W·u_W, or the residual A·u − √Q·v.
+    out_scratch: Vec<f64>,
+    /// The R anchor u_p (clamp(q) in the paper's form).
+    anchor: Vec<f64>,
     /// Cholesky factor of H_FF in the order of `free` (leading dimension n).
     l: Vec<f64>,
     /// 1 / diag(L): the triangular solves multiply instead of dividing on their critical path.
@@ -286,14 +296,17 @@ where
     state: Vec<Held>,
     /// Held actuators in order of entry (pinned ones first).
     working: Vec<usize>,
+    /// Multiplier of each held actuator at the last optimality check.
+    lambda: Vec<f64>,
     /// The admissible iterate.
     u: Vec<f64>,
     /// Right-hand side, then solution, of a subproblem (factor order).
     x: Vec<f64>,
-    /// b − H_FW·u_W at full size.
-    rhs: Vec<f64>,
     /// Rank-one update vector of a factor deletion.
     w: Vec<f64>,
+    /// The scale of the multiplier test: max|b| + max H_ii · max|u| without max|u|.
+    bmax: f64,
+    hmax: f64,
     /// The previous tick's final working set.
     previous: Vec<(usize, Side)>,
 }
@@ -322,18 +335,22 @@ where
             m_len: m,
             n_len: n,
             a: vec![0.0; m * n],
+            a_free: vec![0.0; m * n],
+            r_free: vec![0.0; n],
             sv: vec![0.0; m],
-            h: vec![0.0; n * n],
-            b: vec![0.0; n],
+            out_scratch: vec![0.0; m],
+            anchor: vec![0.0; n],
             l: vec![0.0; n * n],
             inv_diag: vec![0.0; n],
             free: Vec::with_capacity(n),
             state: vec![Held::Free; n],
             working: Vec::with_capacity(n),
+            lambda: vec![0.0; n],
             u: vec![0.0; n],
             x: vec![0.0; n],
-            rhs: vec![0.0; n],
             w: vec![0.0; n],
+            bmax: 0.0,
+            hmax: 0.0,
             previous: Vec::with_capacity(n),
         }
     }
@@ -374,6 +391,13 @@ where
         Ok(())
     }
 
+    /// Column i of A = √Q·J.
+    #[inline(always)]
+    fn col(&self, i: usize) -> &[f64] {
+        let m = self.m();
+        &self.a[i * m..(i + 1) * m]
+    }
+
     /// √Q·J into `a`.
     fn weigh_jacobian(&mut self, jacobian: &[f64]) {
         let m = self.m();
@@ -385,19 +409,19 @@ where
         }
     }
 
-    /// H, and b = Aᵀ·(√Q v) + R·u_p with √Q v already in `sv`.
-    fn form(&mut self, preferred: &[f64]) -> Result<(), TickError> {
-        let (m, n) = (self.m(), self.n());
-        self.kernels
-            .normal_matrix(&self.a, m, n, self.weights.r().as_slice(), &mut self.h);
-        for (i, bi) in self.b.iter_mut().enumerate() {
-            let col = &self.a[i * m..(i + 1) * m];
-            let dot: f64 = col.iter().zip(&self.sv).map(|(x, y)| x * y).sum();
-            *bi = dot + self.weights.r()[i] * preferred[i];
+    /// The scale of the multiplier test, max|b| and max H_ii with b = Aᵀ·√Q v + R·u_p and
+    /// H_ii = ‖a_i‖² + R_i, from one pass over A; and the overflow check of the data.
+    fn scale(&mut self) -> Result<(), TickError> {
+        let (mut bmax, mut hmax) = (0.0_f64, 0.0_f64);
+        let r = self.weights.r().as_slice();
+        for (i, ai) in self.a.chunks_exact(self.m()).enumerate() {
+            bmax = bmax.max((dot(ai, &self.sv) + r[i] * self.anchor[i]).abs());
+            hmax = hmax.max(dot(ai, ai) + r[i]);
         }
-        if !(all_finite(&self.h) && all_finite(&self.b)) {
+        if !(bmax.is_finite() && hmax.is_finite()) {
             return Err(TickError::Overflow);
         }
+        (self.bmax, self.hmax) = (bmax, hmax);
         Ok(())
     }
 
@@ -461,17 +485,18 @@ where
         }
     }
 
-    /// Gather H_FF into the factor's storage and factor it.
+    /// Form H_FF from the free columns of A and factor it.
     fn refactor(&mut self, stage: usize) -> Result<(), TickError> {
-        let n = self.n();
+        let (m, n) = (self.m(), self.n());
         self.free.clear();
         self.free.extend((0..n).filter(|&i| self.state[i] == Held::Free));
         let k = self.free.len();
-        for (c, &jc) in self.free.iter().enumerate() {
-            for (r, &ir) in self.free.iter().enumerate().skip(c) {
-                self.l[r + c * n] = self.h[ir + jc * n];
-            }
+        for (t, &i) in self.free.iter().enumerate() {
+            self.a_free[t * m..(t + 1) * m].copy_from_slice(&self.a[i * m..(i + 1) * m]);
+            self.r_free[t] = self.weights.r()[i];
         }
+        self.kernels
+            .free_block(&self.a_free[..m * k], m, k, &self.r_free[..k], &mut self.l, n);
         if self.kernels.cholesky(&mut self.l, n, k) {
             self.invert_diagonal(0, k);
             Ok(())
@@ -528,15 +553,15 @@ where
     /// positive (round-off on a nearly singular H_FF): the caller refactors.
     fn append_to_factor(&mut self, i: usize) -> bool {
         let (n, k) = (self.n(), self.free.len());
-        // Solve L·y = H_F,i into row k of the factor.
+        // Solve L·y = H_F,i = A_Fᵀ a_i into row k of the factor.
         for r in 0..k {
-            let mut acc = self.h[self.free[r] + i * n];
+            let mut acc = dot(self.col(self.free[r]), self.col(i));
             for c in 0..r {
                 acc -= self.l[r + c * n] * self.l[k + c * n];
             }
             self.l[k + r * n] = acc * self.inv_diag[r];
         }
-        let mut d = self.h[i + i * n];
+        let mut d = dot(self.col(i), self.col(i)) + self.weights.r()[i];
         for c in 0..k {
             d -= self.l[k + c * n] * self.l[k + c * n];
         }
@@ -549,21 +574,24 @@ where
         true
     }
 
-    /// Solve the subproblem for the free actuators into `x` (factor order).
+    /// Solve the subproblem for the free actuators into `x` (factor order):
+    /// H_FF·x = A_Fᵀ(√Q v − A_W·u_W) + R_F·u_p,F.
     fn solve_subproblem(&mut self) {
-        let n = self.n();
-        self.rhs.copy_from_slice(&self.b);
+        let (m, n) = (self.m(), self.n());
+        let e = &mut self.out_scratch[..m];
+        e.copy_from_slice(&self.sv[..m]);
         for &j in &self.working {
             let uj = self.u[j];
             if uj != 0.0 {
-                for (r, &h) in self.rhs.iter_mut().zip(&self.h[j * n..(j + 1) * n]) {
-                    *r -= h * uj;
+                for (e, &a) in e.iter_mut().zip(&self.a[j * m..(j + 1) * m]) {
+                    *e -= a * uj;
                 }
             }
         }
         let k = self.free.len();
+        let r = self.weights.r().as_slice();
         for (t, &i) in self.free.iter().enumerate() {
-            self.x[t] = self.rhs[i];
+            self.x[t] = dot(&self.a[i * m..(i + 1) * m], e) + r[i] * self.anchor[i];
         }
         let (l, inv, x) = (&self.l, &self.inv_diag[..k], &mut self.x[..k]);
         for c in 0..k {
@@ -575,21 +603,29 @@ where
         }
         for c in (0..k).rev() {
             let col = &l[c + 1 + c * n..k + c * n];
-            let dot: f64 = col.iter().zip(&x[c + 1..]).map(|(a, b)| a * b).sum();
-            x[c] = (x[c] - dot) * inv[c];
+            let d = dot(col, &x[c + 1..]);
+            x[c] = (x[c] - d) * inv[c];
         }
     }
 
-    /// The gradient H_i·u − b_i of actuator i.
-    fn gradient(&self, i: usize) -> f64 {
-        let n = self.n();
-        let dot: f64 = self.h[i * n..(i + 1) * n].iter().zip(&self.u).map(|(a, b)| a * b).sum();
-        dot - self.b[i]
+    /// The output residual A·u − √Q v into `out_scratch`.
+    fn residual(&mut self) {
+        let m = self.m();
+        let e = &mut self.out_scratch[..m];
+        for (e, &s) in e.iter_mut().zip(&self.sv) {
+            *e = -s;
+        }
+        for (col, &u) in self.a.chunks_exact(m).zip(&self.u) {
+            for (e, &a) in e.iter_mut().zip(col) {
+                *e += a * u;
+            }
+        }
     }
 
-    /// The multiplier of a held actuator (≥ 0 at the optimum).
+    /// The multiplier of held actuator i from the residual in `out_scratch` (≥ 0 at the
+    /// optimum); for a single-point box, the magnitude of the gradient.
     fn multiplier(&self, i: usize) -> f64 {
-        let g = self.gradient(i);
+        let g = dot(self.col(i), &self.out_scratch[..self.m()]) + self.weights.r()[i] * (self.u[i] - self.anchor[i]);
         match self.state[i] {
             Held::Lower => g,
             Held::Upper => -g,
@@ -597,13 +633,29 @@ where
         }
     }
 
+    /// The held actuator with the most negative multiplier below the threshold, as its position
+    /// in `working`; every held multiplier is stored in `lambda`.
+    fn price_held(&mut self) -> Option<usize> {
+        self.residual();
+        let umax = self.u.iter().fold(0.0_f64, |acc, v| acc.max(v.abs()));
+        let threshold = -self.settings.kkt_tolerance * (self.bmax + self.hmax * umax);
+        let mut release: Option<(usize, f64)> = None;
+        for pos in 0..self.working.len() {
+            let i = self.working[pos];
+            let lambda = self.multiplier(i);
+            self.lambda[i] = lambda;
+            if self.state[i] != Held::Pinned && lambda < threshold && release.is_none_or(|(_, best)| lambda < best) {
+                release = Some((pos, lambda));
+            }
+        }
+        release.map(|(pos, _)| pos)
+    }
+
     /// The active-set iterations from the start in `state`/`u`. Returns (iterations, converged).
     fn iterate(&mut self, bounds: &Bounds<N>) -> Result<(usize, bool), TickError> {
         let (lo, hi) = (bounds.lower.as_slice(), bounds.upper.as_slice());
         let tol = self.settings.boundary_tolerance;
         let cap = self.settings.max_iterations.unwrap_or(4 * self.n() + 16);
-        let bmax = self.b.iter().fold(0.0_f64, |acc, v| acc.max(v.abs()));
-        let hmax = (0..self.n()).fold(0.0_f64, |acc, i| acc.max(self.h[i + i * self.n()]));
         self.refactor(0)?;
         let mut iterations = 0;
         while iterations < cap {
@@ -642,19 +694,7 @@ where
                 self.u[i] = self.x[t];
             }
             // Optimal unless some held bound has a negative price.
-            let umax = self.u.iter().fold(0.0_f64, |acc, v| acc.max(v.abs()));
-            let threshold = -self.settings.kkt_tolerance * (bmax + hmax * umax);
-            let mut release: Option<(usize, f64)> = None;
-            for (pos, &i) in self.working.iter().enumerate() {
-                if self.state[i] == Held::Pinned {
-                    continue;
-                }
-                let lambda = self.multiplier(i);
-                if lambda < threshold && release.is_none_or(|(_, best)| lambda < best) {
-                    release = Some((pos, lambda));
-                }
-            }
-            let Some((pos, _)) = release else {
+            let Some(pos) = self.price_held() else {
                 return Ok((iterations, true));
             };
             let i = self.working.remove(pos);
@@ -663,6 +703,8 @@ where
                 self.refactor(iterations)?;
             }
         }
+        // The cap: price the held bounds at the best admissible iterate for the report.
+        self.price_held();
         Ok((iterations, false))
     }
 
@@ -713,33 +755,31 @@ where
             }
         }
         // The R anchor: clamp(q) in the paper's form, u_p itself in the target form.
-        let anchor: &[f64] = match form {
-            Form::Ideal(_) => out.clipped.as_slice(),
-            Form::Target { preferred, .. } => preferred,
-        };
-        self.form(anchor)?;
+        match form {
+            Form::Ideal(_) => self.anchor.copy_from_slice(out.clipped.as_slice()),
+            Form::Target { preferred, .. } => self.anchor.copy_from_slice(preferred),
+        }
+        self.scale()?;
         self.start(bounds, asked, out.clipped.as_slice());
         let (iterations, converged) = self.iterate(bounds)?;
         if self.u.iter().any(|v| !v.is_finite()) {
             return Err(TickError::Overflow);
         }
         // Report, then keep the working set for the next tick.
-        let mut final_clamp = 0.0_f64;
-        for i in 0..self.n() {
-            let c = self.u[i].max(bounds.lower[i]).min(bounds.upper[i]);
-            final_clamp = final_clamp.max((c - self.u[i]).abs());
-            out.command[i] = c;
-        }
+        out.info.final_clamp = bounds.clamp_into_slice(&self.u, out.command.as_mut_slice());
         out.supplemental.copy_from(&out.command);
         out.supplemental -= &out.clipped;
         self.previous.clear();
         for &i in &self.working {
-            let lambda = self.multiplier(i);
             let side = match self.state[i] {
                 Held::Upper => Side::Upper,
                 Held::Lower => Side::Lower,
                 // A single-point box: report the side whose relaxation would lower the cost.
-                _ if self.gradient(i) < 0.0 => Side::Upper,
+                _ if dot(self.col(i), &self.out_scratch[..m]) + self.weights.r()[i] * (self.u[i] - self.anchor[i])
+                    < 0.0 =>
+                {
+                    Side::Upper
+                }
                 _ => Side::Lower,
             };
             if matches!(self.state[i], Held::Lower | Held::Upper) {
@@ -751,11 +791,11 @@ where
                 side,
                 limit,
                 overshoot: asked[i] - bound,
-                multiplier: lambda,
+                multiplier: self.lambda[i],
             });
         }
         // Unmet demand J·u − v (J(u − q) in the paper's form, no cancellation) and the cost.
-        let e = &mut self.sv[..m];
+        let e = &mut self.out_scratch[..m];
         match form {
             Form::Ideal(_) => e.fill(0.0),
             Form::Target { target, .. } => {
@@ -778,8 +818,8 @@ where
             out.info.unmet.push(e);
             cost += qw * e * e;
         }
-        for (c, &rw) in self.weights.r().iter().enumerate() {
-            let d = out.command[c] - anchor[c];
+        for ((&rw, &u), &p) in self.weights.r().iter().zip(out.command.iter()).zip(&self.anchor) {
+            let d = u - p;
             cost += rw * d * d;
         }
         out.info.cost = 0.5 * cost;
@@ -787,7 +827,6 @@ where
             return Err(TickError::Overflow);
         }
         out.info.iterations = iterations;
-        out.info.final_clamp = final_clamp;
         out.info.status = if converged {
             TickStatus::from_held(self.working.len(), self.n())
         } else {

@@ -251,8 +251,9 @@ impl ControlAllocator<Dyn, Dyn> for FaerWindup {
     }
 }
 
-/// faer's kernels for the exact allocator: H = AᵀA + R by a lower-triangular product and the
-/// free block's Cholesky factor blocked, the two O(mn²) and O(k³) steps of a tick. Everything
+/// faer's kernels for the exact allocator: the free block H_FF = A_FᵀA_F + R_F by a
+/// lower-triangular product and its Cholesky factor blocked, the two O(mk²) and O(k³) steps of
+/// a tick. Everything
 /// else (working-set changes as O(k²) factor updates) is [`ActiveSetWls`]'s own.
 pub struct FaerKernels {
     scratch: MemBuffer,
@@ -278,10 +279,10 @@ impl FaerKernels {
 }
 
 impl DenseKernels for FaerKernels {
-    fn normal_matrix(&mut self, a: &[f64], m: usize, n: usize, r: &[f64], h: &mut [f64]) {
-        let a = MatRef::from_column_major_slice(a, m, n);
+    fn free_block(&mut self, a_free: &[f64], m: usize, k: usize, r_free: &[f64], l: &mut [f64], ld: usize) {
+        let a = MatRef::from_column_major_slice(a_free, m, k);
         triangular::matmul(
-            MatMut::from_column_major_slice_mut(h, n, n),
+            MatMut::from_column_major_slice_with_stride_mut(l, k, k, ld),
             BlockStructure::TriangularLower,
             Accum::Replace,
             a.transpose(),
@@ -291,11 +292,8 @@ impl DenseKernels for FaerKernels {
             1.0,
             Par::Seq,
         );
-        for j in 0..n {
-            h[j + j * n] += r[j];
-            for i in j + 1..n {
-                h[j + i * n] = h[i + j * n];
-            }
+        for (j, &r) in r_free.iter().enumerate() {
+            l[j + j * ld] += r;
         }
     }
 
