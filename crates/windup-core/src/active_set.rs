@@ -304,7 +304,7 @@ where
     x: Vec<f64>,
     /// Rank-one update vector of a factor deletion.
     w: Vec<f64>,
-    /// The scale of the multiplier test: max|b| + max H_ii · max|u| without max|u|.
+    /// The scale of the multiplier test, (bmax + hmax · max|u|): see [`Self::scale`].
     bmax: f64,
     hmax: f64,
     /// The previous tick's final working set.
@@ -398,26 +398,34 @@ where
         &self.a[i * m..(i + 1) * m]
     }
 
-    /// √Q·J into `a`.
-    fn weigh_jacobian(&mut self, jacobian: &[f64]) {
+    /// √Q·J into `a`, and max H_ii = max ‖a_i‖² + R_i on the way (returned as max ‖a_i‖²).
+    fn weigh_jacobian(&mut self, jacobian: &[f64]) -> f64 {
         let m = self.m();
         let sq = self.weights.sqrt_q().as_slice();
+        let mut colmax = 0.0_f64;
         for (col, src) in self.a.chunks_exact_mut(m).zip(jacobian.chunks_exact(m)) {
+            let mut norm = 0.0;
             for ((dst, &j), &s) in col.iter_mut().zip(src).zip(sq) {
                 *dst = s * j;
+                norm += *dst * *dst;
             }
+            colmax = colmax.max(norm);
         }
+        colmax
     }
 
-    /// The scale of the multiplier test, max|b| and max H_ii with b = Aᵀ·√Q v + R·u_p and
-    /// H_ii = ‖a_i‖² + R_i, from one pass over A; and the overflow check of the data.
-    fn scale(&mut self) -> Result<(), TickError> {
-        let (mut bmax, mut hmax) = (0.0_f64, 0.0_f64);
+    /// The scale of the multiplier test: an upper bound of max|b| (b = Aᵀ·√Q v + R·u_p, by
+    /// Cauchy–Schwarz: max ‖a_i‖·‖√Q v‖ + max R_i |u_p,i|) and max H_ii; and the overflow check
+    /// of the data.
+    fn scale(&mut self, colmax: f64) -> Result<(), TickError> {
         let r = self.weights.r().as_slice();
-        for (i, ai) in self.a.chunks_exact(self.m()).enumerate() {
-            bmax = bmax.max((dot(ai, &self.sv) + r[i] * self.anchor[i]).abs());
-            hmax = hmax.max(dot(ai, ai) + r[i]);
+        let svnorm = dot(&self.sv, &self.sv).sqrt();
+        let (mut rp, mut rmax) = (0.0_f64, 0.0_f64);
+        for (&ri, &p) in r.iter().zip(&self.anchor) {
+            rp = rp.max(ri * p.abs());
+            rmax = rmax.max(ri);
         }
+        let (bmax, hmax) = (colmax.sqrt() * svnorm + rp, colmax + rmax);
         if !(bmax.is_finite() && hmax.is_finite()) {
             return Err(TickError::Overflow);
         }
@@ -737,7 +745,7 @@ where
                 return Ok(out.info.status);
             }
         }
-        self.weigh_jacobian(jacobian);
+        let colmax = self.weigh_jacobian(jacobian);
         let m = self.m();
         match form {
             Form::Ideal(q) => {
@@ -759,7 +767,7 @@ where
             Form::Ideal(_) => self.anchor.copy_from_slice(out.clipped.as_slice()),
             Form::Target { preferred, .. } => self.anchor.copy_from_slice(preferred),
         }
-        self.scale()?;
+        self.scale(colmax)?;
         self.start(bounds, asked, out.clipped.as_slice());
         let (iterations, converged) = self.iterate(bounds)?;
         if self.u.iter().any(|v| !v.is_finite()) {
@@ -794,29 +802,27 @@ where
                 multiplier: self.lambda[i],
             });
         }
-        // Unmet demand J·u − v (J(u − q) in the paper's form, no cancellation) and the cost.
-        let e = &mut self.out_scratch[..m];
-        match form {
-            Form::Ideal(_) => e.fill(0.0),
-            Form::Target { target, .. } => {
-                for (e, &v) in e.iter_mut().zip(target) {
-                    *e = -v;
-                }
-            }
-        }
-        for (c, col) in jacobian.chunks_exact(m).enumerate() {
-            let du = match form {
-                Form::Ideal(q) => out.command[c] - q[c],
-                Form::Target { .. } => out.command[c],
-            };
-            for (e, &j) in e.iter_mut().zip(col) {
-                *e += j * du;
-            }
+        // Unmet demand J·u − v and the cost, from the output residual √Q(J·u − v) at the
+        // reported command; a row with Q = 0 is not in the residual and is computed directly.
+        if out.info.final_clamp > 0.0 {
+            self.u.copy_from_slice(out.command.as_slice());
+            self.residual();
         }
         let mut cost = 0.0;
-        for (&e, &qw) in e.iter().zip(self.weights.q().iter()) {
-            out.info.unmet.push(e);
-            cost += qw * e * e;
+        for (r, (&e, &sq)) in self.out_scratch[..m].iter().zip(self.weights.sqrt_q().iter()).enumerate() {
+            cost += e * e;
+            let unmet = if sq > 0.0 {
+                e / sq
+            } else {
+                let row = jacobian.iter().skip(r).step_by(m);
+                match form {
+                    Form::Ideal(q) => row.zip(out.command.iter().zip(q)).map(|(j, (u, q))| j * (u - q)).sum(),
+                    Form::Target { target, .. } => {
+                        row.zip(out.command.iter()).map(|(j, u)| j * u).sum::<f64>() - target[r]
+                    }
+                }
+            };
+            out.info.unmet.push(unmet);
         }
         for ((&rw, &u), &p) in self.weights.r().iter().zip(out.command.iter()).zip(&self.anchor) {
             let d = u - p;
