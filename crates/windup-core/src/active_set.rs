@@ -155,8 +155,9 @@ pub trait DenseKernels: Debug {
     fn free_block(&mut self, a_free: &[f64], m: usize, k: usize, r_free: &[f64], l: &mut [f64], ld: usize);
 
     /// Factor the leading k × k block of `l` (leading dimension `ld`, lower triangle read and
-    /// written) in place as L·Lᵀ. Returns false if it is not numerically positive definite.
-    fn cholesky(&mut self, l: &mut [f64], ld: usize, k: usize) -> bool;
+    /// written) in place as L·Lᵀ, and write 1 / L_jj into `inv_diag[..k]`. Returns false if
+    /// the block is not numerically positive definite.
+    fn cholesky(&mut self, l: &mut [f64], ld: usize, k: usize, inv_diag: &mut [f64]) -> bool;
 }
 
 /// Plain loops, written so that the compiler vectorises the inner ones; the right choice up to
@@ -176,7 +177,7 @@ impl DenseKernels for PlainKernels {
     }
 
     #[inline]
-    fn cholesky(&mut self, l: &mut [f64], ld: usize, k: usize) -> bool {
+    fn cholesky(&mut self, l: &mut [f64], ld: usize, k: usize, inv_diag: &mut [f64]) -> bool {
         // Right-looking: the inner loops run down contiguous columns.
         for j in 0..k {
             let d = l[j + j * ld];
@@ -186,6 +187,7 @@ impl DenseKernels for PlainKernels {
             let ljj = d.sqrt();
             l[j + j * ld] = ljj;
             let inv = 1.0 / ljj;
+            inv_diag[j] = inv;
             for v in &mut l[j + 1 + j * ld..k + j * ld] {
                 *v *= inv;
             }
@@ -199,6 +201,17 @@ impl DenseKernels for PlainKernels {
             }
         }
         true
+    }
+}
+
+/// max as one instruction, for the scales of validated data: `f64::max` also orders NaN, which
+/// such data never holds (an overflow is +inf, which this keeps).
+#[inline(always)]
+fn fmax(a: f64, b: f64) -> f64 {
+    if a > b {
+        a
+    } else {
+        b
     }
 }
 
@@ -283,6 +296,8 @@ where
     r_free: Vec<f64>,
     /// √Q·v (m).
     sv: Vec<f64>,
+    /// 1/√Q_r (0 where Q_r = 0), to turn the output residual back into output units.
+    inv_sqrt_q: Vec<f64>,
     /// An m-vector of scratch: √Q·v − A_W·u_W, or the residual A·u − √Q·v.
     out_scratch: Vec<f64>,
     /// The R anchor u_p (clamp(q) in the paper's form).
@@ -328,6 +343,7 @@ where
     /// Build with other dense kernels (e.g. faer's for hundreds of actuators).
     pub fn with_kernels(weights: Weights<M, N>, settings: ActiveSetSettings, kernels: K) -> Self {
         let (m, n) = (weights.outputs(), weights.actuators());
+        let inv_sqrt_q = weights.sqrt_q().iter().map(|&s| if s > 0.0 { 1.0 / s } else { 0.0 }).collect();
         Self {
             weights,
             settings,
@@ -338,6 +354,7 @@ where
             a_free: vec![0.0; m * n],
             r_free: vec![0.0; n],
             sv: vec![0.0; m],
+            inv_sqrt_q,
             out_scratch: vec![0.0; m],
             anchor: vec![0.0; n],
             l: vec![0.0; n * n],
@@ -398,18 +415,32 @@ where
         &self.a[i * m..(i + 1) * m]
     }
 
-    /// √Q·J into `a`, and max H_ii = max ‖a_i‖² + R_i on the way (returned as max ‖a_i‖²).
-    fn weigh_jacobian(&mut self, jacobian: &[f64]) -> f64 {
+    /// √Q·J into `a` and √Q·v into `sv` (v = J·q in the paper's form, accumulated in the same
+    /// pass); returns max ‖a_i‖² for the scale.
+    fn weigh(&mut self, jacobian: &[f64], form: Form<'_>) -> f64 {
         let m = self.m();
         let sq = self.weights.sqrt_q().as_slice();
+        match form {
+            Form::Ideal(_) => self.sv[..m].fill(0.0),
+            Form::Target { target, .. } => {
+                for ((s, &v), &w) in self.sv.iter_mut().zip(target).zip(sq) {
+                    *s = w * v;
+                }
+            }
+        }
         let mut colmax = 0.0_f64;
-        for (col, src) in self.a.chunks_exact_mut(m).zip(jacobian.chunks_exact(m)) {
+        for (c, (col, src)) in self.a.chunks_exact_mut(m).zip(jacobian.chunks_exact(m)).enumerate() {
             let mut norm = 0.0;
             for ((dst, &j), &s) in col.iter_mut().zip(src).zip(sq) {
                 *dst = s * j;
                 norm += *dst * *dst;
             }
-            colmax = colmax.max(norm);
+            colmax = fmax(colmax, norm);
+            if let Form::Ideal(q) = form {
+                for (s, &a) in self.sv[..m].iter_mut().zip(col.iter()) {
+                    *s += a * q[c];
+                }
+            }
         }
         colmax
     }
@@ -422,8 +453,8 @@ where
         let svnorm = dot(&self.sv, &self.sv).sqrt();
         let (mut rp, mut rmax) = (0.0_f64, 0.0_f64);
         for (&ri, &p) in r.iter().zip(&self.anchor) {
-            rp = rp.max(ri * p.abs());
-            rmax = rmax.max(ri);
+            rp = fmax(rp, ri * p.abs());
+            rmax = fmax(rmax, ri);
         }
         let (bmax, hmax) = (colmax.sqrt() * svnorm + rp, colmax + rmax);
         if !(bmax.is_finite() && hmax.is_finite()) {
@@ -505,8 +536,7 @@ where
         }
         self.kernels
             .free_block(&self.a_free[..m * k], m, k, &self.r_free[..k], &mut self.l, n);
-        if self.kernels.cholesky(&mut self.l, n, k) {
-            self.invert_diagonal(0, k);
+        if self.kernels.cholesky(&mut self.l, n, k, &mut self.inv_diag) {
             Ok(())
         } else {
             Err(TickError::NotPositiveDefinite { stage })
@@ -645,7 +675,7 @@ where
     /// in `working`; every held multiplier is stored in `lambda`.
     fn price_held(&mut self) -> Option<usize> {
         self.residual();
-        let umax = self.u.iter().fold(0.0_f64, |acc, v| acc.max(v.abs()));
+        let umax = self.u.iter().fold(0.0_f64, |acc, v| fmax(acc, v.abs()));
         let threshold = -self.settings.kkt_tolerance * (self.bmax + self.hmax * umax);
         let mut release: Option<(usize, f64)> = None;
         for pos in 0..self.working.len() {
@@ -745,23 +775,8 @@ where
                 return Ok(out.info.status);
             }
         }
-        let colmax = self.weigh_jacobian(jacobian);
+        let colmax = self.weigh(jacobian, form);
         let m = self.m();
-        match form {
-            Form::Ideal(q) => {
-                self.sv[..m].fill(0.0);
-                for (col, &qc) in self.a.chunks_exact(m).zip(q) {
-                    for (s, &a) in self.sv[..m].iter_mut().zip(col) {
-                        *s += a * qc;
-                    }
-                }
-            }
-            Form::Target { target, .. } => {
-                for ((s, &v), &w) in self.sv.iter_mut().zip(target).zip(self.weights.sqrt_q().iter()) {
-                    *s = w * v;
-                }
-            }
-        }
         // The R anchor: clamp(q) in the paper's form, u_p itself in the target form.
         match form {
             Form::Ideal(_) => self.anchor.copy_from_slice(out.clipped.as_slice()),
@@ -812,7 +827,7 @@ where
         for (r, (&e, &sq)) in self.out_scratch[..m].iter().zip(self.weights.sqrt_q().iter()).enumerate() {
             cost += e * e;
             let unmet = if sq > 0.0 {
-                e / sq
+                e * self.inv_sqrt_q[r]
             } else {
                 let row = jacobian.iter().skip(r).step_by(m);
                 match form {

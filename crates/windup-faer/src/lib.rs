@@ -297,16 +297,20 @@ impl DenseKernels for FaerKernels {
         }
     }
 
-    fn cholesky(&mut self, l: &mut [f64], ld: usize, k: usize) -> bool {
+    fn cholesky(&mut self, l: &mut [f64], ld: usize, k: usize, inv_diag: &mut [f64]) -> bool {
         let block = MatMut::from_column_major_slice_with_stride_mut(l, k, k, ld);
-        llt::factor::cholesky_in_place(
+        let ok = llt::factor::cholesky_in_place(
             block,
             Default::default(),
             Par::Seq,
             MemStack::new(&mut self.scratch),
             Default::default(),
         )
-        .is_ok()
+        .is_ok();
+        for (j, inv) in inv_diag[..k].iter_mut().enumerate() {
+            *inv = 1.0 / l[j + j * ld];
+        }
+        ok
     }
 }
 
