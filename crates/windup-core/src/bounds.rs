@@ -270,9 +270,10 @@ where
     /// [`Bounds::clamp_into`] on slices of the same length.
     pub fn clamp_into_slice(&self, q: &[f64], out: &mut [f64]) -> f64 {
         let mut moved = 0.0_f64;
-        for (i, (o, &x)) in out.iter_mut().zip(q).enumerate() {
+        let bounds = self.lower.as_slice().iter().zip(self.upper.as_slice());
+        for ((o, &x), (&lo, &hi)) in out.iter_mut().zip(q).zip(bounds) {
             // max/min rather than f64::clamp: never panics, even on an unvalidated box.
-            *o = x.max(self.lower[i]).min(self.upper[i]);
+            *o = x.max(lo).min(hi);
             moved = moved.max((*o - x).abs());
         }
         moved
