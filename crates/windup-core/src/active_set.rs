@@ -15,7 +15,7 @@
 //! |---|---|---|
 //! | W | working set: actuators held at a side | [`TickInfo::saturations`](crate::TickInfo::saturations), in order of entry |
 //! | F | free actuators | the others |
-//! | H_FF | normal matrix of the free actuators | its Cholesky factor is updated, not rebuilt |
+//! | H_FF | normal matrix of the free actuators | its LDLᵀ factor is updated, not rebuilt |
 //! | λ_i | price of a held bound (multiplier, ≥ 0 at the optimum) | [`Saturation::multiplier`] |
 //! | J·u − v | unmet output demand | [`TickInfo::unmet`](crate::TickInfo::unmet) |
 //!
@@ -24,9 +24,9 @@
 //! first bound it meets (the ratio test) and that actuator joins W; otherwise the iterate moves
 //! to x and the held bound with the most negative multiplier is released. Every full step lowers
 //! the cost strictly, so no working set repeats at a subproblem minimiser and the method ends in
-//! finitely many iterations; ties are broken by the lowest index. The factor of H_FF is updated
-//! in O(k²) per change: a deleted row and column is a rank-one update of the trailing block, an
-//! appended one a triangular solve.
+//! finitely many iterations; ties are broken by the lowest index. The LDLᵀ factor of H_FF is
+//! updated in O(k²) per change: a deleted row and column is a rank-one update of the trailing
+//! block, an appended one a triangular solve.
 //!
 //! The iterate is admissible at every iteration, so a hit iteration cap
 //! ([`TickStatus::IterationLimit`]) still returns an admissible command: the best found.
@@ -155,9 +155,11 @@ pub trait DenseKernels: Debug {
     fn free_block(&mut self, a_free: &[f64], m: usize, k: usize, r_free: &[f64], l: &mut [f64], ld: usize);
 
     /// Factor the leading k × k block of `l` (leading dimension `ld`, lower triangle read and
-    /// written) in place as L·Lᵀ, and write 1 / L_jj into `inv_diag[..k]`. Returns false if
-    /// the block is not numerically positive definite.
-    fn cholesky(&mut self, l: &mut [f64], ld: usize, k: usize, inv_diag: &mut [f64]) -> bool;
+    /// written) in place as L·D·Lᵀ: L unit lower triangular in the strict lower triangle, D on
+    /// the diagonal; write 1 / D_jj into `inv_d[..k]`. Returns false if the block is not
+    /// numerically positive definite. (No square roots: the factor's critical path is one
+    /// division per column.)
+    fn ldlt(&mut self, l: &mut [f64], ld: usize, k: usize, inv_d: &mut [f64]) -> bool;
 }
 
 /// Plain loops, written so that the compiler vectorises the inner ones; the right choice up to
@@ -177,35 +179,32 @@ impl DenseKernels for PlainKernels {
     }
 
     #[inline]
-    fn cholesky(&mut self, l: &mut [f64], ld: usize, k: usize, inv_diag: &mut [f64]) -> bool {
+    fn ldlt(&mut self, l: &mut [f64], ld: usize, k: usize, inv_d: &mut [f64]) -> bool {
         // Right-looking: the inner loops run down contiguous columns.
         for j in 0..k {
             let d = l[j + j * ld];
             if !(d.is_finite() && d > 0.0) {
                 return false;
             }
-            let ljj = d.sqrt();
-            l[j + j * ld] = ljj;
-            let inv = 1.0 / ljj;
-            inv_diag[j] = inv;
-            for v in &mut l[j + 1 + j * ld..k + j * ld] {
-                *v *= inv;
-            }
+            let inv = 1.0 / d;
+            inv_d[j] = inv;
+            // A_rc −= t_r·t_c / d with t the unscaled column j; then scale it to L's column.
             for c in j + 1..k {
-                let f = l[c + j * ld];
+                let f = l[c + j * ld] * inv;
                 let (head, tail) = l.split_at_mut(c * ld);
                 let src = &head[c + j * ld..k + j * ld];
-                for (dst, s) in tail[c..k].iter_mut().zip(src) {
-                    *dst -= s * f;
+                for (dst, t) in tail[c..k].iter_mut().zip(src) {
+                    *dst -= t * f;
                 }
+            }
+            for v in &mut l[j + 1 + j * ld..k + j * ld] {
+                *v *= inv;
             }
         }
         true
     }
 }
 
-/// max as one instruction, for the scales of validated data: `f64::max` also orders NaN, which
-/// such data never holds (an overflow is +inf, which this keeps).
 #[inline(always)]
 fn fmax(a: f64, b: f64) -> f64 {
     if a > b {
@@ -302,9 +301,10 @@ where
     out_scratch: Vec<f64>,
     /// The R anchor u_p (clamp(q) in the paper's form).
     anchor: Vec<f64>,
-    /// Cholesky factor of H_FF in the order of `free` (leading dimension n).
+    /// LDLᵀ factor of H_FF in the order of `free` (leading dimension n): L below the diagonal,
+    /// D on it.
     l: Vec<f64>,
-    /// 1 / diag(L): the triangular solves multiply instead of dividing on their critical path.
+    /// 1 / D: the solves multiply instead of dividing on their critical path.
     inv_diag: Vec<f64>,
     /// Free actuators in factor order.
     free: Vec<usize>,
@@ -536,14 +536,14 @@ where
         }
         self.kernels
             .free_block(&self.a_free[..m * k], m, k, &self.r_free[..k], &mut self.l, n);
-        if self.kernels.cholesky(&mut self.l, n, k, &mut self.inv_diag) {
+        if self.kernels.ldlt(&mut self.l, n, k, &mut self.inv_diag) {
             Ok(())
         } else {
             Err(TickError::NotPositiveDefinite { stage })
         }
     }
 
-    /// Refresh 1 / L_jj for positions `from..to` (independent divisions, pipelined).
+    /// Refresh 1 / D_jj for positions `from..to` (independent divisions, pipelined).
     fn invert_diagonal(&mut self, from: usize, to: usize) {
         let n = self.n();
         for j in from..to {
@@ -551,12 +551,14 @@ where
         }
     }
 
-    /// Remove position `p` of the factor: the trailing block takes a rank-one update with the
-    /// deleted column below the diagonal.
+    /// Remove position `p` of the factor: the trailing block takes the rank-one update
+    /// + d_p·w·wᵀ with w the deleted column of L below the diagonal (Gill, Golub, Murray and
+    /// Saunders' method C1, stable for a positive update).
     fn delete_from_factor(&mut self, p: usize) {
         let (n, k) = (self.n(), self.free.len());
         let l = &mut self.l;
         let len = k - 1 - p;
+        let mut alpha = l[p + p * n];
         for t in 0..len {
             self.w[t] = l[p + 1 + t + p * n];
         }
@@ -572,15 +574,16 @@ where
         }
         let w = &mut self.w[..len];
         for j in 0..len {
-            let d = p + j;
-            let ljj = l[d + d * n];
-            let r = ljj.hypot(w[j]);
-            let (c, s) = (r / ljj, w[j] / ljj);
-            l[d + d * n] = r;
+            let dj = p + j;
+            let (pj, d) = (w[j], l[dj + dj * n]);
+            let dbar = d + alpha * pj * pj;
+            let beta = pj * alpha / dbar;
+            alpha *= d / dbar;
+            l[dj + dj * n] = dbar;
             for i in j + 1..len {
-                let lij = (l[p + i + d * n] + s * w[i]) / c;
-                w[i] = c * w[i] - s * lij;
-                l[p + i + d * n] = lij;
+                let lij = &mut l[p + i + dj * n];
+                w[i] -= pj * *lij;
+                *lij += beta * w[i];
             }
         }
         self.free.remove(p);
@@ -591,23 +594,24 @@ where
     /// positive (round-off on a nearly singular H_FF): the caller refactors.
     fn append_to_factor(&mut self, i: usize) -> bool {
         let (n, k) = (self.n(), self.free.len());
-        // Solve L·y = H_F,i = A_Fᵀ a_i into row k of the factor.
+        // Solve L·z = H_F,i = A_Fᵀ a_i (unit L), then the new row is ℓ = D⁻¹z and the pivot
+        // H_ii − zᵀℓ. z is kept in `x` while row k of the factor takes ℓ.
+        let mut d = dot(self.col(i), self.col(i)) + self.weights.r()[i];
         for r in 0..k {
             let mut acc = dot(self.col(self.free[r]), self.col(i));
             for c in 0..r {
-                acc -= self.l[r + c * n] * self.l[k + c * n];
+                acc -= self.l[r + c * n] * self.x[c];
             }
-            self.l[k + r * n] = acc * self.inv_diag[r];
-        }
-        let mut d = dot(self.col(i), self.col(i)) + self.weights.r()[i];
-        for c in 0..k {
-            d -= self.l[k + c * n] * self.l[k + c * n];
+            self.x[r] = acc;
+            let lr = acc * self.inv_diag[r];
+            self.l[k + r * n] = lr;
+            d -= acc * lr;
         }
         if d.is_nan() || d <= 0.0 {
             return false;
         }
-        self.l[k + k * n] = d.sqrt();
-        self.inv_diag[k] = 1.0 / self.l[k + k * n];
+        self.l[k + k * n] = d;
+        self.inv_diag[k] = 1.0 / d;
         self.free.push(i);
         true
     }
@@ -633,16 +637,18 @@ where
         }
         let (l, inv, x) = (&self.l, &self.inv_diag[..k], &mut self.x[..k]);
         for c in 0..k {
-            x[c] *= inv[c];
             let xc = x[c];
             for (xr, lr) in x[c + 1..].iter_mut().zip(&l[c + 1 + c * n..k + c * n]) {
                 *xr -= lr * xc;
             }
         }
+        for (xc, &ic) in x.iter_mut().zip(inv) {
+            *xc *= ic;
+        }
         for c in (0..k).rev() {
             let col = &l[c + 1 + c * n..k + c * n];
             let d = dot(col, &x[c + 1..]);
-            x[c] = (x[c] - d) * inv[c];
+            x[c] -= d;
         }
     }
 

@@ -20,7 +20,7 @@
 //! ([`windup_core::ActiveSetWls`]) with its two heaviest kernels on faer ([`FaerKernels`]).
 
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
-use faer::linalg::cholesky::{ldlt, llt};
+use faer::linalg::cholesky::ldlt;
 use faer::linalg::matmul::triangular::{self, BlockStructure};
 use faer::{Accum, Mat, MatMut, MatRef, Par};
 use nalgebra::Dyn;
@@ -252,7 +252,7 @@ impl ControlAllocator<Dyn, Dyn> for FaerWindup {
 }
 
 /// faer's kernels for the exact allocator: the free block H_FF = A_FᵀA_F + R_F by a
-/// lower-triangular product and its Cholesky factor blocked, the two O(mk²) and O(k³) steps of
+/// lower-triangular product and its LDLᵀ factor blocked, the two O(mk²) and O(k³) steps of
 /// a tick. Everything
 /// else (working-set changes as O(k²) factor updates) is [`ActiveSetWls`]'s own.
 pub struct FaerKernels {
@@ -269,7 +269,7 @@ impl FaerKernels {
     /// Scratch for n actuators, allocated once.
     pub fn new(n: usize) -> Self {
         Self {
-            scratch: MemBuffer::new(llt::factor::cholesky_in_place_scratch::<f64>(
+            scratch: MemBuffer::new(ldlt::factor::cholesky_in_place_scratch::<f64>(
                 n,
                 Par::Seq,
                 Default::default(),
@@ -297,9 +297,9 @@ impl DenseKernels for FaerKernels {
         }
     }
 
-    fn cholesky(&mut self, l: &mut [f64], ld: usize, k: usize, inv_diag: &mut [f64]) -> bool {
+    fn ldlt(&mut self, l: &mut [f64], ld: usize, k: usize, inv_d: &mut [f64]) -> bool {
         let block = MatMut::from_column_major_slice_with_stride_mut(l, k, k, ld);
-        let ok = llt::factor::cholesky_in_place(
+        let ok = ldlt::factor::cholesky_in_place(
             block,
             Default::default(),
             Par::Seq,
@@ -307,10 +307,11 @@ impl DenseKernels for FaerKernels {
             Default::default(),
         )
         .is_ok();
-        for (j, inv) in inv_diag[..k].iter_mut().enumerate() {
-            *inv = 1.0 / l[j + j * ld];
+        for (j, inv) in inv_d[..k].iter_mut().enumerate() {
+            let d = l[j + j * ld];
+            *inv = 1.0 / d;
         }
-        ok
+        ok && inv_d[..k].iter().all(|v| v.is_finite() && *v > 0.0)
     }
 }
 
