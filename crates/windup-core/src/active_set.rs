@@ -35,9 +35,7 @@ use core::fmt::Debug;
 
 use nalgebra::{allocator::Allocator, DefaultAllocator, Dim, OVector};
 
-use crate::allocator::{
-    Allocates, Allocation, ControlAllocator, Problem, Saturation, TargetProblem, TickStatus,
-};
+use crate::allocator::{Allocates, Allocation, ControlAllocator, Problem, Saturation, TargetProblem, TickStatus};
 use crate::bounds::{Bounds, Side};
 use crate::error::{Quantity, SetupError, TickError};
 use crate::weights::Weights;
@@ -343,7 +341,11 @@ where
     /// Build with other dense kernels (e.g. faer's for hundreds of actuators).
     pub fn with_kernels(weights: Weights<M, N>, settings: ActiveSetSettings, kernels: K) -> Self {
         let (m, n) = (weights.outputs(), weights.actuators());
-        let inv_sqrt_q = weights.sqrt_q().iter().map(|&s| if s > 0.0 { 1.0 / s } else { 0.0 }).collect();
+        let inv_sqrt_q = weights
+            .sqrt_q()
+            .iter()
+            .map(|&s| if s > 0.0 { 1.0 / s } else { 0.0 })
+            .collect();
         Self {
             weights,
             settings,
@@ -830,7 +832,11 @@ where
             self.residual();
         }
         let mut cost = 0.0;
-        for (r, (&e, &sq)) in self.out_scratch[..m].iter().zip(self.weights.sqrt_q().iter()).enumerate() {
+        for (r, (&e, &sq)) in self.out_scratch[..m]
+            .iter()
+            .zip(self.weights.sqrt_q().iter())
+            .enumerate()
+        {
             cost += e * e;
             let unmet = if sq > 0.0 {
                 e * self.inv_sqrt_q[r]

@@ -209,6 +209,9 @@ pub struct TickInfo {
     /// The largest distance the final clamp into the box moved any actuator (actuator units):
     /// round-off only, never more than the allocator's boundary tolerance.
     pub final_clamp: f64,
+    /// What the non-linear refinement did this tick; `None` unless the tick ran through
+    /// [`crate::Refined`].
+    pub refinement: Option<crate::RefinementInfo>,
 }
 
 impl TickInfo {

@@ -43,6 +43,7 @@ pub mod bounds;
 pub mod error;
 pub mod limiter;
 pub mod plant;
+pub mod refine;
 pub mod weights;
 pub mod windup;
 
@@ -57,6 +58,7 @@ pub use limiter::{
     AccelerationLimiter, FrozenLimiter, KeepOutInterval, Limiter, PositionLimiter, RateLimiter, TickContext, Unlimited,
 };
 pub use plant::{ForwardMap, LinearPlant, Plant};
+pub use refine::{RefineSettings, Refined, RefinementInfo};
 pub use weights::Weights;
 pub use windup::{hold_at_bound, MaskedGain, OrderPolicy, Selection, WindupFeedback, WindupSettings};
 

@@ -12,4 +12,6 @@ pub mod profile;
 pub mod simulate;
 
 pub use profile::{interpolate, Profile};
-pub use simulate::{simulate, three_cases, Compensation, Linearization, SimSettings, ThreeCases, TickRecord};
+pub use simulate::{
+    refined_run, simulate, three_cases, Compensation, Linearization, SimSettings, ThreeCases, TickRecord,
+};

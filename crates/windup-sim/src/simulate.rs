@@ -43,6 +43,8 @@ where
     pub status: TickStatus,
     /// Number of linear solves ([`windup_core::TickInfo::iterations`]).
     pub iterations: usize,
+    /// What the non-linear refinement did, for a refined run.
+    pub refinement: Option<windup_core::RefinementInfo>,
 }
 
 /// Simulation settings.
@@ -123,6 +125,7 @@ where
             saturations: out.info.saturations.clone(),
             status,
             iterations: out.info.iterations,
+            refinement: out.info.refinement,
         });
     }
     Ok(records)
@@ -216,4 +219,43 @@ where
         uncompensated: simulate(plant, &mut limits(), &mut windup_core::Clip, start, ideal, settings)?,
         compensated,
     })
+}
+
+/// Run `ideal` (starting at rest at its first command) with the allocator of `compensation`
+/// followed by the non-linear refinement of `refine` through `plant`'s forward map
+/// ([`windup_core::Refined`]), with a fresh limiter from `limits`.
+pub fn refined_run<P, L>(
+    plant: &P,
+    weights: windup_core::Weights<P::Outputs, P::Actuators>,
+    compensation: Compensation,
+    refine: windup_core::RefineSettings,
+    ideal: &[OVector<f64, P::Actuators>],
+    settings: SimSettings,
+    limits: impl Fn() -> L,
+) -> Result<Vec<TickRecord<P::Actuators>>, TickError>
+where
+    P: windup_core::ForwardMap,
+    L: Limiter<P::Actuators>,
+    DefaultAllocator: windup_core::Allocates<P::Outputs, P::Actuators>,
+{
+    let Some(start) = ideal.first() else {
+        return Err(TickError::DimensionMismatch {
+            quantity: windup_core::Quantity::Command,
+            expected: 1,
+            found: 0,
+        });
+    };
+    let w = weights.clone();
+    match compensation {
+        Compensation::Windup(s) => {
+            let first = windup_core::WindupFeedback::new(weights, s);
+            let mut solver = windup_core::Refined::new(plant, first, w, refine);
+            simulate(plant, &mut limits(), &mut solver, start, ideal, settings)
+        }
+        Compensation::ActiveSet(s) => {
+            let first = windup_core::ActiveSetWls::new(weights, s);
+            let mut solver = windup_core::Refined::new(plant, first, w, refine);
+            simulate(plant, &mut limits(), &mut solver, start, ideal, settings)
+        }
+    }
 }

@@ -1,0 +1,224 @@
+//! Non-linear refinement through the plant's forward map: track the true output, not its
+//! linearisation.
+//!
+//! An allocator solves a tick on J, a linearisation. When the unmet demand is large the answer's
+//! true output (`forward(u)`) misses the desired one (`forward(q)`) by more than the linear model
+//! predicts. [`Refined`] wraps any allocator and, after its answer u, repeats up to N times:
+//!
+//! ```text
+//! e  = output_error(forward(q), forward(u))        (in the coordinates of J's rows)
+//! J  = effectiveness at u
+//! u' = argmin ½‖J·u' − (J·u + e)‖²_Q + ½‖u' − clamp(q)‖²_R   over the same box
+//! ```
+//!
+//! — a Gauss–Newton step on the output, box-constrained, solved exactly by [`ActiveSetWls`] —
+//! and takes u' while the weighted output error ‖e‖_Q falls and is above the tolerance. The box
+//! is the tick's, so every refined command is as admissible as the first answer.
+
+use nalgebra::{DefaultAllocator, OMatrix, OVector};
+
+use crate::active_set::{ActiveSetSettings, ActiveSetWls};
+use crate::allocator::{Allocates, Allocation, ControlAllocator, Problem, TargetProblem, TickStatus};
+use crate::error::{SetupError, TickError};
+use crate::plant::ForwardMap;
+use crate::weights::Weights;
+
+/// Settings of [`Refined`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RefineSettings {
+    max_refinements: usize,
+    tolerance: f64,
+}
+
+impl Default for RefineSettings {
+    /// Two refinements, stopping early below a weighted output error of 1e-12.
+    fn default() -> Self {
+        Self {
+            max_refinements: 2,
+            tolerance: 1e-12,
+        }
+    }
+}
+
+impl RefineSettings {
+    /// At most this many corrections per tick (0: the wrapped allocator's answer as it is).
+    pub fn max_refinements(&self) -> usize {
+        self.max_refinements
+    }
+
+    /// Stop when the weighted output error ‖e‖_Q is at or below this (output units weighted by
+    /// √Q).
+    pub fn tolerance(&self) -> f64 {
+        self.tolerance
+    }
+
+    /// Set the number of corrections per tick.
+    pub fn with_max_refinements(mut self, max_refinements: usize) -> Self {
+        self.max_refinements = max_refinements;
+        self
+    }
+
+    /// Set the tolerance (finite, ≥ 0).
+    pub fn with_tolerance(mut self, tolerance: f64) -> Result<Self, SetupError> {
+        if !(tolerance.is_finite() && tolerance >= 0.0) {
+            return Err(SetupError::InvalidSetting {
+                name: "tolerance",
+                value: tolerance,
+                reason: "must be finite and >= 0",
+            });
+        }
+        self.tolerance = tolerance;
+        Ok(self)
+    }
+}
+
+/// What the refinement did in one tick ([`crate::TickInfo::refinement`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct RefinementInfo {
+    /// Corrections taken (each lowered the error).
+    pub refinements: usize,
+    /// Weighted output error ‖forward(q) ⊖ forward(u)‖_Q of the wrapped allocator's answer.
+    pub error_before: f64,
+    /// The same for the refined answer.
+    pub error_after: f64,
+}
+
+/// Any allocator, followed by box-constrained Gauss–Newton corrections through the plant's
+/// forward map (see the [module docs](self)). Implements [`ControlAllocator`], so it drops into
+/// any loop; the `jacobian` of a tick is used for the first answer only, each correction
+/// evaluates J at the current answer through [`crate::Plant::effectiveness`].
+///
+/// Allocation-free per tick on `Const` sizes when the plant's `forward` is (a serial arm's
+/// 4 × 4 pose is).
+#[derive(Debug)]
+pub struct Refined<'p, P, A>
+where
+    P: ForwardMap,
+    DefaultAllocator: Allocates<P::Outputs, P::Actuators>,
+{
+    plant: &'p P,
+    first: A,
+    corrector: ActiveSetWls<P::Outputs, P::Actuators>,
+    settings: RefineSettings,
+    sqrt_q: OVector<f64, P::Outputs>,
+    j: OMatrix<f64, P::Outputs, P::Actuators>,
+    error: OVector<f64, P::Outputs>,
+    candidate_error: OVector<f64, P::Outputs>,
+    target: OVector<f64, P::Outputs>,
+    preferred: OVector<f64, P::Actuators>,
+    candidate: Allocation<P::Actuators>,
+}
+
+impl<'p, P, A> Refined<'p, P, A>
+where
+    P: ForwardMap,
+    A: ControlAllocator<P::Outputs, P::Actuators>,
+    DefaultAllocator: Allocates<P::Outputs, P::Actuators>,
+{
+    /// Wrap `first` (whose answer is refined) for `plant`, with the weights Q and R of the
+    /// corrections (usually the wrapped allocator's own).
+    pub fn new(plant: &'p P, first: A, weights: Weights<P::Outputs, P::Actuators>, settings: RefineSettings) -> Self {
+        let (m, n) = plant.dims();
+        Self {
+            plant,
+            first,
+            sqrt_q: weights.sqrt_q().clone(),
+            corrector: ActiveSetWls::new(weights, ActiveSetSettings::default()),
+            settings,
+            j: OMatrix::zeros_generic(m, n),
+            error: OVector::zeros_generic(m, nalgebra::U1),
+            candidate_error: OVector::zeros_generic(m, nalgebra::U1),
+            target: OVector::zeros_generic(m, nalgebra::U1),
+            preferred: OVector::zeros_generic(n, nalgebra::U1),
+            candidate: Allocation::new(n),
+        }
+    }
+
+    /// The wrapped allocator.
+    pub fn first(&self) -> &A {
+        &self.first
+    }
+
+    /// The settings.
+    pub fn settings(&self) -> &RefineSettings {
+        &self.settings
+    }
+}
+
+/// ‖e‖ weighted by √Q.
+fn weighted_norm<M: nalgebra::Dim>(e: &OVector<f64, M>, sqrt_q: &OVector<f64, M>) -> f64
+where
+    DefaultAllocator: nalgebra::allocator::Allocator<M>,
+{
+    e.iter()
+        .zip(sqrt_q.iter())
+        .map(|(e, s)| (e * s) * (e * s))
+        .sum::<f64>()
+        .sqrt()
+}
+
+impl<P, A> ControlAllocator<P::Outputs, P::Actuators> for Refined<'_, P, A>
+where
+    P: ForwardMap,
+    A: ControlAllocator<P::Outputs, P::Actuators>,
+    DefaultAllocator: Allocates<P::Outputs, P::Actuators>,
+{
+    fn allocate(
+        &mut self,
+        problem: &Problem<'_, P::Outputs, P::Actuators>,
+        out: &mut Allocation<P::Actuators>,
+    ) -> Result<TickStatus, TickError> {
+        let mut status = self.first.allocate(problem, out)?;
+        let desired = self.plant.forward(problem.command);
+        self.plant
+            .output_error(&desired, &self.plant.forward(&out.command), &mut self.error);
+        let mut error = weighted_norm(&self.error, &self.sqrt_q);
+        let mut info = RefinementInfo {
+            refinements: 0,
+            error_before: error,
+            error_after: error,
+        };
+        // The R anchor stays the paper's clamp(q).
+        self.preferred.copy_from(&out.clipped);
+        while info.refinements < self.settings.max_refinements && error > self.settings.tolerance {
+            self.plant.effectiveness(&out.command, &mut self.j);
+            self.target.gemv(1.0, &self.j, &out.command, 0.0);
+            self.target += &self.error;
+            let correction = TargetProblem {
+                jacobian: &self.j,
+                target: &self.target,
+                preferred: &self.preferred,
+                bounds: problem.bounds,
+            };
+            let candidate_status = self.corrector.allocate_target(&correction, &mut self.candidate)?;
+            self.plant.output_error(
+                &desired,
+                &self.plant.forward(&self.candidate.command),
+                &mut self.candidate_error,
+            );
+            let candidate = weighted_norm(&self.candidate_error, &self.sqrt_q);
+            if candidate.is_nan() || candidate >= error {
+                break;
+            }
+            // Take it: swap buffers, no copy, no allocation.
+            core::mem::swap(out, &mut self.candidate);
+            core::mem::swap(&mut self.error, &mut self.candidate_error);
+            error = candidate;
+            status = candidate_status;
+            info.refinements += 1;
+        }
+        info.error_after = error;
+        out.info.refinement = Some(info);
+        out.info.status = status;
+        Ok(status)
+    }
+
+    fn reset(&mut self) {
+        self.first.reset();
+        self.corrector.reset();
+    }
+
+    fn name(&self) -> &'static str {
+        "refined"
+    }
+}
