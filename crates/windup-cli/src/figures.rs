@@ -1,11 +1,13 @@
 //! The paper's Figures 3–14 built from a reproduction.
 
 use windup_plot::{Figure, LineKind, Panel, Path3d, Series};
-use windup_sim::paper::{Example, Reproduction, Row};
+use windup_sim::paper::{Example, RefinedRow, Reproduction, Row};
 
 const IDEAL: usize = 0;
 const COMPENSATED: usize = 1;
 const UNCOMPENSATED: usize = 2;
+const REFINED: usize = 3;
+const REFINED_NAME: &str = "refined (exact + Gauss–Newton on the forward kinematics)";
 
 fn series(name: &str, color: usize, kind: LineKind, points: Vec<(f64, f64)>) -> Series {
     Series {
@@ -16,13 +18,27 @@ fn series(name: &str, color: usize, kind: LineKind, points: Vec<(f64, f64)>) -> 
     }
 }
 
-fn three(rows: &[Row], f: impl Fn(&Row, usize) -> f64) -> Vec<Series> {
+/// The ideal, compensated and uncompensated lines of `f(row, case)`, and the refined one
+/// (`refined(row)`) when the rows have it: marked, in its own colour.
+fn cases(rows: &[Row], f: impl Fn(&Row, usize) -> f64, refined: impl Fn(&RefinedRow) -> f64) -> Vec<Series> {
     let pts = |c: usize| rows.iter().map(|r| (r.sample as f64, f(r, c))).collect::<Vec<_>>();
-    vec![
+    let mut out = vec![
         series("ideal", IDEAL, LineKind::Solid, pts(0)),
         series("compensated (Windup Feedback)", COMPENSATED, LineKind::Solid, pts(1)),
         series("saturated, uncompensated", UNCOMPENSATED, LineKind::Dashed, pts(2)),
-    ]
+    ];
+    out.extend(refined_series(rows, refined));
+    out
+}
+
+/// The refined line of `f`, if the rows have a refined case.
+fn refined_series(rows: &[Row], f: impl Fn(&RefinedRow) -> f64) -> Option<Series> {
+    let pts: Option<Vec<(f64, f64)>> = rows
+        .iter()
+        .map(|r| r.refined.as_ref().map(|x| (r.sample as f64, f(x))))
+        .collect();
+    pts.filter(|p| !p.is_empty())
+        .map(|p| series(REFINED_NAME, REFINED, LineKind::Marked, p))
 }
 
 fn single(title: String, y_label: &str, series: Vec<Series>) -> Figure {
@@ -75,16 +91,20 @@ pub fn figures(rep: &Reproduction, rows: &[Row]) -> Vec<(String, Fig)> {
     };
 
     let path = |c: usize| rows.iter().map(|r| r.xyz[c]).collect::<Vec<_>>();
+    let mut paths = vec![
+        ("ideal".into(), IDEAL, path(0)),
+        ("compensated (Windup Feedback)".into(), COMPENSATED, path(1)),
+        ("saturated, uncompensated".into(), UNCOMPENSATED, path(2)),
+    ];
+    if let Some(refined) = rows.iter().map(|r| r.refined.map(|x| x.xyz)).collect::<Option<Vec<_>>>() {
+        paths.push((REFINED_NAME.into(), REFINED, refined));
+    }
     out.push((
         stem(0),
         Fig::Path(Path3d {
             title: format!("{}gripper path in 3-D with projections, {what}", fig_no(0)),
             labels: ["x (in)".into(), "y (in)".into(), "z (in)".into()],
-            series: vec![
-                ("ideal".into(), IDEAL, path(0)),
-                ("compensated (Windup Feedback)".into(), COMPENSATED, path(1)),
-                ("saturated, uncompensated".into(), UNCOMPENSATED, path(2)),
-            ],
+            series: paths,
             size: (1000, 800),
         }),
     ));
@@ -93,7 +113,7 @@ pub fn figures(rep: &Reproduction, rows: &[Row]) -> Vec<(String, Fig)> {
         title: format!("gripper {name}"),
         x_label: "sample (50 Hz)".into(),
         y_label: format!("{name} (in)"),
-        series: three(rows, |r, c| r.xyz[c][a]),
+        series: cases(rows, |r, c| r.xyz[c][a], |x| x.xyz[a]),
     };
     out.push((
         stem(1),
@@ -134,7 +154,11 @@ pub fn figures(rep: &Reproduction, rows: &[Row]) -> Vec<(String, Fig)> {
         title: format!("joint {}", j + 1),
         x_label: "sample (50 Hz)".into(),
         y_label: format!("θ{} command (deg)", j + 1),
-        series: three(rows, |r, c| [r.ideal_q, r.compensated_q, r.uncompensated_q][c][j]),
+        series: cases(
+            rows,
+            |r, c| [r.ideal_q, r.compensated_q, r.uncompensated_q][c][j],
+            |x| x.q[j],
+        ),
     };
     out.push((
         stem(3),
@@ -146,8 +170,8 @@ pub fn figures(rep: &Reproduction, rows: &[Row]) -> Vec<(String, Fig)> {
         }),
     ));
 
-    let pair = |f: &dyn Fn(&Row) -> (f64, f64)| {
-        vec![
+    let pair = |f: &dyn Fn(&Row) -> (f64, f64), refined: &dyn Fn(&RefinedRow) -> f64| {
+        let mut v = vec![
             series(
                 "compensated (Windup Feedback)",
                 COMPENSATED,
@@ -160,14 +184,19 @@ pub fn figures(rep: &Reproduction, rows: &[Row]) -> Vec<(String, Fig)> {
                 LineKind::Dashed,
                 rows.iter().map(|r| (r.sample as f64, f(r).1)).collect(),
             ),
-        ]
+        ];
+        v.extend(refined_series(rows, refined));
+        v
     };
     out.push((
         stem(4),
         Fig::Plot(single(
             format!("{}error in gripper position vs sample, {what}", fig_no(4)),
             "position error (in)",
-            pair(&|r| (r.position_error.compensated, r.position_error.uncompensated)),
+            pair(
+                &|r| (r.position_error.compensated, r.position_error.uncompensated),
+                &|x| x.position_error,
+            ),
         )),
     ));
     out.push((
@@ -175,7 +204,10 @@ pub fn figures(rep: &Reproduction, rows: &[Row]) -> Vec<(String, Fig)> {
         Fig::Plot(single(
             format!("{}angle error in approach vector vs sample, {what}", fig_no(5)),
             "approach error (deg)",
-            pair(&|r| (r.approach_error_deg.compensated, r.approach_error_deg.uncompensated)),
+            pair(
+                &|r| (r.approach_error_deg.compensated, r.approach_error_deg.uncompensated),
+                &|x| x.approach_error_deg,
+            ),
         )),
     ));
     out

@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand, ValueEnum};
-use windup_core::{OrderPolicy, WindupSettings};
+use windup_core::{ActiveSetSettings, OrderPolicy, RefineSettings, WindupSettings};
 use windup_sim::paper::PaperSettings;
 use windup_sim::{Compensation, Linearization, Profile};
 
@@ -42,6 +42,11 @@ enum Command {
         /// Skip the figures (CSV and summary only).
         #[arg(long)]
         no_figures: bool,
+        /// Add a fourth case, "refined": the exact allocator followed by up to N Gauss–Newton
+        /// corrections per tick through the forward kinematics (CSV columns `refined_*`, a line
+        /// in every figure, `refined` in the summary).
+        #[arg(long, value_name = "N")]
+        refine: Option<usize>,
     },
     /// Run a scenario file (TOML: plant, limits, weights, trajectory, faults, obstacles) in the
     /// three cases and write its CSV, figures and summary.
@@ -147,6 +152,7 @@ fn main() -> ExitCode {
             linearize,
             order,
             no_figures,
+            refine,
         } => {
             let settings = PaperSettings {
                 profile: match profile {
@@ -163,6 +169,12 @@ fn main() -> ExitCode {
                     OrderArg::Stable => OrderPolicy::Stable,
                     OrderArg::ByOvershoot => OrderPolicy::ByOvershoot,
                 })),
+                refine: refine.map(|n| {
+                    (
+                        Compensation::ActiveSet(ActiveSetSettings::default()),
+                        RefineSettings::default().with_max_refinements(n),
+                    )
+                }),
                 ..PaperSettings::default()
             };
             reproduce::run(&out, &settings, !no_figures)

@@ -6,8 +6,10 @@ use std::path::Path;
 
 use serde::Serialize;
 use windup_arm::ElbowArm;
-use windup_core::ActiveSetSettings;
-use windup_sim::paper::{fk_check, reproduce, Example, ExampleSummary, FkCheck, PaperSettings, Reproduction, Row};
+use windup_core::{ActiveSetSettings, WindupSettings};
+use windup_sim::paper::{
+    fk_check, reproduce, Example, ExampleSummary, FkCheck, PaperSettings, RefinedSummary, Reproduction, Row,
+};
 use windup_sim::Compensation;
 
 use crate::figures::{figures, Fig};
@@ -30,6 +32,18 @@ struct Summary {
     examples: Vec<ExampleSummary>,
     /// The same examples with the exact allocator in place of the paper's scheme.
     exact_allocator: Vec<ExactBeside>,
+    /// With `--refine N`: the refined case with the paper's scheme as the first allocator, to
+    /// show what its linearisation left on the table (the `refined` of each example uses the
+    /// exact allocator).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    refined_with_paper_scheme: Vec<NamedRefined>,
+}
+
+#[derive(Serialize)]
+struct NamedRefined {
+    name: String,
+    #[serde(flatten)]
+    refined: RefinedSummary,
 }
 
 /// One example run with [`windup_core::ActiveSetWls`], beside the paper's scheme.
@@ -81,6 +95,7 @@ pub fn run(out: &Path, settings: &PaperSettings, with_figures: bool) -> Result<(
     let arm = ElbowArm::elbow();
     let mut summaries = Vec::new();
     let mut exact_beside = Vec::new();
+    let mut refined_with_paper_scheme = Vec::new();
     for ex in Example::ALL {
         let rep = reproduce(&arm, ex, settings).map_err(|e| CliError::Solve(format!("{}: {e}", ex.name())))?;
         let rows = rep.rows();
@@ -97,8 +112,22 @@ pub fn run(out: &Path, settings: &PaperSettings, with_figures: bool) -> Result<(
         let summary = rep.summary();
         let exact_settings = PaperSettings {
             compensation: Compensation::ActiveSet(ActiveSetSettings::default()),
+            refine: None,
             ..*settings
         };
+        if let Some((_, refine)) = settings.refine {
+            let paper_first = PaperSettings {
+                refine: Some((Compensation::Windup(WindupSettings::default()), refine)),
+                ..*settings
+            };
+            let rep = reproduce(&arm, ex, &paper_first).map_err(|e| CliError::Solve(format!("{}: {e}", ex.name())))?;
+            if let Some(refined) = rep.refined_summary() {
+                refined_with_paper_scheme.push(NamedRefined {
+                    name: ex.name().to_string(),
+                    refined,
+                });
+            }
+        }
         let exact = reproduce(&arm, ex, &exact_settings).map_err(|e| CliError::Solve(format!("{}: {e}", ex.name())))?;
         exact_beside.push(ExactBeside::new(&exact, &summary));
         summaries.push(summary);
@@ -118,6 +147,7 @@ pub fn run(out: &Path, settings: &PaperSettings, with_figures: bool) -> Result<(
         fk_check: fk_check(&arm),
         examples: summaries,
         exact_allocator: exact_beside,
+        refined_with_paper_scheme,
     };
     let json = serde_json::to_string_pretty(&summary).map_err(|e| CliError::Solve(e.to_string()))?;
     let p = out.join("summary.json");
@@ -131,7 +161,8 @@ pub fn run(out: &Path, settings: &PaperSettings, with_figures: bool) -> Result<(
 pub(crate) fn write_csv(path: &Path, rows: &[Row]) -> Result<(), CliError> {
     let mut w = csv::Writer::from_path(path).map_err(|e| CliError::Csv(path.display().to_string(), e.to_string()))?;
     let err = |e: csv::Error| CliError::Csv(path.display().to_string(), e.to_string());
-    w.write_record(Row::header()).map_err(err)?;
+    let refined = rows.first().is_some_and(|r| r.refined.is_some());
+    w.write_record(Row::header(refined)).map_err(err)?;
     for r in rows {
         w.write_record(r.record()).map_err(err)?;
     }
@@ -233,6 +264,35 @@ fn markdown(s: &Summary) -> String {
             e.saturated_ticks
         );
     }
+    let refined: Vec<(&str, &RefinedSummary)> = s
+        .examples
+        .iter()
+        .filter_map(|e| e.refined.as_ref().map(|r| (e.name.as_str(), r)))
+        .collect();
+    if !refined.is_empty() {
+        let _ = writeln!(
+            m,
+            "\n## Refined through the forward kinematics\n\nEach tick: the allocator's answer, then \
+             box-constrained Gauss–Newton corrections on the true gripper pose (`--refine`).\n\n\
+             | example | first allocator | max position error (in) | final (in) | max approach (deg) | admissible | rate sign changes | corrections per tick |\n|---|---|---|---|---|---|---|---|"
+        );
+        let paper = s.refined_with_paper_scheme.iter().map(|r| (r.name.as_str(), &r.refined));
+        for (first, (name, r)) in std::iter::repeat_n("exact", refined.len())
+            .zip(refined.iter().copied())
+            .chain(std::iter::repeat("paper's scheme").zip(paper))
+        {
+            let _ = writeln!(
+                m,
+                "| {name} | {first} | {:.4} | {:.4} | {:.3} | {} | {:?} | {:.2} |",
+                r.max_position_error,
+                r.final_position_error,
+                r.max_approach_error_deg,
+                r.admissible,
+                r.rate_sign_changes,
+                r.mean_refinements
+            );
+        }
+    }
     m
 }
 
@@ -261,6 +321,15 @@ fn short_report(s: &Summary, out: &Path, with_figures: bool) -> String {
             "{:<15} exact allocator: max position error {:.3} in (paper's scheme {:.3}), {:.2} iterations per saturated tick",
             e.name, e.max_position_error_in[0], e.max_position_error_in[1], e.mean_iterations_per_saturated_tick
         );
+    }
+    for e in &s.examples {
+        if let Some(f) = &e.refined {
+            let _ = writeln!(
+                r,
+                "{:<15} refined: max position error {:.4} in, final {:.4} in, max approach {:.2} deg, admissible: {}",
+                e.name, f.max_position_error, f.final_position_error, f.max_approach_error_deg, f.admissible
+            );
+        }
     }
     let figs = if with_figures {
         ", fig03..fig14 (.svg, .png)"

@@ -12,7 +12,7 @@ use toml::Spanned;
 use windup_arm::{deg, DhLink, ElbowArm, JointKind, WorkspaceKeepOut};
 use windup_core::{
     AccelerationLimiter, ActiveSetSettings, FrozenLimiter, KeepOutInterval, Limiter, LinearPlant, OrderPolicy,
-    PositionLimiter, RateLimiter, Weights, WindupSettings,
+    PositionLimiter, RateLimiter, RefineSettings, Weights, WindupSettings,
 };
 use windup_sim::linear::run_linear;
 use windup_sim::paper::{ArmRun, Example, Joints, Reproduction};
@@ -148,6 +148,7 @@ struct ObstacleSpec {
 #[serde(deny_unknown_fields)]
 struct SolverSpec {
     method: Option<Sp<String>>,
+    refine: Option<Sp<i64>>,
     linearization: Option<Sp<String>>,
     order: Option<Sp<String>>,
 }
@@ -238,6 +239,8 @@ pub struct Scenario {
     order: OrderPolicy,
     /// `solver.method = "active-set"`: the exact allocator instead of the paper's scheme.
     exact: bool,
+    /// `solver.refine = N`: a refined case (arm plants).
+    refine: Option<usize>,
 }
 
 impl Scenario {
@@ -375,6 +378,26 @@ impl Scenario {
                 )
             }
         };
+        let refine = match raw.solver.refine.as_ref() {
+            None => None,
+            Some(r) if !matches!(plant, Plant::Arm { .. }) => {
+                return cx.err(
+                    "solver.refine",
+                    Some(r.span()),
+                    "refinement re-linearises a non-linear forward map; a linear plant is exact already",
+                )
+            }
+            Some(r) => match usize::try_from(*r.get_ref()) {
+                Ok(n) if n <= 20 => Some(n),
+                _ => {
+                    return cx.err(
+                        "solver.refine",
+                        Some(r.span()),
+                        format!("{}: expected a number of corrections from 0 to 20", r.get_ref()),
+                    )
+                }
+            },
+        };
         let order = match raw.solver.order.as_ref().map(|s| (s.get_ref().as_str(), s.span())) {
             None | Some(("stable", _)) => OrderPolicy::Stable,
             Some(("by-overshoot", _)) => OrderPolicy::ByOvershoot,
@@ -400,6 +423,7 @@ impl Scenario {
             linearization,
             order,
             exact,
+            refine,
         })
     }
 }
@@ -1104,6 +1128,12 @@ impl Scenario {
                     linearization: self.linearization,
                     weights: w,
                     compensation: windup,
+                    refine: self.refine.map(|n| {
+                        (
+                            Compensation::ActiveSet(ActiveSetSettings::default()),
+                            RefineSettings::default().with_max_refinements(n),
+                        )
+                    }),
                 };
                 let rep: Reproduction = run.run(arm, &path, || self.arm_limiters(arm)).map_err(solve_err)?;
                 let rows = rep.rows();

@@ -4,10 +4,10 @@
 use nalgebra::{Matrix4, SVector, U6};
 use serde::Serialize;
 use windup_arm::{approach, deg, position, to_deg, ElbowArm};
-use windup_core::{Limiter, PositionLimiter, RateLimiter, TickError, Weights};
+use windup_core::{Limiter, PositionLimiter, RateLimiter, RefineSettings, TickError, Weights};
 
 use crate::profile::{interpolate, Profile};
-use crate::simulate::{three_cases, Compensation, Linearization, SimSettings, ThreeCases, TickRecord};
+use crate::simulate::{refined_run, three_cases, Compensation, Linearization, SimSettings, ThreeCases, TickRecord};
 
 /// Joint vector of the elbow arm (radians unless a name says degrees).
 pub type Joints = SVector<f64, 6>;
@@ -148,6 +148,10 @@ pub struct PaperSettings {
     pub compensation: Compensation,
     /// Where J is evaluated.
     pub linearization: Linearization,
+    /// A fourth case, "refined": this allocator (the exact one, or the paper's scheme to see what
+    /// it left on the table) followed by Gauss–Newton corrections through the forward
+    /// kinematics per tick ([`windup_core::Refined`]).
+    pub refine: Option<(Compensation, RefineSettings)>,
 }
 
 impl Default for PaperSettings {
@@ -159,6 +163,7 @@ impl Default for PaperSettings {
             compensation: Compensation::default(),
             // The reading of the paper's Figure 2 (J from the joint commands); see docs/reproduction.md.
             linearization: Linearization::Ideal,
+            refine: None,
         }
     }
 }
@@ -184,6 +189,10 @@ pub struct Reproduction {
     pub uncompensated_poses: Vec<Matrix4<f64>>,
     /// Gripper poses of the compensated case.
     pub compensated_poses: Vec<Matrix4<f64>>,
+    /// The refined case (empty unless the run was asked for one).
+    pub refined: Vec<TickRecord<U6>>,
+    /// Gripper poses of the refined case (empty likewise).
+    pub refined_poses: Vec<Matrix4<f64>>,
 }
 
 /// Run one example in its three cases.
@@ -204,6 +213,7 @@ pub fn reproduce(arm: &ElbowArm, example: Example, settings: &PaperSettings) -> 
         linearization: settings.linearization,
         weights: Weights::paper_arm(),
         compensation: settings.compensation,
+        refine: settings.refine,
     };
     run.run(arm, &ideal_path, limits)
 }
@@ -223,6 +233,8 @@ pub struct ArmRun {
     pub weights: Weights<U6, U6>,
     /// The compensated case's allocator.
     pub compensation: Compensation,
+    /// A refined case: this allocator followed by these corrections.
+    pub refine: Option<(Compensation, RefineSettings)>,
 }
 
 impl ArmRun {
@@ -243,7 +255,11 @@ impl ArmRun {
             ideal,
             uncompensated,
             compensated,
-        } = three_cases(arm, self.weights.clone(), self.compensation, ideal_path, sim, limits)?;
+        } = three_cases(arm, self.weights.clone(), self.compensation, ideal_path, sim, &limits)?;
+        let refined = match self.refine {
+            Some((first, refine)) => refined_run(arm, self.weights.clone(), first, refine, ideal_path, sim, &limits)?,
+            None => Vec::new(),
+        };
         let fk = |recs: &Vec<TickRecord<U6>>| {
             recs.iter()
                 .map(|r| arm.forward_kinematics(&r.command))
@@ -256,9 +272,11 @@ impl ArmRun {
             ideal_poses: fk(&ideal),
             uncompensated_poses: fk(&uncompensated),
             compensated_poses: fk(&compensated),
+            refined_poses: fk(&refined),
             ideal,
             uncompensated,
             compensated,
+            refined,
         })
     }
 }
@@ -310,6 +328,26 @@ pub struct ExampleSummary {
     pub admissible: bool,
     /// Sign changes of each joint's compensated command rate over the run (joints 1..6).
     pub rate_sign_changes: [usize; 6],
+    /// The refined case, when the run has one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub refined: Option<RefinedSummary>,
+}
+
+/// The figures of merit of a refined case.
+#[derive(Debug, Clone, Serialize)]
+pub struct RefinedSummary {
+    /// Largest gripper position error, inches.
+    pub max_position_error: f64,
+    /// Position error at the last sample, inches.
+    pub final_position_error: f64,
+    /// Largest approach-vector angle error, degrees.
+    pub max_approach_error_deg: f64,
+    /// Whether every refined command lay in its tick's box (to 1e-9 degrees).
+    pub admissible: bool,
+    /// Sign changes of each joint's refined command rate (joints 1..6).
+    pub rate_sign_changes: [usize; 6],
+    /// Mean corrections taken per tick.
+    pub mean_refinements: f64,
 }
 
 /// Admissibility tolerance of the summary, degrees.
@@ -380,7 +418,40 @@ impl Reproduction {
             saturations: Self::saturation_spans(&self.compensated),
             admissible: Self::admissible(&self.compensated, ADMISSIBLE_TOL_DEG),
             rate_sign_changes: Self::rate_sign_changes(&self.compensated),
+            refined: self.refined_summary(),
         }
+    }
+
+    /// The figures of merit of the refined case, if there is one.
+    pub fn refined_summary(&self) -> Option<RefinedSummary> {
+        if self.refined.is_empty() {
+            return None;
+        }
+        let pos: Vec<f64> = self
+            .ideal_poses
+            .iter()
+            .zip(&self.refined_poses)
+            .map(|(d, a)| position_error(d, a))
+            .collect();
+        let approach = self
+            .ideal_poses
+            .iter()
+            .zip(&self.refined_poses)
+            .map(|(d, a)| approach_error_deg(d, a))
+            .fold(0.0, f64::max);
+        let taken: usize = self
+            .refined
+            .iter()
+            .map(|r| r.refinement.map_or(0, |i| i.refinements))
+            .sum();
+        Some(RefinedSummary {
+            max_position_error: pos.iter().copied().fold(0.0, f64::max),
+            final_position_error: pos.last().copied().unwrap_or(0.0),
+            max_approach_error_deg: approach,
+            admissible: Self::admissible(&self.refined, ADMISSIBLE_TOL_DEG),
+            rate_sign_changes: Self::rate_sign_changes(&self.refined),
+            mean_refinements: taken as f64 / self.refined.len() as f64,
+        })
     }
 }
 
@@ -407,17 +478,38 @@ pub struct Row {
     pub approach_error_deg: Pair,
     /// Compensated-case saturations in order, e.g. `q3:rate;q2:rate`.
     pub saturated: String,
+    /// The refined case at this sample, when the run has one.
+    pub refined: Option<RefinedRow>,
+}
+
+/// The refined case of one [`Row`].
+#[derive(Debug, Clone, Copy)]
+pub struct RefinedRow {
+    /// Joint commands, degrees.
+    pub q: [f64; 6],
+    /// Gripper position, inches.
+    pub xyz: [f64; 3],
+    /// Position error, inches.
+    pub position_error: f64,
+    /// Approach error, degrees.
+    pub approach_error_deg: f64,
 }
 
 impl Row {
-    /// Column names, in the order of [`Row::record`].
-    pub fn header() -> Vec<String> {
+    /// Column names, in the order of [`Row::record`]; `refined` adds the refined case's
+    /// columns (`refined_q1` … `refined_q6`, `refined_x` … `refined_z`, its two errors).
+    pub fn header(refined: bool) -> Vec<String> {
+        let cases: &[&str] = if refined {
+            &["ideal", "compensated", "uncompensated", "refined"]
+        } else {
+            &["ideal", "compensated", "uncompensated"]
+        };
         let mut h = vec!["sample".to_string(), "time_s".to_string()];
-        for case in ["ideal", "compensated", "uncompensated"] {
+        for case in cases {
             h.extend((1..=6).map(|i| format!("{case}_q{i}")));
         }
         h.extend((1..=6).map(|i| format!("qstar_{i}")));
-        for case in ["ideal", "compensated", "uncompensated"] {
+        for case in cases {
             h.extend(["x", "y", "z"].iter().map(|a| format!("{case}_{a}")));
         }
         h.extend(
@@ -426,29 +518,41 @@ impl Row {
                 "uncompensated_position_error",
                 "compensated_approach_error_deg",
                 "uncompensated_approach_error_deg",
-                "saturated",
             ]
             .map(String::from),
         );
+        if refined {
+            h.extend(["refined_position_error", "refined_approach_error_deg"].map(String::from));
+        }
+        h.push("saturated".into());
         h
     }
 
-    /// The row's fields as text, full precision.
+    /// The row's fields as text, full precision, in the order of [`Row::header`].
     pub fn record(&self) -> Vec<String> {
+        let text = |v: &[f64]| v.iter().map(|x| format!("{x}")).collect::<Vec<_>>();
         let mut r = vec![self.sample.to_string(), format!("{}", self.time_s)];
-        for v in [&self.ideal_q, &self.compensated_q, &self.uncompensated_q, &self.qstar] {
-            r.extend(v.iter().map(|x| format!("{x}")));
+        for v in [&self.ideal_q, &self.compensated_q, &self.uncompensated_q] {
+            r.extend(text(v));
         }
+        if let Some(f) = &self.refined {
+            r.extend(text(&f.q));
+        }
+        r.extend(text(&self.qstar));
         for p in &self.xyz {
-            r.extend(p.iter().map(|x| format!("{x}")));
+            r.extend(text(p));
         }
-        for x in [
+        if let Some(f) = &self.refined {
+            r.extend(text(&f.xyz));
+        }
+        r.extend(text(&[
             self.position_error.compensated,
             self.position_error.uncompensated,
             self.approach_error_deg.compensated,
             self.approach_error_deg.uncompensated,
-        ] {
-            r.push(format!("{x}"));
+        ]));
+        if let Some(f) = &self.refined {
+            r.extend(text(&[f.position_error, f.approach_error_deg]));
         }
         r.push(self.saturated.clone());
         r
@@ -482,6 +586,16 @@ impl Reproduction {
                     position_error: errs[k].0,
                     approach_error_deg: errs[k].1,
                     saturated: saturation_label(&self.compensated[k]),
+                    refined: self.refined.get(k).map(|r| {
+                        let (d, a) = (&self.ideal_poses[k], &self.refined_poses[k]);
+                        let p = position(a);
+                        RefinedRow {
+                            q: d6(&r.command),
+                            xyz: [p.x, p.y, p.z],
+                            position_error: position_error(d, a),
+                            approach_error_deg: approach_error_deg(d, a),
+                        }
+                    }),
                 }
             })
             .collect()
