@@ -7,8 +7,9 @@ use nalgebra::{Matrix2x3, Vector2, Vector3, U2, U3};
 use windup::core::{Clip, ForwardMap, Plant, PositionLimiter, RateLimiter, Weights, WindupFeedback, WindupSettings};
 use windup::sim::{interpolate, simulate, Linearization, Profile, SimSettings};
 
-/// Three links of 1 m; joint angles in radians; output: the tip (x, y) in metres.
-struct PlanarArm;
+/// Three links of 1 m; joint angles in radians; output: the tip (x, y) in metres. (`pub` so
+/// that `tests/refine.rs` runs the same plant.)
+pub struct PlanarArm;
 
 impl Plant for PlanarArm {
     type Outputs = U2;

@@ -134,7 +134,7 @@ fn re_sorting_by_overshoot_every_tick_chatters() {
 #[test]
 fn rows_have_the_documented_columns() {
     let (rep, _) = run(Example::RateLimit);
-    let header = windup::sim::paper::Row::header();
+    let header = windup::sim::paper::Row::header(false);
     for col in [
         "sample",
         "time_s",
@@ -191,4 +191,74 @@ fn the_exact_allocator_on_the_paper_examples_needs_about_one_iteration_per_satur
         mean <= 1.2,
         "mean iterations per saturated tick {mean} over {saturated} ticks"
     );
+}
+
+fn refined_settings(first: Compensation) -> PaperSettings {
+    PaperSettings {
+        refine: Some((first, windup::core::RefineSettings::default().with_max_refinements(2))),
+        ..PaperSettings::default()
+    }
+}
+
+#[test]
+fn refinement_through_the_forward_kinematics_meets_the_papers_examples_targets() {
+    let arm = ElbowArm::elbow();
+    for first in [
+        Compensation::ActiveSet(windup::core::ActiveSetSettings::default()),
+        // The paper's own scheme as the first answer: the corrections are the exact allocator's.
+        Compensation::Windup(WindupSettings::default()),
+    ] {
+        for ex in Example::ALL {
+            let rep = reproduce(&arm, ex, &refined_settings(first)).unwrap();
+            let s = rep.summary();
+            let r = s.refined.clone().expect("a refined case");
+            assert!(r.admissible, "{}: refined command outside its box", ex.name());
+            assert!(
+                r.rate_sign_changes.iter().all(|&c| c <= 2),
+                "{}: rate sign changes {:?}",
+                ex.name(),
+                r.rate_sign_changes
+            );
+            match ex {
+                Example::PositionLimit => {
+                    let unc = s.max_position_error.uncompensated;
+                    assert!(r.max_position_error <= 0.01, "max {}", r.max_position_error);
+                    assert!(
+                        r.max_position_error <= 0.0012 * unc,
+                        "{} of {unc}",
+                        r.max_position_error
+                    );
+                    assert!(r.final_position_error <= 0.005, "final {}", r.final_position_error);
+                    assert!(r.max_approach_error_deg <= 8.6, "approach {}", r.max_approach_error_deg);
+                }
+                Example::RateLimit => assert!(r.max_position_error <= 0.003, "max {}", r.max_position_error),
+            }
+            // The refinement's own bookkeeping: each tick ends no worse than its first answer.
+            for t in &rep.refined {
+                let info = t.refinement.expect("per-tick refinement info");
+                assert!(info.error_after <= info.error_before);
+                assert!(info.refinements <= 2);
+            }
+        }
+    }
+}
+
+#[test]
+fn without_refine_the_reproduction_has_no_refined_case() {
+    let arm = ElbowArm::elbow();
+    let rep = reproduce(&arm, Example::PositionLimit, &PaperSettings::default()).unwrap();
+    assert!(rep.refined.is_empty() && rep.summary().refined.is_none());
+    assert_eq!(
+        rep.rows()[0].record().len(),
+        windup::sim::paper::Row::header(false).len()
+    );
+    let refined = reproduce(
+        &arm,
+        Example::PositionLimit,
+        &refined_settings(Compensation::ActiveSet(windup::core::ActiveSetSettings::default())),
+    )
+    .unwrap();
+    let header = windup::sim::paper::Row::header(true);
+    assert!(header.iter().any(|h| h == "refined_q6"));
+    assert!(refined.rows().iter().all(|r| r.record().len() == header.len()));
 }

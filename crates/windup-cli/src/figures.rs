@@ -96,7 +96,11 @@ pub fn figures(rep: &Reproduction, rows: &[Row]) -> Vec<(String, Fig)> {
         ("compensated (Windup Feedback)".into(), COMPENSATED, path(1)),
         ("saturated, uncompensated".into(), UNCOMPENSATED, path(2)),
     ];
-    if let Some(refined) = rows.iter().map(|r| r.refined.map(|x| x.xyz)).collect::<Option<Vec<_>>>() {
+    if let Some(refined) = rows
+        .iter()
+        .map(|r| r.refined.map(|x| x.xyz))
+        .collect::<Option<Vec<_>>>()
+    {
         paths.push((REFINED_NAME.into(), REFINED, refined));
     }
     out.push((

@@ -276,7 +276,10 @@ fn markdown(s: &Summary) -> String {
              box-constrained Gauss–Newton corrections on the true gripper pose (`--refine`).\n\n\
              | example | first allocator | max position error (in) | final (in) | max approach (deg) | admissible | rate sign changes | corrections per tick |\n|---|---|---|---|---|---|---|---|"
         );
-        let paper = s.refined_with_paper_scheme.iter().map(|r| (r.name.as_str(), &r.refined));
+        let paper = s
+            .refined_with_paper_scheme
+            .iter()
+            .map(|r| (r.name.as_str(), &r.refined));
         for (first, (name, r)) in std::iter::repeat_n("exact", refined.len())
             .zip(refined.iter().copied())
             .chain(std::iter::repeat("paper's scheme").zip(paper))
