@@ -997,6 +997,9 @@ struct KeepOutReport {
     min_clearance_compensated: f64,
     min_clearance_uncompensated: f64,
     entered_compensated: bool,
+    /// The refined case's smallest clearance, when the run has one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    min_clearance_refined: Option<f64>,
 }
 
 #[derive(Serialize)]
@@ -1164,6 +1167,7 @@ impl Scenario {
                                 min_clearance_compensated: c,
                                 min_clearance_uncompensated: min(&rep.uncompensated),
                                 entered_compensated: c < 0.0,
+                                min_clearance_refined: (!rep.refined.is_empty()).then(|| min(&rep.refined)),
                             })
                         }
                         Obstacle::Interval { .. } => None,
@@ -1177,12 +1181,26 @@ impl Scenario {
                     summary.max_position_error.uncompensated,
                     summary.admissible
                 );
+                if let Some(r) = &summary.refined {
+                    let _ = writeln!(
+                        report,
+                        "{}: refined: max position error {:.4}, final {:.4}, max approach {:.2} deg, admissible: {}",
+                        self.name, r.max_position_error, r.final_position_error, r.max_approach_error_deg, r.admissible
+                    );
+                }
                 for k in &keep_outs {
                     let _ = writeln!(
                         report,
                         "{}: {} keep-out min clearance {:.4} (compensated), entered: {}",
                         self.name, k.point, k.min_clearance_compensated, k.entered_compensated
                     );
+                    if let Some(c) = k.min_clearance_refined {
+                        let _ = writeln!(
+                            report,
+                            "{}: {} keep-out min clearance {c:.4} (refined)",
+                            self.name, k.point
+                        );
+                    }
                 }
                 let file = ArmSummary {
                     scenario: &self.name,

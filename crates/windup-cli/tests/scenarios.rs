@@ -278,3 +278,45 @@ fn malformed_scenarios_are_refused_with_file_key_and_line() {
     let o = windup().arg("run").arg(dir.join("absent.toml")).output().unwrap();
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("absent.toml"));
 }
+
+/// A shipped scenario with `[solver] refine = 2` appended, written into `dir`.
+fn refined_copy(name: &str, dir: &Path) -> PathBuf {
+    let text = std::fs::read_to_string(root().join(format!("scenarios/{name}.toml"))).unwrap();
+    assert!(!text.contains("[solver]"), "{name} has a [solver] table already");
+    let p = dir.join(format!("{name}.toml"));
+    std::fs::write(&p, format!("{text}\n[solver]\nrefine = 2\n")).unwrap();
+    p
+}
+
+#[test]
+fn refined_runs_keep_the_obstacle_and_the_frozen_joint() {
+    let out = scratch("refined-obstacle");
+    let s = run(&refined_copy("obstacle", &out), &out, false);
+    let k = &s["keep_outs"][0];
+    assert!(k["min_clearance_refined"].as_f64().unwrap() >= 0.0, "{k}");
+    let z = csv_column(&out.join("obstacle.csv"), "refined_z");
+    assert!(z.iter().all(|&v| v >= 24.0), "refined gripper below the floor");
+    assert_eq!(s["examples"][0]["refined"]["admissible"], true);
+
+    let out = scratch("refined-frozen");
+    let s = run(&refined_copy("frozen-joint", &out), &out, false);
+    let q2 = csv_column(&out.join("frozen-joint.csv"), "refined_q2");
+    let t = csv_column(&out.join("frozen-joint.csv"), "time_s");
+    let k0 = t.iter().position(|&x| x >= 0.3 - 1e-9).unwrap();
+    assert!(
+        q2[k0..].iter().all(|&v| (v - q2[k0]).abs() < 1e-9),
+        "joint 2 moved after its failure"
+    );
+    let refined = s["examples"][0]["refined"]["max_position_error"].as_f64().unwrap();
+    let compensated = s["examples"][0]["max_position_error"]["compensated"].as_f64().unwrap();
+    assert!(refined < compensated, "refined {refined} vs {compensated}");
+}
+
+#[test]
+fn refine_is_refused_on_a_linear_plant_and_out_of_range() {
+    let e = refused("linear-refine", &format!("{GOOD}\n[solver]\nrefine = 2\n"));
+    assert!(e.contains("solver.refine") && e.contains("linear"), "{e}");
+    let arm = std::fs::read_to_string(root().join("scenarios/obstacle.toml")).unwrap();
+    let e = refused("refine-range", &format!("{arm}\n[solver]\nrefine = 99\n"));
+    assert!(e.contains("solver.refine") && e.contains("0 to 20"), "{e}");
+}
