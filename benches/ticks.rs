@@ -16,7 +16,8 @@ use rand::{Rng, SeedableRng};
 use windup::arm::ElbowArm;
 use windup::core::{
     ActiveSetSettings, ActiveSetWls, Allocation, Bounds, ControlAllocator, Limit, Limiter, Plant, PositionLimiter,
-    Problem, RateLimiter, Side, TickContext, WarmStart, Weights, WindupFeedback, WindupSettings,
+    Problem, RateLimiter, RefineSettings, Refined, Side, TickContext, WarmStart, Weights, WindupFeedback,
+    WindupSettings,
 };
 use windup::sim::paper::{joints_from_deg, Example};
 use windup::sim::{interpolate, Profile};
@@ -196,6 +197,47 @@ fn arm(c: &mut Criterion) {
     });
 }
 
+/// The paper's position-limit example through Jacobian + limiters + `solver` (51 ticks).
+fn position_limit_run<A: ControlAllocator<U6, U6>>(
+    arm: &ElbowArm,
+    path: &[SVector<f64, 6>],
+    solver: &mut A,
+) -> SVector<f64, 6> {
+    let mut limiter = (
+        PositionLimiter::new(*arm.lower(), *arm.upper()).unwrap(),
+        RateLimiter::new(*arm.max_rate()).unwrap(),
+    );
+    let mut out = Allocation::new(U6);
+    let mut bounds = Bounds::unbounded(U6);
+    let mut j = SMatrix::<f64, 6, 6>::zeros();
+    let velocity = SVector::<f64, 6>::zeros();
+    let mut previous = path[0];
+    solver.reset();
+    for q in path {
+        bounds.reset();
+        let ctx = TickContext {
+            previous: &previous,
+            previous_velocity: &velocity,
+            time: 0.0,
+            dt: 0.02,
+        };
+        limiter.tighten(&ctx, &mut bounds);
+        arm.effectiveness(q, &mut j);
+        solver
+            .allocate(
+                &Problem {
+                    jacobian: &j,
+                    command: q,
+                    bounds: &bounds,
+                },
+                &mut out,
+            )
+            .unwrap();
+        previous = out.command;
+    }
+    previous
+}
+
 fn arm_tick(c: &mut Criterion) {
     let arm = ElbowArm::elbow();
     let ex = Example::PositionLimit;
@@ -205,46 +247,68 @@ fn arm_tick(c: &mut Criterion) {
         50,
         Profile::Bell,
     );
-    let mut limiter = (
-        PositionLimiter::new(*arm.lower(), *arm.upper()).unwrap(),
-        RateLimiter::new(*arm.max_rate()).unwrap(),
-    );
-    let mut solver = WindupFeedback::new(Weights::paper_arm(), WindupSettings::default());
-    let mut out = Allocation::new(U6);
-    let mut bounds = Bounds::unbounded(U6);
-    let mut j = SMatrix::<f64, 6, 6>::zeros();
-    let velocity = SVector::<f64, 6>::zeros();
     let mut g = c.benchmark_group("arm_tick");
     g.throughput(Throughput::Elements(path.len() as u64));
+    let mut windup = WindupFeedback::new(Weights::paper_arm(), WindupSettings::default());
     g.bench_function("position_limit/51_ticks", |bch| {
-        bch.iter(|| {
-            let mut previous = path[0];
-            ControlAllocator::<U6, U6>::reset(&mut solver);
-            for q in &path {
-                bounds.reset();
-                let ctx = TickContext {
-                    previous: &previous,
-                    previous_velocity: &velocity,
-                    time: 0.0,
-                    dt: 0.02,
-                };
-                limiter.tighten(&ctx, &mut bounds);
-                arm.effectiveness(q, &mut j);
-                solver
-                    .allocate(
-                        &Problem {
-                            jacobian: &j,
-                            command: q,
-                            bounds: &bounds,
-                        },
-                        &mut out,
-                    )
-                    .unwrap();
-                previous = out.command;
-            }
-            black_box(previous)
-        })
+        bch.iter(|| black_box(position_limit_run(&arm, &path, &mut windup)))
     });
+    let mut exact = ActiveSetWls::new(Weights::paper_arm(), ActiveSetSettings::default());
+    g.bench_function("position_limit_exact/51_ticks", |bch| {
+        bch.iter(|| black_box(position_limit_run(&arm, &path, &mut exact)))
+    });
+    // Exact allocator + up to 2 corrections, each FK + Jacobian + a box-constrained solve.
+    let first = ActiveSetWls::new(Weights::paper_arm(), ActiveSetSettings::default());
+    let mut refined = Refined::new(&arm, first, Weights::paper_arm(), RefineSettings::default());
+    g.bench_function("position_limit_refined2/51_ticks", |bch| {
+        bch.iter(|| black_box(position_limit_run(&arm, &path, &mut refined)))
+    });
+    g.finish();
+
+    // One saturated tick of that run (sample 40: joint 3 on its stop), its box as the run left
+    // it: the first answer, then each correction's FK + Jacobian + box-constrained solve.
+    let records = windup::sim::refined_run(
+        &arm,
+        Weights::paper_arm(),
+        windup::sim::Compensation::ActiveSet(ActiveSetSettings::default()),
+        RefineSettings::default(),
+        &path,
+        windup::sim::SimSettings {
+            dt: 0.02,
+            linearization: windup::sim::Linearization::Ideal,
+        },
+        || {
+            (
+                PositionLimiter::new(*arm.lower(), *arm.upper()).unwrap(),
+                RateLimiter::new(*arm.max_rate()).unwrap(),
+            )
+        },
+    )
+    .unwrap();
+    let tick = &records[40];
+    assert_eq!(
+        tick.refinement.map(|r| r.refinements),
+        Some(2),
+        "sample 40 takes both corrections"
+    );
+    let j = arm.jacobian(&tick.ideal);
+    let p = Problem {
+        jacobian: &j,
+        command: &tick.ideal,
+        bounds: &tick.bounds,
+    };
+    let mut out = Allocation::new(U6);
+    let mut g = c.benchmark_group("arm_refined_tick");
+    for n in [0usize, 1, 2] {
+        let first = ActiveSetWls::new(Weights::paper_arm(), ActiveSetSettings::default());
+        let settings = RefineSettings::default().with_max_refinements(n);
+        let mut refined = Refined::new(&arm, first, Weights::paper_arm(), settings);
+        refined.allocate(&p, &mut out).unwrap();
+        g.bench_function(
+            BenchmarkId::new("position_limit_sample40", format!("refine_{n}")),
+            |bch| bch.iter(|| refined.allocate(black_box(&p), &mut out).unwrap()),
+        );
+    }
     g.finish();
 }
 

@@ -9,7 +9,7 @@ use nalgebra::{SMatrix, SVector, U6};
 use windup::arm::ElbowArm;
 use windup::core::{
     ActiveSetSettings, ActiveSetWls, Allocation, Bounds, ControlAllocator, Limiter, Plant, PositionLimiter, Problem,
-    RateLimiter, TickContext, Weights, WindupFeedback, WindupSettings,
+    RateLimiter, RefineSettings, Refined, TickContext, Weights, WindupFeedback, WindupSettings,
 };
 use windup::sim::paper::{joints_from_deg, Example};
 use windup::sim::{interpolate, Profile};
@@ -121,6 +121,14 @@ fn windup_feedback_arm_ticks_allocate_nothing() {
 #[test]
 fn active_set_arm_ticks_allocate_nothing() {
     assert_arm_ticks_allocate_nothing(ActiveSetWls::new(Weights::paper_arm(), ActiveSetSettings::default()));
+}
+
+#[test]
+fn refined_arm_ticks_allocate_nothing() {
+    let arm = ElbowArm::elbow();
+    let first = ActiveSetWls::new(Weights::paper_arm(), ActiveSetSettings::default());
+    let refined = Refined::new(&arm, first, Weights::paper_arm(), RefineSettings::default());
+    assert_arm_ticks_allocate_nothing(refined);
 }
 
 #[test]

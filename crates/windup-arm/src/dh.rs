@@ -412,17 +412,25 @@ impl<const N: usize> ForwardMap for SerialArm<N> {
         self.forward_kinematics(command)
     }
 
+    fn forward_and_effectiveness(&self, command: &SVector<f64, N>, j: &mut SMatrix<f64, 6, N>) -> Matrix4<f64> {
+        self.forward_and_jacobian(command, j)
+    }
+
     /// Paul's differential motion from `actual` to `desired` in gripper coordinates:
     /// actual⁻¹·desired ≈ I + Δ, read as (d_x, d_y, d_z, δ_x, δ_y, δ_z).
     fn output_error(&self, desired: &Matrix4<f64>, actual: &Matrix4<f64>, out: &mut SVector<f64, 6>) {
-        let inv = rigid_inverse(actual);
-        let delta = inv * desired;
-        out[0] = delta[(0, 3)];
-        out[1] = delta[(1, 3)];
-        out[2] = delta[(2, 3)];
-        out[3] = 0.5 * (delta[(2, 1)] - delta[(1, 2)]);
-        out[4] = 0.5 * (delta[(0, 2)] - delta[(2, 0)]);
-        out[5] = 0.5 * (delta[(1, 0)] - delta[(0, 1)]);
+        // Δ = actual⁻¹·desired without forming it: Δ_ij = (column i of R_a)·(column j of R_d)
+        // for the rotation part, Δ_p = R_aᵀ(p_d − p_a); only the entries read below.
+        let col = |t: &Matrix4<f64>, c: usize| Vector3::new(t[(0, c)], t[(1, c)], t[(2, c)]);
+        let (ra, rd) = ([0, 1, 2].map(|c| col(actual, c)), [0, 1, 2].map(|c| col(desired, c)));
+        let dp = col(desired, 3) - col(actual, 3);
+        let d = |i: usize, j: usize| ra[i].dot(&rd[j]);
+        out[0] = ra[0].dot(&dp);
+        out[1] = ra[1].dot(&dp);
+        out[2] = ra[2].dot(&dp);
+        out[3] = 0.5 * (d(2, 1) - d(1, 2));
+        out[4] = 0.5 * (d(0, 2) - d(2, 0));
+        out[5] = 0.5 * (d(1, 0) - d(0, 1));
     }
 }
 

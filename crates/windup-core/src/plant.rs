@@ -43,6 +43,18 @@ where
     /// The small displacement that takes `actual` to `desired`, expressed in the same output
     /// coordinates as the rows of J (so that `J·du ≈ output_error` for a small correction `du`).
     fn output_error(&self, desired: &Self::Output, actual: &Self::Output, out: &mut OVector<f64, Self::Outputs>);
+
+    /// The output and J at `command` together. The default calls [`ForwardMap::forward`] and
+    /// [`Plant::effectiveness`]; a plant that gets both from one pass (a serial arm's backward
+    /// recursion) overrides it, and the non-linear refinement uses it every correction.
+    fn forward_and_effectiveness(
+        &self,
+        command: &OVector<f64, Self::Actuators>,
+        j: &mut OMatrix<f64, Self::Outputs, Self::Actuators>,
+    ) -> Self::Output {
+        self.effectiveness(command, j);
+        self.forward(command)
+    }
 }
 
 /// A plant with a constant effectiveness matrix: y = J·u (any m × n). Control-allocation

@@ -86,7 +86,8 @@ pub struct RefinementInfo {
 /// Any allocator, followed by box-constrained Gauss–Newton corrections through the plant's
 /// forward map (see the [module docs](self)). Implements [`ControlAllocator`], so it drops into
 /// any loop; the `jacobian` of a tick is used for the first answer only, each correction
-/// evaluates J at the current answer through [`crate::Plant::effectiveness`].
+/// evaluates J at the current answer with its output
+/// ([`ForwardMap::forward_and_effectiveness`]).
 ///
 /// Allocation-free per tick on `Const` sizes when the plant's `forward` is (a serial arm's
 /// 4 × 4 pose is).
@@ -102,6 +103,8 @@ where
     settings: RefineSettings,
     sqrt_q: OVector<f64, P::Outputs>,
     j: OMatrix<f64, P::Outputs, P::Actuators>,
+    /// J at the candidate, evaluated with its output.
+    candidate_j: OMatrix<f64, P::Outputs, P::Actuators>,
     error: OVector<f64, P::Outputs>,
     candidate_error: OVector<f64, P::Outputs>,
     target: OVector<f64, P::Outputs>,
@@ -126,6 +129,7 @@ where
             corrector: ActiveSetWls::new(weights, ActiveSetSettings::default()),
             settings,
             j: OMatrix::zeros_generic(m, n),
+            candidate_j: OMatrix::zeros_generic(m, n),
             error: OVector::zeros_generic(m, nalgebra::U1),
             candidate_error: OVector::zeros_generic(m, nalgebra::U1),
             target: OVector::zeros_generic(m, nalgebra::U1),
@@ -169,9 +173,20 @@ where
         out: &mut Allocation<P::Actuators>,
     ) -> Result<TickStatus, TickError> {
         let mut status = self.first.allocate(problem, out)?;
+        if out.command == *problem.command {
+            // The ideal command itself: its output is the desired one, nothing to refine.
+            out.info.refinement = Some(RefinementInfo::default());
+            return Ok(status);
+        }
+        let max = self.settings.max_refinements;
         let desired = self.plant.forward(problem.command);
-        self.plant
-            .output_error(&desired, &self.plant.forward(&out.command), &mut self.error);
+        // The output at u, and J at u when a correction may follow (one pass for an arm).
+        let actual = if max > 0 {
+            self.plant.forward_and_effectiveness(&out.command, &mut self.j)
+        } else {
+            self.plant.forward(&out.command)
+        };
+        self.plant.output_error(&desired, &actual, &mut self.error);
         let mut error = weighted_norm(&self.error, &self.sqrt_q);
         let mut info = RefinementInfo {
             refinements: 0,
@@ -180,8 +195,8 @@ where
         };
         // The R anchor stays the paper's clamp(q).
         self.preferred.copy_from(&out.clipped);
-        while info.refinements < self.settings.max_refinements && error > self.settings.tolerance {
-            self.plant.effectiveness(&out.command, &mut self.j);
+        while info.refinements < max && error > self.settings.tolerance {
+            // v = J·u + e: the output wanted, on the linearisation at u.
             self.target.gemv(1.0, &self.j, &out.command, 0.0);
             self.target += &self.error;
             let correction = TargetProblem {
@@ -191,11 +206,14 @@ where
                 bounds: problem.bounds,
             };
             let candidate_status = self.corrector.allocate_target(&correction, &mut self.candidate)?;
-            self.plant.output_error(
-                &desired,
-                &self.plant.forward(&self.candidate.command),
-                &mut self.candidate_error,
-            );
+            let last = info.refinements + 1 == max;
+            let reached = if last {
+                self.plant.forward(&self.candidate.command)
+            } else {
+                self.plant
+                    .forward_and_effectiveness(&self.candidate.command, &mut self.candidate_j)
+            };
+            self.plant.output_error(&desired, &reached, &mut self.candidate_error);
             let candidate = weighted_norm(&self.candidate_error, &self.sqrt_q);
             if candidate.is_nan() || candidate >= error {
                 break;
@@ -203,6 +221,7 @@ where
             // Take it: swap buffers, no copy, no allocation.
             core::mem::swap(out, &mut self.candidate);
             core::mem::swap(&mut self.error, &mut self.candidate_error);
+            core::mem::swap(&mut self.j, &mut self.candidate_j);
             error = candidate;
             status = candidate_status;
             info.refinements += 1;
