@@ -51,12 +51,17 @@ impl DhLink {
 
     /// The link transform ʲ⁻¹A_j at joint variable `q` (radians or inches).
     pub fn transform(&self, q: f64) -> Matrix4<f64> {
+        self.transform_with_twist(q, self.alpha.sin_cos())
+    }
+
+    /// [`DhLink::transform`] with (sin α, cos α) given: a constant of the link, so an arm
+    /// computes it once instead of every tick.
+    fn transform_with_twist(&self, q: f64, (sa, ca): (f64, f64)) -> Matrix4<f64> {
         let (theta, d) = match self.kind {
             JointKind::Revolute => (self.theta + q, self.d),
             JointKind::Prismatic => (self.theta, self.d + q),
         };
         let (st, ct) = theta.sin_cos();
-        let (sa, ca) = self.alpha.sin_cos();
         Matrix4::new(
             ct,
             -st * ca,
@@ -85,6 +90,8 @@ impl DhLink {
 #[derive(Debug, Clone, PartialEq)]
 pub struct SerialArm<const N: usize> {
     links: [DhLink; N],
+    /// (sin α, cos α) of each link.
+    twist: [(f64, f64); N],
     lower: SVector<f64, N>,
     upper: SVector<f64, N>,
     max_rate: SVector<f64, N>,
@@ -120,6 +127,7 @@ impl<const N: usize> SerialArm<N> {
             }
         }
         Ok(Self {
+            twist: links.map(|l| l.alpha.sin_cos()),
             links,
             lower,
             upper,
@@ -150,8 +158,8 @@ impl<const N: usize> SerialArm<N> {
     /// ⁰T_N, the gripper pose in base coordinates, at joint variables `q`.
     pub fn forward_kinematics(&self, q: &SVector<f64, N>) -> Matrix4<f64> {
         let mut t = Matrix4::identity();
-        for (link, &qi) in self.links.iter().zip(q.iter()) {
-            t *= link.transform(qi);
+        for ((link, &twist), &qi) in self.links.iter().zip(&self.twist).zip(q.iter()) {
+            t *= link.transform_with_twist(qi, twist);
         }
         t
     }
@@ -167,7 +175,7 @@ impl<const N: usize> SerialArm<N> {
         // Walk back from the gripper: u = ⁱ⁻¹T_N = A_i · ⁱT_N.
         let mut u = Matrix4::identity();
         for i in (0..N).rev() {
-            u = self.links[i].transform(q[i]) * u;
+            u = self.links[i].transform_with_twist(q[i], self.twist[i]) * u;
             let n = Vector3::new(u[(0, 0)], u[(1, 0)], u[(2, 0)]);
             let o = Vector3::new(u[(0, 1)], u[(1, 1)], u[(2, 1)]);
             let a = Vector3::new(u[(0, 2)], u[(1, 2)], u[(2, 2)]);
@@ -273,8 +281,8 @@ impl<const N: usize> SerialArm<N> {
     /// unit of the table).
     pub fn frame_position(&self, q: &SVector<f64, N>, k: usize) -> Vector3<f64> {
         let mut t = Matrix4::identity();
-        for (link, &qi) in self.links.iter().zip(q.iter()).take(k.min(N)) {
-            t *= link.transform(qi);
+        for ((link, &twist), &qi) in self.links.iter().zip(&self.twist).zip(q.iter()).take(k.min(N)) {
+            t *= link.transform_with_twist(qi, twist);
         }
         position(&t)
     }
@@ -290,7 +298,7 @@ impl<const N: usize> SerialArm<N> {
         for j in 0..k {
             origins[j] = position(&t);
             axes[j] = Vector3::new(t[(0, 2)], t[(1, 2)], t[(2, 2)]);
-            t *= self.links[j].transform(q[j]);
+            t *= self.links[j].transform_with_twist(q[j], self.twist[j]);
         }
         let pk = position(&t);
         jp.fill(0.0);
