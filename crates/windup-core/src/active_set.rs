@@ -178,31 +178,88 @@ impl DenseKernels for PlainKernels {
 
     #[inline]
     fn ldlt(&mut self, l: &mut [f64], ld: usize, k: usize, inv_d: &mut [f64]) -> bool {
-        // Right-looking: the inner loops run down contiguous columns.
-        for j in 0..k {
-            let d = l[j + j * ld];
-            if !(d.is_finite() && d > 0.0) {
-                return false;
-            }
-            let inv = 1.0 / d;
-            inv_d[j] = inv;
-            // A_rc −= t_r·t_c / d with t the unscaled column j; then scale it to L's column.
-            for c in j + 1..k {
-                let f = l[c + j * ld] * inv;
-                let (head, tail) = l.split_at_mut(c * ld);
-                let src = &head[c + j * ld..k + j * ld];
-                for (dst, t) in tail[c..k].iter_mut().zip(src) {
-                    *dst -= t * f;
-                }
-            }
-            for v in &mut l[j + 1 + j * ld..k + j * ld] {
-                *v *= inv;
-            }
+        // Small blocks get loop nests of constant bounds, which the compiler unrolls.
+        match k {
+            0 => true,
+            1 => ldlt_k::<1>(l, ld, k, inv_d),
+            2 => ldlt_k::<2>(l, ld, k, inv_d),
+            3 => ldlt_k::<3>(l, ld, k, inv_d),
+            4 => ldlt_k::<4>(l, ld, k, inv_d),
+            5 => ldlt_k::<5>(l, ld, k, inv_d),
+            6 => ldlt_k::<6>(l, ld, k, inv_d),
+            7 => ldlt_k::<7>(l, ld, k, inv_d),
+            8 => ldlt_k::<8>(l, ld, k, inv_d),
+            _ => ldlt_k::<0>(l, ld, k, inv_d),
         }
-        true
     }
 }
 
+/// Right-looking LDLᵀ of the leading k × k block (leading dimension `ld`); `K` is k when it is
+/// known at compile time, 0 when only at run time.
+#[inline(always)]
+fn ldlt_k<const K: usize>(l: &mut [f64], ld: usize, k: usize, inv_d: &mut [f64]) -> bool {
+    let k = if K > 0 { K } else { k };
+    for j in 0..k {
+        let d = l[j + j * ld];
+        if !(d.is_finite() && d > 0.0) {
+            return false;
+        }
+        let inv = 1.0 / d;
+        inv_d[j] = inv;
+        // A_rc −= t_r·t_c / d with t the unscaled column j; then scale it to L's column.
+        for c in j + 1..k {
+            let f = l[c + j * ld] * inv;
+            for r in c..k {
+                l[r + c * ld] -= l[r + j * ld] * f;
+            }
+        }
+        for r in j + 1..k {
+            l[r + j * ld] *= inv;
+        }
+    }
+    true
+}
+
+/// Solve L·D·Lᵀ·x = x in place for the leading k entries (unit L below the diagonal of `l`,
+/// leading dimension `ld`, 1/D in `inv`); `K` as for [`ldlt_k`].
+#[inline(always)]
+fn ldlt_solve_k<const K: usize>(l: &[f64], ld: usize, k: usize, inv: &[f64], x: &mut [f64]) {
+    let k = if K > 0 { K } else { k };
+    for c in 0..k {
+        let xc = x[c];
+        for r in c + 1..k {
+            x[r] -= l[r + c * ld] * xc;
+        }
+    }
+    for c in 0..k {
+        x[c] *= inv[c];
+    }
+    for c in (0..k).rev() {
+        let mut d = 0.0;
+        for r in c + 1..k {
+            d += l[r + c * ld] * x[r];
+        }
+        x[c] -= d;
+    }
+}
+
+fn ldlt_solve(l: &[f64], ld: usize, k: usize, inv: &[f64], x: &mut [f64]) {
+    match k {
+        0 => {}
+        1 => ldlt_solve_k::<1>(l, ld, k, inv, x),
+        2 => ldlt_solve_k::<2>(l, ld, k, inv, x),
+        3 => ldlt_solve_k::<3>(l, ld, k, inv, x),
+        4 => ldlt_solve_k::<4>(l, ld, k, inv, x),
+        5 => ldlt_solve_k::<5>(l, ld, k, inv, x),
+        6 => ldlt_solve_k::<6>(l, ld, k, inv, x),
+        7 => ldlt_solve_k::<7>(l, ld, k, inv, x),
+        8 => ldlt_solve_k::<8>(l, ld, k, inv, x),
+        _ => ldlt_solve_k::<0>(l, ld, k, inv, x),
+    }
+}
+
+/// max as one instruction, for the scales of validated data: `f64::max` also orders NaN, which
+/// such data never holds (an overflow is +inf, which this keeps).
 #[inline(always)]
 fn fmax(a: f64, b: f64) -> f64 {
     if a > b {
@@ -637,21 +694,7 @@ where
         for (t, &i) in self.free.iter().enumerate() {
             self.x[t] = dot(&self.a[i * m..(i + 1) * m], e) + r[i] * self.anchor[i];
         }
-        let (l, inv, x) = (&self.l, &self.inv_diag[..k], &mut self.x[..k]);
-        for c in 0..k {
-            let xc = x[c];
-            for (xr, lr) in x[c + 1..].iter_mut().zip(&l[c + 1 + c * n..k + c * n]) {
-                *xr -= lr * xc;
-            }
-        }
-        for (xc, &ic) in x.iter_mut().zip(inv) {
-            *xc *= ic;
-        }
-        for c in (0..k).rev() {
-            let col = &l[c + 1 + c * n..k + c * n];
-            let d = dot(col, &x[c + 1..]);
-            x[c] -= d;
-        }
+        ldlt_solve(&self.l, n, k, &self.inv_diag, &mut self.x);
     }
 
     /// The output residual A·u − √Q v into `out_scratch`.
