@@ -168,11 +168,17 @@ pub struct PlainKernels;
 impl DenseKernels for PlainKernels {
     #[inline]
     fn free_block(&mut self, a_free: &[f64], m: usize, k: usize, r_free: &[f64], l: &mut [f64], ld: usize) {
-        for (c, ac) in a_free.chunks_exact(m).take(k).enumerate() {
-            for (r, ar) in a_free.chunks_exact(m).take(k).enumerate().skip(c) {
-                l[r + c * ld] = dot(ar, ac);
-            }
-            l[c + c * ld] += r_free[c];
+        match k {
+            0 => {}
+            1 => free_block_k::<1>(a_free, m, k, r_free, l, ld),
+            2 => free_block_k::<2>(a_free, m, k, r_free, l, ld),
+            3 => free_block_k::<3>(a_free, m, k, r_free, l, ld),
+            4 => free_block_k::<4>(a_free, m, k, r_free, l, ld),
+            5 => free_block_k::<5>(a_free, m, k, r_free, l, ld),
+            6 => free_block_k::<6>(a_free, m, k, r_free, l, ld),
+            7 => free_block_k::<7>(a_free, m, k, r_free, l, ld),
+            8 => free_block_k::<8>(a_free, m, k, r_free, l, ld),
+            _ => free_block_k::<0>(a_free, m, k, r_free, l, ld),
         }
     }
 
@@ -191,6 +197,19 @@ impl DenseKernels for PlainKernels {
             8 => ldlt_k::<8>(l, ld, k, inv_d),
             _ => ldlt_k::<0>(l, ld, k, inv_d),
         }
+    }
+}
+
+/// The lower triangle of A_FᵀA_F + R_F; `K` as for [`ldlt_k`].
+#[inline(always)]
+fn free_block_k<const K: usize>(a_free: &[f64], m: usize, k: usize, r_free: &[f64], l: &mut [f64], ld: usize) {
+    let k = if K > 0 { K } else { k };
+    for c in 0..k {
+        let ac = &a_free[c * m..(c + 1) * m];
+        for r in c..k {
+            l[r + c * ld] = dot(&a_free[r * m..(r + 1) * m], ac);
+        }
+        l[c + c * ld] += r_free[c];
     }
 }
 
