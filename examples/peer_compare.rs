@@ -7,6 +7,10 @@
 //! cargo run --release --example peer_compare -- table ours.csv peer.csv [peer-warm.csv]
 //! ```
 //!
+//! `table` also takes comma-separated lists of runs (`ours1.csv,ours2.csv`): per problem it
+//! keeps each solver's fastest run, so that alternating runs of ours and the peer's compare them
+//! at the same machine speed.
+//!
 //! Each problem is timed as the median over 11 batches of K back-to-back solves (K chosen so a
 //! batch lasts at least 20 µs) of batch time / K; every solve forms H and b from J, Q, R and q.
 //! "cold" starts each solve from the violators of the ideal command (no memory of the previous
@@ -209,10 +213,32 @@ fn num(row: &BTreeMap<String, String>, key: &str) -> f64 {
     row.get(key).and_then(|v| v.parse().ok()).unwrap_or(f64::NAN)
 }
 
+/// Several runs of the same harness (comma-separated paths), taking per problem the fastest of
+/// each timing column: on a machine whose speed drifts between runs, alternating runs of the two
+/// solvers and keeping each one's best compares them at the same machine speed.
+fn read_runs(paths: &str) -> Vec<BTreeMap<String, String>> {
+    let mut runs = paths.split(',').map(read_csv);
+    let mut best = runs.next().unwrap_or_default();
+    for run in runs {
+        for (b, r) in best.iter_mut().zip(run) {
+            for key in ["median_ns", "warm_median_ns", "cold_ns", "warm_ns", "windup_ns"] {
+                if let (Some(x), Some(y)) = (b.get(key), r.get(key)) {
+                    let (x, y) = (
+                        x.parse::<f64>().unwrap_or(f64::NAN),
+                        y.parse::<f64>().unwrap_or(f64::NAN),
+                    );
+                    b.insert(key.to_string(), format!("{}", x.min(y)));
+                }
+            }
+        }
+    }
+    best
+}
+
 fn table(ours: &str, peer: &str, peer_warm: Option<&str>) {
-    let ours = read_csv(ours);
-    let peer = read_csv(peer);
-    let warm = peer_warm.map(read_csv);
+    let ours = read_runs(ours);
+    let peer = read_runs(peer);
+    let warm = peer_warm.map(read_runs);
     let by_index = |rows: &[BTreeMap<String, String>]| -> BTreeMap<usize, BTreeMap<String, String>> {
         rows.iter().map(|r| (r["index"].parse().unwrap(), r.clone())).collect()
     };

@@ -170,15 +170,22 @@ impl DenseKernels for PlainKernels {
     fn free_block(&mut self, a_free: &[f64], m: usize, k: usize, r_free: &[f64], l: &mut [f64], ld: usize) {
         match k {
             0 => {}
-            1 => free_block_k::<1>(a_free, m, k, r_free, l, ld),
-            2 => free_block_k::<2>(a_free, m, k, r_free, l, ld),
-            3 => free_block_k::<3>(a_free, m, k, r_free, l, ld),
-            4 => free_block_k::<4>(a_free, m, k, r_free, l, ld),
-            5 => free_block_k::<5>(a_free, m, k, r_free, l, ld),
-            6 => free_block_k::<6>(a_free, m, k, r_free, l, ld),
-            7 => free_block_k::<7>(a_free, m, k, r_free, l, ld),
-            8 => free_block_k::<8>(a_free, m, k, r_free, l, ld),
-            _ => free_block_k::<0>(a_free, m, k, r_free, l, ld),
+            1 => free_block_k::<1>(a_free, m, r_free, l, ld),
+            2 => free_block_k::<2>(a_free, m, r_free, l, ld),
+            3 => free_block_k::<3>(a_free, m, r_free, l, ld),
+            4 => free_block_k::<4>(a_free, m, r_free, l, ld),
+            5 => free_block_k::<5>(a_free, m, r_free, l, ld),
+            6 => free_block_k::<6>(a_free, m, r_free, l, ld),
+            7 => free_block_k::<7>(a_free, m, r_free, l, ld),
+            8 => free_block_k::<8>(a_free, m, r_free, l, ld),
+            _ => {
+                for (c, ac) in a_free.chunks_exact(m).take(k).enumerate() {
+                    for (r, ar) in a_free.chunks_exact(m).take(k).enumerate().skip(c) {
+                        l[r + c * ld] = dot(ar, ac);
+                    }
+                    l[c + c * ld] += r_free[c];
+                }
+            }
         }
     }
 
@@ -187,23 +194,48 @@ impl DenseKernels for PlainKernels {
         // Small blocks get loop nests of constant bounds, which the compiler unrolls.
         match k {
             0 => true,
-            1 => ldlt_k::<1>(l, ld, k, inv_d),
-            2 => ldlt_k::<2>(l, ld, k, inv_d),
-            3 => ldlt_k::<3>(l, ld, k, inv_d),
-            4 => ldlt_k::<4>(l, ld, k, inv_d),
-            5 => ldlt_k::<5>(l, ld, k, inv_d),
-            6 => ldlt_k::<6>(l, ld, k, inv_d),
-            7 => ldlt_k::<7>(l, ld, k, inv_d),
-            8 => ldlt_k::<8>(l, ld, k, inv_d),
-            _ => ldlt_k::<0>(l, ld, k, inv_d),
+            1 => ldlt_k::<1>(l, ld, inv_d),
+            2 => ldlt_k::<2>(l, ld, inv_d),
+            3 => ldlt_k::<3>(l, ld, inv_d),
+            4 => ldlt_k::<4>(l, ld, inv_d),
+            5 => ldlt_k::<5>(l, ld, inv_d),
+            6 => ldlt_k::<6>(l, ld, inv_d),
+            7 => ldlt_k::<7>(l, ld, inv_d),
+            8 => ldlt_k::<8>(l, ld, inv_d),
+            _ => ldlt_blocked(l, ld, k, inv_d),
         }
     }
 }
 
-/// The lower triangle of A_FᵀA_F + R_F; `K` as for [`ldlt_k`].
+/// The same factor for a size known only at run time, on column slices so that the inner
+/// loops vectorise.
+fn ldlt_blocked(l: &mut [f64], ld: usize, k: usize, inv_d: &mut [f64]) -> bool {
+    for j in 0..k {
+        let d = l[j + j * ld];
+        if !(d.is_finite() && d > 0.0) {
+            return false;
+        }
+        let inv = 1.0 / d;
+        inv_d[j] = inv;
+        for c in j + 1..k {
+            let f = l[c + j * ld] * inv;
+            let (head, tail) = l.split_at_mut(c * ld);
+            let src = &head[c + j * ld..k + j * ld];
+            for (dst, t) in tail[c..k].iter_mut().zip(src) {
+                *dst -= t * f;
+            }
+        }
+        for v in &mut l[j + 1 + j * ld..k + j * ld] {
+            *v *= inv;
+        }
+    }
+    true
+}
+
+/// The lower triangle of A_FᵀA_F + R_F, K as for [`ldlt_k`].
 #[inline(always)]
-fn free_block_k<const K: usize>(a_free: &[f64], m: usize, k: usize, r_free: &[f64], l: &mut [f64], ld: usize) {
-    let k = if K > 0 { K } else { k };
+fn free_block_k<const K: usize>(a_free: &[f64], m: usize, r_free: &[f64], l: &mut [f64], ld: usize) {
+    let k = K;
     for c in 0..k {
         let ac = &a_free[c * m..(c + 1) * m];
         for r in c..k {
@@ -213,11 +245,11 @@ fn free_block_k<const K: usize>(a_free: &[f64], m: usize, k: usize, r_free: &[f6
     }
 }
 
-/// Right-looking LDLᵀ of the leading k × k block (leading dimension `ld`); `K` is k when it is
-/// known at compile time, 0 when only at run time.
+/// Right-looking LDLᵀ of the leading K × K block (leading dimension `ld`), K known at compile
+/// time so that the loop nest unrolls.
 #[inline(always)]
-fn ldlt_k<const K: usize>(l: &mut [f64], ld: usize, k: usize, inv_d: &mut [f64]) -> bool {
-    let k = if K > 0 { K } else { k };
+fn ldlt_k<const K: usize>(l: &mut [f64], ld: usize, inv_d: &mut [f64]) -> bool {
+    let k = K;
     for j in 0..k {
         let d = l[j + j * ld];
         if !(d.is_finite() && d > 0.0) {
@@ -240,10 +272,10 @@ fn ldlt_k<const K: usize>(l: &mut [f64], ld: usize, k: usize, inv_d: &mut [f64])
 }
 
 /// Solve L·D·Lᵀ·x = x in place for the leading k entries (unit L below the diagonal of `l`,
-/// leading dimension `ld`, 1/D in `inv`); `K` as for [`ldlt_k`].
+/// leading dimension `ld`, 1/D in `inv`), K as for [`ldlt_k`].
 #[inline(always)]
-fn ldlt_solve_k<const K: usize>(l: &[f64], ld: usize, k: usize, inv: &[f64], x: &mut [f64]) {
-    let k = if K > 0 { K } else { k };
+fn ldlt_solve_k<const K: usize>(l: &[f64], ld: usize, inv: &[f64], x: &mut [f64]) {
+    let k = K;
     for c in 0..k {
         let xc = x[c];
         for r in c + 1..k {
@@ -265,15 +297,31 @@ fn ldlt_solve_k<const K: usize>(l: &[f64], ld: usize, k: usize, inv: &[f64], x: 
 fn ldlt_solve(l: &[f64], ld: usize, k: usize, inv: &[f64], x: &mut [f64]) {
     match k {
         0 => {}
-        1 => ldlt_solve_k::<1>(l, ld, k, inv, x),
-        2 => ldlt_solve_k::<2>(l, ld, k, inv, x),
-        3 => ldlt_solve_k::<3>(l, ld, k, inv, x),
-        4 => ldlt_solve_k::<4>(l, ld, k, inv, x),
-        5 => ldlt_solve_k::<5>(l, ld, k, inv, x),
-        6 => ldlt_solve_k::<6>(l, ld, k, inv, x),
-        7 => ldlt_solve_k::<7>(l, ld, k, inv, x),
-        8 => ldlt_solve_k::<8>(l, ld, k, inv, x),
-        _ => ldlt_solve_k::<0>(l, ld, k, inv, x),
+        1 => ldlt_solve_k::<1>(l, ld, inv, x),
+        2 => ldlt_solve_k::<2>(l, ld, inv, x),
+        3 => ldlt_solve_k::<3>(l, ld, inv, x),
+        4 => ldlt_solve_k::<4>(l, ld, inv, x),
+        5 => ldlt_solve_k::<5>(l, ld, inv, x),
+        6 => ldlt_solve_k::<6>(l, ld, inv, x),
+        7 => ldlt_solve_k::<7>(l, ld, inv, x),
+        8 => ldlt_solve_k::<8>(l, ld, inv, x),
+        _ => {
+            // Run-time size: column slices, so that the inner loops vectorise.
+            let x = &mut x[..k];
+            for c in 0..k {
+                let xc = x[c];
+                for (xr, lr) in x[c + 1..].iter_mut().zip(&l[c + 1 + c * ld..k + c * ld]) {
+                    *xr -= lr * xc;
+                }
+            }
+            for (xc, &ic) in x.iter_mut().zip(inv) {
+                *xc *= ic;
+            }
+            for c in (0..k).rev() {
+                let d = dot(&l[c + 1 + c * ld..k + c * ld], &x[c + 1..]);
+                x[c] -= d;
+            }
+        }
     }
 }
 
