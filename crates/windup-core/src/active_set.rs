@@ -678,7 +678,7 @@ where
     }
 
     /// Remove position `p` of the factor: the trailing block takes the rank-one update
-    /// + d_p·w·wᵀ with w the deleted column of L below the diagonal (Gill, Golub, Murray and
+    /// d_p·w·wᵀ, w the deleted column of L below the diagonal (Gill, Golub, Murray and
     /// Saunders' method C1, stable for a positive update).
     fn delete_from_factor(&mut self, p: usize) {
         let (n, k) = (self.n(), self.free.len());
