@@ -9,7 +9,7 @@ use custom_plant::PlanarArm;
 use nalgebra::{SVector, Vector2, Vector3, U3, U6};
 use windup::arm::ElbowArm;
 use windup::core::{
-    ActiveSetSettings, ActiveSetWls, ControlAllocator, ForwardMap, Limiter, Plant, PositionLimiter, RateLimiter,
+    ActiveSetSettings, ActiveSetWls, ControlAllocator, ForwardMap, Limiter, PositionLimiter, RateLimiter,
     RefineSettings, Refined, Weights,
 };
 use windup::sim::{interpolate, simulate, Linearization, Profile, SimSettings, TickRecord};
@@ -29,6 +29,9 @@ where
         .fold(0.0, f64::max)
 }
 
+/// One run's records.
+type Run<N> = Vec<TickRecord<N>>;
+
 /// Runs `path` with the exact allocator, then refined, through the same limiters; returns
 /// (unrefined, refined) records.
 fn both<P, L>(
@@ -37,7 +40,7 @@ fn both<P, L>(
     path: &[nalgebra::OVector<f64, P::Actuators>],
     dt: f64,
     limits: impl Fn() -> L,
-) -> (Vec<TickRecord<P::Actuators>>, Vec<TickRecord<P::Actuators>>)
+) -> (Run<P::Actuators>, Run<P::Actuators>)
 where
     P: ForwardMap,
     L: Limiter<P::Actuators>,
