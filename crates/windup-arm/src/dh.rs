@@ -83,6 +83,26 @@ impl DhLink {
     }
 }
 
+/// a·b for two homogeneous rigid transforms (last row 0 0 0 1): the 3 × 4 top of the product
+/// only, summed in the order of a full 4 × 4 product, so the result is the same to the bit at
+/// about half the multiplications.
+#[inline(always)]
+fn rigid_mul(a: &Matrix4<f64>, b: &Matrix4<f64>) -> Matrix4<f64> {
+    let mut c = Matrix4::identity();
+    for j in 0..4 {
+        for i in 0..3 {
+            let mut acc = a[(i, 0)] * b[(0, j)];
+            acc += a[(i, 1)] * b[(1, j)];
+            acc += a[(i, 2)] * b[(2, j)];
+            if j == 3 {
+                acc += a[(i, 3)];
+            }
+            c[(i, j)] = acc;
+        }
+    }
+    c
+}
+
 /// A serial arm of `N` joints given by a DH table, with joint limits.
 ///
 /// Joint variables are radians (revolute) or inches (prismatic); limits are in the same units
@@ -159,7 +179,7 @@ impl<const N: usize> SerialArm<N> {
     pub fn forward_kinematics(&self, q: &SVector<f64, N>) -> Matrix4<f64> {
         let mut t = Matrix4::identity();
         for ((link, &twist), &qi) in self.links.iter().zip(&self.twist).zip(q.iter()) {
-            t *= link.transform_with_twist(qi, twist);
+            t = rigid_mul(&t, &link.transform_with_twist(qi, twist));
         }
         t
     }
@@ -175,7 +195,7 @@ impl<const N: usize> SerialArm<N> {
         // Walk back from the gripper: u = ⁱ⁻¹T_N = A_i · ⁱT_N.
         let mut u = Matrix4::identity();
         for i in (0..N).rev() {
-            u = self.links[i].transform_with_twist(q[i], self.twist[i]) * u;
+            u = rigid_mul(&self.links[i].transform_with_twist(q[i], self.twist[i]), &u);
             let n = Vector3::new(u[(0, 0)], u[(1, 0)], u[(2, 0)]);
             let o = Vector3::new(u[(0, 1)], u[(1, 1)], u[(2, 1)]);
             let a = Vector3::new(u[(0, 2)], u[(1, 2)], u[(2, 2)]);
