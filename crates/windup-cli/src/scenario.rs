@@ -1287,9 +1287,19 @@ impl Scenario {
             dt: self.dt,
             linearization: Linearization::Ideal,
         };
-        let mut px4 =
-            windup_sim::multirotor::SequentialDesaturation::new(self.limits.lower.clone(), self.limits.upper.clone())
-                .map_err(|_| windup_core::TickError::NotPositiveDefinite { stage: 0 })?;
+        use windup_sim::multirotor::{geometry, Px4Desaturation, Px4Settings, ThrustTorques};
+        let healthy = geometry::px4_rows_from_thrust_torques(plant.matrix());
+        let baseline = Px4Desaturation::new(
+            &healthy,
+            self.limits.lower.clone(),
+            self.limits.upper.clone(),
+            Px4Settings::default(),
+        )
+        .map_err(|e| windup_core::TickError::SolverFailed {
+            allocator: "px4-desaturation",
+            reason: e.to_string(),
+        })?;
+        let mut px4 = ThrustTorques::new(baseline);
         let recs = windup_sim::simulate(plant, &mut self.linear_limiters(), &mut px4, &path[0], path, settings)?;
         let sq = run.q.map(f64::sqrt);
         let errs: Vec<DVector<f64>> = recs

@@ -19,6 +19,9 @@ pub enum Method {
     Windup,
     /// One-shot eq. (3) with every out-of-box actuator held at its nearest bound, then clipped.
     Masked,
+    /// The PX4-style sequential desaturation (J with six rows in PX4's order: roll, pitch, yaw
+    /// torque, x, y, z force; `lower`/`upper` the motors' range).
+    Px4Desaturation,
     /// Clarabel, box-constrained optimum of PI.
     QpBox,
     /// Clarabel, optimum of PI with the given `saturated` set held at its nearest bounds.
@@ -57,6 +60,21 @@ pub struct Request {
     /// 0-based indices held at their nearest bound (`qp-active` only).
     #[serde(default)]
     pub saturated: Option<Vec<usize>>,
+    /// PX4's `MC_AIRMODE` (`px4-desaturation` only): `off` (default), `roll-pitch` or `full`.
+    #[serde(default)]
+    pub airmode: Option<AirmodeArg>,
+}
+
+/// PX4's airmode, as a line gives it.
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum AirmodeArg {
+    /// Never raise thrust to desaturate.
+    Off,
+    /// Raise thrust for roll and pitch.
+    RollPitch,
+    /// Raise thrust for roll, pitch and yaw.
+    Full,
 }
 
 fn default_method() -> Method {
@@ -137,6 +155,9 @@ pub fn solve_request(req: &Request) -> Result<Response, String> {
     if req.saturated.is_some() && req.method != Method::QpActive {
         return Err("\"saturated\" is only used with \"method\": \"qp-active\"".into());
     }
+    if req.airmode.is_some() && req.method != Method::Px4Desaturation {
+        return Err("\"airmode\" is only used with \"method\": \"px4-desaturation\"".into());
+    }
     let j = DMatrix::from_fn(m, n, |r, c| req.j[r][c]);
     let weights =
         Weights::new(DVector::from_vec(req.q.clone()), DVector::from_vec(req.r.clone())).map_err(|e| e.to_string())?;
@@ -160,6 +181,7 @@ pub fn solve_request(req: &Request) -> Result<Response, String> {
                 }
                 Method::Windup => WindupFeedback::new(weights, WindupSettings::default()).allocate(&problem, &mut out),
                 Method::Masked => MaskedGain::new(weights).allocate(&problem, &mut out),
+                Method::Px4Desaturation => px4(req, &j)?.allocate(&problem, &mut out),
                 Method::QpBox | Method::QpActive => return finish(qp(req, weights, &problem, &mut out)?, &out),
             }
         }
@@ -179,6 +201,7 @@ pub fn solve_request(req: &Request) -> Result<Response, String> {
                     WindupFeedback::new(weights, WindupSettings::default()).allocate_target(&problem, &mut out)
                 }
                 Method::Masked => MaskedGain::new(weights).allocate_target(&problem, &mut out),
+                Method::Px4Desaturation => px4(req, &j)?.allocate_target(&problem, &mut out),
                 Method::QpBox | Method::QpActive => {
                     return Err("\"qp-box\" and \"qp-active\" take \"command\" (the paper's form)".into())
                 }
@@ -187,6 +210,30 @@ pub fn solve_request(req: &Request) -> Result<Response, String> {
     }
     .map_err(|e| e.to_string())?;
     finish(status, &out)
+}
+
+/// The PX4-style baseline for this line: J as the healthy effectiveness, the box as the motor
+/// range.
+fn px4(req: &Request, j: &DMatrix<f64>) -> Result<windup_sim::multirotor::Px4Desaturation, String> {
+    use windup_sim::multirotor::{Airmode, Px4Desaturation, Px4Settings};
+    if j.nrows() != 6 {
+        return Err(format!(
+            "\"px4-desaturation\" needs J with six rows (roll, pitch, yaw, x, y, z), got {}",
+            j.nrows()
+        ));
+    }
+    let airmode = match req.airmode.unwrap_or(AirmodeArg::Off) {
+        AirmodeArg::Off => Airmode::Disabled,
+        AirmodeArg::RollPitch => Airmode::RollPitch,
+        AirmodeArg::Full => Airmode::RollPitchYaw,
+    };
+    Px4Desaturation::new(
+        j,
+        req.lower.clone(),
+        req.upper.clone(),
+        Px4Settings::default().with_airmode(airmode),
+    )
+    .map_err(|e| e.to_string())
 }
 
 /// The two problem forms a line can give.

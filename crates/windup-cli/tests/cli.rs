@@ -189,3 +189,41 @@ fn compare_reports_the_cross_check() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn solve_offers_the_exact_allocator_in_the_wrench_form_and_the_px4_baseline() {
+    // PX4's test quad, rows (roll, pitch, yaw, x, y, z); a saturated yaw demand at 0.75 thrust.
+    let quad = r#""J": [[-1,1,1,-1],[1,-1,1,-1],[0.05,0.05,-0.05,-0.05],[0,0,0,0],[0,0,0,0],[-1,-1,-1,-1]], "Q": [1,1,1,1,1,1], "R": [0.001,0.001,0.001,0.001], "target": [0,0,0.25,0,0,-0.75], "preferred": [0,0,0,0], "lower": [0,0,0,0], "upper": [1,1,1,1]"#;
+    let lines = [
+        format!("{{{quad}, \"method\": \"px4-desaturation\"}}"),
+        format!("{{{quad}}}"),
+        format!("{{{quad}, \"method\": \"windup\"}}"),
+        format!("{{{quad}, \"method\": \"px4-desaturation\", \"airmode\": \"sideways\"}}"),
+    ];
+    let (ok, out) = solve(&lines.join("\n"));
+    assert!(!ok, "the refusals make the run fail");
+    let px4: Vec<f64> = out[0]["command"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    for (u, want) in px4.iter().zip([0.375, 0.375, 0.0, 0.0]) {
+        assert!((u - want).abs() < 1e-9, "{px4:?}");
+    }
+    // The exact allocator (the default) gives more yaw for the same thrust, and says what it
+    // could not give: the unmet yaw torque and the prices of the motors at 0.
+    let unmet_exact = out[1]["unmet"][2].as_f64().unwrap();
+    let unmet_px4 = out[0]["unmet"][2].as_f64().unwrap();
+    assert!(
+        unmet_exact.abs() <= unmet_px4.abs() + 1e-12,
+        "{unmet_exact} vs {unmet_px4}"
+    );
+    assert!(out[1]["multipliers"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .all(|m| m.as_f64().unwrap() >= 0.0));
+    assert!(out[2]["error"].as_str().unwrap().contains("does not accept a target"));
+    assert!(out[3]["error"].as_str().is_some());
+}

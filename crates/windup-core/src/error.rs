@@ -137,6 +137,15 @@ pub enum TickError {
         /// Redistribution stage (0-based) at which the factorisation failed.
         stage: usize,
     },
+    /// An allocator's own solver failed (a decomposition that did not pass its check, a QP
+    /// that did not converge).
+    #[error("allocator {allocator} failed: {reason}")]
+    SolverFailed {
+        /// The allocator's [`crate::ControlAllocator::name`].
+        allocator: &'static str,
+        /// What went wrong.
+        reason: String,
+    },
     /// The allocator does not accept the control-allocation form (desired output, preferred
     /// command); the paper's sequential scheme needs an ideal command.
     #[error("allocator {allocator} does not accept a target output and preferred command; give it an ideal command")]

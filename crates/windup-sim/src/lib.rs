@@ -6,7 +6,7 @@
 
 pub mod linear;
 pub mod metrics;
-pub mod multirotor;
+pub use windup_multirotor as multirotor;
 pub mod paper;
 pub mod profile;
 pub mod simulate;

@@ -37,11 +37,14 @@ fn px4_style_baseline_mixes_and_handles_a_dead_motor() {
     use windup_core::{Allocation, Bounds, ControlAllocator, Limit, Problem};
     let hex = windup_sim::multirotor::hexacopter(0.25, 0.016).unwrap();
     let j = DMatrix::from_fn(4, 6, |r, c| hex.matrix()[(r, c)]);
-    let mut px4 = windup_sim::multirotor::SequentialDesaturation::new(vec![0.0; 6], vec![8.0; 6]).unwrap();
+    use windup_sim::multirotor::{geometry, Px4Desaturation, Px4Settings, ThrustTorques};
+    let healthy = geometry::px4_rows_from_thrust_torques(&j);
+    let mut px4 =
+        ThrustTorques::new(Px4Desaturation::new(&healthy, vec![0.0; 6], vec![8.0; 6], Px4Settings::default()).unwrap());
     let mut out = Allocation::new(nalgebra::Dyn(6));
     // A feasible wrench from all six rotors: the mix reproduces it exactly.
     let w = DVector::from_vec(vec![16.0, 0.2, -0.1, 0.01]);
-    let q = j.clone().pseudo_inverse(1e-12).unwrap() * &w;
+    let q = windup_sim::multirotor::pseudo_inverse(&j, 0.0).unwrap().matrix * &w;
     let open = Bounds::from_bounds(
         DVector::from_element(6, 0.0),
         DVector::from_element(6, 8.0),
@@ -61,7 +64,7 @@ fn px4_style_baseline_mixes_and_handles_a_dead_motor() {
     // Rotor 1 dead (pinned at 0): a wrench the other five can make (the opposite rotor must slow
     // down, so it needs pitch toward the dead rotor) is still produced exactly.
     let w5 = DVector::from_vec(vec![16.0, 0.1, 0.3, 0.0]);
-    let q5 = j.clone().pseudo_inverse(1e-12).unwrap() * &w5;
+    let q5 = windup_sim::multirotor::pseudo_inverse(&j, 0.0).unwrap().matrix * &w5;
     let mut dead = open.clone();
     dead.pin(0, 0.0, Limit::Frozen);
     px4.allocate(
@@ -87,5 +90,5 @@ fn px4_style_baseline_mixes_and_handles_a_dead_motor() {
     .unwrap();
     let got = &j * &out.command;
     assert!((got[0] - 16.0).abs() < 1e-6 && got[2].abs() < 1e-9, "{got}");
-    assert!(windup_sim::multirotor::SequentialDesaturation::new(vec![1.0], vec![0.0]).is_err());
+    assert!(Px4Desaturation::new(&healthy, vec![1.0; 6], vec![0.0; 6], Px4Settings::default()).is_err());
 }
