@@ -217,27 +217,83 @@ pub fn figures(rep: &Reproduction, rows: &[Row]) -> Vec<(String, Fig)> {
     out
 }
 
+/// The name (with unit) of output `i` of a linear scenario of plant kind `kind`.
+pub fn output_name(kind: &str, i: usize) -> String {
+    match kind {
+        "hexacopter" => [
+            "collective thrust (N)",
+            "roll torque τx (N·m)",
+            "pitch torque τy (N·m)",
+            "yaw torque τz (N·m)",
+        ][i.min(3)]
+            .to_string(),
+        "multirotor" => [
+            "roll torque (N·m)",
+            "pitch torque (N·m)",
+            "yaw torque (N·m)",
+            "x force (N)",
+            "y force (N)",
+            "z force (N, up is negative)",
+        ][i.min(5)]
+            .to_string(),
+        _ => format!("output y{}", i + 1),
+    }
+}
+
+/// Wrench components vs sample, one line per allocator (and the ideal), one panel per output
+/// in `rows`.
+pub fn allocator_figure(
+    title: String,
+    kind: &str,
+    rows: &[usize],
+    ideal: &[nalgebra::DVector<f64>],
+    runs: &[(&str, Vec<nalgebra::DVector<f64>>)],
+) -> Fig {
+    let panels = rows
+        .iter()
+        .map(|&i| {
+            let mut lines = vec![series(
+                "ideal",
+                IDEAL,
+                LineKind::Solid,
+                ideal.iter().enumerate().map(|(k, y)| (k as f64, y[i])).collect(),
+            )];
+            for (c, (name, ys)) in runs.iter().enumerate() {
+                let line = if *name == "clip" { LineKind::Dashed } else { LineKind::Solid };
+                lines.push(series(
+                    name,
+                    c + 1,
+                    line,
+                    ys.iter().enumerate().map(|(k, y)| (k as f64, y[i])).collect(),
+                ));
+            }
+            Panel {
+                title: output_name(kind, i),
+                x_label: "sample".into(),
+                y_label: output_name(kind, i),
+                series: lines,
+            }
+        })
+        .collect::<Vec<_>>();
+    let cols = if panels.len() > 3 { 2 } else { 1 };
+    Fig::Plot(Figure {
+        title,
+        grid: (panels.len().div_ceil(cols), cols),
+        panels,
+        size: (1200, 1000),
+    })
+}
+
 /// Figures of a linear-plant run: outputs, actuator commands, supplements, output error.
-pub fn linear_figures(run: &windup_sim::linear::LinearRun, hexacopter: bool) -> Vec<(String, Fig)> {
+pub fn linear_figures(run: &windup_sim::linear::LinearRun, kind: &str) -> Vec<(String, Fig)> {
+    let multirotor = kind == "hexacopter" || kind == "multirotor";
     let len = run.ideal.len();
     let n = run.ideal.first().map_or(0, |r| r.command.len());
     let m = run.outputs[0].first().map_or(0, |y| y.len());
     let x = |k: usize| k as f64;
-    let output_name = |i: usize| -> String {
-        if hexacopter {
-            [
-                "collective thrust (N)",
-                "roll torque τx (N·m)",
-                "pitch torque τy (N·m)",
-                "yaw torque τz (N·m)",
-            ][i.min(3)]
-            .to_string()
-        } else {
-            format!("output y{}", i + 1)
-        }
-    };
+    let output_name = |i: usize| output_name(kind, i);
     let actuator_name = |i: usize| {
-        if hexacopter {
+        if multirotor {
             format!("rotor {} thrust (N)", i + 1)
         } else {
             format!("actuator u{}", i + 1)

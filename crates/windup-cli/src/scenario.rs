@@ -80,6 +80,10 @@ struct PlantSpec {
     arm_length: Option<Sp<f64>>,
     /// `hexacopter`: yaw torque per thrust (N·m/N).
     yaw_coefficient: Option<Sp<f64>>,
+    /// `multirotor`: the rotor layout (quad-x, quad-plus, hexa-x, hexa-plus, octo-x, octo-coaxial).
+    preset: Option<Sp<String>>,
+    /// `multirotor`: drag torque over thrust (m).
+    moment_ratio: Option<Sp<f64>>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -440,7 +444,82 @@ fn parse_plant(cx: &Ctx<'_>, p: &PlantSpec) -> Result<Plant, ScenarioError> {
         }
         Ok(())
     };
+    if kind != "multirotor" {
+        unexpected("preset", p.preset.is_some(), p.preset.as_ref().map(|s| s.span()))?;
+        unexpected(
+            "moment_ratio",
+            p.moment_ratio.is_some(),
+            p.moment_ratio.as_ref().map(|s| s.span()),
+        )?;
+    }
+    let positive = |key: &str, v: &Option<Sp<f64>>| -> Result<f64, ScenarioError> {
+        match v {
+            Some(x) if *x.get_ref() > 0.0 && x.get_ref().is_finite() => Ok(*x.get_ref()),
+            Some(x) => cx.err(
+                &format!("plant.{key}"),
+                Some(x.span()),
+                format!("{} must be > 0", x.get_ref()),
+            ),
+            None => cx.err(
+                &format!("plant.{key}"),
+                Some(p.kind.span()),
+                format!("is required for a `{kind}` plant"),
+            ),
+        }
+    };
     match kind {
+        "multirotor" => {
+            unexpected("links", p.links.is_some(), p.links.as_ref().map(|s| s.span()))?;
+            unexpected(
+                "effectiveness",
+                p.effectiveness.is_some(),
+                p.effectiveness.as_ref().map(|s| s.span()),
+            )?;
+            unexpected(
+                "yaw_coefficient",
+                p.yaw_coefficient.is_some(),
+                p.yaw_coefficient.as_ref().map(|s| s.span()),
+            )?;
+            use windup_sim::multirotor::geometry;
+            let (arm, km) = (
+                positive("arm_length", &p.arm_length)?,
+                positive("moment_ratio", &p.moment_ratio)?,
+            );
+            let Some(preset) = &p.preset else {
+                return cx.err("plant.preset", Some(p.kind.span()), "is required for a `multirotor` plant");
+            };
+            let rotors = match preset.get_ref().as_str() {
+                "quad-x" => geometry::quad_x(arm, 1.0, km),
+                "quad-plus" => geometry::quad_plus(arm, 1.0, km),
+                "hexa-x" => geometry::hexa_x(arm, 1.0, km),
+                "hexa-plus" => geometry::hexa_plus(arm, 1.0, km),
+                "octo-x" => geometry::octo_x(arm, 1.0, km),
+                "octo-coaxial" => geometry::octo_coaxial(arm, 1.0, km),
+                other => {
+                    return cx.err(
+                        "plant.preset",
+                        Some(preset.span()),
+                        format!("`{other}`: expected quad-x, quad-plus, hexa-x, hexa-plus, octo-x or octo-coaxial"),
+                    )
+                }
+            };
+            let j = windup_sim::multirotor::effectiveness(&rotors).map_err(|e| ScenarioError {
+                file: cx.file.clone(),
+                line: Some(cx.line_of(preset.span())),
+                key: Some("plant".into()),
+                message: e.to_string(),
+            })?;
+            let plant = LinearPlant::new(j).map_err(|e| ScenarioError {
+                file: cx.file.clone(),
+                line: None,
+                key: Some("plant".into()),
+                message: e.to_string(),
+            })?;
+            Ok(Plant::Linear {
+                plant,
+                kind: kind.to_string(),
+            })
+        }
         "elbow-arm" | "puma560" | "dh" => {
             unexpected(
                 "effectiveness",
@@ -591,7 +670,7 @@ fn parse_plant(cx: &Ctx<'_>, p: &PlantSpec) -> Result<Plant, ScenarioError> {
         other => cx.err(
             "plant.kind",
             Some(p.kind.span()),
-            format!("`{other}`: expected elbow-arm, puma560, dh, linear or hexacopter"),
+            format!("`{other}`: expected elbow-arm, puma560, dh, linear, hexacopter or multirotor"),
         ),
     }
 }
@@ -1019,18 +1098,27 @@ struct LinearSummaryFile<'a> {
     summary: windup_sim::linear::LinearSummary,
     /// Hexacopters only: the PX4-style sequential desaturation baseline on the same run.
     #[serde(skip_serializing_if = "Option::is_none")]
-    px4_style: Option<BaselineReport>,
+    px4_style: Option<AllocatorReport>,
+    /// Multirotors: every allocator on the same run, side by side.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    allocators: Vec<AllocatorReport>,
 }
 
 /// The PX4-style baseline's errors, to set beside the compensated ones.
-#[derive(Serialize)]
-struct BaselineReport {
+/// One allocator on a multirotor run, weighed like the compensated case.
+#[derive(Debug, Clone, Serialize)]
+struct AllocatorReport {
+    allocator: &'static str,
     /// Largest ‖√Q·(y_ideal − y)‖ over the run.
     max_output_error: f64,
     /// ‖√Q·(y_ideal − y)‖ at the last sample.
     final_output_error: f64,
     /// Largest |y_ideal − y| of each output.
     max_abs_error_per_output: Vec<f64>,
+    /// Largest thrust error (N): collective thrust (hexacopter) or z force (multirotor).
+    max_thrust_error: f64,
+    /// Largest yaw-torque error (N·m): the yaw transient.
+    max_yaw_error: f64,
     /// Whether every command lay in its box.
     admissible: bool,
 }
@@ -1233,7 +1321,7 @@ impl Scenario {
                 }
                 wr.flush().map_err(|e| CliError::io(&p, e))?;
                 if with_figures {
-                    for (stem, fig) in linear_figures(&run, kind == "hexacopter") {
+                    for (stem, fig) in linear_figures(&run, kind) {
                         write_fig(out, &stem, fig)?;
                     }
                 }
@@ -1246,14 +1334,38 @@ impl Scenario {
                     summary.max_output_error.uncompensated,
                     summary.admissible
                 );
-                let px4_style = if kind == "hexacopter" {
-                    let b = self.px4_baseline(plant, &path, &run).map_err(solve_err)?;
+                let (allocators, outputs) = if kind == "hexacopter" || kind == "multirotor" {
+                    self.compare_allocators(plant, kind, &path, &run).map_err(solve_err)?
+                } else {
+                    (Vec::new(), Vec::new())
+                };
+                for a in &allocators {
                     let _ = writeln!(
                         report,
-                        "{}: PX4-style sequential desaturation on the same run: max weighted output error {:.4}",
-                        self.name, b.max_output_error
+                        "{}: {:<17} max weighted wrench error {:.4}, final {:.4}, thrust {:.3} N, yaw {:.4} N·m, admissible: {}",
+                        self.name,
+                        a.allocator,
+                        a.max_output_error,
+                        a.final_output_error,
+                        a.max_thrust_error,
+                        a.max_yaw_error,
+                        a.admissible
                     );
-                    Some(b)
+                }
+                if with_figures && !outputs.is_empty() {
+                    let rows: Vec<usize> =
+                        (0..plant.matrix().nrows()).filter(|&r| plant.matrix().row(r).amax() > 0.0).collect();
+                    let fig = crate::figures::allocator_figure(
+                        format!("{}: wrench by allocator", self.name),
+                        kind,
+                        &rows,
+                        &run.outputs[0],
+                        &outputs,
+                    );
+                    write_fig(out, "allocators", fig)?;
+                }
+                let px4_style = if kind == "hexacopter" {
+                    allocators.iter().find(|a| a.allocator == "px4-desaturation").cloned()
                 } else {
                     None
                 };
@@ -1262,6 +1374,7 @@ impl Scenario {
                     plant: kind,
                     summary,
                     px4_style,
+                    allocators,
                 };
                 write_json(out, &file)?;
                 let md = format!("# Scenario {}\n\nPlant `{kind}`.\n\n```text\n{report}```\n", self.name);
@@ -1274,22 +1387,46 @@ impl Scenario {
 }
 
 impl Scenario {
-    /// Run the PX4-style baseline through the same limits and weigh its output error like the
-    /// compensated run's.
-    fn px4_baseline(
+    /// Plain clipping, the paper's scheme, the exact allocator and the PX4-style baseline on the
+    /// same run and limits; each weighed like the compensated case. Returns the reports and each
+    /// allocator's outputs per tick.
+    #[allow(clippy::type_complexity)]
+    fn compare_allocators(
         &self,
         plant: &LinearPlant<Dyn, Dyn>,
+        kind: &str,
         path: &[DVector<f64>],
         run: &windup_sim::linear::LinearRun,
-    ) -> Result<BaselineReport, windup_core::TickError> {
-        use windup_core::ForwardMap;
+    ) -> Result<(Vec<AllocatorReport>, Vec<(&'static str, Vec<DVector<f64>>)>), windup_core::TickError> {
+        use windup_core::{ActiveSetWls, ControlAllocator, ForwardMap, WindupFeedback};
+        use windup_sim::multirotor::{geometry, Px4Desaturation, Px4Settings, ThrustTorques};
         let settings = windup_sim::SimSettings {
             dt: self.dt,
             linearization: Linearization::Ideal,
         };
-        use windup_sim::multirotor::{geometry, Px4Desaturation, Px4Settings, ThrustTorques};
-        let healthy = geometry::px4_rows_from_thrust_torques(plant.matrix());
-        let baseline = Px4Desaturation::new(
+        let w = Weights::new(
+            DVector::from_vec(self.weights_q.clone()),
+            DVector::from_vec(self.weights_r.clone()),
+        )
+        .map_err(|e| windup_core::TickError::SolverFailed {
+            allocator: "scenario",
+            reason: e.to_string(),
+        })?;
+        fn run_with<A: ControlAllocator<Dyn, Dyn>>(
+            s: &Scenario,
+            plant: &LinearPlant<Dyn, Dyn>,
+            path: &[DVector<f64>],
+            settings: windup_sim::SimSettings,
+            mut a: A,
+        ) -> Result<Vec<windup_sim::TickRecord<Dyn>>, windup_core::TickError> {
+            windup_sim::simulate(plant, &mut s.linear_limiters(), &mut a, &path[0], path, settings)
+        }
+        let (healthy, thrust_row, yaw_row) = if kind == "hexacopter" {
+            (geometry::px4_rows_from_thrust_torques(plant.matrix()), 0, 3)
+        } else {
+            (plant.matrix().clone(), 5, 2)
+        };
+        let px4 = Px4Desaturation::new(
             &healthy,
             self.limits.lower.clone(),
             self.limits.upper.clone(),
@@ -1299,24 +1436,54 @@ impl Scenario {
             allocator: "px4-desaturation",
             reason: e.to_string(),
         })?;
-        let mut px4 = ThrustTorques::new(baseline);
-        let recs = windup_sim::simulate(plant, &mut self.linear_limiters(), &mut px4, &path[0], path, settings)?;
+        let runs = vec![
+            ("clip", run.uncompensated.clone()),
+            (
+                "windup",
+                run_with(
+                    self,
+                    plant,
+                    path,
+                    settings,
+                    WindupFeedback::new(w.clone(), WindupSettings::default().with_order(self.order)),
+                )?,
+            ),
+            (
+                "active-set",
+                run_with(self, plant, path, settings, ActiveSetWls::new(w.clone(), ActiveSetSettings::default()))?,
+            ),
+            (
+                "px4-desaturation",
+                if kind == "hexacopter" {
+                    run_with(self, plant, path, settings, ThrustTorques::new(px4))?
+                } else {
+                    run_with(self, plant, path, settings, px4)?
+                },
+            ),
+        ];
         let sq = run.q.map(f64::sqrt);
-        let errs: Vec<DVector<f64>> = recs
-            .iter()
-            .zip(&run.outputs[0])
-            .map(|(r, y)| y - plant.forward(&r.command))
-            .collect();
-        let weighted: Vec<f64> = errs.iter().map(|e| e.component_mul(&sq).norm()).collect();
         let m = run.q.len();
-        Ok(BaselineReport {
-            max_output_error: weighted.iter().copied().fold(0.0, f64::max),
-            final_output_error: weighted.last().copied().unwrap_or(0.0),
-            max_abs_error_per_output: (0..m)
+        let mut reports = Vec::new();
+        let mut outputs = Vec::new();
+        for (name, recs) in runs {
+            let ys: Vec<DVector<f64>> = recs.iter().map(|r| plant.forward(&r.command)).collect();
+            let errs: Vec<DVector<f64>> = ys.iter().zip(&run.outputs[0]).map(|(y, yi)| yi - y).collect();
+            let weighted: Vec<f64> = errs.iter().map(|e| e.component_mul(&sq).norm()).collect();
+            let per_output: Vec<f64> = (0..m)
                 .map(|i| errs.iter().map(|e| e[i].abs()).fold(0.0, f64::max))
-                .collect(),
-            admissible: windup_sim::metrics::admissible(&recs, 1e-9),
-        })
+                .collect();
+            reports.push(AllocatorReport {
+                allocator: name,
+                max_output_error: weighted.iter().copied().fold(0.0, f64::max),
+                final_output_error: weighted.last().copied().unwrap_or(0.0),
+                max_thrust_error: per_output[thrust_row],
+                max_yaw_error: per_output[yaw_row],
+                max_abs_error_per_output: per_output,
+                admissible: windup_sim::metrics::admissible(&recs, 1e-9),
+            });
+            outputs.push((name, ys));
+        }
+        Ok((reports, outputs))
     }
 }
 
