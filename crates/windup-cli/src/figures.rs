@@ -226,7 +226,7 @@ pub fn output_name(kind: &str, i: usize) -> String {
             "pitch torque τy (N·m)",
             "yaw torque τz (N·m)",
         ][i.min(3)]
-            .to_string(),
+        .to_string(),
         "multirotor" => [
             "roll torque (N·m)",
             "pitch torque (N·m)",
@@ -235,7 +235,7 @@ pub fn output_name(kind: &str, i: usize) -> String {
             "y force (N)",
             "z force (N, up is negative)",
         ][i.min(5)]
-            .to_string(),
+        .to_string(),
         _ => format!("output y{}", i + 1),
     }
 }
@@ -259,7 +259,11 @@ pub fn allocator_figure(
                 ideal.iter().enumerate().map(|(k, y)| (k as f64, y[i])).collect(),
             )];
             for (c, (name, ys)) in runs.iter().enumerate() {
-                let line = if *name == "clip" { LineKind::Dashed } else { LineKind::Solid };
+                let line = if *name == "clip" {
+                    LineKind::Dashed
+                } else {
+                    LineKind::Solid
+                };
                 lines.push(series(
                     name,
                     c + 1,

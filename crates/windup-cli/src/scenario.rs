@@ -486,7 +486,11 @@ fn parse_plant(cx: &Ctx<'_>, p: &PlantSpec) -> Result<Plant, ScenarioError> {
                 positive("moment_ratio", &p.moment_ratio)?,
             );
             let Some(preset) = &p.preset else {
-                return cx.err("plant.preset", Some(p.kind.span()), "is required for a `multirotor` plant");
+                return cx.err(
+                    "plant.preset",
+                    Some(p.kind.span()),
+                    "is required for a `multirotor` plant",
+                );
             };
             let rotors = match preset.get_ref().as_str() {
                 "quad-x" => geometry::quad_x(arm, 1.0, km),
@@ -1353,8 +1357,9 @@ impl Scenario {
                     );
                 }
                 if with_figures && !outputs.is_empty() {
-                    let rows: Vec<usize> =
-                        (0..plant.matrix().nrows()).filter(|&r| plant.matrix().row(r).amax() > 0.0).collect();
+                    let rows: Vec<usize> = (0..plant.matrix().nrows())
+                        .filter(|&r| plant.matrix().row(r).amax() > 0.0)
+                        .collect();
                     let fig = crate::figures::allocator_figure(
                         format!("{}: wrench by allocator", self.name),
                         kind,
@@ -1450,7 +1455,13 @@ impl Scenario {
             ),
             (
                 "active-set",
-                run_with(self, plant, path, settings, ActiveSetWls::new(w.clone(), ActiveSetSettings::default()))?,
+                run_with(
+                    self,
+                    plant,
+                    path,
+                    settings,
+                    ActiveSetWls::new(w.clone(), ActiveSetSettings::default()),
+                )?,
             ),
             (
                 "px4-desaturation",

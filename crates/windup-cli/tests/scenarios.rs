@@ -320,3 +320,64 @@ fn refine_is_refused_on_a_linear_plant_and_out_of_range() {
     let e = refused("refine-range", &format!("{arm}\n[solver]\nrefine = 99\n"));
     assert!(e.contains("solver.refine") && e.contains("0 to 20"), "{e}");
 }
+
+#[test]
+fn multirotor_scenarios_compare_every_allocator() {
+    for name in ["quad-x-motor-failure", "octo-opposite-pair", "yaw-saturated-climb"] {
+        let out = scratch(name);
+        let s = run(&root().join(format!("scenarios/{name}.toml")), &out, true);
+        let all = s["allocators"].as_array().unwrap();
+        let names: Vec<&str> = all.iter().map(|a| a["allocator"].as_str().unwrap()).collect();
+        assert_eq!(names, ["clip", "windup", "active-set", "px4-desaturation"], "{name}");
+        assert!(all.iter().all(|a| a["admissible"] == true), "{name}");
+        let err = |k: usize| all[k]["max_output_error"].as_f64().unwrap();
+        // On these shipped runs the exact allocator tracks the weighted wrench at least as well as
+        // the PX4-style baseline and far better than clipping (measured, not a theorem: slew
+        // limits couple the ticks).
+        assert!(err(2) <= err(3) + 1e-9, "{name}: exact {} vs px4 {}", err(2), err(3));
+        assert!(err(2) < err(0), "{name}: exact {} vs clip {}", err(2), err(0));
+        assert!(
+            out.join("allocators.png").exists(),
+            "{name}: the wrench-by-allocator figure"
+        );
+    }
+    // The dead rotors stay at 0 N in the compensated run.
+    let out = scratch("octo-dead");
+    run(&root().join("scenarios/octo-opposite-pair.toml"), &out, false);
+    for col in ["compensated_u1", "compensated_u5"] {
+        let u = csv_column(&out.join("octo-opposite-pair.csv"), col);
+        assert!(u[50..].iter().all(|&v| v == 0.0), "{col}");
+    }
+}
+
+#[test]
+fn multirotor_plants_refuse_bad_presets_and_stray_keys() {
+    let base = r#"
+[plant]
+kind = "multirotor"
+arm_length = 0.25
+moment_ratio = 0.016
+[limits]
+lower = [0.0, 0.0, 0.0, 0.0]
+upper = [8.0, 8.0, 8.0, 8.0]
+[weights]
+q = [1.0, 1.0, 1.0, 0.0, 0.0, 1.0]
+r = [0.01, 0.01, 0.01, 0.01]
+[trajectory]
+dt = 0.01
+segment_duration = 1.0
+waypoints = [[3.0, 3.0, 3.0, 3.0], [4.0, 4.0, 4.0, 4.0]]
+"#;
+    let e = refused("no-preset", base);
+    assert!(e.contains("plant.preset"), "{e}");
+    let e = refused(
+        "bad-preset",
+        &base.replace("kind = \"multirotor\"", "kind = \"multirotor\"\npreset = \"tricopter\""),
+    );
+    assert!(e.contains("tricopter"), "{e}");
+    let e = refused(
+        "stray-preset",
+        &GOOD.replace("kind = \"linear\"", "kind = \"linear\"\npreset = \"quad-x\""),
+    );
+    assert!(e.contains("plant.preset"), "{e}");
+}
