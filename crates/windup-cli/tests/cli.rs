@@ -224,6 +224,8 @@ fn solve_offers_the_exact_allocator_in_the_wrench_form_and_the_px4_baseline() {
         .unwrap()
         .iter()
         .all(|m| m.as_f64().unwrap() >= 0.0));
-    assert!(out[2]["error"].as_str().unwrap().contains("does not accept a target"));
+    // The paper's scheme takes the wrench form too (through its unconstrained optimum).
+    assert_eq!(out[2]["status"], "ok");
+    assert!(out[2]["unmet"].as_array().unwrap().len() == 6);
     assert!(out[3]["error"].as_str().is_some());
 }

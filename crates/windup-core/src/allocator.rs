@@ -280,6 +280,43 @@ where
         }
     }
 
+    /// Report a tick in the control-allocation form: clamp(u_p) into `clipped`, u − clamp(u_p)
+    /// into `supplemental`, J·u − v into `info.unmet` and ½‖J·u − v‖²_Q + ½‖u − u_p‖²_R into
+    /// `info.cost`.
+    pub fn complete_target<M: Dim>(&mut self, problem: &TargetProblem<'_, M, N>, weights: &Weights<M, N>)
+    where
+        DefaultAllocator: Allocator<M, N> + Allocator<M>,
+    {
+        problem.bounds.clamp_into(problem.preferred, &mut self.clipped);
+        self.supplemental.copy_from(&self.command);
+        self.supplemental -= &self.clipped;
+        self.record_target_unmet(problem);
+        let output: f64 = self
+            .info
+            .unmet
+            .iter()
+            .zip(weights.q().iter())
+            .map(|(e, q)| q * e * e)
+            .sum();
+        let actuator: f64 = (0..self.command.len())
+            .map(|i| weights.r()[i] * (self.command[i] - problem.preferred[i]).powi(2))
+            .sum();
+        self.info.cost = 0.5 * (output + actuator);
+    }
+
+    /// J·u − v of the control-allocation form into `info.unmet`.
+    pub fn record_target_unmet<M: Dim>(&mut self, problem: &TargetProblem<'_, M, N>)
+    where
+        DefaultAllocator: Allocator<M, N> + Allocator<M>,
+    {
+        let (m, n) = problem.jacobian.shape();
+        self.info.unmet.clear();
+        for r in 0..m {
+            let y: f64 = (0..n).map(|c| problem.jacobian[(r, c)] * self.command[c]).sum();
+            self.info.unmet.push(y - problem.target[r]);
+        }
+    }
+
     /// Derive what follows from `command` and `clipped`: q* = u − clamp(q) into `supplemental`
     /// and PI(u) into `info.cost`.
     pub fn complete<M: Dim>(&mut self, problem: &Problem<'_, M, N>, weights: &Weights<M, N>)
@@ -414,8 +451,12 @@ where
         out: &mut Allocation<N>,
     ) -> Result<TickStatus, TickError> {
         check_finite(Quantity::Preferred, problem.preferred.as_slice())?;
+        check_finite(Quantity::Target, problem.target.as_slice())?;
+        check_finite(Quantity::Effectiveness, problem.jacobian.as_slice())?;
         problem.bounds.validate()?;
-        Ok(clip_into(problem.preferred, problem.bounds, out))
+        let status = clip_into(problem.preferred, problem.bounds, out);
+        out.record_target_unmet(problem);
+        Ok(status)
     }
 
     fn name(&self) -> &'static str {

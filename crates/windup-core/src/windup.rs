@@ -17,7 +17,7 @@
 
 use nalgebra::{allocator::Allocator, Cholesky, DefaultAllocator, Dim, OMatrix, OVector};
 
-use crate::allocator::{Allocation, ControlAllocator, Problem, Saturation, TickStatus};
+use crate::allocator::{Allocation, ControlAllocator, Problem, Saturation, TargetProblem, TickStatus};
 use crate::bounds::{Bounds, Side};
 use crate::error::{Quantity, SetupError, TickError};
 use crate::weights::Weights;
@@ -88,7 +88,7 @@ impl WindupSettings {
 #[derive(Debug, Clone)]
 struct Workspace<M: Dim, N: Dim>
 where
-    DefaultAllocator: Allocator<M, N> + Allocator<N, N> + Allocator<N>,
+    DefaultAllocator: Allocator<M, N> + Allocator<N, N> + Allocator<N> + Allocator<M>,
 {
     /// √Q·J, so that JᵀQJ = (√Q J)ᵀ(√Q J).
     weighted_j: OMatrix<f64, M, N>,
@@ -109,6 +109,11 @@ where
     columns: OMatrix<f64, N, N>,
     /// Whether each actuator is held at a bound.
     held: OVector<bool, N>,
+    /// The control-allocation form's unconstrained optimum, the ideal command handed to the
+    /// scheme (taken and put back, so no allocation).
+    ideal: Option<OVector<f64, N>>,
+    /// An m-vector of scratch for that form.
+    output: OVector<f64, M>,
 }
 
 /// The paper's sequential Windup Feedback allocator (eq. 3), allocation-free per tick.
@@ -161,6 +166,8 @@ where
             chol: None,
             columns: OMatrix::zeros_generic(n, n),
             held: OVector::from_element_generic(n, nalgebra::U1, false),
+            ideal: Some(OVector::zeros_generic(n, nalgebra::U1)),
+            output: OVector::zeros_generic(m, nalgebra::U1),
         };
         Self {
             weights,
@@ -405,6 +412,58 @@ where
         Ok(status)
     }
 
+    /// The ideal command of the control-allocation form: its unconstrained optimum
+    /// q = u_p + (JᵀQJ + R)⁻¹·JᵀQ·(v − J·u_p), which the scheme then supplements as it does the
+    /// paper's ideal command. Written into `ideal`.
+    fn ideal_from_target(
+        &mut self,
+        problem: &TargetProblem<'_, M, N>,
+        ideal: &mut OVector<f64, N>,
+    ) -> Result<(), TickError> {
+        problem.validate(&self.weights)?;
+        self.form_normal(problem.jacobian);
+        let ws = &mut self.ws;
+        // e = √Q(v − J·u_p), then JᵀQ(v − J·u_p) = (√Q J)ᵀ e.
+        ws.output.gemv(-1.0, problem.jacobian, problem.preferred, 0.0);
+        ws.output += problem.target;
+        ws.output.component_mul_assign(self.weights.sqrt_q());
+        ideal.gemv_tr(1.0, &ws.weighted_j, &ws.output, 0.0);
+        self.factor_normal()?;
+        if let Some(chol) = self.ws.chol.as_ref() {
+            chol.solve_mut(ideal);
+        }
+        *ideal += problem.preferred;
+        if ideal.iter().any(|v| !v.is_finite()) {
+            return Err(TickError::Overflow);
+        }
+        Ok(())
+    }
+
+    /// A tick in the control-allocation form through `paper` (the scheme's own tick on the
+    /// ideal command of [`Self::ideal_from_target`]), reported in that form.
+    fn allocate_target_with(
+        &mut self,
+        problem: &TargetProblem<'_, M, N>,
+        out: &mut Allocation<N>,
+        paper: impl FnOnce(&mut Self, &Problem<'_, M, N>, &mut Allocation<N>) -> Result<TickStatus, TickError>,
+    ) -> Result<TickStatus, TickError> {
+        let Some(mut ideal) = self.ws.ideal.take() else {
+            return Err(TickError::Overflow);
+        };
+        let result = self.ideal_from_target(problem, &mut ideal).and_then(|()| {
+            let tick = Problem {
+                jacobian: problem.jacobian,
+                command: &ideal,
+                bounds: problem.bounds,
+            };
+            paper(self, &tick, out)
+        });
+        self.ws.ideal = Some(ideal);
+        let status = result?;
+        out.complete_target(problem, &self.weights);
+        Ok(status)
+    }
+
     /// The next actuator to hold, if any: `(index, side)`.
     fn next_to_hold(&self, problem: &Problem<'_, M, N>, prev_cursor: &mut usize) -> Option<(usize, Side)> {
         Selection {
@@ -550,6 +609,17 @@ where
         Ok(status)
     }
 
+    /// The control-allocation form through its unconstrained optimum as the ideal command
+    /// ([`WindupFeedback::allocate`] then supplements it); supplemental, cost and unmet demand
+    /// are reported in that form.
+    fn allocate_target(
+        &mut self,
+        problem: &TargetProblem<'_, M, N>,
+        out: &mut Allocation<N>,
+    ) -> Result<TickStatus, TickError> {
+        self.allocate_target_with(problem, out, |s, p, o| s.allocate(p, o))
+    }
+
     fn reset(&mut self) {
         self.previous_order.clear();
     }
@@ -588,31 +658,59 @@ where
     }
 }
 
+/// One tick of the masked gain: every actuator whose ideal command is outside its box held at
+/// its nearest bound, eq. (3) once, then clipped.
+fn masked_tick<M: Dim, N: Dim>(
+    inner: &mut WindupFeedback<M, N>,
+    held: &mut Vec<(usize, Side)>,
+    problem: &Problem<'_, M, N>,
+    out: &mut Allocation<N>,
+) -> Result<TickStatus, TickError>
+where
+    DefaultAllocator: Allocator<M, N> + Allocator<N, N> + Allocator<N> + Allocator<M>,
+{
+    problem.validate(&inner.weights)?;
+    held.clear();
+    let b = problem.bounds;
+    for i in 0..problem.command.len() {
+        let e = b.excess(i, problem.command[i]);
+        if e > 0.0 {
+            held.push((i, Side::Upper));
+        } else if e < 0.0 {
+            held.push((i, Side::Lower));
+        }
+    }
+    inner.solve_with_held(problem, held, out)?;
+    // Clip what the supplement pushed out of the box (no second column: that is the point).
+    let raw = out.command.clone_owned();
+    out.info.final_clamp = b.clamp_into(&raw, &mut out.command);
+    out.complete(problem, &inner.weights);
+    Ok(out.info.status)
+}
+
 impl<M: Dim, N: Dim> ControlAllocator<M, N> for MaskedGain<M, N>
 where
     DefaultAllocator: Allocator<M, N> + Allocator<N, N> + Allocator<N> + Allocator<M>,
 {
     fn allocate(&mut self, problem: &Problem<'_, M, N>, out: &mut Allocation<N>) -> Result<TickStatus, TickError> {
-        problem.validate(&self.inner.weights)?;
-        self.held.clear();
-        let b = problem.bounds;
-        for i in 0..problem.command.len() {
-            let e = b.excess(i, problem.command[i]);
-            if e > 0.0 {
-                self.held.push((i, Side::Upper));
-            } else if e < 0.0 {
-                self.held.push((i, Side::Lower));
-            }
-        }
-        let held = core::mem::take(&mut self.held);
-        let result = self.inner.solve_with_held(problem, &held, out);
+        let mut held = core::mem::take(&mut self.held);
+        let result = masked_tick(&mut self.inner, &mut held, problem, out);
         self.held = held;
-        result?;
-        // Clip what the supplement pushed out of the box (no second column: that is the point).
-        let raw = out.command.clone_owned();
-        out.info.final_clamp = b.clamp_into(&raw, &mut out.command);
-        out.complete(problem, &self.inner.weights);
-        Ok(out.info.status)
+        result
+    }
+
+    /// As [`WindupFeedback`]'s: through the form's unconstrained optimum as the ideal command.
+    fn allocate_target(
+        &mut self,
+        problem: &TargetProblem<'_, M, N>,
+        out: &mut Allocation<N>,
+    ) -> Result<TickStatus, TickError> {
+        let mut held = core::mem::take(&mut self.held);
+        let result = self
+            .inner
+            .allocate_target_with(problem, out, |s, p, o| masked_tick(s, &mut held, p, o));
+        self.held = held;
+        result
     }
 
     fn name(&self) -> &'static str {

@@ -480,13 +480,25 @@ fn bad_input_gets_typed_errors() {
     assert!(ActiveSetSettings::default().with_boundary_tolerance(-1.0).is_err());
 }
 
+/// An allocator that only knows the paper's form: the trait's default refuses the other by name.
+struct PaperOnly;
+
+impl ControlAllocator<nalgebra::U2, U3> for PaperOnly {
+    fn allocate(&mut self, _: &Problem<'_, nalgebra::U2, U3>, _: &mut Allocation<U3>) -> Result<TickStatus, TickError> {
+        Ok(TickStatus::Unsaturated)
+    }
+
+    fn name(&self) -> &'static str {
+        "paper-only"
+    }
+}
+
 #[test]
-fn windup_feedback_refuses_the_target_form_by_name() {
+fn an_allocator_without_the_target_form_refuses_it_by_name() {
     let j = SMatrix::<f64, 2, 3>::new(1.0, 1.0, 0.0, 0.0, 0.0, 1.0);
-    let w = Weights::new(SVector::from([1.0, 1.0]), SVector::from([0.1, 0.1, 0.1])).unwrap();
     let b = Bounds::from_bounds(SVector::from([-1.0; 3]), SVector::from([1.0; 3]), Limit::Position).unwrap();
     let (v, p) = (SVector::from([1.0, 0.0]), SVector::from([0.0; 3]));
-    let err = WindupFeedback::new(w, WindupSettings::default())
+    let err = PaperOnly
         .allocate_target(
             &TargetProblem {
                 jacobian: &j,
@@ -497,7 +509,40 @@ fn windup_feedback_refuses_the_target_form_by_name() {
             &mut Allocation::new(U3),
         )
         .unwrap_err();
-    assert_eq!(err, TickError::UnsupportedForm { allocator: "windup" });
+    assert_eq!(
+        err,
+        TickError::UnsupportedForm {
+            allocator: "paper-only"
+        }
+    );
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(256))]
+
+    #[test]
+    fn the_sequential_scheme_in_the_target_form_is_exact_when_nothing_saturates(c in case(6, 10), v_scale in 0.0f64..3.0) {
+        // A desired output and a preferred command inside the box.
+        let n = c.n();
+        let b = c.bounds();
+        let mut p = DVector::zeros(n);
+        b.clamp_into(&DVector::zeros(n), &mut p);
+        let v = &c.j * &c.command * v_scale;
+        let tp = TargetProblem { jacobian: &c.j, target: &v, preferred: &p, bounds: &b };
+        let mut wf = Allocation::new(Dyn(n));
+        let status = WindupFeedback::new(c.weights(), WindupSettings::default()).allocate_target(&tp, &mut wf).unwrap();
+        let mut ex = Allocation::new(Dyn(n));
+        ActiveSetWls::new(c.weights(), ActiveSetSettings::default()).allocate_target(&tp, &mut ex).unwrap();
+        // Reported in the target form: the cost is ½‖Ju − v‖²_Q + ½‖u − u_p‖²_R, never below the optimum.
+        prop_assert!(wf.info.cost >= ex.info.cost - 1e-9 * (1.0 + ex.info.cost));
+        for (r, e) in wf.info.unmet.iter().enumerate() {
+            let y: f64 = (0..n).map(|k| c.j[(r, k)] * wf.command[k]).sum();
+            prop_assert!((e - (y - v[r])).abs() <= 1e-9 * (1.0 + y.abs() + v[r].abs()));
+        }
+        if status == TickStatus::Unsaturated && c.r_w.min() >= 1e-4 {
+            prop_assert!((&wf.command - &ex.command).amax() <= 1e-8 * (1.0 + ex.command.amax()));
+        }
+    }
 }
 
 #[test]
