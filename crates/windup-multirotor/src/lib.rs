@@ -18,7 +18,7 @@ pub mod pinv;
 pub mod px4;
 
 pub use geometry::{effectiveness, Rotor, AXES};
-pub use pinv::{pseudo_inverse, spectral_norm, PinvError, PseudoInverse};
+pub use pinv::{pseudo_inverse, spectral_norm, MotorLoss, PinvError, PseudoInverse};
 pub use px4::{Airmode, Px4Desaturation, Px4Settings, ThrustTorques};
 
 use nalgebra::{SMatrix, U4, U6};

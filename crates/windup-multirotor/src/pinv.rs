@@ -111,3 +111,37 @@ pub fn spectral_norm(a: &DMatrix<f64>) -> f64 {
         .fold(0.0_f64, |acc, &v| acc.max(v))
         .sqrt()
 }
+
+/// What a motor loss leaves: the effectiveness with the dead rotors' columns removed, analysed
+/// against the healthy vehicle.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MotorLoss {
+    /// Directions kept (rank of the mix after the loss).
+    pub rank: usize,
+    /// Output axes given up (see [`PseudoInverse::unreachable_axes`]).
+    pub unreachable_axes: Vec<usize>,
+    /// ‖J⁺‖₂ after the loss over ‖J⁺‖₂ of the healthy vehicle: the gain growth, at most 10 by
+    /// construction of the floor.
+    pub gain_ratio: f64,
+}
+
+impl MotorLoss {
+    /// Analyse the loss of the rotors `dead` (0-based columns) from `healthy`, giving up the
+    /// directions left with a singular value below a tenth of the healthy vehicle's smallest.
+    pub fn analyse(healthy: &DMatrix<f64>, dead: &[usize]) -> Result<Self, PinvError> {
+        let before = pseudo_inverse(healthy, 0.0)?;
+        let smallest = before.singular_values[..before.rank].last().copied().unwrap_or(0.0);
+        let mut j = healthy.clone();
+        for &k in dead {
+            if k < j.ncols() {
+                j.column_mut(k).fill(0.0);
+            }
+        }
+        let after = pseudo_inverse(&j, 0.1 * smallest)?;
+        Ok(Self {
+            rank: after.rank,
+            gain_ratio: spectral_norm(&after.matrix) / spectral_norm(&before.matrix).max(f64::MIN_POSITIVE),
+            unreachable_axes: after.unreachable_axes,
+        })
+    }
+}

@@ -1,6 +1,9 @@
 //! A PX4-style baseline: PX4's `ControlAllocationSequentialDesaturation`, the allocator most
-//! multirotors fly, written from its documented behaviour (PX4 main as of 2024–2025, the
-//! version whose seven unit tests `tests/px4.rs` runs).
+//! multirotors fly, written anew from its behaviour as of PX4 commit 1bbd116 of
+//! `ControlAllocationSequentialDesaturation.cpp` (2024; airmode modes, the half step applied
+//! whatever its sign, the 0.2 weak-actuator cutoff) and `MC_YAW_MARGIN`'s default of 15 %; its
+//! seven unit tests (test file at commit 2aa6a04) are ported in `tests/px4.rs` with their inputs
+//! and expected outputs.
 //!
 //! Per tick, with the mix M = J⁺ (n × 6, [`crate::pseudo_inverse`]) and the desired wrench v in
 //! PX4's axis order (roll, pitch, yaw torque, x, y, z force):

@@ -136,6 +136,24 @@ fn every_motor_loss_keeps_gains_bounded_and_zero_demand_at_zero() {
                 gain <= 10.0 * healthy_gain,
                 "{name} {dead:?}: gain {gain} vs healthy {healthy_gain}"
             );
+            // The analysis says the same as the baseline's mix.
+            let loss = windup_multirotor::MotorLoss::analyse(&j, &dead).unwrap();
+            assert!(loss.gain_ratio <= 10.0 + 1e-9, "{name} {dead:?}: {loss:?}");
+            assert_eq!(loss.unreachable_axes, px4.unreachable_axes());
+            // The paper's scheme in the wrench form: zero demand stays at zero too.
+            let w6 = Weights::new(
+                DVector::from_vec(vec![10.0, 10.0, 10.0, 1.0, 1.0, 1.0]),
+                DVector::from_element(n, 1e-3),
+            )
+            .unwrap();
+            windup_core::WindupFeedback::new(w6, windup_core::WindupSettings::default())
+                .allocate_target(&p, &mut out)
+                .unwrap();
+            assert!(
+                out.command.iter().all(|&u| u == 0.0),
+                "{name} {dead:?} windup: {}",
+                out.command
+            );
             // A flat vehicle that loses a motor keeps at most four axes; the baseline says so.
             assert!(px4.unreachable_axes().contains(&3) && px4.unreachable_axes().contains(&4));
             if name == "quad x" {
