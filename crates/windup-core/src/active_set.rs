@@ -160,6 +160,25 @@ pub trait DenseKernels: Debug {
     fn ldlt(&mut self, l: &mut [f64], ld: usize, k: usize, inv_d: &mut [f64]) -> bool;
 }
 
+/// `$f::<K>($args)` for a run-time `$k` of 1 to 8 (compile-time loop bounds, which unroll),
+/// `$zero` for 0 and `$other` beyond 8.
+macro_rules! small_sizes {
+    ($k:expr, $f:ident($($arg:expr),*), $zero:expr, $other:expr) => {
+        match $k {
+            0 => $zero,
+            1 => $f::<1>($($arg),*),
+            2 => $f::<2>($($arg),*),
+            3 => $f::<3>($($arg),*),
+            4 => $f::<4>($($arg),*),
+            5 => $f::<5>($($arg),*),
+            6 => $f::<6>($($arg),*),
+            7 => $f::<7>($($arg),*),
+            8 => $f::<8>($($arg),*),
+            _ => $other,
+        }
+    };
+}
+
 /// Plain loops, written so that the compiler vectorises the inner ones; the right choice up to
 /// a few dozen actuators.
 #[derive(Debug, Clone, Copy, Default)]
@@ -168,42 +187,20 @@ pub struct PlainKernels;
 impl DenseKernels for PlainKernels {
     #[inline]
     fn free_block(&mut self, a_free: &[f64], m: usize, k: usize, r_free: &[f64], l: &mut [f64], ld: usize) {
-        match k {
-            0 => {}
-            1 => free_block_k::<1>(a_free, m, r_free, l, ld),
-            2 => free_block_k::<2>(a_free, m, r_free, l, ld),
-            3 => free_block_k::<3>(a_free, m, r_free, l, ld),
-            4 => free_block_k::<4>(a_free, m, r_free, l, ld),
-            5 => free_block_k::<5>(a_free, m, r_free, l, ld),
-            6 => free_block_k::<6>(a_free, m, r_free, l, ld),
-            7 => free_block_k::<7>(a_free, m, r_free, l, ld),
-            8 => free_block_k::<8>(a_free, m, r_free, l, ld),
-            _ => {
-                for (c, ac) in a_free.chunks_exact(m).take(k).enumerate() {
-                    for (r, ar) in a_free.chunks_exact(m).take(k).enumerate().skip(c) {
-                        l[r + c * ld] = dot(ar, ac);
-                    }
-                    l[c + c * ld] += r_free[c];
+        small_sizes!(k, free_block_k(a_free, m, r_free, l, ld), {}, {
+            for (c, ac) in a_free.chunks_exact(m).take(k).enumerate() {
+                for (r, ar) in a_free.chunks_exact(m).take(k).enumerate().skip(c) {
+                    l[r + c * ld] = dot(ar, ac);
                 }
+                l[c + c * ld] += r_free[c];
             }
-        }
+        })
     }
 
     #[inline]
     fn ldlt(&mut self, l: &mut [f64], ld: usize, k: usize, inv_d: &mut [f64]) -> bool {
         // Small blocks get loop nests of constant bounds, which the compiler unrolls.
-        match k {
-            0 => true,
-            1 => ldlt_k::<1>(l, ld, inv_d),
-            2 => ldlt_k::<2>(l, ld, inv_d),
-            3 => ldlt_k::<3>(l, ld, inv_d),
-            4 => ldlt_k::<4>(l, ld, inv_d),
-            5 => ldlt_k::<5>(l, ld, inv_d),
-            6 => ldlt_k::<6>(l, ld, inv_d),
-            7 => ldlt_k::<7>(l, ld, inv_d),
-            8 => ldlt_k::<8>(l, ld, inv_d),
-            _ => ldlt_blocked(l, ld, k, inv_d),
-        }
+        small_sizes!(k, ldlt_k(l, ld, inv_d), true, ldlt_blocked(l, ld, k, inv_d))
     }
 }
 
@@ -295,34 +292,23 @@ fn ldlt_solve_k<const K: usize>(l: &[f64], ld: usize, inv: &[f64], x: &mut [f64]
 }
 
 fn ldlt_solve(l: &[f64], ld: usize, k: usize, inv: &[f64], x: &mut [f64]) {
-    match k {
-        0 => {}
-        1 => ldlt_solve_k::<1>(l, ld, inv, x),
-        2 => ldlt_solve_k::<2>(l, ld, inv, x),
-        3 => ldlt_solve_k::<3>(l, ld, inv, x),
-        4 => ldlt_solve_k::<4>(l, ld, inv, x),
-        5 => ldlt_solve_k::<5>(l, ld, inv, x),
-        6 => ldlt_solve_k::<6>(l, ld, inv, x),
-        7 => ldlt_solve_k::<7>(l, ld, inv, x),
-        8 => ldlt_solve_k::<8>(l, ld, inv, x),
-        _ => {
-            // Run-time size: column slices, so that the inner loops vectorise.
-            let x = &mut x[..k];
-            for c in 0..k {
-                let xc = x[c];
-                for (xr, lr) in x[c + 1..].iter_mut().zip(&l[c + 1 + c * ld..k + c * ld]) {
-                    *xr -= lr * xc;
-                }
-            }
-            for (xc, &ic) in x.iter_mut().zip(inv) {
-                *xc *= ic;
-            }
-            for c in (0..k).rev() {
-                let d = dot(&l[c + 1 + c * ld..k + c * ld], &x[c + 1..]);
-                x[c] -= d;
+    small_sizes!(k, ldlt_solve_k(l, ld, inv, x), {}, {
+        // Run-time size: column slices, so that the inner loops vectorise.
+        let x = &mut x[..k];
+        for c in 0..k {
+            let xc = x[c];
+            for (xr, lr) in x[c + 1..].iter_mut().zip(&l[c + 1 + c * ld..k + c * ld]) {
+                *xr -= lr * xc;
             }
         }
-    }
+        for (xc, &ic) in x.iter_mut().zip(inv) {
+            *xc *= ic;
+        }
+        for c in (0..k).rev() {
+            let d = dot(&l[c + 1 + c * ld..k + c * ld], &x[c + 1..]);
+            x[c] -= d;
+        }
+    })
 }
 
 /// max as one instruction, for the scales of validated data: `f64::max` also orders NaN, which
