@@ -291,7 +291,7 @@ fn ldlt_solve_k<const K: usize>(l: &[f64], ld: usize, inv: &[f64], x: &mut [f64]
     }
 }
 
-fn ldlt_solve(l: &[f64], ld: usize, k: usize, inv: &[f64], x: &mut [f64]) {
+pub(crate) fn ldlt_solve(l: &[f64], ld: usize, k: usize, inv: &[f64], x: &mut [f64]) {
     small_sizes!(k, ldlt_solve_k(l, ld, inv, x), {}, {
         // Run-time size: column slices, so that the inner loops vectorise.
         let x = &mut x[..k];

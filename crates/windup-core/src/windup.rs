@@ -17,6 +17,7 @@
 
 use nalgebra::{allocator::Allocator, Cholesky, DefaultAllocator, Dim, OMatrix, OVector};
 
+use crate::active_set::{ldlt_solve, DenseKernels, PlainKernels};
 use crate::allocator::{Allocation, ControlAllocator, Problem, Saturation, TargetProblem, TickStatus};
 use crate::bounds::{Bounds, Side};
 use crate::error::{Quantity, SetupError, TickError};
@@ -102,8 +103,13 @@ where
     column: OVector<f64, N>,
     /// Unmet demand q − anchor of stage 0.
     demand: OVector<f64, N>,
-    /// The tick's factor H = LLᵀ (taken and put back across ticks, so no allocation).
-    chol: Option<Cholesky<f64, N>>,
+    /// The tick's factor H = L·D·Lᵀ (unit L below the diagonal, D on it), by the exact
+    /// allocator's small-size kernels.
+    ldl: OMatrix<f64, N, N>,
+    /// 1 / D.
+    ldl_inv: OVector<f64, N>,
+    /// Whether `ldl` holds this tick's factor.
+    factored: bool,
     /// Column l: the inverse column of the actuator held at stage l, downdated for the stages
     /// before it.
     columns: OMatrix<f64, N, N>,
@@ -163,7 +169,9 @@ where
             desired: OVector::zeros_generic(n, nalgebra::U1),
             column: OVector::zeros_generic(n, nalgebra::U1),
             demand: OVector::zeros_generic(n, nalgebra::U1),
-            chol: None,
+            ldl: OMatrix::zeros_generic(n, n),
+            ldl_inv: OVector::zeros_generic(n, nalgebra::U1),
+            factored: false,
             columns: OMatrix::zeros_generic(n, n),
             held: OVector::from_element_generic(n, nalgebra::U1, false),
             ideal: Some(OVector::zeros_generic(n, nalgebra::U1)),
@@ -239,34 +247,41 @@ where
         Ok(())
     }
 
-    /// Factorise H = LLᵀ once per tick, only on ticks with a saturation.
+    /// Factorise H = L·D·Lᵀ once per tick, only on ticks with a saturation.
     fn factor_normal(&mut self) -> Result<(), TickError> {
         let ws = &mut self.ws;
-        let mut a = match ws.chol.take() {
-            Some(c) => c.unpack_dirty(),
-            None => {
-                let d = N::from_usize(ws.desired.len());
-                OMatrix::zeros_generic(d, d)
-            }
-        };
-        a.copy_from(&ws.normal);
-        ws.chol = Some(Cholesky::new(a).ok_or(TickError::NotPositiveDefinite { stage: 0 })?);
-        Ok(())
+        let n = ws.desired.len();
+        ws.ldl.copy_from(&ws.normal);
+        ws.factored = PlainKernels.ldlt(ws.ldl.as_mut_slice(), n, n, ws.ldl_inv.as_mut_slice());
+        if ws.factored {
+            Ok(())
+        } else {
+            Err(TickError::NotPositiveDefinite { stage: 0 })
+        }
+    }
+
+    /// x ← H⁻¹x with the tick's factor.
+    fn solve_normal(ws: &Workspace<M, N>, x: &mut OVector<f64, N>) {
+        let n = x.len();
+        ldlt_solve(ws.ldl.as_slice(), n, n, ws.ldl_inv.as_slice(), x.as_mut_slice());
     }
 
     /// One column of the Windup Feedback matrix for actuator `i`, held at stage `stage`.
     ///
     /// With B the inverse of the normal matrix of the actuators free before `i` was held, the
     /// block inverse gives (H_F'F')⁻¹ H_F'i = −B_F'i / B_ii (F' = F without i): the column is read
-    /// off B. B's column i is H⁻¹e_i (one pair of triangular solves with the tick's single LLᵀ)
+    /// off B. B's column i is H⁻¹e_i (one pair of triangular solves with the tick's single LDLᵀ)
     /// minus the rank-1 downdates of the stages before, c_l c_l[i] / c_l[i_l] — O(n²) per stage,
     /// no refactorisation.
     fn redistribute(&mut self, i: usize, delta: f64, stage: usize, earlier: &[Saturation]) {
         let ws = &mut self.ws;
-        let Some(chol) = ws.chol.as_ref() else { return };
+        if !ws.factored {
+            return;
+        }
         ws.column.fill(0.0);
         ws.column[i] = 1.0;
-        chol.solve_mut(&mut ws.column);
+        let n = ws.column.len();
+        ldlt_solve(ws.ldl.as_slice(), n, n, ws.ldl_inv.as_slice(), ws.column.as_mut_slice());
         for (l, sat) in earlier.iter().enumerate().take(stage) {
             let cl = ws.columns.column(l);
             let coef = cl[i] / cl[sat.actuator];
@@ -429,9 +444,7 @@ where
         ws.output.component_mul_assign(self.weights.sqrt_q());
         ideal.gemv_tr(1.0, &ws.weighted_j, &ws.output, 0.0);
         self.factor_normal()?;
-        if let Some(chol) = self.ws.chol.as_ref() {
-            chol.solve_mut(ideal);
-        }
+        Self::solve_normal(&self.ws, ideal);
         *ideal += problem.preferred;
         if ideal.iter().any(|v| !v.is_finite()) {
             return Err(TickError::Overflow);
