@@ -413,7 +413,7 @@ impl Scenario {
                 )
             }
         };
-        Ok(Self {
+        let scenario = Self {
             name,
             plant,
             limits,
@@ -428,7 +428,15 @@ impl Scenario {
             order,
             exact,
             refine,
-        })
+        };
+        // The limiters' own constructors have the last word on the limits, faults and obstacles.
+        scenario.check_limiters().map_err(|e| ScenarioError {
+            file: cx.file.clone(),
+            line: None,
+            key: Some("limits".into()),
+            message: e.to_string(),
+        })?;
+        Ok(scenario)
     }
 }
 
@@ -1057,9 +1065,17 @@ fn parse_obstacle(
                 );
             }
             let v = nv.get_ref();
+            let normal = Vector3::new(v[0], v[1], v[2]);
+            // The limiter's own constructor has the last word (a normal of 1e308 is finite, its
+            // length is not).
+            if let Plant::Arm { arm, .. } = plant {
+                if let Err(e) = WorkspaceKeepOut::new((**arm).clone(), frame, normal, *off.get_ref(), margin) {
+                    return cx.err(&format!("{key}.normal"), Some(nv.span()), e.to_string());
+                }
+            }
             Ok(Obstacle::HalfSpace {
                 frame,
-                normal: Vector3::new(v[0], v[1], v[2]),
+                normal,
                 offset: *off.get_ref(),
                 margin,
             })
@@ -1128,62 +1144,82 @@ struct AllocatorReport {
 }
 
 impl Scenario {
-    fn arm_limiters(&self, arm: &ElbowArm) -> Vec<Box<dyn Limiter<U6>>> {
+    /// The arm's limiters, built by their own constructors (so [`Scenario::parse`], which calls
+    /// this once, refuses whatever they refuse).
+    fn try_arm_limiters(&self, arm: &ElbowArm) -> Result<Vec<Box<dyn Limiter<U6>>>, windup_core::SetupError> {
         let v = |x: &[f64]| SVector::<f64, 6>::from_iterator(x.iter().map(|d| deg(*d)));
         let (lo, hi) = (v(&self.limits.lower), v(&self.limits.upper));
-        let mut out: Vec<Box<dyn Limiter<U6>>> = vec![Box::new(PositionLimiter::new(lo, hi).expect("validated"))];
+        let mut out: Vec<Box<dyn Limiter<U6>>> = vec![Box::new(PositionLimiter::new(lo, hi)?)];
         if let Some(r) = &self.limits.rate {
-            out.push(Box::new(RateLimiter::new(v(r)).expect("validated")));
+            out.push(Box::new(RateLimiter::new(v(r))?));
         }
         if let Some(a) = &self.limits.acceleration {
-            out.push(Box::new(
-                AccelerationLimiter::new(v(a))
-                    .expect("validated")
-                    .with_stopping_range(lo, hi)
-                    .expect("validated"),
-            ));
+            out.push(Box::new(AccelerationLimiter::new(v(a))?.with_stopping_range(lo, hi)?));
         }
         for &(i, t, val) in &self.faults {
-            out.push(Box::new(FrozenLimiter::new(i, t, val.map(deg)).expect("validated")));
+            out.push(Box::new(FrozenLimiter::new(i, t, val.map(deg))?));
         }
         for o in &self.obstacles {
             match *o {
-                Obstacle::Interval { joint, lower, upper } => out.push(Box::new(
-                    KeepOutInterval::new(joint, deg(lower), deg(upper)).expect("validated"),
-                )),
+                Obstacle::Interval { joint, lower, upper } => {
+                    out.push(Box::new(KeepOutInterval::new(joint, deg(lower), deg(upper))?))
+                }
                 Obstacle::HalfSpace {
                     frame,
                     normal,
                     offset,
                     margin,
-                } => out.push(Box::new(
-                    WorkspaceKeepOut::new(arm.clone(), frame, normal, offset, margin).expect("validated"),
-                )),
+                } => out.push(Box::new(WorkspaceKeepOut::new(
+                    arm.clone(),
+                    frame,
+                    normal,
+                    offset,
+                    margin,
+                )?)),
             }
         }
-        out
+        Ok(out)
     }
 
-    fn linear_limiters(&self) -> Vec<Box<dyn Limiter<Dyn>>> {
+    /// A linear plant's limiters, built likewise.
+    fn try_linear_limiters(&self) -> Result<Vec<Box<dyn Limiter<Dyn>>>, windup_core::SetupError> {
         let v = |x: &[f64]| DVector::from_vec(x.to_vec());
-        let mut out: Vec<Box<dyn Limiter<Dyn>>> = vec![Box::new(
-            PositionLimiter::new(v(&self.limits.lower), v(&self.limits.upper)).expect("validated"),
-        )];
+        let mut out: Vec<Box<dyn Limiter<Dyn>>> = vec![Box::new(PositionLimiter::new(
+            v(&self.limits.lower),
+            v(&self.limits.upper),
+        )?)];
         if let Some(r) = &self.limits.rate {
-            out.push(Box::new(RateLimiter::new(v(r)).expect("validated")));
+            out.push(Box::new(RateLimiter::new(v(r))?));
         }
         if let Some(a) = &self.limits.acceleration {
-            out.push(Box::new(AccelerationLimiter::new(v(a)).expect("validated")));
+            out.push(Box::new(AccelerationLimiter::new(v(a))?));
         }
         for &(i, t, val) in &self.faults {
-            out.push(Box::new(FrozenLimiter::new(i, t, val).expect("validated")));
+            out.push(Box::new(FrozenLimiter::new(i, t, val)?));
         }
         for o in &self.obstacles {
             if let Obstacle::Interval { joint, lower, upper } = *o {
-                out.push(Box::new(KeepOutInterval::new(joint, lower, upper).expect("validated")));
+                out.push(Box::new(KeepOutInterval::new(joint, lower, upper)?));
             }
         }
-        out
+        Ok(out)
+    }
+
+    /// Build the limiters once to check them; `parse` refuses a scenario whose limiters fail.
+    fn check_limiters(&self) -> Result<(), windup_core::SetupError> {
+        match &self.plant {
+            Plant::Arm { arm, .. } => self.try_arm_limiters(arm).map(|_| ()),
+            Plant::Linear { .. } => self.try_linear_limiters().map(|_| ()),
+        }
+    }
+
+    fn arm_limiters(&self, arm: &ElbowArm) -> Vec<Box<dyn Limiter<U6>>> {
+        // `parse` built them with the same inputs and the same constructors.
+        self.try_arm_limiters(arm).expect("checked by Scenario::parse")
+    }
+
+    fn linear_limiters(&self) -> Vec<Box<dyn Limiter<Dyn>>> {
+        self.try_linear_limiters().expect("checked by Scenario::parse")
     }
 
     /// The scenario's name (`name`, or the file stem).
@@ -1514,4 +1550,119 @@ fn write_json<T: Serialize>(out: &Path, value: &T) -> Result<(), CliError> {
 fn write_text(out: &Path, name: &str, text: &str) -> Result<(), CliError> {
     let p: PathBuf = out.join(name);
     fs::write(&p, text).map_err(|e| CliError::io(&p, e))
+}
+
+#[cfg(test)]
+mod fuzz {
+    //! In-process fuzzing of scenario files: every shipped scenario mutated the ways a
+    //! hand-edited file goes wrong. Each must be refused with a located error, or run.
+    use std::path::Path;
+
+    use proptest::prelude::*;
+
+    fn shipped() -> Vec<(String, String)> {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios");
+        let mut files: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+            .collect();
+        files.sort();
+        files
+            .into_iter()
+            .map(|p| {
+                (
+                    p.file_name().unwrap().to_string_lossy().to_string(),
+                    std::fs::read_to_string(p).unwrap(),
+                )
+            })
+            .collect()
+    }
+
+    const WILD: [&str; 14] = [
+        "inf", "-inf", "nan", "1e308", "-1e308", "5e-324", "0", "-1", "\"text\"", "[]", "[[]]", "{}", "true", "1e999",
+    ];
+
+    /// Replace the `pick`-th number in `text` by `with`.
+    fn replace_number(text: &str, pick: usize, with: &str) -> String {
+        let bytes = text.as_bytes();
+        let mut starts = Vec::new();
+        let mut i = 0;
+        while i < bytes.len() {
+            let c = bytes[i];
+            let prev_ok = i == 0 || !(bytes[i - 1].is_ascii_alphanumeric() || bytes[i - 1] == b'_');
+            if prev_ok && (c.is_ascii_digit() || (c == b'-' && bytes.get(i + 1).is_some_and(u8::is_ascii_digit))) {
+                let s = i;
+                i += 1;
+                while i < bytes.len() && (bytes[i].is_ascii_digit() || b".eE+-".contains(&bytes[i])) {
+                    i += 1;
+                }
+                starts.push((s, i));
+            } else {
+                i += 1;
+            }
+        }
+        match starts.get(pick % starts.len().max(1)) {
+            Some(&(s, e)) => format!("{}{}{}", &text[..s], with, &text[e..]),
+            None => text.to_string(),
+        }
+    }
+
+    fn mutated() -> impl Strategy<Value = (String, String)> {
+        let files = shipped();
+        let count = files.len();
+        (0..count, 0u8..6, 0usize..400, 0usize..WILD.len(), 0usize..4000).prop_map(move |(f, kind, pick, wild, cut)| {
+            let (name, text) = files[f].clone();
+            let lines: Vec<&str> = text.lines().collect();
+            let line = pick % lines.len().max(1);
+            let mutated = match kind {
+                0 => replace_number(&text, pick, WILD[wild]),
+                1 => {
+                    let mut end = cut.min(text.len());
+                    while !text.is_char_boundary(end) {
+                        end -= 1;
+                    }
+                    text[..end].to_string()
+                }
+                2 => lines
+                    .iter()
+                    .enumerate()
+                    .filter(|&(k, _)| k != line)
+                    .map(|(_, l)| *l)
+                    .collect::<Vec<_>>()
+                    .join("\n"),
+                3 => {
+                    let mut l = lines.clone();
+                    l.insert(line, lines[line]);
+                    l.join("\n")
+                }
+                4 => {
+                    let mut l: Vec<String> = lines.iter().map(|s| s.to_string()).collect();
+                    l.insert(line, format!("unexpected_key = {}", WILD[wild]));
+                    l.join("\n")
+                }
+                _ => text.replacen(", ", ", 1.0, ", 1 + pick % 3),
+            };
+            (name, mutated)
+        })
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(10_000))]
+        #[test]
+        fn every_mutated_scenario_is_refused_with_its_location_or_runs((name, text) in mutated()) {
+            let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios");
+            match super::Scenario::parse(&text, &name, &dir) {
+                Err(e) => {
+                    let msg = e.to_string();
+                    prop_assert!(msg.starts_with(&name), "the error names the file: {}", msg);
+                }
+                Ok(s) => {
+                    let out = std::env::temp_dir().join(format!("windup-fuzz-{}", std::process::id()));
+                    // A parsed scenario runs, or reports a typed error; it never panics.
+                    let _ = s.run(&out, false);
+                }
+            }
+        }
+    }
 }

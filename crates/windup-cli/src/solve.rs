@@ -337,3 +337,164 @@ pub fn run(input: impl BufRead, mut output: impl Write) -> std::io::Result<usize
     output.flush()?;
     Ok(failures)
 }
+
+#[cfg(test)]
+mod fuzz {
+    //! In-process fuzzing of the lines users hand `windup solve`: valid lines mutated the ways
+    //! real input goes wrong. Every line must get one answer line: an error naming the line, or
+    //! an admissible command.
+    use proptest::prelude::*;
+    use serde_json::{json, Value};
+
+    fn valid_lines() -> Vec<Value> {
+        let quad = json!([
+            [-1, 1, 1, -1],
+            [1, -1, 1, -1],
+            [0.05, 0.05, -0.05, -0.05],
+            [0, 0, 0, 0],
+            [0, 0, 0, 0],
+            [-1, -1, -1, -1]
+        ]);
+        vec![
+            json!({"J": [[1, 1, 0], [0, 0, 1]], "Q": [1, 1], "R": [0.1, 0.1, 0.1], "command": [3, 0, 0], "lower": [-10, -10, -10], "upper": [1, 10, 10]}),
+            json!({"J": [[1, 1, 0], [0, 0, 1]], "Q": [1, 1], "R": [0.1, 0.1, 0.1], "command": [3, 0, 0], "lower": [-10, -10, -10], "upper": [1, 10, 10], "method": "windup"}),
+            json!({"J": [[1, 1, 0], [0, 0, 1]], "Q": [1, 1], "R": [0.1, 0.1, 0.1], "command": [3, 0, 0], "lower": [-10, -10, -10], "upper": [1, 10, 10], "method": "masked"}),
+            json!({"J": [[1, 2], [3, 4]], "Q": [1, 0], "R": [1, 1], "target": [1, 2], "preferred": [0, 0], "lower": [-1, -1], "upper": [1, 1]}),
+            json!({"J": quad, "Q": [1, 1, 1, 1, 1, 1], "R": [0.01, 0.01, 0.01, 0.01], "target": [0, 0, 0.25, 0, 0, -0.75], "preferred": [0, 0, 0, 0], "lower": [0, 0, 0, 0], "upper": [1, 1, 1, 1], "method": "px4-desaturation", "airmode": "full"}),
+        ]
+    }
+
+    /// A value that breaks things: huge, tiny, negative, of the wrong type.
+    fn wild() -> impl Strategy<Value = Value> {
+        prop_oneof![
+            Just(json!(1e308)),
+            Just(json!(-1e308)),
+            Just(json!(5e-324)),
+            Just(json!(0)),
+            Just(json!(-1)),
+            Just(json!(1e200)),
+            Just(json!("text")),
+            Just(json!(null)),
+            Just(json!(true)),
+            Just(json!([])),
+            Just(json!([[]])),
+            Just(json!({})),
+            Just(json!("qp-active")),
+            Just(json!("simplex")),
+            (-1e3f64..1e3).prop_map(|x| json!(x)),
+            (0usize..8).prop_map(|k| json!(vec![1.0; k])),
+        ]
+    }
+
+    /// Replace the `pick`-th node (pre-order) of `v` by `with`.
+    fn replace_node(v: &mut Value, pick: &mut usize, with: &Value) -> bool {
+        if *pick == 0 {
+            *v = with.clone();
+            return true;
+        }
+        *pick -= 1;
+        match v {
+            Value::Array(a) => a.iter_mut().any(|x| replace_node(x, pick, with)),
+            Value::Object(o) => o.values_mut().any(|x| replace_node(x, pick, with)),
+            _ => false,
+        }
+    }
+
+    /// Drop or duplicate the first element of the `pick`-th array (wrong lengths).
+    fn resize_array(v: &mut Value, pick: &mut usize, grow: bool) -> bool {
+        if let Value::Array(a) = v {
+            if *pick == 0 {
+                if grow {
+                    let first = a.first().cloned().unwrap_or(json!(0));
+                    a.push(first);
+                } else {
+                    a.pop();
+                }
+                return true;
+            }
+            *pick -= 1;
+            return a.iter_mut().any(|x| resize_array(x, pick, grow));
+        }
+        if let Value::Object(o) = v {
+            return o.values_mut().any(|x| resize_array(x, pick, grow));
+        }
+        false
+    }
+
+    fn mutated_line() -> impl Strategy<Value = String> {
+        (0usize..5, 0u8..6, 0usize..64, wild(), 0usize..400, any::<bool>()).prop_map(
+            |(base, kind, pick, value, cut, grow)| {
+                let mut v = valid_lines()[base].clone();
+                let mut p = pick;
+                match kind {
+                    0 => {
+                        replace_node(&mut v, &mut p, &value);
+                    }
+                    1 => {
+                        resize_array(&mut v, &mut p, grow);
+                    }
+                    2 => {
+                        if let Value::Object(o) = &mut v {
+                            o.insert("unexpected".into(), value);
+                        }
+                    }
+                    3 => {
+                        if let Value::Object(o) = &mut v {
+                            let keys: Vec<String> = o.keys().cloned().collect();
+                            if let Some(k) = keys.get(pick % keys.len().max(1)) {
+                                o.remove(k);
+                            }
+                        }
+                    }
+                    4 => {
+                        if let Value::Object(o) = &mut v {
+                            o.insert("method".into(), value);
+                        }
+                    }
+                    _ => {}
+                }
+                let text = v.to_string();
+                if kind == 5 {
+                    // Truncated mid-line (on a character boundary).
+                    let mut end = cut.min(text.len());
+                    while !text.is_char_boundary(end) {
+                        end -= 1;
+                    }
+                    text[..end].to_string()
+                } else {
+                    text
+                }
+            },
+        )
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(10_000))]
+        #[test]
+        fn every_mutated_line_gets_an_error_or_an_admissible_answer(line in mutated_line()) {
+            let mut out = Vec::new();
+            let failures = super::run(line.as_bytes(), &mut out).unwrap();
+            let text = String::from_utf8(out).unwrap();
+            if line.trim().is_empty() {
+                prop_assert!(text.is_empty());
+                return Ok(());
+            }
+            prop_assert_eq!(text.lines().count(), 1, "one answer per line: {}", text);
+            let answer: Value = serde_json::from_str(text.trim()).unwrap();
+            if let Some(e) = answer.get("error") {
+                prop_assert_eq!(failures, 1);
+                prop_assert!(e.as_str().unwrap().starts_with("line 1: "), "{}", e);
+            } else {
+                prop_assert_eq!(failures, 0);
+                prop_assert_eq!(&answer["status"], "ok");
+                let req: Value = serde_json::from_str(&line).unwrap();
+                let (lo, hi) = (req["lower"].as_array().unwrap(), req["upper"].as_array().unwrap());
+                for (i, u) in answer["command"].as_array().unwrap().iter().enumerate() {
+                    let u = u.as_f64().unwrap();
+                    prop_assert!(u.is_finite());
+                    prop_assert!(u >= lo[i].as_f64().unwrap() && u <= hi[i].as_f64().unwrap(), "u[{}] = {} outside the box", i, u);
+                }
+            }
+        }
+    }
+}
