@@ -132,7 +132,7 @@ where
     let (m, n) = jacobian.shape();
     check_len(Quantity::Effectiveness, weights.outputs(), m)?;
     check_len(Quantity::Effectiveness, weights.actuators(), n)?;
-    check_len(Quantity::LowerBound, weights.actuators(), bounds.len())?;
+    check_len(Quantity::Bounds, weights.actuators(), bounds.len())?;
     check_finite(Quantity::Effectiveness, jacobian.as_slice())?;
     bounds.validate()
 }

@@ -19,12 +19,8 @@ pub enum Quantity {
     LowerBound,
     /// The upper bound of the admissible box.
     UpperBound,
-    /// The previous achieved command given to a limiter.
-    PreviousCommand,
-    /// The output weights Q.
-    OutputWeight,
-    /// The actuator weights R.
-    ActuatorWeight,
+    /// The admissible box as a whole (its length).
+    Bounds,
 }
 
 impl core::fmt::Display for Quantity {
@@ -36,9 +32,7 @@ impl core::fmt::Display for Quantity {
             Quantity::Preferred => "preferred command",
             Quantity::LowerBound => "lower bound",
             Quantity::UpperBound => "upper bound",
-            Quantity::PreviousCommand => "previous command",
-            Quantity::OutputWeight => "output weight Q",
-            Quantity::ActuatorWeight => "actuator weight R",
+            Quantity::Bounds => "admissible box",
         };
         f.write_str(s)
     }

@@ -71,3 +71,32 @@ fn straight_arm_singularity_is_covered() {
     assert!(m.clone().cholesky().is_some());
     assert!(m.symmetric_eigenvalues().min() >= 10.0 - 1e-9);
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(256))]
+    /// The theorem through the crate: whatever is held, the allocator's masked solve factors the
+    /// free block (no `NotPositiveDefinite`) and its answer is stationary on the free actuators,
+    /// which only a positive-definite free block guarantees for every right-hand side.
+    #[test]
+    fn the_allocator_factors_every_masked_normal_matrix((j, q, r, free) in case(), seed in 0u64..1000) {
+        use windup_core::{Allocation, Bounds, Limit, Problem, Side, Weights, WindupFeedback, WindupSettings};
+        let (_, n) = j.shape();
+        let command = DVector::from_fn(n, |i, _| ((seed as f64 + 1.0) * (i as f64 + 0.5)).sin() * 3.0);
+        let b = Bounds::from_bounds(DVector::from_element(n, -1.0), DVector::from_element(n, 1.0), Limit::Position).unwrap();
+        let held: Vec<(usize, Side)> = (0..n).filter(|&i| !free[i]).map(|i| (i, Side::Lower)).collect();
+        let w = Weights::new(q.clone(), r.clone()).unwrap();
+        let mut out = Allocation::new(nalgebra::Dyn(n));
+        WindupFeedback::new(w, WindupSettings::default())
+            .solve_with_held(&Problem { jacobian: &j, command: &command, bounds: &b }, &held, &mut out)
+            .unwrap();
+        // ∇PI = JᵀQJ(u − q) + R(u − clamp(q)) vanishes on the free actuators.
+        let mut c = DVector::zeros(n);
+        b.clamp_into(&command, &mut c);
+        let qj = DMatrix::from_diagonal(&q) * &j;
+        let g = j.transpose() * (&qj * (&out.command - &command)) + r.component_mul(&(&out.command - &c));
+        let scale = 1.0 + (j.transpose() * &qj).amax() * (1.0 + out.command.amax() + command.amax()) + r.amax();
+        for i in (0..n).filter(|&i| free[i]) {
+            prop_assert!(g[i].abs() <= 1e-8 * scale, "free actuator {i}: gradient {}", g[i]);
+        }
+    }
+}

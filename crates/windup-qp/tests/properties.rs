@@ -189,6 +189,9 @@ proptest! {
         let mut out = Allocation::new(Dyn(c.n()));
         WindupFeedback::new(c.weights(), WindupSettings::default()).allocate(&p, &mut out).unwrap();
         prop_assert!(b.contains(&out.command, 0.0));
+        // Before its final clamp the sequential scheme was already inside the box: the clamp
+        // removed round-off only (the boundary tolerance, 1e-12, plus the supplements' round-off).
+        prop_assert!(out.info.final_clamp <= 1e-9, "final clamp moved {:e}", out.info.final_clamp);
         MaskedGain::new(c.weights()).allocate(&p, &mut out).unwrap();
         prop_assert!(b.contains(&out.command, 0.0));
         BoxQp::new(c.weights(), QpSettings::default()).allocate(&p, &mut out).unwrap();
