@@ -15,12 +15,11 @@ use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 use windup::arm::ElbowArm;
 use windup::core::{
-    ActiveSetSettings, ActiveSetWls, Allocation, Bounds, ControlAllocator, Limit, Limiter, Plant, PositionLimiter,
-    Problem, RateLimiter, RefineSettings, Refined, Side, TickContext, WarmStart, Weights, WindupFeedback,
-    WindupSettings,
+    ActiveSetSettings, ActiveSetWls, Allocation, Bounds, ControlAllocator, Limit, PositionLimiter, Problem,
+    RateLimiter, RefineSettings, Refined, Side, WarmStart, Weights, WindupFeedback, WindupSettings,
 };
 use windup::sim::paper::{joints_from_deg, Example};
-use windup::sim::{interpolate, Profile};
+use windup::sim::{interpolate, Linearization, Profile, SimSettings, Stepper};
 use windup_faer::FaerWindup;
 use windup_qp::{ActiveSetQp, BoxQp, QpSettings};
 
@@ -197,7 +196,8 @@ fn arm(c: &mut Criterion) {
     });
 }
 
-/// The paper's position-limit example through Jacobian + limiters + `solver` (51 ticks).
+/// The paper's position-limit example through the library's loop step ([`Stepper`]:
+/// limiters, box, Jacobian, `solver`), 51 ticks.
 fn position_limit_run<A: ControlAllocator<U6, U6>>(
     arm: &ElbowArm,
     path: &[SVector<f64, 6>],
@@ -207,35 +207,16 @@ fn position_limit_run<A: ControlAllocator<U6, U6>>(
         PositionLimiter::new(*arm.lower(), *arm.upper()).unwrap(),
         RateLimiter::new(*arm.max_rate()).unwrap(),
     );
-    let mut out = Allocation::new(U6);
-    let mut bounds = Bounds::unbounded(U6);
-    let mut j = SMatrix::<f64, 6, 6>::zeros();
-    let velocity = SVector::<f64, 6>::zeros();
-    let mut previous = path[0];
+    let settings = SimSettings {
+        dt: 0.02,
+        linearization: Linearization::Ideal,
+    };
+    let mut stepper = Stepper::new(arm, &path[0], settings);
     solver.reset();
     for q in path {
-        bounds.reset();
-        let ctx = TickContext {
-            previous: &previous,
-            previous_velocity: &velocity,
-            time: 0.0,
-            dt: 0.02,
-        };
-        limiter.tighten(&ctx, &mut bounds);
-        arm.effectiveness(q, &mut j);
-        solver
-            .allocate(
-                &Problem {
-                    jacobian: &j,
-                    command: q,
-                    bounds: &bounds,
-                },
-                &mut out,
-            )
-            .unwrap();
-        previous = out.command;
+        stepper.step(arm, &mut limiter, solver, q).unwrap();
     }
-    previous
+    stepper.out.command
 }
 
 fn arm_tick(c: &mut Criterion) {

@@ -5,14 +5,14 @@
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
-use nalgebra::{SMatrix, SVector, U6};
+use nalgebra::U6;
 use windup::arm::ElbowArm;
 use windup::core::{
-    ActiveSetSettings, ActiveSetWls, Allocation, Bounds, ControlAllocator, Limiter, Plant, PositionLimiter, Problem,
-    RateLimiter, RefineSettings, Refined, TickContext, Weights, WindupFeedback, WindupSettings,
+    ActiveSetSettings, ActiveSetWls, Allocation, Bounds, ControlAllocator, PositionLimiter, RateLimiter,
+    RefineSettings, Refined, Weights, WindupFeedback, WindupSettings,
 };
 use windup::sim::paper::{joints_from_deg, Example};
-use windup::sim::{interpolate, Profile};
+use windup::sim::{interpolate, Linearization, Profile, SimSettings, Stepper};
 
 struct Counting;
 
@@ -47,8 +47,9 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
-/// The paper's position-limit example through Jacobian + limiters + `solver`, 20 times over;
-/// returns (allocations, saturated ticks).
+/// The paper's position-limit example through the library's own loop step
+/// ([`windup::sim::Stepper`]: limiters, box, Jacobian, `solver`), 20 times over; returns
+/// (allocations, saturated ticks).
 fn count_arm_ticks<A: ControlAllocator<U6, U6>>(solver: &mut A) -> (usize, usize) {
     let arm = ElbowArm::elbow();
     let ex = Example::PositionLimit;
@@ -62,42 +63,22 @@ fn count_arm_ticks<A: ControlAllocator<U6, U6>>(solver: &mut A) -> (usize, usize
         PositionLimiter::new(*arm.lower(), *arm.upper()).unwrap(),
         RateLimiter::new(*arm.max_rate()).unwrap(),
     );
-    let mut out = Allocation::new(U6);
-    let mut bounds = Bounds::unbounded(U6);
-    let mut j = SMatrix::<f64, 6, 6>::zeros();
-    let velocity = SVector::<f64, 6>::zeros();
+    let settings = SimSettings {
+        dt: 0.02,
+        linearization: Linearization::Ideal,
+    };
+    let mut stepper = Stepper::new(&arm, &path[0], settings);
     let mut saturated_ticks = 0;
 
     let before = allocations();
     for _ in 0..20 {
-        let mut previous = path[0];
+        stepper.restart(&path[0]);
         solver.reset();
         for q in &path {
-            bounds.reset();
-            limiter.tighten(
-                &TickContext {
-                    previous: &previous,
-                    previous_velocity: &velocity,
-                    time: 0.0,
-                    dt: 0.02,
-                },
-                &mut bounds,
-            );
-            arm.effectiveness(q, &mut j);
-            solver
-                .allocate(
-                    &Problem {
-                        jacobian: &j,
-                        command: q,
-                        bounds: &bounds,
-                    },
-                    &mut out,
-                )
-                .unwrap();
-            if !out.info.saturations.is_empty() {
+            stepper.step(&arm, &mut limiter, solver, q).unwrap();
+            if !stepper.out.info.saturations.is_empty() {
                 saturated_ticks += 1;
             }
-            previous = out.command;
         }
     }
     (allocations() - before, saturated_ticks)

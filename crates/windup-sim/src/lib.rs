@@ -13,5 +13,5 @@ pub mod simulate;
 
 pub use profile::{interpolate, Profile};
 pub use simulate::{
-    refined_run, simulate, three_cases, Compensation, Linearization, SimSettings, ThreeCases, TickRecord,
+    refined_run, simulate, three_cases, Compensation, Linearization, SimSettings, Stepper, ThreeCases, TickRecord,
 };

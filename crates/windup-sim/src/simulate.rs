@@ -56,6 +56,114 @@ pub struct SimSettings {
     pub linearization: Linearization,
 }
 
+/// One tick of the closed loop, allocation-free once built: the limiters tighten this tick's box
+/// from the previous command and velocity, conflicts are resolved by priority, J is evaluated
+/// where [`SimSettings::linearization`] says, and the allocator answers. [`simulate`] is this
+/// in a loop; a control loop of one's own can call it directly.
+#[derive(Debug, Clone)]
+pub struct Stepper<M: nalgebra::Dim, N: nalgebra::Dim>
+where
+    DefaultAllocator: Allocator<M, N> + Allocator<N> + Allocator<M>,
+{
+    settings: SimSettings,
+    j: OMatrix<f64, M, N>,
+    bounds: Bounds<N>,
+    /// The tick's answer.
+    pub out: Allocation<N>,
+    previous: OVector<f64, N>,
+    velocity: OVector<f64, N>,
+    clipped: OVector<f64, N>,
+    tick: usize,
+}
+
+impl<M: nalgebra::Dim, N: nalgebra::Dim> Stepper<M, N>
+where
+    DefaultAllocator: Allocator<M, N> + Allocator<N> + Allocator<M>,
+{
+    /// A loop for `plant`, starting at rest at `initial` (actuator units).
+    pub fn new<P: Plant<Outputs = M, Actuators = N>>(
+        plant: &P,
+        initial: &OVector<f64, N>,
+        settings: SimSettings,
+    ) -> Self {
+        let (m, n) = plant.dims();
+        Self {
+            settings,
+            j: OMatrix::zeros_generic(m, n),
+            bounds: Bounds::unbounded(n),
+            out: Allocation::new(n),
+            previous: initial.clone(),
+            velocity: OVector::zeros_generic(n, nalgebra::U1),
+            clipped: initial.clone(),
+            tick: 0,
+        }
+    }
+
+    /// Start again at rest at `initial`.
+    pub fn restart(&mut self, initial: &OVector<f64, N>) {
+        self.previous.copy_from(initial);
+        self.velocity.fill(0.0);
+        self.tick = 0;
+    }
+
+    /// This tick's box (after [`Stepper::step`]).
+    pub fn bounds(&self) -> &Bounds<N> {
+        &self.bounds
+    }
+
+    /// One tick toward the ideal command `q`: limiters → box → J → allocation. The answer is in
+    /// [`Stepper::out`] and becomes the previous command of the next tick.
+    pub fn step<P, L, A>(
+        &mut self,
+        plant: &P,
+        limiter: &mut L,
+        allocator: &mut A,
+        q: &OVector<f64, N>,
+    ) -> Result<TickStatus, TickError>
+    where
+        P: Plant<Outputs = M, Actuators = N>,
+        L: Limiter<N>,
+        A: ControlAllocator<M, N>,
+    {
+        let dt = self.settings.dt;
+        self.bounds.reset();
+        let ctx = TickContext {
+            previous: &self.previous,
+            previous_velocity: &self.velocity,
+            time: self.tick as f64 * dt,
+            dt,
+        };
+        limiter.tighten(&ctx, &mut self.bounds);
+        // Conflicting limits (e.g. a frozen joint outside an obstacle bound) are resolved by
+        // priority and recorded in the box, then reported in the tick's info.
+        self.bounds.resolve_conflicts();
+        self.bounds.validate()?;
+        let at = match self.settings.linearization {
+            Linearization::Previous => &self.previous,
+            Linearization::Clipped => {
+                self.bounds.clamp_into(q, &mut self.clipped);
+                &self.clipped
+            }
+            Linearization::Ideal => q,
+        };
+        plant.effectiveness(at, &mut self.j);
+        let status = allocator.allocate(
+            &Problem {
+                jacobian: &self.j,
+                command: q,
+                bounds: &self.bounds,
+            },
+            &mut self.out,
+        )?;
+        self.velocity.copy_from(&self.out.command);
+        self.velocity -= &self.previous;
+        self.velocity /= dt;
+        self.previous.copy_from(&self.out.command);
+        self.tick += 1;
+        Ok(status)
+    }
+}
+
 /// Run `ideal` (one command per tick, starting at tick 0) through `limiter` and `allocator`.
 ///
 /// The run starts at rest at `initial` (the achieved command before tick 0, usually `ideal[0]`).
@@ -73,53 +181,16 @@ where
     A: ControlAllocator<P::Outputs, P::Actuators>,
     DefaultAllocator: Allocator<P::Outputs, P::Actuators> + Allocator<P::Actuators> + Allocator<P::Outputs>,
 {
-    let (m, n) = plant.dims();
-    let mut j = OMatrix::<f64, P::Outputs, P::Actuators>::zeros_generic(m, n);
-    let mut bounds = Bounds::unbounded(n);
-    let mut out = Allocation::new(n);
-    let mut previous = initial.clone();
-    let mut velocity = OVector::<f64, P::Actuators>::zeros_generic(n, nalgebra::U1);
-    let mut clipped = previous.clone();
+    let mut stepper = Stepper::new(plant, initial, settings);
     limiter.reset();
     allocator.reset();
     let mut records = Vec::with_capacity(ideal.len());
-    for (k, q) in ideal.iter().enumerate() {
-        bounds.reset();
-        let ctx = TickContext {
-            previous: &previous,
-            previous_velocity: &velocity,
-            time: k as f64 * settings.dt,
-            dt: settings.dt,
-        };
-        limiter.tighten(&ctx, &mut bounds);
-        // Conflicting limits (e.g. a frozen joint outside an obstacle bound) are resolved by
-        // priority and recorded in the box, then reported in the tick's info.
-        bounds.resolve_conflicts();
-        bounds.validate()?;
-        let at = match settings.linearization {
-            Linearization::Previous => &previous,
-            Linearization::Clipped => {
-                bounds.clamp_into(q, &mut clipped);
-                &clipped
-            }
-            Linearization::Ideal => q,
-        };
-        plant.effectiveness(at, &mut j);
-        let status = allocator.allocate(
-            &Problem {
-                jacobian: &j,
-                command: q,
-                bounds: &bounds,
-            },
-            &mut out,
-        )?;
-        velocity.copy_from(&out.command);
-        velocity -= &previous;
-        velocity /= settings.dt;
-        previous.copy_from(&out.command);
+    for q in ideal {
+        let status = stepper.step(plant, limiter, allocator, q)?;
+        let out = &stepper.out;
         records.push(TickRecord {
             ideal: q.clone(),
-            bounds: bounds.clone(),
+            bounds: stepper.bounds().clone(),
             command: out.command.clone(),
             supplemental: out.supplemental.clone(),
             saturations: out.info.saturations.clone(),
