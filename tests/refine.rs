@@ -92,10 +92,10 @@ fn refinement_lowers_the_gripper_error_of_the_puma_560() {
     // The elbow is asked past its +45° stop; the rates are wide, so each tick's box is the
     // position range and the ticks do not couple through rate boxes.
     let arm = ElbowArm::puma560([300.0; 6]).unwrap();
-    let deg = |d: [f64; 6]| SVector::<f64, 6>::from(d).map(f64::to_radians);
+    let deg_to_rad = |d: [f64; 6]| SVector::<f64, 6>::from(d).map(f64::to_radians);
     let path = interpolate(
-        &deg([0.0, 45.0, -45.0, 0.0, 45.0, 0.0]),
-        &deg([20.0, 60.0, 80.0, 10.0, 30.0, 0.0]),
+        &deg_to_rad([0.0, 45.0, -45.0, 0.0, 45.0, 0.0]),
+        &deg_to_rad([20.0, 60.0, 80.0, 10.0, 30.0, 0.0]),
         100,
         Profile::Bell,
     );

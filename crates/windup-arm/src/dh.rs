@@ -3,12 +3,12 @@ use windup_core::error::SetupError;
 use windup_core::{ForwardMap, Plant};
 
 /// Degrees to radians.
-pub fn deg(x: f64) -> f64 {
+pub fn deg_to_rad(x: f64) -> f64 {
     x.to_radians()
 }
 
 /// Radians to degrees.
-pub fn to_deg(x: f64) -> f64 {
+pub fn rad_to_deg(x: f64) -> f64 {
     x.to_degrees()
 }
 
@@ -258,9 +258,9 @@ impl SerialArm<6> {
             DhLink::revolute(0.0, HALF_PI, 0.0),
             DhLink::revolute(0.0, 0.0, 6.0),
         ];
-        let lower = SVector::<f64, 6>::from([-90.0, 0.0, -90.0, -90.0, 0.0, -90.0]).map(deg);
-        let upper = SVector::<f64, 6>::from([90.0, 180.0, 90.0, 90.0, 180.0, 90.0]).map(deg);
-        let rate = SVector::<f64, 6>::from_element(deg(90.0));
+        let lower = SVector::<f64, 6>::from([-90.0, 0.0, -90.0, -90.0, 0.0, -90.0]).map(deg_to_rad);
+        let upper = SVector::<f64, 6>::from([90.0, 180.0, 90.0, 90.0, 180.0, 90.0]).map(deg_to_rad);
+        let rate = SVector::<f64, 6>::from_element(deg_to_rad(90.0));
         Self::new(links, lower, upper, rate).expect("the paper's table is valid")
     }
 }
@@ -290,9 +290,14 @@ impl SerialArm<6> {
             DhLink::revolute(0.0, -HALF_PI, 0.0),
             DhLink::revolute(0.0, 0.0, 0.0),
         ];
-        let lower = SVector::<f64, 6>::from([-160.0, -45.0, -225.0, -110.0, -100.0, -266.0]).map(deg);
-        let upper = SVector::<f64, 6>::from([160.0, 225.0, 45.0, 170.0, 100.0, 266.0]).map(deg);
-        Self::new(links, lower, upper, SVector::<f64, 6>::from(max_rate_deg_s).map(deg))
+        let lower = SVector::<f64, 6>::from([-160.0, -45.0, -225.0, -110.0, -100.0, -266.0]).map(deg_to_rad);
+        let upper = SVector::<f64, 6>::from([160.0, 225.0, 45.0, 170.0, 100.0, 266.0]).map(deg_to_rad);
+        Self::new(
+            links,
+            lower,
+            upper,
+            SVector::<f64, 6>::from(max_rate_deg_s).map(deg_to_rad),
+        )
     }
 }
 

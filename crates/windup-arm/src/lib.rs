@@ -6,10 +6,12 @@
 //!
 //! ## Units
 //!
-//! Lengths are **inches**, joint variables are **radians** (revolute) or inches (prismatic).
-//! The paper's weights (Q = diag(100,100,100,1,1,1), R = 10·I₆) assume exactly these units: J's
-//! position rows in inches per radian, orientation rows in radians per radian. Use
-//! [`deg`]/[`to_deg`] at the edges; the command-line output is in degrees.
+//! Lengths are in the unit of the DH table — **inches** for the paper's elbow arm
+//! ([`SerialArm::elbow`]), **metres** for the PUMA 560 ([`SerialArm::puma560`]) — and joint
+//! variables are **radians** (revolute) or that length unit (prismatic). The paper's weights
+//! (Q = diag(100,100,100,1,1,1), R = 10·I₆) assume the elbow arm's units: J's position rows in
+//! inches per radian, orientation rows in radians per radian. Use
+//! [`deg_to_rad`]/[`rad_to_deg`] at the edges; the command-line output is in degrees.
 //!
 //! ## The elbow arm of the paper, recovered
 //!
@@ -32,11 +34,13 @@
 //! entries give d₁ = 6. A search over α ∈ {0, ±90°} and offsets in multiples of 90° leaves this
 //! single table (up to the equivalent sign flip of joint 5's α with a 180° offset). All 48
 //! printed entries are reproduced to within 0.0042, inside the paper's two-decimal rounding
-//! (tested in `tests/paper_fk.rs`).
+//! (tested in the workspace's `tests/paper_reproduction.rs`).
 
 mod dh;
 
-pub use dh::{approach, deg, position, rigid_inverse, to_deg, DhLink, JointKind, SerialArm, WorkspaceKeepOut};
+pub use dh::{
+    approach, deg_to_rad, position, rad_to_deg, rigid_inverse, DhLink, JointKind, SerialArm, WorkspaceKeepOut,
+};
 
 /// The six-joint elbow arm of NASA TM-107330 (Figure 1), a [`SerialArm<6>`].
 pub type ElbowArm = SerialArm<6>;

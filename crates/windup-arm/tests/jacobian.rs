@@ -2,7 +2,7 @@
 
 use nalgebra::{Matrix4, SVector};
 use proptest::prelude::*;
-use windup_arm::{deg, rigid_inverse, ElbowArm};
+use windup_arm::{deg_to_rad, rigid_inverse, ElbowArm};
 
 /// Differential motion of T(q ± h e_i) in gripper coordinates: T⁻¹ dT/dq_i.
 fn finite_difference_column(arm: &ElbowArm, q: &SVector<f64, 6>, i: usize, h: f64) -> [f64; 6] {
@@ -39,14 +39,14 @@ fn jacobian_matches_finite_differences_at_the_paper_poses() {
         [0.0, 45.0, -75.0, 0.0, 45.0, 0.0],
         [0.0, 0.0, 0.0, 0.0, 90.0, 0.0],
     ] {
-        check(SVector::<f64, 6>::from(d).map(deg));
+        check(SVector::<f64, 6>::from(d).map(deg_to_rad));
     }
 }
 
 #[test]
 fn straight_arm_jacobian_is_rank_deficient() {
     // θ3 = θ4 = 0, θ5 = 90°: the wrist lines up with the forearm (a singularity Appendix B covers).
-    let j = ElbowArm::elbow().jacobian(&SVector::<f64, 6>::from([0.0, 0.0, 0.0, 0.0, 90.0, 0.0]).map(deg));
+    let j = ElbowArm::elbow().jacobian(&SVector::<f64, 6>::from([0.0, 0.0, 0.0, 0.0, 90.0, 0.0]).map(deg_to_rad));
     let sv = j.singular_values();
     assert!(sv.min() < 1e-9, "singular values {sv}");
 }

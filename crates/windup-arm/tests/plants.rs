@@ -2,7 +2,7 @@
 
 use nalgebra::{SMatrix, SVector, Vector3};
 use proptest::prelude::*;
-use windup_arm::{deg, ElbowArm, WorkspaceKeepOut};
+use windup_arm::{deg_to_rad, ElbowArm, WorkspaceKeepOut};
 use windup_core::{Bounds, Limit, Limiter, TickContext};
 
 #[test]
@@ -14,7 +14,7 @@ fn puma560_zero_pose_matches_the_published_model() {
         (t[(0, 3)] - 0.4521).abs() < 1e-4 && (t[(1, 3)] + 0.15005).abs() < 1e-4 && (t[(2, 3)] - 0.4318).abs() < 1e-4,
         "{t}"
     );
-    assert!((p.upper()[1] - deg(225.0)).abs() < 1e-12);
+    assert!((p.upper()[1] - deg_to_rad(225.0)).abs() < 1e-12);
 }
 
 proptest! {
@@ -40,7 +40,7 @@ proptest! {
 #[test]
 fn keep_out_bounds_keep_the_linearised_point_outside() {
     let arm = ElbowArm::elbow();
-    let q = SVector::<f64, 6>::from([0.0, 20.0, 40.0, 45.0, 90.0, 0.0]).map(deg);
+    let q = SVector::<f64, 6>::from([0.0, 20.0, 40.0, 45.0, 90.0, 0.0]).map(deg_to_rad);
     let mut k = WorkspaceKeepOut::new(arm.clone(), 6, Vector3::z(), 20.0, 0.1).unwrap();
     let clearance = k.clearance(&q);
     assert!(clearance > 0.1);

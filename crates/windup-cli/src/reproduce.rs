@@ -137,7 +137,7 @@ pub fn run(out: &Path, settings: &PaperSettings, with_figures: bool) -> Result<(
             profile: settings.profile.name(),
             linearization: format!("{:?}", settings.linearization).to_lowercase(),
             order: match settings.compensation {
-                Compensation::Windup(w) => format!("{:?}", w.order()).to_lowercase(),
+                Compensation::Windup(w) => w.order().name().to_string(),
                 Compensation::ActiveSet(_) => "none (exact)".into(),
             },
             samples: settings.intervals + 1,

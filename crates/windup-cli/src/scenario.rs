@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use nalgebra::{DMatrix, DVector, Dyn, SVector, Vector3, U6};
 use serde::{Deserialize, Serialize};
 use toml::Spanned;
-use windup_arm::{deg, DhLink, ElbowArm, JointKind, WorkspaceKeepOut};
+use windup_arm::{deg_to_rad, DhLink, ElbowArm, JointKind, WorkspaceKeepOut};
 use windup_core::{
     AccelerationLimiter, ActiveSetSettings, FrozenLimiter, KeepOutInterval, Limiter, LinearPlant, OrderPolicy,
     PositionLimiter, RateLimiter, RefineSettings, Weights, WindupSettings,
@@ -584,9 +584,9 @@ fn parse_plant(cx: &Ctx<'_>, p: &PlantSpec) -> Result<Plant, ScenarioError> {
                                 JointKind::Revolute
                             },
                             a: l.a,
-                            alpha: deg(l.alpha_deg),
+                            alpha: deg_to_rad(l.alpha_deg),
                             d: l.d,
-                            theta: deg(l.theta_deg),
+                            theta: deg_to_rad(l.theta_deg),
                         }
                     });
                     let inf = SVector::<f64, 6>::from_element(f64::INFINITY);
@@ -1147,7 +1147,7 @@ impl Scenario {
     /// The arm's limiters, built by their own constructors (so [`Scenario::parse`], which calls
     /// this once, refuses whatever they refuse).
     fn try_arm_limiters(&self, arm: &ElbowArm) -> Result<Vec<Box<dyn Limiter<U6>>>, windup_core::SetupError> {
-        let v = |x: &[f64]| SVector::<f64, 6>::from_iterator(x.iter().map(|d| deg(*d)));
+        let v = |x: &[f64]| SVector::<f64, 6>::from_iterator(x.iter().map(|d| deg_to_rad(*d)));
         let (lo, hi) = (v(&self.limits.lower), v(&self.limits.upper));
         let mut out: Vec<Box<dyn Limiter<U6>>> = vec![Box::new(PositionLimiter::new(lo, hi)?)];
         if let Some(r) = &self.limits.rate {
@@ -1157,13 +1157,15 @@ impl Scenario {
             out.push(Box::new(AccelerationLimiter::new(v(a))?.with_stopping_range(lo, hi)?));
         }
         for &(i, t, val) in &self.faults {
-            out.push(Box::new(FrozenLimiter::new(i, t, val.map(deg))?));
+            out.push(Box::new(FrozenLimiter::new(i, t, val.map(deg_to_rad))?));
         }
         for o in &self.obstacles {
             match *o {
-                Obstacle::Interval { joint, lower, upper } => {
-                    out.push(Box::new(KeepOutInterval::new(joint, deg(lower), deg(upper))?))
-                }
+                Obstacle::Interval { joint, lower, upper } => out.push(Box::new(KeepOutInterval::new(
+                    joint,
+                    deg_to_rad(lower),
+                    deg_to_rad(upper),
+                )?)),
                 Obstacle::HalfSpace {
                     frame,
                     normal,
@@ -1241,7 +1243,7 @@ impl Scenario {
         match &self.plant {
             Plant::Arm { arm, kind } => {
                 // Radians first, then interpolate: the same arithmetic as `reproduce`.
-                let to_rad = |p: &[f64]| Joints::from_iterator(p.iter().map(|d| deg(*d)));
+                let to_rad = |p: &[f64]| Joints::from_iterator(p.iter().map(|d| deg_to_rad(*d)));
                 let path: Vec<Joints> = match &self.waypoints {
                     Some((pts, ticks, profile)) => along(pts, *ticks, *profile, to_rad),
                     None => self.path.iter().map(|p| to_rad(p)).collect(),

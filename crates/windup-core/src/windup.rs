@@ -37,6 +37,16 @@ pub enum OrderPolicy {
     ByOvershoot,
 }
 
+impl OrderPolicy {
+    /// The name used on the command line and in summaries: `stable` or `by-overshoot`.
+    pub fn name(self) -> &'static str {
+        match self {
+            OrderPolicy::Stable => "stable",
+            OrderPolicy::ByOvershoot => "by-overshoot",
+        }
+    }
+}
+
 /// Settings of [`WindupFeedback`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct WindupSettings {

@@ -3,7 +3,7 @@
 
 use nalgebra::{Matrix4, SVector, U6};
 use serde::Serialize;
-use windup_arm::{approach, deg, position, to_deg, ElbowArm};
+use windup_arm::{approach, deg_to_rad, position, rad_to_deg, ElbowArm};
 use windup_core::{Limiter, PositionLimiter, RateLimiter, RefineSettings, TickError, Weights};
 
 use crate::profile::{interpolate, Profile};
@@ -85,7 +85,7 @@ impl Example {
 
 /// Degrees array to a joint vector in radians.
 pub fn joints_from_deg(d: [f64; 6]) -> Joints {
-    Joints::from(d).map(deg)
+    Joints::from(d).map(deg_to_rad)
 }
 
 /// One printed-versus-computed forward-kinematics comparison.
@@ -283,7 +283,7 @@ impl ArmRun {
 
 /// Angle between two approach vectors, degrees.
 pub fn approach_error_deg(desired: &Matrix4<f64>, actual: &Matrix4<f64>) -> f64 {
-    to_deg(approach(desired).dot(&approach(actual)).clamp(-1.0, 1.0).acos())
+    rad_to_deg(approach(desired).dot(&approach(actual)).clamp(-1.0, 1.0).acos())
 }
 
 /// Distance between two gripper positions, inches.
@@ -378,13 +378,13 @@ impl Reproduction {
 
     /// Sign changes of each joint's command rate in `records`.
     pub fn rate_sign_changes(records: &[TickRecord<U6>]) -> [usize; 6] {
-        let v = crate::metrics::rate_sign_changes(records, deg(RATE_ZERO_DEG));
+        let v = crate::metrics::rate_sign_changes(records, deg_to_rad(RATE_ZERO_DEG));
         core::array::from_fn(|j| v[j])
     }
 
     /// Whether every command of `records` lies in its box to `tol_deg` degrees.
     pub fn admissible(records: &[TickRecord<U6>], tol_deg: f64) -> bool {
-        crate::metrics::admissible(records, deg(tol_deg))
+        crate::metrics::admissible(records, deg_to_rad(tol_deg))
     }
 
     /// Saturation spans per (joint, limit) of `records`, ordered by first sample.
@@ -563,7 +563,7 @@ impl Reproduction {
     /// One [`Row`] per sample.
     pub fn rows(&self) -> Vec<Row> {
         let errs = self.errors();
-        let d6 = |v: &Joints| -> [f64; 6] { core::array::from_fn(|i| to_deg(v[i])) };
+        let d6 = |v: &Joints| -> [f64; 6] { core::array::from_fn(|i| rad_to_deg(v[i])) };
         (0..self.ideal.len())
             .map(|k| {
                 let xyz = [
