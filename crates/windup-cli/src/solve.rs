@@ -117,25 +117,99 @@ fn outcome(s: TickStatus) -> &'static str {
     }
 }
 
+/// Why a line got no answer. The messages are what the error line says after `line K: `.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum SolveError {
+    /// The line is not a request.
+    #[error("invalid JSON: {0}")]
+    Json(#[from] serde_json::Error),
+    /// J has no rows or no columns.
+    #[error("J must have at least one {0}")]
+    EmptyJ(&'static str),
+    /// A row of J differs in length from the first.
+    #[error("J row {row} has {found} entries, row 0 has {expected}")]
+    RaggedJ {
+        /// 0-based row.
+        row: usize,
+        /// Its length.
+        found: usize,
+        /// Row 0's.
+        expected: usize,
+    },
+    /// A vector has the wrong length.
+    #[error("{what} has {found} entries, expected {expected}")]
+    Length {
+        /// Its key.
+        what: &'static str,
+        /// Its length.
+        found: usize,
+        /// The length needed.
+        expected: usize,
+    },
+    /// Neither or both problem forms, or half of the target form.
+    #[error("{0}")]
+    Form(&'static str),
+    /// A key that only one method uses, given to another.
+    #[error("\"{key}\" is only used with \"method\": \"{method}\"")]
+    KeyNotForMethod {
+        /// The key.
+        key: &'static str,
+        /// The method that uses it.
+        method: &'static str,
+    },
+    /// `px4-desaturation` needs PX4's six rows.
+    #[error("\"px4-desaturation\" needs J with six rows (roll, pitch, yaw, x, y, z), got {0}")]
+    Px4Rows(usize),
+    /// `qp-active` needs its held set, in range.
+    #[cfg(feature = "qp")]
+    #[error("{0}")]
+    Saturated(String),
+    /// The `qp` methods are not in this build.
+    #[cfg(not(feature = "qp"))]
+    #[error("this windup was built without the `qp` feature; rebuild with `--features qp` for qp-box and qp-active")]
+    NoQpFeature,
+    /// Weights or limits refused at setup.
+    #[error(transparent)]
+    Setup(#[from] windup_core::SetupError),
+    /// The tick refused or failed.
+    #[error(transparent)]
+    Tick(#[from] windup_core::TickError),
+    /// A QP reference failed.
+    #[cfg(feature = "qp")]
+    #[error("{0}")]
+    Qp(String),
+}
+
 /// Solve one request.
-pub fn solve_request(req: &Request) -> Result<Response, String> {
+pub fn solve_request(req: &Request) -> Result<Response, SolveError> {
     let m = req.j.len();
     if m == 0 {
-        return Err("J must have at least one row".into());
+        return Err(SolveError::EmptyJ("row"));
     }
     let n = req.j[0].len();
     if n == 0 {
-        return Err("J must have at least one column".into());
+        return Err(SolveError::EmptyJ("column"));
     }
     if let Some((row, r)) = req.j.iter().enumerate().find(|(_, r)| r.len() != n) {
-        return Err(format!("J row {row} has {} entries, row 0 has {n}", r.len()));
+        return Err(SolveError::RaggedJ {
+            row,
+            found: r.len(),
+            expected: n,
+        });
     }
     let form = match (&req.command, &req.target, &req.preferred) {
         (Some(q), None, None) => Form::Command(q),
         (None, Some(v), Some(p)) => Form::Target(v, p),
-        (None, Some(_), None) | (None, None, Some(_)) => return Err("\"target\" and \"preferred\" go together".into()),
-        (None, None, None) => return Err("give \"command\", or \"target\" and \"preferred\"".into()),
-        (Some(_), _, _) => return Err("give \"command\" or \"target\" and \"preferred\", not both".into()),
+        (None, Some(_), None) | (None, None, Some(_)) => {
+            return Err(SolveError::Form("\"target\" and \"preferred\" go together"))
+        }
+        (None, None, None) => return Err(SolveError::Form("give \"command\", or \"target\" and \"preferred\"")),
+        (Some(_), _, _) => {
+            return Err(SolveError::Form(
+                "give \"command\" or \"target\" and \"preferred\", not both",
+            ))
+        }
     };
     let mut sizes = vec![
         ("Q", &req.q, m),
@@ -149,18 +223,27 @@ pub fn solve_request(req: &Request) -> Result<Response, String> {
     }
     for (name, v, want) in sizes {
         if v.len() != want {
-            return Err(format!("{name} has {} entries, expected {want}", v.len()));
+            return Err(SolveError::Length {
+                what: name,
+                found: v.len(),
+                expected: want,
+            });
         }
     }
     if req.saturated.is_some() && req.method != Method::QpActive {
-        return Err("\"saturated\" is only used with \"method\": \"qp-active\"".into());
+        return Err(SolveError::KeyNotForMethod {
+            key: "saturated",
+            method: "qp-active",
+        });
     }
     if req.airmode.is_some() && req.method != Method::Px4Desaturation {
-        return Err("\"airmode\" is only used with \"method\": \"px4-desaturation\"".into());
+        return Err(SolveError::KeyNotForMethod {
+            key: "airmode",
+            method: "px4-desaturation",
+        });
     }
     let j = DMatrix::from_fn(m, n, |r, c| req.j[r][c]);
-    let weights =
-        Weights::new(DVector::from_vec(req.q.clone()), DVector::from_vec(req.r.clone())).map_err(|e| e.to_string())?;
+    let weights = Weights::new(DVector::from_vec(req.q.clone()), DVector::from_vec(req.r.clone()))?;
     let mut bounds = Bounds::unbounded(Dyn(n));
     bounds.lower.copy_from_slice(&req.lower);
     bounds.upper.copy_from_slice(&req.upper);
@@ -203,24 +286,22 @@ pub fn solve_request(req: &Request) -> Result<Response, String> {
                 Method::Masked => MaskedGain::new(weights).allocate_target(&problem, &mut out),
                 Method::Px4Desaturation => px4(req, &j)?.allocate_target(&problem, &mut out),
                 Method::QpBox | Method::QpActive => {
-                    return Err("\"qp-box\" and \"qp-active\" take \"command\" (the paper's form)".into())
+                    return Err(SolveError::Form(
+                        "\"qp-box\" and \"qp-active\" take \"command\" (the paper's form)",
+                    ))
                 }
             }
         }
-    }
-    .map_err(|e| e.to_string())?;
+    }?;
     finish(status, &out)
 }
 
 /// The PX4-style baseline for this line: J as the healthy effectiveness, the box as the motor
 /// range.
-fn px4(req: &Request, j: &DMatrix<f64>) -> Result<windup_sim::multirotor::Px4Desaturation, String> {
+fn px4(req: &Request, j: &DMatrix<f64>) -> Result<windup_sim::multirotor::Px4Desaturation, SolveError> {
     use windup_sim::multirotor::{Airmode, Px4Desaturation, Px4Settings};
     if j.nrows() != 6 {
-        return Err(format!(
-            "\"px4-desaturation\" needs J with six rows (roll, pitch, yaw, x, y, z), got {}",
-            j.nrows()
-        ));
+        return Err(SolveError::Px4Rows(j.nrows()));
     }
     let airmode = match req.airmode.unwrap_or(AirmodeArg::Off) {
         AirmodeArg::Off => Airmode::Disabled,
@@ -233,7 +314,7 @@ fn px4(req: &Request, j: &DMatrix<f64>) -> Result<windup_sim::multirotor::Px4Des
         req.upper.clone(),
         Px4Settings::default().with_airmode(airmode),
     )
-    .map_err(|e| e.to_string())
+    .map_err(SolveError::from)
 }
 
 /// The two problem forms a line can give.
@@ -243,7 +324,7 @@ enum Form<'a> {
     Target(&'a Vec<f64>, &'a Vec<f64>),
 }
 
-fn finish(status: TickStatus, out: &Allocation<Dyn>) -> Result<Response, String> {
+fn finish(status: TickStatus, out: &Allocation<Dyn>) -> Result<Response, SolveError> {
     Ok(Response {
         command: out.command.iter().copied().collect(),
         supplemental: out.supplemental.iter().copied().collect(),
@@ -274,25 +355,24 @@ fn qp(
     weights: Weights<Dyn, Dyn>,
     problem: &Problem<'_, Dyn, Dyn>,
     out: &mut Allocation<Dyn>,
-) -> Result<TickStatus, String> {
+) -> Result<TickStatus, SolveError> {
     use windup_qp::{nearest_side, ActiveSetQp, BoxQp, QpSettings};
     if req.method == Method::QpBox {
         return BoxQp::new(weights, QpSettings::default())
             .solve(problem, out)
-            .map_err(|e| e.to_string());
+            .map_err(|e| SolveError::Qp(e.to_string()));
     }
-    let idx = req
-        .saturated
-        .as_ref()
-        .ok_or("\"method\": \"qp-active\" needs \"saturated\": [0-based indices]")?;
+    let idx = req.saturated.as_ref().ok_or_else(|| {
+        SolveError::Saturated("\"method\": \"qp-active\" needs \"saturated\": [0-based indices]".into())
+    })?;
     let held: Vec<(usize, Side)> = idx
         .iter()
         .map(|&i| {
             if i >= problem.command.len() {
-                Err(format!(
+                Err(SolveError::Saturated(format!(
                     "saturated index {i} is out of range 0..{}",
                     problem.command.len()
-                ))
+                )))
             } else {
                 Ok((i, nearest_side(problem.bounds, i, problem.command[i])))
             }
@@ -300,7 +380,7 @@ fn qp(
         .collect::<Result<_, _>>()?;
     ActiveSetQp::new(weights, QpSettings::default())
         .solve(problem, &held, out)
-        .map_err(|e| e.to_string())
+        .map_err(|e| SolveError::Qp(e.to_string()))
 }
 
 #[cfg(not(feature = "qp"))]
@@ -309,8 +389,8 @@ fn qp(
     _w: Weights<Dyn, Dyn>,
     _p: &Problem<'_, Dyn, Dyn>,
     _out: &mut Allocation<Dyn>,
-) -> Result<TickStatus, String> {
-    Err("this windup was built without the `qp` feature; rebuild with `--features qp` for qp-box and qp-active".into())
+) -> Result<TickStatus, SolveError> {
+    Err(SolveError::NoQpFeature)
 }
 
 /// Read JSON Lines from `input`, write one line per non-blank input line to `output`.
@@ -323,7 +403,7 @@ pub fn run(input: impl BufRead, mut output: impl Write) -> std::io::Result<usize
             continue;
         }
         let result = serde_json::from_str::<Request>(&line)
-            .map_err(|e| format!("invalid JSON: {e}"))
+            .map_err(SolveError::from)
             .and_then(|r| solve_request(&r));
         let text = match result {
             Ok(resp) => serde_json::to_string(&resp).map_err(std::io::Error::other)?,
