@@ -13,7 +13,7 @@ use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Through
 use nalgebra::{DMatrix, DVector, Dyn, SMatrix, SVector, U6};
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
-use windup::arm::ElbowArm;
+use windup::arm::SerialArm;
 use windup::core::{
     ActiveSetSettings, ActiveSetWls, Allocation, Bounds, ControlAllocator, Limit, PositionLimiter, Problem,
     RateLimiter, RefineSettings, Refined, Side, WarmStart, Weights, WindupFeedback, WindupSettings,
@@ -185,7 +185,7 @@ fn clarabel(c: &mut Criterion) {
 }
 
 fn arm(c: &mut Criterion) {
-    let arm = ElbowArm::elbow();
+    let arm = SerialArm::elbow();
     let q = joints_from_deg(Example::PositionLimit.start_deg());
     let mut j = SMatrix::<f64, 6, 6>::zeros();
     c.bench_function("arm/fk_jacobian/6dof", |bch| {
@@ -199,7 +199,7 @@ fn arm(c: &mut Criterion) {
 /// The paper's position-limit example through the library's loop step ([`Stepper`]:
 /// limiters, box, Jacobian, `solver`), 51 ticks.
 fn position_limit_run<A: ControlAllocator<U6, U6>>(
-    arm: &ElbowArm,
+    arm: &SerialArm<6>,
     path: &[SVector<f64, 6>],
     solver: &mut A,
 ) -> SVector<f64, 6> {
@@ -220,7 +220,7 @@ fn position_limit_run<A: ControlAllocator<U6, U6>>(
 }
 
 fn arm_tick(c: &mut Criterion) {
-    let arm = ElbowArm::elbow();
+    let arm = SerialArm::elbow();
     let ex = Example::PositionLimit;
     let path = interpolate(
         &joints_from_deg(ex.start_deg()),

@@ -6,7 +6,7 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
 use nalgebra::U6;
-use windup::arm::ElbowArm;
+use windup::arm::SerialArm;
 use windup::core::{
     ActiveSetSettings, ActiveSetWls, Allocation, Bounds, ControlAllocator, PositionLimiter, RateLimiter,
     RefineSettings, Refined, Weights, WindupFeedback, WindupSettings,
@@ -51,7 +51,7 @@ static GLOBAL: Counting = Counting;
 /// ([`windup::sim::Stepper`]: limiters, box, Jacobian, `solver`), 20 times over; returns
 /// (allocations, saturated ticks).
 fn count_arm_ticks<A: ControlAllocator<U6, U6>>(solver: &mut A) -> (usize, usize) {
-    let arm = ElbowArm::elbow();
+    let arm = SerialArm::elbow();
     let ex = Example::PositionLimit;
     let path = interpolate(
         &joints_from_deg(ex.start_deg()),
@@ -106,7 +106,7 @@ fn active_set_arm_ticks_allocate_nothing() {
 
 #[test]
 fn refined_arm_ticks_allocate_nothing() {
-    let arm = ElbowArm::elbow();
+    let arm = SerialArm::elbow();
     let first = ActiveSetWls::new(Weights::paper_arm(), ActiveSetSettings::default());
     let refined = Refined::new(&arm, first, Weights::paper_arm(), RefineSettings::default());
     assert_arm_ticks_allocate_nothing(refined);

@@ -1,12 +1,12 @@
 //! Acceptance of the reproduction of NASA TM-107330's two examples (issue: foundation).
 
-use windup::arm::ElbowArm;
+use windup::arm::SerialArm;
 use windup::core::{OrderPolicy, WindupSettings};
 use windup::sim::paper::{fk_check, reproduce, Example, ExampleSummary, PaperSettings, Reproduction};
 use windup::sim::Compensation;
 
 fn run(ex: Example) -> (Reproduction, ExampleSummary) {
-    let rep = reproduce(&ElbowArm::elbow(), ex, &PaperSettings::default()).expect("reproduction runs");
+    let rep = reproduce(&SerialArm::elbow(), ex, &PaperSettings::default()).expect("reproduction runs");
     let s = rep.summary();
     (rep, s)
 }
@@ -20,7 +20,7 @@ fn span<'a>(s: &'a ExampleSummary, joint: usize, kind: &str) -> &'a windup::sim:
 
 #[test]
 fn forward_kinematics_matches_all_four_printed_matrices() {
-    let checks = fk_check(&ElbowArm::elbow());
+    let checks = fk_check(&SerialArm::elbow());
     assert_eq!(checks.len(), 4);
     for c in checks {
         assert!(
@@ -123,7 +123,7 @@ fn re_sorting_by_overshoot_every_tick_chatters() {
         compensation: Compensation::Windup(WindupSettings::default().with_order(OrderPolicy::ByOvershoot)),
         ..Default::default()
     };
-    let rep = reproduce(&ElbowArm::elbow(), Example::PositionLimit, &settings).unwrap();
+    let rep = reproduce(&SerialArm::elbow(), Example::PositionLimit, &settings).unwrap();
     let changes = Reproduction::rate_sign_changes(&rep.compensated);
     assert!(
         changes[3] > 2,
@@ -161,7 +161,7 @@ fn rows_have_the_documented_columns() {
 
 #[test]
 fn the_exact_allocator_on_the_paper_examples_needs_about_one_iteration_per_saturated_tick() {
-    let arm = ElbowArm::elbow();
+    let arm = SerialArm::elbow();
     let settings = PaperSettings {
         compensation: Compensation::ActiveSet(windup::core::ActiveSetSettings::default()),
         ..PaperSettings::default()
@@ -202,7 +202,7 @@ fn refined_settings(first: Compensation) -> PaperSettings {
 
 #[test]
 fn refinement_through_the_forward_kinematics_meets_the_papers_examples_targets() {
-    let arm = ElbowArm::elbow();
+    let arm = SerialArm::elbow();
     for first in [
         Compensation::ActiveSet(windup::core::ActiveSetSettings::default()),
         // The paper's own scheme as the first answer: the corrections are the exact allocator's.
@@ -245,7 +245,7 @@ fn refinement_through_the_forward_kinematics_meets_the_papers_examples_targets()
 
 #[test]
 fn without_refine_the_reproduction_has_no_refined_case() {
-    let arm = ElbowArm::elbow();
+    let arm = SerialArm::elbow();
     let rep = reproduce(&arm, Example::PositionLimit, &PaperSettings::default()).unwrap();
     assert!(rep.refined.is_empty() && rep.summary().refined.is_none());
     assert_eq!(

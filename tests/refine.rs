@@ -7,7 +7,7 @@ mod custom_plant;
 
 use custom_plant::PlanarArm;
 use nalgebra::{SVector, Vector2, Vector3, U3, U6};
-use windup::arm::ElbowArm;
+use windup::arm::SerialArm;
 use windup::core::{
     ActiveSetSettings, ActiveSetWls, ControlAllocator, ForwardMap, Limiter, PositionLimiter, RateLimiter,
     RefineSettings, Refined, Weights,
@@ -91,7 +91,7 @@ fn refinement_lowers_the_tip_error_of_a_user_defined_planar_arm() {
 fn refinement_lowers_the_gripper_error_of_the_puma_560() {
     // The elbow is asked past its +45° stop; the rates are wide, so each tick's box is the
     // position range and the ticks do not couple through rate boxes.
-    let arm = ElbowArm::puma560([300.0; 6]).unwrap();
+    let arm = SerialArm::puma560([300.0; 6]).unwrap();
     let deg_to_rad = |d: [f64; 6]| SVector::<f64, 6>::from(d).map(f64::to_radians);
     let path = interpolate(
         &deg_to_rad([0.0, 45.0, -45.0, 0.0, 45.0, 0.0]),

@@ -5,7 +5,7 @@ use nalgebra::{DMatrix, DVector, Dyn, SMatrix, SVector, U6};
 use rand::rngs::StdRng;
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
-use windup::arm::ElbowArm;
+use windup::arm::SerialArm;
 use windup::core::{Bounds, Limit, Weights};
 use windup::sim::paper::{joints_from_deg, Example};
 
@@ -58,7 +58,7 @@ pub struct Family {
 /// The paper's arm at the rate-limit example's start (the paper's weights), with a box that makes
 /// exactly `saturated` joints leave it (wide boxes elsewhere, so no overflow cascades).
 pub fn arm_case(saturated: usize) -> Case {
-    let arm = ElbowArm::elbow();
+    let arm = SerialArm::elbow();
     let q0 = joints_from_deg(Example::RateLimit.start_deg());
     let j = arm.jacobian(&q0);
     let mut rng = StdRng::seed_from_u64(6);

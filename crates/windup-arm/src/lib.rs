@@ -41,6 +41,3 @@ mod dh;
 pub use dh::{
     approach, deg_to_rad, position, rad_to_deg, rigid_inverse, DhLink, JointKind, SerialArm, WorkspaceKeepOut,
 };
-
-/// The six-joint elbow arm of NASA TM-107330 (Figure 1), a [`SerialArm<6>`].
-pub type ElbowArm = SerialArm<6>;

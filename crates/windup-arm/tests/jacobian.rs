@@ -2,10 +2,10 @@
 
 use nalgebra::{Matrix4, SVector};
 use proptest::prelude::*;
-use windup_arm::{deg_to_rad, rigid_inverse, ElbowArm};
+use windup_arm::{deg_to_rad, rigid_inverse, SerialArm};
 
 /// Differential motion of T(q ± h e_i) in gripper coordinates: T⁻¹ dT/dq_i.
-fn finite_difference_column(arm: &ElbowArm, q: &SVector<f64, 6>, i: usize, h: f64) -> [f64; 6] {
+fn finite_difference_column(arm: &SerialArm<6>, q: &SVector<f64, 6>, i: usize, h: f64) -> [f64; 6] {
     let mut qp = *q;
     let mut qm = *q;
     qp[i] += h;
@@ -16,7 +16,7 @@ fn finite_difference_column(arm: &ElbowArm, q: &SVector<f64, 6>, i: usize, h: f6
 }
 
 fn check(q: SVector<f64, 6>) {
-    let arm = ElbowArm::elbow();
+    let arm = SerialArm::elbow();
     let j = arm.jacobian(&q);
     for i in 0..6 {
         let fd = finite_difference_column(&arm, &q, i, 1e-6);
@@ -46,7 +46,7 @@ fn jacobian_matches_finite_differences_at_the_paper_poses() {
 #[test]
 fn straight_arm_jacobian_is_rank_deficient() {
     // θ3 = θ4 = 0, θ5 = 90°: the wrist lines up with the forearm (a singularity Appendix B covers).
-    let j = ElbowArm::elbow().jacobian(&SVector::<f64, 6>::from([0.0, 0.0, 0.0, 0.0, 90.0, 0.0]).map(deg_to_rad));
+    let j = SerialArm::elbow().jacobian(&SVector::<f64, 6>::from([0.0, 0.0, 0.0, 0.0, 90.0, 0.0]).map(deg_to_rad));
     let sv = j.singular_values();
     assert!(sv.min() < 1e-9, "singular values {sv}");
 }

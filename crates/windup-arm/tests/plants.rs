@@ -2,13 +2,13 @@
 
 use nalgebra::{SMatrix, SVector, Vector3};
 use proptest::prelude::*;
-use windup_arm::{deg_to_rad, ElbowArm, WorkspaceKeepOut};
+use windup_arm::{deg_to_rad, SerialArm, WorkspaceKeepOut};
 use windup_core::{Bounds, Limit, Limiter, TickContext};
 
 #[test]
 fn puma560_zero_pose_matches_the_published_model() {
     // Corke's toolbox: p560.fkine(qz) has translation (0.4521, -0.1500, 0.4318) m.
-    let p = ElbowArm::puma560([90.0; 6]).unwrap();
+    let p = SerialArm::puma560([90.0; 6]).unwrap();
     let t = p.forward_kinematics(&SVector::<f64, 6>::zeros());
     assert!(
         (t[(0, 3)] - 0.4521).abs() < 1e-4 && (t[(1, 3)] + 0.15005).abs() < 1e-4 && (t[(2, 3)] - 0.4318).abs() < 1e-4,
@@ -21,7 +21,7 @@ proptest! {
     #![proptest_config(ProptestConfig::with_cases(64))]
     #[test]
     fn point_jacobian_matches_finite_differences(q in proptest::array::uniform6(-2.0f64..2.0), frame in 1usize..=6) {
-        let arm = ElbowArm::elbow();
+        let arm = SerialArm::elbow();
         let q = SVector::<f64, 6>::from(q);
         let mut jp = SMatrix::<f64, 3, 6>::zeros();
         let p = arm.point_jacobian(&q, frame, &mut jp);
@@ -39,7 +39,7 @@ proptest! {
 
 #[test]
 fn keep_out_bounds_keep_the_linearised_point_outside() {
-    let arm = ElbowArm::elbow();
+    let arm = SerialArm::elbow();
     let q = SVector::<f64, 6>::from([0.0, 20.0, 40.0, 45.0, 90.0, 0.0]).map(deg_to_rad);
     let mut k = WorkspaceKeepOut::new(arm.clone(), 6, Vector3::z(), 20.0, 0.1).unwrap();
     let clearance = k.clearance(&q);

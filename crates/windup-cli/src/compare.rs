@@ -10,7 +10,7 @@ use nalgebra::{DMatrix, DVector, Dyn};
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 use serde::Serialize;
-use windup_arm::ElbowArm;
+use windup_arm::SerialArm;
 use windup_core::{
     kkt_violation, ActiveSetSettings, ActiveSetWls, Allocation, Bounds, Clip, ControlAllocator, Limit, MaskedGain,
     Problem, Side, TargetProblem, Weights, WindupFeedback, WindupSettings,
@@ -35,7 +35,7 @@ struct Sequence {
 }
 
 fn paper_sequences(settings: &PaperSettings) -> Result<Vec<Sequence>, CliError> {
-    let arm = ElbowArm::elbow();
+    let arm = SerialArm::elbow();
     let w = Weights::new(
         DVector::from_vec(vec![100.0, 100.0, 100.0, 1.0, 1.0, 1.0]),
         DVector::from_element(6, 10.0),

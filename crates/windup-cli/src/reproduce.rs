@@ -5,7 +5,7 @@ use std::fs;
 use std::path::Path;
 
 use serde::Serialize;
-use windup_arm::ElbowArm;
+use windup_arm::SerialArm;
 use windup_core::{ActiveSetSettings, WindupSettings};
 use windup_sim::paper::{
     fk_check, reproduce, Example, ExampleSummary, FkCheck, PaperSettings, RefinedSummary, Reproduction, Row,
@@ -92,7 +92,7 @@ impl ExactBeside {
 /// Run both examples and write everything into `out`.
 pub fn run(out: &Path, settings: &PaperSettings, with_figures: bool) -> Result<(), CliError> {
     fs::create_dir_all(out).map_err(|e| CliError::io(out, e))?;
-    let arm = ElbowArm::elbow();
+    let arm = SerialArm::elbow();
     let mut summaries = Vec::new();
     let mut exact_beside = Vec::new();
     let mut refined_with_paper_scheme = Vec::new();

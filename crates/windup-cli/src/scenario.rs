@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use nalgebra::{DMatrix, DVector, Dyn, SVector, Vector3, U6};
 use serde::{Deserialize, Serialize};
 use toml::Spanned;
-use windup_arm::{deg_to_rad, DhLink, ElbowArm, JointKind, WorkspaceKeepOut};
+use windup_arm::{deg_to_rad, DhLink, JointKind, SerialArm, WorkspaceKeepOut};
 use windup_core::{
     AccelerationLimiter, ActiveSetSettings, FrozenLimiter, KeepOutInterval, Limiter, LinearPlant, OrderPolicy,
     PositionLimiter, RateLimiter, RefineSettings, Weights, WindupSettings,
@@ -198,7 +198,7 @@ impl Ctx<'_> {
 
 /// The plant of a scenario, with its default limits (actuator units: degrees for arms).
 enum Plant {
-    Arm { arm: Box<ElbowArm>, kind: String },
+    Arm { arm: Box<SerialArm<6>>, kind: String },
     Linear { plant: LinearPlant<Dyn, Dyn>, kind: String },
 }
 
@@ -552,9 +552,9 @@ fn parse_plant(cx: &Ctx<'_>, p: &PlantSpec) -> Result<Plant, ScenarioError> {
                 unexpected("links", p.links.is_some(), p.links.as_ref().map(|s| s.span()))?;
             }
             let arm = match kind {
-                "elbow-arm" => ElbowArm::elbow(),
+                "elbow-arm" => SerialArm::elbow(),
                 // Rates are the scenario's (`limits.rate`); the model itself has none.
-                "puma560" => ElbowArm::puma560([f64::INFINITY; 6]).map_err(|e| ScenarioError {
+                "puma560" => SerialArm::puma560([f64::INFINITY; 6]).map_err(|e| ScenarioError {
                     file: cx.file.clone(),
                     line: None,
                     key: Some("plant".into()),
@@ -590,7 +590,7 @@ fn parse_plant(cx: &Ctx<'_>, p: &PlantSpec) -> Result<Plant, ScenarioError> {
                         }
                     });
                     let inf = SVector::<f64, 6>::from_element(f64::INFINITY);
-                    ElbowArm::new(table, -inf, inf, inf).map_err(|e| ScenarioError {
+                    SerialArm::<6>::new(table, -inf, inf, inf).map_err(|e| ScenarioError {
                         file: cx.file.clone(),
                         line: Some(cx.line_of(links.span())),
                         key: Some("plant.links".into()),
@@ -1146,7 +1146,7 @@ struct AllocatorReport {
 impl Scenario {
     /// The arm's limiters, built by their own constructors (so [`Scenario::parse`], which calls
     /// this once, refuses whatever they refuse).
-    fn try_arm_limiters(&self, arm: &ElbowArm) -> Result<Vec<Box<dyn Limiter<U6>>>, windup_core::SetupError> {
+    fn try_arm_limiters(&self, arm: &SerialArm<6>) -> Result<Vec<Box<dyn Limiter<U6>>>, windup_core::SetupError> {
         let v = |x: &[f64]| SVector::<f64, 6>::from_iterator(x.iter().map(|d| deg_to_rad(*d)));
         let (lo, hi) = (v(&self.limits.lower), v(&self.limits.upper));
         let mut out: Vec<Box<dyn Limiter<U6>>> = vec![Box::new(PositionLimiter::new(lo, hi)?)];
@@ -1215,7 +1215,7 @@ impl Scenario {
         }
     }
 
-    fn arm_limiters(&self, arm: &ElbowArm) -> Vec<Box<dyn Limiter<U6>>> {
+    fn arm_limiters(&self, arm: &SerialArm<6>) -> Vec<Box<dyn Limiter<U6>>> {
         // `parse` built them with the same inputs and the same constructors.
         self.try_arm_limiters(arm).expect("checked by Scenario::parse")
     }

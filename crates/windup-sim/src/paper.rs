@@ -3,7 +3,7 @@
 
 use nalgebra::{Matrix4, SVector, U6};
 use serde::Serialize;
-use windup_arm::{approach, deg_to_rad, position, rad_to_deg, ElbowArm};
+use windup_arm::{approach, deg_to_rad, position, rad_to_deg, SerialArm};
 use windup_core::{Limiter, PositionLimiter, RateLimiter, RefineSettings, TickError, Weights};
 
 use crate::profile::{interpolate, Profile};
@@ -106,7 +106,7 @@ pub struct FkCheck {
 }
 
 /// Forward kinematics of Tables II and III against the four printed T matrices.
-pub fn fk_check(arm: &ElbowArm) -> Vec<FkCheck> {
+pub fn fk_check(arm: &SerialArm<6>) -> Vec<FkCheck> {
     let mut out = Vec::new();
     for ex in Example::ALL {
         for (pose, angles, printed) in [
@@ -196,7 +196,7 @@ pub struct Reproduction {
 }
 
 /// Run one example in its three cases.
-pub fn reproduce(arm: &ElbowArm, example: Example, settings: &PaperSettings) -> Result<Reproduction, TickError> {
+pub fn reproduce(arm: &SerialArm<6>, example: Example, settings: &PaperSettings) -> Result<Reproduction, TickError> {
     let start = joints_from_deg(example.start_deg());
     let end = joints_from_deg(example.end_deg());
     let ideal_path = interpolate(&start, &end, settings.intervals, settings.profile);
@@ -243,7 +243,7 @@ impl ArmRun {
     /// fresh limiter from `limits`.
     pub fn run<L: Limiter<U6>>(
         &self,
-        arm: &ElbowArm,
+        arm: &SerialArm<6>,
         ideal_path: &[Joints],
         limits: impl Fn() -> L,
     ) -> Result<Reproduction, TickError> {
