@@ -60,7 +60,7 @@ pub use limiter::{
 pub use plant::{ForwardMap, LinearPlant, Plant};
 pub use refine::{RefineSettings, Refined, RefinementInfo};
 pub use weights::Weights;
-pub use windup::{hold_at_bound, MaskedGain, OrderPolicy, Selection, WindupFeedback, WindupSettings};
+pub use windup::{run_sequential, MaskedGain, OrderPolicy, SequentialBackend, WindupFeedback, WindupSettings};
 
 /// Re-export of the linear-algebra crate the traits are written in.
 pub use nalgebra;

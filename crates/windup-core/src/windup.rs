@@ -486,24 +486,83 @@ where
         out.complete_target(problem, &self.weights);
         Ok(status)
     }
+}
 
-    /// The next actuator to hold, if any: `(index, side)`.
-    fn next_to_hold(&self, problem: &Problem<'_, M, N>, prev_cursor: &mut usize) -> Option<(usize, Side)> {
-        Selection {
-            order: self.settings.order,
-            previous_order: &self.previous_order,
-            tolerance: self.settings.boundary_tolerance,
-            lower: problem.bounds.lower.as_slice(),
-            upper: problem.bounds.upper.as_slice(),
+/// The linear algebra of one implementation of the sequential scheme (fixed-size nalgebra,
+/// faer for large n); [`run_sequential`] is the scheme itself, the same for all.
+pub trait SequentialBackend<M: Dim, N: Dim>
+where
+    DefaultAllocator: Allocator<M, N> + Allocator<N> + Allocator<M>,
+{
+    /// The command being built (actuator units) and which actuators are held, both of length n.
+    fn state(&mut self) -> (&mut [f64], &mut [bool]);
+
+    /// Form H = JᵀQJ + R for this tick and factor it: called once, on the first saturation, so
+    /// ticks without one pay for neither.
+    fn factor(&mut self, problem: &Problem<'_, M, N>) -> Result<(), TickError>;
+
+    /// Redistribute the unmet demand `delta` of actuator `i`, just held at stage `stage`, over
+    /// the actuators still free (one column of eq. 3); `saturations` lists the holds so far,
+    /// `i`'s last.
+    fn redistribute(&mut self, i: usize, delta: f64, stage: usize, saturations: &[Saturation]);
+}
+
+/// The paper's sequential scheme over `backend`, whose command starts at the ideal one: hold
+/// the next actuator outside its box in the order of `settings` (the previous tick's order
+/// first, `previous_order`, then by overshoot), redistribute its demand, until every actuator
+/// is inside its box or held. Fills `saturations` in order of holding and returns the number of
+/// columns computed; `previous_order` becomes this tick's order.
+pub fn run_sequential<M: Dim, N: Dim, B: SequentialBackend<M, N>>(
+    backend: &mut B,
+    problem: &Problem<'_, M, N>,
+    settings: &WindupSettings,
+    previous_order: &mut Vec<usize>,
+    saturations: &mut Vec<Saturation>,
+) -> Result<usize, TickError>
+where
+    DefaultAllocator: Allocator<M, N> + Allocator<N> + Allocator<M>,
+{
+    let b = problem.bounds;
+    let n = problem.command.len();
+    saturations.clear();
+    let mut stages = 0;
+    let mut cursor = 0;
+    let mut factored = false;
+    loop {
+        let selection = Selection {
+            order: settings.order,
+            previous_order,
+            tolerance: settings.boundary_tolerance,
+            lower: b.lower.as_slice(),
+            upper: b.upper.as_slice(),
+        };
+        let next = {
+            let (desired, held) = backend.state();
+            selection.next(desired, held, &mut cursor)
+        };
+        let Some((i, side)) = next else { break };
+        if !factored {
+            backend.factor(problem)?;
+            factored = true;
         }
-        .next(self.ws.desired.as_slice(), self.ws.held.as_slice(), prev_cursor)
+        let delta = {
+            let (desired, held) = backend.state();
+            hold_at_bound(b, i, side, desired, held, saturations)
+        };
+        if saturations.len() == n {
+            break;
+        }
+        backend.redistribute(i, delta, stages, saturations);
+        stages += 1;
     }
+    previous_order.clear();
+    previous_order.extend(saturations.iter().map(|s| s.actuator));
+    Ok(stages)
 }
 
 /// Hold actuator `i` at the `side` bound of its box: set `desired[i]` to the bound, mark it held,
-/// record the saturation, and return its overshoot δ (the demand to redistribute). Shared by
-/// every implementation of the sequential scheme.
-pub fn hold_at_bound<N: Dim>(
+/// record the saturation, and return its overshoot δ (the demand to redistribute).
+fn hold_at_bound<N: Dim>(
     bounds: &Bounds<N>,
     i: usize,
     side: Side,
@@ -528,20 +587,19 @@ where
     delta
 }
 
-/// The redistribution order of the sequential scheme, on plain slices so that every
-/// implementation (fixed-size, faer) picks the same actuator.
+/// The redistribution order of the sequential scheme, on plain slices.
 #[derive(Debug, Clone, Copy)]
-pub struct Selection<'a> {
+struct Selection<'a> {
     /// Order policy.
-    pub order: OrderPolicy,
+    order: OrderPolicy,
     /// The previous tick's saturation order (0-based indices).
-    pub previous_order: &'a [usize],
+    previous_order: &'a [usize],
     /// How far outside its box a command may lie before it counts (actuator units).
-    pub tolerance: f64,
+    tolerance: f64,
     /// Lower bounds.
-    pub lower: &'a [f64],
+    lower: &'a [f64],
     /// Upper bounds.
-    pub upper: &'a [f64],
+    upper: &'a [f64],
 }
 
 impl Selection<'_> {
@@ -559,7 +617,7 @@ impl Selection<'_> {
     /// under [`OrderPolicy::Stable`] the previous tick's saturated actuators first, in their order
     /// (`prev_cursor` walks that list and starts at 0 each tick); then the free actuator with the
     /// largest overshoot.
-    pub fn next(&self, desired: &[f64], held: &[bool], prev_cursor: &mut usize) -> Option<(usize, Side)> {
+    fn next(&self, desired: &[f64], held: &[bool], prev_cursor: &mut usize) -> Option<(usize, Side)> {
         if self.order == OrderPolicy::Stable {
             while *prev_cursor < self.previous_order.len() {
                 let i = self.previous_order[*prev_cursor];
@@ -591,45 +649,38 @@ impl Selection<'_> {
     }
 }
 
+impl<M: Dim, N: Dim> SequentialBackend<M, N> for WindupFeedback<M, N>
+where
+    DefaultAllocator: Allocator<M, N> + Allocator<N, N> + Allocator<N> + Allocator<M>,
+{
+    fn state(&mut self) -> (&mut [f64], &mut [bool]) {
+        (self.ws.desired.as_mut_slice(), self.ws.held.as_mut_slice())
+    }
+
+    fn factor(&mut self, problem: &Problem<'_, M, N>) -> Result<(), TickError> {
+        self.form_normal(problem.jacobian);
+        self.factor_normal()
+    }
+
+    fn redistribute(&mut self, i: usize, delta: f64, stage: usize, saturations: &[Saturation]) {
+        WindupFeedback::redistribute(self, i, delta, stage, saturations);
+    }
+}
+
 impl<M: Dim, N: Dim> ControlAllocator<M, N> for WindupFeedback<M, N>
 where
     DefaultAllocator: Allocator<M, N> + Allocator<N, N> + Allocator<N> + Allocator<M>,
 {
     fn allocate(&mut self, problem: &Problem<'_, M, N>, out: &mut Allocation<N>) -> Result<TickStatus, TickError> {
         self.begin(problem, out)?;
-        let b = problem.bounds;
-        let n = problem.command.len();
         // The paper's q* is a supplement to the *ideal* command: start from q, hold violators.
         self.ws.desired.copy_from(problem.command);
-        let mut stages = 0;
-        let mut prev_cursor = 0;
-        let mut inverted = false;
-        while let Some((i, side)) = self.next_to_hold(problem, &mut prev_cursor) {
-            if !inverted {
-                // Only ticks with a saturation pay for H and its inverse.
-                self.form_normal(problem.jacobian);
-                self.factor_normal()?;
-                inverted = true;
-            }
-            let delta = hold_at_bound(
-                b,
-                i,
-                side,
-                self.ws.desired.as_mut_slice(),
-                self.ws.held.as_mut_slice(),
-                &mut out.info.saturations,
-            );
-            if out.info.saturations.len() == n {
-                break;
-            }
-            self.redistribute(i, delta, stages, &out.info.saturations);
-            stages += 1;
-        }
-        let status = self.finish(problem, out, stages)?;
-        self.previous_order.clear();
-        self.previous_order
-            .extend(out.info.saturations.iter().map(|s| s.actuator));
-        Ok(status)
+        let mut previous = core::mem::take(&mut self.previous_order);
+        let settings = self.settings;
+        let result = run_sequential(self, problem, &settings, &mut previous, &mut out.info.saturations);
+        self.previous_order = previous;
+        let stages = result?;
+        self.finish(problem, out, stages)
     }
 
     /// The control-allocation form through its unconstrained optimum as the ideal command

@@ -25,8 +25,8 @@ use faer::linalg::matmul::triangular::{self, BlockStructure};
 use faer::{Accum, Mat, MatMut, MatRef, Par};
 use nalgebra::Dyn;
 use windup_core::{
-    hold_at_bound, ActiveSetSettings, ActiveSetWls, Allocation, ControlAllocator, DenseKernels, Problem, Selection,
-    TickError, TickStatus, Weights, WindupSettings,
+    run_sequential, ActiveSetSettings, ActiveSetWls, Allocation, ControlAllocator, DenseKernels, Problem,
+    SequentialBackend, TickError, TickStatus, Weights, WindupSettings,
 };
 
 /// Sequential Windup Feedback on faer, with factor downdates as actuators saturate.
@@ -175,6 +175,22 @@ impl FaerWindup {
     }
 }
 
+impl SequentialBackend<Dyn, Dyn> for FaerWindup {
+    fn state(&mut self) -> (&mut [f64], &mut [bool]) {
+        (&mut self.desired, &mut self.held)
+    }
+
+    fn factor(&mut self, problem: &Problem<'_, Dyn, Dyn>) -> Result<(), TickError> {
+        self.form_normal(problem);
+        self.factorise()
+    }
+
+    fn redistribute(&mut self, i: usize, delta: f64, _stage: usize, _saturations: &[windup_core::Saturation]) {
+        // The factor already lost every earlier actuator's row and column.
+        self.hold_and_redistribute(i, delta);
+    }
+}
+
 impl ControlAllocator<Dyn, Dyn> for FaerWindup {
     fn allocate(
         &mut self,
@@ -195,36 +211,13 @@ impl ControlAllocator<Dyn, Dyn> for FaerWindup {
         self.held.fill(false);
         self.free.clear();
         self.free.extend(0..n);
-        out.info.saturations.clear();
         out.info.conflicts.clear();
         out.info.conflicts.extend_from_slice(&b.conflicts);
-        let mut factored = false;
-        let mut stages = 0;
-        let mut cursor = 0;
-        loop {
-            let selection = Selection {
-                order: self.settings.order(),
-                previous_order: &self.previous_order,
-                tolerance: self.settings.boundary_tolerance(),
-                lower: b.lower.as_slice(),
-                upper: b.upper.as_slice(),
-            };
-            let Some((i, side)) = selection.next(&self.desired, &self.held, &mut cursor) else {
-                break;
-            };
-            if !factored {
-                // Only ticks with a saturation pay for H and its factor.
-                self.form_normal(problem);
-                self.factorise()?;
-                factored = true;
-            }
-            let delta = hold_at_bound(b, i, side, &mut self.desired, &mut self.held, &mut out.info.saturations);
-            if out.info.saturations.len() == n {
-                break;
-            }
-            self.hold_and_redistribute(i, delta);
-            stages += 1;
-        }
+        let mut previous = core::mem::take(&mut self.previous_order);
+        let settings = self.settings;
+        let result = run_sequential(self, problem, &settings, &mut previous, &mut out.info.saturations);
+        self.previous_order = previous;
+        let stages = result?;
         if self.desired.iter().any(|v| !v.is_finite()) {
             return Err(TickError::Overflow);
         }
@@ -236,9 +229,6 @@ impl ControlAllocator<Dyn, Dyn> for FaerWindup {
             return Err(TickError::Overflow);
         }
         out.info.status = TickStatus::from_held(out.info.saturations.len(), n);
-        self.previous_order.clear();
-        self.previous_order
-            .extend(out.info.saturations.iter().map(|s| s.actuator));
         Ok(out.info.status)
     }
 
