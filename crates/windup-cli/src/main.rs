@@ -2,9 +2,7 @@
 
 #[cfg(feature = "qp")]
 mod compare;
-mod figures;
 mod reproduce;
-mod scenario;
 mod solve;
 
 use std::path::{Path, PathBuf};
@@ -103,39 +101,7 @@ enum OrderArg {
     ByOvershoot,
 }
 
-/// What can go wrong in the program; printed as one line, never a backtrace.
-#[derive(Debug, thiserror::Error)]
-pub enum CliError {
-    /// File system error.
-    #[error("{path}: {message}")]
-    Io {
-        /// The file or directory.
-        path: String,
-        /// The OS message.
-        message: String,
-    },
-    /// CSV error.
-    #[error("{0}: {1}")]
-    Csv(String, String),
-    /// Solver error.
-    #[error("solve failed: {0}")]
-    Solve(String),
-    /// Plot error.
-    #[error("figure: {0}")]
-    Plot(String),
-    /// A refused scenario (file:line: key: message).
-    #[error("{0}")]
-    Scenario(String),
-}
-
-impl CliError {
-    fn io(path: &Path, e: std::io::Error) -> Self {
-        CliError::Io {
-            path: path.display().to_string(),
-            message: e.to_string(),
-        }
-    }
-}
+pub use windup_scenario::RunError as CliError;
 
 /// Print a report line; a closed stdout (`| head`) is not an error worth a panic.
 pub(crate) fn say(text: &str) {
@@ -183,7 +149,7 @@ fn main() -> ExitCode {
             scenario,
             out,
             no_figures,
-        } => match scenario::Scenario::load(&scenario) {
+        } => match windup_scenario::Scenario::load(&scenario) {
             Ok(s) => {
                 let out = out.unwrap_or_else(|| Path::new("out").join(s.name()));
                 s.run(&out, !no_figures).map(|report| say(&report))

@@ -8,12 +8,13 @@ use serde::Serialize;
 use windup_arm::SerialArm;
 use windup_core::{ActiveSetSettings, WindupSettings};
 use windup_sim::paper::{
-    fk_check, reproduce, Example, ExampleSummary, FkCheck, PaperSettings, RefinedSummary, Reproduction, Row,
+    fk_check, reproduce, Example, ExampleSummary, FkCheck, PaperSettings, RefinedSummary, Reproduction,
 };
 use windup_sim::Compensation;
 
-use crate::figures::{figures, Fig};
 use crate::CliError;
+use windup_scenario::figures::{figures, Fig};
+use windup_scenario::write_csv;
 
 #[derive(Serialize)]
 struct Settings {
@@ -156,17 +157,6 @@ pub fn run(out: &Path, settings: &PaperSettings, with_figures: bool) -> Result<(
     fs::write(&p, markdown(&summary)).map_err(|e| CliError::io(&p, e))?;
     crate::say(&short_report(&summary, out, with_figures));
     Ok(())
-}
-
-pub(crate) fn write_csv(path: &Path, rows: &[Row]) -> Result<(), CliError> {
-    let mut w = csv::Writer::from_path(path).map_err(|e| CliError::Csv(path.display().to_string(), e.to_string()))?;
-    let err = |e: csv::Error| CliError::Csv(path.display().to_string(), e.to_string());
-    let refined = rows.first().is_some_and(|r| r.refined.is_some());
-    w.write_record(Row::header(refined)).map_err(err)?;
-    for r in rows {
-        w.write_record(r.record()).map_err(err)?;
-    }
-    w.flush().map_err(|e| CliError::io(path, e))
 }
 
 fn spans(s: &ExampleSummary) -> String {

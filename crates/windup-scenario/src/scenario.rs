@@ -19,7 +19,7 @@ use windup_sim::paper::{ArmRun, Example, Joints, Reproduction};
 use windup_sim::{interpolate, Compensation, Linearization, Profile};
 
 use crate::figures::{figures, linear_figures, Fig};
-use crate::CliError;
+use crate::RunError as CliError;
 
 /// A refused scenario: the file, the key and, where known, the line.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -1270,7 +1270,7 @@ impl Scenario {
                 };
                 let rep: Reproduction = run.run(arm, &path, || self.arm_limiters(arm)).map_err(solve_err)?;
                 let rows = rep.rows();
-                crate::reproduce::write_csv(&out.join(format!("{}.csv", self.name)), &rows)?;
+                crate::write_csv(&out.join(format!("{}.csv", self.name)), &rows)?;
                 if with_figures {
                     for (stem, fig) in figures(&rep, &rows) {
                         write_fig(out, &stem, fig)?;
