@@ -1,7 +1,5 @@
 //! `windup`: the command-line program of the windup workspace.
 
-#[cfg(feature = "qp")]
-mod compare;
 mod reproduce;
 mod solve;
 
@@ -103,6 +101,23 @@ enum OrderArg {
 
 pub use windup_scenario::RunError as CliError;
 
+/// `windup compare`: run the comparison (library API in `windup-qp`) and write `compare.md`
+/// and `compare.json` into `out`.
+#[cfg(feature = "qp")]
+fn compare(out: &Path, random: usize, seed: u64) -> Result<(), CliError> {
+    let report =
+        windup_qp::compare(random, seed, &PaperSettings::default()).map_err(|e| CliError::Solve(e.to_string()))?;
+    let md = windup_qp::markdown(&report);
+    std::fs::create_dir_all(out).map_err(|e| CliError::io(out, e))?;
+    let p = out.join("compare.md");
+    std::fs::write(&p, &md).map_err(|e| CliError::io(&p, e))?;
+    let p = out.join("compare.json");
+    let json = serde_json::to_string_pretty(&report).map_err(|e| CliError::Solve(e.to_string()))? + "\n";
+    std::fs::write(&p, json).map_err(|e| CliError::io(&p, e))?;
+    say(&format!("{md}wrote {}: compare.md, compare.json", out.display()));
+    Ok(())
+}
+
 /// Print a report line; a closed stdout (`| head`) is not an error worth a panic.
 pub(crate) fn say(text: &str) {
     use std::io::Write;
@@ -169,7 +184,7 @@ fn main() -> ExitCode {
             }
         }
         #[cfg(feature = "qp")]
-        Command::Compare { random, seed, out } => compare::run(&out, random, seed, &PaperSettings::default()),
+        Command::Compare { random, seed, out } => compare(&out, random, seed),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -18,6 +18,8 @@
 //! presolve off and structural zeros kept, and later ticks only update its data
 //! (`update_P`, `update_q`, `update_b`): no new solver per tick.
 
+pub mod compare;
 mod qp;
 
+pub use compare::{compare, markdown, CompareError, Report};
 pub use qp::{nearest_side, ActiveSetQp, BoxQp, QpError, QpSettings};

@@ -1,11 +1,10 @@
-//! `windup compare`: the closed forms against Clarabel on the paper's ticks and on seeded random
-//! problems.
+//! The allocators against Clarabel on the paper's ticks and on seeded random problems, each
+//! answer certified by the KKT conditions of PI (what `windup compare` prints and writes).
 
 use std::fmt::Write as _;
-use std::fs;
-use std::path::Path;
 use std::time::Instant;
 
+use crate::{ActiveSetQp, BoxQp, QpError, QpSettings};
 use nalgebra::{DMatrix, DVector, Dyn};
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
@@ -15,10 +14,7 @@ use windup_core::{
     kkt_violation, ActiveSetSettings, ActiveSetWls, Allocation, Bounds, Clip, ControlAllocator, Limit, MaskedGain,
     Problem, Side, TargetProblem, Weights, WindupFeedback, WindupSettings,
 };
-use windup_qp::{ActiveSetQp, BoxQp, QpSettings};
 use windup_sim::paper::{reproduce, Example, PaperSettings};
-
-use crate::CliError;
 
 /// One allocation problem (dynamic sizes).
 struct Case {
@@ -34,7 +30,7 @@ struct Sequence {
     cases: Vec<Case>,
 }
 
-fn paper_sequences(settings: &PaperSettings) -> Result<Vec<Sequence>, CliError> {
+fn paper_sequences(settings: &PaperSettings) -> Result<Vec<Sequence>, CompareError> {
     let arm = SerialArm::elbow();
     let w = Weights::new(
         DVector::from_vec(vec![100.0, 100.0, 100.0, 1.0, 1.0, 1.0]),
@@ -44,7 +40,7 @@ fn paper_sequences(settings: &PaperSettings) -> Result<Vec<Sequence>, CliError> 
     Example::ALL
         .iter()
         .map(|&ex| {
-            let rep = reproduce(&arm, ex, settings).map_err(|e| CliError::Solve(e.to_string()))?;
+            let rep = reproduce(&arm, ex, settings).map_err(|e| CompareError::Solve(e.to_string()))?;
             let cases = rep
                 .compensated
                 .iter()
@@ -90,48 +86,64 @@ fn random_case(rng: &mut StdRng) -> Case {
     }
 }
 
-#[derive(Default, Serialize)]
-struct MethodStats {
-    method: &'static str,
+/// One method's figures over the comparison.
+#[derive(Debug, Default, Serialize)]
+pub struct MethodStats {
+    /// The allocator (`active-set`, `windup`, `masked`, `clip`).
+    pub method: &'static str,
     /// Saturated cases where the method's command satisfies the KKT conditions of PI over the
     /// box to 1e-9 relative ([`windup_core::kkt_violation`]): an optimality certificate that
     /// needs no reference solver.
-    optimal: usize,
+    pub optimal: usize,
     /// Largest KKT violation over all cases (relative).
-    kkt_max: f64,
+    pub kkt_max: f64,
     /// Normalised gaps (PI − PI_opt)/(PI_clip − PI_opt) over saturated cases.
     #[serde(skip)]
-    gaps: Vec<f64>,
-    gap_median: f64,
-    gap_p90: f64,
-    gap_max: f64,
+    pub gaps: Vec<f64>,
+    /// Median of `gaps`.
+    pub gap_median: f64,
+    /// 90th percentile of `gaps`.
+    pub gap_p90: f64,
+    /// Largest of `gaps`.
+    pub gap_max: f64,
     /// Cases where PI is larger than plain clipping's.
-    worse_than_clipping: usize,
+    pub worse_than_clipping: usize,
+    /// Time of every solve, ns.
     #[serde(skip)]
-    times_ns: Vec<f64>,
-    median_time_us: f64,
+    pub times_ns: Vec<f64>,
+    /// Median time per solve, µs.
+    pub median_time_us: f64,
 }
 
-#[derive(Serialize)]
-struct Report {
-    build: &'static str,
-    seed: u64,
-    random_cases: usize,
-    paper_ticks: usize,
-    saturated_cases: usize,
+/// The comparison's figures (`compare.json`).
+#[derive(Debug, Serialize)]
+pub struct Report {
+    /// `debug` or `release`: the build the times come from.
+    pub build: &'static str,
+    /// The random problems' seed.
+    pub seed: u64,
+    /// How many random problems.
+    pub random_cases: usize,
+    /// Ticks of the paper's two examples.
+    pub paper_ticks: usize,
+    /// Cases in which some actuator saturated.
+    pub saturated_cases: usize,
     /// max |closed form (eq. 3 for the windup's held set) − active-set QP|, relative to 1 + |u|.
-    max_closed_form_vs_active_qp: f64,
+    pub max_closed_form_vs_active_qp: f64,
     /// Share of saturated cases where the sequential scheme is optimal (KKT).
-    windup_optimal_share: f64,
+    pub windup_optimal_share: f64,
     /// Share of saturated cases where the exact allocator is optimal (KKT).
-    active_set_optimal_share: f64,
-    methods: Vec<MethodStats>,
+    pub active_set_optimal_share: f64,
+    /// Every method's figures.
+    pub methods: Vec<MethodStats>,
     /// Cases where Clarabel's box-QP answer fails KKT by more than 1e-7 relative.
-    box_qp_kkt_failures: usize,
+    pub box_qp_kkt_failures: usize,
     /// Largest KKT violation of Clarabel's box-QP answer.
-    box_qp_kkt_max: f64,
-    box_qp_median_time_us: f64,
-    active_qp_median_time_us: f64,
+    pub box_qp_kkt_max: f64,
+    /// Clarabel box QP, median µs per solve.
+    pub box_qp_median_time_us: f64,
+    /// Clarabel active-set QP, median µs per solve.
+    pub active_qp_median_time_us: f64,
 }
 
 fn percentile(sorted: &[f64], p: f64) -> f64 {
@@ -150,7 +162,18 @@ fn timed<T>(times: &mut Vec<f64>, f: impl FnOnce() -> T) -> T {
 }
 
 /// Run the comparison and write `compare.md` and `compare.json` into `out`.
-pub fn run(out: &Path, random: usize, seed: u64, paper: &PaperSettings) -> Result<(), CliError> {
+/// Why a comparison stopped.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum CompareError {
+    /// An allocator or reference failed on one problem (named).
+    #[error("{0}")]
+    Solve(String),
+}
+
+/// Solve both paper examples tick by tick and `random` seeded problems with every allocator and
+/// the Clarabel references, and certify each answer by the KKT conditions of PI.
+pub fn compare(random: usize, seed: u64, paper: &PaperSettings) -> Result<Report, CompareError> {
     let mut rng = StdRng::seed_from_u64(seed);
     let mut sequences = paper_sequences(paper)?;
     let paper_ticks: usize = sequences.iter().map(|s| s.cases.len()).sum();
@@ -192,7 +215,7 @@ pub fn run(out: &Path, random: usize, seed: u64, paper: &PaperSettings) -> Resul
             let [o_x, o_w, o_m, o_c, o_box, o_act, o_cf] = &mut outs[..] else {
                 unreachable!("seven outputs")
             };
-            let err = |e: windup_core::TickError| CliError::Solve(format!("{}: {e}", seq.name));
+            let err = |e: windup_core::TickError| CompareError::Solve(format!("{}: {e}", seq.name));
             timed(&mut stats[0].times_ns, || exact.allocate(&p, o_x)).map_err(err)?;
             timed(&mut stats[1].times_ns, || windup.allocate(&p, o_w)).map_err(err)?;
             timed(&mut stats[2].times_ns, || masked.allocate(&p, o_m)).map_err(err)?;
@@ -200,7 +223,7 @@ pub fn run(out: &Path, random: usize, seed: u64, paper: &PaperSettings) -> Resul
                 ControlAllocator::<Dyn, Dyn>::allocate(&mut Clip, &p, o_c)
             })
             .map_err(err)?;
-            let qerr = |e: windup_qp::QpError| CliError::Solve(format!("{}: {e}", seq.name));
+            let qerr = |e: QpError| CompareError::Solve(format!("{}: {e}", seq.name));
             timed(&mut box_times, || box_qp.solve(&p, o_box)).map_err(qerr)?;
             let held: Vec<(usize, Side)> = o_w.info.saturations.iter().map(|s| (s.actuator, s.side)).collect();
             timed(&mut active_times, || active_qp.solve(&p, &held, o_act)).map_err(qerr)?;
@@ -271,18 +294,11 @@ pub fn run(out: &Path, random: usize, seed: u64, paper: &PaperSettings) -> Resul
         box_qp_median_time_us: percentile(&box_times, 0.5) / 1e3,
         active_qp_median_time_us: percentile(&active_times, 0.5) / 1e3,
     };
-    let md = markdown(&report);
-    fs::create_dir_all(out).map_err(|e| CliError::io(out, e))?;
-    let p = out.join("compare.md");
-    fs::write(&p, &md).map_err(|e| CliError::io(&p, e))?;
-    let p = out.join("compare.json");
-    let json = serde_json::to_string_pretty(&report).map_err(|e| CliError::Solve(e.to_string()))? + "\n";
-    fs::write(&p, json).map_err(|e| CliError::io(&p, e))?;
-    crate::say(&format!("{md}wrote {}: compare.md, compare.json", out.display()));
-    Ok(())
+    Ok(report)
 }
 
-fn markdown(r: &Report) -> String {
+/// The report as the markdown of `compare.md`.
+pub fn markdown(r: &Report) -> String {
     let mut m = String::new();
     let _ = writeln!(m, "# Closed forms against Clarabel\n");
     let _ = writeln!(
