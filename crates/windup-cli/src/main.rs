@@ -1,7 +1,6 @@
 //! `windup`: the command-line program of the windup workspace.
 
 mod reproduce;
-mod solve;
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -174,7 +173,7 @@ fn main() -> ExitCode {
         Command::Solve => {
             let stdin = std::io::stdin();
             let stdout = std::io::stdout();
-            match solve::run(stdin.lock(), stdout.lock()) {
+            match windup_scenario::solve::run(stdin.lock(), stdout.lock()) {
                 Ok(0) => Ok(()),
                 Ok(k) => Err(CliError::Solve(format!("{k} line(s) failed"))),
                 Err(e) => Err(CliError::Io {

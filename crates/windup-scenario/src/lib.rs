@@ -3,11 +3,12 @@
 //! Scenario files: a TOML description of a plant (an arm, a linear plant, a multirotor), its
 //! limits, weights, trajectory, faults and obstacles ([`Scenario::parse`], every refusal naming
 //! file, line and key), run in its cases and written as CSV, figures and a summary
-//! ([`Scenario::run`]); and the figures of the paper's reproduction ([`figures`]). The `windup`
-//! program's `run` and `reproduce` are thin layers over this crate.
+//! ([`Scenario::run`]); the figures of the paper's reproduction ([`figures`]); and the JSON Lines
+//! protocol of `windup solve` ([`solve`]). The `windup` program is a thin layer over this crate.
 
 pub mod figures;
 pub mod scenario;
+pub mod solve;
 
 use std::path::Path;
 
