@@ -647,24 +647,9 @@ fn parse_plant(cx: &Ctx<'_>, p: &PlantSpec) -> Result<Plant, ScenarioError> {
                 p.effectiveness.is_some(),
                 p.effectiveness.as_ref().map(|s| s.span()),
             )?;
-            let get = |key: &str, v: &Option<Sp<f64>>| -> Result<f64, ScenarioError> {
-                match v {
-                    Some(x) if *x.get_ref() > 0.0 && x.get_ref().is_finite() => Ok(*x.get_ref()),
-                    Some(x) => cx.err(
-                        &format!("plant.{key}"),
-                        Some(x.span()),
-                        format!("{} must be > 0", x.get_ref()),
-                    ),
-                    None => cx.err(
-                        &format!("plant.{key}"),
-                        Some(p.kind.span()),
-                        "is required for a `hexacopter` plant",
-                    ),
-                }
-            };
             let hex = windup_sim::multirotor::hexacopter(
-                get("arm_length", &p.arm_length)?,
-                get("yaw_coefficient", &p.yaw_coefficient)?,
+                positive("arm_length", &p.arm_length)?,
+                positive("yaw_coefficient", &p.yaw_coefficient)?,
             )
             .map_err(|e| ScenarioError {
                 file: cx.file.clone(),
