@@ -14,7 +14,7 @@ use std::path::Path;
 
 use windup_sim::paper::Row;
 
-pub use scenario::{Scenario, ScenarioError};
+pub use scenario::{CustomRun, Scenario, ScenarioError};
 
 /// What can go wrong in the program; printed as one line, never a backtrace.
 #[derive(Debug, thiserror::Error)]

@@ -19,6 +19,7 @@ use windup_sim::paper::{ArmRun, Example, Joints, Reproduction};
 use windup_sim::{interpolate, Compensation, Linearization, Profile};
 
 use crate::figures::{figures, linear_figures, Fig};
+use crate::RunError;
 use crate::RunError as CliError;
 
 /// A refused scenario: the file, the key and, where known, the line.
@@ -33,6 +34,8 @@ pub struct ScenarioError {
     /// What is wrong.
     pub message: String,
 }
+
+impl std::error::Error for ScenarioError {}
 
 impl std::fmt::Display for ScenarioError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -155,6 +158,40 @@ struct SolverSpec {
     refine: Option<Sp<i64>>,
     linearization: Option<Sp<String>>,
     order: Option<Sp<String>>,
+}
+
+/// A scenario run through a user's allocator ([`Scenario::run_linear_with`],
+/// [`Scenario::run_arm_with`]): every tick's record and the tracking error.
+#[derive(Debug, Clone)]
+pub struct CustomRun<N: nalgebra::Dim>
+where
+    nalgebra::DefaultAllocator: nalgebra::allocator::Allocator<N>,
+{
+    /// Every tick: ideal command, box, command, saturations, status.
+    pub records: Vec<windup_sim::TickRecord<N>>,
+    /// The tracking error of every tick (see the run method for its unit).
+    pub errors: Vec<f64>,
+    /// The largest of `errors`.
+    pub max_error: f64,
+    /// The last of `errors`.
+    pub final_error: f64,
+    /// Whether every command lay in its tick's box.
+    pub admissible: bool,
+}
+
+impl<N: nalgebra::Dim> CustomRun<N>
+where
+    nalgebra::DefaultAllocator: nalgebra::allocator::Allocator<N>,
+{
+    fn new(records: Vec<windup_sim::TickRecord<N>>, errors: Vec<f64>) -> Self {
+        Self {
+            max_error: errors.iter().copied().fold(0.0, f64::max),
+            final_error: errors.last().copied().unwrap_or(0.0),
+            admissible: windup_sim::metrics::admissible(&records, 1e-9),
+            records,
+            errors,
+        }
+    }
 }
 
 /// Reports errors with the file's name and line numbers.
@@ -1209,6 +1246,97 @@ impl Scenario {
         self.try_linear_limiters().expect("checked by Scenario::parse")
     }
 
+    /// The ideal joint commands of an arm scenario (radians): radians first, then interpolated,
+    /// the same arithmetic as `reproduce`.
+    fn arm_path(&self) -> Vec<Joints> {
+        let to_rad = |p: &[f64]| Joints::from_iterator(p.iter().map(|d| deg_to_rad(*d)));
+        match &self.waypoints {
+            Some((pts, ticks, profile)) => along(pts, *ticks, *profile, to_rad),
+            None => self.path.iter().map(|p| to_rad(p)).collect(),
+        }
+    }
+
+    /// The ideal commands of a linear scenario (actuator units).
+    fn linear_path(&self) -> Vec<DVector<f64>> {
+        self.path.iter().map(|p| DVector::from_vec(p.clone())).collect()
+    }
+
+    fn sim_settings(&self) -> windup_sim::SimSettings {
+        windup_sim::SimSettings {
+            dt: self.dt,
+            linearization: self.linearization,
+        }
+    }
+
+    /// Run a linear scenario (`linear`, `hexacopter`, `multirotor`) through `allocator`, any
+    /// [`windup_core::ControlAllocator`], with the scenario's trajectory, limits and faults.
+    /// The errors are weighted by √Q, like the summary's.
+    pub fn run_linear_with<A: windup_core::ControlAllocator<Dyn, Dyn>>(
+        &self,
+        allocator: &mut A,
+    ) -> Result<CustomRun<Dyn>, RunError> {
+        use windup_core::ForwardMap;
+        let Plant::Linear { plant, .. } = &self.plant else {
+            return Err(RunError::Solve(format!(
+                "{} is an arm scenario: use run_arm_with",
+                self.name
+            )));
+        };
+        let path = self.linear_path();
+        let records = windup_sim::simulate(
+            plant,
+            &mut self.linear_limiters(),
+            allocator,
+            &path[0],
+            &path,
+            self.sim_settings(),
+        )
+        .map_err(|e| RunError::Solve(format!("{}: {e}", self.name)))?;
+        let sq: Vec<f64> = self.weights_q.iter().map(|q| q.sqrt()).collect();
+        let errors = records
+            .iter()
+            .map(|r| {
+                let e = plant.forward(&r.ideal) - plant.forward(&r.command);
+                e.iter().zip(&sq).map(|(e, s)| (e * s) * (e * s)).sum::<f64>().sqrt()
+            })
+            .collect();
+        Ok(CustomRun::new(records, errors))
+    }
+
+    /// Run an arm scenario through `allocator` (joint commands in radians); the errors are the
+    /// gripper's position errors (the arm's length unit).
+    pub fn run_arm_with<A: windup_core::ControlAllocator<U6, U6>>(
+        &self,
+        allocator: &mut A,
+    ) -> Result<CustomRun<U6>, RunError> {
+        let Plant::Arm { arm, .. } = &self.plant else {
+            return Err(RunError::Solve(format!(
+                "{} is a linear scenario: use run_linear_with",
+                self.name
+            )));
+        };
+        let path = self.arm_path();
+        let records = windup_sim::simulate(
+            &**arm,
+            &mut self.arm_limiters(arm),
+            allocator,
+            &path[0],
+            &path,
+            self.sim_settings(),
+        )
+        .map_err(|e| RunError::Solve(format!("{}: {e}", self.name)))?;
+        let errors = records
+            .iter()
+            .map(|r| {
+                windup_sim::paper::position_error(
+                    &arm.forward_kinematics(&r.ideal),
+                    &arm.forward_kinematics(&r.command),
+                )
+            })
+            .collect();
+        Ok(CustomRun::new(records, errors))
+    }
+
     /// The scenario's name (`name`, or the file stem).
     pub fn name(&self) -> &str {
         &self.name
@@ -1227,12 +1355,7 @@ impl Scenario {
         let mut report = String::new();
         match &self.plant {
             Plant::Arm { arm, kind } => {
-                // Radians first, then interpolate: the same arithmetic as `reproduce`.
-                let to_rad = |p: &[f64]| Joints::from_iterator(p.iter().map(|d| deg_to_rad(*d)));
-                let path: Vec<Joints> = match &self.waypoints {
-                    Some((pts, ticks, profile)) => along(pts, *ticks, *profile, to_rad),
-                    None => self.path.iter().map(|p| to_rad(p)).collect(),
-                };
+                let path = self.arm_path();
                 let example = Example::ALL.into_iter().find(|e| e.name() == self.name);
                 let w = Weights::new(
                     SVector::from_column_slice(&self.weights_q),
@@ -1330,7 +1453,7 @@ impl Scenario {
                 write_text(out, "summary.md", &md)?;
             }
             Plant::Linear { plant, kind } => {
-                let path: Vec<DVector<f64>> = self.path.iter().map(|p| DVector::from_vec(p.clone())).collect();
+                let path = self.linear_path();
                 let w = Weights::new(
                     DVector::from_vec(self.weights_q.clone()),
                     DVector::from_vec(self.weights_r.clone()),
