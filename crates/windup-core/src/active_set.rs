@@ -889,13 +889,7 @@ where
         self.scale(colmax)?;
         self.start(bounds, asked, out.clipped.as_slice());
         let (iterations, converged) = self.iterate(bounds)?;
-        if self.u.iter().any(|v| !v.is_finite()) {
-            return Err(TickError::Overflow);
-        }
         // Report, then keep the working set for the next tick.
-        out.info.final_clamp = bounds.clamp_into_slice(&self.u, out.command.as_mut_slice());
-        out.supplemental.copy_from(&out.command);
-        out.supplemental -= &out.clipped;
         self.previous.clear();
         for &i in &self.working {
             let side = match self.state[i] {
@@ -912,15 +906,12 @@ where
             if matches!(self.state[i], Held::Lower | Held::Upper) {
                 self.previous.push((i, side));
             }
-            let (bound, limit) = bounds.side(i, side);
-            out.info.saturations.push(Saturation {
-                actuator: i,
-                side,
-                limit,
-                overshoot: asked[i] - bound,
-                multiplier: self.lambda[i],
-            });
+            let mut s = Saturation::held(bounds, i, side, asked[i]);
+            s.multiplier = self.lambda[i];
+            out.info.saturations.push(s);
         }
+        out.command.as_mut_slice().copy_from_slice(&self.u);
+        out.settle(bounds, iterations, converged)?;
         // Unmet demand J·u − v and the cost, from the output residual √Q(J·u − v) at the
         // reported command; a row with Q = 0 is not in the residual and is computed directly.
         if out.info.final_clamp > 0.0 {
@@ -955,12 +946,6 @@ where
         if !out.info.cost.is_finite() {
             return Err(TickError::Overflow);
         }
-        out.info.iterations = iterations;
-        out.info.status = if converged {
-            TickStatus::from_held(self.working.len(), self.n())
-        } else {
-            TickStatus::IterationLimit
-        };
         Ok(out.info.status)
     }
 }

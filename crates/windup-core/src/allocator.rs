@@ -146,16 +146,42 @@ pub struct Saturation {
     pub side: Side,
     /// Which limit set that side.
     pub limit: Limit,
-    /// How far the command it was asked for lay outside the box when it was held (actuator
-    /// units, signed: positive above the upper bound). For the sequential scheme this is the
-    /// demand redistributed; for [`crate::ActiveSetWls`] it is the ideal (paper form) or
-    /// preferred (target form) command minus the bound, which is zero or of the other sign when
-    /// the optimum holds an actuator whose own request lay inside its box.
+    /// How far the command the tick asked for lies beyond the held bound (actuator units,
+    /// signed: positive above the upper bound): the ideal command q minus the bound in the
+    /// paper's form, the preferred command u_p minus the bound in the control-allocation form.
+    /// The same quantity for every allocator; zero or of the other sign when the optimum holds an
+    /// actuator whose own request lay inside its box.
     pub overshoot: f64,
+    /// How far the allocator's own working command lay beyond the bound when it held the
+    /// actuator (actuator units, signed like `overshoot`): for the sequential scheme the paper's
+    /// Δq, the demand it redistributes over the actuators still free; for the PX4-style
+    /// desaturation the desaturated command's excess. NaN for allocators that solve for the
+    /// whole held set at once (the active set, the QPs) and for plain clipping.
+    pub redistributed: f64,
     /// The price of the bound: the Lagrange multiplier λ ≥ 0 of the held side at the answer, i.e.
     /// how fast the cost would fall per actuator unit the bound were relaxed (cost units per
     /// actuator unit). NaN for allocators that do not compute it.
     pub multiplier: f64,
+}
+
+impl Saturation {
+    /// Actuator `i` held at the `side` bound of `bounds`, the tick having asked for `asked`
+    /// (q or u_p, actuator units). `redistributed` and `multiplier` start as NaN; allocators that
+    /// know them set them.
+    pub fn held<N: Dim>(bounds: &Bounds<N>, i: usize, side: Side, asked: f64) -> Self
+    where
+        DefaultAllocator: Allocator<N>,
+    {
+        let (bound, limit) = bounds.side(i, side);
+        Self {
+            actuator: i,
+            side,
+            limit,
+            overshoot: asked - bound,
+            redistributed: f64::NAN,
+            multiplier: f64::NAN,
+        }
+    }
 }
 
 /// Outcome of a tick that produced an admissible command.
@@ -328,6 +354,32 @@ where
         self.info.cost = performance_index(problem.jacobian, weights, problem.command, &self.clipped, &self.command);
         self.record_unmet(problem.jacobian, problem.command);
     }
+
+    /// The tail every allocator ends a tick with, once it has written its answer into `command`
+    /// and filled `clipped` and `info.saturations`: refuse a non-finite answer, clamp `command`
+    /// into the box (the largest move, round-off only, goes to `info.final_clamp`), q* = u −
+    /// clamp(q) into `supplemental`, the box's conflicts, the iteration count and the status
+    /// (from the held count, or [`TickStatus::IterationLimit`] when the allocator did not
+    /// converge). Cost and unmet demand depend on the form and stay the caller's
+    /// ([`Allocation::complete`], [`Allocation::complete_target`] or a cheaper expression the
+    /// allocator has at hand).
+    pub fn settle(&mut self, bounds: &Bounds<N>, iterations: usize, converged: bool) -> Result<TickStatus, TickError> {
+        if !all_finite(self.command.as_slice()) {
+            return Err(TickError::Overflow);
+        }
+        self.info.final_clamp = bounds.clamp_in_place(self.command.as_mut_slice());
+        self.supplemental.copy_from(&self.command);
+        self.supplemental -= &self.clipped;
+        self.info.conflicts.clear();
+        self.info.conflicts.extend_from_slice(&bounds.conflicts);
+        self.info.iterations = iterations;
+        self.info.status = if converged {
+            TickStatus::from_held(self.info.saturations.len(), self.command.len())
+        } else {
+            TickStatus::IterationLimit
+        };
+        Ok(self.info.status)
+    }
 }
 
 /// An allocator: turns the ideal command and this tick's box into an admissible command.
@@ -396,32 +448,19 @@ where
     DefaultAllocator: Allocator<N>,
 {
     b.clamp_into(asked, &mut out.clipped);
-    out.command.copy_from(&out.clipped);
-    out.supplemental.fill(0.0);
     out.info.saturations.clear();
-    out.info.conflicts.clear();
-    out.info.conflicts.extend_from_slice(&b.conflicts);
     out.info.unmet.clear();
-    out.info.final_clamp = 0.0;
     for i in 0..asked.len() {
         let excess = b.excess(i, asked[i]);
         if excess != 0.0 {
-            let (side, limit) = if excess > 0.0 {
-                (Side::Upper, b.upper_limit[i])
-            } else {
-                (Side::Lower, b.lower_limit[i])
-            };
-            out.info.saturations.push(Saturation {
-                actuator: i,
-                side,
-                limit,
-                overshoot: excess,
-                multiplier: f64::NAN,
-            });
+            let side = if excess > 0.0 { Side::Upper } else { Side::Lower };
+            out.info.saturations.push(Saturation::held(b, i, side, asked[i]));
         }
     }
-    out.info.iterations = 0;
     out.info.cost = f64::NAN;
+    out.command.copy_from(&out.clipped);
+    // clamp(asked) of a validated problem is finite and inside the box: `settle` cannot fail.
+    let _ = out.settle(b, 0, true);
     out.info.status = if out.info.saturations.is_empty() {
         TickStatus::Unsaturated
     } else {

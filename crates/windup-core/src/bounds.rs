@@ -279,6 +279,18 @@ where
         moved
     }
 
+    /// Clamp `u` into the box in place; returns the largest distance any entry moved.
+    pub fn clamp_in_place(&self, u: &mut [f64]) -> f64 {
+        let mut moved = 0.0_f64;
+        let bounds = self.lower.as_slice().iter().zip(self.upper.as_slice());
+        for (x, (&lo, &hi)) in u.iter_mut().zip(bounds) {
+            let c = x.max(lo).min(hi);
+            moved = moved.max((c - *x).abs());
+            *x = c;
+        }
+        moved
+    }
+
     /// Signed distance of `x` outside actuator `i`'s box: positive above `upper`, negative below
     /// `lower`, zero inside.
     pub fn excess(&self, i: usize, x: f64) -> f64 {

@@ -25,7 +25,7 @@
 //! | Q | output weights, diagonal ≥ 0 | [`Weights::q`] |
 //! | R | actuator weights, diagonal > 0 | [`Weights::r`] |
 //! | I* | identity without the saturated columns | actuators not yet held (see [`WindupFeedback`]) |
-//! | Δq | unmet demand of a saturated actuator | [`Saturation::overshoot`] |
+//! | Δq | unmet demand of a saturated actuator | [`Saturation::redistributed`] |
 //! | q* | supplemental command | [`Allocation::supplemental`] |
 //! | PI | performance index (eq. 2) | [`performance_index`], [`TickInfo::cost`] |
 //!

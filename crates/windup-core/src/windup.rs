@@ -140,7 +140,7 @@ where
 /// | J | `problem.jacobian` |
 /// | Q, R | [`Weights::q`], [`Weights::r`] |
 /// | I* | the actuators with `held == false` |
-/// | Δq | [`Saturation::overshoot`] of each held actuator |
+/// | Δq | [`Saturation::redistributed`] of each held actuator |
 /// | q* | [`Allocation::supplemental`] |
 ///
 /// The scheme starts from the ideal command q (the paper's q* is a supplement to it). Each column
@@ -356,23 +356,15 @@ where
         out: &mut Allocation<N>,
         stages: usize,
     ) -> Result<TickStatus, TickError> {
-        if self.ws.desired.iter().any(|v| !v.is_finite()) {
-            return Err(TickError::Overflow);
-        }
-        let n = problem.command.len();
-        out.info.final_clamp = problem.bounds.clamp_into(&self.ws.desired, &mut out.command);
+        out.command.copy_from(&self.ws.desired);
+        out.settle(problem.bounds, stages, true)?;
         out.record_unmet(problem.jacobian, problem.command);
-        out.supplemental.copy_from(&out.command);
-        out.supplemental -= &out.clipped;
-        out.info.iterations = stages;
-        let held = out.info.saturations.len();
         // Nothing held: u = q = clamp(q), so PI is exactly 0.
-        out.info.cost = if held == 0 && stages == 0 {
+        out.info.cost = if out.info.saturations.is_empty() && stages == 0 {
             0.0
         } else {
             self.cost_from_normal(problem, out)
         };
-        out.info.status = TickStatus::from_held(held, n);
         if !out.info.cost.is_finite() {
             return Err(TickError::Overflow);
         }
@@ -417,17 +409,12 @@ where
                     found: i + 1,
                 });
             }
-            let (bound, limit) = b.side(i, side);
-            anchor[i] = bound;
+            anchor[i] = b.side(i, side).0;
             if !self.ws.held[i] {
                 self.ws.held[i] = true;
-                out.info.saturations.push(Saturation {
-                    actuator: i,
-                    side,
-                    limit,
-                    overshoot: problem.command[i] - bound,
-                    multiplier: f64::NAN,
-                });
+                out.info
+                    .saturations
+                    .push(Saturation::held(b, i, side, problem.command[i]));
             }
         }
         let stages = self.solve_from_anchor(problem.command, &anchor, 0)?;
@@ -547,7 +534,7 @@ where
         }
         let delta = {
             let (desired, held) = backend.state();
-            hold_at_bound(b, i, side, desired, held, saturations)
+            hold_at_bound(b, i, side, problem.command[i], desired, held, saturations)
         };
         if saturations.len() == n {
             break;
@@ -561,11 +548,13 @@ where
 }
 
 /// Hold actuator `i` at the `side` bound of its box: set `desired[i]` to the bound, mark it held,
-/// record the saturation, and return its overshoot δ (the demand to redistribute).
+/// record the saturation (the tick asked for `asked`), and return the demand δ = desired − bound
+/// it leaves to redistribute (the paper's Δq, [`Saturation::redistributed`]).
 fn hold_at_bound<N: Dim>(
     bounds: &Bounds<N>,
     i: usize,
     side: Side,
+    asked: f64,
     desired: &mut [f64],
     held: &mut [bool],
     saturations: &mut Vec<Saturation>,
@@ -573,17 +562,13 @@ fn hold_at_bound<N: Dim>(
 where
     DefaultAllocator: Allocator<N>,
 {
-    let (bound, limit) = bounds.side(i, side);
+    let mut s = Saturation::held(bounds, i, side, asked);
+    let bound = bounds.side(i, side).0;
     let delta = desired[i] - bound;
+    s.redistributed = delta;
     desired[i] = bound;
     held[i] = true;
-    saturations.push(Saturation {
-        actuator: i,
-        side,
-        limit,
-        overshoot: delta,
-        multiplier: f64::NAN,
-    });
+    saturations.push(s);
     delta
 }
 

@@ -64,6 +64,33 @@ fn a_second_column_redistributes_an_overflow() {
     assert_eq!(out.info.iterations, 2);
     // Final answer is the optimum with u0 = u1 = 1 held: u2 = 1/(1+0.1) · (3.9 − 2).
     assert!((out.command[2] - 1.9 / 1.1).abs() < 1e-12, "{}", out.command[2]);
+    // Overshoot is q − bound for every allocator; the demand redistributed is the working
+    // command's excess when held: u1 asked 0.9 (inside its box), and the first column pushed
+    // it past its bound before it was held.
+    let (s0, s1) = (out.info.saturations[0], out.info.saturations[1]);
+    assert!((s0.overshoot - 2.0).abs() < 1e-15 && (s0.redistributed - 2.0).abs() < 1e-15);
+    assert!((s1.overshoot - (0.9 - 1.0)).abs() < 1e-15, "{}", s1.overshoot);
+    assert!(s1.redistributed > 0.0, "{}", s1.redistributed);
+    let mut exact = windup_core::ActiveSetWls::new(weights3(), windup_core::ActiveSetSettings::default());
+    let mut ex = Allocation::new(U3);
+    let q = Vector3::new(3.0, 0.9, 0.0);
+    let b = boxed([-10.0; 3], [1.0, 1.0, 10.0]);
+    exact
+        .allocate(
+            &Problem {
+                jacobian: &j,
+                command: &q,
+                bounds: &b,
+            },
+            &mut ex,
+        )
+        .unwrap();
+    assert_eq!(ex.info.saturations.len(), 2);
+    for s in &ex.info.saturations {
+        let seq = out.info.saturations.iter().find(|t| t.actuator == s.actuator).unwrap();
+        assert_eq!(s.overshoot, seq.overshoot, "one meaning of overshoot");
+        assert!(s.redistributed.is_nan() && s.multiplier >= 0.0);
+    }
 }
 
 #[test]

@@ -241,6 +241,7 @@ impl Px4Desaturation {
         j: &DMatrix<f64>,
         wrench: &DVector<f64>,
         trim: Option<&DVector<f64>>,
+        asked: &DVector<f64>,
         bounds: &windup_core::Bounds<Dyn>,
         out: &mut Allocation<Dyn>,
     ) -> Result<TickStatus, TickError> {
@@ -318,40 +319,31 @@ impl Px4Desaturation {
             return Err(TickError::Overflow);
         }
         // PX4 clips to the motors' range; the tick's box (slew, faults) follows.
-        let in_range = DVector::from_fn(n, |i, _| u[i].max(self.min[i]).min(self.max[i]));
-        out.info.final_clamp = bounds.clamp_into(&in_range, &mut out.command);
-        let preferred = trim.clone();
-        bounds.clamp_into(&preferred, &mut out.clipped);
-        out.supplemental.copy_from(&out.command);
-        out.supplemental -= &out.clipped;
-        out.info.saturations.clear();
-        out.info.conflicts.clear();
-        out.info.conflicts.extend_from_slice(&bounds.conflicts);
         for i in 0..n {
-            let side = if out.command[i] >= bounds.upper[i] {
+            out.command[i] = u[i].max(self.min[i]).min(self.max[i]);
+        }
+        bounds.clamp_into(asked, &mut out.clipped);
+        out.info.saturations.clear();
+        for i in 0..n {
+            let c = out.command[i].max(bounds.lower[i]).min(bounds.upper[i]);
+            let side = if c >= bounds.upper[i] {
                 Side::Upper
-            } else if out.command[i] <= bounds.lower[i] {
+            } else if c <= bounds.lower[i] {
                 Side::Lower
             } else {
                 continue;
             };
-            let (bound, limit) = bounds.side(i, side);
-            out.info.saturations.push(Saturation {
-                actuator: i,
-                side,
-                limit,
-                overshoot: u[i] - bound,
-                multiplier: f64::NAN,
-            });
+            let mut s = Saturation::held(bounds, i, side, asked[i]);
+            s.redistributed = u[i] - bounds.side(i, side).0;
+            out.info.saturations.push(s);
         }
+        out.settle(bounds, 0, true)?;
         let achieved = j * &out.command;
         out.info.unmet.clear();
         out.info
             .unmet
             .extend(achieved.iter().zip(wrench.iter()).map(|(a, w)| a - w));
-        out.info.iterations = 0;
         out.info.cost = f64::NAN;
-        out.info.status = TickStatus::from_held(out.info.saturations.len(), n);
         Ok(out.info.status)
     }
 }
@@ -378,7 +370,7 @@ impl ControlAllocator<Dyn, Dyn> for Px4Desaturation {
             });
         }
         let wrench = problem.jacobian * problem.command;
-        self.solve(problem.jacobian, &wrench, None, problem.bounds, out)
+        self.solve(problem.jacobian, &wrench, None, problem.command, problem.bounds, out)
     }
 
     /// The control-allocation form: the target is the desired wrench (PX4 order), the
@@ -408,6 +400,7 @@ impl ControlAllocator<Dyn, Dyn> for Px4Desaturation {
             problem.jacobian,
             problem.target,
             Some(problem.preferred),
+            problem.preferred,
             problem.bounds,
             out,
         )

@@ -342,27 +342,21 @@ where
             out.command[i] = x;
             let tol = 1e-9 * (1.0 + (b.upper[i] - b.lower[i]));
             let side = if b.upper[i] - x <= tol {
-                Some((Side::Upper, b.upper_limit[i]))
+                Some(Side::Upper)
             } else if x - b.lower[i] <= tol {
-                Some((Side::Lower, b.lower_limit[i]))
+                Some(Side::Lower)
             } else {
                 None
             };
-            if let Some((side, limit)) = side {
-                let bound = if side == Side::Upper { b.upper[i] } else { b.lower[i] };
-                out.info.saturations.push(Saturation {
-                    actuator: i,
-                    side,
-                    limit,
-                    overshoot: problem.command[i] - bound,
-                    multiplier: f64::NAN,
-                });
+            if let Some(side) = side {
+                out.info
+                    .saturations
+                    .push(Saturation::held(b, i, side, problem.command[i]));
             }
         }
-        out.info.iterations = 1;
+        let status = out.settle(b, 1, true)?;
         out.complete(problem, &self.weights);
-        out.info.status = TickStatus::from_held(out.info.saturations.len(), n);
-        Ok(out.info.status)
+        Ok(status)
     }
 }
 
@@ -431,15 +425,10 @@ where
                 )));
             }
             is_held[i] = true;
-            let (bound, limit) = b.side(i, side);
-            u[i] = bound;
-            out.info.saturations.push(Saturation {
-                actuator: i,
-                side,
-                limit,
-                overshoot: problem.command[i] - bound,
-                multiplier: f64::NAN,
-            });
+            u[i] = b.side(i, side).0;
+            out.info
+                .saturations
+                .push(Saturation::held(b, i, side, problem.command[i]));
         }
         let free: Vec<usize> = (0..n).filter(|&i| !is_held[i]).collect();
         if !free.is_empty() {
