@@ -98,21 +98,38 @@ enum OrderArg {
     ByOvershoot,
 }
 
-pub use windup_scenario::RunError as CliError;
+/// What the program reports on failure: one line, never a backtrace.
+#[derive(Debug, thiserror::Error)]
+enum CliError {
+    #[error(transparent)]
+    Run(#[from] windup_scenario::RunError),
+    #[error(transparent)]
+    Scenario(#[from] windup_scenario::ScenarioError),
+    #[cfg(feature = "qp")]
+    #[error("compare: {0}")]
+    Compare(#[from] windup_qp::CompareError),
+    #[error("solve: {failed} line(s) failed")]
+    SolveLines { failed: usize },
+    #[error("solve: stdin/stdout: {0}")]
+    SolveIo(#[from] std::io::Error),
+}
 
 /// `windup compare`: run the comparison (library API in `windup-qp`) and write `compare.md`
 /// and `compare.json` into `out`.
 #[cfg(feature = "qp")]
 fn compare(out: &Path, random: usize, seed: u64) -> Result<(), CliError> {
-    let report =
-        windup_qp::compare(random, seed, &PaperSettings::default()).map_err(|e| CliError::Solve(e.to_string()))?;
+    use windup_scenario::RunError;
+    let report = windup_qp::compare(random, seed, &PaperSettings::default())?;
     let md = windup_qp::markdown(&report);
-    std::fs::create_dir_all(out).map_err(|e| CliError::io(out, e))?;
+    std::fs::create_dir_all(out).map_err(|e| RunError::io(out, e))?;
     let p = out.join("compare.md");
-    std::fs::write(&p, &md).map_err(|e| CliError::io(&p, e))?;
+    std::fs::write(&p, &md).map_err(|e| RunError::io(&p, e))?;
     let p = out.join("compare.json");
-    let json = serde_json::to_string_pretty(&report).map_err(|e| CliError::Solve(e.to_string()))? + "\n";
-    std::fs::write(&p, json).map_err(|e| CliError::io(&p, e))?;
+    let json = serde_json::to_string_pretty(&report).map_err(|e| RunError::Encode {
+        path: p.display().to_string(),
+        message: e.to_string(),
+    })? + "\n";
+    std::fs::write(&p, json).map_err(|e| RunError::io(&p, e))?;
     say(&format!("{md}wrote {}: compare.md, compare.json", out.display()));
     Ok(())
 }
@@ -157,29 +174,26 @@ fn main() -> ExitCode {
                 }),
                 ..PaperSettings::default()
             };
-            reproduce::run(&out, &settings, !no_figures)
+            reproduce::run(&out, &settings, !no_figures).map_err(CliError::from)
         }
         Command::Run {
             scenario,
             out,
             no_figures,
-        } => match windup_scenario::Scenario::load(&scenario) {
-            Ok(s) => {
+        } => windup_scenario::Scenario::load(&scenario)
+            .map_err(CliError::from)
+            .and_then(|s| {
                 let out = out.unwrap_or_else(|| Path::new("out").join(s.name()));
-                s.run(&out, !no_figures).map(|report| say(&report))
-            }
-            Err(e) => Err(CliError::Scenario(e.to_string())),
-        },
+                say(&s.run(&out, !no_figures)?);
+                Ok(())
+            }),
         Command::Solve => {
             let stdin = std::io::stdin();
             let stdout = std::io::stdout();
             match windup_scenario::solve::run(stdin.lock(), stdout.lock()) {
                 Ok(0) => Ok(()),
-                Ok(k) => Err(CliError::Solve(format!("{k} line(s) failed"))),
-                Err(e) => Err(CliError::Io {
-                    path: "stdin/stdout".into(),
-                    message: e.to_string(),
-                }),
+                Ok(failed) => Err(CliError::SolveLines { failed }),
+                Err(e) => Err(CliError::SolveIo(e)),
             }
         }
         #[cfg(feature = "qp")]

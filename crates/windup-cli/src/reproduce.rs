@@ -12,9 +12,8 @@ use windup_sim::paper::{
 };
 use windup_sim::Compensation;
 
-use crate::CliError;
-use windup_scenario::figures::{figures, Fig};
-use windup_scenario::write_csv;
+use windup_scenario::figures::figures;
+use windup_scenario::{write_table, RunError};
 
 #[derive(Serialize)]
 struct Settings {
@@ -91,23 +90,28 @@ impl ExactBeside {
 }
 
 /// Run both examples and write everything into `out`.
-pub fn run(out: &Path, settings: &PaperSettings, with_figures: bool) -> Result<(), CliError> {
-    fs::create_dir_all(out).map_err(|e| CliError::io(out, e))?;
+pub fn run(out: &Path, settings: &PaperSettings, with_figures: bool) -> Result<(), RunError> {
+    fs::create_dir_all(out).map_err(|e| RunError::io(out, e))?;
+    let failed = |ex: Example| {
+        move |source| RunError::Tick {
+            scenario: ex.name().to_string(),
+            source,
+        }
+    };
     let arm = SerialArm::elbow();
     let mut summaries = Vec::new();
     let mut exact_beside = Vec::new();
     let mut refined_with_paper_scheme = Vec::new();
     for ex in Example::ALL {
-        let rep = reproduce(&arm, ex, settings).map_err(|e| CliError::Solve(format!("{}: {e}", ex.name())))?;
+        let rep = reproduce(&arm, ex, settings).map_err(failed(ex))?;
         let rows = rep.rows();
-        write_csv(&out.join(format!("{}.csv", ex.name())), &rows)?;
+        write_table(
+            &out.join(format!("{}.csv", ex.name())),
+            &windup_sim::paper::table(&rows),
+        )?;
         if with_figures {
             for (stem, fig) in figures(&rep, &rows) {
-                match fig {
-                    Fig::Plot(f) => f.write(out, &stem),
-                    Fig::Path(p) => p.write(out, &stem),
-                }
-                .map_err(|e| CliError::Plot(e.to_string()))?;
+                fig.write(out, &stem)?;
             }
         }
         let summary = rep.summary();
@@ -121,7 +125,7 @@ pub fn run(out: &Path, settings: &PaperSettings, with_figures: bool) -> Result<(
                 refine: Some((Compensation::Windup(WindupSettings::default()), refine)),
                 ..*settings
             };
-            let rep = reproduce(&arm, ex, &paper_first).map_err(|e| CliError::Solve(format!("{}: {e}", ex.name())))?;
+            let rep = reproduce(&arm, ex, &paper_first).map_err(failed(ex))?;
             if let Some(refined) = rep.refined_summary() {
                 refined_with_paper_scheme.push(NamedRefined {
                     name: ex.name().to_string(),
@@ -129,7 +133,7 @@ pub fn run(out: &Path, settings: &PaperSettings, with_figures: bool) -> Result<(
                 });
             }
         }
-        let exact = reproduce(&arm, ex, &exact_settings).map_err(|e| CliError::Solve(format!("{}: {e}", ex.name())))?;
+        let exact = reproduce(&arm, ex, &exact_settings).map_err(failed(ex))?;
         exact_beside.push(ExactBeside::new(&exact, &summary));
         summaries.push(summary);
     }
@@ -150,11 +154,14 @@ pub fn run(out: &Path, settings: &PaperSettings, with_figures: bool) -> Result<(
         exact_allocator: exact_beside,
         refined_with_paper_scheme,
     };
-    let json = serde_json::to_string_pretty(&summary).map_err(|e| CliError::Solve(e.to_string()))?;
     let p = out.join("summary.json");
-    fs::write(&p, json + "\n").map_err(|e| CliError::io(&p, e))?;
+    let json = serde_json::to_string_pretty(&summary).map_err(|e| RunError::Encode {
+        path: p.display().to_string(),
+        message: e.to_string(),
+    })?;
+    fs::write(&p, json + "\n").map_err(|e| RunError::io(&p, e))?;
     let p = out.join("summary.md");
-    fs::write(&p, markdown(&summary)).map_err(|e| CliError::io(&p, e))?;
+    fs::write(&p, markdown(&summary)).map_err(|e| RunError::io(&p, e))?;
     crate::say(&short_report(&summary, out, with_figures));
     Ok(())
 }

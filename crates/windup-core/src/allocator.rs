@@ -442,6 +442,33 @@ where
     0.5 * (output_term + actuator_term)
 }
 
+/// A boxed allocator is one: a list of `Box<dyn ControlAllocator<M, N>>` runs through the same
+/// loop as a concrete one.
+impl<M: Dim, N: Dim, A: ControlAllocator<M, N> + ?Sized> ControlAllocator<M, N> for Box<A>
+where
+    DefaultAllocator: Allocator<M, N> + Allocator<N> + Allocator<M>,
+{
+    fn allocate(&mut self, problem: &Problem<'_, M, N>, out: &mut Allocation<N>) -> Result<TickStatus, TickError> {
+        (**self).allocate(problem, out)
+    }
+
+    fn allocate_target(
+        &mut self,
+        problem: &TargetProblem<'_, M, N>,
+        out: &mut Allocation<N>,
+    ) -> Result<TickStatus, TickError> {
+        (**self).allocate_target(problem, out)
+    }
+
+    fn reset(&mut self) {
+        (**self).reset();
+    }
+
+    fn name(&self) -> &'static str {
+        (**self).name()
+    }
+}
+
 /// Write clamp(asked) into `out` with one saturation per clipped actuator.
 fn clip_into<N: Dim>(asked: &OVector<f64, N>, b: &Bounds<N>, out: &mut Allocation<N>) -> TickStatus
 where

@@ -63,6 +63,20 @@ pub enum Fig {
     Path(Path3d),
 }
 
+impl Fig {
+    /// Render into `dir` as `<stem>.png` (and whatever else the figure type writes).
+    pub fn write(&self, dir: &std::path::Path, stem: &str) -> Result<(), crate::RunError> {
+        match self {
+            Fig::Plot(f) => f.write(dir, stem),
+            Fig::Path(p) => p.write(dir, stem),
+        }
+        .map_err(|e| crate::RunError::Plot {
+            figure: stem.to_string(),
+            message: e.to_string(),
+        })
+    }
+}
+
 /// The six figures of one example with their file stems (`fig03` … `fig08` for the rate-limit
 /// example, `fig09` … `fig14` for the position-limit one), in the paper's order.
 pub fn figures(rep: &Reproduction, rows: &[Row]) -> Vec<(String, Fig)> {
@@ -406,7 +420,7 @@ pub fn linear_figures(run: &windup_sim::linear::LinearRun, kind: &str) -> Vec<(S
         (0..len)
             .map(|k| {
                 let e = &run.outputs[0][k] - &run.outputs[case][k];
-                (x(k), e.component_mul(&run.q.map(f64::sqrt)).norm())
+                (x(k), e.component_mul(&run.output_weights.map(f64::sqrt)).norm())
             })
             .collect::<Vec<_>>()
     };

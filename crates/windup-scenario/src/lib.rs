@@ -2,8 +2,9 @@
 //!
 //! Scenario files: a TOML description of a plant (an arm, a linear plant, a multirotor), its
 //! limits, weights, trajectory, faults and obstacles ([`Scenario::parse`], every refusal naming
-//! file, line and key), run in its cases and written as CSV, figures and a summary
-//! ([`Scenario::run`]); the figures of the paper's reproduction ([`figures`]); and the JSON Lines
+//! file, line and key), run in its cases into a report value ([`Scenario::execute`]: per-tick
+//! [`windup_sim::Table`], typed [`Summary`], figures) that [`ScenarioReport::write`] writes as
+//! CSV, PNG, `summary.json` and `summary.md` ([`Scenario::run`] does both); the figures of the paper's reproduction ([`figures`]); and the JSON Lines
 //! protocol of `windup solve` ([`solve`]). The `windup` program is a thin layer over this crate.
 
 pub mod figures;
@@ -12,12 +13,17 @@ pub mod solve;
 
 use std::path::Path;
 
-use windup_sim::paper::Row;
+use windup_sim::Table;
 
-pub use scenario::{CustomRun, Scenario, ScenarioError};
+pub use scenario::{
+    AllocatorReport, ArmSummary, CustomRun, KeepOutReport, LinearSummaryFile, Scenario, ScenarioError, ScenarioReport,
+    Summary,
+};
 
-/// What can go wrong in the program; printed as one line, never a backtrace.
+/// What can go wrong running a scenario or the reproduction and writing its files; printed as
+/// one line, never a backtrace.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum RunError {
     /// File system error.
     #[error("{path}: {message}")]
@@ -27,18 +33,52 @@ pub enum RunError {
         /// The OS message.
         message: String,
     },
-    /// CSV error.
-    #[error("{0}: {1}")]
-    Csv(String, String),
-    /// Solver error.
-    #[error("solve failed: {0}")]
-    Solve(String),
-    /// Plot error.
-    #[error("figure: {0}")]
-    Plot(String),
+    /// A CSV file could not be written.
+    #[error("{path}: {message}")]
+    Csv {
+        /// The file.
+        path: String,
+        /// The CSV writer's message.
+        message: String,
+    },
+    /// A JSON file could not be encoded.
+    #[error("{path}: {message}")]
+    Encode {
+        /// The file.
+        path: String,
+        /// The encoder's message.
+        message: String,
+    },
+    /// A tick of the run failed.
+    #[error("{scenario}: {source}")]
+    Tick {
+        /// Scenario or example name.
+        scenario: String,
+        /// The allocator's or plant's error.
+        #[source]
+        source: windup_core::TickError,
+    },
+    /// A figure could not be drawn.
+    #[error("figure {figure}: {message}")]
+    Plot {
+        /// The figure's file stem.
+        figure: String,
+        /// The plotting library's message.
+        message: String,
+    },
+    /// A run method for the other plant family was called.
+    #[error("{scenario} is {found} scenario: use {use_instead}")]
+    WrongPlant {
+        /// Scenario name.
+        scenario: String,
+        /// `an arm` or `a linear`.
+        found: &'static str,
+        /// The method that runs it.
+        use_instead: &'static str,
+    },
     /// A refused scenario (file:line: key: message).
-    #[error("{0}")]
-    Scenario(String),
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
 }
 
 impl RunError {
@@ -51,14 +91,16 @@ impl RunError {
     }
 }
 
-/// Write a reproduction's rows as CSV (header, then one record per sample).
-pub fn write_csv(path: &Path, rows: &[Row]) -> Result<(), RunError> {
-    let mut w = csv::Writer::from_path(path).map_err(|e| RunError::Csv(path.display().to_string(), e.to_string()))?;
-    let err = |e: csv::Error| RunError::Csv(path.display().to_string(), e.to_string());
-    let refined = rows.first().is_some_and(|r| r.refined.is_some());
-    w.write_record(Row::header(refined)).map_err(err)?;
-    for r in rows {
-        w.write_record(r.record()).map_err(err)?;
+/// Write a per-tick table as CSV (header, then one record per tick, full precision).
+pub fn write_table(path: &Path, table: &Table) -> Result<(), RunError> {
+    let err = |e: csv::Error| RunError::Csv {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    };
+    let mut w = csv::Writer::from_path(path).map_err(err)?;
+    w.write_record(table.header()).map_err(err)?;
+    for k in 0..table.rows.len() {
+        w.write_record(table.record(k)).map_err(err)?;
     }
     w.flush().map_err(|e| RunError::io(path, e))
 }

@@ -4,7 +4,7 @@
 use std::fmt::Write as _;
 use std::fs;
 use std::ops::Range;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use nalgebra::{DMatrix, DVector, Dyn, SVector, Vector3, U6};
 use serde::{Deserialize, Serialize};
@@ -20,7 +20,6 @@ use windup_sim::{interpolate, Compensation, Linearization, Profile};
 
 use crate::figures::{figures, linear_figures, Fig};
 use crate::RunError;
-use crate::RunError as CliError;
 
 /// A refused scenario: the file, the key and, where known, the line.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -239,6 +238,42 @@ enum Plant {
     Linear { plant: LinearPlant<Dyn, Dyn>, kind: String },
 }
 
+/// A limiter built once, by its own constructor, when the scenario is parsed; every run starts
+/// from a fresh copy, so building one at run time cannot fail.
+trait Prototype<N: nalgebra::Dim>: Send + Sync
+where
+    nalgebra::DefaultAllocator: nalgebra::allocator::Allocator<N>,
+{
+    fn fresh(&self) -> Box<dyn Limiter<N>>;
+}
+
+impl<N: nalgebra::Dim, L: Limiter<N> + Clone + Send + Sync + 'static> Prototype<N> for L
+where
+    nalgebra::DefaultAllocator: nalgebra::allocator::Allocator<N>,
+{
+    fn fresh(&self) -> Box<dyn Limiter<N>> {
+        Box::new(self.clone())
+    }
+}
+
+/// The plant of a validated scenario with what its runs need, all built at parse time: weights,
+/// limiters and (arms) the keep-out planes measured in the summary (frame, plane at margin 0).
+enum Built {
+    Arm {
+        arm: Box<SerialArm<6>>,
+        kind: String,
+        weights: Weights<U6, U6>,
+        limiters: Vec<Box<dyn Prototype<U6>>>,
+        keep_outs: Vec<(usize, WorkspaceKeepOut<6>)>,
+    },
+    Linear {
+        plant: LinearPlant<Dyn, Dyn>,
+        kind: String,
+        weights: Weights<Dyn, Dyn>,
+        limiters: Vec<Box<dyn Prototype<Dyn>>>,
+    },
+}
+
 /// Limits in scenario units (degrees for arm joints).
 struct Limits {
     lower: Vec<f64>,
@@ -264,18 +299,14 @@ enum Obstacle {
 /// A validated scenario, ready to run.
 pub struct Scenario {
     name: String,
-    plant: Plant,
+    plant: Built,
     limits: Limits,
-    weights_q: Vec<f64>,
-    weights_r: Vec<f64>,
     dt: f64,
     /// Commands per tick in scenario units (degrees for arms).
     path: Vec<Vec<f64>>,
     /// The waypoints, ticks per segment and profile, when the path came from waypoints: arm
     /// paths are interpolated again in radians, exactly as `reproduce` does.
     waypoints: Option<(Vec<Vec<f64>>, usize, Profile)>,
-    faults: Vec<(usize, f64, Option<f64>)>,
-    obstacles: Vec<Obstacle>,
     linearization: Linearization,
     order: OrderPolicy,
     /// `solver.method = "active-set"`: the exact allocator instead of the paper's scheme.
@@ -390,7 +421,7 @@ impl Scenario {
             .iter()
             .enumerate()
             .map(|(k, o)| parse_obstacle(&cx, k, o, &plant, n))
-            .collect::<Result<_, _>>()?;
+            .collect::<Result<Vec<_>, _>>()?;
         let linearization = match raw
             .solver
             .linearization
@@ -450,30 +481,60 @@ impl Scenario {
                 )
             }
         };
-        let scenario = Self {
+        // The core's constructors have the last word on the weights, limits, faults and obstacles.
+        let refuse = |key: &str| {
+            let file = cx.file.clone();
+            let key = key.to_string();
+            move |e: windup_core::SetupError| ScenarioError {
+                file,
+                line: None,
+                key: Some(key),
+                message: e.to_string(),
+            }
+        };
+        let plant = match plant {
+            Plant::Arm { arm, kind } => Built::Arm {
+                weights: Weights::new(
+                    SVector::from_column_slice(&weights_q),
+                    SVector::from_column_slice(&weights_r),
+                )
+                .map_err(refuse("weights"))?,
+                limiters: arm_limiters(&limits, &faults, &obstacles, &arm).map_err(refuse("limits"))?,
+                keep_outs: obstacles
+                    .iter()
+                    .filter_map(|o| match *o {
+                        Obstacle::HalfSpace {
+                            frame, normal, offset, ..
+                        } => {
+                            Some(WorkspaceKeepOut::new((*arm).clone(), frame, normal, offset, 0.0).map(|k| (frame, k)))
+                        }
+                        Obstacle::Interval { .. } => None,
+                    })
+                    .collect::<Result<_, _>>()
+                    .map_err(refuse("obstacles"))?,
+                arm,
+                kind,
+            },
+            Plant::Linear { plant, kind } => Built::Linear {
+                weights: Weights::new(DVector::from_vec(weights_q), DVector::from_vec(weights_r))
+                    .map_err(refuse("weights"))?,
+                limiters: linear_limiters(&limits, &faults, &obstacles).map_err(refuse("limits"))?,
+                plant,
+                kind,
+            },
+        };
+        Ok(Self {
             name,
             plant,
             limits,
-            weights_q,
-            weights_r,
             dt,
             path,
             waypoints,
-            faults,
-            obstacles,
             linearization,
             order,
             exact,
             refine,
-        };
-        // The limiters' own constructors have the last word on the limits, faults and obstacles.
-        scenario.check_limiters().map_err(|e| ScenarioError {
-            file: cx.file.clone(),
-            line: None,
-            key: Some("limits".into()),
-            message: e.to_string(),
-        })?;
-        Ok(scenario)
+        })
     }
 }
 
@@ -684,18 +745,19 @@ fn parse_plant(cx: &Ctx<'_>, p: &PlantSpec) -> Result<Plant, ScenarioError> {
                 p.effectiveness.is_some(),
                 p.effectiveness.as_ref().map(|s| s.span()),
             )?;
-            let hex = windup_sim::multirotor::hexacopter(
-                positive("arm_length", &p.arm_length)?,
-                positive("yaw_coefficient", &p.yaw_coefficient)?,
-            )
-            .map_err(|e| ScenarioError {
+            let refuse = |e: windup_core::SetupError| ScenarioError {
                 file: cx.file.clone(),
                 line: None,
                 key: Some("plant".into()),
                 message: e.to_string(),
-            })?;
+            };
+            let hex = windup_sim::multirotor::hexacopter(
+                positive("arm_length", &p.arm_length)?,
+                positive("yaw_coefficient", &p.yaw_coefficient)?,
+            )
+            .map_err(refuse)?;
             let j = hex.matrix();
-            let plant = LinearPlant::new(DMatrix::from_fn(4, 6, |r, c| j[(r, c)])).expect("finite");
+            let plant = LinearPlant::new(DMatrix::from_fn(4, 6, |r, c| j[(r, c)])).map_err(refuse)?;
             Ok(Plant::Linear {
                 plant,
                 kind: kind.to_string(),
@@ -1110,142 +1172,185 @@ fn parse_obstacle(
     }
 }
 
-#[derive(Serialize)]
-struct KeepOutReport {
-    point: &'static str,
-    /// Smallest clearance normal·p − offset over the run (length unit; < 0 means inside).
-    min_clearance_ideal: f64,
-    min_clearance_compensated: f64,
-    min_clearance_uncompensated: f64,
-    entered_compensated: bool,
+/// A half-space keep-out of an arm scenario, measured over the run.
+#[derive(Debug, Clone, Serialize)]
+pub struct KeepOutReport {
+    /// The guarded point: `gripper` or `wrist`.
+    pub point: &'static str,
+    /// Smallest clearance normal·p − offset over the ideal run (length unit; < 0 means inside).
+    pub min_clearance_ideal: f64,
+    /// The same over the compensated run.
+    pub min_clearance_compensated: f64,
+    /// The same over the uncompensated (clipped) run.
+    pub min_clearance_uncompensated: f64,
+    /// Whether the compensated run entered the keep-out.
+    pub entered_compensated: bool,
     /// The refined case's smallest clearance, when the run has one.
     #[serde(skip_serializing_if = "Option::is_none")]
-    min_clearance_refined: Option<f64>,
+    pub min_clearance_refined: Option<f64>,
 }
 
-#[derive(Serialize)]
-struct ArmSummary<'a> {
-    scenario: &'a str,
-    plant: &'a str,
-    examples: Vec<windup_sim::paper::ExampleSummary>,
-    conflict_ticks: usize,
-    conflict_joints: Vec<usize>,
-    keep_outs: Vec<KeepOutReport>,
+/// The summary of an arm scenario.
+#[derive(Debug, Clone, Serialize)]
+pub struct ArmSummary {
+    /// Scenario name.
+    pub scenario: String,
+    /// Plant kind (`elbow`, `puma560`, `dh`).
+    pub plant: String,
+    /// The figures of merit of the run (one entry).
+    pub examples: Vec<windup_sim::paper::ExampleSummary>,
+    /// Ticks whose box had a limit conflict.
+    pub conflict_ticks: usize,
+    /// Joints (1-based) involved in a conflict.
+    pub conflict_joints: Vec<usize>,
+    /// One report per half-space keep-out.
+    pub keep_outs: Vec<KeepOutReport>,
 }
 
-#[derive(Serialize)]
-struct LinearSummaryFile<'a> {
-    scenario: &'a str,
-    plant: &'a str,
-    summary: windup_sim::linear::LinearSummary,
+/// The summary of a linear or multirotor scenario.
+#[derive(Debug, Clone, Serialize)]
+pub struct LinearSummaryFile {
+    /// Scenario name.
+    pub scenario: String,
+    /// Plant kind (`linear`, `hexacopter`, `multirotor`).
+    pub plant: String,
+    /// The figures of merit of the three cases.
+    pub summary: windup_sim::linear::LinearSummary,
     /// Hexacopters only: the PX4-style sequential desaturation baseline on the same run.
     #[serde(skip_serializing_if = "Option::is_none")]
-    px4_style: Option<AllocatorReport>,
+    pub px4_style: Option<AllocatorReport>,
     /// Multirotors: every allocator on the same run, side by side.
     #[serde(skip_serializing_if = "Vec::is_empty")]
-    allocators: Vec<AllocatorReport>,
+    pub allocators: Vec<AllocatorReport>,
 }
 
-/// The PX4-style baseline's errors, to set beside the compensated ones.
+/// A scenario's summary, as written to `summary.json`.
+#[derive(Debug, Clone, Serialize)]
+#[serde(untagged)]
+pub enum Summary {
+    /// An arm scenario.
+    Arm(ArmSummary),
+    /// A linear or multirotor scenario.
+    Linear(LinearSummaryFile),
+}
+
+impl Summary {
+    /// The plant kind.
+    pub fn plant(&self) -> &str {
+        match self {
+            Summary::Arm(a) => &a.plant,
+            Summary::Linear(l) => &l.plant,
+        }
+    }
+
+    /// Whether every command of the compensated case lay in its tick's box.
+    pub fn admissible(&self) -> bool {
+        match self {
+            Summary::Arm(a) => a.examples.iter().all(|e| e.admissible),
+            Summary::Linear(l) => l.summary.admissible,
+        }
+    }
+}
+
 /// One allocator on a multirotor run, weighed like the compensated case.
 #[derive(Debug, Clone, Serialize)]
-struct AllocatorReport {
-    allocator: &'static str,
-    /// Largest ‖√Q·(y_ideal − y)‖ over the run.
-    max_output_error: f64,
+pub struct AllocatorReport {
+    /// The allocator's name (`clip`, `windup`, `active-set`, `px4-desaturation`).
+    pub allocator: &'static str,
+    /// Largest ‖√Q·(y_ideal − y)‖ over the run (output units).
+    pub max_output_error: f64,
     /// ‖√Q·(y_ideal − y)‖ at the last sample.
-    final_output_error: f64,
+    pub final_output_error: f64,
     /// Largest |y_ideal − y| of each output.
-    max_abs_error_per_output: Vec<f64>,
+    pub max_abs_error_per_output: Vec<f64>,
     /// Largest thrust error (N): collective thrust (hexacopter) or z force (multirotor).
-    max_thrust_error: f64,
+    pub max_thrust_error: f64,
     /// Largest yaw-torque error (N·m): the yaw transient.
-    max_yaw_error: f64,
+    pub max_yaw_error: f64,
     /// Whether every command lay in its box.
-    admissible: bool,
+    pub admissible: bool,
+}
+
+type Fault = (usize, f64, Option<f64>);
+
+/// The arm's limiters (joint units: radians), each built by its own constructor.
+fn arm_limiters(
+    limits: &Limits,
+    faults: &[Fault],
+    obstacles: &[Obstacle],
+    arm: &SerialArm<6>,
+) -> Result<Vec<Box<dyn Prototype<U6>>>, windup_core::SetupError> {
+    let v = |x: &[f64]| SVector::<f64, 6>::from_iterator(x.iter().map(|d| deg_to_rad(*d)));
+    let (lo, hi) = (v(&limits.lower), v(&limits.upper));
+    let mut out: Vec<Box<dyn Prototype<U6>>> = vec![Box::new(PositionLimiter::new(lo, hi)?)];
+    if let Some(r) = &limits.rate {
+        out.push(Box::new(RateLimiter::new(v(r))?));
+    }
+    if let Some(a) = &limits.acceleration {
+        out.push(Box::new(AccelerationLimiter::new(v(a))?.with_stopping_range(lo, hi)?));
+    }
+    for &(i, t, val) in faults {
+        out.push(Box::new(FrozenLimiter::new(i, t, val.map(deg_to_rad))?));
+    }
+    for o in obstacles {
+        match *o {
+            Obstacle::Interval { joint, lower, upper } => out.push(Box::new(KeepOutInterval::new(
+                joint,
+                deg_to_rad(lower),
+                deg_to_rad(upper),
+            )?)),
+            Obstacle::HalfSpace {
+                frame,
+                normal,
+                offset,
+                margin,
+            } => out.push(Box::new(WorkspaceKeepOut::new(
+                arm.clone(),
+                frame,
+                normal,
+                offset,
+                margin,
+            )?)),
+        }
+    }
+    Ok(out)
+}
+
+/// A linear plant's limiters (actuator units), built likewise.
+fn linear_limiters(
+    limits: &Limits,
+    faults: &[Fault],
+    obstacles: &[Obstacle],
+) -> Result<Vec<Box<dyn Prototype<Dyn>>>, windup_core::SetupError> {
+    let v = |x: &[f64]| DVector::from_vec(x.to_vec());
+    let mut out: Vec<Box<dyn Prototype<Dyn>>> =
+        vec![Box::new(PositionLimiter::new(v(&limits.lower), v(&limits.upper))?)];
+    if let Some(r) = &limits.rate {
+        out.push(Box::new(RateLimiter::new(v(r))?));
+    }
+    if let Some(a) = &limits.acceleration {
+        out.push(Box::new(AccelerationLimiter::new(v(a))?));
+    }
+    for &(i, t, val) in faults {
+        out.push(Box::new(FrozenLimiter::new(i, t, val)?));
+    }
+    for o in obstacles {
+        if let Obstacle::Interval { joint, lower, upper } = *o {
+            out.push(Box::new(KeepOutInterval::new(joint, lower, upper)?));
+        }
+    }
+    Ok(out)
+}
+
+/// A fresh copy of each limiter, for a new run.
+fn fresh<N: nalgebra::Dim>(limiters: &[Box<dyn Prototype<N>>]) -> Vec<Box<dyn Limiter<N>>>
+where
+    nalgebra::DefaultAllocator: nalgebra::allocator::Allocator<N>,
+{
+    limiters.iter().map(|l| l.fresh()).collect()
 }
 
 impl Scenario {
-    /// The arm's limiters, built by their own constructors (so [`Scenario::parse`], which calls
-    /// this once, refuses whatever they refuse).
-    fn try_arm_limiters(&self, arm: &SerialArm<6>) -> Result<Vec<Box<dyn Limiter<U6>>>, windup_core::SetupError> {
-        let v = |x: &[f64]| SVector::<f64, 6>::from_iterator(x.iter().map(|d| deg_to_rad(*d)));
-        let (lo, hi) = (v(&self.limits.lower), v(&self.limits.upper));
-        let mut out: Vec<Box<dyn Limiter<U6>>> = vec![Box::new(PositionLimiter::new(lo, hi)?)];
-        if let Some(r) = &self.limits.rate {
-            out.push(Box::new(RateLimiter::new(v(r))?));
-        }
-        if let Some(a) = &self.limits.acceleration {
-            out.push(Box::new(AccelerationLimiter::new(v(a))?.with_stopping_range(lo, hi)?));
-        }
-        for &(i, t, val) in &self.faults {
-            out.push(Box::new(FrozenLimiter::new(i, t, val.map(deg_to_rad))?));
-        }
-        for o in &self.obstacles {
-            match *o {
-                Obstacle::Interval { joint, lower, upper } => out.push(Box::new(KeepOutInterval::new(
-                    joint,
-                    deg_to_rad(lower),
-                    deg_to_rad(upper),
-                )?)),
-                Obstacle::HalfSpace {
-                    frame,
-                    normal,
-                    offset,
-                    margin,
-                } => out.push(Box::new(WorkspaceKeepOut::new(
-                    arm.clone(),
-                    frame,
-                    normal,
-                    offset,
-                    margin,
-                )?)),
-            }
-        }
-        Ok(out)
-    }
-
-    /// A linear plant's limiters, built likewise.
-    fn try_linear_limiters(&self) -> Result<Vec<Box<dyn Limiter<Dyn>>>, windup_core::SetupError> {
-        let v = |x: &[f64]| DVector::from_vec(x.to_vec());
-        let mut out: Vec<Box<dyn Limiter<Dyn>>> = vec![Box::new(PositionLimiter::new(
-            v(&self.limits.lower),
-            v(&self.limits.upper),
-        )?)];
-        if let Some(r) = &self.limits.rate {
-            out.push(Box::new(RateLimiter::new(v(r))?));
-        }
-        if let Some(a) = &self.limits.acceleration {
-            out.push(Box::new(AccelerationLimiter::new(v(a))?));
-        }
-        for &(i, t, val) in &self.faults {
-            out.push(Box::new(FrozenLimiter::new(i, t, val)?));
-        }
-        for o in &self.obstacles {
-            if let Obstacle::Interval { joint, lower, upper } = *o {
-                out.push(Box::new(KeepOutInterval::new(joint, lower, upper)?));
-            }
-        }
-        Ok(out)
-    }
-
-    /// Build the limiters once to check them; `parse` refuses a scenario whose limiters fail.
-    fn check_limiters(&self) -> Result<(), windup_core::SetupError> {
-        match &self.plant {
-            Plant::Arm { arm, .. } => self.try_arm_limiters(arm).map(|_| ()),
-            Plant::Linear { .. } => self.try_linear_limiters().map(|_| ()),
-        }
-    }
-
-    fn arm_limiters(&self, arm: &SerialArm<6>) -> Vec<Box<dyn Limiter<U6>>> {
-        // `parse` built them with the same inputs and the same constructors.
-        self.try_arm_limiters(arm).expect("checked by Scenario::parse")
-    }
-
-    fn linear_limiters(&self) -> Vec<Box<dyn Limiter<Dyn>>> {
-        self.try_linear_limiters().expect("checked by Scenario::parse")
-    }
-
     /// The ideal joint commands of an arm scenario (radians): radians first, then interpolated,
     /// the same arithmetic as `reproduce`.
     fn arm_path(&self) -> Vec<Joints> {
@@ -1276,28 +1381,31 @@ impl Scenario {
         allocator: &mut A,
     ) -> Result<CustomRun<Dyn>, RunError> {
         use windup_core::ForwardMap;
-        let Plant::Linear { plant, .. } = &self.plant else {
-            return Err(RunError::Solve(format!(
-                "{} is an arm scenario: use run_arm_with",
-                self.name
-            )));
+        let Built::Linear {
+            plant,
+            weights,
+            limiters,
+            ..
+        } = &self.plant
+        else {
+            return Err(self.wrong_plant("an arm", "run_arm_with"));
         };
         let path = self.linear_path();
         let records = windup_sim::simulate(
             plant,
-            &mut self.linear_limiters(),
+            &mut fresh(limiters),
             allocator,
             &path[0],
             &path,
             self.sim_settings(),
         )
-        .map_err(|e| RunError::Solve(format!("{}: {e}", self.name)))?;
-        let sq: Vec<f64> = self.weights_q.iter().map(|q| q.sqrt()).collect();
+        .map_err(|e| self.tick_error(e))?;
+        let sq = weights.sqrt_q();
         let errors = records
             .iter()
             .map(|r| {
                 let e = plant.forward(&r.ideal) - plant.forward(&r.command);
-                e.iter().zip(&sq).map(|(e, s)| (e * s) * (e * s)).sum::<f64>().sqrt()
+                e.component_mul(sq).norm()
             })
             .collect();
         Ok(CustomRun::new(records, errors))
@@ -1309,22 +1417,19 @@ impl Scenario {
         &self,
         allocator: &mut A,
     ) -> Result<CustomRun<U6>, RunError> {
-        let Plant::Arm { arm, .. } = &self.plant else {
-            return Err(RunError::Solve(format!(
-                "{} is a linear scenario: use run_linear_with",
-                self.name
-            )));
+        let Built::Arm { arm, limiters, .. } = &self.plant else {
+            return Err(self.wrong_plant("a linear", "run_linear_with"));
         };
         let path = self.arm_path();
         let records = windup_sim::simulate(
             &**arm,
-            &mut self.arm_limiters(arm),
+            &mut fresh(limiters),
             allocator,
             &path[0],
             &path,
             self.sim_settings(),
         )
-        .map_err(|e| RunError::Solve(format!("{}: {e}", self.name)))?;
+        .map_err(|e| self.tick_error(e))?;
         let errors = records
             .iter()
             .map(|r| {
@@ -1337,38 +1442,58 @@ impl Scenario {
         Ok(CustomRun::new(records, errors))
     }
 
+    fn wrong_plant(&self, found: &'static str, use_instead: &'static str) -> RunError {
+        RunError::WrongPlant {
+            scenario: self.name.clone(),
+            found,
+            use_instead,
+        }
+    }
+
+    fn tick_error(&self, source: windup_core::TickError) -> RunError {
+        RunError::Tick {
+            scenario: self.name.clone(),
+            source,
+        }
+    }
+
     /// The scenario's name (`name`, or the file stem).
     pub fn name(&self) -> &str {
         &self.name
     }
 
-    /// Run the scenario and write `<name>.csv`, its figures, `summary.json` and `summary.md`
-    /// into `out`.
-    pub fn run(&self, out: &Path, with_figures: bool) -> Result<String, CliError> {
-        fs::create_dir_all(out).map_err(|e| CliError::io(out, e))?;
-        let windup = if self.exact {
+    /// The plant kind (`elbow`, `puma560`, `dh`, `linear`, `hexacopter`, `multirotor`).
+    pub fn plant_kind(&self) -> &str {
+        match &self.plant {
+            Built::Arm { kind, .. } | Built::Linear { kind, .. } => kind,
+        }
+    }
+
+    /// Run the scenario in its cases and return the report; nothing is written
+    /// ([`ScenarioReport::write`] writes it).
+    pub fn execute(&self) -> Result<ScenarioReport, RunError> {
+        let compensation = if self.exact {
             Compensation::ActiveSet(ActiveSetSettings::default())
         } else {
             Compensation::Windup(WindupSettings::default().with_order(self.order))
         };
-        let solve_err = |e: windup_core::TickError| CliError::Solve(format!("{}: {e}", self.name));
-        let mut report = String::new();
+        let mut text = String::new();
         match &self.plant {
-            Plant::Arm { arm, kind } => {
+            Built::Arm {
+                arm,
+                kind,
+                weights,
+                limiters,
+                keep_outs,
+            } => {
                 let path = self.arm_path();
-                let example = Example::ALL.into_iter().find(|e| e.name() == self.name);
-                let w = Weights::new(
-                    SVector::from_column_slice(&self.weights_q),
-                    SVector::from_column_slice(&self.weights_r),
-                )
-                .expect("validated");
                 let run = ArmRun {
                     name: self.name.clone(),
-                    example,
+                    example: Example::ALL.into_iter().find(|e| e.name() == self.name),
                     dt: self.dt,
                     linearization: self.linearization,
-                    weights: w,
-                    compensation: windup,
+                    weights: weights.clone(),
+                    compensation,
                     refine: self.refine.map(|n| {
                         (
                             Compensation::ActiveSet(ActiveSetSettings::default()),
@@ -1376,43 +1501,32 @@ impl Scenario {
                         )
                     }),
                 };
-                let rep: Reproduction = run.run(arm, &path, || self.arm_limiters(arm)).map_err(solve_err)?;
+                let rep: Reproduction = run
+                    .run(arm, &path, || fresh(limiters))
+                    .map_err(|e| self.tick_error(e))?;
                 let rows = rep.rows();
-                crate::write_csv(&out.join(format!("{}.csv", self.name)), &rows)?;
-                if with_figures {
-                    for (stem, fig) in figures(&rep, &rows) {
-                        write_fig(out, &stem, fig)?;
-                    }
-                }
+                let figures = figures(&rep, &rows);
                 let summary = rep.summary();
                 let (conflict_ticks, conflict_joints) = windup_sim::metrics::conflicts(&rep.compensated);
-                let keep_outs = self
-                    .obstacles
+                let keep_outs: Vec<KeepOutReport> = keep_outs
                     .iter()
-                    .filter_map(|o| match *o {
-                        Obstacle::HalfSpace {
-                            frame, normal, offset, ..
-                        } => {
-                            let k =
-                                WorkspaceKeepOut::new((**arm).clone(), frame, normal, offset, 0.0).expect("validated");
-                            let min = |r: &[windup_sim::TickRecord<U6>]| {
-                                r.iter().map(|t| k.clearance(&t.command)).fold(f64::INFINITY, f64::min)
-                            };
-                            let c = min(&rep.compensated);
-                            Some(KeepOutReport {
-                                point: if frame == 6 { "gripper" } else { "wrist" },
-                                min_clearance_ideal: min(&rep.ideal),
-                                min_clearance_compensated: c,
-                                min_clearance_uncompensated: min(&rep.uncompensated),
-                                entered_compensated: c < 0.0,
-                                min_clearance_refined: (!rep.refined.is_empty()).then(|| min(&rep.refined)),
-                            })
+                    .map(|(frame, k)| {
+                        let min = |r: &[windup_sim::TickRecord<U6>]| {
+                            r.iter().map(|t| k.clearance(&t.command)).fold(f64::INFINITY, f64::min)
+                        };
+                        let c = min(&rep.compensated);
+                        KeepOutReport {
+                            point: if *frame == 6 { "gripper" } else { "wrist" },
+                            min_clearance_ideal: min(&rep.ideal),
+                            min_clearance_compensated: c,
+                            min_clearance_uncompensated: min(&rep.uncompensated),
+                            entered_compensated: c < 0.0,
+                            min_clearance_refined: (!rep.refined.is_empty()).then(|| min(&rep.refined)),
                         }
-                        Obstacle::Interval { .. } => None,
                     })
-                    .collect::<Vec<_>>();
+                    .collect();
                 let _ = writeln!(
-                    report,
+                    text,
                     "{}: max position error {:.4} compensated vs {:.4} uncompensated, admissible: {}",
                     self.name,
                     summary.max_position_error.compensated,
@@ -1421,63 +1535,54 @@ impl Scenario {
                 );
                 if let Some(r) = &summary.refined {
                     let _ = writeln!(
-                        report,
+                        text,
                         "{}: refined: max position error {:.4}, final {:.4}, max approach {:.2} deg, admissible: {}",
                         self.name, r.max_position_error, r.final_position_error, r.max_approach_error_deg, r.admissible
                     );
                 }
                 for k in &keep_outs {
                     let _ = writeln!(
-                        report,
+                        text,
                         "{}: {} keep-out min clearance {:.4} (compensated), entered: {}",
                         self.name, k.point, k.min_clearance_compensated, k.entered_compensated
                     );
                     if let Some(c) = k.min_clearance_refined {
                         let _ = writeln!(
-                            report,
+                            text,
                             "{}: {} keep-out min clearance {c:.4} (refined)",
                             self.name, k.point
                         );
                     }
                 }
-                let file = ArmSummary {
-                    scenario: &self.name,
-                    plant: kind,
-                    examples: vec![summary],
-                    conflict_ticks,
-                    conflict_joints,
-                    keep_outs,
-                };
-                write_json(out, &file)?;
-                let md = format!("# Scenario {}\n\nPlant `{kind}`.\n\n```text\n{report}```\n", self.name);
-                write_text(out, "summary.md", &md)?;
+                Ok(ScenarioReport {
+                    table: windup_sim::paper::table(&rows),
+                    summary: Summary::Arm(ArmSummary {
+                        scenario: self.name.clone(),
+                        plant: kind.clone(),
+                        examples: vec![summary],
+                        conflict_ticks,
+                        conflict_joints,
+                        keep_outs,
+                    }),
+                    text,
+                    figures,
+                })
             }
-            Plant::Linear { plant, kind } => {
+            Built::Linear {
+                plant,
+                kind,
+                weights,
+                limiters,
+            } => {
                 let path = self.linear_path();
-                let w = Weights::new(
-                    DVector::from_vec(self.weights_q.clone()),
-                    DVector::from_vec(self.weights_r.clone()),
-                )
-                .expect("validated");
-                let run = run_linear(&self.name, plant, w, windup, self.dt, &path, || self.linear_limiters())
-                    .map_err(solve_err)?;
-                let (header, rows) = run.table();
-                let p = out.join(format!("{}.csv", self.name));
-                let mut wr =
-                    csv::Writer::from_path(&p).map_err(|e| CliError::Csv(p.display().to_string(), e.to_string()))?;
-                for r in std::iter::once(&header).chain(rows.iter()) {
-                    wr.write_record(r)
-                        .map_err(|e| CliError::Csv(p.display().to_string(), e.to_string()))?;
-                }
-                wr.flush().map_err(|e| CliError::io(&p, e))?;
-                if with_figures {
-                    for (stem, fig) in linear_figures(&run, kind) {
-                        write_fig(out, &stem, fig)?;
-                    }
-                }
+                let run = run_linear(&self.name, plant, weights.clone(), compensation, self.dt, &path, || {
+                    fresh(limiters)
+                })
+                .map_err(|e| self.tick_error(e))?;
+                let mut figures = linear_figures(&run, kind);
                 let summary = run.summary();
                 let _ = writeln!(
-                    report,
+                    text,
                     "{}: max weighted output error {:.4} compensated vs {:.4} uncompensated, admissible: {}",
                     self.name,
                     summary.max_output_error.compensated,
@@ -1485,13 +1590,14 @@ impl Scenario {
                     summary.admissible
                 );
                 let (allocators, outputs) = if kind == "hexacopter" || kind == "multirotor" {
-                    self.compare_allocators(plant, kind, &path, &run).map_err(solve_err)?
+                    self.compare_allocators(plant, kind, weights, limiters, &path, &run)
+                        .map_err(|e| self.tick_error(e))?
                 } else {
                     (Vec::new(), Vec::new())
                 };
                 for a in &allocators {
                     let _ = writeln!(
-                        report,
+                        text,
                         "{}: {:<17} max weighted wrench error {:.4}, final {:.4}, thrust {:.3} N, yaw {:.4} N·m, admissible: {}",
                         self.name,
                         a.allocator,
@@ -1502,7 +1608,7 @@ impl Scenario {
                         a.admissible
                     );
                 }
-                if with_figures && !outputs.is_empty() {
+                if !outputs.is_empty() {
                     let rows: Vec<usize> = (0..plant.matrix().nrows())
                         .filter(|&r| plant.matrix().row(r).amax() > 0.0)
                         .collect();
@@ -1513,27 +1619,74 @@ impl Scenario {
                         &run.outputs[0],
                         &outputs,
                     );
-                    write_fig(out, "allocators", fig)?;
+                    figures.push(("allocators".into(), fig));
                 }
                 let px4_style = if kind == "hexacopter" {
                     allocators.iter().find(|a| a.allocator == "px4-desaturation").cloned()
                 } else {
                     None
                 };
-                let file = LinearSummaryFile {
-                    scenario: &self.name,
-                    plant: kind,
-                    summary,
-                    px4_style,
-                    allocators,
-                };
-                write_json(out, &file)?;
-                let md = format!("# Scenario {}\n\nPlant `{kind}`.\n\n```text\n{report}```\n", self.name);
-                write_text(out, "summary.md", &md)?;
+                Ok(ScenarioReport {
+                    table: run.table(),
+                    summary: Summary::Linear(LinearSummaryFile {
+                        scenario: self.name.clone(),
+                        plant: kind.clone(),
+                        summary,
+                        px4_style,
+                        allocators,
+                    }),
+                    text,
+                    figures,
+                })
             }
         }
-        let _ = write!(report, "wrote {}", out.display());
-        Ok(report)
+    }
+
+    /// Run the scenario and write `<name>.csv`, its figures (unless `with_figures` is false),
+    /// `summary.json` and `summary.md` into `out`; returns the lines to print.
+    pub fn run(&self, out: &Path, with_figures: bool) -> Result<String, RunError> {
+        self.execute()?.write(&self.name, out, with_figures)
+    }
+}
+
+/// What a scenario run produced ([`Scenario::execute`]): the per-tick table, the summary, the
+/// lines a person reads and the figures, none of it written yet.
+pub struct ScenarioReport {
+    /// Every tick of the three cases (arms: joint angles in degrees, lengths in the arm's unit;
+    /// linear plants: actuator and output units). The CSV file's content.
+    pub table: windup_sim::Table,
+    /// The figures of merit; `summary.json`'s content.
+    pub summary: Summary,
+    /// One line per figure of merit, as printed by `windup run`.
+    pub text: String,
+    /// The figures, by file stem.
+    pub figures: Vec<(String, Fig)>,
+}
+
+impl ScenarioReport {
+    /// Write `<name>.csv`, the figures (if `with_figures`), `summary.json` and `summary.md` into
+    /// `out` (created if missing); returns the printed lines and where they went.
+    pub fn write(&self, name: &str, out: &Path, with_figures: bool) -> Result<String, RunError> {
+        fs::create_dir_all(out).map_err(|e| RunError::io(out, e))?;
+        crate::write_table(&out.join(format!("{name}.csv")), &self.table)?;
+        if with_figures {
+            for (stem, fig) in &self.figures {
+                fig.write(out, stem)?;
+            }
+        }
+        let p = out.join("summary.json");
+        let json = serde_json::to_string_pretty(&self.summary).map_err(|e| RunError::Encode {
+            path: p.display().to_string(),
+            message: e.to_string(),
+        })?;
+        write_text(&p, &(json + "\n"))?;
+        let md = format!(
+            "# Scenario {name}\n\nPlant `{}`.\n\n```text\n{}```\n",
+            self.summary.plant(),
+            self.text
+        );
+        write_text(&out.join("summary.md"), &md)?;
+        Ok(format!("{}wrote {}", self.text, out.display()))
     }
 }
 
@@ -1546,6 +1699,8 @@ impl Scenario {
         &self,
         plant: &LinearPlant<Dyn, Dyn>,
         kind: &str,
+        w: &Weights<Dyn, Dyn>,
+        limiters: &[Box<dyn Prototype<Dyn>>],
         path: &[DVector<f64>],
         run: &windup_sim::linear::LinearRun,
     ) -> Result<(Vec<AllocatorReport>, Vec<(&'static str, Vec<DVector<f64>>)>), windup_core::TickError> {
@@ -1555,23 +1710,9 @@ impl Scenario {
             dt: self.dt,
             linearization: Linearization::Ideal,
         };
-        let w = Weights::new(
-            DVector::from_vec(self.weights_q.clone()),
-            DVector::from_vec(self.weights_r.clone()),
-        )
-        .map_err(|e| windup_core::TickError::SolverFailed {
-            allocator: "scenario",
-            reason: e.to_string(),
-        })?;
-        fn run_with<A: ControlAllocator<Dyn, Dyn>>(
-            s: &Scenario,
-            plant: &LinearPlant<Dyn, Dyn>,
-            path: &[DVector<f64>],
-            settings: windup_sim::SimSettings,
-            mut a: A,
-        ) -> Result<Vec<windup_sim::TickRecord<Dyn>>, windup_core::TickError> {
-            windup_sim::simulate(plant, &mut s.linear_limiters(), &mut a, &path[0], path, settings)
-        }
+        let run_with = |mut a: Box<dyn ControlAllocator<Dyn, Dyn>>| {
+            windup_sim::simulate(plant, &mut fresh(limiters), &mut a, &path[0], path, settings)
+        };
         let (healthy, thrust_row, yaw_row) = if kind == "hexacopter" {
             (geometry::px4_rows_from_thrust_torques(plant.matrix()), 0, 3)
         } else {
@@ -1591,35 +1732,26 @@ impl Scenario {
             ("clip", run.uncompensated.clone()),
             (
                 "windup",
-                run_with(
-                    self,
-                    plant,
-                    path,
-                    settings,
-                    WindupFeedback::new(w.clone(), WindupSettings::default().with_order(self.order)),
-                )?,
+                run_with(Box::new(WindupFeedback::new(
+                    w.clone(),
+                    WindupSettings::default().with_order(self.order),
+                )))?,
             ),
             (
                 "active-set",
-                run_with(
-                    self,
-                    plant,
-                    path,
-                    settings,
-                    ActiveSetWls::new(w.clone(), ActiveSetSettings::default()),
-                )?,
+                run_with(Box::new(ActiveSetWls::new(w.clone(), ActiveSetSettings::default())))?,
             ),
             (
                 "px4-desaturation",
                 if kind == "hexacopter" {
-                    run_with(self, plant, path, settings, ThrustTorques::new(px4))?
+                    run_with(Box::new(ThrustTorques::new(px4)))?
                 } else {
-                    run_with(self, plant, path, settings, px4)?
+                    run_with(Box::new(px4))?
                 },
             ),
         ];
-        let sq = run.q.map(f64::sqrt);
-        let m = run.q.len();
+        let sq = run.output_weights.map(f64::sqrt);
+        let m = run.output_weights.len();
         let mut reports = Vec::new();
         let mut outputs = Vec::new();
         for (name, recs) in runs {
@@ -1644,22 +1776,8 @@ impl Scenario {
     }
 }
 
-fn write_fig(out: &Path, stem: &str, fig: Fig) -> Result<(), CliError> {
-    match fig {
-        Fig::Plot(f) => f.write(out, stem),
-        Fig::Path(p) => p.write(out, stem),
-    }
-    .map_err(|e| CliError::Plot(e.to_string()))
-}
-
-fn write_json<T: Serialize>(out: &Path, value: &T) -> Result<(), CliError> {
-    let json = serde_json::to_string_pretty(value).map_err(|e| CliError::Solve(e.to_string()))?;
-    write_text(out, "summary.json", &(json + "\n"))
-}
-
-fn write_text(out: &Path, name: &str, text: &str) -> Result<(), CliError> {
-    let p: PathBuf = out.join(name);
-    fs::write(&p, text).map_err(|e| CliError::io(&p, e))
+fn write_text(p: &Path, text: &str) -> Result<(), RunError> {
+    fs::write(p, text).map_err(|e| RunError::io(p, e))
 }
 
 #[cfg(test)]

@@ -10,8 +10,10 @@ pub use windup_multirotor as multirotor;
 pub mod paper;
 pub mod profile;
 pub mod simulate;
+pub mod table;
 
 pub use profile::{interpolate, Profile};
 pub use simulate::{
     refined_run, simulate, three_cases, Compensation, Linearization, SimSettings, Stepper, ThreeCases, TickRecord,
 };
+pub use table::Table;

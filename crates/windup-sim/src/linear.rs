@@ -17,7 +17,7 @@ pub struct LinearRun {
     /// Tick period, seconds.
     pub dt: f64,
     /// Output weights used (to weigh the output error).
-    pub q: DVector<f64>,
+    pub output_weights: DVector<f64>,
     /// No limits.
     pub ideal: Vec<TickRecord<Dyn>>,
     /// Limits, plain clipping.
@@ -77,7 +77,7 @@ pub fn run_linear<L: Limiter<Dyn>>(
     Ok(LinearRun {
         name: name.to_string(),
         dt,
-        q,
+        output_weights: q,
         ideal,
         uncompensated,
         compensated,
@@ -88,47 +88,54 @@ pub fn run_linear<L: Limiter<Dyn>>(
 impl LinearRun {
     fn weighted_error(&self, k: usize, case: usize) -> f64 {
         let e = &self.outputs[0][k] - &self.outputs[case][k];
-        e.component_mul(&self.q.map(f64::sqrt)).norm()
+        e.component_mul(&self.output_weights.map(f64::sqrt)).norm()
     }
 
-    /// CSV header and rows: sample, time, the three cases' commands, q*, the three cases'
+    /// The per-tick table: sample, time, the three cases' commands, q*, the three cases'
     /// outputs, weighted output errors and the saturations of the compensated case.
-    pub fn table(&self) -> (Vec<String>, Vec<Vec<String>>) {
+    pub fn table(&self) -> crate::Table {
         let n = self.ideal.first().map_or(0, |r| r.command.len());
         let m = self.outputs[0].first().map_or(0, |y| y.len());
-        let mut header = vec!["sample".to_string(), "time_s".to_string()];
+        let mut columns = vec!["sample".to_string(), "time_s".to_string()];
         for case in ["ideal", "compensated", "uncompensated"] {
-            header.extend((1..=n).map(|i| format!("{case}_u{i}")));
+            columns.extend((1..=n).map(|i| format!("{case}_u{i}")));
         }
-        header.extend((1..=n).map(|i| format!("qstar_{i}")));
+        columns.extend((1..=n).map(|i| format!("qstar_{i}")));
         for case in ["ideal", "compensated", "uncompensated"] {
-            header.extend((1..=m).map(|i| format!("{case}_y{i}")));
+            columns.extend((1..=m).map(|i| format!("{case}_y{i}")));
         }
-        header.extend(["compensated_output_error", "uncompensated_output_error", "saturated"].map(String::from));
+        columns.extend(["compensated_output_error", "uncompensated_output_error"].map(String::from));
         let rows = (0..self.ideal.len())
             .map(|k| {
-                let mut r = vec![k.to_string(), format!("{}", k as f64 * self.dt)];
+                let mut r = vec![k as f64, k as f64 * self.dt];
                 for recs in [&self.ideal, &self.compensated, &self.uncompensated] {
-                    r.extend(recs[k].command.iter().map(|v| format!("{v}")));
+                    r.extend(recs[k].command.iter());
                 }
-                r.extend(self.compensated[k].supplemental.iter().map(|v| format!("{v}")));
+                r.extend(self.compensated[k].supplemental.iter());
                 for ys in &self.outputs {
-                    r.extend(ys[k].iter().map(|v| format!("{v}")));
+                    r.extend(ys[k].iter());
                 }
-                r.push(format!("{}", self.weighted_error(k, 1)));
-                r.push(format!("{}", self.weighted_error(k, 2)));
-                r.push(
-                    self.compensated[k]
-                        .saturations
-                        .iter()
-                        .map(|s| format!("u{}:{}", s.actuator + 1, s.limit.name()))
-                        .collect::<Vec<_>>()
-                        .join(";"),
-                );
+                r.push(self.weighted_error(k, 1));
+                r.push(self.weighted_error(k, 2));
                 r
             })
             .collect();
-        (header, rows)
+        let saturated = self
+            .compensated
+            .iter()
+            .map(|t| {
+                t.saturations
+                    .iter()
+                    .map(|s| format!("u{}:{}", s.actuator + 1, s.limit.name()))
+                    .collect::<Vec<_>>()
+                    .join(";")
+            })
+            .collect();
+        crate::Table {
+            columns,
+            rows,
+            saturated,
+        }
     }
 
     /// The figures of merit.

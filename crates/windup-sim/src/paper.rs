@@ -528,34 +528,52 @@ impl Row {
         h
     }
 
-    /// The row's fields as text, full precision, in the order of [`Row::header`].
-    pub fn record(&self) -> Vec<String> {
-        let text = |v: &[f64]| v.iter().map(|x| format!("{x}")).collect::<Vec<_>>();
-        let mut r = vec![self.sample.to_string(), format!("{}", self.time_s)];
+    /// The row's numeric fields in the order of [`Row::header`] (all but `saturated`; the
+    /// sample index as a number).
+    pub fn values(&self) -> Vec<f64> {
+        let mut r = vec![self.sample as f64, self.time_s];
         for v in [&self.ideal_q, &self.compensated_q, &self.uncompensated_q] {
-            r.extend(text(v));
+            r.extend_from_slice(v);
         }
         if let Some(f) = &self.refined {
-            r.extend(text(&f.q));
+            r.extend_from_slice(&f.q);
         }
-        r.extend(text(&self.qstar));
+        r.extend_from_slice(&self.qstar);
         for p in &self.xyz {
-            r.extend(text(p));
+            r.extend_from_slice(p);
         }
         if let Some(f) = &self.refined {
-            r.extend(text(&f.xyz));
+            r.extend_from_slice(&f.xyz);
         }
-        r.extend(text(&[
+        r.extend([
             self.position_error.compensated,
             self.position_error.uncompensated,
             self.approach_error_deg.compensated,
             self.approach_error_deg.uncompensated,
-        ]));
+        ]);
         if let Some(f) = &self.refined {
-            r.extend(text(&[f.position_error, f.approach_error_deg]));
+            r.extend([f.position_error, f.approach_error_deg]);
         }
+        r
+    }
+
+    /// The row's fields as text, full precision, in the order of [`Row::header`].
+    pub fn record(&self) -> Vec<String> {
+        let mut r: Vec<String> = self.values().iter().map(|x| format!("{x}")).collect();
         r.push(self.saturated.clone());
         r
+    }
+}
+
+/// The rows as one [`crate::Table`] (joint angles in degrees, lengths in the arm's unit).
+pub fn table(rows: &[Row]) -> crate::Table {
+    let refined = rows.first().is_some_and(|r| r.refined.is_some());
+    let mut columns = Row::header(refined);
+    columns.pop();
+    crate::Table {
+        columns,
+        rows: rows.iter().map(Row::values).collect(),
+        saturated: rows.iter().map(|r| r.saturated.clone()).collect(),
     }
 }
 
