@@ -1400,12 +1400,17 @@ impl Scenario {
             self.sim_settings(),
         )
         .map_err(|e| self.tick_error(e))?;
-        let sq = weights.sqrt_q();
+        let mut scratch = DVector::zeros(plant.matrix().nrows());
         let errors = records
             .iter()
             .map(|r| {
-                let e = plant.forward(&r.ideal) - plant.forward(&r.command);
-                e.component_mul(sq).norm()
+                windup_sim::metrics::weighted_output_error(
+                    plant,
+                    weights.sqrt_q(),
+                    &plant.forward(&r.ideal),
+                    &plant.forward(&r.command),
+                    &mut scratch,
+                )
             })
             .collect();
         Ok(CustomRun::new(records, errors))
@@ -1757,7 +1762,12 @@ impl Scenario {
         for (name, recs) in runs {
             let ys: Vec<DVector<f64>> = recs.iter().map(|r| plant.forward(&r.command)).collect();
             let errs: Vec<DVector<f64>> = ys.iter().zip(&run.outputs[0]).map(|(y, yi)| yi - y).collect();
-            let weighted: Vec<f64> = errs.iter().map(|e| e.component_mul(&sq).norm()).collect();
+            let mut scratch = DVector::zeros(m);
+            let weighted: Vec<f64> = ys
+                .iter()
+                .zip(&run.outputs[0])
+                .map(|(y, yi)| windup_sim::metrics::weighted_output_error(plant, &sq, yi, y, &mut scratch))
+                .collect();
             let per_output: Vec<f64> = (0..m)
                 .map(|i| errs.iter().map(|e| e[i].abs()).fold(0.0, f64::max))
                 .collect();

@@ -105,3 +105,22 @@ where
     }
     (ticks, joints)
 }
+
+/// ‖√Q·e‖ with e = [`windup_core::ForwardMap::output_error`] from `actual` to `desired`: how
+/// far an output is from the one wanted, in the plant's own error coordinates (the rows of J),
+/// weighted like the allocator (`sqrt_q` = √Q per output). For any plant, linear or not.
+pub fn weighted_output_error<P>(
+    plant: &P,
+    sqrt_q: &nalgebra::OVector<f64, P::Outputs>,
+    desired: &P::Output,
+    actual: &P::Output,
+    scratch: &mut nalgebra::OVector<f64, P::Outputs>,
+) -> f64
+where
+    P: windup_core::ForwardMap,
+    DefaultAllocator: Allocator<P::Outputs, P::Actuators> + Allocator<P::Actuators> + Allocator<P::Outputs>,
+{
+    plant.output_error(desired, actual, scratch);
+    scratch.component_mul_assign(sqrt_q);
+    scratch.norm()
+}
