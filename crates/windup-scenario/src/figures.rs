@@ -321,32 +321,28 @@ pub fn linear_figures(run: &windup_sim::linear::LinearRun, kind: &str) -> Vec<(S
         let cols = if k > 3 { 2 } else { 1 };
         (k.div_ceil(cols), cols)
     };
+    // The three cases of one quantity, `value(case, k)` with cases ideal, compensated,
+    // uncompensated.
+    let three = |value: &dyn Fn(usize, usize) -> f64| {
+        [
+            ("ideal", IDEAL, LineKind::Solid),
+            ("compensated (Windup Feedback)", COMPENSATED, LineKind::Solid),
+            ("saturated, uncompensated", UNCOMPENSATED, LineKind::Dashed),
+        ]
+        .into_iter()
+        .enumerate()
+        .map(|(case, (label, colour, line))| {
+            series(label, colour, line, (0..len).map(|k| (x(k), value(case, k))).collect())
+        })
+        .collect::<Vec<_>>()
+    };
     let mut out = Vec::new();
     let output_panels = (0..m)
         .map(|i| Panel {
             title: output_name(i),
             x_label: "sample".into(),
             y_label: output_name(i),
-            series: vec![
-                series(
-                    "ideal",
-                    IDEAL,
-                    LineKind::Solid,
-                    (0..len).map(|k| (x(k), run.outputs[0][k][i])).collect(),
-                ),
-                series(
-                    "compensated (Windup Feedback)",
-                    COMPENSATED,
-                    LineKind::Solid,
-                    (0..len).map(|k| (x(k), run.outputs[1][k][i])).collect(),
-                ),
-                series(
-                    "saturated, uncompensated",
-                    UNCOMPENSATED,
-                    LineKind::Dashed,
-                    (0..len).map(|k| (x(k), run.outputs[2][k][i])).collect(),
-                ),
-            ],
+            series: three(&|case, k| run.outputs[case][k][i]),
         })
         .collect::<Vec<_>>();
     let (r, c) = grid(m);
@@ -359,31 +355,13 @@ pub fn linear_figures(run: &windup_sim::linear::LinearRun, kind: &str) -> Vec<(S
             size: (1100, 300 * r as u32 + 100),
         }),
     ));
+    let cases = [&run.ideal, &run.compensated, &run.uncompensated];
     let actuator_panels = (0..n)
         .map(|i| Panel {
             title: actuator_name(i),
             x_label: "sample".into(),
             y_label: actuator_name(i),
-            series: vec![
-                series(
-                    "ideal",
-                    IDEAL,
-                    LineKind::Solid,
-                    (0..len).map(|k| (x(k), run.ideal[k].command[i])).collect(),
-                ),
-                series(
-                    "compensated (Windup Feedback)",
-                    COMPENSATED,
-                    LineKind::Solid,
-                    (0..len).map(|k| (x(k), run.compensated[k].command[i])).collect(),
-                ),
-                series(
-                    "saturated, uncompensated",
-                    UNCOMPENSATED,
-                    LineKind::Dashed,
-                    (0..len).map(|k| (x(k), run.uncompensated[k].command[i])).collect(),
-                ),
-            ],
+            series: three(&|case, k| cases[case][k].command[i]),
         })
         .collect::<Vec<_>>();
     let (r, c) = grid(n);

@@ -224,6 +224,27 @@ impl Ctx<'_> {
         Ok(())
     }
 
+    /// A named choice: `value` must be one of `options` (listed in that order in the refusal);
+    /// `default` when the key is absent.
+    fn choice<T: Copy>(
+        &self,
+        key: &str,
+        value: Option<&Sp<String>>,
+        default: T,
+        options: &[(&str, T)],
+    ) -> Result<T, ScenarioError> {
+        let Some(v) = value else { return Ok(default) };
+        if let Some(&(_, t)) = options.iter().find(|(name, _)| *name == v.get_ref()) {
+            return Ok(t);
+        }
+        let names: Vec<&str> = options.iter().map(|(name, _)| *name).collect();
+        let list = match names.split_last() {
+            Some((last, rest)) if !rest.is_empty() => format!("{} or {last}", rest.join(", ")),
+            _ => names.join(""),
+        };
+        self.err(key, Some(v.span()), format!("`{}`: expected {list}", v.get_ref()))
+    }
+
     fn finite(&self, key: &str, v: &Sp<Vec<f64>>) -> Result<(), ScenarioError> {
         if let Some((i, x)) = v.get_ref().iter().enumerate().find(|(_, x)| !x.is_finite()) {
             return self.err(key, Some(v.span()), format!("entry {} is {x}, must be finite", i + 1));
@@ -422,34 +443,22 @@ impl Scenario {
             .enumerate()
             .map(|(k, o)| parse_obstacle(&cx, k, o, &plant, n))
             .collect::<Result<Vec<_>, _>>()?;
-        let linearization = match raw
-            .solver
-            .linearization
-            .as_ref()
-            .map(|s| (s.get_ref().as_str(), s.span()))
-        {
-            Some(("ideal", _)) => Linearization::Ideal,
-            None | Some(("clipped", _)) => Linearization::Clipped,
-            Some(("previous", _)) => Linearization::Previous,
-            Some((other, sp)) => {
-                return cx.err(
-                    "solver.linearization",
-                    Some(sp),
-                    format!("`{other}`: expected ideal, clipped or previous"),
-                )
-            }
-        };
-        let exact = match raw.solver.method.as_ref().map(|s| (s.get_ref().as_str(), s.span())) {
-            None | Some(("windup", _)) => false,
-            Some(("active-set", _)) => true,
-            Some((other, sp)) => {
-                return cx.err(
-                    "solver.method",
-                    Some(sp),
-                    format!("`{other}`: expected windup or active-set"),
-                )
-            }
-        };
+        let linearization = cx.choice(
+            "solver.linearization",
+            raw.solver.linearization.as_ref(),
+            Linearization::Clipped,
+            &[
+                ("ideal", Linearization::Ideal),
+                ("clipped", Linearization::Clipped),
+                ("previous", Linearization::Previous),
+            ],
+        )?;
+        let exact = cx.choice(
+            "solver.method",
+            raw.solver.method.as_ref(),
+            false,
+            &[("windup", false), ("active-set", true)],
+        )?;
         let refine = match raw.solver.refine.as_ref() {
             None => None,
             Some(r) if !matches!(plant, Plant::Arm { .. }) => {
@@ -470,17 +479,15 @@ impl Scenario {
                 }
             },
         };
-        let order = match raw.solver.order.as_ref().map(|s| (s.get_ref().as_str(), s.span())) {
-            None | Some(("stable", _)) => OrderPolicy::Stable,
-            Some(("by-overshoot", _)) => OrderPolicy::ByOvershoot,
-            Some((other, sp)) => {
-                return cx.err(
-                    "solver.order",
-                    Some(sp),
-                    format!("`{other}`: expected stable or by-overshoot"),
-                )
-            }
-        };
+        let order = cx.choice(
+            "solver.order",
+            raw.solver.order.as_ref(),
+            OrderPolicy::Stable,
+            &[
+                ("stable", OrderPolicy::Stable),
+                ("by-overshoot", OrderPolicy::ByOvershoot),
+            ],
+        )?;
         // The core's constructors have the last word on the weights, limits, faults and obstacles.
         let refuse = |key: &str| {
             let file = cx.file.clone();
@@ -538,10 +545,16 @@ impl Scenario {
     }
 }
 
+/// Where an optional key's value lies, if it is present.
+fn span_of<T>(v: &Option<Sp<T>>) -> Option<Range<usize>> {
+    v.as_ref().map(|s| s.span())
+}
+
 fn parse_plant(cx: &Ctx<'_>, p: &PlantSpec) -> Result<Plant, ScenarioError> {
     let kind = p.kind.get_ref().as_str();
-    let unexpected = |key: &str, present: bool, span: Option<Range<usize>>| -> Result<(), ScenarioError> {
-        if present {
+    // A key another plant kind uses, given here: refused at its own span.
+    let unexpected = |key: &str, span: Option<Range<usize>>| -> Result<(), ScenarioError> {
+        if span.is_some() {
             return cx.err(
                 &format!("plant.{key}"),
                 span,
@@ -551,12 +564,8 @@ fn parse_plant(cx: &Ctx<'_>, p: &PlantSpec) -> Result<Plant, ScenarioError> {
         Ok(())
     };
     if kind != "multirotor" {
-        unexpected("preset", p.preset.is_some(), p.preset.as_ref().map(|s| s.span()))?;
-        unexpected(
-            "moment_ratio",
-            p.moment_ratio.is_some(),
-            p.moment_ratio.as_ref().map(|s| s.span()),
-        )?;
+        unexpected("preset", span_of(&p.preset))?;
+        unexpected("moment_ratio", span_of(&p.moment_ratio))?;
     }
     let positive = |key: &str, v: &Option<Sp<f64>>| -> Result<f64, ScenarioError> {
         match v {
@@ -575,17 +584,9 @@ fn parse_plant(cx: &Ctx<'_>, p: &PlantSpec) -> Result<Plant, ScenarioError> {
     };
     match kind {
         "multirotor" => {
-            unexpected("links", p.links.is_some(), p.links.as_ref().map(|s| s.span()))?;
-            unexpected(
-                "effectiveness",
-                p.effectiveness.is_some(),
-                p.effectiveness.as_ref().map(|s| s.span()),
-            )?;
-            unexpected(
-                "yaw_coefficient",
-                p.yaw_coefficient.is_some(),
-                p.yaw_coefficient.as_ref().map(|s| s.span()),
-            )?;
+            unexpected("links", span_of(&p.links))?;
+            unexpected("effectiveness", span_of(&p.effectiveness))?;
+            unexpected("yaw_coefficient", span_of(&p.yaw_coefficient))?;
             use windup_sim::multirotor::geometry;
             let (arm, km) = (
                 positive("arm_length", &p.arm_length)?,
@@ -631,23 +632,11 @@ fn parse_plant(cx: &Ctx<'_>, p: &PlantSpec) -> Result<Plant, ScenarioError> {
             })
         }
         "elbow-arm" | "puma560" | "dh" => {
-            unexpected(
-                "effectiveness",
-                p.effectiveness.is_some(),
-                p.effectiveness.as_ref().map(|s| s.span()),
-            )?;
-            unexpected(
-                "arm_length",
-                p.arm_length.is_some(),
-                p.arm_length.as_ref().map(|s| s.span()),
-            )?;
-            unexpected(
-                "yaw_coefficient",
-                p.yaw_coefficient.is_some(),
-                p.yaw_coefficient.as_ref().map(|s| s.span()),
-            )?;
+            unexpected("effectiveness", span_of(&p.effectiveness))?;
+            unexpected("arm_length", span_of(&p.arm_length))?;
+            unexpected("yaw_coefficient", span_of(&p.yaw_coefficient))?;
             if kind != "dh" {
-                unexpected("links", p.links.is_some(), p.links.as_ref().map(|s| s.span()))?;
+                unexpected("links", span_of(&p.links))?;
             }
             let arm = match kind {
                 "elbow-arm" => SerialArm::elbow(),
@@ -702,7 +691,7 @@ fn parse_plant(cx: &Ctx<'_>, p: &PlantSpec) -> Result<Plant, ScenarioError> {
             })
         }
         "linear" => {
-            unexpected("links", p.links.is_some(), p.links.as_ref().map(|s| s.span()))?;
+            unexpected("links", span_of(&p.links))?;
             let Some(e) = &p.effectiveness else {
                 return cx.err(
                     "plant.effectiveness",
@@ -739,12 +728,8 @@ fn parse_plant(cx: &Ctx<'_>, p: &PlantSpec) -> Result<Plant, ScenarioError> {
             })
         }
         "hexacopter" => {
-            unexpected("links", p.links.is_some(), p.links.as_ref().map(|s| s.span()))?;
-            unexpected(
-                "effectiveness",
-                p.effectiveness.is_some(),
-                p.effectiveness.as_ref().map(|s| s.span()),
-            )?;
+            unexpected("links", span_of(&p.links))?;
+            unexpected("effectiveness", span_of(&p.effectiveness))?;
             let refuse = |e: windup_core::SetupError| ScenarioError {
                 file: cx.file.clone(),
                 line: None,
@@ -919,18 +904,16 @@ fn parse_trajectory(cx: &Ctx<'_>, t: &TrajectorySpec, n: usize, dir: &Path) -> R
     if !(dt.is_finite() && dt > 0.0) {
         return cx.err("trajectory.dt", Some(t.dt.span()), format!("{dt} must be > 0 (s)"));
     }
-    let profile = match t.profile.as_ref().map(|p| (p.get_ref().as_str(), p.span())) {
-        None | Some(("bell", _)) => Profile::Bell,
-        Some(("raised-cosine", _)) => Profile::RaisedCosine,
-        Some(("linear", _)) => Profile::Linear,
-        Some((other, sp)) => {
-            return cx.err(
-                "trajectory.profile",
-                Some(sp),
-                format!("`{other}`: expected bell, raised-cosine or linear"),
-            )
-        }
-    };
+    let profile = cx.choice(
+        "trajectory.profile",
+        t.profile.as_ref(),
+        Profile::Bell,
+        &[
+            ("bell", Profile::Bell),
+            ("raised-cosine", Profile::RaisedCosine),
+            ("linear", Profile::Linear),
+        ],
+    )?;
     match (&t.waypoints, &t.csv) {
         (Some(_), Some(c)) => cx.err(
             "trajectory.csv",
