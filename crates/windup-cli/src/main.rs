@@ -5,7 +5,7 @@ mod reproduce;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use clap::{Parser, Subcommand, ValueEnum};
+use clap::{Parser, Subcommand};
 use windup_core::{ActiveSetSettings, OrderPolicy, RefineSettings, WindupSettings};
 use windup_sim::paper::PaperSettings;
 use windup_sim::{Compensation, Linearization, Profile};
@@ -26,14 +26,14 @@ enum Command {
         #[arg(long, default_value = "out")]
         out: PathBuf,
         /// Path-planner profile.
-        #[arg(long, value_enum, default_value_t = ProfileArg::Bell)]
-        profile: ProfileArg,
+        #[arg(long, value_enum, default_value_t = Profile::Bell)]
+        profile: Profile,
         /// Where the Jacobian is evaluated each tick.
-        #[arg(long, value_enum, default_value_t = LinearizeArg::Ideal)]
-        linearize: LinearizeArg,
+        #[arg(long, value_enum, default_value_t = Linearization::Ideal)]
+        linearize: Linearization,
         /// Order of redistribution (`by-overshoot` re-sorts every tick and shows the chatter it causes).
-        #[arg(long, value_enum, default_value_t = OrderArg::Stable)]
-        order: OrderArg,
+        #[arg(long, value_enum, default_value_t = OrderPolicy::Stable)]
+        order: OrderPolicy,
         /// Skip the figures (CSV and summary only).
         #[arg(long)]
         no_figures: bool,
@@ -76,26 +76,6 @@ enum Command {
         #[arg(long, default_value = "out")]
         out: PathBuf,
     },
-}
-
-#[derive(Clone, Copy, ValueEnum)]
-enum ProfileArg {
-    Bell,
-    RaisedCosine,
-    Linear,
-}
-
-#[derive(Clone, Copy, ValueEnum)]
-enum LinearizeArg {
-    Ideal,
-    Clipped,
-    Previous,
-}
-
-#[derive(Clone, Copy, ValueEnum)]
-enum OrderArg {
-    Stable,
-    ByOvershoot,
 }
 
 /// What the program reports on failure: one line, never a backtrace.
@@ -152,20 +132,9 @@ fn main() -> ExitCode {
             refine,
         } => {
             let settings = PaperSettings {
-                profile: match profile {
-                    ProfileArg::Bell => Profile::Bell,
-                    ProfileArg::RaisedCosine => Profile::RaisedCosine,
-                    ProfileArg::Linear => Profile::Linear,
-                },
-                linearization: match linearize {
-                    LinearizeArg::Ideal => Linearization::Ideal,
-                    LinearizeArg::Clipped => Linearization::Clipped,
-                    LinearizeArg::Previous => Linearization::Previous,
-                },
-                compensation: Compensation::Windup(WindupSettings::default().with_order(match order {
-                    OrderArg::Stable => OrderPolicy::Stable,
-                    OrderArg::ByOvershoot => OrderPolicy::ByOvershoot,
-                })),
+                profile,
+                linearization: linearize,
+                compensation: Compensation::Windup(WindupSettings::default().with_order(order)),
                 refine: refine.map(|n| {
                     (
                         Compensation::ActiveSet(ActiveSetSettings::default()),

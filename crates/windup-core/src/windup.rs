@@ -25,6 +25,7 @@ use crate::weights::Weights;
 
 /// The order in which actuators that leave their box are held and redistributed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 pub enum OrderPolicy {
     /// An actuator that was saturated on the previous tick keeps its place in the order; actuators
     /// that newly leave their box enter after them, largest overshoot first. Prevents the

@@ -7,6 +7,7 @@ use serde::{Deserialize, Serialize};
 /// s(0) = 0, s(1) = 1.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 pub enum Profile {
     /// The paper's planner: each tick's increment grows linearly with the distance from the
     /// nearest endpoint, a triangular ("bell-shaped") velocity that is zero at both ends and peaks

@@ -7,11 +7,12 @@ use windup_core::{
 
 /// Where the effectiveness matrix J is evaluated each tick.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 pub enum Linearization {
     /// At the previous tick's achieved command (the state a real controller knows).
     Previous,
     /// At this tick's plainly clipped command clamp(q): the admissible point nearest the ideal.
-    /// The default: the linearisation is then taken where the answer will be, which matters
+    /// `Linearization::default()`: the linearisation is then taken where the answer will be, which matters
     /// when the unmet demand is large (see `examples/custom_plant.rs`: 0.08 m tip error here
     /// against 1.09 m at the ideal command).
     #[default]
