@@ -159,26 +159,37 @@ fn the_obstacle_is_never_entered() {
     );
 }
 
+/// Parse `text` as `<name>.toml` in-process; it must be refused, and the message must name the
+/// file. The program prints this same message (see `a_refused_scenario_exits_with_one_line`).
 fn refused(name: &str, text: &str) -> String {
     let dir = scratch(&format!("bad-{name}"));
-    let p = dir.join(format!("{name}.toml"));
-    std::fs::write(&p, text).unwrap();
+    let file = format!("{name}.toml");
+    let err = match windup_scenario::Scenario::parse(text, &file, &dir) {
+        Ok(_) => panic!("{name} must be refused"),
+        Err(e) => e.to_string(),
+    };
+    assert!(err.contains(&file), "{name}: message must name the file: {err}");
+    err
+}
+
+#[test]
+fn a_refused_scenario_exits_with_one_line() {
+    let dir = scratch("bad-binary");
+    let p = dir.join("binary.toml");
+    std::fs::write(&p, GOOD.replace("dt = 0.1", "dt = -0.1")).unwrap();
     let o = windup()
         .arg("run")
         .arg(&p)
         .arg("--out")
         .arg(dir.join("out"))
-        .arg("--no-figures")
         .output()
         .unwrap();
     let err = String::from_utf8_lossy(&o.stderr).to_string();
-    assert!(!o.status.success(), "{name} must be refused");
-    assert!(!err.contains("panicked") && !err.contains("backtrace"), "{name}: {err}");
-    assert!(
-        err.contains(&format!("{name}.toml")),
-        "{name}: message must name the file: {err}"
-    );
-    err
+    assert!(!o.status.success());
+    assert!(!err.contains("panicked") && !err.contains("backtrace"), "{err}");
+    assert!(err.contains("binary.toml:") && err.contains("trajectory.dt"), "{err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    assert!(!dir.join("out").exists(), "nothing is written for a refused scenario");
 }
 
 const GOOD: &str = r#"
