@@ -242,76 +242,330 @@ pub fn solve_request(req: &Request) -> Result<Response, SolveError> {
             method: "px4-desaturation",
         });
     }
-    let j = DMatrix::from_fn(m, n, |r, c| req.j[r][c]);
-    let weights = Weights::new(DVector::from_vec(req.q.clone()), DVector::from_vec(req.r.clone()))?;
-    let mut bounds = Bounds::unbounded(Dyn(n));
-    bounds.lower.copy_from_slice(&req.lower);
-    bounds.upper.copy_from_slice(&req.upper);
-    bounds.lower_limit.fill(Limit::Position);
-    bounds.upper_limit.fill(Limit::Position);
-    let mut out = Allocation::new(Dyn(n));
-    let status = match form {
-        Form::Command(q) => {
-            let command = DVector::from_vec(q.clone());
-            let problem = Problem {
-                jacobian: &j,
-                command: &command,
-                bounds: &bounds,
-            };
-            match req.method {
-                Method::ActiveSet => {
-                    ActiveSetWls::new(weights, ActiveSetSettings::default()).allocate(&problem, &mut out)
-                }
-                Method::Windup => WindupFeedback::new(weights, WindupSettings::default()).allocate(&problem, &mut out),
-                Method::Masked => MaskedGain::new(weights).allocate(&problem, &mut out),
-                Method::Px4Desaturation => px4(req, &j)?.allocate(&problem, &mut out),
-                Method::QpBox | Method::QpActive => return finish(qp(req, weights, &problem, &mut out)?, &out),
-            }
+    let mut solver = Solver::new(req.method, &req.q, &req.r)?;
+    if let Some(a) = req.airmode {
+        solver = solver.with_airmode(a)?;
+    }
+    #[cfg(feature = "qp")]
+    if let Some(held) = &req.saturated {
+        solver = solver.with_held(held.clone())?;
+    }
+    for (r, row) in req.j.iter().enumerate() {
+        for (c, &v) in row.iter().enumerate() {
+            solver.jacobian_mut()[(r, c)] = v;
         }
-        Form::Target(v, p) => {
-            let (target, preferred) = (DVector::from_vec(v.clone()), DVector::from_vec(p.clone()));
-            let problem = TargetProblem {
-                jacobian: &j,
-                target: &target,
-                preferred: &preferred,
-                bounds: &bounds,
-            };
-            match req.method {
-                Method::ActiveSet => {
-                    ActiveSetWls::new(weights, ActiveSetSettings::default()).allocate_target(&problem, &mut out)
-                }
-                Method::Windup => {
-                    WindupFeedback::new(weights, WindupSettings::default()).allocate_target(&problem, &mut out)
-                }
-                Method::Masked => MaskedGain::new(weights).allocate_target(&problem, &mut out),
-                Method::Px4Desaturation => px4(req, &j)?.allocate_target(&problem, &mut out),
-                Method::QpBox | Method::QpActive => {
-                    return Err(SolveError::Form(
-                        "\"qp-box\" and \"qp-active\" take \"command\" (the paper's form)",
-                    ))
-                }
-            }
-        }
-    }?;
-    finish(status, &out)
+    }
+    let input = match form {
+        Form::Command(q) => Input::Command(q),
+        Form::Target(v, p) => Input::Target {
+            target: v,
+            preferred: p,
+        },
+    };
+    let status = solver.solve(input, &req.lower, &req.upper)?;
+    finish(status, solver.allocation())
 }
 
-/// The PX4-style baseline for this line: J as the healthy effectiveness, the box as the motor
-/// range.
-fn px4(req: &Request, j: &DMatrix<f64>) -> Result<windup_sim::multirotor::Px4Desaturation, SolveError> {
-    use windup_sim::multirotor::{Airmode, Px4Desaturation, Px4Settings};
-    if j.nrows() != 6 {
-        return Err(SolveError::Px4Rows(j.nrows()));
+/// The problem form of one solve: the paper's ideal command q (n), or the control-allocation
+/// form's desired output v (m) and preferred command u_p (n).
+#[derive(Debug, Clone, Copy)]
+pub enum Input<'a> {
+    /// The ideal command q (actuator units).
+    Command(&'a [f64]),
+    /// The desired output v (output units) and the preferred command u_p (actuator units).
+    Target {
+        /// v, one entry per output.
+        target: &'a [f64],
+        /// u_p, one entry per actuator.
+        preferred: &'a [f64],
+    },
+}
+
+enum Engine {
+    ActiveSet(ActiveSetWls<Dyn, Dyn>),
+    Windup(WindupFeedback<Dyn, Dyn>),
+    Masked(MaskedGain<Dyn, Dyn>),
+    /// Built per problem: its mixer comes from that problem's J and box.
+    Px4(windup_sim::multirotor::Airmode),
+    #[cfg(feature = "qp")]
+    QpBox(Box<windup_qp::BoxQp<Dyn, Dyn>>),
+    #[cfg(feature = "qp")]
+    QpActive(windup_qp::ActiveSetQp<Dyn, Dyn>, Option<Vec<usize>>),
+}
+
+impl Engine {
+    fn new(method: Method, weights: &Weights<Dyn, Dyn>) -> Result<Self, SolveError> {
+        Ok(match method {
+            Method::ActiveSet => Engine::ActiveSet(ActiveSetWls::new(weights.clone(), ActiveSetSettings::default())),
+            Method::Windup => Engine::Windup(WindupFeedback::new(weights.clone(), WindupSettings::default())),
+            Method::Masked => Engine::Masked(MaskedGain::new(weights.clone())),
+            Method::Px4Desaturation => Engine::Px4(windup_sim::multirotor::Airmode::Disabled),
+            #[cfg(feature = "qp")]
+            Method::QpBox => Engine::QpBox(Box::new(windup_qp::BoxQp::new(
+                weights.clone(),
+                windup_qp::QpSettings::default(),
+            ))),
+            #[cfg(feature = "qp")]
+            Method::QpActive => Engine::QpActive(
+                windup_qp::ActiveSetQp::new(weights.clone(), windup_qp::QpSettings::default()),
+                None,
+            ),
+            #[cfg(not(feature = "qp"))]
+            Method::QpBox | Method::QpActive => return Err(SolveError::NoQpFeature),
+        })
     }
-    let airmode = match req.airmode.unwrap_or(AirmodeArg::Off) {
-        AirmodeArg::Off => Airmode::Disabled,
-        AirmodeArg::RollPitch => Airmode::RollPitch,
-        AirmodeArg::Full => Airmode::RollPitchYaw,
-    };
+}
+
+/// One method for problems of one size (m outputs, n actuators), reused from problem to problem:
+/// what `windup solve` runs for each line and what the Python package keeps between calls.
+/// Its workspaces are built once; a solve allocates nothing, except `px4-desaturation`, whose
+/// mixer is built from each problem's J, and the `qp` methods.
+///
+/// Stateful methods (the active set's warm start, the sequential scheme's stable order) carry
+/// their state from one solve to the next until [`Solver::reset`].
+pub struct Solver {
+    method: Method,
+    weights: Weights<Dyn, Dyn>,
+    engine: Engine,
+    j: DMatrix<f64>,
+    command: DVector<f64>,
+    target: DVector<f64>,
+    preferred: DVector<f64>,
+    bounds: Bounds<Dyn>,
+    out: Allocation<Dyn>,
+}
+
+impl Solver {
+    /// `method` with Q = diag(`q`) (m entries, each ≥ 0) and R = diag(`r`) (n entries, each > 0).
+    pub fn new(method: Method, q: &[f64], r: &[f64]) -> Result<Self, SolveError> {
+        let (m, n) = (q.len(), r.len());
+        if m == 0 {
+            return Err(SolveError::EmptyJ("row"));
+        }
+        if n == 0 {
+            return Err(SolveError::EmptyJ("column"));
+        }
+        if method == Method::Px4Desaturation && m != 6 {
+            return Err(SolveError::Px4Rows(m));
+        }
+        let weights = Weights::new(DVector::from_column_slice(q), DVector::from_column_slice(r))?;
+        let mut bounds = Bounds::unbounded(Dyn(n));
+        bounds.lower_limit.fill(Limit::Position);
+        bounds.upper_limit.fill(Limit::Position);
+        Ok(Self {
+            method,
+            engine: Engine::new(method, &weights)?,
+            weights,
+            j: DMatrix::zeros(m, n),
+            command: DVector::zeros(n),
+            target: DVector::zeros(m),
+            preferred: DVector::zeros(n),
+            bounds,
+            out: Allocation::new(Dyn(n)),
+        })
+    }
+
+    /// PX4's airmode (`px4-desaturation` only).
+    pub fn with_airmode(mut self, airmode: AirmodeArg) -> Result<Self, SolveError> {
+        use windup_sim::multirotor::Airmode;
+        let Engine::Px4(mode) = &mut self.engine else {
+            return Err(SolveError::KeyNotForMethod {
+                key: "airmode",
+                method: "px4-desaturation",
+            });
+        };
+        *mode = match airmode {
+            AirmodeArg::Off => Airmode::Disabled,
+            AirmodeArg::RollPitch => Airmode::RollPitch,
+            AirmodeArg::Full => Airmode::RollPitchYaw,
+        };
+        Ok(self)
+    }
+
+    /// The actuators (0-based) held at their nearest bound (`qp-active` only).
+    #[cfg(feature = "qp")]
+    pub fn with_held(mut self, held: Vec<usize>) -> Result<Self, SolveError> {
+        let n = self.inputs().1;
+        let Engine::QpActive(_, set) = &mut self.engine else {
+            return Err(SolveError::KeyNotForMethod {
+                key: "saturated",
+                method: "qp-active",
+            });
+        };
+        if let Some(&i) = held.iter().find(|&&i| i >= n) {
+            return Err(SolveError::Saturated(format!(
+                "saturated index {i} is out of range 0..{n}"
+            )));
+        }
+        *set = Some(held);
+        Ok(self)
+    }
+
+    /// Replace Q and R (same sizes); the method's state is reset.
+    pub fn set_weights(&mut self, q: &[f64], r: &[f64]) -> Result<(), SolveError> {
+        let (m, n) = self.inputs();
+        for (what, v, want) in [("Q", q, m), ("R", r, n)] {
+            if v.len() != want {
+                return Err(SolveError::Length {
+                    what,
+                    found: v.len(),
+                    expected: want,
+                });
+            }
+        }
+        let weights = Weights::new(DVector::from_column_slice(q), DVector::from_column_slice(r))?;
+        let held = self.engine_held();
+        self.engine = Engine::new(self.method, &weights)?;
+        self.weights = weights;
+        self.restore(held);
+        Ok(())
+    }
+
+    fn engine_held(&self) -> Option<Vec<usize>> {
+        match &self.engine {
+            #[cfg(feature = "qp")]
+            Engine::QpActive(_, set) => set.clone(),
+            _ => None,
+        }
+    }
+
+    fn restore(&mut self, held: Option<Vec<usize>>) {
+        #[cfg(feature = "qp")]
+        if let Engine::QpActive(_, set) = &mut self.engine {
+            *set = held;
+        }
+        #[cfg(not(feature = "qp"))]
+        let _ = held;
+    }
+
+    /// (m, n): outputs and actuators.
+    pub fn inputs(&self) -> (usize, usize) {
+        self.j.shape()
+    }
+
+    /// The method.
+    pub fn method(&self) -> Method {
+        self.method
+    }
+
+    /// J (m × n) of the next solve, to fill in place.
+    pub fn jacobian_mut(&mut self) -> &mut DMatrix<f64> {
+        &mut self.j
+    }
+
+    /// Forget what the method carries between solves (warm start, stable order).
+    pub fn reset(&mut self) {
+        match &mut self.engine {
+            Engine::ActiveSet(a) => ControlAllocator::<Dyn, Dyn>::reset(a),
+            Engine::Windup(a) => ControlAllocator::<Dyn, Dyn>::reset(a),
+            Engine::Masked(a) => ControlAllocator::<Dyn, Dyn>::reset(a),
+            _ => {}
+        }
+    }
+
+    /// Solve with the J in [`Solver::jacobian_mut`], `input` and the box [`lower`, `upper`]
+    /// (n entries each, actuator units). The answer is in [`Solver::allocation`].
+    pub fn solve(&mut self, input: Input<'_>, lower: &[f64], upper: &[f64]) -> Result<TickStatus, SolveError> {
+        let (m, n) = self.inputs();
+        let mut sizes = [
+            ("lower", lower.len(), n),
+            ("upper", upper.len(), n),
+            ("", 0, 0),
+            ("", 0, 0),
+        ];
+        match input {
+            Input::Command(q) => sizes[2] = ("command", q.len(), n),
+            Input::Target { target, preferred } => {
+                sizes[2] = ("target", target.len(), m);
+                sizes[3] = ("preferred", preferred.len(), n);
+            }
+        }
+        if let Some(&(what, found, expected)) = sizes.iter().find(|(_, f, e)| f != e) {
+            return Err(SolveError::Length { what, found, expected });
+        }
+        self.bounds.lower.copy_from_slice(lower);
+        self.bounds.upper.copy_from_slice(upper);
+        let out = &mut self.out;
+        let status = match input {
+            Input::Command(q) => {
+                self.command.copy_from_slice(q);
+                let problem = Problem {
+                    jacobian: &self.j,
+                    command: &self.command,
+                    bounds: &self.bounds,
+                };
+                match &mut self.engine {
+                    Engine::ActiveSet(a) => a.allocate(&problem, out),
+                    Engine::Windup(a) => a.allocate(&problem, out),
+                    Engine::Masked(a) => a.allocate(&problem, out),
+                    Engine::Px4(mode) => px4(&self.j, lower, upper, *mode)?.allocate(&problem, out),
+                    #[cfg(feature = "qp")]
+                    Engine::QpBox(a) => return a.solve(&problem, out).map_err(|e| SolveError::Qp(e.to_string())),
+                    #[cfg(feature = "qp")]
+                    Engine::QpActive(a, set) => {
+                        let Some(set) = set else {
+                            return Err(SolveError::Saturated(
+                                "\"method\": \"qp-active\" needs \"saturated\": [0-based indices]".into(),
+                            ));
+                        };
+                        let held: Vec<(usize, Side)> = set
+                            .iter()
+                            .map(|&i| (i, windup_qp::nearest_side(problem.bounds, i, problem.command[i])))
+                            .collect();
+                        return a.solve(&problem, &held, out).map_err(|e| SolveError::Qp(e.to_string()));
+                    }
+                }
+            }
+            Input::Target { target, preferred } => {
+                self.target.copy_from_slice(target);
+                self.preferred.copy_from_slice(preferred);
+                let problem = TargetProblem {
+                    jacobian: &self.j,
+                    target: &self.target,
+                    preferred: &self.preferred,
+                    bounds: &self.bounds,
+                };
+                match &mut self.engine {
+                    Engine::ActiveSet(a) => a.allocate_target(&problem, out),
+                    Engine::Windup(a) => a.allocate_target(&problem, out),
+                    Engine::Masked(a) => a.allocate_target(&problem, out),
+                    Engine::Px4(mode) => px4(&self.j, lower, upper, *mode)?.allocate_target(&problem, out),
+                    #[cfg(feature = "qp")]
+                    Engine::QpBox(_) | Engine::QpActive(..) => {
+                        return Err(SolveError::Form(
+                            "\"qp-box\" and \"qp-active\" take \"command\" (the paper's form)",
+                        ))
+                    }
+                }
+            }
+        }?;
+        Ok(status)
+    }
+
+    /// The last solve's answer: command, q*, saturations, unmet demand, cost, iterations.
+    pub fn allocation(&self) -> &Allocation<Dyn> {
+        &self.out
+    }
+
+    /// The weights Q and R.
+    pub fn weights(&self) -> &Weights<Dyn, Dyn> {
+        &self.weights
+    }
+}
+
+/// The PX4-style baseline for one problem: J as the healthy effectiveness, the box as the
+/// motor range.
+fn px4(
+    j: &DMatrix<f64>,
+    lower: &[f64],
+    upper: &[f64],
+    airmode: windup_sim::multirotor::Airmode,
+) -> Result<windup_sim::multirotor::Px4Desaturation, SolveError> {
+    use windup_sim::multirotor::{Px4Desaturation, Px4Settings};
     Px4Desaturation::new(
         j,
-        req.lower.clone(),
-        req.upper.clone(),
+        lower.to_vec(),
+        upper.to_vec(),
         Px4Settings::default().with_airmode(airmode),
     )
     .map_err(SolveError::from)
@@ -347,50 +601,6 @@ fn finish(status: TickStatus, out: &Allocation<Dyn>) -> Result<Response, SolveEr
         status: "ok",
         outcome: outcome(status),
     })
-}
-
-#[cfg(feature = "qp")]
-fn qp(
-    req: &Request,
-    weights: Weights<Dyn, Dyn>,
-    problem: &Problem<'_, Dyn, Dyn>,
-    out: &mut Allocation<Dyn>,
-) -> Result<TickStatus, SolveError> {
-    use windup_qp::{nearest_side, ActiveSetQp, BoxQp, QpSettings};
-    if req.method == Method::QpBox {
-        return BoxQp::new(weights, QpSettings::default())
-            .solve(problem, out)
-            .map_err(|e| SolveError::Qp(e.to_string()));
-    }
-    let idx = req.saturated.as_ref().ok_or_else(|| {
-        SolveError::Saturated("\"method\": \"qp-active\" needs \"saturated\": [0-based indices]".into())
-    })?;
-    let held: Vec<(usize, Side)> = idx
-        .iter()
-        .map(|&i| {
-            if i >= problem.command.len() {
-                Err(SolveError::Saturated(format!(
-                    "saturated index {i} is out of range 0..{}",
-                    problem.command.len()
-                )))
-            } else {
-                Ok((i, nearest_side(problem.bounds, i, problem.command[i])))
-            }
-        })
-        .collect::<Result<_, _>>()?;
-    ActiveSetQp::new(weights, QpSettings::default())
-        .solve(problem, &held, out)
-        .map_err(|e| SolveError::Qp(e.to_string()))
-}
-
-#[cfg(not(feature = "qp"))]
-fn qp(
-    _req: &Request,
-    _w: Weights<Dyn, Dyn>,
-    _p: &Problem<'_, Dyn, Dyn>,
-    _out: &mut Allocation<Dyn>,
-) -> Result<TickStatus, SolveError> {
-    Err(SolveError::NoQpFeature)
 }
 
 /// Read JSON Lines from `input`, write one line per non-blank input line to `output`.
