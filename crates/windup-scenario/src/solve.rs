@@ -28,6 +28,39 @@ pub enum Method {
     QpActive,
 }
 
+impl Method {
+    /// Every method, in the order the documentation lists them.
+    pub const ALL: [Method; 6] = [
+        Method::ActiveSet,
+        Method::Windup,
+        Method::Masked,
+        Method::Px4Desaturation,
+        Method::QpBox,
+        Method::QpActive,
+    ];
+
+    /// The name a line (or a Python call) gives: `active-set`, `windup`, `masked`,
+    /// `px4-desaturation`, `qp-box`, `qp-active`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::ActiveSet => "active-set",
+            Method::Windup => "windup",
+            Method::Masked => "masked",
+            Method::Px4Desaturation => "px4-desaturation",
+            Method::QpBox => "qp-box",
+            Method::QpActive => "qp-active",
+        }
+    }
+
+    /// The method named `name`, or an error that lists the names.
+    pub fn from_name(name: &str) -> Result<Method, SolveError> {
+        Method::ALL
+            .into_iter()
+            .find(|m| m.name() == name)
+            .ok_or_else(|| SolveError::UnknownMethod(name.to_string()))
+    }
+}
+
 /// One input line.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -106,7 +139,8 @@ pub struct Response {
     pub outcome: &'static str,
 }
 
-fn outcome(s: TickStatus) -> &'static str {
+/// The name of a tick's outcome, as the protocol and the Python package print it.
+pub fn outcome(s: TickStatus) -> &'static str {
     match s {
         TickStatus::Unsaturated => "unsaturated",
         TickStatus::Compensated => "compensated",
@@ -124,6 +158,12 @@ pub enum SolveError {
     /// The line is not a request.
     #[error("invalid JSON: {0}")]
     Json(#[from] serde_json::Error),
+    /// A method name that is not one of [`Method::ALL`].
+    #[error("method \"{0}\": expected active-set, windup, masked, px4-desaturation, qp-box or qp-active")]
+    UnknownMethod(String),
+    /// A setting the method does not have, or an invalid value of one.
+    #[error("{0}")]
+    Setting(String),
     /// J has no rows or no columns.
     #[error("J must have at least one {0}")]
     EmptyJ(&'static str),
@@ -198,28 +238,16 @@ pub fn solve_request(req: &Request) -> Result<Response, SolveError> {
             expected: n,
         });
     }
-    let form = match (&req.command, &req.target, &req.preferred) {
-        (Some(q), None, None) => Form::Command(q),
-        (None, Some(v), Some(p)) => Form::Target(v, p),
-        (None, Some(_), None) | (None, None, Some(_)) => {
-            return Err(SolveError::Form("\"target\" and \"preferred\" go together"))
-        }
-        (None, None, None) => return Err(SolveError::Form("give \"command\", or \"target\" and \"preferred\"")),
-        (Some(_), _, _) => {
-            return Err(SolveError::Form(
-                "give \"command\" or \"target\" and \"preferred\", not both",
-            ))
-        }
-    };
-    let mut sizes = vec![
+    let input = Input::from_parts(req.command.as_deref(), req.target.as_deref(), req.preferred.as_deref())?;
+    let mut sizes: Vec<(&str, &[f64], usize)> = vec![
         ("Q", &req.q, m),
         ("R", &req.r, n),
         ("lower", &req.lower, n),
         ("upper", &req.upper, n),
     ];
-    match form {
-        Form::Command(q) => sizes.push(("command", q, n)),
-        Form::Target(v, p) => sizes.extend([("target", v, m), ("preferred", p, n)]),
+    match input {
+        Input::Command(q) => sizes.push(("command", q, n)),
+        Input::Target { target, preferred } => sizes.extend([("target", target, m), ("preferred", preferred, n)]),
     }
     for (name, v, want) in sizes {
         if v.len() != want {
@@ -255,13 +283,6 @@ pub fn solve_request(req: &Request) -> Result<Response, SolveError> {
             solver.jacobian_mut()[(r, c)] = v;
         }
     }
-    let input = match form {
-        Form::Command(q) => Input::Command(q),
-        Form::Target(v, p) => Input::Target {
-            target: v,
-            preferred: p,
-        },
-    };
     let status = solver.solve(input, &req.lower, &req.upper)?;
     finish(status, solver.allocation())
 }
@@ -281,6 +302,28 @@ pub enum Input<'a> {
     },
 }
 
+impl<'a> Input<'a> {
+    /// The form given by which of `command`, `target` and `preferred` are present: `command`
+    /// alone, or `target` with `preferred`.
+    pub fn from_parts(
+        command: Option<&'a [f64]>,
+        target: Option<&'a [f64]>,
+        preferred: Option<&'a [f64]>,
+    ) -> Result<Self, SolveError> {
+        match (command, target, preferred) {
+            (Some(q), None, None) => Ok(Input::Command(q)),
+            (None, Some(target), Some(preferred)) => Ok(Input::Target { target, preferred }),
+            (None, Some(_), None) | (None, None, Some(_)) => {
+                Err(SolveError::Form("\"target\" and \"preferred\" go together"))
+            }
+            (None, None, None) => Err(SolveError::Form("give \"command\", or \"target\" and \"preferred\"")),
+            (Some(_), _, _) => Err(SolveError::Form(
+                "give \"command\" or \"target\" and \"preferred\", not both",
+            )),
+        }
+    }
+}
+
 enum Engine {
     ActiveSet(ActiveSetWls<Dyn, Dyn>),
     Windup(WindupFeedback<Dyn, Dyn>),
@@ -294,10 +337,10 @@ enum Engine {
 }
 
 impl Engine {
-    fn new(method: Method, weights: &Weights<Dyn, Dyn>) -> Result<Self, SolveError> {
+    fn new(method: Method, weights: &Weights<Dyn, Dyn>, settings: &Settings) -> Result<Self, SolveError> {
         Ok(match method {
-            Method::ActiveSet => Engine::ActiveSet(ActiveSetWls::new(weights.clone(), ActiveSetSettings::default())),
-            Method::Windup => Engine::Windup(WindupFeedback::new(weights.clone(), WindupSettings::default())),
+            Method::ActiveSet => Engine::ActiveSet(ActiveSetWls::new(weights.clone(), settings.active_set)),
+            Method::Windup => Engine::Windup(WindupFeedback::new(weights.clone(), settings.windup)),
             Method::Masked => Engine::Masked(MaskedGain::new(weights.clone())),
             Method::Px4Desaturation => Engine::Px4(windup_sim::multirotor::Airmode::Disabled),
             #[cfg(feature = "qp")]
@@ -316,6 +359,13 @@ impl Engine {
     }
 }
 
+/// The settings of the methods that have some.
+#[derive(Debug, Clone, Copy, Default)]
+struct Settings {
+    active_set: ActiveSetSettings,
+    windup: WindupSettings,
+}
+
 /// One method for problems of one size (m outputs, n actuators), reused from problem to problem:
 /// what `windup solve` runs for each line and what the Python package keeps between calls.
 /// Its workspaces are built once; a solve allocates nothing, except `px4-desaturation`, whose
@@ -325,6 +375,7 @@ impl Engine {
 /// their state from one solve to the next until [`Solver::reset`].
 pub struct Solver {
     method: Method,
+    settings: Settings,
     weights: Weights<Dyn, Dyn>,
     engine: Engine,
     j: DMatrix<f64>,
@@ -352,9 +403,11 @@ impl Solver {
         let mut bounds = Bounds::unbounded(Dyn(n));
         bounds.lower_limit.fill(Limit::Position);
         bounds.upper_limit.fill(Limit::Position);
+        let settings = Settings::default();
         Ok(Self {
             method,
-            engine: Engine::new(method, &weights)?,
+            engine: Engine::new(method, &weights, &settings)?,
+            settings,
             weights,
             j: DMatrix::zeros(m, n),
             command: DVector::zeros(n),
@@ -363,6 +416,32 @@ impl Solver {
             bounds,
             out: Allocation::new(Dyn(n)),
         })
+    }
+
+    /// The exact allocator's settings (`active-set` only).
+    pub fn with_active_set_settings(mut self, settings: ActiveSetSettings) -> Result<Self, SolveError> {
+        if self.method != Method::ActiveSet {
+            return Err(SolveError::Setting(format!(
+                "active-set settings given to method \"{}\"",
+                self.method.name()
+            )));
+        }
+        self.settings.active_set = settings;
+        self.engine = Engine::new(self.method, &self.weights, &self.settings)?;
+        Ok(self)
+    }
+
+    /// The sequential scheme's settings (`windup` only).
+    pub fn with_windup_settings(mut self, settings: WindupSettings) -> Result<Self, SolveError> {
+        if self.method != Method::Windup {
+            return Err(SolveError::Setting(format!(
+                "windup settings given to method \"{}\"",
+                self.method.name()
+            )));
+        }
+        self.settings.windup = settings;
+        self.engine = Engine::new(self.method, &self.weights, &self.settings)?;
+        Ok(self)
     }
 
     /// PX4's airmode (`px4-desaturation` only).
@@ -415,7 +494,7 @@ impl Solver {
         }
         let weights = Weights::new(DVector::from_column_slice(q), DVector::from_column_slice(r))?;
         let held = self.engine_held();
-        self.engine = Engine::new(self.method, &weights)?;
+        self.engine = Engine::new(self.method, &weights, &self.settings)?;
         self.weights = weights;
         self.restore(held);
         Ok(())
@@ -569,13 +648,6 @@ fn px4(
         Px4Settings::default().with_airmode(airmode),
     )
     .map_err(SolveError::from)
-}
-
-/// The two problem forms a line can give.
-#[derive(Clone, Copy)]
-enum Form<'a> {
-    Command(&'a Vec<f64>),
-    Target(&'a Vec<f64>, &'a Vec<f64>),
 }
 
 fn finish(status: TickStatus, out: &Allocation<Dyn>) -> Result<Response, SolveError> {

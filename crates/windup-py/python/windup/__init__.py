@@ -1,0 +1,47 @@
+"""windup: Windup Feedback control allocation (NASA TM-107330) from numpy.
+
+When actuators saturate, redistribute the unmet demand over the actuators that still have room so
+that the output keeps tracking. ``solve`` answers one problem, ``Allocator`` keeps state from tick
+to tick, ``solve_batch`` answers thousands in parallel; ``SerialArm``, the limiters and
+``run_scenario`` bring the rest of the Rust workspace. Arrays are float64, any memory order.
+"""
+
+from ._windup import (
+    METHODS,
+    STATUS,
+    AccelerationLimiter,
+    Allocation,
+    Allocator,
+    BatchResult,
+    FrozenLimiter,
+    KeepOutInterval,
+    Limiter,
+    PositionLimiter,
+    RateLimiter,
+    SerialArm,
+    admissible_box,
+    run_scenario,
+    rust_solve_seconds,
+    solve,
+    solve_batch,
+)
+
+__all__ = [
+    "METHODS",
+    "STATUS",
+    "AccelerationLimiter",
+    "Allocation",
+    "Allocator",
+    "BatchResult",
+    "FrozenLimiter",
+    "KeepOutInterval",
+    "Limiter",
+    "PositionLimiter",
+    "RateLimiter",
+    "SerialArm",
+    "admissible_box",
+    "run_scenario",
+    "rust_solve_seconds",
+    "solve",
+    "solve_batch",
+]

@@ -1,0 +1,240 @@
+//! `SerialArm`: a DH arm of 1 to 8 joints, its forward kinematics and its Jacobian.
+
+use nalgebra::SVector;
+use numpy::{PyArray2, PyArrayMethods, ToPyArray};
+use pyo3::prelude::*;
+use windup_arm::{DhLink, JointKind};
+
+use crate::convert::{entries, value_error, Matrix, Vector};
+
+/// One arm of each supported joint count (the Rust type is generic over it).
+#[derive(Clone)]
+enum AnyArm {
+    A1(windup_arm::SerialArm<1>),
+    A2(windup_arm::SerialArm<2>),
+    A3(windup_arm::SerialArm<3>),
+    A4(windup_arm::SerialArm<4>),
+    A5(windup_arm::SerialArm<5>),
+    A6(windup_arm::SerialArm<6>),
+    A7(windup_arm::SerialArm<7>),
+    A8(windup_arm::SerialArm<8>),
+}
+
+/// Run `$body` with `$a` bound to the arm and `N` to its joint count.
+macro_rules! with_arm {
+    ($arm:expr, $a:ident, $n:ident => $body:expr) => {
+        match $arm {
+            AnyArm::A1($a) => {
+                #[allow(dead_code)]
+                const $n: usize = 1;
+                $body
+            }
+            AnyArm::A2($a) => {
+                #[allow(dead_code)]
+                const $n: usize = 2;
+                $body
+            }
+            AnyArm::A3($a) => {
+                #[allow(dead_code)]
+                const $n: usize = 3;
+                $body
+            }
+            AnyArm::A4($a) => {
+                #[allow(dead_code)]
+                const $n: usize = 4;
+                $body
+            }
+            AnyArm::A5($a) => {
+                #[allow(dead_code)]
+                const $n: usize = 5;
+                $body
+            }
+            AnyArm::A6($a) => {
+                #[allow(dead_code)]
+                const $n: usize = 6;
+                $body
+            }
+            AnyArm::A7($a) => {
+                #[allow(dead_code)]
+                const $n: usize = 7;
+                $body
+            }
+            AnyArm::A8($a) => {
+                #[allow(dead_code)]
+                const $n: usize = 8;
+                $body
+            }
+        }
+    };
+}
+
+fn joints<const N: usize>(q: &[f64]) -> PyResult<SVector<f64, N>> {
+    if q.len() != N {
+        return Err(value_error(format!(
+            "q has {} entries, expected {N} (one per joint)",
+            q.len()
+        )));
+    }
+    Ok(SVector::from_column_slice(q))
+}
+
+fn build<const N: usize>(
+    links: &[DhLink],
+    lower: &[f64],
+    upper: &[f64],
+    rates: &[f64],
+) -> PyResult<windup_arm::SerialArm<N>> {
+    let table: [DhLink; N] = links
+        .try_into()
+        .map_err(|_| value_error(format!("the DH table has {} rows, expected {N}", links.len())))?;
+    for (name, v) in [("lower", lower), ("upper", upper), ("rates", rates)] {
+        if v.len() != N {
+            return Err(value_error(format!(
+                "{name} has {} entries, expected {N} (one per joint)",
+                v.len()
+            )));
+        }
+    }
+    windup_arm::SerialArm::new(
+        table,
+        SVector::from_column_slice(lower),
+        SVector::from_column_slice(upper),
+        SVector::from_column_slice(rates),
+    )
+    .map_err(value_error)
+}
+
+/// A serial arm given by a standard DH table, with joint limits. Joint variables in radians
+/// (revolute) or the arm's length unit (prismatic).
+#[pyclass(module = "windup", frozen)]
+pub struct SerialArm {
+    arm: AnyArm,
+}
+
+#[pymethods]
+impl SerialArm {
+    /// The elbow arm of NASA TM-107330 (inches, radians) with its Table I limits.
+    #[staticmethod]
+    fn elbow() -> Self {
+        Self {
+            arm: AnyArm::A6(windup_arm::SerialArm::elbow()),
+        }
+    }
+
+    /// The PUMA 560 (metres, radians); `rates` are the joint rate limits in degrees per second.
+    #[staticmethod]
+    fn puma560(rates: Vector<'_>) -> PyResult<Self> {
+        let r = entries(&rates);
+        let r: [f64; 6] = r[..]
+            .try_into()
+            .map_err(|_| value_error(format!("rates has {} entries, expected 6", r.len())))?;
+        Ok(Self {
+            arm: AnyArm::A6(windup_arm::SerialArm::puma560(r).map_err(value_error)?),
+        })
+    }
+
+    /// An arm from its DH table, one row (a, alpha, d, theta) per joint (lengths in the arm's
+    /// unit, angles in radians), its joint range [`lower`, `upper`] and rate limits `rates`
+    /// (joint units per second). `prismatic[i]` makes joint i slide along z (default: all revolute).
+    #[staticmethod]
+    #[pyo3(signature = (table, lower, upper, rates, prismatic=None))]
+    fn from_dh(
+        table: Matrix<'_>,
+        lower: Vector<'_>,
+        upper: Vector<'_>,
+        rates: Vector<'_>,
+        prismatic: Option<Vec<bool>>,
+    ) -> PyResult<Self> {
+        let t = table.as_array();
+        if t.ncols() != 4 {
+            return Err(value_error(format!(
+                "table has {} columns, expected 4: a, alpha, d, theta",
+                t.ncols()
+            )));
+        }
+        let n = t.nrows();
+        let prismatic = prismatic.unwrap_or_else(|| vec![false; n]);
+        if prismatic.len() != n {
+            return Err(value_error(format!(
+                "prismatic has {} entries, expected {n} (one per joint)",
+                prismatic.len()
+            )));
+        }
+        let links: Vec<DhLink> = (0..n)
+            .map(|i| DhLink {
+                kind: if prismatic[i] {
+                    JointKind::Prismatic
+                } else {
+                    JointKind::Revolute
+                },
+                a: t[(i, 0)],
+                alpha: t[(i, 1)],
+                d: t[(i, 2)],
+                theta: t[(i, 3)],
+            })
+            .collect();
+        let (lo, hi, r) = (entries(&lower), entries(&upper), entries(&rates));
+        let arm = match n {
+            1 => AnyArm::A1(build(&links, &lo, &hi, &r)?),
+            2 => AnyArm::A2(build(&links, &lo, &hi, &r)?),
+            3 => AnyArm::A3(build(&links, &lo, &hi, &r)?),
+            4 => AnyArm::A4(build(&links, &lo, &hi, &r)?),
+            5 => AnyArm::A5(build(&links, &lo, &hi, &r)?),
+            6 => AnyArm::A6(build(&links, &lo, &hi, &r)?),
+            7 => AnyArm::A7(build(&links, &lo, &hi, &r)?),
+            8 => AnyArm::A8(build(&links, &lo, &hi, &r)?),
+            _ => {
+                return Err(value_error(format!(
+                    "the DH table has {n} rows: 1 to 8 joints are supported"
+                )))
+            }
+        };
+        Ok(Self { arm })
+    }
+
+    /// Number of joints.
+    #[getter]
+    fn dof(&self) -> usize {
+        with_arm!(&self.arm, _a, N => N)
+    }
+
+    /// Lower joint limits (joint units).
+    #[getter]
+    fn lower<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray1<f64>> {
+        with_arm!(&self.arm, a, N => numpy::PyArray1::from_slice(py, a.lower().as_slice()))
+    }
+
+    /// Upper joint limits (joint units).
+    #[getter]
+    fn upper<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray1<f64>> {
+        with_arm!(&self.arm, a, N => numpy::PyArray1::from_slice(py, a.upper().as_slice()))
+    }
+
+    /// Joint rate limits (joint units per second).
+    #[getter]
+    fn max_rate<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray1<f64>> {
+        with_arm!(&self.arm, a, N => numpy::PyArray1::from_slice(py, a.max_rate().as_slice()))
+    }
+
+    /// The gripper pose at joint variables `q`: a 4 × 4 homogeneous transform.
+    fn forward<'py>(&self, py: Python<'py>, q: Vector<'_>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let q = entries(&q);
+        let t = with_arm!(&self.arm, a, N => a.forward_kinematics(&joints::<N>(&q)?));
+        t.transpose().as_slice().to_pyarray(py).reshape([4, 4])
+    }
+
+    /// The Jacobian J at `q` (6 × n): the paper's differential form in gripper coordinates, rows
+    /// (dx, dy, dz, δx, δy, δz); position rows in length units, orientation rows in radians,
+    /// per joint unit.
+    fn jacobian<'py>(&self, py: Python<'py>, q: Vector<'_>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let q = entries(&q);
+        with_arm!(&self.arm, a, N => {
+            let j = a.jacobian(&joints::<N>(&q)?);
+            j.transpose().as_slice().to_pyarray(py).reshape([6, N])
+        })
+    }
+
+    fn __repr__(&self) -> String {
+        format!("SerialArm(dof={})", self.dof())
+    }
+}
