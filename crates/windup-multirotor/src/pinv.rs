@@ -46,7 +46,8 @@ pub enum PinvError {
 }
 
 /// J⁺ of `j` (m × n), giving up directions whose singular value is below `floor` (output units
-/// per actuator unit; also never below 1e-12 of the largest). See the [module docs](self).
+/// per actuator unit; also never below 3·10⁻⁶ of the largest, what the Gram matrix resolves).
+/// See the [module docs](self).
 pub fn pseudo_inverse(j: &DMatrix<f64>, floor: f64) -> Result<PseudoInverse, PinvError> {
     if let Some(k) = j.iter().position(|v| !v.is_finite()) {
         return Err(PinvError::NonFinite {
@@ -61,7 +62,10 @@ pub fn pseudo_inverse(j: &DMatrix<f64>, floor: f64) -> Result<PseudoInverse, Pin
     order.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]));
     let singular_values: Vec<f64> = order.iter().map(|&k| eig.eigenvalues[k].max(0.0).sqrt()).collect();
     let largest = singular_values.first().copied().unwrap_or(0.0);
-    let cut = floor.max(1e-12 * largest);
+    // The Gram matrix's eigenvalues carry round-off of about ε·λ_max, so singular values below
+    // about √ε·σ_max are not resolved from it: a rank-deficient J would otherwise get 1/λ of
+    // noise as a gain. Directions below 3·10⁻⁶·σ_max are given up.
+    let cut = floor.max(3e-6 * largest);
     let rank = singular_values.iter().filter(|&&s| s > cut && s > 0.0).count();
     // Λ⁺ on the kept directions, 0 elsewhere.
     let mut middle = DMatrix::<f64>::zeros(m, m);

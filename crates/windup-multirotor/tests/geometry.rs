@@ -72,6 +72,33 @@ proptest! {
     }
 }
 
+/// An m × n matrix of rank `rank` (a product of random m × rank and rank × n factors).
+fn low_rank() -> impl Strategy<Value = DMatrix<f64>> {
+    (1usize..=6, 1usize..=8, 1usize..=6).prop_flat_map(|(m, n, r)| {
+        let r = r.min(m).min(n);
+        (
+            proptest::collection::vec(-2.0..2.0_f64, m * r),
+            proptest::collection::vec(-2.0..2.0_f64, r * n),
+        )
+            .prop_map(move |(a, b)| DMatrix::from_vec(m, r, a) * DMatrix::from_vec(r, n, b))
+    })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(400))]
+    #[test]
+    fn tall_wide_and_rank_deficient_matrices_satisfy_the_penrose_conditions(j in low_rank()) {
+        let p = pseudo_inverse(&j, 0.0);
+        prop_assert!(p.is_ok(), "{j}: {p:?}");
+        let p = p.unwrap();
+        let x = &p.matrix;
+        let scale = j.amax().max(1e-300);
+        // J·X·J = J and X·J·X = X, to round-off.
+        prop_assert!((&j * x * &j - &j).amax() <= 1e-9 * scale, "rank {}", p.rank);
+        prop_assert!((x * &j * x - x).amax() <= 1e-9 * x.amax().max(1e-300) * (1.0 + x.amax() * scale));
+    }
+}
+
 /// A vehicle of the failure matrix: name, rotors, opposite pairs.
 type Vehicle = (&'static str, Vec<Rotor>, Vec<(usize, usize)>);
 

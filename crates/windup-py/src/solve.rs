@@ -720,7 +720,14 @@ pub fn solve_batch(
     let mut bufs: [Vec<f64>; 2] = Default::default();
     if k > 0 {
         let [bq, br] = &mut bufs;
-        let first = Solver::new(method, q.row(0, bq), r.row(0, br)).map_err(value_error)?;
+        let first = Solver::new(method, q.row(0, bq), r.row(0, br)).map_err(|e| {
+            // Per-problem weights are checked here for problem 0, like any other row later.
+            if q.shared() && r.shared() {
+                value_error(e)
+            } else {
+                value_error(format!("problem 0: {e}"))
+            }
+        })?;
         if first.inputs() != (m, n) {
             return Err(value_error(format!(
                 "J has shape ({k}, {m}, {n}); Q and R give {} outputs and {} actuators",

@@ -1,0 +1,251 @@
+"""Type stubs of the extension module (the Rust side of ``windup``).
+
+Arrays are numpy float64 (anything numpy converts is accepted, in any memory order). Units are the
+caller's: actuator units for commands and boxes, output units for targets; the paper's arm is in
+inches and radians, the PUMA 560 in metres and radians.
+"""
+
+from os import PathLike
+from typing import Any, Literal, Optional, Sequence, Tuple, Union
+
+import numpy as np
+import numpy.typing as npt
+
+ArrayLike = npt.ArrayLike
+FloatArray = npt.NDArray[np.float64]
+
+Method = Literal["active-set", "windup", "masked", "px4-desaturation", "qp-box", "qp-active"]
+Status = Literal["unsaturated", "compensated", "exhausted", "clipped", "iteration-limit"]
+
+#: Every method name ``solve`` accepts (``qp-*`` need a build with the ``qp`` feature).
+METHODS: list[str]
+#: Outcome names, indexed by ``BatchResult.status`` codes.
+STATUS: list[str]
+
+class Allocation:
+    """The answer to one problem."""
+
+    @property
+    def command(self) -> FloatArray:
+        """The admissible command u (n), inside the box."""
+    @property
+    def supplemental(self) -> FloatArray:
+        """q* = u − clamp(q) (n): what compensation added to plain clipping."""
+    @property
+    def saturated(self) -> list[int]:
+        """0-based actuators held at a bound, in order of holding."""
+    @property
+    def sides(self) -> list[Literal["lower", "upper"]]:
+        """Which bound holds each entry of ``saturated``."""
+    @property
+    def multipliers(self) -> FloatArray:
+        """Price λ ≥ 0 of each held bound (active-set; NaN for the other methods)."""
+    @property
+    def unmet(self) -> FloatArray:
+        """Unmet output demand J·u − v (m); J(u − q) in the paper's form."""
+    @property
+    def cost(self) -> float:
+        """PI(u) = ½‖J·u − v‖²_Q + ½‖u − u_p‖²_R (v = J·q, u_p = clamp(q) in the paper's form)."""
+    @property
+    def status(self) -> Status: ...
+    @property
+    def iterations(self) -> int:
+        """Linear solves: active-set iterations, or Windup Feedback columns."""
+    @property
+    def final_clamp(self) -> float:
+        """Largest move of the final clamp into the box (round-off only)."""
+
+def solve(
+    J: ArrayLike,
+    Q: ArrayLike,
+    R: ArrayLike,
+    *,
+    command: Optional[ArrayLike] = None,
+    target: Optional[ArrayLike] = None,
+    preferred: Optional[ArrayLike] = None,
+    lower: ArrayLike,
+    upper: ArrayLike,
+    method: Method = "active-set",
+    airmode: Optional[Literal["off", "roll-pitch", "full"]] = None,
+) -> Allocation:
+    """Solve one allocation problem.
+
+    J is m × n (output sensitivity to each actuator), Q (m, ≥ 0) and R (n, > 0) the diagonal
+    weights. Give either the paper's ideal ``command`` q (n), or the control-allocation form's
+    ``target`` v (m) with ``preferred`` u_p (n). The box is [``lower``, ``upper``] (n).
+    ``active-set`` (default) is the exact box-constrained optimum, ``windup`` the paper's
+    sequential scheme, ``masked`` its one-shot eq. 3, ``px4-desaturation`` PX4's mixer
+    (J with six rows: roll, pitch, yaw, x, y, z). Raises ValueError on bad input.
+    """
+
+def rust_solve_seconds(
+    J: ArrayLike,
+    Q: ArrayLike,
+    R: ArrayLike,
+    command: ArrayLike,
+    lower: ArrayLike,
+    upper: ArrayLike,
+    method: Method = "active-set",
+    repeats: int = 1000,
+) -> float:
+    """Median seconds of the Rust side of ``solve`` on these arrays (to measure the binding)."""
+
+class Allocator:
+    """A stateful allocator for one size: warm start and stable order carry from call to call."""
+
+    def __init__(
+        self,
+        Q: ArrayLike,
+        R: ArrayLike,
+        method: Method = "active-set",
+        *,
+        airmode: Optional[Literal["off", "roll-pitch", "full"]] = None,
+        max_iterations: Optional[int] = None,
+        kkt_tolerance: Optional[float] = None,
+        boundary_tolerance: Optional[float] = None,
+        warm_start: Optional[Literal["previous", "violators", "cold"]] = None,
+        order: Optional[Literal["stable", "by-overshoot"]] = None,
+    ) -> None: ...
+    def allocate(
+        self,
+        J: ArrayLike,
+        *,
+        command: Optional[ArrayLike] = None,
+        target: Optional[ArrayLike] = None,
+        preferred: Optional[ArrayLike] = None,
+        lower: ArrayLike,
+        upper: ArrayLike,
+    ) -> Allocation: ...
+    def reset(self) -> None:
+        """Forget the warm start and the saturation order."""
+    @property
+    def method(self) -> str: ...
+    @property
+    def outputs(self) -> int: ...
+    @property
+    def actuators(self) -> int: ...
+
+class BatchResult:
+    """The answers to a batch, one row per problem."""
+
+    @property
+    def command(self) -> FloatArray:
+        """(k, n)."""
+    @property
+    def supplemental(self) -> FloatArray:
+        """(k, n)."""
+    @property
+    def unmet(self) -> FloatArray:
+        """(k, m)."""
+    @property
+    def sides(self) -> npt.NDArray[np.int8]:
+        """(k, n): −1 held at the lower bound, +1 at the upper, 0 free."""
+    @property
+    def saturated(self) -> npt.NDArray[np.bool_]:
+        """(k, n): held at a bound."""
+    @property
+    def cost(self) -> FloatArray:
+        """(k,)."""
+    @property
+    def iterations(self) -> npt.NDArray[np.uint32]:
+        """(k,)."""
+    @property
+    def status(self) -> npt.NDArray[np.int8]:
+        """(k,): index into ``STATUS``."""
+    def __len__(self) -> int: ...
+
+def solve_batch(
+    J: ArrayLike,
+    Q: ArrayLike,
+    R: ArrayLike,
+    *,
+    command: Optional[ArrayLike] = None,
+    target: Optional[ArrayLike] = None,
+    preferred: Optional[ArrayLike] = None,
+    lower: ArrayLike,
+    upper: ArrayLike,
+    method: Method = "active-set",
+) -> BatchResult:
+    """Solve k independent problems in parallel: J is (k, m, n); ``command`` (k, n), or ``target``
+    (k, m) with ``preferred`` (k, n); Q, R, lower and upper are one vector shared by all problems
+    or one row per problem. Each problem is solved from scratch, as ``solve`` would."""
+
+class SerialArm:
+    """A serial arm from a standard DH table (1 to 8 joints), with joint limits."""
+
+    @staticmethod
+    def elbow() -> SerialArm:
+        """The elbow arm of NASA TM-107330 (inches, radians)."""
+    @staticmethod
+    def puma560(rates: ArrayLike) -> SerialArm:
+        """The PUMA 560 (metres, radians); ``rates`` in degrees per second."""
+    @staticmethod
+    def from_dh(
+        table: ArrayLike,
+        lower: ArrayLike,
+        upper: ArrayLike,
+        rates: ArrayLike,
+        prismatic: Optional[Sequence[bool]] = None,
+    ) -> SerialArm:
+        """Rows (a, alpha, d, theta) per joint; limits in joint units (rates per second)."""
+    @property
+    def dof(self) -> int: ...
+    @property
+    def lower(self) -> FloatArray: ...
+    @property
+    def upper(self) -> FloatArray: ...
+    @property
+    def max_rate(self) -> FloatArray: ...
+    def forward(self, q: ArrayLike) -> FloatArray:
+        """The gripper pose, 4 × 4."""
+    def jacobian(self, q: ArrayLike) -> FloatArray:
+        """J (6 × n): rows dx, dy, dz, δx, δy, δz in gripper coordinates."""
+
+class Limiter:
+    """Base class of the limiters."""
+
+    def tighten(
+        self,
+        previous: ArrayLike,
+        *,
+        previous_velocity: Optional[ArrayLike] = None,
+        time: float = 0.0,
+        dt: float = 0.02,
+        lower: Optional[ArrayLike] = None,
+        upper: Optional[ArrayLike] = None,
+    ) -> Tuple[FloatArray, FloatArray]:
+        """This tick's box (lower, upper) from the previous command, starting from [lower, upper]."""
+    def reset(self) -> None: ...
+
+class PositionLimiter(Limiter):
+    def __init__(self, lower: ArrayLike, upper: ArrayLike) -> None: ...
+
+class RateLimiter(Limiter):
+    def __init__(self, max_rate: ArrayLike) -> None: ...
+
+class AccelerationLimiter(Limiter):
+    def __init__(
+        self, max_acceleration: ArrayLike, lower: Optional[ArrayLike] = None, upper: Optional[ArrayLike] = None
+    ) -> None: ...
+
+class FrozenLimiter(Limiter):
+    def __init__(self, actuator: int, time: float, value: Optional[float] = None) -> None: ...
+
+class KeepOutInterval(Limiter):
+    def __init__(self, actuator: int, lower: float, upper: float) -> None: ...
+
+def admissible_box(
+    limiters: Sequence[Limiter],
+    previous: ArrayLike,
+    *,
+    previous_velocity: Optional[ArrayLike] = None,
+    time: float = 0.0,
+    dt: float = 0.02,
+    lower: Optional[ArrayLike] = None,
+    upper: Optional[ArrayLike] = None,
+) -> Tuple[FloatArray, FloatArray]:
+    """The intersection of every limiter's box this tick."""
+
+def run_scenario(path: Union[str, PathLike[str]]) -> dict[str, Any]:
+    """Run a scenario file; returns name, plant, columns (name → per-tick array), saturated,
+    summary (as in summary.json) and text."""
