@@ -89,3 +89,32 @@ def test_bad_batches_raise_value_error(change, message):
     J, Q, R = args.pop("J"), args.pop("Q"), args.pop("R")
     with pytest.raises(ValueError, match=message):
         windup.solve_batch(J, Q, R, **args)
+
+
+def test_the_gil_is_released_while_a_batch_solves():
+    import threading
+    import time
+
+    b = batch(400_000, 6, 6, seed=9)
+    # How fast this thread spins on its own.
+    spins, start = 0, time.perf_counter()
+    while time.perf_counter() - start < 0.02:
+        spins += 1
+    rate = spins / (time.perf_counter() - start)
+
+    done = threading.Event()
+
+    def work():
+        windup.solve_batch(b["J"], b["Q"][0], b["R"][0], command=b["command"], lower=b["lower"], upper=b["upper"])
+        done.set()
+
+    worker = threading.Thread(target=work)
+    spins, start = 0, time.perf_counter()
+    worker.start()
+    while not done.is_set():
+        spins += 1
+    elapsed = time.perf_counter() - start
+    worker.join()
+    # With the GIL held for the batch, this loop would run only around it (a few switch
+    # intervals of 5 ms); released, it keeps a good share of a core for the whole batch.
+    assert spins > 0.25 * rate * elapsed, (spins, rate * elapsed)
