@@ -249,8 +249,16 @@ fn load_jacobian(solver: &mut Solver, name: &str, j: ArrayView2<'_, f64>) -> PyR
 }
 
 /// Solve one allocation problem.
+///
+/// J is m × n (output sensitivity to each actuator), Q (m entries, ≥ 0) and R (n, > 0) the
+/// diagonal weights. Give either the paper's ideal `command` q (n), or the control-allocation
+/// form's `target` v (m) with `preferred` u_p (n). The box is [`lower`, `upper`] (n), actuator
+/// units. `method`: "active-set" (default, the exact box-constrained optimum), "windup" (the
+/// paper's sequential scheme), "masked" (its one-shot eq. 3), "px4-desaturation" (PX4's mixer;
+/// J with six rows roll, pitch, yaw, x, y, z; `airmode` "off", "roll-pitch" or "full").
+/// Returns an `Allocation`; bad input raises ValueError with the Rust side's message.
 #[pyfunction]
-#[pyo3(signature = (J, Q, R, *, command=None, target=None, preferred=None, lower, upper, method="active-set", airmode=None))]
+#[pyo3(signature = (J, Q, R, *, command=None, target=None, preferred=None, lower, upper, method="active-set", airmode=None, saturated=None))]
 #[allow(non_snake_case, clippy::too_many_arguments)]
 pub fn solve(
     py: Python<'_>,
@@ -264,9 +272,23 @@ pub fn solve(
     upper: Vector<'_>,
     method: &str,
     airmode: Option<String>,
+    saturated: Option<Vec<usize>>,
 ) -> PyResult<Allocation> {
     let method = Method::from_name(method).map_err(value_error)?;
     let (q, r) = (entries(&Q), entries(&R));
+    if let Some(held) = saturated {
+        // `qp-active`'s held set: a one-off solver, the per-thread one is left alone.
+        let mut solver = with_held(Solver::new(method, &q, &r).map_err(value_error)?, held)?;
+        let problem = Given {
+            j: &J,
+            command: &command,
+            target: &target,
+            preferred: &preferred,
+            lower: &lower,
+            upper: &upper,
+        };
+        return problem.solve_with(py, &mut solver);
+    }
     LAST.with_borrow_mut(|last| {
         // A call with the method, weights and airmode of the previous one on this thread reuses
         // its solver, reset: the same answer as a fresh one, without rebuilding the workspaces.
@@ -285,13 +307,55 @@ pub fn solve(
             }
         };
         let (solver, _) = last.insert(solver);
-        load_jacobian(solver, "J", J.as_array())?;
-        let (c, t, p) = (optional(&command), optional(&target), optional(&preferred));
+        let problem = Given {
+            j: &J,
+            command: &command,
+            target: &target,
+            preferred: &preferred,
+            lower: &lower,
+            upper: &upper,
+        };
+        problem.solve_with(py, solver)
+    })
+}
+
+/// One problem's arrays as the caller gave them.
+struct Given<'a, 'py> {
+    j: &'a Matrix<'py>,
+    command: &'a Option<Vector<'py>>,
+    target: &'a Option<Vector<'py>>,
+    preferred: &'a Option<Vector<'py>>,
+    lower: &'a Vector<'py>,
+    upper: &'a Vector<'py>,
+}
+
+impl Given<'_, '_> {
+    /// Load J into `solver` and solve without the GIL.
+    fn solve_with(&self, py: Python<'_>, solver: &mut Solver) -> PyResult<Allocation> {
+        load_jacobian(solver, "J", self.j.as_array())?;
+        let (c, t, p) = (optional(self.command), optional(self.target), optional(self.preferred));
         let input = Input::from_parts(c.as_deref(), t.as_deref(), p.as_deref()).map_err(value_error)?;
-        let (lo, hi) = (entries(&lower), entries(&upper));
+        let (lo, hi) = (entries(self.lower), entries(self.upper));
         let status = py.detach(|| solver.solve(input, &lo, &hi)).map_err(value_error)?;
         Ok(Allocation::new(status, solver.allocation()))
-    })
+    }
+}
+
+#[cfg(feature = "qp")]
+fn with_held(solver: Solver, held: Vec<usize>) -> PyResult<Solver> {
+    solver.with_held(held).map_err(value_error)
+}
+
+#[cfg(not(feature = "qp"))]
+fn with_held(solver: Solver, _held: Vec<usize>) -> PyResult<Solver> {
+    Err(value_error(SolveError::KeyNotForMethod {
+        key: "saturated",
+        method: if solver.method() == Method::QpActive {
+            "qp-active (a build with the qp feature)"
+        } else {
+            "qp-active"
+        },
+    }))
 }
 
 thread_local! {
@@ -401,13 +465,15 @@ impl Allocator {
         lower: Vector<'_>,
         upper: Vector<'_>,
     ) -> PyResult<Allocation> {
-        load_jacobian(&mut self.solver, "J", J.as_array())?;
-        let (c, t, p) = (optional(&command), optional(&target), optional(&preferred));
-        let input = Input::from_parts(c.as_deref(), t.as_deref(), p.as_deref()).map_err(value_error)?;
-        let (lo, hi) = (entries(&lower), entries(&upper));
-        let solver = &mut self.solver;
-        let status = py.detach(|| solver.solve(input, &lo, &hi)).map_err(value_error)?;
-        Ok(Allocation::new(status, self.solver.allocation()))
+        let problem = Given {
+            j: &J,
+            command: &command,
+            target: &target,
+            preferred: &preferred,
+            lower: &lower,
+            upper: &upper,
+        };
+        problem.solve_with(py, &mut self.solver)
     }
 
     /// Forget the warm start and the saturation order (start of a new run).
@@ -682,7 +748,12 @@ enum BatchForm<'a> {
     Target(ArrayView2<'a, f64>, ArrayView2<'a, f64>),
 }
 
-/// Solve `k` independent problems, in parallel over the machine's cores.
+/// Solve `k` independent problems, in parallel over the machine's cores (the GIL is released).
+///
+/// J is (k, m, n); `command` (k, n), or `target` (k, m) with `preferred` (k, n); Q, R, `lower`
+/// and `upper` are each one vector shared by all problems or one row per problem. Every problem
+/// is solved from scratch, exactly as `solve` would. Returns a `BatchResult`; a bad problem
+/// raises ValueError naming the first bad index ("problem i: ...").
 #[pyfunction]
 #[pyo3(signature = (J, Q, R, *, command=None, target=None, preferred=None, lower, upper, method="active-set"))]
 #[allow(non_snake_case, clippy::too_many_arguments)]

@@ -132,6 +132,7 @@ def call(**change):
         ({"target": np.zeros(3), "preferred": np.zeros(3)}, "not both"),
         ({"airmode": "full"}, "px4-desaturation"),
         ({"method": "qp-box"}, "qp"),
+        ({"saturated": [0]}, '"saturated" is only used with "method": "qp-active"'),
     ],
 )
 def test_bad_input_raises_value_error_with_the_rust_message(change, message):

@@ -67,6 +67,7 @@ def solve(
     upper: ArrayLike,
     method: Method = "active-set",
     airmode: Optional[Literal["off", "roll-pitch", "full"]] = None,
+    saturated: Optional[Sequence[int]] = None,
 ) -> Allocation:
     """Solve one allocation problem.
 
@@ -75,7 +76,8 @@ def solve(
     ``target`` v (m) with ``preferred`` u_p (n). The box is [``lower``, ``upper``] (n).
     ``active-set`` (default) is the exact box-constrained optimum, ``windup`` the paper's
     sequential scheme, ``masked`` its one-shot eq. 3, ``px4-desaturation`` PX4's mixer
-    (J with six rows: roll, pitch, yaw, x, y, z). Raises ValueError on bad input.
+    (J with six rows: roll, pitch, yaw, x, y, z). ``qp-box`` and ``qp-active`` (with its held set
+    ``saturated``, 0-based) need a build with the ``qp`` feature. Raises ValueError on bad input.
     """
 
 def rust_solve_seconds(
