@@ -101,17 +101,15 @@ impl Limiter {
         lower: Option<Vector<'_>>,
         upper: Option<Vector<'_>>,
     ) -> PyResult<BoxPair<'py>> {
-        let (v, lo, hi) = (optional(&previous_velocity), optional(&lower), optional(&upper));
-        let (lo, hi) = tighten_all(
-            &mut [self],
-            &entries(&previous),
-            v.as_deref(),
+        let tick = Tick {
+            previous: &previous,
+            previous_velocity: &previous_velocity,
             time,
             dt,
-            lo.as_deref(),
-            hi.as_deref(),
-        )?;
-        Ok((PyArray1::from_vec(py, lo), PyArray1::from_vec(py, hi)))
+            lower: &lower,
+            upper: &upper,
+        };
+        tick.tighten(py, &mut [self])
     }
 
     /// Forget state (a frozen actuator's held value) at the start of a new run.
@@ -135,17 +133,45 @@ pub fn admissible_box<'py>(
     upper: Option<Vector<'_>>,
 ) -> PyResult<BoxPair<'py>> {
     let mut refs: Vec<&mut Limiter> = limiters.iter_mut().map(|l| &mut **l).collect();
-    let (v, lo, hi) = (optional(&previous_velocity), optional(&lower), optional(&upper));
-    let (lo, hi) = tighten_all(
-        &mut refs,
-        &entries(&previous),
-        v.as_deref(),
+    let tick = Tick {
+        previous: &previous,
+        previous_velocity: &previous_velocity,
         time,
         dt,
-        lo.as_deref(),
-        hi.as_deref(),
-    )?;
-    Ok((PyArray1::from_vec(py, lo), PyArray1::from_vec(py, hi)))
+        lower: &lower,
+        upper: &upper,
+    };
+    tick.tighten(py, &mut refs)
+}
+
+/// A tick's context as the caller gave it.
+struct Tick<'a, 'py> {
+    previous: &'a Vector<'py>,
+    previous_velocity: &'a Option<Vector<'py>>,
+    time: f64,
+    dt: f64,
+    lower: &'a Option<Vector<'py>>,
+    upper: &'a Option<Vector<'py>>,
+}
+
+impl Tick<'_, '_> {
+    fn tighten<'py>(&self, py: Python<'py>, limiters: &mut [&mut Limiter]) -> PyResult<BoxPair<'py>> {
+        let (v, lo, hi) = (
+            optional(self.previous_velocity),
+            optional(self.lower),
+            optional(self.upper),
+        );
+        let (lo, hi) = tighten_all(
+            limiters,
+            &entries(self.previous),
+            v.as_deref(),
+            self.time,
+            self.dt,
+            lo.as_deref(),
+            hi.as_deref(),
+        )?;
+        Ok((PyArray1::from_vec(py, lo), PyArray1::from_vec(py, hi)))
+    }
 }
 
 fn vector(v: &Vector<'_>) -> DVector<f64> {
