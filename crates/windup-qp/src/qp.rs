@@ -211,8 +211,9 @@ fn polish(h: &DMatrix<f64>, g: &[f64], lower: &[f64], upper: &[f64], ipm: &[f64]
             }
         })
         .collect();
-    // A few release rounds at most: each drops held actuators whose multiplier has the wrong sign.
-    for _ in 0..=n {
+    // A few rounds at most: each holds released actuators that left the box, or drops held ones
+    // whose multiplier has the wrong sign.
+    for _ in 0..=2 * n + 2 {
         let free: Vec<usize> = (0..n).filter(|&i| held[i].is_none()).collect();
         let mut u: Vec<f64> = (0..n).map(|i| held[i].unwrap_or(0.0)).collect();
         if !free.is_empty() {
@@ -228,13 +229,25 @@ fn polish(h: &DMatrix<f64>, g: &[f64], lower: &[f64], upper: &[f64], ipm: &[f64]
             }
         }
         let scale = 1e-9 * (1.0 + h.amax()) * (1.0 + u.iter().fold(0.0_f64, |m, v| m.max(v.abs())));
-        let inside = (0..n).all(|i| u[i] >= lower[i] - 1e-12 && u[i] <= upper[i] + 1e-12);
-        if !inside {
-            return None;
+        // A released actuator that leaves its box is held again, at the bound it crossed.
+        let outside: Vec<usize> = free
+            .iter()
+            .copied()
+            .filter(|&i| u[i] < lower[i] - 1e-12 || u[i] > upper[i] + 1e-12)
+            .collect();
+        if !outside.is_empty() {
+            for i in outside {
+                held[i] = Some(if u[i] > upper[i] { upper[i] } else { lower[i] });
+            }
+            continue;
         }
         // ∇PI = H u − g; at a lower bound it must be ≥ 0, at an upper bound ≤ 0.
         let mut wrong = Vec::new();
         for i in 0..n {
+            // A single-point box holds its actuator whatever the multiplier's sign.
+            if upper[i] <= lower[i] {
+                continue;
+            }
             if let Some(v) = held[i] {
                 let grad: f64 = (0..n).map(|j| h[(i, j)] * u[j]).sum::<f64>() - g[i];
                 let at_upper = v == upper[i];

@@ -292,3 +292,37 @@ proptest! {
         }
     }
 }
+
+#[test]
+fn box_qp_polishes_when_every_box_is_a_single_point() {
+    // Shrunk from a CI failure: all seven actuators pinned at 0, one asked away from it. The
+    // polish step used to release a pinned actuator whose multiplier had the "wrong" sign.
+    let n = 7;
+    let mut j = DMatrix::zeros(1, n);
+    j[(0, 5)] = -0.0006323293054524482;
+    let mut command = DVector::zeros(n);
+    command[5] = -0.5160809621511945;
+    let c = Case {
+        j,
+        q_w: DVector::from_element(1, 81.87139155969024),
+        r_w: DVector::from_element(n, 0.001),
+        command,
+        lower: DVector::zeros(n),
+        upper: DVector::zeros(n),
+        mask: vec![false; n],
+    };
+    let b = c.bounds();
+    let mut qp = BoxQp::new(c.weights(), QpSettings::default());
+    let mut out = Allocation::new(Dyn(n));
+    qp.solve(
+        &Problem {
+            jacobian: &c.j,
+            command: &c.command,
+            bounds: &b,
+        },
+        &mut out,
+    )
+    .unwrap();
+    assert!(qp.last_polished, "the interior-point solution could not be polished");
+    assert_eq!(out.command, DVector::zeros(n));
+}
