@@ -192,9 +192,11 @@ fn upper_values(h: &DMatrix<f64>, idx: &[usize]) -> Vec<f64> {
 
 /// Active-set polishing of an interior-point solution (as OSQP does): take the actuators the
 /// IPM leaves within a small distance of a bound as the active set, solve the equality-constrained
-/// problem exactly, and accept it only if it satisfies the KKT conditions (free actuators inside
-/// the box, multipliers of the held ones of the right sign). Interior-point iterates approach a
-/// degenerate bound only like √μ (~1e-6 here); polishing makes the reference exact.
+/// problem exactly, then correct the guess for a few rounds — a free actuator that leaves its box
+/// is held at the bound it crossed, a held one whose multiplier has the wrong sign is released
+/// (never one whose box is a single point) — and accept the result only once it satisfies the
+/// KKT conditions. Interior-point iterates approach a degenerate bound only like √μ (~1e-6
+/// here); polishing makes the reference exact.
 fn polish(h: &DMatrix<f64>, g: &[f64], lower: &[f64], upper: &[f64], ipm: &[f64]) -> Option<Vec<f64>> {
     // Plain slices, not Bounds<N>: a generic `Allocator<N>` bound in scope would hijack the
     // dynamic-size solve below.
