@@ -862,21 +862,15 @@ where
         let asked = form.asked();
         bounds.clamp_into_slice(asked, out.clipped.as_mut_slice());
         out.info.saturations.clear();
-        out.info.conflicts.clear();
-        out.info.conflicts.extend_from_slice(&bounds.conflicts);
         out.info.unmet.clear();
         if let Form::Ideal(q) = form {
             if q == out.clipped.as_slice() {
                 // The ideal command is admissible: u = q, PI = 0, nothing unmet.
                 out.command.copy_from(&out.clipped);
-                out.supplemental.fill(0.0);
                 out.info.unmet.resize(self.m(), 0.0);
-                out.info.iterations = 0;
                 out.info.cost = 0.0;
-                out.info.final_clamp = 0.0;
-                out.info.status = TickStatus::Unsaturated;
                 self.previous.clear();
-                return Ok(out.info.status);
+                return out.settle(bounds, 0, true);
             }
         }
         let colmax = self.weigh(jacobian, form);

@@ -320,8 +320,6 @@ where
         problem.bounds.clamp_into(problem.command, &mut out.clipped);
         self.ws.held.fill(false);
         out.info.saturations.clear();
-        out.info.conflicts.clear();
-        out.info.conflicts.extend_from_slice(&problem.bounds.conflicts);
         Ok(())
     }
 

@@ -19,69 +19,6 @@ pub struct Limiter {
     size: Option<usize>,
 }
 
-/// The box after every limiter in `limiters` has tightened it.
-#[allow(clippy::too_many_arguments)]
-fn tighten_all(
-    limiters: &mut [&mut Limiter],
-    previous: &[f64],
-    previous_velocity: Option<&[f64]>,
-    time: f64,
-    dt: f64,
-    lower: Option<&[f64]>,
-    upper: Option<&[f64]>,
-) -> PyResult<(Vec<f64>, Vec<f64>)> {
-    let n = previous.len();
-    if !(dt.is_finite() && dt > 0.0) {
-        return Err(value_error(format!("dt is {dt}, must be a finite period > 0 (s)")));
-    }
-    if !time.is_finite() {
-        return Err(value_error(format!("time is {time}, must be finite (s)")));
-    }
-    for (name, v) in [
-        ("previous_velocity", previous_velocity),
-        ("lower", lower),
-        ("upper", upper),
-    ] {
-        if let Some(v) = v.filter(|v| v.len() != n) {
-            return Err(value_error(format!(
-                "{name} has {} entries, expected {n} (as previous)",
-                v.len()
-            )));
-        }
-    }
-    for (k, l) in limiters.iter().enumerate() {
-        if let Some(s) = l.size.filter(|&s| s != n) {
-            return Err(value_error(format!(
-                "limiter {k} is for {s} actuators, previous has {n}"
-            )));
-        }
-    }
-    if let Some((i, v)) = previous.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-        return Err(value_error(format!("previous[{i}] is {v}, must be finite")));
-    }
-    let prev = DVector::from_column_slice(previous);
-    let vel = previous_velocity.map_or_else(|| DVector::zeros(n), DVector::from_column_slice);
-    let mut bounds = Bounds::unbounded(Dyn(n));
-    if let Some(lo) = lower {
-        bounds.lower.copy_from_slice(lo);
-    }
-    if let Some(hi) = upper {
-        bounds.upper.copy_from_slice(hi);
-    }
-    bounds.validate().map_err(value_error)?;
-    let ctx = TickContext {
-        previous: &prev,
-        previous_velocity: &vel,
-        time,
-        dt,
-    };
-    for l in limiters.iter_mut() {
-        l.inner.tighten(&ctx, &mut bounds);
-    }
-    bounds.resolve_conflicts();
-    Ok((bounds.lower.as_slice().to_vec(), bounds.upper.as_slice().to_vec()))
-}
-
 type BoxPair<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>);
 
 #[pymethods]
@@ -155,22 +92,64 @@ struct Tick<'a, 'py> {
 }
 
 impl Tick<'_, '_> {
+    /// The box after every limiter in `limiters` has tightened it, starting from [`lower`,
+    /// `upper`] (unbounded by default).
     fn tighten<'py>(&self, py: Python<'py>, limiters: &mut [&mut Limiter]) -> PyResult<BoxPair<'py>> {
-        let (v, lo, hi) = (
+        let previous = entries(self.previous);
+        let (velocity, lower, upper) = (
             optional(self.previous_velocity),
             optional(self.lower),
             optional(self.upper),
         );
-        let (lo, hi) = tighten_all(
-            limiters,
-            &entries(self.previous),
-            v.as_deref(),
-            self.time,
-            self.dt,
-            lo.as_deref(),
-            hi.as_deref(),
-        )?;
-        Ok((PyArray1::from_vec(py, lo), PyArray1::from_vec(py, hi)))
+        let (n, dt, time) = (previous.len(), self.dt, self.time);
+        if !(dt.is_finite() && dt > 0.0) {
+            return Err(value_error(format!("dt is {dt}, must be a finite period > 0 (s)")));
+        }
+        if !time.is_finite() {
+            return Err(value_error(format!("time is {time}, must be finite (s)")));
+        }
+        for (name, v) in [("previous_velocity", &velocity), ("lower", &lower), ("upper", &upper)] {
+            if let Some(v) = v.as_ref().filter(|v| v.len() != n) {
+                return Err(value_error(format!(
+                    "{name} has {} entries, expected {n} (as previous)",
+                    v.len()
+                )));
+            }
+        }
+        for (k, l) in limiters.iter().enumerate() {
+            if let Some(s) = l.size.filter(|&s| s != n) {
+                return Err(value_error(format!(
+                    "limiter {k} is for {s} actuators, previous has {n}"
+                )));
+            }
+        }
+        if let Some((i, v)) = previous.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(value_error(format!("previous[{i}] is {v}, must be finite")));
+        }
+        let prev = DVector::from_column_slice(&previous);
+        let vel = velocity.map_or_else(|| DVector::zeros(n), |v| DVector::from_column_slice(&v));
+        let mut bounds = Bounds::unbounded(Dyn(n));
+        if let Some(lo) = &lower {
+            bounds.lower.copy_from_slice(lo);
+        }
+        if let Some(hi) = &upper {
+            bounds.upper.copy_from_slice(hi);
+        }
+        bounds.validate().map_err(value_error)?;
+        let ctx = TickContext {
+            previous: &prev,
+            previous_velocity: &vel,
+            time,
+            dt,
+        };
+        for l in limiters.iter_mut() {
+            l.inner.tighten(&ctx, &mut bounds);
+        }
+        bounds.resolve_conflicts();
+        Ok((
+            PyArray1::from_slice(py, bounds.lower.as_slice()),
+            PyArray1::from_slice(py, bounds.upper.as_slice()),
+        ))
     }
 }
 

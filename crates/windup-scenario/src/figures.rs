@@ -317,9 +317,16 @@ pub fn linear_figures(run: &windup_sim::linear::LinearRun, kind: &str) -> Vec<(S
             format!("actuator u{}", i + 1)
         }
     };
-    let grid = |k: usize| {
-        let cols = if k > 3 { 2 } else { 1 };
-        (k.div_ceil(cols), cols)
+    // One panel per quantity, in two columns beyond three; each row `row_height` pixels tall.
+    let panels_figure = |title: String, panels: Vec<Panel>, width: u32, row_height: u32| {
+        let cols = if panels.len() > 3 { 2 } else { 1 };
+        let rows = panels.len().div_ceil(cols);
+        Fig::Plot(Figure {
+            title,
+            grid: (rows, cols),
+            panels,
+            size: (width, row_height * rows as u32 + 100),
+        })
     };
     // The three cases of one quantity, `value(case, k)` with cases ideal, compensated,
     // uncompensated.
@@ -345,15 +352,9 @@ pub fn linear_figures(run: &windup_sim::linear::LinearRun, kind: &str) -> Vec<(S
             series: three(&|case, k| run.outputs[case][k][i]),
         })
         .collect::<Vec<_>>();
-    let (r, c) = grid(m);
     out.push((
         "outputs".to_string(),
-        Fig::Plot(Figure {
-            title: format!("{}: outputs vs sample", run.name),
-            grid: (r, c),
-            panels: output_panels,
-            size: (1100, 300 * r as u32 + 100),
-        }),
+        panels_figure(format!("{}: outputs vs sample", run.name), output_panels, 1100, 300),
     ));
     let cases = [&run.ideal, &run.compensated, &run.uncompensated];
     let actuator_panels = (0..n)
@@ -364,15 +365,14 @@ pub fn linear_figures(run: &windup_sim::linear::LinearRun, kind: &str) -> Vec<(S
             series: three(&|case, k| cases[case][k].command[i]),
         })
         .collect::<Vec<_>>();
-    let (r, c) = grid(n);
     out.push((
         "commands".to_string(),
-        Fig::Plot(Figure {
-            title: format!("{}: actuator commands vs sample", run.name),
-            grid: (r, c),
-            panels: actuator_panels,
-            size: (1200, 280 * r as u32 + 100),
-        }),
+        panels_figure(
+            format!("{}: actuator commands vs sample", run.name),
+            actuator_panels,
+            1200,
+            280,
+        ),
     ));
     let supplement = (0..n)
         .map(|i| {

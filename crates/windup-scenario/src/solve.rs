@@ -427,7 +427,7 @@ impl Solver {
             )));
         }
         self.settings.active_set = settings;
-        self.engine = Engine::new(self.method, &self.weights, &self.settings)?;
+        self.rebuild()?;
         Ok(self)
     }
 
@@ -440,7 +440,7 @@ impl Solver {
             )));
         }
         self.settings.windup = settings;
-        self.engine = Engine::new(self.method, &self.weights, &self.settings)?;
+        self.rebuild()?;
         Ok(self)
     }
 
@@ -493,28 +493,22 @@ impl Solver {
             }
         }
         let weights = Weights::new(DVector::from_column_slice(q), DVector::from_column_slice(r))?;
-        let held = self.engine_held();
-        self.engine = Engine::new(self.method, &weights, &self.settings)?;
         self.weights = weights;
-        self.restore(held);
-        Ok(())
+        self.rebuild()
     }
 
-    fn engine_held(&self) -> Option<Vec<usize>> {
-        match &self.engine {
-            #[cfg(feature = "qp")]
-            Engine::QpActive(_, set) => set.clone(),
-            _ => None,
-        }
-    }
-
-    fn restore(&mut self, held: Option<Vec<usize>>) {
+    /// Build the engine again for the method, weights and settings, keeping `qp-active`'s held
+    /// set; the method's state between solves starts afresh.
+    fn rebuild(&mut self) -> Result<(), SolveError> {
+        let engine = Engine::new(self.method, &self.weights, &self.settings)?;
+        let old = std::mem::replace(&mut self.engine, engine);
         #[cfg(feature = "qp")]
-        if let Engine::QpActive(_, set) = &mut self.engine {
+        if let (Engine::QpActive(_, held), Engine::QpActive(_, set)) = (old, &mut self.engine) {
             *set = held;
         }
         #[cfg(not(feature = "qp"))]
-        let _ = held;
+        drop(old);
+        Ok(())
     }
 
     /// (m, n): outputs and actuators.
