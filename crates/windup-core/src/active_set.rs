@@ -31,6 +31,8 @@
 //! The iterate is admissible at every iteration, so a hit iteration cap
 //! ([`TickStatus::IterationLimit`](crate::TickStatus::IterationLimit)) still returns an admissible command: the best found.
 
+use crate::math::sqrt;
+use alloc::{vec, vec::Vec};
 use core::fmt::Debug;
 
 use nalgebra::{allocator::Allocator, DefaultAllocator, Dim, OVector};
@@ -560,13 +562,13 @@ where
     /// of the data.
     fn scale(&mut self, colmax: f64) -> Result<(), TickError> {
         let r = self.weights.r().as_slice();
-        let svnorm = dot(&self.sv, &self.sv).sqrt();
+        let svnorm = sqrt(dot(&self.sv, &self.sv));
         let (mut rp, mut rmax) = (0.0_f64, 0.0_f64);
         for (&ri, &p) in r.iter().zip(&self.anchor) {
             rp = fmax(rp, ri * p.abs());
             rmax = fmax(rmax, ri);
         }
-        let (bmax, hmax) = (colmax.sqrt() * svnorm + rp, colmax + rmax);
+        let (bmax, hmax) = (sqrt(colmax) * svnorm + rp, colmax + rmax);
         if !(bmax.is_finite() && hmax.is_finite()) {
             return Err(TickError::Overflow);
         }

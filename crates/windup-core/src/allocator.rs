@@ -7,6 +7,7 @@
 //! of the *stated* problem, the unmet demand J·u − v, the box's conflicts and the status. No
 //! allocator fills the report by hand.
 
+use alloc::{boxed::Box, vec::Vec};
 use nalgebra::{allocator::Allocator, DefaultAllocator, Dim, OMatrix, OVector};
 
 use crate::bounds::{Bounds, Conflict, Limit, Side};

@@ -1,5 +1,6 @@
 //! The admissible box `lower <= u <= upper` of one tick, with the reason for each side.
 
+use alloc::vec::Vec;
 use nalgebra::{allocator::Allocator, DefaultAllocator, Dim, OVector};
 
 use crate::error::{Quantity, SetupError, TickError};

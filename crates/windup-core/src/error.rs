@@ -1,6 +1,7 @@
 //! Typed errors: [`SetupError`] when building a solver or limiter,
 //! [`TickError`] when a tick's data cannot be used.
 
+use alloc::string::String;
 use thiserror::Error;
 
 /// Which input of a tick a [`TickError`] refers to.

@@ -16,6 +16,13 @@
 //! All types are generic over nalgebra dimensions: `Const<N>` gives stack-allocated fixed-size
 //! matrices (the allocation-free tick path), `Dyn` gives heap storage sized once.
 //!
+//! ## Without the standard library
+//!
+//! With its default `std` feature off the crate is `#![no_std]`: firmware builds it with
+//! `cargo build -p windup-core --no-default-features`. It still needs `alloc`, because the
+//! allocators' workspaces are sized once when they are built; a tick then allocates nothing
+//! on `Const` sizes, as with `std`. The float functions come from libm there.
+//!
 //! ## Symbols
 //!
 //! | paper | meaning | code |
@@ -38,11 +45,16 @@
 //! down). [`OrderPolicy::Stable`] processes the previous tick's saturated actuators first, in
 //! their previous order, so joint 3's demand is redistributed before joint 4 is judged.
 
+#![cfg_attr(not(feature = "std"), no_std)]
+
+extern crate alloc;
+
 pub mod active_set;
 pub mod allocator;
 pub mod bounds;
 pub mod error;
 pub mod limiter;
+mod math;
 pub mod plant;
 pub mod refine;
 pub mod weights;

@@ -1,6 +1,8 @@
 //! Limiters turn an actuator's limits and the previous achieved command into this tick's
 //! admissible box. Limiters compose: the box is the intersection of every limiter's box.
 
+use crate::math::sqrt;
+use alloc::{boxed::Box, format, vec::Vec};
 use nalgebra::{allocator::Allocator, DefaultAllocator, Dim, OVector};
 
 use crate::bounds::{Bounds, Limit};
@@ -264,8 +266,8 @@ where
             let mut v_lo = v - a * dt;
             if let Some((lo, hi)) = &self.range {
                 // Fastest approach from which a stop inside the range is still possible.
-                v_hi = v_hi.min((2.0 * a * (hi[i] - x).max(0.0)).sqrt());
-                v_lo = v_lo.max(-(2.0 * a * (x - lo[i]).max(0.0)).sqrt());
+                v_hi = v_hi.min(sqrt(2.0 * a * (hi[i] - x).max(0.0)));
+                v_lo = v_lo.max(-sqrt(2.0 * a * (x - lo[i]).max(0.0)));
             }
             bounds.tighten_to(i, x + v_lo * dt, x + v_hi * dt, Limit::Acceleration);
         }

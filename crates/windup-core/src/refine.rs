@@ -15,6 +15,7 @@
 //! and takes u' while the weighted output error ‖e‖_Q falls and is above the tolerance. The box
 //! is the tick's, so every refined command is as admissible as the first answer.
 
+use crate::math::sqrt;
 use nalgebra::{DefaultAllocator, OMatrix, OVector};
 
 use crate::active_set::{ActiveSetSettings, ActiveSetWls};
@@ -158,11 +159,7 @@ fn weighted_norm<M: nalgebra::Dim>(e: &OVector<f64, M>, sqrt_q: &OVector<f64, M>
 where
     DefaultAllocator: nalgebra::allocator::Allocator<M>,
 {
-    e.iter()
-        .zip(sqrt_q.iter())
-        .map(|(e, s)| (e * s) * (e * s))
-        .sum::<f64>()
-        .sqrt()
+    sqrt(e.iter().zip(sqrt_q.iter()).map(|(e, s)| (e * s) * (e * s)).sum::<f64>())
 }
 
 impl<P, A> ControlAllocator<P::Outputs, P::Actuators> for Refined<'_, P, A>

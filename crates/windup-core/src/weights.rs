@@ -29,7 +29,7 @@ where
         if let Some((index, &value)) = r.iter().enumerate().find(|(_, v)| !(v.is_finite() && **v > 0.0)) {
             return Err(SetupError::InvalidActuatorWeight { index, value });
         }
-        let sqrt_q = q.map(f64::sqrt);
+        let sqrt_q = q.map(crate::math::sqrt);
         Ok(Self { q, r, sqrt_q })
     }
 

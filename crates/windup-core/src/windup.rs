@@ -15,6 +15,7 @@
 //! the held rows and columns replaced by the identity: the same solve, no allocation, and a fixed
 //! shape for `Const` dimensions.
 
+use alloc::vec::Vec;
 use nalgebra::{allocator::Allocator, Cholesky, DefaultAllocator, Dim, OMatrix, OVector};
 
 use crate::active_set::{ldlt_solve, DenseKernels, PlainKernels};
