@@ -46,7 +46,8 @@ use crate::weights::Weights;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum WarmStart {
     /// The previous tick's final working set (actuators and sides whose bound is finite this
-    /// tick), or the violators when the previous tick held nothing. Consecutive ticks of a
+    /// tick), or the violators when the previous tick held nothing (in the target form: when
+    /// it was not solved, e.g. the first tick). Consecutive ticks of a
     /// trajectory usually share their working set, so most need one iteration.
     #[default]
     PreviousTick,
@@ -79,9 +80,22 @@ impl Default for ActiveSetSettings {
 }
 
 impl ActiveSetSettings {
-    /// The iteration cap (subproblem solves per tick); `None` means 4n + 16.
+    /// The iteration cap (subproblem solves per tick) set with [`Self::with_max_iterations`];
+    /// `None` means [`Self::iteration_bound`] of the tick's size.
     pub fn max_iterations(&self) -> Option<usize> {
         self.max_iterations
+    }
+
+    /// The iteration bound for `n` actuators, the default cap: no tick takes more subproblem
+    /// solves. At the bound the tick returns its best admissible iterate with
+    /// [`TickStatus::IterationLimit`](crate::TickStatus::IterationLimit).
+    pub const fn iteration_bound(n: usize) -> usize {
+        4 * n + 16
+    }
+
+    /// The cap a tick with `n` actuators runs under.
+    pub fn cap(&self, n: usize) -> usize {
+        self.max_iterations.unwrap_or(Self::iteration_bound(n))
     }
 
     /// Relative tolerance on the multipliers: a held bound is released when its multiplier is
@@ -441,6 +455,9 @@ where
     hmax: f64,
     /// The previous tick's final working set.
     previous: Vec<(usize, Side)>,
+    /// Whether `previous` is the answer of a solved tick in the target form (an empty set then
+    /// means "nothing held", not "no information").
+    previous_solved_target: bool,
 }
 
 impl<M: Dim, N: Dim> ActiveSetWls<M, N, PlainKernels>
@@ -490,6 +507,7 @@ where
             bmax: 0.0,
             hmax: 0.0,
             previous: Vec::with_capacity(n),
+            previous_solved_target: false,
         }
     }
 
@@ -577,7 +595,8 @@ where
     }
 
     /// The initial working set and admissible iterate.
-    fn start(&mut self, bounds: &Bounds<N>, asked: &[f64], clipped: &[f64]) {
+    fn start(&mut self, bounds: &Bounds<N>, form: Form<'_>, clipped: &[f64]) {
+        let asked = form.asked();
         let (lo, hi) = (bounds.lower.as_slice(), bounds.upper.as_slice());
         self.state.fill(Held::Free);
         self.working.clear();
@@ -602,9 +621,13 @@ where
         // Violators seed the set on a cold start, and on a warm one only when the previous tick
         // held nothing: along a trajectory the ideal command of a compensating actuator often
         // lies outside its (rate) box although the optimum leaves it free, and each wrong guess
-        // costs an iteration to release.
+        // costs an iteration to release. In the target form a solved tick that held nothing is
+        // itself the better guess: a preferred command (trim) outside a slew box says little
+        // about the optimum.
         let seed_violators = match self.settings.warm_start {
-            WarmStart::PreviousTick => self.previous.is_empty(),
+            WarmStart::PreviousTick => {
+                self.previous.is_empty() && !(self.previous_solved_target && matches!(form, Form::Target { .. }))
+            }
             WarmStart::Violators => true,
             WarmStart::Empty => false,
         };
@@ -797,7 +820,7 @@ where
     fn iterate(&mut self, bounds: &Bounds<N>) -> Result<(usize, bool), TickError> {
         let (lo, hi) = (bounds.lower.as_slice(), bounds.upper.as_slice());
         let tol = self.settings.boundary_tolerance;
-        let cap = self.settings.max_iterations.unwrap_or(4 * self.n() + 16);
+        let cap = self.settings.cap(self.n());
         self.refactor(0)?;
         let mut iterations = 0;
         while iterations < cap {
@@ -865,12 +888,12 @@ where
                 preferred: preferred.as_slice(),
             },
         };
-        let asked = form.asked();
         if let Form::Ideal(q) = form {
             if q == out.clipped.as_slice() {
                 // The ideal command is admissible: u = q (the most common tick).
                 out.command.copy_from(&out.clipped);
                 self.previous.clear();
+                self.previous_solved_target = false;
                 return Ok(Solved::unsaturated());
             }
         }
@@ -882,10 +905,11 @@ where
             Form::Target { preferred, .. } => self.anchor.copy_from_slice(preferred),
         }
         self.scale(colmax)?;
-        self.start(bounds, asked, out.clipped.as_slice());
+        self.start(bounds, form, out.clipped.as_slice());
         let (iterations, converged) = self.iterate(bounds)?;
         // Report, then keep the working set for the next tick.
         self.previous.clear();
+        self.previous_solved_target = matches!(form, Form::Target { .. });
         for &i in &self.working {
             let side = match self.state[i] {
                 Held::Upper => Side::Upper,
@@ -951,6 +975,7 @@ where
 
     fn reset(&mut self) {
         self.previous.clear();
+        self.previous_solved_target = false;
     }
 
     fn name(&self) -> &'static str {

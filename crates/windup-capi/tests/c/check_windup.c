@@ -1,0 +1,199 @@
+/* The C side of windup-capi's tests, using nothing but windup.h.
+ *
+ *   check_windup PROBLEMS ANSWERS
+ *
+ * PROBLEMS holds, per problem: "problem m n form" (form 0: control allocation, 1: the paper's
+ * ideal command) and then J (row-major), Q, R, min, max, trim, and the setpoint (v, m numbers;
+ * or q, n numbers), whitespace-separated. All problems of one size run in order through one
+ * handle (warm-started tick after tick). For each, ANSWERS gets "answer k status iterations
+ * held", then the command, then the unmet demand, then "actuator side multiplier" per held
+ * actuator, for the Rust test to compare with the Rust crate's answers.
+ *
+ * It also checks, and exits non-zero on failure: no heap allocation in any tick (malloc and
+ * friends are wrapped at link time: -Wl,--wrap=malloc,...), the heap taken by windup_create
+ * within windup_memory_bytes, every error code of the boundary, and that every handle is
+ * destroyed (valgrind --leak-check=full reports leaks). */
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "windup.h"
+
+/* Heap use, counted by the link-time wraps below. */
+static size_t calls, bytes;
+void *__real_malloc(size_t);
+void *__real_calloc(size_t, size_t);
+void *__real_realloc(void *, size_t);
+int __real_posix_memalign(void **, size_t, size_t);
+void *__real_aligned_alloc(size_t, size_t);
+void *__wrap_malloc(size_t n) { calls++; bytes += n; return __real_malloc(n); }
+void *__wrap_calloc(size_t k, size_t n) { calls++; bytes += k * n; return __real_calloc(k, n); }
+void *__wrap_realloc(void *p, size_t n) { calls++; bytes += n; return __real_realloc(p, n); }
+int __wrap_posix_memalign(void **p, size_t a, size_t n) { calls++; bytes += n; return __real_posix_memalign(p, a, n); }
+void *__wrap_aligned_alloc(size_t a, size_t n) { calls++; bytes += n; return __real_aligned_alloc(a, n); }
+
+static int failures;
+#define CHECK(cond, ...)                                  \
+    do {                                                  \
+        if (!(cond)) {                                    \
+            fprintf(stderr, "check_windup: " __VA_ARGS__); \
+            fprintf(stderr, "\n");                        \
+            failures++;                                   \
+        }                                                 \
+    } while (0)
+
+static int read_doubles(FILE *f, double *dst, size_t len) {
+    for (size_t i = 0; i < len; i++)
+        if (fscanf(f, "%lf", &dst[i]) != 1) return 0;
+    return 1;
+}
+
+/* Every error path of the boundary answers its code and crashes nothing. */
+static void check_errors(void) {
+    double q[2] = {1.0, 1.0}, r[3] = {0.1, 0.1, 0.1}, bad_r[3] = {0.1, -1.0, 0.1};
+    WindupAllocator *h = (WindupAllocator *)1;
+    CHECK(windup_create(2, 3, q, r, NULL, NULL) == WINDUP_CODE_NULL_POINTER, "null out");
+    CHECK(windup_create(0, 3, q, r, NULL, &h) == WINDUP_CODE_BAD_SIZE && h == NULL, "m = 0");
+    CHECK(windup_create(2, WINDUP_MAX_ACTUATORS + 1, q, r, NULL, &h) == WINDUP_CODE_BAD_SIZE, "n too big");
+    CHECK(windup_create(2, 3, NULL, r, NULL, &h) == WINDUP_CODE_NULL_POINTER, "null Q");
+    CHECK(windup_create(2, 3, q, bad_r, NULL, &h) == WINDUP_CODE_BAD_SETTING && h == NULL, "R < 0");
+    CHECK(windup_memory_bytes(0, 3) == 0, "memory of an unsupported size");
+
+    WindupSettings s;
+    CHECK(windup_settings_default(&s) == WINDUP_CODE_OK, "default settings");
+    CHECK(s.max_iterations == 0 && s.warm_start == WINDUP_WARM_START_PREVIOUS_TICK, "default values");
+    s.warm_start = 99;
+    CHECK(windup_create(2, 3, q, r, &s, &h) == WINDUP_CODE_BAD_SETTING, "unknown warm start");
+    windup_settings_default(&s);
+    s.kkt_tolerance = NAN;
+    CHECK(windup_create(2, 3, q, r, &s, &h) == WINDUP_CODE_BAD_SETTING, "NaN tolerance");
+
+    CHECK(windup_create(2, 3, q, r, NULL, &h) == WINDUP_CODE_OK && h != NULL, "create");
+    double j[6] = {1, 1, 0, 0, 0, 1}, v[2] = {3, 0}, u[3] = {-7, -7, -7};
+    double lo[3] = {-10, -10, -10}, hi[3] = {1, 10, 10};
+    CHECK(windup_set_effectiveness(h, j, 7) == WINDUP_CODE_BAD_SETTING, "unknown layout");
+    CHECK(windup_set_effectiveness(h, NULL, WINDUP_LAYOUT_ROW_MAJOR) == WINDUP_CODE_NULL_POINTER, "null J");
+    CHECK(windup_set_effectiveness(h, j, WINDUP_LAYOUT_ROW_MAJOR) == WINDUP_CODE_OK, "J");
+    CHECK(windup_set_actuator_limits(h, lo, hi) == WINDUP_CODE_OK, "limits");
+    CHECK(windup_allocate(h, v, NULL) == WINDUP_CODE_NULL_POINTER, "null command");
+    CHECK(windup_allocate(NULL, v, u) == WINDUP_CODE_NULL_POINTER, "null handle");
+    double nan_v[2] = {NAN, 0};
+    CHECK(windup_allocate(h, nan_v, u) == WINDUP_CODE_BAD_INPUT && u[0] == -7, "NaN setpoint writes nothing");
+    double empty_lo[3] = {-10, 2, -10};
+    double empty_hi[3] = {1, 1, 10};
+    CHECK(windup_set_actuator_limits(h, empty_lo, empty_hi) == WINDUP_CODE_BAD_INPUT, "min above max");
+    double nan_lo[3] = {-10, NAN, -10};
+    CHECK(windup_set_actuator_limits(h, nan_lo, hi) == WINDUP_CODE_BAD_INPUT, "NaN min");
+    double step[3] = {0.5, -1, 0.5};
+    CHECK(windup_set_slew_limits(h, step) == WINDUP_CODE_BAD_SETTING, "negative slew");
+    CHECK(windup_set_actuator_limits(h, lo, hi) == WINDUP_CODE_OK, "limits again");
+    CHECK(windup_allocate(h, v, u) == WINDUP_CODE_OK, "tick");
+    WindupHeld held;
+    WindupReport rep;
+    CHECK(windup_report(h, &rep) == WINDUP_CODE_OK && rep.held == 1, "one held");
+    CHECK(windup_held(h, 1, &held) == WINDUP_CODE_BAD_INDEX, "held index out of range");
+    CHECK(windup_held(h, 0, &held) == WINDUP_CODE_OK && held.actuator == 0 && held.side == WINDUP_SIDE_UPPER,
+          "actuator 0 held at its maximum");
+    CHECK(fabs(u[0] - 1.0) == 0.0 && u[0] <= hi[0], "the command at the bound, not past it");
+    CHECK(strcmp(windup_code_message(WINDUP_CODE_BAD_INPUT),
+                 "the tick's data has a non-finite entry or a minimum above its maximum") == 0,
+          "message");
+    CHECK(strcmp(windup_code_message(1234), "not a windup code") == 0, "unknown code message");
+
+    /* A slew limit holds from the last command; the range wins where they do not meet. */
+    double step_ok[3] = {0.25, 0.25, 0.25}, far[2] = {-30, 8};
+    CHECK(windup_set_slew_limits(h, step_ok) == WINDUP_CODE_OK, "slew");
+    double last[3];
+    memcpy(last, u, sizeof last);
+    CHECK(windup_allocate(h, far, u) == WINDUP_CODE_OK, "slewed tick");
+    for (int i = 0; i < 3; i++)
+        CHECK(fabs(u[i] - last[i]) <= 0.25, "actuator %d moved %g > 0.25 in one tick", i, fabs(u[i] - last[i]));
+    CHECK(windup_reset(h) == WINDUP_CODE_OK, "reset");
+    windup_destroy(h);
+    windup_destroy(NULL);
+}
+
+int main(int argc, char **argv) {
+    if (argc != 3) {
+        fprintf(stderr, "usage: check_windup PROBLEMS ANSWERS\n");
+        return 2;
+    }
+    check_errors();
+    FILE *in = fopen(argv[1], "r"), *out = fopen(argv[2], "w");
+    if (!in || !out) {
+        fprintf(stderr, "check_windup: cannot open the files\n");
+        return 2;
+    }
+    WindupAllocator *h = NULL;
+    size_t hm = 0, hn = 0, ticks = 0, tick_calls = 0, created = 0, worst_took = 0, worst_stated = 1;
+    double j[WINDUP_MAX_OUTPUTS * WINDUP_MAX_ACTUATORS], qw[WINDUP_MAX_OUTPUTS], rw[WINDUP_MAX_ACTUATORS];
+    double lo[WINDUP_MAX_ACTUATORS], hi[WINDUP_MAX_ACTUATORS], trim[WINDUP_MAX_ACTUATORS];
+    double setpoint[WINDUP_MAX_ACTUATORS], u[WINDUP_MAX_ACTUATORS], unmet[WINDUP_MAX_OUTPUTS];
+    size_t m, n;
+    int form;
+    for (int k = 0; fscanf(in, " problem %zu %zu %d", &m, &n, &form) == 3; k++) {
+        size_t sp = form == 0 ? m : n;
+        if (m > WINDUP_MAX_OUTPUTS || n > WINDUP_MAX_ACTUATORS || !read_doubles(in, j, m * n) ||
+            !read_doubles(in, qw, m) || !read_doubles(in, rw, n) || !read_doubles(in, lo, n) ||
+            !read_doubles(in, hi, n) || !read_doubles(in, trim, n) || !read_doubles(in, setpoint, sp)) {
+            fprintf(stderr, "check_windup: problem %d is malformed\n", k);
+            return 2;
+        }
+        if (h == NULL || m != hm || n != hn) {
+            windup_destroy(h);
+            size_t before = bytes;
+            CHECK(windup_create(m, n, qw, rw, NULL, &h) == WINDUP_CODE_OK, "create %zu x %zu", m, n);
+            CHECK(bytes - before <= windup_memory_bytes(m, n), "%zu x %zu took %zu bytes, stated %zu", m, n,
+                  bytes - before, windup_memory_bytes(m, n));
+            /* The stated need is an upper bound that is not loose by more than 2x. */
+            CHECK(2 * (bytes - before) >= windup_memory_bytes(m, n), "%zu x %zu took only %zu bytes, stated %zu", m,
+                  n, bytes - before, windup_memory_bytes(m, n));
+            if ((bytes - before) * worst_stated >= worst_took * windup_memory_bytes(m, n)) {
+                worst_took = bytes - before;
+                worst_stated = windup_memory_bytes(m, n);
+            }
+            created++;
+            hm = m;
+            hn = n;
+        }
+        /* Setup calls, then the tick: the tick must not touch the heap. */
+        CHECK(windup_set_effectiveness(h, j, WINDUP_LAYOUT_ROW_MAJOR) == WINDUP_CODE_OK, "J");
+        CHECK(windup_set_actuator_limits(h, lo, hi) == WINDUP_CODE_OK, "limits");
+        CHECK(windup_set_trim(h, trim) == WINDUP_CODE_OK, "trim");
+        size_t before = calls;
+        WindupCode code = form == 0 ? windup_allocate(h, setpoint, u) : windup_allocate_ideal(h, setpoint, u);
+        WindupReport rep;
+        code = code == WINDUP_CODE_OK ? windup_report(h, &rep) : code;
+        code = code == WINDUP_CODE_OK ? windup_unmet(h, unmet) : code;
+        tick_calls += calls - before;
+        ticks++;
+        CHECK(code == WINDUP_CODE_OK, "problem %d: %s", k, windup_code_message(code));
+        if (code != WINDUP_CODE_OK) continue;
+        CHECK(rep.iterations <= rep.iteration_bound && rep.iteration_bound == windup_iteration_bound(n),
+              "problem %d: %u iterations, bound %u", k, rep.iterations, rep.iteration_bound);
+        for (size_t i = 0; i < n; i++)
+            CHECK(u[i] >= lo[i] && u[i] <= hi[i], "problem %d: u[%zu] = %.17g outside [%g, %g]", k, i, u[i], lo[i],
+                  hi[i]);
+        fprintf(out, "answer %d %d %u %u\n", k, (int)rep.status, rep.iterations, rep.held);
+        for (size_t i = 0; i < n; i++) fprintf(out, "%.17g ", u[i]);
+        fprintf(out, "\n");
+        for (size_t i = 0; i < m; i++) fprintf(out, "%.17g ", unmet[i]);
+        fprintf(out, "\n");
+        for (uint32_t s = 0; s < rep.held; s++) {
+            WindupHeld held;
+            CHECK(windup_held(h, s, &held) == WINDUP_CODE_OK, "held %u", s);
+            fprintf(out, "%u %d %.17g\n", held.actuator, (int)held.side, held.multiplier);
+        }
+    }
+    windup_destroy(h);
+    fclose(in);
+    fclose(out);
+    CHECK(ticks > 0, "no problem read");
+    CHECK(tick_calls == 0, "%zu heap allocations in %zu ticks", tick_calls, ticks);
+    printf("check_windup: %zu handles (tightest: %zu of %zu stated bytes taken), %zu ticks, %zu heap allocations in "
+           "them, %d failures\n",
+           created, worst_took, worst_stated, ticks, tick_calls, failures);
+    return failures == 0 ? 0 : 1;
+}
