@@ -412,17 +412,27 @@ proptest! {
 }
 
 #[test]
-fn soak_of_100k_seeded_ticks_is_admissible_and_optimal() {
+fn soak_of_100k_seeded_ticks_is_admissible_optimal_and_within_the_stated_bound() {
     // 25 000 seeded problems up to 12 × 32 (degenerate draws included), four neighbouring ticks
-    // each through one warm-started solver.
+    // each through one warm-started solver, and each tick again from nothing held (the start
+    // furthest from most optima).
     let mut runner = proptest::test_runner::TestRunner::deterministic();
     let strategy = case(12, 32);
     let tolerance = ActiveSetSettings::default().boundary_tolerance();
+    let cold_settings = ActiveSetSettings::default().with_warm_start(WarmStart::Empty);
     let (mut saturated, mut worst_kkt, mut worst_raw) = (0usize, 0.0_f64, 0.0_f64);
-    for _ in 0..25_000 {
+    // (iterations, n, m, tick) of the worst tick, warm and cold; and every tick's iterations.
+    let (mut worst_warm, mut worst_cold) = ((0, 0, 0, 0), (0, 0, 0, 0));
+    // The worst share of its bound any tick used.
+    let mut worst_share = (0.0_f64, 0, 0);
+    let mut all = Vec::with_capacity(100_000);
+    for k in 0..25_000 {
         let mut c = strategy.new_tree(&mut runner).unwrap().current();
         let mut solver = ActiveSetWls::new(c.weights(), ActiveSetSettings::default());
+        let mut cold = ActiveSetWls::new(c.weights(), cold_settings);
         let mut out = Allocation::new(Dyn(c.n()));
+        let (m, n) = c.j.shape();
+        let bound = ActiveSetSettings::iteration_bound(n);
         for tick in 0..4 {
             if tick > 0 {
                 for (i, q) in c.command.iter_mut().enumerate() {
@@ -436,15 +446,56 @@ fn soak_of_100k_seeded_ticks_is_admissible_and_optimal() {
             let (i, d) = outside(c.lower.as_slice(), c.upper.as_slice(), out.command.as_slice());
             assert!(d <= tolerance, "raw u[{i}] {d:e} outside its box at tick {tick}: {c:?}");
             let status = out.settle(&p, Some(solver.weights()), solved, tolerance).unwrap();
+            // The stated bound is the default cap: reaching it would end the tick unproven.
             assert_ne!(status, TickStatus::IterationLimit, "{c:?}");
-            let k = violation(&c, &out.command);
-            assert!(k <= 1e-9, "KKT violation {k:e} at tick {tick}: {c:?}");
-            worst_kkt = worst_kkt.max(k);
+            assert!(
+                out.info.iterations < bound,
+                "{} iterations, bound {bound}: {c:?}",
+                out.info.iterations
+            );
+            let k_w = violation(&c, &out.command);
+            assert!(k_w <= 1e-9, "KKT violation {k_w:e} at tick {tick}: {c:?}");
+            worst_warm = worst_warm.max((out.info.iterations, n, m, 4 * k + tick));
+            let share = out.info.iterations as f64 / bound as f64;
+            if share > worst_share.0 {
+                worst_share = (share, out.info.iterations, n);
+            }
+            all.push(out.info.iterations);
+            worst_kkt = worst_kkt.max(k_w);
             worst_raw = worst_raw.max(d);
             saturated += usize::from(!out.info.saturations.is_empty());
+
+            let status = cold.allocate(&p, &mut out).unwrap();
+            assert_ne!(status, TickStatus::IterationLimit, "cold: {c:?}");
+            assert!(violation(&c, &out.command) <= 1e-9, "cold at tick {tick}: {c:?}");
+            worst_cold = worst_cold.max((out.info.iterations, n, m, 4 * k + tick));
+            let share = out.info.iterations as f64 / bound as f64;
+            if share > worst_share.0 {
+                worst_share = (share, out.info.iterations, n);
+            }
         }
     }
     // A soak of ticks that never saturate would prove nothing about the active set.
     assert!(saturated > 50_000, "only {saturated} of 100 000 ticks saturated");
-    eprintln!("soak: {saturated} of 100 000 ticks saturated, worst KKT violation {worst_kkt:e}, worst raw distance outside {worst_raw:e}");
+    all.sort_unstable();
+    eprintln!(
+        "soak: {saturated} of 100 000 ticks saturated, worst KKT violation {worst_kkt:e}, worst raw distance outside \
+         {worst_raw:e}; iterations warm: median {}, 99.9th percentile {}, worst {} (tick {} of {} × {}, bound {}); \
+         cold (nothing held): worst {} (tick {} of {} × {}, bound {}); worst share of the bound {:.2} ({} iterations, n = {})",
+        all[all.len() / 2],
+        all[all.len() * 999 / 1000],
+        worst_warm.0,
+        worst_warm.3,
+        worst_warm.2,
+        worst_warm.1,
+        ActiveSetSettings::iteration_bound(worst_warm.1),
+        worst_cold.0,
+        worst_cold.3,
+        worst_cold.2,
+        worst_cold.1,
+        ActiveSetSettings::iteration_bound(worst_cold.1),
+        worst_share.0,
+        worst_share.1,
+        worst_share.2,
+    );
 }
