@@ -30,10 +30,11 @@ use std::fs;
 use std::hint::black_box;
 use std::time::Instant;
 
-use families::Case;
-use nalgebra::{DVector, Dyn, U6};
+use families::{Case, Family};
+use nalgebra::{DVector, DefaultAllocator, Dim, Dyn, OMatrix, OVector, U6};
 use windup::core::{
-    ActiveSetSettings, ActiveSetWls, Allocation, ControlAllocator, Problem, WarmStart, WindupFeedback, WindupSettings,
+    ActiveSetSettings, ActiveSetWls, Allocates, Allocation, Bounds, ControlAllocator, Problem, WarmStart, Weights,
+    WindupFeedback, WindupSettings,
 };
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -66,9 +67,8 @@ fn time(mut f: impl FnMut()) -> f64 {
     median(batches)
 }
 
-fn export(path: &str) {
+fn export(path: &str, fams: &[Family]) {
     let mut s = String::from("windup-problems 1\n");
-    let fams = families::all();
     let count: usize = fams.iter().map(|f| f.cases.len()).sum();
     writeln!(s, "{count}").unwrap();
     let line = |s: &mut String, key: &str, v: &mut dyn Iterator<Item = f64>| {
@@ -78,7 +78,7 @@ fn export(path: &str) {
         }
         s.push('\n');
     };
-    for fam in &fams {
+    for fam in fams {
         for c in &fam.cases {
             let (m, n) = c.j.shape();
             writeln!(s, "problem {} {m} {n}", fam.name).unwrap();
@@ -283,15 +283,359 @@ fn table(ours: &str, peer: &str, peer_warm: Option<&str>) {
     }
 }
 
+// Issue 19: both solvers in three modes on the issue's families, instructions (callgrind) and
+// median times, run alternately with the peer's harness.
+
+/// How each of our solves starts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Mode {
+    /// Nothing remembered (`reset` before every solve); the violators of the ideal command seed
+    /// the working set.
+    Cold,
+    /// Nothing remembered and nothing held at the start (`WarmStart::Empty`).
+    ColdEmpty,
+    /// The family's problems in order, each started from the previous one's working set.
+    Hot,
+    /// The same problem again, started from its own working set.
+    Again,
+}
+
+impl Mode {
+    const ALL: [Mode; 4] = [Mode::Cold, Mode::ColdEmpty, Mode::Hot, Mode::Again];
+
+    fn name(self) -> &'static str {
+        match self {
+            Mode::Cold => "cold",
+            Mode::ColdEmpty => "cold-empty",
+            Mode::Hot => "hot",
+            Mode::Again => "again",
+        }
+    }
+
+    fn parse(s: &str) -> Option<Mode> {
+        Mode::ALL.into_iter().find(|m| m.name() == s)
+    }
+
+    fn settings(self) -> ActiveSetSettings {
+        let start = match self {
+            Mode::Cold => WarmStart::Violators,
+            Mode::ColdEmpty => WarmStart::Empty,
+            Mode::Hot | Mode::Again => WarmStart::PreviousTick,
+        };
+        ActiveSetSettings::default().with_warm_start(start)
+    }
+
+    /// The peer's mode this one is compared with (the peer has one cold start).
+    fn peer(self) -> &'static str {
+        match self {
+            Mode::Cold | Mode::ColdEmpty => "cold",
+            Mode::Hot => "hot",
+            Mode::Again => "again",
+        }
+    }
+}
+
+/// One family in the storage a user of that size would choose (stack `U6` for 6 × 6); the
+/// family shares its weights, so one allocator solves all of it.
+struct Set<M: Dim, N: Dim>
+where
+    DefaultAllocator: Allocates<M, N>,
+{
+    weights: Weights<M, N>,
+    n: N,
+    j: Vec<OMatrix<f64, M, N>>,
+    q: Vec<OVector<f64, N>>,
+    b: Vec<Bounds<N>>,
+}
+
+/// What the issue-19 commands need of a [`Set`] of any size.
+trait Runner {
+    /// CSV rows `family,mode,index,iterations,ns,u` of one mode (global problem indices from
+    /// `first`).
+    fn time_mode(&self, family: &str, first: usize, mode: Mode, csv: &mut String);
+    /// `reps` passes in `mode` (for `again`: each problem once, then `reps` times again);
+    /// returns the mean iterations per counted solve.
+    fn count(&self, mode: Mode, reps: usize) -> f64;
+}
+
+impl<M: Dim, N: Dim> Set<M, N>
+where
+    DefaultAllocator: Allocates<M, N>,
+{
+    fn solve(&self, s: &mut ActiveSetWls<M, N>, out: &mut Allocation<N>, i: usize, mode: Mode) -> usize {
+        if matches!(mode, Mode::Cold | Mode::ColdEmpty) {
+            s.reset();
+        }
+        let p = Problem::ideal(&self.j[i], &self.q[i], &self.b[i]);
+        s.allocate(black_box(&p), out).unwrap();
+        out.info.iterations
+    }
+}
+
+impl<M: Dim, N: Dim> Runner for Set<M, N>
+where
+    DefaultAllocator: Allocates<M, N>,
+{
+    fn time_mode(&self, family: &str, first: usize, mode: Mode, csv: &mut String) {
+        let mut s = ActiveSetWls::new(self.weights.clone(), mode.settings());
+        let mut out = Allocation::new(self.n);
+        let len = self.j.len();
+        let row = |csv: &mut String, i: usize, iterations: usize, ns: f64, out: &Allocation<N>| {
+            let u: Vec<String> = out.command.iter().map(|x| format!("{x:.17e}")).collect();
+            writeln!(
+                csv,
+                "{family},{},{},{iterations},{ns:.1},{}",
+                mode.name(),
+                first + i,
+                u.join(" ")
+            )
+            .unwrap();
+        };
+        if mode == Mode::Hot {
+            // A pass per call (the trajectory is a cycle: the first problem starts from the
+            // last one's working set); then the answers of a pass in that steady state.
+            let t = time(|| {
+                for i in 0..len {
+                    self.solve(&mut s, &mut out, i, mode);
+                }
+            }) / len as f64;
+            for i in 0..len {
+                self.solve(&mut s, &mut out, i, mode);
+            }
+            for i in 0..len {
+                let it = self.solve(&mut s, &mut out, i, mode);
+                row(csv, i, it, t, &out);
+            }
+        } else {
+            for i in 0..len {
+                let t = time(|| {
+                    self.solve(&mut s, &mut out, i, mode);
+                });
+                let it = self.solve(&mut s, &mut out, i, mode);
+                row(csv, i, it, t, &out);
+            }
+        }
+    }
+
+    fn count(&self, mode: Mode, reps: usize) -> f64 {
+        let mut s = ActiveSetWls::new(self.weights.clone(), mode.settings());
+        let mut out = Allocation::new(self.n);
+        let len = self.j.len();
+        let mut iterations = 0;
+        if mode == Mode::Again {
+            for i in 0..len {
+                // The working set the repeats start from; the run with REPS = 0 counts it too.
+                self.solve(&mut s, &mut out, i, mode);
+                for _ in 0..reps {
+                    iterations += self.solve(&mut s, &mut out, i, mode);
+                }
+            }
+        } else {
+            for _ in 0..reps {
+                for i in 0..len {
+                    iterations += self.solve(&mut s, &mut out, i, mode);
+                }
+            }
+        }
+        iterations as f64 / (reps * len).max(1) as f64
+    }
+}
+
+/// The family as a [`Set`]: fixed 6 × 6 storage for 6 × 6 problems, dynamic otherwise.
+fn runner(fam: &Family) -> Box<dyn Runner> {
+    let first = &fam.cases[0];
+    assert!(
+        fam.cases.iter().all(|c| c.q_w == first.q_w && c.r_w == first.r_w),
+        "{}: one allocator per family needs one Q and R",
+        fam.name
+    );
+    if first.j.shape() == (6, 6) {
+        let fixed: Vec<_> = fam.cases.iter().map(Case::fixed).collect();
+        Box::new(Set {
+            weights: fixed[0].1.clone(),
+            n: U6,
+            j: fixed.iter().map(|f| f.0).collect(),
+            q: fixed.iter().map(|f| f.2).collect(),
+            b: fixed.iter().map(|f| f.3.clone()).collect(),
+        })
+    } else {
+        Box::new(Set {
+            weights: first.weights(),
+            n: Dyn(first.command.len()),
+            j: fam.cases.iter().map(|c| c.j.clone()).collect(),
+            q: fam.cases.iter().map(|c| c.command.clone()).collect(),
+            b: fam.cases.iter().map(Case::bounds).collect(),
+        })
+    }
+}
+
+fn issue_time(path: &str) {
+    let mut csv = String::from("family,mode,index,iterations,ns,u\n");
+    let mut first = 0;
+    for fam in families::issue19() {
+        let set = runner(&fam);
+        for mode in Mode::ALL {
+            set.time_mode(&fam.name, first, mode, &mut csv);
+        }
+        first += fam.cases.len();
+    }
+    fs::write(path, csv).unwrap();
+    eprintln!("wrote {path}");
+}
+
+fn issue_count(family: &str, mode: &str, reps: &str) {
+    let (Some(mode), Ok(reps)) = (Mode::parse(mode), reps.parse::<usize>()) else {
+        eprintln!("issue-count FAMILY cold|cold-empty|hot|again REPS");
+        std::process::exit(2);
+    };
+    let Some(fam) = families::issue19().into_iter().find(|f| f.name == family) else {
+        eprintln!("no family {family}");
+        std::process::exit(2);
+    };
+    let iterations = runner(&fam).count(mode, reps);
+    println!(
+        "{family} {}: {} problems, {reps} reps, {iterations:.3} iterations per solve",
+        mode.name(),
+        fam.cases.len()
+    );
+}
+
+/// One per-problem row of an issue-19 timing file.
+struct Row {
+    family: String,
+    mode: String,
+    index: usize,
+    iterations: f64,
+    ns: f64,
+    u: Vec<f64>,
+}
+
+/// The rows of comma-separated runs of one harness, each problem's time the fastest of the runs
+/// (alternating runs of both solvers then compare them at the same machine speed).
+fn read_issue_runs(paths: &str) -> Vec<Row> {
+    let mut best: Vec<Row> = Vec::new();
+    for (r, path) in paths.split(',').enumerate() {
+        let text = fs::read_to_string(path).unwrap_or_else(|e| panic!("{path}: {e}"));
+        let rows: Vec<Row> = text
+            .lines()
+            .skip(1)
+            .map(|l| {
+                let c: Vec<&str> = l.split(',').collect();
+                Row {
+                    family: c[0].to_string(),
+                    mode: c[1].to_string(),
+                    index: c[2].parse().unwrap(),
+                    iterations: c[3].parse().unwrap(),
+                    ns: c[4].parse().unwrap(),
+                    u: c[5].split(' ').map(|x| x.parse().unwrap()).collect(),
+                }
+            })
+            .collect();
+        if r == 0 {
+            best = rows;
+        } else {
+            assert_eq!(rows.len(), best.len(), "{path}: another problem set");
+            for (b, row) in best.iter_mut().zip(rows) {
+                b.ns = b.ns.min(row.ns);
+            }
+        }
+    }
+    best
+}
+
+/// `side,family,mode,instructions_per_solve` rows (side `ours` or `peer`).
+fn read_counts(path: &str) -> BTreeMap<(String, String, String), f64> {
+    let text = fs::read_to_string(path).unwrap_or_else(|e| panic!("{path}: {e}"));
+    text.lines()
+        .skip(1)
+        .map(|l| {
+            let c: Vec<&str> = l.split(',').collect();
+            ((c[0].into(), c[1].into(), c[2].into()), c[3].parse().unwrap_or(f64::NAN))
+        })
+        .collect()
+}
+
+fn issue_table(ours: &str, peer: &str, counts: &str) {
+    let (ours, peer, counts) = (read_issue_runs(ours), read_issue_runs(peer), read_counts(counts));
+    let peer_by: BTreeMap<(&str, usize), &Row> = peer.iter().map(|r| ((r.mode.as_str(), r.index), r)).collect();
+    let mut fams: Vec<&str> = Vec::new();
+    for r in &ours {
+        if !fams.contains(&r.family.as_str()) {
+            fams.push(&r.family);
+        }
+    }
+    println!(
+        "| family | problems | mode | our iterations | DAQP iterations | our instructions/solve | DAQP instructions/solve | ratio | our median | DAQP median | ratio | max abs(u_ours − u_daqp) |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let mut worst = 0.0_f64;
+    for f in fams {
+        for mode in Mode::ALL {
+            let rows: Vec<&Row> = ours.iter().filter(|r| r.family == f && r.mode == mode.name()).collect();
+            let theirs: Vec<&Row> = rows
+                .iter()
+                .map(|r| {
+                    *peer_by
+                        .get(&(mode.peer(), r.index))
+                        .unwrap_or_else(|| panic!("peer has no {} row for problem {}", mode.peer(), r.index))
+                })
+                .collect();
+            let mean = |v: &[&Row]| v.iter().map(|r| r.iterations).sum::<f64>() / v.len() as f64;
+            let med = |v: &[&Row]| median(v.iter().map(|r| r.ns).collect());
+            let mut diff = 0.0_f64;
+            for (a, b) in rows.iter().zip(&theirs) {
+                assert_eq!(a.family, b.family, "problem {}: another problem set", a.index);
+                for (x, y) in a.u.iter().zip(&b.u) {
+                    diff = diff.max((x - y).abs());
+                }
+            }
+            worst = worst.max(diff);
+            let count = |side: &str, m: &str| {
+                counts
+                    .get(&(side.to_string(), f.to_string(), m.to_string()))
+                    .copied()
+                    .unwrap_or(f64::NAN)
+            };
+            let (ic, pc) = (count("ours", mode.name()), count("peer", mode.peer()));
+            let (it, pt) = (med(&rows), med(&theirs));
+            println!(
+                "| {f} | {} | {} | {:.2} | {:.2} | {:.2} k | {:.2} k | {:.2} | {it:.0} ns | {pt:.0} ns | {:.2} | {diff:.1e} |",
+                rows.len(),
+                mode.name(),
+                mean(&rows),
+                mean(&theirs),
+                ic / 1e3,
+                pc / 1e3,
+                ic / pc,
+                it / pt,
+            );
+        }
+    }
+    println!();
+    println!("Ratios are ours / DAQP. Largest difference of the answers: {worst:.1e}.");
+    if worst > 1e-9 {
+        eprintln!("the answers differ by {worst:.1e} > 1e-9");
+        std::process::exit(1);
+    }
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     match args.iter().map(String::as_str).collect::<Vec<_>>().as_slice() {
-        ["export", path] => export(path),
+        ["export", path] => export(path, &families::all()),
+        ["issue-export", path] => export(path, &families::issue19()),
+        ["issue-time", path] => issue_time(path),
+        ["issue-count", family, mode, reps] => issue_count(family, mode, reps),
+        ["issue-table", ours, peer, counts] => issue_table(ours, peer, counts),
         ["time", path] => time_all(path),
         ["table", ours, peer] => table(ours, peer, None),
         ["table", ours, peer, warm] => table(ours, peer, Some(warm)),
         _ => {
-            eprintln!("usage: peer_compare export FILE | time FILE | table OURS.csv PEER.csv [PEER-WARM.csv]");
+            eprintln!(
+                "usage: peer_compare export FILE | time FILE | table OURS.csv PEER.csv [PEER-WARM.csv]\n\
+                 \x20      | issue-export FILE | issue-time FILE | issue-count FAMILY MODE REPS\n\
+                 \x20      | issue-table OURS.csv[,..] PEER.csv[,..] COUNTS.csv"
+            );
             std::process::exit(2);
         }
     }

@@ -6,8 +6,11 @@ use rand::rngs::StdRng;
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 use windup::arm::SerialArm;
-use windup::core::{Bounds, Limit, Weights};
-use windup::sim::paper::{joints_from_deg, Example};
+use windup::core::{
+    ActiveSetSettings, ActiveSetWls, Allocation, Bounds, ControlAllocator, Limit, Problem, WarmStart, Weights,
+};
+use windup::sim::paper::{joints_from_deg, reproduce, Example, PaperSettings};
+use windup::sim::Compensation;
 
 /// One allocation problem in the paper's form (dynamic storage; `fixed` converts to 6 × 6).
 #[derive(Debug, Clone)]
@@ -141,4 +144,88 @@ pub fn all() -> Vec<Family> {
     families.push(random_family(6, 12, 3, 50, 612));
     families.push(random_family(12, 32, 8, 50, 1232));
     families
+}
+
+/// The paper's two examples (Tables II and III, rate-limit first) run through the project's own
+/// simulation (`windup_sim::paper::reproduce`, J at the ideal command as the reproduction
+/// evaluates it) with the exact allocator in the compensated case: every tick whose ideal
+/// command leaves its box, in trajectory order, with the paper's weights.
+#[allow(dead_code)]
+pub fn paper_saturated_ticks() -> Family {
+    let arm = SerialArm::elbow();
+    let settings = PaperSettings {
+        compensation: Compensation::ActiveSet(ActiveSetSettings::default()),
+        ..PaperSettings::default()
+    };
+    let w = Weights::<U6, U6>::paper_arm();
+    let mut cases = Vec::new();
+    for example in Example::ALL {
+        let run = reproduce(&arm, example, &settings).expect("the paper's examples run");
+        for rec in &run.compensated {
+            let (lo, hi) = (&rec.bounds.lower, &rec.bounds.upper);
+            if !(0..6).any(|i| rec.ideal[i] < lo[i] || rec.ideal[i] > hi[i]) {
+                continue;
+            }
+            let j = arm.jacobian(&rec.ideal);
+            cases.push(Case {
+                j: DMatrix::from_column_slice(6, 6, j.as_slice()),
+                q_w: DVector::from_column_slice(w.q().as_slice()),
+                r_w: DVector::from_column_slice(w.r().as_slice()),
+                command: DVector::from_column_slice(rec.ideal.as_slice()),
+                lower: DVector::from_column_slice(lo.as_slice()),
+                upper: DVector::from_column_slice(hi.as_slice()),
+            });
+        }
+    }
+    Family {
+        name: "paper_arm_saturated".into(),
+        cases,
+    }
+}
+
+/// `count` random m × n problems with exactly `held` actuators at a bound at the optimum (drawn
+/// and kept only when the exact allocator, started empty, holds that many): one Q in [0.5, 2]
+/// and R in [0.005, 0.05] for the whole family (an allocator's weights are its settings), J
+/// entries in [−1, 1], commands in [−1, 1], each box [−a, b] with a, b in [0.3, 1.5]. Unlike
+/// [`random_family`], the violators of the ideal command are often not the optimal working set.
+#[allow(dead_code)]
+pub fn held_family(m: usize, n: usize, held: usize, count: usize, seed: u64) -> Family {
+    let mut rng = StdRng::seed_from_u64(seed);
+    let q_w = DVector::from_fn(m, |_, _| rng.random_range(0.5..2.0));
+    let r_w = DVector::from_fn(n, |_, _| rng.random_range(0.005..0.05));
+    let weights = Weights::new(q_w.clone(), r_w.clone()).unwrap();
+    let mut solver = ActiveSetWls::new(weights, ActiveSetSettings::default().with_warm_start(WarmStart::Empty));
+    let mut out = Allocation::new(Dyn(n));
+    let mut cases = Vec::with_capacity(count);
+    while cases.len() < count {
+        let c = Case {
+            j: DMatrix::from_fn(m, n, |_, _| rng.random_range(-1.0..1.0)),
+            q_w: q_w.clone(),
+            r_w: r_w.clone(),
+            command: DVector::from_fn(n, |_, _| rng.random_range(-1.0..1.0)),
+            lower: DVector::from_fn(n, |_, _| -rng.random_range(0.3..1.5)),
+            upper: DVector::from_fn(n, |_, _| rng.random_range(0.3..1.5)),
+        };
+        let b = c.bounds();
+        solver.allocate(&Problem::ideal(&c.j, &c.command, &b), &mut out).unwrap();
+        if out.info.saturations.len() == held {
+            cases.push(c);
+        }
+    }
+    Family {
+        name: format!("rand{m}x{n}_held{held}"),
+        cases,
+    }
+}
+
+/// The families of issue 19, in the order of its table: the paper's saturated arm ticks, random
+/// 6 × 6 with 2 held at the optimum (200), 6 × 12 with 3 (200), 12 × 32 with 8 (100).
+#[allow(dead_code)]
+pub fn issue19() -> Vec<Family> {
+    vec![
+        paper_saturated_ticks(),
+        held_family(6, 6, 2, 200, 1962),
+        held_family(6, 12, 3, 200, 19612),
+        held_family(12, 32, 8, 100, 191232),
+    ]
 }
