@@ -550,7 +550,10 @@ fn read_counts(path: &str) -> BTreeMap<(String, String, String), f64> {
         .skip(1)
         .map(|l| {
             let c: Vec<&str> = l.split(',').collect();
-            ((c[0].into(), c[1].into(), c[2].into()), c[3].parse().unwrap_or(f64::NAN))
+            (
+                (c[0].into(), c[1].into(), c[2].into()),
+                c[3].parse().unwrap_or(f64::NAN),
+            )
         })
         .collect()
 }

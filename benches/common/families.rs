@@ -207,7 +207,9 @@ pub fn held_family(m: usize, n: usize, held: usize, count: usize, seed: u64) -> 
             upper: DVector::from_fn(n, |_, _| rng.random_range(0.3..1.5)),
         };
         let b = c.bounds();
-        solver.allocate(&Problem::ideal(&c.j, &c.command, &b), &mut out).unwrap();
+        solver
+            .allocate(&Problem::ideal(&c.j, &c.command, &b), &mut out)
+            .unwrap();
         if out.info.saturations.len() == held {
             cases.push(c);
         }
