@@ -28,6 +28,21 @@
 //! updated in O(k²) per change: a deleted row and column is a rank-one update of the trailing
 //! block, an appended one a triangular solve.
 //!
+//! Three departures from the textbook method cut iterations and work without giving up
+//! exactness:
+//!
+//! - **Projected steps.** While at most four have been taken in a tick, an iteration whose
+//!   subproblem answer leaves the box at two or more actuators clamps it into the box and holds
+//!   all of them at once, instead of stepping to the first bound met. Such a step need not
+//!   descend, which is why they are few: the textbook steps that follow end the tick as before.
+//!   A warm start from an unrelated tick, or a cold start, then needs far fewer iterations.
+//! - **Bulk release.** At a subproblem minimiser every held bound with a negative price is
+//!   released together. The step to the larger free set's minimiser still descends (the iterate
+//!   lies in that set's affine hull and the cost is convex along the step).
+//! - **Factor reuse.** When J is the previous tick's, to the bit, and the start's free set is
+//!   the previous tick's final one (a multirotor's effectiveness between airframe changes, or the
+//!   same problem solved again), √Q·J and the factor of H_FF are kept rather than rebuilt.
+//!
 //! The iterate is admissible at every iteration, so a hit iteration cap
 //! ([`TickStatus::IterationLimit`](crate::TickStatus::IterationLimit)) still returns an admissible command: the best found.
 
@@ -355,6 +370,10 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
+/// How many projected steps a tick may take (see the [module docs](self)): enough to recover
+/// from a poor start, few enough that the worst tick stays within the stated bound.
+const PROJECTED_STEPS: usize = 4;
+
 /// Where an actuator stands in the working set.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Held {
@@ -458,6 +477,14 @@ where
     /// The scale of the multiplier test, (bmax + hmax · max|u|): see [`Self::scale`].
     bmax: f64,
     hmax: f64,
+    /// The multiplier below which the last pricing releases a held bound.
+    release_threshold: f64,
+    /// The J that `a` was weighed from (m × n), valid when `a_valid`; its max ‖a_i‖².
+    j_prev: Vec<f64>,
+    a_valid: bool,
+    colmax: f64,
+    /// Whether `l`, `inv_diag` and `free` are the factor of the free set in `free` for `a`.
+    factor_valid: bool,
     /// The previous tick's final working set.
     previous: Vec<(usize, Side)>,
     /// Whether `previous` is the answer of a solved tick in the target form (an empty set then
@@ -511,6 +538,11 @@ where
             w: vec![0.0; n],
             bmax: 0.0,
             hmax: 0.0,
+            release_threshold: 0.0,
+            j_prev: vec![0.0; m * n],
+            a_valid: false,
+            colmax: 0.0,
+            factor_valid: false,
             previous: Vec::with_capacity(n),
             previous_solved_target: false,
         }
@@ -549,9 +581,41 @@ where
     }
 
     /// √Q·J into `a` and √Q·v into `sv` (v = J·q in the paper's form, accumulated in the same
-    /// pass); returns max ‖a_i‖² for the scale.
+    /// pass); returns max ‖a_i‖² for the scale. When J is the last weighed one, to the bit,
+    /// `a` and the factor stay (a multirotor's effectiveness changes only when its airframe
+    /// does) and only √Q·v is formed.
+    // The tick's stages stay out of line: inlined together into `allocate` they took 9% more
+    // instructions per paper arm tick (callgrind), from register pressure.
+    #[inline(never)]
     fn weigh(&mut self, jacobian: &[f64], form: Form<'_>) -> f64 {
         let m = self.m();
+        let same = self.a_valid
+            && jacobian
+                .iter()
+                .zip(&self.j_prev)
+                .all(|(a, b)| a.to_bits() == b.to_bits());
+        if same {
+            match form {
+                Form::Ideal(q) => {
+                    let e = &mut self.sv[..m];
+                    e.fill(0.0);
+                    for (c, &qc) in q.iter().enumerate() {
+                        for (s, &a) in e.iter_mut().zip(&self.a[c * m..(c + 1) * m]) {
+                            *s += a * qc;
+                        }
+                    }
+                }
+                Form::Target { target, .. } => {
+                    for ((s, &v), &w) in self.sv.iter_mut().zip(target).zip(self.weights.sqrt_q().iter()) {
+                        *s = w * v;
+                    }
+                }
+            }
+            return self.colmax;
+        }
+        self.j_prev.copy_from_slice(jacobian);
+        self.a_valid = true;
+        self.factor_valid = false;
         let sq = self.weights.sqrt_q().as_slice();
         match form {
             Form::Ideal(_) => self.sv[..m].fill(0.0),
@@ -577,6 +641,7 @@ where
                 }
             }
         }
+        self.colmax = colmax;
         colmax
     }
 
@@ -600,6 +665,7 @@ where
     }
 
     /// The initial working set and admissible iterate.
+    #[inline(never)]
     fn start(&mut self, bounds: &Bounds<N>, form: Form<'_>, clipped: &[f64]) {
         let asked = form.asked();
         let (lo, hi) = (bounds.lower.as_slice(), bounds.upper.as_slice());
@@ -665,6 +731,7 @@ where
     }
 
     /// Form H_FF from the free columns of A and factor it.
+    #[inline(never)]
     fn refactor(&mut self, stage: usize) -> Result<(), TickError> {
         let (m, n) = (self.m(), self.n());
         self.free.clear();
@@ -694,6 +761,7 @@ where
     /// Remove position `p` of the factor: the trailing block takes the rank-one update
     /// d_p·w·wᵀ, w the deleted column of L below the diagonal (Gill, Golub, Murray and
     /// Saunders' method C1, stable for a positive update).
+    #[inline(never)]
     fn delete_from_factor(&mut self, p: usize) {
         let (n, k) = (self.n(), self.free.len());
         let l = &mut self.l;
@@ -732,6 +800,7 @@ where
 
     /// Append actuator `i` as the factor's last position. Returns false if the new pivot is not
     /// positive (round-off on a nearly singular H_FF): the caller refactors.
+    #[inline(never)]
     fn append_to_factor(&mut self, i: usize) -> bool {
         let (n, k) = (self.n(), self.free.len());
         // Solve L·z = H_F,i = A_Fᵀ a_i (unit L), then the new row is ℓ = D⁻¹z and the pivot
@@ -758,6 +827,7 @@ where
 
     /// Solve the subproblem for the free actuators into `x` (factor order):
     /// H_FF·x = A_Fᵀ(√Q v − A_W·u_W) + R_F·u_p,F.
+    #[inline(never)]
     fn solve_subproblem(&mut self) {
         let (m, n) = (self.m(), self.n());
         let e = &mut self.out_scratch[..m];
@@ -805,10 +875,12 @@ where
 
     /// The held actuator with the most negative multiplier below the threshold, as its position
     /// in `working`; every held multiplier is stored in `lambda`.
+    #[inline(never)]
     fn price_held(&mut self) -> Option<usize> {
         self.residual();
         let umax = self.u.iter().fold(0.0_f64, |acc, v| fmax(acc, v.abs()));
         let threshold = -self.settings.kkt_tolerance * (self.bmax + self.hmax * umax);
+        self.release_threshold = threshold;
         let mut release: Option<(usize, f64)> = None;
         for pos in 0..self.working.len() {
             let i = self.working[pos];
@@ -822,18 +894,30 @@ where
     }
 
     /// The active-set iterations from the start in `state`/`u`. Returns (iterations, converged).
+    #[inline(never)]
     fn iterate(&mut self, bounds: &Bounds<N>) -> Result<(usize, bool), TickError> {
         let (lo, hi) = (bounds.lower.as_slice(), bounds.upper.as_slice());
         let tol = self.settings.boundary_tolerance;
         let cap = self.settings.cap(self.n());
-        self.refactor(0)?;
+        // The last tick's factor serves when J and the free set are the same (in any order of
+        // entry: the factor's order is `free`'s).
+        let free_count = self.state.iter().filter(|&&s| s == Held::Free).count();
+        let reuse = self.factor_valid
+            && free_count == self.free.len()
+            && self.free.iter().all(|&i| self.state[i] == Held::Free);
+        self.factor_valid = false;
+        if !reuse {
+            self.refactor(0)?;
+        }
         let mut iterations = 0;
+        let mut projections = 0;
         while iterations < cap {
             iterations += 1;
             self.solve_subproblem();
             // Ratio test: the first bound the step u → x meets (lowest index on a tie).
             let mut step = 1.0;
             let mut blocking: Option<(usize, Held)> = None;
+            let mut misses = 0;
             for (t, &i) in self.free.iter().enumerate() {
                 let (xi, ui) = (self.x[t], self.u[i]);
                 let (bound, side) = if xi > hi[i] + tol {
@@ -843,11 +927,36 @@ where
                 } else {
                     continue;
                 };
+                misses += 1;
                 let ratio = ((bound - ui) / (xi - ui)).clamp(0.0, 1.0);
                 if ratio < step || blocking.is_none() {
                     step = ratio;
                     blocking = Some((t, side));
                 }
+            }
+            if misses >= 2 && projections < PROJECTED_STEPS {
+                projections += 1;
+                // A projected first step: the start need not be a descent step, only
+                // admissible, so the first subproblem's answer is clamped into the box and every
+                // actuator it leaves the box with joins the working set at once. A warm start
+                // from an unrelated tick then costs one iteration where the ratio test would
+                // add its misses one per iteration.
+                for t in (0..self.free.len()).rev() {
+                    let (i, xi) = (self.free[t], self.x[t]);
+                    let side = if xi > hi[i] + tol {
+                        Held::Upper
+                    } else if xi < lo[i] - tol {
+                        Held::Lower
+                    } else {
+                        self.u[i] = xi.clamp(lo[i], hi[i]);
+                        continue;
+                    };
+                    self.u[i] = if side == Held::Upper { hi[i] } else { lo[i] };
+                    self.state[i] = side;
+                    self.working.push(i);
+                    self.delete_from_factor(t);
+                }
+                continue;
             }
             if let Some((t, side)) = blocking {
                 for (s, &i) in self.free.iter().enumerate() {
@@ -867,9 +976,25 @@ where
             let Some(pos) = self.price_held() else {
                 return Ok((iterations, true));
             };
-            let i = self.working.remove(pos);
-            self.state[i] = Held::Free;
-            if !self.append_to_factor(i) {
+            // Release every held bound whose price is negative, not only the most negative: the
+            // step to the larger free set's minimiser still descends (the iterate lies in that
+            // set's affine hull, the cost is convex along the step, the ratio test keeps it
+            // admissible), and a warm start from an unrelated tick drops its wrong holds in one
+            // iteration instead of one each.
+            let threshold = self.release_threshold;
+            let mut factored = true;
+            let mut p = pos;
+            while p < self.working.len() {
+                let i = self.working[p];
+                if self.state[i] != Held::Pinned && self.lambda[i] < threshold {
+                    self.working.remove(p);
+                    self.state[i] = Held::Free;
+                    factored = factored && self.append_to_factor(i);
+                } else {
+                    p += 1;
+                }
+            }
+            if !factored {
                 self.refactor(iterations)?;
             }
         }
@@ -880,6 +1005,7 @@ where
 
     /// One tick in either form: the answer into `out.command`, the working set into
     /// `out.info.saturations` with its multipliers, J·u − v into `out.info.unmet`.
+    #[inline(never)]
     fn solve_tick(&mut self, problem: &Problem<'_, M, N>, out: &mut Allocation<N>) -> Result<Solved, TickError>
     where
         DefaultAllocator: Allocates<M, N>,
@@ -912,6 +1038,7 @@ where
         self.scale(colmax)?;
         self.start(bounds, form, out.clipped.as_slice());
         let (iterations, converged) = self.iterate(bounds)?;
+        self.factor_valid = true;
         // Report, then keep the working set for the next tick.
         self.previous.clear();
         self.previous_solved_target = matches!(form, Form::Target { .. });
@@ -981,6 +1108,9 @@ where
     fn reset(&mut self) {
         self.previous.clear();
         self.previous_solved_target = false;
+        // A cold start remembers nothing, not even the last J's factor.
+        self.a_valid = false;
+        self.factor_valid = false;
     }
 
     fn name(&self) -> &'static str {
