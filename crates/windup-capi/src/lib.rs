@@ -376,8 +376,9 @@ pub extern "C" fn windup_memory_bytes(outputs: usize, actuators: usize) -> usize
     }
     let (m, n) = (outputs, actuators);
     let f = size_of::<f64>();
-    // The solver's workspace: √Q·J and its free columns, the factor, the m- and n-vectors.
-    let solver = (2 * m * n + n * n + 4 * m + 8 * n) * f + 2 * n * size_of::<usize>() + n + n * 16;
+    // The solver's workspace: √Q·J, its free columns and the J it was weighed from, the factor,
+    // the m- and n-vectors.
+    let solver = (3 * m * n + n * n + 4 * m + 8 * n) * f + 2 * n * size_of::<usize>() + n + n * 16;
     // The handle's copies of J and the tick's vectors, the box, the report.
     let handle = (m * n + 2 * m + 9 * n) * f + 2 * n + n * size_of::<windup_core::Conflict>();
     let report =
