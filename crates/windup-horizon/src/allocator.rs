@@ -1,0 +1,614 @@
+//! The receding-horizon allocator: one linearised QP over the next h ticks per tick, the first
+//! command applied.
+
+use nalgebra::{DefaultAllocator, Dim, OMatrix, OVector};
+
+use windup_core::{
+    Allocates, Allocation, Bounds, ControlAllocator, ForwardMap, Problem, Saturation, SetupError, Side, Solved,
+    TickError, TickStatus, UnmetSource, Weights,
+};
+
+use crate::qp::{BandedQp, QpOutcome};
+
+/// The limits the plan holds at its later ticks (the first planned command gets the tick's own
+/// box from the limiters): a position range, and optionally rate and acceleration limits, with
+/// the tick period that turns them into per-tick steps.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlanLimits<N: nalgebra::Dim>
+where
+    DefaultAllocator: nalgebra::allocator::Allocator<N>,
+{
+    dt: f64,
+    lower: OVector<f64, N>,
+    upper: OVector<f64, N>,
+    rate: Option<OVector<f64, N>>,
+    acceleration: Option<OVector<f64, N>>,
+}
+
+impl<N: nalgebra::Dim> PlanLimits<N>
+where
+    DefaultAllocator: nalgebra::allocator::Allocator<N>,
+{
+    /// Tick period `dt` (s, finite, > 0) and the position range [lower, upper] (actuator units;
+    /// infinite sides allowed).
+    pub fn new(dt: f64, lower: OVector<f64, N>, upper: OVector<f64, N>) -> Result<Self, SetupError> {
+        if !(dt.is_finite() && dt > 0.0) {
+            return Err(SetupError::InvalidSetting {
+                name: "dt",
+                value: dt,
+                reason: "must be finite and > 0",
+            });
+        }
+        if lower.len() != upper.len() {
+            return Err(SetupError::DimensionMismatch {
+                what: "plan position upper bounds",
+                expected: lower.len(),
+                found: upper.len(),
+            });
+        }
+        for i in 0..lower.len() {
+            let (lo, hi) = (lower[i], upper[i]);
+            if lo.is_nan() || hi.is_nan() || lo > hi || lo == f64::INFINITY || hi == f64::NEG_INFINITY {
+                return Err(SetupError::InvalidLimit {
+                    actuator: i,
+                    reason: format!("position range [{lo}, {hi}] is empty or NaN"),
+                });
+            }
+        }
+        Ok(Self {
+            dt,
+            lower,
+            upper,
+            rate: None,
+            acceleration: None,
+        })
+    }
+
+    /// Add a rate limit (actuator units per second, each ≥ 0, may be +∞).
+    pub fn with_rate(mut self, rate: OVector<f64, N>) -> Result<Self, SetupError> {
+        check_len("plan rate limits", self.lower.len(), rate.len())?;
+        if let Some((i, r)) = rate.iter().enumerate().find(|(_, r)| r.is_nan() || **r < 0.0) {
+            return Err(SetupError::InvalidLimit {
+                actuator: i,
+                reason: format!("rate limit {r} must be >= 0"),
+            });
+        }
+        self.rate = Some(rate);
+        Ok(self)
+    }
+
+    /// Add an acceleration limit (actuator units per second², each finite and > 0).
+    pub fn with_acceleration(mut self, acceleration: OVector<f64, N>) -> Result<Self, SetupError> {
+        check_len("plan acceleration limits", self.lower.len(), acceleration.len())?;
+        if let Some((i, a)) = acceleration
+            .iter()
+            .enumerate()
+            .find(|(_, a)| !(a.is_finite() && **a > 0.0))
+        {
+            return Err(SetupError::InvalidLimit {
+                actuator: i,
+                reason: format!("acceleration limit {a} must be finite and > 0"),
+            });
+        }
+        self.acceleration = Some(acceleration);
+        Ok(self)
+    }
+
+    /// Tick period (s).
+    pub fn dt(&self) -> f64 {
+        self.dt
+    }
+}
+
+fn check_len(what: &'static str, expected: usize, found: usize) -> Result<(), SetupError> {
+    if expected != found {
+        return Err(SetupError::DimensionMismatch { what, expected, found });
+    }
+    Ok(())
+}
+
+/// Settings of [`HorizonAllocator`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct HorizonSettings {
+    horizon: usize,
+    max_iterations: Option<usize>,
+}
+
+impl Default for HorizonSettings {
+    /// A horizon of 10 ticks; the QP's own iteration cap (20 per planned variable).
+    fn default() -> Self {
+        Self {
+            horizon: 10,
+            max_iterations: None,
+        }
+    }
+}
+
+impl HorizonSettings {
+    /// Planned ticks per QP (the first is applied).
+    pub fn horizon(&self) -> usize {
+        self.horizon
+    }
+
+    /// Set the horizon (≥ 1 tick). A preview shorter than this plans over what it has.
+    pub fn with_horizon(mut self, horizon: usize) -> Result<Self, SetupError> {
+        if horizon == 0 {
+            return Err(SetupError::InvalidSetting {
+                name: "horizon",
+                value: 0.0,
+                reason: "must be at least 1 tick",
+            });
+        }
+        self.horizon = horizon;
+        Ok(self)
+    }
+
+    /// Cap the active-set iterations of one tick's QP (≥ 1).
+    pub fn with_max_iterations(mut self, max_iterations: usize) -> Result<Self, SetupError> {
+        if max_iterations == 0 {
+            return Err(SetupError::InvalidSetting {
+                name: "max_iterations",
+                value: 0.0,
+                reason: "must be at least 1",
+            });
+        }
+        self.max_iterations = Some(max_iterations);
+        Ok(self)
+    }
+}
+
+/// What the last tick's plan was ([`HorizonAllocator::report`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct HorizonReport {
+    /// Ticks planned (the horizon, or the preview's length when shorter).
+    pub planned: usize,
+    /// The QP's active-set iterations, its convergence and final working-set size.
+    pub qp: QpOutcome,
+    /// Difference rows of later planned ticks the plan could not meet and dropped (acceleration
+    /// against a position stop); 0 in a feasible plan. The applied command is never affected:
+    /// it keeps the tick's own box.
+    pub rows_off: usize,
+    /// The plan's linearised cost Σ_t ½‖J_t(u_t − ū_t) − e_t‖²_Q + ½‖u_t − clamp(q_t)‖²_R.
+    pub planned_cost: f64,
+}
+
+/// A receding-horizon allocator for a plant whose ideal commands are known some ticks ahead.
+///
+/// Each tick, given the preview q_0..q_{h−1} (q_0 this tick's ideal command) and this tick's box:
+///
+/// 1. the linearisation points ū_t are the previous tick's plan shifted by one (its last command
+///    repeated), or the preview itself on the first tick, made feasible ([`BandedQp::project`]);
+/// 2. J_t = J(ū_t) and the residual e_t = forward(q_t) ⊖ forward(ū_t) through the forward map;
+/// 3. one QP over u_0..u_{h−1}: minimise Σ_t ½‖J_t(u_t − ū_t) − e_t‖²_Q + ½‖u_t − clamp(q_t)‖²_R
+///    with u_0 in the tick's box, u_t (t ≥ 1) in the position range and the rate (and
+///    acceleration) limits between consecutive planned commands ([`BandedQp`], warm-started
+///    from the previous working set shifted);
+/// 4. u_0 is applied; the rest is the plan ([`HorizonAllocator::planned`]) with its linearised
+///    unmet demand J_t(u_t − ū_t) − e_t ([`HorizonAllocator::planned_unmet`]).
+///
+/// The tick's report is the usual [`Allocation`]: u_0 settled into the tick's box (so it keeps
+/// the plant's limits exactly), its saturations with the plan's multipliers, and the unmet
+/// demand measured through the forward map, −(forward(q_0) ⊖ forward(u_0)), priced by Q.
+///
+/// Streaming use: [`HorizonAllocator::start`], then [`HorizonAllocator::tick`] with each tick's
+/// preview window. [`Previewed`] wraps it as a [`ControlAllocator`] over a known trajectory.
+/// Allocation-free per tick on `Const` sizes once built (sized for the horizon).
+#[derive(Debug)]
+pub struct HorizonAllocator<'p, P>
+where
+    P: ForwardMap,
+    DefaultAllocator: Allocates<P::Outputs, P::Actuators>,
+{
+    plant: &'p P,
+    weights: Weights<P::Outputs, P::Actuators>,
+    limits: PlanLimits<P::Actuators>,
+    settings: HorizonSettings,
+    qp: BandedQp<P::Actuators>,
+    jac: Vec<OMatrix<f64, P::Outputs, P::Actuators>>,
+    residual: Vec<OVector<f64, P::Outputs>>,
+    /// ū (flat, tick-major).
+    lin: Vec<f64>,
+    guess: Vec<f64>,
+    plan: Vec<f64>,
+    planned_len: usize,
+    unmet: Vec<f64>,
+    warm: Vec<usize>,
+    point: OVector<f64, P::Actuators>,
+    anchor: OVector<f64, P::Actuators>,
+    target: OVector<f64, P::Outputs>,
+    previous: OVector<f64, P::Actuators>,
+    velocity: OVector<f64, P::Actuators>,
+    report: HorizonReport,
+}
+
+impl<'p, P> HorizonAllocator<'p, P>
+where
+    P: ForwardMap,
+    DefaultAllocator: Allocates<P::Outputs, P::Actuators>,
+{
+    /// An allocator for `plant` with weights Q, R, the plan's `limits` and `settings`; it starts
+    /// at rest at zero ([`HorizonAllocator::start`] sets the start).
+    pub fn new(
+        plant: &'p P,
+        weights: Weights<P::Outputs, P::Actuators>,
+        limits: PlanLimits<P::Actuators>,
+        settings: HorizonSettings,
+    ) -> Result<Self, SetupError> {
+        let (m, n) = plant.dims();
+        check_len("weights R", n.value(), weights.actuators())?;
+        check_len("weights Q", m.value(), weights.outputs())?;
+        check_len("plan limits", n.value(), limits.lower.len())?;
+        let h = settings.horizon;
+        let mut qp = BandedQp::new(n, h, limits.acceleration.is_some())?;
+        if let Some(cap) = settings.max_iterations {
+            qp.set_max_iterations(cap);
+        }
+        let k = n.value();
+        if let Some(rate) = &limits.rate {
+            for (s, r) in qp.rate_step_mut().iter_mut().zip(rate.iter()) {
+                *s = r * limits.dt;
+            }
+        }
+        if let (Some(acc), Some(steps)) = (&limits.acceleration, qp.accel_step_mut()) {
+            for (s, a) in steps.iter_mut().zip(acc.iter()) {
+                *s = a * limits.dt * limits.dt;
+            }
+        }
+        Ok(Self {
+            plant,
+            weights,
+            qp,
+            jac: vec![OMatrix::zeros_generic(m, n); h],
+            residual: vec![OVector::zeros_generic(m, nalgebra::U1); h],
+            lin: vec![0.0; k * h],
+            guess: vec![0.0; k * h],
+            plan: vec![0.0; k * h],
+            planned_len: 0,
+            unmet: vec![0.0; m.value() * h],
+            warm: Vec::with_capacity(k * h),
+            point: OVector::zeros_generic(n, nalgebra::U1),
+            anchor: OVector::zeros_generic(n, nalgebra::U1),
+            target: OVector::zeros_generic(m, nalgebra::U1),
+            previous: OVector::zeros_generic(n, nalgebra::U1),
+            velocity: OVector::zeros_generic(n, nalgebra::U1),
+            limits,
+            settings,
+            report: HorizonReport::default(),
+        })
+    }
+
+    /// Start a run at rest at `initial` (actuator units): forget the plan.
+    pub fn start(&mut self, initial: &OVector<f64, P::Actuators>) {
+        self.previous.copy_from(initial);
+        self.velocity.fill(0.0);
+        self.planned_len = 0;
+        self.warm.clear();
+    }
+
+    /// The settings.
+    pub fn settings(&self) -> &HorizonSettings {
+        &self.settings
+    }
+
+    /// The weights Q and R.
+    pub fn weights(&self) -> &Weights<P::Outputs, P::Actuators> {
+        &self.weights
+    }
+
+    /// What the last tick's plan was.
+    pub fn report(&self) -> &HorizonReport {
+        &self.report
+    }
+
+    /// Ticks in the last plan.
+    pub fn planned_len(&self) -> usize {
+        self.planned_len
+    }
+
+    /// The last plan's command for planned tick `t` (0: the applied one), actuator units.
+    pub fn planned(&self, t: usize) -> &[f64] {
+        let n = self.previous.len();
+        &self.plan[t * n..(t + 1) * n]
+    }
+
+    /// The last plan's linearised unmet demand J_t(u_t − ū_t) − e_t at planned tick `t`
+    /// (output units, the rows of J).
+    pub fn planned_unmet(&self, t: usize) -> &[f64] {
+        let m = self.target.len();
+        &self.unmet[t * m..(t + 1) * m]
+    }
+
+    /// One tick of the streaming form: `preview` holds this tick's ideal command first, then
+    /// those of the following ticks (as many as known; the first `horizon` are used), `bounds`
+    /// this tick's box from the limiters. Validates, plans, settles into `out`.
+    pub fn tick(
+        &mut self,
+        preview: &[OVector<f64, P::Actuators>],
+        bounds: &Bounds<P::Actuators>,
+        out: &mut Allocation<P::Actuators>,
+    ) -> Result<TickStatus, TickError> {
+        let Some(q0) = preview.first() else {
+            return Err(TickError::DimensionMismatch {
+                quantity: windup_core::Quantity::Command,
+                expected: 1,
+                found: 0,
+            });
+        };
+        let problem = Problem::ideal(&self.jac[0], q0, bounds);
+        let (m, n) = self.plant.dims();
+        problem.validate(Some((m.value(), n.value())))?;
+        let h = preview.len().min(self.settings.horizon);
+        for q in &preview[1..h] {
+            Problem::ideal(&self.jac[0], q, bounds).validate(None)?;
+        }
+        out.begin(&problem)?;
+        let solved = self.solve_into(preview, bounds, out)?;
+        let problem = Problem::ideal(&self.jac[0], q0, bounds);
+        out.settle(&problem, Some(&self.weights), solved, BOUNDARY_TOLERANCE)
+    }
+
+    /// The plan into `out.command` (u_0) and `out.info` (saturations, measured unmet); the
+    /// allocator's state (plan, previous command) moves on only when it succeeds.
+    fn solve_into(
+        &mut self,
+        preview: &[OVector<f64, P::Actuators>],
+        bounds: &Bounds<P::Actuators>,
+        out: &mut Allocation<P::Actuators>,
+    ) -> Result<Solved, TickError> {
+        let n = self.previous.len();
+        let m = self.target.len();
+        let h = preview.len().min(self.settings.horizon);
+        self.qp.set_horizon(h);
+        // Boxes: the tick's own at t = 0, the position range after.
+        {
+            let (lo, hi) = self.qp.box_mut(0);
+            lo.copy_from_slice(bounds.lower.as_slice());
+            hi.copy_from_slice(bounds.upper.as_slice());
+        }
+        for t in 1..h {
+            let (lo, hi) = self.qp.box_mut(t);
+            lo.copy_from_slice(self.limits.lower.as_slice());
+            hi.copy_from_slice(self.limits.upper.as_slice());
+        }
+        self.qp.before_mut().copy_from_slice(self.previous.as_slice());
+        // The start: the previous plan shifted (its last command repeated), else the preview.
+        for t in 0..h {
+            let dst = &mut self.guess[t * n..(t + 1) * n];
+            if self.planned_len >= 2 {
+                let s = (t + 1).min(self.planned_len - 1);
+                dst.copy_from_slice(&self.plan[s * n..(s + 1) * n]);
+            } else {
+                dst.copy_from_slice(preview[t].as_slice());
+            }
+        }
+        self.qp.project(&self.guess[..h * n]);
+        self.lin[..h * n].copy_from_slice(&self.qp.solution()[..h * n]);
+        // J_t, e_t at ū_t; H_t = J_tᵀQJ_t + R, g_t = −J_tᵀQ(J_t ū_t + e_t) − R·clamp(q_t).
+        let mut constant = 0.0;
+        for t in 0..h {
+            self.point.copy_from_slice(&self.lin[t * n..(t + 1) * n]);
+            let desired = self.plant.forward(&preview[t]);
+            let reached = self.plant.forward_and_effectiveness(&self.point, &mut self.jac[t]);
+            self.plant.output_error(&desired, &reached, &mut self.residual[t]);
+            self.anchor_into(t, &preview[t], bounds);
+            let j = &self.jac[t];
+            self.target.gemv(1.0, j, &self.point, 0.0);
+            self.target += &self.residual[t];
+            let (q, r) = (self.weights.q(), self.weights.r());
+            let hess = self.qp.hessian_mut(t);
+            for a in 0..n {
+                for b in a..n {
+                    let mut s = 0.0;
+                    for o in 0..m {
+                        s += j[(o, a)] * q[o] * j[(o, b)];
+                    }
+                    if a == b {
+                        s += r[a];
+                    }
+                    hess[(a, b)] = s;
+                    hess[(b, a)] = s;
+                }
+            }
+            let g = self.qp.gradient_mut(t);
+            for a in 0..n {
+                let mut s = 0.0;
+                for o in 0..m {
+                    s += j[(o, a)] * q[o] * self.target[o];
+                }
+                g[a] = -s - r[a] * self.anchor[a];
+            }
+            for o in 0..m {
+                constant += 0.5 * q[o] * self.target[o] * self.target[o];
+            }
+            for a in 0..n {
+                constant += 0.5 * r[a] * self.anchor[a] * self.anchor[a];
+            }
+        }
+        let outcome = self.qp.solve(&self.warm).map_err(|e| TickError::SolverFailed {
+            allocator: "horizon",
+            reason: e.to_string(),
+        })?;
+        let x = self.qp.solution();
+        if !x.iter().all(|v| v.is_finite()) {
+            return Err(TickError::Overflow);
+        }
+        // Commit: the plan, its unmet demand, the warm start, the previous command.
+        self.plan[..h * n].copy_from_slice(x);
+        self.planned_len = h;
+        for t in 0..h {
+            let j = &self.jac[t];
+            for o in 0..m {
+                let mut s = -self.residual[t][o];
+                for a in 0..n {
+                    s += j[(o, a)] * (x[t * n + a] - self.lin[t * n + a]);
+                }
+                self.unmet[t * m + o] = s;
+            }
+        }
+        self.qp.shifted_working_set(&mut self.warm);
+        self.report = HorizonReport {
+            planned: h,
+            qp: outcome,
+            rows_off: self.qp.rows_off(),
+            planned_cost: self.qp.objective() + constant,
+        };
+        out.command.copy_from_slice(&x[..n]);
+        let (work, lambda) = self.qp.working_set();
+        for (&id, &l) in work.iter().zip(lambda) {
+            if let Some((i, upper)) = self.qp.tick0_box(id) {
+                let side = if upper { Side::Upper } else { Side::Lower };
+                let mut s = Saturation::new(i, side);
+                s.multiplier = Some(l);
+                out.info.saturations.push(s);
+            }
+        }
+        // The true unmet output of u_0, measured through the forward map.
+        let desired = self.plant.forward(&preview[0]);
+        let reached = self.plant.forward(&out.command);
+        self.plant.output_error(&desired, &reached, &mut self.target);
+        out.info.unmet.clear();
+        out.info.unmet.extend(self.target.iter().map(|e| -e));
+        let dt = self.limits.dt;
+        for i in 0..n {
+            self.velocity[i] = (out.command[i] - self.previous[i]) / dt;
+        }
+        self.previous.copy_from(&out.command);
+        let solved = if outcome.converged {
+            Solved::exact(outcome.iterations)
+        } else {
+            Solved::capped(outcome.iterations)
+        };
+        Ok(solved.with_unmet(UnmetSource::Measured))
+    }
+}
+
+impl<P> HorizonAllocator<'_, P>
+where
+    P: ForwardMap,
+    DefaultAllocator: Allocates<P::Outputs, P::Actuators>,
+{
+    /// The R anchor of planned tick `t`: q_t clamped into the box that tick would have along the
+    /// linearisation plan — the tick's own box at t = 0, else the position range intersected
+    /// with the rate (and acceleration) intervals from ū_{t−1} (and ū_{t−2}). So each planned
+    /// tick is priced as the per-tick criterion prices it (R anchored at the clamped ideal
+    /// command), and a tick keeps its anchor as it moves through the window toward t = 0.
+    fn anchor_into(&mut self, t: usize, q: &OVector<f64, P::Actuators>, bounds: &Bounds<P::Actuators>) {
+        let n = q.len();
+        for i in 0..n {
+            let (lo, hi) = if t == 0 {
+                (bounds.lower[i], bounds.upper[i])
+            } else {
+                let (mut lo, mut hi) = (self.limits.lower[i], self.limits.upper[i]);
+                let prev = self.lin[(t - 1) * n + i];
+                let before = if t >= 2 { self.lin[(t - 2) * n + i] } else { self.previous[i] };
+                let dt = self.limits.dt;
+                if let Some(rate) = &self.limits.rate {
+                    let step = rate[i] * dt;
+                    (lo, hi) = (lo.max(prev - step), hi.min(prev + step));
+                }
+                if let Some(acc) = &self.limits.acceleration {
+                    let centre = 2.0 * prev - before;
+                    let step = acc[i] * dt * dt;
+                    (lo, hi) = (lo.max(centre - step), hi.min(centre + step));
+                }
+                if lo > hi {
+                    (self.limits.lower[i], self.limits.upper[i])
+                } else {
+                    (lo, hi)
+                }
+            };
+            self.anchor[i] = q[i].clamp(lo, hi);
+        }
+    }
+}
+
+/// How far outside the tick's box u_0 may come out of the QP (round-off of the range-space
+/// solve; actuator units), removed by the final clamp.
+const BOUNDARY_TOLERANCE: f64 = 1e-9;
+
+/// A [`HorizonAllocator`] over a trajectory known in advance, as a [`ControlAllocator`]: tick k
+/// previews the trajectory from k on, so it drops into [`windup_core`]-style loops
+/// (`windup_sim::simulate`) that hand it one ideal command per tick. The horizon shrinks at the
+/// end of the trajectory; a horizon of the trajectory's length plans the whole rest of the move.
+#[derive(Debug)]
+pub struct Previewed<'a, 'p, P>
+where
+    P: ForwardMap,
+    DefaultAllocator: Allocates<P::Outputs, P::Actuators>,
+{
+    inner: HorizonAllocator<'p, P>,
+    trajectory: &'a [OVector<f64, P::Actuators>],
+    initial: OVector<f64, P::Actuators>,
+    tick: usize,
+}
+
+impl<'a, 'p, P> Previewed<'a, 'p, P>
+where
+    P: ForwardMap,
+    DefaultAllocator: Allocates<P::Outputs, P::Actuators>,
+{
+    /// `inner` following `trajectory` (one ideal command per tick), starting at rest at
+    /// `initial`.
+    pub fn new(
+        mut inner: HorizonAllocator<'p, P>,
+        trajectory: &'a [OVector<f64, P::Actuators>],
+        initial: &OVector<f64, P::Actuators>,
+    ) -> Self {
+        inner.start(initial);
+        Self {
+            inner,
+            trajectory,
+            initial: initial.clone(),
+            tick: 0,
+        }
+    }
+
+    /// The wrapped allocator (its plan and report).
+    pub fn inner(&self) -> &HorizonAllocator<'p, P> {
+        &self.inner
+    }
+}
+
+impl<P> ControlAllocator<P::Outputs, P::Actuators> for Previewed<'_, '_, P>
+where
+    P: ForwardMap,
+    DefaultAllocator: Allocates<P::Outputs, P::Actuators>,
+{
+    /// The tick's ideal command must be the trajectory's next one (the preview starts there).
+    fn solve_raw(
+        &mut self,
+        problem: &Problem<'_, P::Outputs, P::Actuators>,
+        out: &mut Allocation<P::Actuators>,
+    ) -> Result<Solved, TickError> {
+        let Some(q) = problem.command() else {
+            return Err(TickError::UnsupportedForm { allocator: "horizon" });
+        };
+        let preview = self.trajectory.get(self.tick..).unwrap_or(&[]);
+        if preview.first() != Some(q) {
+            return Err(TickError::SolverFailed {
+                allocator: "horizon",
+                reason: format!("tick {}: the ideal command is not the trajectory's next", self.tick),
+            });
+        }
+        let solved = self.inner.solve_into(preview, problem.bounds, out)?;
+        self.tick += 1;
+        Ok(solved)
+    }
+
+    fn weights(&self) -> Option<&Weights<P::Outputs, P::Actuators>> {
+        Some(&self.inner.weights)
+    }
+
+    fn boundary_tolerance(&self) -> f64 {
+        BOUNDARY_TOLERANCE
+    }
+
+    fn reset(&mut self) {
+        self.inner.start(&self.initial);
+        self.tick = 0;
+    }
+
+    fn name(&self) -> &'static str {
+        "horizon"
+    }
+}

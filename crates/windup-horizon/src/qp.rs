@@ -1,0 +1,585 @@
+//! The horizon QP and its structured exact solver.
+//!
+//! Over h planned ticks t = 0..h−1 with commands u_t (n actuators each):
+//!
+//! ```text
+//! minimise   Σ_t ½ u_tᵀ H_t u_t + g_tᵀ u_t                       (H_t = J_tᵀ Q J_t + R, block diagonal)
+//! subject to lo_t ≤ u_t ≤ hi_t                                    (box of each planned tick)
+//!            |u_t − u_{t−1}| ≤ ρ        t ≥ 1                     (rate: ρ = rate·dt)
+//!            |u_t − 2u_{t−1} + u_{t−2}| ≤ α   t ≥ 1, u_{−1} = p   (acceleration: α = accel·dt²)
+//! ```
+//!
+//! The tick-0 box is the tick's own (it already holds the rate and acceleration limits from the
+//! applied command p); the difference constraints couple consecutive planned ticks of one
+//! actuator only. The solver is a primal active-set method in range-space form: for a working
+//! set W of constraint rows C_W (each row touches one actuator at ≤ 3 consecutive ticks),
+//!
+//! ```text
+//! (C_W H⁻¹ C_Wᵀ) λ = C_W x_u − b_W,    x = x_u − H⁻¹ C_Wᵀ λ,    x_u = −H⁻¹ g
+//! ```
+//!
+//! With W sorted by tick, C_W H⁻¹ C_Wᵀ is banded (rows more than 1 tick apart, 2 with an
+//! acceleration limit, do not meet), so its envelope Cholesky factor costs O(|W|·band²) and a
+//! row added or dropped at position p refactors only rows ≥ p. The method starts from a feasible
+//! point (the shifted previous plan, projected) and stays feasible, so it never adds a row that
+//! depends on W, and it ends at the exact optimum (x solved from the final W, up to round-off).
+//! Storage is sized once for the largest horizon: a solve allocates nothing.
+
+use nalgebra::{allocator::Allocator, DefaultAllocator, Dim, OMatrix};
+
+use windup_core::SetupError;
+
+/// Kinds of constraint rows (the middle digit of a row id).
+const BOX: usize = 0;
+const RATE: usize = 1;
+const ACCEL: usize = 2;
+const KINDS: usize = 3;
+
+/// How a solve ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct QpOutcome {
+    /// Active-set iterations (equality-constrained solves).
+    pub iterations: usize,
+    /// Whether the optimality conditions hold (false: iteration cap or a numerically dependent
+    /// row; the iterate is still feasible).
+    pub converged: bool,
+    /// Rows of the working set at the end.
+    pub active: usize,
+}
+
+/// One constraint row: coefficients on up to three ticks of one actuator, as `row·x ≤ bound`
+/// (a lower side is stored negated).
+#[derive(Debug, Clone, Copy)]
+struct Row {
+    i: usize,
+    ticks: [usize; 3],
+    coef: [f64; 3],
+    len: usize,
+    bound: f64,
+}
+
+impl Row {
+    fn dot(&self, n: usize, v: &[f64]) -> f64 {
+        let mut s = 0.0;
+        for e in 0..self.len {
+            s += self.coef[e] * v[self.ticks[e] * n + self.i];
+        }
+        s
+    }
+}
+
+/// The horizon QP's data and workspace (see the [module docs](self)), for up to `capacity`
+/// planned ticks of n actuators.
+#[derive(Debug, Clone)]
+pub struct BandedQp<N: Dim>
+where
+    DefaultAllocator: Allocator<N, N>,
+{
+    n: usize,
+    capacity: usize,
+    h: usize,
+    /// H_t per planned tick.
+    hess: Vec<OMatrix<f64, N, N>>,
+    /// H_t⁻¹ per planned tick.
+    hinv: Vec<OMatrix<f64, N, N>>,
+    /// g (flat, tick-major: index t·n + i), and the boxes.
+    g: Vec<f64>,
+    lo: Vec<f64>,
+    hi: Vec<f64>,
+    /// ρ = rate·dt per actuator (+∞: none).
+    rate_step: Vec<f64>,
+    /// α = accel·dt² per actuator, when an acceleration limit is configured.
+    accel_step: Option<Vec<f64>>,
+    /// The applied command before tick 0 (for the tick-1 acceleration row).
+    before: Vec<f64>,
+    /// Rows switched off for this solve (difference rows the projection could not meet).
+    off: Vec<bool>,
+    x: Vec<f64>,
+    xu: Vec<f64>,
+    xeq: Vec<f64>,
+    p: Vec<f64>,
+    w: Vec<f64>,
+    /// Working set: row ids, sorted (tick-major).
+    work: Vec<usize>,
+    in_work: Vec<bool>,
+    lambda: Vec<f64>,
+    y: Vec<f64>,
+    /// Envelope Cholesky factor of C_W H⁻¹ C_Wᵀ, row-major with stride `capacity·n`.
+    chol: Vec<f64>,
+    first: Vec<usize>,
+    max_iterations: usize,
+}
+
+impl<N: Dim> BandedQp<N>
+where
+    DefaultAllocator: Allocator<N, N>,
+{
+    /// Storage for up to `capacity` planned ticks of `n` actuators (`Const::<K>` or `Dyn(k)`),
+    /// with or without acceleration rows.
+    pub fn new(n: N, capacity: usize, acceleration: bool) -> Result<Self, SetupError> {
+        if capacity == 0 {
+            return Err(SetupError::InvalidSetting {
+                name: "horizon",
+                value: 0.0,
+                reason: "must be at least 1 tick",
+            });
+        }
+        let k = n.value();
+        let vars = k * capacity;
+        let rows = vars * KINDS * 2;
+        Ok(Self {
+            n: k,
+            capacity,
+            h: capacity,
+            hess: vec![OMatrix::identity_generic(n, n); capacity],
+            hinv: vec![OMatrix::identity_generic(n, n); capacity],
+            g: vec![0.0; vars],
+            lo: vec![f64::NEG_INFINITY; vars],
+            hi: vec![f64::INFINITY; vars],
+            rate_step: vec![f64::INFINITY; k],
+            accel_step: acceleration.then(|| vec![f64::INFINITY; k]),
+            before: vec![0.0; k],
+            off: vec![false; vars * KINDS],
+            x: vec![0.0; vars],
+            xu: vec![0.0; vars],
+            xeq: vec![0.0; vars],
+            p: vec![0.0; vars],
+            w: vec![0.0; vars],
+            work: Vec::with_capacity(vars),
+            in_work: vec![false; rows],
+            lambda: vec![0.0; vars],
+            y: vec![0.0; vars],
+            chol: vec![0.0; vars * vars],
+            first: vec![0; vars],
+            max_iterations: 20 * vars.max(10),
+        })
+    }
+
+    /// Actuators n.
+    pub fn actuators(&self) -> usize {
+        self.n
+    }
+
+    /// The largest horizon.
+    pub fn capacity(&self) -> usize {
+        self.capacity
+    }
+
+    /// The horizon of the current problem.
+    pub fn horizon(&self) -> usize {
+        self.h
+    }
+
+    /// Set the horizon h (1..=capacity) of the next problem.
+    pub fn set_horizon(&mut self, h: usize) {
+        self.h = h.clamp(1, self.capacity);
+    }
+
+    /// Cap on active-set iterations per solve.
+    pub fn set_max_iterations(&mut self, max_iterations: usize) {
+        self.max_iterations = max_iterations.max(1);
+    }
+
+    /// ρ = rate·dt per actuator (actuator units per tick; +∞ for none).
+    pub fn rate_step_mut(&mut self) -> &mut [f64] {
+        &mut self.rate_step
+    }
+
+    /// α = accel·dt² per actuator (actuator units per tick²), if configured.
+    pub fn accel_step_mut(&mut self) -> Option<&mut [f64]> {
+        self.accel_step.as_deref_mut()
+    }
+
+    /// The applied command before tick 0 (actuator units).
+    pub fn before_mut(&mut self) -> &mut [f64] {
+        &mut self.before
+    }
+
+    /// H_t (n × n, symmetric positive definite) of planned tick `t`.
+    pub fn hessian_mut(&mut self, t: usize) -> &mut OMatrix<f64, N, N> {
+        &mut self.hess[t]
+    }
+
+    /// H_t of planned tick `t`.
+    pub fn hessian(&self, t: usize) -> &OMatrix<f64, N, N> {
+        &self.hess[t]
+    }
+
+    /// g_t of planned tick `t`.
+    pub fn gradient_mut(&mut self, t: usize) -> &mut [f64] {
+        let n = self.n;
+        &mut self.g[t * n..(t + 1) * n]
+    }
+
+    /// The box (lower, upper) of planned tick `t` (actuator units).
+    pub fn box_mut(&mut self, t: usize) -> (&mut [f64], &mut [f64]) {
+        let n = self.n;
+        (&mut self.lo[t * n..(t + 1) * n], &mut self.hi[t * n..(t + 1) * n])
+    }
+
+    /// The solution (flat, tick-major: entry t·n + i), h·n entries.
+    pub fn solution(&self) -> &[f64] {
+        &self.x[..self.h * self.n]
+    }
+
+    /// The planned command of tick `t`.
+    pub fn command(&self, t: usize) -> &[f64] {
+        &self.x[t * self.n..(t + 1) * self.n]
+    }
+
+    /// Difference rows switched off by the last [`BandedQp::project`] because no command could
+    /// meet them (acceleration rows near a position stop): 0 for a feasible plan.
+    pub fn rows_off(&self) -> usize {
+        self.off[..self.h * self.n * KINDS].iter().filter(|o| **o).count()
+    }
+
+    /// The objective Σ ½ u_tᵀ H_t u_t + g_tᵀ u_t at the solution (no constant).
+    pub fn objective(&self) -> f64 {
+        let n = self.n;
+        let mut s = 0.0;
+        for t in 0..self.h {
+            let x = &self.x[t * n..(t + 1) * n];
+            for a in 0..n {
+                let mut hx = 0.0;
+                for b in 0..n {
+                    hx += self.hess[t][(a, b)] * x[b];
+                }
+                s += 0.5 * x[a] * hx + self.g[t * n + a] * x[a];
+            }
+        }
+        s
+    }
+
+    /// The row of id `id`, or `None` when it does not exist in this problem (a difference row at
+    /// tick 0, an unconfigured limit, an infinite side, a row switched off).
+    fn row(&self, id: usize) -> Option<Row> {
+        let upper = id % 2 == 1;
+        let rest = id / 2;
+        let kind = rest % KINDS;
+        let ti = rest / KINDS;
+        let (t, i) = (ti / self.n, ti % self.n);
+        if t >= self.h || self.off[rest] {
+            return None;
+        }
+        let (ticks, coef, len, lo, hi) = match kind {
+            BOX => ([t, 0, 0], [1.0, 0.0, 0.0], 1, self.lo[ti], self.hi[ti]),
+            RATE if t >= 1 => {
+                let r = self.rate_step[i];
+                ([t - 1, t, 0], [-1.0, 1.0, 0.0], 2, -r, r)
+            }
+            ACCEL if t >= 1 => {
+                let a = self.accel_step.as_ref()?[i];
+                if t == 1 {
+                    // u_1 − 2u_0 + p: the applied command p is a constant.
+                    let p = self.before[i];
+                    ([0, 1, 0], [-2.0, 1.0, 0.0], 2, -a - p, a - p)
+                } else {
+                    ([t - 2, t - 1, t], [1.0, -2.0, 1.0], 3, -a, a)
+                }
+            }
+            _ => return None,
+        };
+        let bound = if upper { hi } else { -lo };
+        if !bound.is_finite() {
+            return None;
+        }
+        let mut row = Row {
+            i,
+            ticks,
+            coef,
+            len,
+            bound,
+        };
+        if !upper {
+            for c in &mut row.coef[..len] {
+                *c = -*c;
+            }
+        }
+        Some(row)
+    }
+
+    /// The last tick a row id touches (its sort key).
+    fn tick_of(&self, id: usize) -> usize {
+        id / (2 * KINDS * self.n)
+    }
+
+    /// Make `guess` (h·n, tick-major) feasible, actuator by actuator, tick by tick: clamp into
+    /// each tick's box intersected with the rate and acceleration intervals from the ticks
+    /// before. Where that intersection is empty (an acceleration row against a position stop)
+    /// the acceleration row, then the rate row, of that tick is switched off for this solve
+    /// ([`BandedQp::rows_off`]). The result becomes the start of [`BandedQp::solve`].
+    pub fn project(&mut self, guess: &[f64]) {
+        let (n, h) = (self.n, self.h);
+        self.off[..h * n * KINDS].fill(false);
+        for i in 0..n {
+            for t in 0..h {
+                let k = t * n + i;
+                let (mut lo, mut hi) = (self.lo[k], self.hi[k]);
+                if t >= 1 {
+                    let prev = self.x[k - n];
+                    let r = self.rate_step[i];
+                    let (rlo, rhi) = (prev - r, prev + r);
+                    let (mut dlo, mut dhi) = (rlo, rhi);
+                    if let Some(acc) = &self.accel_step {
+                        let before = if t >= 2 { self.x[k - 2 * n] } else { self.before[i] };
+                        let centre = 2.0 * prev - before;
+                        let (alo, ahi) = (centre - acc[i], centre + acc[i]);
+                        if alo.max(dlo).max(lo) <= ahi.min(dhi).min(hi) {
+                            (dlo, dhi) = (alo.max(dlo), ahi.min(dhi));
+                        } else {
+                            self.off[k * KINDS + ACCEL] = true;
+                        }
+                    }
+                    if dlo.max(lo) <= dhi.min(hi) {
+                        (lo, hi) = (dlo.max(lo), dhi.min(hi));
+                    } else {
+                        self.off[k * KINDS + RATE] = true;
+                    }
+                }
+                self.x[k] = guess[k].clamp(lo, hi);
+            }
+        }
+    }
+
+    /// Solve from the projected start ([`BandedQp::project`]), with the rows of `warm` (ids from
+    /// [`BandedQp::shifted_working_set`]) that are active at the start as the first working set.
+    pub fn solve(&mut self, warm: &[usize]) -> Result<QpOutcome, SetupError> {
+        let (n, h) = (self.n, self.h);
+        let vars = n * h;
+        for t in 0..h {
+            let Some(chol) = self.hess[t].clone().cholesky() else {
+                return Err(SetupError::InvalidSetting {
+                    name: "horizon Hessian block",
+                    value: t as f64,
+                    reason: "must be symmetric positive definite",
+                });
+            };
+            self.hinv[t] = chol.inverse();
+        }
+        self.mul_hinv_neg_g();
+        for id in self.work.drain(..) {
+            self.in_work[id] = false;
+        }
+        for &id in warm {
+            if let Some(row) = self.row(id) {
+                if !self.in_work[id] && (row.dot(n, &self.x) - row.bound).abs() <= 1e-12 * (1.0 + row.bound.abs()) {
+                    self.in_work[id] = true;
+                    self.work.push(id);
+                }
+            }
+        }
+        self.work.sort_unstable();
+        // Both sides of a collapsed box (or a warm row numerically dependent on the others):
+        // drop it and refactor from there.
+        let mut from = 0;
+        while let Err(pos) = self.factor_from(from) {
+            let id = self.work.remove(pos);
+            self.in_work[id] = false;
+            from = pos;
+        }
+        let mut outcome = QpOutcome::default();
+        while outcome.iterations < self.max_iterations {
+            outcome.iterations += 1;
+            self.equality_solve();
+            for k in 0..vars {
+                self.p[k] = self.xeq[k] - self.x[k];
+            }
+            // Ratio test over the rows not in W.
+            let (mut alpha, mut block) = (1.0, None);
+            let scale = self.p[..vars].iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            if scale > 0.0 {
+                for id in 0..vars * KINDS * 2 {
+                    if self.in_work[id] {
+                        continue;
+                    }
+                    let Some(row) = self.row(id) else { continue };
+                    let rp = row.dot(n, &self.p);
+                    if rp <= 1e-14 * scale {
+                        continue;
+                    }
+                    let slack = (row.bound - row.dot(n, &self.x)).max(0.0);
+                    if slack < alpha * rp {
+                        alpha = slack / rp;
+                        block = Some(id);
+                    }
+                }
+            }
+            if let Some(id) = block {
+                for k in 0..vars {
+                    self.x[k] += alpha * self.p[k];
+                }
+                let pos = self.work.partition_point(|&w| w < id);
+                self.work.insert(pos, id);
+                self.in_work[id] = true;
+                if self.factor_from(pos).is_err() {
+                    self.work.remove(pos);
+                    self.in_work[id] = false;
+                    let _ = self.factor_from(pos);
+                    outcome.active = self.work.len();
+                    return Ok(outcome);
+                }
+                continue;
+            }
+            self.x[..vars].copy_from_slice(&self.xeq[..vars]);
+            // Full step: optimal on W; drop the most negative multiplier, if any.
+            let big = self.lambda[..self.work.len()]
+                .iter()
+                .fold(0.0f64, |m, l| m.max(l.abs()));
+            let tol = 1e-12 * (1.0 + big);
+            let mut worst = None;
+            let mut most = -tol;
+            for (pos, &l) in self.lambda[..self.work.len()].iter().enumerate() {
+                if l < most {
+                    most = l;
+                    worst = Some(pos);
+                }
+            }
+            match worst {
+                Some(pos) => {
+                    let id = self.work.remove(pos);
+                    self.in_work[id] = false;
+                    let _ = self.factor_from(pos);
+                }
+                None => {
+                    outcome.converged = true;
+                    break;
+                }
+            }
+        }
+        outcome.active = self.work.len();
+        Ok(outcome)
+    }
+
+    /// The final working set (row ids) with the multipliers λ ≥ 0 of its rows, in order.
+    pub fn working_set(&self) -> (&[usize], &[f64]) {
+        (&self.work, &self.lambda[..self.work.len()])
+    }
+
+    /// The box side (actuator, upper?) of a row id when it is a tick-0 box row.
+    pub fn tick0_box(&self, id: usize) -> Option<(usize, bool)> {
+        let rest = id / 2;
+        (rest % KINDS == BOX && self.tick_of(id) == 0).then(|| ((rest / KINDS) % self.n, id % 2 == 1))
+    }
+
+    /// The working set shifted one tick earlier, for the next tick's warm start: rows that
+    /// touched tick 0 (now the applied command) dropped, the rest moved from t to t − 1. Writes
+    /// into `out` (cleared; no allocation once it has capacity h·n).
+    pub fn shifted_working_set(&self, out: &mut Vec<usize>) {
+        out.clear();
+        let per_tick = 2 * KINDS * self.n;
+        for &id in &self.work {
+            let kind = (id / 2) % KINDS;
+            let t = self.tick_of(id);
+            let earliest = match kind {
+                BOX => t,
+                RATE => t.saturating_sub(1),
+                _ => t.saturating_sub(2),
+            };
+            if earliest >= 1 {
+                out.push(id - per_tick);
+            }
+        }
+    }
+
+    /// x_u = −H⁻¹ g, tick by tick.
+    fn mul_hinv_neg_g(&mut self) {
+        let n = self.n;
+        for t in 0..self.h {
+            for a in 0..n {
+                let mut s = 0.0;
+                for b in 0..n {
+                    s += self.hinv[t][(a, b)] * self.g[t * n + b];
+                }
+                self.xu[t * n + a] = -s;
+            }
+        }
+    }
+
+    /// Entry (r, s) of C_W H⁻¹ C_Wᵀ for two rows.
+    fn m_entry(&self, r: &Row, s: &Row) -> f64 {
+        let mut v = 0.0;
+        for a in 0..r.len {
+            for b in 0..s.len {
+                if r.ticks[a] == s.ticks[b] {
+                    v += r.coef[a] * s.coef[b] * self.hinv[r.ticks[a]][(r.i, s.i)];
+                }
+            }
+        }
+        v
+    }
+
+    /// Refactor rows ≥ `from` of the envelope Cholesky factor of C_W H⁻¹ C_Wᵀ. `Err(pos)`: the
+    /// row at `pos` depends (numerically) on the rows before it.
+    fn factor_from(&mut self, from: usize) -> Result<(), usize> {
+        let n = self.n;
+        let stride = self.capacity * n;
+        let span = if self.accel_step.is_some() { 2 } else { 1 };
+        for r in from..self.work.len() {
+            let id_r = self.work[r];
+            let row_r = self.row(id_r).expect("working rows exist");
+            let t_r = self.tick_of(id_r);
+            let lo_tick = t_r.saturating_sub(span);
+            let f = self.work.partition_point(|&w| self.tick_of(w) < lo_tick);
+            self.first[r] = f;
+            for j in f..=r {
+                let row_j = self.row(self.work[j]).expect("working rows exist");
+                let mut s = self.m_entry(&row_r, &row_j);
+                for k in f..j {
+                    s -= self.chol[r * stride + k] * self.chol[j * stride + k];
+                }
+                if j < r {
+                    self.chol[r * stride + j] = s / self.chol[j * stride + j];
+                } else {
+                    let diag = self.m_entry(&row_r, &row_r);
+                    if !(s > 1e-12 * diag) {
+                        return Err(r);
+                    }
+                    self.chol[r * stride + r] = s.sqrt();
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The equality-constrained optimum on W into `xeq`, its multipliers into `lambda`.
+    fn equality_solve(&mut self) {
+        let n = self.n;
+        let vars = n * self.h;
+        let stride = self.capacity * n;
+        let len = self.work.len();
+        for r in 0..len {
+            let row = self.row(self.work[r]).expect("working rows exist");
+            let mut s = row.dot(n, &self.xu) - row.bound;
+            for k in self.first[r]..r {
+                s -= self.chol[r * stride + k] * self.y[k];
+            }
+            self.y[r] = s / self.chol[r * stride + r];
+        }
+        for r in (0..len).rev() {
+            let mut s = self.y[r];
+            for j in r + 1..len {
+                if self.first[j] > r {
+                    break;
+                }
+                s -= self.chol[j * stride + r] * self.lambda[j];
+            }
+            self.lambda[r] = s / self.chol[r * stride + r];
+        }
+        self.w[..vars].fill(0.0);
+        for r in 0..len {
+            let row = self.row(self.work[r]).expect("working rows exist");
+            for e in 0..row.len {
+                self.w[row.ticks[e] * n + row.i] += row.coef[e] * self.lambda[r];
+            }
+        }
+        for t in 0..self.h {
+            for a in 0..n {
+                let mut s = 0.0;
+                for b in 0..n {
+                    s += self.hinv[t][(a, b)] * self.w[t * n + b];
+                }
+                self.xeq[t * n + a] = self.xu[t * n + a] - s;
+            }
+        }
+    }
+}
