@@ -102,6 +102,9 @@ where
     /// Working set: row ids, sorted (tick-major).
     work: Vec<usize>,
     in_work: Vec<bool>,
+    /// Rows found dependent on W (ignored until W loses a row), and their list.
+    skip: Vec<bool>,
+    skipped: Vec<usize>,
     lambda: Vec<f64>,
     y: Vec<f64>,
     /// Envelope Cholesky factor of C_W H⁻¹ C_Wᵀ, row-major with stride `capacity·n`.
@@ -147,6 +150,8 @@ where
             w: vec![0.0; vars],
             work: Vec::with_capacity(vars),
             in_work: vec![false; rows],
+            skip: vec![false; rows],
+            skipped: Vec::with_capacity(rows),
             lambda: vec![0.0; vars],
             y: vec![0.0; vars],
             chol: vec![0.0; vars * vars],
@@ -315,6 +320,7 @@ where
             for t in 0..h {
                 let k = t * n + i;
                 let (mut lo, mut hi) = (self.lo[k], self.hi[k]);
+                let eps = 1e-12 * (1.0 + self.x[k.saturating_sub(n)].abs());
                 if t >= 1 {
                     let prev = self.x[k - n];
                     let r = self.rate_step[i];
@@ -324,19 +330,21 @@ where
                         let before = if t >= 2 { self.x[k - 2 * n] } else { self.before[i] };
                         let centre = 2.0 * prev - before;
                         let (alo, ahi) = (centre - acc[i], centre + acc[i]);
-                        if alo.max(dlo).max(lo) <= ahi.min(dhi).min(hi) {
+                        if alo.max(dlo).max(lo) <= ahi.min(dhi).min(hi) + eps {
                             (dlo, dhi) = (alo.max(dlo), ahi.min(dhi));
                         } else {
                             self.off[k * KINDS + ACCEL] = true;
                         }
                     }
-                    if dlo.max(lo) <= dhi.min(hi) {
+                    if dlo.max(lo) <= dhi.min(hi) + eps {
                         (lo, hi) = (dlo.max(lo), dhi.min(hi));
                     } else {
                         self.off[k * KINDS + RATE] = true;
                     }
                 }
-                self.x[k] = guess[k].clamp(lo, hi);
+                // An interval empty by round-off only (a start that already keeps every row
+                // with equality) is its one point.
+                self.x[k] = guess[k].max(lo).min(hi.max(lo));
             }
         }
     }
@@ -377,6 +385,7 @@ where
             self.in_work[id] = false;
             from = pos;
         }
+        self.clear_skips();
         let mut outcome = QpOutcome::default();
         while outcome.iterations < self.max_iterations {
             outcome.iterations += 1;
@@ -387,9 +396,11 @@ where
             // Ratio test over the rows not in W.
             let (mut alpha, mut block) = (1.0, None);
             let scale = self.p[..vars].iter().fold(0.0f64, |m, v| m.max(v.abs()));
-            if scale > 0.0 {
+            let size = self.x[..vars].iter().fold(1.0f64, |m, v| m.max(v.abs()));
+            // A step of round-off size is no step: its ratio test would block on noise.
+            if scale > 1e-14 * size {
                 for id in 0..vars * KINDS * 2 {
-                    if self.in_work[id] {
+                    if self.in_work[id] || self.skip[id] {
                         continue;
                     }
                     let Some(row) = self.row(id) else { continue };
@@ -412,11 +423,13 @@ where
                 self.work.insert(pos, id);
                 self.in_work[id] = true;
                 if self.factor_from(pos).is_err() {
+                    // Numerically a combination of W: its value is fixed by W's rows, so it
+                    // cannot block a step in W's null space; ignore it until W loses a row.
                     self.work.remove(pos);
                     self.in_work[id] = false;
                     let _ = self.factor_from(pos);
-                    outcome.active = self.work.len();
-                    return Ok(outcome);
+                    self.skip[id] = true;
+                    self.skipped.push(id);
                 }
                 continue;
             }
@@ -439,6 +452,7 @@ where
                     let id = self.work.remove(pos);
                     self.in_work[id] = false;
                     let _ = self.factor_from(pos);
+                    self.clear_skips();
                 }
                 None => {
                     outcome.converged = true;
@@ -481,6 +495,12 @@ where
         }
     }
 
+    fn clear_skips(&mut self) {
+        for id in self.skipped.drain(..) {
+            self.skip[id] = false;
+        }
+    }
+
     /// x_u = −H⁻¹ g, tick by tick.
     fn mul_hinv_neg_g(&mut self) {
         let n = self.n;
@@ -515,6 +535,10 @@ where
         let stride = self.capacity * n;
         let span = if self.accel_step.is_some() { 2 } else { 1 };
         for r in from..self.work.len() {
+            // More rows than variables: dependent, whatever round-off says.
+            if r >= n * self.h {
+                return Err(r);
+            }
             let id_r = self.work[r];
             let row_r = self.row(id_r).expect("working rows exist");
             let t_r = self.tick_of(id_r);

@@ -1,0 +1,278 @@
+//! The banded QP against Clarabel (sparse interior point, polished on its own active set) on the
+//! same QP: random plants (J_t, Q, R, targets), position ranges, rate and acceleration limits.
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
+use nalgebra::{DMatrix, DVector, Dyn};
+use proptest::prelude::*;
+use windup_horizon::BandedQp;
+
+/// One random horizon QP in least-squares form: per tick ½‖A_t u_t − y_t‖² + ½‖u_t − c_t‖²_R.
+#[derive(Debug, Clone)]
+struct Case {
+    n: usize,
+    h: usize,
+    /// √Q·J_t per tick (m × n).
+    a: Vec<DMatrix<f64>>,
+    y: Vec<DVector<f64>>,
+    c: Vec<DVector<f64>>,
+    r: DVector<f64>,
+    lower: DVector<f64>,
+    upper: DVector<f64>,
+    rate: DVector<f64>,
+    accel: Option<DVector<f64>>,
+    before: DVector<f64>,
+    /// Initial guess for the projection (any point).
+    guess: Vec<f64>,
+}
+
+fn case() -> impl Strategy<Value = Case> {
+    (1usize..=6, 1usize..=12, 1usize..=6, any::<bool>()).prop_flat_map(|(n, h, m, accel)| {
+        let mat = prop::collection::vec(-3.0..3.0f64, m * n * h);
+        let ys = prop::collection::vec(-4.0..4.0f64, m * h);
+        let cs = prop::collection::vec(-1.5..1.5f64, n * h);
+        let r = prop::collection::vec(0.05..3.0f64, n);
+        let half = prop::collection::vec(0.3..1.5f64, n);
+        let rate = prop::collection::vec(0.02..0.4f64, n);
+        let acc = prop::collection::vec(0.01..0.2f64, n);
+        let before = prop::collection::vec(-0.2..0.2f64, n);
+        let guess = prop::collection::vec(-2.0..2.0f64, n * h);
+        (mat, ys, cs, r, half, rate, acc, before, guess).prop_map(
+            move |(mat, ys, cs, r, half, rate, acc, before, guess)| Case {
+                n,
+                h,
+                a: (0..h)
+                    .map(|t| DMatrix::from_column_slice(m, n, &mat[t * m * n..(t + 1) * m * n]))
+                    .collect(),
+                y: (0..h).map(|t| DVector::from_column_slice(&ys[t * m..(t + 1) * m])).collect(),
+                c: (0..h).map(|t| DVector::from_column_slice(&cs[t * n..(t + 1) * n])).collect(),
+                r: DVector::from_vec(r),
+                lower: DVector::from_iterator(n, half.iter().map(|v| -v)),
+                upper: DVector::from_vec(half),
+                rate: DVector::from_vec(rate),
+                accel: accel.then(|| DVector::from_vec(acc)),
+                before: DVector::from_vec(before),
+                guess,
+            },
+        )
+    })
+}
+
+impl Case {
+    fn hessian(&self, t: usize) -> DMatrix<f64> {
+        self.a[t].transpose() * &self.a[t] + DMatrix::from_diagonal(&self.r)
+    }
+
+    fn gradient(&self, t: usize) -> DVector<f64> {
+        -(self.a[t].transpose() * &self.y[t]) - self.r.component_mul(&self.c[t])
+    }
+
+    fn constant(&self) -> f64 {
+        (0..self.h)
+            .map(|t| 0.5 * self.y[t].norm_squared() + 0.5 * self.c[t].component_mul(&self.c[t]).dot(&self.r))
+            .sum()
+    }
+
+    /// The tick-0 box: the range intersected with the rate (and acceleration, from rest) step
+    /// from `before`, as a limiter stack would give it.
+    fn tick0(&self, i: usize) -> (f64, f64) {
+        let p = self.before[i];
+        let mut step = self.rate[i];
+        if let Some(a) = &self.accel {
+            step = step.min(a[i]);
+        }
+        (self.lower[i].max(p - step), self.upper[i].min(p + step))
+    }
+
+    /// The full cost ½Σ‖A_t u_t − y_t‖² + ½‖u_t − c_t‖²_R at flat `x`.
+    fn cost(&self, x: &[f64]) -> f64 {
+        let n = self.n;
+        (0..self.h)
+            .map(|t| {
+                let u = DVector::from_column_slice(&x[t * n..(t + 1) * n]);
+                0.5 * (&self.a[t] * &u - &self.y[t]).norm_squared()
+                    + 0.5 * (&u - &self.c[t]).component_mul(&(&u - &self.c[t])).dot(&self.r)
+            })
+            .sum()
+    }
+
+    /// Every constraint as (coefficients over flat x, upper bound): `row·x ≤ bound`, written
+    /// here from the problem statement, not from the solver's row table.
+    fn rows(&self) -> Vec<(Vec<(usize, f64)>, f64)> {
+        let (n, h) = (self.n, self.h);
+        let mut rows = Vec::new();
+        let mut both = |coef: Vec<(usize, f64)>, lo: f64, hi: f64| {
+            let neg = coef.iter().map(|&(k, v)| (k, -v)).collect();
+            rows.push((coef, hi));
+            rows.push((neg, -lo));
+        };
+        for t in 0..h {
+            for i in 0..n {
+                let k = t * n + i;
+                let (lo, hi) = if t == 0 { self.tick0(i) } else { (self.lower[i], self.upper[i]) };
+                both(vec![(k, 1.0)], lo, hi);
+                if t >= 1 {
+                    both(vec![(k - n, -1.0), (k, 1.0)], -self.rate[i], self.rate[i]);
+                    if let Some(a) = &self.accel {
+                        if t == 1 {
+                            let p = self.before[i];
+                            both(vec![(k - n, -2.0), (k, 1.0)], -a[i] - p, a[i] - p);
+                        } else {
+                            both(vec![(k - 2 * n, 1.0), (k - n, -2.0), (k, 1.0)], -a[i], a[i]);
+                        }
+                    }
+                }
+            }
+        }
+        rows
+    }
+
+    fn banded(&self) -> (BandedQp<Dyn>, usize) {
+        let (n, h) = (self.n, self.h);
+        let mut qp = BandedQp::new(Dyn(n), h, self.accel.is_some()).unwrap();
+        qp.set_horizon(h);
+        for (s, r) in qp.rate_step_mut().iter_mut().zip(self.rate.iter()) {
+            *s = *r;
+        }
+        if let (Some(steps), Some(a)) = (qp.accel_step_mut(), &self.accel) {
+            steps.copy_from_slice(a.as_slice());
+        }
+        qp.before_mut().copy_from_slice(self.before.as_slice());
+        for t in 0..h {
+            qp.hessian_mut(t).copy_from(&self.hessian(t));
+            qp.gradient_mut(t).copy_from_slice(self.gradient(t).as_slice());
+            let (lo, hi) = qp.box_mut(t);
+            for i in 0..n {
+                (lo[i], hi[i]) = if t == 0 { self.tick0(i) } else { (self.lower[i], self.upper[i]) };
+            }
+        }
+        qp.project(&self.guess);
+        let off = qp.rows_off();
+        (qp, off)
+    }
+}
+
+/// Clarabel's optimum of the case, polished: its rows with a dual above 1e-7 (relative) held as
+/// equalities and the KKT system solved densely (SVD, so a dependent row does no harm); the
+/// polished point is taken when it keeps every row to 1e-9, else the interior point.
+fn clarabel(case: &Case) -> f64 {
+    let (n, h) = (case.n, case.h);
+    let vars = n * h;
+    let mut hess = DMatrix::zeros(vars, vars);
+    let mut g = DVector::zeros(vars);
+    for t in 0..h {
+        hess.view_mut((t * n, t * n), (n, n)).copy_from(&case.hessian(t));
+        g.rows_mut(t * n, n).copy_from(&case.gradient(t));
+    }
+    // P: upper triangle, CSC.
+    let (mut colptr, mut rowval, mut nzval) = (vec![0], Vec::new(), Vec::new());
+    for col in 0..vars {
+        for row in 0..=col {
+            if hess[(row, col)] != 0.0 {
+                rowval.push(row);
+                nzval.push(hess[(row, col)]);
+            }
+        }
+        colptr.push(rowval.len());
+    }
+    let p = CscMatrix::new(vars, vars, colptr, rowval, nzval);
+    let rows = case.rows();
+    let kept: Vec<&(Vec<(usize, f64)>, f64)> = rows.iter().filter(|r| r.1.is_finite()).collect();
+    let mut dense = DMatrix::zeros(kept.len(), vars);
+    for (k, (coef, _)) in kept.iter().enumerate() {
+        for &(c, v) in coef {
+            dense[(k, c)] = v;
+        }
+    }
+    let a = CscMatrix::from(dense.row_iter().map(|r| r.iter().copied().collect::<Vec<_>>()).collect::<Vec<_>>().iter());
+    let b: Vec<f64> = kept.iter().map(|r| r.1).collect();
+    let settings = DefaultSettingsBuilder::default()
+        .verbose(false)
+        .tol_gap_abs(1e-11)
+        .tol_gap_rel(1e-11)
+        .tol_feas(1e-11)
+        .max_iter(200)
+        .build()
+        .unwrap();
+    let cones = [SupportedConeT::NonnegativeConeT(b.len())];
+    let mut solver = DefaultSolver::new(&p, g.as_slice(), &a, &b, &cones, settings).unwrap();
+    solver.solve();
+    assert!(
+        matches!(solver.solution.status, SolverStatus::Solved | SolverStatus::AlmostSolved),
+        "clarabel: {:?}",
+        solver.solution.status
+    );
+    let x_ipm = solver.solution.x.clone();
+    let z = &solver.solution.z;
+    let zmax = z.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let active: Vec<usize> = (0..b.len()).filter(|&k| z[k] > 1e-7 * (1.0 + zmax)).collect();
+    let k = active.len();
+    let mut kkt = DMatrix::zeros(vars + k, vars + k);
+    let mut rhs = DVector::zeros(vars + k);
+    kkt.view_mut((0, 0), (vars, vars)).copy_from(&hess);
+    rhs.rows_mut(0, vars).copy_from(&(-&g));
+    for (r, &row) in active.iter().enumerate() {
+        for c in 0..vars {
+            kkt[(vars + r, c)] = dense[(row, c)];
+            kkt[(c, vars + r)] = dense[(row, c)];
+        }
+        rhs[vars + r] = b[row];
+    }
+    let polished = kkt.svd(true, true).solve(&rhs, 1e-13).ok();
+    let keeps = |x: &[f64]| {
+        (0..b.len()).all(|r| (0..vars).map(|c| dense[(r, c)] * x[c]).sum::<f64>() <= b[r] + 1e-9 * (1.0 + b[r].abs()))
+    };
+    match polished {
+        Some(sol) if keeps(&sol.as_slice()[..vars]) => case.cost(&sol.as_slice()[..vars]),
+        _ => case.cost(&x_ipm),
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 200, ..ProptestConfig::default() })]
+
+    #[test]
+    fn the_banded_qp_costs_what_clarabel_costs(c in case()) {
+        let (mut qp, off) = c.banded();
+        // Only plans every row of which can be met (an acceleration row against a stop may not).
+        prop_assume!(off == 0);
+        let outcome = qp.solve(&[]).unwrap();
+        prop_assert!(outcome.converged);
+        let x = qp.solution().to_vec();
+        let violation = c
+            .rows()
+            .iter()
+            .map(|(coef, b)| coef.iter().map(|&(k, v)| v * x[k]).sum::<f64>() - b)
+            .fold(0.0f64, f64::max);
+        prop_assert!(violation <= 1e-12, "violation {violation}");
+        let ours = c.cost(&x);
+        prop_assert!((ours - (qp.objective() + c.constant())).abs() <= 1e-9 * (1.0 + ours));
+        let reference = clarabel(&c);
+        prop_assert!(
+            (ours - reference).abs() <= 1e-9 * reference.abs().max(1e-9),
+            "ours {ours} Clarabel {reference} (rel {:e})",
+            (ours - reference).abs() / reference.abs()
+        );
+    }
+
+    #[test]
+    fn a_warm_start_from_the_shifted_working_set_reaches_the_same_optimum(c in case()) {
+        let (mut qp, off) = c.banded();
+        prop_assume!(off == 0);
+        let first = qp.solve(&[]).unwrap();
+        let cold = c.cost(qp.solution());
+        // The same problem again, started from its own solution and every row it held.
+        let (mut again, _) = c.banded();
+        again.project(&qp.solution().to_vec());
+        prop_assert_eq!(again.rows_off(), 0);
+        let all: Vec<usize> = qp.working_set().0.to_vec();
+        let outcome = again.solve(&all).unwrap();
+        prop_assert!(outcome.converged);
+        prop_assert!(
+            outcome.iterations <= 2 || outcome.iterations * 4 <= first.iterations,
+            "{} iterations from the optimum, {} cold", outcome.iterations, first.iterations
+        );
+        let hot = c.cost(again.solution());
+        prop_assert!((hot - cold).abs() <= 1e-9 * cold.abs().max(1e-9), "{hot} vs {cold}, Clarabel {}", clarabel(&c));
+    }
+}
