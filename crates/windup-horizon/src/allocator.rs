@@ -176,8 +176,9 @@ pub struct HorizonReport {
 ///
 /// Each tick, given the preview q_0..q_{h−1} (q_0 this tick's ideal command) and this tick's box:
 ///
-/// 1. the linearisation points ū_t are the previous tick's plan shifted by one (its last command
-///    repeated), or the preview itself on the first tick, made feasible ([`BandedQp::project`]);
+/// 1. the linearisation points ū_t are the previous tick's plan shifted by one (past its end,
+///    its last command moved by the ideal's change since), or the preview itself on the first
+///    tick, made feasible ([`BandedQp::project`]);
 /// 2. J_t = J(ū_t) and the residual e_t = forward(q_t) ⊖ forward(ū_t) through the forward map;
 /// 3. one QP over u_0..u_{h−1}: minimise Σ_t ½‖J_t(u_t − ū_t) − e_t‖²_Q + ½‖u_t − clamp(q_t)‖²_R
 ///    with u_0 in the tick's box, u_t (t ≥ 1) in the position range and the rate (and
@@ -371,12 +372,19 @@ where
             hi.copy_from_slice(self.limits.upper.as_slice());
         }
         self.qp.before_mut().copy_from_slice(self.previous.as_slice());
-        // The start: the previous plan shifted (its last command repeated), else the preview.
+        // The start: the previous plan shifted, else the preview.
         for t in 0..h {
             let dst = &mut self.guess[t * n..(t + 1) * n];
             if self.planned_len >= 2 {
-                let s = (t + 1).min(self.planned_len - 1);
+                let last = self.planned_len - 1;
+                let s = (t + 1).min(last);
                 dst.copy_from_slice(&self.plan[s * n..(s + 1) * n]);
+                if t + 1 > last {
+                    // Past the previous plan: its last command, moved as the ideal moves since.
+                    for i in 0..n {
+                        dst[i] += preview[t][i] - preview[last - 1][i];
+                    }
+                }
             } else {
                 dst.copy_from_slice(preview[t].as_slice());
             }
@@ -487,30 +495,32 @@ where
     P: ForwardMap,
     DefaultAllocator: Allocates<P::Outputs, P::Actuators>,
 {
-    /// The R anchor of planned tick `t`: q_t clamped into the box that tick would have along the
-    /// linearisation plan — the tick's own box at t = 0, else the position range intersected
-    /// with the rate (and acceleration) intervals from ū_{t−1} (and ū_{t−2}). So each planned
-    /// tick is priced as the per-tick criterion prices it (R anchored at the clamped ideal
-    /// command), and a tick keeps its anchor as it moves through the window toward t = 0.
+    /// The R anchor of planned tick `t`: q_t clamped into a box around the plan. At t = 0 the
+    /// tick's own box, i.e. the per-tick criterion's clamp(q); at later ticks the position
+    /// range intersected with one tick's reach (rate·dt, and accel·dt² where configured) around
+    /// ū_t, the linearisation point the plan has for that tick. So R pulls a planned command
+    /// toward its ideal by at most what one tick could move it, as the per-tick criterion does,
+    /// and a joint the plan deliberately keeps away from its ideal (to compensate a saturated
+    /// one) is not dragged back by the full distance. (Measured on the paper's examples against
+    /// anchoring at the position range alone, and at one tick's reach around ū_{t−1}: see
+    /// docs/horizon.md.)
     fn anchor_into(&mut self, t: usize, q: &OVector<f64, P::Actuators>, bounds: &Bounds<P::Actuators>) {
         let n = q.len();
+        let dt = self.limits.dt;
         for i in 0..n {
             let (lo, hi) = if t == 0 {
                 (bounds.lower[i], bounds.upper[i])
             } else {
                 let (mut lo, mut hi) = (self.limits.lower[i], self.limits.upper[i]);
-                let prev = self.lin[(t - 1) * n + i];
-                let before = if t >= 2 { self.lin[(t - 2) * n + i] } else { self.previous[i] };
-                let dt = self.limits.dt;
+                let centre = self.lin[t * n + i];
+                let mut reach = f64::INFINITY;
                 if let Some(rate) = &self.limits.rate {
-                    let step = rate[i] * dt;
-                    (lo, hi) = (lo.max(prev - step), hi.min(prev + step));
+                    reach = reach.min(rate[i] * dt);
                 }
                 if let Some(acc) = &self.limits.acceleration {
-                    let centre = 2.0 * prev - before;
-                    let step = acc[i] * dt * dt;
-                    (lo, hi) = (lo.max(centre - step), hi.min(centre + step));
+                    reach = reach.min(acc[i] * dt * dt);
                 }
+                (lo, hi) = (lo.max(centre - reach), hi.min(centre + reach));
                 if lo > hi {
                     (self.limits.lower[i], self.limits.upper[i])
                 } else {
