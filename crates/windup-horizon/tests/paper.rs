@@ -1,134 +1,210 @@
-//! The paper's two examples through the horizon allocator, audited against Table I.
+//! The paper's two examples and the PUMA 560 move through the horizon allocator (built here from
+//! windup-sim's own paths and limiters), every applied command audited against the stated limits
+//! independently of the boxes it was clamped into. The scenario files' runs are in
+//! windup-scenario's tests.
 
+use nalgebra::{Matrix6, Vector6, U6};
 use windup_arm::SerialArm;
-use windup_core::{Allocation, Limiter, PositionLimiter, RateLimiter, Weights};
+use windup_core::{
+    ActiveSetWls, Allocation, Bounds, ControlAllocator, ForwardMap, Plant, PositionLimiter, Problem, RateLimiter,
+    Weights,
+};
 use windup_horizon::{HorizonAllocator, HorizonSettings, PlanLimits, Previewed};
 use windup_sim::audit::{audit, StatedLimits};
 use windup_sim::paper::{joints_from_deg, position_error, Example};
-use windup_sim::{interpolate, simulate, Linearization, Profile, SimSettings};
+use windup_sim::{interpolate, simulate, Linearization, Profile, SimSettings, Stepper, TickRecord};
 
-fn run(example: Example, horizon: usize) -> (f64, f64) {
-    let arm = SerialArm::elbow();
-    let start = joints_from_deg(example.start_deg());
-    let end = joints_from_deg(example.end_deg());
-    let path = interpolate(&start, &end, 50, Profile::Bell);
-    let dt = 0.02;
-    let limits = PlanLimits::new(dt, *arm.lower(), *arm.upper())
-        .unwrap()
-        .with_rate(*arm.max_rate())
-        .unwrap();
-    let settings = HorizonSettings::default().with_horizon(horizon).unwrap();
-    let inner = HorizonAllocator::new(&arm, Weights::paper_arm(), limits, settings).unwrap();
-    let mut ext = path.clone();
-    if std::env::var("PAD").is_ok() { for _ in 0..horizon { ext.push(*path.last().unwrap()); } }
-    let mut alloc = Previewed::new(inner, &ext, &path[0]);
-    let mut limiter = (
-        PositionLimiter::new(*arm.lower(), *arm.upper()).unwrap(),
-        RateLimiter::new(*arm.max_rate()).unwrap(),
-    );
-    let sim = SimSettings { dt, linearization: Linearization::Ideal };
-    let recs = simulate(&arm, &mut limiter, &mut alloc, &path[0], &path, sim).unwrap();
-    if std::env::var("HDEBUG").is_ok() {
-        let mut a2 = Previewed::new(HorizonAllocator::new(&arm, Weights::paper_arm(), PlanLimits::new(dt, *arm.lower(), *arm.upper()).unwrap().with_rate(*arm.max_rate()).unwrap(), settings).unwrap(), &path, &path[0]);
-        let mut st = windup_sim::Stepper::new(&arm, &path[0], sim);
-        for (k, q) in path.iter().enumerate() {
-            let mut lim = (PositionLimiter::new(*arm.lower(), *arm.upper()).unwrap(), RateLimiter::new(*arm.max_rate()).unwrap());
-            st.step(&arm, &mut lim, &mut a2, q).unwrap();
-            let rep = a2.inner().report();
-            let e = position_error(&arm.forward_kinematics(q), &arm.forward_kinematics(&st.out.command));
-            println!("k={k} err={e:.5} it={} conv={} act={} off={} cost={:.3e} u={:.2?}", rep.qp.iterations, rep.qp.converged, rep.qp.active, rep.rows_off, rep.planned_cost, st.out.command.map(|v| v.to_degrees()).as_slice());
-        }
+type Joints = nalgebra::Vector6<f64>;
+
+struct Run<'a> {
+    arm: &'a SerialArm<6>,
+    path: Vec<Joints>,
+    dt: f64,
+    weights: Weights<U6, U6>,
+}
+
+impl Run<'_> {
+    fn limits(&self) -> PlanLimits<U6> {
+        PlanLimits::new(self.dt, *self.arm.lower(), *self.arm.upper())
+            .unwrap()
+            .with_rate(*self.arm.max_rate())
+            .unwrap()
     }
-    let stated = StatedLimits {
-        position: Some((*arm.lower(), *arm.upper())),
-        rate: Some(*arm.max_rate()),
-        ..StatedLimits::default()
+
+    fn limiter(&self) -> (PositionLimiter<U6>, RateLimiter<U6>) {
+        (
+            PositionLimiter::new(*self.arm.lower(), *self.arm.upper()).unwrap(),
+            RateLimiter::new(*self.arm.max_rate()).unwrap(),
+        )
+    }
+
+    fn allocator(&self, horizon: usize) -> HorizonAllocator<'_, SerialArm<6>> {
+        let settings = HorizonSettings::default().with_horizon(horizon).unwrap();
+        HorizonAllocator::new(self.arm, self.weights.clone(), self.limits(), settings).unwrap()
+    }
+
+    /// The run's records; panics unless every command keeps the stated position and rate limits.
+    fn records(&self, horizon: usize) -> Vec<TickRecord<U6>> {
+        let mut alloc = Previewed::new(self.allocator(horizon), &self.path, &self.path[0]);
+        let sim = SimSettings {
+            dt: self.dt,
+            linearization: Linearization::Clipped,
+        };
+        let recs = simulate(self.arm, &mut self.limiter(), &mut alloc, &self.path[0], &self.path, sim).unwrap();
+        let stated = StatedLimits {
+            position: Some((*self.arm.lower(), *self.arm.upper())),
+            rate: Some(*self.arm.max_rate()),
+            ..StatedLimits::default()
+        };
+        assert_eq!(
+            audit(&self.path[0], recs.iter().map(|r| &r.command), self.dt, &stated, 1e-12),
+            Ok(())
+        );
+        recs
+    }
+
+    /// (max, final) gripper position error (the arm's length unit).
+    fn errors(&self, horizon: usize) -> (f64, f64) {
+        let e: Vec<f64> = self
+            .records(horizon)
+            .iter()
+            .map(|r| position_error(&self.arm.forward_kinematics(&r.ideal), &self.arm.forward_kinematics(&r.command)))
+            .collect();
+        (e.iter().copied().fold(0.0, f64::max), *e.last().unwrap())
+    }
+}
+
+fn paper(arm: &SerialArm<6>, ex: Example) -> Run<'_> {
+    Run {
+        arm,
+        path: interpolate(&joints_from_deg(ex.start_deg()), &joints_from_deg(ex.end_deg()), 50, Profile::Bell),
+        dt: 0.02,
+        weights: Weights::paper_arm(),
+    }
+}
+
+#[test]
+fn the_rate_limit_example_meets_the_issue_table() {
+    let arm = SerialArm::elbow();
+    let run = paper(&arm, Example::RateLimit);
+    let (h5, _) = run.errors(5);
+    let (h20, _) = run.errors(20);
+    let (whole, last) = run.errors(run.path.len());
+    // Per tick, exact: 0.0110 in; exact + 2 Gauss–Newton corrections: 0.0022 in.
+    assert!(h5 <= 0.0011, "H = 5: {h5}");
+    assert!(h20 <= 0.0005, "H = 20: {h20}");
+    assert!(whole <= 0.0005 && last <= 1e-6, "whole move: {whole}, final {last}");
+}
+
+#[test]
+fn the_position_limit_example_is_no_worse_than_the_refined_per_tick_run() {
+    let arm = SerialArm::elbow();
+    let run = paper(&arm, Example::PositionLimit);
+    for h in [10, 20, run.path.len()] {
+        let (max, last) = run.errors(h);
+        assert!(max <= 0.0015 && last <= 0.0005, "H = {h}: max {max}, final {last}");
+    }
+}
+
+fn puma(arm: &SerialArm<6>) -> Run<'_> {
+    Run {
+        arm,
+        path: interpolate(
+            &joints_from_deg([0.0, 45.0, -135.0, 0.0, 45.0, 0.0]),
+            &joints_from_deg([10.0, 45.0, -45.0, 0.0, 45.0, 0.0]),
+            100,
+            Profile::Bell,
+        ),
+        dt: 0.01,
+        weights: Weights::new(
+            Vector6::new(1e4, 1e4, 1e4, 10.0, 10.0, 10.0),
+            Vector6::from_element(0.1),
+        )
+        .unwrap(),
+    }
+}
+
+#[test]
+fn the_puma_move_planned_whole_stays_within_26_mm() {
+    let arm = SerialArm::puma560([60.0, 60.0, 90.0, 120.0, 120.0, 120.0]).unwrap();
+    let run = puma(&arm);
+    let (max, last) = run.errors(run.path.len());
+    // Per tick, exact: 0.0374 m; refined: 0.0430 m.
+    assert!(max <= 0.026, "whole move: max {max} m");
+    assert!(last <= 0.01, "whole move: final {last} m");
+}
+
+/// With a horizon of one tick the plan is the tick: the exact allocator's answer to the problem
+/// linearised at clamp(q) with the forward map's residual.
+#[test]
+fn a_one_tick_horizon_is_the_exact_allocator_on_the_residual_linearisation() {
+    let arm = SerialArm::elbow();
+    let run = paper(&arm, Example::RateLimit);
+    let mut alloc = Previewed::new(run.allocator(1), &run.path, &run.path[0]);
+    let sim = SimSettings {
+        dt: run.dt,
+        linearization: Linearization::Clipped,
     };
-    assert_eq!(audit(&path[0], recs.iter().map(|r| &r.command), dt, &stated, 1e-12), Ok(()));
-    let errs: Vec<f64> = recs
-        .iter()
-        .map(|r| position_error(&arm.forward_kinematics(&r.ideal), &arm.forward_kinematics(&r.command)))
-        .collect();
-    let _ = (Allocation::new(nalgebra::U6), &mut limiter as &mut dyn Limiter<nalgebra::U6>);
-    (errs.iter().copied().fold(0.0, f64::max), *errs.last().unwrap())
-}
-
-#[test]
-fn print_table() {
-    for h in std::env::var("HH").map(|v| vec![v.parse().unwrap()]).unwrap_or(vec![1, 5, 10, 20, 51]) {
-        let r = run(Example::RateLimit, h);
-        let p = run(Example::PositionLimit, h);
-        println!("H={h}: rate-limit max {:.5} final {:.5}; position-limit max {:.5} final {:.5}", r.0, r.1, p.0, p.1);
-    }
-}
-
-#[test]
-fn debug_compare_h1() {
-    let arm = SerialArm::elbow();
-    let ex = Example::RateLimit;
-    let path = interpolate(&joints_from_deg(ex.start_deg()), &joints_from_deg(ex.end_deg()), 50, Profile::Bell);
-    for lin in [Linearization::Clipped, Linearization::Ideal] {
-        let sim = SimSettings { dt: 0.02, linearization: lin };
-        let lims = || (PositionLimiter::new(*arm.lower(), *arm.upper()).unwrap(), RateLimiter::new(*arm.max_rate()).unwrap());
-        let recs = windup_sim::refined_run(&arm, Weights::paper_arm(), windup_sim::Compensation::ActiveSet(Default::default()), windup_core::RefineSettings::default().with_max_refinements(0), &path, sim, lims).unwrap();
-        let e: Vec<f64> = recs.iter().map(|r| position_error(&arm.forward_kinematics(&r.ideal), &arm.forward_kinematics(&r.command))).collect();
-        println!("{lin:?}: max {:.5} at {}", e.iter().copied().fold(0.0, f64::max), e.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).unwrap().0);
-        let recs = windup_sim::refined_run(&arm, Weights::paper_arm(), windup_sim::Compensation::ActiveSet(Default::default()), windup_core::RefineSettings::default().with_max_refinements(1), &path, sim, lims).unwrap();
-        let e: Vec<f64> = recs.iter().map(|r| position_error(&arm.forward_kinematics(&r.ideal), &arm.forward_kinematics(&r.command))).collect();
-        println!("{lin:?} +1 GN: max {:.5} at {}", e.iter().copied().fold(0.0, f64::max), e.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).unwrap().0);
-    }
-}
-
-#[test]
-fn debug_h1_vs_active_set() {
-    use windup_core::{ActiveSetWls, ControlAllocator, ForwardMap, Plant, Problem};
-    let arm = SerialArm::elbow();
-    let ex = Example::RateLimit;
-    let path = interpolate(&joints_from_deg(ex.start_deg()), &joints_from_deg(ex.end_deg()), 50, Profile::Bell);
-    let dt = 0.02;
-    let limits = PlanLimits::new(dt, *arm.lower(), *arm.upper()).unwrap().with_rate(*arm.max_rate()).unwrap();
-    let inner = HorizonAllocator::new(&arm, Weights::paper_arm(), limits, HorizonSettings::default().with_horizon(1).unwrap()).unwrap();
-    let mut a = Previewed::new(inner, &path, &path[0]);
-    let sim = SimSettings { dt, linearization: Linearization::Ideal };
-    let mut st = windup_sim::Stepper::new(&arm, &path[0], sim);
-    let mut lim = (PositionLimiter::new(*arm.lower(), *arm.upper()).unwrap(), RateLimiter::new(*arm.max_rate()).unwrap());
+    let mut stepper = Stepper::new(&arm, &run.path[0], sim);
+    let mut limiter = run.limiter();
     let mut exact = ActiveSetWls::new(Weights::paper_arm(), Default::default());
-    let mut out = Allocation::new(nalgebra::U6);
-    for q in path.iter() {
-        st.step(&arm, &mut lim, &mut a, q).unwrap();
-        let b = st.bounds().clone();
+    let mut out = Allocation::new(U6);
+    let mut saturated = 0;
+    for q in &run.path {
+        stepper.step(&arm, &mut limiter, &mut alloc, q).unwrap();
+        let b: &Bounds<U6> = stepper.bounds();
         let mut c = *q;
         b.clamp_into(q, &mut c);
-        let mut j = nalgebra::Matrix6::zeros();
+        let mut j = Matrix6::zeros();
         arm.effectiveness(&c, &mut j);
-        let mut e = nalgebra::Vector6::zeros();
+        let mut e = Vector6::zeros();
         arm.output_error(&arm.forward(q), &arm.forward(&c), &mut e);
         let target = j * c + e;
-        exact.allocate(&Problem::target(&j, &target, &c, &b), &mut out).unwrap();
-        println!("diff {:.3e}", (out.command - st.out.command).norm());
+        exact.allocate(&Problem::target(&j, &target, &c, b), &mut out).unwrap();
+        assert!((out.command - stepper.out.command).norm() <= 1e-9);
+        saturated += usize::from(!stepper.out.info.saturations.is_empty());
     }
+    assert!(saturated >= 10, "{saturated} saturated ticks");
 }
 
+/// The streaming form (a preview window handed in each tick) gives the run of the wrapper over
+/// the known trajectory, and reports a plan that keeps the limits between its commands.
 #[test]
-fn puma() {
-    let rates = [60.0, 60.0, 90.0, 120.0, 120.0, 120.0];
-    let arm = SerialArm::puma560(rates).unwrap();
-    let path = interpolate(
-        &joints_from_deg([0.0, 45.0, -135.0, 0.0, 45.0, 0.0]),
-        &joints_from_deg([10.0, 45.0, -45.0, 0.0, 45.0, 0.0]),
-        100,
-        Profile::Bell,
-    );
-    let dt = 0.01;
-    let w = Weights::new(nalgebra::Vector6::new(1e4, 1e4, 1e4, 10.0, 10.0, 10.0), nalgebra::Vector6::from_element(0.1)).unwrap();
-    for h in [1, 5, 10, 20, 50, 101] {
-        let limits = PlanLimits::new(dt, *arm.lower(), *arm.upper()).unwrap().with_rate(*arm.max_rate()).unwrap();
-        let inner = HorizonAllocator::new(&arm, w.clone(), limits, HorizonSettings::default().with_horizon(h).unwrap()).unwrap();
-        let mut a = Previewed::new(inner, &path, &path[0]);
-        let mut lim = (PositionLimiter::new(*arm.lower(), *arm.upper()).unwrap(), RateLimiter::new(*arm.max_rate()).unwrap());
-        let sim = SimSettings { dt, linearization: Linearization::Clipped };
-        let recs = simulate(&arm, &mut lim, &mut a, &path[0], &path, sim).unwrap();
-        let e: Vec<f64> = recs.iter().map(|r| position_error(&arm.forward_kinematics(&r.ideal), &arm.forward_kinematics(&r.command))).collect();
-        println!("PUMA H={h}: max {:.4} final {:.4}", e.iter().copied().fold(0.0, f64::max), e.last().unwrap());
+fn the_streaming_form_matches_the_known_trajectory_and_its_plans_keep_the_limits() {
+    let arm = SerialArm::elbow();
+    let run = paper(&arm, Example::RateLimit);
+    let h = 8;
+    let expected = run.records(h);
+    let mut alloc = run.allocator(h);
+    alloc.start(&run.path[0]);
+    let mut limiter = run.limiter();
+    let mut bounds = Bounds::unbounded(U6);
+    let mut out = Allocation::new(U6);
+    let (mut previous, mut velocity) = (run.path[0], Vector6::zeros());
+    let rate = arm.max_rate() * run.dt;
+    for (k, rec) in expected.iter().enumerate() {
+        bounds.reset();
+        let ctx = windup_core::TickContext {
+            previous: &previous,
+            previous_velocity: &velocity,
+            time: k as f64 * run.dt,
+            dt: run.dt,
+        };
+        windup_core::Limiter::tighten(&mut limiter, &ctx, &mut bounds);
+        let window = &run.path[k..(k + h).min(run.path.len())];
+        alloc.tick(window, &bounds, &mut out).unwrap();
+        assert!((out.command - rec.command).norm() <= 1e-12, "tick {k}");
+        assert_eq!(alloc.planned_len(), window.len());
+        let mut before = previous;
+        for t in 0..alloc.planned_len() {
+            let u = Vector6::from_column_slice(alloc.planned(t));
+            for i in 0..6 {
+                assert!(u[i] >= arm.lower()[i] - 1e-12 && u[i] <= arm.upper()[i] + 1e-12);
+                assert!((u[i] - before[i]).abs() <= rate[i] + 1e-12, "tick {k}, planned {t}, joint {i}");
+            }
+            before = u;
+        }
+        velocity = (out.command - previous) / run.dt;
+        previous = out.command;
     }
 }
