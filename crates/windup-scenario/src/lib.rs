@@ -16,8 +16,8 @@ use std::path::Path;
 use windup_sim::Table;
 
 pub use scenario::{
-    AllocatorReport, ArmSummary, CustomRun, KeepOutReport, LinearSummaryFile, PoseSummaryFile, Scenario, ScenarioError,
-    ScenarioReport, Summary, MAX_TICKS,
+    AllocatorReport, ArmSummary, CustomRun, HorizonLength, HorizonSummary, KeepOutReport, LinearSummaryFile,
+    PoseSummaryFile, Scenario, ScenarioError, ScenarioReport, Summary, MAX_HORIZON, MAX_TICKS,
 };
 
 /// What can go wrong running a scenario or the reproduction and writing its files; printed as

@@ -439,4 +439,7 @@ pub(crate) struct SolverSpec {
     pub refine: Option<Sp<i64>>,
     pub linearization: Option<Sp<LinearizationName>>,
     pub order: Option<Sp<OrderName>>,
+    /// Arm and linear plants: add a receding-horizon case planning this many ticks (a number,
+    /// or `"all"` for the rest of the move); read as a raw value, checked in validation.
+    pub horizon: Option<Sp<toml::Value>>,
 }

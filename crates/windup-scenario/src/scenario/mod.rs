@@ -254,6 +254,8 @@ pub struct Scenario {
     exact: bool,
     /// `solver.refine = N`: a refined case (arm plants).
     refine: Option<usize>,
+    /// `solver.horizon = H | "all"`: a receding-horizon case (arm and linear plants).
+    horizon: Option<HorizonLength>,
     /// `paper_figures`: number and name the figures as this paper example does.
     paper_figures: Option<Example>,
     /// The limits the file states, in the plant's own units (radians for arm joints): what
@@ -262,3 +264,26 @@ pub struct Scenario {
 }
 
 type Fault = (usize, f64, Option<f64>);
+
+/// The longest horizon a scenario may ask for by number (ticks); `"all"` plans the whole rest
+/// of the move whatever its length.
+pub const MAX_HORIZON: usize = 10_000;
+
+/// How far a receding-horizon case plans (`[solver] horizon`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum HorizonLength {
+    /// This many ticks (the last ticks of the move plan over what is left).
+    Ticks(usize),
+    /// The whole rest of the move.
+    All,
+}
+
+impl HorizonLength {
+    /// Ticks planned at the start of a move of `ticks` ticks.
+    pub fn ticks(self, ticks: usize) -> usize {
+        match self {
+            HorizonLength::Ticks(h) => h.min(ticks).max(1),
+            HorizonLength::All => ticks.max(1),
+        }
+    }
+}

@@ -35,6 +35,28 @@ pub struct ArmSummary {
     pub conflict_joints: Vec<usize>,
     /// One report per half-space keep-out.
     pub keep_outs: Vec<KeepOutReport>,
+    /// The receding-horizon case (`[solver] horizon`), gripper position error in the arm's
+    /// length unit.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub horizon: Option<HorizonSummary>,
+}
+
+/// The receding-horizon case of a scenario (`[solver] horizon`).
+#[derive(Debug, Clone, Serialize)]
+pub struct HorizonSummary {
+    /// Ticks planned per tick at the start of the move (the move's length for `"all"`).
+    pub horizon: usize,
+    /// Whether the plan covers the whole rest of the move (`"all"`).
+    pub whole_move: bool,
+    /// Largest tracking error over the run (arms: gripper position error in the arm's length
+    /// unit; linear plants: ‖√Q·(y_ideal − y)‖).
+    pub max_error: f64,
+    /// The tracking error at the last sample.
+    pub final_error: f64,
+    /// Every applied command audited against the stated limits (not against its box).
+    pub admissible: bool,
+    /// The most active-set iterations one tick's QP took.
+    pub max_qp_iterations: usize,
 }
 
 /// The summary of a linear or multirotor scenario.
@@ -52,6 +74,9 @@ pub struct LinearSummaryFile {
     /// Multirotors: every allocator on the same run, side by side.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub allocators: Vec<AllocatorReport>,
+    /// The receding-horizon case (`[solver] horizon`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub horizon: Option<HorizonSummary>,
 }
 
 /// The summary of a URDF arm scenario (tool pose errors in metres and degrees).

@@ -143,6 +143,104 @@ impl Scenario {
         Ok(CustomRun::new(records, errors, admissible))
     }
 
+    /// The receding-horizon allocator ([`windup_horizon::HorizonAllocator`]) through the
+    /// scenario's trajectory, limiters and faults, planning `horizon` ticks against the stated
+    /// position range and rate (and acceleration) limits: an arm scenario's run, errors as
+    /// [`Scenario::run_arm_with`]'s.
+    pub fn run_arm_horizon(&self, horizon: HorizonLength) -> Result<CustomRun<U6>, RunError> {
+        let Built::Arm { arm, weights, .. } = &self.plant else {
+            return Err(self.wrong_plant("a linear", "run_linear_horizon"));
+        };
+        let path = self.arm_path();
+        let inner = windup_horizon::HorizonAllocator::new(
+            &**arm,
+            weights.clone(),
+            self.plan_limits(U6)?,
+            self.horizon_settings(horizon, path.len())?,
+        )
+        .map_err(|e| self.setup_error(e))?;
+        self.run_arm_with(&mut windup_horizon::Previewed::new(inner, &path, &path[0]))
+    }
+
+    /// The same for a linear scenario (`linear`, `hexacopter`, `multirotor`), errors as
+    /// [`Scenario::run_linear_with`]'s.
+    pub fn run_linear_horizon(&self, horizon: HorizonLength) -> Result<CustomRun<Dyn>, RunError> {
+        let Built::Linear { plant, weights, .. } = &self.plant else {
+            return Err(self.wrong_plant("an arm", "run_arm_horizon"));
+        };
+        let path = self.linear_path();
+        let n = plant.matrix().ncols();
+        let inner = windup_horizon::HorizonAllocator::new(
+            plant,
+            weights.clone(),
+            self.plan_limits(Dyn(n))?,
+            self.horizon_settings(horizon, path.len())?,
+        )
+        .map_err(|e| self.setup_error(e))?;
+        self.run_linear_with(&mut windup_horizon::Previewed::new(inner, &path, &path[0]))
+    }
+
+    /// The plan's limits: the stated position range, rate and acceleration (plant units).
+    fn plan_limits<N: nalgebra::Dim>(&self, n: N) -> Result<windup_horizon::PlanLimits<N>, RunError>
+    where
+        nalgebra::DefaultAllocator: nalgebra::allocator::Allocator<N>,
+    {
+        let stated = self.stated_in(n);
+        let (lower, upper) = match stated.position {
+            Some(p) => p,
+            None => (
+                nalgebra::OVector::<f64, N>::from_element_generic(n, nalgebra::U1, f64::NEG_INFINITY),
+                nalgebra::OVector::<f64, N>::from_element_generic(n, nalgebra::U1, f64::INFINITY),
+            ),
+        };
+        let mut limits = windup_horizon::PlanLimits::new(self.dt, lower, upper).map_err(|e| self.setup_error(e))?;
+        if let Some(rate) = stated.rate {
+            limits = limits.with_rate(rate).map_err(|e| self.setup_error(e))?;
+        }
+        if let Some(acc) = stated.acceleration {
+            limits = limits.with_acceleration(acc).map_err(|e| self.setup_error(e))?;
+        }
+        Ok(limits)
+    }
+
+    fn horizon_settings(
+        &self,
+        horizon: HorizonLength,
+        ticks: usize,
+    ) -> Result<windup_horizon::HorizonSettings, RunError> {
+        windup_horizon::HorizonSettings::default()
+            .with_horizon(horizon.ticks(ticks))
+            .map_err(|e| self.setup_error(e))
+    }
+
+    fn setup_error(&self, e: windup_core::SetupError) -> RunError {
+        RunError::Scenario(ScenarioError {
+            file: self.name.clone(),
+            line: None,
+            key: Some("solver.horizon".into()),
+            message: e.to_string(),
+        })
+    }
+
+    /// The horizon case's summary of a run.
+    pub(super) fn horizon_summary<N: nalgebra::Dim>(
+        &self,
+        horizon: HorizonLength,
+        run: &CustomRun<N>,
+    ) -> HorizonSummary
+    where
+        nalgebra::DefaultAllocator: nalgebra::allocator::Allocator<N>,
+    {
+        HorizonSummary {
+            horizon: horizon.ticks(run.records.len()),
+            whole_move: horizon == HorizonLength::All,
+            max_error: run.max_error,
+            final_error: run.final_error,
+            admissible: run.admissible,
+            max_qp_iterations: run.records.iter().map(|r| r.iterations).max().unwrap_or(0),
+        }
+    }
+
     /// Whether every command of `records` keeps the stated limits (the audit; round-off 1e-9 in
     /// the plant's units). The run starts at rest at the first ideal command.
     pub(super) fn audit<N: nalgebra::Dim>(&self, records: &[windup_sim::TickRecord<N>]) -> bool
@@ -293,8 +391,32 @@ impl Scenario {
                         );
                     }
                 }
+                let mut table = windup_sim::paper::table(&rows);
+                let horizon = match self.horizon {
+                    Some(h) => {
+                        let run = self.run_arm_horizon(h)?;
+                        let s = self.horizon_summary(h, &run);
+                        let _ = writeln!(
+                            text,
+                            "{}: horizon {}: max position error {:.4}, final {:.4}, admissible: {}",
+                            self.name,
+                            if s.whole_move { "all".to_string() } else { s.horizon.to_string() },
+                            s.max_error,
+                            s.final_error,
+                            s.admissible
+                        );
+                        table.columns.extend((1..=6).map(|i| format!("horizon_q{i}")));
+                        table.columns.push("horizon_position_error".into());
+                        for ((row, rec), e) in table.rows.iter_mut().zip(&run.records).zip(&run.errors) {
+                            row.extend(rec.command.iter().map(|v| windup_arm::rad_to_deg(*v)));
+                            row.push(*e);
+                        }
+                        Some(s)
+                    }
+                    None => None,
+                };
                 Ok(ScenarioReport {
-                    table: windup_sim::paper::table(&rows),
+                    table,
                     summary: Summary::Arm(ArmSummary {
                         scenario: self.name.clone(),
                         plant: kind.name().to_string(),
@@ -302,6 +424,7 @@ impl Scenario {
                         conflict_ticks,
                         conflict_joints,
                         keep_outs,
+                        horizon,
                     }),
                     text,
                     #[cfg(feature = "figures")]
@@ -377,14 +500,40 @@ impl Scenario {
                 } else {
                     None
                 };
+                let mut table = run.table();
+                let horizon = match self.horizon {
+                    Some(h) => {
+                        let hr = self.run_linear_horizon(h)?;
+                        let s = self.horizon_summary(h, &hr);
+                        let _ = writeln!(
+                            text,
+                            "{}: horizon {}: max weighted output error {:.4}, final {:.4}, admissible: {}",
+                            self.name,
+                            if s.whole_move { "all".to_string() } else { s.horizon.to_string() },
+                            s.max_error,
+                            s.final_error,
+                            s.admissible
+                        );
+                        let n = plant.matrix().ncols();
+                        table.columns.extend((1..=n).map(|i| format!("horizon_u{i}")));
+                        table.columns.push("horizon_output_error".into());
+                        for ((row, rec), e) in table.rows.iter_mut().zip(&hr.records).zip(&hr.errors) {
+                            row.extend(rec.command.iter().copied());
+                            row.push(*e);
+                        }
+                        Some(s)
+                    }
+                    None => None,
+                };
                 Ok(ScenarioReport {
-                    table: run.table(),
+                    table,
                     summary: Summary::Linear(LinearSummaryFile {
                         scenario: self.name.clone(),
                         plant: kind.name().to_string(),
                         summary,
                         px4_style,
                         allocators,
+                        horizon,
                     }),
                     text,
                     #[cfg(feature = "figures")]

@@ -170,6 +170,29 @@ impl Scenario {
                 }
             },
         };
+        let horizon = match raw.solver.horizon.as_ref() {
+            None => None,
+            Some(h) if matches!(plant, Plant::Urdf { .. }) => {
+                return cx.err(
+                    "solver.horizon",
+                    Some(h.span()),
+                    "horizon planning runs on arm and linear plants, not on `urdf` chains",
+                )
+            }
+            Some(h) => match h.get_ref() {
+                toml::Value::Integer(k) if (1..=MAX_HORIZON as i64).contains(k) => {
+                    Some(HorizonLength::Ticks(*k as usize))
+                }
+                toml::Value::String(w) if w == "all" => Some(HorizonLength::All),
+                other => {
+                    return cx.err(
+                        "solver.horizon",
+                        Some(h.span()),
+                        format!("{other}: expected a number of ticks from 1 to {MAX_HORIZON}, or \"all\""),
+                    )
+                }
+            },
+        };
         let order = match raw.solver.order.as_ref().map(|o| *o.get_ref()) {
             None | Some(OrderName::Stable) => OrderPolicy::Stable,
             Some(OrderName::ByOvershoot) => OrderPolicy::ByOvershoot,
@@ -266,6 +289,7 @@ impl Scenario {
             order,
             exact,
             refine,
+            horizon,
             paper_figures,
             stated,
         })
