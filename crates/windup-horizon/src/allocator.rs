@@ -195,12 +195,12 @@ pub struct HorizonReport {
 /// preview window. [`Previewed`] wraps it as a [`ControlAllocator`] over a known trajectory.
 /// Allocation-free per tick on `Const` sizes once built (sized for the horizon).
 #[derive(Debug)]
-pub struct HorizonAllocator<'p, P>
+pub struct HorizonAllocator<P>
 where
     P: ForwardMap,
     DefaultAllocator: Allocates<P::Outputs, P::Actuators>,
 {
-    plant: &'p P,
+    plant: P,
     weights: Weights<P::Outputs, P::Actuators>,
     limits: PlanLimits<P::Actuators>,
     settings: HorizonSettings,
@@ -222,15 +222,16 @@ where
     report: HorizonReport,
 }
 
-impl<'p, P> HorizonAllocator<'p, P>
+impl<P> HorizonAllocator<P>
 where
     P: ForwardMap,
     DefaultAllocator: Allocates<P::Outputs, P::Actuators>,
 {
-    /// An allocator for `plant` with weights Q, R, the plan's `limits` and `settings`; it starts
-    /// at rest at zero ([`HorizonAllocator::start`] sets the start).
+    /// An allocator owning `plant` (clone a shared one: arms and linear plants are small) with
+    /// weights Q, R, the plan's `limits` and `settings`; it starts at rest at zero
+    /// ([`HorizonAllocator::start`] sets the start).
     pub fn new(
-        plant: &'p P,
+        plant: P,
         weights: Weights<P::Outputs, P::Actuators>,
         limits: PlanLimits<P::Actuators>,
         settings: HorizonSettings,
@@ -284,6 +285,11 @@ where
         self.velocity.fill(0.0);
         self.planned_len = 0;
         self.warm.clear();
+    }
+
+    /// The plant.
+    pub fn plant(&self) -> &P {
+        &self.plant
     }
 
     /// The settings.
@@ -490,7 +496,7 @@ where
     }
 }
 
-impl<P> HorizonAllocator<'_, P>
+impl<P> HorizonAllocator<P>
 where
     P: ForwardMap,
     DefaultAllocator: Allocates<P::Outputs, P::Actuators>,
@@ -541,18 +547,18 @@ const BOUNDARY_TOLERANCE: f64 = 1e-9;
 /// (`windup_sim::simulate`) that hand it one ideal command per tick. The horizon shrinks at the
 /// end of the trajectory; a horizon of the trajectory's length plans the whole rest of the move.
 #[derive(Debug)]
-pub struct Previewed<'a, 'p, P>
+pub struct Previewed<'a, P>
 where
     P: ForwardMap,
     DefaultAllocator: Allocates<P::Outputs, P::Actuators>,
 {
-    inner: HorizonAllocator<'p, P>,
+    inner: HorizonAllocator<P>,
     trajectory: &'a [OVector<f64, P::Actuators>],
     initial: OVector<f64, P::Actuators>,
     tick: usize,
 }
 
-impl<'a, 'p, P> Previewed<'a, 'p, P>
+impl<'a, P> Previewed<'a, P>
 where
     P: ForwardMap,
     DefaultAllocator: Allocates<P::Outputs, P::Actuators>,
@@ -560,7 +566,7 @@ where
     /// `inner` following `trajectory` (one ideal command per tick), starting at rest at
     /// `initial`.
     pub fn new(
-        mut inner: HorizonAllocator<'p, P>,
+        mut inner: HorizonAllocator<P>,
         trajectory: &'a [OVector<f64, P::Actuators>],
         initial: &OVector<f64, P::Actuators>,
     ) -> Self {
@@ -574,12 +580,12 @@ where
     }
 
     /// The wrapped allocator (its plan and report).
-    pub fn inner(&self) -> &HorizonAllocator<'p, P> {
+    pub fn inner(&self) -> &HorizonAllocator<P> {
         &self.inner
     }
 }
 
-impl<P> ControlAllocator<P::Outputs, P::Actuators> for Previewed<'_, '_, P>
+impl<P> ControlAllocator<P::Outputs, P::Actuators> for Previewed<'_, P>
 where
     P: ForwardMap,
     DefaultAllocator: Allocates<P::Outputs, P::Actuators>,

@@ -22,7 +22,7 @@ fn a_horizon_tick_allocates_nothing() {
         .with_rate(*arm.max_rate())
         .unwrap();
     let settings = HorizonSettings::default().with_horizon(20).unwrap();
-    let inner = HorizonAllocator::new(&arm, Weights::paper_arm(), limits, settings).unwrap();
+    let inner = HorizonAllocator::new(arm.clone(), Weights::paper_arm(), limits, settings).unwrap();
     let mut solver = Previewed::new(inner, &path, &path[0]);
     let mut limiter = (
         PositionLimiter::new(*arm.lower(), *arm.upper()).unwrap(),

@@ -38,9 +38,9 @@ impl Run<'_> {
         )
     }
 
-    fn allocator(&self, horizon: usize) -> HorizonAllocator<'_, SerialArm<6>> {
+    fn allocator(&self, horizon: usize) -> HorizonAllocator<SerialArm<6>> {
         let settings = HorizonSettings::default().with_horizon(horizon).unwrap();
-        HorizonAllocator::new(self.arm, self.weights.clone(), self.limits(), settings).unwrap()
+        HorizonAllocator::new(self.arm.clone(), self.weights.clone(), self.limits(), settings).unwrap()
     }
 
     /// The run's records; panics unless every command keeps the stated position and rate limits.

@@ -153,7 +153,7 @@ impl Scenario {
         };
         let path = self.arm_path();
         let inner = windup_horizon::HorizonAllocator::new(
-            &**arm,
+            (**arm).clone(),
             weights.clone(),
             self.plan_limits(U6)?,
             self.horizon_settings(horizon, path.len())?,
@@ -171,7 +171,7 @@ impl Scenario {
         let path = self.linear_path();
         let n = plant.matrix().ncols();
         let inner = windup_horizon::HorizonAllocator::new(
-            plant,
+            plant.clone(),
             weights.clone(),
             self.plan_limits(Dyn(n))?,
             self.horizon_settings(horizon, path.len())?,
