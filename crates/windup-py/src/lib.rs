@@ -8,6 +8,7 @@
 
 mod arm;
 mod convert;
+mod horizon;
 mod limiters;
 mod scenario;
 mod solve;
@@ -23,6 +24,7 @@ fn _windup(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<solve::Allocation>()?;
     m.add_class::<solve::Allocator>()?;
     m.add_class::<solve::BatchResult>()?;
+    m.add_class::<horizon::HorizonAllocator>()?;
     m.add_class::<arm::SerialArm>()?;
     m.add_class::<tracker::PoseTracker>()?;
     m.add_class::<limiters::Limiter>()?;

@@ -37,7 +37,7 @@ pub struct Allocation {
 }
 
 impl Allocation {
-    fn new(status: TickStatus, out: &windup_core::Allocation<Dyn>) -> Self {
+    pub(crate) fn new(status: TickStatus, out: &windup_core::Allocation<Dyn>) -> Self {
         let sat = &out.info.saturations;
         Self {
             command: out.command.as_slice().to_vec(),

@@ -132,6 +132,42 @@ class Allocator:
     @property
     def actuators(self) -> int: ...
 
+class HorizonAllocator:
+    """Receding-horizon allocation on a linear plant y = J·u, streaming form: each tick plans
+    `horizon` commands against the position range and the rate (and acceleration) limits between
+    consecutive planned commands, starting from the applied one, and applies the first."""
+
+    def __init__(
+        self,
+        J: ArrayLike,
+        Q: ArrayLike,
+        R: ArrayLike,
+        dt: float,
+        lower: ArrayLike,
+        upper: ArrayLike,
+        *,
+        rate: Optional[ArrayLike] = None,
+        acceleration: Optional[ArrayLike] = None,
+        horizon: int = 10,
+        max_iterations: Optional[int] = None,
+    ) -> None: ...
+    def start(self, initial: ArrayLike) -> None:
+        """Start a run at rest at `initial` (n): forget the plan."""
+    def tick(self, preview: ArrayLike, lower: ArrayLike, upper: ArrayLike) -> Allocation:
+        """`preview` (k × n): this tick's ideal command, then the next ones; `lower`, `upper`:
+        this tick's box. Returns the applied command's allocation."""
+    @property
+    def plan(self) -> FloatArray:
+        """(h × n): the last plan, row 0 applied."""
+    @property
+    def planned_unmet(self) -> FloatArray:
+        """(h × m): J·u_t − J·q_t along the last plan."""
+    @property
+    def report(self) -> dict[str, Any]:
+        """planned, iterations, converged, active, rows_off, planned_cost."""
+    @property
+    def horizon(self) -> int: ...
+
 class BatchResult:
     """The answers to a batch, one row per problem."""
 
