@@ -287,6 +287,11 @@ where
         self.warm.clear();
     }
 
+    /// The last tick's QP (its data and solution), e.g. to hand the same QP to another solver.
+    pub fn qp(&self) -> &BandedQp<P::Actuators> {
+        &self.qp
+    }
+
     /// The plant.
     pub fn plant(&self) -> &P {
         &self.plant

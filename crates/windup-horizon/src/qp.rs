@@ -216,6 +216,22 @@ where
         &mut self.g[t * n..(t + 1) * n]
     }
 
+    /// g_t of planned tick `t`.
+    pub fn gradient(&self, t: usize) -> &[f64] {
+        &self.g[t * self.n..(t + 1) * self.n]
+    }
+
+    /// The box (lower, upper) of planned tick `t`.
+    pub fn bounds(&self, t: usize) -> (&[f64], &[f64]) {
+        let n = self.n;
+        (&self.lo[t * n..(t + 1) * n], &self.hi[t * n..(t + 1) * n])
+    }
+
+    /// ρ = rate·dt per actuator.
+    pub fn rate_step(&self) -> &[f64] {
+        &self.rate_step
+    }
+
     /// The box (lower, upper) of planned tick `t` (actuator units).
     pub fn box_mut(&mut self, t: usize) -> (&mut [f64], &mut [f64]) {
         let n = self.n;

@@ -31,7 +31,8 @@ def run(horizon):
         assert np.all(u >= box_lo - 1e-12) and np.all(u <= box_hi + 1e-12)
         plan = h.plan
         assert plan.shape == (min(horizon, len(ideal) - k), 2)
-        np.testing.assert_array_equal(plan[0], u)
+        # Row 0 is the QP's answer; the applied command is it settled into the box (round-off).
+        np.testing.assert_allclose(plan[0], u, rtol=0, atol=1e-9)
         # The plan keeps the rate limits between its commands too.
         steps = np.abs(np.diff(np.vstack([previous, plan]), axis=0))
         assert np.all(steps <= rate * dt + 1e-12)
