@@ -21,7 +21,12 @@ type Joints = nalgebra::Vector6<f64>;
 
 fn path() -> Vec<Joints> {
     let ex = Example::RateLimit;
-    interpolate(&joints_from_deg(ex.start_deg()), &joints_from_deg(ex.end_deg()), 50, Profile::Bell)
+    interpolate(
+        &joints_from_deg(ex.start_deg()),
+        &joints_from_deg(ex.end_deg()),
+        50,
+        Profile::Bell,
+    )
 }
 
 fn allocator(arm: &SerialArm<6>, h: usize) -> HorizonAllocator<SerialArm<6>> {
@@ -63,7 +68,10 @@ fn captured(arm: &SerialArm<6>, path: &[Joints], h: usize) -> Vec<(BandedQp<U6>,
         cold.project(&guess);
         cold.solve(&[]).unwrap();
         let (a, b) = (cold.objective(), qp.objective());
-        assert!((a - b).abs() <= 1e-9 * (1.0 + b.abs()), "tick {k}: cold {a} vs warm {b}");
+        assert!(
+            (a - b).abs() <= 1e-9 * (1.0 + b.abs()),
+            "tick {k}: cold {a} vs warm {b}"
+        );
         out.push((qp, guess));
     }
     out

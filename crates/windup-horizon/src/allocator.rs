@@ -404,12 +404,12 @@ where
         self.lin[..h * n].copy_from_slice(&self.qp.solution()[..h * n]);
         // J_t, e_t at ū_t; H_t = J_tᵀQJ_t + R, g_t = −J_tᵀQ(J_t ū_t + e_t) − R·clamp(q_t).
         let mut constant = 0.0;
-        for t in 0..h {
+        for (t, q) in preview.iter().enumerate().take(h) {
             self.point.copy_from_slice(&self.lin[t * n..(t + 1) * n]);
-            let desired = self.plant.forward(&preview[t]);
+            let desired = self.plant.forward(q);
             let reached = self.plant.forward_and_effectiveness(&self.point, &mut self.jac[t]);
             self.plant.output_error(&desired, &reached, &mut self.residual[t]);
-            self.anchor_into(t, &preview[t], bounds);
+            self.anchor_into(t, q, bounds);
             let j = &self.jac[t];
             self.target.gemv(1.0, j, &self.point, 0.0);
             self.target += &self.residual[t];

@@ -261,10 +261,7 @@ where
         for t in 0..self.h {
             let x = &self.x[t * n..(t + 1) * n];
             for a in 0..n {
-                let mut hx = 0.0;
-                for b in 0..n {
-                    hx += self.hess[t][(a, b)] * x[b];
-                }
+                let hx: f64 = x.iter().enumerate().map(|(b, xb)| self.hess[t][(a, b)] * xb).sum();
                 s += 0.5 * x[a] * hx + self.g[t * n + a] * x[a];
             }
         }
@@ -571,7 +568,8 @@ where
                     self.chol[r * stride + j] = s / self.chol[j * stride + j];
                 } else {
                     let diag = self.m_entry(&row_r, &row_r);
-                    if !(s > 1e-12 * diag) {
+                    // Also refuses a NaN pivot.
+                    if s.partial_cmp(&(1e-12 * diag)) != Some(core::cmp::Ordering::Greater) {
                         return Err(r);
                     }
                     self.chol[r * stride + r] = s.sqrt();

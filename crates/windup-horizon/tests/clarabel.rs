@@ -44,8 +44,12 @@ fn case() -> impl Strategy<Value = Case> {
                 a: (0..h)
                     .map(|t| DMatrix::from_column_slice(m, n, &mat[t * m * n..(t + 1) * m * n]))
                     .collect(),
-                y: (0..h).map(|t| DVector::from_column_slice(&ys[t * m..(t + 1) * m])).collect(),
-                c: (0..h).map(|t| DVector::from_column_slice(&cs[t * n..(t + 1) * n])).collect(),
+                y: (0..h)
+                    .map(|t| DVector::from_column_slice(&ys[t * m..(t + 1) * m]))
+                    .collect(),
+                c: (0..h)
+                    .map(|t| DVector::from_column_slice(&cs[t * n..(t + 1) * n]))
+                    .collect(),
                 r: DVector::from_vec(r),
                 lower: DVector::from_iterator(n, half.iter().map(|v| -v)),
                 upper: DVector::from_vec(half),
@@ -109,7 +113,11 @@ impl Case {
         for t in 0..h {
             for i in 0..n {
                 let k = t * n + i;
-                let (lo, hi) = if t == 0 { self.tick0(i) } else { (self.lower[i], self.upper[i]) };
+                let (lo, hi) = if t == 0 {
+                    self.tick0(i)
+                } else {
+                    (self.lower[i], self.upper[i])
+                };
                 both(vec![(k, 1.0)], lo, hi);
                 if t >= 1 {
                     both(vec![(k - n, -1.0), (k, 1.0)], -self.rate[i], self.rate[i]);
@@ -143,7 +151,11 @@ impl Case {
             qp.gradient_mut(t).copy_from_slice(self.gradient(t).as_slice());
             let (lo, hi) = qp.box_mut(t);
             for i in 0..n {
-                (lo[i], hi[i]) = if t == 0 { self.tick0(i) } else { (self.lower[i], self.upper[i]) };
+                (lo[i], hi[i]) = if t == 0 {
+                    self.tick0(i)
+                } else {
+                    (self.lower[i], self.upper[i])
+                };
             }
         }
         qp.project(&self.guess);
@@ -184,7 +196,13 @@ fn clarabel(case: &Case) -> f64 {
             dense[(k, c)] = v;
         }
     }
-    let a = CscMatrix::from(dense.row_iter().map(|r| r.iter().copied().collect::<Vec<_>>()).collect::<Vec<_>>().iter());
+    let a = CscMatrix::from(
+        dense
+            .row_iter()
+            .map(|r| r.iter().copied().collect::<Vec<_>>())
+            .collect::<Vec<_>>()
+            .iter(),
+    );
     let b: Vec<f64> = kept.iter().map(|r| r.1).collect();
     let settings = DefaultSettingsBuilder::default()
         .verbose(false)
@@ -198,7 +216,10 @@ fn clarabel(case: &Case) -> f64 {
     let mut solver = DefaultSolver::new(&p, g.as_slice(), &a, &b, &cones, settings).unwrap();
     solver.solve();
     assert!(
-        matches!(solver.solution.status, SolverStatus::Solved | SolverStatus::AlmostSolved),
+        matches!(
+            solver.solution.status,
+            SolverStatus::Solved | SolverStatus::AlmostSolved
+        ),
         "clarabel: {:?}",
         solver.solution.status
     );
@@ -263,7 +284,7 @@ proptest! {
         let cold = c.cost(qp.solution());
         // The same problem again, started from its own solution and every row it held.
         let (mut again, _) = c.banded();
-        again.project(&qp.solution().to_vec());
+        again.project(qp.solution());
         prop_assert_eq!(again.rows_off(), 0);
         let all: Vec<usize> = qp.working_set().0.to_vec();
         let outcome = again.solve(&all).unwrap();

@@ -15,7 +15,12 @@ static GLOBAL: CountingAllocator = CountingAllocator;
 fn a_horizon_tick_allocates_nothing() {
     let arm = SerialArm::elbow();
     let ex = Example::PositionLimit;
-    let path = interpolate(&joints_from_deg(ex.start_deg()), &joints_from_deg(ex.end_deg()), 50, Profile::Bell);
+    let path = interpolate(
+        &joints_from_deg(ex.start_deg()),
+        &joints_from_deg(ex.end_deg()),
+        50,
+        Profile::Bell,
+    );
     let dt = 0.02;
     let limits = PlanLimits::new(dt, *arm.lower(), *arm.upper())
         .unwrap()

@@ -50,7 +50,15 @@ impl Run<'_> {
             dt: self.dt,
             linearization: Linearization::Clipped,
         };
-        let recs = simulate(self.arm, &mut self.limiter(), &mut alloc, &self.path[0], &self.path, sim).unwrap();
+        let recs = simulate(
+            self.arm,
+            &mut self.limiter(),
+            &mut alloc,
+            &self.path[0],
+            &self.path,
+            sim,
+        )
+        .unwrap();
         let stated = StatedLimits {
             position: Some((*self.arm.lower(), *self.arm.upper())),
             rate: Some(*self.arm.max_rate()),
@@ -68,7 +76,12 @@ impl Run<'_> {
         let e: Vec<f64> = self
             .records(horizon)
             .iter()
-            .map(|r| position_error(&self.arm.forward_kinematics(&r.ideal), &self.arm.forward_kinematics(&r.command)))
+            .map(|r| {
+                position_error(
+                    &self.arm.forward_kinematics(&r.ideal),
+                    &self.arm.forward_kinematics(&r.command),
+                )
+            })
             .collect();
         (e.iter().copied().fold(0.0, f64::max), *e.last().unwrap())
     }
@@ -77,7 +90,12 @@ impl Run<'_> {
 fn paper(arm: &SerialArm<6>, ex: Example) -> Run<'_> {
     Run {
         arm,
-        path: interpolate(&joints_from_deg(ex.start_deg()), &joints_from_deg(ex.end_deg()), 50, Profile::Bell),
+        path: interpolate(
+            &joints_from_deg(ex.start_deg()),
+            &joints_from_deg(ex.end_deg()),
+            50,
+            Profile::Bell,
+        ),
         dt: 0.02,
         weights: Weights::paper_arm(),
     }
@@ -200,7 +218,10 @@ fn the_streaming_form_matches_the_known_trajectory_and_its_plans_keep_the_limits
             let u = Vector6::from_column_slice(alloc.planned(t));
             for i in 0..6 {
                 assert!(u[i] >= arm.lower()[i] - 1e-12 && u[i] <= arm.upper()[i] + 1e-12);
-                assert!((u[i] - before[i]).abs() <= rate[i] + 1e-12, "tick {k}, planned {t}, joint {i}");
+                assert!(
+                    (u[i] - before[i]).abs() <= rate[i] + 1e-12,
+                    "tick {k}, planned {t}, joint {i}"
+                );
             }
             before = u;
         }

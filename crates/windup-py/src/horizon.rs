@@ -48,7 +48,8 @@ impl HorizonAllocator {
         let j = DMatrix::from_fn(m, n, |r, c| j[(r, c)]);
         let plant = LinearPlant::new(j).map_err(value_error)?;
         let weights = Weights::new(vector(&entries(&Q)), vector(&entries(&R))).map_err(value_error)?;
-        let mut limits = PlanLimits::new(dt, vector(&entries(&lower)), vector(&entries(&upper))).map_err(value_error)?;
+        let mut limits =
+            PlanLimits::new(dt, vector(&entries(&lower)), vector(&entries(&upper))).map_err(value_error)?;
         if let Some(r) = optional(&rate) {
             limits = limits.with_rate(vector(&r)).map_err(value_error)?;
         }
@@ -72,7 +73,11 @@ impl HorizonAllocator {
     fn start(&mut self, initial: Vector<'_>) -> PyResult<()> {
         let x = entries(&initial);
         if x.len() != self.n {
-            return Err(value_error(format!("initial has {} entries, expected {}", x.len(), self.n)));
+            return Err(value_error(format!(
+                "initial has {} entries, expected {}",
+                x.len(),
+                self.n
+            )));
         }
         self.inner.start(&vector(&x));
         Ok(())
@@ -81,7 +86,13 @@ impl HorizonAllocator {
     /// One tick: `preview` (k × n, k ≥ 1: this tick's ideal command, then the next ones; the
     /// first `horizon` rows are used) and this tick's box `lower`, `upper` (n). Returns the
     /// applied command's Allocation; the plan is in `plan`.
-    fn tick(&mut self, py: Python<'_>, preview: Matrix<'_>, lower: Vector<'_>, upper: Vector<'_>) -> PyResult<Allocation> {
+    fn tick(
+        &mut self,
+        py: Python<'_>,
+        preview: Matrix<'_>,
+        lower: Vector<'_>,
+        upper: Vector<'_>,
+    ) -> PyResult<Allocation> {
         let p = preview.as_array();
         let (k, n) = p.dim();
         if n != self.n {
@@ -90,7 +101,11 @@ impl HorizonAllocator {
         let rows: Vec<DVector<f64>> = (0..k).map(|r| DVector::from_fn(n, |c, _| p[(r, c)])).collect();
         let (lo, hi) = (entries(&lower), entries(&upper));
         if lo.len() != n || hi.len() != n {
-            return Err(value_error(format!("the box has {} and {} entries, expected {n}", lo.len(), hi.len())));
+            return Err(value_error(format!(
+                "the box has {} and {} entries, expected {n}",
+                lo.len(),
+                hi.len()
+            )));
         }
         let bounds = Bounds::from_bounds(vector(&lo), vector(&hi), Limit::Position).map_err(value_error)?;
         let (inner, out) = (&mut self.inner, &mut self.out);
@@ -136,6 +151,11 @@ impl HorizonAllocator {
     }
 
     fn __repr__(&self) -> String {
-        format!("HorizonAllocator(outputs={}, actuators={}, horizon={})", self.m, self.n, self.horizon())
+        format!(
+            "HorizonAllocator(outputs={}, actuators={}, horizon={})",
+            self.m,
+            self.n,
+            self.horizon()
+        )
     }
 }

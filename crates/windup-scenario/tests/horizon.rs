@@ -7,8 +7,7 @@ use std::path::Path;
 use windup_scenario::{HorizonLength, Scenario, Summary};
 
 fn text(name: &str) -> String {
-    std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../../scenarios/{name}.toml")))
-        .unwrap()
+    std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../../scenarios/{name}.toml"))).unwrap()
 }
 
 /// A shipped scenario with `horizon = value` added to its `[solver]` table.
@@ -25,7 +24,9 @@ fn with_horizon(name: &str, value: &str) -> Scenario {
 
 fn arm_horizon(name: &str, value: &str) -> (f64, f64) {
     let report = with_horizon(name, value).execute().unwrap();
-    let Summary::Arm(arm) = &report.summary else { panic!("an arm scenario") };
+    let Summary::Arm(arm) = &report.summary else {
+        panic!("an arm scenario")
+    };
     let h = arm.horizon.as_ref().expect("a horizon case");
     assert!(h.admissible, "{name}, horizon {value}: a command broke a stated limit");
     // The CSV carries the case: its error column agrees with the summary.
@@ -65,7 +66,9 @@ fn a_linear_plant_plans_too_and_keeps_its_limits() {
     let run = s.run_linear_horizon(HorizonLength::Ticks(10)).unwrap();
     assert!(run.admissible);
     let report = s.execute().unwrap();
-    let Summary::Linear(l) = &report.summary else { panic!("a linear scenario") };
+    let Summary::Linear(l) = &report.summary else {
+        panic!("a linear scenario")
+    };
     let h = l.horizon.as_ref().unwrap();
     assert_eq!((h.max_error, h.admissible), (run.max_error, true));
     // After the motor loss the surviving rotors can make the wrench: the plan ends on it, as
@@ -80,18 +83,27 @@ fn a_linear_plant_plans_too_and_keeps_its_limits() {
     assert!(report.table.columns.iter().any(|c| c == "horizon_u6"));
     // The arm entry point refuses a linear plant, and the other way round.
     assert!(s.run_arm_horizon(HorizonLength::All).is_err());
-    assert!(with_horizon("rate-limit", "3").run_linear_horizon(HorizonLength::All).is_err());
+    assert!(with_horizon("rate-limit", "3")
+        .run_linear_horizon(HorizonLength::All)
+        .is_err());
 }
 
 #[test]
 fn a_bad_horizon_is_refused_at_its_line() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios");
-    for (value, message) in [("0", "expected a number of ticks"), ("\"some\"", "expected a number of ticks"), ("2.5", "expected")] {
+    for (value, message) in [
+        ("0", "expected a number of ticks"),
+        ("\"some\"", "expected a number of ticks"),
+        ("2.5", "expected"),
+    ] {
         let t = text("rate-limit").replace("[solver]", &format!("[solver]\nhorizon = {value}"));
         let e = Scenario::parse(&t, "rate-limit.toml", &dir).err().expect("refused");
         assert_eq!(e.key.as_deref(), Some("solver.horizon"), "{value}");
         assert!(e.message.contains(message), "{value}: {}", e.message);
-        assert_eq!(e.line, Some(t.lines().position(|l| l.starts_with("horizon")).unwrap() + 1));
+        assert_eq!(
+            e.line,
+            Some(t.lines().position(|l| l.starts_with("horizon")).unwrap() + 1)
+        );
     }
     let urdf = text("panda-joint-limit");
     let t = if urdf.contains("[solver]") {
@@ -99,6 +111,8 @@ fn a_bad_horizon_is_refused_at_its_line() {
     } else {
         urdf + "\n[solver]\nhorizon = 5\n"
     };
-    let e = Scenario::parse(&t, "panda-joint-limit.toml", &dir).err().expect("refused");
+    let e = Scenario::parse(&t, "panda-joint-limit.toml", &dir)
+        .err()
+        .expect("refused");
     assert!(e.message.contains("arm and linear plants"), "{}", e.message);
 }

@@ -223,11 +223,7 @@ impl Scenario {
     }
 
     /// The horizon case's summary of a run.
-    pub(super) fn horizon_summary<N: nalgebra::Dim>(
-        &self,
-        horizon: HorizonLength,
-        run: &CustomRun<N>,
-    ) -> HorizonSummary
+    pub(super) fn horizon_summary<N: nalgebra::Dim>(&self, horizon: HorizonLength, run: &CustomRun<N>) -> HorizonSummary
     where
         nalgebra::DefaultAllocator: nalgebra::allocator::Allocator<N>,
     {
@@ -400,7 +396,11 @@ impl Scenario {
                             text,
                             "{}: horizon {}: max position error {:.4}, final {:.4}, admissible: {}",
                             self.name,
-                            if s.whole_move { "all".to_string() } else { s.horizon.to_string() },
+                            if s.whole_move {
+                                "all".to_string()
+                            } else {
+                                s.horizon.to_string()
+                            },
                             s.max_error,
                             s.final_error,
                             s.admissible
@@ -509,7 +509,11 @@ impl Scenario {
                             text,
                             "{}: horizon {}: max weighted output error {:.4}, final {:.4}, admissible: {}",
                             self.name,
-                            if s.whole_move { "all".to_string() } else { s.horizon.to_string() },
+                            if s.whole_move {
+                                "all".to_string()
+                            } else {
+                                s.horizon.to_string()
+                            },
                             s.max_error,
                             s.final_error,
                             s.admissible
