@@ -4,7 +4,7 @@
 use nalgebra::{DefaultAllocator, Dim, OMatrix, OVector};
 
 use windup_core::{
-    Allocates, Allocation, Bounds, ControlAllocator, ForwardMap, Problem, Saturation, SetupError, Side, Solved,
+    Allocates, Allocation, Bounds, ControlAllocator, ForwardMap, Limit, Problem, Saturation, SetupError, Side, Solved,
     TickError, TickStatus, UnmetSource, Weights,
 };
 
@@ -180,10 +180,11 @@ pub struct HorizonReport {
 ///    its last command moved by the ideal's change since), or the preview itself on the first
 ///    tick, made feasible ([`BandedQp::project`]);
 /// 2. J_t = J(ū_t) and the residual e_t = forward(q_t) ⊖ forward(ū_t) through the forward map;
-/// 3. one QP over u_0..u_{h−1}: minimise Σ_t ½‖J_t(u_t − ū_t) − e_t‖²_Q + ½‖u_t − clamp(q_t)‖²_R
-///    with u_0 in the tick's box, u_t (t ≥ 1) in the position range and the rate (and
-///    acceleration) limits between consecutive planned commands ([`BandedQp`], warm-started
-///    from the previous working set shifted);
+/// 3. one QP over u_0..u_{h−1}: minimise Σ_t ½‖J_t(u_t − ū_t) − e_t‖²_Q + ½‖u_t − c_t‖²_R
+///    (c_t: q_t clamped, see `anchor_into`) with u_0 in the tick's box, u_t (t ≥ 1) in the
+///    position range (an actuator the tick's box holds frozen stays at its value) and the rate
+///    (and acceleration) limits between consecutive planned commands ([`BandedQp`],
+///    warm-started from the previous working set shifted);
 /// 4. u_0 is applied; the rest is the plan ([`HorizonAllocator::planned`]) with its linearised
 ///    unmet demand J_t(u_t − ū_t) − e_t ([`HorizonAllocator::planned_unmet`]).
 ///
@@ -381,6 +382,12 @@ where
             let (lo, hi) = self.qp.box_mut(t);
             lo.copy_from_slice(self.limits.lower.as_slice());
             hi.copy_from_slice(self.limits.upper.as_slice());
+            // A failed actuator stays where its fault holds it for the rest of the plan.
+            for i in 0..n {
+                if bounds.lower_limit[i] == Limit::Frozen && bounds.upper_limit[i] == Limit::Frozen {
+                    (lo[i], hi[i]) = (bounds.lower[i], bounds.upper[i]);
+                }
+            }
         }
         self.qp.before_mut().copy_from_slice(self.previous.as_slice());
         // The start: the previous plan shifted, else the preview.

@@ -474,6 +474,14 @@ where
             }
         }
         outcome.active = self.work.len();
+        // The held box sides exactly, not to the range-space solve's round-off.
+        for &id in &self.work {
+            let rest = id / 2;
+            if rest % KINDS == BOX {
+                let k = rest / KINDS;
+                self.x[k] = if id % 2 == 1 { self.hi[k] } else { self.lo[k] };
+            }
+        }
         Ok(outcome)
     }
 

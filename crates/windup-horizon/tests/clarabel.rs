@@ -164,9 +164,9 @@ impl Case {
     }
 }
 
-/// Clarabel's optimum of the case, polished: its rows with a dual above 1e-7 (relative) held as
-/// equalities and the KKT system solved densely (SVD, so a dependent row does no harm); the
-/// polished point is taken when it keeps every row to 1e-9, else the interior point.
+/// Clarabel's optimum of the case, polished: the rows its interior point marks active (by dual,
+/// by slack, or either) held as equalities and the KKT system solved densely; the lowest cost of
+/// the polished points that keep every row to 1e-9, or of the interior point itself.
 fn clarabel(case: &Case) -> f64 {
     let (n, h) = (case.n, case.h);
     let vars = n * h;
@@ -225,28 +225,40 @@ fn clarabel(case: &Case) -> f64 {
     );
     let x_ipm = solver.solution.x.clone();
     let z = &solver.solution.z;
+    let s_ipm = &solver.solution.s;
     let zmax = z.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-    let active: Vec<usize> = (0..b.len()).filter(|&k| z[k] > 1e-7 * (1.0 + zmax)).collect();
-    let k = active.len();
-    let mut kkt = DMatrix::zeros(vars + k, vars + k);
-    let mut rhs = DVector::zeros(vars + k);
-    kkt.view_mut((0, 0), (vars, vars)).copy_from(&hess);
-    rhs.rows_mut(0, vars).copy_from(&(-&g));
-    for (r, &row) in active.iter().enumerate() {
-        for c in 0..vars {
-            kkt[(vars + r, c)] = dense[(row, c)];
-            kkt[(c, vars + r)] = dense[(row, c)];
-        }
-        rhs[vars + r] = b[row];
-    }
-    let polished = kkt.svd(true, true).solve(&rhs, 1e-13).ok();
     let keeps = |x: &[f64]| {
         (0..b.len()).all(|r| (0..vars).map(|c| dense[(r, c)] * x[c]).sum::<f64>() <= b[r] + 1e-9 * (1.0 + b[r].abs()))
     };
-    match polished {
-        Some(sol) if keeps(&sol.as_slice()[..vars]) => case.cost(&sol.as_slice()[..vars]),
-        _ => case.cost(&x_ipm),
+    // Candidate active sets from the interior point: by dual, by slack, and both.
+    let by_dual: Vec<usize> = (0..b.len()).filter(|&k| z[k] > 1e-7 * (1.0 + zmax)).collect();
+    let by_slack: Vec<usize> = (0..b.len()).filter(|&k| s_ipm[k] < 1e-7 * (1.0 + b[k].abs())).collect();
+    let mut both = by_dual.clone();
+    both.extend(by_slack.iter().filter(|k| !by_dual.contains(k)));
+    let mut best = case.cost(&x_ipm);
+    for active in [by_dual, by_slack, both] {
+        let k = active.len();
+        let mut kkt = DMatrix::zeros(vars + k, vars + k);
+        let mut rhs = DVector::zeros(vars + k);
+        kkt.view_mut((0, 0), (vars, vars)).copy_from(&hess);
+        rhs.rows_mut(0, vars).copy_from(&(-&g));
+        for (r, &row) in active.iter().enumerate() {
+            for c in 0..vars {
+                kkt[(vars + r, c)] = dense[(row, c)];
+                kkt[(c, vars + r)] = dense[(row, c)];
+            }
+            rhs[vars + r] = b[row];
+        }
+        // SVD: a dependent row (both sides of a pinned value, a box and a rate row meeting)
+        // does no harm.
+        if let Ok(sol) = kkt.svd(true, true).solve(&rhs, 1e-13) {
+            let x = &sol.as_slice()[..vars];
+            if keeps(x) {
+                best = best.min(case.cost(x));
+            }
+        }
     }
+    best
 }
 
 proptest! {

@@ -229,3 +229,40 @@ fn the_streaming_form_matches_the_known_trajectory_and_its_plans_keep_the_limits
         previous = out.command;
     }
 }
+
+/// A joint frozen by a fault stays at its value in every planned tick, not only in the applied
+/// one, so the plan redistributes its share from the start.
+#[test]
+fn a_frozen_joint_stays_frozen_through_the_plan() {
+    let arm = SerialArm::elbow();
+    let run = paper(&arm, Example::RateLimit);
+    let h = 10;
+    let mut alloc = run.allocator(h);
+    alloc.start(&run.path[0]);
+    let mut limiter = (run.limiter(), windup_core::FrozenLimiter::new(1, 0.2, None).unwrap());
+    let mut bounds = Bounds::unbounded(U6);
+    let mut out = Allocation::new(U6);
+    let (mut previous, mut velocity) = (run.path[0], Vector6::zeros());
+    let mut frozen_ticks = 0;
+    for k in 0..run.path.len() {
+        bounds.reset();
+        let ctx = windup_core::TickContext {
+            previous: &previous,
+            previous_velocity: &velocity,
+            time: k as f64 * run.dt,
+            dt: run.dt,
+        };
+        windup_core::Limiter::tighten(&mut limiter, &ctx, &mut bounds);
+        alloc.tick(&run.path[k..], &bounds, &mut out).unwrap();
+        if bounds.lower_limit[1] == windup_core::Limit::Frozen {
+            frozen_ticks += 1;
+            for t in 0..alloc.planned_len() {
+                let x = alloc.planned(t)[1];
+                assert!((x - bounds.lower[1]).abs() <= 1e-12, "tick {k}, planned {t}: {x}");
+            }
+        }
+        velocity = (out.command - previous) / run.dt;
+        previous = out.command;
+    }
+    assert!(frozen_ticks >= 30, "{frozen_ticks}");
+}

@@ -116,3 +116,21 @@ fn a_bad_horizon_is_refused_at_its_line() {
         .expect("refused");
     assert!(e.message.contains("arm and linear plants"), "{}", e.message);
 }
+
+#[test]
+fn the_horizon_case_keeps_out_of_a_half_space_and_holds_a_jammed_joint() {
+    let report = with_horizon("obstacle", "10").execute().unwrap();
+    let Summary::Arm(arm) = &report.summary else {
+        panic!("an arm scenario")
+    };
+    let h = arm.horizon.as_ref().unwrap();
+    let k = &arm.keep_outs[0];
+    let c = k.min_clearance_horizon.expect("the horizon case's clearance");
+    assert!(c >= 0.0 && h.admissible, "clearance {c}");
+    // The fault jams the shoulder at 0.3 s; the audit checks it stays there.
+    let report = with_horizon("frozen-joint", "10").execute().unwrap();
+    let Summary::Arm(arm) = &report.summary else {
+        panic!("an arm scenario")
+    };
+    assert!(arm.horizon.as_ref().unwrap().admissible);
+}

@@ -18,6 +18,9 @@ pub struct KeepOutReport {
     /// The refined case's smallest clearance, when the run has one.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub min_clearance_refined: Option<f64>,
+    /// The receding-horizon case's smallest clearance, when the run has one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub min_clearance_horizon: Option<f64>,
 }
 
 /// The summary of an arm scenario.

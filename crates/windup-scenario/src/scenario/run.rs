@@ -334,6 +334,10 @@ impl Scenario {
                 let figures = figures(&rep, &rows);
                 let mut summary = rep.summary();
                 let (conflict_ticks, conflict_joints) = windup_sim::metrics::conflicts(&rep.compensated);
+                let horizon_run = match self.horizon {
+                    Some(h) => Some((h, self.run_arm_horizon(h)?)),
+                    None => None,
+                };
                 let keep_outs: Vec<KeepOutReport> = keep_outs
                     .iter()
                     .map(|(frame, k)| {
@@ -348,6 +352,7 @@ impl Scenario {
                             min_clearance_uncompensated: min(&rep.uncompensated),
                             entered_compensated: c < 0.0,
                             min_clearance_refined: (!rep.refined.is_empty()).then(|| min(&rep.refined)),
+                            min_clearance_horizon: horizon_run.as_ref().map(|(_, r)| min(&r.records)),
                         }
                     })
                     .collect();
@@ -388,10 +393,13 @@ impl Scenario {
                     }
                 }
                 let mut table = windup_sim::paper::table(&rows);
-                let horizon = match self.horizon {
-                    Some(h) => {
-                        let run = self.run_arm_horizon(h)?;
-                        let s = self.horizon_summary(h, &run);
+                let horizon = match horizon_run {
+                    Some((h, run)) => {
+                        let mut s = self.horizon_summary(h, &run);
+                        // Admissible: the audit, and no half-space entered.
+                        s.admissible &= keep_outs
+                            .iter()
+                            .all(|k| k.min_clearance_horizon.is_none_or(|c| c >= 0.0));
                         let _ = writeln!(
                             text,
                             "{}: horizon {}: max position error {:.4}, final {:.4}, admissible: {}",
