@@ -86,6 +86,41 @@ pub enum SetupError {
         /// What is allowed.
         reason: &'static str,
     },
+    /// A prioritised allocator was given no levels.
+    #[error("a prioritised allocator needs at least one level")]
+    NoLevels,
+    /// A priority level lists no output rows.
+    #[error("priority level {level} has no output rows")]
+    EmptyLevel {
+        /// 0-based level index.
+        level: usize,
+    },
+    /// A priority level names an output row the weights do not have.
+    #[error("priority level {level} names output row {row}, but there are {outputs} outputs")]
+    RowOutOfRange {
+        /// 0-based level index.
+        level: usize,
+        /// The row named.
+        row: usize,
+        /// Number of outputs m.
+        outputs: usize,
+    },
+    /// An output row is in two priority levels.
+    #[error("output row {row} is in priority levels {first} and {second}")]
+    OverlappingLevels {
+        /// The row.
+        row: usize,
+        /// The first level (0-based) that lists it.
+        first: usize,
+        /// The second.
+        second: usize,
+    },
+    /// An output row is in no priority level.
+    #[error("output row {row} is in no priority level")]
+    MissingRow {
+        /// The row.
+        row: usize,
+    },
 }
 
 /// An error that stops one tick. The previous tick's state is left untouched.

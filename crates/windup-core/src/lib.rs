@@ -38,12 +38,15 @@
 //! down). [`OrderPolicy::Stable`] processes the previous tick's saturated actuators first, in
 //! their previous order, so joint 3's demand is redistributed before joint 4 is judged.
 
+extern crate alloc;
+
 pub mod active_set;
 pub mod allocator;
 pub mod bounds;
 pub mod error;
 pub mod limiter;
 pub mod plant;
+pub mod prioritized;
 pub mod refine;
 pub mod weights;
 pub mod windup;
@@ -59,6 +62,7 @@ pub use limiter::{
     AccelerationLimiter, FrozenLimiter, KeepOutInterval, Limiter, PositionLimiter, RateLimiter, TickContext, Unlimited,
 };
 pub use plant::{ForwardMap, LinearPlant, Plant};
+pub use prioritized::{Level, LevelReport, Prioritized, PrioritizedSettings};
 pub use refine::{RefineSettings, Refined, RefinementInfo};
 pub use weights::Weights;
 pub use windup::{run_sequential, MaskedGain, OrderPolicy, SequentialBackend, WindupFeedback, WindupSettings};

@@ -1,0 +1,1067 @@
+//! Prioritised (lexicographic) allocation: the outputs split into ordered levels, each level's
+//! weighted error as small as the box and the higher levels allow, exactly.
+//!
+//! With the rows of J split into levels 1..p (each row in exactly one level, Q weighting each
+//! row), [`Prioritized`] returns the lexicographic optimum over the box B:
+//!
+//! ```text
+//! S₀ = B
+//! S_k = argmin_{u ∈ S_{k−1}} ½‖J_k·u − v_k‖²_{Q_k}        (k = 1..p)
+//! u*  = argmin_{u ∈ S_p}     ½‖u − u_p‖²_R
+//! ```
+//!
+//! Because the level-k error depends on u only through J_k·u, and J_k·u is the same at every
+//! minimiser (strict convexity in the output), S_k = {u ∈ S_{k−1} : J_k·u = J_k·u_k*}: each level
+//! adds its rows as equality rows for the levels below it. Each level is one convex QP over the
+//! box with those equality rows, solved exactly by a primal active-set method (below); the
+//! last, with R > 0, has a unique answer.
+//!
+//! A level may instead be **direction-preserving** ([`Level::scaled`]): it keeps the direction
+//! of its demand v_k and scales its magnitude, J_k·u = α·v_k with α ∈ [0, 1] as large as the box
+//! and the higher levels allow (the SNS / scaled-IK behaviour). It is solved as two lexicographic
+//! sub-levels over (u, α): first ½‖J_k·u − α·v_k‖²_{Q_k} (zero when the direction is reachable),
+//! then ½(α − 1)²; α then stays fixed for the levels below.
+//!
+//! ## One level's QP
+//!
+//! Variables x (the n actuators and one α per scaled level), box lo ≤ x ≤ hi, equality rows
+//! E·x = const (the higher levels' rows, unit norm), objective ½‖C·x − d‖² + ½Σρ_i(x_i − p_i)².
+//! The iterate is always admissible and satisfies the equality rows; with W the held actuators
+//! and F the free ones, each iteration takes the step d_F minimising the objective with
+//! E_F·d_F = 0: a column-pivoted Householder QR of E_Fᵀ gives the rank of the equality rows on the
+//! free actuators (rows dependent there are implied and dropped, which also keeps the
+//! multipliers unique) and an orthonormal basis Z of its null space; the reduced Hessian ZᵀHZ is
+//! factored as LDLᵀ, a pivot below the rank tolerance counting as an exact zero (a rank-deficient
+//! level: the objective is flat along that direction, and the step takes no part of it). A step
+//! that leaves the box stops at the first bound (ratio test), which joins W; a full step is
+//! priced: the equality multipliers μ = −(E_Fᵀ)⁺g_F and the bound prices λ_i = ±(g_i + E_iᵀμ), and
+//! the most negative below the tolerance is released. Bounds a level prices strictly positive
+//! hold at every minimiser of that level, so they are pinned for the levels below (false
+//! negatives are harmless: the equality rows still describe S_k exactly).
+
+use alloc::vec;
+use alloc::vec::Vec;
+
+use nalgebra::{allocator::Allocator, DefaultAllocator, Dim};
+
+use crate::active_set::ldlt_solve;
+use crate::allocator::{Allocates, Allocation, ControlAllocator, Demand, Problem, Saturation, Solved};
+use crate::bounds::Side;
+use crate::error::{SetupError, TickError};
+use crate::weights::Weights;
+
+/// The one square root of the module (norms for the Householder reflectors and the scales).
+#[inline]
+fn sqrt(x: f64) -> f64 {
+    x.sqrt()
+}
+
+#[inline(always)]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// One priority level: the output rows it contains and whether it preserves its direction.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Level {
+    rows: Vec<usize>,
+    scale: bool,
+}
+
+impl Level {
+    /// A level minimising ½‖J_k·u − v_k‖²_{Q_k} over its `rows` (0-based output indices).
+    pub fn new(rows: impl Into<Vec<usize>>) -> Self {
+        Self {
+            rows: rows.into(),
+            scale: false,
+        }
+    }
+
+    /// A direction-preserving level over `rows`: J_k·u = α·v_k with α ∈ [0, 1] as large as the box
+    /// and the higher levels allow.
+    pub fn scaled(rows: impl Into<Vec<usize>>) -> Self {
+        Self {
+            rows: rows.into(),
+            scale: true,
+        }
+    }
+
+    /// The same level with direction-preserving scaling on or off.
+    pub fn with_scale(mut self, scale: bool) -> Self {
+        self.scale = scale;
+        self
+    }
+
+    /// The output rows (0-based).
+    pub fn rows(&self) -> &[usize] {
+        &self.rows
+    }
+
+    /// Whether the level preserves its direction (scales its magnitude).
+    pub fn is_scaled(&self) -> bool {
+        self.scale
+    }
+}
+
+/// Settings of [`Prioritized`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PrioritizedSettings {
+    max_iterations: Option<usize>,
+    kkt_tolerance: f64,
+    pin_tolerance: f64,
+    rank_tolerance: f64,
+    boundary_tolerance: f64,
+    warm_start: bool,
+}
+
+impl Default for PrioritizedSettings {
+    fn default() -> Self {
+        Self {
+            max_iterations: None,
+            kkt_tolerance: 1e-12,
+            pin_tolerance: 1e-8,
+            rank_tolerance: 1e-10,
+            boundary_tolerance: 1e-12,
+            warm_start: true,
+        }
+    }
+}
+
+fn non_negative(name: &'static str, value: f64) -> Result<f64, SetupError> {
+    if value.is_finite() && value >= 0.0 {
+        Ok(value)
+    } else {
+        Err(SetupError::InvalidSetting {
+            name,
+            value,
+            reason: "must be finite and >= 0",
+        })
+    }
+}
+
+impl PrioritizedSettings {
+    /// The iteration cap per level (subproblem solves); `None` means 4·(n + scaled levels) + 16.
+    pub fn max_iterations(&self) -> Option<usize> {
+        self.max_iterations
+    }
+
+    /// Relative tolerance on the bound prices: a held bound is released when its price is below
+    /// −tolerance · (the level's gradient scale).
+    pub fn kkt_tolerance(&self) -> f64 {
+        self.kkt_tolerance
+    }
+
+    /// Relative price above which a level's held bound is pinned for the levels below it.
+    pub fn pin_tolerance(&self) -> f64 {
+        self.pin_tolerance
+    }
+
+    /// Relative tolerance of the rank decisions (equality rows dependent on the free actuators,
+    /// flat directions of a level's objective).
+    pub fn rank_tolerance(&self) -> f64 {
+        self.rank_tolerance
+    }
+
+    /// How far outside its box (actuator units) an iterate may lie and still count as inside.
+    pub fn boundary_tolerance(&self) -> f64 {
+        self.boundary_tolerance
+    }
+
+    /// Whether each level starts from the previous tick's working set.
+    pub fn warm_start(&self) -> bool {
+        self.warm_start
+    }
+
+    /// Cap the iterations per level (≥ 1).
+    pub fn with_max_iterations(mut self, max_iterations: usize) -> Result<Self, SetupError> {
+        if max_iterations == 0 {
+            return Err(SetupError::InvalidSetting {
+                name: "max_iterations",
+                value: 0.0,
+                reason: "must be at least 1",
+            });
+        }
+        self.max_iterations = Some(max_iterations);
+        Ok(self)
+    }
+
+    /// Set the relative price tolerance (finite, ≥ 0).
+    pub fn with_kkt_tolerance(mut self, tolerance: f64) -> Result<Self, SetupError> {
+        self.kkt_tolerance = non_negative("kkt_tolerance", tolerance)?;
+        Ok(self)
+    }
+
+    /// Set the relative pinning threshold (finite, ≥ the KKT tolerance is sensible, ≥ 0).
+    pub fn with_pin_tolerance(mut self, tolerance: f64) -> Result<Self, SetupError> {
+        self.pin_tolerance = non_negative("pin_tolerance", tolerance)?;
+        Ok(self)
+    }
+
+    /// Set the relative rank tolerance (finite, in [0, 1)).
+    pub fn with_rank_tolerance(mut self, tolerance: f64) -> Result<Self, SetupError> {
+        if !(tolerance < 1.0) {
+            return Err(SetupError::InvalidSetting {
+                name: "rank_tolerance",
+                value: tolerance,
+                reason: "must be finite, >= 0 and < 1",
+            });
+        }
+        self.rank_tolerance = non_negative("rank_tolerance", tolerance)?;
+        Ok(self)
+    }
+
+    /// Set the boundary tolerance (actuator units, finite, ≥ 0).
+    pub fn with_boundary_tolerance(mut self, tolerance: f64) -> Result<Self, SetupError> {
+        self.boundary_tolerance = non_negative("boundary_tolerance", tolerance)?;
+        Ok(self)
+    }
+
+    /// Start each level from the previous tick's working set (`true`, the default) or from the
+    /// violators of the box.
+    pub fn with_warm_start(mut self, warm_start: bool) -> Self {
+        self.warm_start = warm_start;
+        self
+    }
+}
+
+/// What one level achieved in the last tick.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct LevelReport {
+    /// The level's weighted error ½‖J_k·u − v_k‖²_{Q_k} at the tick's command (output units² ×
+    /// weight).
+    pub cost: f64,
+    /// The level's weighted residual norm ‖J_k·u − v_k‖_{Q_k} (output units × √weight).
+    pub residual: f64,
+    /// The scale α ∈ [0, 1] of the demanded direction, for a direction-preserving level.
+    pub alpha: Option<f64>,
+    /// Whether the level's demand was not met: its residual above 1e-9 of its scale, or α < 1.
+    /// The first such level is the one the box (or the rank of J, or the higher levels) limited.
+    pub limited: bool,
+    /// Active-set iterations the level took (both sub-levels of a scaled level).
+    pub iterations: usize,
+    /// Whether the level's iterations converged.
+    pub converged: bool,
+}
+
+/// Where a variable stands in the working set.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Held {
+    Free,
+    Lower,
+    Upper,
+}
+
+/// The exact lexicographic optimum of prioritised levels over the box (see the
+/// [module docs](self)). Same contract as the other allocators; allocation-free per tick once
+/// built; both problem forms (the paper's ideal command: v = J·q, u_p = clamp(q)).
+///
+/// ```
+/// use windup_core::{Allocation, Bounds, ControlAllocator, Level, Limit, Prioritized,
+///                   PrioritizedSettings, Problem, Weights};
+/// use windup_core::nalgebra::{SMatrix, SVector, U2};
+///
+/// // Two outputs, both driven by the same two actuators; only output 0 can be met.
+/// let j = SMatrix::<f64, 2, 2>::new(1.0, 1.0,
+///                                    1.0, -1.0);
+/// let weights = Weights::new(SVector::from([1.0, 1.0]), SVector::from([1e-3, 1e-3])).unwrap();
+/// let bounds = Bounds::from_bounds(SVector::from([0.0, 0.0]), SVector::from([1.0, 1.0]),
+///                                  Limit::Position).unwrap();
+/// let levels = [Level::new([0]), Level::new([1])];
+/// let mut solver = Prioritized::new(weights, &levels, PrioritizedSettings::default()).unwrap();
+/// let (v, up) = (SVector::from([1.0, 2.0]), SVector::from([0.0, 0.0]));
+/// let mut out = Allocation::new(U2);
+/// solver.allocate(&Problem::target(&j, &v, &up, &bounds), &mut out).unwrap();
+/// assert!((out.command[0] + out.command[1] - 1.0).abs() < 1e-12); // level 1 exact
+/// assert!((out.command[0] - 1.0).abs() < 1e-12);                  // level 2 as close as it can
+/// assert_eq!(solver.first_limited(), Some(1));
+/// ```
+#[derive(Debug, Clone)]
+pub struct Prioritized<M: Dim, N: Dim>
+where
+    DefaultAllocator: Allocator<M> + Allocator<N>,
+{
+    weights: Weights<M, N>,
+    settings: PrioritizedSettings,
+    levels: Vec<Level>,
+    /// The α variable of each level (its index in x), for scaled levels.
+    alpha_var: Vec<Option<usize>>,
+    m_len: usize,
+    n_len: usize,
+    /// n + the number of scaled levels.
+    nv: usize,
+    reports: Vec<LevelReport>,
+    /// Iterate (nv) and its box.
+    x: Vec<f64>,
+    lo: Vec<f64>,
+    hi: Vec<f64>,
+    state: Vec<Held>,
+    /// Held for the rest of the tick (single-point box, a bound a higher level priced, an α).
+    pinned: Vec<bool>,
+    /// The level that pinned a variable (`usize::MAX`: its box is a single point).
+    pinned_by: Vec<usize>,
+    /// Price of each held bound at the last pricing.
+    lambda: Vec<f64>,
+    /// Price of a pinned bound at the level that pinned it.
+    pinned_price: Vec<f64>,
+    /// The demanded output v (m; J·q in the paper's form).
+    v: Vec<f64>,
+    /// Equality rows (row-major, ne × nv, each of unit norm).
+    e: Vec<f64>,
+    ne: usize,
+    /// The level objective's rows C (row-major, nc × nv), d, ρ and the anchor p.
+    c: Vec<f64>,
+    nc: usize,
+    d: Vec<f64>,
+    rho: Vec<f64>,
+    p: Vec<f64>,
+    /// C·x − d (nc) and the gradient (nv).
+    res: Vec<f64>,
+    g: Vec<f64>,
+    free: Vec<usize>,
+    working: Vec<usize>,
+    /// QR of E_Fᵀ (k × ne, column-major, leading dimension nv): R above the diagonal, the
+    /// reflectors below (with `tau`), the column order in `perm`, the rank in `rank`.
+    qr: Vec<f64>,
+    tau: Vec<f64>,
+    perm: Vec<usize>,
+    colnorm: Vec<f64>,
+    rank: usize,
+    mu: Vec<f64>,
+    /// Null-space basis Z (k × z, column-major, leading dimension nv).
+    z: Vec<f64>,
+    /// C_F·Z (nc × z, column-major, leading dimension m).
+    cz: Vec<f64>,
+    /// LDLᵀ of ZᵀHZ (leading dimension nv) and 1 / D (0 for a flat direction).
+    l: Vec<f64>,
+    inv: Vec<f64>,
+    y: Vec<f64>,
+    step: Vec<f64>,
+    /// The previous tick's final working set of each sub-level (actuator, side).
+    previous: Vec<Vec<(usize, Side)>>,
+}
+
+impl<M: Dim, N: Dim> Prioritized<M, N>
+where
+    DefaultAllocator: Allocator<M> + Allocator<N>,
+{
+    /// Build the allocator for the sizes of `weights` (Q weighs each output row within its
+    /// level, R the actuators in the final regularisation). Every output row must be in exactly
+    /// one level, and no level may be empty.
+    pub fn new(weights: Weights<M, N>, levels: &[Level], settings: PrioritizedSettings) -> Result<Self, SetupError> {
+        let (m, n) = (weights.outputs(), weights.actuators());
+        if levels.is_empty() {
+            return Err(SetupError::NoLevels);
+        }
+        let mut owner: Vec<Option<usize>> = vec![None; m];
+        for (k, level) in levels.iter().enumerate() {
+            if level.rows.is_empty() {
+                return Err(SetupError::EmptyLevel { level: k });
+            }
+            for &row in &level.rows {
+                if row >= m {
+                    return Err(SetupError::RowOutOfRange {
+                        level: k,
+                        row,
+                        outputs: m,
+                    });
+                }
+                if let Some(first) = owner[row] {
+                    return Err(SetupError::OverlappingLevels {
+                        row,
+                        first,
+                        second: k,
+                    });
+                }
+                owner[row] = Some(k);
+            }
+        }
+        if let Some(row) = owner.iter().position(Option::is_none) {
+            return Err(SetupError::MissingRow { row });
+        }
+        let mut nv = n;
+        let alpha_var = levels
+            .iter()
+            .map(|l| {
+                l.scale.then(|| {
+                    nv += 1;
+                    nv - 1
+                })
+            })
+            .collect();
+        // Two sub-levels per scaled level, one per other level, one for R.
+        let subs = levels.iter().map(|l| 1 + usize::from(l.scale)).sum::<usize>() + 1;
+        let mm = m.max(1);
+        Ok(Self {
+            weights,
+            settings,
+            levels: levels.to_vec(),
+            alpha_var,
+            m_len: m,
+            n_len: n,
+            nv,
+            reports: vec![LevelReport::default(); levels.len()],
+            x: vec![0.0; nv],
+            lo: vec![0.0; nv],
+            hi: vec![0.0; nv],
+            state: vec![Held::Free; nv],
+            pinned: vec![false; nv],
+            pinned_by: vec![0; nv],
+            lambda: vec![0.0; nv],
+            pinned_price: vec![0.0; nv],
+            v: vec![0.0; m],
+            e: vec![0.0; mm * nv],
+            ne: 0,
+            c: vec![0.0; mm * nv],
+            nc: 0,
+            d: vec![0.0; mm],
+            rho: vec![0.0; nv],
+            p: vec![0.0; nv],
+            res: vec![0.0; mm],
+            g: vec![0.0; nv],
+            free: Vec::with_capacity(nv),
+            working: Vec::with_capacity(nv),
+            qr: vec![0.0; nv * mm],
+            tau: vec![0.0; mm],
+            perm: vec![0; mm],
+            colnorm: vec![0.0; mm],
+            rank: 0,
+            mu: vec![0.0; mm],
+            z: vec![0.0; nv * nv],
+            cz: vec![0.0; mm * nv],
+            l: vec![0.0; nv * nv],
+            inv: vec![0.0; nv],
+            y: vec![0.0; nv],
+            step: vec![0.0; nv],
+            previous: (0..subs).map(|_| Vec::with_capacity(nv)).collect(),
+        })
+    }
+
+    /// The weights Q and R.
+    pub fn weights(&self) -> &Weights<M, N> {
+        &self.weights
+    }
+
+    /// The settings.
+    pub fn settings(&self) -> &PrioritizedSettings {
+        &self.settings
+    }
+
+    /// The levels, highest priority first.
+    pub fn levels(&self) -> &[Level] {
+        &self.levels
+    }
+
+    /// What each level achieved in the last tick, highest priority first.
+    pub fn reports(&self) -> &[LevelReport] {
+        &self.reports
+    }
+
+    /// The first level (0-based) whose demand the last tick did not meet, if any.
+    pub fn first_limited(&self) -> Option<usize> {
+        self.reports.iter().position(|r| r.limited)
+    }
+
+    /// The level (0-based) whose price pinned actuator `i` in the last tick: `Some(k)` if level k
+    /// held it with a positive price, `None` if it was free, held only by the final
+    /// regularisation, or its box is a single point.
+    pub fn pinned_by(&self, i: usize) -> Option<usize> {
+        (i < self.n_len && self.pinned[i] && self.pinned_by[i] != usize::MAX && self.pinned_by[i] < self.levels.len())
+            .then(|| self.pinned_by[i])
+    }
+
+    #[inline(always)]
+    fn m(&self) -> usize {
+        M::try_to_usize().unwrap_or(self.m_len)
+    }
+
+    #[inline(always)]
+    fn n(&self) -> usize {
+        N::try_to_usize().unwrap_or(self.n_len)
+    }
+
+    /// ½‖C·x − d‖² + ½Σρ(x − p)²'s gradient into `g` (all variables), C·x − d into `res`.
+    fn gradient(&mut self) {
+        let nv = self.nv;
+        for r in 0..self.nc {
+            self.res[r] = dot(&self.c[r * nv..(r + 1) * nv], &self.x) - self.d[r];
+        }
+        for i in 0..nv {
+            self.g[i] = self.rho[i] * (self.x[i] - self.p[i]);
+        }
+        for r in 0..self.nc {
+            let e = self.res[r];
+            if e != 0.0 {
+                for (g, &c) in self.g.iter_mut().zip(&self.c[r * nv..(r + 1) * nv]) {
+                    *g += c * e;
+                }
+            }
+        }
+    }
+
+    /// The scale of the price tests: max_i (‖C_i‖·‖d‖ + ρ_i|p_i|) + max_i (‖C_i‖² + ρ_i)·max|x|.
+    fn gradient_scale(&self) -> f64 {
+        let nv = self.nv;
+        let dnorm = sqrt(dot(&self.d[..self.nc], &self.d[..self.nc]));
+        let xmax = self.x.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
+        let (mut b, mut h) = (0.0_f64, 0.0_f64);
+        for i in 0..nv {
+            let ci: f64 = (0..self.nc).map(|r| self.c[r * nv + i] * self.c[r * nv + i]).sum();
+            b = b.max(sqrt(ci) * dnorm + self.rho[i] * self.p[i].abs());
+            h = h.max(ci + self.rho[i]);
+        }
+        (b + h * xmax).max(f64::MIN_POSITIVE)
+    }
+
+    /// Householder QR with column pivoting of E_Fᵀ (k × ne): its rank and, in `z`, an
+    /// orthonormal basis of the null space of E_F (k × (k − rank)).
+    fn factor_constraints(&mut self) {
+        let (nv, k, ne) = (self.nv, self.free.len(), self.ne);
+        for col in 0..ne {
+            for (t, &i) in self.free.iter().enumerate() {
+                self.qr[t + col * nv] = self.e[col * nv + i];
+            }
+            self.perm[col] = col;
+        }
+        let tol = self.settings.rank_tolerance;
+        let mut rank = 0;
+        while rank < k.min(ne) {
+            let j = rank;
+            // The remaining column of largest norm (rows are unit vectors on all variables, so
+            // a small norm means the row is dependent on the free actuators).
+            for col in j..ne {
+                let s = &self.qr[j + col * nv..k + col * nv];
+                self.colnorm[col] = dot(s, s);
+            }
+            let (best, norm2) = (j..ne).fold((j, -1.0), |(b, bn), c| {
+                if self.colnorm[c] > bn {
+                    (c, self.colnorm[c])
+                } else {
+                    (b, bn)
+                }
+            });
+            if norm2 <= tol * tol {
+                break;
+            }
+            if best != j {
+                for t in 0..k {
+                    self.qr.swap(t + j * nv, t + best * nv);
+                }
+                self.perm.swap(j, best);
+            }
+            // Reflector H = I − τ·w·wᵀ with w = (1, v) mapping column j to (β, 0, ...).
+            let norm = sqrt(norm2);
+            let x0 = self.qr[j + j * nv];
+            let beta = if x0 >= 0.0 { -norm } else { norm };
+            let v0 = x0 - beta;
+            for t in j + 1..k {
+                self.qr[t + j * nv] /= v0;
+            }
+            let tau = -v0 / beta;
+            self.qr[j + j * nv] = beta;
+            self.tau[j] = tau;
+            for col in j + 1..ne {
+                let mut s = self.qr[j + col * nv];
+                for t in j + 1..k {
+                    s += self.qr[t + j * nv] * self.qr[t + col * nv];
+                }
+                s *= tau;
+                self.qr[j + col * nv] -= s;
+                for t in j + 1..k {
+                    self.qr[t + col * nv] -= s * self.qr[t + j * nv];
+                }
+            }
+            rank += 1;
+        }
+        self.rank = rank;
+        // Z = Q·[0; I]: the identity's last k − rank columns through the reflectors in reverse.
+        let zc = k - rank;
+        for c in 0..zc {
+            let col = &mut self.z[c * nv..c * nv + k];
+            col.fill(0.0);
+            col[rank + c] = 1.0;
+        }
+        for j in (0..rank).rev() {
+            let tau = self.tau[j];
+            for c in 0..zc {
+                let mut s = self.z[j + c * nv];
+                for t in j + 1..k {
+                    s += self.qr[t + j * nv] * self.z[t + c * nv];
+                }
+                s *= tau;
+                self.z[j + c * nv] -= s;
+                for t in j + 1..k {
+                    self.z[t + c * nv] -= s * self.qr[t + j * nv];
+                }
+            }
+        }
+    }
+
+    /// The step d_F = Z·y, y minimising the objective along Z (flat directions take no part),
+    /// into `step` (order of `free`).
+    fn reduced_step(&mut self) {
+        let (nv, m, k) = (self.nv, self.m().max(1), self.free.len());
+        let zc = k - self.rank;
+        // C_F·Z.
+        for c in 0..zc {
+            for r in 0..self.nc {
+                let mut s = 0.0;
+                for (t, &i) in self.free.iter().enumerate() {
+                    s += self.c[r * nv + i] * self.z[t + c * nv];
+                }
+                self.cz[r + c * m] = s;
+            }
+        }
+        // ZᵀHZ = (C_F Z)ᵀ(C_F Z) + Zᵀ diag(ρ_F) Z (lower triangle) and −Zᵀg_F.
+        let mut diag = 0.0_f64;
+        for c in 0..zc {
+            for r in c..zc {
+                let mut s = dot(&self.cz[r * m..r * m + self.nc], &self.cz[c * m..c * m + self.nc]);
+                for (t, &i) in self.free.iter().enumerate() {
+                    s += self.rho[i] * self.z[t + r * nv] * self.z[t + c * nv];
+                }
+                self.l[r + c * nv] = s;
+            }
+            diag = diag.max(self.l[c + c * nv]);
+            let mut s = 0.0;
+            for (t, &i) in self.free.iter().enumerate() {
+                s += self.z[t + c * nv] * self.g[i];
+            }
+            self.y[c] = -s;
+        }
+        // LDLᵀ; a pivot at the rank tolerance of the largest diagonal is a flat direction.
+        let floor = self.settings.rank_tolerance * diag;
+        for j in 0..zc {
+            let dj = self.l[j + j * nv];
+            if !(dj > floor) {
+                for r in j..zc {
+                    self.l[r + j * nv] = 0.0;
+                }
+                self.l[j + j * nv] = 1.0;
+                self.inv[j] = 0.0;
+                continue;
+            }
+            let inv = 1.0 / dj;
+            self.inv[j] = inv;
+            for c in j + 1..zc {
+                let f = self.l[c + j * nv] * inv;
+                for r in c..zc {
+                    self.l[r + c * nv] -= self.l[r + j * nv] * f;
+                }
+            }
+            for r in j + 1..zc {
+                self.l[r + j * nv] *= inv;
+            }
+        }
+        ldlt_solve(&self.l, nv, zc, &self.inv, &mut self.y);
+        for t in 0..k {
+            let mut s = 0.0;
+            for c in 0..zc {
+                s += self.z[t + c * nv] * self.y[c];
+            }
+            self.step[t] = s;
+        }
+    }
+
+    /// The equality multipliers μ = −(E_Fᵀ)⁺·g_F from the QR (dependent rows get 0), then each
+    /// held variable's price into `lambda`; returns the position in `working` of the most
+    /// negative price below `threshold` among the releasable ones.
+    fn price_held(&mut self, threshold: f64) -> Option<usize> {
+        let (nv, k, rank) = (self.nv, self.free.len(), self.rank);
+        // Qᵀ·g_F through the reflectors, kept in `step`.
+        for (t, &i) in self.free.iter().enumerate() {
+            self.step[t] = self.g[i];
+        }
+        for j in 0..rank {
+            let mut s = self.step[j];
+            for t in j + 1..k {
+                s += self.qr[t + j * nv] * self.step[t];
+            }
+            s *= self.tau[j];
+            self.step[j] -= s;
+            for t in j + 1..k {
+                self.step[t] -= s * self.qr[t + j * nv];
+            }
+        }
+        // R·μ_Π = −(Qᵀg_F)[..rank], R upper triangular in `qr`.
+        self.mu[..self.ne].fill(0.0);
+        for j in (0..rank).rev() {
+            let mut s = -self.step[j];
+            for c in j + 1..rank {
+                s -= self.qr[j + c * nv] * self.y[c];
+            }
+            self.y[j] = s / self.qr[j + j * nv];
+        }
+        for j in 0..rank {
+            self.mu[self.perm[j]] = self.y[j];
+        }
+        let mut release: Option<(usize, f64)> = None;
+        for pos in 0..self.working.len() {
+            let i = self.working[pos];
+            let mut gi = self.g[i];
+            for r in 0..self.ne {
+                gi += self.e[r * nv + i] * self.mu[r];
+            }
+            let lambda = if self.state[i] == Held::Lower { gi } else { -gi };
+            self.lambda[i] = lambda;
+            if !self.pinned[i] && lambda < threshold && release.is_none_or(|(_, best)| lambda < best) {
+                release = Some((pos, lambda));
+            }
+        }
+        release.map(|(pos, _)| pos)
+    }
+
+    /// One level's QP from the admissible iterate and working set in `x`/`state`. Returns
+    /// (iterations, converged, gradient scale).
+    fn solve_level(&mut self) -> (usize, bool, f64) {
+        let nv = self.nv;
+        let tol = self.settings.boundary_tolerance;
+        let cap = self.settings.max_iterations.unwrap_or(4 * nv + 16);
+        let scale = self.gradient_scale();
+        let threshold = -self.settings.kkt_tolerance * scale;
+        let mut iterations = 0;
+        while iterations < cap {
+            iterations += 1;
+            self.free.clear();
+            for i in 0..nv {
+                if self.state[i] == Held::Free {
+                    self.free.push(i);
+                }
+            }
+            self.gradient();
+            self.factor_constraints();
+            self.reduced_step();
+            // Ratio test: the first bound the step meets (lowest position on a tie).
+            let mut alpha = 1.0;
+            let mut blocking: Option<(usize, Held)> = None;
+            for (t, &i) in self.free.iter().enumerate() {
+                let (xi, di) = (self.x[i], self.step[t]);
+                let target = xi + di;
+                let (bound, side) = if target > self.hi[i] + tol {
+                    (self.hi[i], Held::Upper)
+                } else if target < self.lo[i] - tol {
+                    (self.lo[i], Held::Lower)
+                } else {
+                    continue;
+                };
+                let ratio = ((bound - xi) / di).clamp(0.0, 1.0);
+                if ratio < alpha || blocking.is_none() {
+                    alpha = ratio;
+                    blocking = Some((t, side));
+                }
+            }
+            for (t, &i) in self.free.iter().enumerate() {
+                self.x[i] += alpha * self.step[t];
+            }
+            if let Some((t, side)) = blocking {
+                let i = self.free[t];
+                self.x[i] = if side == Held::Upper { self.hi[i] } else { self.lo[i] };
+                self.state[i] = side;
+                self.working.push(i);
+                continue;
+            }
+            self.gradient();
+            let Some(pos) = self.price_held(threshold) else {
+                return (iterations, true, scale);
+            };
+            let i = self.working.remove(pos);
+            self.state[i] = Held::Free;
+        }
+        // The cap: price the held bounds at the best admissible iterate for the report.
+        self.free.clear();
+        for i in 0..nv {
+            if self.state[i] == Held::Free {
+                self.free.push(i);
+            }
+        }
+        self.gradient();
+        self.factor_constraints();
+        self.price_held(threshold);
+        (iterations, false, scale)
+    }
+
+    /// Hold variable i at `side` (it is at that bound) unless it is already held.
+    fn hold(&mut self, i: usize, side: Side) {
+        if self.state[i] == Held::Free {
+            self.state[i] = if side == Side::Lower { Held::Lower } else { Held::Upper };
+            self.x[i] = if side == Side::Lower { self.lo[i] } else { self.hi[i] };
+            self.working.push(i);
+        }
+    }
+
+    /// Start the next sub-level from the current iterate: its previous-tick working set where
+    /// the iterate lies at those bounds (the first sub-level moves the iterate there).
+    fn warm(&mut self, sub: usize, first: bool) {
+        if !self.settings.warm_start {
+            return;
+        }
+        for t in 0..self.previous[sub].len() {
+            let (i, side) = self.previous[sub][t];
+            let bound = if side == Side::Lower { self.lo[i] } else { self.hi[i] };
+            if bound.is_finite() && (first || self.x[i] == bound) {
+                self.hold(i, side);
+            }
+        }
+    }
+
+    /// Keep this sub-level's final working set for the next tick.
+    fn remember(&mut self, sub: usize) {
+        let n = self.n();
+        self.previous[sub].clear();
+        for &i in &self.working {
+            if i < n && !self.pinned[i] {
+                let side = if self.state[i] == Held::Lower { Side::Lower } else { Side::Upper };
+                self.previous[sub].push((i, side));
+            }
+        }
+    }
+
+    /// Pin the held bounds this level priced above the pin threshold; append the objective's
+    /// rows (unit norm) to the equality rows.
+    fn close_level(&mut self, level: usize, scale: f64) {
+        let nv = self.nv;
+        let threshold = self.settings.pin_tolerance * scale;
+        for &i in &self.working {
+            if !self.pinned[i] && self.lambda[i] > threshold {
+                self.pinned[i] = true;
+                self.pinned_by[i] = level;
+                self.pinned_price[i] = self.lambda[i];
+            }
+        }
+        for r in 0..self.nc {
+            let row = &self.c[r * nv..(r + 1) * nv];
+            let norm2 = dot(row, row);
+            if norm2 > 0.0 {
+                let s = 1.0 / sqrt(norm2);
+                for t in 0..nv {
+                    self.e[self.ne * nv + t] = row[t] * s;
+                }
+                self.ne += 1;
+            }
+        }
+    }
+
+    /// The level's objective rows: √Q_k·[J_k, −v_k·e_α] and d = √Q_k·v_k (0 for a scaled level).
+    fn level_objective(&mut self, level: usize, jacobian: &[f64], target: &[f64]) {
+        let (m, nv, n) = (self.m(), self.nv, self.n());
+        let sq = self.weights.sqrt_q().as_slice();
+        let alpha = self.alpha_var[level];
+        self.nc = 0;
+        for t in 0..self.levels[level].rows.len() {
+            let row = self.levels[level].rows[t];
+            let w = sq[row];
+            let dst = &mut self.c[self.nc * nv..(self.nc + 1) * nv];
+            dst.fill(0.0);
+            for col in 0..n {
+                dst[col] = w * jacobian[row + col * m];
+            }
+            match alpha {
+                Some(a) => {
+                    dst[a] = -w * target[row];
+                    self.d[self.nc] = 0.0;
+                }
+                None => self.d[self.nc] = w * target[row],
+            }
+            self.nc += 1;
+        }
+        self.rho.fill(0.0);
+    }
+
+    /// One tick: the answer into `out.command`, the held actuators with their prices into
+    /// `out.info.saturations`, the per-level report into `reports`.
+    fn solve_tick(&mut self, problem: &Problem<'_, M, N>, out: &mut Allocation<N>) -> Result<Solved, TickError>
+    where
+        DefaultAllocator: Allocates<M, N>,
+    {
+        let (m, n, nv) = (self.m(), self.n(), self.nv);
+        let jacobian = problem.jacobian.as_slice();
+        let bounds = problem.bounds;
+        // v (J·q in the paper's form) and the R anchor u_p (clamp(q) in the paper's form).
+        let anchor: &[f64] = match problem.demand {
+            Demand::Command(q) => {
+                for r in 0..m {
+                    self.v[r] = (0..n).map(|c| jacobian[r + c * m] * q[c]).sum();
+                }
+                out.clipped.as_slice()
+            }
+            Demand::Target { output, preferred } => {
+                self.v[..m].copy_from_slice(output.as_slice());
+                preferred.as_slice()
+            }
+        };
+        let asked = problem.asked().as_slice();
+        self.working.clear();
+        self.ne = 0;
+        for i in 0..n {
+            (self.lo[i], self.hi[i]) = (bounds.lower[i], bounds.upper[i]);
+            self.x[i] = out.clipped[i];
+            self.state[i] = Held::Free;
+            self.pinned[i] = false;
+            if self.lo[i] == self.hi[i] {
+                self.state[i] = Held::Lower;
+                self.pinned[i] = true;
+                self.pinned_by[i] = usize::MAX;
+                self.working.push(i);
+            }
+        }
+        // An α waits, pinned and outside the working set, for its level.
+        for i in n..nv {
+            (self.lo[i], self.hi[i], self.x[i]) = (1.0, 1.0, 1.0);
+            self.state[i] = Held::Lower;
+            self.pinned[i] = true;
+        }
+        self.warm(0, true);
+        // Violators seed the first level on a cold start (as for the single-level allocator).
+        if !self.settings.warm_start || self.previous[0].is_empty() {
+            for i in 0..n {
+                if asked[i] > self.hi[i] {
+                    self.hold(i, Side::Upper);
+                } else if asked[i] < self.lo[i] {
+                    self.hold(i, Side::Lower);
+                }
+            }
+        }
+        let mut sub = 0;
+        let (mut total, mut converged) = (0, true);
+        let target = core::mem::take(&mut self.v);
+        for level in 0..self.levels.len() {
+            self.level_objective(level, jacobian, &target);
+            if let Some(a) = self.alpha_var[level] {
+                (self.lo[a], self.hi[a], self.x[a]) = (0.0, 1.0, 1.0);
+                self.state[a] = Held::Free;
+                self.pinned[a] = false;
+            }
+            if sub > 0 {
+                self.warm(sub, false);
+            }
+            let (mut it, mut ok, scale) = self.solve_level();
+            self.remember(sub);
+            self.close_level(level, scale);
+            sub += 1;
+            if let Some(a) = self.alpha_var[level] {
+                // Then the largest α among the best fits: ½(α − 1)².
+                self.nc = 0;
+                self.rho.fill(0.0);
+                (self.rho[a], self.p[a]) = (1.0, 1.0);
+                self.warm(sub, false);
+                let (it2, ok2, scale2) = self.solve_level();
+                self.remember(sub);
+                self.close_level(level, scale2);
+                sub += 1;
+                (it, ok) = (it + it2, ok && ok2);
+                let value = self.x[a].clamp(0.0, 1.0);
+                (self.lo[a], self.hi[a], self.x[a]) = (value, value, value);
+                if self.state[a] == Held::Free {
+                    self.state[a] = Held::Lower;
+                }
+                self.pinned[a] = true;
+            }
+            self.reports[level].iterations = it;
+            self.reports[level].converged = ok;
+            total += it;
+            converged &= ok;
+        }
+        // The final regularisation ½‖u − u_p‖²_R over the lexicographic solution set.
+        self.nc = 0;
+        self.rho.fill(0.0);
+        self.rho[..n].copy_from_slice(self.weights.r().as_slice());
+        self.p[..n].copy_from_slice(anchor);
+        self.warm(sub, false);
+        let (it, ok, _) = self.solve_level();
+        self.remember(sub);
+        total += it;
+        converged &= ok;
+        self.report(jacobian, &target);
+        self.v = target;
+        if !self.x[..n].iter().all(|v| v.is_finite()) {
+            return Err(TickError::Overflow);
+        }
+        out.command.as_mut_slice().copy_from_slice(&self.x[..n]);
+        for pos in 0..self.working.len() {
+            let i = self.working[pos];
+            if i >= n {
+                continue;
+            }
+            let side = if self.lo[i] == self.hi[i] {
+                // A single-point box: the side whose relaxation would lower the final cost.
+                if self.g[i] < 0.0 {
+                    Side::Upper
+                } else {
+                    Side::Lower
+                }
+            } else if self.state[i] == Held::Lower {
+                Side::Lower
+            } else {
+                Side::Upper
+            };
+            let mut s = Saturation::new(i, side);
+            s.multiplier = Some(if self.pinned[i] && self.pinned_by[i] != usize::MAX {
+                self.pinned_price[i]
+            } else {
+                self.lambda[i]
+            });
+            out.info.saturations.push(s);
+        }
+        Ok(if converged {
+            Solved::exact(total)
+        } else {
+            Solved::capped(total)
+        })
+    }
+
+    /// Each level's achieved error and α at the tick's command.
+    fn report(&mut self, jacobian: &[f64], target: &[f64]) {
+        let (m, n) = (self.m(), self.n());
+        let sq = self.weights.sqrt_q().as_slice();
+        let umax = self.x[..n].iter().fold(0.0_f64, |a, v| a.max(v.abs()));
+        for (k, level) in self.levels.iter().enumerate() {
+            let (mut e2, mut v2, mut j2) = (0.0, 0.0, 0.0);
+            for &row in &level.rows {
+                let w = sq[row];
+                let mut ju = 0.0;
+                for c in 0..n {
+                    let a = w * jacobian[row + c * m];
+                    ju += a * self.x[c];
+                    j2 += a * a;
+                }
+                let e = ju - w * target[row];
+                e2 += e * e;
+                v2 += w * w * target[row] * target[row];
+            }
+            let alpha = self.alpha_var[k].map(|a| self.x[a]);
+            let residual = sqrt(e2);
+            let scale = sqrt(v2) + sqrt(j2) * umax;
+            let report = &mut self.reports[k];
+            report.cost = 0.5 * e2;
+            report.residual = residual;
+            report.alpha = alpha;
+            report.limited = residual > 1e-9 * scale || alpha.is_some_and(|a| a < 1.0 - 1e-9);
+        }
+    }
+}
+
+impl<M: Dim, N: Dim> ControlAllocator<M, N> for Prioritized<M, N>
+where
+    DefaultAllocator: Allocates<M, N>,
+{
+    fn solve_raw(&mut self, problem: &Problem<'_, M, N>, out: &mut Allocation<N>) -> Result<Solved, TickError> {
+        self.solve_tick(problem, out)
+    }
+
+    fn weights(&self) -> Option<&Weights<M, N>> {
+        Some(&self.weights)
+    }
+
+    fn boundary_tolerance(&self) -> f64 {
+        self.settings.boundary_tolerance
+    }
+
+    fn reset(&mut self) {
+        for p in &mut self.previous {
+            p.clear();
+        }
+    }
+
+    fn name(&self) -> &'static str {
+        "prioritized"
+    }
+}
