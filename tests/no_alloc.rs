@@ -6,8 +6,8 @@ use windup_testkit::{allocations, CountingAllocator};
 use nalgebra::U6;
 use windup::arm::SerialArm;
 use windup::core::{
-    ActiveSetSettings, ActiveSetWls, Allocation, Bounds, ControlAllocator, PositionLimiter, RateLimiter,
-    RefineSettings, Refined, Weights, WindupFeedback, WindupSettings,
+    ActiveSetSettings, ActiveSetWls, Allocation, Bounds, ControlAllocator, Level, PositionLimiter, Prioritized,
+    PrioritizedSettings, RateLimiter, RefineSettings, Refined, Weights, WindupFeedback, WindupSettings,
 };
 use windup::sim::paper::{joints_from_deg, Example};
 use windup::sim::{interpolate, Linearization, Profile, SimSettings, Stepper};
@@ -113,5 +113,51 @@ fn active_set_target_form_allocates_nothing_on_dynamic_sizes_either() {
         iterations > 2 * targets.len(),
         "the run must change working sets ({iterations} iterations)"
     );
+    assert_eq!(allocations, 0, "the tick path allocated {allocations} times");
+}
+
+#[test]
+fn prioritized_arm_ticks_allocate_nothing() {
+    // Position before orientation, then position scaled (its direction kept) before orientation.
+    for position in [Level::new([0, 1, 2]), Level::scaled([0, 1, 2])] {
+        let levels = [position, Level::new([3, 4, 5])];
+        let solver = Prioritized::new(Weights::paper_arm(), &levels, PrioritizedSettings::default()).unwrap();
+        assert_arm_ticks_allocate_nothing(solver);
+    }
+}
+
+#[test]
+fn prioritized_three_level_rotor_ticks_allocate_nothing() {
+    // A quad-X (roll, pitch, yaw, thrust) with one rotor stuck low: [roll, pitch] > [thrust] >
+    // [yaw] over a sweep of demands, Const sizes.
+    use nalgebra::{SMatrix, SVector, U4};
+    use windup::core::{Limit, Problem};
+    let j = SMatrix::<f64, 4, 4>::new(
+        -1.0, 1.0, 1.0, -1.0, //
+        1.0, -1.0, 1.0, -1.0, //
+        0.3, 0.3, -0.3, -0.3, //
+        1.0, 1.0, 1.0, 1.0,
+    );
+    let w = Weights::new(SVector::from_element(1.0), SVector::from_element(1e-3)).unwrap();
+    let b = Bounds::from_bounds(SVector::from([0.0, 0.0, 0.0, 0.0]), SVector::from([0.0, 1.0, 1.0, 1.0]), Limit::Position)
+        .unwrap();
+    let levels = [Level::new([0, 1]), Level::new([3]), Level::new([2])];
+    let mut solver = Prioritized::new(w, &levels, PrioritizedSettings::default()).unwrap();
+    let mut out = Allocation::new(U4);
+    let preferred = SVector::from_element(0.5);
+    let targets: Vec<SVector<f64, 4>> = (0..50)
+        .map(|k| SVector::from_fn(|r, _| 0.4 * ((k * 4 + r) as f64 * 0.7).cos() + if r == 3 { 2.0 } else { 0.0 }))
+        .collect();
+    let (mut iterations, mut held) = (0, 0);
+    let before = allocations();
+    for v in &targets {
+        solver
+            .allocate(&Problem::target(&j, v, &preferred, &b), &mut out)
+            .unwrap();
+        iterations += out.info.iterations;
+        held += out.info.saturations.len();
+    }
+    let allocations = allocations() - before;
+    assert!(held > targets.len() && iterations > 3 * targets.len(), "the run must saturate");
     assert_eq!(allocations, 0, "the tick path allocated {allocations} times");
 }
