@@ -144,6 +144,7 @@ pub fn run(out: &Path, settings: &PaperSettings, with_figures: bool) -> Result<(
             order: match settings.compensation {
                 Compensation::Windup(w) => w.order().name().to_string(),
                 Compensation::ActiveSet(_) => "none (exact)".into(),
+                Compensation::Prioritized(..) => "none (exact, prioritised)".into(),
             },
             samples: settings.intervals + 1,
             dt_s: settings.duration / settings.intervals.max(1) as f64,

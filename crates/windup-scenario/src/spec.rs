@@ -412,6 +412,29 @@ pub(crate) struct FaultSpec {
 pub(crate) enum MethodName {
     Windup,
     ActiveSet,
+    Prioritized,
+}
+
+/// One priority level of `[solver] levels`: its outputs by name (`roll`, `pitch`, `yaw`,
+/// `thrust`, `x`, `y`, `z`; `position`, `orientation`) or 0-based row, or a table with
+/// `outputs` and `scale`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(untagged)]
+pub(crate) enum LevelToml {
+    Outputs(Vec<OutputName>),
+    Table {
+        outputs: Vec<OutputName>,
+        #[serde(default)]
+        scale: bool,
+    },
+}
+
+/// An output of a priority level: a name or a 0-based row.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(untagged)]
+pub(crate) enum OutputName {
+    Name(String),
+    Row(usize),
 }
 
 /// Where J is evaluated.
@@ -439,4 +462,6 @@ pub(crate) struct SolverSpec {
     pub refine: Option<Sp<i64>>,
     pub linearization: Option<Sp<LinearizationName>>,
     pub order: Option<Sp<OrderName>>,
+    /// Priority levels, highest first (`method = "prioritized"`).
+    pub levels: Option<Sp<Vec<LevelToml>>>,
 }

@@ -16,6 +16,7 @@ pub mod table;
 
 pub use profile::{interpolate, Profile};
 pub use simulate::{
-    refined_run, simulate, three_cases, Compensation, Linearization, SimSettings, Stepper, ThreeCases, TickRecord,
+    refined_run, simulate, three_cases, Compensation, LevelMasks, Linearization, SimSettings, Stepper, ThreeCases,
+    TickRecord,
 };
 pub use table::Table;

@@ -173,6 +173,7 @@ pub fn run_pose<P: PoseArm, L: Limiter<Dyn>>(
     let compensated = match task.compensation {
         Compensation::Windup(s) => run(Box::new(windup_core::WindupFeedback::new(task.weights.clone(), s)))?,
         Compensation::ActiveSet(s) => run(Box::new(ActiveSetWls::new(task.weights.clone(), s)))?,
+        Compensation::Prioritized(s, levels) => run(Box::new(levels.allocator(task.weights.clone(), s)?))?,
     };
     let refined = match task.refine {
         None => None,

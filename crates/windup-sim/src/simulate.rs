@@ -203,6 +203,71 @@ pub enum Compensation {
     Windup(windup_core::WindupSettings),
     /// The exact box-constrained optimum of the same criterion.
     ActiveSet(windup_core::ActiveSetSettings),
+    /// The exact lexicographic optimum of prioritised levels of outputs.
+    Prioritized(windup_core::PrioritizedSettings, LevelMasks),
+}
+
+/// Priority levels as row masks (up to 8 levels of outputs 0..64), so that a [`Compensation`]
+/// stays `Copy`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct LevelMasks {
+    masks: [u64; 8],
+    scaled: [bool; 8],
+    count: usize,
+}
+
+impl LevelMasks {
+    /// The most levels.
+    pub const MAX_LEVELS: usize = 8;
+    /// The most outputs.
+    pub const MAX_OUTPUTS: usize = 64;
+
+    /// From levels (rows 0..64, at most 8 levels); `None` beyond those sizes.
+    pub fn new(levels: &[windup_core::Level]) -> Option<Self> {
+        if levels.len() > Self::MAX_LEVELS {
+            return None;
+        }
+        let mut out = Self {
+            count: levels.len(),
+            ..Self::default()
+        };
+        for (k, level) in levels.iter().enumerate() {
+            for &r in level.rows() {
+                if r >= Self::MAX_OUTPUTS {
+                    return None;
+                }
+                out.masks[k] |= 1 << r;
+            }
+            out.scaled[k] = level.is_scaled();
+        }
+        Some(out)
+    }
+
+    /// The levels, rows in increasing order.
+    pub fn levels(&self) -> Vec<windup_core::Level> {
+        (0..self.count)
+            .map(|k| {
+                let rows: Vec<usize> = (0..Self::MAX_OUTPUTS).filter(|&r| self.masks[k] >> r & 1 == 1).collect();
+                windup_core::Level::new(rows).with_scale(self.scaled[k])
+            })
+            .collect()
+    }
+
+    /// The prioritised allocator for `weights` (refused levels as a tick error, so that a
+    /// run reports it).
+    pub fn allocator<M: nalgebra::Dim, N: nalgebra::Dim>(
+        &self,
+        weights: windup_core::Weights<M, N>,
+        settings: windup_core::PrioritizedSettings,
+    ) -> Result<windup_core::Prioritized<M, N>, TickError>
+    where
+        DefaultAllocator: Allocator<M> + Allocator<N>,
+    {
+        windup_core::Prioritized::new(weights, &self.levels(), settings).map_err(|e| TickError::SolverFailed {
+            allocator: "prioritized",
+            reason: e.to_string(),
+        })
+    }
 }
 
 impl Default for Compensation {
@@ -218,6 +283,7 @@ impl Compensation {
         match self {
             Compensation::Windup(_) => "windup",
             Compensation::ActiveSet(_) => "active-set",
+            Compensation::Prioritized(..) => "prioritized",
         }
     }
 }
@@ -271,6 +337,10 @@ where
             let mut solver = windup_core::ActiveSetWls::new(weights, s);
             simulate(plant, &mut limits(), &mut solver, start, ideal, settings)?
         }
+        Compensation::Prioritized(s, levels) => {
+            let mut solver = levels.allocator(weights, s)?;
+            simulate(plant, &mut limits(), &mut solver, start, ideal, settings)?
+        }
     };
     Ok(ThreeCases {
         ideal: simulate(
@@ -319,6 +389,11 @@ where
         }
         Compensation::ActiveSet(s) => {
             let first = windup_core::ActiveSetWls::new(weights, s);
+            let mut solver = windup_core::Refined::new(plant, first, w, refine);
+            simulate(plant, &mut limits(), &mut solver, start, ideal, settings)
+        }
+        Compensation::Prioritized(s, levels) => {
+            let first = levels.allocator(weights, s)?;
             let mut solver = windup_core::Refined::new(plant, first, w, refine);
             simulate(plant, &mut limits(), &mut solver, start, ideal, settings)
         }

@@ -11,8 +11,8 @@ use std::io::{BufRead, Write};
 use nalgebra::{DMatrix, DMatrixView, DMatrixViewMut, DVector, Dyn};
 use serde::{Deserialize, Serialize};
 use windup_core::{
-    ActiveSetSettings, ActiveSetWls, Allocation, Bounds, ControlAllocator, Limit, MaskedGain, Problem, Side,
-    TickStatus, Weights, WindupFeedback, WindupSettings,
+    ActiveSetSettings, ActiveSetWls, Allocation, Bounds, ControlAllocator, Level, Limit, MaskedGain, Prioritized,
+    PrioritizedSettings, Problem, Side, TickStatus, Weights, WindupFeedback, WindupSettings,
 };
 
 /// Which solver a line asks for.
@@ -32,21 +32,25 @@ pub enum Method {
     QpBox,
     /// Clarabel, optimum of PI with the given `saturated` set held at its nearest bounds.
     QpActive,
+    /// The exact lexicographic optimum of prioritised levels of outputs (`levels`; one level of
+    /// every output when absent).
+    Prioritized,
 }
 
 impl Method {
     /// Every method, in the order the documentation lists them.
-    pub const ALL: [Method; 6] = [
+    pub const ALL: [Method; 7] = [
         Method::ActiveSet,
         Method::Windup,
         Method::Masked,
         Method::Px4Desaturation,
         Method::QpBox,
         Method::QpActive,
+        Method::Prioritized,
     ];
 
     /// The name a line (or a Python call) gives: `active-set`, `windup`, `masked`,
-    /// `px4-desaturation`, `qp-box`, `qp-active`.
+    /// `px4-desaturation`, `qp-box`, `qp-active`, `prioritized`.
     pub fn name(self) -> &'static str {
         match self {
             Method::ActiveSet => "active-set",
@@ -55,6 +59,7 @@ impl Method {
             Method::Px4Desaturation => "px4-desaturation",
             Method::QpBox => "qp-box",
             Method::QpActive => "qp-active",
+            Method::Prioritized => "prioritized",
         }
     }
 
@@ -102,6 +107,51 @@ pub struct Request {
     /// PX4's `MC_AIRMODE` (`px4-desaturation` only): `off` (default), `roll-pitch` or `full`.
     #[serde(default)]
     pub airmode: Option<AirmodeArg>,
+    /// The priority levels (`prioritized` only), highest first: each a list of 0-based output
+    /// rows, or `{"rows": [...], "scale": true}` for a direction-preserving level.
+    #[serde(default)]
+    pub levels: Option<Vec<LevelArg>>,
+}
+
+/// One priority level as a line gives it.
+#[derive(Debug, Clone, Deserialize, PartialEq, Eq)]
+#[serde(untagged)]
+pub enum LevelArg {
+    /// Its output rows (0-based).
+    Rows(Vec<usize>),
+    /// Its output rows and whether it keeps its direction (scales its magnitude α ∈ [0, 1]).
+    Spec {
+        /// Output rows (0-based).
+        rows: Vec<usize>,
+        /// Direction-preserving (default false).
+        #[serde(default)]
+        scale: bool,
+    },
+}
+
+impl LevelArg {
+    /// The library's level.
+    pub fn level(&self) -> Level {
+        match self {
+            LevelArg::Rows(rows) => Level::new(rows.clone()),
+            LevelArg::Spec { rows, scale } => Level::new(rows.clone()).with_scale(*scale),
+        }
+    }
+}
+
+/// What one priority level achieved (`prioritized` only).
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct LevelOut {
+    /// Its output rows (0-based).
+    pub rows: Vec<usize>,
+    /// ½‖J_k·u − v_k‖²_{Q_k}.
+    pub cost: f64,
+    /// ‖J_k·u − v_k‖_{Q_k}.
+    pub residual: f64,
+    /// The scale α of its demanded direction (direction-preserving levels; null otherwise).
+    pub alpha: Option<f64>,
+    /// Whether its demand was not met (residual above 1e-9 of its scale, or α < 1).
+    pub limited: bool,
 }
 
 /// PX4's airmode, as a line gives it.
@@ -149,6 +199,13 @@ pub struct Response {
     /// (every actuator at a bound), `clipped` or `iteration-limit`. A refused line gets
     /// `{"error": ...}` instead.
     pub status: &'static str,
+    /// Per priority level, highest first (`prioritized` only; absent otherwise).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub levels: Option<Vec<LevelOut>>,
+    /// The first level (0-based) whose demand was not met (`prioritized` only; absent
+    /// otherwise, null when every level was met).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub first_limited: Option<Option<usize>>,
 }
 
 /// Why a line got no answer. The messages are what the error line says after `line K: `.
@@ -159,7 +216,7 @@ pub enum SolveError {
     #[error("invalid JSON: {0}")]
     Json(#[from] serde_json::Error),
     /// A method name that is not one of [`Method::ALL`].
-    #[error("method \"{0}\": expected active-set, windup, masked, px4-desaturation, qp-box or qp-active")]
+    #[error("method \"{0}\": expected active-set, windup, masked, px4-desaturation, qp-box, qp-active or prioritized")]
     UnknownMethod(String),
     /// A setting the method does not have, or an invalid value of one.
     #[error("{0}")]
@@ -270,7 +327,16 @@ pub fn solve_request(req: &Request) -> Result<Response, SolveError> {
             method: "px4-desaturation",
         });
     }
+    if req.levels.is_some() && req.method != Method::Prioritized {
+        return Err(SolveError::KeyNotForMethod {
+            key: "levels",
+            method: "prioritized",
+        });
+    }
     let mut solver = Solver::new(req.method, &req.q, &req.r)?;
+    if let Some(levels) = &req.levels {
+        solver = solver.with_levels(levels.iter().map(LevelArg::level).collect())?;
+    }
     if let Some(a) = req.airmode {
         solver = solver.with_airmode(a)?;
     }
@@ -284,7 +350,24 @@ pub fn solve_request(req: &Request) -> Result<Response, SolveError> {
         }
     }
     let status = solver.solve(input, &req.lower, &req.upper)?;
-    finish(status, solver.allocation())
+    let mut response = finish(status, solver.allocation())?;
+    if let Some(p) = solver.prioritized() {
+        response.levels = Some(
+            p.levels()
+                .iter()
+                .zip(p.reports())
+                .map(|(l, r)| LevelOut {
+                    rows: l.rows().to_vec(),
+                    cost: r.cost,
+                    residual: r.residual,
+                    alpha: r.alpha,
+                    limited: r.limited,
+                })
+                .collect(),
+        );
+        response.first_limited = Some(p.first_limited());
+    }
+    Ok(response)
 }
 
 /// The problem form of one solve: the paper's ideal command q (n), or the control-allocation
@@ -334,6 +417,7 @@ enum Engine {
     QpBox(Box<windup_qp::BoxQp<Dyn, Dyn>>),
     #[cfg(feature = "qp")]
     QpActive(windup_qp::ActiveSetQp<Dyn, Dyn>, Option<Vec<usize>>),
+    Prioritized(Box<Prioritized<Dyn, Dyn>>),
 }
 
 impl Engine {
@@ -355,15 +439,26 @@ impl Engine {
             ),
             #[cfg(not(feature = "qp"))]
             Method::QpBox | Method::QpActive => return Err(SolveError::NoQpFeature),
+            Method::Prioritized => {
+                let all = || vec![Level::new((0..weights.outputs()).collect::<Vec<_>>())];
+                let levels = settings.levels.clone().unwrap_or_else(all);
+                Engine::Prioritized(Box::new(Prioritized::new(
+                    weights.clone(),
+                    &levels,
+                    settings.prioritized,
+                )?))
+            }
         })
     }
 }
 
 /// The settings of the methods that have some.
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Default)]
 struct Settings {
     active_set: ActiveSetSettings,
     windup: WindupSettings,
+    prioritized: PrioritizedSettings,
+    levels: Option<Vec<Level>>,
 }
 
 /// One method for problems of one size (m outputs, n actuators), reused from problem to problem:
@@ -444,6 +539,32 @@ impl Solver {
         self.settings.windup = settings;
         self.rebuild()?;
         Ok(self)
+    }
+
+    /// The priority levels, highest first (`prioritized` only; one level of every output
+    /// until given).
+    pub fn with_levels(mut self, levels: Vec<Level>) -> Result<Self, SolveError> {
+        self.settings_for(Method::Prioritized)?;
+        self.settings.levels = Some(levels);
+        self.rebuild()?;
+        Ok(self)
+    }
+
+    /// The prioritised allocator's settings (`prioritized` only).
+    pub fn with_prioritized_settings(mut self, settings: PrioritizedSettings) -> Result<Self, SolveError> {
+        self.settings_for(Method::Prioritized)?;
+        self.settings.prioritized = settings;
+        self.rebuild()?;
+        Ok(self)
+    }
+
+    /// The prioritised allocator, with its per-level report of the last solve (`prioritized`
+    /// only).
+    pub fn prioritized(&self) -> Option<&Prioritized<Dyn, Dyn>> {
+        match &self.engine {
+            Engine::Prioritized(p) => Some(p),
+            _ => None,
+        }
     }
 
     /// PX4's airmode (`px4-desaturation` only).
@@ -541,6 +662,7 @@ impl Solver {
             Engine::ActiveSet(a) => ControlAllocator::<Dyn, Dyn>::reset(a),
             Engine::Windup(a) => ControlAllocator::<Dyn, Dyn>::reset(a),
             Engine::Masked(a) => ControlAllocator::<Dyn, Dyn>::reset(a),
+            Engine::Prioritized(a) => ControlAllocator::<Dyn, Dyn>::reset(a),
             _ => {}
         }
     }
@@ -583,6 +705,7 @@ impl Solver {
             Engine::ActiveSet(a) => a.allocate(&problem, out),
             Engine::Windup(a) => a.allocate(&problem, out),
             Engine::Masked(a) => a.allocate(&problem, out),
+            Engine::Prioritized(a) => a.allocate(&problem, out),
             Engine::Px4(mode) => px4(&self.j, lower, upper, *mode)?.allocate(&problem, out),
             #[cfg(feature = "qp")]
             Engine::QpBox(a) => a.allocate(&problem, out),
@@ -655,6 +778,8 @@ fn finish(status: TickStatus, out: &Allocation<Dyn>) -> Result<Response, SolveEr
         iterations: out.info.iterations,
         cost: out.info.cost,
         status: status.name(),
+        levels: None,
+        first_limited: None,
     })
 }
 
@@ -724,6 +849,7 @@ mod fuzz {
             json!({"J": [[1, 1, 0], [0, 0, 1]], "Q": [1, 1], "R": [0.1, 0.1, 0.1], "command": [3, 0, 0], "lower": [-10, -10, -10], "upper": [1, 10, 10], "method": "masked"}),
             json!({"J": [[1, 2], [3, 4]], "Q": [1, 0], "R": [1, 1], "target": [1, 2], "preferred": [0, 0], "lower": [-1, -1], "upper": [1, 1]}),
             json!({"J": quad, "Q": [1, 1, 1, 1, 1, 1], "R": [0.01, 0.01, 0.01, 0.01], "target": [0, 0, 0.25, 0, 0, -0.75], "preferred": [0, 0, 0, 0], "lower": [0, 0, 0, 0], "upper": [1, 1, 1, 1], "method": "px4-desaturation", "airmode": "full"}),
+            json!({"J": quad, "Q": [1, 1, 1, 1, 1, 1], "R": [0.01, 0.01, 0.01, 0.01], "target": [0.3, 0, 0.25, 0, 0, -3.5], "preferred": [0.5, 0.5, 0.5, 0.5], "lower": [0, 0, 0, 0], "upper": [1, 1, 1, 1], "method": "prioritized", "levels": [[0, 1], [3, 4, 5], {"rows": [2], "scale": true}]}),
         ]
     }
 
@@ -803,7 +929,7 @@ mod fuzz {
     }
 
     fn mutated_line() -> impl Strategy<Value = String> {
-        (0usize..5, 0u8..7, 0usize..64, wild(), 0usize..400, any::<bool>()).prop_map(
+        (0usize..6, 0u8..7, 0usize..64, wild(), 0usize..400, any::<bool>()).prop_map(
             |(base, kind, pick, value, cut, grow)| {
                 let mut v = valid_lines()[base].clone();
                 let mut p = pick;

@@ -22,8 +22,8 @@ use windup_urdf::UrdfChain;
 #[cfg(feature = "figures")]
 use crate::figures::{figures, linear_figures, Fig};
 use crate::spec::{
-    ArmPoint, LimitsSpec, LinearizationName, MethodName, ObstacleSpec, OrderName, PaperExample, PlantKind, PlantSpec,
-    RotorPreset, ScenarioFile, Sp, TrajectorySpec, WeightsPreset, WeightsSpec,
+    ArmPoint, LevelToml, LimitsSpec, LinearizationName, MethodName, ObstacleSpec, OrderName, OutputName, PaperExample,
+    PlantKind, PlantSpec, RotorPreset, ScenarioFile, SolverSpec, Sp, TrajectorySpec, WeightsPreset, WeightsSpec,
 };
 use crate::RunError;
 
@@ -252,6 +252,9 @@ pub struct Scenario {
     order: OrderPolicy,
     /// `solver.method = "active-set"`: the exact allocator instead of the paper's scheme.
     exact: bool,
+    /// `solver.method = "prioritized"`: the levels of the prioritised allocator, which then
+    /// runs the compensated case (and joins a multirotor's allocator comparison).
+    levels: Option<windup_sim::LevelMasks>,
     /// `solver.refine = N`: a refined case (arm plants).
     refine: Option<usize>,
     /// `paper_figures`: number and name the figures as this paper example does.

@@ -201,7 +201,9 @@ impl Scenario {
     /// Run the scenario in its cases and return the report; nothing is written
     /// ([`ScenarioReport::write`] writes it).
     pub fn execute(&self) -> Result<ScenarioReport, RunError> {
-        let compensation = if self.exact {
+        let compensation = if let Some(levels) = self.levels {
+            Compensation::Prioritized(windup_core::PrioritizedSettings::default(), levels)
+        } else if self.exact {
             Compensation::ActiveSet(ActiveSetSettings::default())
         } else {
             Compensation::Windup(WindupSettings::default().with_order(self.order))
@@ -533,7 +535,7 @@ impl Scenario {
             allocator: "px4-desaturation",
             reason: e.to_string(),
         })?;
-        let runs = vec![
+        let mut runs = vec![
             ("clip", run.uncompensated.clone()),
             (
                 "windup",
@@ -555,6 +557,10 @@ impl Scenario {
                 },
             ),
         ];
+        if let Some(levels) = self.levels {
+            let solver = levels.allocator(w.clone(), windup_core::PrioritizedSettings::default())?;
+            runs.push(("prioritized", run_with(Box::new(solver))?));
+        }
         let sq = run.output_weights.map(f64::sqrt);
         let m = run.output_weights.len();
         let mut reports = Vec::new();

@@ -150,6 +150,7 @@ impl Scenario {
             .method
             .as_ref()
             .is_some_and(|m| *m.get_ref() == MethodName::ActiveSet);
+        let levels = parse_levels(&cx, &raw.solver, &plant)?;
         let refine = match raw.solver.refine.as_ref() {
             None => None,
             Some(r) if matches!(plant, Plant::Linear { .. }) => {
@@ -265,6 +266,7 @@ impl Scenario {
             linearization,
             order,
             exact,
+            levels,
             refine,
             paper_figures,
             stated,
@@ -941,5 +943,144 @@ pub(super) fn parse_obstacle(
                 margin: m,
             })
         }
+    }
+}
+
+/// The output names of a plant and the rows they stand for, and its default levels.
+fn output_names(plant: &Plant) -> (Vec<(&'static str, Vec<usize>)>, Option<Vec<Vec<usize>>>) {
+    let arm = || {
+        (
+            vec![
+                ("position", vec![0, 1, 2]),
+                ("orientation", vec![3, 4, 5]),
+                ("x", vec![0]),
+                ("y", vec![1]),
+                ("z", vec![2]),
+            ],
+            Some(vec![vec![0, 1, 2], vec![3, 4, 5]]),
+        )
+    };
+    match plant {
+        Plant::Arm { .. } | Plant::Urdf { .. } => arm(),
+        // The hexacopter's rows: collective thrust T, then the roll, pitch and yaw torques.
+        Plant::Linear {
+            kind: PlantKind::Hexacopter,
+            ..
+        } => (
+            vec![("thrust", vec![0]), ("roll", vec![1]), ("pitch", vec![2]), ("yaw", vec![3])],
+            Some(vec![vec![1, 2], vec![0], vec![3]]),
+        ),
+        // PX4's order: roll, pitch, yaw torque, x, y, z force; thrust is the z force. The
+        // default is PX4's: roll and pitch, then thrust, then yaw (x, y with it).
+        Plant::Linear {
+            kind: PlantKind::Multirotor,
+            ..
+        } => (
+            vec![
+                ("roll", vec![0]),
+                ("pitch", vec![1]),
+                ("yaw", vec![2]),
+                ("x", vec![3]),
+                ("y", vec![4]),
+                ("z", vec![5]),
+                ("thrust", vec![5]),
+            ],
+            Some(vec![vec![0, 1], vec![5], vec![2, 3, 4]]),
+        ),
+        Plant::Linear { .. } => (Vec::new(), None),
+    }
+}
+
+/// `[solver] levels` (with `method = "prioritized"`) as row masks: names or rows, each output in
+/// one level, the outputs no level names joining the last level.
+fn parse_levels(cx: &Ctx<'_>, solver: &SolverSpec, plant: &Plant) -> Result<Option<windup_sim::LevelMasks>, ScenarioError> {
+    let prioritized = solver.method.as_ref().is_some_and(|m| *m.get_ref() == MethodName::Prioritized);
+    let m = match plant {
+        Plant::Arm { .. } | Plant::Urdf { .. } => 6,
+        Plant::Linear { plant, .. } => plant.matrix().nrows(),
+    };
+    let span = solver.levels.as_ref().map(|l| l.span());
+    let Some(given) = solver.levels.as_ref() else {
+        if !prioritized {
+            return Ok(None);
+        }
+        let (_, default) = output_names(plant);
+        let Some(rows) = default else {
+            return cx.err(
+                "solver.levels",
+                span_of(&solver.method),
+                "is required for `method = \"prioritized\"` on a linear plant (0-based rows)",
+            );
+        };
+        let levels: Vec<windup_core::Level> = rows.into_iter().map(windup_core::Level::new).collect();
+        return Ok(windup_sim::LevelMasks::new(&levels));
+    };
+    if !prioritized {
+        return cx.err("solver.levels", span, "is only used with `method = \"prioritized\"`");
+    }
+    let (names, _) = output_names(plant);
+    let mut owner: Vec<Option<usize>> = vec![None; m];
+    let mut levels = Vec::new();
+    for (k, level) in given.get_ref().iter().enumerate() {
+        let (outputs, scale) = match level {
+            LevelToml::Outputs(o) => (o, false),
+            LevelToml::Table { outputs, scale } => (outputs, *scale),
+        };
+        if outputs.is_empty() {
+            return cx.err("solver.levels", span.clone(), format!("level {k} names no outputs"));
+        }
+        let mut rows = Vec::new();
+        for o in outputs {
+            let these = match o {
+                OutputName::Row(r) if *r < m => vec![*r],
+                OutputName::Row(r) => {
+                    return cx.err(
+                        "solver.levels",
+                        span.clone(),
+                        format!("row {r} is not an output 0..{m}"),
+                    )
+                }
+                OutputName::Name(name) => match names.iter().find(|(n, _)| n == name) {
+                    Some((_, rows)) => rows.clone(),
+                    None => {
+                        let known: Vec<&str> = names.iter().map(|(n, _)| *n).collect();
+                        return cx.err(
+                            "solver.levels",
+                            span.clone(),
+                            format!("unknown output `{name}`; this plant has {}", known.join(", ")),
+                        );
+                    }
+                },
+            };
+            for r in these {
+                if let Some(first) = owner[r] {
+                    return cx.err(
+                        "solver.levels",
+                        span.clone(),
+                        format!("output row {r} is in levels {first} and {k}"),
+                    );
+                }
+                owner[r] = Some(k);
+                rows.push(r);
+            }
+        }
+        levels.push(windup_core::Level::new(rows).with_scale(scale));
+    }
+    if let Some(last) = levels.pop() {
+        let mut rows = last.rows().to_vec();
+        rows.extend((0..m).filter(|&r| owner[r].is_none()));
+        levels.push(windup_core::Level::new(rows).with_scale(last.is_scaled()));
+    }
+    match windup_sim::LevelMasks::new(&levels) {
+        Some(masks) => Ok(Some(masks)),
+        None => cx.err(
+            "solver.levels",
+            span,
+            format!(
+                "at most {} levels of at most {} outputs",
+                windup_sim::LevelMasks::MAX_LEVELS,
+                windup_sim::LevelMasks::MAX_OUTPUTS
+            ),
+        ),
     }
 }
