@@ -513,66 +513,73 @@ where
     }
 
     /// Householder QR with column pivoting of E_Fᵀ (k × ne): its rank and, in `z`, an
-    /// orthonormal basis of the null space of E_F (k × (k − rank)).
+    /// orthonormal basis of the null space of E_F (k × (k − rank)); with no equality rows left on
+    /// the free actuators Z = I, which [`Self::reduced_step`] then skips.
     fn factor_constraints(&mut self) {
         let (nv, k, ne) = (self.nv, self.free.len(), self.ne);
+        let qr = &mut self.qr[..nv * ne.max(1)];
         for col in 0..ne {
-            for (t, &i) in self.free.iter().enumerate() {
-                self.qr[t + col * nv] = self.e[col * nv + i];
+            let (dst, row) = (&mut qr[col * nv..col * nv + k], &self.e[col * nv..(col + 1) * nv]);
+            for (d, &i) in dst.iter_mut().zip(&self.free) {
+                *d = row[i];
             }
             self.perm[col] = col;
+            self.colnorm[col] = dot(dst, dst);
         }
-        let tol = self.settings.rank_tolerance;
+        let tol2 = self.settings.rank_tolerance * self.settings.rank_tolerance;
         let mut rank = 0;
         while rank < k.min(ne) {
             let j = rank;
             // The remaining column of largest norm (rows are unit vectors on all variables, so
             // a small norm means the row is dependent on the free actuators).
-            for col in j..ne {
-                let s = &self.qr[j + col * nv..k + col * nv];
-                self.colnorm[col] = dot(s, s);
-            }
-            let (best, norm2) = (j..ne).fold((j, -1.0), |(b, bn), c| {
-                if self.colnorm[c] > bn {
-                    (c, self.colnorm[c])
-                } else {
-                    (b, bn)
+            let mut best = j;
+            for col in j + 1..ne {
+                if self.colnorm[col] > self.colnorm[best] {
+                    best = col;
                 }
-            });
-            if norm2 <= tol * tol {
+            }
+            let norm2 = self.colnorm[best];
+            if !(norm2 > tol2) {
                 break;
             }
             if best != j {
-                for t in 0..k {
-                    self.qr.swap(t + j * nv, t + best * nv);
-                }
+                let (head, tail) = qr.split_at_mut(best * nv);
+                head[j * nv..j * nv + k].swap_with_slice(&mut tail[..k]);
                 self.perm.swap(j, best);
+                self.colnorm.swap(j, best);
             }
             // Reflector H = I − τ·w·wᵀ with w = (1, v) mapping column j to (β, 0, ...).
+            let (head, tail) = qr.split_at_mut((j + 1) * nv);
+            let cj = &mut head[j * nv..j * nv + k];
             let norm = sqrt(norm2);
-            let x0 = self.qr[j + j * nv];
+            let x0 = cj[j];
             let beta = if x0 >= 0.0 { -norm } else { norm };
             let v0 = x0 - beta;
-            for t in j + 1..k {
-                self.qr[t + j * nv] /= v0;
+            let inv = 1.0 / v0;
+            for t in &mut cj[j + 1..] {
+                *t *= inv;
             }
             let tau = -v0 / beta;
-            self.qr[j + j * nv] = beta;
+            cj[j] = beta;
             self.tau[j] = tau;
-            for col in j + 1..ne {
-                let mut s = self.qr[j + col * nv];
-                for t in j + 1..k {
-                    s += self.qr[t + j * nv] * self.qr[t + col * nv];
+            let w = &cj[j + 1..];
+            for (c, col) in tail.chunks_mut(nv).take(ne - j - 1).enumerate() {
+                let col = &mut col[j..k];
+                let s = tau * (col[0] + dot(w, &col[1..]));
+                col[0] -= s;
+                for (x, &wt) in col[1..].iter_mut().zip(w) {
+                    *x -= s * wt;
                 }
-                s *= tau;
-                self.qr[j + col * nv] -= s;
-                for t in j + 1..k {
-                    self.qr[t + col * nv] -= s * self.qr[t + j * nv];
-                }
+                // The trailing norm of the column, computed afresh: a downdate would cancel
+                // catastrophically exactly when the column is dependent.
+                self.colnorm[j + 1 + c] = dot(&col[1..], &col[1..]);
             }
             rank += 1;
         }
         self.rank = rank;
+        if rank == 0 {
+            return;
+        }
         // Z = Q·[0; I]: the identity's last k − rank columns through the reflectors in reverse.
         let zc = k - rank;
         for c in 0..zc {
@@ -581,16 +588,13 @@ where
             col[rank + c] = 1.0;
         }
         for j in (0..rank).rev() {
-            let tau = self.tau[j];
-            for c in 0..zc {
-                let mut s = self.z[j + c * nv];
-                for t in j + 1..k {
-                    s += self.qr[t + j * nv] * self.z[t + c * nv];
-                }
-                s *= tau;
-                self.z[j + c * nv] -= s;
-                for t in j + 1..k {
-                    self.z[t + c * nv] -= s * self.qr[t + j * nv];
+            let (tau, w) = (self.tau[j], &qr[j * nv + j + 1..j * nv + k]);
+            for col in self.z.chunks_mut(nv).take(zc) {
+                let col = &mut col[j..k];
+                let s = tau * (col[0] + dot(w, &col[1..]));
+                col[0] -= s;
+                for (x, &wt) in col[1..].iter_mut().zip(w) {
+                    *x -= s * wt;
                 }
             }
         }
@@ -601,32 +605,47 @@ where
     fn reduced_step(&mut self) {
         let (nv, m, k) = (self.nv, self.m().max(1), self.free.len());
         let zc = k - self.rank;
-        // C_F·Z.
+        let identity = self.rank == 0;
+        // C_F·Z (C_F itself when Z = I).
         for c in 0..zc {
-            for r in 0..self.nc {
-                let mut s = 0.0;
-                for (t, &i) in self.free.iter().enumerate() {
-                    s += self.c[r * nv + i] * self.z[t + c * nv];
+            let dst = &mut self.cz[c * m..c * m + self.nc];
+            if identity {
+                let i = self.free[c];
+                for (r, d) in dst.iter_mut().enumerate() {
+                    *d = self.c[r * nv + i];
                 }
-                self.cz[r + c * m] = s;
+            } else {
+                let z = &self.z[c * nv..c * nv + k];
+                for (r, d) in dst.iter_mut().enumerate() {
+                    let row = &self.c[r * nv..(r + 1) * nv];
+                    *d = self.free.iter().zip(z).map(|(&i, &zt)| row[i] * zt).sum();
+                }
             }
         }
         // ZᵀHZ = (C_F Z)ᵀ(C_F Z) + Zᵀ diag(ρ_F) Z (lower triangle) and −Zᵀg_F.
         let mut diag = 0.0_f64;
         for c in 0..zc {
+            let cc = &self.cz[c * m..c * m + self.nc];
             for r in c..zc {
-                let mut s = dot(&self.cz[r * m..r * m + self.nc], &self.cz[c * m..c * m + self.nc]);
-                for (t, &i) in self.free.iter().enumerate() {
-                    s += self.rho[i] * self.z[t + r * nv] * self.z[t + c * nv];
+                let mut s = dot(&self.cz[r * m..r * m + self.nc], cc);
+                if identity {
+                    if r == c {
+                        s += self.rho[self.free[c]];
+                    }
+                } else {
+                    let (zr, zc_) = (&self.z[r * nv..r * nv + k], &self.z[c * nv..c * nv + k]);
+                    for ((&i, &a), &b) in self.free.iter().zip(zr).zip(zc_) {
+                        s += self.rho[i] * a * b;
+                    }
                 }
                 self.l[r + c * nv] = s;
             }
             diag = diag.max(self.l[c + c * nv]);
-            let mut s = 0.0;
-            for (t, &i) in self.free.iter().enumerate() {
-                s += self.z[t + c * nv] * self.g[i];
-            }
-            self.y[c] = -s;
+            self.y[c] = if identity {
+                -self.g[self.free[c]]
+            } else {
+                -self.free.iter().zip(&self.z[c * nv..c * nv + k]).map(|(&i, &zt)| zt * self.g[i]).sum::<f64>()
+            };
         }
         // LDLᵀ; a pivot at the rank tolerance of the largest diagonal is a flat direction.
         let floor = self.settings.rank_tolerance * diag;
@@ -642,23 +661,30 @@ where
             }
             let inv = 1.0 / dj;
             self.inv[j] = inv;
-            for c in j + 1..zc {
-                let f = self.l[c + j * nv] * inv;
-                for r in c..zc {
-                    self.l[r + c * nv] -= self.l[r + j * nv] * f;
+            let (head, tail) = self.l.split_at_mut((j + 1) * nv);
+            let lj = &head[j * nv..j * nv + zc];
+            for (c, col) in tail.chunks_mut(nv).take(zc - j - 1).enumerate() {
+                let c = j + 1 + c;
+                let f = lj[c] * inv;
+                for (x, &t) in col[c..zc].iter_mut().zip(&lj[c..zc]) {
+                    *x -= t * f;
                 }
             }
-            for r in j + 1..zc {
-                self.l[r + j * nv] *= inv;
+            for t in &mut head[j * nv + j + 1..j * nv + zc] {
+                *t *= inv;
             }
         }
         ldlt_solve(&self.l, nv, zc, &self.inv, &mut self.y);
-        for t in 0..k {
-            let mut s = 0.0;
+        if identity {
+            self.step[..k].copy_from_slice(&self.y[..k]);
+        } else {
+            self.step[..k].fill(0.0);
             for c in 0..zc {
-                s += self.z[t + c * nv] * self.y[c];
+                let yc = self.y[c];
+                for (s, &zt) in self.step[..k].iter_mut().zip(&self.z[c * nv..c * nv + k]) {
+                    *s += zt * yc;
+                }
             }
-            self.step[t] = s;
         }
     }
 

@@ -8,7 +8,8 @@ use numpy::{AllowTypeChange, PyArray1, PyArray2, PyArrayLike3, PyArrayLikeDyn, P
 use pyo3::prelude::*;
 use rayon::prelude::*;
 use windup_core::{ActiveSetSettings, OrderPolicy, Side, TickStatus, WarmStart, WindupSettings};
-use windup_solve::{AirmodeArg, Input, Method, SolveError, Solver};
+use pyo3::types::PyDict;
+use windup_solve::{AirmodeArg, Input, LevelOut, Method, SolveError, Solver};
 
 use crate::convert::{entries, optional, value_error, Matrix, Vector};
 
@@ -34,12 +35,30 @@ pub struct Allocation {
     status: &'static str,
     iterations: usize,
     final_clamp: f64,
+    levels: Option<Vec<LevelOut>>,
+    first_limited: Option<usize>,
 }
 
 impl Allocation {
-    fn new(status: TickStatus, out: &windup_core::Allocation<Dyn>) -> Self {
+    fn new(status: TickStatus, solver: &Solver) -> Self {
+        let out = solver.allocation();
         let sat = &out.info.saturations;
+        let prioritized = solver.prioritized();
         Self {
+            levels: prioritized.map(|p| {
+                p.levels()
+                    .iter()
+                    .zip(p.reports())
+                    .map(|(l, r)| LevelOut {
+                        rows: l.rows().to_vec(),
+                        cost: r.cost,
+                        residual: r.residual,
+                        alpha: r.alpha,
+                        limited: r.limited,
+                    })
+                    .collect()
+            }),
+            first_limited: prioritized.and_then(|p| p.first_limited()),
             command: out.command.as_slice().to_vec(),
             supplemental: out.supplemental.as_slice().to_vec(),
             saturated: sat.iter().map(|s| s.actuator).collect(),
@@ -128,6 +147,35 @@ impl Allocation {
     #[getter]
     fn final_clamp(&self) -> f64 {
         self.final_clamp
+    }
+
+    /// Per priority level, highest first (`prioritized` only; None otherwise): a dict with
+    /// `rows`, `cost` (½‖J_k·u − v_k‖²_{Q_k}), `residual` (‖J_k·u − v_k‖_{Q_k}), `alpha` (the
+    /// scale of a direction-preserving level, else None) and `limited` (demand not met).
+    #[getter]
+    fn levels<'py>(&self, py: Python<'py>) -> PyResult<Option<Vec<Bound<'py, PyDict>>>> {
+        let Some(levels) = &self.levels else {
+            return Ok(None);
+        };
+        levels
+            .iter()
+            .map(|l| {
+                let d = PyDict::new(py);
+                d.set_item("rows", l.rows.clone())?;
+                d.set_item("cost", l.cost)?;
+                d.set_item("residual", l.residual)?;
+                d.set_item("alpha", l.alpha)?;
+                d.set_item("limited", l.limited)?;
+                Ok(d)
+            })
+            .collect::<PyResult<Vec<_>>>()
+            .map(Some)
+    }
+
+    /// The first priority level (0-based) whose demand was not met (`prioritized` only).
+    #[getter]
+    fn first_limited(&self) -> Option<usize> {
+        self.first_limited
     }
 
     fn __repr__(&self) -> String {
@@ -243,6 +291,31 @@ fn configure(
     }
 }
 
+/// The priority levels of `prioritized` (0-based output rows, highest first) and, per level,
+/// whether it preserves its direction.
+fn with_levels(solver: Solver, levels: Option<Vec<Vec<usize>>>, scale: Option<Vec<bool>>) -> Result<Solver, SolveError> {
+    let Some(levels) = levels else {
+        return match scale {
+            Some(_) => Err(SolveError::Setting("\"scale\" needs \"levels\"".into())),
+            None => Ok(solver),
+        };
+    };
+    let scale = scale.unwrap_or_else(|| vec![false; levels.len()]);
+    if scale.len() != levels.len() {
+        return Err(SolveError::Length {
+            what: "scale",
+            found: scale.len(),
+            expected: levels.len(),
+        });
+    }
+    let levels = levels
+        .into_iter()
+        .zip(scale)
+        .map(|(rows, s)| windup_core::Level::new(rows).with_scale(s))
+        .collect();
+    solver.with_levels(levels)
+}
+
 /// Copy J into the solver, refusing a shape that does not match Q and R.
 fn load_jacobian(solver: &mut Solver, name: &str, j: ArrayView2<'_, f64>) -> PyResult<()> {
     let (m, n) = solver.inputs();
@@ -270,7 +343,7 @@ fn load_jacobian(solver: &mut Solver, name: &str, j: ArrayView2<'_, f64>) -> PyR
 /// J with six rows roll, pitch, yaw, x, y, z; `airmode` "off", "roll-pitch" or "full").
 /// Returns an `Allocation`; bad input raises ValueError with the Rust side's message.
 #[pyfunction]
-#[pyo3(signature = (J, Q, R, *, command=None, target=None, preferred=None, lower, upper, method="active-set", airmode=None, saturated=None))]
+#[pyo3(signature = (J, Q, R, *, command=None, target=None, preferred=None, lower, upper, method="active-set", airmode=None, saturated=None, levels=None, scale=None))]
 #[allow(non_snake_case, clippy::too_many_arguments)]
 pub fn solve(
     py: Python<'_>,
@@ -285,9 +358,25 @@ pub fn solve(
     method: &str,
     airmode: Option<String>,
     saturated: Option<Vec<usize>>,
+    levels: Option<Vec<Vec<usize>>>,
+    scale: Option<Vec<bool>>,
 ) -> PyResult<Allocation> {
     let method = Method::from_name(method).map_err(value_error)?;
     let (q, r) = (entries(&Q), entries(&R));
+    if levels.is_some() || scale.is_some() {
+        // Levels of `prioritized`: a one-off solver, the per-thread one is left alone.
+        let s = Solver::new(method, &q, &r).map_err(value_error)?;
+        let mut solver = with_levels(s, levels, scale).map_err(value_error)?;
+        let problem = Given {
+            j: &J,
+            command: &command,
+            target: &target,
+            preferred: &preferred,
+            lower: &lower,
+            upper: &upper,
+        };
+        return problem.solve_with(py, &mut solver);
+    }
     if let Some(held) = saturated {
         // `qp-active`'s held set: a one-off solver, the per-thread one is left alone.
         let mut solver = with_held(Solver::new(method, &q, &r).map_err(value_error)?, held)?;
@@ -349,7 +438,7 @@ impl Given<'_, '_> {
         let input = Input::from_parts(c.as_deref(), t.as_deref(), p.as_deref()).map_err(value_error)?;
         let (lo, hi) = (entries(self.lower), entries(self.upper));
         let status = py.detach(|| solver.solve(input, &lo, &hi)).map_err(value_error)?;
-        Ok(Allocation::new(status, solver.allocation()))
+        Ok(Allocation::new(status, solver))
     }
 }
 
@@ -435,7 +524,7 @@ pub struct Allocator {
 #[pymethods]
 impl Allocator {
     #[new]
-    #[pyo3(signature = (Q, R, method="active-set", *, airmode=None, max_iterations=None, kkt_tolerance=None, boundary_tolerance=None, warm_start=None, order=None))]
+    #[pyo3(signature = (Q, R, method="active-set", *, airmode=None, max_iterations=None, kkt_tolerance=None, boundary_tolerance=None, warm_start=None, order=None, levels=None, scale=None))]
     #[allow(non_snake_case, clippy::too_many_arguments)]
     fn new(
         Q: Vector<'_>,
@@ -447,9 +536,12 @@ impl Allocator {
         boundary_tolerance: Option<f64>,
         warm_start: Option<&str>,
         order: Option<&str>,
+        levels: Option<Vec<Vec<usize>>>,
+        scale: Option<Vec<bool>>,
     ) -> PyResult<Self> {
         let method = Method::from_name(method).map_err(value_error)?;
         let solver = Solver::new(method, &entries(&Q), &entries(&R)).map_err(value_error)?;
+        let solver = with_levels(solver, levels, scale).map_err(value_error)?;
         let solver = configure(
             solver,
             airmode,

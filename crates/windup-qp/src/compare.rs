@@ -4,15 +4,15 @@
 use std::fmt::Write as _;
 use std::time::Instant;
 
-use crate::{ActiveSetQp, BoxQp, QpError, QpSettings};
+use crate::{lexicographic, ActiveSetQp, BoxQp, LexProblem, QpError, QpSettings};
 use nalgebra::{DMatrix, DVector, Dyn};
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 use serde::Serialize;
 use windup_arm::SerialArm;
 use windup_core::{
-    kkt_violation, ActiveSetSettings, ActiveSetWls, Allocation, Bounds, Clip, ControlAllocator, Limit, MaskedGain,
-    Problem, Side, Weights, WindupFeedback, WindupSettings,
+    kkt_violation, ActiveSetSettings, ActiveSetWls, Allocation, Bounds, Clip, ControlAllocator, Level, Limit,
+    MaskedGain, Prioritized, PrioritizedSettings, Problem, Side, Weights, WindupFeedback, WindupSettings,
 };
 use windup_sim::paper::{reproduce, Example, PaperSettings};
 
@@ -144,6 +144,119 @@ pub struct Report {
     pub box_qp_median_time_us: f64,
     /// Clarabel active-set QP, median µs per solve.
     pub active_qp_median_time_us: f64,
+    /// The prioritised allocator against the lexicographic Clarabel reference.
+    pub prioritized: PrioritizedStats,
+}
+
+/// The prioritised allocator ([`windup_core::Prioritized`]) against [`lexicographic`] on random
+/// problems of 2–3 levels (one in three with a direction-preserving level).
+#[derive(Debug, Default, Serialize)]
+pub struct PrioritizedStats {
+    /// Random problems.
+    pub cases: usize,
+    /// Of them, problems where some level's demand was not met.
+    pub limited_cases: usize,
+    /// max |u − u_ref| / (1 + |u_ref|).
+    pub max_command_diff: f64,
+    /// max over levels of (cost − cost_ref) / (1 + cost_ref): positive means the allocator's
+    /// level is worse than the reference's.
+    pub max_level_excess: f64,
+    /// Levels (over all cases) whose cost exceeds the reference's by more than 1e-7 relative.
+    pub worse_levels: usize,
+    /// max |α − α_ref| over direction-preserving levels.
+    pub max_alpha_diff: f64,
+    /// Median µs per solve: the prioritised allocator (warm start off: independent problems).
+    pub median_time_us: f64,
+    /// Median µs per problem: the Clarabel sequence.
+    pub reference_median_time_us: f64,
+}
+
+/// One random prioritised problem: J, Q, R, v, u_p, box and levels.
+fn random_levels(rng: &mut StdRng) -> (Case, DVector<f64>, Vec<Level>) {
+    let case = random_case(rng);
+    let m = case.j.nrows();
+    let target = &case.j * &case.command;
+    let mut rows: Vec<usize> = (0..m).collect();
+    for i in (1..m).rev() {
+        rows.swap(i, rng.random_range(0..=i));
+    }
+    let count = rng.random_range(2..=m.min(3));
+    let mut cuts: Vec<usize> = (1..m).collect();
+    for i in (1..cuts.len()).rev() {
+        cuts.swap(i, rng.random_range(0..=i));
+    }
+    cuts.truncate(count - 1);
+    cuts.sort_unstable();
+    cuts.push(m);
+    let mut start = 0;
+    let scaled = rng.random_range(0..3) == 0;
+    let which = rng.random_range(0..count);
+    let levels = cuts
+        .iter()
+        .enumerate()
+        .map(|(k, &c)| {
+            let l = Level::new(rows[start..c].to_vec()).with_scale(scaled && k == which);
+            start = c;
+            l
+        })
+        .collect();
+    (case, target, levels)
+}
+
+fn compare_prioritized(random: usize, rng: &mut StdRng) -> Result<PrioritizedStats, CompareError> {
+    let mut st = PrioritizedStats {
+        cases: random,
+        ..Default::default()
+    };
+    let (mut times, mut ref_times) = (Vec::new(), Vec::new());
+    for k in 0..random {
+        let (case, v, levels) = random_levels(rng);
+        let n = case.command.len();
+        let preferred = DVector::zeros(n);
+        let err = |e: String| CompareError::Solve(format!("prioritized-{k}: {e}"));
+        let settings = PrioritizedSettings::default().with_warm_start(false);
+        let mut solver = Prioritized::new(case.weights.clone(), &levels, settings).map_err(|e| err(e.to_string()))?;
+        let mut out = Allocation::new(Dyn(n));
+        let p = Problem::target(&case.j, &v, &preferred, &case.bounds);
+        timed(&mut times, || solver.allocate(&p, &mut out)).map_err(|e| err(e.to_string()))?;
+        let problem = LexProblem {
+            jacobian: &case.j,
+            q: case.weights.q(),
+            r: case.weights.r(),
+            target: &v,
+            preferred: &preferred,
+            lower: &case.bounds.lower,
+            upper: &case.bounds.upper,
+        };
+        let (u_ref, alphas) = timed(&mut ref_times, || lexicographic(&problem, &levels, &QpSettings::default()))
+            .map_err(|e| err(e.to_string()))?;
+        st.max_command_diff = st
+            .max_command_diff
+            .max((&out.command - &u_ref).amax() / (1.0 + u_ref.amax()));
+        if solver.first_limited().is_some() {
+            st.limited_cases += 1;
+        }
+        let cost = |rows: &[usize], u: &DVector<f64>| {
+            let e = &case.j * u - &v;
+            0.5 * rows.iter().map(|&r| case.weights.q()[r] * e[r] * e[r]).sum::<f64>()
+        };
+        for (l, level) in levels.iter().enumerate() {
+            let (mine, theirs) = (cost(level.rows(), &out.command), cost(level.rows(), &u_ref));
+            let excess = (mine - theirs) / (1.0 + theirs);
+            st.max_level_excess = st.max_level_excess.max(excess);
+            if excess > 1e-7 {
+                st.worse_levels += 1;
+            }
+            if let (Some(a), Some(b)) = (solver.reports()[l].alpha, alphas[l]) {
+                st.max_alpha_diff = st.max_alpha_diff.max((a - b).abs());
+            }
+        }
+    }
+    times.sort_by(f64::total_cmp);
+    ref_times.sort_by(f64::total_cmp);
+    st.median_time_us = percentile(&times, 0.5) / 1e3;
+    st.reference_median_time_us = percentile(&ref_times, 0.5) / 1e3;
+    Ok(st)
 }
 
 fn percentile(sorted: &[f64], p: f64) -> f64 {
@@ -272,6 +385,7 @@ pub fn compare(random: usize, seed: u64, paper: &PaperSettings) -> Result<Report
     }
     box_times.sort_by(f64::total_cmp);
     active_times.sort_by(f64::total_cmp);
+    let prioritized = compare_prioritized(random, &mut rng)?;
     let report = Report {
         build: if cfg!(debug_assertions) { "debug" } else { "release" },
         seed,
@@ -286,6 +400,7 @@ pub fn compare(random: usize, seed: u64, paper: &PaperSettings) -> Result<Report
         box_qp_kkt_max: box_kkt_max,
         box_qp_median_time_us: percentile(&box_times, 0.5) / 1e3,
         active_qp_median_time_us: percentile(&active_times, 0.5) / 1e3,
+        prioritized,
     };
     Ok(report)
 }
@@ -333,6 +448,19 @@ pub fn markdown(r: &Report) -> String {
         m,
         "| Clarabel active-set QP | – | – | – | – | – | {:.2} µs |\n",
         r.active_qp_median_time_us
+    );
+    let p = &r.prioritized;
+    let _ = writeln!(
+        m,
+        "## Prioritised levels against a lexicographic Clarabel sequence\n\n{} random problems of 2–3 levels (one in three with a direction-preserving level), {} with a level not met: max |u − u_ref| / (1 + |u_ref|) **{:.1e}**, max level-cost excess over the reference {:.1e} relative ({} levels worse by more than 1e-7), max |α − α_ref| {:.1e}; median {:.2} µs per solve against {:.1} µs for the Clarabel sequence.\n",
+        p.cases,
+        p.limited_cases,
+        p.max_command_diff,
+        p.max_level_excess,
+        p.worse_levels,
+        p.max_alpha_diff,
+        p.median_time_us,
+        p.reference_median_time_us
     );
     let _ = writeln!(
         m,

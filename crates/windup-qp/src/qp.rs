@@ -91,7 +91,7 @@ impl QpSettings {
         self
     }
 
-    fn clarabel(&self) -> DefaultSettings<f64> {
+    pub(crate) fn clarabel(&self) -> DefaultSettings<f64> {
         // Presolve off and structural zeros kept: required for data updates.
         DefaultSettingsBuilder::default()
             .verbose(false)
@@ -191,7 +191,7 @@ where
     Ok(())
 }
 
-fn status_ok(status: SolverStatus) -> Result<(), QpError> {
+pub(crate) fn status_ok(status: SolverStatus) -> Result<(), QpError> {
     match status {
         SolverStatus::Solved | SolverStatus::AlmostSolved => Ok(()),
         other => Err(QpError::NotSolved(format!("{other:?}"))),

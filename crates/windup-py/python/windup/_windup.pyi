@@ -14,7 +14,7 @@ import numpy.typing as npt
 ArrayLike = npt.ArrayLike
 FloatArray = npt.NDArray[np.float64]
 
-Method = Literal["active-set", "windup", "masked", "px4-desaturation", "qp-box", "qp-active"]
+Method = Literal["active-set", "windup", "masked", "px4-desaturation", "qp-box", "qp-active", "prioritized"]
 Status = Literal["unsaturated", "compensated", "exhausted", "clipped", "iteration-limit"]
 
 #: Every method name ``solve`` accepts (``qp-*`` need a build with the ``qp`` feature).
@@ -59,6 +59,14 @@ class Allocation:
     @property
     def final_clamp(self) -> float:
         """Largest move of the final clamp into the box (round-off only)."""
+    @property
+    def levels(self) -> Optional[list[dict[str, Any]]]:
+        """Per priority level, highest first (``prioritized`` only, else None): ``rows``,
+        ``cost`` ½‖J_k·u − v_k‖²_{Q_k}, ``residual`` ‖J_k·u − v_k‖_{Q_k}, ``alpha`` (the scale of a
+        direction-preserving level, else None) and ``limited`` (its demand not met)."""
+    @property
+    def first_limited(self) -> Optional[int]:
+        """The first priority level (0-based) whose demand was not met (``prioritized`` only)."""
 
 def solve(
     J: ArrayLike,
@@ -73,6 +81,8 @@ def solve(
     method: Method = "active-set",
     airmode: Optional[Literal["off", "roll-pitch", "full"]] = None,
     saturated: Optional[Sequence[int]] = None,
+    levels: Optional[Sequence[Sequence[int]]] = None,
+    scale: Optional[Sequence[bool]] = None,
 ) -> Allocation:
     """Solve one allocation problem.
 
@@ -82,7 +92,10 @@ def solve(
     ``active-set`` (default) is the exact box-constrained optimum, ``windup`` the paper's
     sequential scheme, ``masked`` its one-shot eq. 3, ``px4-desaturation`` PX4's mixer
     (J with six rows: roll, pitch, yaw, x, y, z). ``qp-box`` and ``qp-active`` (with its held set
-    ``saturated``, 0-based) need a build with the ``qp`` feature. Raises ValueError on bad input.
+    ``saturated``, 0-based) need a build with the ``qp`` feature. ``prioritized`` is the exact
+    lexicographic optimum of the priority ``levels`` (lists of 0-based output rows, highest
+    first, every row in one level; ``scale`` one flag per level: keep that level's direction and
+    scale its magnitude). Raises ValueError on bad input.
     """
 
 def rust_solve_seconds(
@@ -112,6 +125,8 @@ class Allocator:
         boundary_tolerance: Optional[float] = None,
         warm_start: Optional[Literal["previous", "violators", "cold"]] = None,
         order: Optional[Literal["stable", "by-overshoot"]] = None,
+        levels: Optional[Sequence[Sequence[int]]] = None,
+        scale: Optional[Sequence[bool]] = None,
     ) -> None: ...
     def allocate(
         self,
