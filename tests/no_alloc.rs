@@ -139,8 +139,12 @@ fn prioritized_three_level_rotor_ticks_allocate_nothing() {
         1.0, 1.0, 1.0, 1.0,
     );
     let w = Weights::new(SVector::from_element(1.0), SVector::from_element(1e-3)).unwrap();
-    let b = Bounds::from_bounds(SVector::from([0.0, 0.0, 0.0, 0.0]), SVector::from([0.0, 1.0, 1.0, 1.0]), Limit::Position)
-        .unwrap();
+    let b = Bounds::from_bounds(
+        SVector::from([0.0, 0.0, 0.0, 0.0]),
+        SVector::from([0.0, 1.0, 1.0, 1.0]),
+        Limit::Position,
+    )
+    .unwrap();
     let levels = [Level::new([0, 1]), Level::new([3]), Level::new([2])];
     let mut solver = Prioritized::new(w, &levels, PrioritizedSettings::default()).unwrap();
     let mut out = Allocation::new(U4);
@@ -158,6 +162,9 @@ fn prioritized_three_level_rotor_ticks_allocate_nothing() {
         held += out.info.saturations.len();
     }
     let allocations = allocations() - before;
-    assert!(held > targets.len() && iterations > 3 * targets.len(), "the run must saturate");
+    assert!(
+        held > targets.len() && iterations > 3 * targets.len(),
+        "the run must saturate"
+    );
     assert_eq!(allocations, 0, "the tick path allocated {allocations} times");
 }

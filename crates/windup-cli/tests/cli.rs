@@ -229,3 +229,33 @@ fn solve_offers_the_exact_allocator_in_the_wrench_form_and_the_px4_baseline() {
     assert!(out[2]["unmet"].as_array().unwrap().len() == 6);
     assert!(out[3]["error"].as_str().is_some());
 }
+
+#[test]
+fn solve_offers_the_prioritised_allocator_with_levels_and_scaling() {
+    // A quad X with rotor 1 dead: [roll, pitch] > [thrust] > [yaw, x, y]; then one scaled level.
+    let quad = r#""J": [[-0.1768,0.1768,0.1768,-0.1768],[0.1768,-0.1768,0.1768,-0.1768],[0.016,0.016,-0.016,-0.016],[0,0,0,0],[0,0,0,0],[-1,-1,-1,-1]], "Q": [1000,1000,100,0,0,100], "R": [0.001,0.001,0.001,0.001], "target": [0,0,0,0,0,-17.2], "preferred": [4.3,4.3,4.3,4.3], "lower": [0,0,0,0], "upper": [0,8,8,8]"#;
+    let lines = [
+        format!("{{{quad}, \"method\": \"prioritized\", \"levels\": [[0, 1], [5], [2, 3, 4]]}}"),
+        r#"{"J": [[1,0],[0,1]], "Q": [1,1], "R": [0.001,0.001], "target": [4,2], "preferred": [0,0], "lower": [-1,-1], "upper": [1,1], "method": "prioritized", "levels": [{"rows": [0, 1], "scale": true}]}"#.to_string(),
+        format!("{{{quad}, \"method\": \"prioritized\", \"levels\": [[0, 1], [1, 5], [2, 3, 4]]}}"),
+        format!("{{{quad}, \"levels\": [[0, 1, 2, 3, 4, 5]]}}"),
+    ];
+    let (ok, out) = solve(&lines.join("\n"));
+    assert!(!ok, "the refusals make the run fail");
+    let unmet = |k: usize, r: usize| out[k]["unmet"][r].as_f64().unwrap();
+    assert!(unmet(0, 0).abs() <= 1e-9 && unmet(0, 1).abs() <= 1e-9, "{}", out[0]);
+    assert_eq!(out[0]["first_limited"], 1, "{}", out[0]);
+    assert_eq!(out[0]["levels"].as_array().unwrap().len(), 3);
+    assert!(out[0]["levels"][2]["limited"].as_bool().unwrap());
+    let alpha = out[1]["levels"][0]["alpha"].as_f64().unwrap();
+    assert!((alpha - 0.25).abs() < 1e-12, "{}", out[1]);
+    assert!(
+        out[2]["error"].as_str().unwrap().contains("levels 0 and 1"),
+        "{}",
+        out[2]
+    );
+    assert!(out[3]["error"].as_str().unwrap().contains("\"levels\""), "{}", out[3]);
+    // Other methods' answers carry no level report.
+    let (_, plain) = solve(&format!("{{{quad}}}"));
+    assert!(plain[0].get("levels").is_none());
+}

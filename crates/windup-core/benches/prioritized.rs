@@ -62,7 +62,16 @@ fn two_level_6x6(c: &mut Criterion) {
     let v = SVector::<f64, 6>::from_fn(|r, _| 2.5 * entry(100 + r));
     let b = Bounds::from_bounds(SVector::from_element(-0.6), SVector::from_element(0.6), Limit::Position).unwrap();
     let w = Weights::new(SVector::from_element(1.0), SVector::from_element(1e-3)).unwrap();
-    pair(c, "prioritized_tick", "6x6/two_level", &j, &v, &b, w, &[Level::new([0, 1, 2]), Level::new([3, 4, 5])]);
+    pair(
+        c,
+        "prioritized_tick",
+        "6x6/two_level",
+        &j,
+        &v,
+        &b,
+        w,
+        &[Level::new([0, 1, 2]), Level::new([3, 4, 5])],
+    );
 }
 
 /// A quad X (PX4 rows roll, pitch, yaw, x, y, z) with rotor 1 stuck at 0:
@@ -78,8 +87,17 @@ fn three_level_quad(c: &mut Criterion) {
         -1.0, -1.0, -1.0, -1.0,
     ]);
     let v = SVector::<f64, 6>::from([0.05, -0.03, 0.02, 0.0, 0.0, -17.0]);
-    let b = Bounds::from_bounds(SVector::from([0.0; 4]), SVector::from([0.0, 8.0, 8.0, 8.0]), Limit::Position).unwrap();
-    let w = Weights::new(SVector::from([1000.0, 1000.0, 100.0, 0.0, 0.0, 100.0]), SVector::from_element(1e-3)).unwrap();
+    let b = Bounds::from_bounds(
+        SVector::from([0.0; 4]),
+        SVector::from([0.0, 8.0, 8.0, 8.0]),
+        Limit::Position,
+    )
+    .unwrap();
+    let w = Weights::new(
+        SVector::from([1000.0, 1000.0, 100.0, 0.0, 0.0, 100.0]),
+        SVector::from_element(1e-3),
+    )
+    .unwrap();
     let _ = U4;
     pair(
         c,

@@ -366,11 +366,7 @@ where
                     });
                 }
                 if let Some(first) = owner[row] {
-                    return Err(SetupError::OverlappingLevels {
-                        row,
-                        first,
-                        second: k,
-                    });
+                    return Err(SetupError::OverlappingLevels { row, first, second: k });
                 }
                 owner[row] = Some(k);
             }
@@ -644,7 +640,12 @@ where
             self.y[c] = if identity {
                 -self.g[self.free[c]]
             } else {
-                -self.free.iter().zip(&self.z[c * nv..c * nv + k]).map(|(&i, &zt)| zt * self.g[i]).sum::<f64>()
+                -self
+                    .free
+                    .iter()
+                    .zip(&self.z[c * nv..c * nv + k])
+                    .map(|(&i, &zt)| zt * self.g[i])
+                    .sum::<f64>()
             };
         }
         // LDLᵀ; a pivot at the rank tolerance of the largest diagonal is a flat direction.
@@ -835,7 +836,11 @@ where
         self.previous[sub].clear();
         for &i in &self.working {
             if i < n && !self.pinned[i] {
-                let side = if self.state[i] == Held::Lower { Side::Lower } else { Side::Upper };
+                let side = if self.state[i] == Held::Lower {
+                    Side::Lower
+                } else {
+                    Side::Upper
+                };
                 self.previous[sub].push((i, side));
             }
         }

@@ -31,7 +31,10 @@ impl Lex {
     }
 
     fn levels(&self) -> Vec<Level> {
-        self.levels.iter().map(|(r, s)| Level::new(r.clone()).with_scale(*s)).collect()
+        self.levels
+            .iter()
+            .map(|(r, s)| Level::new(r.clone()).with_scale(*s))
+            .collect()
     }
 
     fn bounds(&self) -> Bounds<Dyn> {
@@ -45,7 +48,9 @@ impl Lex {
     /// √Q_k·J_k and √Q_k·v_k of level k.
     fn level_rows(&self, k: usize) -> (DMatrix<f64>, DVector<f64>) {
         let rows = &self.levels[k].0;
-        let a = DMatrix::from_fn(rows.len(), self.n(), |r, c| self.q_w[rows[r]].sqrt() * self.j[(rows[r], c)]);
+        let a = DMatrix::from_fn(rows.len(), self.n(), |r, c| {
+            self.q_w[rows[r]].sqrt() * self.j[(rows[r], c)]
+        });
         let b = DVector::from_fn(rows.len(), |r, _| self.q_w[rows[r]].sqrt() * self.v[rows[r]]);
         (a, b)
     }
@@ -271,8 +276,7 @@ fn oracle_level(
         for i in 0..nv {
             x[i] = x[i].clamp(lo[i], hi[i]);
         }
-        let f = 0.5 * (c * &x - d).norm_squared()
-            + 0.5 * (0..nv).map(|i| rho[i] * (x[i] - p[i]).powi(2)).sum::<f64>();
+        let f = 0.5 * (c * &x - d).norm_squared() + 0.5 * (0..nv).map(|i| rho[i] * (x[i] - p[i]).powi(2)).sum::<f64>();
         if best.as_ref().is_none_or(|(bf, _)| f < *bf) {
             best = Some((f, x));
         }
@@ -287,8 +291,18 @@ fn oracle(c: &Lex) -> (DVector<f64>, Vec<Option<f64>>) {
     let n = c.n();
     let scaled = c.levels.iter().filter(|(_, s)| *s).count();
     let nv = n + scaled;
-    let mut lo: Vec<f64> = c.lower.iter().copied().chain(core::iter::repeat_n(1.0, scaled)).collect();
-    let mut hi: Vec<f64> = c.upper.iter().copied().chain(core::iter::repeat_n(1.0, scaled)).collect();
+    let mut lo: Vec<f64> = c
+        .lower
+        .iter()
+        .copied()
+        .chain(core::iter::repeat_n(1.0, scaled))
+        .collect();
+    let mut hi: Vec<f64> = c
+        .upper
+        .iter()
+        .copied()
+        .chain(core::iter::repeat_n(1.0, scaled))
+        .collect();
     let mut e = DMatrix::zeros(0, nv);
     let mut e_rhs = DVector::zeros(0);
     let mut x: DVector<f64>;
@@ -320,7 +334,16 @@ fn oracle(c: &Lex) -> (DVector<f64>, Vec<Option<f64>>) {
             rho[ai] = 1.0;
             let mut p = zero.clone();
             p[ai] = 1.0;
-            x = oracle_level(&lo, &hi, &e, &e_rhs, &DMatrix::zeros(0, nv), &DVector::zeros(0), &rho, &p);
+            x = oracle_level(
+                &lo,
+                &hi,
+                &e,
+                &e_rhs,
+                &DMatrix::zeros(0, nv),
+                &DVector::zeros(0),
+                &rho,
+                &p,
+            );
             (lo[ai], hi[ai]) = (x[ai], x[ai]);
             alphas.push(Some(x[ai]));
         } else {
@@ -330,8 +353,22 @@ fn oracle(c: &Lex) -> (DVector<f64>, Vec<Option<f64>>) {
         }
     }
     let rho: Vec<f64> = c.r_w.iter().copied().chain(core::iter::repeat_n(0.0, scaled)).collect();
-    let p: Vec<f64> = c.preferred.iter().copied().chain(core::iter::repeat_n(0.0, scaled)).collect();
-    x = oracle_level(&lo, &hi, &e, &e_rhs, &DMatrix::zeros(0, nv), &DVector::zeros(0), &rho, &p);
+    let p: Vec<f64> = c
+        .preferred
+        .iter()
+        .copied()
+        .chain(core::iter::repeat_n(0.0, scaled))
+        .collect();
+    x = oracle_level(
+        &lo,
+        &hi,
+        &e,
+        &e_rhs,
+        &DMatrix::zeros(0, nv),
+        &DVector::zeros(0),
+        &rho,
+        &p,
+    );
     (x.rows(0, n).into_owned(), alphas)
 }
 
@@ -476,12 +513,20 @@ fn scaled_level_keeps_direction() {
     let mut out = Allocation::new(nalgebra::U2);
     let mut scaled = Prioritized::new(w.clone(), &[Level::scaled([0, 1])], PrioritizedSettings::default()).unwrap();
     scaled.allocate(&Problem::target(&j, &v, &p, &b), &mut out).unwrap();
-    assert!((out.command - SVector::from([1.0, 0.5])).amax() < 1e-12, "{}", out.command);
+    assert!(
+        (out.command - SVector::from([1.0, 0.5])).amax() < 1e-12,
+        "{}",
+        out.command
+    );
     assert!((scaled.reports()[0].alpha.unwrap() - 0.25).abs() < 1e-12);
     assert_eq!(scaled.first_limited(), Some(0));
     let mut plain = Prioritized::new(w, &[Level::new([0, 1])], PrioritizedSettings::default()).unwrap();
     plain.allocate(&Problem::target(&j, &v, &p, &b), &mut out).unwrap();
-    assert!((out.command - SVector::from([1.0, 1.0])).amax() < 1e-12, "{}", out.command);
+    assert!(
+        (out.command - SVector::from([1.0, 1.0])).amax() < 1e-12,
+        "{}",
+        out.command
+    );
     assert_eq!(plain.reports()[0].alpha, None);
 }
 
@@ -498,7 +543,11 @@ fn reports_per_level() {
     let mut out = Allocation::new(U4);
     solver.allocate(&Problem::target(&j, &v, &p, &b), &mut out).unwrap();
     // Σu = 3 exactly; then u0 − u1 + u2 − u3 = 1 at best (u0 = u2 = 1, u1 + u3 = 1, R splits it).
-    assert!((out.command - SVector::from([1.0, 0.5, 1.0, 0.5])).amax() < 1e-12, "{}", out.command);
+    assert!(
+        (out.command - SVector::from([1.0, 0.5, 1.0, 0.5])).amax() < 1e-12,
+        "{}",
+        out.command
+    );
     let r = solver.reports();
     assert!(r[0].residual < 1e-12 && !r[0].limited);
     assert!((r[1].residual - 1.0).abs() < 1e-12 && r[1].limited);
@@ -515,7 +564,13 @@ fn reports_per_level() {
 
 #[test]
 fn bad_levels_are_typed_errors() {
-    let w = || Weights::new(SVector::<f64, 3>::from_element(1.0), SVector::<f64, 2>::from_element(1.0)).unwrap();
+    let w = || {
+        Weights::new(
+            SVector::<f64, 3>::from_element(1.0),
+            SVector::<f64, 2>::from_element(1.0),
+        )
+        .unwrap()
+    };
     let s = PrioritizedSettings::default();
     let err = |levels: &[Level]| Prioritized::new(w(), levels, s).unwrap_err();
     assert_eq!(err(&[]), SetupError::NoLevels);
@@ -528,7 +583,10 @@ fn bad_levels_are_typed_errors() {
         }
     );
     assert_eq!(err(&[Level::new([0, 1])]), SetupError::MissingRow { row: 2 });
-    assert_eq!(err(&[Level::new([0, 1, 2]), Level::new([])]), SetupError::EmptyLevel { level: 1 });
+    assert_eq!(
+        err(&[Level::new([0, 1, 2]), Level::new([])]),
+        SetupError::EmptyLevel { level: 1 }
+    );
     assert_eq!(
         err(&[Level::new([0, 1, 3])]),
         SetupError::RowOutOfRange {

@@ -2,13 +2,12 @@
 
 use std::borrow::Cow;
 
-use nalgebra::Dyn;
 use numpy::ndarray::{ArrayView1, ArrayView2, ArrayView3, ArrayViewD, Axis};
 use numpy::{AllowTypeChange, PyArray1, PyArray2, PyArrayLike3, PyArrayLikeDyn, PyArrayMethods};
 use pyo3::prelude::*;
+use pyo3::types::PyDict;
 use rayon::prelude::*;
 use windup_core::{ActiveSetSettings, OrderPolicy, Side, TickStatus, WarmStart, WindupSettings};
-use pyo3::types::PyDict;
 use windup_solve::{AirmodeArg, Input, LevelOut, Method, SolveError, Solver};
 
 use crate::convert::{entries, optional, value_error, Matrix, Vector};
@@ -293,7 +292,11 @@ fn configure(
 
 /// The priority levels of `prioritized` (0-based output rows, highest first) and, per level,
 /// whether it preserves its direction.
-fn with_levels(solver: Solver, levels: Option<Vec<Vec<usize>>>, scale: Option<Vec<bool>>) -> Result<Solver, SolveError> {
+fn with_levels(
+    solver: Solver,
+    levels: Option<Vec<Vec<usize>>>,
+    scale: Option<Vec<bool>>,
+) -> Result<Solver, SolveError> {
     let Some(levels) = levels else {
         return match scale {
             Some(_) => Err(SolveError::Setting("\"scale\" needs \"levels\"".into())),

@@ -228,8 +228,10 @@ fn compare_prioritized(random: usize, rng: &mut StdRng) -> Result<PrioritizedSta
             lower: &case.bounds.lower,
             upper: &case.bounds.upper,
         };
-        let (u_ref, alphas) = timed(&mut ref_times, || lexicographic(&problem, &levels, &QpSettings::default()))
-            .map_err(|e| err(e.to_string()))?;
+        let (u_ref, alphas) = timed(&mut ref_times, || {
+            lexicographic(&problem, &levels, &QpSettings::default())
+        })
+        .map_err(|e| err(e.to_string()))?;
         st.max_command_diff = st
             .max_command_diff
             .max((&out.command - &u_ref).amax() / (1.0 + u_ref.amax()));

@@ -35,7 +35,10 @@ fn quad_x_motor_failure_holds_roll_and_pitch_and_gives_up_yaw() {
     let ticks = after(&s, 0.65, 4);
     assert!(ticks.len() > 30);
     for (e, u) in &ticks {
-        assert!(e[0].abs() <= 1e-9 && e[1].abs() <= 1e-9, "roll/pitch torque error {e:?}");
+        assert!(
+            e[0].abs() <= 1e-9 && e[1].abs() <= 1e-9,
+            "roll/pitch torque error {e:?}"
+        );
         // Thrust as close as the box allows: with rotor 1 dead, zero roll and pitch torque
         // force rotor 2 to 0, and rotors 3 and 4 are at their 8 N maximum.
         assert_eq!((u[1], u[2], u[3]), (0.0, 8.0, 8.0), "{u:?}");
@@ -58,7 +61,10 @@ fn octo_opposite_pair_holds_roll_pitch_and_thrust() {
     let ticks = after(&s, 0.65, 8);
     assert!(ticks.len() > 30);
     for (e, _) in &ticks {
-        assert!(e[0].abs() <= 1e-9 && e[1].abs() <= 1e-9, "roll/pitch torque error {e:?}");
+        assert!(
+            e[0].abs() <= 1e-9 && e[1].abs() <= 1e-9,
+            "roll/pitch torque error {e:?}"
+        );
         // Six rotors are enough for thrust (and here yaw) once the transient is over.
         assert!(e[5].abs() <= 1e-9, "thrust error {e:?}");
     }
@@ -90,10 +96,16 @@ fn bad_levels_are_refused_at_their_key() {
         (r#"[[0, 17]]"#, "row 17"),
     ] {
         let bad = text.replace(r#"[["roll", "pitch"], ["thrust"], ["yaw"]]"#, levels);
-        let err = Scenario::parse(&bad, "bad.toml", dir).err().expect("refused").to_string();
+        let err = Scenario::parse(&bad, "bad.toml", dir)
+            .err()
+            .expect("refused")
+            .to_string();
         assert!(err.contains(says) && err.contains("solver.levels"), "{levels}: {err}");
     }
     let no_method = text.replace("method = \"prioritized\"", "");
-    let err = Scenario::parse(&no_method, "bad.toml", dir).err().expect("refused").to_string();
+    let err = Scenario::parse(&no_method, "bad.toml", dir)
+        .err()
+        .expect("refused")
+        .to_string();
     assert!(err.contains("only used with"), "{err}");
 }

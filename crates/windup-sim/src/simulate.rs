@@ -247,7 +247,9 @@ impl LevelMasks {
     pub fn levels(&self) -> Vec<windup_core::Level> {
         (0..self.count)
             .map(|k| {
-                let rows: Vec<usize> = (0..Self::MAX_OUTPUTS).filter(|&r| self.masks[k] >> r & 1 == 1).collect();
+                let rows: Vec<usize> = (0..Self::MAX_OUTPUTS)
+                    .filter(|&r| self.masks[k] >> r & 1 == 1)
+                    .collect();
                 windup_core::Level::new(rows).with_scale(self.scaled[k])
             })
             .collect()

@@ -967,7 +967,12 @@ fn output_names(plant: &Plant) -> (Vec<(&'static str, Vec<usize>)>, Option<Vec<V
             kind: PlantKind::Hexacopter,
             ..
         } => (
-            vec![("thrust", vec![0]), ("roll", vec![1]), ("pitch", vec![2]), ("yaw", vec![3])],
+            vec![
+                ("thrust", vec![0]),
+                ("roll", vec![1]),
+                ("pitch", vec![2]),
+                ("yaw", vec![3]),
+            ],
             Some(vec![vec![1, 2], vec![0], vec![3]]),
         ),
         // PX4's order: roll, pitch, yaw torque, x, y, z force; thrust is the z force. The
@@ -993,8 +998,15 @@ fn output_names(plant: &Plant) -> (Vec<(&'static str, Vec<usize>)>, Option<Vec<V
 
 /// `[solver] levels` (with `method = "prioritized"`) as row masks: names or rows, each output in
 /// one level, the outputs no level names joining the last level.
-fn parse_levels(cx: &Ctx<'_>, solver: &SolverSpec, plant: &Plant) -> Result<Option<windup_sim::LevelMasks>, ScenarioError> {
-    let prioritized = solver.method.as_ref().is_some_and(|m| *m.get_ref() == MethodName::Prioritized);
+fn parse_levels(
+    cx: &Ctx<'_>,
+    solver: &SolverSpec,
+    plant: &Plant,
+) -> Result<Option<windup_sim::LevelMasks>, ScenarioError> {
+    let prioritized = solver
+        .method
+        .as_ref()
+        .is_some_and(|m| *m.get_ref() == MethodName::Prioritized);
     let m = match plant {
         Plant::Arm { .. } | Plant::Urdf { .. } => 6,
         Plant::Linear { plant, .. } => plant.matrix().nrows(),
