@@ -154,6 +154,8 @@ pub struct Report {
 pub struct PrioritizedStats {
     /// Random problems.
     pub cases: usize,
+    /// Of them, problems where the Clarabel sequence did not solve (left out of the figures).
+    pub reference_failures: usize,
     /// Of them, problems where some level's demand was not met.
     pub limited_cases: usize,
     /// max |u − u_ref| / (1 + |u_ref|).
@@ -228,10 +230,14 @@ fn compare_prioritized(random: usize, rng: &mut StdRng) -> Result<PrioritizedSta
             lower: &case.bounds.lower,
             upper: &case.bounds.upper,
         };
-        let (u_ref, alphas) = timed(&mut ref_times, || {
+        // An interior-point reference that stops short (e.g. on a degenerate level's equality
+        // rows) is counted, not compared.
+        let Ok((u_ref, alphas)) = timed(&mut ref_times, || {
             lexicographic(&problem, &levels, &QpSettings::default())
-        })
-        .map_err(|e| err(e.to_string()))?;
+        }) else {
+            st.reference_failures += 1;
+            continue;
+        };
         st.max_command_diff = st
             .max_command_diff
             .max((&out.command - &u_ref).amax() / (1.0 + u_ref.amax()));
@@ -454,8 +460,9 @@ pub fn markdown(r: &Report) -> String {
     let p = &r.prioritized;
     let _ = writeln!(
         m,
-        "## Prioritised levels against a lexicographic Clarabel sequence\n\n{} random problems of 2–3 levels (one in three with a direction-preserving level), {} with a level not met: max |u − u_ref| / (1 + |u_ref|) **{:.1e}**, max level-cost excess over the reference {:.1e} relative ({} levels worse by more than 1e-7), max |α − α_ref| {:.1e}; median {:.2} µs per solve against {:.1} µs for the Clarabel sequence.\n",
+        "## Prioritised levels against a lexicographic Clarabel sequence\n\n{} random problems of 2–3 levels (one in three with a direction-preserving level; the Clarabel sequence failed on {} of them, left out), {} with a level not met: max |u − u_ref| / (1 + |u_ref|) **{:.1e}**, max level-cost excess over the reference {:.1e} relative ({} levels worse by more than 1e-7), max |α − α_ref| {:.1e}; median {:.2} µs per solve against {:.1} µs for the Clarabel sequence.\n",
         p.cases,
+        p.reference_failures,
         p.limited_cases,
         p.max_command_diff,
         p.max_level_excess,
