@@ -338,6 +338,9 @@ where
     step: Vec<f64>,
     /// The previous tick's final working set of each sub-level (actuator, side).
     previous: Vec<Vec<(usize, Side)>>,
+    /// This tick's, swapped into `previous` only when the tick succeeds (a failed tick leaves
+    /// the allocator's state unchanged).
+    pending: Vec<Vec<(usize, Side)>>,
 }
 
 impl<M: Dim, N: Dim> Prioritized<M, N>
@@ -429,6 +432,7 @@ where
             y: vec![0.0; nv],
             step: vec![0.0; nv],
             previous: (0..subs).map(|_| Vec::with_capacity(nv)).collect(),
+            pending: (0..subs).map(|_| Vec::with_capacity(nv)).collect(),
         })
     }
 
@@ -1006,6 +1010,7 @@ where
         if !self.x[..n].iter().all(|v| v.is_finite()) {
             return Err(TickError::Overflow);
         }
+        core::mem::swap(&mut self.previous, &mut self.pending);
         out.command.as_mut_slice().copy_from_slice(&self.x[..n]);
         for pos in 0..self.working.len() {
             let i = self.working[pos];
@@ -1087,7 +1092,7 @@ where
     }
 
     fn reset(&mut self) {
-        for p in &mut self.previous {
+        for p in self.previous.iter_mut().chain(&mut self.pending) {
             p.clear();
         }
     }
