@@ -29,7 +29,6 @@ fn entry(k: usize) -> f64 {
 /// Both allocators on one problem: the single-level one with the same Q and R.
 fn pair<const M: usize, const N: usize>(
     c: &mut Criterion,
-    group: &str,
     name: &str,
     j: &SMatrix<f64, M, N>,
     v: &SVector<f64, M>,
@@ -46,7 +45,7 @@ fn pair<const M: usize, const N: usize>(
     let mut prio = Prioritized::new(w, levels, PrioritizedSettings::default()).unwrap();
     prio.allocate(&p, &mut out).unwrap();
     assert!(!out.info.saturations.is_empty(), "{name}: the problem must saturate");
-    let mut g = c.benchmark_group(group);
+    let mut g = c.benchmark_group("prioritized_tick");
     g.bench_function(format!("active_set/{name}"), |bch| {
         bch.iter(|| single.allocate(black_box(&p), &mut out).unwrap())
     });
@@ -64,7 +63,6 @@ fn two_level_6x6(c: &mut Criterion) {
     let w = Weights::new(SVector::from_element(1.0), SVector::from_element(1e-3)).unwrap();
     pair(
         c,
-        "prioritized_tick",
         "6x6/two_level",
         &j,
         &v,
@@ -101,7 +99,6 @@ fn three_level_quad(c: &mut Criterion) {
     let _ = U4;
     pair(
         c,
-        "prioritized_tick",
         "6x4_quad/three_level",
         &j,
         &v,
@@ -121,7 +118,6 @@ fn scaled_6x7(c: &mut Criterion) {
     let _ = (U6, U7);
     pair(
         c,
-        "prioritized_tick",
         "6x7/two_level_scaled",
         &j,
         &v,

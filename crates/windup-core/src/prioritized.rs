@@ -191,7 +191,8 @@ impl PrioritizedSettings {
         Ok(self)
     }
 
-    /// Set the relative pinning threshold (finite, ≥ the KKT tolerance is sensible, ≥ 0).
+    /// Set the relative pinning threshold (finite, ≥ 0; keep it well above the KKT tolerance:
+    /// pinning a bound whose price is round-off would wrongly fix it for the levels below).
     pub fn with_pin_tolerance(mut self, tolerance: f64) -> Result<Self, SetupError> {
         self.pin_tolerance = non_negative("pin_tolerance", tolerance)?;
         Ok(self)
@@ -199,7 +200,7 @@ impl PrioritizedSettings {
 
     /// Set the relative rank tolerance (finite, in [0, 1)).
     pub fn with_rank_tolerance(mut self, tolerance: f64) -> Result<Self, SetupError> {
-        if !(tolerance < 1.0) {
+        if tolerance.is_nan() || tolerance >= 1.0 {
             return Err(SetupError::InvalidSetting {
                 name: "rank_tolerance",
                 value: tolerance,
@@ -539,7 +540,8 @@ where
                 }
             }
             let norm2 = self.colnorm[best];
-            if !(norm2 > tol2) {
+            // (NaN counts as dependent.)
+            if norm2.is_nan() || norm2 <= tol2 {
                 break;
             }
             if best != j {
@@ -656,7 +658,7 @@ where
         let floor = self.settings.rank_tolerance * diag;
         for j in 0..zc {
             let dj = self.l[j + j * nv];
-            if !(dj > floor) {
+            if dj.is_nan() || dj <= floor {
                 for r in j..zc {
                     self.l[r + j * nv] = 0.0;
                 }
@@ -867,8 +869,8 @@ where
             let norm2 = dot(row, row);
             if norm2 > 0.0 {
                 let s = 1.0 / sqrt(norm2);
-                for t in 0..nv {
-                    self.e[self.ne * nv + t] = row[t] * s;
+                for (dst, &c) in self.e[self.ne * nv..(self.ne + 1) * nv].iter_mut().zip(row) {
+                    *dst = c * s;
                 }
                 self.ne += 1;
             }
@@ -947,10 +949,10 @@ where
         self.warm(0, true);
         // Violators seed the first level on a cold start (as for the single-level allocator).
         if !self.settings.warm_start || self.previous[0].is_empty() {
-            for i in 0..n {
-                if asked[i] > self.hi[i] {
+            for (i, &a) in asked.iter().enumerate() {
+                if a > self.hi[i] {
                     self.hold(i, Side::Upper);
-                } else if asked[i] < self.lo[i] {
+                } else if a < self.lo[i] {
                     self.hold(i, Side::Lower);
                 }
             }

@@ -445,12 +445,12 @@ proptest! {
     fn agrees_with_brute_force(c in lex(4, 4, true)) {
         let (solver, out) = c.solve(PrioritizedSettings::default());
         let (u, alphas) = oracle(&c);
-        for k in 0..c.levels.len() {
+        for (k, alpha) in alphas.iter().enumerate() {
             let (mine, theirs) = (c.level_cost(k, &out.command), c.level_cost(k, &u));
             let scale = c.level_scale(k, &u).max(c.level_cost(k, &DVector::zeros(c.n())));
             prop_assert!((mine - theirs).abs() <= 1e-8 * scale,
                 "level {k}: cost {mine:e} vs oracle {theirs:e} (u = {}, oracle {})", out.command, u);
-            if let Some(a) = alphas[k] {
+            if let Some(a) = *alpha {
                 let mine = solver.reports()[k].alpha.unwrap();
                 prop_assert!((mine - a).abs() <= 1e-7, "level {k}: α {mine} vs oracle {a}");
             }
