@@ -946,8 +946,11 @@ pub(super) fn parse_obstacle(
     }
 }
 
+/// An output name and the rows it stands for.
+type OutputRows = (&'static str, Vec<usize>);
+
 /// The output names of a plant and the rows they stand for, and its default levels.
-fn output_names(plant: &Plant) -> (Vec<(&'static str, Vec<usize>)>, Option<Vec<Vec<usize>>>) {
+fn output_names(plant: &Plant) -> (Vec<OutputRows>, Option<Vec<Vec<usize>>>) {
     let arm = || {
         (
             vec![
