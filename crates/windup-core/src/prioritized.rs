@@ -839,7 +839,7 @@ where
     /// Keep this sub-level's final working set for the next tick.
     fn remember(&mut self, sub: usize) {
         let n = self.n();
-        self.previous[sub].clear();
+        self.pending[sub].clear();
         for &i in &self.working {
             if i < n && !self.pinned[i] {
                 let side = if self.state[i] == Held::Lower {
@@ -847,7 +847,7 @@ where
                 } else {
                     Side::Upper
                 };
-                self.previous[sub].push((i, side));
+                self.pending[sub].push((i, side));
             }
         }
     }

@@ -599,3 +599,27 @@ fn bad_levels_are_typed_errors() {
     assert!(s.with_rank_tolerance(1.0).is_err());
     assert!(s.with_kkt_tolerance(f64::NAN).is_err());
 }
+
+/// The warm start is used: the same tick again takes fewer iterations than the cold first one
+/// (and the same answer).
+#[test]
+fn warm_start_saves_iterations() {
+    let j = SMatrix::<f64, 2, 4>::new(1.0, 1.0, 1.0, 1.0, 1.0, -1.0, 1.0, -1.0);
+    let w = Weights::new(SVector::from([1.0, 1.0]), SVector::from_element(1e-2)).unwrap();
+    let b = Bounds::from_bounds(SVector::zeros(), SVector::from_element(1.0), Limit::Position).unwrap();
+    let (v, p) = (SVector::from([3.0, 2.0]), SVector::zeros());
+    let mut solver = Prioritized::new(w, &[Level::new([0]), Level::new([1])], PrioritizedSettings::default()).unwrap();
+    let mut out = Allocation::new(U4);
+    let problem = Problem::target(&j, &v, &p, &b);
+    solver.allocate(&problem, &mut out).unwrap();
+    let (cold, first) = (out.info.iterations, out.command);
+    for _ in 0..3 {
+        solver.allocate(&problem, &mut out).unwrap();
+        assert!(
+            out.info.iterations < cold,
+            "warm {} vs cold {cold}",
+            out.info.iterations
+        );
+        assert!((out.command - first).amax() < 1e-12);
+    }
+}
