@@ -56,6 +56,7 @@ pub mod error;
 pub mod limiter;
 mod math;
 pub mod plant;
+pub mod prioritized;
 pub mod refine;
 pub mod weights;
 pub mod windup;
@@ -71,6 +72,7 @@ pub use limiter::{
     AccelerationLimiter, FrozenLimiter, KeepOutInterval, Limiter, PositionLimiter, RateLimiter, TickContext, Unlimited,
 };
 pub use plant::{ForwardMap, LinearPlant, Plant};
+pub use prioritized::{Level, LevelReport, Prioritized, PrioritizedSettings};
 pub use refine::{RefineSettings, Refined, RefinementInfo};
 pub use weights::Weights;
 pub use windup::{run_sequential, MaskedGain, OrderPolicy, SequentialBackend, WindupFeedback, WindupSettings};

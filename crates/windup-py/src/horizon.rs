@@ -110,7 +110,7 @@ impl HorizonAllocator {
         let bounds = Bounds::from_bounds(vector(&lo), vector(&hi), Limit::Position).map_err(value_error)?;
         let (inner, out) = (&mut self.inner, &mut self.out);
         let status = py.detach(|| inner.tick(&rows, &bounds, out)).map_err(value_error)?;
-        Ok(Allocation::new(status, &self.out))
+        Ok(Allocation::new(status, &self.out, None))
     }
 
     /// The last plan (h × n): row 0 the applied command.

@@ -412,6 +412,29 @@ pub(crate) struct FaultSpec {
 pub(crate) enum MethodName {
     Windup,
     ActiveSet,
+    Prioritized,
+}
+
+/// One priority level of `[solver] levels`: its outputs by name (`roll`, `pitch`, `yaw`,
+/// `thrust`, `x`, `y`, `z`; `position`, `orientation`) or 0-based row, or a table with
+/// `outputs` and `scale`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(untagged)]
+pub(crate) enum LevelToml {
+    Outputs(Vec<OutputName>),
+    Table {
+        outputs: Vec<OutputName>,
+        #[serde(default)]
+        scale: bool,
+    },
+}
+
+/// An output of a priority level: a name or a 0-based row.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(untagged)]
+pub(crate) enum OutputName {
+    Name(String),
+    Row(usize),
 }
 
 /// Where J is evaluated.
@@ -442,4 +465,6 @@ pub(crate) struct SolverSpec {
     /// Arm and linear plants: add a receding-horizon case planning this many ticks (a number,
     /// or `"all"` for the rest of the move); read as a raw value, checked in validation.
     pub horizon: Option<Sp<toml::Value>>,
+    /// Priority levels, highest first (`method = "prioritized"`).
+    pub levels: Option<Sp<Vec<LevelToml>>>,
 }
