@@ -50,11 +50,8 @@ use crate::bounds::Side;
 use crate::error::{SetupError, TickError};
 use crate::weights::Weights;
 
-/// The one square root of the module (norms for the Householder reflectors and the scales).
-#[inline]
-fn sqrt(x: f64) -> f64 {
-    x.sqrt()
-}
+// The square root of the norms for the Householder reflectors and the scales.
+use crate::math::sqrt;
 
 #[inline(always)]
 fn dot(a: &[f64], b: &[f64]) -> f64 {
