@@ -44,7 +44,9 @@ fn soak(mut visit: impl FnMut(usize, &Case, &mut ActiveSetWls<Dyn, Dyn>, &mut Al
             }
             if visit(TICKS * k + tick, &c, &mut solver, &mut out) {
                 let b = c.bounds();
-                solver.allocate(&Problem::ideal(&c.j, &c.command, &b), &mut out).unwrap();
+                solver
+                    .allocate(&Problem::ideal(&c.j, &c.command, &b), &mut out)
+                    .unwrap();
             }
         }
     }

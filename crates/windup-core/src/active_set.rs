@@ -107,8 +107,8 @@ impl ActiveSetSettings {
     ///
     /// A primal active-set method has no polynomial bound in theory; this one, 3n + 8, is set
     /// from the seeded 10⁵-tick soak (`tests/active_set.rs`, sizes up to 12 × 32, warm and
-    /// cold starts), whose worst tick takes 2.1n iterations (45 of a 21-actuator tick, 63 % of
-    /// the bound), while the median takes 1.
+    /// cold starts), whose worst share of it is 66 % (47 iterations of a 21-actuator tick) and
+    /// whose median tick takes 1.
     pub const fn iteration_bound(n: usize) -> usize {
         3 * n + 8
     }
