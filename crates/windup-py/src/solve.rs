@@ -2,6 +2,7 @@
 
 use std::borrow::Cow;
 
+use nalgebra::Dyn;
 use numpy::ndarray::{ArrayView1, ArrayView2, ArrayView3, ArrayViewD, Axis};
 use numpy::{AllowTypeChange, PyArray1, PyArray2, PyArrayLike3, PyArrayLikeDyn, PyArrayMethods};
 use pyo3::prelude::*;
