@@ -167,7 +167,8 @@ impl ActiveSetSettings {
     }
 }
 
-fn non_negative(name: &'static str, value: f64) -> Result<f64, SetupError> {
+/// A tolerance setting: finite and ≥ 0, else a typed refusal naming it.
+pub(crate) fn non_negative(name: &'static str, value: f64) -> Result<f64, SetupError> {
     if value.is_finite() && value >= 0.0 {
         Ok(value)
     } else {

@@ -44,7 +44,7 @@ use alloc::vec::Vec;
 
 use nalgebra::{allocator::Allocator, DefaultAllocator, Dim};
 
-use crate::active_set::ldlt_solve;
+use crate::active_set::{ldlt_solve, non_negative};
 use crate::allocator::{Allocates, Allocation, ControlAllocator, Demand, Problem, Saturation, Solved};
 use crate::bounds::Side;
 use crate::error::{SetupError, TickError};
@@ -121,18 +121,6 @@ impl Default for PrioritizedSettings {
             boundary_tolerance: 1e-12,
             warm_start: true,
         }
-    }
-}
-
-fn non_negative(name: &'static str, value: f64) -> Result<f64, SetupError> {
-    if value.is_finite() && value >= 0.0 {
-        Ok(value)
-    } else {
-        Err(SetupError::InvalidSetting {
-            name,
-            value,
-            reason: "must be finite and >= 0",
-        })
     }
 }
 
