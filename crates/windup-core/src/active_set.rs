@@ -31,7 +31,7 @@
 //! Three departures from the textbook method cut iterations and work without giving up
 //! exactness:
 //!
-//! - **Projected steps.** While at most four have been taken in a tick, an iteration whose
+//! - **Projected steps.** While at most two have been taken in a tick, an iteration whose
 //!   subproblem answer leaves the box at two or more actuators clamps it into the box and holds
 //!   all of them at once, instead of stepping to the first bound met. Such a step need not
 //!   descend, which is why they are few: the textbook steps that follow end the tick as before.
@@ -107,8 +107,9 @@ impl ActiveSetSettings {
     ///
     /// A primal active-set method has no polynomial bound in theory; this one, 3n + 8, is set
     /// from the seeded 10⁵-tick soak (`tests/active_set.rs`, sizes up to 12 × 32, warm and
-    /// cold starts), whose worst share of it is 66 % (47 iterations of a 21-actuator tick) and
-    /// whose median tick takes 1.
+    /// cold starts), whose worst share of it is 70 % (73 iterations of a 32-actuator tick) and
+    /// whose median tick takes 1. (Four projected steps instead of two sent a degenerate
+    /// 3 × 4 draw of the KKT property test past its bound of 20.)
     pub const fn iteration_bound(n: usize) -> usize {
         3 * n + 8
     }
@@ -137,14 +138,7 @@ impl ActiveSetSettings {
 
     /// Cap the iterations per tick (≥ 1).
     pub fn with_max_iterations(mut self, max_iterations: usize) -> Result<Self, SetupError> {
-        if max_iterations == 0 {
-            return Err(SetupError::InvalidSetting {
-                name: "max_iterations",
-                value: 0.0,
-                reason: "must be at least 1",
-            });
-        }
-        self.max_iterations = Some(max_iterations);
+        self.max_iterations = Some(iteration_cap(max_iterations)?);
         Ok(self)
     }
 
@@ -165,6 +159,18 @@ impl ActiveSetSettings {
         self.warm_start = warm_start;
         self
     }
+}
+
+/// An iteration cap setting: at least 1, else a typed refusal.
+pub(crate) fn iteration_cap(max_iterations: usize) -> Result<usize, SetupError> {
+    if max_iterations == 0 {
+        return Err(SetupError::InvalidSetting {
+            name: "max_iterations",
+            value: 0.0,
+            reason: "must be at least 1",
+        });
+    }
+    Ok(max_iterations)
 }
 
 /// A tolerance setting: finite and ≥ 0, else a typed refusal naming it.
@@ -373,7 +379,7 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 
 /// How many projected steps a tick may take (see the [module docs](self)): enough to recover
 /// from a poor start, few enough that the worst tick stays within the stated bound.
-const PROJECTED_STEPS: usize = 4;
+const PROJECTED_STEPS: usize = 2;
 
 /// Where an actuator stands in the working set.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

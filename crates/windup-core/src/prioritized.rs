@@ -44,7 +44,7 @@ use alloc::vec::Vec;
 
 use nalgebra::{allocator::Allocator, DefaultAllocator, Dim};
 
-use crate::active_set::{ldlt_solve, non_negative};
+use crate::active_set::{iteration_cap, ldlt_solve, non_negative};
 use crate::allocator::{Allocates, Allocation, ControlAllocator, Demand, Problem, Saturation, Solved};
 use crate::bounds::Side;
 use crate::error::{SetupError, TickError};
@@ -159,14 +159,7 @@ impl PrioritizedSettings {
 
     /// Cap the iterations per level (≥ 1).
     pub fn with_max_iterations(mut self, max_iterations: usize) -> Result<Self, SetupError> {
-        if max_iterations == 0 {
-            return Err(SetupError::InvalidSetting {
-                name: "max_iterations",
-                value: 0.0,
-                reason: "must be at least 1",
-            });
-        }
-        self.max_iterations = Some(max_iterations);
+        self.max_iterations = Some(iteration_cap(max_iterations)?);
         Ok(self)
     }
 
