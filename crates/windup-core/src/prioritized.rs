@@ -53,9 +53,83 @@ use crate::weights::Weights;
 // The square root of the norms for the Householder reflectors and the scales.
 use crate::math::sqrt;
 
+mod kept;
+use kept::Kept;
+
 #[inline(always)]
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// Householder QR with column pivoting of the k × ne block `a` (column-major, leading dimension
+/// `ld`): R on and above the diagonal, each reflector H = I − τ·w·wᵀ, w = (1, v), with v below
+/// the diagonal and τ in `tau`, the column order in `perm`. The next column is the one of
+/// largest remaining norm² times its `weight` (by original index); once that is at most `tol2`
+/// (or NaN) the remaining columns count as dependent on the ones before. Returns the rank.
+#[allow(clippy::too_many_arguments)]
+fn pivoted_qr(
+    a: &mut [f64],
+    ld: usize,
+    k: usize,
+    ne: usize,
+    tau: &mut [f64],
+    perm: &mut [usize],
+    colnorm: &mut [f64],
+    tol2: f64,
+    weight: impl Fn(usize) -> f64,
+) -> usize {
+    for col in 0..ne {
+        perm[col] = col;
+        let c = &a[col * ld..col * ld + k];
+        colnorm[col] = dot(c, c);
+    }
+    let mut rank = 0;
+    while rank < k.min(ne) {
+        let j = rank;
+        let (mut best, mut best_w) = (j, colnorm[j] * weight(perm[j]));
+        for col in j + 1..ne {
+            let w = colnorm[col] * weight(perm[col]);
+            if w > best_w {
+                (best, best_w) = (col, w);
+            }
+        }
+        if best_w.is_nan() || best_w <= tol2 {
+            break;
+        }
+        if best != j {
+            let (head, tail) = a.split_at_mut(best * ld);
+            head[j * ld..j * ld + k].swap_with_slice(&mut tail[..k]);
+            perm.swap(j, best);
+            colnorm.swap(j, best);
+        }
+        // The reflector mapping column j to (β, 0, ...).
+        let (head, tail) = a.split_at_mut((j + 1) * ld);
+        let cj = &mut head[j * ld..j * ld + k];
+        let norm = sqrt(colnorm[j]);
+        let x0 = cj[j];
+        let beta = if x0 >= 0.0 { -norm } else { norm };
+        let v0 = x0 - beta;
+        let inv = 1.0 / v0;
+        for t in &mut cj[j + 1..] {
+            *t *= inv;
+        }
+        tau[j] = -v0 / beta;
+        cj[j] = beta;
+        let w = &cj[j + 1..];
+        for (c, col) in tail.chunks_mut(ld).take(ne - j - 1).enumerate() {
+            let col = &mut col[j..k];
+            let s = tau[j] * (col[0] + dot(w, &col[1..]));
+            col[0] -= s;
+            for (x, &wt) in col[1..].iter_mut().zip(w) {
+                *x -= s * wt;
+            }
+            // The trailing norm of the column, computed afresh: a downdate would cancel
+            // catastrophically exactly when the column is dependent.
+            colnorm[j + 1 + c] = dot(&col[1..], &col[1..]);
+        }
+        rank += 1;
+    }
+    rank
 }
 
 /// One priority level: the output rows it contains and whether it preserves its direction.
@@ -320,6 +394,8 @@ where
     /// This tick's, swapped into `previous` only when the tick succeeds (a failed tick leaves
     /// the allocator's state unchanged).
     pending: Vec<Vec<(usize, Side)>>,
+    /// The kept-working-set path's workspace (see [`kept`]).
+    kept: Kept,
 }
 
 impl<M: Dim, N: Dim> Prioritized<M, N>
@@ -412,6 +488,7 @@ where
             step: vec![0.0; nv],
             previous: (0..subs).map(|_| Vec::with_capacity(nv)).collect(),
             pending: (0..subs).map(|_| Vec::with_capacity(nv)).collect(),
+            kept: Kept::new(levels, m, n, nv),
         })
     }
 
@@ -502,60 +579,11 @@ where
             for (d, &i) in dst.iter_mut().zip(&self.free) {
                 *d = row[i];
             }
-            self.perm[col] = col;
-            self.colnorm[col] = dot(dst, dst);
         }
+        // The rows are unit vectors on all variables, so a small norm on the free actuators
+        // means the row is dependent there.
         let tol2 = self.settings.rank_tolerance * self.settings.rank_tolerance;
-        let mut rank = 0;
-        while rank < k.min(ne) {
-            let j = rank;
-            // The remaining column of largest norm (rows are unit vectors on all variables, so
-            // a small norm means the row is dependent on the free actuators).
-            let mut best = j;
-            for col in j + 1..ne {
-                if self.colnorm[col] > self.colnorm[best] {
-                    best = col;
-                }
-            }
-            let norm2 = self.colnorm[best];
-            // (NaN counts as dependent.)
-            if norm2.is_nan() || norm2 <= tol2 {
-                break;
-            }
-            if best != j {
-                let (head, tail) = qr.split_at_mut(best * nv);
-                head[j * nv..j * nv + k].swap_with_slice(&mut tail[..k]);
-                self.perm.swap(j, best);
-                self.colnorm.swap(j, best);
-            }
-            // Reflector H = I − τ·w·wᵀ with w = (1, v) mapping column j to (β, 0, ...).
-            let (head, tail) = qr.split_at_mut((j + 1) * nv);
-            let cj = &mut head[j * nv..j * nv + k];
-            let norm = sqrt(norm2);
-            let x0 = cj[j];
-            let beta = if x0 >= 0.0 { -norm } else { norm };
-            let v0 = x0 - beta;
-            let inv = 1.0 / v0;
-            for t in &mut cj[j + 1..] {
-                *t *= inv;
-            }
-            let tau = -v0 / beta;
-            cj[j] = beta;
-            self.tau[j] = tau;
-            let w = &cj[j + 1..];
-            for (c, col) in tail.chunks_mut(nv).take(ne - j - 1).enumerate() {
-                let col = &mut col[j..k];
-                let s = tau * (col[0] + dot(w, &col[1..]));
-                col[0] -= s;
-                for (x, &wt) in col[1..].iter_mut().zip(w) {
-                    *x -= s * wt;
-                }
-                // The trailing norm of the column, computed afresh: a downdate would cancel
-                // catastrophically exactly when the column is dependent.
-                self.colnorm[j + 1 + c] = dot(&col[1..], &col[1..]);
-            }
-            rank += 1;
-        }
+        let rank = pivoted_qr(qr, nv, k, ne, &mut self.tau, &mut self.perm, &mut self.colnorm, tol2, |_| 1.0);
         self.rank = rank;
         if rank == 0 {
             return;
@@ -903,6 +931,25 @@ where
                 preferred.as_slice()
             }
         };
+        // The previous tick's working set, held throughout: one pass and a proof, or nothing.
+        if self.settings.warm_start
+            && self.kept.valid
+            && self.solve_kept(
+                jacobian,
+                bounds.lower.as_slice(),
+                bounds.upper.as_slice(),
+                out.clipped.as_slice(),
+                anchor,
+            )
+        {
+            for (report, level) in self.reports.iter_mut().zip(&self.levels) {
+                (report.iterations, report.converged) = (1 + usize::from(level.scale), true);
+            }
+            let target = core::mem::take(&mut self.v);
+            self.report(jacobian, &target);
+            self.v = target;
+            return self.finish(out, Solved::exact(self.kept.subs() + 1));
+        }
         let asked = problem.asked().as_slice();
         self.working.clear();
         self.ne = 0;
@@ -963,6 +1010,7 @@ where
                 self.close_level(level, scale2);
                 sub += 1;
                 (it, ok) = (it + it2, ok && ok2);
+                self.kept.state[a] = self.state[a];
                 let value = self.x[a].clamp(0.0, 1.0);
                 (self.lo[a], self.hi[a], self.x[a]) = (value, value, value);
                 if self.state[a] == Held::Free {
@@ -987,6 +1035,28 @@ where
         converged &= ok;
         self.report(jacobian, &target);
         self.v = target;
+        let solved = if converged {
+            Solved::exact(total)
+        } else {
+            Solved::capped(total)
+        };
+        let result = self.finish(out, solved);
+        if result.is_ok() {
+            for i in 0..n {
+                self.kept.state[i] = if self.lo[i] == self.hi[i] { Held::Free } else { self.state[i] };
+            }
+            self.kept.valid = true;
+        }
+        result
+    }
+
+    /// The answer, the held actuators with their prices and the sub-levels' working sets for the
+    /// next tick, from `x`, `working`, `lambda` and the pins.
+    fn finish(&mut self, out: &mut Allocation<N>, solved: Solved) -> Result<Solved, TickError>
+    where
+        DefaultAllocator: Allocates<M, N>,
+    {
+        let n = self.n();
         if !self.x[..n].iter().all(|v| v.is_finite()) {
             return Err(TickError::Overflow);
         }
@@ -1017,11 +1087,7 @@ where
             });
             out.info.saturations.push(s);
         }
-        Ok(if converged {
-            Solved::exact(total)
-        } else {
-            Solved::capped(total)
-        })
+        Ok(solved)
     }
 
     /// Each level's achieved error and α at the tick's command.
@@ -1075,6 +1141,7 @@ where
         for p in self.previous.iter_mut().chain(&mut self.pending) {
             p.clear();
         }
+        self.kept.forget();
     }
 
     fn name(&self) -> &'static str {
