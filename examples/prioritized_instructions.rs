@@ -11,7 +11,9 @@ use std::hint::black_box;
 
 use nalgebra::{SMatrix, SVector};
 use problems::Case;
-use windup_core::{ActiveSetSettings, ActiveSetWls, Allocation, ControlAllocator, Prioritized, PrioritizedSettings, Problem};
+use windup_core::{
+    ActiveSetSettings, ActiveSetWls, Allocation, ControlAllocator, Prioritized, PrioritizedSettings, Problem,
+};
 
 fn run<const M: usize, const N: usize>(case: Case<M, N>, drift: bool, prioritized: bool, ticks: usize) {
     let up = SVector::<f64, N>::zeros();
@@ -27,7 +29,9 @@ fn run<const M: usize, const N: usize>(case: Case<M, N>, drift: bool, prioritize
     };
     let mut out = Allocation::new(nalgebra::Const::<N>);
     // One tick outside the count's difference: the warm start's memory.
-    solver.allocate(&Problem::target(&case.j, &case.v, &up, &case.bounds), &mut out).unwrap();
+    solver
+        .allocate(&Problem::target(&case.j, &case.v, &up, &case.bounds), &mut out)
+        .unwrap();
     let mut iterations = 0;
     for t in 0..ticks {
         let (j, v) = &trajectory[t % trajectory.len()];
@@ -35,7 +39,11 @@ fn run<const M: usize, const N: usize>(case: Case<M, N>, drift: bool, prioritize
         black_box(solver.allocate(black_box(&p), &mut out).unwrap());
         iterations += out.info.iterations;
     }
-    println!("{} ticks, {iterations} iterations, {} held at the end", ticks, out.info.saturations.len());
+    println!(
+        "{} ticks, {iterations} iterations, {} held at the end",
+        ticks,
+        out.info.saturations.len()
+    );
 }
 
 fn main() {

@@ -16,7 +16,9 @@ use std::time::Duration;
 use criterion::{criterion_group, criterion_main, Criterion};
 use nalgebra::{SMatrix, SVector};
 use problems::Case;
-use windup_core::{ActiveSetSettings, ActiveSetWls, Allocation, ControlAllocator, Prioritized, PrioritizedSettings, Problem};
+use windup_core::{
+    ActiveSetSettings, ActiveSetWls, Allocation, ControlAllocator, Prioritized, PrioritizedSettings, Problem,
+};
 
 fn config() -> Criterion {
     Criterion::default()
@@ -53,7 +55,9 @@ fn pair<const M: usize, const N: usize>(c: &mut Criterion, name: &str, case: Cas
             bch.iter(|| {
                 let (j, v) = &trajectory[t % trajectory.len()];
                 t += 1;
-                solver.allocate(black_box(&Problem::target(j, v, &up, &case.bounds)), &mut out).unwrap()
+                solver
+                    .allocate(black_box(&Problem::target(j, v, &up, &case.bounds)), &mut out)
+                    .unwrap()
             })
         });
     }

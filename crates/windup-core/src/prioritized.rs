@@ -583,7 +583,17 @@ where
         // The rows are unit vectors on all variables, so a small norm on the free actuators
         // means the row is dependent there.
         let tol2 = self.settings.rank_tolerance * self.settings.rank_tolerance;
-        let rank = pivoted_qr(qr, nv, k, ne, &mut self.tau, &mut self.perm, &mut self.colnorm, tol2, |_| 1.0);
+        let rank = pivoted_qr(
+            qr,
+            nv,
+            k,
+            ne,
+            &mut self.tau,
+            &mut self.perm,
+            &mut self.colnorm,
+            tol2,
+            |_| 1.0,
+        );
         self.rank = rank;
         if rank == 0 {
             return;
@@ -942,12 +952,6 @@ where
                 anchor,
             )
         {
-            for (report, level) in self.reports.iter_mut().zip(&self.levels) {
-                (report.iterations, report.converged) = (1 + usize::from(level.scale), true);
-            }
-            let target = core::mem::take(&mut self.v);
-            self.report(jacobian, &target);
-            self.v = target;
             return self.finish(out, Solved::exact(self.kept.subs() + 1));
         }
         let asked = problem.asked().as_slice();
@@ -1043,7 +1047,11 @@ where
         let result = self.finish(out, solved);
         if result.is_ok() {
             for i in 0..n {
-                self.kept.state[i] = if self.lo[i] == self.hi[i] { Held::Free } else { self.state[i] };
+                self.kept.state[i] = if self.lo[i] == self.hi[i] {
+                    Held::Free
+                } else {
+                    self.state[i]
+                };
             }
             self.kept.valid = true;
         }

@@ -11,6 +11,9 @@ use windup_core::{
 };
 use windup_testkit::outside;
 
+#[path = "../benches/common/prioritized_problems.rs"]
+mod problems;
+
 /// One prioritised problem in the control-allocation form (dynamic sizes).
 #[derive(Debug, Clone)]
 struct Lex {
@@ -483,6 +486,24 @@ proptest! {
         }
     }
 
+    /// The same tick again, from the kept working set: the lexicographic KKT conditions at the
+    /// second answer (checked as for the first) and the first answer again.
+    #[test]
+    fn repeated_tick_is_exact(c in lex(5, 5, false)) {
+        let b = c.bounds();
+        let mut solver = Prioritized::new(c.weights(), &c.levels(), PrioritizedSettings::default()).unwrap();
+        let (mut first, mut again) = (Allocation::new(Dyn(c.n())), Allocation::new(Dyn(c.n())));
+        let p = Problem::target(&c.j, &c.v, &c.preferred, &b);
+        solver.allocate(&p, &mut first).unwrap();
+        solver.allocate(&p, &mut again).unwrap();
+        let (i, d) = outside(c.lower.as_slice(), c.upper.as_slice(), again.command.as_slice());
+        prop_assert_eq!(d, 0.0, "actuator {} outside the box", i);
+        let v = lex_kkt_violation(&c, &again.command);
+        prop_assert!(v <= 1e-9, "lexicographic KKT violation {v:e} on the repeated tick: u = {}", again.command);
+        let span = 1.0 + c.upper.amax().max(c.lower.amax());
+        prop_assert!((&again.command - &first.command).amax() <= 1e-9 * span, "{} vs {}", again.command, first.command);
+    }
+
     /// A warm start from the previous tick gives the same answer as a cold one, over a short
     /// trajectory of targets.
     #[test]
@@ -622,4 +643,48 @@ fn warm_start_saves_iterations() {
         );
         assert!((out.command - first).amax() < 1e-12);
     }
+}
+
+/// On the benchmark's problems the repeated tick keeps the working set (one solve per
+/// sub-level, the final regularisation included) and answers as the first tick did; along a
+/// drifting trajectory (J and v change every tick) the warm allocator answers as a cold one.
+#[test]
+fn kept_working_set_on_the_benchmark_problems() {
+    fn check<const M: usize, const N: usize>(name: &str, case: problems::Case<M, N>) {
+        let up = SVector::<f64, N>::zeros();
+        let subs: usize = case.levels.iter().map(|l| 1 + usize::from(l.is_scaled())).sum();
+        let mut warm = Prioritized::new(case.weights.clone(), &case.levels, PrioritizedSettings::default()).unwrap();
+        let mut cold = Prioritized::new(
+            case.weights.clone(),
+            &case.levels,
+            PrioritizedSettings::default().with_warm_start(false),
+        )
+        .unwrap();
+        let (mut a, mut z) = (Allocation::new(nalgebra::Const::<N>), Allocation::new(nalgebra::Const::<N>));
+        let p = Problem::target(&case.j, &case.v, &up, &case.bounds);
+        warm.allocate(&p, &mut z).unwrap();
+        let first_iterations = z.info.iterations;
+        warm.allocate(&p, &mut a).unwrap();
+        assert_eq!(a.info.iterations, subs + 1, "{name}: the repeated tick did not keep its working set");
+        assert!(warm.reports().iter().all(|r| r.converged && r.iterations >= 1));
+        assert!(first_iterations > subs + 1, "{name}: the first tick should need the active-set path");
+        assert!((a.command - z.command).amax() < 1e-12, "{name}: {} vs {}", a.command, z.command);
+        let mut kept = 0;
+        for t in 0..64 {
+            let (j, v) = case.drifted(t);
+            let p = Problem::target(&j, &v, &up, &case.bounds);
+            warm.allocate(&p, &mut a).unwrap();
+            kept += usize::from(a.info.iterations == subs + 1);
+            cold.allocate(&p, &mut z).unwrap();
+            assert!((a.command - z.command).amax() < 1e-9, "{name} tick {t}: {} vs {}", a.command, z.command);
+            for (w, c) in warm.reports().iter().zip(cold.reports()) {
+                assert!((w.residual - c.residual).abs() <= 1e-9 * (1.0 + c.residual), "{name} tick {t}");
+                assert_eq!(w.limited, c.limited, "{name} tick {t}");
+            }
+        }
+        assert!(kept >= 48, "{name}: only {kept} of 64 drifting ticks kept their working set");
+    }
+    check("6x6", problems::two_level_6x6());
+    check("quad", problems::three_level_quad());
+    check("6x7", problems::scaled_6x7());
 }

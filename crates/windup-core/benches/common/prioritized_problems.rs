@@ -23,8 +23,7 @@ pub fn two_level_6x6() -> Case<6, 6> {
     Case {
         j: SMatrix::from_fn(|r, col| entry(r * 6 + col) + if r == col { 2.0 } else { 0.0 }),
         v: SVector::from_fn(|r, _| 2.5 * entry(100 + r)),
-        bounds: Bounds::from_bounds(SVector::from_element(-0.6), SVector::from_element(0.6), Limit::Position)
-            .unwrap(),
+        bounds: Bounds::from_bounds(SVector::from_element(-0.6), SVector::from_element(0.6), Limit::Position).unwrap(),
         weights: Weights::new(SVector::from_element(1.0), SVector::from_element(1e-3)).unwrap(),
         levels: vec![Level::new([0, 1, 2]), Level::new([3, 4, 5])],
     }
@@ -44,8 +43,12 @@ pub fn three_level_quad() -> Case<6, 4> {
             -1.0, -1.0, -1.0, -1.0,
         ]),
         v: SVector::from([0.05, -0.03, 0.02, 0.0, 0.0, -17.0]),
-        bounds: Bounds::from_bounds(SVector::from([0.0; 4]), SVector::from([0.0, 8.0, 8.0, 8.0]), Limit::Position)
-            .unwrap(),
+        bounds: Bounds::from_bounds(
+            SVector::from([0.0; 4]),
+            SVector::from([0.0, 8.0, 8.0, 8.0]),
+            Limit::Position,
+        )
+        .unwrap(),
         weights: Weights::new(
             SVector::from([1000.0, 1000.0, 100.0, 0.0, 0.0, 100.0]),
             SVector::from_element(1e-3),

@@ -22,6 +22,7 @@
 
 use alloc::vec;
 use alloc::vec::Vec;
+use core::ops::Range;
 
 use nalgebra::{allocator::Allocator, DefaultAllocator, Dim};
 
@@ -35,7 +36,8 @@ use crate::math::sqrt;
 /// ill-conditioned one that leaves more is declined (the active-set path solves it).
 const STATIONARITY: f64 = 1e-10;
 
-/// The kept path's workspace, built once.
+/// The kept path's workspace, built once. Per-tick vectors are compact: `f` arrays follow the
+/// order of `free`, `w` arrays that of the allocator's `working`.
 #[derive(Debug, Clone)]
 pub(super) struct Kept {
     /// Whether `state` holds the final working set of a solved tick.
@@ -45,7 +47,7 @@ pub(super) struct Kept {
     pub(super) state: Vec<Held>,
     /// The level of each sub-level, and whether it is the α fit ½(α − 1)² of a scaled level.
     sub_level: Vec<(usize, bool)>,
-    /// First row of each sub-level in `c` (one entry more than sub-levels).
+    /// First row of each sub-level (one entry more than sub-levels).
     row_start: Vec<usize>,
     /// Whether a direction-preserving level makes the rows depend on v.
     scaled: bool,
@@ -54,15 +56,19 @@ pub(super) struct Kept {
     key_state: Vec<Held>,
     key_j: Vec<f64>,
     key_v: Vec<f64>,
-    /// Rows (row-major, rows × nv), targets, 1 / ‖row‖² (0 for a zero row), residuals.
-    c: Vec<f64>,
+    /// Each row on the free and on the held variables (row-major, leading dimension nv).
+    cf: Vec<f64>,
+    cw: Vec<f64>,
+    /// Targets, residuals (at the final iterate after the proof), 1 / ‖row‖² (0 for a zero row).
     d: Vec<f64>,
-    inv_norm2: Vec<f64>,
     res: Vec<f64>,
+    inv_norm2: Vec<f64>,
     /// Per sub-level: the largest column norm of its rows, its first column in `basis`, rank.
     cmax: Vec<f64>,
     used: Vec<usize>,
     rank: Vec<usize>,
+    /// Per level: ‖√Q_k·J_k‖²_F, the scale of the report's "limited" test.
+    j2: Vec<f64>,
     /// Per sub-level s, columns `nv·row_start[s]..`: the pivoted QR (leading dimension nv) and,
     /// when its rows are dependent on F, the LDLᵀ of R_s·R_sᵀ (1 / D in `gram_inv`).
     qr: Vec<f64>,
@@ -71,16 +77,23 @@ pub(super) struct Kept {
     colnorm: Vec<f64>,
     gram: Vec<f64>,
     gram_inv: Vec<f64>,
-    /// The free variables and the orthonormal basis of their space (k × k, leading dimension nv).
+    /// The free variables, R on them (0 for an α) and the orthonormal basis of their space
+    /// (k × k, leading dimension nv).
     free: Vec<usize>,
+    rf: Vec<f64>,
     basis: Vec<f64>,
     final_used: usize,
     /// LDLᵀ of Z_Sᵀ·R_F·Z_S.
     rl: Vec<f64>,
     rl_inv: Vec<f64>,
-    /// Scratch: coordinates along a block of the basis, a gradient with the multipliers added.
+    /// The iterate on F and on W, u_p on F, a gradient with multipliers added on F and on W,
+    /// coordinates along a block of the basis.
+    xf: Vec<f64>,
+    xw: Vec<f64>,
+    pf: Vec<f64>,
+    gf: Vec<f64>,
+    gw: Vec<f64>,
     w: Vec<f64>,
-    gp: Vec<f64>,
 }
 
 impl Kept {
@@ -106,13 +119,15 @@ impl Kept {
             key_state: vec![Held::Free; nv],
             key_j: vec![0.0; m * n],
             key_v: vec![0.0; m],
-            c: vec![0.0; rows * nv],
+            cf: vec![0.0; rows * nv],
+            cw: vec![0.0; rows * nv],
             d: vec![0.0; rows],
-            inv_norm2: vec![0.0; rows],
             res: vec![0.0; rows],
+            inv_norm2: vec![0.0; rows],
             cmax: vec![0.0; subs],
             used: vec![0; subs],
             rank: vec![0; subs],
+            j2: vec![0.0; levels.len()],
             qr: vec![0.0; rows * nv],
             tau: vec![0.0; rows],
             perm: vec![0; rows],
@@ -120,12 +135,17 @@ impl Kept {
             gram: vec![0.0; rows * nv],
             gram_inv: vec![0.0; rows],
             free: Vec::with_capacity(nv),
+            rf: vec![0.0; nv],
             basis: vec![0.0; nv * nv],
             final_used: 0,
             rl: vec![0.0; nv * nv],
             rl_inv: vec![0.0; nv],
+            xf: vec![0.0; nv],
+            xw: vec![0.0; nv],
+            pf: vec![0.0; nv],
+            gf: vec![0.0; nv],
+            gw: vec![0.0; nv],
             w: vec![0.0; nv],
-            gp: vec![0.0; nv],
         }
     }
 
@@ -141,15 +161,66 @@ impl Kept {
     }
 }
 
+/// C_r·x − d_r for each row r in `rows` (x = (x_F, x_W)).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn residuals(
+    res: &mut [f64],
+    cf: &[f64],
+    cw: &[f64],
+    d: &[f64],
+    xf: &[f64],
+    xw: &[f64],
+    rows: Range<usize>,
+    nv: usize,
+) {
+    for r in rows {
+        let (f, w) = (&cf[r * nv..r * nv + xf.len()], &cw[r * nv..r * nv + xw.len()]);
+        res[r] = dot(f, xf) + dot(w, xw) - d[r];
+    }
+}
+
+/// g += a·C_r on F and on W.
+#[inline(always)]
+fn add_row(gf: &mut [f64], gw: &mut [f64], cf: &[f64], cw: &[f64], r: usize, nv: usize, a: f64) {
+    let (k, nw) = (gf.len(), gw.len());
+    for (g, &c) in gf.iter_mut().zip(&cf[r * nv..r * nv + k]) {
+        *g += c * a;
+    }
+    for (g, &c) in gw.iter_mut().zip(&cw[r * nv..r * nv + nw]) {
+        *g += c * a;
+    }
+}
+
+/// w_c = −(basis column first + c)ᵀ·g_F for c < w.len().
+#[inline(always)]
+fn project(w: &mut [f64], basis: &[f64], gf: &[f64], first: usize, nv: usize) {
+    let k = gf.len();
+    for (c, wc) in w.iter_mut().enumerate() {
+        *wc = -dot(&basis[(first + c) * nv..(first + c) * nv + k], gf);
+    }
+}
+
+/// x_F += Σ_c w_c·(basis column first + c).
+#[inline(always)]
+fn step(xf: &mut [f64], basis: &[f64], w: &[f64], first: usize, nv: usize) {
+    let k = xf.len();
+    for (c, &wc) in w.iter().enumerate() {
+        for (x, &t) in xf.iter_mut().zip(&basis[(first + c) * nv..(first + c) * nv + k]) {
+            *x += t * wc;
+        }
+    }
+}
+
 impl<M: Dim, N: Dim> Prioritized<M, N>
 where
     DefaultAllocator: Allocator<M> + Allocator<N>,
 {
     /// Hold the previous tick's final working set and solve every level once. `true` with the
-    /// answer in `x`, the working set in `working`, the prices in `lambda`, the pins and the
-    /// sub-levels' working sets in `pending` when the answer is proven to be the lexicographic
-    /// optimum; `false` (nothing decided) when not. `start` holds the free actuators' starting
-    /// values, `anchor` u_p (actuator units).
+    /// answer in `x`, the working set in `working`, the prices in `lambda`, the pins, the
+    /// sub-levels' working sets in `pending` and the per-level report filled when the answer is
+    /// proven to be the lexicographic optimum; `false` (nothing decided) when not. `start`
+    /// holds the free actuators' starting values, `anchor` u_p (actuator units).
     pub(super) fn solve_kept(
         &mut self,
         jacobian: &[f64],
@@ -174,7 +245,8 @@ where
             self.state[i] = held;
             let bound = match held {
                 Held::Free => {
-                    self.x[i] = if i < n { start[i] } else { 1.0 };
+                    let t = self.kept.free.len();
+                    (self.kept.xf[t], self.kept.pf[t]) = if i < n { (start[i], anchor[i]) } else { (1.0, 0.0) };
                     self.kept.free.push(i);
                     continue;
                 }
@@ -184,22 +256,31 @@ where
             if !bound.is_finite() {
                 return false;
             }
-            self.x[i] = bound;
+            self.kept.xw[self.working.len()] = bound;
             self.working.push(i);
         }
         if !self.kept_factors(jacobian) {
             return false;
         }
         self.kept_targets();
-        self.kept_steps(anchor);
-        let tol = self.settings.boundary_tolerance;
-        for &i in &self.kept.free {
-            let xi = self.x[i];
+        self.kept_steps();
+        let (tol, kp) = (self.settings.boundary_tolerance, &self.kept);
+        for (&i, &xi) in kp.free.iter().zip(&kp.xf) {
             if !(xi.is_finite() && xi >= self.lo[i] - tol && xi <= self.hi[i] + tol) {
                 return false;
             }
         }
-        self.kept_verify(anchor)
+        for (&i, &xi) in kp.free.iter().zip(&kp.xf) {
+            self.x[i] = xi;
+        }
+        for (&i, &xi) in self.working.iter().zip(&kp.xw) {
+            self.x[i] = xi;
+        }
+        if !self.kept_verify(anchor) {
+            return false;
+        }
+        self.kept_report();
+        true
     }
 
     /// The rows of every sub-level and their nested factors, unless J, W (and v) repeat.
@@ -214,38 +295,48 @@ where
         kp.key_state.copy_from_slice(&self.state);
         kp.key_j.copy_from_slice(&jacobian[..m * n]);
         kp.key_v.copy_from_slice(&self.v);
-        // The rows.
+        let (k, nw) = (kp.free.len(), self.working.len());
+        // The rows, split into F and W: √Q·[J, −v·e_α] for a level, e_α for an α fit.
         let sq = self.weights.sqrt_q().as_slice();
+        kp.j2.fill(0.0);
         for (s, &(level, fit)) in kp.sub_level.iter().enumerate() {
             let alpha = self.alpha_var[level];
-            let r0 = kp.row_start[s];
+            let (r0, r1) = (kp.row_start[s], kp.row_start[s + 1]);
             let rows = if fit { &[][..] } else { &self.levels[level].rows[..] };
-            kp.c[r0 * nv..kp.row_start[s + 1] * nv].fill(0.0);
-            if let (true, Some(a)) = (fit, alpha) {
-                kp.c[r0 * nv + a] = 1.0;
-            }
-            for (q, &row) in rows.iter().enumerate() {
-                let (w, dst) = (sq[row], &mut kp.c[(r0 + q) * nv..(r0 + q + 1) * nv]);
-                for col in 0..n {
-                    dst[col] = w * jacobian[row + col * m];
+            let entry = |q: usize, i: usize| -> f64 {
+                if fit {
+                    return if Some(i) == alpha { 1.0 } else { 0.0 };
                 }
-                if let Some(a) = alpha {
-                    dst[a] = -w * self.v[row];
+                let row = rows[q];
+                if i < n {
+                    sq[row] * jacobian[row + i * m]
+                } else if Some(i) == alpha {
+                    -sq[row] * self.v[row]
+                } else {
+                    0.0
                 }
-            }
-            let mut cmax = 0.0_f64;
-            for i in 0..nv {
-                let col2: f64 = (r0..kp.row_start[s + 1]).map(|r| kp.c[r * nv + i] * kp.c[r * nv + i]).sum();
-                cmax = cmax.max(col2);
-            }
-            kp.cmax[s] = sqrt(cmax);
-            for r in r0..kp.row_start[s + 1] {
-                let norm2 = dot(&kp.c[r * nv..(r + 1) * nv], &kp.c[r * nv..(r + 1) * nv]);
+            };
+            for q in 0..r1 - r0 {
+                let r = r0 + q;
+                for (t, &i) in kp.free.iter().enumerate() {
+                    kp.cf[r * nv + t] = entry(q, i);
+                }
+                for (t, &i) in self.working.iter().enumerate() {
+                    kp.cw[r * nv + t] = entry(q, i);
+                }
+                let norm2 = dot(&kp.cf[r * nv..r * nv + k], &kp.cf[r * nv..r * nv + k])
+                    + dot(&kp.cw[r * nv..r * nv + nw], &kp.cw[r * nv..r * nv + nw]);
                 kp.inv_norm2[r] = if norm2 > 0.0 { 1.0 / norm2 } else { 0.0 };
+                if !fit {
+                    kp.j2[level] += (0..n).map(|i| entry(q, i) * entry(q, i)).sum::<f64>();
+                }
             }
+            let cmax = (0..nv)
+                .map(|i| (0..r1 - r0).map(|q| entry(q, i) * entry(q, i)).sum::<f64>())
+                .fold(0.0_f64, f64::max);
+            kp.cmax[s] = sqrt(cmax);
         }
         // The nested bases.
-        let k = kp.free.len();
         for col in 0..k {
             let b = &mut kp.basis[col * nv..col * nv + k];
             b.fill(0.0);
@@ -264,10 +355,9 @@ where
             // (C_{s,F}·Z_{s−1})ᵀ, z × rows.
             let blk = &mut kp.qr[nv * r0..nv * r1];
             for q in 0..rows {
-                let crow = &kp.c[(r0 + q) * nv..(r0 + q + 1) * nv];
+                let cf = &kp.cf[(r0 + q) * nv..(r0 + q) * nv + k];
                 for b in 0..z {
-                    let zb = &kp.basis[(used + b) * nv..(used + b) * nv + k];
-                    blk[b + q * nv] = kp.free.iter().zip(zb).map(|(&i, &t)| crow[i] * t).sum();
+                    blk[b + q * nv] = dot(&kp.basis[(used + b) * nv..(used + b) * nv + k], cf);
                 }
             }
             let inv_norm2 = &kp.inv_norm2[r0..r1];
@@ -314,17 +404,17 @@ where
             used += r;
         }
         kp.final_used = used;
+        let rw = self.weights.r().as_slice();
+        for (t, &i) in kp.free.iter().enumerate() {
+            kp.rf[t] = if i < n { rw[i] } else { 0.0 };
+        }
         let z = k - used;
         if z > 0 {
-            let rw = self.weights.r().as_slice();
             for a in 0..z {
                 let za = &kp.basis[(used + a) * nv..(used + a) * nv + k];
                 for b in a..z {
                     let zb = &kp.basis[(used + b) * nv..(used + b) * nv + k];
-                    kp.rl[b + a * nv] = (0..k)
-                        .filter(|&t| kp.free[t] < n)
-                        .map(|t| rw[kp.free[t]] * za[t] * zb[t])
-                        .sum();
+                    kp.rl[b + a * nv] = (0..k).map(|t| kp.rf[t] * za[t] * zb[t]).sum();
                 }
             }
             if !PlainKernels.ldlt(&mut kp.rl, nv, z, &mut kp.rl_inv) {
@@ -352,71 +442,57 @@ where
         }
     }
 
-    /// C_s·x − d_s into `res` for sub-level s.
-    fn kept_residual(&mut self, s: usize) {
-        let (nv, kp) = (self.nv, &mut self.kept);
-        for r in kp.row_start[s]..kp.row_start[s + 1] {
-            kp.res[r] = dot(&kp.c[r * nv..(r + 1) * nv], &self.x) - kp.d[r];
-        }
-    }
-
     /// Each level's least-squares step along its Y_s, then the regularisation along Z_S.
-    fn kept_steps(&mut self, anchor: &[f64]) {
-        let (n, nv) = (self.n(), self.nv);
-        for s in 0..self.kept.subs() {
-            let r = self.kept.rank[s];
+    fn kept_steps(&mut self) {
+        let (nv, nw) = (self.nv, self.working.len());
+        let kp = &mut self.kept;
+        let k = kp.free.len();
+        // Slices, not the vectors: stores through them then cannot move the vectors' buffers.
+        let (cf, cw, d, qr, perm, basis) = (
+            &kp.cf[..],
+            &kp.cw[..],
+            &kp.d[..],
+            &kp.qr[..],
+            &kp.perm[..],
+            &kp.basis[..],
+        );
+        let (res, w, xf, xw) = (&mut kp.res[..], &mut kp.w[..], &mut kp.xf[..k], &kp.xw[..nw]);
+        for s in 0..kp.sub_level.len() {
+            let r = kp.rank[s];
             if r == 0 {
                 continue;
             }
-            self.kept_residual(s);
-            let kp = &mut self.kept;
             let (r0, r1) = (kp.row_start[s], kp.row_start[s + 1]);
-            let (rows, blk, perm) = (r1 - r0, &kp.qr[nv * r0..nv * r1], &kp.perm[r0..r1]);
+            residuals(res, cf, cw, d, xf, xw, r0..r1, nv);
+            let (rows, blk, perm) = (r1 - r0, &qr[nv * r0..nv * r1], &perm[r0..r1]);
             if r == rows {
                 // R_sᵀ·w = −P_sᵀ·res (lower triangular).
                 for i in 0..r {
-                    let mut acc = -kp.res[r0 + perm[i]];
+                    let mut acc = -res[r0 + perm[i]];
                     for j in 0..i {
-                        acc -= blk[j + i * nv] * kp.w[j];
+                        acc -= blk[j + i * nv] * w[j];
                     }
-                    kp.w[i] = acc / blk[i + i * nv];
+                    w[i] = acc / blk[i + i * nv];
                 }
             } else {
                 // R_s·R_sᵀ·w = −R_s·P_sᵀ·res.
                 for i in 0..r {
-                    kp.w[i] = -(i..rows).map(|c| blk[i + c * nv] * kp.res[r0 + perm[c]]).sum::<f64>();
+                    w[i] = -(i..rows).map(|c| blk[i + c * nv] * res[r0 + perm[c]]).sum::<f64>();
                 }
-                ldlt_solve(&kp.gram[nv * r0..], nv, r, &kp.gram_inv[r0..], &mut kp.w);
+                ldlt_solve(&kp.gram[nv * r0..], nv, r, &kp.gram_inv[r0..], w);
             }
-            let used = kp.used[s];
-            for c in 0..r {
-                let (wc, y) = (kp.w[c], &kp.basis[(used + c) * nv..]);
-                for (t, &i) in kp.free.iter().enumerate() {
-                    self.x[i] += y[t] * wc;
-                }
-            }
+            step(xf, basis, &w[..r], kp.used[s], nv);
         }
-        let kp = &mut self.kept;
-        let (k, used) = (kp.free.len(), kp.final_used);
+        let used = kp.final_used;
         if k > used {
-            let rw = self.weights.r().as_slice();
-            for c in 0..k - used {
-                let zc = &kp.basis[(used + c) * nv..];
-                kp.w[c] = -kp
-                    .free
-                    .iter()
-                    .enumerate()
-                    .filter(|&(_, &i)| i < n)
-                    .map(|(t, &i)| zc[t] * rw[i] * (self.x[i] - anchor[i]))
-                    .sum::<f64>();
+            let gf = &mut kp.gf[..k];
+            // gf as scratch: R_F·(x_F − u_p,F).
+            for ((g, &r), (&x, &p)) in gf.iter_mut().zip(&kp.rf).zip(xf.iter().zip(&kp.pf)) {
+                *g = r * (x - p);
             }
-            ldlt_solve(&kp.rl, nv, k - used, &kp.rl_inv, &mut kp.w);
-            for c in 0..k - used {
-                let (wc, zc) = (kp.w[c], &kp.basis[(used + c) * nv..]);
-                for (t, &i) in kp.free.iter().enumerate() {
-                    self.x[i] += zc[t] * wc;
-                }
-            }
+            project(&mut w[..k - used], basis, gf, used, nv);
+            ldlt_solve(&kp.rl, nv, k - used, &kp.rl_inv, w);
+            step(xf, basis, &w[..k - used], used, nv);
         }
     }
 
@@ -424,79 +500,91 @@ where
     /// vanishes on F; every held bound's price has its sign unless a level above pinned it;
     /// bounds priced above the pin threshold are pinned for the levels below.
     fn kept_verify(&mut self, anchor: &[f64]) -> bool {
-        let (n, nv) = (self.n(), self.nv);
+        let (n, nv, nw) = (self.n(), self.nv, self.working.len());
         let xmax = self.x.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
-        let subs = self.kept.subs();
+        let rw = self.weights.r().as_slice();
+        let kp = &mut self.kept;
+        let (k, subs) = (kp.free.len(), kp.sub_level.len());
+        let (cf, cw, d, qr, perm, basis) = (
+            &kp.cf[..],
+            &kp.cw[..],
+            &kp.d[..],
+            &kp.qr[..],
+            &kp.perm[..],
+            &kp.basis[..],
+        );
+        let (res, w, gf, gw) = (&mut kp.res[..], &mut kp.w[..], &mut kp.gf[..k], &mut kp.gw[..nw]);
+        let (xf, xw, pf, rf) = (&kp.xf[..k], &kp.xw[..nw], &kp.pf[..k], &kp.rf[..k]);
+        residuals(res, cf, cw, d, xf, xw, 0..kp.row_start[subs], nv);
         for s in 0..=subs {
-            // The raw gradient and its scale (as the active-set path computes it).
-            let scale = (if s < subs {
-                self.kept_residual(s);
-                let kp = &mut self.kept;
+            // The raw gradient and its scale (as the active-set path computes them).
+            let scale = if s < subs {
+                gf.fill(0.0);
+                gw.fill(0.0);
                 let (r0, r1) = (kp.row_start[s], kp.row_start[s + 1]);
-                kp.gp.fill(0.0);
-                for r in r0..r1 {
-                    let e = kp.res[r];
-                    for (g, &c) in kp.gp.iter_mut().zip(&kp.c[r * nv..(r + 1) * nv]) {
-                        *g += c * e;
-                    }
+                for (r, &e) in res.iter().enumerate().take(r1).skip(r0) {
+                    add_row(gf, gw, cf, cw, r, nv, e);
                 }
-                let dnorm = sqrt(dot(&kp.d[r0..r1], &kp.d[r0..r1]));
+                let dnorm = sqrt(dot(&d[r0..r1], &d[r0..r1]));
                 kp.cmax[s] * dnorm + kp.cmax[s] * kp.cmax[s] * xmax
             } else {
-                let rw = self.weights.r().as_slice();
+                for ((g, &r), (&x, &p)) in gf.iter_mut().zip(rf).zip(xf.iter().zip(pf)) {
+                    *g = r * (x - p);
+                }
+                for (t, &i) in self.working.iter().enumerate() {
+                    gw[t] = if i < n { rw[i] * (xw[t] - anchor[i]) } else { 0.0 };
+                    self.g[i] = gw[t];
+                }
                 let (mut b, mut h) = (0.0_f64, 0.0_f64);
-                for i in 0..nv {
-                    let gi = if i < n { rw[i] * (self.x[i] - anchor[i]) } else { 0.0 };
-                    (self.kept.gp[i], self.g[i]) = (gi, gi);
-                    if i < n {
-                        b = b.max(rw[i] * anchor[i].abs());
-                        h = h.max(rw[i]);
-                    }
+                for (&r, &p) in rw.iter().zip(&anchor[..n]) {
+                    b = b.max(r * p.abs());
+                    h = h.max(r);
                 }
                 b + h * xmax
-            })
+            }
             .max(f64::MIN_POSITIVE);
             // The multipliers of the levels above, from the lowest up.
-            let kp = &mut self.kept;
             for j in (0..s).rev() {
                 let r = kp.rank[j];
                 if r == 0 {
                     continue;
                 }
                 let (r0, used) = (kp.row_start[j], kp.used[j]);
-                for c in 0..r {
-                    let y = &kp.basis[(used + c) * nv..];
-                    kp.w[c] = -kp.free.iter().enumerate().map(|(t, &i)| y[t] * kp.gp[i]).sum::<f64>();
-                }
-                let blk = &kp.qr[nv * r0..];
+                project(&mut w[..r], basis, gf, used, nv);
+                // R_j·μ = −Y_jᵀ·g_F, then the rows' multiples into g.
+                let blk = &qr[nv * r0..];
                 for i in (0..r).rev() {
-                    let mut acc = kp.w[i];
+                    let mut acc = w[i];
                     for c in i + 1..r {
-                        acc -= blk[i + c * nv] * kp.w[c];
+                        acc -= blk[i + c * nv] * w[c];
                     }
-                    kp.w[i] = acc / blk[i + i * nv];
-                    let row = r0 + kp.perm[r0 + i];
-                    for (g, &cr) in kp.gp.iter_mut().zip(&kp.c[row * nv..(row + 1) * nv]) {
-                        *g += cr * kp.w[i];
-                    }
+                    w[i] = acc / blk[i + i * nv];
+                }
+                for i in 0..r {
+                    add_row(gf, gw, cf, cw, r0 + perm[r0 + i], nv, w[i]);
                 }
             }
-            if !kp.free.iter().all(|&i| kp.gp[i].abs() <= STATIONARITY * scale) {
+            if !gf.iter().all(|g| g.abs() <= STATIONARITY * scale) {
                 return false;
             }
             let threshold = -self.settings.kkt_tolerance * scale;
             self.pending[s].clear();
-            for &i in &self.working {
-                let lambda = if self.state[i] == Held::Lower { kp.gp[i] } else { -kp.gp[i] };
+            for (t, &i) in self.working.iter().enumerate() {
+                let lambda = if self.state[i] == Held::Lower { gw[t] } else { -gw[t] };
                 self.lambda[i] = lambda;
                 if self.pinned[i] {
                     continue;
                 }
-                if !(lambda >= threshold) {
+                // (A NaN price fails too.)
+                if lambda.is_nan() || lambda < threshold {
                     return false;
                 }
                 if i < n {
-                    let side = if self.state[i] == Held::Lower { Side::Lower } else { Side::Upper };
+                    let side = if self.state[i] == Held::Lower {
+                        Side::Lower
+                    } else {
+                        Side::Upper
+                    };
                     self.pending[s].push((i, side));
                 }
             }
@@ -512,5 +600,34 @@ where
             }
         }
         true
+    }
+
+    /// The per-level report from the proof's residuals (as [`Prioritized::report`] computes it
+    /// from J): a scaled level's rows measure J_k·u − α·v_k, its report J_k·u − v_k.
+    fn kept_report(&mut self) {
+        let n = self.n();
+        let sq = self.weights.sqrt_q().as_slice();
+        let umax = self.x[..n].iter().fold(0.0_f64, |a, v| a.max(v.abs()));
+        let kp = &self.kept;
+        for (s, &(level, fit)) in kp.sub_level.iter().enumerate() {
+            if fit {
+                continue;
+            }
+            let alpha = self.alpha_var[level].map(|a| self.x[a]);
+            let (mut e2, mut v2) = (0.0, 0.0);
+            for (q, &row) in self.levels[level].rows.iter().enumerate() {
+                let wv = sq[row] * self.v[row];
+                let e = kp.res[kp.row_start[s] + q] + alpha.map_or(0.0, |a| (a - 1.0) * wv);
+                e2 += e * e;
+                v2 += wv * wv;
+            }
+            let (residual, scale) = (sqrt(e2), sqrt(v2) + sqrt(kp.j2[level]) * umax);
+            let report = &mut self.reports[level];
+            report.cost = 0.5 * e2;
+            report.residual = residual;
+            report.alpha = alpha;
+            report.limited = residual > 1e-9 * scale || alpha.is_some_and(|a| a < 1.0 - 1e-9);
+            (report.iterations, report.converged) = (1 + usize::from(alpha.is_some()), true);
+        }
     }
 }
