@@ -38,6 +38,18 @@
 //! the most negative below the tolerance is released. Bounds a level prices strictly positive
 //! hold at every minimiser of that level, so they are pinned for the levels below (false
 //! negatives are harmless: the equality rows still describe S_k exactly).
+//!
+//! ## The kept working set
+//!
+//! A tick first tries the previous tick's final working set as it stands: with those bounds
+//! held, the levels nest in one orthonormal basis of the free actuators, each level solved once
+//! along the directions the levels above left free, and the answer is then *proven* — for every
+//! level, the gradient plus the multipliers of the levels above vanishes on the free actuators
+//! and every held bound's price has its sign (see `kept.rs`). Only a tick whose working set
+//! changed, or whose proof fails, runs the active-set iterations above; the answer is the same
+//! lexicographic optimum either way. The nested factors are kept while J and the working set
+//! repeat bit for bit (and v, where a level keeps its direction). Such a tick reports one
+//! iteration per sub-level (two for a scaled level, one for the final regularisation).
 
 use alloc::vec;
 use alloc::vec::Vec;
@@ -290,7 +302,8 @@ pub struct LevelReport {
     /// Whether the level's demand was not met: its residual above 1e-9 of its scale, or α < 1.
     /// The first such level is the one the box (or the rank of J, or the higher levels) limited.
     pub limited: bool,
-    /// Active-set iterations the level took (both sub-levels of a scaled level).
+    /// Active-set iterations the level took (both sub-levels of a scaled level); a tick that
+    /// kept the previous working set counts one solve per sub-level.
     pub iterations: usize,
     /// Whether the level's iterations converged.
     pub converged: bool,

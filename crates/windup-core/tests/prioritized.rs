@@ -660,15 +660,30 @@ fn kept_working_set_on_the_benchmark_problems() {
             PrioritizedSettings::default().with_warm_start(false),
         )
         .unwrap();
-        let (mut a, mut z) = (Allocation::new(nalgebra::Const::<N>), Allocation::new(nalgebra::Const::<N>));
+        let (mut a, mut z) = (
+            Allocation::new(nalgebra::Const::<N>),
+            Allocation::new(nalgebra::Const::<N>),
+        );
         let p = Problem::target(&case.j, &case.v, &up, &case.bounds);
         warm.allocate(&p, &mut z).unwrap();
         let first_iterations = z.info.iterations;
         warm.allocate(&p, &mut a).unwrap();
-        assert_eq!(a.info.iterations, subs + 1, "{name}: the repeated tick did not keep its working set");
+        assert_eq!(
+            a.info.iterations,
+            subs + 1,
+            "{name}: the repeated tick did not keep its working set"
+        );
         assert!(warm.reports().iter().all(|r| r.converged && r.iterations >= 1));
-        assert!(first_iterations > subs + 1, "{name}: the first tick should need the active-set path");
-        assert!((a.command - z.command).amax() < 1e-12, "{name}: {} vs {}", a.command, z.command);
+        assert!(
+            first_iterations > subs + 1,
+            "{name}: the first tick should need the active-set path"
+        );
+        assert!(
+            (a.command - z.command).amax() < 1e-12,
+            "{name}: {} vs {}",
+            a.command,
+            z.command
+        );
         let mut kept = 0;
         for t in 0..64 {
             let (j, v) = case.drifted(t);
@@ -676,13 +691,24 @@ fn kept_working_set_on_the_benchmark_problems() {
             warm.allocate(&p, &mut a).unwrap();
             kept += usize::from(a.info.iterations == subs + 1);
             cold.allocate(&p, &mut z).unwrap();
-            assert!((a.command - z.command).amax() < 1e-9, "{name} tick {t}: {} vs {}", a.command, z.command);
+            assert!(
+                (a.command - z.command).amax() < 1e-9,
+                "{name} tick {t}: {} vs {}",
+                a.command,
+                z.command
+            );
             for (w, c) in warm.reports().iter().zip(cold.reports()) {
-                assert!((w.residual - c.residual).abs() <= 1e-9 * (1.0 + c.residual), "{name} tick {t}");
+                assert!(
+                    (w.residual - c.residual).abs() <= 1e-9 * (1.0 + c.residual),
+                    "{name} tick {t}"
+                );
                 assert_eq!(w.limited, c.limited, "{name} tick {t}");
             }
         }
-        assert!(kept >= 48, "{name}: only {kept} of 64 drifting ticks kept their working set");
+        assert!(
+            kept >= 48,
+            "{name}: only {kept} of 64 drifting ticks kept their working set"
+        );
     }
     check("6x6", problems::two_level_6x6());
     check("quad", problems::three_level_quad());

@@ -264,14 +264,20 @@ where
         }
         self.kept_targets();
         self.kept_steps();
-        let (tol, kp) = (self.settings.boundary_tolerance, &self.kept);
-        for (&i, &xi) in kp.free.iter().zip(&kp.xf) {
-            if !(xi.is_finite() && xi >= self.lo[i] - tol && xi <= self.hi[i] + tol) {
+        // Inside the box within the boundary tolerance; a free variable that close to a bound
+        // is put on it (round-off of a level that drives it there), as a held one would be.
+        let (tol, kp) = (self.settings.boundary_tolerance, &mut self.kept);
+        for (&i, xi) in kp.free.iter().zip(&mut kp.xf) {
+            let (lo, hi) = (self.lo[i], self.hi[i]);
+            if !(xi.is_finite() && *xi >= lo - tol && *xi <= hi + tol) {
                 return false;
             }
-        }
-        for (&i, &xi) in kp.free.iter().zip(&kp.xf) {
-            self.x[i] = xi;
+            if *xi >= hi - tol {
+                *xi = hi;
+            } else if *xi <= lo + tol {
+                *xi = lo;
+            }
+            self.x[i] = *xi;
         }
         for (&i, &xi) in self.working.iter().zip(&kp.xw) {
             self.x[i] = xi;
