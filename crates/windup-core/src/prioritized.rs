@@ -309,6 +309,18 @@ pub struct LevelReport {
     pub converged: bool,
 }
 
+impl LevelReport {
+    /// Cost, residual, α and the "limited" test from the level's squared weighted error `e2`
+    /// and the scale of its demand, ‖√Q_k·v_k‖ + ‖√Q_k·J_k‖_F·max|u|.
+    fn measure(&mut self, e2: f64, scale: f64, alpha: Option<f64>) {
+        let residual = sqrt(e2);
+        self.cost = 0.5 * e2;
+        self.residual = residual;
+        self.alpha = alpha;
+        self.limited = residual > 1e-9 * scale || alpha.is_some_and(|a| a < 1.0 - 1e-9);
+    }
+}
+
 /// Where a variable stands in the working set.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Held {
@@ -1131,13 +1143,7 @@ where
                 v2 += w * w * target[row] * target[row];
             }
             let alpha = self.alpha_var[k].map(|a| self.x[a]);
-            let residual = sqrt(e2);
-            let scale = sqrt(v2) + sqrt(j2) * umax;
-            let report = &mut self.reports[k];
-            report.cost = 0.5 * e2;
-            report.residual = residual;
-            report.alpha = alpha;
-            report.limited = residual > 1e-9 * scale || alpha.is_some_and(|a| a < 1.0 - 1e-9);
+            self.reports[k].measure(e2, sqrt(v2) + sqrt(j2) * umax, alpha);
         }
     }
 }

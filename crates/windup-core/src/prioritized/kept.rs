@@ -627,12 +627,8 @@ where
                 e2 += e * e;
                 v2 += wv * wv;
             }
-            let (residual, scale) = (sqrt(e2), sqrt(v2) + sqrt(kp.j2[level]) * umax);
             let report = &mut self.reports[level];
-            report.cost = 0.5 * e2;
-            report.residual = residual;
-            report.alpha = alpha;
-            report.limited = residual > 1e-9 * scale || alpha.is_some_and(|a| a < 1.0 - 1e-9);
+            report.measure(e2, sqrt(v2) + sqrt(kp.j2[level]) * umax, alpha);
             (report.iterations, report.converged) = (1 + usize::from(alpha.is_some()), true);
         }
     }
