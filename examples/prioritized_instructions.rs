@@ -3,11 +3,20 @@
 //! CASE MODE SOLVER N` for N ticks and for N = 0; the difference over N is one tick. CASE is
 //! `6x6`, `quad` or `6x7` (the problems of `cargo bench -p windup-core --bench prioritized`),
 //! MODE `again` or `drift`, SOLVER `prioritized` or `active_set`.
+//!
+//! Two more commands serve a side-by-side run with another solver (issue 17's comparison with
+//! DAQP's hierarchical mode, kept outside the repository):
+//! - `export PATH` writes every problem (the levels, Q, R, the box, the `again` tick and the 64
+//!   `drift` ticks, each with this crate's answer u) as whitespace-separated text;
+//! - `time` prints `case,mode,solver,ns_per_tick` for both solvers and modes: the median over 11
+//!   batches of at least 20 µs, the same rule as the peer's timer.
 
 #[path = "../crates/windup-core/benches/common/prioritized_problems.rs"]
 mod problems;
 
+use std::fmt::Write as _;
 use std::hint::black_box;
+use std::time::Instant;
 
 use nalgebra::{SMatrix, SVector};
 use problems::Case;
@@ -17,11 +26,7 @@ use windup_core::{
 
 fn run<const M: usize, const N: usize>(case: Case<M, N>, drift: bool, prioritized: bool, ticks: usize) {
     let up = SVector::<f64, N>::zeros();
-    let mut solver: Box<dyn ControlAllocator<_, _>> = if prioritized {
-        Box::new(Prioritized::new(case.weights.clone(), &case.levels, PrioritizedSettings::default()).unwrap())
-    } else {
-        Box::new(ActiveSetWls::new(case.weights.clone(), ActiveSetSettings::default()))
-    };
+    let mut solver = solver_for(&case, prioritized);
     let trajectory: Vec<(SMatrix<f64, M, N>, SVector<f64, M>)> = if drift {
         (0..64).map(|t| case.drifted(t)).collect()
     } else {
@@ -46,9 +51,145 @@ fn run<const M: usize, const N: usize>(case: Case<M, N>, drift: bool, prioritize
     );
 }
 
+fn solver_for<const M: usize, const N: usize>(
+    case: &Case<M, N>,
+    prioritized: bool,
+) -> Box<dyn ControlAllocator<nalgebra::Const<M>, nalgebra::Const<N>>> {
+    if prioritized {
+        Box::new(Prioritized::new(case.weights.clone(), &case.levels, PrioritizedSettings::default()).unwrap())
+    } else {
+        Box::new(ActiveSetWls::new(case.weights.clone(), ActiveSetSettings::default()))
+    }
+}
+
+fn numbers(s: &mut String, key: &str, values: impl Iterator<Item = f64>) {
+    s.push_str(key);
+    for x in values {
+        write!(s, " {x:e}").unwrap();
+    }
+    s.push('\n');
+}
+
+/// One case as text: `case NAME m n ticks`, the levels (`level SCALED COUNT ROWS...`), Q, R, the
+/// box, then `again` and the drift ticks, each `tick` J (row-major), v and the prioritised answer
+/// u (along the trajectory, each tick warm from the one before, as the timer runs it).
+fn export_case<const M: usize, const N: usize>(s: &mut String, name: &str, case: &Case<M, N>) {
+    let ticks = 64;
+    writeln!(s, "case {name} {M} {N} {ticks} {}", case.levels.len()).unwrap();
+    for level in &case.levels {
+        write!(s, "level {} {}", u8::from(level.is_scaled()), level.rows().len()).unwrap();
+        for r in level.rows() {
+            write!(s, " {r}").unwrap();
+        }
+        s.push('\n');
+    }
+    numbers(s, "Q", case.weights.q().iter().copied());
+    numbers(s, "R", case.weights.r().iter().copied());
+    numbers(s, "lower", case.bounds.lower.iter().copied());
+    numbers(s, "upper", case.bounds.upper.iter().copied());
+    let mut prioritized = solver_for(case, true);
+    export_tick(s, prioritized.as_mut(), case, &case.j, &case.v);
+    let mut prioritized = solver_for(case, true);
+    for t in 0..ticks {
+        let (j, v) = case.drifted(t);
+        export_tick(s, prioritized.as_mut(), case, &j, &v);
+    }
+}
+
+fn export_tick<const M: usize, const N: usize>(
+    s: &mut String,
+    solver: &mut dyn ControlAllocator<nalgebra::Const<M>, nalgebra::Const<N>>,
+    case: &Case<M, N>,
+    j: &SMatrix<f64, M, N>,
+    v: &SVector<f64, M>,
+) {
+    let up = SVector::<f64, N>::zeros();
+    let mut out = Allocation::new(nalgebra::Const::<N>);
+    solver
+        .allocate(&Problem::target(j, v, &up, &case.bounds), &mut out)
+        .unwrap();
+    s.push_str("tick\n");
+    numbers(s, "J", (0..M).flat_map(|r| (0..N).map(move |c| j[(r, c)])));
+    numbers(s, "v", v.iter().copied());
+    numbers(s, "u", out.command.iter().copied());
+}
+
+/// Median ns per call of `f` over 11 batches of at least 20 µs.
+fn time(mut f: impl FnMut()) -> f64 {
+    let mut k = 1usize;
+    loop {
+        let t = Instant::now();
+        for _ in 0..k {
+            f();
+        }
+        if t.elapsed().as_nanos() >= 20_000 {
+            break;
+        }
+        k *= 2;
+    }
+    let mut batches: Vec<f64> = (0..11)
+        .map(|_| {
+            let t = Instant::now();
+            for _ in 0..k {
+                f();
+            }
+            t.elapsed().as_nanos() as f64 / k as f64
+        })
+        .collect();
+    batches.sort_by(f64::total_cmp);
+    batches[5]
+}
+
+fn time_case<const M: usize, const N: usize>(name: &str, case: &Case<M, N>) {
+    let up = SVector::<f64, N>::zeros();
+    let trajectory: Vec<_> = (0..64).map(|t| case.drifted(t)).collect();
+    for prioritized in [true, false] {
+        let solver_name = if prioritized { "prioritized" } else { "active_set" };
+        let mut out = Allocation::new(nalgebra::Const::<N>);
+        let mut solver = solver_for(case, prioritized);
+        let again = Problem::target(&case.j, &case.v, &up, &case.bounds);
+        let ns = time(|| {
+            black_box(solver.allocate(black_box(&again), &mut out).unwrap());
+        });
+        println!("{name},again,{solver_name},{ns:.1}");
+        let mut solver = solver_for(case, prioritized);
+        let mut t = 0;
+        let ns = time(|| {
+            let (j, v) = &trajectory[t % trajectory.len()];
+            t += 1;
+            black_box(
+                solver
+                    .allocate(black_box(&Problem::target(j, v, &up, &case.bounds)), &mut out)
+                    .unwrap(),
+            );
+        });
+        println!("{name},drift,{solver_name},{ns:.1}");
+    }
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
-    let usage = "usage: prioritized_instructions 6x6|quad|6x7 again|drift prioritized|active_set N";
+    if args.get(1).map(String::as_str) == Some("export") {
+        let Some(path) = args.get(2) else {
+            eprintln!("usage: prioritized_instructions export PATH");
+            std::process::exit(2);
+        };
+        let mut s = String::from("windup-prioritized 1 3\n");
+        export_case(&mut s, "6x6", &problems::two_level_6x6());
+        export_case(&mut s, "quad", &problems::three_level_quad());
+        export_case(&mut s, "6x7", &problems::scaled_6x7());
+        std::fs::write(path, s).unwrap();
+        return;
+    }
+    if args.get(1).map(String::as_str) == Some("time") {
+        println!("case,mode,solver,ns_per_tick");
+        time_case("6x6", &problems::two_level_6x6());
+        time_case("quad", &problems::three_level_quad());
+        time_case("6x7", &problems::scaled_6x7());
+        return;
+    }
+    let usage =
+        "usage: prioritized_instructions 6x6|quad|6x7 again|drift prioritized|active_set N | export PATH | time";
     let (Some(case), Some(mode), Some(solver), Some(ticks)) = (
         args.get(1),
         args.get(2),
