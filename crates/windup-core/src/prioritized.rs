@@ -186,6 +186,10 @@ impl Level {
     }
 }
 
+/// Relative round-off of a pivot of a formed Gram matrix (ZᵀHZ): below this share of its
+/// largest diagonal a pivot is indistinguishable from zero.
+const GRAM_ROUND_OFF: f64 = 1e3 * f64::EPSILON;
+
 /// Settings of [`Prioritized`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PrioritizedSettings {
@@ -695,8 +699,12 @@ where
                     .sum::<f64>()
             };
         }
-        // LDLᵀ; a pivot at the rank tolerance of the largest diagonal is a flat direction.
-        let floor = self.settings.rank_tolerance * diag;
+        // LDLᵀ; a pivot at the rank tolerance of the largest diagonal is a flat direction. The
+        // pivots are squares of the level's singular values, so the tolerance enters squared,
+        // floored at the round-off of the formed ZᵀHZ: a level whose singular values span 1.8e5
+        // (pivots 3e-11 of the diagonal) is not flat, and stepping along it moved a draw's
+        // top-level cost by 2e-5.
+        let floor = (self.settings.rank_tolerance * self.settings.rank_tolerance).max(GRAM_ROUND_OFF) * diag;
         for j in 0..zc {
             let dj = self.l[j + j * nv];
             if dj.is_nan() || dj <= floor {

@@ -181,32 +181,73 @@ fn lex(max_m: usize, max_n: usize, scaled: bool) -> impl Strategy<Value = Lex> {
     })
 }
 
+/// The rows and columns of A that are not exactly zero. nalgebra's SVD can return wrong
+/// singular vectors for a matrix with a zero row or column (dimforge/nalgebra#1117: `solve`
+/// then misses a consistent right-hand side by 4e-3 on one of this file's draws), so the
+/// helpers below decompose only the rest; a zero row constrains nothing, a zero column's
+/// variable is 0 in a minimum-norm solution and a free direction of the null space.
+fn nonzero_lines(a: &DMatrix<f64>) -> (Vec<usize>, Vec<usize>) {
+    let rows = (0..a.nrows()).filter(|&r| a.row(r).iter().any(|&x| x != 0.0)).collect();
+    let cols = (0..a.ncols())
+        .filter(|&c| a.column(c).iter().any(|&x| x != 0.0))
+        .collect();
+    (rows, cols)
+}
+
 /// Minimum-norm solution of A·x ≈ b through nalgebra's SVD (singular values below 1e-11 of the
 /// largest dropped), and a basis of the null space of A (columns).
 fn pinv_solve(a: &DMatrix<f64>, b: &DVector<f64>) -> DVector<f64> {
-    if a.nrows() == 0 || a.ncols() == 0 {
-        return DVector::zeros(a.ncols());
+    let (rows, cols) = nonzero_lines(a);
+    let mut x = DVector::zeros(a.ncols());
+    if rows.is_empty() || cols.is_empty() {
+        return x;
     }
-    let svd = a.clone().svd(true, true);
+    let sub = DMatrix::from_fn(rows.len(), cols.len(), |r, c| a[(rows[r], cols[c])]);
+    let rhs = DVector::from_fn(rows.len(), |r, _| b[rows[r]]);
+    let svd = sub.clone().svd(true, true);
     let tol = 1e-11 * svd.singular_values.max().max(1e-300);
-    svd.solve(b, tol).unwrap()
+    let mut y = svd.solve(&rhs, tol).unwrap();
+    // Two steps of iterative refinement: nalgebra's SVD solve of a 2 × 2 system of condition
+    // 1.2e5 was off by 2e-6 relative (numpy's, 2e-11), enough to move the oracle's answer.
+    for _ in 0..2 {
+        let correction = svd.solve(&(&rhs - &sub * &y), tol).unwrap();
+        y += correction;
+    }
+    for (t, &c) in cols.iter().enumerate() {
+        x[c] = y[t];
+    }
+    x
 }
 
 fn null_space(a: &DMatrix<f64>, k: usize) -> DMatrix<f64> {
-    if a.nrows() == 0 {
-        return DMatrix::identity(k, k);
-    }
     if k == 0 {
         return DMatrix::zeros(0, 0);
     }
-    // Pad to at least k rows so that V is k × k.
-    let mut padded = DMatrix::zeros(a.nrows().max(k), k);
-    padded.view_mut((0, 0), (a.nrows(), k)).copy_from(a);
-    let svd = padded.svd(false, true);
-    let v_t = svd.v_t.unwrap();
-    let smax = svd.singular_values.max().max(1e-300);
-    let cols: Vec<usize> = (0..k).filter(|&i| svd.singular_values[i] <= 1e-11 * smax).collect();
-    DMatrix::from_fn(k, cols.len(), |r, c| v_t[(cols[c], r)])
+    let (rows, cols) = nonzero_lines(a);
+    let mut basis: Vec<DVector<f64>> = (0..k)
+        .filter(|c| !cols.contains(c))
+        .map(|c| DVector::from_fn(k, |r, _| if r == c { 1.0 } else { 0.0 }))
+        .collect();
+    if !cols.is_empty() {
+        // Pad to at least as many rows as columns so that V is square.
+        let mut padded = DMatrix::zeros(rows.len().max(cols.len()), cols.len());
+        for (r, &row) in rows.iter().enumerate() {
+            for (c, &col) in cols.iter().enumerate() {
+                padded[(r, c)] = a[(row, col)];
+            }
+        }
+        let svd = padded.svd(false, true);
+        let v_t = svd.v_t.unwrap();
+        let smax = svd.singular_values.max().max(1e-300);
+        for i in (0..cols.len()).filter(|&i| svd.singular_values[i] <= 1e-11 * smax) {
+            let mut z = DVector::zeros(k);
+            for (c, &col) in cols.iter().enumerate() {
+                z[col] = v_t[(i, c)];
+            }
+            basis.push(z);
+        }
+    }
+    DMatrix::from_fn(k, basis.len(), |r, c| basis[c][r])
 }
 
 /// One sub-level of the brute-force oracle: minimise ½‖C·x − d‖² + ½Σρ(x − p)² over the box
@@ -399,15 +440,17 @@ fn lex_kkt_violation(c: &Lex, u: &DVector<f64>) -> f64 {
         let free: Vec<usize> = (0..n).filter(|&i| inside(i, tol_box)).collect();
         let ef = DMatrix::from_fn(e.nrows(), free.len(), |r, t| e[(r, free[t])]);
         let gf = DVector::from_fn(free.len(), |t, _| g[free[t]]);
-        let mu = pinv_solve(&ef.transpose(), &(-&gf));
+        // min_μ ‖g_F + E_Fᵀμ‖ is the part of g_F in the null space of E_F.
         let stationarity = if free.is_empty() {
             0.0
         } else {
-            (&gf + ef.transpose() * &mu).amax()
+            let z = null_space(&ef, free.len());
+            (&z * (z.transpose() * &gf)).amax()
         };
         worst = worst.max(stationarity / scale);
         let unique = ef.nrows() == 0 || (ef.ncols() > 0 && ef.clone().svd(false, false).rank(1e-9) == ef.nrows());
         if unique {
+            let mu = pinv_solve(&ef.transpose(), &(-&gf));
             for i in (0..n).filter(|&i| !inside(i, tol_box) && c.lower[i] < c.upper[i]) {
                 let price = g[i] + (0..e.nrows()).map(|r| e[(r, i)] * mu[r]).sum::<f64>();
                 let wrong = if u[i] <= c.lower[i] + tol_box {
@@ -428,6 +471,133 @@ fn lex_kkt_violation(c: &Lex, u: &DVector<f64>) -> f64 {
     worst
 }
 
+/// The prioritised answer against the brute-force oracle: each level's error, each α and the
+/// command.
+fn agreement(c: &Lex) -> Result<(), TestCaseError> {
+    let (solver, out) = c.solve(PrioritizedSettings::default());
+    let (u, alphas) = oracle(c);
+    for (k, alpha) in alphas.iter().enumerate() {
+        let (mine, theirs) = (c.level_cost(k, &out.command), c.level_cost(k, &u));
+        let scale = c.level_scale(k, &u).max(c.level_cost(k, &DVector::zeros(c.n())));
+        prop_assert!(
+            (mine - theirs).abs() <= 1e-8 * scale,
+            "level {k}: cost {mine:e} vs oracle {theirs:e} (u = {}, oracle {})",
+            out.command,
+            u
+        );
+        if let Some(a) = *alpha {
+            let mine = solver.reports()[k].alpha.unwrap();
+            prop_assert!((mine - a).abs() <= 1e-7, "level {k}: α {mine} vs oracle {a}");
+        }
+    }
+    let span = 1.0 + c.upper.amax().max(c.lower.amax());
+    prop_assert!(
+        (&out.command - &u).amax() <= 1e-6 * span,
+        "command {} vs oracle {}",
+        out.command,
+        u
+    );
+    Ok(())
+}
+
+/// Two draws of a 20 000-case run that the oracle got wrong before its solves stripped zero
+/// rows and columns and refined (see `pinv_solve`): a scaled level with a zero-weight row (the
+/// oracle's R step missed the optimum by 0.7 % of its cost), and a scaled level with zero demand
+/// whose rows are nearly dependent on the level above (condition 1.2e5; the oracle's α step
+/// moved u₀ by 5e-7 off its bound).
+#[test]
+fn oracle_on_near_degenerate_draws() {
+    let cases = [
+        Lex {
+            j: DMatrix::from_column_slice(
+                3,
+                3,
+                &[
+                    -1.0655386464564167,
+                    0.0,
+                    -0.9734415198290409,
+                    -0.8292741456236364,
+                    0.0,
+                    2.289028737217242,
+                    1.6535726621577291,
+                    0.0,
+                    -0.6952346317913645,
+                ],
+            ),
+            q_w: DVector::from_vec(vec![45.37385042436901, 0.0, 28.848112543757484]),
+            r_w: DVector::from_vec(vec![8.911767852434009, 0.001, 5.0337497459845855]),
+            v: DVector::from_vec(vec![0.3687357307710036, 0.0, 0.0]),
+            preferred: DVector::from_vec(vec![0.6671954278627635, 0.0, 0.0]),
+            lower: DVector::from_vec(vec![0.0, 0.0, 0.0]),
+            upper: DVector::from_vec(vec![1.6345888899346745, 1.565959785459653, 0.6308966925642807]),
+            levels: vec![(vec![1, 2, 0], true)],
+        },
+        Lex {
+            j: DMatrix::from_column_slice(
+                3,
+                3,
+                &[
+                    -1.1317826953638264,
+                    2.6826966752746304,
+                    2.5456444121261725,
+                    0.0,
+                    0.0,
+                    0.0,
+                    -1.2233147208703121,
+                    0.0,
+                    2.7516417738920786,
+                ],
+            ),
+            q_w: DVector::from_vec(vec![0.01, 0.01, 0.01]),
+            r_w: DVector::from_vec(vec![0.001, 0.001, 0.001]),
+            v: DVector::from_vec(vec![-1.595408860208217, 0.0, 0.0]),
+            preferred: DVector::from_vec(vec![0.0, 0.0, 0.0]),
+            lower: DVector::from_vec(vec![0.0, 0.0, 0.0]),
+            upper: DVector::from_vec(vec![0.22905682871358599, 0.0, 1.721396159883369]),
+            levels: vec![(vec![0], false), (vec![2], true), (vec![1], false)],
+        },
+    ];
+    for c in &cases {
+        agreement(c).unwrap();
+    }
+}
+
+/// A top level whose two rows are nearly parallel on the free actuators (singular values
+/// 9.7 and 5.4e-5): the allocator once took the weak direction for flat, left u₂ on its lower
+/// bound at a price of −5e-4 and missed the level's optimum (u₀ = 0.560, u₂ at its upper
+/// bound) by 2e-5 of its cost.
+#[test]
+fn nearly_dependent_top_level() {
+    let c = Lex {
+        j: DMatrix::from_column_slice(
+            3,
+            3,
+            &[
+                0.7319088594411413,
+                -1.0215576488111155,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.1576824014830307,
+                -0.22009622506638402,
+                0.0,
+            ],
+        ),
+        q_w: DVector::from_vec(vec![89.78785369835647, 40.94226329300942, 0.0]),
+        r_w: DVector::from_vec(vec![0.001, 0.001, 0.001]),
+        v: DVector::from_vec(vec![0.0, -1.9353661224083833, 0.0]),
+        preferred: DVector::from_vec(vec![0.0, 0.0, 0.0]),
+        lower: DVector::from_vec(vec![0.0, 0.0, 0.0]),
+        upper: DVector::from_vec(vec![0.9278669062614718, 0.0, 1.5373207305159993]),
+        levels: vec![(vec![1, 0], false), (vec![2], false)],
+    };
+    let (_, out) = c.solve(PrioritizedSettings::default());
+    let v = lex_kkt_violation(&c, &out.command);
+    assert!(v <= 1e-9, "lexicographic KKT violation {v:e}: u = {}", out.command);
+    agreement(&c).unwrap();
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(256))]
 
@@ -446,22 +616,9 @@ proptest! {
     /// without direction-preserving levels: each level's error, each α and the command.
     #[test]
     fn agrees_with_brute_force(c in lex(4, 4, true)) {
-        let (solver, out) = c.solve(PrioritizedSettings::default());
-        let (u, alphas) = oracle(&c);
-        for (k, alpha) in alphas.iter().enumerate() {
-            let (mine, theirs) = (c.level_cost(k, &out.command), c.level_cost(k, &u));
-            let scale = c.level_scale(k, &u).max(c.level_cost(k, &DVector::zeros(c.n())));
-            prop_assert!((mine - theirs).abs() <= 1e-8 * scale,
-                "level {k}: cost {mine:e} vs oracle {theirs:e} (u = {}, oracle {})", out.command, u);
-            if let Some(a) = *alpha {
-                let mine = solver.reports()[k].alpha.unwrap();
-                prop_assert!((mine - a).abs() <= 1e-7, "level {k}: α {mine} vs oracle {a}");
-            }
-        }
-        let span = 1.0 + c.upper.amax().max(c.lower.amax());
-        prop_assert!((&out.command - &u).amax() <= 1e-6 * span,
-            "command {} vs oracle {}", out.command, u);
+        agreement(&c)?;
     }
+
 
     /// Each level, put on top, is never worse than the single-level exact allocator reaches on
     /// that level alone (Q on its rows only, the same R).
