@@ -37,7 +37,8 @@ use crate::math::sqrt;
 const STATIONARITY: f64 = 1e-10;
 
 /// The kept path's workspace, built once. Per-tick vectors are compact: `f` arrays follow the
-/// order of `free`, `w` arrays that of the allocator's `working`.
+/// order of `free`; rows, iterates and gradients over all variables put the free ones first,
+/// then the held ones in the order of the allocator's `working` (F and W, k + nw = nv).
 #[derive(Debug, Clone)]
 pub(super) struct Kept {
     /// Whether `state` holds the final working set of a solved tick.
@@ -56,9 +57,8 @@ pub(super) struct Kept {
     key_state: Vec<Held>,
     key_j: Vec<f64>,
     key_v: Vec<f64>,
-    /// Each row on the free and on the held variables (row-major, leading dimension nv).
-    cf: Vec<f64>,
-    cw: Vec<f64>,
+    /// Each row, F then W (row-major, leading dimension nv).
+    c: Vec<f64>,
     /// Targets, residuals (at the final iterate after the proof), 1 / ‖row‖² (0 for a zero row).
     d: Vec<f64>,
     res: Vec<f64>,
@@ -86,14 +86,13 @@ pub(super) struct Kept {
     /// LDLᵀ of Z_Sᵀ·R_F·Z_S.
     rl: Vec<f64>,
     rl_inv: Vec<f64>,
-    /// The iterate on F and on W, u_p on F, a gradient with multipliers added on F and on W,
-    /// coordinates along a block of the basis.
-    xf: Vec<f64>,
-    xw: Vec<f64>,
+    /// The iterate (F then W), u_p on F, a gradient with multipliers added (F then W),
+    /// coordinates along a block of the basis, a row over all variables (index order).
+    x: Vec<f64>,
     pf: Vec<f64>,
-    gf: Vec<f64>,
-    gw: Vec<f64>,
+    g: Vec<f64>,
     w: Vec<f64>,
+    row: Vec<f64>,
 }
 
 impl Kept {
@@ -119,8 +118,7 @@ impl Kept {
             key_state: vec![Held::Free; nv],
             key_j: vec![0.0; m * n],
             key_v: vec![0.0; m],
-            cf: vec![0.0; rows * nv],
-            cw: vec![0.0; rows * nv],
+            c: vec![0.0; rows * nv],
             d: vec![0.0; rows],
             res: vec![0.0; rows],
             inv_norm2: vec![0.0; rows],
@@ -140,12 +138,11 @@ impl Kept {
             final_used: 0,
             rl: vec![0.0; nv * nv],
             rl_inv: vec![0.0; nv],
-            xf: vec![0.0; nv],
-            xw: vec![0.0; nv],
+            x: vec![0.0; nv],
             pf: vec![0.0; nv],
-            gf: vec![0.0; nv],
-            gw: vec![0.0; nv],
+            g: vec![0.0; nv],
             w: vec![0.0; nv],
+            row: vec![0.0; nv],
         }
     }
 
@@ -161,33 +158,20 @@ impl Kept {
     }
 }
 
-/// C_r·x − d_r for each row r in `rows` (x = (x_F, x_W)).
+/// C_r·x − d_r for each row r in `rows` (x and the rows F then W, length nv).
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn residuals(
-    res: &mut [f64],
-    cf: &[f64],
-    cw: &[f64],
-    d: &[f64],
-    xf: &[f64],
-    xw: &[f64],
-    rows: Range<usize>,
-    nv: usize,
-) {
+fn residuals(res: &mut [f64], c: &[f64], d: &[f64], x: &[f64], rows: Range<usize>) {
+    let nv = x.len();
     for r in rows {
-        let (f, w) = (&cf[r * nv..r * nv + xf.len()], &cw[r * nv..r * nv + xw.len()]);
-        res[r] = dot(f, xf) + dot(w, xw) - d[r];
+        res[r] = dot(&c[r * nv..(r + 1) * nv], x) - d[r];
     }
 }
 
-/// g += a·C_r on F and on W.
+/// g += a·C_r (F then W, length nv).
 #[inline(always)]
-fn add_row(gf: &mut [f64], gw: &mut [f64], cf: &[f64], cw: &[f64], r: usize, nv: usize, a: f64) {
-    let (k, nw) = (gf.len(), gw.len());
-    for (g, &c) in gf.iter_mut().zip(&cf[r * nv..r * nv + k]) {
-        *g += c * a;
-    }
-    for (g, &c) in gw.iter_mut().zip(&cw[r * nv..r * nv + nw]) {
+fn add_row(g: &mut [f64], c: &[f64], r: usize, a: f64) {
+    let nv = g.len();
+    for (g, &c) in g.iter_mut().zip(&c[r * nv..(r + 1) * nv]) {
         *g += c * a;
     }
 }
@@ -246,7 +230,7 @@ where
             let bound = match held {
                 Held::Free => {
                     let t = self.kept.free.len();
-                    (self.kept.xf[t], self.kept.pf[t]) = if i < n { (start[i], anchor[i]) } else { (1.0, 0.0) };
+                    (self.kept.x[t], self.kept.pf[t]) = if i < n { (start[i], anchor[i]) } else { (1.0, 0.0) };
                     self.kept.free.push(i);
                     continue;
                 }
@@ -256,9 +240,13 @@ where
             if !bound.is_finite() {
                 return false;
             }
-            self.kept.xw[self.working.len()] = bound;
+            // Parked in `row` until the free count, where the held part of x begins, is known.
+            self.kept.row[self.working.len()] = bound;
             self.working.push(i);
         }
+        let (k, nw) = (self.kept.free.len(), self.working.len());
+        let kp = &mut self.kept;
+        kp.x[k..k + nw].copy_from_slice(&kp.row[..nw]);
         if !self.kept_factors(jacobian) {
             return false;
         }
@@ -267,7 +255,7 @@ where
         // Inside the box within the boundary tolerance; a free variable that close to a bound
         // is put on it (round-off of a level that drives it there), as a held one would be.
         let (tol, kp) = (self.settings.boundary_tolerance, &mut self.kept);
-        for (&i, xi) in kp.free.iter().zip(&mut kp.xf) {
+        for (&i, xi) in kp.free.iter().zip(&mut kp.x) {
             let (lo, hi) = (self.lo[i], self.hi[i]);
             if !(xi.is_finite() && *xi >= lo - tol && *xi <= hi + tol) {
                 return false;
@@ -279,7 +267,7 @@ where
             }
             self.x[i] = *xi;
         }
-        for (&i, &xi) in self.working.iter().zip(&kp.xw) {
+        for (&i, &xi) in self.working.iter().zip(&kp.x[k..]) {
             self.x[i] = xi;
         }
         if !self.kept_verify(anchor) {
@@ -301,46 +289,49 @@ where
         kp.key_state.copy_from_slice(&self.state);
         kp.key_j.copy_from_slice(&jacobian[..m * n]);
         kp.key_v.copy_from_slice(&self.v);
-        let (k, nw) = (kp.free.len(), self.working.len());
-        // The rows, split into F and W: √Q·[J, −v·e_α] for a level, e_α for an α fit.
+        let k = kp.free.len();
+        // The rows, split into F and W: √Q·[J, −v·e_α] for a level, e_α for an α fit. Each
+        // entry is formed once, into `row` (all nv variables), then scattered.
         let sq = self.weights.sqrt_q().as_slice();
+        let (row, colsum) = (&mut kp.row[..nv], &mut kp.g[..nv]);
         kp.j2.fill(0.0);
         for (s, &(level, fit)) in kp.sub_level.iter().enumerate() {
             let alpha = self.alpha_var[level];
             let (r0, r1) = (kp.row_start[s], kp.row_start[s + 1]);
-            let rows = if fit { &[][..] } else { &self.levels[level].rows[..] };
-            let entry = |q: usize, i: usize| -> f64 {
+            colsum.fill(0.0);
+            for r in r0..r1 {
+                row.fill(0.0);
                 if fit {
-                    return if Some(i) == alpha { 1.0 } else { 0.0 };
-                }
-                let row = rows[q];
-                if i < n {
-                    sq[row] * jacobian[row + i * m]
-                } else if Some(i) == alpha {
-                    -sq[row] * self.v[row]
+                    if let Some(a) = alpha {
+                        row[a] = 1.0;
+                    }
                 } else {
-                    0.0
+                    let jr = self.levels[level].rows[r - r0];
+                    let w = sq[jr];
+                    for (i, e) in row[..n].iter_mut().enumerate() {
+                        *e = w * jacobian[jr + i * m];
+                    }
+                    let j2 = dot(&row[..n], &row[..n]);
+                    kp.j2[level] += j2;
+                    if let Some(a) = alpha {
+                        row[a] = -w * self.v[jr];
+                    }
                 }
-            };
-            for q in 0..r1 - r0 {
-                let r = r0 + q;
-                for (t, &i) in kp.free.iter().enumerate() {
-                    kp.cf[r * nv + t] = entry(q, i);
+                let mut norm2 = 0.0;
+                for (c, &e) in colsum.iter_mut().zip(row.iter()) {
+                    *c += e * e;
+                    norm2 += e * e;
                 }
-                for (t, &i) in self.working.iter().enumerate() {
-                    kp.cw[r * nv + t] = entry(q, i);
-                }
-                let norm2 = dot(&kp.cf[r * nv..r * nv + k], &kp.cf[r * nv..r * nv + k])
-                    + dot(&kp.cw[r * nv..r * nv + nw], &kp.cw[r * nv..r * nv + nw]);
                 kp.inv_norm2[r] = if norm2 > 0.0 { 1.0 / norm2 } else { 0.0 };
-                if !fit {
-                    kp.j2[level] += (0..n).map(|i| entry(q, i) * entry(q, i)).sum::<f64>();
+                let (cf, cw) = kp.c[r * nv..(r + 1) * nv].split_at_mut(k);
+                for (c, &i) in cf.iter_mut().zip(&kp.free) {
+                    *c = row[i];
+                }
+                for (c, &i) in cw.iter_mut().zip(&self.working) {
+                    *c = row[i];
                 }
             }
-            let cmax = (0..nv)
-                .map(|i| (0..r1 - r0).map(|q| entry(q, i) * entry(q, i)).sum::<f64>())
-                .fold(0.0_f64, f64::max);
-            kp.cmax[s] = sqrt(cmax);
+            kp.cmax[s] = sqrt(colsum.iter().fold(0.0_f64, |a, &b| a.max(b)));
         }
         // The nested bases.
         for col in 0..k {
@@ -358,12 +349,17 @@ where
             if z == 0 {
                 continue;
             }
-            // (C_{s,F}·Z_{s−1})ᵀ, z × rows.
+            // (C_{s,F}·Z_{s−1})ᵀ, z × rows (C_{s,F}ᵀ itself while Z is still the identity).
             let blk = &mut kp.qr[nv * r0..nv * r1];
             for q in 0..rows {
-                let cf = &kp.cf[(r0 + q) * nv..(r0 + q) * nv + k];
-                for b in 0..z {
-                    blk[b + q * nv] = dot(&kp.basis[(used + b) * nv..(used + b) * nv + k], cf);
+                let cf = &kp.c[(r0 + q) * nv..(r0 + q) * nv + k];
+                let col = &mut blk[q * nv..q * nv + z];
+                if used == 0 {
+                    col.copy_from_slice(cf);
+                } else {
+                    for (b, e) in col.iter_mut().enumerate() {
+                        *e = dot(&kp.basis[(used + b) * nv..(used + b) * nv + k], cf);
+                    }
                 }
             }
             let inv_norm2 = &kp.inv_norm2[r0..r1];
@@ -450,26 +446,19 @@ where
 
     /// Each level's least-squares step along its Y_s, then the regularisation along Z_S.
     fn kept_steps(&mut self) {
-        let (nv, nw) = (self.nv, self.working.len());
+        let nv = self.nv;
         let kp = &mut self.kept;
         let k = kp.free.len();
         // Slices, not the vectors: stores through them then cannot move the vectors' buffers.
-        let (cf, cw, d, qr, perm, basis) = (
-            &kp.cf[..],
-            &kp.cw[..],
-            &kp.d[..],
-            &kp.qr[..],
-            &kp.perm[..],
-            &kp.basis[..],
-        );
-        let (res, w, xf, xw) = (&mut kp.res[..], &mut kp.w[..], &mut kp.xf[..k], &kp.xw[..nw]);
+        let (c, d, qr, perm, basis) = (&kp.c[..], &kp.d[..], &kp.qr[..], &kp.perm[..], &kp.basis[..]);
+        let (res, w, x) = (&mut kp.res[..], &mut kp.w[..], &mut kp.x[..nv]);
         for s in 0..kp.sub_level.len() {
             let r = kp.rank[s];
             if r == 0 {
                 continue;
             }
             let (r0, r1) = (kp.row_start[s], kp.row_start[s + 1]);
-            residuals(res, cf, cw, d, xf, xw, r0..r1, nv);
+            residuals(res, c, d, x, r0..r1);
             let (rows, blk, perm) = (r1 - r0, &qr[nv * r0..nv * r1], &perm[r0..r1]);
             if r == rows {
                 // R_sᵀ·w = −P_sᵀ·res (lower triangular).
@@ -487,18 +476,18 @@ where
                 }
                 ldlt_solve(&kp.gram[nv * r0..], nv, r, &kp.gram_inv[r0..], w);
             }
-            step(xf, basis, &w[..r], kp.used[s], nv);
+            step(&mut x[..k], basis, &w[..r], kp.used[s], nv);
         }
         let used = kp.final_used;
         if k > used {
-            let gf = &mut kp.gf[..k];
-            // gf as scratch: R_F·(x_F − u_p,F).
-            for ((g, &r), (&x, &p)) in gf.iter_mut().zip(&kp.rf).zip(xf.iter().zip(&kp.pf)) {
+            let gf = &mut kp.g[..k];
+            // g as scratch: R_F·(x_F − u_p,F).
+            for ((g, &r), (&x, &p)) in gf.iter_mut().zip(&kp.rf).zip(x.iter().zip(&kp.pf)) {
                 *g = r * (x - p);
             }
             project(&mut w[..k - used], basis, gf, used, nv);
             ldlt_solve(&kp.rl, nv, k - used, &kp.rl_inv, w);
-            step(xf, basis, &w[..k - used], used, nv);
+            step(&mut x[..k], basis, &w[..k - used], used, nv);
         }
     }
 
@@ -506,39 +495,32 @@ where
     /// vanishes on F; every held bound's price has its sign unless a level above pinned it;
     /// bounds priced above the pin threshold are pinned for the levels below.
     fn kept_verify(&mut self, anchor: &[f64]) -> bool {
-        let (n, nv, nw) = (self.n(), self.nv, self.working.len());
+        let (n, nv) = (self.n(), self.nv);
         let xmax = self.x.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
         let rw = self.weights.r().as_slice();
         let kp = &mut self.kept;
         let (k, subs) = (kp.free.len(), kp.sub_level.len());
-        let (cf, cw, d, qr, perm, basis) = (
-            &kp.cf[..],
-            &kp.cw[..],
-            &kp.d[..],
-            &kp.qr[..],
-            &kp.perm[..],
-            &kp.basis[..],
-        );
-        let (res, w, gf, gw) = (&mut kp.res[..], &mut kp.w[..], &mut kp.gf[..k], &mut kp.gw[..nw]);
-        let (xf, xw, pf, rf) = (&kp.xf[..k], &kp.xw[..nw], &kp.pf[..k], &kp.rf[..k]);
-        residuals(res, cf, cw, d, xf, xw, 0..kp.row_start[subs], nv);
+        let (c, d, qr, perm, basis) = (&kp.c[..], &kp.d[..], &kp.qr[..], &kp.perm[..], &kp.basis[..]);
+        let (res, w, g) = (&mut kp.res[..], &mut kp.w[..], &mut kp.g[..nv]);
+        let (x, pf, rf) = (&kp.x[..nv], &kp.pf[..k], &kp.rf[..k]);
+        residuals(res, c, d, x, 0..kp.row_start[subs]);
         for s in 0..=subs {
             // The raw gradient and its scale (as the active-set path computes them).
             let scale = if s < subs {
-                gf.fill(0.0);
-                gw.fill(0.0);
+                g.fill(0.0);
                 let (r0, r1) = (kp.row_start[s], kp.row_start[s + 1]);
                 for (r, &e) in res.iter().enumerate().take(r1).skip(r0) {
-                    add_row(gf, gw, cf, cw, r, nv, e);
+                    add_row(g, c, r, e);
                 }
                 let dnorm = sqrt(dot(&d[r0..r1], &d[r0..r1]));
                 kp.cmax[s] * dnorm + kp.cmax[s] * kp.cmax[s] * xmax
             } else {
-                for ((g, &r), (&x, &p)) in gf.iter_mut().zip(rf).zip(xf.iter().zip(pf)) {
+                let (gf, gw) = g.split_at_mut(k);
+                for ((g, &r), (&x, &p)) in gf.iter_mut().zip(rf).zip(x.iter().zip(pf)) {
                     *g = r * (x - p);
                 }
-                for (t, &i) in self.working.iter().enumerate() {
-                    gw[t] = if i < n { rw[i] * (xw[t] - anchor[i]) } else { 0.0 };
+                for ((t, &i), &xw) in self.working.iter().enumerate().zip(&x[k..]) {
+                    gw[t] = if i < n { rw[i] * (xw - anchor[i]) } else { 0.0 };
                     self.g[i] = gw[t];
                 }
                 let (mut b, mut h) = (0.0_f64, 0.0_f64);
@@ -556,7 +538,7 @@ where
                     continue;
                 }
                 let (r0, used) = (kp.row_start[j], kp.used[j]);
-                project(&mut w[..r], basis, gf, used, nv);
+                project(&mut w[..r], basis, &g[..k], used, nv);
                 // R_j·μ = −Y_jᵀ·g_F, then the rows' multiples into g.
                 let blk = &qr[nv * r0..];
                 for i in (0..r).rev() {
@@ -567,9 +549,10 @@ where
                     w[i] = acc / blk[i + i * nv];
                 }
                 for i in 0..r {
-                    add_row(gf, gw, cf, cw, r0 + perm[r0 + i], nv, w[i]);
+                    add_row(g, c, r0 + perm[r0 + i], w[i]);
                 }
             }
+            let (gf, gw) = g.split_at(k);
             if !gf.iter().all(|g| g.abs() <= STATIONARITY * scale) {
                 return false;
             }
