@@ -73,6 +73,8 @@ pub(super) struct Kept {
     /// when its rows are dependent on F, the LDLᵀ of R_s·R_sᵀ (1 / D in `gram_inv`).
     qr: Vec<f64>,
     tau: Vec<f64>,
+    /// 1 / R_s's diagonal (a multiply, not a divide, in every back-substitution).
+    inv_diag: Vec<f64>,
     perm: Vec<usize>,
     colnorm: Vec<f64>,
     gram: Vec<f64>,
@@ -128,6 +130,7 @@ impl Kept {
             j2: vec![0.0; levels.len()],
             qr: vec![0.0; rows * nv],
             tau: vec![0.0; rows],
+            inv_diag: vec![0.0; rows],
             perm: vec![0; rows],
             colnorm: vec![0.0; rows],
             gram: vec![0.0; rows * nv],
@@ -375,6 +378,9 @@ where
                 |col| inv_norm2[col],
             );
             kp.rank[s] = r;
+            for (i, d) in kp.inv_diag[r0..r0 + r].iter_mut().enumerate() {
+                *d = 1.0 / blk[i + i * nv];
+            }
             // Z_{s−1}·Q = [Y_s Z_s]: each basis row through the reflectors in order.
             for j in 0..r {
                 let (tau, v) = (kp.tau[r0 + j], &blk[j * nv + j + 1..j * nv + z]);
@@ -460,6 +466,7 @@ where
             let (r0, r1) = (kp.row_start[s], kp.row_start[s + 1]);
             residuals(res, c, d, x, r0..r1);
             let (rows, blk, perm) = (r1 - r0, &qr[nv * r0..nv * r1], &perm[r0..r1]);
+            let inv_diag = &kp.inv_diag[r0..r1];
             if r == rows {
                 // R_sᵀ·w = −P_sᵀ·res (lower triangular).
                 for i in 0..r {
@@ -467,7 +474,7 @@ where
                     for j in 0..i {
                         acc -= blk[j + i * nv] * w[j];
                     }
-                    w[i] = acc / blk[i + i * nv];
+                    w[i] = acc * inv_diag[i];
                 }
             } else {
                 // R_s·R_sᵀ·w = −R_s·P_sᵀ·res.
@@ -540,13 +547,13 @@ where
                 let (r0, used) = (kp.row_start[j], kp.used[j]);
                 project(&mut w[..r], basis, &g[..k], used, nv);
                 // R_j·μ = −Y_jᵀ·g_F, then the rows' multiples into g.
-                let blk = &qr[nv * r0..];
+                let (blk, inv_diag) = (&qr[nv * r0..], &kp.inv_diag[r0..]);
                 for i in (0..r).rev() {
                     let mut acc = w[i];
                     for c in i + 1..r {
                         acc -= blk[i + c * nv] * w[c];
                     }
-                    w[i] = acc / blk[i + i * nv];
+                    w[i] = acc * inv_diag[i];
                 }
                 for i in 0..r {
                     add_row(g, c, r0 + perm[r0 + i], w[i]);
