@@ -28,7 +28,7 @@
 //! updated in O(k²) per change: a deleted row and column is a rank-one update of the trailing
 //! block, an appended one a triangular solve.
 //!
-//! Three departures from the textbook method cut iterations and work without giving up
+//! Four departures from the textbook method cut iterations and work without giving up
 //! exactness:
 //!
 //! - **Projected steps.** While at most two have been taken in a tick, an iteration whose
@@ -39,6 +39,9 @@
 //! - **Bulk release.** At a subproblem minimiser every held bound with a negative price is
 //!   released together. The step to the larger free set's minimiser still descends (the iterate
 //!   lies in that set's affine hull and the cost is convex along the step).
+//! - **Restart.** A warm start whose first subproblem answer leaves the box at two or more
+//!   actuators is taken for the working set of an unrelated tick: that one iteration is counted
+//!   and the tick starts again from the violators (as [`WarmStart::Violators`] would).
 //! - **Factor reuse.** When J is the previous tick's, to the bit, and the start's free set is
 //!   the previous tick's final one (a multirotor's effectiveness between airframe changes, or the
 //!   same problem solved again), √Q·J and the factor of H_FF are kept rather than rebuilt.
@@ -381,6 +384,13 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 /// from a poor start, few enough that the worst tick stays within the stated bound.
 const PROJECTED_STEPS: usize = 2;
 
+/// A warm start whose first subproblem leaves the box on this many actuators or more is taken
+/// for a previous tick unrelated to this one, and the tick restarts from the violators. Along
+/// the paper's arm trajectory no tick meets it (1.08 iterations either way); on unrelated random
+/// problems it cuts 6 × 6, 6 × 12 and 12 × 32 from 5.6, 10.0 and 28.3 iterations to 3.5, 3.6 and
+/// 4.9. One miss is too few: the arm's trajectory then restarts needlessly (1.15).
+const RESTART_MISSES: usize = 2;
+
 /// Where an actuator stands in the working set.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Held {
@@ -497,6 +507,10 @@ where
     /// Whether `previous` is the answer of a solved tick in the target form (an empty set then
     /// means "nothing held", not "no information").
     previous_solved_target: bool,
+    /// Whether this tick started from `previous` alone (no violators seeded), and whether its
+    /// first iteration then asked for a restart from the violators.
+    started_warm: bool,
+    restart: bool,
 }
 
 impl<M: Dim, N: Dim> ActiveSetWls<M, N, PlainKernels>
@@ -552,6 +566,8 @@ where
             factor_valid: false,
             previous: Vec::with_capacity(n),
             previous_solved_target: false,
+            started_warm: false,
+            restart: false,
         }
     }
 
@@ -673,7 +689,7 @@ where
 
     /// The initial working set and admissible iterate.
     #[inline(never)]
-    fn start(&mut self, bounds: &Bounds<N>, form: Form<'_>, clipped: &[f64]) {
+    fn start(&mut self, bounds: &Bounds<N>, form: Form<'_>, clipped: &[f64], cold: bool) {
         let asked = form.asked();
         let (lo, hi) = (bounds.lower.as_slice(), bounds.upper.as_slice());
         self.state.fill(Held::Free);
@@ -684,7 +700,8 @@ where
                 self.working.push(i);
             }
         }
-        if self.settings.warm_start == WarmStart::PreviousTick {
+        let warm = self.settings.warm_start == WarmStart::PreviousTick && !cold;
+        if warm {
             for &(i, side) in &self.previous {
                 let finite = match side {
                     Side::Lower => lo[i].is_finite(),
@@ -703,12 +720,15 @@ where
         // itself the better guess: a preferred command (trim) outside a slew box says little
         // about the optimum.
         let seed_violators = match self.settings.warm_start {
+            _ if cold => true,
             WarmStart::PreviousTick => {
                 self.previous.is_empty() && !(self.previous_solved_target && matches!(form, Form::Target { .. }))
             }
             WarmStart::Violators => true,
             WarmStart::Empty => false,
         };
+        self.started_warm = warm && !seed_violators && !self.previous.is_empty();
+        self.restart = false;
         if seed_violators {
             for (i, &x) in asked.iter().enumerate() {
                 let side = if x > hi[i] {
@@ -902,10 +922,9 @@ where
 
     /// The active-set iterations from the start in `state`/`u`. Returns (iterations, converged).
     #[inline(never)]
-    fn iterate(&mut self, bounds: &Bounds<N>) -> Result<(usize, bool), TickError> {
+    fn iterate(&mut self, bounds: &Bounds<N>, cap: usize) -> Result<(usize, bool), TickError> {
         let (lo, hi) = (bounds.lower.as_slice(), bounds.upper.as_slice());
         let tol = self.settings.boundary_tolerance;
-        let cap = self.settings.cap(self.n());
         // The last tick's factor serves when J and the free set are the same (in any order of
         // entry: the factor's order is `free`'s).
         let free_count = self.state.iter().filter(|&&s| s == Held::Free).count();
@@ -940,6 +959,10 @@ where
                     step = ratio;
                     blocking = Some((t, side));
                 }
+            }
+            if iterations == 1 && self.started_warm && misses >= RESTART_MISSES {
+                self.restart = true;
+                return Ok((iterations, false));
             }
             if misses >= 2 && projections < PROJECTED_STEPS {
                 projections += 1;
@@ -1043,8 +1066,16 @@ where
             Form::Target { preferred, .. } => self.anchor.copy_from_slice(preferred),
         }
         self.scale(colmax)?;
-        self.start(bounds, form, out.clipped.as_slice());
-        let (iterations, converged) = self.iterate(bounds)?;
+        self.start(bounds, form, out.clipped.as_slice(), false);
+        let cap = self.settings.cap(self.n());
+        let (mut iterations, mut converged) = self.iterate(bounds, cap)?;
+        if self.restart {
+            self.restart = false;
+            self.start(bounds, form, out.clipped.as_slice(), true);
+            self.factor_valid = false;
+            let (more, done) = self.iterate(bounds, cap - 1)?;
+            (iterations, converged) = (iterations + more, done);
+        }
         self.factor_valid = true;
         // Report, then keep the working set for the next tick.
         self.previous.clear();
