@@ -538,6 +538,28 @@ where
                 b + h * xmax
             }
             .max(f64::MIN_POSITIVE);
+            // A level with no held bound to price (every one pinned above, and at the last level
+            // no single-point box to report) needs no multipliers: the levels above span the
+            // basis columns before `first`, their rows vanish on the columns from `first` on, so
+            // stationarity is that g_F has no part along those columns.
+            let first = if s < subs { kp.used[s] } else { kp.final_used };
+            let priced = self
+                .working
+                .iter()
+                .any(|&i| !self.pinned[i] || (s == subs && self.pinned_by[i] == usize::MAX));
+            if !priced {
+                let along: f64 = (first..k)
+                    .map(|col| {
+                        let c = dot(&basis[col * nv..col * nv + k], &g[..k]);
+                        c * c
+                    })
+                    .sum();
+                if !(sqrt(along) <= STATIONARITY * scale) {
+                    return false;
+                }
+                self.pending[s].clear();
+                continue;
+            }
             // The multipliers of the levels above, from the lowest up.
             for j in (0..s).rev() {
                 let r = kp.rank[j];
