@@ -554,7 +554,8 @@ where
                         c * c
                     })
                     .sum();
-                if !(sqrt(along) <= STATIONARITY * scale) {
+                // (A NaN fails too.)
+                if along.is_nan() || sqrt(along) > STATIONARITY * scale {
                     return false;
                 }
                 self.pending[s].clear();
