@@ -10,8 +10,10 @@
 //! ½‖u − u_p‖²_R along Z_S. [Y₁ … Y_S Z_S] is one orthonormal basis of F and C_{j,F}·Y_s = 0 for
 //! j < s, so the multipliers of the levels above any level follow by back-substitution, from the
 //! lowest of them up: the proof of optimality (stationarity on F, the sign of every held bound's
-//! price, which bounds a level pins for those below) costs about one gradient per level. The
-//! factors depend on J and W only (and on v where a level keeps its direction), so they are
+//! price, which bounds a level pins for those below) costs about one gradient per level. A
+//! level with no held bound left to price (all pinned above it) needs no multipliers at all: as
+//! the rows above vanish on Y_s … Z_S, its stationarity is that its gradient has no part there.
+//! The factors depend on J and W only (and on v where a level keeps its direction), so they are
 //! kept while those repeat bit for bit.
 //!
 //! | symbol | field | meaning |
