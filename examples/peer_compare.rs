@@ -23,49 +23,21 @@
 
 #[path = "../benches/common/families.rs"]
 mod families;
+#[path = "common/timer.rs"]
+mod timer;
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::fs;
 use std::hint::black_box;
-use std::time::Instant;
 
 use families::{Case, Family};
 use nalgebra::{DVector, DefaultAllocator, Dim, Dyn, OMatrix, OVector, U6};
+use timer::{median, time};
 use windup::core::{
     ActiveSetSettings, ActiveSetWls, Allocates, Allocation, Bounds, ControlAllocator, Problem, WarmStart, Weights,
     WindupFeedback, WindupSettings,
 };
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
-}
-
-/// Median ns per call of `f` over 11 batches of at least 20 µs.
-fn time(mut f: impl FnMut()) -> f64 {
-    let mut k = 1usize;
-    loop {
-        let t = Instant::now();
-        for _ in 0..k {
-            f();
-        }
-        if t.elapsed().as_nanos() >= 20_000 {
-            break;
-        }
-        k *= 2;
-    }
-    let batches = (0..11)
-        .map(|_| {
-            let t = Instant::now();
-            for _ in 0..k {
-                f();
-            }
-            t.elapsed().as_nanos() as f64 / k as f64
-        })
-        .collect();
-    median(batches)
-}
 
 fn export(path: &str, fams: &[Family]) {
     let mut s = String::from("windup-problems 1\n");

@@ -13,13 +13,15 @@
 
 #[path = "../crates/windup-core/benches/common/prioritized_problems.rs"]
 mod problems;
+#[path = "common/timer.rs"]
+mod timer;
 
 use std::fmt::Write as _;
 use std::hint::black_box;
-use std::time::Instant;
 
 use nalgebra::{SMatrix, SVector};
 use problems::Case;
+use timer::time;
 use windup_core::{
     ActiveSetSettings, ActiveSetWls, Allocation, ControlAllocator, Prioritized, PrioritizedSettings, Problem,
 };
@@ -112,32 +114,6 @@ fn export_tick<const M: usize, const N: usize>(
     numbers(s, "J", (0..M).flat_map(|r| (0..N).map(move |c| j[(r, c)])));
     numbers(s, "v", v.iter().copied());
     numbers(s, "u", out.command.iter().copied());
-}
-
-/// Median ns per call of `f` over 11 batches of at least 20 µs.
-fn time(mut f: impl FnMut()) -> f64 {
-    let mut k = 1usize;
-    loop {
-        let t = Instant::now();
-        for _ in 0..k {
-            f();
-        }
-        if t.elapsed().as_nanos() >= 20_000 {
-            break;
-        }
-        k *= 2;
-    }
-    let mut batches: Vec<f64> = (0..11)
-        .map(|_| {
-            let t = Instant::now();
-            for _ in 0..k {
-                f();
-            }
-            t.elapsed().as_nanos() as f64 / k as f64
-        })
-        .collect();
-    batches.sort_by(f64::total_cmp);
-    batches[5]
 }
 
 fn time_case<const M: usize, const N: usize>(name: &str, case: &Case<M, N>) {
