@@ -474,6 +474,7 @@ where
         // Two sub-levels per scaled level, one per other level, one for R.
         let subs = levels.iter().map(|l| 1 + usize::from(l.scale)).sum::<usize>() + 1;
         let mm = m.max(1);
+        let kept = Kept::new(levels, weights.q().as_slice(), m, n, nv);
         Ok(Self {
             weights,
             settings,
@@ -517,7 +518,7 @@ where
             step: vec![0.0; nv],
             previous: (0..subs).map(|_| Vec::with_capacity(nv)).collect(),
             pending: (0..subs).map(|_| Vec::with_capacity(nv)).collect(),
-            kept: Kept::new(levels, m, n, nv),
+            kept,
         })
     }
 

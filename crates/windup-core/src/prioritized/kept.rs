@@ -50,8 +50,11 @@ pub(super) struct Kept {
     pub(super) state: Vec<Held>,
     /// The level of each sub-level, and whether it is the α fit ½(α − 1)² of a scaled level.
     sub_level: Vec<(usize, bool)>,
-    /// First row of each sub-level (one entry more than sub-levels).
+    /// First row of each sub-level (one entry more than sub-levels), and the output (row of J)
+    /// of each row: a level's rows of Q > 0 only, since a row of weight 0 is zero in every
+    /// product (a multirotor's unused force axes); `usize::MAX` for an α fit.
     row_start: Vec<usize>,
+    output: Vec<usize>,
     /// Whether a direction-preserving level makes the rows depend on v.
     scaled: bool,
     /// The factors below are those of `key_state`, `key_j` (and `key_v` with a scaled level).
@@ -100,15 +103,18 @@ pub(super) struct Kept {
 }
 
 impl Kept {
-    pub(super) fn new(levels: &[Level], m: usize, n: usize, nv: usize) -> Self {
+    /// The workspace for `levels` with output weights `q` (Q's diagonal).
+    pub(super) fn new(levels: &[Level], q: &[f64], m: usize, n: usize, nv: usize) -> Self {
         let mut sub_level = Vec::new();
-        let mut row_start = vec![0];
+        let (mut row_start, mut output) = (vec![0], Vec::new());
         for (k, level) in levels.iter().enumerate() {
             sub_level.push((k, false));
-            row_start.push(row_start[row_start.len() - 1] + level.rows.len());
+            output.extend(level.rows.iter().copied().filter(|&r| q[r] > 0.0));
+            row_start.push(output.len());
             if level.scale {
                 sub_level.push((k, true));
-                row_start.push(row_start[row_start.len() - 1] + 1);
+                output.push(usize::MAX);
+                row_start.push(output.len());
             }
         }
         let (subs, rows) = (sub_level.len(), row_start[row_start.len() - 1]);
@@ -117,6 +123,7 @@ impl Kept {
             state: vec![Held::Free; nv],
             sub_level,
             row_start,
+            output,
             scaled: levels.iter().any(|l| l.scale),
             factored: false,
             key_state: vec![Held::Free; nv],
@@ -311,7 +318,7 @@ where
                         row[a] = 1.0;
                     }
                 } else {
-                    let jr = self.levels[level].rows[r - r0];
+                    let jr = kp.output[r];
                     let w = sq[jr];
                     for (i, e) in row[..n].iter_mut().enumerate() {
                         *e = w * jacobian[jr + i * m];
@@ -446,8 +453,12 @@ where
                 continue;
             }
             let scaled = self.alpha_var[level].is_some();
-            for (q, &row) in self.levels[level].rows.iter().enumerate() {
-                kp.d[r0 + q] = if scaled { 0.0 } else { sq[row] * self.v[row] };
+            for r in r0..kp.row_start[s + 1] {
+                kp.d[r] = if scaled {
+                    0.0
+                } else {
+                    sq[kp.output[r]] * self.v[kp.output[r]]
+                };
             }
         }
     }
@@ -636,9 +647,10 @@ where
             }
             let alpha = self.alpha_var[level].map(|a| self.x[a]);
             let (mut e2, mut v2) = (0.0, 0.0);
-            for (q, &row) in self.levels[level].rows.iter().enumerate() {
-                let wv = sq[row] * self.v[row];
-                let e = kp.res[kp.row_start[s] + q] + alpha.map_or(0.0, |a| (a - 1.0) * wv);
+            // (A row of weight 0 adds nothing to either sum.)
+            for r in kp.row_start[s]..kp.row_start[s + 1] {
+                let wv = sq[kp.output[r]] * self.v[kp.output[r]];
+                let e = kp.res[r] + alpha.map_or(0.0, |a| (a - 1.0) * wv);
                 e2 += e * e;
                 v2 += wv * wv;
             }
