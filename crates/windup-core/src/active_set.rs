@@ -204,6 +204,29 @@ pub trait DenseKernels: Debug {
     /// numerically positive definite. (No square roots: the factor's critical path is one
     /// division per column.)
     fn ldlt(&mut self, l: &mut [f64], ld: usize, k: usize, inv_d: &mut [f64]) -> bool;
+
+    /// [`DenseKernels::free_block`] for the columns `free` of A (m × n, column-major) and the
+    /// entries `free` of r: by default they are gathered into the scratch `a_free` (m × n) and
+    /// `r_free` (n) first; [`PlainKernels`] reads them in place.
+    #[allow(clippy::too_many_arguments)]
+    fn free_block_of(
+        &mut self,
+        a: &[f64],
+        m: usize,
+        free: &[usize],
+        r: &[f64],
+        scratch: (&mut [f64], &mut [f64]),
+        l: &mut [f64],
+        ld: usize,
+    ) {
+        let (a_free, r_free) = scratch;
+        let k = free.len();
+        for (t, &i) in free.iter().enumerate() {
+            a_free[t * m..(t + 1) * m].copy_from_slice(&a[i * m..(i + 1) * m]);
+            r_free[t] = r[i];
+        }
+        self.free_block(&a_free[..m * k], m, k, &r_free[..k], l, ld);
+    }
 }
 
 /// `$f::<K>($args)` for a run-time `$k` of 1 to 8 (compile-time loop bounds, which unroll),
@@ -247,6 +270,43 @@ impl DenseKernels for PlainKernels {
     fn ldlt(&mut self, l: &mut [f64], ld: usize, k: usize, inv_d: &mut [f64]) -> bool {
         // Small blocks get loop nests of constant bounds, which the compiler unrolls.
         small_sizes!(k, ldlt_k(l, ld, inv_d), true, ldlt_blocked(l, ld, k, inv_d))
+    }
+
+    #[inline]
+    fn free_block_of(
+        &mut self,
+        a: &[f64],
+        m: usize,
+        free: &[usize],
+        r: &[f64],
+        _scratch: (&mut [f64], &mut [f64]),
+        l: &mut [f64],
+        ld: usize,
+    ) {
+        small_sizes!(free.len(), free_block_of_k(a, m, free, r, l, ld), {}, {
+            let col = |i: usize| &a[i * m..(i + 1) * m];
+            for (c, &i) in free.iter().enumerate() {
+                let ac = col(i);
+                for (row, &j) in free.iter().enumerate().skip(c) {
+                    l[row + c * ld] = dot(col(j), ac);
+                }
+                l[c + c * ld] += r[i];
+            }
+        })
+    }
+}
+
+/// [`PlainKernels::free_block_of`] for K free columns known at compile time.
+#[inline(always)]
+fn free_block_of_k<const K: usize>(a: &[f64], m: usize, free: &[usize], r: &[f64], l: &mut [f64], ld: usize) {
+    let free: &[usize; K] = free.try_into().expect("K free columns");
+    let col = |i: usize| &a[i * m..(i + 1) * m];
+    for c in 0..K {
+        let ac = col(free[c]);
+        for row in c..K {
+            l[row + c * ld] = dot(col(free[row]), ac);
+        }
+        l[c + c * ld] += r[free[c]];
     }
 }
 
@@ -300,24 +360,38 @@ fn free_block_k<const K: usize>(a_free: &[f64], m: usize, r_free: &[f64], l: &mu
 
 /// Right-looking LDLᵀ of the leading K × K block (leading dimension `ld`), K known at compile
 /// time so that the loop nest unrolls.
+// Index loops over constant ranges: they unroll into straight-line code (the iterator form
+// measured 1 % more instructions per tick).
+#[allow(clippy::needless_range_loop)]
 #[inline(always)]
 fn ldlt_k<const K: usize>(l: &mut [f64], ld: usize, inv_d: &mut [f64]) -> bool {
-    let k = K;
-    for j in 0..k {
-        let Some(inv) = pivot_inverse(l, ld, j, inv_d) else {
+    // The block is factored in a local copy: constant indices, no bounds checks in the nest.
+    let mut b = [[0.0; K]; K];
+    for (c, col) in b.iter_mut().enumerate() {
+        col.copy_from_slice(&l[c * ld..c * ld + K]);
+    }
+    let mut inv = [0.0; K];
+    for j in 0..K {
+        let d = b[j][j];
+        if !(d > 0.0 && d < f64::INFINITY) {
             return false;
-        };
+        }
+        inv[j] = 1.0 / d;
         // A_rc −= t_r·t_c / d with t the unscaled column j; then scale it to L's column.
-        for c in j + 1..k {
-            let f = l[c + j * ld] * inv;
-            for r in c..k {
-                l[r + c * ld] -= l[r + j * ld] * f;
+        for c in j + 1..K {
+            let f = b[j][c] * inv[j];
+            for r in c..K {
+                b[c][r] -= b[j][r] * f;
             }
         }
-        for r in j + 1..k {
-            l[r + j * ld] *= inv;
+        for r in j + 1..K {
+            b[j][r] *= inv[j];
         }
     }
+    for (c, col) in b.iter().enumerate() {
+        l[c * ld + c..c * ld + K].copy_from_slice(&col[c..]);
+    }
+    inv_d[..K].copy_from_slice(&inv);
     true
 }
 
@@ -325,23 +399,26 @@ fn ldlt_k<const K: usize>(l: &mut [f64], ld: usize, inv_d: &mut [f64]) -> bool {
 /// leading dimension `ld`, 1/D in `inv`), K as for [`ldlt_k`].
 #[inline(always)]
 fn ldlt_solve_k<const K: usize>(l: &[f64], ld: usize, inv: &[f64], x: &mut [f64]) {
-    let k = K;
-    for c in 0..k {
-        let xc = x[c];
-        for r in c + 1..k {
-            x[r] -= l[r + c * ld] * xc;
+    let col = |c: usize| -> &[f64; K] { l[c * ld..c * ld + K].try_into().expect("K rows") };
+    let mut y: [f64; K] = x[..K].try_into().expect("K entries");
+    for c in 0..K {
+        let (lc, yc) = (col(c), y[c]);
+        for r in c + 1..K {
+            y[r] -= lc[r] * yc;
         }
     }
-    for c in 0..k {
-        x[c] *= inv[c];
+    for c in 0..K {
+        y[c] *= inv[c];
     }
-    for c in (0..k).rev() {
+    for c in (0..K).rev() {
+        let lc = col(c);
         let mut d = 0.0;
-        for r in c + 1..k {
-            d += l[r + c * ld] * x[r];
+        for r in c + 1..K {
+            d += lc[r] * y[r];
         }
-        x[c] -= d;
+        y[c] -= d;
     }
+    x[..K].copy_from_slice(&y);
 }
 
 pub(crate) fn ldlt_solve(l: &[f64], ld: usize, k: usize, inv: &[f64], x: &mut [f64]) {
@@ -377,7 +454,129 @@ fn fmax(a: f64, b: f64) -> f64 {
 
 #[inline(always)]
 fn dot(a: &[f64], b: &[f64]) -> f64 {
+    // Lengths up to 8 (the outputs of most plants) get constant trip counts, which unroll; the
+    // match folds away wherever the length is a compile-time size.
+    small_sizes!(a.len(), dot_k(a, b), 0.0, dot_any(a, b))
+}
+
+/// [`dot`] of M entries, summed in the same order as [`dot_any`].
+#[inline(always)]
+fn dot_k<const M: usize>(a: &[f64], b: &[f64]) -> f64 {
+    let (a, b): (&[f64; M], &[f64; M]) = (a[..M].try_into().expect("M"), b[..M].try_into().expect("M"));
+    let mut s = -0.0;
+    for r in 0..M {
+        s += a[r] * b[r];
+    }
+    s
+}
+
+fn dot_any(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// [`ActiveSetWls::weigh`]'s pass for M outputs known at compile time: the output axis lives in
+/// registers, so each column is M products and, in the paper's form, M multiply-adds into √Q·v
+/// (the same operations in the same order as [`weigh_any`], so the same bits).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn weigh_k<const M: usize>(
+    jacobian: &[f64],
+    sq: &[f64],
+    q: Option<&[f64]>,
+    a: &mut [f64],
+    j_prev: &mut [f64],
+    sv: &mut [f64],
+    n: usize,
+) -> f64 {
+    let sq: &[f64; M] = sq[..M].try_into().expect("M rows");
+    let mut acc = [0.0; M];
+    let mut colmax = 0.0_f64;
+    for c in 0..n {
+        let src: &[f64; M] = jacobian[c * M..(c + 1) * M].try_into().expect("M rows");
+        let mut col = [0.0; M];
+        let mut norm = 0.0;
+        for r in 0..M {
+            col[r] = sq[r] * src[r];
+            norm += col[r] * col[r];
+        }
+        colmax = fmax(colmax, norm);
+        if let Some(q) = q {
+            for r in 0..M {
+                acc[r] += col[r] * q[c];
+            }
+        }
+        a[c * M..(c + 1) * M].copy_from_slice(&col);
+        j_prev[c * M..(c + 1) * M].copy_from_slice(src);
+    }
+    if q.is_some() {
+        sv.copy_from_slice(&acc);
+    }
+    colmax
+}
+
+/// [`weigh_k`] for any number of outputs.
+#[allow(clippy::too_many_arguments)]
+fn weigh_any(
+    jacobian: &[f64],
+    sq: &[f64],
+    q: Option<&[f64]>,
+    a: &mut [f64],
+    j_prev: &mut [f64],
+    sv: &mut [f64],
+    m: usize,
+    n: usize,
+) -> f64 {
+    j_prev.copy_from_slice(jacobian);
+    if q.is_some() {
+        sv.fill(0.0);
+    }
+    let mut colmax = 0.0_f64;
+    // Column slices by index, not `chunks_exact(m)`, which refuses m = 0.
+    for c in 0..n {
+        let (col, src) = (&mut a[c * m..(c + 1) * m], &jacobian[c * m..(c + 1) * m]);
+        let mut norm = 0.0;
+        for ((dst, &j), &s) in col.iter_mut().zip(src).zip(sq) {
+            *dst = s * j;
+            norm += *dst * *dst;
+        }
+        colmax = fmax(colmax, norm);
+        if let Some(q) = q {
+            for (s, &a) in sv.iter_mut().zip(col.iter()) {
+                *s += a * q[c];
+            }
+        }
+    }
+    colmax
+}
+
+/// e = A·u − √Q v with M outputs known at compile time (e in registers; the same operations in
+/// the same order as [`residual_any`]).
+#[inline(always)]
+fn residual_k<const M: usize>(a: &[f64], u: &[f64], sv: &[f64], e: &mut [f64]) {
+    let mut acc = [0.0; M];
+    for r in 0..M {
+        acc[r] = -sv[r];
+    }
+    for (c, &uc) in u.iter().enumerate() {
+        let col: &[f64; M] = a[c * M..(c + 1) * M].try_into().expect("M rows");
+        for r in 0..M {
+            acc[r] += col[r] * uc;
+        }
+    }
+    e.copy_from_slice(&acc);
+}
+
+/// [`residual_k`] for any number of outputs.
+fn residual_any(a: &[f64], u: &[f64], sv: &[f64], e: &mut [f64]) {
+    let m = e.len();
+    for (e, &s) in e.iter_mut().zip(sv) {
+        *e = -s;
+    }
+    for (c, &uc) in u.iter().enumerate() {
+        for (e, &a) in e.iter_mut().zip(&a[c * m..(c + 1) * m]) {
+            *e += a * uc;
+        }
+    }
 }
 
 /// How many projected steps a tick may take (see the [module docs](self)): enough to recover
@@ -636,34 +835,23 @@ where
             }
             return self.colmax;
         }
-        self.j_prev.copy_from_slice(jacobian);
         self.a_valid = true;
         self.factor_valid = false;
+        let n = self.n();
         let sq = self.weights.sqrt_q().as_slice();
-        match form {
-            Form::Ideal(_) => self.sv[..m].fill(0.0),
+        let q = match form {
+            Form::Ideal(q) => Some(q),
             Form::Target { target, .. } => {
                 for ((s, &v), &w) in self.sv.iter_mut().zip(target).zip(sq) {
                     *s = w * v;
                 }
+                None
             }
-        }
-        let mut colmax = 0.0_f64;
-        // Column slices by index, not `chunks_exact(m)`, which refuses m = 0.
-        for c in 0..self.n() {
-            let (col, src) = (&mut self.a[c * m..(c + 1) * m], &jacobian[c * m..(c + 1) * m]);
-            let mut norm = 0.0;
-            for ((dst, &j), &s) in col.iter_mut().zip(src).zip(sq) {
-                *dst = s * j;
-                norm += *dst * *dst;
-            }
-            colmax = fmax(colmax, norm);
-            if let Form::Ideal(q) = form {
-                for (s, &a) in self.sv[..m].iter_mut().zip(col.iter()) {
-                    *s += a * q[c];
-                }
-            }
-        }
+        };
+        let (a, j_prev, sv) = (&mut self.a[..], &mut self.j_prev[..], &mut self.sv[..m]);
+        let colmax = small_sizes!(m, weigh_k(jacobian, sq, q, a, j_prev, sv, n), 0.0, {
+            weigh_any(jacobian, sq, q, a, j_prev, sv, m, n)
+        });
         self.colmax = colmax;
         colmax
     }
@@ -764,12 +952,15 @@ where
         self.free.clear();
         self.free.extend((0..n).filter(|&i| self.state[i] == Held::Free));
         let k = self.free.len();
-        for (t, &i) in self.free.iter().enumerate() {
-            self.a_free[t * m..(t + 1) * m].copy_from_slice(&self.a[i * m..(i + 1) * m]);
-            self.r_free[t] = self.weights.r()[i];
-        }
-        self.kernels
-            .free_block(&self.a_free[..m * k], m, k, &self.r_free[..k], &mut self.l, n);
+        self.kernels.free_block_of(
+            &self.a,
+            m,
+            &self.free,
+            self.weights.r().as_slice(),
+            (&mut self.a_free, &mut self.r_free),
+            &mut self.l,
+            n,
+        );
         if self.kernels.ldlt(&mut self.l, n, k, &mut self.inv_diag) {
             Ok(())
         } else {
@@ -878,15 +1069,13 @@ where
     /// The output residual A·u − √Q v into `out_scratch`.
     fn residual(&mut self) {
         let m = self.m();
-        let e = &mut self.out_scratch[..m];
-        for (e, &s) in e.iter_mut().zip(&self.sv) {
-            *e = -s;
-        }
-        for (c, &u) in self.u.iter().enumerate() {
-            for (e, &a) in e.iter_mut().zip(&self.a[c * m..(c + 1) * m]) {
-                *e += a * u;
-            }
-        }
+        let (e, a, u, sv) = (
+            &mut self.out_scratch[..m],
+            &self.a[..],
+            self.u.as_slice(),
+            &self.sv[..m],
+        );
+        small_sizes!(m, residual_k(a, u, sv, e), {}, residual_any(a, u, sv, e));
     }
 
     /// The multiplier of held actuator i from the residual in `out_scratch` (≥ 0 at the

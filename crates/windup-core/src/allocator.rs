@@ -192,12 +192,14 @@ pub(crate) fn check_len(quantity: Quantity, expected: usize, found: usize) -> Re
 }
 
 /// Whether every entry is finite: an integer test of the exponent bits, folded without branches
-/// or a floating-point dependency chain, so the compiler vectorises it.
+/// or comparisons so that the compiler vectorises it with baseline SSE2 (which has no 64-bit
+/// integer compare). Adding one exponent unit to the masked exponent carries into the sign bit
+/// exactly when the exponent is all ones (infinity or NaN).
 pub(crate) fn all_finite(values: &[f64]) -> bool {
     const EXPONENT: u64 = 0x7ff0_0000_0000_0000;
-    !values
-        .iter()
-        .fold(false, |acc, v| acc | (v.to_bits() & EXPONENT == EXPONENT))
+    const UNIT: u64 = 0x0010_0000_0000_0000;
+    const SIGN: u64 = 0x8000_0000_0000_0000;
+    values.iter().fold(0, |acc, v| acc | ((v.to_bits() & EXPONENT) + UNIT)) & SIGN == 0
 }
 
 /// The fast path is [`all_finite`]; the culprit is located only on failure.
@@ -484,11 +486,12 @@ where
             self.info.final_clamp = 0.0;
             self.supplemental.fill(0.0);
         } else {
-            if !all_finite(self.command.as_slice()) {
-                return Err(TickError::Overflow);
-            }
             let (actuator, distance) = bounds.clamp_in_place_worst(self.command.as_mut_slice());
-            if distance > tolerance {
+            if distance.is_nan() || distance > tolerance {
+                // A NaN or infinite command moves by NaN or infinity.
+                if !distance.is_finite() {
+                    return Err(TickError::Overflow);
+                }
                 return Err(TickError::OutsideBox {
                     actuator,
                     distance,
@@ -728,5 +731,40 @@ where
 
     fn name(&self) -> &'static str {
         "clip"
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::all_finite;
+
+    #[test]
+    fn all_finite_agrees_with_is_finite_on_every_class_of_float() {
+        let specials = [
+            0.0,
+            -0.0,
+            1.0,
+            -1.5,
+            f64::MAX,
+            f64::MIN,
+            f64::MIN_POSITIVE,
+            f64::MIN_POSITIVE / 4.0, // subnormal
+            f64::from_bits(0x7fef_ffff_ffff_ffff),
+            f64::from_bits(0xffef_ffff_ffff_ffff),
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+            -f64::NAN,
+            f64::from_bits(0x7ff0_0000_0000_0001), // signalling NaN
+            f64::from_bits(0xfff8_0000_0000_0001),
+        ];
+        for (i, &a) in specials.iter().enumerate() {
+            assert_eq!(all_finite(&[a]), a.is_finite(), "{a:e}");
+            for &b in &specials[i..] {
+                let v = [1.0, a, 2.0, b, 3.0];
+                assert_eq!(all_finite(&v), v.iter().all(|x| x.is_finite()), "{a:e} {b:e}");
+            }
+        }
+        assert!(all_finite(&[]));
     }
 }

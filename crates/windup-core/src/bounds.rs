@@ -289,32 +289,37 @@ where
 
     /// Write `clamp(q, lower, upper)` into `out` (plain clipping); returns the largest distance
     /// any entry moved (actuator units).
+    #[inline]
     pub fn clamp_into(&self, q: &OVector<f64, N>, out: &mut OVector<f64, N>) -> f64 {
         self.clamp_into_slice(q.as_slice(), out.as_mut_slice())
     }
 
     /// [`Bounds::clamp_into`] on slices of the same length.
+    #[inline]
     pub fn clamp_into_slice(&self, q: &[f64], out: &mut [f64]) -> f64 {
         let mut moved = 0.0_f64;
         let bounds = self.lower.as_slice().iter().zip(self.upper.as_slice());
         for ((o, &x), (&lo, &hi)) in out.iter_mut().zip(q).zip(bounds) {
-            // max/min rather than f64::clamp: never panics, even on an unvalidated box.
-            *o = x.max(lo).min(hi);
+            *o = clamp(x, lo, hi);
             moved = moved.max((*o - x).abs());
         }
         moved
     }
 
     /// Clamp `u` into the box in place; returns the actuator that moved farthest and its move
-    /// (actuator units; (0, 0) when `u` was inside).
+    /// (actuator units; (0, 0) when `u` was inside; an infinite move for an infinite entry).
+    /// At the first NaN entry it stops and returns that entry's index and NaN, `u` then being
+    /// partly clamped: the caller's finiteness check and its clamp are one pass.
     pub fn clamp_in_place_worst(&self, u: &mut [f64]) -> (usize, f64) {
         let mut worst = (0, 0.0_f64);
         let bounds = self.lower.as_slice().iter().zip(self.upper.as_slice());
         for (i, (x, (&lo, &hi))) in u.iter_mut().zip(bounds).enumerate() {
-            let c = x.max(lo).min(hi);
+            let c = clamp(*x, lo, hi);
             let moved = (c - *x).abs();
             if moved > worst.1 {
                 worst = (i, moved);
+            } else if moved.is_nan() {
+                return (i, f64::NAN);
             }
             *x = c;
         }
@@ -326,7 +331,7 @@ where
         let mut moved = 0.0_f64;
         let bounds = self.lower.as_slice().iter().zip(self.upper.as_slice());
         for (x, (&lo, &hi)) in u.iter_mut().zip(bounds) {
-            let c = x.max(lo).min(hi);
+            let c = clamp(*x, lo, hi);
             moved = moved.max((c - *x).abs());
             *x = c;
         }
@@ -343,5 +348,19 @@ where
         } else {
             0.0
         }
+    }
+}
+
+/// x clamped into [lo, hi] by two comparisons: one instruction each on x86 (`f64::max` and
+/// `f64::min` also order NaN, at several), and unlike `f64::clamp` it never panics, even on an
+/// unvalidated box. A NaN x stays NaN, as with `f64::clamp`.
+#[inline(always)]
+fn clamp(x: f64, lo: f64, hi: f64) -> f64 {
+    if x < lo {
+        lo
+    } else if x > hi {
+        hi
+    } else {
+        x
     }
 }
