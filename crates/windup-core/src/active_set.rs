@@ -279,18 +279,30 @@ impl DenseKernels for PlainKernels {
         m: usize,
         free: &[usize],
         r: &[f64],
-        _scratch: (&mut [f64], &mut [f64]),
+        scratch: (&mut [f64], &mut [f64]),
         l: &mut [f64],
         ld: usize,
     ) {
         small_sizes!(free.len(), free_block_of_k(a, m, free, r, l, ld), {}, {
-            let col = |i: usize| &a[i * m..(i + 1) * m];
-            for (c, &i) in free.iter().enumerate() {
-                let ac = col(i);
-                for (row, &j) in free.iter().enumerate().skip(c) {
-                    l[row + c * ld] = dot(col(j), ac);
+            if m <= 8 {
+                let col = |i: usize| &a[i * m..(i + 1) * m];
+                for (c, &i) in free.iter().enumerate() {
+                    let ac = col(i);
+                    for (row, &j) in free.iter().enumerate().skip(c) {
+                        l[row + c * ld] = dot(col(j), ac);
+                    }
+                    l[c + c * ld] += r[i];
                 }
-                l[c + c * ld] += r[i];
+            } else {
+                // Long columns: contiguous copies make the O(m·k²) products cheaper than
+                // indexing scattered ones (12 × 32: 2 % fewer instructions per tick).
+                let (a_free, r_free) = scratch;
+                let k = free.len();
+                for (t, &i) in free.iter().enumerate() {
+                    a_free[t * m..(t + 1) * m].copy_from_slice(&a[i * m..(i + 1) * m]);
+                    r_free[t] = r[i];
+                }
+                self.free_block(&a_free[..m * k], m, k, &r_free[..k], l, ld);
             }
         })
     }
@@ -453,10 +465,28 @@ fn fmax(a: f64, b: f64) -> f64 {
 }
 
 #[inline(always)]
-fn dot(a: &[f64], b: &[f64]) -> f64 {
+pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
     // Lengths up to 8 (the outputs of most plants) get constant trip counts, which unroll; the
     // match folds away wherever the length is a compile-time size.
     small_sizes!(a.len(), dot_k(a, b), 0.0, dot_any(a, b))
+}
+
+/// y += a·x over y's entries (x at least as long), sizes up to 8 unrolled as for [`dot`].
+#[inline(always)]
+pub(crate) fn axpy(y: &mut [f64], x: &[f64], a: f64) {
+    small_sizes!(y.len(), axpy_k(y, x, a), {}, {
+        for (y, &x) in y.iter_mut().zip(x) {
+            *y += x * a;
+        }
+    })
+}
+
+#[inline(always)]
+fn axpy_k<const M: usize>(y: &mut [f64], x: &[f64], a: f64) {
+    let (y, x): (&mut [f64; M], &[f64; M]) = ((&mut y[..M]).try_into().expect("M"), x[..M].try_into().expect("M"));
+    for r in 0..M {
+        y[r] += x[r] * a;
+    }
 }
 
 /// [`dot`] of M entries, summed in the same order as [`dot_any`].
@@ -470,6 +500,7 @@ fn dot_k<const M: usize>(a: &[f64], b: &[f64]) -> f64 {
     s
 }
 
+#[inline(always)]
 fn dot_any(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }

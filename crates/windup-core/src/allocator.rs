@@ -10,6 +10,7 @@
 use alloc::{boxed::Box, vec::Vec};
 use nalgebra::{allocator::Allocator, DefaultAllocator, Dim, OMatrix, OVector};
 
+use crate::active_set::axpy;
 use crate::bounds::{Bounds, Conflict, Limit, Side};
 use crate::error::{Quantity, TickError};
 use crate::weights::Weights;
@@ -590,9 +591,7 @@ where
                 None => self.command[c],
             };
             if d != 0.0 {
-                for (e, &jr) in e.iter_mut().zip(&js[c * m..(c + 1) * m]) {
-                    *e += jr * d;
-                }
+                axpy(e, &js[c * m..(c + 1) * m], d);
             }
         }
     }

@@ -56,7 +56,7 @@ use alloc::vec::Vec;
 
 use nalgebra::{allocator::Allocator, DefaultAllocator, Dim};
 
-use crate::active_set::{iteration_cap, ldlt_solve, non_negative};
+use crate::active_set::{dot, iteration_cap, ldlt_solve, non_negative};
 use crate::allocator::{Allocates, Allocation, ControlAllocator, Demand, Problem, Saturation, Solved};
 use crate::bounds::Side;
 use crate::error::{SetupError, TickError};
@@ -67,11 +67,6 @@ use crate::math::sqrt;
 
 mod kept;
 use kept::Kept;
-
-#[inline(always)]
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
-}
 
 /// Householder QR with column pivoting of the k × ne block `a` (column-major, leading dimension
 /// `ld`): R on and above the diagonal, each reflector H = I − τ·w·wᵀ, w = (1, v), with v below

@@ -29,7 +29,7 @@ use core::ops::Range;
 use nalgebra::{allocator::Allocator, DefaultAllocator, Dim};
 
 use super::{dot, pivoted_qr, Held, Level, Prioritized};
-use crate::active_set::{ldlt_solve, DenseKernels, PlainKernels};
+use crate::active_set::{axpy, ldlt_solve, DenseKernels, PlainKernels};
 use crate::bounds::Side;
 use crate::math::sqrt;
 
@@ -183,9 +183,7 @@ fn residuals(res: &mut [f64], c: &[f64], d: &[f64], x: &[f64], rows: Range<usize
 #[inline(always)]
 fn add_row(g: &mut [f64], c: &[f64], r: usize, a: f64) {
     let nv = g.len();
-    for (g, &c) in g.iter_mut().zip(&c[r * nv..(r + 1) * nv]) {
-        *g += c * a;
-    }
+    axpy(g, &c[r * nv..(r + 1) * nv], a);
 }
 
 /// w_c = −(basis column first + c)ᵀ·g_F for c < w.len().
@@ -202,9 +200,7 @@ fn project(w: &mut [f64], basis: &[f64], gf: &[f64], first: usize, nv: usize) {
 fn step(xf: &mut [f64], basis: &[f64], w: &[f64], first: usize, nv: usize) {
     let k = xf.len();
     for (c, &wc) in w.iter().enumerate() {
-        for (x, &t) in xf.iter_mut().zip(&basis[(first + c) * nv..(first + c) * nv + k]) {
-            *x += t * wc;
-        }
+        axpy(xf, &basis[(first + c) * nv..(first + c) * nv + k], wc);
     }
 }
 
