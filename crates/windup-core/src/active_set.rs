@@ -580,6 +580,38 @@ fn weigh_any(
     colmax
 }
 
+/// The subproblem's right-hand side x_F = A_Fᵀ(√Q v − A_W·u_W) + R_F·u_p,F (factor order) with M
+/// outputs known at compile time: the output vector stays in registers (the same operations in
+/// the same order as the run-time-size loop in [`ActiveSetWls::solve_subproblem`]).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn subproblem_rhs_k<const M: usize>(
+    a: &[f64],
+    sv: &[f64],
+    working: &[usize],
+    u: &[f64],
+    free: &[usize],
+    r: &[f64],
+    anchor: &[f64],
+    x: &mut [f64],
+) {
+    // Columns as arrays: one bounds check per column, none per entry.
+    let cols = a.as_chunks::<M>().0;
+    let mut e: [f64; M] = sv.try_into().expect("M outputs");
+    for &j in working {
+        let uj = u[j];
+        if uj != 0.0 {
+            let col = &cols[j];
+            for r in 0..M {
+                e[r] -= col[r] * uj;
+            }
+        }
+    }
+    for (x, &i) in x.iter_mut().zip(free) {
+        *x = dot_k::<M>(&cols[i], &e) + r[i] * anchor[i];
+    }
+}
+
 /// e = A·u − √Q v with M outputs known at compile time (e in registers; the same operations in
 /// the same order as [`residual_any`]).
 #[inline(always)]
@@ -588,8 +620,7 @@ fn residual_k<const M: usize>(a: &[f64], u: &[f64], sv: &[f64], e: &mut [f64]) {
     for r in 0..M {
         acc[r] = -sv[r];
     }
-    for (c, &uc) in u.iter().enumerate() {
-        let col: &[f64; M] = a[c * M..(c + 1) * M].try_into().expect("M rows");
+    for (col, &uc) in a.as_chunks::<M>().0.iter().zip(u) {
         for r in 0..M {
             acc[r] += col[r] * uc;
         }
@@ -1079,21 +1110,30 @@ where
     #[inline(never)]
     fn solve_subproblem(&mut self) {
         let (m, n) = (self.m(), self.n());
-        let e = &mut self.out_scratch[..m];
-        e.copy_from_slice(&self.sv[..m]);
-        for &j in &self.working {
-            let uj = self.u[j];
-            if uj != 0.0 {
-                for (e, &a) in e.iter_mut().zip(&self.a[j * m..(j + 1) * m]) {
-                    *e -= a * uj;
-                }
-            }
-        }
         let k = self.free.len();
         let r = self.weights.r().as_slice();
-        for (t, &i) in self.free.iter().enumerate() {
-            self.x[t] = dot(&self.a[i * m..(i + 1) * m], e) + r[i] * self.anchor[i];
-        }
+        let (a, sv, u, anchor) = (&self.a[..], &self.sv[..m], self.u.as_slice(), &self.anchor[..]);
+        let (working, free, x) = (&self.working[..], &self.free[..], &mut self.x[..]);
+        small_sizes!(
+            m,
+            subproblem_rhs_k(a, sv, working, u, free, r, anchor, x),
+            x[..k].fill(0.0),
+            {
+                let e = &mut self.out_scratch[..m];
+                e.copy_from_slice(sv);
+                for &j in working {
+                    let uj = u[j];
+                    if uj != 0.0 {
+                        for (e, &a) in e.iter_mut().zip(&a[j * m..(j + 1) * m]) {
+                            *e -= a * uj;
+                        }
+                    }
+                }
+                for (t, &i) in free.iter().enumerate() {
+                    x[t] = dot(&a[i * m..(i + 1) * m], e) + r[i] * anchor[i];
+                }
+            }
+        );
         ldlt_solve(&self.l, n, k, &self.inv_diag, &mut self.x);
     }
 
