@@ -248,6 +248,8 @@ macro_rules! small_sizes {
     };
 }
 
+pub(crate) use small_sizes;
+
 /// Plain loops, written so that the compiler vectorises the inner ones; the right choice up to
 /// a few dozen actuators.
 #[derive(Debug, Clone, Copy, Default)]
@@ -491,7 +493,7 @@ fn axpy_k<const M: usize>(y: &mut [f64], x: &[f64], a: f64) {
 
 /// [`dot`] of M entries, summed in the same order as [`dot_any`].
 #[inline(always)]
-fn dot_k<const M: usize>(a: &[f64], b: &[f64]) -> f64 {
+pub(crate) fn dot_k<const M: usize>(a: &[f64], b: &[f64]) -> f64 {
     let (a, b): (&[f64; M], &[f64; M]) = (a[..M].try_into().expect("M"), b[..M].try_into().expect("M"));
     let mut s = -0.0;
     for r in 0..M {

@@ -29,7 +29,7 @@ use core::ops::Range;
 use nalgebra::{allocator::Allocator, DefaultAllocator, Dim};
 
 use super::{dot, pivoted_qr, Held, Level, Prioritized};
-use crate::active_set::{axpy, ldlt_solve, DenseKernels, PlainKernels};
+use crate::active_set::{axpy, dot_k, ldlt_solve, small_sizes, DenseKernels, PlainKernels};
 use crate::bounds::Side;
 use crate::math::sqrt;
 
@@ -174,9 +174,82 @@ impl Kept {
 #[inline(always)]
 fn residuals(res: &mut [f64], c: &[f64], d: &[f64], x: &[f64], rows: Range<usize>) {
     let nv = x.len();
+    // One dispatch on nv per call, not one per row.
+    small_sizes!(
+        nv,
+        residuals_k(res, c, d, x, rows.clone()),
+        {
+            for r in rows {
+                res[r] = -d[r];
+            }
+        },
+        {
+            for r in rows {
+                res[r] = dot(&c[r * nv..(r + 1) * nv], x) - d[r];
+            }
+        }
+    )
+}
+
+/// [`residuals`] for NV variables known at compile time.
+#[inline(always)]
+fn residuals_k<const NV: usize>(res: &mut [f64], c: &[f64], d: &[f64], x: &[f64], rows: Range<usize>) {
+    let c = c.as_chunks::<NV>().0;
     for r in rows {
-        res[r] = dot(&c[r * nv..(r + 1) * nv], x) - d[r];
+        res[r] = dot_k::<NV>(&c[r], x) - d[r];
     }
+}
+
+/// g = Σ_r res_r·C_r over `rows` (F then W, length nv).
+#[inline(always)]
+fn gradient(g: &mut [f64], c: &[f64], res: &[f64], rows: Range<usize>) {
+    let nv = g.len();
+    small_sizes!(nv, gradient_k(g, c, res, rows.clone()), {}, {
+        g.fill(0.0);
+        for r in rows {
+            add_row(g, c, r, res[r]);
+        }
+    })
+}
+
+/// [`gradient`] for NV variables known at compile time (g in registers, the same operations
+/// in the same order).
+#[inline(always)]
+fn gradient_k<const NV: usize>(g: &mut [f64], c: &[f64], res: &[f64], rows: Range<usize>) {
+    let c = c.as_chunks::<NV>().0;
+    let mut acc = [0.0; NV];
+    for r in rows {
+        let (row, e) = (&c[r], res[r]);
+        for i in 0..NV {
+            acc[i] += row[i] * e;
+        }
+    }
+    g.copy_from_slice(&acc);
+}
+
+/// g += Σ_i w_i·C_(r0 + perm_i) (F then W, length nv).
+#[inline(always)]
+fn add_rows(g: &mut [f64], c: &[f64], r0: usize, perm: &[usize], w: &[f64]) {
+    let nv = g.len();
+    small_sizes!(nv, add_rows_k(g, c, r0, perm, w), {}, {
+        for (&p, &wi) in perm.iter().zip(w) {
+            add_row(g, c, r0 + p, wi);
+        }
+    })
+}
+
+/// [`add_rows`] for NV variables known at compile time.
+#[inline(always)]
+fn add_rows_k<const NV: usize>(g: &mut [f64], c: &[f64], r0: usize, perm: &[usize], w: &[f64]) {
+    let c = c.as_chunks::<NV>().0;
+    let mut acc: [f64; NV] = (&*g).try_into().expect("NV variables");
+    for (&p, &wi) in perm.iter().zip(w) {
+        let row = &c[r0 + p];
+        for i in 0..NV {
+            acc[i] += row[i] * wi;
+        }
+    }
+    g.copy_from_slice(&acc);
 }
 
 /// g += a·C_r (F then W, length nv).
@@ -523,11 +596,8 @@ where
         for s in 0..=subs {
             // The raw gradient and its scale (as the active-set path computes them).
             let scale = if s < subs {
-                g.fill(0.0);
                 let (r0, r1) = (kp.row_start[s], kp.row_start[s + 1]);
-                for (r, &e) in res.iter().enumerate().take(r1).skip(r0) {
-                    add_row(g, c, r, e);
-                }
+                gradient(g, c, res, r0..r1);
                 let dnorm = sqrt(dot(&d[r0..r1], &d[r0..r1]));
                 kp.cmax[s] * dnorm + kp.cmax[s] * kp.cmax[s] * xmax
             } else {
@@ -587,9 +657,7 @@ where
                     }
                     w[i] = acc * inv_diag[i];
                 }
-                for i in 0..r {
-                    add_row(g, c, r0 + perm[r0 + i], w[i]);
-                }
+                add_rows(g, c, r0, &perm[r0..r0 + r], &w[..r]);
             }
             let (gf, gw) = g.split_at(k);
             if !gf.iter().all(|g| g.abs() <= STATIONARITY * scale) {
