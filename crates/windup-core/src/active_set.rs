@@ -219,14 +219,30 @@ pub trait DenseKernels: Debug {
         l: &mut [f64],
         ld: usize,
     ) {
-        let (a_free, r_free) = scratch;
-        let k = free.len();
-        for (t, &i) in free.iter().enumerate() {
-            a_free[t * m..(t + 1) * m].copy_from_slice(&a[i * m..(i + 1) * m]);
-            r_free[t] = r[i];
-        }
-        self.free_block(&a_free[..m * k], m, k, &r_free[..k], l, ld);
+        gathered_free_block(self, a, m, free, r, scratch, l, ld);
     }
+}
+
+/// [`DenseKernels::free_block_of`] by gathering the free columns of A and entries of r into
+/// `scratch`, then [`DenseKernels::free_block`].
+#[allow(clippy::too_many_arguments)]
+fn gathered_free_block<K: DenseKernels + ?Sized>(
+    kernels: &mut K,
+    a: &[f64],
+    m: usize,
+    free: &[usize],
+    r: &[f64],
+    scratch: (&mut [f64], &mut [f64]),
+    l: &mut [f64],
+    ld: usize,
+) {
+    let (a_free, r_free) = scratch;
+    let k = free.len();
+    for (t, &i) in free.iter().enumerate() {
+        a_free[t * m..(t + 1) * m].copy_from_slice(&a[i * m..(i + 1) * m]);
+        r_free[t] = r[i];
+    }
+    kernels.free_block(&a_free[..m * k], m, k, &r_free[..k], l, ld);
 }
 
 /// `$f::<K>($args)` for a run-time `$k` of 1 to 8 (compile-time loop bounds, which unroll),
@@ -298,13 +314,7 @@ impl DenseKernels for PlainKernels {
             } else {
                 // Long columns: contiguous copies make the O(m·k²) products cheaper than
                 // indexing scattered ones (12 × 32: 2 % fewer instructions per tick).
-                let (a_free, r_free) = scratch;
-                let k = free.len();
-                for (t, &i) in free.iter().enumerate() {
-                    a_free[t * m..(t + 1) * m].copy_from_slice(&a[i * m..(i + 1) * m]);
-                    r_free[t] = r[i];
-                }
-                self.free_block(&a_free[..m * k], m, k, &r_free[..k], l, ld);
+                gathered_free_block(self, a, m, free, r, scratch, l, ld);
             }
         })
     }
