@@ -476,6 +476,7 @@ fn fmax(a: f64, b: f64) -> f64 {
     }
 }
 
+/// aᵀb of two slices of the same length (the unrolled sizes check it).
 #[inline(always)]
 pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
     // Lengths up to 8 (the outputs of most plants) get constant trip counts, which unroll; the
