@@ -79,12 +79,13 @@ pub fn pseudo_inverse(j: &DMatrix<f64>, floor: f64) -> Result<PseudoInverse, Pin
         }
     }
     let mut x = j.transpose() * middle;
-    if rank == m {
-        // Newton–Schulz: X ← X(2I − J·X) squares the residual of J·X ≈ I.
-        let jx = j * &x;
-        let two_minus = DMatrix::<f64>::identity(m, m) * 2.0 - jx;
-        x = &x * two_minus;
-    }
+    // Newton–Schulz: X ← X(2I − J·X) squares the residual of J·X ≈ I on the kept directions.
+    // It keeps X's range and co-range, so a rank-deficient J's given-up directions stay given
+    // up; without it a kept σ far below σ_max (its eigenvector from the Gram matrix only to
+    // about ε·σ_max²/σ²) fails the Penrose check.
+    let jx = j * &x;
+    let two_minus = DMatrix::<f64>::identity(m, m) * 2.0 - jx;
+    x = &x * two_minus;
     let jmax = j.amax().max(f64::MIN_POSITIVE);
     let kept = j - &dropped * j;
     let residual = (j * &x * j - &kept).amax() / jmax;
