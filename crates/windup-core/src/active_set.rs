@@ -334,12 +334,18 @@ fn free_block_of_k<const K: usize>(a: &[f64], m: usize, free: &[usize], r: &[f64
     }
 }
 
+/// Whether an LDLᵀ pivot is usable: finite and > 0 (false for NaN).
+#[inline(always)]
+fn positive_pivot(d: f64) -> bool {
+    d > 0.0 && d < f64::INFINITY
+}
+
 /// 1 / D_jj of the factor's j-th pivot, also stored in `inv_d[j]`; `None` unless the pivot is
 /// finite and > 0 (the block is not numerically positive definite).
 #[inline(always)]
 fn pivot_inverse(l: &[f64], ld: usize, j: usize, inv_d: &mut [f64]) -> Option<f64> {
     let d = l[j + j * ld];
-    if !(d.is_finite() && d > 0.0) {
+    if !positive_pivot(d) {
         return None;
     }
     let inv = 1.0 / d;
@@ -397,7 +403,7 @@ fn ldlt_k<const K: usize>(l: &mut [f64], ld: usize, inv_d: &mut [f64]) -> bool {
     let mut inv = [0.0; K];
     for j in 0..K {
         let d = b[j][j];
-        if !(d > 0.0 && d < f64::INFINITY) {
+        if !positive_pivot(d) {
             return false;
         }
         inv[j] = 1.0 / d;
