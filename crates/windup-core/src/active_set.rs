@@ -28,7 +28,7 @@
 //! updated in O(k²) per change: a deleted row and column is a rank-one update of the trailing
 //! block, an appended one a triangular solve.
 //!
-//! Four departures from the textbook method cut iterations and work without giving up
+//! Five departures from the textbook method cut iterations and work without giving up
 //! exactness:
 //!
 //! - **Projected steps.** While at most two have been taken in a tick, an iteration whose
@@ -42,6 +42,9 @@
 //! - **Restart.** A warm start whose first subproblem answer leaves the box at two or more
 //!   actuators is taken for the working set of an unrelated tick: that one iteration is counted
 //!   and the tick starts again from the violators (as [`WarmStart::Violators`] would).
+//! - **Jump test.** A J that moved by more than half its size since the last tick (on a sample
+//!   of about n entries) starts the tick from the violators at once, without the restart's
+//!   wasted iteration.
 //! - **Factor reuse.** When J is the previous tick's, to the bit, and the start's free set is
 //!   the previous tick's final one (a multirotor's effectiveness between airframe changes, or the
 //!   same problem solved again), √Q·J and the factor of H_FF are kept rather than rebuilt.
@@ -599,6 +602,23 @@ fn weigh_any(
     colmax
 }
 
+/// Whether J moved by more than [`J_JUMP`] of its size since `j_prev`, on a sample: the entries
+/// at every (m + 1)-th place of the column-major array, a diagonal that wraps into the next rows
+/// (about n entries of different rows and columns).
+#[inline(always)]
+fn jumped(jacobian: &[f64], j_prev: &[f64], m: usize) -> bool {
+    let j_prev = &j_prev[..jacobian.len()];
+    let (mut moved, mut size) = (0.0, 0.0);
+    let mut at = 0;
+    while at < jacobian.len() {
+        let (now, before) = (jacobian[at], j_prev[at]);
+        moved += (now - before) * (now - before);
+        size += now * now;
+        at += m + 1;
+    }
+    moved > J_JUMP * J_JUMP * size
+}
+
 /// The subproblem's right-hand side x_F = A_Fᵀ(√Q v − A_W·u_W) + R_F·u_p,F (factor order) with M
 /// outputs known at compile time: the output vector stays in registers (the same operations in
 /// the same order as the run-time-size loop in [`ActiveSetWls::solve_subproblem`]).
@@ -670,6 +690,13 @@ const PROJECTED_STEPS: usize = 2;
 /// problems it cuts 6 × 6, 6 × 12 and 12 × 32 from 5.6, 10.0 and 28.3 iterations to 3.5, 3.6 and
 /// 4.9. One miss is too few: the arm's trajectory then restarts needlessly (1.15).
 const RESTART_MISSES: usize = 2;
+
+/// A J that moved by more than this share of its size since the last tick (on a sample of one
+/// entry per column) starts the tick cold, from the violators: the last working set belongs to
+/// an unrelated problem. Along the paper's arm trajectory J moves by at most a few per cent a
+/// tick; between unrelated random problems by about 1.0–1.9. The sample costs about n
+/// instructions per tick; the restart above would catch the same ticks one iteration later.
+const J_JUMP: f64 = 0.5;
 
 /// Where an actuator stands in the working set.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -791,6 +818,8 @@ where
     /// first iteration then asked for a restart from the violators.
     started_warm: bool,
     restart: bool,
+    /// Whether this tick's J jumped from the last one (see [`J_JUMP`]): the tick starts cold.
+    j_jumped: bool,
 }
 
 impl<M: Dim, N: Dim> ActiveSetWls<M, N, PlainKernels>
@@ -848,6 +877,7 @@ where
             previous_solved_target: false,
             started_warm: false,
             restart: false,
+            j_jumped: false,
         }
     }
 
@@ -897,6 +927,7 @@ where
                 .iter()
                 .zip(&self.j_prev)
                 .all(|(a, b)| a.to_bits() == b.to_bits());
+        self.j_jumped = false;
         if same {
             match form {
                 Form::Ideal(q) => {
@@ -916,6 +947,7 @@ where
             }
             return self.colmax;
         }
+        let was_valid = self.a_valid;
         self.a_valid = true;
         self.factor_valid = false;
         let n = self.n();
@@ -930,6 +962,7 @@ where
             }
         };
         let (a, j_prev, sv) = (&mut self.a[..], &mut self.j_prev[..], &mut self.sv[..m]);
+        self.j_jumped = was_valid && jumped(jacobian, j_prev, m);
         let colmax = small_sizes!(m, weigh_k(jacobian, sq, q, a, j_prev, sv, n), 0.0, {
             weigh_any(jacobian, sq, q, a, j_prev, sv, m, n)
         });
@@ -1345,7 +1378,7 @@ where
             Form::Target { preferred, .. } => self.anchor.copy_from_slice(preferred),
         }
         self.scale(colmax)?;
-        self.start(bounds, form, out.clipped.as_slice(), false);
+        self.start(bounds, form, out.clipped.as_slice(), self.j_jumped);
         let cap = self.settings.cap(self.n());
         let (mut iterations, mut converged) = self.iterate(bounds, cap)?;
         if self.restart {

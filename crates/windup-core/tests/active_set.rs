@@ -500,12 +500,10 @@ fn soak_of_100k_seeded_ticks_is_admissible_optimal_and_within_the_stated_bound()
     );
 }
 
-/// Consecutive unrelated problems (J, the ideal command and the box redrawn every tick, 12 × 32):
-/// the warm start holds the previous problem's working set, which says nothing about this one.
-/// The restart from the violators keeps such a tick near a cold start's cost (without it the
-/// warm solver took 2.9× the cold one's iterations on these draws).
-#[test]
-fn warm_start_from_an_unrelated_tick_costs_about_a_cold_start() {
+/// 100 consecutive unrelated 12 × 32 problems (the ideal command and the box redrawn every
+/// tick, J too when `new_j`), solved by the default warm solver and by one that always starts
+/// from the violators; returns (warm, cold) iterations after checking the answers agree.
+fn unrelated_ticks(new_j: bool) -> (usize, usize) {
     let (m, n) = (12, 32);
     let mut state = 0x2545_f491_4f6c_dd1d_u64;
     let mut uniform = move || {
@@ -520,8 +518,11 @@ fn warm_start_from_an_unrelated_tick_costs_about_a_cold_start() {
     let mut cold = ActiveSetWls::new(weights, cold_settings);
     let (mut a, mut b) = (Allocation::new(Dyn(n)), Allocation::new(Dyn(n)));
     let (mut warm_iterations, mut cold_iterations) = (0, 0);
+    let mut j = DMatrix::from_fn(m, n, |_, _| 2.0 * uniform() - 1.0);
     for _ in 0..100 {
-        let j = DMatrix::from_fn(m, n, |_, _| 2.0 * uniform() - 1.0);
+        if new_j {
+            j = DMatrix::from_fn(m, n, |_, _| 2.0 * uniform() - 1.0);
+        }
         let q = DVector::from_fn(n, |_, _| 1.5 * (2.0 * uniform() - 1.0));
         let lo = DVector::from_fn(n, |_, _| -(0.3 + 1.2 * uniform()));
         let hi = DVector::from_fn(n, |_, _| 0.3 + 1.2 * uniform());
@@ -539,9 +540,24 @@ fn warm_start_from_an_unrelated_tick_costs_about_a_cold_start() {
         warm_iterations += a.info.iterations;
         cold_iterations += b.info.iterations;
     }
-    eprintln!("unrelated ticks: {warm_iterations} iterations warm, {cold_iterations} cold");
-    assert!(
-        warm_iterations <= 2 * cold_iterations,
-        "{warm_iterations} iterations warm against {cold_iterations} cold"
-    );
+    eprintln!("unrelated ticks (new J: {new_j}): {warm_iterations} iterations warm, {cold_iterations} cold");
+    (warm_iterations, cold_iterations)
+}
+
+/// When J jumps (redrawn every tick), the warm solver sees it on its sample of J and starts
+/// from the violators at once: exactly a cold start's iterations (before the jump test it
+/// spent one more on each tick that the restart caught, and more on those it did not).
+#[test]
+fn a_tick_whose_j_jumped_starts_cold() {
+    let (warm, cold) = unrelated_ticks(true);
+    assert_eq!(warm, cold, "{warm} iterations warm against {cold} cold");
+}
+
+/// With J fixed and the demand and box redrawn, the previous working set is still unrelated;
+/// the restart from the violators after its first iteration keeps such a tick near a cold
+/// start's cost (without it the warm solver took 2.9× the cold one's iterations on these draws).
+#[test]
+fn warm_start_from_an_unrelated_demand_costs_about_a_cold_start() {
+    let (warm, cold) = unrelated_ticks(false);
+    assert!(warm <= 2 * cold, "{warm} iterations warm against {cold} cold");
 }
