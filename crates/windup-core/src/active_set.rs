@@ -269,6 +269,24 @@ macro_rules! small_sizes {
 
 pub(crate) use small_sizes;
 
+/// [`small_sizes!`]'s next range, 9 to 16, for the factor's kernels: a 6 × 12 tick holds about
+/// three bounds, so its free block is 9 to 12 actuators.
+macro_rules! mid_sizes {
+    ($k:expr, $f:ident($($arg:expr),*), $other:expr) => {
+        match $k {
+            9 => $f::<9>($($arg),*),
+            10 => $f::<10>($($arg),*),
+            11 => $f::<11>($($arg),*),
+            12 => $f::<12>($($arg),*),
+            13 => $f::<13>($($arg),*),
+            14 => $f::<14>($($arg),*),
+            15 => $f::<15>($($arg),*),
+            16 => $f::<16>($($arg),*),
+            _ => $other,
+        }
+    };
+}
+
 /// Plain loops, written so that the compiler vectorises the inner ones; the right choice up to
 /// a few dozen actuators.
 #[derive(Debug, Clone, Copy, Default)]
@@ -290,7 +308,7 @@ impl DenseKernels for PlainKernels {
     #[inline]
     fn ldlt(&mut self, l: &mut [f64], ld: usize, k: usize, inv_d: &mut [f64]) -> bool {
         // Small blocks get loop nests of constant bounds, which the compiler unrolls.
-        small_sizes!(k, ldlt_k(l, ld, inv_d), true, ldlt_blocked(l, ld, k, inv_d))
+        small_sizes!(k, ldlt_k(l, ld, inv_d), true, ldlt_mid(l, ld, k, inv_d))
     }
 
     #[inline]
@@ -305,20 +323,13 @@ impl DenseKernels for PlainKernels {
         ld: usize,
     ) {
         small_sizes!(free.len(), free_block_of_k(a, m, free, r, l, ld), {}, {
-            if m <= 8 {
-                let col = |i: usize| &a[i * m..(i + 1) * m];
-                for (c, &i) in free.iter().enumerate() {
-                    let ac = col(i);
-                    for (row, &j) in free.iter().enumerate().skip(c) {
-                        l[row + c * ld] = dot(col(j), ac);
-                    }
-                    l[c + c * ld] += r[i];
-                }
-            } else {
-                // Long columns: contiguous copies make the O(m·k²) products cheaper than
-                // indexing scattered ones (12 × 32: 2 % fewer instructions per tick).
-                gathered_free_block(self, a, m, free, r, scratch, l, ld);
-            }
+            // Long columns: contiguous copies make the O(m·k²) products cheaper than indexing
+            // scattered ones (12 × 32: 2 % fewer instructions per tick).
+            small_sizes!(m, free_block_of_m(a, free, r, l, ld), {}, {
+                mid_sizes!(m, free_block_of_m(a, free, r, l, ld), {
+                    gathered_free_block(self, a, m, free, r, scratch, l, ld)
+                })
+            })
         })
     }
 }
@@ -334,6 +345,20 @@ fn free_block_of_k<const K: usize>(a: &[f64], m: usize, free: &[usize], r: &[f64
             l[row + c * ld] = dot(col(free[row]), ac);
         }
         l[c + c * ld] += r[free[c]];
+    }
+}
+
+/// [`PlainKernels::free_block_of`] for M outputs known at compile time and any number of free
+/// columns: one dispatch on M for the whole block, not one per product.
+#[inline(never)]
+fn free_block_of_m<const M: usize>(a: &[f64], free: &[usize], r: &[f64], l: &mut [f64], ld: usize) {
+    let col = |i: usize| -> &[f64; M] { a[i * M..(i + 1) * M].try_into().expect("M rows") };
+    for (c, &i) in free.iter().enumerate() {
+        let ac = col(i);
+        for (row, &j) in free.iter().enumerate().skip(c) {
+            l[row + c * ld] = dot_k::<M>(col(j), ac);
+        }
+        l[c + c * ld] += r[i];
     }
 }
 
@@ -354,6 +379,12 @@ fn pivot_inverse(l: &[f64], ld: usize, j: usize, inv_d: &mut [f64]) -> Option<f6
     let inv = 1.0 / d;
     inv_d[j] = inv;
     Some(inv)
+}
+
+/// The factor beyond the small sizes, out of line like [`ldlt_solve_mid`].
+#[inline(never)]
+fn ldlt_mid(l: &mut [f64], ld: usize, k: usize, inv_d: &mut [f64]) -> bool {
+    mid_sizes!(k, ldlt_k(l, ld, inv_d), ldlt_blocked(l, ld, k, inv_d))
 }
 
 /// The same factor for a size known only at run time, on column slices so that the inner
@@ -401,7 +432,12 @@ fn ldlt_k<const K: usize>(l: &mut [f64], ld: usize, inv_d: &mut [f64]) -> bool {
     // The block is factored in a local copy: constant indices, no bounds checks in the nest.
     let mut b = [[0.0; K]; K];
     for (c, col) in b.iter_mut().enumerate() {
-        col.copy_from_slice(&l[c * ld..c * ld + K]);
+        if K > 8 {
+            // Only the lower triangle: the upper one stays zero (see the update below).
+            col[c..].copy_from_slice(&l[c * ld + c..c * ld + K]);
+        } else {
+            col.copy_from_slice(&l[c * ld..c * ld + K]);
+        }
     }
     let mut inv = [0.0; K];
     for j in 0..K {
@@ -413,8 +449,18 @@ fn ldlt_k<const K: usize>(l: &mut [f64], ld: usize, inv_d: &mut [f64]) -> bool {
         // A_rc −= t_r·t_c / d with t the unscaled column j; then scale it to L's column.
         for c in j + 1..K {
             let f = b[j][c] * inv[j];
-            for r in c..K {
-                b[c][r] -= b[j][r] * f;
+            if K > 8 {
+                // Whole columns: a loop of constant length, at the price of updating the upper
+                // triangle (zero in the copy, never read into the lower one nor copied back).
+                // 6 × 12 cold: 5 % fewer instructions per tick; below 9 the triangle's own
+                // loops unroll and are cheaper.
+                for r in 0..K {
+                    b[c][r] -= b[j][r] * f;
+                }
+            } else {
+                for r in c..K {
+                    b[c][r] -= b[j][r] * f;
+                }
             }
         }
         for r in j + 1..K {
@@ -455,7 +501,14 @@ fn ldlt_solve_k<const K: usize>(l: &[f64], ld: usize, inv: &[f64], x: &mut [f64]
 }
 
 pub(crate) fn ldlt_solve(l: &[f64], ld: usize, k: usize, inv: &[f64], x: &mut [f64]) {
-    small_sizes!(k, ldlt_solve_k(l, ld, inv, x), {}, {
+    small_sizes!(k, ldlt_solve_k(l, ld, inv, x), {}, ldlt_solve_mid(l, ld, k, inv, x))
+}
+
+/// [`ldlt_solve`] beyond the small sizes, out of line so that the small ones' code stays as
+/// compact as before.
+#[inline(never)]
+fn ldlt_solve_mid(l: &[f64], ld: usize, k: usize, inv: &[f64], x: &mut [f64]) {
+    mid_sizes!(k, ldlt_solve_k(l, ld, inv, x), {
         // Run-time size: column slices, so that the inner loops vectorise.
         let x = &mut x[..k];
         for c in 0..k {
@@ -964,7 +1017,9 @@ where
         let (a, j_prev, sv) = (&mut self.a[..], &mut self.j_prev[..], &mut self.sv[..m]);
         self.j_jumped = was_valid && jumped(jacobian, j_prev, m);
         let colmax = small_sizes!(m, weigh_k(jacobian, sq, q, a, j_prev, sv, n), 0.0, {
-            weigh_any(jacobian, sq, q, a, j_prev, sv, m, n)
+            mid_sizes!(m, weigh_k(jacobian, sq, q, a, j_prev, sv, n), {
+                weigh_any(jacobian, sq, q, a, j_prev, sv, m, n)
+            })
         });
         self.colmax = colmax;
         colmax
@@ -1170,7 +1225,7 @@ where
             m,
             subproblem_rhs_k(a, sv, working, u, free, r, anchor, x),
             x[..k].fill(0.0),
-            {
+            mid_sizes!(m, subproblem_rhs_k(a, sv, working, u, free, r, anchor, x), {
                 let e = &mut self.out_scratch[..m];
                 e.copy_from_slice(sv);
                 for &j in working {
@@ -1184,7 +1239,7 @@ where
                 for (t, &i) in free.iter().enumerate() {
                     x[t] = dot(&a[i * m..(i + 1) * m], e) + r[i] * anchor[i];
                 }
-            }
+            })
         );
         ldlt_solve(&self.l, n, k, &self.inv_diag, &mut self.x);
     }
@@ -1198,7 +1253,9 @@ where
             self.u.as_slice(),
             &self.sv[..m],
         );
-        small_sizes!(m, residual_k(a, u, sv, e), {}, residual_any(a, u, sv, e));
+        small_sizes!(m, residual_k(a, u, sv, e), {}, {
+            mid_sizes!(m, residual_k(a, u, sv, e), residual_any(a, u, sv, e))
+        });
     }
 
     /// The multiplier of held actuator i from the residual in `out_scratch` (≥ 0 at the
