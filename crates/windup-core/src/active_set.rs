@@ -1192,7 +1192,7 @@ where
         let (n, k) = (self.n(), self.free.len());
         // Solve L·z = H_F,i = A_Fᵀ a_i (unit L), then the new row is ℓ = D⁻¹z and the pivot
         // H_ii − zᵀℓ. z is kept in `x` while row k of the factor takes ℓ.
-        let mut d = dot(self.col(i), self.col(i)) + self.weights.r()[i];
+        let mut d = dot(self.col(i), self.col(i)) + self.weights.r().as_slice()[i];
         for r in 0..k {
             let mut acc = dot(self.col(self.free[r]), self.col(i));
             for c in 0..r {
@@ -1261,7 +1261,8 @@ where
     /// The multiplier of held actuator i from the residual in `out_scratch` (≥ 0 at the
     /// optimum); for a single-point box, the magnitude of the gradient.
     fn multiplier(&self, i: usize) -> f64 {
-        let g = dot(self.col(i), &self.out_scratch[..self.m()]) + self.weights.r()[i] * (self.u[i] - self.anchor[i]);
+        let g = dot(self.col(i), &self.out_scratch[..self.m()])
+            + self.weights.r().as_slice()[i] * (self.u[i] - self.anchor[i]);
         match self.state[i] {
             Held::Lower => g,
             Held::Upper => -g,
@@ -1454,7 +1455,8 @@ where
                 Held::Upper => Side::Upper,
                 Held::Lower => Side::Lower,
                 // A single-point box: report the side whose relaxation would lower the cost.
-                _ if dot(self.col(i), &self.out_scratch[..m]) + self.weights.r()[i] * (self.u[i] - self.anchor[i])
+                _ if dot(self.col(i), &self.out_scratch[..m])
+                    + self.weights.r().as_slice()[i] * (self.u[i] - self.anchor[i])
                     < 0.0 =>
                 {
                     Side::Upper
@@ -1473,7 +1475,7 @@ where
         // Q = 0 is not in the residual and is computed directly.
         for (r, (&e, &sq)) in self.out_scratch[..m]
             .iter()
-            .zip(self.weights.sqrt_q().iter())
+            .zip(self.weights.sqrt_q().as_slice())
             .enumerate()
         {
             let unmet = if sq > 0.0 {

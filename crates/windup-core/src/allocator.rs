@@ -500,8 +500,11 @@ where
                 });
             }
             self.info.final_clamp = distance;
-            self.supplemental.copy_from(&self.command);
-            self.supplemental -= &self.clipped;
+            // On slices: nalgebra's `Dyn` operators cost several times more per entry.
+            let (u, clipped) = (self.command.as_slice(), self.clipped.as_slice());
+            for ((s, &u), &c) in self.supplemental.as_mut_slice().iter_mut().zip(u).zip(clipped) {
+                *s = u - c;
+            }
         }
         let asked = problem.asked();
         for s in &mut self.info.saturations {

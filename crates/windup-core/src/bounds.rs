@@ -239,17 +239,23 @@ where
     /// The value and the limit of side `side` of actuator `i`'s box.
     pub fn side(&self, i: usize, side: Side) -> (f64, Limit) {
         match side {
-            Side::Upper => (self.upper[i], self.upper_limit[i]),
-            Side::Lower => (self.lower[i], self.lower_limit[i]),
+            Side::Upper => (self.upper.as_slice()[i], self.upper_limit.as_slice()[i]),
+            Side::Lower => (self.lower.as_slice()[i], self.lower_limit.as_slice()[i]),
         }
     }
 
     /// Check that no side is NaN, that `lower <= upper` and that no side is `+inf` below or `-inf` above.
     pub fn validate(&self) -> Result<(), TickError> {
         // Fast path: every lower ≤ upper, no NaN (NaN fails `<=`), no +inf below or −inf above.
-        let ok = self.lower.iter().zip(self.upper.iter()).fold(true, |acc, (&lo, &hi)| {
-            acc & (lo <= hi) & (lo != f64::INFINITY) & (hi != f64::NEG_INFINITY)
-        });
+        // On slices: nalgebra's strided iterators cost several times more per entry.
+        let ok = self
+            .lower
+            .as_slice()
+            .iter()
+            .zip(self.upper.as_slice())
+            .fold(true, |acc, (&lo, &hi)| {
+                acc & (lo <= hi) & (lo != f64::INFINITY) & (hi != f64::NEG_INFINITY)
+            });
         if ok {
             return Ok(());
         }
