@@ -310,3 +310,35 @@ fn without_refine_the_reproduction_has_no_refined_case() {
     assert!(header.iter().any(|h| h == "refined_q6"));
     assert!(refined.rows().iter().all(|r| r.record().len() == header.len()));
 }
+
+/// Every tick started cold, from the violators of the ideal command alone: on the paper's arm
+/// the second violator is often a compensating joint that the first one's hold pulls back into
+/// its box (or past its other side), so the first subproblem answer prices the seeded holds and
+/// releases the wrongly seeded ones before anything else is held. Without that it took 3.29
+/// iterations per saturated tick (each wrong seed pushed a third joint out of the box, to be
+/// held and released again); with it 2.19.
+#[test]
+fn a_cold_start_on_the_paper_examples_releases_wrongly_seeded_violators_at_once() {
+    let arm = SerialArm::elbow();
+    let cold = windup::core::ActiveSetSettings::default().with_warm_start(windup::core::WarmStart::Violators);
+    let settings = PaperSettings {
+        compensation: Compensation::ActiveSet(cold),
+        ..PaperSettings::default()
+    };
+    let (mut saturated, mut iterations) = (0usize, 0usize);
+    for ex in Example::ALL {
+        let rep = reproduce(&arm, ex, &settings).unwrap();
+        assert!(rep.summary().admissible, "{}", ex.name());
+        for r in rep.compensated.iter().filter(|r| !r.saturations.is_empty()) {
+            saturated += 1;
+            iterations += r.iterations;
+        }
+    }
+    let mean = iterations as f64 / saturated as f64;
+    eprintln!("cold: {mean:.3} iterations per saturated tick over {saturated} ticks");
+    assert!(saturated > 40, "{saturated} saturated ticks");
+    assert!(
+        mean <= 2.4,
+        "mean iterations per saturated tick {mean} over {saturated} ticks"
+    );
+}

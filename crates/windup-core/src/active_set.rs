@@ -28,7 +28,7 @@
 //! updated in O(k²) per change: a deleted row and column is a rank-one update of the trailing
 //! block, an appended one a triangular solve.
 //!
-//! Five departures from the textbook method cut iterations and work without giving up
+//! Six departures from the textbook method cut iterations and work without giving up
 //! exactness:
 //!
 //! - **Projected steps.** While at most two have been taken in a tick, an iteration whose
@@ -36,6 +36,11 @@
 //!   all of them at once, instead of stepping to the first bound met. Such a step need not
 //!   descend, which is why they are few: the textbook steps that follow end the tick as before.
 //!   A warm start from an unrelated tick, or a cold start, then needs far fewer iterations.
+//! - **Seed pricing.** When a start held two or more violators of the asked command and the
+//!   first subproblem answer leaves the box, the held bounds are first priced at that answer
+//!   and those priced negative are released, the iterate staying where it is. A violator that
+//!   the others' holds pull back into its box (a compensating joint of the paper's arm) would
+//!   otherwise push further actuators out, each held and dropped again at an iteration's cost.
 //! - **Bulk release.** At a subproblem minimiser every held bound with a negative price is
 //!   released together. The step to the larger free set's minimiser still descends (the iterate
 //!   lies in that set's affine hull and the cost is convex along the step).
@@ -751,6 +756,13 @@ const RESTART_MISSES: usize = 2;
 /// instructions per tick; the restart above would catch the same ticks one iteration later.
 const J_JUMP: f64 = 0.5;
 
+/// A start that seeded at least this many violators has its seeds priced at the first
+/// subproblem answer when that answer leaves the box (see [`ActiveSetWls::release_wrong_seeds`]).
+/// Along the paper's arm ticks, started cold, it releases a wrong seed on 22 of the 23 ticks it
+/// runs on (3.29 → 2.19 iterations, 6.21 k → 5.00 k instructions). A lone seed is rarely wrong:
+/// pricing it too cost the random 6 × 6 family 173 instructions a tick (one release in ten).
+const SEEDS_TO_PRICE: usize = 2;
+
 /// Where an actuator stands in the working set.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Held {
@@ -871,6 +883,9 @@ where
     /// first iteration then asked for a restart from the violators.
     started_warm: bool,
     restart: bool,
+    /// How many violators of the asked command this tick's start held (guesses the first
+    /// subproblem answer can price).
+    seeded: usize,
     /// Whether this tick's J jumped from the last one (see [`J_JUMP`]): the tick starts cold.
     j_jumped: bool,
 }
@@ -930,6 +945,7 @@ where
             previous_solved_target: false,
             started_warm: false,
             restart: false,
+            seeded: 0,
             j_jumped: false,
         }
     }
@@ -1085,6 +1101,7 @@ where
             WarmStart::Empty => false,
         };
         self.started_warm = warm && !seed_violators && !self.previous.is_empty();
+        self.seeded = 0;
         self.restart = false;
         if seed_violators {
             for (i, &x) in asked.iter().enumerate() {
@@ -1099,6 +1116,7 @@ where
                     Held::Free => {
                         self.state[i] = side;
                         self.working.push(i);
+                        self.seeded += 1;
                     }
                     Held::Pinned => {}
                     _ => self.state[i] = side,
@@ -1290,6 +1308,46 @@ where
         release.map(|(pos, _)| pos)
     }
 
+    /// Price the held bounds at the first subproblem answer x (the minimiser over the start's
+    /// affine set, outside the box) and release those whose price is negative there: a seeded
+    /// violator that the others' redistribution pulls back inside (a compensating joint) would
+    /// otherwise push further actuators out of the box and cost an iteration each to add and
+    /// to drop again. The iterate u does not move, so it stays admissible. Returns whether any
+    /// bound was released.
+    #[inline(never)]
+    fn release_wrong_seeds(&mut self, stage: usize) -> Result<bool, TickError> {
+        // The residual at x: u's free entries swapped for x's for the pricing, then restored.
+        let k = self.free.len();
+        for (t, &i) in self.free.iter().enumerate() {
+            (self.w[t], self.u[i]) = (self.u[i], self.x[t]);
+        }
+        let release = self.price_held();
+        for t in 0..k {
+            self.u[self.free[t]] = self.w[t];
+        }
+        let Some(pos) = release else {
+            return Ok(false);
+        };
+        let threshold = self.release_threshold;
+        let mut factored = true;
+        let mut p = pos;
+        while p < self.working.len() {
+            let i = self.working[p];
+            if self.state[i] != Held::Pinned && self.lambda[i] < threshold {
+                // Released where it stands, at its bound: u stays admissible.
+                self.working.remove(p);
+                self.state[i] = Held::Free;
+                factored = factored && self.append_to_factor(i);
+            } else {
+                p += 1;
+            }
+        }
+        if !factored {
+            self.refactor(stage)?;
+        }
+        Ok(true)
+    }
+
     /// The active-set iterations from the start in `state`/`u`. Returns (iterations, converged).
     #[inline(never)]
     fn iterate(&mut self, bounds: &Bounds<N>, cap: usize) -> Result<(usize, bool), TickError> {
@@ -1333,6 +1391,9 @@ where
             if iterations == 1 && self.started_warm && misses >= RESTART_MISSES {
                 self.restart = true;
                 return Ok((iterations, false));
+            }
+            if iterations == 1 && self.seeded >= SEEDS_TO_PRICE && misses > 0 && self.release_wrong_seeds(iterations)? {
+                continue;
             }
             if misses >= 2 && projections < PROJECTED_STEPS {
                 projections += 1;
