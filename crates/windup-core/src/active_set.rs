@@ -585,6 +585,67 @@ fn dot_any(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
+/// [`ActiveSetWls::append_to_factor`]'s new row for M outputs known at compile time: solve
+/// L·z = A_Fᵀa_i (unit L), write ℓ = D⁻¹z into row k of the factor (z kept in `x`) and return
+/// the pivot H_ii − zᵀℓ. Column i stays in registers for the k products.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn append_row_k<const M: usize>(
+    a: &[f64],
+    i: usize,
+    ri: f64,
+    free: &[usize],
+    l: &mut [f64],
+    n: usize,
+    x: &mut [f64],
+    inv_diag: &[f64],
+) -> f64 {
+    let col = |j: usize| -> &[f64; M] { a[j * M..(j + 1) * M].try_into().expect("M rows") };
+    let ai = col(i);
+    let k = free.len();
+    let mut d = dot_k::<M>(ai, ai) + ri;
+    for r in 0..k {
+        let mut acc = dot_k::<M>(col(free[r]), ai);
+        for c in 0..r {
+            acc -= l[r + c * n] * x[c];
+        }
+        x[r] = acc;
+        let lr = acc * inv_diag[r];
+        l[k + r * n] = lr;
+        d -= acc * lr;
+    }
+    d
+}
+
+/// [`append_row_k`] for any number of outputs.
+#[allow(clippy::too_many_arguments)]
+fn append_row_any(
+    a: &[f64],
+    m: usize,
+    i: usize,
+    ri: f64,
+    free: &[usize],
+    l: &mut [f64],
+    n: usize,
+    x: &mut [f64],
+    inv_diag: &[f64],
+) -> f64 {
+    let col = |j: usize| &a[j * m..(j + 1) * m];
+    let k = free.len();
+    let mut d = dot(col(i), col(i)) + ri;
+    for r in 0..k {
+        let mut acc = dot(col(free[r]), col(i));
+        for c in 0..r {
+            acc -= l[r + c * n] * x[c];
+        }
+        x[r] = acc;
+        let lr = acc * inv_diag[r];
+        l[k + r * n] = lr;
+        d -= acc * lr;
+    }
+    d
+}
+
 /// [`ActiveSetWls::weigh`]'s pass for M outputs known at compile time: the output axis lives in
 /// registers, so each column is M products and, in the paper's form, M multiply-adds into √Q·v
 /// (the same operations in the same order as [`weigh_any`], so the same bits).
@@ -1207,20 +1268,25 @@ where
     /// positive (round-off on a nearly singular H_FF): the caller refactors.
     #[inline(never)]
     fn append_to_factor(&mut self, i: usize) -> bool {
-        let (n, k) = (self.n(), self.free.len());
-        // Solve L·z = H_F,i = A_Fᵀ a_i (unit L), then the new row is ℓ = D⁻¹z and the pivot
-        // H_ii − zᵀℓ. z is kept in `x` while row k of the factor takes ℓ.
-        let mut d = dot(self.col(i), self.col(i)) + self.weights.r().as_slice()[i];
-        for r in 0..k {
-            let mut acc = dot(self.col(self.free[r]), self.col(i));
-            for c in 0..r {
-                acc -= self.l[r + c * n] * self.x[c];
+        let (m, n, k) = (self.m(), self.n(), self.free.len());
+        let ri = self.weights.r().as_slice()[i];
+        let (a, free, l, x, inv_diag) = (
+            &self.a[..],
+            &self.free[..],
+            &mut self.l[..],
+            &mut self.x[..],
+            &self.inv_diag[..],
+        );
+        let d = small_sizes!(
+            m,
+            append_row_k(a, i, ri, free, l, n, x, inv_diag),
+            { append_row_any(a, m, i, ri, free, l, n, x, inv_diag) },
+            {
+                mid_sizes!(m, append_row_k(a, i, ri, free, l, n, x, inv_diag), {
+                    append_row_any(a, m, i, ri, free, l, n, x, inv_diag)
+                })
             }
-            self.x[r] = acc;
-            let lr = acc * self.inv_diag[r];
-            self.l[k + r * n] = lr;
-            d -= acc * lr;
-        }
+        );
         if d.is_nan() || d <= 0.0 {
             return false;
         }
