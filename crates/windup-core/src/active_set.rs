@@ -118,7 +118,7 @@ impl ActiveSetSettings {
     ///
     /// A primal active-set method has no polynomial bound in theory; this one, 3n + 8, is set
     /// from the seeded 10⁵-tick soak (`tests/active_set.rs`, sizes up to 12 × 32, warm and
-    /// cold starts), whose worst share of it is 70 % (73 iterations of a 32-actuator tick) and
+    /// cold starts), whose worst share of it is 67 % (66 iterations of a 30-actuator tick) and
     /// whose median tick takes 1. (Four projected steps instead of two sent a degenerate
     /// 3 × 4 draw of the KKT property test past its bound of 20.)
     pub const fn iteration_bound(n: usize) -> usize {
