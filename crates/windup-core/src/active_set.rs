@@ -1236,15 +1236,12 @@ where
         for t in 0..len {
             self.w[t] = l[p + 1 + t + p * n];
         }
+        // Rows below p move up one; columns from p on move left one (and up one).
         for c in 0..p {
-            for r in p..k - 1 {
-                l[r + c * n] = l[r + 1 + c * n];
-            }
+            l.copy_within(p + 1 + c * n..k + c * n, p + c * n);
         }
         for c in p..k - 1 {
-            for r in c..k - 1 {
-                l[r + c * n] = l[r + 1 + (c + 1) * n];
-            }
+            l.copy_within(c + 1 + (c + 1) * n..k + (c + 1) * n, c + c * n);
         }
         let w = &mut self.w[..len];
         for j in 0..len {
