@@ -1391,13 +1391,22 @@ where
         let Some(pos) = release else {
             return Ok(false);
         };
+        // Released where they stand, at their bounds: u stays admissible.
+        self.release_priced_below_threshold(pos, stage)?;
+        Ok(true)
+    }
+
+    /// Free every held bound from position `from` of `working` on whose multiplier in `lambda`
+    /// is below the last pricing's threshold (single-point boxes stay), appending each to the
+    /// factor; refactor if an append meets a non-positive pivot.
+    #[inline(always)]
+    fn release_priced_below_threshold(&mut self, from: usize, stage: usize) -> Result<(), TickError> {
         let threshold = self.release_threshold;
         let mut factored = true;
-        let mut p = pos;
+        let mut p = from;
         while p < self.working.len() {
             let i = self.working[p];
             if self.state[i] != Held::Pinned && self.lambda[i] < threshold {
-                // Released where it stands, at its bound: u stays admissible.
                 self.working.remove(p);
                 self.state[i] = Held::Free;
                 factored = factored && self.append_to_factor(i);
@@ -1408,7 +1417,7 @@ where
         if !factored {
             self.refactor(stage)?;
         }
-        Ok(true)
+        Ok(())
     }
 
     /// The active-set iterations from the start in `state`/`u`. Returns (iterations, converged).
@@ -1505,22 +1514,7 @@ where
             // set's affine hull, the cost is convex along the step, the ratio test keeps it
             // admissible), and a warm start from an unrelated tick drops its wrong holds in one
             // iteration instead of one each.
-            let threshold = self.release_threshold;
-            let mut factored = true;
-            let mut p = pos;
-            while p < self.working.len() {
-                let i = self.working[p];
-                if self.state[i] != Held::Pinned && self.lambda[i] < threshold {
-                    self.working.remove(p);
-                    self.state[i] = Held::Free;
-                    factored = factored && self.append_to_factor(i);
-                } else {
-                    p += 1;
-                }
-            }
-            if !factored {
-                self.refactor(iterations)?;
-            }
+            self.release_priced_below_threshold(pos, iterations)?;
         }
         // The cap: price the held bounds at the best admissible iterate for the report.
         self.price_held();
