@@ -328,8 +328,9 @@ impl DenseKernels for PlainKernels {
         ld: usize,
     ) {
         small_sizes!(free.len(), free_block_of_k(a, m, free, r, l, ld), {}, {
-            // Long columns: contiguous copies make the O(m·k²) products cheaper than indexing
-            // scattered ones (12 × 32: 2 % fewer instructions per tick).
+            // Up to 16 outputs the columns are read in place with a constant length; beyond,
+            // contiguous copies make the O(m·k²) products cheaper than indexing scattered ones
+            // (measured at 12 × 32, 2 % fewer instructions, before 12 outputs had constant sizes).
             small_sizes!(m, free_block_of_m(a, free, r, l, ld), {}, {
                 mid_sizes!(m, free_block_of_m(a, free, r, l, ld), {
                     gathered_free_block(self, a, m, free, r, scratch, l, ld)
