@@ -586,9 +586,8 @@ fn dot_any(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
-/// [`ActiveSetWls::append_to_factor`]'s new row for M outputs known at compile time: solve
-/// L·z = A_Fᵀa_i (unit L), write ℓ = D⁻¹z into row k of the factor (z kept in `x`) and return
-/// the pivot H_ii − zᵀℓ. Column i stays in registers for the k products.
+/// [`ActiveSetWls::append_to_factor`]'s new row for M outputs known at compile time: column i
+/// stays in registers for the k products (see [`append_row`]).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn append_row_k<const M: usize>(
@@ -603,19 +602,9 @@ fn append_row_k<const M: usize>(
 ) -> f64 {
     let col = |j: usize| -> &[f64; M] { a[j * M..(j + 1) * M].try_into().expect("M rows") };
     let ai = col(i);
-    let k = free.len();
-    let mut d = dot_k::<M>(ai, ai) + ri;
-    for r in 0..k {
-        let mut acc = dot_k::<M>(col(free[r]), ai);
-        for c in 0..r {
-            acc -= l[r + c * n] * x[c];
-        }
-        x[r] = acc;
-        let lr = acc * inv_diag[r];
-        l[k + r * n] = lr;
-        d -= acc * lr;
-    }
-    d
+    append_row(free, l, n, x, inv_diag, dot_k::<M>(ai, ai) + ri, |j| {
+        dot_k::<M>(col(j), ai)
+    })
 }
 
 /// [`append_row_k`] for any number of outputs.
@@ -632,10 +621,27 @@ fn append_row_any(
     inv_diag: &[f64],
 ) -> f64 {
     let col = |j: usize| &a[j * m..(j + 1) * m];
+    append_row(free, l, n, x, inv_diag, dot(col(i), col(i)) + ri, |j| {
+        dot(col(j), col(i))
+    })
+}
+
+/// Solve L·z = A_Fᵀa_i (unit L, `product(j)` = a_jᵀa_i), write ℓ = D⁻¹z into row k of the
+/// factor (z kept in `x`) and return the pivot H_ii − zᵀℓ, `h_ii` = a_iᵀa_i + r_i.
+#[inline(always)]
+fn append_row(
+    free: &[usize],
+    l: &mut [f64],
+    n: usize,
+    x: &mut [f64],
+    inv_diag: &[f64],
+    h_ii: f64,
+    product: impl Fn(usize) -> f64,
+) -> f64 {
     let k = free.len();
-    let mut d = dot(col(i), col(i)) + ri;
+    let mut d = h_ii;
     for r in 0..k {
-        let mut acc = dot(col(free[r]), col(i));
+        let mut acc = product(free[r]);
         for c in 0..r {
             acc -= l[r + c * n] * x[c];
         }
