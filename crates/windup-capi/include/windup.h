@@ -124,6 +124,20 @@ typedef struct WindupHeld {
   double multiplier;
 } WindupHeld;
 
+// What one priority level achieved in the last successful tick ([`windup_level_report`]).
+typedef struct WindupLevelReport {
+  // The level's weighted error ‖J_k·u − v_k‖ with Q's weights (output units × √weight);
+  // for a direction-preserving level measured against its whole demand v_k.
+  double residual;
+  // The scale α ∈ [0, 1] of the demanded direction that a direction-preserving level kept;
+  // 1 for other levels.
+  double alpha;
+  // 1 if the level's demand was not met (residual above 1e-9 of its scale, or α < 1).
+  uint32_t limited;
+  // Subproblem solves the level took.
+  uint32_t iterations;
+} WindupLevelReport;
+
 #ifdef __cplusplus
 extern "C" {
 #endif // __cplusplus
@@ -249,6 +263,52 @@ enum WindupCode windup_unmet(const struct WindupAllocator *handle, double *unmet
 // # Safety
 // `handle` is live.
 enum WindupCode windup_reset(struct WindupAllocator *handle);
+
+// An upper bound of the heap bytes [`windup_set_priorities`] takes for `levels` levels of
+// which `scaled_levels` keep their direction, on a handle of this size (all of it at that
+// call; a tick takes none); 0 if the size or the level counts are not supported (1 ≤ levels
+// ≤ outputs, scaled_levels ≤ levels).
+size_t windup_priority_memory_bytes(size_t outputs,
+                                    size_t actuators,
+                                    size_t levels,
+                                    size_t scaled_levels);
+
+// Split the outputs into priority levels: `level_of_output` (m entries) gives each output's
+// level, 0 the highest, the levels numbered 0, 1, … without gaps; `scaled` (one entry per
+// level, 0 or 1) may be null, and a 1 makes that level keep its demanded direction and scale
+// its magnitude α ∈ [0, 1] instead of spreading its error over its outputs. Q then weighs the
+// outputs within their level, R the actuators in the final regularisation. Null
+// `level_of_output` returns the handle to the single weighted criterion.
+//
+// The next ticks answer the exact lexicographic optimum over the box: level 0's error as
+// small as the box allows; among those commands, level 1's; and so on. The call takes at most
+// [`windup_priority_memory_bytes`] of heap and forgets the warm start; a level numbering with
+// a gap or a level above m − 1 is refused with [`WindupCode::BadSetting`] and the handle kept
+// as it was.
+//
+// # Safety
+// `handle` is live; `level_of_output` is null or points to m `uint32_t`; `scaled` is null or
+// points to one `uint32_t` per level (1 + the largest entry of `level_of_output`).
+enum WindupCode windup_set_priorities(struct WindupAllocator *handle,
+                                      const uint32_t *level_of_output,
+                                      const uint32_t *scaled);
+
+// What priority level `level` achieved in the last successful tick, into `report`;
+// [`WindupCode::BadIndex`] if the handle has no such level.
+//
+// # Safety
+// `handle` is live; `report` points to one writable [`WindupLevelReport`].
+enum WindupCode windup_level_report(const struct WindupAllocator *handle,
+                                    size_t level,
+                                    struct WindupLevelReport *report);
+
+// The first priority level (0-based) whose demand the last successful tick did not meet,
+// into `level`: the one the box (or the levels above it) limited; −1 if every level was met
+// or the handle has no priorities.
+//
+// # Safety
+// `handle` is live; `level` points to one writable `int32_t`.
+enum WindupCode windup_first_limited_level(const struct WindupAllocator *handle, int32_t *level);
 
 // A static, NUL-terminated English description of `code` (a [`WindupCode`] value).
 const char *windup_code_message(uint32_t code);

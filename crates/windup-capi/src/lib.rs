@@ -8,6 +8,12 @@
 //! [`WINDUP_MAX_ACTUATORS`]); [`windup_memory_bytes`] states the heap it takes, all of it at
 //! creation. A tick ([`windup_allocate`], [`windup_allocate_ideal`]) then allocates nothing.
 //!
+//! [`windup_set_priorities`] splits the outputs into ordered levels (roll and pitch before
+//! thrust before yaw, after a motor loss): the handle then answers with the exact
+//! lexicographic optimum of [`Prioritized`], each level's error as small as the box and the
+//! levels above allow, and [`windup_level_report`] says what each level achieved. That call
+//! takes the heap [`windup_priority_memory_bytes`] states; its ticks allocate nothing either.
+//!
 //! | C | paper / Rust | meaning |
 //! |---|---|---|
 //! | effectiveness | J | output change per unit actuator change (m × n) |
@@ -31,8 +37,8 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use nalgebra::{DMatrix, DVector, Dyn};
 use windup_core::{
-    ActiveSetSettings, ActiveSetWls, Allocation, Bounds, ControlAllocator, Limit, Problem, SetupError, Side, TickError,
-    TickStatus, WarmStart, Weights,
+    ActiveSetSettings, ActiveSetWls, Allocation, Bounds, ControlAllocator, Level, LevelReport, Limit, Prioritized,
+    PrioritizedSettings, Problem, SetupError, Side, TickError, TickStatus, WarmStart, Weights,
 };
 
 /// The most outputs (rows of J) a handle takes.
@@ -138,6 +144,22 @@ pub struct WindupHeld {
     pub multiplier: f64,
 }
 
+/// What one priority level achieved in the last successful tick ([`windup_level_report`]).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WindupLevelReport {
+    /// The level's weighted error ‖J_k·u − v_k‖ with Q's weights (output units × √weight);
+    /// for a direction-preserving level measured against its whole demand v_k.
+    pub residual: f64,
+    /// The scale α ∈ [0, 1] of the demanded direction that a direction-preserving level kept;
+    /// 1 for other levels.
+    pub alpha: f64,
+    /// 1 if the level's demand was not met (residual above 1e-9 of its scale, or α < 1).
+    pub limited: u32,
+    /// Subproblem solves the level took.
+    pub iterations: u32,
+}
+
 /// The last successful tick's summary.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -160,6 +182,11 @@ pub struct WindupReport {
 #[derive(Debug)]
 pub struct WindupAllocator {
     solver: ActiveSetWls<Dyn, Dyn>,
+    /// The prioritised allocator, once [`windup_set_priorities`] gave levels: it then answers
+    /// the ticks.
+    prioritized: Option<Prioritized<Dyn, Dyn>>,
+    weights: Weights<Dyn, Dyn>,
+    settings: WindupSettings,
     jacobian: DMatrix<f64>,
     min: DVector<f64>,
     max: DVector<f64>,
@@ -185,7 +212,10 @@ impl WindupAllocator {
         let mut out = Allocation::new(Dyn(n));
         out.info.unmet.reserve(m);
         Ok(Self {
-            solver: ActiveSetWls::new(weights, core),
+            solver: ActiveSetWls::new(weights.clone(), core),
+            prioritized: None,
+            weights,
+            settings: *settings,
             jacobian: DMatrix::zeros(m, n),
             min: DVector::from_element(n, f64::NEG_INFINITY),
             max: DVector::from_element(n, f64::INFINITY),
@@ -232,7 +262,11 @@ impl WindupAllocator {
         } else {
             Problem::target(&self.jacobian, &self.target, &self.trim, &self.bounds)
         };
-        let status = self.solver.allocate(&problem, &mut self.out).map_err(tick_code)?;
+        let status = match &mut self.prioritized {
+            Some(p) => p.allocate(&problem, &mut self.out),
+            None => self.solver.allocate(&problem, &mut self.out),
+        }
+        .map_err(tick_code)?;
         self.status = match status {
             TickStatus::Unsaturated => WindupStatus::Unsaturated,
             TickStatus::Exhausted => WindupStatus::Exhausted,
@@ -264,6 +298,28 @@ fn core_settings(s: &WindupSettings, n: usize) -> Result<ActiveSetSettings, Wind
     };
     core = core.with_max_iterations(cap).map_err(setup_code)?;
     Ok(core)
+}
+
+/// The prioritised allocator's settings from the handle's (the same tolerances; the
+/// previous-tick warm start or none).
+fn prioritized_settings(s: &WindupSettings) -> Result<PrioritizedSettings, WindupCode> {
+    let mut p = PrioritizedSettings::default()
+        .with_kkt_tolerance(s.kkt_tolerance)
+        .and_then(|p| p.with_boundary_tolerance(s.boundary_tolerance))
+        .map_err(setup_code)?
+        .with_warm_start(s.warm_start == WindupWarmStart::PreviousTick as u32);
+    if s.max_iterations > 0 {
+        p = p.with_max_iterations(s.max_iterations as usize).map_err(setup_code)?;
+    }
+    Ok(p)
+}
+
+/// A prioritised tick's cap: each sub-level (two per direction-preserving level, one per other
+/// level, one for the final regularisation) runs at most the per-level cap.
+fn prioritized_bound(p: &Prioritized<Dyn, Dyn>, n: usize) -> usize {
+    let scaled = p.levels().iter().filter(|l| l.is_scaled()).count();
+    let per_level = p.settings().max_iterations().unwrap_or(4 * (n + scaled) + 16);
+    per_level * (p.levels().len() + scaled + 1)
 }
 
 fn setup_code(e: SetupError) -> WindupCode {
@@ -383,9 +439,9 @@ pub extern "C" fn windup_memory_bytes(outputs: usize, actuators: usize) -> usize
     let handle = (m * n + 2 * m + 9 * n) * f + 2 * n + n * size_of::<windup_core::Conflict>();
     let report =
         3 * n * f + n * size_of::<windup_core::Saturation>() + n * size_of::<windup_core::Conflict>() + m.max(n) * f;
-    // Weights (Q, √Q, R), the slew and last-command vectors, the handle itself, and slack for
-    // the allocator's rounding.
-    solver + handle + report + (2 * m + 3 * n) * f + size_of::<WindupAllocator>() + 512
+    // Weights (Q, √Q, R: the solver's and the handle's copy for priorities), the slew and
+    // last-command vectors, the handle itself, and slack for the allocator's rounding.
+    solver + handle + report + (4 * m + 5 * n) * f + size_of::<WindupAllocator>() + 512
 }
 
 fn supported(m: usize, n: usize) -> bool {
@@ -610,7 +666,11 @@ pub unsafe extern "C" fn windup_report(handle: *const WindupAllocator, report: *
         *r = WindupReport {
             status: h.status,
             iterations: u32::try_from(info.iterations).unwrap_or(u32::MAX),
-            iteration_bound: u32::try_from(h.solver.settings().cap(h.n())).unwrap_or(u32::MAX),
+            iteration_bound: u32::try_from(match &h.prioritized {
+                Some(p) => prioritized_bound(p, h.n()),
+                None => h.solver.settings().cap(h.n()),
+            })
+            .unwrap_or(u32::MAX),
             held: info.saturations.len() as u32,
             cost: info.cost.unwrap_or(0.0),
             final_clamp: info.final_clamp,
@@ -669,7 +729,156 @@ pub unsafe extern "C" fn windup_unmet(handle: *const WindupAllocator, unmet: *mu
 pub unsafe extern "C" fn windup_reset(handle: *mut WindupAllocator) -> WindupCode {
     with_handle(handle, |h| {
         h.solver.reset();
+        if let Some(p) = &mut h.prioritized {
+            p.reset();
+        }
         h.has_last = false;
+        Ok(())
+    })
+}
+
+/// An upper bound of the heap bytes [`windup_set_priorities`] takes for `levels` levels of
+/// which `scaled_levels` keep their direction, on a handle of this size (all of it at that
+/// call; a tick takes none); 0 if the size or the level counts are not supported (1 ≤ levels
+/// ≤ outputs, scaled_levels ≤ levels).
+#[no_mangle]
+pub extern "C" fn windup_priority_memory_bytes(
+    outputs: usize,
+    actuators: usize,
+    levels: usize,
+    scaled_levels: usize,
+) -> usize {
+    if !supported(outputs, actuators) || levels == 0 || levels > outputs || scaled_levels > levels {
+        return 0;
+    }
+    let (m, n, l, s) = (outputs, actuators, levels, scaled_levels);
+    let (f, u) = (size_of::<f64>(), size_of::<usize>());
+    // Variables (actuators and one α per scaled level), sub-levels, and the kept path's rows.
+    let (nv, subs, rows) = (n + s, l + s + 1, m + s);
+    // The level QP's workspace: vectors over the variables and the outputs, the equality and
+    // objective rows, their QR and the null-space basis, the reduced factor, the indices.
+    let level_qp = (11 * nv + 6 * m + 4 * m * nv + 2 * nv * nv) * f + (3 * nv + m) * u + 2 * nv;
+    // Each sub-level's working set of the last tick and of this one.
+    let working_sets = 2 * subs * (size_of::<Vec<(usize, Side)>>() + nv * size_of::<(usize, Side)>());
+    // The kept working set's path: the rows and their nested factors, J's key, the basis.
+    let kept = (m * n + m + 3 * rows * nv + 6 * rows + subs + l + 2 * nv * nv + 7 * nv) * f
+        + (3 * subs + 1 + 2 * rows + nv) * u
+        + 2 * nv
+        + subs * size_of::<(usize, bool)>();
+    // The levels (and the call's own list of them, returned before it does), their reports,
+    // the weights' copy.
+    let levels_bytes = l * (2 * size_of::<Level>() + size_of::<Option<usize>>() + size_of::<LevelReport>())
+        + m * (2 * u + size_of::<Option<usize>>());
+    let weights = (2 * m + n) * f;
+    // (The allocator itself lives in the handle, counted by `windup_memory_bytes`.)
+    level_qp + working_sets + kept + levels_bytes + weights + 256
+}
+
+/// Split the outputs into priority levels: `level_of_output` (m entries) gives each output's
+/// level, 0 the highest, the levels numbered 0, 1, … without gaps; `scaled` (one entry per
+/// level, 0 or 1) may be null, and a 1 makes that level keep its demanded direction and scale
+/// its magnitude α ∈ [0, 1] instead of spreading its error over its outputs. Q then weighs the
+/// outputs within their level, R the actuators in the final regularisation. Null
+/// `level_of_output` returns the handle to the single weighted criterion.
+///
+/// The next ticks answer the exact lexicographic optimum over the box: level 0's error as
+/// small as the box allows; among those commands, level 1's; and so on. The call takes at most
+/// [`windup_priority_memory_bytes`] of heap and forgets the warm start; a level numbering with
+/// a gap or a level above m − 1 is refused with [`WindupCode::BadSetting`] and the handle kept
+/// as it was.
+///
+/// # Safety
+/// `handle` is live; `level_of_output` is null or points to m `uint32_t`; `scaled` is null or
+/// points to one `uint32_t` per level (1 + the largest entry of `level_of_output`).
+#[no_mangle]
+pub unsafe extern "C" fn windup_set_priorities(
+    handle: *mut WindupAllocator,
+    level_of_output: *const u32,
+    scaled: *const u32,
+) -> WindupCode {
+    with_handle(handle, |h| {
+        if level_of_output.is_null() {
+            h.prioritized = None;
+            return Ok(());
+        }
+        let m = h.m();
+        // SAFETY: non-null, and the header documents m readable entries.
+        let owner = unsafe { std::slice::from_raw_parts(level_of_output, m) };
+        let count = owner.iter().map(|&k| k as usize + 1).max().unwrap_or(0);
+        if count > m {
+            return Err(WindupCode::BadSetting);
+        }
+        let flags = if scaled.is_null() {
+            None
+        } else {
+            // SAFETY: non-null, and the header documents one readable entry per level.
+            Some(unsafe { std::slice::from_raw_parts(scaled, count) })
+        };
+        let mut levels = Vec::with_capacity(count);
+        for k in 0..count {
+            let rows: Vec<usize> = (0..m).filter(|&r| owner[r] as usize == k).collect();
+            let scale = match flags.map(|f| f[k]) {
+                None | Some(0) => false,
+                Some(1) => true,
+                Some(_) => return Err(WindupCode::BadSetting),
+            };
+            levels.push(Level::new(rows).with_scale(scale));
+        }
+        let settings = prioritized_settings(&h.settings)?;
+        h.prioritized = Some(Prioritized::new(h.weights.clone(), &levels, settings).map_err(setup_code)?);
+        Ok(())
+    })
+}
+
+/// What priority level `level` achieved in the last successful tick, into `report`;
+/// [`WindupCode::BadIndex`] if the handle has no such level.
+///
+/// # Safety
+/// `handle` is live; `report` points to one writable [`WindupLevelReport`].
+#[no_mangle]
+pub unsafe extern "C" fn windup_level_report(
+    handle: *const WindupAllocator,
+    level: usize,
+    report: *mut WindupLevelReport,
+) -> WindupCode {
+    with_ref(handle, |h| {
+        // SAFETY: null or one writable report, per the contract.
+        let Some(out) = (unsafe { report.as_mut() }) else {
+            return Err(WindupCode::NullPointer);
+        };
+        let r = h
+            .prioritized
+            .as_ref()
+            .and_then(|p| p.reports().get(level))
+            .ok_or(WindupCode::BadIndex)?;
+        *out = WindupLevelReport {
+            residual: r.residual,
+            alpha: r.alpha.unwrap_or(1.0),
+            limited: u32::from(r.limited),
+            iterations: u32::try_from(r.iterations).unwrap_or(u32::MAX),
+        };
+        Ok(())
+    })
+}
+
+/// The first priority level (0-based) whose demand the last successful tick did not meet,
+/// into `level`: the one the box (or the levels above it) limited; −1 if every level was met
+/// or the handle has no priorities.
+///
+/// # Safety
+/// `handle` is live; `level` points to one writable `int32_t`.
+#[no_mangle]
+pub unsafe extern "C" fn windup_first_limited_level(handle: *const WindupAllocator, level: *mut i32) -> WindupCode {
+    with_ref(handle, |h| {
+        // SAFETY: null or one writable int, per the contract.
+        let Some(out) = (unsafe { level.as_mut() }) else {
+            return Err(WindupCode::NullPointer);
+        };
+        *out = h
+            .prioritized
+            .as_ref()
+            .and_then(|p| p.first_limited())
+            .map_or(-1, |k| k as i32);
         Ok(())
     })
 }

@@ -10,7 +10,8 @@ use nalgebra::{DMatrix, DVector, Dyn, SVector};
 use proptest::strategy::{Strategy, ValueTree};
 use windup_arm::SerialArm;
 use windup_core::{
-    ActiveSetSettings, ActiveSetWls, Allocation, Bounds, ControlAllocator, Limit, Problem, Side, Weights,
+    ActiveSetSettings, ActiveSetWls, Allocation, Bounds, ControlAllocator, Level, Limit, Prioritized,
+    PrioritizedSettings, Problem, Side, Weights,
 };
 use windup_testkit::{case, Draws};
 
@@ -85,17 +86,33 @@ struct Tick {
     trim: DVector<f64>,
     ideal: bool,
     setpoint: DVector<f64>,
+    /// Priority levels: each output's level and each level's scale flag (none: one criterion).
+    levels: Option<(Vec<u32>, Vec<u32>)>,
+}
+
+/// `count` levels over m outputs (output r in level r mod count), the first scaled if asked.
+fn split(m: usize, count: usize, scale_first: bool) -> (Vec<u32>, Vec<u32>) {
+    let owner = (0..m).map(|r| (r % count) as u32).collect();
+    let flags = (0..count).map(|k| u32::from(scale_first && k == 0)).collect();
+    (owner, flags)
 }
 
 /// Seeded ticks: runs of four neighbouring ticks per drawn problem (degenerate draws included:
-/// single-point boxes, infinite sides, rank-deficient J), alternately in both forms, and the
-/// paper's arm along a short move with a tight box.
+/// single-point boxes, infinite sides, rank-deficient J), alternately in both forms, a third of
+/// the runs with two or three priority levels (some direction-preserving), and the paper's arm
+/// along a short move with a tight box.
 fn ticks() -> Vec<Tick> {
     let mut runner = proptest::test_runner::TestRunner::deterministic();
     let strategy = case(8, 12, Draws::Degenerate);
     let mut ticks = Vec::new();
-    for _ in 0..60 {
+    for run in 0..60 {
         let mut c = strategy.new_tree(&mut runner).unwrap().current();
+        let m = c.j.nrows();
+        let levels = match run % 3 {
+            1 if m >= 2 => Some(split(m, 2, run % 2 == 0)),
+            2 if m >= 3 => Some(split(m, 3, false)),
+            _ => None,
+        };
         for t in 0..4 {
             for (i, q) in c.command.iter_mut().enumerate() {
                 *q += 0.1 * ((i + 3 * t) as f64).sin();
@@ -111,6 +128,7 @@ fn ticks() -> Vec<Tick> {
                 trim: preferred,
                 ideal,
                 setpoint: if ideal { c.command.clone() } else { target },
+                levels: levels.clone(),
             });
         }
     }
@@ -129,6 +147,7 @@ fn ticks() -> Vec<Tick> {
             trim: DVector::zeros(6),
             ideal: true,
             setpoint: q,
+            levels: None,
         });
     }
     ticks
@@ -144,7 +163,17 @@ fn write_problems(ticks: &[Tick]) -> String {
     };
     for t in ticks {
         let (m, n) = t.j.shape();
-        writeln!(s, "problem {m} {n} {}", u8::from(t.ideal)).unwrap();
+        write!(s, "problem {m} {n} {} ", u8::from(t.ideal)).unwrap();
+        match &t.levels {
+            None => s.push_str("0\n"),
+            Some((owner, flags)) => {
+                write!(s, "{}", flags.len()).unwrap();
+                for x in owner.iter().chain(flags) {
+                    write!(s, " {x}").unwrap();
+                }
+                s.push('\n');
+            }
+        }
         nums(
             &mut s,
             &mut (0..m).flat_map(|r| (0..n).map(move |c| (r, c))).map(|rc| t.j[rc]),
@@ -171,27 +200,45 @@ fn c_program_agrees_with_the_rust_crate_and_allocates_nothing_per_tick() {
     // The Rust crate on the same ticks, one warm-started solver per run of one size.
     let text = std::fs::read_to_string(&answers).unwrap();
     let mut lines = text.lines();
+    // One warm-started solver per run of one size and one set of levels, as the C side does.
     let mut solver: Option<ActiveSetWls<Dyn, Dyn>> = None;
+    let mut prioritized: Option<Prioritized<Dyn, Dyn>> = None;
+    let mut key: Option<(usize, usize, Option<(Vec<u32>, Vec<u32>)>)> = None;
     let mut out = Allocation::new(Dyn(1));
-    let mut saturated = 0;
+    let (mut saturated, mut limited) = (0, 0);
     for (k, t) in ticks.iter().enumerate() {
         let (m, n) = t.j.shape();
-        if solver
-            .as_ref()
-            .is_none_or(|s| (s.weights().outputs(), s.weights().actuators()) != (m, n))
-        {
+        let this = Some((m, n, t.levels.clone()));
+        if key != this {
+            key = this;
             let w = Weights::new(t.q_w.clone(), t.r_w.clone()).unwrap();
-            solver = Some(ActiveSetWls::new(w, ActiveSetSettings::default()));
+            (solver, prioritized) = match &t.levels {
+                None => (Some(ActiveSetWls::new(w, ActiveSetSettings::default())), None),
+                Some((owner, flags)) => {
+                    let levels: Vec<Level> = (0..flags.len())
+                        .map(|l| {
+                            let rows: Vec<usize> = (0..m).filter(|&r| owner[r] as usize == l).collect();
+                            Level::new(rows).with_scale(flags[l] == 1)
+                        })
+                        .collect();
+                    let p = Prioritized::new(w, &levels, PrioritizedSettings::default()).unwrap();
+                    (None, Some(p))
+                }
+            };
             out = Allocation::new(Dyn(n));
         }
-        let s = solver.as_mut().unwrap();
         let b = Bounds::from_bounds(t.lower.clone(), t.upper.clone(), Limit::Position).unwrap();
         let p = if t.ideal {
             Problem::ideal(&t.j, &t.setpoint, &b)
         } else {
             Problem::target(&t.j, &t.setpoint, &t.trim, &b)
         };
-        s.allocate(&p, &mut out).unwrap();
+        match (&mut solver, &mut prioritized) {
+            (Some(s), _) => s.allocate(&p, &mut out),
+            (_, Some(s)) => s.allocate(&p, &mut out),
+            _ => unreachable!("one of the two is built"),
+        }
+        .unwrap();
         let head: Vec<usize> = lines
             .next()
             .unwrap()
@@ -214,6 +261,25 @@ fn c_program_agrees_with_the_rust_crate_and_allocates_nothing_per_tick() {
             assert_eq!(held[1] as u8, u8::from(sat.side == Side::Upper), "tick {k}: side");
             assert_eq!(held[2], sat.multiplier.unwrap(), "tick {k}: multiplier");
         }
+        if let Some(p) = &prioritized {
+            for (l, r) in p.reports().iter().enumerate() {
+                let got = parse(lines.next().unwrap());
+                assert_eq!(got[0] as usize, l, "tick {k}: level index");
+                assert_eq!(got[1], r.residual, "tick {k}: level {l} residual");
+                assert_eq!(got[2], r.alpha.unwrap_or(1.0), "tick {k}: level {l} alpha");
+                assert_eq!(got[3] == 1.0, r.limited, "tick {k}: level {l} limited");
+                assert_eq!(got[4] as usize, r.iterations, "tick {k}: level {l} iterations");
+            }
+            let first: Vec<&str> = lines.next().unwrap().split_whitespace().collect();
+            assert_eq!(first[0], "first_limited");
+            let expected = p.first_limited().map_or(-1, |l| l as i64);
+            assert_eq!(
+                first[1].parse::<i64>().unwrap(),
+                expected,
+                "tick {k}: first limited level"
+            );
+            limited += usize::from(expected >= 0);
+        }
         saturated += usize::from(!out.info.saturations.is_empty());
     }
     assert!(
@@ -221,6 +287,8 @@ fn c_program_agrees_with_the_rust_crate_and_allocates_nothing_per_tick() {
         "only {saturated} of {} ticks saturated",
         ticks.len()
     );
+    // The prioritised ticks must exercise the levels: some leave a level unmet.
+    assert!(limited > 10, "only {limited} prioritised ticks limited a level");
 
     // valgrind: no leak, no invalid access, in all of it.
     let valgrind = Command::new("valgrind")
@@ -253,9 +321,28 @@ fn c_and_cpp_examples_build_and_run() {
         &quad,
     );
     let text = run(&quad, &[]);
-    // After the loss the three motors keep roll and pitch (Q = 100) far better than yaw (Q = 1).
-    let last = text.lines().last().unwrap();
-    assert!(last.starts_with("tick 11") && last.contains("u = [ 0.00"), "{text}");
+    // The unmet roll and yaw torque of each run's last tick, long after the loss.
+    let unmet = |line: &str, axis: &str| -> f64 {
+        let at = line.find(axis).unwrap() + axis.len();
+        line[at..].split_whitespace().next().unwrap().parse().unwrap()
+    };
+    let last: Vec<&str> = text.lines().filter(|l| l.starts_with("tick 11")).collect();
+    assert_eq!(last.len(), 2, "{text}");
+    // One criterion keeps roll (Q = 100) far better than yaw (Q = 1), but not exactly; the
+    // priorities keep it to round-off and give up yaw, the level they report limited.
+    let (single, prioritized) = (last[0], last[1]);
+    assert!(single.contains("u = [ 0.00"), "{text}");
+    assert!(unmet(single, "roll ").abs() > 1e-6, "{text}");
+    assert!(
+        unmet(single, "yaw ").abs() > 100.0 * unmet(single, "roll ").abs(),
+        "{text}"
+    );
+    assert!(
+        unmet(prioritized, "roll ").abs() <= 1e-9 && unmet(prioritized, "pitch ").abs() <= 1e-9,
+        "{text}"
+    );
+    assert!(unmet(prioritized, "yaw ").abs() > 0.1, "{text}");
+    assert!(text.contains("first level the box limited: 2"), "{text}");
     let px4 = scratch("px4_style");
     compile(
         "g++",

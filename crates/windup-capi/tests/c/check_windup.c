@@ -2,17 +2,21 @@
  *
  *   check_windup PROBLEMS ANSWERS
  *
- * PROBLEMS holds, per problem: "problem m n form" (form 0: control allocation, 1: the paper's
- * ideal command) and then J (row-major), Q, R, min, max, trim, and the setpoint (v, m numbers;
- * or q, n numbers), whitespace-separated. All problems of one size run in order through one
- * handle (warm-started tick after tick). For each, ANSWERS gets "answer k status iterations
- * held", then the command, then the unmet demand, then "actuator side multiplier" per held
- * actuator, for the Rust test to compare with the Rust crate's answers.
+ * PROBLEMS holds, per problem: "problem m n form levels" (form 0: control allocation, 1: the
+ * paper's ideal command; levels 0: one weighted criterion, L > 0: L priority levels, then each
+ * output's level (m numbers) and each level's scale flag (L numbers)) and then J (row-major), Q,
+ * R, min, max, trim, and the setpoint (v, m numbers; or q, n numbers), whitespace-separated.
+ * All problems of one size and one set of levels run in order through one handle
+ * (warm-started tick after tick). For each, ANSWERS gets "answer k status iterations held",
+ * then the command, then the unmet demand, then "actuator side multiplier" per held actuator,
+ * then "level residual alpha limited iterations" per level and "first_limited k", for the
+ * Rust test to compare with the Rust crate's answers.
  *
  * It also checks, and exits non-zero on failure: no heap allocation in any tick (malloc and
  * friends are wrapped at link time: -Wl,--wrap=malloc,...), the heap taken by windup_create
- * within windup_memory_bytes, every error code of the boundary, and that every handle is
- * destroyed (valgrind --leak-check=full reports leaks). */
+ * within windup_memory_bytes and by windup_set_priorities within windup_priority_memory_bytes,
+ * every error code of the boundary, and that every handle is destroyed (valgrind
+ * --leak-check=full reports leaks). */
 
 #include <math.h>
 #include <stdio.h>
@@ -111,6 +115,33 @@ static void check_errors(void) {
     for (int i = 0; i < 3; i++)
         CHECK(fabs(u[i] - last[i]) <= 0.25, "actuator %d moved %g > 0.25 in one tick", i, fabs(u[i] - last[i]));
     CHECK(windup_reset(h) == WINDUP_CODE_OK, "reset");
+
+    /* Priority levels: a gap, a level past m − 1, a bad scale flag are refused; a refused call
+     * leaves the handle as it was; the level report needs levels. */
+    WindupLevelReport level;
+    int32_t first = 7;
+    uint32_t gap[2] = {0, 2}, past[2] = {2, 2}, two[2] = {1, 0}, bad_flag[2] = {0, 5};
+    CHECK(windup_level_report(h, 0, &level) == WINDUP_CODE_BAD_INDEX, "level report without levels");
+    CHECK(windup_first_limited_level(h, &first) == WINDUP_CODE_OK && first == -1, "no levels, none limited");
+    CHECK(windup_set_priorities(h, gap, NULL) == WINDUP_CODE_BAD_SETTING, "a level numbering with a gap");
+    CHECK(windup_set_priorities(h, past, NULL) == WINDUP_CODE_BAD_SETTING, "a level past m - 1");
+    CHECK(windup_set_priorities(h, two, bad_flag) == WINDUP_CODE_BAD_SETTING, "a scale flag of 5");
+    CHECK(windup_level_report(h, 0, &level) == WINDUP_CODE_BAD_INDEX, "a refused call sets no levels");
+    CHECK(windup_set_priorities(NULL, two, NULL) == WINDUP_CODE_NULL_POINTER, "null handle");
+    CHECK(windup_priority_memory_bytes(2, 3, 3, 0) == 0 && windup_priority_memory_bytes(2, 3, 1, 2) == 0,
+          "memory of unsupported level counts");
+    /* Output 1 first: J row 1 is u2 alone, met exactly; output 0 (u0 + u1 = 3, u0 <= 1) too. */
+    CHECK(windup_set_priorities(h, two, NULL) == WINDUP_CODE_OK, "two levels");
+    double v2[2] = {3, 0.5};
+    CHECK(windup_allocate(h, v2, u) == WINDUP_CODE_OK, "prioritised tick");
+    CHECK(fabs(u[2] - 0.5) < 1e-12, "level 0 (output 1) met: u2 = %g", u[2]);
+    CHECK(windup_level_report(h, 0, &level) == WINDUP_CODE_OK && level.limited == 0 && level.alpha == 1.0,
+          "level 0 met");
+    CHECK(windup_level_report(h, 2, &level) == WINDUP_CODE_BAD_INDEX, "level 2 of two");
+    CHECK(windup_level_report(h, 1, NULL) == WINDUP_CODE_NULL_POINTER, "null level report");
+    CHECK(windup_first_limited_level(h, &first) == WINDUP_CODE_OK && first == -1, "both met");
+    CHECK(windup_set_priorities(h, NULL, NULL) == WINDUP_CODE_OK, "back to one criterion");
+    CHECK(windup_level_report(h, 0, &level) == WINDUP_CODE_BAD_INDEX, "no levels again");
     windup_destroy(h);
     windup_destroy(NULL);
 }
@@ -131,17 +162,26 @@ int main(int argc, char **argv) {
     double j[WINDUP_MAX_OUTPUTS * WINDUP_MAX_ACTUATORS], qw[WINDUP_MAX_OUTPUTS], rw[WINDUP_MAX_ACTUATORS];
     double lo[WINDUP_MAX_ACTUATORS], hi[WINDUP_MAX_ACTUATORS], trim[WINDUP_MAX_ACTUATORS];
     double setpoint[WINDUP_MAX_ACTUATORS], u[WINDUP_MAX_ACTUATORS], unmet[WINDUP_MAX_OUTPUTS];
-    size_t m, n;
+    uint32_t levels[WINDUP_MAX_OUTPUTS], scaled[WINDUP_MAX_OUTPUTS];
+    uint32_t h_levels[WINDUP_MAX_OUTPUTS], h_scaled[WINDUP_MAX_OUTPUTS];
+    size_t m, n, nl, h_nl = 0;
     int form;
-    for (int k = 0; fscanf(in, " problem %zu %zu %d", &m, &n, &form) == 3; k++) {
+    for (int k = 0; fscanf(in, " problem %zu %zu %d %zu", &m, &n, &form, &nl) == 4; k++) {
         size_t sp = form == 0 ? m : n;
-        if (m > WINDUP_MAX_OUTPUTS || n > WINDUP_MAX_ACTUATORS || !read_doubles(in, j, m * n) ||
+        int levels_ok = m <= WINDUP_MAX_OUTPUTS && nl <= m;
+        for (size_t i = 0; levels_ok && nl > 0 && i < m + nl; i++) {
+            uint32_t *dst = i < m ? &levels[i] : &scaled[i - m];
+            levels_ok = fscanf(in, "%u", dst) == 1;
+        }
+        if (!levels_ok || m > WINDUP_MAX_OUTPUTS || n > WINDUP_MAX_ACTUATORS || !read_doubles(in, j, m * n) ||
             !read_doubles(in, qw, m) || !read_doubles(in, rw, n) || !read_doubles(in, lo, n) ||
             !read_doubles(in, hi, n) || !read_doubles(in, trim, n) || !read_doubles(in, setpoint, sp)) {
             fprintf(stderr, "check_windup: problem %d is malformed\n", k);
             return 2;
         }
-        if (h == NULL || m != hm || n != hn) {
+        int same_levels = nl == h_nl && memcmp(levels, h_levels, nl ? m * sizeof levels[0] : 0) == 0 &&
+                          memcmp(scaled, h_scaled, nl * sizeof scaled[0]) == 0;
+        if (h == NULL || m != hm || n != hn || !same_levels) {
             windup_destroy(h);
             size_t before = bytes;
             CHECK(windup_create(m, n, qw, rw, NULL, &h) == WINDUP_CODE_OK, "create %zu x %zu", m, n);
@@ -154,9 +194,27 @@ int main(int argc, char **argv) {
                 worst_took = bytes - before;
                 worst_stated = windup_memory_bytes(m, n);
             }
+            if (nl > 0) {
+                size_t n_scaled = 0;
+                for (size_t l = 0; l < nl; l++) n_scaled += scaled[l];
+                size_t stated = windup_priority_memory_bytes(m, n, nl, n_scaled);
+                before = bytes;
+                CHECK(windup_set_priorities(h, levels, scaled) == WINDUP_CODE_OK, "levels %zu x %zu", m, n);
+                CHECK(bytes - before <= stated, "%zu levels on %zu x %zu took %zu bytes, stated %zu", nl, m, n,
+                      bytes - before, stated);
+                CHECK(2 * (bytes - before) >= stated, "%zu levels on %zu x %zu took only %zu bytes, stated %zu", nl,
+                      m, n, bytes - before, stated);
+                if ((bytes - before) * worst_stated >= worst_took * stated) {
+                    worst_took = bytes - before;
+                    worst_stated = stated;
+                }
+            }
             created++;
             hm = m;
             hn = n;
+            h_nl = nl;
+            memcpy(h_levels, levels, m * sizeof levels[0]);
+            memcpy(h_scaled, scaled, nl * sizeof scaled[0]);
         }
         /* Setup calls, then the tick: the tick must not touch the heap. */
         CHECK(windup_set_effectiveness(h, j, WINDUP_LAYOUT_ROW_MAJOR) == WINDUP_CODE_OK, "J");
@@ -171,7 +229,7 @@ int main(int argc, char **argv) {
         ticks++;
         CHECK(code == WINDUP_CODE_OK, "problem %d: %s", k, windup_code_message(code));
         if (code != WINDUP_CODE_OK) continue;
-        CHECK(rep.iterations <= rep.iteration_bound && rep.iteration_bound == windup_iteration_bound(n),
+        CHECK(rep.iterations <= rep.iteration_bound && (nl > 0 || rep.iteration_bound == windup_iteration_bound(n)),
               "problem %d: %u iterations, bound %u", k, rep.iterations, rep.iteration_bound);
         for (size_t i = 0; i < n; i++)
             CHECK(u[i] >= lo[i] && u[i] <= hi[i], "problem %d: u[%zu] = %.17g outside [%g, %g]", k, i, u[i], lo[i],
@@ -185,6 +243,16 @@ int main(int argc, char **argv) {
             WindupHeld held;
             CHECK(windup_held(h, s, &held) == WINDUP_CODE_OK, "held %u", s);
             fprintf(out, "%u %d %.17g\n", held.actuator, (int)held.side, held.multiplier);
+        }
+        for (size_t l = 0; l < nl; l++) {
+            WindupLevelReport level;
+            CHECK(windup_level_report(h, l, &level) == WINDUP_CODE_OK, "level %zu", l);
+            fprintf(out, "%zu %.17g %.17g %u %u\n", l, level.residual, level.alpha, level.limited, level.iterations);
+        }
+        if (nl > 0) {
+            int32_t first;
+            CHECK(windup_first_limited_level(h, &first) == WINDUP_CODE_OK, "first limited level");
+            fprintf(out, "first_limited %d\n", (int)first);
         }
     }
     windup_destroy(h);
