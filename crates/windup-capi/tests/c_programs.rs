@@ -86,12 +86,15 @@ struct Tick {
     trim: DVector<f64>,
     ideal: bool,
     setpoint: DVector<f64>,
-    /// Priority levels: each output's level and each level's scale flag (none: one criterion).
-    levels: Option<(Vec<u32>, Vec<u32>)>,
+    /// Priority levels (none: one criterion).
+    levels: Option<Levels>,
 }
 
+/// Each output's level and each level's scale flag, as `windup_set_priorities` takes them.
+type Levels = (Vec<u32>, Vec<u32>);
+
 /// `count` levels over m outputs (output r in level r mod count), the first scaled if asked.
-fn split(m: usize, count: usize, scale_first: bool) -> (Vec<u32>, Vec<u32>) {
+fn split(m: usize, count: usize, scale_first: bool) -> Levels {
     let owner = (0..m).map(|r| (r % count) as u32).collect();
     let flags = (0..count).map(|k| u32::from(scale_first && k == 0)).collect();
     (owner, flags)
@@ -203,7 +206,7 @@ fn c_program_agrees_with_the_rust_crate_and_allocates_nothing_per_tick() {
     // One warm-started solver per run of one size and one set of levels, as the C side does.
     let mut solver: Option<ActiveSetWls<Dyn, Dyn>> = None;
     let mut prioritized: Option<Prioritized<Dyn, Dyn>> = None;
-    let mut key: Option<(usize, usize, Option<(Vec<u32>, Vec<u32>)>)> = None;
+    let mut key: Option<(usize, usize, Option<Levels>)> = None;
     let mut out = Allocation::new(Dyn(1));
     let (mut saturated, mut limited) = (0, 0);
     for (k, t) in ticks.iter().enumerate() {
