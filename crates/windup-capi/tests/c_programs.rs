@@ -198,7 +198,9 @@ fn c_program_agrees_with_the_rust_crate_and_allocates_nothing_per_tick() {
     std::fs::write(&problems, write_problems(&ticks)).unwrap();
     let answers = scratch("answers.txt");
     let stdout = run(&program, &[&problems, &answers]);
+    println!("{stdout}");
     assert!(stdout.contains(" 0 heap allocations in them, 0 failures"), "{stdout}");
+    assert!(!stdout.contains("(0 prioritised)"), "{stdout}");
 
     // The Rust crate on the same ticks, one warm-started solver per run of one size.
     let text = std::fs::read_to_string(&answers).unwrap();

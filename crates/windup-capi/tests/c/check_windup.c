@@ -158,7 +158,8 @@ int main(int argc, char **argv) {
         return 2;
     }
     WindupAllocator *h = NULL;
-    size_t hm = 0, hn = 0, ticks = 0, tick_calls = 0, created = 0, worst_took = 0, worst_stated = 1;
+    size_t hm = 0, hn = 0, ticks = 0, prioritized_ticks = 0, tick_calls = 0, created = 0, worst_took = 0,
+           worst_stated = 1;
     double j[WINDUP_MAX_OUTPUTS * WINDUP_MAX_ACTUATORS], qw[WINDUP_MAX_OUTPUTS], rw[WINDUP_MAX_ACTUATORS];
     double lo[WINDUP_MAX_ACTUATORS], hi[WINDUP_MAX_ACTUATORS], trim[WINDUP_MAX_ACTUATORS];
     double setpoint[WINDUP_MAX_ACTUATORS], u[WINDUP_MAX_ACTUATORS], unmet[WINDUP_MAX_OUTPUTS];
@@ -227,6 +228,7 @@ int main(int argc, char **argv) {
         code = code == WINDUP_CODE_OK ? windup_unmet(h, unmet) : code;
         tick_calls += calls - before;
         ticks++;
+        prioritized_ticks += nl > 0;
         CHECK(code == WINDUP_CODE_OK, "problem %d: %s", k, windup_code_message(code));
         if (code != WINDUP_CODE_OK) continue;
         CHECK(rep.iterations <= rep.iteration_bound && (nl > 0 || rep.iteration_bound == windup_iteration_bound(n)),
@@ -260,8 +262,8 @@ int main(int argc, char **argv) {
     fclose(out);
     CHECK(ticks > 0, "no problem read");
     CHECK(tick_calls == 0, "%zu heap allocations in %zu ticks", tick_calls, ticks);
-    printf("check_windup: %zu handles (tightest: %zu of %zu stated bytes taken), %zu ticks, %zu heap allocations in "
-           "them, %d failures\n",
-           created, worst_took, worst_stated, ticks, tick_calls, failures);
+    printf("check_windup: %zu handles (tightest: %zu of %zu stated bytes taken), %zu ticks (%zu prioritised), %zu heap "
+           "allocations in them, %d failures\n",
+           created, worst_took, worst_stated, ticks, prioritized_ticks, tick_calls, failures);
     return failures == 0 ? 0 : 1;
 }
