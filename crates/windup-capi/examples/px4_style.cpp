@@ -1,6 +1,7 @@
 // windup behind an interface shaped like PX4's ControlAllocation classes: set the
 // effectiveness, the actuator min/max and trim, set the control setpoint, allocate, read the
-// actuator setpoint and the unallocated control.
+// actuator setpoint and the unallocated control; and, as PX4's desaturation orders its axes,
+// axis priorities.
 //
 // Build (from the repository root, after `cargo build --release -p windup-capi`):
 //   g++ -std=c++17 -Icrates/windup-capi/include crates/windup-capi/examples/px4_style.cpp
@@ -34,6 +35,10 @@ public:
     void setActuatorMax(const ActuatorVector &max) { max_ = max; limits(); }
     void setActuatorTrim(const ActuatorVector &trim) { check(windup_set_trim(handle_, trim.data())); }
     void setControlSetpoint(const ControlVector &sp) { control_sp_ = sp; }
+    // Each axis's priority level, 0 the highest; the next ticks meet the axes in that order.
+    void setAxisPriorities(const std::array<uint32_t, NUM_AXES> &level) {
+        check(windup_set_priorities(handle_, level.data(), nullptr));
+    }
 
     // One tick; returns false (and keeps the previous setpoint) if the data was unusable.
     bool allocate() { return windup_allocate(handle_, control_sp_.data(), actuator_sp_.data()) == WINDUP_CODE_OK; }
@@ -95,6 +100,16 @@ int main() {
     std::printf("unallocated roll %+.3f pitch %+.3f yaw %+.3f thrust %+.2f\n", missing[0], missing[1], missing[2],
                 missing[3]);
     for (double x : u)
+        if (x < 0 || x > 6) return 1;
+
+    // The same tick with roll and pitch before thrust before yaw.
+    alloc.setAxisPriorities({{0, 0, 2, 1}});
+    if (!alloc.allocate()) return 1;
+    const auto ordered = alloc.getUnallocatedControl();
+    std::printf("with priorities [roll, pitch] > [thrust] > [yaw]:\n");
+    std::printf("unallocated roll %+.3f pitch %+.3f yaw %+.3f thrust %+.2f\n", ordered[0], ordered[1], ordered[2],
+                ordered[3]);
+    for (double x : alloc.getActuatorSetpoint())
         if (x < 0 || x > 6) return 1;
     return 0;
 }

@@ -358,5 +358,14 @@ fn c_and_cpp_examples_build_and_run() {
     );
     let text = run(&px4, &[]);
     assert!(text.contains("unallocated roll"), "{text}");
+    // With roll and pitch first, the hard roll demand is met and thrust gives way.
+    let ordered = text
+        .lines()
+        .skip_while(|l| !l.starts_with("with priorities"))
+        .nth(1)
+        .unwrap();
+    let roll: f64 = ordered.split_whitespace().nth(2).unwrap().parse().unwrap();
+    let thrust: f64 = ordered.split_whitespace().nth(8).unwrap().parse().unwrap();
+    assert!(roll.abs() < 1e-3 && thrust > 1.0, "{text}");
     clean(&[&quad, &px4]);
 }
