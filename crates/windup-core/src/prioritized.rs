@@ -56,7 +56,7 @@ use alloc::vec::Vec;
 
 use nalgebra::{allocator::Allocator, DefaultAllocator, Dim};
 
-use crate::active_set::{dot, iteration_cap, ldlt_solve, non_negative};
+use crate::active_set::{dot, dot_k, iteration_cap, ldlt_solve, non_negative, small_sizes};
 use crate::allocator::{Allocates, Allocation, ControlAllocator, Demand, Problem, Saturation, Solved};
 use crate::bounds::Side;
 use crate::error::{SetupError, TickError};
@@ -75,6 +75,100 @@ use kept::Kept;
 /// (or NaN) the remaining columns count as dependent on the ones before. Returns the rank.
 #[allow(clippy::too_many_arguments)]
 fn pivoted_qr(
+    a: &mut [f64],
+    ld: usize,
+    k: usize,
+    ne: usize,
+    tau: &mut [f64],
+    perm: &mut [usize],
+    colnorm: &mut [f64],
+    tol2: f64,
+    weight: impl Fn(usize) -> f64,
+) -> usize {
+    small_sizes!(
+        k,
+        pivoted_qr_k(a, ld, ne, tau, perm, colnorm, tol2, &weight),
+        0,
+        pivoted_qr_any(a, ld, k, ne, tau, perm, colnorm, tol2, weight)
+    )
+}
+
+/// [`pivoted_qr`] for K rows known at compile time: each column an array, the same operations
+/// in the same order as [`pivoted_qr_any`] (so the same bits).
+#[allow(clippy::too_many_arguments)]
+#[inline(never)]
+fn pivoted_qr_k<const K: usize>(
+    a: &mut [f64],
+    ld: usize,
+    ne: usize,
+    tau: &mut [f64],
+    perm: &mut [usize],
+    colnorm: &mut [f64],
+    tol2: f64,
+    weight: &impl Fn(usize) -> f64,
+) -> usize {
+    let column = |a: &[f64], col: usize| -> [f64; K] { a[col * ld..col * ld + K].try_into().expect("K rows") };
+    for col in 0..ne {
+        perm[col] = col;
+        colnorm[col] = dot_k::<K>(&column(a, col), &column(a, col));
+    }
+    let mut rank = 0;
+    while rank < K.min(ne) {
+        let j = rank;
+        let (mut best, mut best_w) = (j, colnorm[j] * weight(perm[j]));
+        for col in j + 1..ne {
+            let w = colnorm[col] * weight(perm[col]);
+            if w > best_w {
+                (best, best_w) = (col, w);
+            }
+        }
+        if best_w.is_nan() || best_w <= tol2 {
+            break;
+        }
+        if best != j {
+            let (head, tail) = a.split_at_mut(best * ld);
+            head[j * ld..j * ld + K].swap_with_slice(&mut tail[..K]);
+            perm.swap(j, best);
+            colnorm.swap(j, best);
+        }
+        let mut cj = column(a, j);
+        let norm = sqrt(colnorm[j]);
+        let x0 = cj[j];
+        let beta = if x0 >= 0.0 { -norm } else { norm };
+        let v0 = x0 - beta;
+        let inv = 1.0 / v0;
+        for t in &mut cj[j + 1..] {
+            *t *= inv;
+        }
+        tau[j] = -v0 / beta;
+        cj[j] = beta;
+        a[j * ld..j * ld + K].copy_from_slice(&cj);
+        for c in j + 1..ne {
+            let mut col = column(a, c);
+            // (An empty dot is +0, a non-empty one starts from −0, as in `dot`.)
+            let zero = if j + 1 < K { -0.0 } else { 0.0 };
+            let mut d = zero;
+            for t in j + 1..K {
+                d += cj[t] * col[t];
+            }
+            let s = tau[j] * (col[j] + d);
+            col[j] -= s;
+            let mut norm2 = zero;
+            for t in j + 1..K {
+                col[t] -= s * cj[t];
+                norm2 += col[t] * col[t];
+            }
+            colnorm[c] = norm2;
+            a[c * ld..c * ld + K].copy_from_slice(&col);
+        }
+        rank += 1;
+    }
+    rank
+}
+
+/// [`pivoted_qr`] for any number of rows.
+#[allow(clippy::too_many_arguments)]
+fn pivoted_qr_any(
     a: &mut [f64],
     ld: usize,
     k: usize,

@@ -68,6 +68,8 @@ pub(super) struct Kept {
     d: Vec<f64>,
     res: Vec<f64>,
     inv_norm2: Vec<f64>,
+    /// Each variable's column in the F-then-W order of the rows.
+    order: Vec<usize>,
     /// Per sub-level: the largest column norm of its rows, its first column in `basis`, rank.
     cmax: Vec<f64>,
     used: Vec<usize>,
@@ -133,6 +135,7 @@ impl Kept {
             d: vec![0.0; rows],
             res: vec![0.0; rows],
             inv_norm2: vec![0.0; rows],
+            order: vec![0; nv],
             cmax: vec![0.0; subs],
             used: vec![0; subs],
             rank: vec![0; subs],
@@ -259,6 +262,33 @@ fn add_row(g: &mut [f64], c: &[f64], r: usize, a: f64) {
     axpy(g, &c[r * nv..(r + 1) * nv], a);
 }
 
+/// The columns `cols` (leading dimension nv, K rows each) times the reflector I − τ·w·wᵀ,
+/// w = (1, v), from the right: each row's combination summed in the order of v, as for the
+/// run-time-size loop in [`Prioritized::kept_bases`]. Returns true.
+#[inline(never)]
+fn reflect_columns_k<const K: usize>(cols: &mut [f64], nv: usize, tau: f64, v: &[f64]) -> bool {
+    let (head, tail) = cols.split_at_mut(nv);
+    let head: &mut [f64; K] = (&mut head[..K]).try_into().expect("K rows");
+    let mut acc = *head;
+    for (col, &vi) in tail.chunks(nv).zip(v) {
+        let col: &[f64; K] = col[..K].try_into().expect("K rows");
+        for t in 0..K {
+            acc[t] += col[t] * vi;
+        }
+    }
+    for t in 0..K {
+        acc[t] *= tau;
+        head[t] -= acc[t];
+    }
+    for (col, &vi) in tail.chunks_mut(nv).zip(v) {
+        let col: &mut [f64; K] = (&mut col[..K]).try_into().expect("K rows");
+        for t in 0..K {
+            col[t] -= acc[t] * vi;
+        }
+    }
+    true
+}
+
 /// w_c = −(basis column first + c)ᵀ·g_F for c < w.len().
 #[inline(always)]
 fn project(w: &mut [f64], basis: &[f64], gf: &[f64], first: usize, nv: usize) {
@@ -360,7 +390,7 @@ where
 
     /// The rows of every sub-level and their nested factors, unless J, W (and v) repeat.
     fn kept_factors(&mut self, jacobian: &[f64]) -> bool {
-        let (m, n, nv) = (self.m(), self.n(), self.nv);
+        let (m, n) = (self.m(), self.n());
         let kp = &mut self.kept;
         let same_v = !kp.scaled || kp.key_v[..] == self.v[..];
         if kp.factored && same_v && kp.key_state[..] == self.state[..] && kp.key_j[..] == jacobian[..m * n] {
@@ -370,50 +400,83 @@ where
         kp.key_state.copy_from_slice(&self.state);
         kp.key_j.copy_from_slice(&jacobian[..m * n]);
         kp.key_v.copy_from_slice(&self.v);
-        let k = kp.free.len();
-        // The rows, split into F and W: √Q·[J, −v·e_α] for a level, e_α for an α fit. Each
-        // entry is formed once, into `row` (all nv variables), then scattered.
+        self.kept_rows(jacobian);
+        self.kept_bases()
+    }
+
+    /// The rows of every sub-level split into F and W, their 1 / ‖row‖², each sub-level's
+    /// largest column norm and each level's ‖√Q_k·J_k‖²_F.
+    #[inline(never)]
+    fn kept_rows(&mut self, jacobian: &[f64]) {
+        let (m, n, nv) = (self.m(), self.n(), self.nv);
+        let kp = &mut self.kept;
+        // Each variable's column in the rows' F-then-W order.
+        let pos = &mut kp.order[..nv];
+        for (t, &i) in kp.free.iter().chain(&self.working).enumerate() {
+            pos[i] = t;
+        }
+        let pos = &kp.order[..nv];
+        // The rows, split into F and W: √Q·[J, −v·e_α] for a level, e_α for an α fit, each
+        // entry formed once and stored in its column. ‖row‖² and ‖√Q_k·J_k‖²_F sum in the
+        // variables' order (the α entries, the only ones past n, last).
         let sq = self.weights.sqrt_q().as_slice();
-        let (row, colsum) = (&mut kp.row[..nv], &mut kp.g[..nv]);
+        let colsum = &mut kp.g[..nv];
         kp.j2.fill(0.0);
         for (s, &(level, fit)) in kp.sub_level.iter().enumerate() {
             let alpha = self.alpha_var[level];
             let (r0, r1) = (kp.row_start[s], kp.row_start[s + 1]);
             colsum.fill(0.0);
             for r in r0..r1 {
-                row.fill(0.0);
-                if fit {
-                    if let Some(a) = alpha {
-                        row[a] = 1.0;
-                    }
+                let cr = &mut kp.c[r * nv..(r + 1) * nv];
+                let norm2 = if fit {
+                    // (Every entry: the last tick's 1 may stand where a J column is now.)
+                    cr.fill(0.0);
+                    let a = alpha.expect("an α fit belongs to a scaled level");
+                    cr[pos[a]] = 1.0;
+                    colsum[a] += 1.0;
+                    1.0
                 } else {
+                    // Every J column is written below; the α columns are zero but this level's.
+                    for &p in &pos[n..] {
+                        cr[p] = 0.0;
+                    }
                     let jr = kp.output[r];
                     let w = sq[jr];
-                    for (i, e) in row[..n].iter_mut().enumerate() {
-                        *e = w * jacobian[jr + i * m];
+                    let mut j2 = 0.0;
+                    for ((&p, c), src) in pos[..n]
+                        .iter()
+                        .zip(&mut colsum[..n])
+                        .zip(jacobian[jr..].iter().step_by(m))
+                    {
+                        let e = w * src;
+                        cr[p] = e;
+                        *c += e * e;
+                        j2 += e * e;
                     }
-                    let j2 = dot(&row[..n], &row[..n]);
                     kp.j2[level] += j2;
-                    if let Some(a) = alpha {
-                        row[a] = -w * self.v[jr];
+                    match alpha {
+                        Some(a) => {
+                            let e = -w * self.v[jr];
+                            cr[pos[a]] = e;
+                            colsum[a] += e * e;
+                            j2 + e * e
+                        }
+                        None => j2,
                     }
-                }
-                let mut norm2 = 0.0;
-                for (c, &e) in colsum.iter_mut().zip(row.iter()) {
-                    *c += e * e;
-                    norm2 += e * e;
-                }
+                };
                 kp.inv_norm2[r] = if norm2 > 0.0 { 1.0 / norm2 } else { 0.0 };
-                let (cf, cw) = kp.c[r * nv..(r + 1) * nv].split_at_mut(k);
-                for (c, &i) in cf.iter_mut().zip(&kp.free) {
-                    *c = row[i];
-                }
-                for (c, &i) in cw.iter_mut().zip(&self.working) {
-                    *c = row[i];
-                }
             }
             kp.cmax[s] = sqrt(colsum.iter().fold(0.0_f64, |a, &b| a.max(b)));
         }
+    }
+
+    /// The nested bases and the factors of every sub-level, then of the final regularisation;
+    /// false if a factor meets a non-positive pivot.
+    #[inline(never)]
+    fn kept_bases(&mut self) -> bool {
+        let (n, nv) = (self.n(), self.nv);
+        let kp = &mut self.kept;
+        let k = kp.free.len();
         // The nested bases.
         for col in 0..k {
             let b = &mut kp.basis[col * nv..col * nv + k];
@@ -462,6 +525,10 @@ where
             // Z_{s−1}·Q = [Y_s Z_s]: each basis row through the reflectors in order.
             for j in 0..r {
                 let (tau, v) = (kp.tau[r0 + j], &blk[j * nv + j + 1..j * nv + z]);
+                let cols = &mut kp.basis[(used + j) * nv..(used + z) * nv];
+                if small_sizes!(k, reflect_columns_k(cols, nv, tau, v), true, false) {
+                    continue;
+                }
                 for t in 0..k {
                     let at = |c: usize| t + (used + c) * nv;
                     let mut acc = kp.basis[at(j)];
