@@ -293,8 +293,19 @@ fn reflect_columns_k<const K: usize>(cols: &mut [f64], nv: usize, tau: f64, v: &
 #[inline(always)]
 fn project(w: &mut [f64], basis: &[f64], gf: &[f64], first: usize, nv: usize) {
     let k = gf.len();
+    small_sizes!(k, project_k(w, basis, gf, first, nv), w.fill(-0.0), {
+        for (c, wc) in w.iter_mut().enumerate() {
+            *wc = -dot(&basis[(first + c) * nv..(first + c) * nv + k], gf);
+        }
+    })
+}
+
+/// [`project`] for K free variables known at compile time (the same sums).
+#[inline(always)]
+fn project_k<const K: usize>(w: &mut [f64], basis: &[f64], gf: &[f64], first: usize, nv: usize) {
+    let gf: &[f64; K] = gf.try_into().expect("K free");
     for (c, wc) in w.iter_mut().enumerate() {
-        *wc = -dot(&basis[(first + c) * nv..(first + c) * nv + k], gf);
+        *wc = -dot_k::<K>(&basis[(first + c) * nv..], gf);
     }
 }
 
@@ -302,9 +313,26 @@ fn project(w: &mut [f64], basis: &[f64], gf: &[f64], first: usize, nv: usize) {
 #[inline(always)]
 fn step(xf: &mut [f64], basis: &[f64], w: &[f64], first: usize, nv: usize) {
     let k = xf.len();
+    small_sizes!(k, step_k(xf, basis, w, first, nv), {}, {
+        for (c, &wc) in w.iter().enumerate() {
+            axpy(xf, &basis[(first + c) * nv..(first + c) * nv + k], wc);
+        }
+    })
+}
+
+/// [`step`] for K free variables known at compile time (x_F in registers, the same sums).
+#[inline(always)]
+fn step_k<const K: usize>(xf: &mut [f64], basis: &[f64], w: &[f64], first: usize, nv: usize) {
+    let mut acc: [f64; K] = (&*xf).try_into().expect("K free");
     for (c, &wc) in w.iter().enumerate() {
-        axpy(xf, &basis[(first + c) * nv..(first + c) * nv + k], wc);
+        let col: &[f64; K] = basis[(first + c) * nv..(first + c) * nv + K]
+            .try_into()
+            .expect("K rows");
+        for t in 0..K {
+            acc[t] += col[t] * wc;
+        }
     }
+    xf.copy_from_slice(&acc);
 }
 
 impl<M: Dim, N: Dim> Prioritized<M, N>
