@@ -314,14 +314,6 @@ fn prioritized_settings(s: &WindupSettings) -> Result<PrioritizedSettings, Windu
     Ok(p)
 }
 
-/// A prioritised tick's cap: each sub-level (two per direction-preserving level, one per other
-/// level, one for the final regularisation) runs at most the per-level cap.
-fn prioritized_bound(p: &Prioritized<Dyn, Dyn>, n: usize) -> usize {
-    let scaled = p.levels().iter().filter(|l| l.is_scaled()).count();
-    let per_level = p.settings().max_iterations().unwrap_or(4 * (n + scaled) + 16);
-    per_level * (p.levels().len() + scaled + 1)
-}
-
 fn setup_code(e: SetupError) -> WindupCode {
     match e {
         SetupError::DimensionMismatch { .. } => WindupCode::BadSize,
@@ -667,7 +659,7 @@ pub unsafe extern "C" fn windup_report(handle: *const WindupAllocator, report: *
             status: h.status,
             iterations: u32::try_from(info.iterations).unwrap_or(u32::MAX),
             iteration_bound: u32::try_from(match &h.prioritized {
-                Some(p) => prioritized_bound(p, h.n()),
+                Some(p) => p.iteration_bound(),
                 None => h.solver.settings().cap(h.n()),
             })
             .unwrap_or(u32::MAX),

@@ -631,6 +631,20 @@ where
         &self.reports
     }
 
+    /// The iteration cap of each sub-level: the setting, or 4·(n + scaled levels) + 16.
+    fn level_cap(&self) -> usize {
+        self.settings.max_iterations.unwrap_or(4 * self.nv + 16)
+    }
+
+    /// The most iterations (subproblem solves) a tick takes: the cap of each sub-level (two per
+    /// direction-preserving level, one per other level, one for the final regularisation)
+    /// times their number. A tick that reaches a cap returns its best admissible iterate,
+    /// reported as not converged.
+    pub fn iteration_bound(&self) -> usize {
+        let subs = self.levels.len() + (self.nv - self.n_len) + 1;
+        self.level_cap() * subs
+    }
+
     /// The first level (0-based) whose demand the last tick did not meet, if any.
     pub fn first_limited(&self) -> Option<usize> {
         self.reports.iter().position(|r| r.limited)
@@ -887,7 +901,7 @@ where
     fn solve_level(&mut self) -> (usize, bool, f64) {
         let nv = self.nv;
         let tol = self.settings.boundary_tolerance;
-        let cap = self.settings.max_iterations.unwrap_or(4 * nv + 16);
+        let cap = self.level_cap();
         let scale = self.gradient_scale();
         let threshold = -self.settings.kkt_tolerance * scale;
         let mut iterations = 0;

@@ -79,6 +79,7 @@ impl Lex {
             .allocate(&Problem::target(&self.j, &self.v, &self.preferred, &b), &mut out)
             .unwrap();
         assert_ne!(status, TickStatus::IterationLimit);
+        assert!(out.info.iterations <= solver.iteration_bound());
         (solver, out)
     }
 }
@@ -776,6 +777,27 @@ fn bad_levels_are_typed_errors() {
     assert!(s.with_max_iterations(0).is_err());
     assert!(s.with_rank_tolerance(1.0).is_err());
     assert!(s.with_kkt_tolerance(f64::NAN).is_err());
+}
+
+/// The stated bound holds at a cap of one iteration per sub-level: two levels and the final
+/// regularisation, 3 iterations, and the tick that needs more stops there, admissible.
+#[test]
+fn a_capped_tick_stays_within_the_stated_bound() {
+    let j = SMatrix::<f64, 2, 4>::new(1.0, 1.0, 1.0, 1.0, 1.0, -1.0, 1.0, -1.0);
+    let w = Weights::new(SVector::from([1.0, 1.0]), SVector::from_element(1e-2)).unwrap();
+    let b = Bounds::from_bounds(SVector::zeros(), SVector::from_element(1.0), Limit::Position).unwrap();
+    let (v, p) = (SVector::from([3.0, 2.0]), SVector::zeros());
+    let levels = [Level::new([0]), Level::new([1])];
+    let uncapped = Prioritized::new(w.clone(), &levels, PrioritizedSettings::default()).unwrap();
+    assert_eq!(uncapped.iteration_bound(), 3 * (4 * 4 + 16));
+    let settings = PrioritizedSettings::default().with_max_iterations(1).unwrap();
+    let mut solver = Prioritized::new(w, &levels, settings).unwrap();
+    assert_eq!(solver.iteration_bound(), 3);
+    let mut out = Allocation::new(U4);
+    let status = solver.allocate(&Problem::target(&j, &v, &p, &b), &mut out).unwrap();
+    assert_eq!(status, TickStatus::IterationLimit);
+    assert_eq!(out.info.iterations, 3);
+    assert!(out.command.iter().all(|&u| (0.0..=1.0).contains(&u)));
 }
 
 /// The warm start is used: the same tick again takes fewer iterations than the cold first one
