@@ -3,7 +3,7 @@
 //! each top level no worse than the single-level exact allocator on that level alone, warm
 //! starts, direction-preserving levels, bad input.
 
-use nalgebra::{DMatrix, DVector, Dyn, SMatrix, SVector, U4};
+use nalgebra::{DMatrix, DVector, Dyn, SMatrix, SVector, U2, U4};
 use proptest::prelude::*;
 use windup_core::{
     ActiveSetSettings, ActiveSetWls, Allocation, Bounds, ControlAllocator, Level, Limit, Prioritized,
@@ -709,15 +709,31 @@ fn scaled_level_keeps_direction() {
     assert_eq!(plain.reports()[0].alpha, None);
 }
 
+/// The problem of the tests below: four actuators in [0, 1], output 0 = Σu (wants 3), output
+/// 1 = u0 − u1 + u2 − u3 (wants 2), Q = 1, R = 1e-2, u_p = 0.
+struct FourActuators {
+    j: SMatrix<f64, 2, 4>,
+    w: Weights<U2, U4>,
+    b: Bounds<U4>,
+    v: SVector<f64, 2>,
+    p: SVector<f64, 4>,
+}
+
+fn four_actuators() -> FourActuators {
+    FourActuators {
+        j: SMatrix::<f64, 2, 4>::new(1.0, 1.0, 1.0, 1.0, 1.0, -1.0, 1.0, -1.0),
+        w: Weights::new(SVector::from([1.0, 1.0]), SVector::from_element(1e-2)).unwrap(),
+        b: Bounds::from_bounds(SVector::zeros(), SVector::from_element(1.0), Limit::Position).unwrap(),
+        v: SVector::from([3.0, 2.0]),
+        p: SVector::zeros(),
+    }
+}
+
 /// Level 1 exact, level 2 gets what is left, the bound level 1 priced is reported with its
 /// level, and level 2 is the first limited.
 #[test]
 fn reports_per_level() {
-    // Four actuators in [0, 1]: output 0 = Σu (wants 3), output 1 = u0 − u1 + u2 − u3 (wants 2).
-    let j = SMatrix::<f64, 2, 4>::new(1.0, 1.0, 1.0, 1.0, 1.0, -1.0, 1.0, -1.0);
-    let w = Weights::new(SVector::from([1.0, 1.0]), SVector::from_element(1e-2)).unwrap();
-    let b = Bounds::from_bounds(SVector::zeros(), SVector::from_element(1.0), Limit::Position).unwrap();
-    let (v, p) = (SVector::from([3.0, 2.0]), SVector::zeros());
+    let FourActuators { j, w, b, v, p } = four_actuators();
     let mut solver = Prioritized::new(w, &[Level::new([0]), Level::new([1])], PrioritizedSettings::default()).unwrap();
     let mut out = Allocation::new(U4);
     solver.allocate(&Problem::target(&j, &v, &p, &b), &mut out).unwrap();
@@ -783,10 +799,7 @@ fn bad_levels_are_typed_errors() {
 /// regularisation, 3 iterations, and the tick that needs more stops there, admissible.
 #[test]
 fn a_capped_tick_stays_within_the_stated_bound() {
-    let j = SMatrix::<f64, 2, 4>::new(1.0, 1.0, 1.0, 1.0, 1.0, -1.0, 1.0, -1.0);
-    let w = Weights::new(SVector::from([1.0, 1.0]), SVector::from_element(1e-2)).unwrap();
-    let b = Bounds::from_bounds(SVector::zeros(), SVector::from_element(1.0), Limit::Position).unwrap();
-    let (v, p) = (SVector::from([3.0, 2.0]), SVector::zeros());
+    let FourActuators { j, w, b, v, p } = four_actuators();
     let levels = [Level::new([0]), Level::new([1])];
     let uncapped = Prioritized::new(w.clone(), &levels, PrioritizedSettings::default()).unwrap();
     assert_eq!(uncapped.iteration_bound(), 3 * (4 * 4 + 16));
@@ -804,10 +817,7 @@ fn a_capped_tick_stays_within_the_stated_bound() {
 /// (and the same answer).
 #[test]
 fn warm_start_saves_iterations() {
-    let j = SMatrix::<f64, 2, 4>::new(1.0, 1.0, 1.0, 1.0, 1.0, -1.0, 1.0, -1.0);
-    let w = Weights::new(SVector::from([1.0, 1.0]), SVector::from_element(1e-2)).unwrap();
-    let b = Bounds::from_bounds(SVector::zeros(), SVector::from_element(1.0), Limit::Position).unwrap();
-    let (v, p) = (SVector::from([3.0, 2.0]), SVector::zeros());
+    let FourActuators { j, w, b, v, p } = four_actuators();
     let mut solver = Prioritized::new(w, &[Level::new([0]), Level::new([1])], PrioritizedSettings::default()).unwrap();
     let mut out = Allocation::new(U4);
     let problem = Problem::target(&j, &v, &p, &b);
