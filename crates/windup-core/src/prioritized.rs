@@ -115,21 +115,8 @@ fn pivoted_qr_k<const K: usize>(
     let mut rank = 0;
     while rank < K.min(ne) {
         let j = rank;
-        let (mut best, mut best_w) = (j, colnorm[j] * weight(perm[j]));
-        for col in j + 1..ne {
-            let w = colnorm[col] * weight(perm[col]);
-            if w > best_w {
-                (best, best_w) = (col, w);
-            }
-        }
-        if best_w.is_nan() || best_w <= tol2 {
+        if !pivot_into_place(a, ld, K, j, ne, perm, colnorm, tol2, &weight) {
             break;
-        }
-        if best != j {
-            let (head, tail) = a.split_at_mut(best * ld);
-            head[j * ld..j * ld + K].swap_with_slice(&mut tail[..K]);
-            perm.swap(j, best);
-            colnorm.swap(j, best);
         }
         let mut cj = column(a, j);
         let norm = sqrt(colnorm[j]);
@@ -166,6 +153,41 @@ fn pivoted_qr_k<const K: usize>(
     rank
 }
 
+/// Move the column of largest remaining norm² times its weight, from column j on, to column
+/// j (the `k` rows of `a`, its order in `perm`, its norm in `colnorm` with it). False if that
+/// largest value is at most `tol2` or NaN: the remaining columns are dependent.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn pivot_into_place(
+    a: &mut [f64],
+    ld: usize,
+    k: usize,
+    j: usize,
+    ne: usize,
+    perm: &mut [usize],
+    colnorm: &mut [f64],
+    tol2: f64,
+    weight: &impl Fn(usize) -> f64,
+) -> bool {
+    let (mut best, mut best_w) = (j, colnorm[j] * weight(perm[j]));
+    for col in j + 1..ne {
+        let w = colnorm[col] * weight(perm[col]);
+        if w > best_w {
+            (best, best_w) = (col, w);
+        }
+    }
+    if best_w.is_nan() || best_w <= tol2 {
+        return false;
+    }
+    if best != j {
+        let (head, tail) = a.split_at_mut(best * ld);
+        head[j * ld..j * ld + k].swap_with_slice(&mut tail[..k]);
+        perm.swap(j, best);
+        colnorm.swap(j, best);
+    }
+    true
+}
+
 /// [`pivoted_qr`] for any number of rows.
 #[allow(clippy::too_many_arguments)]
 fn pivoted_qr_any(
@@ -187,21 +209,8 @@ fn pivoted_qr_any(
     let mut rank = 0;
     while rank < k.min(ne) {
         let j = rank;
-        let (mut best, mut best_w) = (j, colnorm[j] * weight(perm[j]));
-        for col in j + 1..ne {
-            let w = colnorm[col] * weight(perm[col]);
-            if w > best_w {
-                (best, best_w) = (col, w);
-            }
-        }
-        if best_w.is_nan() || best_w <= tol2 {
+        if !pivot_into_place(a, ld, k, j, ne, perm, colnorm, tol2, &weight) {
             break;
-        }
-        if best != j {
-            let (head, tail) = a.split_at_mut(best * ld);
-            head[j * ld..j * ld + k].swap_with_slice(&mut tail[..k]);
-            perm.swap(j, best);
-            colnorm.swap(j, best);
         }
         // The reflector mapping column j to (β, 0, ...).
         let (head, tail) = a.split_at_mut((j + 1) * ld);
