@@ -313,10 +313,12 @@ fn without_refine_the_reproduction_has_no_refined_case() {
 
 /// Every tick started cold, from the violators of the ideal command alone: on the paper's arm
 /// the second violator is often a compensating joint that the first one's hold pulls back into
-/// its box (or past its other side), so the first subproblem answer prices the seeded holds and
-/// releases the wrongly seeded ones before anything else is held. Without that it took 3.29
-/// iterations per saturated tick (each wrong seed pushed a third joint out of the box, to be
-/// held and released again); with it 2.19.
+/// its box (or past its other side). The seeds are priced where the start stands (6 outputs,
+/// at most 4 actuators free: the free ones cannot cancel the held ones' residual) and the
+/// wrongly seeded ones released before the first solve; the first subproblem answer prices the
+/// rest. With neither it took 3.29 iterations per saturated tick (each wrong seed pushed a third
+/// joint out of the box, to be held and released again), with the second alone 2.19, with both
+/// 1.54.
 #[test]
 fn a_cold_start_on_the_paper_examples_releases_wrongly_seeded_violators_at_once() {
     let arm = SerialArm::elbow();
@@ -338,7 +340,7 @@ fn a_cold_start_on_the_paper_examples_releases_wrongly_seeded_violators_at_once(
     eprintln!("cold: {mean:.3} iterations per saturated tick over {saturated} ticks");
     assert!(saturated > 40, "{saturated} saturated ticks");
     assert!(
-        mean <= 2.4,
+        mean <= 1.7,
         "mean iterations per saturated tick {mean} over {saturated} ticks"
     );
 }

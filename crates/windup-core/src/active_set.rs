@@ -41,6 +41,10 @@
 //!   and those priced negative are released, the iterate staying where it is. A violator that
 //!   the others' holds pull back into its box (a compensating joint of the paper's arm) would
 //!   otherwise push further actuators out, each held and dropped again at an iteration's cost.
+//!   In the paper's form, when fewer actuators are free than there are outputs, the seeds are
+//!   also priced where the start stands, before any solve (one product each): the free
+//!   actuators then cannot cancel the held ones' output residual, so its sign at the start
+//!   predicts the sign at the minimiser.
 //! - **Bulk release.** At a subproblem minimiser every held bound with a negative price is
 //!   released together. The step to the larger free set's minimiser still descends (the iterate
 //!   lies in that set's affine hull and the cost is convex along the step).
@@ -670,8 +674,9 @@ fn weigh_k<const M: usize>(
     let sq: &[f64; M] = sq[..M].try_into().expect("M rows");
     let mut acc = [0.0; M];
     let mut colmax = 0.0_f64;
-    for c in 0..n {
-        let src: &[f64; M] = jacobian[c * M..(c + 1) * M].try_into().expect("M rows");
+    // Columns as arrays: no bounds check per column.
+    let (src_cols, a_cols) = (&jacobian.as_chunks::<M>().0[..n], &mut a.as_chunks_mut::<M>().0[..n]);
+    for (c, (src, dst)) in src_cols.iter().zip(a_cols.iter_mut()).enumerate() {
         let mut col = [0.0; M];
         let mut norm = 0.0;
         for r in 0..M {
@@ -684,9 +689,9 @@ fn weigh_k<const M: usize>(
                 acc[r] += col[r] * q[c];
             }
         }
-        a[c * M..(c + 1) * M].copy_from_slice(&col);
-        j_prev[c * M..(c + 1) * M].copy_from_slice(src);
+        *dst = col;
     }
+    j_prev[..n * M].copy_from_slice(&jacobian[..n * M]);
     if q.is_some() {
         sv.copy_from_slice(&acc);
     }
@@ -777,6 +782,52 @@ fn subproblem_rhs_k<const M: usize>(
     }
 }
 
+/// Whether a seed held as `state[i]` with gradient g at the start stays held: its price
+/// (g at a lower bound, −g at an upper one) is not negative; a single-point box always stays.
+/// A released one is marked free.
+#[inline(always)]
+fn keeps_seed(state: &mut [Held], i: usize, g: f64) -> bool {
+    let price = match state[i] {
+        Held::Lower => g,
+        Held::Upper => -g,
+        _ => return true,
+    };
+    if price < 0.0 {
+        state[i] = Held::Free;
+    }
+    price >= 0.0
+}
+
+/// [`ActiveSetWls::price_seeds_at_start`] for M outputs known at compile time: the start's
+/// residual e = Σ_W a_i·(u_i − q_i) in registers, then each held bound's price a_iᵀe; the held
+/// bounds kept are compacted to the front of `working`, their number returned.
+#[inline(always)]
+fn release_seeds_k<const M: usize>(
+    a: &[f64],
+    working: &mut [usize],
+    u: &[f64],
+    q: &[f64],
+    state: &mut [Held],
+) -> usize {
+    let cols = a.as_chunks::<M>().0;
+    let mut e = [0.0; M];
+    for &i in working.iter() {
+        let (col, d) = (&cols[i], u[i] - q[i]);
+        for r in 0..M {
+            e[r] += col[r] * d;
+        }
+    }
+    let mut kept = 0;
+    for p in 0..working.len() {
+        let i = working[p];
+        if keeps_seed(state, i, dot_k::<M>(&cols[i], &e)) {
+            working[kept] = i;
+            kept += 1;
+        }
+    }
+    kept
+}
+
 /// e = A·u − √Q v with M outputs known at compile time (e in registers; the same operations in
 /// the same order as [`residual_any`]).
 #[inline(always)]
@@ -824,11 +875,13 @@ const RESTART_MISSES: usize = 2;
 /// instructions per tick; the restart above would catch the same ticks one iteration later.
 const J_JUMP: f64 = 0.5;
 
-/// A start that seeded at least this many violators has its seeds priced at the first
-/// subproblem answer when that answer leaves the box (see [`ActiveSetWls::release_wrong_seeds`]).
-/// Along the paper's arm ticks, started cold, it releases a wrong seed on 22 of the 23 ticks it
-/// runs on (3.29 → 2.19 iterations, 6.21 k → 5.00 k instructions). A lone seed is rarely wrong:
-/// pricing it too cost the random 6 × 6 family 173 instructions a tick (one release in ten).
+/// A start that seeded at least this many violators has its seeds priced where it stands (see
+/// [`ActiveSetWls::price_seeds_at_start`]) and at the first subproblem answer when that answer
+/// leaves the box (see [`ActiveSetWls::release_wrong_seeds`]). Along the paper's arm ticks,
+/// started cold, the second alone released a wrong seed on 22 of the 23 ticks it ran on
+/// (3.29 → 2.19 iterations, 6.21 k → 5.00 k instructions); the first takes them to 1.54
+/// iterations and 4.41 k. A lone seed is rarely wrong: pricing it too cost the random 6 × 6
+/// family 173 instructions a tick (one release in ten).
 const SEEDS_TO_PRICE: usize = 2;
 
 /// Where an actuator stands in the working set.
@@ -1198,6 +1251,43 @@ where
                 Held::Upper => hi[i],
             };
         }
+        if let Form::Ideal(q) = form {
+            if self.seeded >= SEEDS_TO_PRICE && self.n() - self.working.len() < self.m() {
+                self.price_seeds_at_start(q);
+            }
+        }
+    }
+
+    /// Release the seeded violators priced negative where the start stands. In the paper's form
+    /// the start's output residual is Σ_W a_i·(u_i − q_i) (the free actuators sit at q) and the
+    /// R term of a violator held at its bound is zero (u_p = clamp(q) is that bound), so each
+    /// price is one product. It predicts the price at the subproblem's minimiser when the free
+    /// actuators span less than the output space (k < m): their compensation then leaves part
+    /// of the residual. With k ≥ m they can cancel it and the start's prices say little.
+    /// Released where they stand (u_i = clamp(q_i)), the iterate stays admissible.
+    #[inline(never)]
+    fn price_seeds_at_start(&mut self, q: &[f64]) {
+        let m = self.m();
+        let (a, u, state) = (&self.a[..], &self.u[..], &mut self.state[..]);
+        let working = &mut self.working[..];
+        let kept = small_sizes!(m, release_seeds_k(a, working, u, q, state), 0, {
+            let e = &mut self.out_scratch[..m];
+            e.fill(0.0);
+            for &i in working.iter() {
+                axpy(e, &a[i * m..(i + 1) * m], u[i] - q[i]);
+            }
+            let mut kept = 0;
+            for p in 0..working.len() {
+                let i = working[p];
+                if keeps_seed(state, i, dot(&a[i * m..(i + 1) * m], e)) {
+                    working[kept] = i;
+                    kept += 1;
+                }
+            }
+            kept
+        });
+        self.seeded -= self.working.len() - kept;
+        self.working.truncate(kept);
     }
 
     /// Form H_FF from the free columns of A and factor it.

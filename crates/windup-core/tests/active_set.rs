@@ -248,7 +248,9 @@ fn a_held_bound_with_the_wrong_price_is_released() {
         "released: {}",
         out.command
     );
-    assert!(out.info.iterations >= 2);
+    // Priced where the start stands (nothing is free, so k = 0 < m) and released before the
+    // first solve: one iteration.
+    assert_eq!(out.info.iterations, 1);
     let (v, p) = (&j * &q, DVector::from_vec(vec![1.0, -1.0]));
     let k = kkt_violation(&Problem::target(&j, &v, &p, &b), &w, &out.command);
     assert!(k < 1e-12, "{k}");
