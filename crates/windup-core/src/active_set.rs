@@ -880,7 +880,7 @@ const J_JUMP: f64 = 0.5;
 /// leaves the box (see [`ActiveSetWls::release_wrong_seeds`]). Along the paper's arm ticks,
 /// started cold, the second alone released a wrong seed on 22 of the 23 ticks it ran on
 /// (3.29 → 2.19 iterations, 6.21 k → 5.00 k instructions); the first takes them to 1.54
-/// iterations and 4.41 k. A lone seed is rarely wrong: pricing it too cost the random 6 × 6
+/// iterations and 4.39 k. A lone seed is rarely wrong: pricing it too cost the random 6 × 6
 /// family 173 instructions a tick (one release in ten).
 const SEEDS_TO_PRICE: usize = 2;
 
