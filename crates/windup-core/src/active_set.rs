@@ -784,29 +784,51 @@ fn subproblem_rhs_k<const M: usize>(
 
 /// Whether a seed held as `state[i]` with gradient g at the start stays held: its price
 /// (g at a lower bound, −g at an upper one) is not negative; a single-point box always stays.
-/// A released one is marked free.
+/// A seed priced negative is released (marked free), unless the Newton step of its own
+/// coordinate, −g / h with h = ‖a_i‖² + R_i (`curvature`), crosses its box: then it is held at
+/// the other side, where it stays admissible (a compensating joint in a narrow rate box).
 #[inline(always)]
-fn keeps_seed(state: &mut [Held], i: usize, g: f64) -> bool {
+fn keeps_seed(
+    state: &mut [Held],
+    u: &mut [f64],
+    (lo, hi): (&[f64], &[f64]),
+    i: usize,
+    g: f64,
+    curvature: impl Fn() -> f64,
+) -> bool {
     let price = match state[i] {
         Held::Lower => g,
         Held::Upper => -g,
         _ => return true,
     };
-    if price < 0.0 {
-        state[i] = Held::Free;
+    if price >= 0.0 {
+        return true;
     }
-    price >= 0.0
+    let to = u[i] - g / curvature();
+    if state[i] == Held::Upper && to < lo[i] {
+        (state[i], u[i]) = (Held::Lower, lo[i]);
+        return true;
+    }
+    if state[i] == Held::Lower && to > hi[i] {
+        (state[i], u[i]) = (Held::Upper, hi[i]);
+        return true;
+    }
+    state[i] = Held::Free;
+    false
 }
 
 /// [`ActiveSetWls::price_seeds_at_start`] for M outputs known at compile time: the start's
 /// residual e = Σ_W a_i·(u_i − q_i) in registers, then each held bound's price a_iᵀe; the held
 /// bounds kept are compacted to the front of `working`, their number returned.
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 fn release_seeds_k<const M: usize>(
     a: &[f64],
+    r: &[f64],
     working: &mut [usize],
-    u: &[f64],
+    u: &mut [f64],
     q: &[f64],
+    bounds: (&[f64], &[f64]),
     state: &mut [Held],
 ) -> usize {
     let cols = a.as_chunks::<M>().0;
@@ -820,7 +842,8 @@ fn release_seeds_k<const M: usize>(
     let mut kept = 0;
     for p in 0..working.len() {
         let i = working[p];
-        if keeps_seed(state, i, dot_k::<M>(&cols[i], &e)) {
+        let g = dot_k::<M>(&cols[i], &e);
+        if keeps_seed(state, u, bounds, i, g, || dot_k::<M>(&cols[i], &cols[i]) + r[i]) {
             working[kept] = i;
             kept += 1;
         }
@@ -1253,7 +1276,7 @@ where
         }
         if let Form::Ideal(q) = form {
             if self.seeded >= SEEDS_TO_PRICE && self.n() - self.working.len() < self.m() {
-                self.price_seeds_at_start(q);
+                self.price_seeds_at_start(q, (lo, hi));
             }
         }
     }
@@ -1266,11 +1289,16 @@ where
     /// of the residual. With k ≥ m they can cancel it and the start's prices say little.
     /// Released where they stand (u_i = clamp(q_i)), the iterate stays admissible.
     #[inline(never)]
-    fn price_seeds_at_start(&mut self, q: &[f64]) {
+    fn price_seeds_at_start(&mut self, q: &[f64], bounds: (&[f64], &[f64])) {
         let m = self.m();
-        let (a, u, state) = (&self.a[..], &self.u[..], &mut self.state[..]);
+        let (a, r, u, state) = (
+            &self.a[..],
+            self.weights.r().as_slice(),
+            &mut self.u[..],
+            &mut self.state[..],
+        );
         let working = &mut self.working[..];
-        let kept = small_sizes!(m, release_seeds_k(a, working, u, q, state), 0, {
+        let kept = small_sizes!(m, release_seeds_k(a, r, working, u, q, bounds, state), 0, {
             let e = &mut self.out_scratch[..m];
             e.fill(0.0);
             for &i in working.iter() {
@@ -1279,7 +1307,8 @@ where
             let mut kept = 0;
             for p in 0..working.len() {
                 let i = working[p];
-                if keeps_seed(state, i, dot(&a[i * m..(i + 1) * m], e)) {
+                let col = &a[i * m..(i + 1) * m];
+                if keeps_seed(state, u, bounds, i, dot(col, e), || dot(col, col) + r[i]) {
                     working[kept] = i;
                     kept += 1;
                 }
@@ -1524,9 +1553,8 @@ where
         let tol = self.settings.boundary_tolerance;
         // The last tick's factor serves when J and the free set are the same (in any order of
         // entry: the factor's order is `free`'s).
-        let free_count = self.state.iter().filter(|&&s| s == Held::Free).count();
         let reuse = self.factor_valid
-            && free_count == self.free.len()
+            && self.state.iter().filter(|&&s| s == Held::Free).count() == self.free.len()
             && self.free.iter().all(|&i| self.state[i] == Held::Free);
         self.factor_valid = false;
         if !reuse {

@@ -226,6 +226,35 @@ fn worked_example_holds_one_and_redistributes_exactly() {
 }
 
 #[test]
+fn a_wrongly_seeded_bound_whose_own_step_crosses_its_box_is_held_at_the_other_side() {
+    // y = u0 − u1 asks 2.5. Both ideals lie above their boxes, but lowering u1 raises y, so the
+    // start prices u1's upper bound negative; its own Newton step from 0.4 goes far below its
+    // narrow box [0.2, 0.4]: the start holds it at 0.2 at once. The optimum holds both.
+    let j = DMatrix::from_row_slice(1, 2, &[1.0, -1.0]);
+    let w = Weights::new(DVector::from_vec(vec![1.0]), DVector::from_vec(vec![0.01, 0.01])).unwrap();
+    let b = Bounds::from_bounds(
+        DVector::from_vec(vec![-1.0, 0.2]),
+        DVector::from_vec(vec![1.0, 0.4]),
+        Limit::Rate,
+    )
+    .unwrap();
+    let q = DVector::from_vec(vec![3.0, 0.5]);
+    let mut out = Allocation::new(Dyn(2));
+    let mut solver = ActiveSetWls::new(w.clone(), ActiveSetSettings::default());
+    let problem = Problem::ideal(&j, &q, &b);
+    solver.allocate(&problem, &mut out).unwrap();
+    assert_eq!(out.command.as_slice(), &[1.0, 0.2]);
+    let held: Vec<(usize, Side)> = out.info.saturations.iter().map(|s| (s.actuator, s.side)).collect();
+    assert_eq!(held, [(0, Side::Upper), (1, Side::Lower)]);
+    assert!(out.info.saturations.iter().all(|s| s.multiplier.unwrap() > 0.0));
+    // Released instead, u1 would have taken a solve to run out of its box and a second one.
+    assert_eq!(out.info.iterations, 1);
+    let (v, p) = (&j * &q, DVector::from_vec(vec![1.0, 0.4]));
+    let k = kkt_violation(&Problem::target(&j, &v, &p, &b), &w, &out.command);
+    assert!(k < 1e-12, "{k}");
+}
+
+#[test]
 fn a_held_bound_with_the_wrong_price_is_released() {
     // Both ideals lie outside the box, but with actuator 1 at its lower bound the output
     // overshoots, so the optimum pulls actuator 0 back inside: the violator start must release it.
