@@ -315,10 +315,10 @@ fn without_refine_the_reproduction_has_no_refined_case() {
 /// the second violator is often a compensating joint that the first one's hold pulls back into
 /// its box (or past its other side). The seeds are priced where the start stands (6 outputs,
 /// at most 4 actuators free: the free ones cannot cancel the held ones' residual) and the
-/// wrongly seeded ones released before the first solve; the first subproblem answer prices the
-/// rest. With neither it took 3.29 iterations per saturated tick (each wrong seed pushed a third
-/// joint out of the box, to be held and released again), with the second alone 2.19, with both
-/// 1.54.
+/// wrongly seeded ones released before the first solve (or held at their other side when their
+/// own step crosses their rate box); the first subproblem answer prices the rest. With neither
+/// it took 3.29 iterations per saturated tick (each wrong seed pushed a third joint out of the
+/// box, to be held and released again), with the second alone 2.19, with both 1.44.
 #[test]
 fn a_cold_start_on_the_paper_examples_releases_wrongly_seeded_violators_at_once() {
     let arm = SerialArm::elbow();

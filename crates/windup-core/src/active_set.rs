@@ -44,7 +44,8 @@
 //!   In the paper's form, when fewer actuators are free than there are outputs, the seeds are
 //!   also priced where the start stands, before any solve (one product each): the free
 //!   actuators then cannot cancel the held ones' output residual, so its sign at the start
-//!   predicts the sign at the minimiser.
+//!   predicts the sign at the minimiser. A seed priced negative there whose own Newton step
+//!   crosses its box is held at the other side instead of released.
 //! - **Bulk release.** At a subproblem minimiser every held bound with a negative price is
 //!   released together. The step to the larger free set's minimiser still descends (the iterate
 //!   lies in that set's affine hull and the cost is convex along the step).
@@ -902,8 +903,8 @@ const J_JUMP: f64 = 0.5;
 /// [`ActiveSetWls::price_seeds_at_start`]) and at the first subproblem answer when that answer
 /// leaves the box (see [`ActiveSetWls::release_wrong_seeds`]). Along the paper's arm ticks,
 /// started cold, the second alone released a wrong seed on 22 of the 23 ticks it ran on
-/// (3.29 → 2.19 iterations, 6.21 k → 5.00 k instructions); the first takes them to 1.54
-/// iterations and 4.39 k. A lone seed is rarely wrong: pricing it too cost the random 6 × 6
+/// (3.29 → 2.19 iterations, 6.21 k → 5.00 k instructions); the first takes them to 1.44
+/// iterations and 4.17 k. A lone seed is rarely wrong: pricing it too cost the random 6 × 6
 /// family 173 instructions a tick (one release in ten).
 const SEEDS_TO_PRICE: usize = 2;
 
