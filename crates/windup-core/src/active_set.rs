@@ -840,6 +840,8 @@ fn release_seeds_k<const M: usize>(
             e[r] += col[r] * d;
         }
     }
+    // A seed moved to its other side leaves e as it was: the later seeds are priced at the
+    // start either way (a guess the iterations correct).
     let mut kept = 0;
     for p in 0..working.len() {
         let i = working[p];
@@ -1288,7 +1290,8 @@ where
     /// price is one product. It predicts the price at the subproblem's minimiser when the free
     /// actuators span less than the output space (k < m): their compensation then leaves part
     /// of the residual. With k ≥ m they can cancel it and the start's prices say little.
-    /// Released where they stand (u_i = clamp(q_i)), the iterate stays admissible.
+    /// Released where they stand (u_i = clamp(q_i)), or held at their other side (see
+    /// [`keeps_seed`]), the iterate stays admissible.
     #[inline(never)]
     fn price_seeds_at_start(&mut self, q: &[f64], bounds: (&[f64], &[f64])) {
         let m = self.m();

@@ -287,8 +287,8 @@ where
     /// With B the inverse of the normal matrix of the actuators free before `i` was held, the
     /// block inverse gives (H_F'F')⁻¹ H_F'i = −B_F'i / B_ii (F' = F without i): the column is read
     /// off B. B's column i is H⁻¹e_i (one pair of triangular solves with the tick's single LDLᵀ)
-    /// minus the rank-1 downdates of the stages before, c_l c_l[i] / c_l[i_l] — O(n²) per stage,
-    /// no refactorisation.
+    /// minus the rank-1 downdates of the stages before, c_l·c_l,i / c_l,i_l (entries i and i_l
+    /// of c_l) — O(n²) per stage, no refactorisation.
     fn redistribute(&mut self, i: usize, delta: f64, stage: usize, earlier: &[Saturation]) {
         let ws = &mut self.ws;
         if !ws.factored {
