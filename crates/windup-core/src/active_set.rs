@@ -1302,7 +1302,8 @@ where
             &mut self.state[..],
         );
         let working = &mut self.working[..];
-        let kept = small_sizes!(m, release_seeds_k(a, r, working, u, q, bounds, state), 0, {
+        // (No outputs: every price is zero and every seed stays; the k < m gate never gets here.)
+        let kept = small_sizes!(m, release_seeds_k(a, r, working, u, q, bounds, state), working.len(), {
             let e = &mut self.out_scratch[..m];
             e.fill(0.0);
             for &i in working.iter() {
