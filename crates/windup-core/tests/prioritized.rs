@@ -89,7 +89,16 @@ impl Lex {
 /// levels (a row repeated in another level with another target), single-point boxes, levels
 /// exactly achievable inside the box, rank-one J, repeated columns, a zero row, Q = 0 rows.
 fn lex(max_m: usize, max_n: usize, scaled: bool) -> impl Strategy<Value = Lex> {
-    (1usize..=max_m, 1usize..=max_n, 0u8..9).prop_flat_map(move |(m, n, kind)| {
+    lex_sized(1..=max_m, 1..=max_n, scaled)
+}
+
+/// [`lex`] with m and n drawn from the given ranges.
+fn lex_sized(
+    m_range: core::ops::RangeInclusive<usize>,
+    n_range: core::ops::RangeInclusive<usize>,
+    scaled: bool,
+) -> impl Strategy<Value = Lex> {
+    (m_range, n_range, 0u8..9).prop_flat_map(move |(m, n, kind)| {
         (
             proptest::collection::vec(-3.0f64..3.0, m * n),
             proptest::collection::vec(prop_oneof![1 => Just(0.0), 6 => 0.01f64..100.0], m),
@@ -599,6 +608,34 @@ fn nearly_dependent_top_level() {
     agreement(&c).unwrap();
 }
 
+/// The same tick twice, the second from the kept working set: the lexicographic KKT conditions
+/// at the second answer (checked as for the first) and the first answer again. Returns both
+/// ticks' allocations.
+fn repeated_tick(c: &Lex) -> Result<(Allocation<Dyn>, Allocation<Dyn>), TestCaseError> {
+    let b = c.bounds();
+    let mut solver = Prioritized::new(c.weights(), &c.levels(), PrioritizedSettings::default()).unwrap();
+    let (mut first, mut again) = (Allocation::new(Dyn(c.n())), Allocation::new(Dyn(c.n())));
+    let p = Problem::target(&c.j, &c.v, &c.preferred, &b);
+    solver.allocate(&p, &mut first).unwrap();
+    solver.allocate(&p, &mut again).unwrap();
+    let (i, d) = outside(c.lower.as_slice(), c.upper.as_slice(), again.command.as_slice());
+    prop_assert_eq!(d, 0.0, "actuator {} outside the box", i);
+    let v = lex_kkt_violation(c, &again.command);
+    prop_assert!(
+        v <= 1e-9,
+        "lexicographic KKT violation {v:e} on the repeated tick: u = {}",
+        again.command
+    );
+    let span = 1.0 + c.upper.amax().max(c.lower.amax());
+    prop_assert!(
+        (&again.command - &first.command).amax() <= 1e-9 * span,
+        "{} vs {}",
+        again.command,
+        first.command
+    );
+    Ok((first, again))
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(256))]
 
@@ -648,18 +685,17 @@ proptest! {
     /// second answer (checked as for the first) and the first answer again.
     #[test]
     fn repeated_tick_is_exact(c in lex(5, 5, false)) {
-        let b = c.bounds();
-        let mut solver = Prioritized::new(c.weights(), &c.levels(), PrioritizedSettings::default()).unwrap();
-        let (mut first, mut again) = (Allocation::new(Dyn(c.n())), Allocation::new(Dyn(c.n())));
-        let p = Problem::target(&c.j, &c.v, &c.preferred, &b);
-        solver.allocate(&p, &mut first).unwrap();
-        solver.allocate(&p, &mut again).unwrap();
-        let (i, d) = outside(c.lower.as_slice(), c.upper.as_slice(), again.command.as_slice());
-        prop_assert_eq!(d, 0.0, "actuator {} outside the box", i);
-        let v = lex_kkt_violation(&c, &again.command);
-        prop_assert!(v <= 1e-9, "lexicographic KKT violation {v:e} on the repeated tick: u = {}", again.command);
-        let span = 1.0 + c.upper.amax().max(c.lower.amax());
-        prop_assert!((&again.command - &first.command).amax() <= 1e-9 * span, "{} vs {}", again.command, first.command);
+        repeated_tick(&c)?;
+    }
+
+    /// As `repeated_tick_is_exact` with 9 to 11 actuators and the preferred command inside
+    /// the box, so that more than 8 stay free: the kept path past its fixed-size kernels (which
+    /// stop at 8), on its loops of run-time length.
+    #[test]
+    fn repeated_tick_is_exact_with_many_free(c in lex_sized(1..=4, 9..=11, false)) {
+        let mut c = c;
+        c.preferred = DVector::from_fn(c.n(), |i, _| 0.5 * (c.lower[i] + c.upper[i]));
+        repeated_tick(&c)?;
     }
 
     /// A warm start from the previous tick gives the same answer as a cold one, over a short
@@ -679,6 +715,29 @@ proptest! {
             prop_assert!((&a.command - &z.command).amax() <= 1e-8 * span, "tick {t}: {} vs {}", a.command, z.command);
         }
     }
+}
+
+/// More than 8 actuators free (10, one held): the repeated tick keeps its working set past the
+/// kept path's fixed-size kernels (up to 8), one iteration per level and one for the
+/// regularisation.
+#[test]
+fn kept_working_set_with_more_than_eight_free() {
+    let (m, n) = (4, 10);
+    let c = Lex {
+        j: DMatrix::from_fn(m, n, |r, col| {
+            ((r * n + col) as f64 * 0.7).sin() + if r == col { 1.0 } else { 0.0 }
+        }),
+        q_w: DVector::from_element(m, 1.0),
+        r_w: DVector::from_element(n, 1e-2),
+        v: DVector::from_fn(m, |r, _| 3.0 * (r as f64 + 0.5).cos()),
+        preferred: DVector::zeros(n),
+        lower: DVector::from_fn(n, |i, _| if i == 0 { -0.05 } else { -5.0 }),
+        upper: DVector::from_fn(n, |i, _| if i == 0 { 0.05 } else { 5.0 }),
+        levels: vec![(vec![0, 1], false), (vec![2, 3], false)],
+    };
+    let (first, again) = repeated_tick(&c).unwrap();
+    assert_eq!(first.info.saturations.len(), 1, "{:?}", first.info.saturations);
+    assert_eq!(again.info.iterations, 3);
 }
 
 /// A direction-preserving level keeps the direction and takes the largest α the box allows:
