@@ -842,11 +842,19 @@ fn release_seeds_k<const M: usize>(
     }
     // A seed moved to its other side leaves e as it was: the later seeds are priced at the
     // start either way (a guess the iterations correct).
+    retain_seeds(working, |i| {
+        let g = dot_k::<M>(&cols[i], &e);
+        keeps_seed(state, u, bounds, i, g, || dot_k::<M>(&cols[i], &cols[i]) + r[i])
+    })
+}
+
+/// Keep the seeds `keep` accepts, in order, at the front of `working`; returns how many.
+#[inline(always)]
+fn retain_seeds(working: &mut [usize], mut keep: impl FnMut(usize) -> bool) -> usize {
     let mut kept = 0;
     for p in 0..working.len() {
         let i = working[p];
-        let g = dot_k::<M>(&cols[i], &e);
-        if keeps_seed(state, u, bounds, i, g, || dot_k::<M>(&cols[i], &cols[i]) + r[i]) {
+        if keep(i) {
             working[kept] = i;
             kept += 1;
         }
@@ -1309,16 +1317,10 @@ where
             for &i in working.iter() {
                 axpy(e, &a[i * m..(i + 1) * m], u[i] - q[i]);
             }
-            let mut kept = 0;
-            for p in 0..working.len() {
-                let i = working[p];
+            retain_seeds(working, |i| {
                 let col = &a[i * m..(i + 1) * m];
-                if keeps_seed(state, u, bounds, i, dot(col, e), || dot(col, col) + r[i]) {
-                    working[kept] = i;
-                    kept += 1;
-                }
-            }
-            kept
+                keeps_seed(state, u, bounds, i, dot(col, e), || dot(col, col) + r[i])
+            })
         });
         self.seeded -= self.working.len() - kept;
         self.working.truncate(kept);
