@@ -161,6 +161,14 @@ fn prioritized_three_level_rotor_ticks_allocate_nothing() {
         iterations += out.info.iterations;
         held += out.info.saturations.len();
     }
+    // One demand held for 40 ticks: the kept factors are reused and, past 16 reuses, the steps'
+    // linear map is built (inside a tick) and applied.
+    let last = targets[targets.len() - 1];
+    for _ in 0..40 {
+        solver
+            .allocate(&Problem::target(&j, &last, &preferred, &b), &mut out)
+            .unwrap();
+    }
     let allocations = allocations() - before;
     assert!(
         held > targets.len() && iterations > 3 * targets.len(),

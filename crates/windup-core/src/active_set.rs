@@ -549,6 +549,17 @@ fn fmax(a: f64, b: f64) -> f64 {
     }
 }
 
+/// Whether `a` and `b` hold the same bits (stricter than `==` only for ±0, where a refactor is
+/// merely redundant): the first entry alone, which settles a J that moved, then one pass
+/// without an early exit, which vectorises.
+#[inline(always)]
+pub(crate) fn same_bits(a: &[f64], b: &[f64]) -> bool {
+    let bits = |x: Option<&f64>| x.map(|x| x.to_bits());
+    a.len() == b.len()
+        && bits(a.first()) == bits(b.first())
+        && a.iter().zip(b).fold(0, |acc, (x, y)| acc | (x.to_bits() ^ y.to_bits())) == 0
+}
+
 /// aᵀb of two slices of the same length (the unrolled sizes check it).
 #[inline(always)]
 pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
@@ -1146,11 +1157,7 @@ where
     #[inline(never)]
     fn weigh(&mut self, jacobian: &[f64], form: Form<'_>) -> f64 {
         let m = self.m();
-        let same = self.a_valid
-            && jacobian
-                .iter()
-                .zip(&self.j_prev)
-                .all(|(a, b)| a.to_bits() == b.to_bits());
+        let same = self.a_valid && same_bits(jacobian, &self.j_prev);
         self.j_jumped = false;
         if same {
             match form {

@@ -48,8 +48,10 @@
 //! and every held bound's price has its sign (see `kept.rs`). Only a tick whose working set
 //! changed, or whose proof fails, runs the active-set iterations above; the answer is the same
 //! lexicographic optimum either way. The nested factors are kept while J and the working set
-//! repeat bit for bit (and v, where a level keeps its direction). Such a tick reports one
-//! iteration per sub-level (two for a scaled level, one for the final regularisation).
+//! repeat bit for bit (and v, where a level keeps its direction); once they have served 16
+//! ticks in a row (a multirotor's fixed effectiveness), the levels' steps are replaced by
+//! their linear map from the targets, the held values and u_p, built once. Such a tick reports
+//! one iteration per sub-level (two for a scaled level, one for the final regularisation).
 
 use alloc::vec;
 use alloc::vec::Vec;

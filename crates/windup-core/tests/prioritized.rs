@@ -617,22 +617,36 @@ fn repeated_tick(c: &Lex) -> Result<(Allocation<Dyn>, Allocation<Dyn>), TestCase
     let (mut first, mut again) = (Allocation::new(Dyn(c.n())), Allocation::new(Dyn(c.n())));
     let p = Problem::target(&c.j, &c.v, &c.preferred, &b);
     solver.allocate(&p, &mut first).unwrap();
-    solver.allocate(&p, &mut again).unwrap();
-    let (i, d) = outside(c.lower.as_slice(), c.upper.as_slice(), again.command.as_slice());
-    prop_assert_eq!(d, 0.0, "actuator {} outside the box", i);
-    let v = lex_kkt_violation(c, &again.command);
-    prop_assert!(
-        v <= 1e-9,
-        "lexicographic KKT violation {v:e} on the repeated tick: u = {}",
-        again.command
-    );
+    // The second tick factors the kept working set, the ticks after reuse the factors, and
+    // past 16 reuses the steps run as their linear map: each must be the optimum.
     let span = 1.0 + c.upper.amax().max(c.lower.amax());
-    prop_assert!(
-        (&again.command - &first.command).amax() <= 1e-9 * span,
-        "{} vs {}",
-        again.command,
-        first.command
-    );
+    // One solve per sub-level and one for the regularisation: the kept path's count.
+    let kept = 1 + c.levels.iter().map(|l| 1 + usize::from(l.1)).sum::<usize>();
+    let mut second_kept = false;
+    for tick in 2..=20 {
+        solver.allocate(&p, &mut again).unwrap();
+        if tick == 2 {
+            second_kept = again.info.iterations == kept;
+        } else if second_kept {
+            // The same problem again: where the steps kept the working set, their map must too.
+            prop_assert_eq!(again.info.iterations, kept, "tick {}: the map declined", tick);
+        }
+        let (i, d) = outside(c.lower.as_slice(), c.upper.as_slice(), again.command.as_slice());
+        prop_assert_eq!(d, 0.0, "tick {}: actuator {} outside the box", tick, i);
+        let v = lex_kkt_violation(c, &again.command);
+        prop_assert!(
+            v <= 1e-9,
+            "lexicographic KKT violation {v:e} on repeated tick {tick}: u = {}",
+            again.command
+        );
+        prop_assert!(
+            (&again.command - &first.command).amax() <= 1e-9 * span,
+            "tick {}: {} vs {}",
+            tick,
+            again.command,
+            first.command
+        );
+    }
     Ok((first, again))
 }
 
@@ -956,6 +970,34 @@ fn kept_working_set_on_the_benchmark_problems() {
         assert!(
             kept >= 48,
             "{name}: only {kept} of 64 drifting ticks kept their working set"
+        );
+        // J fixed (a multirotor's effectiveness), the demand moving: the factors are reused and,
+        // past 16 reuses, the steps run as their linear map; every tick must still be the
+        // optimum a cold allocator finds.
+        let mut warm = Prioritized::new(case.weights.clone(), &case.levels, PrioritizedSettings::default()).unwrap();
+        let mut kept = 0;
+        for t in 0..64 {
+            let (_, v) = case.drifted(t);
+            let p = Problem::target(&case.j, &v, &up, &case.bounds);
+            warm.allocate(&p, &mut a).unwrap();
+            kept += usize::from(t >= 2 && a.info.iterations == subs + 1);
+            cold.allocate(&p, &mut z).unwrap();
+            assert!(
+                (a.command - z.command).amax() < 1e-9,
+                "{name} fixed J, tick {t}: {} vs {}",
+                a.command,
+                z.command
+            );
+            for (w, c) in warm.reports().iter().zip(cold.reports()) {
+                assert!(
+                    (w.residual - c.residual).abs() <= 1e-9 * (1.0 + c.residual),
+                    "{name} fixed J, tick {t}"
+                );
+            }
+        }
+        assert!(
+            kept >= 48,
+            "{name}: only {kept} of 62 fixed-J ticks kept their working set"
         );
     }
     check("6x6", problems::two_level_6x6());

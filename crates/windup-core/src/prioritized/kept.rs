@@ -14,13 +14,18 @@
 //! level with no held bound left to price (all pinned above it) needs no multipliers at all: as
 //! the rows above vanish on Y_s … Z_S, its stationarity is that its gradient has no part there.
 //! The factors depend on J and W only (and on v where a level keeps its direction), so they are
-//! kept while those repeat bit for bit.
+//! kept while those repeat bit for bit. The steps are then linear in the targets, the held
+//! values and u_p (the free start drops out: every direction of F is set by exactly one step),
+//! so after [`MAP_AFTER`] such ticks that map is formed once and each tick's steps are one
+//! product with it; the proof still runs on the answer, so the map's round-off is checked as
+//! the steps' is.
 //!
 //! | symbol | field | meaning |
 //! |---|---|---|
 //! | C_s, d_s | `c`, `d` | rows and targets of sub-level s: √Q_k·[J_k, −v_k·e_α] and √Q_k·v_k, or e_α and 1 for the α fit |
 //! | Y_s, Z_S | `basis` | columns `used[s]..used[s] + rank[s]`, and `final_used..` |
 //! | R_s, P_s | `qr`, `perm` | the triangular factor of (C_{s,F}·Z_{s−1})ᵀ and its row order |
+//! | G, b | `map`, `b` | the steps' map x_F = G·b, b = (d, x_W, u_p,F) |
 
 use alloc::vec;
 use alloc::vec::Vec;
@@ -29,7 +34,7 @@ use core::ops::Range;
 use nalgebra::{allocator::Allocator, DefaultAllocator, Dim};
 
 use super::{dot, pivoted_qr, Held, Level, Prioritized};
-use crate::active_set::{axpy, dot_k, ldlt_solve, small_sizes, DenseKernels, PlainKernels};
+use crate::active_set::{axpy, dot_k, ldlt_solve, same_bits, small_sizes, DenseKernels, PlainKernels};
 use crate::bounds::Side;
 use crate::math::sqrt;
 
@@ -37,6 +42,12 @@ use crate::math::sqrt;
 /// still counts as zero. Round-off of a well-conditioned level leaves about 1e-15; an
 /// ill-conditioned one that leaves more is declined (the active-set path solves it).
 const STATIONARITY: f64 = 1e-10;
+
+/// How many ticks in a row reuse the factors before the steps' linear map is built. Building it
+/// costs about (rows + nv) runs of the steps (6 × 6: 12.6 k instructions, 1.2 drift ticks)
+/// and saves about 0.2–0.6 k a tick after, so a J that repeats only for a few ticks never pays
+/// for it; a multirotor's fixed effectiveness pays once.
+const MAP_AFTER: u32 = 16;
 
 /// The kept path's workspace, built once. Per-tick vectors are compact: `f` arrays follow the
 /// order of `free`; rows, iterates and gradients over all variables put the free ones first,
@@ -95,6 +106,16 @@ pub(super) struct Kept {
     /// LDLᵀ of Z_Sᵀ·R_F·Z_S.
     rl: Vec<f64>,
     rl_inv: Vec<f64>,
+    /// With the factors reused, the steps are one linear map of the targets, the held values and
+    /// u_p on F (the free start drops out: every direction of F is set by one step): x_F = G·b,
+    /// b = (d, x_W, u_p,F), G k × (rows + nv) with leading dimension nv, built once the factors
+    /// have been reused [`MAP_AFTER`] ticks in a row. `mapped` says G belongs to the factors;
+    /// `b` is its scratch.
+    map: Vec<f64>,
+    mapped: bool,
+    /// Ticks in a row that reused the factors (up to [`MAP_AFTER`]).
+    reuses: u32,
+    b: Vec<f64>,
     /// The iterate (F then W), u_p on F, a gradient with multipliers added (F then W),
     /// coordinates along a block of the basis, a row over all variables (index order).
     x: Vec<f64>,
@@ -153,6 +174,10 @@ impl Kept {
             final_used: 0,
             rl: vec![0.0; nv * nv],
             rl_inv: vec![0.0; nv],
+            map: vec![0.0; nv * (rows + nv)],
+            mapped: false,
+            reuses: 0,
+            b: vec![0.0; rows + nv],
             x: vec![0.0; nv],
             pf: vec![0.0; nv],
             g: vec![0.0; nv],
@@ -165,6 +190,7 @@ impl Kept {
     pub(super) fn forget(&mut self) {
         self.valid = false;
         self.factored = false;
+        self.mapped = false;
     }
 
     /// Sub-levels, the final regularisation not counted.
@@ -390,7 +416,11 @@ where
             return false;
         }
         self.kept_targets();
-        self.kept_steps();
+        if self.kept.mapped {
+            self.kept_apply_map();
+        } else {
+            self.kept_steps();
+        }
         // Inside the box within the boundary tolerance; a free variable that close to a bound
         // is put on it (round-off of a level that drives it there), as a held one would be.
         let (tol, kp) = (self.settings.boundary_tolerance, &mut self.kept);
@@ -420,11 +450,17 @@ where
     fn kept_factors(&mut self, jacobian: &[f64]) -> bool {
         let (m, n) = (self.m(), self.n());
         let kp = &mut self.kept;
-        let same_v = !kp.scaled || kp.key_v[..] == self.v[..];
-        if kp.factored && same_v && kp.key_state[..] == self.state[..] && kp.key_j[..] == jacobian[..m * n] {
+        let same_v = !kp.scaled || same_bits(&kp.key_v, &self.v);
+        if kp.factored && same_v && kp.key_state[..] == self.state[..] && same_bits(&kp.key_j, &jacobian[..m * n]) {
+            if !kp.mapped {
+                kp.reuses += 1;
+                if kp.reuses >= MAP_AFTER {
+                    self.kept_map();
+                }
+            }
             return true;
         }
-        kp.factored = false;
+        (kp.factored, kp.mapped, kp.reuses) = (false, false, 0);
         kp.key_state.copy_from_slice(&self.state);
         kp.key_j.copy_from_slice(&jacobian[..m * n]);
         kp.key_v.copy_from_slice(&self.v);
@@ -471,12 +507,9 @@ where
                     let jr = kp.output[r];
                     let w = sq[jr];
                     let mut j2 = 0.0;
-                    for ((&p, c), src) in pos[..n]
-                        .iter()
-                        .zip(&mut colsum[..n])
-                        .zip(jacobian[jr..].iter().step_by(m))
-                    {
-                        let e = w * src;
+                    // J is column-major: row jr of column i is entry jr of the i-th chunk.
+                    for ((&p, c), col) in pos[..n].iter().zip(&mut colsum[..n]).zip(jacobian.chunks_exact(m)) {
+                        let e = w * col[jr];
                         cr[p] = e;
                         *c += e * e;
                         j2 += e * e;
@@ -625,6 +658,52 @@ where
                 };
             }
         }
+    }
+
+    /// G, column by column: the steps from x_F = 0 with one entry of b set to 1 and the others 0
+    /// (rows + nv runs of [`Self::kept_steps`], once per factorisation).
+    #[inline(never)]
+    fn kept_map(&mut self) {
+        let nv = self.nv;
+        let kp = &mut self.kept;
+        let (k, rows) = (kp.free.len(), kp.row_start[kp.sub_level.len()]);
+        let nw = nv - k;
+        // This tick's x_W and u_p,F wait in b while the unit vectors run (d is this tick's
+        // only after the factors, and x_F is the map's to set).
+        kp.b[..nw].copy_from_slice(&kp.x[k..nv]);
+        kp.b[nw..nv].copy_from_slice(&kp.pf[..k]);
+        for col in 0..rows + nv {
+            let kp = &mut self.kept;
+            kp.d[..rows].fill(0.0);
+            kp.x[..nv].fill(0.0);
+            kp.pf[..k].fill(0.0);
+            match col {
+                c if c < rows => kp.d[c] = 1.0,
+                c if c < rows + nw => kp.x[k + c - rows] = 1.0,
+                c => kp.pf[c - rows - nw] = 1.0,
+            }
+            self.kept_steps();
+            let kp = &mut self.kept;
+            kp.map[col * nv..col * nv + k].copy_from_slice(&kp.x[..k]);
+        }
+        let kp = &mut self.kept;
+        kp.x[k..nv].copy_from_slice(&kp.b[..nw]);
+        kp.pf[..k].copy_from_slice(&kp.b[nw..nv]);
+        kp.mapped = true;
+    }
+
+    /// The steps as x_F = G·b.
+    fn kept_apply_map(&mut self) {
+        let nv = self.nv;
+        let kp = &mut self.kept;
+        let (k, rows) = (kp.free.len(), kp.row_start[kp.sub_level.len()]);
+        let nw = nv - k;
+        kp.b[..rows].copy_from_slice(&kp.d[..rows]);
+        kp.b[rows..rows + nw].copy_from_slice(&kp.x[k..nv]);
+        kp.b[rows + nw..rows + nv].copy_from_slice(&kp.pf[..k]);
+        let xf = &mut kp.x[..k];
+        xf.fill(0.0);
+        step(xf, &kp.map, &kp.b[..rows + nv], 0, nv);
     }
 
     /// Each level's least-squares step along its Y_s, then the regularisation along Z_S.
