@@ -617,12 +617,12 @@ fn repeated_tick(c: &Lex) -> Result<(Allocation<Dyn>, Allocation<Dyn>), TestCase
     let (mut first, mut again) = (Allocation::new(Dyn(c.n())), Allocation::new(Dyn(c.n())));
     let p = Problem::target(&c.j, &c.v, &c.preferred, &b);
     solver.allocate(&p, &mut first).unwrap();
-    // The second tick factors the kept working set, the ticks after reuse the factors, and
-    // past 16 reuses the steps run as their linear map: each must be the optimum.
     let span = 1.0 + c.upper.amax().max(c.lower.amax());
     // One solve per sub-level and one for the regularisation: the kept path's count.
     let kept = 1 + c.levels.iter().map(|l| 1 + usize::from(l.1)).sum::<usize>();
     let mut second_kept = false;
+    // The second tick factors the kept working set, the ticks after reuse the factors, and
+    // past 16 reuses the steps run as their linear map: each must be the optimum.
     for tick in 2..=20 {
         solver.allocate(&p, &mut again).unwrap();
         if tick == 2 {
