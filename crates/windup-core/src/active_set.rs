@@ -549,9 +549,10 @@ fn fmax(a: f64, b: f64) -> f64 {
     }
 }
 
-/// Whether `a` and `b` hold the same bits (stricter than `==` only for ±0, where a refactor is
-/// merely redundant): the first entry alone, which settles a J that moved, then one pass
-/// without an early exit, which vectorises.
+/// Whether `a` and `b` hold the same bits (unlike `==`, +0 and −0 differ, which only costs a
+/// redundant refactor, and a NaN equals itself, which validated input never holds): the first
+/// entry alone, which settles a J that moved, then one pass without an early exit, which
+/// vectorises.
 #[inline(always)]
 pub(crate) fn same_bits(a: &[f64], b: &[f64]) -> bool {
     let bits = |x: Option<&f64>| x.map(|x| x.to_bits());

@@ -72,7 +72,7 @@ pub use limiter::{
     AccelerationLimiter, FrozenLimiter, KeepOutInterval, Limiter, PositionLimiter, RateLimiter, TickContext, Unlimited,
 };
 pub use plant::{ForwardMap, LinearPlant, Plant};
-pub use prioritized::{Level, LevelReport, Prioritized, PrioritizedSettings};
+pub use prioritized::{Level, LevelReport, Prioritized, PrioritizedSettings, TickPath};
 pub use refine::{RefineSettings, Refined, RefinementInfo};
 pub use weights::Weights;
 pub use windup::{run_sequential, MaskedGain, OrderPolicy, SequentialBackend, WindupFeedback, WindupSettings};

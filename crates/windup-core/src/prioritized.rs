@@ -48,10 +48,11 @@
 //! and every held bound's price has its sign (see `kept.rs`). Only a tick whose working set
 //! changed, or whose proof fails, runs the active-set iterations above; the answer is the same
 //! lexicographic optimum either way. The nested factors are kept while J and the working set
-//! repeat bit for bit (and v, where a level keeps its direction); once they have served 16
-//! ticks in a row (a multirotor's fixed effectiveness), the levels' steps are replaced by
-//! their linear map from the targets, the held values and u_p, built once. Such a tick reports
-//! one iteration per sub-level (two for a scaled level, one for the final regularisation).
+//! repeat bit for bit (and v, where a level keeps its direction); on their 16th reuse (a
+//! multirotor's fixed effectiveness) the levels' steps are replaced by their linear map from
+//! the targets, the held values and u_p, built once in that tick. A tick on the kept working
+//! set, however its steps ran, reports one iteration per sub-level (two for a scaled level, one
+//! for the final regularisation); [`Prioritized::last_path`] says which path ran.
 
 use alloc::vec;
 use alloc::vec::Vec;
@@ -425,6 +426,24 @@ impl LevelReport {
     }
 }
 
+/// How the last tick was solved (see "The kept working set" in the module docs): for monitoring
+/// a real-time loop, and for tests that must see which path ran. Every path gives the same
+/// lexicographic optimum.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[non_exhaustive]
+pub enum TickPath {
+    /// The active-set iterations (no tick yet, a changed working set, or a declined proof).
+    #[default]
+    ActiveSet,
+    /// The previous tick's working set, its nested factors formed this tick.
+    KeptFactored,
+    /// The previous tick's working set on the factors of an earlier tick (J, the working set
+    /// and, with a scaled level, v repeated bit for bit).
+    KeptReused,
+    /// As [`TickPath::KeptReused`], the steps run as their linear map.
+    KeptMapped,
+}
+
 /// Where a variable stands in the working set.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Held {
@@ -525,6 +544,8 @@ where
     pending: Vec<Vec<(usize, Side)>>,
     /// The kept-working-set path's workspace (see [`kept`]).
     kept: Kept,
+    /// How the last tick was solved.
+    path: TickPath,
 }
 
 impl<M: Dim, N: Dim> Prioritized<M, N>
@@ -619,6 +640,7 @@ where
             previous: (0..subs).map(|_| Vec::with_capacity(nv)).collect(),
             pending: (0..subs).map(|_| Vec::with_capacity(nv)).collect(),
             kept,
+            path: TickPath::ActiveSet,
         })
     }
 
@@ -654,6 +676,11 @@ where
     pub fn iteration_bound(&self) -> usize {
         let subs = self.levels.len() + (self.nv - self.n_len) + 1;
         self.level_cap() * subs
+    }
+
+    /// How the last tick was solved.
+    pub fn last_path(&self) -> TickPath {
+        self.path
     }
 
     /// The first level (0-based) whose demand the last tick did not meet, if any.
@@ -1090,17 +1117,18 @@ where
             }
         };
         // The previous tick's working set, held throughout: one pass and a proof, or nothing.
-        if self.settings.warm_start
-            && self.kept.valid
-            && self.solve_kept(
+        self.path = TickPath::ActiveSet;
+        if self.settings.warm_start && self.kept.valid {
+            if let Some(path) = self.solve_kept(
                 jacobian,
                 bounds.lower.as_slice(),
                 bounds.upper.as_slice(),
                 out.clipped.as_slice(),
                 anchor,
-            )
-        {
-            return self.finish(out, Solved::exact(self.kept.subs() + 1));
+            ) {
+                self.path = path;
+                return self.finish(out, Solved::exact(self.kept.subs() + 1));
+            }
         }
         let asked = problem.asked().as_slice();
         self.working.clear();

@@ -7,7 +7,7 @@ use nalgebra::{DMatrix, DVector, Dyn, SMatrix, SVector, U2, U4};
 use proptest::prelude::*;
 use windup_core::{
     ActiveSetSettings, ActiveSetWls, Allocation, Bounds, ControlAllocator, Level, Limit, Prioritized,
-    PrioritizedSettings, Problem, SetupError, TickStatus, Weights,
+    PrioritizedSettings, Problem, SetupError, TickPath, TickStatus, Weights,
 };
 use windup_testkit::outside;
 
@@ -608,9 +608,9 @@ fn nearly_dependent_top_level() {
     agreement(&c).unwrap();
 }
 
-/// The same tick twice, the second from the kept working set: the lexicographic KKT conditions
-/// at the second answer (checked as for the first) and the first answer again. Returns both
-/// ticks' allocations.
+/// The same tick 20 times, from the second on from the kept working set (its steps, then their
+/// map): the path each tick takes, the lexicographic KKT conditions at each answer (checked as
+/// for the first) and the first answer again. Returns the first and the last allocation.
 fn repeated_tick(c: &Lex) -> Result<(Allocation<Dyn>, Allocation<Dyn>), TestCaseError> {
     let b = c.bounds();
     let mut solver = Prioritized::new(c.weights(), &c.levels(), PrioritizedSettings::default()).unwrap();
@@ -618,27 +618,35 @@ fn repeated_tick(c: &Lex) -> Result<(Allocation<Dyn>, Allocation<Dyn>), TestCase
     let p = Problem::target(&c.j, &c.v, &c.preferred, &b);
     solver.allocate(&p, &mut first).unwrap();
     let span = 1.0 + c.upper.amax().max(c.lower.amax());
-    // One solve per sub-level and one for the regularisation: the kept path's count.
-    let kept = 1 + c.levels.iter().map(|l| 1 + usize::from(l.1)).sum::<usize>();
     let mut second_kept = false;
-    // The second tick factors the kept working set, the ticks after reuse the factors, and
-    // past 16 reuses the steps run as their linear map: each must be the optimum.
+    // Where the second tick keeps the working set (factoring it), the same problem must keep it
+    // on every tick after: ticks 3 to 17 reuse the factors, and tick 18 (their 16th reuse)
+    // builds the steps' linear map, which ticks 18 to 20 apply. Each must be the optimum.
     for tick in 2..=20 {
         solver.allocate(&p, &mut again).unwrap();
+        let path = solver.last_path();
         if tick == 2 {
-            second_kept = again.info.iterations == kept;
+            second_kept = path == TickPath::KeptFactored;
         } else if second_kept {
-            // The same problem again: where the steps kept the working set, their map must too.
-            prop_assert_eq!(again.info.iterations, kept, "tick {}: the map declined", tick);
+            let expected = if tick < 18 {
+                TickPath::KeptReused
+            } else {
+                TickPath::KeptMapped
+            };
+            prop_assert_eq!(path, expected, "tick {}", tick);
         }
         let (i, d) = outside(c.lower.as_slice(), c.upper.as_slice(), again.command.as_slice());
         prop_assert_eq!(d, 0.0, "tick {}: actuator {} outside the box", tick, i);
-        let v = lex_kkt_violation(c, &again.command);
-        prop_assert!(
-            v <= 1e-9,
-            "lexicographic KKT violation {v:e} on repeated tick {tick}: u = {}",
-            again.command
-        );
+        // (The independent KKT check covers unscaled levels; with scaled ones the first tick is
+        // held to the brute-force oracle instead, and every later one to the first.)
+        if c.levels.iter().all(|l| !l.1) {
+            let v = lex_kkt_violation(c, &again.command);
+            prop_assert!(
+                v <= 1e-9,
+                "lexicographic KKT violation {v:e} on repeated tick {tick}: u = {}",
+                again.command
+            );
+        }
         prop_assert!(
             (&again.command - &first.command).amax() <= 1e-9 * span,
             "tick {}: {} vs {}",
@@ -699,6 +707,15 @@ proptest! {
     /// second answer (checked as for the first) and the first answer again.
     #[test]
     fn repeated_tick_is_exact(c in lex(5, 5, false)) {
+        repeated_tick(&c)?;
+    }
+
+    /// As `repeated_tick_is_exact` with direction-preserving levels (an α among the free
+    /// variables, with no R weight and its fit's target 1, or held), in the steps and in their
+    /// map: the first tick agrees with the brute-force oracle, every later one with the first.
+    #[test]
+    fn repeated_tick_is_exact_with_scaled_levels(c in lex(4, 4, true)) {
+        agreement(&c)?;
         repeated_tick(&c)?;
     }
 
@@ -971,16 +988,18 @@ fn kept_working_set_on_the_benchmark_problems() {
             kept >= 48,
             "{name}: only {kept} of 64 drifting ticks kept their working set"
         );
-        // J fixed (a multirotor's effectiveness), the demand moving: the factors are reused and,
-        // past 16 reuses, the steps run as their linear map; every tick must still be the
-        // optimum a cold allocator finds.
+        // J fixed (a multirotor's effectiveness), the demand moving: without a scaled level the
+        // factors are reused (the rows do not depend on v) and from their 16th reuse the steps
+        // run as their map; with one, v is part of the key, so every tick refactors. Every tick
+        // must still be the optimum a cold allocator finds.
+        let scaled = case.levels.iter().any(Level::is_scaled);
         let mut warm = Prioritized::new(case.weights.clone(), &case.levels, PrioritizedSettings::default()).unwrap();
-        let mut kept = 0;
+        let mut mapped = 0;
         for t in 0..64 {
             let (_, v) = case.drifted(t);
             let p = Problem::target(&case.j, &v, &up, &case.bounds);
             warm.allocate(&p, &mut a).unwrap();
-            kept += usize::from(t >= 2 && a.info.iterations == subs + 1);
+            mapped += usize::from(warm.last_path() == TickPath::KeptMapped);
             cold.allocate(&p, &mut z).unwrap();
             assert!(
                 (a.command - z.command).amax() < 1e-9,
@@ -993,12 +1012,24 @@ fn kept_working_set_on_the_benchmark_problems() {
                     (w.residual - c.residual).abs() <= 1e-9 * (1.0 + c.residual),
                     "{name} fixed J, tick {t}"
                 );
+                assert_eq!(w.limited, c.limited, "{name} fixed J, tick {t}");
             }
         }
-        assert!(
-            kept >= 48,
-            "{name}: only {kept} of 62 fixed-J ticks kept their working set"
-        );
+        if scaled {
+            assert_eq!(mapped, 0, "{name}: a scaled level's factors follow v");
+        } else {
+            assert!(mapped >= 40, "{name}: only {mapped} of 64 fixed-J ticks ran the map");
+        }
+        // J and v both fixed: the map serves a scaled level too.
+        let p = Problem::target(&case.j, &case.v, &up, &case.bounds);
+        let mut warm = Prioritized::new(case.weights.clone(), &case.levels, PrioritizedSettings::default()).unwrap();
+        warm.allocate(&p, &mut a).unwrap();
+        for _ in 0..20 {
+            warm.allocate(&p, &mut a).unwrap();
+        }
+        assert_eq!(warm.last_path(), TickPath::KeptMapped, "{name}");
+        cold.allocate(&p, &mut z).unwrap();
+        assert!((a.command - z.command).amax() < 1e-9, "{name} fixed J and v");
     }
     check("6x6", problems::two_level_6x6());
     check("quad", problems::three_level_quad());

@@ -15,10 +15,12 @@
 //! the rows above vanish on Y_s … Z_S, its stationarity is that its gradient has no part there.
 //! The factors depend on J and W only (and on v where a level keeps its direction), so they are
 //! kept while those repeat bit for bit. The steps are then linear in the targets, the held
-//! values and u_p (the free start drops out: every direction of F is set by exactly one step),
-//! so after [`MAP_AFTER`] such ticks that map is formed once and each tick's steps are one
-//! product with it; the proof still runs on the answer, so the map's round-off is checked as
-//! the steps' is.
+//! values and u_p, and the free start drops out: every direction of F is set by exactly one
+//! step (up to the rows a rank decision leaves out, which reach no further than the rank
+//! tolerance). So on the [`MAP_AFTER`]th reuse of the same factors that map is formed, and each
+//! tick's steps are one product with it. The proof still runs on the answer, so the map's
+//! round-off is checked as the steps' is, and a map whose answer is declined is dropped for
+//! those factors.
 //!
 //! | symbol | field | meaning |
 //! |---|---|---|
@@ -33,7 +35,7 @@ use core::ops::Range;
 
 use nalgebra::{allocator::Allocator, DefaultAllocator, Dim};
 
-use super::{dot, pivoted_qr, Held, Level, Prioritized};
+use super::{dot, pivoted_qr, Held, Level, Prioritized, TickPath};
 use crate::active_set::{axpy, dot_k, ldlt_solve, same_bits, small_sizes, DenseKernels, PlainKernels};
 use crate::bounds::Side;
 use crate::math::sqrt;
@@ -43,10 +45,12 @@ use crate::math::sqrt;
 /// ill-conditioned one that leaves more is declined (the active-set path solves it).
 const STATIONARITY: f64 = 1e-10;
 
-/// How many ticks in a row reuse the factors before the steps' linear map is built. Building it
-/// costs about (rows + nv) runs of the steps (6 × 6: 12.6 k instructions, 1.2 drift ticks)
-/// and saves about 0.2–0.6 k a tick after, so a J that repeats only for a few ticks never pays
-/// for it; a multirotor's fixed effectiveness pays once.
+/// On which reuse of the same factors the steps' linear map is built (in that tick, which then
+/// applies it). Building costs about (rows + nv) runs of the steps: that tick takes 17.3 k
+/// instructions on the 6 × 6 benchmark, against 10.3 k for a tick that refactors and 4.6 k for
+/// one that applies the map. The map saves 0.1–0.6 k a tick, so a J that repeats for fewer
+/// ticks never pays for it, one held for a few dozen ticks about breaks even, and a
+/// multirotor's fixed effectiveness pays once.
 const MAP_AFTER: u32 = 16;
 
 /// The kept path's workspace, built once. Per-tick vectors are compact: `f` arrays follow the
@@ -107,13 +111,16 @@ pub(super) struct Kept {
     rl: Vec<f64>,
     rl_inv: Vec<f64>,
     /// With the factors reused, the steps are one linear map of the targets, the held values and
-    /// u_p on F (the free start drops out: every direction of F is set by one step): x_F = G·b,
-    /// b = (d, x_W, u_p,F), G k × (rows + nv) with leading dimension nv, built once the factors
-    /// have been reused [`MAP_AFTER`] ticks in a row. `mapped` says G belongs to the factors;
-    /// `b` is its scratch.
+    /// u_p on F: x_F = G·b, b = (d, x_W, u_p,F), G k × (rows + nv) with leading dimension nv,
+    /// built on the [`MAP_AFTER`]th reuse. `mapped` says G belongs to the factors; `b` is its
+    /// scratch.
     map: Vec<f64>,
     mapped: bool,
-    /// Ticks in a row that reused the factors (up to [`MAP_AFTER`]).
+    /// Whether a tick on the map declined, so these factors run their steps from then on.
+    map_refused: bool,
+    /// How this tick's steps run, once the factors are known.
+    steps_path: Option<TickPath>,
+    /// How many ticks have reused the factors (up to [`MAP_AFTER`]).
     reuses: u32,
     b: Vec<f64>,
     /// The iterate (F then W), u_p on F, a gradient with multipliers added (F then W),
@@ -176,6 +183,8 @@ impl Kept {
             rl_inv: vec![0.0; nv],
             map: vec![0.0; nv * (rows + nv)],
             mapped: false,
+            map_refused: false,
+            steps_path: None,
             reuses: 0,
             b: vec![0.0; rows + nv],
             x: vec![0.0; nv],
@@ -191,6 +200,7 @@ impl Kept {
         self.valid = false;
         self.factored = false;
         self.mapped = false;
+        self.map_refused = false;
     }
 
     /// Sub-levels, the final regularisation not counted.
@@ -365,11 +375,11 @@ impl<M: Dim, N: Dim> Prioritized<M, N>
 where
     DefaultAllocator: Allocator<M> + Allocator<N>,
 {
-    /// Hold the previous tick's final working set and solve every level once. `true` with the
-    /// answer in `x`, the working set in `working`, the prices in `lambda`, the pins, the
-    /// sub-levels' working sets in `pending` and the per-level report filled when the answer is
-    /// proven to be the lexicographic optimum; `false` (nothing decided) when not. `start`
-    /// holds the free actuators' starting values, `anchor` u_p (actuator units).
+    /// Hold the previous tick's final working set and solve every level once. The path taken,
+    /// with the answer in `x`, the working set in `working`, the prices in `lambda`, the pins,
+    /// the sub-levels' working sets in `pending` and the per-level report filled, when the
+    /// answer is proven to be the lexicographic optimum; `None` (nothing decided) when not.
+    /// `start` holds the free actuators' starting values, `anchor` u_p (actuator units).
     pub(super) fn solve_kept(
         &mut self,
         jacobian: &[f64],
@@ -377,7 +387,27 @@ where
         upper: &[f64],
         start: &[f64],
         anchor: &[f64],
-    ) -> bool {
+    ) -> Option<TickPath> {
+        self.kept.steps_path = None;
+        let path = self.kept_pass(jacobian, lower, upper, start, anchor);
+        if path.is_none() && self.kept.steps_path == Some(TickPath::KeptMapped) {
+            // Declined on the map's answer (its round-off, or a working set that no longer
+            // holds): these factors run their steps from now on, so a map that fails its proof
+            // is not paid for again on every tick.
+            (self.kept.mapped, self.kept.map_refused) = (false, true);
+        }
+        path
+    }
+
+    /// [`Self::solve_kept`]'s one pass.
+    fn kept_pass(
+        &mut self,
+        jacobian: &[f64],
+        lower: &[f64],
+        upper: &[f64],
+        start: &[f64],
+        anchor: &[f64],
+    ) -> Option<TickPath> {
         let (n, nv) = (self.n(), self.nv);
         self.working.clear();
         self.kept.free.clear();
@@ -403,7 +433,7 @@ where
                 Held::Upper => hi,
             };
             if !bound.is_finite() {
-                return false;
+                return None;
             }
             // Parked in `row` until the free count, where the held part of x begins, is known.
             self.kept.row[self.working.len()] = bound;
@@ -412,11 +442,11 @@ where
         let (k, nw) = (self.kept.free.len(), self.working.len());
         let kp = &mut self.kept;
         kp.x[k..k + nw].copy_from_slice(&kp.row[..nw]);
-        if !self.kept_factors(jacobian) {
-            return false;
-        }
+        let path = self.kept_factors(jacobian)?;
+        self.kept.steps_path = Some(path);
+        // (The targets after the factors: building the map runs the steps on unit targets.)
         self.kept_targets();
-        if self.kept.mapped {
+        if path == TickPath::KeptMapped {
             self.kept_apply_map();
         } else {
             self.kept_steps();
@@ -427,7 +457,7 @@ where
         for (&i, xi) in kp.free.iter().zip(&mut kp.x) {
             let (lo, hi) = (self.lo[i], self.hi[i]);
             if !(xi.is_finite() && *xi >= lo - tol && *xi <= hi + tol) {
-                return false;
+                return None;
             }
             if *xi >= hi - tol {
                 *xi = hi;
@@ -440,32 +470,38 @@ where
             self.x[i] = xi;
         }
         if !self.kept_verify(anchor) {
-            return false;
+            return None;
         }
         self.kept_report();
-        true
+        Some(path)
     }
 
-    /// The rows of every sub-level and their nested factors, unless J, W (and v) repeat.
-    fn kept_factors(&mut self, jacobian: &[f64]) -> bool {
+    /// The rows of every sub-level and their nested factors, unless J, W (and v) repeat; on
+    /// the [`MAP_AFTER`]th reuse of the same factors, the steps' map too. The path the steps
+    /// take, or `None` if a factor meets a non-positive pivot.
+    fn kept_factors(&mut self, jacobian: &[f64]) -> Option<TickPath> {
         let (m, n) = (self.m(), self.n());
         let kp = &mut self.kept;
         let same_v = !kp.scaled || same_bits(&kp.key_v, &self.v);
         if kp.factored && same_v && kp.key_state[..] == self.state[..] && same_bits(&kp.key_j, &jacobian[..m * n]) {
-            if !kp.mapped {
+            if !kp.mapped && !kp.map_refused {
                 kp.reuses += 1;
                 if kp.reuses >= MAP_AFTER {
                     self.kept_map();
                 }
             }
-            return true;
+            return Some(if self.kept.mapped {
+                TickPath::KeptMapped
+            } else {
+                TickPath::KeptReused
+            });
         }
-        (kp.factored, kp.mapped, kp.reuses) = (false, false, 0);
+        (kp.factored, kp.mapped, kp.map_refused, kp.reuses) = (false, false, false, 0);
         kp.key_state.copy_from_slice(&self.state);
         kp.key_j.copy_from_slice(&jacobian[..m * n]);
         kp.key_v.copy_from_slice(&self.v);
         self.kept_rows(jacobian);
-        self.kept_bases()
+        self.kept_bases().then_some(TickPath::KeptFactored)
     }
 
     /// The rows of every sub-level split into F and W, their 1 / ‖row‖², each sub-level's
