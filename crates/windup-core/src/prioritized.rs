@@ -1129,6 +1129,7 @@ where
                 self.path = path;
                 return self.finish(out, Solved::exact(self.kept.subs() + 1));
             }
+            self.kept.declined();
         }
         let asked = problem.asked().as_slice();
         self.working.clear();

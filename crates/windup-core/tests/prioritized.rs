@@ -926,7 +926,8 @@ fn warm_start_saves_iterations() {
 
 /// On the benchmark's problems the repeated tick keeps the working set (one solve per
 /// sub-level, the final regularisation included) and answers as the first tick did; along a
-/// drifting trajectory (J and v change every tick) the warm allocator answers as a cold one.
+/// drifting trajectory (J and v change every tick), and with J fixed, the warm allocator
+/// answers as a cold one; with J and v fixed the ticks reach the steps' map.
 #[test]
 fn kept_working_set_on_the_benchmark_problems() {
     fn check<const M: usize, const N: usize>(name: &str, case: problems::Case<M, N>) {
@@ -963,62 +964,52 @@ fn kept_working_set_on_the_benchmark_problems() {
             a.command,
             z.command
         );
-        let mut kept = 0;
-        for t in 0..64 {
-            let (j, v) = case.drifted(t);
-            let p = Problem::target(&j, &v, &up, &case.bounds);
-            warm.allocate(&p, &mut a).unwrap();
-            kept += usize::from(a.info.iterations == subs + 1);
-            cold.allocate(&p, &mut z).unwrap();
-            assert!(
-                (a.command - z.command).amax() < 1e-9,
-                "{name} tick {t}: {} vs {}",
-                a.command,
-                z.command
-            );
-            for (w, c) in warm.reports().iter().zip(cold.reports()) {
-                assert!(
-                    (w.residual - c.residual).abs() <= 1e-9 * (1.0 + c.residual),
-                    "{name} tick {t}"
-                );
-                assert_eq!(w.limited, c.limited, "{name} tick {t}");
-            }
-        }
-        assert!(
-            kept >= 48,
-            "{name}: only {kept} of 64 drifting ticks kept their working set"
-        );
-        // J fixed (a multirotor's effectiveness), the demand moving: without a scaled level the
-        // factors are reused (the rows do not depend on v) and from their 16th reuse the steps
-        // run as their map; with one, v is part of the key, so every tick refactors. Every tick
-        // must still be the optimum a cold allocator finds.
+        // Along the drifting trajectory (J and v change every tick), and with J fixed (a
+        // multirotor's effectiveness) and only v moving, the warm allocator answers as a cold
+        // one. With J fixed and no scaled level the factors are reused (the rows do not depend
+        // on v) and from their 16th reuse the steps run as their map; a scaled level puts v in
+        // the key, so those ticks refactor.
         let scaled = case.levels.iter().any(Level::is_scaled);
-        let mut warm = Prioritized::new(case.weights.clone(), &case.levels, PrioritizedSettings::default()).unwrap();
-        let mut mapped = 0;
-        for t in 0..64 {
-            let (_, v) = case.drifted(t);
-            let p = Problem::target(&case.j, &v, &up, &case.bounds);
-            warm.allocate(&p, &mut a).unwrap();
-            mapped += usize::from(warm.last_path() == TickPath::KeptMapped);
-            cold.allocate(&p, &mut z).unwrap();
-            assert!(
-                (a.command - z.command).amax() < 1e-9,
-                "{name} fixed J, tick {t}: {} vs {}",
-                a.command,
-                z.command
-            );
-            for (w, c) in warm.reports().iter().zip(cold.reports()) {
+        let mut fresh = Prioritized::new(case.weights.clone(), &case.levels, PrioritizedSettings::default()).unwrap();
+        for fixed_j in [false, true] {
+            let (warm, label) = if fixed_j {
+                (&mut fresh, "fixed J")
+            } else {
+                (&mut warm, "drift")
+            };
+            let (mut kept, mut mapped) = (0, 0);
+            for t in 0..64 {
+                let (j, v) = case.drifted(t);
+                let j = if fixed_j { case.j } else { j };
+                let p = Problem::target(&j, &v, &up, &case.bounds);
+                warm.allocate(&p, &mut a).unwrap();
+                kept += usize::from(a.info.iterations == subs + 1);
+                mapped += usize::from(warm.last_path() == TickPath::KeptMapped);
+                cold.allocate(&p, &mut z).unwrap();
                 assert!(
-                    (w.residual - c.residual).abs() <= 1e-9 * (1.0 + c.residual),
-                    "{name} fixed J, tick {t}"
+                    (a.command - z.command).amax() < 1e-9,
+                    "{name} {label} tick {t}: {} vs {}",
+                    a.command,
+                    z.command
                 );
-                assert_eq!(w.limited, c.limited, "{name} fixed J, tick {t}");
+                for (w, c) in warm.reports().iter().zip(cold.reports()) {
+                    assert!(
+                        (w.residual - c.residual).abs() <= 1e-9 * (1.0 + c.residual),
+                        "{name} {label} tick {t}"
+                    );
+                    assert_eq!(w.limited, c.limited, "{name} {label} tick {t}");
+                }
             }
-        }
-        if scaled {
-            assert_eq!(mapped, 0, "{name}: a scaled level's factors follow v");
-        } else {
-            assert!(mapped >= 40, "{name}: only {mapped} of 64 fixed-J ticks ran the map");
+            if !fixed_j {
+                assert!(
+                    kept >= 48,
+                    "{name}: only {kept} of 64 drifting ticks kept their working set"
+                );
+            } else if scaled {
+                assert_eq!(mapped, 0, "{name}: a scaled level's factors follow v");
+            } else {
+                assert!(mapped >= 40, "{name}: only {mapped} of 64 fixed-J ticks ran the map");
+            }
         }
         // J and v both fixed: the map serves a scaled level too.
         let p = Problem::target(&case.j, &case.v, &up, &case.bounds);

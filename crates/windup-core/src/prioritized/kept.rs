@@ -203,6 +203,15 @@ impl Kept {
         self.map_refused = false;
     }
 
+    /// After a tick the kept path declined: if it declined the map's answer (its round-off, or a
+    /// working set that no longer holds), these factors run their steps from now on, so a map
+    /// that fails its proof is not paid for again on every tick.
+    pub(super) fn declined(&mut self) {
+        if self.steps_path == Some(TickPath::KeptMapped) {
+            (self.mapped, self.map_refused) = (false, true);
+        }
+    }
+
     /// Sub-levels, the final regularisation not counted.
     pub(super) fn subs(&self) -> usize {
         self.sub_level.len()
@@ -378,8 +387,9 @@ where
     /// Hold the previous tick's final working set and solve every level once. The path taken,
     /// with the answer in `x`, the working set in `working`, the prices in `lambda`, the pins,
     /// the sub-levels' working sets in `pending` and the per-level report filled, when the
-    /// answer is proven to be the lexicographic optimum; `None` (nothing decided) when not.
-    /// `start` holds the free actuators' starting values, `anchor` u_p (actuator units).
+    /// answer is proven to be the lexicographic optimum; `None` (nothing decided) when not,
+    /// after which the caller calls [`Kept::declined`]. `start` holds the free actuators'
+    /// starting values, `anchor` u_p (actuator units).
     pub(super) fn solve_kept(
         &mut self,
         jacobian: &[f64],
@@ -389,25 +399,6 @@ where
         anchor: &[f64],
     ) -> Option<TickPath> {
         self.kept.steps_path = None;
-        let path = self.kept_pass(jacobian, lower, upper, start, anchor);
-        if path.is_none() && self.kept.steps_path == Some(TickPath::KeptMapped) {
-            // Declined on the map's answer (its round-off, or a working set that no longer
-            // holds): these factors run their steps from now on, so a map that fails its proof
-            // is not paid for again on every tick.
-            (self.kept.mapped, self.kept.map_refused) = (false, true);
-        }
-        path
-    }
-
-    /// [`Self::solve_kept`]'s one pass.
-    fn kept_pass(
-        &mut self,
-        jacobian: &[f64],
-        lower: &[f64],
-        upper: &[f64],
-        start: &[f64],
-        anchor: &[f64],
-    ) -> Option<TickPath> {
         let (n, nv) = (self.n(), self.nv);
         self.working.clear();
         self.kept.free.clear();
