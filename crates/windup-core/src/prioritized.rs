@@ -444,6 +444,19 @@ pub enum TickPath {
     KeptMapped,
 }
 
+impl TickPath {
+    /// The path's name in the Python package's reports: `active-set`, `kept-factored`,
+    /// `kept-reused` or `kept-mapped`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::ActiveSet => "active-set",
+            Self::KeptFactored => "kept-factored",
+            Self::KeptReused => "kept-reused",
+            Self::KeptMapped => "kept-mapped",
+        }
+    }
+}
+
 /// Where a variable stands in the working set.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Held {

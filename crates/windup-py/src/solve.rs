@@ -37,6 +37,7 @@ pub struct Allocation {
     final_clamp: f64,
     levels: Option<Vec<LevelOut>>,
     first_limited: Option<usize>,
+    path: Option<&'static str>,
 }
 
 impl Allocation {
@@ -61,6 +62,7 @@ impl Allocation {
                     .collect()
             }),
             first_limited: prioritized.and_then(|p| p.first_limited()),
+            path: prioritized.map(|p| p.last_path().name()),
             command: out.command.as_slice().to_vec(),
             supplemental: out.supplemental.as_slice().to_vec(),
             saturated: sat.iter().map(|s| s.actuator).collect(),
@@ -178,6 +180,14 @@ impl Allocation {
     #[getter]
     fn first_limited(&self) -> Option<usize> {
         self.first_limited
+    }
+
+    /// How the tick was solved (`prioritized` only): `active-set`, or on the previous tick's
+    /// working set `kept-factored`, `kept-reused` or `kept-mapped`; every path gives the same
+    /// optimum.
+    #[getter]
+    fn path(&self) -> Option<&'static str> {
+        self.path
     }
 
     fn __repr__(&self) -> String {

@@ -70,6 +70,25 @@ def test_quad_motor_failure_keeps_roll_and_pitch():
     assert a.first_limited == 1 and a.levels[2]["limited"]
 
 
+def test_repeated_tick_reports_its_path():
+    # A fixed J and demand, as a multirotor's allocator sees them tick after tick: the first
+    # tick runs the active set, the second factors the kept working set, the next ones reuse
+    # the factors, and from their 16th reuse the steps run as their linear map, always with
+    # the same answer.
+    l, k = 0.25 / np.sqrt(2.0), 0.016
+    J = np.array([[-l, l, l, -l], [l, -l, l, -l], [k, k, -k, -k], [0] * 4, [0] * 4, [-1.0] * 4])
+    alloc = windup.Allocator(
+        [1000, 1000, 100, 0, 0, 100], [1e-3] * 4, "prioritized", levels=[[0, 1], [5], [2, 3, 4]]
+    )
+    kw = dict(target=[0.1, -0.05, 0.0, 0, 0, -17.2], preferred=[4.3] * 4, lower=[0.0] * 4, upper=[0.0, 8, 8, 8])
+    ticks = [alloc.allocate(J, **kw) for _ in range(20)]
+    paths = [a.path for a in ticks]
+    assert paths[:3] == ["active-set", "kept-factored", "kept-reused"]
+    assert paths[17:] == ["kept-mapped"] * 3
+    for a in ticks[1:]:
+        np.testing.assert_allclose(a.command, ticks[0].command, atol=1e-12)
+
+
 def test_bad_levels_raise():
     J, Q, R, v, up, lower, upper = problem(0)
     kw = dict(target=v, preferred=up, lower=lower, upper=upper)

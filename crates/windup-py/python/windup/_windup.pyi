@@ -67,6 +67,11 @@ class Allocation:
     @property
     def first_limited(self) -> Optional[int]:
         """The first priority level (0-based) whose demand was not met (``prioritized`` only)."""
+    @property
+    def path(self) -> Optional[str]:
+        """How the tick was solved (``prioritized`` only): ``active-set``, or on the previous
+        tick's working set ``kept-factored``, ``kept-reused`` or ``kept-mapped``; every path gives
+        the same optimum."""
 
 def solve(
     J: ArrayLike,
