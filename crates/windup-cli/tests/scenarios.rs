@@ -11,8 +11,13 @@ fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
 
+/// A fresh directory for one call: the tests run in parallel in one process, and two of them
+/// may run the same scenario (every scenario, and the multirotor comparison), so the name
+/// carries a count as well as the process id.
 fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("windup-scenario-test-{}-{name}", std::process::id()));
+    static CALLS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+    let call = CALLS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let d = std::env::temp_dir().join(format!("windup-scenario-test-{}-{call}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
     d
