@@ -2,13 +2,14 @@
 //! times drift: `valgrind --tool=callgrind target/release/examples/prioritized_instructions
 //! CASE MODE SOLVER N` for N ticks and for N = 0; the difference over N is one tick. CASE is
 //! `6x6`, `quad` or `6x7` (the problems of `cargo bench -p windup-core --bench prioritized`),
-//! MODE `again` or `drift`, SOLVER `prioritized` or `active_set`.
+//! MODE `again`, `drift` or `steer` (the drift's demands with J held), SOLVER `prioritized` or
+//! `active_set`.
 //!
 //! Two more commands serve a side-by-side run with another solver (issue 17's comparison with
 //! DAQP's hierarchical mode, kept outside the repository):
 //! - `export PATH` writes every problem (the levels, Q, R, the box, the `again` tick and the 64
 //!   `drift` ticks, each with this crate's answer u) as whitespace-separated text;
-//! - `time` prints `case,mode,solver,ns_per_tick` for both solvers and modes: the median over 11
+//! - `time` prints `case,mode,solver,ns_per_tick` for both solvers and every mode: the median over 11
 //!   batches of at least 20 µs, the same rule as the peer's timer.
 
 #[path = "../crates/windup-core/benches/common/prioritized_problems.rs"]
@@ -26,13 +27,13 @@ use windup_core::{
     ActiveSetSettings, ActiveSetWls, Allocation, ControlAllocator, Prioritized, PrioritizedSettings, Problem,
 };
 
-fn run<const M: usize, const N: usize>(case: Case<M, N>, drift: bool, prioritized: bool, ticks: usize) {
+fn run<const M: usize, const N: usize>(case: Case<M, N>, mode: &str, prioritized: bool, ticks: usize) {
     let up = SVector::<f64, N>::zeros();
     let mut solver = solver_for(&case, prioritized);
-    let trajectory: Vec<(SMatrix<f64, M, N>, SVector<f64, M>)> = if drift {
-        (0..64).map(|t| case.drifted(t)).collect()
-    } else {
-        vec![(case.j, case.v)]
+    let trajectory: Vec<(SMatrix<f64, M, N>, SVector<f64, M>)> = match mode {
+        "drift" => (0..64).map(|t| case.drifted(t)).collect(),
+        "steer" => (0..64).map(|t| case.steered(t)).collect(),
+        _ => vec![(case.j, case.v)],
     };
     let mut out = Allocation::new(nalgebra::Const::<N>);
     // One tick outside the count's difference: the warm start's memory.
@@ -118,7 +119,8 @@ fn export_tick<const M: usize, const N: usize>(
 
 fn time_case<const M: usize, const N: usize>(name: &str, case: &Case<M, N>) {
     let up = SVector::<f64, N>::zeros();
-    let trajectory: Vec<_> = (0..64).map(|t| case.drifted(t)).collect();
+    let drift: Vec<_> = (0..64).map(|t| case.drifted(t)).collect();
+    let steer: Vec<_> = (0..64).map(|t| case.steered(t)).collect();
     for prioritized in [true, false] {
         let solver_name = if prioritized { "prioritized" } else { "active_set" };
         let mut out = Allocation::new(nalgebra::Const::<N>);
@@ -128,18 +130,20 @@ fn time_case<const M: usize, const N: usize>(name: &str, case: &Case<M, N>) {
             black_box(solver.allocate(black_box(&again), &mut out).unwrap());
         });
         println!("{name},again,{solver_name},{ns:.1}");
-        let mut solver = solver_for(case, prioritized);
-        let mut t = 0;
-        let ns = time(|| {
-            let (j, v) = &trajectory[t % trajectory.len()];
-            t += 1;
-            black_box(
-                solver
-                    .allocate(black_box(&Problem::target(j, v, &up, &case.bounds)), &mut out)
-                    .unwrap(),
-            );
-        });
-        println!("{name},drift,{solver_name},{ns:.1}");
+        for (mode, trajectory) in [("drift", &drift), ("steer", &steer)] {
+            let mut solver = solver_for(case, prioritized);
+            let mut t = 0;
+            let ns = time(|| {
+                let (j, v) = &trajectory[t % trajectory.len()];
+                t += 1;
+                black_box(
+                    solver
+                        .allocate(black_box(&Problem::target(j, v, &up, &case.bounds)), &mut out)
+                        .unwrap(),
+                );
+            });
+            println!("{name},{mode},{solver_name},{ns:.1}");
+        }
     }
 }
 
@@ -165,7 +169,7 @@ fn main() {
         return;
     }
     let usage =
-        "usage: prioritized_instructions 6x6|quad|6x7 again|drift prioritized|active_set N | export PATH | time";
+        "usage: prioritized_instructions 6x6|quad|6x7 again|drift|steer prioritized|active_set N | export PATH | time";
     let (Some(case), Some(mode), Some(solver), Some(ticks)) = (
         args.get(1),
         args.get(2),
@@ -175,11 +179,15 @@ fn main() {
         eprintln!("{usage}");
         std::process::exit(2);
     };
-    let (drift, prioritized) = (mode == "drift", solver == "prioritized");
+    if !matches!(mode.as_str(), "again" | "drift" | "steer") {
+        eprintln!("{usage}");
+        std::process::exit(2);
+    }
+    let prioritized = solver == "prioritized";
     match case.as_str() {
-        "6x6" => run(problems::two_level_6x6(), drift, prioritized, ticks),
-        "quad" => run(problems::three_level_quad(), drift, prioritized, ticks),
-        "6x7" => run(problems::scaled_6x7(), drift, prioritized, ticks),
+        "6x6" => run(problems::two_level_6x6(), mode, prioritized, ticks),
+        "quad" => run(problems::three_level_quad(), mode, prioritized, ticks),
+        "6x7" => run(problems::scaled_6x7(), mode, prioritized, ticks),
         _ => {
             eprintln!("{usage}");
             std::process::exit(2);

@@ -1,9 +1,9 @@
 //! The prioritised allocator's tick against the single-level exact allocator on the same
 //! problems, in the same run (report ratios: machines drift). Seeded (deterministic) inputs,
-//! sizes in the names, setup outside the timed closures; every problem saturates. Two modes,
+//! sizes in the names, setup outside the timed closures; every problem saturates. Three modes,
 //! both allocators warm from their previous tick: `again` solves one problem over and over (J
 //! repeats, so both keep their factors), `drift` walks a 64-tick trajectory on which J and v
-//! change in every entry every tick.
+//! change in every entry every tick, `steer` the same trajectory with J held (only v moves).
 //!
 //! `cargo bench -p windup-core --bench prioritized`
 
@@ -27,7 +27,7 @@ fn config() -> Criterion {
         .sample_size(40)
 }
 
-/// Both allocators on one problem in both modes: the single-level one with the same Q and R.
+/// Both allocators on one problem in every mode: the single-level one with the same Q and R.
 fn pair<const M: usize, const N: usize>(c: &mut Criterion, name: &str, case: Case<M, N>) {
     let up = SVector::<f64, N>::zeros();
     let p = Problem::target(&case.j, &case.v, &up, &case.bounds);
@@ -38,7 +38,8 @@ fn pair<const M: usize, const N: usize>(c: &mut Criterion, name: &str, case: Cas
     let mut prio = Prioritized::new(case.weights.clone(), &case.levels, PrioritizedSettings::default()).unwrap();
     prio.allocate(&p, &mut out).unwrap();
     assert!(!out.info.saturations.is_empty(), "{name}: the problem must saturate");
-    let trajectory: Vec<(SMatrix<f64, M, N>, SVector<f64, M>)> = (0..64).map(|t| case.drifted(t)).collect();
+    let drift: Vec<(SMatrix<f64, M, N>, SVector<f64, M>)> = (0..64).map(|t| case.drifted(t)).collect();
+    let steer: Vec<(SMatrix<f64, M, N>, SVector<f64, M>)> = (0..64).map(|t| case.steered(t)).collect();
     let mut g = c.benchmark_group("prioritized_tick");
     g.bench_function(format!("active_set/{name}/again"), |bch| {
         bch.iter(|| single.allocate(black_box(&p), &mut out).unwrap())
@@ -46,20 +47,22 @@ fn pair<const M: usize, const N: usize>(c: &mut Criterion, name: &str, case: Cas
     g.bench_function(format!("prioritized/{name}/again"), |bch| {
         bch.iter(|| prio.allocate(black_box(&p), &mut out).unwrap())
     });
-    for (label, solver) in [
-        ("active_set", &mut single as &mut dyn ControlAllocator<_, _>),
-        ("prioritized", &mut prio),
-    ] {
-        let mut t = 0;
-        g.bench_function(format!("{label}/{name}/drift"), |bch| {
-            bch.iter(|| {
-                let (j, v) = &trajectory[t % trajectory.len()];
-                t += 1;
-                solver
-                    .allocate(black_box(&Problem::target(j, v, &up, &case.bounds)), &mut out)
-                    .unwrap()
-            })
-        });
+    for (mode, trajectory) in [("drift", &drift), ("steer", &steer)] {
+        for (label, solver) in [
+            ("active_set", &mut single as &mut dyn ControlAllocator<_, _>),
+            ("prioritized", &mut prio),
+        ] {
+            let mut t = 0;
+            g.bench_function(format!("{label}/{name}/{mode}"), |bch| {
+                bch.iter(|| {
+                    let (j, v) = &trajectory[t % trajectory.len()];
+                    t += 1;
+                    solver
+                        .allocate(black_box(&Problem::target(j, v, &up, &case.bounds)), &mut out)
+                        .unwrap()
+                })
+            });
+        }
     }
     g.finish();
 }

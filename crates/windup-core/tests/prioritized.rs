@@ -979,8 +979,7 @@ fn kept_working_set_on_the_benchmark_problems() {
             };
             let (mut kept, mut mapped) = (0, 0);
             for t in 0..64 {
-                let (j, v) = case.drifted(t);
-                let j = if fixed_j { case.j } else { j };
+                let (j, v) = if fixed_j { case.steered(t) } else { case.drifted(t) };
                 let p = Problem::target(&j, &v, &up, &case.bounds);
                 warm.allocate(&p, &mut a).unwrap();
                 kept += usize::from(a.info.iterations == subs + 1);

@@ -80,4 +80,10 @@ impl<const M: usize, const N: usize> Case<M, N> {
         let v = SVector::from_fn(|r, _| self.v[r] * (1.0 + 0.01 * (phase + 0.5 * r as f64).cos()));
         (j, v)
     }
+
+    /// Tick t of the same trajectory with J held: only the demand moves (a multirotor, whose
+    /// effectiveness is fixed while it flies, steering).
+    pub fn steered(&self, t: usize) -> (SMatrix<f64, M, N>, SVector<f64, M>) {
+        (self.j, self.drifted(t).1)
+    }
 }
