@@ -53,6 +53,21 @@ const STATIONARITY: f64 = 1e-10;
 /// multirotor's fixed effectiveness pays once.
 const MAP_AFTER: u32 = 16;
 
+/// The α count of [`Prioritized::solve_kept_sized`] that reads the variable count at run time.
+const RUN_TIME: usize = usize::MAX;
+
+/// A row's target: √Q_r·v_r for a level's row r, 0 for a direction-preserving level's rows
+/// (they measure J_k·u − α·v_k), 1 for an α fit.
+#[derive(Debug, Clone, Copy)]
+enum Target {
+    Output(usize),
+    Zero,
+    One,
+}
+
+// The C ABI's stated memory counts a target as two words.
+const _: () = assert!(core::mem::size_of::<Target>() == 2 * core::mem::size_of::<usize>());
+
 /// The kept path's workspace, built once. Per-tick vectors are compact: `f` arrays follow the
 /// order of `free`; rows, iterates and gradients over all variables put the free ones first,
 /// then the held ones in the order of the allocator's `working` (F and W, k + nw = nv).
@@ -70,6 +85,8 @@ pub(super) struct Kept {
     /// product (a multirotor's unused force axes); `usize::MAX` for an α fit.
     row_start: Vec<usize>,
     output: Vec<usize>,
+    /// Each row's target (d).
+    target: Vec<Target>,
     /// Whether a direction-preserving level makes the rows depend on v.
     scaled: bool,
     /// The factors below are those of `key_state`, `key_j` (and `key_v` with a scaled level).
@@ -136,14 +153,18 @@ impl Kept {
     /// The workspace for `levels` with output weights `q` (Q's diagonal).
     pub(super) fn new(levels: &[Level], q: &[f64], m: usize, n: usize, nv: usize) -> Self {
         let mut sub_level = Vec::new();
-        let (mut row_start, mut output) = (vec![0], Vec::new());
+        let (mut row_start, mut output, mut target) = (vec![0], Vec::new(), Vec::new());
         for (k, level) in levels.iter().enumerate() {
             sub_level.push((k, false));
-            output.extend(level.rows.iter().copied().filter(|&r| q[r] > 0.0));
+            for r in level.rows.iter().copied().filter(|&r| q[r] > 0.0) {
+                output.push(r);
+                target.push(if level.scale { Target::Zero } else { Target::Output(r) });
+            }
             row_start.push(output.len());
             if level.scale {
                 sub_level.push((k, true));
                 output.push(usize::MAX);
+                target.push(Target::One);
                 row_start.push(output.len());
             }
         }
@@ -154,6 +175,7 @@ impl Kept {
             sub_level,
             row_start,
             output,
+            target,
             scaled: levels.iter().any(|l| l.scale),
             factored: false,
             key_state: vec![Held::Free; nv],
@@ -384,12 +406,10 @@ impl<M: Dim, N: Dim> Prioritized<M, N>
 where
     DefaultAllocator: Allocator<M> + Allocator<N>,
 {
-    /// Hold the previous tick's final working set and solve every level once. The path taken,
-    /// with the answer in `x`, the working set in `working`, the prices in `lambda`, the pins,
-    /// the sub-levels' working sets in `pending` and the per-level report filled, when the
-    /// answer is proven to be the lexicographic optimum; `None` (nothing decided) when not,
-    /// after which the caller calls [`Kept::declined`]. `start` holds the free actuators'
-    /// starting values, `anchor` u_p (actuator units).
+    /// [`Self::solve_kept_sized`], told that there is no α when there is none: the variable
+    /// count is then n, a compile-time size for a `Const` allocator, so every loop over the
+    /// variables has a constant trip count (one more copy of the kept path per allocator type;
+    /// 6–9 % fewer instructions per tick on the benchmark problems).
     pub(super) fn solve_kept(
         &mut self,
         jacobian: &[f64],
@@ -398,8 +418,39 @@ where
         start: &[f64],
         anchor: &[f64],
     ) -> Option<TickPath> {
+        if self.nv == self.n() {
+            self.solve_kept_sized::<0>(jacobian, lower, upper, start, anchor)
+        } else {
+            self.solve_kept_sized::<RUN_TIME>(jacobian, lower, upper, start, anchor)
+        }
+    }
+
+    /// The variable count: n + ALPHAS, or `nv` for [`RUN_TIME`].
+    #[inline(always)]
+    fn nv_for<const ALPHAS: usize>(&self) -> usize {
+        if ALPHAS == RUN_TIME {
+            self.nv
+        } else {
+            self.n() + ALPHAS
+        }
+    }
+
+    /// Hold the previous tick's final working set and solve every level once. The path taken,
+    /// with the answer in `x`, the working set in `working`, the prices in `lambda`, the pins,
+    /// the sub-levels' working sets in `pending` and the per-level report filled, when the
+    /// answer is proven to be the lexicographic optimum; `None` (nothing decided) when not,
+    /// after which the caller calls [`Kept::declined`]. `start` holds the free actuators'
+    /// starting values, `anchor` u_p (actuator units).
+    pub(super) fn solve_kept_sized<const ALPHAS: usize>(
+        &mut self,
+        jacobian: &[f64],
+        lower: &[f64],
+        upper: &[f64],
+        start: &[f64],
+        anchor: &[f64],
+    ) -> Option<TickPath> {
         self.kept.steps_path = None;
-        let (n, nv) = (self.n(), self.nv);
+        let (n, nv) = (self.n(), self.nv_for::<ALPHAS>());
         self.working.clear();
         self.kept.free.clear();
         for i in 0..nv {
@@ -433,14 +484,14 @@ where
         let (k, nw) = (self.kept.free.len(), self.working.len());
         let kp = &mut self.kept;
         kp.x[k..k + nw].copy_from_slice(&kp.row[..nw]);
-        let path = self.kept_factors(jacobian)?;
+        let path = self.kept_factors::<ALPHAS>(jacobian)?;
         self.kept.steps_path = Some(path);
         // (The targets after the factors: building the map runs the steps on unit targets.)
         self.kept_targets();
         if path == TickPath::KeptMapped {
-            self.kept_apply_map();
+            self.kept_apply_map::<ALPHAS>();
         } else {
-            self.kept_steps();
+            self.kept_steps::<ALPHAS>();
         }
         // Inside the box within the boundary tolerance; a free variable that close to a bound
         // is put on it (round-off of a level that drives it there), as a held one would be.
@@ -460,7 +511,7 @@ where
         for (&i, &xi) in self.working.iter().zip(&kp.x[k..]) {
             self.x[i] = xi;
         }
-        if !self.kept_verify(anchor) {
+        if !self.kept_verify::<ALPHAS>(anchor) {
             return None;
         }
         self.kept_report();
@@ -470,7 +521,7 @@ where
     /// The rows of every sub-level and their nested factors, unless J, W (and v) repeat; on
     /// the [`MAP_AFTER`]th reuse of the same factors, the steps' map too. The path the steps
     /// take, or `None` if a factor meets a non-positive pivot.
-    fn kept_factors(&mut self, jacobian: &[f64]) -> Option<TickPath> {
+    fn kept_factors<const ALPHAS: usize>(&mut self, jacobian: &[f64]) -> Option<TickPath> {
         let (m, n) = (self.m(), self.n());
         let kp = &mut self.kept;
         let same_v = !kp.scaled || same_bits(&kp.key_v, &self.v);
@@ -478,7 +529,7 @@ where
             if !kp.mapped && !kp.map_refused {
                 kp.reuses += 1;
                 if kp.reuses >= MAP_AFTER {
-                    self.kept_map();
+                    self.kept_map::<ALPHAS>();
                 }
             }
             return Some(if self.kept.mapped {
@@ -491,15 +542,15 @@ where
         kp.key_state.copy_from_slice(&self.state);
         kp.key_j.copy_from_slice(&jacobian[..m * n]);
         kp.key_v.copy_from_slice(&self.v);
-        self.kept_rows(jacobian);
-        self.kept_bases().then_some(TickPath::KeptFactored)
+        self.kept_rows::<ALPHAS>(jacobian);
+        self.kept_bases::<ALPHAS>().then_some(TickPath::KeptFactored)
     }
 
     /// The rows of every sub-level split into F and W, their 1 / ‖row‖², each sub-level's
     /// largest column norm and each level's ‖√Q_k·J_k‖²_F.
     #[inline(never)]
-    fn kept_rows(&mut self, jacobian: &[f64]) {
-        let (m, n, nv) = (self.m(), self.n(), self.nv);
+    fn kept_rows<const ALPHAS: usize>(&mut self, jacobian: &[f64]) {
+        let (m, n, nv) = (self.m(), self.n(), self.nv_for::<ALPHAS>());
         let kp = &mut self.kept;
         // Each variable's column in the rows' F-then-W order.
         let pos = &mut kp.order[..nv];
@@ -561,8 +612,8 @@ where
     /// The nested bases and the factors of every sub-level, then of the final regularisation;
     /// false if a factor meets a non-positive pivot.
     #[inline(never)]
-    fn kept_bases(&mut self) -> bool {
-        let (n, nv) = (self.n(), self.nv);
+    fn kept_bases<const ALPHAS: usize>(&mut self) -> bool {
+        let (n, nv) = (self.n(), self.nv_for::<ALPHAS>());
         let kp = &mut self.kept;
         let k = kp.free.len();
         // The nested bases.
@@ -668,30 +719,22 @@ where
 
     /// Each sub-level's targets d_s for this tick's demand.
     fn kept_targets(&mut self) {
-        let sq = self.weights.sqrt_q().as_slice();
+        let (sq, v) = (self.weights.sqrt_q().as_slice(), &self.v[..]);
         let kp = &mut self.kept;
-        for (s, &(level, fit)) in kp.sub_level.iter().enumerate() {
-            let r0 = kp.row_start[s];
-            if fit {
-                kp.d[r0] = 1.0;
-                continue;
-            }
-            let scaled = self.alpha_var[level].is_some();
-            for r in r0..kp.row_start[s + 1] {
-                kp.d[r] = if scaled {
-                    0.0
-                } else {
-                    sq[kp.output[r]] * self.v[kp.output[r]]
-                };
-            }
+        for (d, target) in kp.d.iter_mut().zip(&kp.target) {
+            *d = match *target {
+                Target::Output(r) => sq[r] * v[r],
+                Target::Zero => 0.0,
+                Target::One => 1.0,
+            };
         }
     }
 
     /// G, column by column: the steps from x_F = 0 with one entry of b set to 1 and the others 0
     /// (rows + nv runs of [`Self::kept_steps`], once per factorisation).
     #[inline(never)]
-    fn kept_map(&mut self) {
-        let nv = self.nv;
+    fn kept_map<const ALPHAS: usize>(&mut self) {
+        let nv = self.nv_for::<ALPHAS>();
         let kp = &mut self.kept;
         let (k, rows) = (kp.free.len(), kp.row_start[kp.sub_level.len()]);
         let nw = nv - k;
@@ -709,7 +752,7 @@ where
                 c if c < rows + nw => kp.x[k + c - rows] = 1.0,
                 c => kp.pf[c - rows - nw] = 1.0,
             }
-            self.kept_steps();
+            self.kept_steps::<ALPHAS>();
             let kp = &mut self.kept;
             kp.map[col * nv..col * nv + k].copy_from_slice(&kp.x[..k]);
         }
@@ -720,8 +763,8 @@ where
     }
 
     /// The steps as x_F = G·b.
-    fn kept_apply_map(&mut self) {
-        let nv = self.nv;
+    fn kept_apply_map<const ALPHAS: usize>(&mut self) {
+        let nv = self.nv_for::<ALPHAS>();
         let kp = &mut self.kept;
         let (k, rows) = (kp.free.len(), kp.row_start[kp.sub_level.len()]);
         let nw = nv - k;
@@ -734,8 +777,8 @@ where
     }
 
     /// Each level's least-squares step along its Y_s, then the regularisation along Z_S.
-    fn kept_steps(&mut self) {
-        let nv = self.nv;
+    fn kept_steps<const ALPHAS: usize>(&mut self) {
+        let nv = self.nv_for::<ALPHAS>();
         let kp = &mut self.kept;
         let k = kp.free.len();
         // Slices, not the vectors: stores through them then cannot move the vectors' buffers.
@@ -784,8 +827,8 @@ where
     /// The proof, level by level: the gradient plus the multipliers of the levels above
     /// vanishes on F; every held bound's price has its sign unless a level above pinned it;
     /// bounds priced above the pin threshold are pinned for the levels below.
-    fn kept_verify(&mut self, anchor: &[f64]) -> bool {
-        let (n, nv) = (self.n(), self.nv);
+    fn kept_verify<const ALPHAS: usize>(&mut self, anchor: &[f64]) -> bool {
+        let (n, nv) = (self.n(), self.nv_for::<ALPHAS>());
         let xmax = self.x.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
         let rw = self.weights.r().as_slice();
         let kp = &mut self.kept;
@@ -914,7 +957,12 @@ where
             let (mut e2, mut v2) = (0.0, 0.0);
             // (A row of weight 0 adds nothing to either sum.)
             for r in kp.row_start[s]..kp.row_start[s + 1] {
-                let wv = sq[kp.output[r]] * self.v[kp.output[r]];
+                // (d holds √Q·v but on a scaled level's rows.)
+                let wv = if alpha.is_some() {
+                    sq[kp.output[r]] * self.v[kp.output[r]]
+                } else {
+                    kp.d[r]
+                };
                 let e = kp.res[r] + alpha.map_or(0.0, |a| (a - 1.0) * wv);
                 e2 += e * e;
                 v2 += wv * wv;
