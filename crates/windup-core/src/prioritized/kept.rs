@@ -451,24 +451,31 @@ where
     ) -> Option<TickPath> {
         self.kept.steps_path = None;
         let (n, nv) = (self.n(), self.nv_for::<ALPHAS>());
-        self.working.clear();
-        self.kept.free.clear();
+        // Slices of the fields, so that each index is checked against a length known here.
+        let (lower, upper, start, anchor) = (&lower[..n], &upper[..n], &start[..n], &anchor[..n]);
+        let (lo_of, hi_of) = (&mut self.lo[..nv], &mut self.hi[..nv]);
+        let (pinned, pinned_by, state) = (&mut self.pinned[..nv], &mut self.pinned_by[..nv], &mut self.state[..nv]);
+        let kp = &mut self.kept;
+        let (kept_state, xk, pf, parked) = (&kp.state[..nv], &mut kp.x[..nv], &mut kp.pf[..nv], &mut kp.row[..nv]);
+        let (free, working) = (&mut kp.free, &mut self.working);
+        working.clear();
+        free.clear();
         for i in 0..nv {
             let (lo, hi) = if i < n { (lower[i], upper[i]) } else { (0.0, 1.0) };
-            (self.lo[i], self.hi[i]) = (lo, hi);
-            self.pinned[i] = lo == hi;
+            (lo_of[i], hi_of[i]) = (lo, hi);
+            pinned[i] = lo == hi;
             let held = if lo == hi {
-                self.pinned_by[i] = usize::MAX;
+                pinned_by[i] = usize::MAX;
                 Held::Lower
             } else {
-                self.kept.state[i]
+                kept_state[i]
             };
-            self.state[i] = held;
+            state[i] = held;
             let bound = match held {
                 Held::Free => {
-                    let t = self.kept.free.len();
-                    (self.kept.x[t], self.kept.pf[t]) = if i < n { (start[i], anchor[i]) } else { (1.0, 0.0) };
-                    self.kept.free.push(i);
+                    let t = free.len();
+                    (xk[t], pf[t]) = if i < n { (start[i], anchor[i]) } else { (1.0, 0.0) };
+                    free.push(i);
                     continue;
                 }
                 Held::Lower => lo,
@@ -478,12 +485,11 @@ where
                 return None;
             }
             // Parked in `row` until the free count, where the held part of x begins, is known.
-            self.kept.row[self.working.len()] = bound;
-            self.working.push(i);
+            parked[working.len()] = bound;
+            working.push(i);
         }
-        let (k, nw) = (self.kept.free.len(), self.working.len());
-        let kp = &mut self.kept;
-        kp.x[k..k + nw].copy_from_slice(&kp.row[..nw]);
+        let (k, nw) = (free.len(), working.len());
+        xk[k..k + nw].copy_from_slice(&parked[..nw]);
         let path = self.kept_factors::<ALPHAS>(jacobian)?;
         self.kept.steps_path = Some(path);
         // (The targets after the factors: building the map runs the steps on unit targets.)
@@ -496,8 +502,9 @@ where
         // Inside the box within the boundary tolerance; a free variable that close to a bound
         // is put on it (round-off of a level that drives it there), as a held one would be.
         let (tol, kp) = (self.settings.boundary_tolerance, &mut self.kept);
+        let (lo_of, hi_of, x) = (&self.lo[..nv], &self.hi[..nv], &mut self.x[..nv]);
         for (&i, xi) in kp.free.iter().zip(&mut kp.x) {
-            let (lo, hi) = (self.lo[i], self.hi[i]);
+            let (lo, hi) = (lo_of[i], hi_of[i]);
             if !(xi.is_finite() && *xi >= lo - tol && *xi <= hi + tol) {
                 return None;
             }
@@ -506,10 +513,10 @@ where
             } else if *xi <= lo + tol {
                 *xi = lo;
             }
-            self.x[i] = *xi;
+            x[i] = *xi;
         }
         for (&i, &xi) in self.working.iter().zip(&kp.x[k..]) {
-            self.x[i] = xi;
+            x[i] = xi;
         }
         if !self.kept_verify::<ALPHAS>(anchor) {
             return None;
@@ -829,8 +836,19 @@ where
     /// bounds priced above the pin threshold are pinned for the levels below.
     fn kept_verify<const ALPHAS: usize>(&mut self, anchor: &[f64]) -> bool {
         let (n, nv) = (self.n(), self.nv_for::<ALPHAS>());
-        let xmax = self.x.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
-        let rw = self.weights.r().as_slice();
+        let xmax = self.x[..nv].iter().fold(0.0_f64, |a, v| a.max(v.abs()));
+        let (rw, anchor) = (&self.weights.r().as_slice()[..n], &anchor[..n]);
+        let (pinned, pinned_by, pinned_price) = (
+            &mut self.pinned[..nv],
+            &mut self.pinned_by[..nv],
+            &mut self.pinned_price[..nv],
+        );
+        let (state, lambda, g_all, working) = (
+            &self.state[..nv],
+            &mut self.lambda[..nv],
+            &mut self.g[..nv],
+            &self.working[..],
+        );
         let kp = &mut self.kept;
         let (k, subs) = (kp.free.len(), kp.sub_level.len());
         let (c, d, qr, perm, basis) = (&kp.c[..], &kp.d[..], &kp.qr[..], &kp.perm[..], &kp.basis[..]);
@@ -849,12 +867,12 @@ where
                 for ((g, &r), (&x, &p)) in gf.iter_mut().zip(rf).zip(x.iter().zip(pf)) {
                     *g = r * (x - p);
                 }
-                for ((t, &i), &xw) in self.working.iter().enumerate().zip(&x[k..]) {
+                for ((t, &i), &xw) in working.iter().enumerate().zip(&x[k..]) {
                     gw[t] = if i < n { rw[i] * (xw - anchor[i]) } else { 0.0 };
-                    self.g[i] = gw[t];
+                    g_all[i] = gw[t];
                 }
                 let (mut b, mut h) = (0.0_f64, 0.0_f64);
-                for (&r, &p) in rw.iter().zip(&anchor[..n]) {
+                for (&r, &p) in rw.iter().zip(anchor) {
                     b = b.max(r * p.abs());
                     h = h.max(r);
                 }
@@ -866,10 +884,9 @@ where
             // basis columns before `first`, their rows vanish on the columns from `first` on, so
             // stationarity is that g_F has no part along those columns.
             let first = if s < subs { kp.used[s] } else { kp.final_used };
-            let priced = self
-                .working
+            let priced = working
                 .iter()
-                .any(|&i| !self.pinned[i] || (s == subs && self.pinned_by[i] == usize::MAX));
+                .any(|&i| !pinned[i] || (s == subs && pinned_by[i] == usize::MAX));
             if !priced {
                 let along: f64 = (first..k)
                     .map(|col| {
@@ -909,18 +926,18 @@ where
             }
             let threshold = -self.settings.kkt_tolerance * scale;
             self.pending[s].clear();
-            for (t, &i) in self.working.iter().enumerate() {
-                let lambda = if self.state[i] == Held::Lower { gw[t] } else { -gw[t] };
-                self.lambda[i] = lambda;
-                if self.pinned[i] {
+            for (t, &i) in working.iter().enumerate() {
+                let price = if state[i] == Held::Lower { gw[t] } else { -gw[t] };
+                lambda[i] = price;
+                if pinned[i] {
                     continue;
                 }
                 // (A NaN price fails too.)
-                if lambda.is_nan() || lambda < threshold {
+                if price.is_nan() || price < threshold {
                     return false;
                 }
                 if i < n {
-                    let side = if self.state[i] == Held::Lower {
+                    let side = if state[i] == Held::Lower {
                         Side::Lower
                     } else {
                         Side::Upper
@@ -930,11 +947,11 @@ where
             }
             if s < subs {
                 let (level, pin) = (kp.sub_level[s].0, self.settings.pin_tolerance * scale);
-                for &i in &self.working {
-                    if !self.pinned[i] && self.lambda[i] > pin {
-                        self.pinned[i] = true;
-                        self.pinned_by[i] = level;
-                        self.pinned_price[i] = self.lambda[i];
+                for &i in working {
+                    if !pinned[i] && lambda[i] > pin {
+                        pinned[i] = true;
+                        pinned_by[i] = level;
+                        pinned_price[i] = lambda[i];
                     }
                 }
             }
@@ -946,26 +963,34 @@ where
     /// from J): a scaled level's rows measure J_k·u − α·v_k, its report J_k·u − v_k.
     fn kept_report(&mut self) {
         let n = self.n();
-        let sq = self.weights.sqrt_q().as_slice();
-        let umax = self.x[..n].iter().fold(0.0_f64, |a, v| a.max(v.abs()));
+        let (sq, v, x) = (self.weights.sqrt_q().as_slice(), &self.v[..], &self.x[..]);
+        let umax = x[..n].iter().fold(0.0_f64, |a, v| a.max(v.abs()));
         let kp = &self.kept;
-        for (s, &(level, fit)) in kp.sub_level.iter().enumerate() {
+        let (res, d, output) = (&kp.res[..], &kp.d[..], &kp.output[..]);
+        for (&(level, fit), bounds) in kp.sub_level.iter().zip(kp.row_start.windows(2)) {
             if fit {
                 continue;
             }
-            let alpha = self.alpha_var[level].map(|a| self.x[a]);
+            let rows = bounds[0]..bounds[1];
+            let alpha = self.alpha_var[level].map(|a| x[a]);
             let (mut e2, mut v2) = (0.0, 0.0);
             // (A row of weight 0 adds nothing to either sum.)
-            for r in kp.row_start[s]..kp.row_start[s + 1] {
-                // (d holds √Q·v but on a scaled level's rows.)
-                let wv = if alpha.is_some() {
-                    sq[kp.output[r]] * self.v[kp.output[r]]
-                } else {
-                    kp.d[r]
-                };
-                let e = kp.res[r] + alpha.map_or(0.0, |a| (a - 1.0) * wv);
-                e2 += e * e;
-                v2 += wv * wv;
+            match alpha {
+                // d holds √Q·v on a level's rows.
+                None => {
+                    for (&e, &wv) in res[rows.clone()].iter().zip(&d[rows]) {
+                        e2 += e * e;
+                        v2 += wv * wv;
+                    }
+                }
+                Some(a) => {
+                    for (&e, &r) in res[rows.clone()].iter().zip(&output[rows]) {
+                        let wv = sq[r] * v[r];
+                        let e = e + (a - 1.0) * wv;
+                        e2 += e * e;
+                        v2 += wv * wv;
+                    }
+                }
             }
             let report = &mut self.reports[level];
             report.measure(e2, sqrt(v2) + sqrt(kp.j2[level]) * umax, alpha);
