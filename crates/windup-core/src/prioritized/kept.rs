@@ -27,7 +27,7 @@
 //! | C_s, d_s | `c`, `d` | rows and targets of sub-level s: √Q_k·[J_k, −v_k·e_α] and √Q_k·v_k, or e_α and 1 for the α fit |
 //! | Y_s, Z_S | `basis` | columns `used[s]..used[s] + rank[s]`, and `final_used..` |
 //! | R_s, P_s | `qr`, `perm` | the triangular factor of (C_{s,F}·Z_{s−1})ᵀ and its row order |
-//! | G, b | `map`, `b` | the steps' map x_F = G·b, b = (d, x_W, u_p,F) |
+//! | G, b | `map` | the steps' map x_F = G·b, b = (d, x_W, u_p,F), applied in its three column blocks |
 
 use alloc::vec;
 use alloc::vec::Vec;
@@ -129,8 +129,7 @@ pub(super) struct Kept {
     rl_inv: Vec<f64>,
     /// With the factors reused, the steps are one linear map of the targets, the held values and
     /// u_p on F: x_F = G·b, b = (d, x_W, u_p,F), G k × (rows + nv) with leading dimension nv,
-    /// built on the [`MAP_AFTER`]th reuse. `mapped` says G belongs to the factors; `b` is its
-    /// scratch.
+    /// built on the [`MAP_AFTER`]th reuse. `mapped` says G belongs to the factors.
     map: Vec<f64>,
     mapped: bool,
     /// Whether a tick on the map declined, so these factors run their steps from then on.
@@ -139,7 +138,8 @@ pub(super) struct Kept {
     steps_path: Option<TickPath>,
     /// How many ticks have reused the factors (up to [`MAP_AFTER`]).
     reuses: u32,
-    b: Vec<f64>,
+    /// Where this tick's x_W and u_p,F wait while G is built.
+    parked: Vec<f64>,
     /// The iterate (F then W), u_p on F, a gradient with multipliers added (F then W),
     /// coordinates along a block of the basis, a row over all variables (index order).
     x: Vec<f64>,
@@ -208,7 +208,7 @@ impl Kept {
             map_refused: false,
             steps_path: None,
             reuses: 0,
-            b: vec![0.0; rows + nv],
+            parked: vec![0.0; nv],
             x: vec![0.0; nv],
             pf: vec![0.0; nv],
             g: vec![0.0; nv],
@@ -354,6 +354,17 @@ fn reflect_columns_k<const K: usize>(cols: &mut [f64], nv: usize, tau: f64, v: &
         }
     }
     true
+}
+
+/// dst = src, moves of a compile-time size for up to 8 entries (not a call to memcpy).
+#[inline(always)]
+fn copy_small(dst: &mut [f64], src: &[f64]) {
+    small_sizes!(dst.len(), copy_k(dst, src), {}, dst.copy_from_slice(src))
+}
+
+#[inline(always)]
+fn copy_k<const K: usize>(dst: &mut [f64], src: &[f64]) {
+    dst[..K].copy_from_slice(&src[..K]);
 }
 
 /// w_c = −(basis column first + c)ᵀ·g_F for c < w.len().
@@ -529,10 +540,15 @@ where
     /// the [`MAP_AFTER`]th reuse of the same factors, the steps' map too. The path the steps
     /// take, or `None` if a factor meets a non-positive pivot.
     fn kept_factors<const ALPHAS: usize>(&mut self, jacobian: &[f64]) -> Option<TickPath> {
-        let (m, n) = (self.m(), self.n());
+        let (m, n, nv) = (self.m(), self.n(), self.nv_for::<ALPHAS>());
         let kp = &mut self.kept;
-        let same_v = !kp.scaled || same_bits(&kp.key_v, &self.v);
-        if kp.factored && same_v && kp.key_state[..] == self.state[..] && same_bits(&kp.key_j, &jacobian[..m * n]) {
+        // (Slices of known length: compile-time sizes for a `Const` allocator.)
+        let same_v = !kp.scaled || same_bits(&kp.key_v[..m], &self.v[..m]);
+        if kp.factored
+            && same_v
+            && kp.key_state[..nv] == self.state[..nv]
+            && same_bits(&kp.key_j[..m * n], &jacobian[..m * n])
+        {
             if !kp.mapped && !kp.map_refused {
                 kp.reuses += 1;
                 if kp.reuses >= MAP_AFTER {
@@ -546,9 +562,9 @@ where
             });
         }
         (kp.factored, kp.mapped, kp.map_refused, kp.reuses) = (false, false, false, 0);
-        kp.key_state.copy_from_slice(&self.state);
-        kp.key_j.copy_from_slice(&jacobian[..m * n]);
-        kp.key_v.copy_from_slice(&self.v);
+        kp.key_state[..nv].copy_from_slice(&self.state[..nv]);
+        kp.key_j[..m * n].copy_from_slice(&jacobian[..m * n]);
+        kp.key_v[..m].copy_from_slice(&self.v[..m]);
         self.kept_rows::<ALPHAS>(jacobian);
         self.kept_bases::<ALPHAS>().then_some(TickPath::KeptFactored)
     }
@@ -645,7 +661,7 @@ where
                 let cf = &kp.c[(r0 + q) * nv..(r0 + q) * nv + k];
                 let col = &mut blk[q * nv..q * nv + z];
                 if used == 0 {
-                    col.copy_from_slice(cf);
+                    copy_small(col, cf);
                 } else {
                     for (b, e) in col.iter_mut().enumerate() {
                         *e = dot(&kp.basis[(used + b) * nv..(used + b) * nv + k], cf);
@@ -745,10 +761,10 @@ where
         let kp = &mut self.kept;
         let (k, rows) = (kp.free.len(), kp.row_start[kp.sub_level.len()]);
         let nw = nv - k;
-        // This tick's x_W and u_p,F wait in b while the unit vectors run (d is this tick's
+        // This tick's x_W and u_p,F wait in `parked` while the unit vectors run (d is this tick's
         // only after the factors, and x_F is the map's to set).
-        kp.b[..nw].copy_from_slice(&kp.x[k..nv]);
-        kp.b[nw..nv].copy_from_slice(&kp.pf[..k]);
+        kp.parked[..nw].copy_from_slice(&kp.x[k..nv]);
+        kp.parked[nw..nv].copy_from_slice(&kp.pf[..k]);
         for col in 0..rows + nv {
             let kp = &mut self.kept;
             kp.d[..rows].fill(0.0);
@@ -764,8 +780,8 @@ where
             kp.map[col * nv..col * nv + k].copy_from_slice(&kp.x[..k]);
         }
         let kp = &mut self.kept;
-        kp.x[k..nv].copy_from_slice(&kp.b[..nw]);
-        kp.pf[..k].copy_from_slice(&kp.b[nw..nv]);
+        kp.x[k..nv].copy_from_slice(&kp.parked[..nw]);
+        kp.pf[..k].copy_from_slice(&kp.parked[nw..nv]);
         kp.mapped = true;
     }
 
@@ -775,12 +791,12 @@ where
         let kp = &mut self.kept;
         let (k, rows) = (kp.free.len(), kp.row_start[kp.sub_level.len()]);
         let nw = nv - k;
-        kp.b[..rows].copy_from_slice(&kp.d[..rows]);
-        kp.b[rows..rows + nw].copy_from_slice(&kp.x[k..nv]);
-        kp.b[rows + nw..rows + nv].copy_from_slice(&kp.pf[..k]);
-        let xf = &mut kp.x[..k];
+        // G's three column blocks in turn, b's pieces where they stand (the same sums).
+        let (xf, xw) = kp.x[..nv].split_at_mut(k);
         xf.fill(0.0);
-        step(xf, &kp.map, &kp.b[..rows + nv], 0, nv);
+        step(xf, &kp.map, &kp.d[..rows], 0, nv);
+        step(xf, &kp.map, xw, rows, nv);
+        step(xf, &kp.map, &kp.pf[..k], rows + nw, nv);
     }
 
     /// Each level's least-squares step along its Y_s, then the regularisation along Z_S.
