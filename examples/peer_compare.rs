@@ -124,6 +124,7 @@ fn time_case(c: &Case) -> (f64, f64, f64, usize, usize, Vec<f64>) {
 }
 
 fn time_all(path: &str) {
+    timer::warm_up();
     let mut s = String::from("family,index,m,n,held,iterations,cold_ns,warm_ns,windup_ns,u\n");
     let mut index = 0;
     for fam in families::all() {
@@ -442,6 +443,7 @@ fn runner(fam: &Family) -> Box<dyn Runner> {
 }
 
 fn issue_time(path: &str) {
+    timer::warm_up();
     let mut csv = String::from("family,mode,index,iterations,ns,u\n");
     let mut first = 0;
     for fam in families::issue19() {

@@ -9,8 +9,9 @@
 //! DAQP's hierarchical mode, kept outside the repository):
 //! - `export PATH` writes every problem (the levels, Q, R, the box, the `again` tick and the 64
 //!   `drift` ticks, each with this crate's answer u) as whitespace-separated text;
-//! - `time` prints `case,mode,solver,ns_per_tick` for both solvers and every mode: the median over 11
-//!   batches of at least 20 µs, the same rule as the peer's timer.
+//! - `time` prints `case,mode,solver,ns_per_tick` for both solvers and every mode: the median
+//!   over 11 batches of at least 20 µs after half a second's spin, the same rule as the peer's
+//!   timer.
 
 #[path = "../crates/windup-core/benches/common/prioritized_problems.rs"]
 mod problems;
@@ -162,6 +163,7 @@ fn main() {
         return;
     }
     if args.get(1).map(String::as_str) == Some("time") {
+        timer::warm_up();
         println!("case,mode,solver,ns_per_tick");
         time_case("6x6", &problems::two_level_6x6());
         time_case("quad", &problems::three_level_quad());

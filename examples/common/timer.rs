@@ -1,7 +1,22 @@
 //! The timing rule the examples share with the peer harnesses: the median over 11 batches, each
-//! of at least 20 µs, of batch time / calls.
+//! of at least 20 µs, of batch time / calls, after [`warm_up`].
 
-use std::time::Instant;
+use std::hint::black_box;
+use std::time::{Duration, Instant};
+
+/// Keep the core busy for half a second before the first batch: on the shared machines these
+/// timings come from, a core runs at about half speed for the first ~0.35 s of a busy period,
+/// which would slow whatever is timed first (the peer harnesses spin the same way).
+pub fn warm_up() {
+    let t = Instant::now();
+    let mut x = 1.0_f64;
+    while t.elapsed() < Duration::from_millis(500) {
+        for _ in 0..1000 {
+            x = black_box(x * 1.000_000_1 + 1e-9);
+        }
+    }
+    black_box(x);
+}
 
 /// The median of `v` (the upper one of an even count).
 pub fn median(mut v: Vec<f64>) -> f64 {
