@@ -46,8 +46,8 @@ use crate::math::sqrt;
 const STATIONARITY: f64 = 1e-10;
 
 /// On which reuse of the same factors the steps' linear map is built (in that tick, which then
-/// applies it). Building costs about (rows + nv) runs of the steps: that tick takes 17.3 k
-/// instructions on the 6 × 6 benchmark, against 10.3 k for a tick that refactors and 4.6 k for
+/// applies it). Building costs about (rows + nv) runs of the steps: that tick takes 15.0 k
+/// instructions on the 6 × 6 benchmark, against 9.4 k for a tick that refactors and 4.0 k for
 /// one that applies the map. The map saves 0.1–0.6 k a tick, so a J that repeats for fewer
 /// ticks never pays for it, one held for a few dozen ticks about breaks even, and a
 /// multirotor's fixed effectiveness pays once.
