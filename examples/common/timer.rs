@@ -4,9 +4,9 @@
 use std::hint::black_box;
 use std::time::{Duration, Instant};
 
-/// Keep the core busy for half a second before the first batch: on the shared machines these
-/// timings come from, a core runs at about half speed for the first ~0.35 s of a busy period,
-/// which would slow whatever is timed first (the peer harnesses spin the same way).
+/// Keep the core busy for half a second before the first batch, as the DAQP harness does: on
+/// the shared machines these timings come from, whatever is timed first in a busy period can
+/// read slow (that harness's first rows read about 2× slow without it).
 pub fn warm_up() {
     let t = Instant::now();
     let mut x = 1.0_f64;

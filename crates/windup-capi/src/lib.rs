@@ -755,7 +755,7 @@ pub extern "C" fn windup_priority_memory_bytes(
     // The kept working set's path: the rows and their nested factors, J's key, the basis, the
     // steps' linear map and the values parked while it is built; each row's target is a tagged
     // index (two words).
-    let kept = (m * n + m + 3 * rows * nv + 6 * rows + subs + l + 2 * nv * nv + 7 * nv + (rows + nv + 1) * nv) * f
+    let kept = (m * n + m + 3 * rows * nv + 7 * rows + subs + l + 2 * nv * nv + 6 * nv + (rows + nv + 1) * nv) * f
         + (3 * subs + 1 + 4 * rows + 2 * nv) * u
         + 2 * nv
         + subs * size_of::<(usize, bool)>();

@@ -27,7 +27,7 @@
 //! | C_s, d_s | `c`, `d` | rows and targets of sub-level s: √Q_k·[J_k, −v_k·e_α] and √Q_k·v_k, or e_α and 1 for the α fit |
 //! | Y_s, Z_S | `basis` | columns `used[s]..used[s] + rank[s]`, and `final_used..` |
 //! | R_s, P_s | `qr`, `perm` | the triangular factor of (C_{s,F}·Z_{s−1})ᵀ and its row order |
-//! | G, b | `map` | the steps' map x_F = G·b, b = (d, x_W, u_p,F), applied in its three column blocks |
+//! | G, b | `map` | the steps' map x_F = G·b, b = (d, x_W, u_p,F): G's three column blocks applied to `d`, `x[k..]` and `pf` where they stand |
 
 use alloc::vec;
 use alloc::vec::Vec;
@@ -48,9 +48,9 @@ const STATIONARITY: f64 = 1e-10;
 /// On which reuse of the same factors the steps' linear map is built (in that tick, which then
 /// applies it). Building costs about (rows + nv) runs of the steps: that tick takes 15.0 k
 /// instructions on the 6 × 6 benchmark, against 9.4 k for a tick that refactors and 4.0 k for
-/// one that applies the map. The map saves 0.1–0.6 k a tick, so a J that repeats for fewer
-/// ticks never pays for it, one held for a few dozen ticks about breaks even, and a
-/// multirotor's fixed effectiveness pays once.
+/// one that applies the map. The map saves 0.2–0.5 k a tick on the benchmark problems, so a J
+/// that repeats for fewer than this many ticks never pays for it, one held for a few dozen
+/// ticks about breaks even, and a multirotor's fixed effectiveness pays once.
 const MAP_AFTER: u32 = 16;
 
 /// The α count of [`Prioritized::solve_kept_sized`] that reads the variable count at run time.
@@ -138,22 +138,32 @@ pub(super) struct Kept {
     steps_path: Option<TickPath>,
     /// How many ticks have reused the factors (up to [`MAP_AFTER`]).
     reuses: u32,
-    /// Where this tick's x_W and u_p,F wait while G is built.
+    /// Where the held values wait until the free count is known, and this tick's x_W and
+    /// u_p,F while G is built.
     parked: Vec<f64>,
     /// The iterate (F then W), u_p on F, a gradient with multipliers added (F then W),
-    /// coordinates along a block of the basis, a row over all variables (index order).
+    /// coordinates along a block of the basis.
     x: Vec<f64>,
     pf: Vec<f64>,
     g: Vec<f64>,
     w: Vec<f64>,
-    row: Vec<f64>,
 }
 
 impl Kept {
     /// The workspace for `levels` with output weights `q` (Q's diagonal).
     pub(super) fn new(levels: &[Level], q: &[f64], m: usize, n: usize, nv: usize) -> Self {
-        let mut sub_level = Vec::new();
-        let (mut row_start, mut output, mut target) = (vec![0], Vec::new(), Vec::new());
+        // Sized before they are filled: the C ABI states this memory, and a growing vector takes
+        // more than it keeps.
+        let scaled = levels.iter().filter(|l| l.scale).count();
+        let rows = levels
+            .iter()
+            .map(|l| l.rows.iter().filter(|&&r| q[r] > 0.0).count())
+            .sum::<usize>()
+            + scaled;
+        let mut sub_level = Vec::with_capacity(levels.len() + scaled);
+        let mut row_start = Vec::with_capacity(levels.len() + scaled + 1);
+        row_start.push(0);
+        let (mut output, mut target) = (Vec::with_capacity(rows), Vec::with_capacity(rows));
         for (k, level) in levels.iter().enumerate() {
             sub_level.push((k, false));
             for r in level.rows.iter().copied().filter(|&r| q[r] > 0.0) {
@@ -168,7 +178,7 @@ impl Kept {
                 row_start.push(output.len());
             }
         }
-        let (subs, rows) = (sub_level.len(), row_start[row_start.len() - 1]);
+        let subs = sub_level.len();
         Self {
             valid: false,
             state: vec![Held::Free; nv],
@@ -213,7 +223,6 @@ impl Kept {
             pf: vec![0.0; nv],
             g: vec![0.0; nv],
             w: vec![0.0; nv],
-            row: vec![0.0; nv],
         }
     }
 
@@ -359,6 +368,7 @@ fn reflect_columns_k<const K: usize>(cols: &mut [f64], nv: usize, tau: f64, v: &
 /// dst = src, moves of a compile-time size for up to 8 entries (not a call to memcpy).
 #[inline(always)]
 fn copy_small(dst: &mut [f64], src: &[f64]) {
+    debug_assert_eq!(dst.len(), src.len());
     small_sizes!(dst.len(), copy_k(dst, src), {}, dst.copy_from_slice(src))
 }
 
@@ -452,7 +462,7 @@ where
     /// answer is proven to be the lexicographic optimum; `None` (nothing decided) when not,
     /// after which the caller calls [`Kept::declined`]. `start` holds the free actuators'
     /// starting values, `anchor` u_p (actuator units).
-    pub(super) fn solve_kept_sized<const ALPHAS: usize>(
+    fn solve_kept_sized<const ALPHAS: usize>(
         &mut self,
         jacobian: &[f64],
         lower: &[f64],
@@ -460,6 +470,7 @@ where
         start: &[f64],
         anchor: &[f64],
     ) -> Option<TickPath> {
+        debug_assert_eq!(self.nv_for::<ALPHAS>(), self.nv, "the α count matches the levels");
         self.kept.steps_path = None;
         let (n, nv) = (self.n(), self.nv_for::<ALPHAS>());
         // Slices of the fields, so that each index is checked against a length known here.
@@ -467,7 +478,7 @@ where
         let (lo_of, hi_of) = (&mut self.lo[..nv], &mut self.hi[..nv]);
         let (pinned, pinned_by, state) = (&mut self.pinned[..nv], &mut self.pinned_by[..nv], &mut self.state[..nv]);
         let kp = &mut self.kept;
-        let (kept_state, xk, pf, parked) = (&kp.state[..nv], &mut kp.x[..nv], &mut kp.pf[..nv], &mut kp.row[..nv]);
+        let (kept_state, xk, pf, parked) = (&kp.state[..nv], &mut kp.x[..nv], &mut kp.pf[..nv], &mut kp.parked[..nv]);
         let (free, working) = (&mut kp.free, &mut self.working);
         working.clear();
         free.clear();
@@ -495,7 +506,7 @@ where
             if !bound.is_finite() {
                 return None;
             }
-            // Parked in `row` until the free count, where the held part of x begins, is known.
+            // Parked until the free count, where the held part of x begins, is known.
             parked[working.len()] = bound;
             working.push(i);
         }
