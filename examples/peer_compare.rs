@@ -124,7 +124,10 @@ fn time_case(c: &Case) -> (f64, f64, f64, usize, usize, Vec<f64>) {
 }
 
 fn time_all(path: &str) {
-    timer::warm_up();
+    let first = &families::all()[0].cases[0];
+    timer::warm_up(|| {
+        black_box(time_case(first));
+    });
     let mut s = String::from("family,index,m,n,held,iterations,cold_ns,warm_ns,windup_ns,u\n");
     let mut index = 0;
     for fam in families::all() {
@@ -443,7 +446,11 @@ fn runner(fam: &Family) -> Box<dyn Runner> {
 }
 
 fn issue_time(path: &str) {
-    timer::warm_up();
+    let families = families::issue19();
+    let warm = runner(&families[0]);
+    timer::warm_up(|| {
+        warm.time_mode(&families[0].name, 0, Mode::Again, &mut String::new());
+    });
     let mut csv = String::from("family,mode,index,iterations,ns,u\n");
     let mut first = 0;
     for fam in families::issue19() {

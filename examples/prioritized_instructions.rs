@@ -10,8 +10,8 @@
 //! - `export PATH` writes every problem (the levels, Q, R, the box, the `again` tick and the 64
 //!   `drift` ticks, each with this crate's answer u) as whitespace-separated text;
 //! - `time` prints `case,mode,solver,ns_per_tick` for both solvers and every mode: the median
-//!   over 11 batches of at least 20 µs after half a second's spin, the same rule as the peer's
-//!   timer.
+//!   over 11 batches of at least 20 µs after half a second of the 6 × 6 prioritised tick, the
+//!   same rule as the peer's timer.
 
 #[path = "../crates/windup-core/benches/common/prioritized_problems.rs"]
 mod problems;
@@ -118,6 +118,17 @@ fn export_tick<const M: usize, const N: usize>(
     numbers(s, "u", out.command.iter().copied());
 }
 
+/// Half a second of the case's prioritised "again" tick, before anything is timed.
+fn warm_up_on<const M: usize, const N: usize>(case: &Case<M, N>) {
+    let up = SVector::<f64, N>::zeros();
+    let mut out = Allocation::new(nalgebra::Const::<N>);
+    let mut solver = solver_for(case, true);
+    let again = Problem::target(&case.j, &case.v, &up, &case.bounds);
+    timer::warm_up(|| {
+        black_box(solver.allocate(black_box(&again), &mut out).unwrap());
+    });
+}
+
 fn time_case<const M: usize, const N: usize>(name: &str, case: &Case<M, N>) {
     let up = SVector::<f64, N>::zeros();
     let drift: Vec<_> = (0..64).map(|t| case.drifted(t)).collect();
@@ -163,7 +174,7 @@ fn main() {
         return;
     }
     if args.get(1).map(String::as_str) == Some("time") {
-        timer::warm_up();
+        warm_up_on(&problems::two_level_6x6());
         println!("case,mode,solver,ns_per_tick");
         time_case("6x6", &problems::two_level_6x6());
         time_case("quad", &problems::three_level_quad());

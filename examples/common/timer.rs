@@ -1,21 +1,17 @@
 //! The timing rule the examples share with the peer harnesses: the median over 11 batches, each
 //! of at least 20 µs, of batch time / calls, after [`warm_up`].
 
-use std::hint::black_box;
 use std::time::{Duration, Instant};
 
-/// Keep the core busy for half a second before the first batch, as the DAQP harness does: on
-/// the shared machines these timings come from, whatever is timed first in a busy period can
-/// read slow (that harness's first rows read about 2× slow without it).
-pub fn warm_up() {
+/// Run `f` over and over for half a second before the first batch, as the DAQP harness spins
+/// on its own solver: on the shared machines these timings come from, whatever is timed first
+/// reads slow (that harness's first rows read about 2× slow without its spin; ours, the first
+/// problem's tick 35 % slow after a spin on plain arithmetic, so the spin runs the real work).
+pub fn warm_up(mut f: impl FnMut()) {
     let t = Instant::now();
-    let mut x = 1.0_f64;
     while t.elapsed() < Duration::from_millis(500) {
-        for _ in 0..1000 {
-            x = black_box(x * 1.000_000_1 + 1e-9);
-        }
+        f();
     }
-    black_box(x);
 }
 
 /// The median of `v` (the upper one of an even count).
