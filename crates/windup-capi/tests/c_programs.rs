@@ -102,8 +102,8 @@ fn split(m: usize, count: usize, scale_first: bool) -> Levels {
 
 /// Seeded ticks: runs of four neighbouring ticks per drawn problem (degenerate draws included:
 /// single-point boxes, infinite sides, rank-deficient J), alternately in both forms, a third of
-/// the runs with two or three priority levels (some direction-preserving), and the paper's arm
-/// along a short move with a tight box.
+/// the runs with two or three priority levels (some direction-preserving), the largest row count
+/// past a power of two with priorities, and the paper's arm along a short move with a tight box.
 fn ticks() -> Vec<Tick> {
     let mut runner = proptest::test_runner::TestRunner::deterministic();
     let strategy = case(8, 12, Draws::Degenerate);
@@ -134,6 +134,26 @@ fn ticks() -> Vec<Tick> {
                 levels: levels.clone(),
             });
         }
+    }
+    // Eight outputs in two levels, the first direction-preserving: nine kept rows, one past a
+    // power of two, where a list grown by pushing takes most beyond what it keeps.
+    let (m, n) = (8, 12);
+    for t in 0..4 {
+        let j = DMatrix::from_fn(m, n, |r, c| {
+            ((r * n + c) as f64 * 0.7).sin() + if r == c { 1.5 } else { 0.0 }
+        });
+        let target = DVector::from_fn(m, |r, _| 2.0 * ((r + t) as f64).cos());
+        ticks.push(Tick {
+            j,
+            q_w: DVector::from_element(m, 1.0),
+            r_w: DVector::from_element(n, 1e-3),
+            lower: DVector::from_element(n, -0.5),
+            upper: DVector::from_element(n, 0.5),
+            trim: DVector::zeros(n),
+            ideal: false,
+            setpoint: target,
+            levels: Some(split(m, 2, true)),
+        });
     }
     let arm = SerialArm::elbow();
     for k in 0..20 {
