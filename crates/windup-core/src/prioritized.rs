@@ -1136,7 +1136,6 @@ where
                 jacobian,
                 bounds.lower.as_slice(),
                 bounds.upper.as_slice(),
-                out.clipped.as_slice(),
                 anchor,
             ) {
                 self.path = path;

@@ -35,7 +35,7 @@ use core::ops::Range;
 
 use nalgebra::{allocator::Allocator, DefaultAllocator, Dim};
 
-use super::{dot, pivoted_qr, Held, Level, Prioritized, TickPath};
+use super::{dot, Held, Level, Prioritized, TickPath};
 use crate::active_set::{axpy, dot_k, ldlt_solve, same_bits, small_sizes, DenseKernels, PlainKernels};
 use crate::bounds::Side;
 use crate::math::sqrt;
@@ -91,6 +91,9 @@ pub(super) struct Kept {
     scaled: bool,
     /// The factors below are those of `key_state`, `key_j` (and `key_v` with a scaled level).
     factored: bool,
+    /// Whether the pivot order (`perm`, `col_of`, `used`, `rank`) is that of a factorisation of
+    /// `key_state`'s working set.
+    ordered: bool,
     key_state: Vec<Held>,
     key_j: Vec<f64>,
     key_v: Vec<f64>,
@@ -102,29 +105,36 @@ pub(super) struct Kept {
     inv_norm2: Vec<f64>,
     /// Each variable's column in the F-then-W order of the rows.
     order: Vec<usize>,
-    /// Per sub-level: the largest column norm of its rows, its first column in `basis`, rank.
+    /// Per sub-level: the largest column norm of its rows, its first pivot, its rank (pivots).
     cmax: Vec<f64>,
     used: Vec<usize>,
     rank: Vec<usize>,
     /// Per level: ‖√Q_k·J_k‖²_F, the scale of the report's "limited" test.
     j2: Vec<f64>,
-    /// Per sub-level s, columns `nv·row_start[s]..`: the pivoted QR (leading dimension nv) and,
-    /// when its rows are dependent on F, the LDLᵀ of R_s·R_sᵀ (1 / D in `gram_inv`).
-    qr: Vec<f64>,
-    tau: Vec<f64>,
-    /// 1 / R_s's diagonal (a multiply, not a divide, in every back-substitution).
+    /// C_F eliminated in place (row-major, leading dimension nv, columns in pivot order): each
+    /// row's multipliers L on the pivots that reached it, then U (a pivot row) or what is left.
+    lu: Vec<f64>,
+    /// Each pivot's column (a position in `free`), row and 1 / U_pp; per sub-level, slots
+    /// `row_start[s]..` of `perm` hold its rows, its pivot rows first in pivot order.
+    col_of: Vec<usize>,
+    pivot_slot: Vec<usize>,
+    pivot_row: Vec<usize>,
     inv_diag: Vec<f64>,
+    /// Each pivot's U row, zeros on and before its diagonal (leading dimension nv).
+    urow: Vec<f64>,
     perm: Vec<usize>,
-    colnorm: Vec<f64>,
-    gram: Vec<f64>,
-    gram_inv: Vec<f64>,
-    /// The free variables, R on them (0 for an α) and the orthonormal basis of their space
-    /// (k × k, leading dimension nv).
+    /// For a sub-level whose rows are dependent on F: each row's L on the level's own pivots
+    /// (in `perm`'s slots) and the LDLᵀ of L_sᵀ·L_s (columns `used[s]..`, 1 / D in `lgram_inv`).
+    lrows: Vec<f64>,
+    lgram: Vec<f64>,
+    lgram_inv: Vec<f64>,
+    /// The free variables, R on them (0 for an α), and T = U_B⁻¹·U_N for the columns no level
+    /// pivoted (column c at `nv·c..`).
     free: Vec<usize>,
     rf: Vec<f64>,
-    basis: Vec<f64>,
+    t: Vec<f64>,
     final_used: usize,
-    /// LDLᵀ of Z_Sᵀ·R_F·Z_S.
+    /// LDLᵀ of Tᵀ·R_B·T + R_N.
     rl: Vec<f64>,
     rl_inv: Vec<f64>,
     /// With the factors reused, the steps are one linear map of the targets, the held values and
@@ -141,12 +151,14 @@ pub(super) struct Kept {
     /// Where the held values wait until the free count is known, and this tick's x_W and
     /// u_p,F while G is built.
     parked: Vec<f64>,
-    /// The iterate (F then W), u_p on F, a gradient with multipliers added (F then W),
-    /// coordinates along a block of the basis.
+    /// The iterate (F then W), u_p on F, a gradient with multipliers added (F then W), scratch
+    /// (multipliers, a level's fit), the targets and the iterate in pivot coordinates.
     x: Vec<f64>,
     pf: Vec<f64>,
     g: Vec<f64>,
     w: Vec<f64>,
+    y: Vec<f64>,
+    xs: Vec<f64>,
 }
 
 impl Kept {
@@ -188,6 +200,7 @@ impl Kept {
             target,
             scaled: levels.iter().any(|l| l.scale),
             factored: false,
+            ordered: false,
             key_state: vec![Held::Free; nv],
             key_j: vec![0.0; m * n],
             key_v: vec![0.0; m],
@@ -200,16 +213,19 @@ impl Kept {
             used: vec![0; subs],
             rank: vec![0; subs],
             j2: vec![0.0; levels.len()],
-            qr: vec![0.0; rows * nv],
-            tau: vec![0.0; rows],
-            inv_diag: vec![0.0; rows],
+            lu: vec![0.0; rows * nv],
+            col_of: vec![0; nv],
+            pivot_slot: vec![0; nv],
+            pivot_row: vec![0; nv],
+            inv_diag: vec![0.0; nv],
+            urow: vec![0.0; nv * nv],
             perm: vec![0; rows],
-            colnorm: vec![0.0; rows],
-            gram: vec![0.0; rows * nv],
-            gram_inv: vec![0.0; rows],
+            lrows: vec![0.0; rows * nv],
+            lgram: vec![0.0; nv * nv],
+            lgram_inv: vec![0.0; nv],
             free: Vec::with_capacity(nv),
             rf: vec![0.0; nv],
-            basis: vec![0.0; nv * nv],
+            t: vec![0.0; nv * nv],
             final_used: 0,
             rl: vec![0.0; nv * nv],
             rl_inv: vec![0.0; nv],
@@ -223,6 +239,8 @@ impl Kept {
             pf: vec![0.0; nv],
             g: vec![0.0; nv],
             w: vec![0.0; nv],
+            y: vec![0.0; nv],
+            xs: vec![0.0; nv],
         }
     }
 
@@ -230,6 +248,7 @@ impl Kept {
     pub(super) fn forget(&mut self) {
         self.valid = false;
         self.factored = false;
+        self.ordered = false;
         self.mapped = false;
         self.map_refused = false;
     }
@@ -338,65 +357,6 @@ fn add_row(g: &mut [f64], c: &[f64], r: usize, a: f64) {
     axpy(g, &c[r * nv..(r + 1) * nv], a);
 }
 
-/// The columns `cols` (leading dimension nv, K rows each) times the reflector I − τ·w·wᵀ,
-/// w = (1, v), from the right: each row's combination summed in the order of v, as for the
-/// run-time-size loop in [`Prioritized::kept_bases`]. Returns true.
-#[inline(never)]
-fn reflect_columns_k<const K: usize>(cols: &mut [f64], nv: usize, tau: f64, v: &[f64]) -> bool {
-    let (head, tail) = cols.split_at_mut(nv);
-    let head: &mut [f64; K] = (&mut head[..K]).try_into().expect("K rows");
-    let mut acc = *head;
-    for (col, &vi) in tail.chunks(nv).zip(v) {
-        let col: &[f64; K] = col[..K].try_into().expect("K rows");
-        for t in 0..K {
-            acc[t] += col[t] * vi;
-        }
-    }
-    for t in 0..K {
-        acc[t] *= tau;
-        head[t] -= acc[t];
-    }
-    for (col, &vi) in tail.chunks_mut(nv).zip(v) {
-        let col: &mut [f64; K] = (&mut col[..K]).try_into().expect("K rows");
-        for t in 0..K {
-            col[t] -= acc[t] * vi;
-        }
-    }
-    true
-}
-
-/// dst = src, moves of a compile-time size for up to 8 entries (not a call to memcpy).
-#[inline(always)]
-fn copy_small(dst: &mut [f64], src: &[f64]) {
-    debug_assert_eq!(dst.len(), src.len());
-    small_sizes!(dst.len(), copy_k(dst, src), {}, dst.copy_from_slice(src))
-}
-
-#[inline(always)]
-fn copy_k<const K: usize>(dst: &mut [f64], src: &[f64]) {
-    dst[..K].copy_from_slice(&src[..K]);
-}
-
-/// w_c = −(basis column first + c)ᵀ·g_F for c < w.len().
-#[inline(always)]
-fn project(w: &mut [f64], basis: &[f64], gf: &[f64], first: usize, nv: usize) {
-    let k = gf.len();
-    small_sizes!(k, project_k(w, basis, gf, first, nv), w.fill(-0.0), {
-        for (c, wc) in w.iter_mut().enumerate() {
-            *wc = -dot(&basis[(first + c) * nv..(first + c) * nv + k], gf);
-        }
-    })
-}
-
-/// [`project`] for K free variables known at compile time (the same sums).
-#[inline(always)]
-fn project_k<const K: usize>(w: &mut [f64], basis: &[f64], gf: &[f64], first: usize, nv: usize) {
-    let gf: &[f64; K] = gf.try_into().expect("K free");
-    for (c, wc) in w.iter_mut().enumerate() {
-        *wc = -dot_k::<K>(&basis[(first + c) * nv..], gf);
-    }
-}
-
 /// x_F += Σ_c w_c·(basis column first + c).
 #[inline(always)]
 fn step(xf: &mut [f64], basis: &[f64], w: &[f64], first: usize, nv: usize) {
@@ -436,13 +396,12 @@ where
         jacobian: &[f64],
         lower: &[f64],
         upper: &[f64],
-        start: &[f64],
         anchor: &[f64],
     ) -> Option<TickPath> {
         if self.nv == self.n() {
-            self.solve_kept_sized::<0>(jacobian, lower, upper, start, anchor)
+            self.solve_kept_sized::<0>(jacobian, lower, upper, anchor)
         } else {
-            self.solve_kept_sized::<RUN_TIME>(jacobian, lower, upper, start, anchor)
+            self.solve_kept_sized::<RUN_TIME>(jacobian, lower, upper, anchor)
         }
     }
 
@@ -460,21 +419,19 @@ where
     /// with the answer in `x`, the working set in `working`, the prices in `lambda`, the pins,
     /// the sub-levels' working sets in `pending` and the per-level report filled, when the
     /// answer is proven to be the lexicographic optimum; `None` (nothing decided) when not,
-    /// after which the caller calls [`Kept::declined`]. `start` holds the free actuators'
-    /// starting values, `anchor` u_p (actuator units).
+    /// after which the caller calls [`Kept::declined`]. `anchor` is u_p (actuator units).
     fn solve_kept_sized<const ALPHAS: usize>(
         &mut self,
         jacobian: &[f64],
         lower: &[f64],
         upper: &[f64],
-        start: &[f64],
         anchor: &[f64],
     ) -> Option<TickPath> {
         debug_assert_eq!(self.nv_for::<ALPHAS>(), self.nv, "the α count matches the levels");
         self.kept.steps_path = None;
         let (n, nv) = (self.n(), self.nv_for::<ALPHAS>());
         // Slices of the fields, so that each index is checked against a length known here.
-        let (lower, upper, start, anchor) = (&lower[..n], &upper[..n], &start[..n], &anchor[..n]);
+        let (lower, upper, anchor) = (&lower[..n], &upper[..n], &anchor[..n]);
         let (lo_of, hi_of) = (&mut self.lo[..nv], &mut self.hi[..nv]);
         let (pinned, pinned_by, state) = (&mut self.pinned[..nv], &mut self.pinned_by[..nv], &mut self.state[..nv]);
         let kp = &mut self.kept;
@@ -496,7 +453,7 @@ where
             let bound = match held {
                 Held::Free => {
                     let t = free.len();
-                    (xk[t], pf[t]) = if i < n { (start[i], anchor[i]) } else { (1.0, 0.0) };
+                    pf[t] = if i < n { anchor[i] } else { 0.0 };
                     free.push(i);
                     continue;
                 }
@@ -555,9 +512,10 @@ where
         let kp = &mut self.kept;
         // (Slices of known length: compile-time sizes for a `Const` allocator.)
         let same_v = !kp.scaled || same_bits(&kp.key_v[..m], &self.v[..m]);
+        let same_state = kp.key_state[..nv] == self.state[..nv];
         if kp.factored
             && same_v
-            && kp.key_state[..nv] == self.state[..nv]
+            && same_state
             && same_bits(&kp.key_j[..m * n], &jacobian[..m * n])
         {
             if !kp.mapped && !kp.map_refused {
@@ -572,12 +530,16 @@ where
                 TickPath::KeptReused
             });
         }
-        (kp.factored, kp.mapped, kp.map_refused, kp.reuses) = (false, false, false, 0);
+        // The last factorisation's pivot order serves again while the working set repeats.
+        let kept_order = kp.ordered && same_state;
+        (kp.factored, kp.ordered, kp.mapped, kp.map_refused, kp.reuses) = (false, false, false, false, 0);
         kp.key_state[..nv].copy_from_slice(&self.state[..nv]);
         kp.key_j[..m * n].copy_from_slice(&jacobian[..m * n]);
         kp.key_v[..m].copy_from_slice(&self.v[..m]);
         self.kept_rows::<ALPHAS>(jacobian);
-        self.kept_bases::<ALPHAS>().then_some(TickPath::KeptFactored)
+        let factored = self.kept_eliminate::<ALPHAS>(kept_order);
+        self.kept.ordered = factored;
+        factored.then_some(TickPath::KeptFactored)
     }
 
     /// The rows of every sub-level split into F and W, their 1 / ‖row‖², each sub-level's
@@ -643,112 +605,27 @@ where
         }
     }
 
-    /// The nested bases and the factors of every sub-level, then of the final regularisation;
-    /// false if a factor meets a non-positive pivot.
-    #[inline(never)]
-    fn kept_bases<const ALPHAS: usize>(&mut self) -> bool {
+    /// The nested elimination of every sub-level's rows on F, then the factors of the final
+    /// regularisation; false if a factor meets a non-positive pivot.
+    fn kept_eliminate<const ALPHAS: usize>(&mut self, kept_order: bool) -> bool {
         let (n, nv) = (self.n(), self.nv_for::<ALPHAS>());
+        let tol2 = self.settings.rank_tolerance * self.settings.rank_tolerance;
         let kp = &mut self.kept;
         let k = kp.free.len();
-        // The nested bases.
-        for col in 0..k {
-            let b = &mut kp.basis[col * nv..col * nv + k];
-            b.fill(0.0);
-            b[col] = 1.0;
-        }
-        let tol2 = self.settings.rank_tolerance * self.settings.rank_tolerance;
-        let mut used = 0;
-        for s in 0..kp.sub_level.len() {
-            let (r0, r1) = (kp.row_start[s], kp.row_start[s + 1]);
-            let rows = r1 - r0;
-            (kp.used[s], kp.rank[s]) = (used, 0);
-            let z = k - used;
-            if z == 0 {
-                continue;
-            }
-            // (C_{s,F}·Z_{s−1})ᵀ, z × rows (C_{s,F}ᵀ itself while Z is still the identity).
-            let blk = &mut kp.qr[nv * r0..nv * r1];
-            for q in 0..rows {
-                let cf = &kp.c[(r0 + q) * nv..(r0 + q) * nv + k];
-                let col = &mut blk[q * nv..q * nv + z];
-                if used == 0 {
-                    copy_small(col, cf);
-                } else {
-                    for (b, e) in col.iter_mut().enumerate() {
-                        *e = dot(&kp.basis[(used + b) * nv..(used + b) * nv + k], cf);
-                    }
-                }
-            }
-            let inv_norm2 = &kp.inv_norm2[r0..r1];
-            let r = pivoted_qr(
-                blk,
-                nv,
-                z,
-                rows,
-                &mut kp.tau[r0..r1],
-                &mut kp.perm[r0..r1],
-                &mut kp.colnorm[..rows],
-                tol2,
-                |col| inv_norm2[col],
-            );
-            kp.rank[s] = r;
-            for (i, d) in kp.inv_diag[r0..r0 + r].iter_mut().enumerate() {
-                *d = 1.0 / blk[i + i * nv];
-            }
-            // Z_{s−1}·Q = [Y_s Z_s]: each basis row through the reflectors in order.
-            for j in 0..r {
-                let (tau, v) = (kp.tau[r0 + j], &blk[j * nv + j + 1..j * nv + z]);
-                let cols = &mut kp.basis[(used + j) * nv..(used + z) * nv];
-                if small_sizes!(k, reflect_columns_k(cols, nv, tau, v), true, false) {
-                    continue;
-                }
-                for t in 0..k {
-                    let at = |c: usize| t + (used + c) * nv;
-                    let mut acc = kp.basis[at(j)];
-                    for (i, &vi) in v.iter().enumerate() {
-                        acc += kp.basis[at(j + 1 + i)] * vi;
-                    }
-                    acc *= tau;
-                    kp.basis[at(j)] -= acc;
-                    for (i, &vi) in v.iter().enumerate() {
-                        kp.basis[at(j + 1 + i)] -= acc * vi;
-                    }
-                }
-            }
-            if r < rows {
-                // Dependent rows: normal equations R·Rᵀ (R the r × rows upper trapezoid).
-                let g = &mut kp.gram[nv * r0..nv * r1];
-                for i in 0..r {
-                    for jj in 0..=i {
-                        g[i + jj * nv] = (i..rows).map(|c| blk[i + c * nv] * blk[jj + c * nv]).sum();
-                    }
-                }
-                if !PlainKernels.ldlt(g, nv, r, &mut kp.gram_inv[r0..r1]) {
-                    return false;
-                }
-            }
-            used += r;
-        }
-        kp.final_used = used;
         let rw = self.weights.r().as_slice();
         for (t, &i) in kp.free.iter().enumerate() {
             kp.rf[t] = if i < n { rw[i] } else { 0.0 };
         }
-        let z = k - used;
-        if z > 0 {
-            for a in 0..z {
-                let za = &kp.basis[(used + a) * nv..(used + a) * nv + k];
-                for b in a..z {
-                    let zb = &kp.basis[(used + b) * nv..(used + b) * nv + k];
-                    kp.rl[b + a * nv] = (0..k).map(|t| kp.rf[t] * za[t] * zb[t]).sum();
-                }
-            }
-            if !PlainKernels.ldlt(&mut kp.rl, nv, z, &mut kp.rl_inv) {
-                return false;
-            }
+        small_sizes!(
+            k,
+            eliminate(kp, nv, tol2, kept_order),
+            eliminate_any(kp, nv, tol2),
+            eliminate_any(kp, nv, tol2)
+        ) && regularisation_factors(kp, nv)
+        && {
+            kp.factored = true;
+            true
         }
-        kp.factored = true;
-        true
     }
 
     /// Each sub-level's targets d_s for this tick's demand.
@@ -810,52 +687,15 @@ where
         step(xf, &kp.map, &kp.pf[..k], rows + nw, nv);
     }
 
-    /// Each level's least-squares step along its Y_s, then the regularisation along Z_S.
+    /// The steps (see [`steps`]).
     fn kept_steps<const ALPHAS: usize>(&mut self) {
-        let nv = self.nv_for::<ALPHAS>();
-        let kp = &mut self.kept;
-        let k = kp.free.len();
-        // Slices, not the vectors: stores through them then cannot move the vectors' buffers.
-        let (c, d, qr, perm, basis) = (&kp.c[..], &kp.d[..], &kp.qr[..], &kp.perm[..], &kp.basis[..]);
-        let (res, w, x) = (&mut kp.res[..], &mut kp.w[..], &mut kp.x[..nv]);
-        for s in 0..kp.sub_level.len() {
-            let r = kp.rank[s];
-            if r == 0 {
-                continue;
-            }
-            let (r0, r1) = (kp.row_start[s], kp.row_start[s + 1]);
-            residuals(res, c, d, x, r0..r1);
-            let (rows, blk, perm) = (r1 - r0, &qr[nv * r0..nv * r1], &perm[r0..r1]);
-            let inv_diag = &kp.inv_diag[r0..r1];
-            if r == rows {
-                // R_sᵀ·w = −P_sᵀ·res (lower triangular).
-                for i in 0..r {
-                    let mut acc = -res[r0 + perm[i]];
-                    for j in 0..i {
-                        acc -= blk[j + i * nv] * w[j];
-                    }
-                    w[i] = acc * inv_diag[i];
-                }
-            } else {
-                // R_s·R_sᵀ·w = −R_s·P_sᵀ·res.
-                for i in 0..r {
-                    w[i] = -(i..rows).map(|c| blk[i + c * nv] * res[r0 + perm[c]]).sum::<f64>();
-                }
-                ldlt_solve(&kp.gram[nv * r0..], nv, r, &kp.gram_inv[r0..], w);
-            }
-            step(&mut x[..k], basis, &w[..r], kp.used[s], nv);
-        }
-        let used = kp.final_used;
-        if k > used {
-            let gf = &mut kp.g[..k];
-            // g as scratch: R_F·(x_F − u_p,F).
-            for ((g, &r), (&x, &p)) in gf.iter_mut().zip(&kp.rf).zip(x.iter().zip(&kp.pf)) {
-                *g = r * (x - p);
-            }
-            project(&mut w[..k - used], basis, gf, used, nv);
-            ldlt_solve(&kp.rl, nv, k - used, &kp.rl_inv, w);
-            step(&mut x[..k], basis, &w[..k - used], used, nv);
-        }
+        let (nv, kp) = (self.nv_for::<ALPHAS>(), &mut self.kept);
+        small_sizes!(
+            kp.free.len(),
+            steps(kp, nv),
+            steps::<RUN_TIME>(kp, nv),
+            steps::<RUN_TIME>(kp, nv)
+        )
     }
 
     /// The proof, level by level: the gradient plus the multipliers of the levels above
@@ -878,8 +718,15 @@ where
         );
         let kp = &mut self.kept;
         let (k, subs) = (kp.free.len(), kp.sub_level.len());
-        let (c, d, qr, perm, basis) = (&kp.c[..], &kp.d[..], &kp.qr[..], &kp.perm[..], &kp.basis[..]);
-        let (res, w, g) = (&mut kp.res[..], &mut kp.w[..], &mut kp.g[..nv]);
+        let (c, d, pivot_row) = (&kp.c[..], &kp.d[..], &kp.pivot_row[..]);
+        let pivots = Pivots {
+            lu: &kp.lu,
+            slot: &kp.pivot_slot,
+            inv_diag: &kp.inv_diag,
+            col_of: &kp.col_of,
+            nv,
+        };
+        let (res, w, g, acc) = (&mut kp.res[..], &mut kp.w[..], &mut kp.g[..nv], &mut kp.y[..]);
         let (x, pf, rf) = (&kp.x[..nv], &kp.pf[..k], &kp.rf[..k]);
         residuals(res, c, d, x, 0..kp.row_start[subs]);
         for s in 0..=subs {
@@ -906,49 +753,42 @@ where
                 b + h * xmax
             }
             .max(f64::MIN_POSITIVE);
-            // A level with no held bound to price (every one pinned above, and at the last level
-            // no single-point box to report) needs no multipliers: the levels above span the
-            // basis columns before `first`, their rows vanish on the columns from `first` on, so
-            // stationarity is that g_F has no part along those columns.
-            let first = if s < subs { kp.used[s] } else { kp.final_used };
+            // The multipliers of the levels above: of their pivot rows only (the others depend on
+            // them on F), μ = L_ρ⁻ᵀ·ν where U_Bᵀ·ν = −g_B on those pivots' columns. A level with no
+            // held bound to price (every one pinned above, and at the last level no single-point
+            // box to report) needs them on F alone.
+            let above = if s < subs { kp.used[s] } else { kp.final_used };
             let priced = working
                 .iter()
                 .any(|&i| !pinned[i] || (s == subs && pinned_by[i] == usize::MAX));
+            let tol = STATIONARITY * scale;
             if !priced {
-                let along: f64 = (first..k)
-                    .map(|col| {
-                        let c = dot(&basis[col * nv..col * nv + k], &g[..k]);
-                        c * c
-                    })
-                    .sum();
-                // (A NaN fails too.)
-                if along.is_nan() || sqrt(along) > STATIONARITY * scale {
+                // Stationarity only: g_F in the span of the rows above, read from their U.
+                let in_span = small_sizes!(
+                    k,
+                    in_span(w, acc, &pivots, &g[..k], above, tol),
+                    true,
+                    in_span::<RUN_TIME>(w, acc, &pivots, &g[..k], above, tol)
+                );
+                if !in_span {
                     return false;
                 }
                 self.pending[s].clear();
                 continue;
             }
-            // The multipliers of the levels above, from the lowest up.
-            for j in (0..s).rev() {
-                let r = kp.rank[j];
-                if r == 0 {
-                    continue;
-                }
-                let (r0, used) = (kp.row_start[j], kp.used[j]);
-                project(&mut w[..r], basis, &g[..k], used, nv);
-                // R_j·μ = −Y_jᵀ·g_F, then the rows' multiples into g.
-                let (blk, inv_diag) = (&qr[nv * r0..], &kp.inv_diag[r0..]);
-                for i in (0..r).rev() {
-                    let mut acc = w[i];
-                    for c in i + 1..r {
-                        acc -= blk[i + c * nv] * w[c];
-                    }
-                    w[i] = acc * inv_diag[i];
-                }
-                add_rows(g, c, r0, &perm[r0..r0 + r], &w[..r]);
+            let mu = &mut w[..above];
+            if above > 0 {
+                small_sizes!(
+                    k,
+                    multipliers(mu, acc, &pivots, &g[..k]),
+                    {},
+                    multipliers::<RUN_TIME>(mu, acc, &pivots, &g[..k])
+                );
+                add_rows(g, c, 0, &pivot_row[..above], mu);
             }
             let (gf, gw) = g.split_at(k);
-            if !gf.iter().all(|g| g.abs() <= STATIONARITY * scale) {
+            // (A NaN fails too.)
+            if !gf.iter().all(|g| g.abs() <= tol) {
                 return false;
             }
             let threshold = -self.settings.kkt_tolerance * scale;
@@ -1024,4 +864,371 @@ where
             (report.iterations, report.converged) = (1 + usize::from(alpha.is_some()), true);
         }
     }
+}
+
+/// The free count K, or `k` for [`RUN_TIME`].
+#[inline(always)]
+fn free_count<const K: usize>(k: usize) -> usize {
+    if K == RUN_TIME {
+        k
+    } else {
+        K
+    }
+}
+
+/// How much smaller than the largest entry of its row a kept pivot may be, and how much larger
+/// than 1 a multiplier (relative to the rows' norms) may grow, before the kept order is given up
+/// for a new search: about the growth of the search's own choices after a small change of J.
+const KEPT_PIVOT_GROWTH: f64 = 4.0;
+
+/// The nested elimination of C_F for K free variables (a compile-time size up to 8, so that
+/// each row's loops over the columns unroll), in the pivot order of the last factorisation
+/// when `kept_order` and that order still passes its checks, else with a new search. False if
+/// a dependent level's L_sᵀ·L_s meets a non-positive pivot.
+#[inline(never)]
+fn eliminate<const K: usize>(kp: &mut Kept, nv: usize, tol2: f64, kept_order: bool) -> bool {
+    if !(kept_order && eliminate_in_order::<K>(kp, nv, tol2)) {
+        eliminate_with_search::<K>(kp, nv, tol2);
+    }
+    dependent_fits(kp, nv)
+}
+
+/// [`eliminate`] for any free count: always a new search.
+#[inline(never)]
+fn eliminate_any(kp: &mut Kept, nv: usize, tol2: f64) -> bool {
+    eliminate_with_search::<RUN_TIME>(kp, nv, tol2);
+    dependent_fits(kp, nv)
+}
+
+/// Pivot p on slot `slot` (its row already reduced by the pivots before): 1 / U_pp, the slot
+/// and row, and U_p with zeros on and before the diagonal in `urow`.
+#[inline(always)]
+fn set_pivot(kp: &mut Kept, nv: usize, k: usize, p: usize, slot: usize) {
+    let row = &kp.lu[slot * nv..][..k];
+    kp.inv_diag[p] = 1.0 / row[p];
+    (kp.pivot_slot[p], kp.pivot_row[p]) = (slot, kp.perm[slot]);
+    for (j, (u, &a)) in kp.urow[p * nv..][..k].iter_mut().zip(row).enumerate() {
+        *u = if j > p { a } else { 0.0 };
+    }
+}
+
+/// A row's part on the columns from p on: its norm² and its largest entry² with its column.
+#[inline(always)]
+fn remaining(row: &[f64], p: usize) -> (f64, f64, usize) {
+    let (mut norm2, mut big, mut at) = (0.0, 0.0, 0);
+    for (j, &a) in row.iter().enumerate() {
+        let a2 = if j >= p { a * a } else { 0.0 };
+        norm2 += a2;
+        if a2 > big {
+            (big, at) = (a2, j);
+        }
+    }
+    (norm2, big, at)
+}
+
+/// The elimination in the last factorisation's order (rows, columns, ranks), row by row (each
+/// reduced by every pivot before it while it stands in registers: the same operations in the
+/// same order as the search's), if that order still passes what a search checks: each pivot
+/// row's remaining part above the rank tolerance, its pivot within [`KEPT_PIVOT_GROWTH`] of its
+/// largest entry and each multiplier on its own level within that growth, each dependent row's
+/// remaining part at most the tolerance. False (the factors then to be rebuilt) if not.
+#[inline(always)]
+fn eliminate_in_order<const K: usize>(kp: &mut Kept, nv: usize, tol2: f64) -> bool {
+    let g2 = KEPT_PIVOT_GROWTH * KEPT_PIVOT_GROWTH;
+    let col_of: [usize; K] = kp.col_of[..K].try_into().expect("K free");
+    for s in 0..kp.sub_level.len() {
+        let (r0, r1, u0, r) = (kp.row_start[s], kp.row_start[s + 1], kp.used[s], kp.rank[s]);
+        for slot in r0..r1 {
+            let i = kp.perm[slot];
+            let src = &kp.c[i * nv..][..nv];
+            let mut row = [0.0; K];
+            for (e, &j) in row.iter_mut().zip(&col_of) {
+                *e = src[j];
+            }
+            let inv_i = kp.inv_norm2[i];
+            let own = slot - r0;
+            let before = u0 + own.min(r);
+            for b in 0..before {
+                let l = row[b] * kp.inv_diag[b];
+                let u: &[f64; K] = kp.urow[b * nv..][..K].try_into().expect("K free");
+                for j in 0..K {
+                    row[j] -= l * u[j];
+                }
+                row[b] = l;
+                // A multiplier on the row's own level, relative to the rows' norms (a NaN
+                // fails).
+                let scaled = l * l * inv_i;
+                if b >= u0 && (scaled.is_nan() || scaled > g2 * kp.inv_norm2[kp.pivot_row[b]]) {
+                    return false;
+                }
+            }
+            kp.lu[slot * nv..][..K].copy_from_slice(&row);
+            if own < r {
+                let p = u0 + own;
+                let (norm2, big, _) = remaining(&row, p);
+                let pivot = row[p];
+                if !(norm2 * inv_i > tol2 && big <= g2 * pivot * pivot) {
+                    return false;
+                }
+                set_pivot(kp, nv, K, p, slot);
+            } else {
+                let (norm2, _, _) = remaining(&row, u0 + r);
+                let rel = norm2 * inv_i;
+                if rel.is_nan() || rel > tol2 {
+                    return false;
+                }
+            }
+        }
+    }
+    true
+}
+
+/// The elimination with a new search, sub-level by sub-level: each pivot is the largest entry,
+/// relative to its row's norm, among the level's rows not yet pivoted whose part on the columns
+/// not yet pivoted is above the rank tolerance relative to that norm. Rows and columns are
+/// swapped into pivot order; K free variables, or the free count for [`RUN_TIME`].
+#[inline(always)]
+fn eliminate_with_search<const K: usize>(kp: &mut Kept, nv: usize, tol2: f64) {
+    let k = free_count::<K>(kp.free.len());
+    let rows = kp.row_start[kp.sub_level.len()];
+    for (t, i) in kp.perm[..rows].iter_mut().enumerate() {
+        *i = t;
+    }
+    for (j, col) in kp.col_of[..k].iter_mut().enumerate() {
+        *col = j;
+    }
+    for t in 0..rows {
+        kp.lu[t * nv..][..k].copy_from_slice(&kp.c[t * nv..][..k]);
+    }
+    let mut p = 0;
+    for s in 0..kp.sub_level.len() {
+        let (r0, r1) = (kp.row_start[s], kp.row_start[s + 1]);
+        kp.used[s] = p;
+        let mut slot = r0;
+        while p < k && slot < r1 {
+            let (mut best, mut best_col, mut best_val) = (usize::MAX, 0, 0.0);
+            for t in slot..r1 {
+                let (norm2, big, at) = remaining(&kp.lu[t * nv..][..k], p);
+                let inv = kp.inv_norm2[kp.perm[t]];
+                // (A NaN row is never a pivot.)
+                if norm2 * inv > tol2 && big * inv > best_val {
+                    (best, best_col, best_val) = (t, at, big * inv);
+                }
+            }
+            if best == usize::MAX {
+                break;
+            }
+            if best != slot {
+                let (head, tail) = kp.lu.split_at_mut(best * nv);
+                head[slot * nv..][..k].swap_with_slice(&mut tail[..k]);
+                kp.perm.swap(slot, best);
+            }
+            if best_col != p {
+                for t in 0..rows {
+                    kp.lu.swap(t * nv + p, t * nv + best_col);
+                }
+                kp.col_of.swap(p, best_col);
+            }
+            set_pivot(kp, nv, k, p, slot);
+            let (inv, u) = (kp.inv_diag[p], &kp.urow[p * nv..][..k]);
+            for t in slot + 1..rows {
+                let row = &mut kp.lu[t * nv..][..k];
+                let l = row[p] * inv;
+                axpy(row, u, -l);
+                row[p] = l;
+            }
+            p += 1;
+            slot += 1;
+        }
+        kp.rank[s] = slot - r0;
+    }
+    kp.final_used = p;
+}
+
+/// For each sub-level whose rows are dependent on F: its least squares on its pivots'
+/// coordinates, through L_sᵀ·L_s (L_s the level's rows of L on its own pivots); false if that
+/// meets a non-positive pivot.
+fn dependent_fits(kp: &mut Kept, nv: usize) -> bool {
+    for s in 0..kp.sub_level.len() {
+        let (r0, r1, u0, q) = (kp.row_start[s], kp.row_start[s + 1], kp.used[s], kp.rank[s]);
+        if q == 0 || q == r1 - r0 {
+            continue;
+        }
+        for slot in r0..r1 {
+            let l = &mut kp.lrows[slot * nv..][..q];
+            l.copy_from_slice(&kp.lu[slot * nv + u0..][..q]);
+            let t = slot - r0;
+            if t < q {
+                l[t] = 1.0;
+                l[t + 1..].fill(0.0);
+            }
+        }
+        let g = &mut kp.lgram[u0 * nv..];
+        for a in 0..q {
+            for b in 0..=a {
+                g[a + b * nv] = (r0..r1)
+                    .map(|slot| kp.lrows[slot * nv + a] * kp.lrows[slot * nv + b])
+                    .sum();
+            }
+        }
+        if !PlainKernels.ldlt(g, nv, q, &mut kp.lgram_inv[u0..u0 + q]) {
+            return false;
+        }
+    }
+    true
+}
+
+/// T = U_B⁻¹·U_N for the columns no level pivoted, and the LDLᵀ of Tᵀ·R_B·T + R_N; false if
+/// it meets a non-positive pivot.
+fn regularisation_factors(kp: &mut Kept, nv: usize) -> bool {
+    let (k, p) = (kp.free.len(), kp.final_used);
+    let z = k - p;
+    if z == 0 {
+        return true;
+    }
+    for c in 0..z {
+        let col = &mut kp.t[c * nv..c * nv + p];
+        for a in (0..p).rev() {
+            let row = &kp.lu[kp.pivot_slot[a] * nv..];
+            col[a] = (row[p + c] - dot(&row[a + 1..p], &col[a + 1..p])) * kp.inv_diag[a];
+        }
+    }
+    for a in 0..z {
+        for b in 0..=a {
+            let (ta, tb) = (&kp.t[a * nv..a * nv + p], &kp.t[b * nv..b * nv + p]);
+            let mut h: f64 = (0..p).map(|j| kp.rf[kp.col_of[j]] * ta[j] * tb[j]).sum();
+            if a == b {
+                h += kp.rf[kp.col_of[p + a]];
+            }
+            kp.rl[a + b * nv] = h;
+        }
+    }
+    PlainKernels.ldlt(&mut kp.rl, nv, z, &mut kp.rl_inv)
+}
+
+/// The steps for K free variables (as for [`eliminate`]): each row's target less its held
+/// part, each level's coordinates along its pivots (forward through L, a least-squares fit
+/// where its rows are dependent), the regularisation of the columns no level pivoted, then
+/// back-substitution through U.
+#[inline(never)]
+fn steps<const K: usize>(kp: &mut Kept, nv: usize) {
+    let k = free_count::<K>(kp.free.len());
+    let (subs, used) = (kp.sub_level.len(), kp.final_used);
+    let rows = kp.row_start[subs];
+    let (c, d, lu, perm) = (&kp.c[..rows * nv], &kp.d[..rows], &kp.lu[..rows * nv], &kp.perm[..rows]);
+    let (res, w, x) = (&mut kp.res[..rows], &mut kp.w[..], &mut kp.x[..nv]);
+    let (xf, xw) = x.split_at_mut(k);
+    // res as scratch, in slot order: d − C_W·x_W.
+    for (e, &i) in res.iter_mut().zip(perm) {
+        *e = d[i] - dot(&c[i * nv + k..(i + 1) * nv], xw);
+    }
+    // y in pivot coordinates, 0 beyond the pivots reached (so that each row's product with it
+    // runs over all K columns).
+    let y = &mut kp.y[..k];
+    y.fill(0.0);
+    for s in 0..subs {
+        let r = kp.rank[s];
+        if r == 0 {
+            continue;
+        }
+        let (r0, r1, u0) = (kp.row_start[s], kp.row_start[s + 1], kp.used[s]);
+        if r == r1 - r0 {
+            for slot in r0..r1 {
+                y[u0 + slot - r0] = res[slot] - dot(&lu[slot * nv..][..k], y);
+            }
+        } else {
+            let w = &mut w[..r];
+            w.fill(0.0);
+            for slot in r0..r1 {
+                let e = res[slot] - dot(&lu[slot * nv..][..k], y);
+                axpy(w, &kp.lrows[slot * nv..], e);
+            }
+            ldlt_solve(&kp.lgram[u0 * nv..], nv, r, &kp.lgram_inv[u0..], w);
+            y[u0..u0 + r].copy_from_slice(w);
+        }
+    }
+    // x̄_B = U_B⁻¹·y with the unpivoted columns at 0, in pivot coordinates (0 where not yet
+    // reached, so that each row's product runs over all K columns).
+    let xs = &mut kp.xs[..k];
+    xs.fill(0.0);
+    for a in (0..used).rev() {
+        xs[a] = (y[a] - dot(&lu[kp.pivot_slot[a] * nv..][..k], xs)) * kp.inv_diag[a];
+    }
+    let z = k - used;
+    if z > 0 {
+        // x_N from (Tᵀ·R_B·T + R_N)·x_N = R_N·u_p,N + Tᵀ·R_B·(x̄_B − u_p,B), then
+        // x_B = x̄_B − T·x_N.
+        let (rf, pf, col_of) = (&kp.rf[..k], &kp.pf[..k], &kp.col_of[..k]);
+        let w = &mut w[..z];
+        for (a, wa) in w.iter_mut().enumerate() {
+            let ta = &kp.t[a * nv..a * nv + used];
+            let mut acc = rf[col_of[used + a]] * pf[col_of[used + a]];
+            for (j, &tj) in ta.iter().enumerate() {
+                acc += tj * rf[col_of[j]] * (xs[j] - pf[col_of[j]]);
+            }
+            *wa = acc;
+        }
+        ldlt_solve(&kp.rl, nv, z, &kp.rl_inv, w);
+        for (a, &wa) in w.iter().enumerate() {
+            xs[used + a] = wa;
+            axpy(&mut xs[..used], &kp.t[a * nv..], -wa);
+        }
+    }
+    for (&col, &v) in kp.col_of[..k].iter().zip(xs.iter()) {
+        xf[col] = v;
+    }
+}
+
+/// The factors the proof reads.
+struct Pivots<'a> {
+    lu: &'a [f64],
+    slot: &'a [usize],
+    inv_diag: &'a [f64],
+    col_of: &'a [usize],
+    nv: usize,
+}
+
+/// The multipliers μ of the first `mu.len()` pivot rows for the gradient on F (`gf`, K free
+/// variables as for [`eliminate`]): U_Bᵀ·ν = −g_B on those pivots' columns, then
+/// μ = L_ρ⁻ᵀ·ν. `acc` (K entries) is scratch.
+#[inline(never)]
+fn multipliers<const K: usize>(mu: &mut [f64], acc: &mut [f64], kp: &Pivots<'_>, gf: &[f64]) {
+    let k = free_count::<K>(gf.len());
+    let (acc, gf, nv) = (&mut acc[..k], &gf[..k], kp.nv);
+    let (lu, slots) = (kp.lu, &kp.slot[..mu.len()]);
+    // Each row's U added once its ν is known: acc_a is then Σ_{b<a} U_ba·ν_b when a is reached.
+    acc.fill(0.0);
+    for (a, &slot) in slots.iter().enumerate() {
+        mu[a] = (-gf[kp.col_of[a]] - acc[a]) * kp.inv_diag[a];
+        axpy(acc, &lu[slot * nv..][..k], mu[a]);
+    }
+    // And each row's L from the last up: acc_a is then Σ_{b>a} L_ba·μ_b.
+    acc.fill(0.0);
+    for (a, &slot) in slots.iter().enumerate().rev() {
+        mu[a] -= acc[a];
+        axpy(acc, &lu[slot * nv..][..k], mu[a]);
+    }
+}
+
+/// U_Bᵀ·ν = −g_B on the first `above` pivots' columns (ν in `nu`), and whether the rest of g_F
+/// then vanishes within `tol`: g_F in the span of those pivots' rows on F (K free variables as
+/// for [`eliminate`]; `acc`, K entries, is scratch).
+#[inline(never)]
+fn in_span<const K: usize>(
+    nu: &mut [f64],
+    acc: &mut [f64],
+    kp: &Pivots<'_>,
+    gf: &[f64],
+    above: usize,
+    tol: f64,
+) -> bool {
+    let k = free_count::<K>(gf.len());
+    let (acc, gf, nv) = (&mut acc[..k], &gf[..k], kp.nv);
+    acc.fill(0.0);
+    for (a, &slot) in kp.slot[..above].iter().enumerate() {
+        nu[a] = (-gf[kp.col_of[a]] - acc[a]) * kp.inv_diag[a];
+        axpy(acc, &kp.lu[slot * nv..][..k], nu[a]);
+    }
+    // (A NaN fails too.)
+    (above..k).all(|j| (gf[kp.col_of[j]] + acc[j]).abs() <= tol)
 }
