@@ -724,12 +724,22 @@ where
             slot: &kp.pivot_slot,
             inv_diag: &kp.inv_diag,
             col_of: &kp.col_of,
-            nv,
         };
         let (res, w, g, acc) = (&mut kp.res[..], &mut kp.w[..], &mut kp.g[..nv], &mut kp.y[..]);
         let (x, pf, rf) = (&kp.x[..nv], &kp.pf[..k], &kp.rf[..k]);
         residuals(res, c, d, x, 0..kp.row_start[subs]);
         for s in 0..=subs {
+            // A level with no held bound to price (every one pinned above, and at the last level
+            // no single-point box to report) needs stationarity on F alone, and none when the
+            // levels above leave no direction of F free.
+            let above = if s < subs { kp.used[s] } else { kp.final_used };
+            let priced = working
+                .iter()
+                .any(|&i| !pinned[i] || (s == subs && pinned_by[i] == usize::MAX));
+            if !priced && above == k {
+                self.pending[s].clear();
+                continue;
+            }
             // The raw gradient and its scale (as the active-set path computes them).
             let scale = if s < subs {
                 let (r0, r1) = (kp.row_start[s], kp.row_start[s + 1]);
@@ -754,13 +764,7 @@ where
             }
             .max(f64::MIN_POSITIVE);
             // The multipliers of the levels above: of their pivot rows only (the others depend on
-            // them on F), μ = L_ρ⁻ᵀ·ν where U_Bᵀ·ν = −g_B on those pivots' columns. A level with no
-            // held bound to price (every one pinned above, and at the last level no single-point
-            // box to report) needs them on F alone.
-            let above = if s < subs { kp.used[s] } else { kp.final_used };
-            let priced = working
-                .iter()
-                .any(|&i| !pinned[i] || (s == subs && pinned_by[i] == usize::MAX));
+            // them on F), μ = L_ρ⁻ᵀ·ν where U_Bᵀ·ν = −g_B on those pivots' columns.
             let tol = STATIONARITY * scale;
             if !priced {
                 // Stationarity only: g_F in the span of the rows above, read from their U.
@@ -903,11 +907,11 @@ fn eliminate_any(kp: &mut Kept, nv: usize, tol2: f64) -> bool {
 /// Pivot p on slot `slot` (its row already reduced by the pivots before): 1 / U_pp, the slot
 /// and row, and U_p with zeros on and before the diagonal in `urow`.
 #[inline(always)]
-fn set_pivot(kp: &mut Kept, nv: usize, k: usize, p: usize, slot: usize) {
-    let row = &kp.lu[slot * nv..][..k];
+fn set_pivot(kp: &mut Kept, k: usize, p: usize, slot: usize) {
+    let row = &kp.lu[slot * k..][..k];
     kp.inv_diag[p] = 1.0 / row[p];
     (kp.pivot_slot[p], kp.pivot_row[p]) = (slot, kp.perm[slot]);
-    for (j, (u, &a)) in kp.urow[p * nv..][..k].iter_mut().zip(row).enumerate() {
+    for (j, (u, &a)) in kp.urow[p * k..][..k].iter_mut().zip(row).enumerate() {
         *u = if j > p { a } else { 0.0 };
     }
 }
@@ -950,7 +954,7 @@ fn eliminate_in_order<const K: usize>(kp: &mut Kept, nv: usize, tol2: f64) -> bo
             let before = u0 + own.min(r);
             for b in 0..before {
                 let l = row[b] * kp.inv_diag[b];
-                let u: &[f64; K] = kp.urow[b * nv..][..K].try_into().expect("K free");
+                let u: &[f64; K] = kp.urow[b * K..][..K].try_into().expect("K free");
                 for j in 0..K {
                     row[j] -= l * u[j];
                 }
@@ -962,7 +966,7 @@ fn eliminate_in_order<const K: usize>(kp: &mut Kept, nv: usize, tol2: f64) -> bo
                     return false;
                 }
             }
-            kp.lu[slot * nv..][..K].copy_from_slice(&row);
+            kp.lu[slot * K..][..K].copy_from_slice(&row);
             if own < r {
                 let p = u0 + own;
                 let (norm2, big, _) = remaining(&row, p);
@@ -970,7 +974,7 @@ fn eliminate_in_order<const K: usize>(kp: &mut Kept, nv: usize, tol2: f64) -> bo
                 if !(norm2 * inv_i > tol2 && big <= g2 * pivot * pivot) {
                     return false;
                 }
-                set_pivot(kp, nv, K, p, slot);
+                set_pivot(kp, K, p, slot);
             } else {
                 let (norm2, _, _) = remaining(&row, u0 + r);
                 let rel = norm2 * inv_i;
@@ -998,7 +1002,7 @@ fn eliminate_with_search<const K: usize>(kp: &mut Kept, nv: usize, tol2: f64) {
         *col = j;
     }
     for t in 0..rows {
-        kp.lu[t * nv..][..k].copy_from_slice(&kp.c[t * nv..][..k]);
+        kp.lu[t * k..][..k].copy_from_slice(&kp.c[t * nv..][..k]);
     }
     let mut p = 0;
     for s in 0..kp.sub_level.len() {
@@ -1008,7 +1012,7 @@ fn eliminate_with_search<const K: usize>(kp: &mut Kept, nv: usize, tol2: f64) {
         while p < k && slot < r1 {
             let (mut best, mut best_col, mut best_val) = (usize::MAX, 0, 0.0);
             for t in slot..r1 {
-                let (norm2, big, at) = remaining(&kp.lu[t * nv..][..k], p);
+                let (norm2, big, at) = remaining(&kp.lu[t * k..][..k], p);
                 let inv = kp.inv_norm2[kp.perm[t]];
                 // (A NaN row is never a pivot.)
                 if norm2 * inv > tol2 && big * inv > best_val {
@@ -1019,20 +1023,20 @@ fn eliminate_with_search<const K: usize>(kp: &mut Kept, nv: usize, tol2: f64) {
                 break;
             }
             if best != slot {
-                let (head, tail) = kp.lu.split_at_mut(best * nv);
-                head[slot * nv..][..k].swap_with_slice(&mut tail[..k]);
+                let (head, tail) = kp.lu.split_at_mut(best * k);
+                head[slot * k..][..k].swap_with_slice(&mut tail[..k]);
                 kp.perm.swap(slot, best);
             }
             if best_col != p {
                 for t in 0..rows {
-                    kp.lu.swap(t * nv + p, t * nv + best_col);
+                    kp.lu.swap(t * k + p, t * k + best_col);
                 }
                 kp.col_of.swap(p, best_col);
             }
-            set_pivot(kp, nv, k, p, slot);
-            let (inv, u) = (kp.inv_diag[p], &kp.urow[p * nv..][..k]);
+            set_pivot(kp, k, p, slot);
+            let (inv, u) = (kp.inv_diag[p], &kp.urow[p * k..][..k]);
             for t in slot + 1..rows {
-                let row = &mut kp.lu[t * nv..][..k];
+                let row = &mut kp.lu[t * k..][..k];
                 let l = row[p] * inv;
                 axpy(row, u, -l);
                 row[p] = l;
@@ -1049,6 +1053,7 @@ fn eliminate_with_search<const K: usize>(kp: &mut Kept, nv: usize, tol2: f64) {
 /// coordinates, through L_sᵀ·L_s (L_s the level's rows of L on its own pivots); false if that
 /// meets a non-positive pivot.
 fn dependent_fits(kp: &mut Kept, nv: usize) -> bool {
+    let k = kp.free.len();
     for s in 0..kp.sub_level.len() {
         let (r0, r1, u0, q) = (kp.row_start[s], kp.row_start[s + 1], kp.used[s], kp.rank[s]);
         if q == 0 || q == r1 - r0 {
@@ -1056,7 +1061,7 @@ fn dependent_fits(kp: &mut Kept, nv: usize) -> bool {
         }
         for slot in r0..r1 {
             let l = &mut kp.lrows[slot * nv..][..q];
-            l.copy_from_slice(&kp.lu[slot * nv + u0..][..q]);
+            l.copy_from_slice(&kp.lu[slot * k + u0..][..q]);
             let t = slot - r0;
             if t < q {
                 l[t] = 1.0;
@@ -1089,7 +1094,7 @@ fn regularisation_factors(kp: &mut Kept, nv: usize) -> bool {
     for c in 0..z {
         let col = &mut kp.t[c * nv..c * nv + p];
         for a in (0..p).rev() {
-            let row = &kp.lu[kp.pivot_slot[a] * nv..];
+            let row = &kp.lu[kp.pivot_slot[a] * k..];
             col[a] = (row[p + c] - dot(&row[a + 1..p], &col[a + 1..p])) * kp.inv_diag[a];
         }
     }
@@ -1115,7 +1120,7 @@ fn steps<const K: usize>(kp: &mut Kept, nv: usize) {
     let k = free_count::<K>(kp.free.len());
     let (subs, used) = (kp.sub_level.len(), kp.final_used);
     let rows = kp.row_start[subs];
-    let (c, d, lu, perm) = (&kp.c[..rows * nv], &kp.d[..rows], &kp.lu[..rows * nv], &kp.perm[..rows]);
+    let (c, d, lu, perm) = (&kp.c[..rows * nv], &kp.d[..rows], &kp.lu[..rows * k], &kp.perm[..rows]);
     let (res, w, x) = (&mut kp.res[..rows], &mut kp.w[..], &mut kp.x[..nv]);
     let (xf, xw) = x.split_at_mut(k);
     // res as scratch, in slot order: d − C_W·x_W.
@@ -1134,13 +1139,13 @@ fn steps<const K: usize>(kp: &mut Kept, nv: usize) {
         let (r0, r1, u0) = (kp.row_start[s], kp.row_start[s + 1], kp.used[s]);
         if r == r1 - r0 {
             for slot in r0..r1 {
-                y[u0 + slot - r0] = res[slot] - dot(&lu[slot * nv..][..k], y);
+                y[u0 + slot - r0] = res[slot] - dot(&lu[slot * k..][..k], y);
             }
         } else {
             let w = &mut w[..r];
             w.fill(0.0);
             for slot in r0..r1 {
-                let e = res[slot] - dot(&lu[slot * nv..][..k], y);
+                let e = res[slot] - dot(&lu[slot * k..][..k], y);
                 axpy(w, &kp.lrows[slot * nv..], e);
             }
             ldlt_solve(&kp.lgram[u0 * nv..], nv, r, &kp.lgram_inv[u0..], w);
@@ -1152,7 +1157,7 @@ fn steps<const K: usize>(kp: &mut Kept, nv: usize) {
     let xs = &mut kp.xs[..k];
     xs.fill(0.0);
     for a in (0..used).rev() {
-        xs[a] = (y[a] - dot(&lu[kp.pivot_slot[a] * nv..][..k], xs)) * kp.inv_diag[a];
+        xs[a] = (y[a] - dot(&lu[kp.pivot_slot[a] * k..][..k], xs)) * kp.inv_diag[a];
     }
     let z = k - used;
     if z > 0 {
@@ -1185,7 +1190,6 @@ struct Pivots<'a> {
     slot: &'a [usize],
     inv_diag: &'a [f64],
     col_of: &'a [usize],
-    nv: usize,
 }
 
 /// The multipliers μ of the first `mu.len()` pivot rows for the gradient on F (`gf`, K free
@@ -1194,19 +1198,19 @@ struct Pivots<'a> {
 #[inline(never)]
 fn multipliers<const K: usize>(mu: &mut [f64], acc: &mut [f64], kp: &Pivots<'_>, gf: &[f64]) {
     let k = free_count::<K>(gf.len());
-    let (acc, gf, nv) = (&mut acc[..k], &gf[..k], kp.nv);
+    let (acc, gf) = (&mut acc[..k], &gf[..k]);
     let (lu, slots) = (kp.lu, &kp.slot[..mu.len()]);
     // Each row's U added once its ν is known: acc_a is then Σ_{b<a} U_ba·ν_b when a is reached.
     acc.fill(0.0);
     for (a, &slot) in slots.iter().enumerate() {
         mu[a] = (-gf[kp.col_of[a]] - acc[a]) * kp.inv_diag[a];
-        axpy(acc, &lu[slot * nv..][..k], mu[a]);
+        axpy(acc, &lu[slot * k..][..k], mu[a]);
     }
     // And each row's L from the last up: acc_a is then Σ_{b>a} L_ba·μ_b.
     acc.fill(0.0);
     for (a, &slot) in slots.iter().enumerate().rev() {
         mu[a] -= acc[a];
-        axpy(acc, &lu[slot * nv..][..k], mu[a]);
+        axpy(acc, &lu[slot * k..][..k], mu[a]);
     }
 }
 
@@ -1223,11 +1227,11 @@ fn in_span<const K: usize>(
     tol: f64,
 ) -> bool {
     let k = free_count::<K>(gf.len());
-    let (acc, gf, nv) = (&mut acc[..k], &gf[..k], kp.nv);
+    let (acc, gf) = (&mut acc[..k], &gf[..k]);
     acc.fill(0.0);
     for (a, &slot) in kp.slot[..above].iter().enumerate() {
         nu[a] = (-gf[kp.col_of[a]] - acc[a]) * kp.inv_diag[a];
-        axpy(acc, &kp.lu[slot * nv..][..k], nu[a]);
+        axpy(acc, &kp.lu[slot * k..][..k], nu[a]);
     }
     // (A NaN fails too.)
     (above..k).all(|j| (gf[kp.col_of[j]] + acc[j]).abs() <= tol)
