@@ -114,9 +114,12 @@ pub(super) struct Kept {
     /// C_F eliminated in place (row-major, leading dimension nv, columns in pivot order): each
     /// row's multipliers L on the pivots that reached it, then U (a pivot row) or what is left.
     lu: Vec<f64>,
-    /// Each pivot's column (a position in `free`), row and 1 / U_pp; per sub-level, slots
-    /// `row_start[s]..` of `perm` hold its rows, its pivot rows first in pivot order.
+    /// Each pivot's slot, row and 1 / U_pp; per sub-level, slots `row_start[s]..` of `perm`
+    /// hold its rows, its pivot rows first in pivot order. The free variables stand in pivot
+    /// order (`free_order`, kept while the working set repeats); `col_of` is the search's
+    /// column order while it runs.
     col_of: Vec<usize>,
+    free_order: Vec<usize>,
     pivot_slot: Vec<usize>,
     pivot_row: Vec<usize>,
     inv_diag: Vec<f64>,
@@ -215,6 +218,7 @@ impl Kept {
             j2: vec![0.0; levels.len()],
             lu: vec![0.0; rows * nv],
             col_of: vec![0; nv],
+            free_order: vec![0; nv],
             pivot_slot: vec![0; nv],
             pivot_row: vec![0; nv],
             inv_diag: vec![0.0; nv],
@@ -452,8 +456,6 @@ where
             state[i] = held;
             let bound = match held {
                 Held::Free => {
-                    let t = free.len();
-                    pf[t] = if i < n { anchor[i] } else { 0.0 };
                     free.push(i);
                     continue;
                 }
@@ -468,6 +470,14 @@ where
             working.push(i);
         }
         let (k, nw) = (free.len(), working.len());
+        // While the working set repeats, the free variables stand in the last factorisation's
+        // pivot order (which the rows then take without a gather).
+        if kp.ordered && kp.key_state[..nv] == state[..nv] {
+            free.copy_from_slice(&kp.free_order[..k]);
+        }
+        for (p, &i) in pf[..k].iter_mut().zip(free.iter()) {
+            *p = if i < n { anchor[i] } else { 0.0 };
+        }
         xk[k..k + nw].copy_from_slice(&parked[..nw]);
         let path = self.kept_factors::<ALPHAS>(jacobian)?;
         self.kept.steps_path = Some(path);
@@ -611,21 +621,19 @@ where
         let (n, nv) = (self.n(), self.nv_for::<ALPHAS>());
         let tol2 = self.settings.rank_tolerance * self.settings.rank_tolerance;
         let kp = &mut self.kept;
-        let k = kp.free.len();
+        let eliminated = small_sizes!(
+            kp.free.len(),
+            eliminate(kp, nv, tol2, kept_order),
+            eliminate_any(kp, nv, tol2),
+            eliminate_any(kp, nv, tol2)
+        );
+        // (After the elimination, which may put the free variables in a new order.)
         let rw = self.weights.r().as_slice();
         for (t, &i) in kp.free.iter().enumerate() {
             kp.rf[t] = if i < n { rw[i] } else { 0.0 };
         }
-        small_sizes!(
-            k,
-            eliminate(kp, nv, tol2, kept_order),
-            eliminate_any(kp, nv, tol2),
-            eliminate_any(kp, nv, tol2)
-        ) && regularisation_factors(kp, nv)
-        && {
-            kp.factored = true;
-            true
-        }
+        kp.factored = eliminated && regularisation_factors(kp, nv);
+        kp.factored
     }
 
     /// Each sub-level's targets d_s for this tick's demand.
@@ -723,7 +731,6 @@ where
             lu: &kp.lu,
             slot: &kp.pivot_slot,
             inv_diag: &kp.inv_diag,
-            col_of: &kp.col_of,
         };
         let (res, w, g, acc) = (&mut kp.res[..], &mut kp.w[..], &mut kp.g[..nv], &mut kp.y[..]);
         let (x, pf, rf) = (&kp.x[..nv], &kp.pf[..k], &kp.rf[..k]);
@@ -939,16 +946,12 @@ fn remaining(row: &[f64], p: usize) -> (f64, f64, usize) {
 #[inline(always)]
 fn eliminate_in_order<const K: usize>(kp: &mut Kept, nv: usize, tol2: f64) -> bool {
     let g2 = KEPT_PIVOT_GROWTH * KEPT_PIVOT_GROWTH;
-    let col_of: [usize; K] = kp.col_of[..K].try_into().expect("K free");
     for s in 0..kp.sub_level.len() {
         let (r0, r1, u0, r) = (kp.row_start[s], kp.row_start[s + 1], kp.used[s], kp.rank[s]);
         for slot in r0..r1 {
             let i = kp.perm[slot];
-            let src = &kp.c[i * nv..][..nv];
-            let mut row = [0.0; K];
-            for (e, &j) in row.iter_mut().zip(&col_of) {
-                *e = src[j];
-            }
+            // (The rows' F columns are in pivot order: see `solve_kept_sized`.)
+            let mut row: [f64; K] = kp.c[i * nv..][..K].try_into().expect("K free");
             let inv_i = kp.inv_norm2[i];
             let own = slot - r0;
             let before = u0 + own.min(r);
@@ -1047,16 +1050,52 @@ fn eliminate_with_search<const K: usize>(kp: &mut Kept, nv: usize, tol2: f64) {
         kp.rank[s] = slot - r0;
     }
     kp.final_used = p;
+    // The free variables, u_p on them and the rows' F columns into pivot order (lu's are), the
+    // order the next ticks keep while the working set repeats.
+    let col_of = &kp.col_of[..k];
+    for (o, &j) in kp.free_order[..k].iter_mut().zip(col_of) {
+        *o = kp.free[j];
+    }
+    kp.free.copy_from_slice(&kp.free_order[..k]);
+    let scratch = &mut kp.xs[..k];
+    for (e, &j) in scratch.iter_mut().zip(col_of) {
+        *e = kp.pf[j];
+    }
+    kp.pf[..k].copy_from_slice(scratch);
+    for t in 0..rows {
+        let row = &mut kp.c[t * nv..][..k];
+        for (e, &j) in scratch.iter_mut().zip(col_of) {
+            *e = row[j];
+        }
+        row.copy_from_slice(scratch);
+    }
 }
 
-/// For each sub-level whose rows are dependent on F: its least squares on its pivots'
-/// coordinates, through L_sᵀ·L_s (L_s the level's rows of L on its own pivots); false if that
-/// meets a non-positive pivot.
+/// For each sub-level whose rows are dependent on F, its least squares on its own pivots'
+/// coordinates y_s: min ‖L_P·y_s − e_P‖² + ‖D·y_s − e_D‖² (L_P the unit lower triangle of its
+/// pivot rows' L, D its dependent rows'). With one dependent row (the usual case: a low level
+/// with one row more than the directions left to it), z = L_P·y_s solves
+/// (I + m·mᵀ)·z = e_P + m·e_D, m = L_P⁻ᵀ·Dᵀ, by Sherman–Morrison: m in the dependent row's
+/// `lrows`, 1 / (1 + m·m) in `lgram_inv`. With more, the normal equations L_sᵀ·L_s (L_s all
+/// the level's rows of L on its pivots). False if those meet a non-positive pivot.
 fn dependent_fits(kp: &mut Kept, nv: usize) -> bool {
     let k = kp.free.len();
     for s in 0..kp.sub_level.len() {
         let (r0, r1, u0, q) = (kp.row_start[s], kp.row_start[s + 1], kp.used[s], kp.rank[s]);
         if q == 0 || q == r1 - r0 {
+            continue;
+        }
+        if r1 - r0 == q + 1 {
+            // m_a = D_a − Σ_{b>a} m_b·L_P[b][a], from the last pivot up.
+            let dep = r0 + q;
+            let (m, lu) = (&mut kp.lrows[dep * nv..][..q], &kp.lu[..]);
+            m.copy_from_slice(&lu[dep * k + u0..][..q]);
+            for b in (0..q).rev() {
+                let mb = m[b];
+                let lb = &lu[(r0 + b) * k + u0..][..b];
+                axpy(&mut m[..b], lb, -mb);
+            }
+            kp.lgram_inv[u0] = 1.0 / (1.0 + dot(m, m));
             continue;
         }
         for slot in r0..r1 {
@@ -1101,9 +1140,9 @@ fn regularisation_factors(kp: &mut Kept, nv: usize) -> bool {
     for a in 0..z {
         for b in 0..=a {
             let (ta, tb) = (&kp.t[a * nv..a * nv + p], &kp.t[b * nv..b * nv + p]);
-            let mut h: f64 = (0..p).map(|j| kp.rf[kp.col_of[j]] * ta[j] * tb[j]).sum();
+            let mut h: f64 = (0..p).map(|j| kp.rf[j] * ta[j] * tb[j]).sum();
             if a == b {
-                h += kp.rf[kp.col_of[p + a]];
+                h += kp.rf[p + a];
             }
             kp.rl[a + b * nv] = h;
         }
@@ -1141,6 +1180,21 @@ fn steps<const K: usize>(kp: &mut Kept, nv: usize) {
             for slot in r0..r1 {
                 y[u0 + slot - r0] = res[slot] - dot(&lu[slot * k..][..k], y);
             }
+        } else if r1 - r0 == r + 1 {
+            // (See `dependent_fits`.) b = e_P + m·e_D, z = b − m·(m·b)/(1 + m·m), then
+            // y_s = L_P⁻¹·z; e less the levels above (y_s is still 0 here).
+            let (dep, z) = (r0 + r, &mut w[..r]);
+            let e_d = res[dep] - dot(&lu[dep * k..][..k], y);
+            let m = &kp.lrows[dep * nv..][..r];
+            for (a, za) in z.iter_mut().enumerate() {
+                *za = res[r0 + a] - dot(&lu[(r0 + a) * k..][..k], y) + m[a] * e_d;
+            }
+            let t = dot(m, z) * kp.lgram_inv[u0];
+            axpy(z, m, -t);
+            for a in 0..r {
+                let own = &lu[(r0 + a) * k + u0..][..a];
+                y[u0 + a] = z[a] - dot(own, &y[u0..u0 + a]);
+            }
         } else {
             let w = &mut w[..r];
             w.fill(0.0);
@@ -1163,13 +1217,13 @@ fn steps<const K: usize>(kp: &mut Kept, nv: usize) {
     if z > 0 {
         // x_N from (Tᵀ·R_B·T + R_N)·x_N = R_N·u_p,N + Tᵀ·R_B·(x̄_B − u_p,B), then
         // x_B = x̄_B − T·x_N.
-        let (rf, pf, col_of) = (&kp.rf[..k], &kp.pf[..k], &kp.col_of[..k]);
+        let (rf, pf) = (&kp.rf[..k], &kp.pf[..k]);
         let w = &mut w[..z];
         for (a, wa) in w.iter_mut().enumerate() {
             let ta = &kp.t[a * nv..a * nv + used];
-            let mut acc = rf[col_of[used + a]] * pf[col_of[used + a]];
+            let mut acc = rf[used + a] * pf[used + a];
             for (j, &tj) in ta.iter().enumerate() {
-                acc += tj * rf[col_of[j]] * (xs[j] - pf[col_of[j]]);
+                acc += tj * rf[j] * (xs[j] - pf[j]);
             }
             *wa = acc;
         }
@@ -1179,9 +1233,7 @@ fn steps<const K: usize>(kp: &mut Kept, nv: usize) {
             axpy(&mut xs[..used], &kp.t[a * nv..], -wa);
         }
     }
-    for (&col, &v) in kp.col_of[..k].iter().zip(xs.iter()) {
-        xf[col] = v;
-    }
+    xf.copy_from_slice(xs);
 }
 
 /// The factors the proof reads.
@@ -1189,7 +1241,6 @@ struct Pivots<'a> {
     lu: &'a [f64],
     slot: &'a [usize],
     inv_diag: &'a [f64],
-    col_of: &'a [usize],
 }
 
 /// The multipliers μ of the first `mu.len()` pivot rows for the gradient on F (`gf`, K free
@@ -1203,7 +1254,7 @@ fn multipliers<const K: usize>(mu: &mut [f64], acc: &mut [f64], kp: &Pivots<'_>,
     // Each row's U added once its ν is known: acc_a is then Σ_{b<a} U_ba·ν_b when a is reached.
     acc.fill(0.0);
     for (a, &slot) in slots.iter().enumerate() {
-        mu[a] = (-gf[kp.col_of[a]] - acc[a]) * kp.inv_diag[a];
+        mu[a] = (-gf[a] - acc[a]) * kp.inv_diag[a];
         axpy(acc, &lu[slot * k..][..k], mu[a]);
     }
     // And each row's L from the last up: acc_a is then Σ_{b>a} L_ba·μ_b.
@@ -1230,9 +1281,9 @@ fn in_span<const K: usize>(
     let (acc, gf) = (&mut acc[..k], &gf[..k]);
     acc.fill(0.0);
     for (a, &slot) in kp.slot[..above].iter().enumerate() {
-        nu[a] = (-gf[kp.col_of[a]] - acc[a]) * kp.inv_diag[a];
+        nu[a] = (-gf[a] - acc[a]) * kp.inv_diag[a];
         axpy(acc, &kp.lu[slot * k..][..k], nu[a]);
     }
     // (A NaN fails too.)
-    (above..k).all(|j| (gf[kp.col_of[j]] + acc[j]).abs() <= tol)
+    (above..k).all(|j| (gf[j] + acc[j]).abs() <= tol)
 }
