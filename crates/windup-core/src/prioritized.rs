@@ -60,7 +60,7 @@ use alloc::vec::Vec;
 use nalgebra::{allocator::Allocator, DefaultAllocator, Dim};
 
 use crate::active_set::{dot, dot_k, iteration_cap, ldlt_solve, non_negative, small_sizes};
-use crate::allocator::{Allocates, Allocation, ControlAllocator, Demand, Problem, Saturation, Solved};
+use crate::allocator::{Allocates, Allocation, ControlAllocator, Demand, Problem, Saturation, Solved, UnmetSource};
 use crate::bounds::Side;
 use crate::error::{SetupError, TickError};
 use crate::weights::Weights;
@@ -1139,7 +1139,9 @@ where
                 anchor,
             ) {
                 self.path = path;
-                return self.finish(out, Solved::exact(self.kept.subs() + 1));
+                self.kept_unmet(jacobian, &mut out.info.unmet);
+                let solved = Solved::exact(self.kept.subs() + 1).with_unmet(UnmetSource::AtCommand);
+                return self.finish(out, solved);
             }
             self.kept.declined();
         }

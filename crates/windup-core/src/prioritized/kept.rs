@@ -87,6 +87,10 @@ pub(super) struct Kept {
     output: Vec<usize>,
     /// Each row's target (d).
     target: Vec<Target>,
+    /// 1 / √Q per output (0 for an output of weight 0, which has no row), and the outputs of
+    /// weight 0.
+    inv_sqrt_q: Vec<f64>,
+    unweighted: Vec<usize>,
     /// Whether a direction-preserving level makes the rows depend on v.
     scaled: bool,
     /// The factors below are those of `key_state`, `key_j` (and `key_v` with a scaled level).
@@ -201,6 +205,8 @@ impl Kept {
             row_start,
             output,
             target,
+            inv_sqrt_q: q.iter().map(|&q| if q > 0.0 { 1.0 / sqrt(q) } else { 0.0 }).collect(),
+            unweighted: (0..m).filter(|&r| q[r] <= 0.0).collect(),
             scaled: levels.iter().any(|l| l.scale),
             factored: false,
             ordered: false,
@@ -835,6 +841,40 @@ where
             }
         }
         true
+    }
+
+    /// J·u − v into `unmet` (m entries, output units) from the proof's residuals, as the
+    /// single-level allocator reports it: √Q·(J·u − v) on a level's row, √Q·(J·u − α·v) on a
+    /// direction-preserving level's, and J·u − v formed from J for an output of weight 0.
+    pub(super) fn kept_unmet(&self, jacobian: &[f64], unmet: &mut Vec<f64>) {
+        let (m, n) = (self.m(), self.n());
+        let (v, x, kp) = (&self.v[..m], &self.x[..], &self.kept);
+        let rows = kp.row_start[kp.sub_level.len()];
+        let (res, output, inv_sqrt_q) = (&kp.res[..rows], &kp.output[..rows], &kp.inv_sqrt_q[..m]);
+        unmet.clear();
+        unmet.resize(m, 0.0);
+        for (&e, &r) in res.iter().zip(output) {
+            // (An α fit's row has no output.)
+            if r < m {
+                unmet[r] = e * inv_sqrt_q[r];
+            }
+        }
+        if kp.scaled {
+            for (&(level, fit), bounds) in kp.sub_level.iter().zip(kp.row_start.windows(2)) {
+                if let (false, Some(a)) = (fit, self.alpha_var[level]) {
+                    for &r in &output[bounds[0]..bounds[1]] {
+                        unmet[r] += (x[a] - 1.0) * v[r];
+                    }
+                }
+            }
+        }
+        for &r in &kp.unweighted {
+            let mut ju = 0.0;
+            for (c, &u) in x[..n].iter().enumerate() {
+                ju += jacobian[r + c * m] * u;
+            }
+            unmet[r] = ju - v[r];
+        }
     }
 
     /// The per-level report from the proof's residuals (as [`Prioritized::report`] computes it
