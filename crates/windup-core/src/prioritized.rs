@@ -1132,12 +1132,7 @@ where
         // The previous tick's working set, held throughout: one pass and a proof, or nothing.
         self.path = TickPath::ActiveSet;
         if self.settings.warm_start && self.kept.valid {
-            if let Some(path) = self.solve_kept(
-                jacobian,
-                bounds.lower.as_slice(),
-                bounds.upper.as_slice(),
-                anchor,
-            ) {
+            if let Some(path) = self.solve_kept(jacobian, bounds.lower.as_slice(), bounds.upper.as_slice(), anchor) {
                 self.path = path;
                 self.kept_unmet(jacobian, &mut out.info.unmet);
                 let solved = Solved::exact(self.kept.subs() + 1).with_unmet(UnmetSource::AtCommand);

@@ -991,6 +991,20 @@ fn kept_working_set_on_the_benchmark_problems() {
                     a.command,
                     z.command
                 );
+                // The kept tick reports J·u − v from its own residuals; the cold one has settle
+                // form it from J.
+                let unmet_gap = a
+                    .info
+                    .unmet
+                    .iter()
+                    .zip(&z.info.unmet)
+                    .fold(0.0_f64, |g, (w, c)| g.max((w - c).abs()));
+                assert!(
+                    a.info.unmet.len() == M && unmet_gap <= 1e-9 * (1.0 + v.amax()),
+                    "{name} {label} tick {t}: unmet {:?} vs {:?}",
+                    a.info.unmet,
+                    z.info.unmet
+                );
                 for (w, c) in warm.reports().iter().zip(cold.reports()) {
                     assert!(
                         (w.residual - c.residual).abs() <= 1e-9 * (1.0 + c.residual),

@@ -529,11 +529,7 @@ where
         // (Slices of known length: compile-time sizes for a `Const` allocator.)
         let same_v = !kp.scaled || same_bits(&kp.key_v[..m], &self.v[..m]);
         let same_state = kp.key_state[..nv] == self.state[..nv];
-        if kp.factored
-            && same_v
-            && same_state
-            && same_bits(&kp.key_j[..m * n], &jacobian[..m * n])
-        {
+        if kp.factored && same_v && same_state && same_bits(&kp.key_j[..m * n], &jacobian[..m * n]) {
             if !kp.mapped && !kp.map_refused {
                 kp.reuses += 1;
                 if kp.reuses >= MAP_AFTER {
