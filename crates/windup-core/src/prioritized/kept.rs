@@ -1198,10 +1198,21 @@ fn steps<const K: usize>(kp: &mut Kept, nv: usize) {
     let (c, d, lu, perm) = (&kp.c[..rows * nv], &kp.d[..rows], &kp.lu[..rows * k], &kp.perm[..rows]);
     let (res, w, x) = (&mut kp.res[..rows], &mut kp.w[..], &mut kp.x[..nv]);
     let (xf, xw) = x.split_at_mut(k);
-    // res as scratch, in slot order: d − C_W·x_W.
-    for (e, &i) in res.iter_mut().zip(perm) {
-        *e = d[i] - dot(&c[i * nv + k..(i + 1) * nv], xw);
-    }
+    // res as scratch, in slot order: d − C_W·x_W (one dispatch on the held count).
+    small_sizes!(
+        xw.len(),
+        held_part(res, d, c, perm, xw, k, nv),
+        {
+            for (e, &i) in res.iter_mut().zip(perm) {
+                *e = d[i];
+            }
+        },
+        {
+            for (e, &i) in res.iter_mut().zip(perm) {
+                *e = d[i] - dot(&c[i * nv + k..(i + 1) * nv], xw);
+            }
+        }
+    );
     // y in pivot coordinates, 0 beyond the pivots reached (so that each row's product with it
     // runs over all K columns).
     let y = &mut kp.y[..k];
@@ -1322,4 +1333,14 @@ fn in_span<const K: usize>(
     }
     // (A NaN fails too.)
     (above..k).all(|j| (gf[j] + acc[j]).abs() <= tol)
+}
+
+/// d − C_W·x_W for each row in `perm`'s slot order, NW held variables known at compile time
+/// (C's rows F then W, leading dimension nv; W from column k).
+#[inline(always)]
+fn held_part<const NW: usize>(res: &mut [f64], d: &[f64], c: &[f64], perm: &[usize], xw: &[f64], k: usize, nv: usize) {
+    let xw: &[f64; NW] = xw.try_into().expect("NW held");
+    for (e, &i) in res.iter_mut().zip(perm) {
+        *e = d[i] - dot_k::<NW>(&c[i * nv + k..], xw);
+    }
 }
