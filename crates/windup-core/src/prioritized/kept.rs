@@ -982,40 +982,50 @@ fn remaining(row: &[f64], p: usize) -> (f64, f64, usize) {
 #[inline(always)]
 fn eliminate_in_order<const K: usize>(kp: &mut Kept, nv: usize, tol2: f64) -> bool {
     let g2 = KEPT_PIVOT_GROWTH * KEPT_PIVOT_GROWTH;
+    let (c, perm, inv_norm2) = (&kp.c[..], &kp.perm[..], &kp.inv_norm2[..]);
+    let (lu, urow) = (kp.lu.as_chunks_mut::<K>().0, kp.urow.as_chunks_mut::<K>().0);
+    let inv_diag = &mut kp.inv_diag[..K];
+    // Each pivot's bound on its level's multipliers², relative to the rows' norms².
+    let mut cap = [0.0; K];
     for s in 0..kp.sub_level.len() {
         let (r0, r1, u0, r) = (kp.row_start[s], kp.row_start[s + 1], kp.used[s], kp.rank[s]);
         for slot in r0..r1 {
-            let i = kp.perm[slot];
+            let i = perm[slot];
             // (The rows' F columns are in pivot order: see `solve_kept_sized`.)
-            let mut row: [f64; K] = kp.c[i * nv..][..K].try_into().expect("K free");
-            let inv_i = kp.inv_norm2[i];
+            let mut row: [f64; K] = c[i * nv..][..K].try_into().expect("K free");
+            let inv_i = inv_norm2[i];
             let own = slot - r0;
-            let before = u0 + own.min(r);
-            for b in 0..before {
-                let l = row[b] * kp.inv_diag[b];
-                let u: &[f64; K] = kp.urow[b * K..][..K].try_into().expect("K free");
-                for j in 0..K {
-                    row[j] -= l * u[j];
+            for b in 0..u0 + own.min(r) {
+                let l = row[b] * inv_diag[b];
+                for (e, &u) in row.iter_mut().zip(&urow[b]) {
+                    *e -= l * u;
                 }
                 row[b] = l;
-                // A multiplier on the row's own level, relative to the rows' norms (a NaN
-                // fails).
+                // A multiplier on the row's own level (a NaN fails).
                 let scaled = l * l * inv_i;
-                if b >= u0 && (scaled.is_nan() || scaled > g2 * kp.inv_norm2[kp.pivot_row[b]]) {
+                if b >= u0 && (scaled.is_nan() || scaled > cap[b]) {
                     return false;
                 }
             }
-            kp.lu[slot * K..][..K].copy_from_slice(&row);
+            lu[slot] = row;
+            let p = u0 + own.min(r);
+            // The part from column p on: its norm² and largest entry², and the pivot's U row.
+            let (mut norm2, mut big, mut u) = (0.0, 0.0_f64, [0.0; K]);
+            for (j, (&a, uj)) in row.iter().zip(&mut u).enumerate() {
+                if j >= p {
+                    norm2 += a * a;
+                    big = big.max(a * a);
+                }
+                *uj = if j > p { a } else { 0.0 };
+            }
             if own < r {
-                let p = u0 + own;
-                let (norm2, big, _) = remaining(&row, p);
                 let pivot = row[p];
                 if !(norm2 * inv_i > tol2 && big <= g2 * pivot * pivot) {
                     return false;
                 }
-                set_pivot(kp, K, p, slot);
+                (inv_diag[p], urow[p], cap[p]) = (1.0 / pivot, u, g2 * inv_i);
+                (kp.pivot_slot[p], kp.pivot_row[p]) = (slot, i);
             } else {
-                let (norm2, _, _) = remaining(&row, u0 + r);
                 let rel = norm2 * inv_i;
                 if rel.is_nan() || rel > tol2 {
                     return false;
