@@ -1219,7 +1219,7 @@ fn steps<const K: usize>(kp: &mut Kept, nv: usize) {
         },
         {
             for (e, &i) in res.iter_mut().zip(perm) {
-                *e = d[i] - dot(&c[i * nv + k..(i + 1) * nv], xw);
+                *e = d[i] - plain_dot(&c[i * nv + k..(i + 1) * nv], xw);
             }
         }
     );
@@ -1227,6 +1227,14 @@ fn steps<const K: usize>(kp: &mut Kept, nv: usize) {
     // runs over all K columns).
     let y = &mut kp.y[..k];
     y.fill(0.0);
+    let fit = Fit {
+        lu,
+        lrows: &kp.lrows,
+        lgram: &kp.lgram,
+        lgram_inv: &kp.lgram_inv,
+        k,
+        nv,
+    };
     for s in 0..subs {
         let r = kp.rank[s];
         if r == 0 {
@@ -1237,30 +1245,8 @@ fn steps<const K: usize>(kp: &mut Kept, nv: usize) {
             for slot in r0..r1 {
                 y[u0 + slot - r0] = res[slot] - dot(&lu[slot * k..][..k], y);
             }
-        } else if r1 - r0 == r + 1 {
-            // (See `dependent_fits`.) b = e_P + m·e_D, z = b − m·(m·b)/(1 + m·m), then
-            // y_s = L_P⁻¹·z; e less the levels above (y_s is still 0 here).
-            let (dep, z) = (r0 + r, &mut w[..r]);
-            let e_d = res[dep] - dot(&lu[dep * k..][..k], y);
-            let m = &kp.lrows[dep * nv..][..r];
-            for (a, za) in z.iter_mut().enumerate() {
-                *za = res[r0 + a] - dot(&lu[(r0 + a) * k..][..k], y) + m[a] * e_d;
-            }
-            let t = dot(m, z) * kp.lgram_inv[u0];
-            axpy(z, m, -t);
-            for a in 0..r {
-                let own = &lu[(r0 + a) * k + u0..][..a];
-                y[u0 + a] = z[a] - dot(own, &y[u0..u0 + a]);
-            }
         } else {
-            let w = &mut w[..r];
-            w.fill(0.0);
-            for slot in r0..r1 {
-                let e = res[slot] - dot(&lu[slot * k..][..k], y);
-                axpy(w, &kp.lrows[slot * nv..], e);
-            }
-            ldlt_solve(&kp.lgram[u0 * nv..], nv, r, &kp.lgram_inv[u0..], w);
-            y[u0..u0 + r].copy_from_slice(w);
+            fit_dependent(&fit, res, y, w, r0..r1, u0, r);
         }
     }
     // x̄_B = U_B⁻¹·y with the unpivoted columns at 0, in pivot coordinates (0 where not yet
@@ -1270,27 +1256,98 @@ fn steps<const K: usize>(kp: &mut Kept, nv: usize) {
     for a in (0..used).rev() {
         xs[a] = (y[a] - dot(&lu[kp.pivot_slot[a] * k..][..k], xs)) * kp.inv_diag[a];
     }
-    let z = k - used;
-    if z > 0 {
-        // x_N from (Tᵀ·R_B·T + R_N)·x_N = R_N·u_p,N + Tᵀ·R_B·(x̄_B − u_p,B), then
-        // x_B = x̄_B − T·x_N.
-        let (rf, pf) = (&kp.rf[..k], &kp.pf[..k]);
-        let w = &mut w[..z];
-        for (a, wa) in w.iter_mut().enumerate() {
-            let ta = &kp.t[a * nv..a * nv + used];
-            let mut acc = rf[used + a] * pf[used + a];
-            for (j, &tj) in ta.iter().enumerate() {
-                acc += tj * rf[j] * (xs[j] - pf[j]);
-            }
-            *wa = acc;
-        }
-        ldlt_solve(&kp.rl, nv, z, &kp.rl_inv, w);
-        for (a, &wa) in w.iter().enumerate() {
-            xs[used + a] = wa;
-            axpy(&mut xs[..used], &kp.t[a * nv..], -wa);
-        }
+    if k > used {
+        regularise(xs, w, &kp.t, &kp.rf[..k], &kp.pf[..k], (&kp.rl, &kp.rl_inv), used, nv);
     }
     xf.copy_from_slice(xs);
+}
+
+/// Σ a_i·b_i in order, one loop for any length (the rare paths' sums, kept compact).
+fn plain_dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// What a dependent level's fit reads: lu (leading dimension k) and the fits' factors.
+struct Fit<'a> {
+    lu: &'a [f64],
+    lrows: &'a [f64],
+    lgram: &'a [f64],
+    lgram_inv: &'a [f64],
+    k: usize,
+    nv: usize,
+}
+
+/// The coordinates y_s of a level whose rows (slots `rows`) are dependent on F, its pivots
+/// from u0 (`r` of them), by the fit of [`dependent_fits`]; the targets less the held part in
+/// `res`, y 0 from u0 on, `w` scratch.
+#[inline(never)]
+fn fit_dependent(f: &Fit<'_>, res: &[f64], y: &mut [f64], w: &mut [f64], rows: Range<usize>, u0: usize, r: usize) {
+    let (k, nv, lu) = (f.k, f.nv, f.lu);
+    // Each row's target less the levels above (y_s is still 0 here).
+    let e = |slot: usize, y: &[f64]| res[slot] - plain_dot(&lu[slot * k..][..k], y);
+    let r0 = rows.start;
+    if rows.len() == r + 1 {
+        // b = e_P + m·e_D, z = b − m·(m·b)/(1 + m·m), then y_s = L_P⁻¹·z.
+        let (dep, z) = (r0 + r, &mut w[..r]);
+        let e_d = e(dep, y);
+        let m = &f.lrows[dep * nv..][..r];
+        for (a, za) in z.iter_mut().enumerate() {
+            *za = e(r0 + a, y) + m[a] * e_d;
+        }
+        let t = plain_dot(m, z) * f.lgram_inv[u0];
+        for (za, &ma) in z.iter_mut().zip(m) {
+            *za -= t * ma;
+        }
+        for a in 0..r {
+            let own = &lu[(r0 + a) * k + u0..][..a];
+            y[u0 + a] = z[a] - plain_dot(own, &y[u0..u0 + a]);
+        }
+    } else {
+        let w = &mut w[..r];
+        w.fill(0.0);
+        for slot in rows {
+            let ei = e(slot, y);
+            for (wa, &l) in w.iter_mut().zip(&f.lrows[slot * nv..]) {
+                *wa += l * ei;
+            }
+        }
+        ldlt_solve(&f.lgram[u0 * nv..], nv, r, &f.lgram_inv[u0..], w);
+        y[u0..u0 + r].copy_from_slice(w);
+    }
+}
+
+/// The regularisation of the columns no level pivoted (xs in pivot coordinates, x̄_B in its
+/// first `used` entries): x_N from (Tᵀ·R_B·T + R_N)·x_N = R_N·u_p,N + Tᵀ·R_B·(x̄_B − u_p,B),
+/// then x_B = x̄_B − T·x_N (`rl` the LDLᵀ and 1 / D, `w` scratch).
+#[inline(never)]
+#[allow(clippy::too_many_arguments)]
+fn regularise(
+    xs: &mut [f64],
+    w: &mut [f64],
+    t: &[f64],
+    rf: &[f64],
+    pf: &[f64],
+    rl: (&[f64], &[f64]),
+    used: usize,
+    nv: usize,
+) {
+    let z = xs.len() - used;
+    let w = &mut w[..z];
+    for (a, wa) in w.iter_mut().enumerate() {
+        let ta = &t[a * nv..a * nv + used];
+        let mut acc = rf[used + a] * pf[used + a];
+        for (j, &tj) in ta.iter().enumerate() {
+            acc += tj * rf[j] * (xs[j] - pf[j]);
+        }
+        *wa = acc;
+    }
+    ldlt_solve(rl.0, nv, z, rl.1, w);
+    for (a, &wa) in w.iter().enumerate() {
+        xs[used + a] = wa;
+        for (x, &ta) in xs[..used].iter_mut().zip(&t[a * nv..]) {
+            *x -= ta * wa;
+        }
+    }
 }
 
 /// The factors the proof reads.
