@@ -1246,7 +1246,7 @@ fn steps<const K: usize>(kp: &mut Kept, nv: usize) {
                 y[u0 + slot - r0] = res[slot] - dot(&lu[slot * k..][..k], y);
             }
         } else {
-            fit_dependent(&fit, res, y, w, r0..r1, u0, r);
+            fit_dependent::<K>(&fit, res, y, w, r0..r1, u0, r);
         }
     }
     // x̄_B = U_B⁻¹·y with the unpivoted columns at 0, in pivot coordinates (0 where not yet
@@ -1281,10 +1281,18 @@ struct Fit<'a> {
 /// from u0 (`r` of them), by the fit of [`dependent_fits`]; the targets less the held part in
 /// `res`, y 0 from u0 on, `w` scratch.
 #[inline(never)]
-fn fit_dependent(f: &Fit<'_>, res: &[f64], y: &mut [f64], w: &mut [f64], rows: Range<usize>, u0: usize, r: usize) {
-    let (k, nv, lu) = (f.k, f.nv, f.lu);
+fn fit_dependent<const K: usize>(
+    f: &Fit<'_>,
+    res: &[f64],
+    y: &mut [f64],
+    w: &mut [f64],
+    rows: Range<usize>,
+    u0: usize,
+    r: usize,
+) {
+    let (k, nv, lu) = (free_count::<K>(f.k), f.nv, f.lu);
     // Each row's target less the levels above (y_s is still 0 here).
-    let e = |slot: usize, y: &[f64]| res[slot] - plain_dot(&lu[slot * k..][..k], y);
+    let e = |slot: usize, y: &[f64]| res[slot] - dot(&lu[slot * k..][..k], &y[..k]);
     let r0 = rows.start;
     if rows.len() == r + 1 {
         // b = e_P + m·e_D, z = b − m·(m·b)/(1 + m·m), then y_s = L_P⁻¹·z.
