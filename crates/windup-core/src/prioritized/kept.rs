@@ -1096,6 +1096,13 @@ fn eliminate_with_search<const K: usize>(kp: &mut Kept, nv: usize, tol2: f64) {
         kp.rank[s] = slot - r0;
     }
     kp.final_used = p;
+    // The U rows again: later pivots' column swaps moved their entries in lu.
+    for a in 0..p {
+        let row = &kp.lu[kp.pivot_slot[a] * k..][..k];
+        for (j, (u, &e)) in kp.urow[a * k..][..k].iter_mut().zip(row).enumerate() {
+            *u = if j > a { e } else { 0.0 };
+        }
+    }
     // The free variables, u_p on them and the rows' F columns into pivot order (lu's are), the
     // order the next ticks keep while the working set repeats.
     let col_of = &kp.col_of[..k];
@@ -1223,16 +1230,13 @@ fn steps<const K: usize>(kp: &mut Kept, nv: usize) {
             }
         }
     );
-    // y in pivot coordinates, 0 beyond the pivots reached (so that each row's product with it
-    // runs over all K columns).
+    // y in pivot coordinates, each pivot's multiple taken from the targets of every slot below
+    // it once it is known (so that each y waits on one product, not on a row's sum).
     let y = &mut kp.y[..k];
-    y.fill(0.0);
     let fit = Fit {
-        lu,
         lrows: &kp.lrows,
         lgram: &kp.lgram,
         lgram_inv: &kp.lgram_inv,
-        k,
         nv,
     };
     for s in 0..subs {
@@ -1241,20 +1245,35 @@ fn steps<const K: usize>(kp: &mut Kept, nv: usize) {
             continue;
         }
         let (r0, r1, u0) = (kp.row_start[s], kp.row_start[s + 1], kp.used[s]);
-        if r == r1 - r0 {
-            for slot in r0..r1 {
-                y[u0 + slot - r0] = res[slot] - dot(&lu[slot * k..][..k], y);
+        let dependent = r < r1 - r0;
+        if dependent {
+            fit_dependent(&fit, &res[r0..r1], &mut y[u0..u0 + r], w, (lu, k), u0, r0);
+        }
+        for a in 0..r {
+            let (p, slot) = (u0 + a, r0 + a);
+            // (A dependent level's own rows are done with.)
+            let below = if dependent { r1 } else { slot + 1 };
+            if !dependent {
+                y[p] = res[slot];
             }
-        } else {
-            fit_dependent::<K>(&fit, res, y, w, r0..r1, u0, r);
+            let yp = y[p];
+            for (t, e) in res.iter_mut().enumerate().skip(below) {
+                *e -= lu[t * k + p] * yp;
+            }
         }
     }
-    // x̄_B = U_B⁻¹·y with the unpivoted columns at 0, in pivot coordinates (0 where not yet
-    // reached, so that each row's product runs over all K columns).
+    // x̄_B = U_B⁻¹·y with the unpivoted columns at 0, in pivot coordinates: each x's multiple
+    // taken from the entries above it once it is known.
     let xs = &mut kp.xs[..k];
     xs.fill(0.0);
+    xs[..used].copy_from_slice(&y[..used]);
+    let urow = &kp.urow[..k * k];
     for a in (0..used).rev() {
-        xs[a] = (y[a] - dot(&lu[kp.pivot_slot[a] * k..][..k], xs)) * kp.inv_diag[a];
+        let xa = xs[a] * kp.inv_diag[a];
+        xs[a] = xa;
+        for (b, x) in xs[..a].iter_mut().enumerate() {
+            *x -= urow[b * k + a] * xa;
+        }
     }
     if k > used {
         regularise(xs, w, &kp.t, &kp.rf[..k], &kp.pf[..k], (&kp.rl, &kp.rl_inv), used, nv);
@@ -1267,60 +1286,47 @@ fn plain_dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
-/// What a dependent level's fit reads: lu (leading dimension k) and the fits' factors.
+/// What a dependent level's fit reads: the fits' factors (see [`dependent_fits`]).
 struct Fit<'a> {
-    lu: &'a [f64],
     lrows: &'a [f64],
     lgram: &'a [f64],
     lgram_inv: &'a [f64],
-    k: usize,
     nv: usize,
 }
 
-/// The coordinates y_s of a level whose rows (slots `rows`) are dependent on F, its pivots
-/// from u0 (`r` of them), by the fit of [`dependent_fits`]; the targets less the held part in
-/// `res`, y 0 from u0 on, `w` scratch.
+/// The coordinates `y` = y_s of a level whose rows are dependent on F (its `r` pivots from
+/// u0, its slots from r0), by the fit of [`dependent_fits`], from its rows' targets `e` less
+/// the held part and the levels above; lu (leading dimension k) for L_P, `w` scratch.
 #[inline(never)]
-fn fit_dependent<const K: usize>(
-    f: &Fit<'_>,
-    res: &[f64],
-    y: &mut [f64],
-    w: &mut [f64],
-    rows: Range<usize>,
-    u0: usize,
-    r: usize,
-) {
-    let (k, nv, lu) = (free_count::<K>(f.k), f.nv, f.lu);
-    // Each row's target less the levels above (y_s is still 0 here).
-    let e = |slot: usize, y: &[f64]| res[slot] - dot(&lu[slot * k..][..k], &y[..k]);
-    let r0 = rows.start;
-    if rows.len() == r + 1 {
-        // b = e_P + m·e_D, z = b − m·(m·b)/(1 + m·m), then y_s = L_P⁻¹·z.
-        let (dep, z) = (r0 + r, &mut w[..r]);
-        let e_d = e(dep, y);
-        let m = &f.lrows[dep * nv..][..r];
-        for (a, za) in z.iter_mut().enumerate() {
-            *za = e(r0 + a, y) + m[a] * e_d;
+fn fit_dependent(f: &Fit<'_>, e: &[f64], y: &mut [f64], w: &mut [f64], lu: (&[f64], usize), u0: usize, r0: usize) {
+    let (r, nv, (lu, k)) = (y.len(), f.nv, lu);
+    let z = &mut w[..r];
+    if e.len() == r + 1 {
+        // b = e_P + m·e_D, z = b − m·(m·b)/(1 + m·m).
+        let (m, e_d) = (&f.lrows[(r0 + r) * nv..][..r], e[r]);
+        for ((za, &ea), &ma) in z.iter_mut().zip(e).zip(m) {
+            *za = ea + ma * e_d;
         }
         let t = plain_dot(m, z) * f.lgram_inv[u0];
         for (za, &ma) in z.iter_mut().zip(m) {
             *za -= t * ma;
         }
-        for a in 0..r {
-            let own = &lu[(r0 + a) * k + u0..][..a];
-            y[u0 + a] = z[a] - plain_dot(own, &y[u0..u0 + a]);
-        }
     } else {
-        let w = &mut w[..r];
-        w.fill(0.0);
-        for slot in rows {
-            let ei = e(slot, y);
-            for (wa, &l) in w.iter_mut().zip(&f.lrows[slot * nv..]) {
-                *wa += l * ei;
+        // The normal equations: z = (L_sᵀ·L_s)⁻¹·L_sᵀ·e is y_s itself.
+        z.fill(0.0);
+        for (t, &et) in e.iter().enumerate() {
+            for (za, &l) in z.iter_mut().zip(&f.lrows[(r0 + t) * nv..]) {
+                *za += l * et;
             }
         }
-        ldlt_solve(&f.lgram[u0 * nv..], nv, r, &f.lgram_inv[u0..], w);
-        y[u0..u0 + r].copy_from_slice(w);
+        ldlt_solve(&f.lgram[u0 * nv..], nv, r, &f.lgram_inv[u0..], z);
+        y.copy_from_slice(z);
+        return;
+    }
+    // y_s = L_P⁻¹·z.
+    for a in 0..r {
+        let own = &lu[(r0 + a) * k + u0..][..a];
+        y[a] = z[a] - plain_dot(own, &y[..a]);
     }
 }
 
