@@ -995,20 +995,25 @@ fn eliminate_in_order<const K: usize>(kp: &mut Kept, nv: usize, tol2: f64) -> bo
             let mut row: [f64; K] = c[i * nv..][..K].try_into().expect("K free");
             let inv_i = inv_norm2[i];
             let own = slot - r0;
-            for b in 0..u0 + own.min(r) {
-                let l = row[b] * inv_diag[b];
+            let p = u0 + own.min(r);
+            // The multipliers apart from the row: U_b is 0 at b and before, so the updates
+            // leave row_b as it was, and the row's wide loads never wait on a narrow store.
+            let mut l = [0.0; K];
+            for b in 0..p {
+                let lb = row[b] * inv_diag[b];
+                l[b] = lb;
                 for (e, &u) in row.iter_mut().zip(&urow[b]) {
-                    *e -= l * u;
+                    *e -= lb * u;
                 }
-                row[b] = l;
                 // A multiplier on the row's own level (a NaN fails).
-                let scaled = l * l * inv_i;
+                let scaled = lb * lb * inv_i;
                 if b >= u0 && (scaled.is_nan() || scaled > cap[b]) {
                     return false;
                 }
             }
-            lu[slot] = row;
-            let p = u0 + own.min(r);
+            for (j, (out, (&e, &lj))) in lu[slot].iter_mut().zip(row.iter().zip(&l)).enumerate() {
+                *out = if j < p { lj } else { e };
+            }
             // The part from column p on: its norm² and largest entry², and the pivot's U row.
             let (mut norm2, mut big, mut u) = (0.0, 0.0_f64, [0.0; K]);
             for (j, (&a, uj)) in row.iter().zip(&mut u).enumerate() {
