@@ -103,10 +103,10 @@ pub(super) struct Kept {
     key_v: Vec<f64>,
     /// Each row, F then W (row-major, leading dimension nv).
     c: Vec<f64>,
-    /// Targets, residuals (at the final iterate after the proof), 1 / ‖row‖² (0 for a zero row).
+    /// Targets, residuals (at the final iterate after the proof), ‖row‖².
     d: Vec<f64>,
     res: Vec<f64>,
-    inv_norm2: Vec<f64>,
+    row_norm2: Vec<f64>,
     /// Each variable's column in the F-then-W order of the rows.
     order: Vec<usize>,
     /// Per sub-level: the largest column norm of its rows, its first pivot, its rank (pivots).
@@ -216,7 +216,7 @@ impl Kept {
             c: vec![0.0; rows * nv],
             d: vec![0.0; rows],
             res: vec![0.0; rows],
-            inv_norm2: vec![0.0; rows],
+            row_norm2: vec![0.0; rows],
             order: vec![0; nv],
             cmax: vec![0.0; subs],
             used: vec![0; subs],
@@ -554,7 +554,7 @@ where
         factored.then_some(TickPath::KeptFactored)
     }
 
-    /// The rows of every sub-level split into F and W, their 1 / ‖row‖², each sub-level's
+    /// The rows of every sub-level split into F and W, their ‖row‖², each sub-level's
     /// largest column norm and each level's ‖√Q_k·J_k‖²_F.
     #[inline(never)]
     fn kept_rows<const ALPHAS: usize>(&mut self, jacobian: &[f64]) {
@@ -611,7 +611,7 @@ where
                         None => j2,
                     }
                 };
-                kp.inv_norm2[r] = if norm2 > 0.0 { 1.0 / norm2 } else { 0.0 };
+                kp.row_norm2[r] = norm2;
             }
             kp.cmax[s] = sqrt(colsum.iter().fold(0.0_f64, |a, &b| a.max(b)));
         }
@@ -982,10 +982,10 @@ fn remaining(row: &[f64], p: usize) -> (f64, f64, usize) {
 #[inline(always)]
 fn eliminate_in_order<const K: usize>(kp: &mut Kept, nv: usize, tol2: f64) -> bool {
     let g2 = KEPT_PIVOT_GROWTH * KEPT_PIVOT_GROWTH;
-    let (c, perm, inv_norm2) = (&kp.c[..], &kp.perm[..], &kp.inv_norm2[..]);
+    let (c, perm, row_norm2) = (&kp.c[..], &kp.perm[..], &kp.row_norm2[..]);
     let (lu, urow) = (kp.lu.as_chunks_mut::<K>().0, kp.urow.as_chunks_mut::<K>().0);
     let inv_diag = &mut kp.inv_diag[..K];
-    // Each pivot's bound on its level's multipliers², relative to the rows' norms².
+    // Each pivot row's norm², the scale of its level's multipliers (without a division).
     let mut cap = [0.0; K];
     for s in 0..kp.sub_level.len() {
         let (r0, r1, u0, r) = (kp.row_start[s], kp.row_start[s + 1], kp.used[s], kp.rank[s]);
@@ -993,7 +993,7 @@ fn eliminate_in_order<const K: usize>(kp: &mut Kept, nv: usize, tol2: f64) -> bo
             let i = perm[slot];
             // (The rows' F columns are in pivot order: see `solve_kept_sized`.)
             let mut row: [f64; K] = c[i * nv..][..K].try_into().expect("K free");
-            let inv_i = inv_norm2[i];
+            let (n_i, g2n_i) = (row_norm2[i], g2 * row_norm2[i]);
             let own = slot - r0;
             let p = u0 + own.min(r);
             // The multipliers apart from the row: U_b is 0 at b and before, so the updates
@@ -1005,9 +1005,10 @@ fn eliminate_in_order<const K: usize>(kp: &mut Kept, nv: usize, tol2: f64) -> bo
                 for (e, &u) in row.iter_mut().zip(&urow[b]) {
                     *e -= lb * u;
                 }
-                // A multiplier on the row's own level (a NaN fails).
-                let scaled = lb * lb * inv_i;
-                if b >= u0 && (scaled.is_nan() || scaled > cap[b]) {
+                // A multiplier on the row's own level, l²·‖pivot row‖² / ‖row‖² at most g² (a
+                // NaN fails).
+                let scaled = lb * lb * cap[b];
+                if b >= u0 && (scaled.is_nan() || scaled > g2n_i) {
                     return false;
                 }
             }
@@ -1025,14 +1026,13 @@ fn eliminate_in_order<const K: usize>(kp: &mut Kept, nv: usize, tol2: f64) -> bo
             }
             if own < r {
                 let pivot = row[p];
-                if !(norm2 * inv_i > tol2 && big <= g2 * pivot * pivot) {
+                if !(norm2 > tol2 * n_i && big <= g2 * pivot * pivot) {
                     return false;
                 }
-                (inv_diag[p], urow[p], cap[p]) = (1.0 / pivot, u, g2 * inv_i);
+                (inv_diag[p], urow[p], cap[p]) = (1.0 / pivot, u, n_i);
                 (kp.pivot_slot[p], kp.pivot_row[p]) = (slot, i);
             } else {
-                let rel = norm2 * inv_i;
-                if rel.is_nan() || rel > tol2 {
+                if norm2.is_nan() || norm2 > tol2 * n_i {
                     return false;
                 }
             }
@@ -1064,13 +1064,14 @@ fn eliminate_with_search<const K: usize>(kp: &mut Kept, nv: usize, tol2: f64) {
         kp.used[s] = p;
         let mut slot = r0;
         while p < k && slot < r1 {
-            let (mut best, mut best_col, mut best_val) = (usize::MAX, 0, 0.0);
+            // (The largest big / ‖row‖², compared without a division.)
+            let (mut best, mut best_col, mut best_big, mut best_n) = (usize::MAX, 0, 0.0, 1.0);
             for t in slot..r1 {
                 let (norm2, big, at) = remaining(&kp.lu[t * k..][..k], p);
-                let inv = kp.inv_norm2[kp.perm[t]];
+                let n_t = kp.row_norm2[kp.perm[t]];
                 // (A NaN row is never a pivot.)
-                if norm2 * inv > tol2 && big * inv > best_val {
-                    (best, best_col, best_val) = (t, at, big * inv);
+                if norm2 > tol2 * n_t && big * best_n > best_big * n_t {
+                    (best, best_col, best_big, best_n) = (t, at, big, n_t);
                 }
             }
             if best == usize::MAX {
