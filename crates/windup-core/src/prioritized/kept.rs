@@ -2,31 +2,45 @@
 //! previous tick ended with solves every level in one pass and proves the answer optimal, or
 //! declines and leaves the tick to the active-set path (which is always exact).
 //!
-//! With the held set W fixed and F the free variables, the levels nest: sub-level s acts on the
-//! directions Z_{s−1} of F the levels above left free (Z₀ = I). A column-pivoted Householder QR
-//! of (C_{s,F}·Z_{s−1})ᵀ splits Z_{s−1} into Y_s (the r_s directions level s determines) and
-//! Z_s (those it leaves free). The level's least-squares step runs along Y_s (a triangular solve
-//! when its rows are independent there, normal equations of size r_s when not), and the final
-//! ½‖u − u_p‖²_R along Z_S. [Y₁ … Y_S Z_S] is one orthonormal basis of F and C_{j,F}·Y_s = 0 for
-//! j < s, so the multipliers of the levels above any level follow by back-substitution, from the
-//! lowest of them up: the proof of optimality (stationarity on F, the sign of every held bound's
-//! price, which bounds a level pins for those below) costs about one gradient per level. A
-//! level with no held bound left to price (all pinned above it) needs no multipliers at all: as
-//! the rows above vanish on Y_s … Z_S, its stationarity is that its gradient has no part there.
+//! With the held set W fixed and F the free variables, the levels nest, and one Gaussian
+//! elimination of the stacked rows C_F, sub-level by sub-level, factors all of them: the pivots
+//! of sub-level s are taken among its own rows (the largest entry relative to its row's norm,
+//! among the rows whose part on the columns not yet pivoted is above the rank tolerance), and
+//! each is eliminated from the rows of its level not yet pivoted and from every row below. So
+//! C_F·Π = L·U (rows in pivot order within each level), L block lower triangular by levels:
+//! the rank r_s of a level on the directions the levels above left free is its pivot count, and
+//! its rows past its pivots are dependent there (their remainders reach no further than the
+//! rank tolerance). A level's least squares runs in its pivots' coordinates y_s = U_s·x: a
+//! forward substitution when its rows are independent, a fit through L when not (Sherman–
+//! Morrison for one dependent row, normal equations of size r_s for more); the columns no level
+//! pivoted take ½‖u − u_p‖²_R (through T = U_B⁻¹·U_N); back-substitution through U gives x_F.
+//! The multipliers of the pivot rows above a level solve U_Bᵀ·ν = −g_B and L_ρᵀ·μ = ν (the
+//! other rows depend on them on F), so the proof of optimality (stationarity on F with the
+//! original rows, the sign of every held bound's price, which bounds a level pins for those
+//! below) costs about one gradient and two triangular solves per level. A level with no held
+//! bound left to price (all pinned above it) needs stationarity only: g_F in the span of the
+//! rows above, read from U, and nothing at all when those rows leave no direction of F free.
+//!
+//! While the working set repeats, the next tick eliminates in the same order (rows, columns,
+//! ranks; the free variables already stand in pivot order) without a search, row by row, and
+//! keeps that order only if it passes what a search checks: each pivot above the rank tolerance
+//! and within [`KEPT_PIVOT_GROWTH`] of its row's largest entry, each multiplier on its level
+//! within that growth, each dependent row still dependent. Otherwise it searches again.
+//!
 //! The factors depend on J and W only (and on v where a level keeps its direction), so they are
 //! kept while those repeat bit for bit. The steps are then linear in the targets, the held
-//! values and u_p, and the free start drops out: every direction of F is set by exactly one
-//! step (up to the rows a rank decision leaves out, which reach no further than the rank
-//! tolerance). So on the [`MAP_AFTER`]th reuse of the same factors that map is formed, and each
-//! tick's steps are one product with it. The proof still runs on the answer, so the map's
-//! round-off is checked as the steps' is, and a map whose answer is declined is dropped for
-//! those factors.
+//! values and u_p: every direction of F is set by exactly one step. So on the [`MAP_AFTER`]th
+//! reuse of the same factors that map is formed, and each tick's steps are one product with it.
+//! The proof still runs on the answer, so the map's round-off is checked as the steps' is, and
+//! a map whose answer is declined is dropped for those factors.
 //!
 //! | symbol | field | meaning |
 //! |---|---|---|
 //! | C_s, d_s | `c`, `d` | rows and targets of sub-level s: √Q_k·[J_k, −v_k·e_α] and √Q_k·v_k, or e_α and 1 for the α fit |
-//! | Y_s, Z_S | `basis` | columns `used[s]..used[s] + rank[s]`, and `final_used..` |
-//! | R_s, P_s | `qr`, `perm` | the triangular factor of (C_{s,F}·Z_{s−1})ᵀ and its row order |
+//! | L, U, Π | `lu`, `urow`, `free` | the elimination in place (multipliers, then U or the remainder), each pivot's U row, the free variables in pivot order |
+//! | P_s, r_s | `perm`, `rank` | sub-level s's rows in pivot order (slots `row_start[s]..`), its pivot count; its first pivot `used[s]` |
+//! | m, L_sᵀ·L_s | `lrows`, `lgram` | a dependent level's fit |
+//! | T | `t` | U_B⁻¹·U_N, the columns no level pivoted |
 //! | G, b | `map` | the steps' map x_F = G·b, b = (d, x_W, u_p,F): G's three column blocks applied to `d`, `x[k..]` and `pf` where they stand |
 
 use alloc::vec;
@@ -198,6 +212,8 @@ impl Kept {
             }
         }
         let subs = sub_level.len();
+        let mut unweighted = Vec::with_capacity(q.iter().filter(|&&q| q <= 0.0).count());
+        unweighted.extend((0..m).filter(|&r| q[r] <= 0.0));
         Self {
             valid: false,
             state: vec![Held::Free; nv],
@@ -206,7 +222,7 @@ impl Kept {
             output,
             target,
             inv_sqrt_q: q.iter().map(|&q| if q > 0.0 { 1.0 / sqrt(q) } else { 0.0 }).collect(),
-            unweighted: (0..m).filter(|&r| q[r] <= 0.0).collect(),
+            unweighted,
             scaled: levels.iter().any(|l| l.scale),
             factored: false,
             ordered: false,
