@@ -42,15 +42,18 @@
 //! ## The kept working set
 //!
 //! A tick first tries the previous tick's final working set as it stands: with those bounds
-//! held, the levels nest in one orthonormal basis of the free actuators, each level solved once
-//! along the directions the levels above left free, and the answer is then *proven* — for every
+//! held, one Gaussian elimination of every level's rows on the free actuators, its pivots taken
+//! level by level, factors all the levels at once, each level is solved once along the
+//! directions the levels above left free, and the answer is then *proven* — for every
 //! level, the gradient plus the multipliers of the levels above vanishes on the free actuators
 //! and every held bound's price has its sign (see `kept.rs`). Only a tick whose working set
 //! changed, or whose proof fails, runs the active-set iterations above; the answer is the same
 //! lexicographic optimum either way. The nested factors are kept while J and the working set
 //! repeat bit for bit (and v, where a level keeps its direction); on their 16th reuse (a
 //! multirotor's fixed effectiveness) the levels' steps are replaced by their linear map from
-//! the targets, the held values and u_p, built once in that tick. A tick on the kept working
+//! the targets, the held values and u_p, built once in that tick; while only J moves (an arm),
+//! the elimination keeps its pivot order without a search as long as that order passes the
+//! search's own checks. A tick on the kept working
 //! set, however its steps ran, reports one iteration per sub-level (two for a scaled level, one
 //! for the final regularisation); [`Prioritized::last_path`] says which path ran.
 

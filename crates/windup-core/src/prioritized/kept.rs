@@ -60,11 +60,12 @@ use crate::math::sqrt;
 const STATIONARITY: f64 = 1e-10;
 
 /// On which reuse of the same factors the steps' linear map is built (in that tick, which then
-/// applies it). Building costs about (rows + nv) runs of the steps: that tick takes 15.0 k
-/// instructions on the 6 × 6 benchmark, against 9.4 k for a tick that refactors and 4.0 k for
-/// one that applies the map. The map saves 0.2–0.5 k a tick on the benchmark problems, so a J
-/// that repeats for fewer than this many ticks never pays for it, one held for a few dozen
-/// ticks about breaks even, and a multirotor's fixed effectiveness pays once.
+/// applies it). Building costs about (rows + nv) runs of the steps: on the 6 × 6 benchmark that
+/// tick takes 16.3 k instructions, against 7.1 k for a tick that refactors in the kept pivot
+/// order (8.8 k with a new search), 4.5 k for one that reuses the factors and 3.8 k for one
+/// that applies the map. The map saves 0.6 k a tick there, so a J that repeats for fewer than
+/// this many ticks never pays for it, one held for a few dozen ticks about breaks even, and a
+/// multirotor's fixed effectiveness pays once.
 const MAP_AFTER: u32 = 16;
 
 /// The α count of [`Prioritized::solve_kept_sized`] that reads the variable count at run time.
