@@ -130,7 +130,7 @@ pub(super) struct Kept {
     rank: Vec<usize>,
     /// Per level: ‖√Q_k·J_k‖²_F, the scale of the report's "limited" test.
     j2: Vec<f64>,
-    /// C_F eliminated in place (row-major, leading dimension nv, columns in pivot order): each
+    /// C_F eliminated in place (row-major, leading dimension k, columns in pivot order): each
     /// row's multipliers L on the pivots that reached it, then U (a pivot row) or what is left.
     lu: Vec<f64>,
     /// Each pivot's slot, row and 1 / U_pp; per sub-level, slots `row_start[s]..` of `perm`
@@ -142,7 +142,7 @@ pub(super) struct Kept {
     pivot_slot: Vec<usize>,
     pivot_row: Vec<usize>,
     inv_diag: Vec<f64>,
-    /// Each pivot's U row, zeros on and before its diagonal (leading dimension nv).
+    /// Each pivot's U row, zeros on and before its diagonal (leading dimension k).
     urow: Vec<f64>,
     perm: Vec<usize>,
     /// For a sub-level whose rows are dependent on F: each row's L on the level's own pivots
