@@ -599,7 +599,7 @@ pub(crate) fn dot_k<const M: usize>(a: &[f64], b: &[f64]) -> f64 {
 }
 
 #[inline(always)]
-fn dot_any(a: &[f64], b: &[f64]) -> f64 {
+pub(crate) fn dot_any(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 

@@ -50,7 +50,7 @@ use core::ops::Range;
 use nalgebra::{allocator::Allocator, DefaultAllocator, Dim};
 
 use super::{dot, Held, Level, Prioritized, TickPath};
-use crate::active_set::{axpy, dot_k, ldlt_solve, same_bits, small_sizes, DenseKernels, PlainKernels};
+use crate::active_set::{axpy, dot_any, dot_k, ldlt_solve, same_bits, small_sizes, DenseKernels, PlainKernels};
 use crate::bounds::Side;
 use crate::math::sqrt;
 
@@ -1249,7 +1249,7 @@ fn steps<const K: usize>(kp: &mut Kept, nv: usize) {
         },
         {
             for (e, &i) in res.iter_mut().zip(perm) {
-                *e = d[i] - plain_dot(&c[i * nv + k..(i + 1) * nv], xw);
+                *e = d[i] - dot_any(&c[i * nv + k..(i + 1) * nv], xw);
             }
         }
     );
@@ -1304,11 +1304,6 @@ fn steps<const K: usize>(kp: &mut Kept, nv: usize) {
     xf.copy_from_slice(xs);
 }
 
-/// Σ a_i·b_i in order, one loop for any length (the rare paths' sums, kept compact).
-fn plain_dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
-}
-
 /// What a dependent level's fit reads: the fits' factors (see [`dependent_fits`]).
 struct Fit<'a> {
     lrows: &'a [f64],
@@ -1330,7 +1325,7 @@ fn fit_dependent(f: &Fit<'_>, e: &[f64], y: &mut [f64], w: &mut [f64], lu: (&[f6
         for ((za, &ea), &ma) in z.iter_mut().zip(e).zip(m) {
             *za = ea + ma * e_d;
         }
-        let t = plain_dot(m, z) * f.lgram_inv[u0];
+        let t = dot_any(m, z) * f.lgram_inv[u0];
         for (za, &ma) in z.iter_mut().zip(m) {
             *za -= t * ma;
         }
@@ -1349,7 +1344,7 @@ fn fit_dependent(f: &Fit<'_>, e: &[f64], y: &mut [f64], w: &mut [f64], lu: (&[f6
     // y_s = L_P⁻¹·z.
     for a in 0..r {
         let own = &lu[(r0 + a) * k + u0..][..a];
-        y[a] = z[a] - plain_dot(own, &y[..a]);
+        y[a] = z[a] - dot_any(own, &y[..a]);
     }
 }
 
