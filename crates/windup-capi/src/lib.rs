@@ -752,12 +752,23 @@ pub extern "C" fn windup_priority_memory_bytes(
     let level_qp = (11 * nv + 6 * m + 4 * m * nv + 2 * nv * nv) * f + (3 * nv + m) * u + 2 * nv;
     // Each sub-level's working set of the last tick and of this one.
     let working_sets = 2 * subs * (size_of::<Vec<(usize, Side)>>() + nv * size_of::<(usize, Side)>());
-    // The kept working set's path: the rows, their elimination and its U rows, the dependent
-    // levels' fits, the regularisation's factors, J's key, 1 / √Q and the outputs of weight 0,
-    // the steps' linear map and the values parked while it is built, the pivot order; each
-    // row's target is a tagged index (two words).
-    let kept = (m * n + 2 * m + 3 * rows * nv + 3 * rows + subs + l + 4 * nv * nv + 11 * nv + (rows + nv) * nv) * f
-        + (3 * subs + 1 + 4 * rows + m + 6 * nv) * u
+    // The kept working set's path: the rows, J's columns in their order, their elimination
+    // and its U rows, the dependent levels' fits, the regularisation's factors, J's key, 1 / √Q
+    // and the outputs of weight 0, √Q·v with the constant targets, each sub-level's sums of
+    // squares, the steps' linear map and the values parked while it is built, the pivot order.
+    let kept = (m * n
+        + 2 * m
+        + (m + 2)
+        + m * nv
+        + 3 * rows * nv
+        + 3 * rows
+        + 3 * subs
+        + l
+        + 4 * nv * nv
+        + 11 * nv
+        + (rows + nv) * nv)
+        * f
+        + (3 * subs + 1 + 3 * rows + m + 6 * nv) * u
         + 2 * nv
         + subs * size_of::<(usize, bool)>();
     // The levels (and the call's own list of them, returned before it does), their reports,

@@ -71,18 +71,6 @@ const MAP_AFTER: u32 = 16;
 /// The α count of [`Prioritized::solve_kept_sized`] that reads the variable count at run time.
 const RUN_TIME: usize = usize::MAX;
 
-/// A row's target: √Q_r·v_r for a level's row r, 0 for a direction-preserving level's rows
-/// (they measure J_k·u − α·v_k), 1 for an α fit.
-#[derive(Debug, Clone, Copy)]
-enum Target {
-    Output(usize),
-    Zero,
-    One,
-}
-
-// The C ABI's stated memory counts a target as two words.
-const _: () = assert!(core::mem::size_of::<Target>() == 2 * core::mem::size_of::<usize>());
-
 /// The kept path's workspace, built once. Per-tick vectors are compact: `f` arrays follow the
 /// order of `free`; rows, iterates and gradients over all variables put the free ones first,
 /// then the held ones in the order of the allocator's `working` (F and W, k + nw = nv).
@@ -100,8 +88,10 @@ pub(super) struct Kept {
     /// product (a multirotor's unused force axes); `usize::MAX` for an α fit.
     row_start: Vec<usize>,
     output: Vec<usize>,
-    /// Each row's target (d).
-    target: Vec<Target>,
+    /// Each row's target d_r as an index into `sv`: this tick's √Q·v per output, then 0 (a
+    /// direction-preserving level's rows, which measure J_k·u − α·v_k) and 1 (an α fit).
+    target: Vec<usize>,
+    sv: Vec<f64>,
     /// 1 / √Q per output (0 for an output of weight 0, which has no row), and the outputs of
     /// weight 0.
     inv_sqrt_q: Vec<f64>,
@@ -118,12 +108,17 @@ pub(super) struct Kept {
     key_v: Vec<f64>,
     /// Each row, F then W (row-major, leading dimension nv).
     c: Vec<f64>,
-    /// Targets, residuals (at the final iterate after the proof), ‖row‖².
+    /// Targets, residuals (at the final iterate after the proof), ‖row‖²; per sub-level
+    /// ‖C_s·x − d_s‖² and ‖d_s‖² there.
     d: Vec<f64>,
     res: Vec<f64>,
     row_norm2: Vec<f64>,
-    /// Each variable's column in the F-then-W order of the rows.
+    e2: Vec<f64>,
+    v2: Vec<f64>,
+    /// Each variable's column in the F-then-W order of the rows, and J's columns in that order
+    /// (leading dimension m; an α's column −v on its own level's rows, else zero).
     order: Vec<usize>,
+    cols: Vec<f64>,
     /// Per sub-level: the largest column norm of its rows, its first pivot, its rank (pivots).
     cmax: Vec<f64>,
     used: Vec<usize>,
@@ -202,13 +197,13 @@ impl Kept {
             sub_level.push((k, false));
             for r in level.rows.iter().copied().filter(|&r| q[r] > 0.0) {
                 output.push(r);
-                target.push(if level.scale { Target::Zero } else { Target::Output(r) });
+                target.push(if level.scale { m } else { r });
             }
             row_start.push(output.len());
             if level.scale {
                 sub_level.push((k, true));
                 output.push(usize::MAX);
-                target.push(Target::One);
+                target.push(m + 1);
                 row_start.push(output.len());
             }
         }
@@ -222,6 +217,7 @@ impl Kept {
             row_start,
             output,
             target,
+            sv: (0..m + 2).map(|i| if i == m + 1 { 1.0 } else { 0.0 }).collect(),
             inv_sqrt_q: q.iter().map(|&q| if q > 0.0 { 1.0 / sqrt(q) } else { 0.0 }).collect(),
             unweighted,
             scaled: levels.iter().any(|l| l.scale),
@@ -234,7 +230,10 @@ impl Kept {
             d: vec![0.0; rows],
             res: vec![0.0; rows],
             row_norm2: vec![0.0; rows],
+            e2: vec![0.0; subs],
+            v2: vec![0.0; subs],
             order: vec![0; nv],
+            cols: vec![0.0; nv * m],
             cmax: vec![0.0; subs],
             used: vec![0; subs],
             rank: vec![0; subs],
@@ -295,33 +294,52 @@ impl Kept {
     }
 }
 
-/// C_r·x − d_r for each row r in `rows` (x and the rows F then W, length nv).
+/// C_r·x − d_r for each row r, and each sub-level's ‖C_s·x − d_s‖² and ‖d_s‖² into `sums`
+/// (sub-level s holds rows `row_start[s]..row_start[s + 1]`; x and the rows F then W, length nv).
 #[inline(always)]
-fn residuals(res: &mut [f64], c: &[f64], d: &[f64], x: &[f64], rows: Range<usize>) {
+fn residuals(res: &mut [f64], sums: (&mut [f64], &mut [f64]), c: &[f64], d: &[f64], x: &[f64], row_start: &[usize]) {
     let nv = x.len();
     // One dispatch on nv per call, not one per row.
     small_sizes!(
         nv,
-        residuals_k(res, c, d, x, rows.clone()),
-        {
-            for r in rows {
-                res[r] = -d[r];
-            }
-        },
-        {
-            for r in rows {
-                res[r] = dot(&c[r * nv..(r + 1) * nv], x) - d[r];
-            }
-        }
+        residuals_k(res, sums, c, d, x, row_start),
+        residuals_with(res, sums, d, row_start, |_| 0.0),
+        residuals_with(res, sums, d, row_start, |r| dot(&c[r * nv..(r + 1) * nv], x))
     )
 }
 
 /// [`residuals`] for NV variables known at compile time.
 #[inline(always)]
-fn residuals_k<const NV: usize>(res: &mut [f64], c: &[f64], d: &[f64], x: &[f64], rows: Range<usize>) {
+fn residuals_k<const NV: usize>(
+    res: &mut [f64],
+    sums: (&mut [f64], &mut [f64]),
+    c: &[f64],
+    d: &[f64],
+    x: &[f64],
+    row_start: &[usize],
+) {
     let c = c.as_chunks::<NV>().0;
-    for r in rows {
-        res[r] = dot_k::<NV>(&c[r], x) - d[r];
+    residuals_with(res, sums, d, row_start, |r| dot_k::<NV>(&c[r], x));
+}
+
+/// [`residuals`] with row r's product C_r·x from `row_dot`.
+#[inline(always)]
+fn residuals_with(
+    res: &mut [f64],
+    (e2, v2): (&mut [f64], &mut [f64]),
+    d: &[f64],
+    row_start: &[usize],
+    row_dot: impl Fn(usize) -> f64,
+) {
+    for ((bounds, e2), v2) in row_start.windows(2).zip(e2).zip(v2) {
+        let (mut e, mut v) = (0.0, 0.0);
+        for r in bounds[0]..bounds[1] {
+            let rr = row_dot(r) - d[r];
+            res[r] = rr;
+            e += rr * rr;
+            v += d[r] * d[r];
+        }
+        (*e2, *v2) = (e, v);
     }
 }
 
@@ -414,10 +432,11 @@ impl<M: Dim, N: Dim> Prioritized<M, N>
 where
     DefaultAllocator: Allocator<M> + Allocator<N>,
 {
-    /// [`Self::solve_kept_sized`], told that there is no α when there is none: the variable
-    /// count is then n, a compile-time size for a `Const` allocator, so every loop over the
-    /// variables has a constant trip count (one more copy of the kept path per allocator type;
-    /// 6–9 % fewer instructions per tick on the benchmark problems).
+    /// [`Self::solve_kept_sized`], told how many α there are when there are none or one (a
+    /// redundant arm's scaled position level): the variable count is then n or n + 1, a
+    /// compile-time size for a `Const` allocator, so every loop over the variables has a
+    /// constant trip count (two more copies of the kept path per allocator type; 6–9 % fewer
+    /// instructions per tick on the benchmark problems, 7 % on the scaled 6 × 7 one).
     pub(super) fn solve_kept(
         &mut self,
         jacobian: &[f64],
@@ -425,10 +444,10 @@ where
         upper: &[f64],
         anchor: &[f64],
     ) -> Option<TickPath> {
-        if self.nv == self.n() {
-            self.solve_kept_sized::<0>(jacobian, lower, upper, anchor)
-        } else {
-            self.solve_kept_sized::<RUN_TIME>(jacobian, lower, upper, anchor)
+        match self.nv - self.n() {
+            0 => self.solve_kept_sized::<0>(jacobian, lower, upper, anchor),
+            1 => self.solve_kept_sized::<1>(jacobian, lower, upper, anchor),
+            _ => self.solve_kept_sized::<RUN_TIME>(jacobian, lower, upper, anchor),
         }
     }
 
@@ -577,58 +596,76 @@ where
     fn kept_rows<const ALPHAS: usize>(&mut self, jacobian: &[f64]) {
         let (m, n, nv) = (self.m(), self.n(), self.nv_for::<ALPHAS>());
         let kp = &mut self.kept;
-        // Each variable's column in the rows' F-then-W order.
-        let pos = &mut kp.order[..nv];
-        for (t, &i) in kp.free.iter().chain(&self.working).enumerate() {
-            pos[i] = t;
+        let (jacobian, v) = (&jacobian[..m * n], &self.v[..m]);
+        // J's columns in the rows' F-then-W order (an α's column is set per level below), so
+        // that a row is one entry of each column, written in order; each variable's column.
+        let cols = &mut kp.cols[..nv * m];
+        for ((t, &i), col) in kp
+            .free
+            .iter()
+            .chain(&self.working)
+            .enumerate()
+            .zip(cols.chunks_exact_mut(m))
+        {
+            kp.order[i] = t;
+            if i < n {
+                col.copy_from_slice(&jacobian[i * m..(i + 1) * m]);
+            }
         }
         let pos = &kp.order[..nv];
-        // The rows, split into F and W: √Q·[J, −v·e_α] for a level, e_α for an α fit, each
-        // entry formed once and stored in its column. ‖row‖² and ‖√Q_k·J_k‖²_F sum in the
-        // variables' order (the α entries, the only ones past n, last).
-        let sq = self.weights.sqrt_q().as_slice();
+        // The rows: √Q·[J, −v·e_α] for a level, e_α for an α fit, each entry formed once, with
+        // ‖row‖², the column sums of squares (for each sub-level's largest) and ‖√Q_k·J_k‖²_F
+        // (a row's norm without its α entry).
+        let sq = &self.weights.sqrt_q().as_slice()[..m];
         let colsum = &mut kp.g[..nv];
-        kp.j2.fill(0.0);
         for (s, &(level, fit)) in kp.sub_level.iter().enumerate() {
             let alpha = self.alpha_var[level];
-            let (r0, r1) = (kp.row_start[s], kp.row_start[s + 1]);
             colsum.fill(0.0);
-            for r in r0..r1 {
-                let cr = &mut kp.c[r * nv..(r + 1) * nv];
-                let norm2 = if fit {
-                    // (Every entry: the last tick's 1 may stand where a J column is now.)
-                    cr.fill(0.0);
-                    let a = alpha.expect("an α fit belongs to a scaled level");
-                    cr[pos[a]] = 1.0;
-                    colsum[a] += 1.0;
-                    1.0
-                } else {
-                    // Every J column is written below; the α columns are zero but this level's.
-                    for &p in &pos[n..] {
-                        cr[p] = 0.0;
-                    }
-                    let jr = kp.output[r];
-                    let w = sq[jr];
-                    let mut j2 = 0.0;
-                    // J is column-major: row jr of column i is entry jr of the i-th chunk.
-                    for ((&p, c), col) in pos[..n].iter().zip(&mut colsum[..n]).zip(jacobian.chunks_exact(m)) {
-                        let e = w * col[jr];
-                        cr[p] = e;
-                        *c += e * e;
-                        j2 += e * e;
-                    }
-                    kp.j2[level] += j2;
-                    match alpha {
-                        Some(a) => {
-                            let e = -w * self.v[jr];
-                            cr[pos[a]] = e;
-                            colsum[a] += e * e;
-                            j2 + e * e
+            if !fit {
+                // The α columns: −v for this level's, zero for the others.
+                for a in n..nv {
+                    let col = &mut cols[pos[a] * m..(pos[a] + 1) * m];
+                    if alpha == Some(a) {
+                        for (c, &x) in col.iter_mut().zip(v) {
+                            *c = -x;
                         }
-                        None => j2,
+                    } else {
+                        col.fill(0.0);
                     }
-                };
-                kp.row_norm2[r] = norm2;
+                }
+            }
+            let rows = kp.row_start[s]..kp.row_start[s + 1];
+            let (c, norms) = (
+                &mut kp.c[rows.start * nv..rows.end * nv],
+                &mut kp.row_norm2[rows.clone()],
+            );
+            if fit {
+                // (Every entry: the last tick's 1 may stand where a J column is now.)
+                c.fill(0.0);
+                let a = pos[alpha.expect("an α fit belongs to a scaled level")];
+                for (cr, norm2) in c.chunks_exact_mut(nv).zip(norms) {
+                    cr[a] = 1.0;
+                    colsum[a] += 1.0;
+                    *norm2 = 1.0;
+                }
+            } else {
+                let mut j2 = 0.0;
+                for ((cr, norm2), &jr) in c.chunks_exact_mut(nv).zip(norms).zip(&kp.output[rows]) {
+                    let w = sq[jr];
+                    let mut e2 = 0.0;
+                    for ((e, sum), col) in cr.iter_mut().zip(colsum.iter_mut()).zip(cols.chunks_exact(m)) {
+                        let x = w * col[jr];
+                        *e = x;
+                        *sum += x * x;
+                        e2 += x * x;
+                    }
+                    *norm2 = e2;
+                    j2 += match alpha {
+                        Some(a) => e2 - cr[pos[a]] * cr[pos[a]],
+                        None => e2,
+                    };
+                }
+                kp.j2[level] = j2;
             }
             kp.cmax[s] = sqrt(colsum.iter().fold(0.0_f64, |a, &b| a.max(b)));
         }
@@ -657,14 +694,14 @@ where
 
     /// Each sub-level's targets d_s for this tick's demand.
     fn kept_targets(&mut self) {
-        let (sq, v) = (self.weights.sqrt_q().as_slice(), &self.v[..]);
+        let m = self.m();
+        let (sq, v) = (&self.weights.sqrt_q().as_slice()[..m], &self.v[..m]);
         let kp = &mut self.kept;
-        for (d, target) in kp.d.iter_mut().zip(&kp.target) {
-            *d = match *target {
-                Target::Output(r) => sq[r] * v[r],
-                Target::Zero => 0.0,
-                Target::One => 1.0,
-            };
+        for ((t, &s), &v) in kp.sv[..m].iter_mut().zip(sq).zip(v) {
+            *t = s * v;
+        }
+        for (d, &t) in kp.d.iter_mut().zip(&kp.target) {
+            *d = kp.sv[t];
         }
     }
 
@@ -753,7 +790,7 @@ where
         };
         let (res, w, g, acc) = (&mut kp.res[..], &mut kp.w[..], &mut kp.g[..nv], &mut kp.y[..]);
         let (x, pf, rf) = (&kp.x[..nv], &kp.pf[..k], &kp.rf[..k]);
-        residuals(res, c, d, x, 0..kp.row_start[subs]);
+        residuals(res, (&mut kp.e2, &mut kp.v2), c, d, x, &kp.row_start);
         for s in 0..=subs {
             // A level with no held bound to price (every one pinned above, and at the last level
             // no single-point box to report) needs stationarity on F alone, and none when the
@@ -770,7 +807,7 @@ where
             let scale = if s < subs {
                 let (r0, r1) = (kp.row_start[s], kp.row_start[s + 1]);
                 gradient(g, c, res, r0..r1);
-                let dnorm = sqrt(dot(&d[r0..r1], &d[r0..r1]));
+                let dnorm = sqrt(kp.v2[s]);
                 kp.cmax[s] * dnorm + kp.cmax[s] * kp.cmax[s] * xmax
             } else {
                 let (gf, gw) = g.split_at_mut(k);
@@ -897,32 +934,28 @@ where
         let (sq, v, x) = (self.weights.sqrt_q().as_slice(), &self.v[..], &self.x[..]);
         let umax = x[..n].iter().fold(0.0_f64, |a, v| a.max(v.abs()));
         let kp = &self.kept;
-        let (res, d, output) = (&kp.res[..], &kp.d[..], &kp.output[..]);
-        for (&(level, fit), bounds) in kp.sub_level.iter().zip(kp.row_start.windows(2)) {
+        let (res, output) = (&kp.res[..], &kp.output[..]);
+        for (s, &(level, fit)) in kp.sub_level.iter().enumerate() {
             if fit {
                 continue;
             }
-            let rows = bounds[0]..bounds[1];
             let alpha = self.alpha_var[level].map(|a| x[a]);
-            let (mut e2, mut v2) = (0.0, 0.0);
             // (A row of weight 0 adds nothing to either sum.)
-            match alpha {
-                // d holds √Q·v on a level's rows.
-                None => {
-                    for (&e, &wv) in res[rows.clone()].iter().zip(&d[rows]) {
-                        e2 += e * e;
-                        v2 += wv * wv;
-                    }
-                }
+            let (e2, v2) = match alpha {
+                // The proof's sums: d holds √Q·v on a level's rows.
+                None => (kp.e2[s], kp.v2[s]),
                 Some(a) => {
+                    let (mut e2, mut v2) = (0.0, 0.0);
+                    let rows = kp.row_start[s]..kp.row_start[s + 1];
                     for (&e, &r) in res[rows.clone()].iter().zip(&output[rows]) {
                         let wv = sq[r] * v[r];
                         let e = e + (a - 1.0) * wv;
                         e2 += e * e;
                         v2 += wv * wv;
                     }
+                    (e2, v2)
                 }
-            }
+            };
             let report = &mut self.reports[level];
             report.measure(e2, sqrt(v2) + sqrt(kp.j2[level]) * umax, alpha);
             (report.iterations, report.converged) = (1 + usize::from(alpha.is_some()), true);
