@@ -791,14 +791,16 @@ where
         let (res, w, g, acc) = (&mut kp.res[..], &mut kp.w[..], &mut kp.g[..nv], &mut kp.y[..]);
         let (x, pf, rf) = (&kp.x[..nv], &kp.pf[..k], &kp.rf[..k]);
         residuals(res, (&mut kp.e2, &mut kp.v2), c, d, x, &kp.row_start);
+        // The held bounds not pinned, and the single-point boxes (pinned from the start, priced
+        // at the last level only for the report).
+        let mut unpinned = working.iter().filter(|&&i| !pinned[i]).count();
+        let points = working.len() - unpinned;
         for s in 0..=subs {
             // A level with no held bound to price (every one pinned above, and at the last level
             // no single-point box to report) needs stationarity on F alone, and none when the
             // levels above leave no direction of F free.
             let above = if s < subs { kp.used[s] } else { kp.final_used };
-            let priced = working
-                .iter()
-                .any(|&i| !pinned[i] || (s == subs && pinned_by[i] == usize::MAX));
+            let priced = unpinned > 0 || (s == subs && points > 0);
             if !priced && above == k {
                 self.pending[s].clear();
                 continue;
@@ -858,10 +860,19 @@ where
             if !gf.iter().all(|g| g.abs() <= tol) {
                 return false;
             }
+            // Each held bound's price; a level pins those priced above the pin threshold for the
+            // levels below (none at the last, the final regularisation).
             let threshold = -self.settings.kkt_tolerance * scale;
-            self.pending[s].clear();
-            for (t, &i) in working.iter().enumerate() {
-                let price = if state[i] == Held::Lower { gw[t] } else { -gw[t] };
+            let (level, pin) = if s < subs {
+                (kp.sub_level[s].0, self.settings.pin_tolerance * scale)
+            } else {
+                (usize::MAX, f64::INFINITY)
+            };
+            let pending = &mut self.pending[s];
+            pending.clear();
+            for (&i, &gw) in working.iter().zip(gw) {
+                let lower = state[i] == Held::Lower;
+                let price = if lower { gw } else { -gw };
                 lambda[i] = price;
                 if pinned[i] {
                     continue;
@@ -871,22 +882,11 @@ where
                     return false;
                 }
                 if i < n {
-                    let side = if state[i] == Held::Lower {
-                        Side::Lower
-                    } else {
-                        Side::Upper
-                    };
-                    self.pending[s].push((i, side));
+                    pending.push((i, if lower { Side::Lower } else { Side::Upper }));
                 }
-            }
-            if s < subs {
-                let (level, pin) = (kp.sub_level[s].0, self.settings.pin_tolerance * scale);
-                for &i in working {
-                    if !pinned[i] && lambda[i] > pin {
-                        pinned[i] = true;
-                        pinned_by[i] = level;
-                        pinned_price[i] = lambda[i];
-                    }
+                if price > pin {
+                    (pinned[i], pinned_by[i], pinned_price[i]) = (true, level, price);
+                    unpinned -= 1;
                 }
             }
         }
