@@ -987,14 +987,14 @@ fn eliminate<const K: usize>(kp: &mut Kept, nv: usize, tol2: f64, kept_order: bo
     if !(kept_order && eliminate_in_order::<K>(kp, nv, tol2)) {
         eliminate_with_search::<K>(kp, nv, tol2);
     }
-    dependent_fits(kp, nv)
+    dependent_fits::<K>(kp, nv)
 }
 
 /// [`eliminate`] for any free count: always a new search.
 #[inline(never)]
 fn eliminate_any(kp: &mut Kept, nv: usize, tol2: f64) -> bool {
     eliminate_with_search::<RUN_TIME>(kp, nv, tol2);
-    dependent_fits(kp, nv)
+    dependent_fits::<RUN_TIME>(kp, nv)
 }
 
 /// Pivot p on slot `slot` (its row already reduced by the pivots before): 1 / U_pp, the slot
@@ -1187,8 +1187,8 @@ fn eliminate_with_search<const K: usize>(kp: &mut Kept, nv: usize, tol2: f64) {
 /// (I + m·mᵀ)·z = e_P + m·e_D, m = L_P⁻ᵀ·Dᵀ, by Sherman–Morrison: m in the dependent row's
 /// `lrows`, 1 / (1 + m·m) in `lgram_inv`. With more, the normal equations L_sᵀ·L_s (L_s all
 /// the level's rows of L on its pivots). False if those meet a non-positive pivot.
-fn dependent_fits(kp: &mut Kept, nv: usize) -> bool {
-    let k = kp.free.len();
+fn dependent_fits<const K: usize>(kp: &mut Kept, nv: usize) -> bool {
+    let k = free_count::<K>(kp.free.len());
     for s in 0..kp.sub_level.len() {
         let (r0, r1, u0, q) = (kp.row_start[s], kp.row_start[s + 1], kp.used[s], kp.rank[s]);
         if q == 0 || q == r1 - r0 {
@@ -1303,7 +1303,20 @@ fn steps<const K: usize>(kp: &mut Kept, nv: usize) {
         let (r0, r1, u0) = (kp.row_start[s], kp.row_start[s + 1], kp.used[s]);
         let dependent = r < r1 - r0;
         if dependent {
-            fit_dependent(&fit, &res[r0..r1], &mut y[u0..u0 + r], w, (lu, k), u0, r0);
+            let (e, ys) = (&res[r0..r1], &mut y[u0..u0 + r]);
+            if r1 - r0 == r + 1 {
+                // (One dependent row, the usual case: unrolled for its rank.)
+                let (m, inv) = (&fit.lrows[(r0 + r) * nv..][..r], fit.lgram_inv[u0]);
+                let own = &lu[r0 * k + u0..];
+                small_sizes!(
+                    r,
+                    fit_one_dependent(m, inv, e, ys, own, k),
+                    {},
+                    fit_dependent(&fit, e, ys, w, (lu, k), u0, r0)
+                );
+            } else {
+                fit_dependent(&fit, e, ys, w, (lu, k), u0, r0);
+            }
         }
         for a in 0..r {
             let (p, slot) = (u0 + a, r0 + a);
@@ -1378,6 +1391,34 @@ fn fit_dependent(f: &Fit<'_>, e: &[f64], y: &mut [f64], w: &mut [f64], lu: (&[f6
     for a in 0..r {
         let own = &lu[(r0 + a) * k + u0..][..a];
         y[a] = z[a] - dot_any(own, &y[..a]);
+    }
+}
+
+/// [`fit_dependent`] for one dependent row and a rank R known at compile time: `m` and `inv`
+/// its Sherman–Morrison factors, `e` the level's R + 1 targets, `own` its pivot rows of L
+/// (leading dimension k, each from the level's first pivot column).
+#[inline(never)]
+fn fit_one_dependent<const R: usize>(m: &[f64], inv: f64, e: &[f64], y: &mut [f64], own: &[f64], k: usize) {
+    let (m, e_p): (&[f64; R], &[f64; R]) = (m.try_into().expect("R"), e[..R].try_into().expect("R"));
+    let e_d = e[R];
+    // b = e_P + m·e_D, z = b − m·(m·b)/(1 + m·m).
+    let mut z = [0.0; R];
+    for a in 0..R {
+        z[a] = e_p[a] + m[a] * e_d;
+    }
+    let t = dot_k::<R>(m, &z) * inv;
+    for a in 0..R {
+        z[a] -= t * m[a];
+    }
+    // y_s = L_P⁻¹·z.
+    let y: &mut [f64; R] = y.try_into().expect("R");
+    for a in 0..R {
+        let row = &own[a * k..][..a];
+        let mut s = 0.0;
+        for b in 0..a {
+            s += row[b] * y[b];
+        }
+        y[a] = z[a] - s;
     }
 }
 
