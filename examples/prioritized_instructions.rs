@@ -5,13 +5,17 @@
 //! MODE `again`, `drift` or `steer` (the drift's demands with J held), SOLVER `prioritized` or
 //! `active_set`.
 //!
-//! Two more commands serve a side-by-side run with another solver (issue 17's comparison with
+//! Three more commands serve a side-by-side run with another solver (issue 17's comparison with
 //! DAQP's hierarchical mode, kept outside the repository):
 //! - `export PATH` writes every problem (the levels, Q, R, the box, the `again` tick and the 64
 //!   `drift` ticks, each with this crate's answer u) as whitespace-separated text;
 //! - `time` prints `case,mode,solver,ns_per_tick` for both solvers and every mode: the median
 //!   over 11 batches of at least 20 µs after half a second of the 6 × 6 prioritised tick, the
-//!   same rule as the peer's timer.
+//!   same rule as the peer's timer;
+//! - `ratio` prints `case,mode,prioritized_ns,active_set_ns,ratio`: the two solvers timed in
+//!   41 alternating pairs of batches (at least 20 µs each), the ratio the median of the pairs'
+//!   ratios, which a machine whose speed swings between runs moves far less than it moves the
+//!   times.
 
 #[path = "../crates/windup-core/benches/common/prioritized_problems.rs"]
 mod problems;
@@ -159,6 +163,75 @@ fn time_case<const M: usize, const N: usize>(name: &str, case: &Case<M, N>) {
     }
 }
 
+/// A tick of one solver along one mode's trajectory, kept warm across calls.
+struct Ticker<const M: usize, const N: usize> {
+    solver: Box<dyn ControlAllocator<nalgebra::Const<M>, nalgebra::Const<N>>>,
+    out: Allocation<nalgebra::Const<N>>,
+    trajectory: Vec<(SMatrix<f64, M, N>, SVector<f64, M>)>,
+    t: usize,
+}
+
+impl<const M: usize, const N: usize> Ticker<M, N> {
+    fn tick(&mut self, bounds: &windup_core::Bounds<nalgebra::Const<N>>) {
+        let up = SVector::<f64, N>::zeros();
+        let (j, v) = &self.trajectory[self.t % self.trajectory.len()];
+        self.t += 1;
+        black_box(
+            self.solver
+                .allocate(black_box(&Problem::target(j, v, &up, bounds)), &mut self.out)
+                .unwrap(),
+        );
+    }
+}
+
+/// `case,mode,prioritized_ns,active_set_ns,ratio` for every mode: 41 pairs of batches, each
+/// of at least 20 µs, the prioritised one then the single-level one, so that both halves of a
+/// pair see the machine at nearly the same speed; the times are each solver's median batch,
+/// the ratio the median of the pairs' ratios.
+fn ratio_case<const M: usize, const N: usize>(name: &str, case: &Case<M, N>) {
+    for mode in ["again", "drift", "steer"] {
+        let trajectory: Vec<_> = match mode {
+            "drift" => (0..64).map(|t| case.drifted(t)).collect(),
+            "steer" => (0..64).map(|t| case.steered(t)).collect(),
+            _ => vec![(case.j, case.v)],
+        };
+        let mut tickers = [true, false].map(|prioritized| Ticker {
+            solver: solver_for(case, prioritized),
+            out: Allocation::new(nalgebra::Const::<N>),
+            trajectory: trajectory.clone(),
+            t: 0,
+        });
+        let calls = tickers.each_mut().map(|ticker| {
+            let mut k = 1usize;
+            loop {
+                let t = std::time::Instant::now();
+                for _ in 0..k {
+                    ticker.tick(&case.bounds);
+                }
+                if t.elapsed().as_nanos() >= 20_000 {
+                    break k;
+                }
+                k *= 2;
+            }
+        });
+        let (mut times, mut ratios) = ([Vec::new(), Vec::new()], Vec::new());
+        for _ in 0..41 {
+            let pair = [0, 1].map(|s| {
+                let t = std::time::Instant::now();
+                for _ in 0..calls[s] {
+                    tickers[s].tick(&case.bounds);
+                }
+                t.elapsed().as_nanos() as f64 / calls[s] as f64
+            });
+            ratios.push(pair[0] / pair[1]);
+            times[0].push(pair[0]);
+            times[1].push(pair[1]);
+        }
+        let [p, a] = times.map(timer::median);
+        println!("{name},{mode},{p:.1},{a:.1},{:.3}", timer::median(ratios));
+    }
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     if args.get(1).map(String::as_str) == Some("export") {
@@ -173,6 +246,14 @@ fn main() {
         std::fs::write(path, s).unwrap();
         return;
     }
+    if args.get(1).map(String::as_str) == Some("ratio") {
+        warm_up_on(&problems::two_level_6x6());
+        println!("case,mode,prioritized_ns,active_set_ns,ratio");
+        ratio_case("6x6", &problems::two_level_6x6());
+        ratio_case("quad", &problems::three_level_quad());
+        ratio_case("6x7", &problems::scaled_6x7());
+        return;
+    }
     if args.get(1).map(String::as_str) == Some("time") {
         warm_up_on(&problems::two_level_6x6());
         println!("case,mode,solver,ns_per_tick");
@@ -182,7 +263,7 @@ fn main() {
         return;
     }
     let usage =
-        "usage: prioritized_instructions 6x6|quad|6x7 again|drift|steer prioritized|active_set N | export PATH | time";
+        "usage: prioritized_instructions 6x6|quad|6x7 again|drift|steer prioritized|active_set N | export PATH | time | ratio";
     let (Some(case), Some(mode), Some(solver), Some(ticks)) = (
         args.get(1),
         args.get(2),

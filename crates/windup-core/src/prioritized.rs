@@ -419,13 +419,15 @@ pub struct LevelReport {
 
 impl LevelReport {
     /// Cost, residual, α and the "limited" test from the level's squared weighted error `e2`
-    /// and the scale of its demand, ‖√Q_k·v_k‖ + ‖√Q_k·J_k‖_F·max|u|.
-    fn measure(&mut self, e2: f64, scale: f64, alpha: Option<f64>) {
-        let residual = sqrt(e2);
+    /// and the scale of its demand, ‖√Q_k·v_k‖ + ‖√Q_k·J_k‖_F·max|u|, given as ‖√Q_k·v_k‖²
+    /// (`v2`), ‖√Q_k·J_k‖²_F (`j2`) and max|u| (`umax`).
+    fn measure(&mut self, e2: f64, (v2, j2, umax): (f64, f64, f64), alpha: Option<f64>) {
         self.cost = 0.5 * e2;
-        self.residual = residual;
+        self.residual = sqrt(e2);
         self.alpha = alpha;
-        self.limited = residual > 1e-9 * scale || alpha.is_some_and(|a| a < 1.0 - 1e-9);
+        // ‖e‖ > 10⁻⁹·scale, squared: one square root (the cross term's), off the residual's.
+        let scale2 = v2 + j2 * umax * umax + 2.0 * umax * sqrt(v2 * j2);
+        self.limited = e2 > 1e-18 * scale2 || alpha.is_some_and(|a| a < 1.0 - 1e-9);
     }
 }
 
@@ -1307,7 +1309,7 @@ where
                 v2 += w * w * target[row] * target[row];
             }
             let alpha = self.alpha_var[k].map(|a| self.x[a]);
-            self.reports[k].measure(e2, sqrt(v2) + sqrt(j2) * umax, alpha);
+            self.reports[k].measure(e2, (v2, j2, umax), alpha);
         }
     }
 }

@@ -119,8 +119,8 @@ pub(super) struct Kept {
     /// (leading dimension m; an α's column −v on its own level's rows, else zero).
     order: Vec<usize>,
     cols: Vec<f64>,
-    /// Per sub-level: the largest column norm of its rows, its first pivot, its rank (pivots).
-    cmax: Vec<f64>,
+    /// Per sub-level: the largest column norm² of its rows, its first pivot, its rank (pivots).
+    cmax2: Vec<f64>,
     used: Vec<usize>,
     rank: Vec<usize>,
     /// Per level: ‖√Q_k·J_k‖²_F, the scale of the report's "limited" test.
@@ -234,7 +234,7 @@ impl Kept {
             v2: vec![0.0; subs],
             order: vec![0; nv],
             cols: vec![0.0; nv * m],
-            cmax: vec![0.0; subs],
+            cmax2: vec![0.0; subs],
             used: vec![0; subs],
             rank: vec![0; subs],
             j2: vec![0.0; levels.len()],
@@ -591,7 +591,7 @@ where
     }
 
     /// The rows of every sub-level split into F and W, their ‖row‖², each sub-level's
-    /// largest column norm and each level's ‖√Q_k·J_k‖²_F.
+    /// largest column norm² and each level's ‖√Q_k·J_k‖²_F.
     #[inline(never)]
     fn kept_rows<const ALPHAS: usize>(&mut self, jacobian: &[f64]) {
         let (m, n, nv) = (self.m(), self.n(), self.nv_for::<ALPHAS>());
@@ -667,7 +667,7 @@ where
                 }
                 kp.j2[level] = j2;
             }
-            kp.cmax[s] = sqrt(colsum.iter().fold(0.0_f64, |a, &b| a.max(b)));
+            kp.cmax2[s] = colsum.iter().fold(0.0_f64, |a, &b| a.max(b));
         }
     }
 
@@ -809,8 +809,8 @@ where
             let scale = if s < subs {
                 let (r0, r1) = (kp.row_start[s], kp.row_start[s + 1]);
                 gradient(g, c, res, r0..r1);
-                let dnorm = sqrt(kp.v2[s]);
-                kp.cmax[s] * dnorm + kp.cmax[s] * kp.cmax[s] * xmax
+                // (One square root: max‖column‖·‖d_s‖ as √(max‖column‖²·‖d_s‖²).)
+                sqrt(kp.cmax2[s] * kp.v2[s]) + kp.cmax2[s] * xmax
             } else {
                 let (gf, gw) = g.split_at_mut(k);
                 for ((g, &r), (&x, &p)) in gf.iter_mut().zip(rf).zip(x.iter().zip(pf)) {
@@ -957,7 +957,7 @@ where
                 }
             };
             let report = &mut self.reports[level];
-            report.measure(e2, sqrt(v2) + sqrt(kp.j2[level]) * umax, alpha);
+            report.measure(e2, (v2, kp.j2[level], umax), alpha);
             (report.iterations, report.converged) = (1 + usize::from(alpha.is_some()), true);
         }
     }
