@@ -849,9 +849,9 @@ where
             if above > 0 {
                 small_sizes!(
                     k,
-                    multipliers(mu, acc, &pivots, &g[..k]),
+                    multipliers_k(mu, &pivots, &g[..k]),
                     {},
-                    multipliers::<RUN_TIME>(mu, acc, &pivots, &g[..k])
+                    multipliers(mu, acc, &pivots, &g[..k])
                 );
                 add_rows(g, c, 0, &pivot_row[..above], mu);
             }
@@ -1463,12 +1463,43 @@ struct Pivots<'a> {
     inv_diag: &'a [f64],
 }
 
-/// The multipliers μ of the first `mu.len()` pivot rows for the gradient on F (`gf`, K free
-/// variables as for [`eliminate`]): U_Bᵀ·ν = −g_B on those pivots' columns, then
-/// μ = L_ρ⁻ᵀ·ν. `acc` (K entries) is scratch.
+/// [`multipliers`] for K free variables known at compile time: the sums stay in registers
+/// (each pivot's index a constant once the loops unroll), so each step of the two triangular
+/// solves waits on arithmetic, not on a store read back.
 #[inline(never)]
-fn multipliers<const K: usize>(mu: &mut [f64], acc: &mut [f64], kp: &Pivots<'_>, gf: &[f64]) {
-    let k = free_count::<K>(gf.len());
+fn multipliers_k<const K: usize>(mu: &mut [f64], kp: &Pivots<'_>, gf: &[f64]) {
+    let (above, gf) = (mu.len(), <&[f64; K]>::try_from(gf).expect("K free"));
+    let lu = kp.lu.as_chunks::<K>().0;
+    let mut acc = [0.0; K];
+    for a in 0..K {
+        if a == above {
+            break;
+        }
+        let m = (-gf[a] - acc[a]) * kp.inv_diag[a];
+        mu[a] = m;
+        for (s, &u) in acc.iter_mut().zip(&lu[kp.slot[a]]) {
+            *s += u * m;
+        }
+    }
+    let mut acc = [0.0; K];
+    for a in (0..K).rev() {
+        if a >= above {
+            continue;
+        }
+        let m = mu[a] - acc[a];
+        mu[a] = m;
+        for (s, &l) in acc.iter_mut().zip(&lu[kp.slot[a]]) {
+            *s += l * m;
+        }
+    }
+}
+
+/// The multipliers μ of the first `mu.len()` pivot rows for the gradient on F (`gf`, any free
+/// count): U_Bᵀ·ν = −g_B on those pivots' columns, then μ = L_ρ⁻ᵀ·ν. `acc` (k entries) is
+/// scratch.
+#[inline(never)]
+fn multipliers(mu: &mut [f64], acc: &mut [f64], kp: &Pivots<'_>, gf: &[f64]) {
+    let k = gf.len();
     let (acc, gf) = (&mut acc[..k], &gf[..k]);
     let (lu, slots) = (kp.lu, &kp.slot[..mu.len()]);
     // Each row's U added once its ν is known: acc_a is then Σ_{b<a} U_ba·ν_b when a is reached.
