@@ -835,9 +835,9 @@ where
                 // Stationarity only: g_F in the span of the rows above, read from their U.
                 let in_span = small_sizes!(
                     k,
-                    in_span(w, acc, &pivots, &g[..k], above, tol),
+                    in_span_k(&pivots, &g[..k], above, tol),
                     true,
-                    in_span::<RUN_TIME>(w, acc, &pivots, &g[..k], above, tol)
+                    in_span(w, acc, &pivots, &g[..k], above, tol)
                 );
                 if !in_span {
                     return false;
@@ -1516,19 +1516,32 @@ fn multipliers(mu: &mut [f64], acc: &mut [f64], kp: &Pivots<'_>, gf: &[f64]) {
     }
 }
 
-/// U_Bᵀ·ν = −g_B on the first `above` pivots' columns (ν in `nu`), and whether the rest of g_F
-/// then vanishes within `tol`: g_F in the span of those pivots' rows on F (K free variables as
-/// for [`eliminate`]; `acc`, K entries, is scratch).
+/// [`in_span`] for K free variables known at compile time, its sums in registers as in
+/// [`multipliers_k`] (ν is not kept: nothing reads it).
 #[inline(never)]
-fn in_span<const K: usize>(
-    nu: &mut [f64],
-    acc: &mut [f64],
-    kp: &Pivots<'_>,
-    gf: &[f64],
-    above: usize,
-    tol: f64,
-) -> bool {
-    let k = free_count::<K>(gf.len());
+fn in_span_k<const K: usize>(kp: &Pivots<'_>, gf: &[f64], above: usize, tol: f64) -> bool {
+    let gf = <&[f64; K]>::try_from(gf).expect("K free");
+    let lu = kp.lu.as_chunks::<K>().0;
+    let mut acc = [0.0; K];
+    for a in 0..K {
+        if a == above {
+            break;
+        }
+        let nu = (-gf[a] - acc[a]) * kp.inv_diag[a];
+        for (s, &u) in acc.iter_mut().zip(&lu[kp.slot[a]]) {
+            *s += u * nu;
+        }
+    }
+    // (A NaN fails too.)
+    (0..K).all(|j| j < above || (gf[j] + acc[j]).abs() <= tol)
+}
+
+/// U_Bᵀ·ν = −g_B on the first `above` pivots' columns (ν in `nu`), and whether the rest of g_F
+/// then vanishes within `tol`: g_F in the span of those pivots' rows on F (any free count;
+/// `acc`, k entries, is scratch).
+#[inline(never)]
+fn in_span(nu: &mut [f64], acc: &mut [f64], kp: &Pivots<'_>, gf: &[f64], above: usize, tol: f64) -> bool {
+    let k = gf.len();
     let (acc, gf) = (&mut acc[..k], &gf[..k]);
     acc.fill(0.0);
     for (a, &slot) in kp.slot[..above].iter().enumerate() {
