@@ -61,11 +61,12 @@ const STATIONARITY: f64 = 1e-10;
 
 /// On which reuse of the same factors the steps' linear map is built (in that tick, which then
 /// applies it). Building costs about (rows + nv) runs of the steps: on the 6 × 6 benchmark that
-/// tick takes 16.3 k instructions, against 7.1 k for a tick that refactors in the kept pivot
-/// order (8.8 k with a new search), 4.5 k for one that reuses the factors and 3.8 k for one
-/// that applies the map. The map saves 0.6 k a tick there, so a J that repeats for fewer than
-/// this many ticks never pays for it, one held for a few dozen ticks about breaks even, and a
-/// multirotor's fixed effectiveness pays once.
+/// tick took 16.3 k instructions, against 7.1 k for a tick that refactored in the kept pivot
+/// order (8.8 k with a new search), 4.5 k for one that reused the factors and 3.8 k for one
+/// that applied the map (ninth session; since then the refactoring tick takes 6.6 k and the
+/// mapped one 3.7 k). The map saves about 0.6 k a tick there, so a J that repeats for fewer
+/// than this many ticks never pays for it, one held for a few dozen ticks about breaks even,
+/// and a multirotor's fixed effectiveness pays once.
 const MAP_AFTER: u32 = 16;
 
 /// The α count of [`Prioritized::solve_kept_sized`] that reads the variable count at run time.
@@ -513,7 +514,7 @@ where
         }
         let (k, nw) = (free.len(), working.len());
         // While the working set repeats, the free variables stand in the last factorisation's
-        // pivot order (which the rows then take without a gather).
+        // pivot order, so the rows are formed in it and the elimination needs no swaps.
         if kp.ordered && kp.key_state[..nv] == state[..nv] {
             free.copy_from_slice(&kp.free_order[..k]);
         }
