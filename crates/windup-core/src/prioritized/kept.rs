@@ -1464,6 +1464,26 @@ struct Pivots<'a> {
     inv_diag: &'a [f64],
 }
 
+/// U_Bᵀ·ν = −g_B on the first `above` pivots' columns, K free variables known at compile time,
+/// with the sums in registers: each ν_a goes to `nu` as it is found, and the sums
+/// Σ_b U_b·ν_b over all K columns are returned (past `above`, what the rest of g_F must cancel).
+#[inline(always)]
+fn forward_k<const K: usize>(kp: &Pivots<'_>, gf: &[f64; K], above: usize, mut nu: impl FnMut(usize, f64)) -> [f64; K] {
+    let lu = kp.lu.as_chunks::<K>().0;
+    let mut acc = [0.0; K];
+    for a in 0..K {
+        if a == above {
+            break;
+        }
+        let v = (-gf[a] - acc[a]) * kp.inv_diag[a];
+        nu(a, v);
+        for (s, &u) in acc.iter_mut().zip(&lu[kp.slot[a]]) {
+            *s += u * v;
+        }
+    }
+    acc
+}
+
 /// [`multipliers`] for K free variables known at compile time: the sums stay in registers
 /// (each pivot's index a constant once the loops unroll), so each step of the two triangular
 /// solves waits on arithmetic, not on a store read back.
@@ -1471,17 +1491,7 @@ struct Pivots<'a> {
 fn multipliers_k<const K: usize>(mu: &mut [f64], kp: &Pivots<'_>, gf: &[f64]) {
     let (above, gf) = (mu.len(), <&[f64; K]>::try_from(gf).expect("K free"));
     let lu = kp.lu.as_chunks::<K>().0;
-    let mut acc = [0.0; K];
-    for a in 0..K {
-        if a == above {
-            break;
-        }
-        let m = (-gf[a] - acc[a]) * kp.inv_diag[a];
-        mu[a] = m;
-        for (s, &u) in acc.iter_mut().zip(&lu[kp.slot[a]]) {
-            *s += u * m;
-        }
-    }
+    forward_k(kp, gf, above, |a, nu| mu[a] = nu);
     let mut acc = [0.0; K];
     for a in (0..K).rev() {
         if a >= above {
@@ -1522,17 +1532,7 @@ fn multipliers(mu: &mut [f64], acc: &mut [f64], kp: &Pivots<'_>, gf: &[f64]) {
 #[inline(never)]
 fn in_span_k<const K: usize>(kp: &Pivots<'_>, gf: &[f64], above: usize, tol: f64) -> bool {
     let gf = <&[f64; K]>::try_from(gf).expect("K free");
-    let lu = kp.lu.as_chunks::<K>().0;
-    let mut acc = [0.0; K];
-    for a in 0..K {
-        if a == above {
-            break;
-        }
-        let nu = (-gf[a] - acc[a]) * kp.inv_diag[a];
-        for (s, &u) in acc.iter_mut().zip(&lu[kp.slot[a]]) {
-            *s += u * nu;
-        }
-    }
+    let acc = forward_k(kp, gf, above, |_, _| {});
     // (A NaN fails too.)
     (0..K).all(|j| j < above || (gf[j] + acc[j]).abs() <= tol)
 }
