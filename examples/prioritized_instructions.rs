@@ -32,14 +32,22 @@ use windup_core::{
     ActiveSetSettings, ActiveSetWls, Allocation, ControlAllocator, Prioritized, PrioritizedSettings, Problem,
 };
 
-fn run<const M: usize, const N: usize>(case: Case<M, N>, mode: &str, prioritized: bool, ticks: usize) {
-    let up = SVector::<f64, N>::zeros();
-    let mut solver = solver_for(&case, prioritized);
-    let trajectory: Vec<(SMatrix<f64, M, N>, SVector<f64, M>)> = match mode {
+/// A mode's ticks: the 64-tick drift or steer trajectory, or the one `again` problem.
+fn trajectory<const M: usize, const N: usize>(
+    case: &Case<M, N>,
+    mode: &str,
+) -> Vec<(SMatrix<f64, M, N>, SVector<f64, M>)> {
+    match mode {
         "drift" => (0..64).map(|t| case.drifted(t)).collect(),
         "steer" => (0..64).map(|t| case.steered(t)).collect(),
         _ => vec![(case.j, case.v)],
-    };
+    }
+}
+
+fn run<const M: usize, const N: usize>(case: Case<M, N>, mode: &str, prioritized: bool, ticks: usize) {
+    let up = SVector::<f64, N>::zeros();
+    let mut solver = solver_for(&case, prioritized);
+    let trajectory = trajectory(&case, mode);
     let mut out = Allocation::new(nalgebra::Const::<N>);
     // One tick outside the count's difference: the warm start's memory.
     solver
@@ -135,8 +143,7 @@ fn warm_up_on<const M: usize, const N: usize>(case: &Case<M, N>) {
 
 fn time_case<const M: usize, const N: usize>(name: &str, case: &Case<M, N>) {
     let up = SVector::<f64, N>::zeros();
-    let drift: Vec<_> = (0..64).map(|t| case.drifted(t)).collect();
-    let steer: Vec<_> = (0..64).map(|t| case.steered(t)).collect();
+    let (drift, steer) = (trajectory(case, "drift"), trajectory(case, "steer"));
     for prioritized in [true, false] {
         let solver_name = if prioritized { "prioritized" } else { "active_set" };
         let mut out = Allocation::new(nalgebra::Const::<N>);
@@ -190,30 +197,16 @@ impl<const M: usize, const N: usize> Ticker<M, N> {
 /// the ratio the median of the pairs' ratios.
 fn ratio_case<const M: usize, const N: usize>(name: &str, case: &Case<M, N>) {
     for mode in ["again", "drift", "steer"] {
-        let trajectory: Vec<_> = match mode {
-            "drift" => (0..64).map(|t| case.drifted(t)).collect(),
-            "steer" => (0..64).map(|t| case.steered(t)).collect(),
-            _ => vec![(case.j, case.v)],
-        };
+        let trajectory = trajectory(case, mode);
         let mut tickers = [true, false].map(|prioritized| Ticker {
             solver: solver_for(case, prioritized),
             out: Allocation::new(nalgebra::Const::<N>),
             trajectory: trajectory.clone(),
             t: 0,
         });
-        let calls = tickers.each_mut().map(|ticker| {
-            let mut k = 1usize;
-            loop {
-                let t = std::time::Instant::now();
-                for _ in 0..k {
-                    ticker.tick(&case.bounds);
-                }
-                if t.elapsed().as_nanos() >= 20_000 {
-                    break k;
-                }
-                k *= 2;
-            }
-        });
+        let calls = tickers
+            .each_mut()
+            .map(|ticker| timer::batch_calls(|| ticker.tick(&case.bounds)));
         let (mut times, mut ratios) = ([Vec::new(), Vec::new()], Vec::new());
         for _ in 0..41 {
             let pair = [0, 1].map(|s| {

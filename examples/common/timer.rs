@@ -20,8 +20,8 @@ pub fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
-/// Median ns per call of `f` over 11 batches of at least 20 µs.
-pub fn time(mut f: impl FnMut()) -> f64 {
+/// How many calls of `f` make a batch of at least 20 µs (doubling from one).
+pub fn batch_calls(mut f: impl FnMut()) -> usize {
     let mut k = 1usize;
     loop {
         let t = Instant::now();
@@ -29,10 +29,15 @@ pub fn time(mut f: impl FnMut()) -> f64 {
             f();
         }
         if t.elapsed().as_nanos() >= 20_000 {
-            break;
+            return k;
         }
         k *= 2;
     }
+}
+
+/// Median ns per call of `f` over 11 batches of at least 20 µs.
+pub fn time(mut f: impl FnMut()) -> f64 {
+    let k = batch_calls(&mut f);
     let batches = (0..11)
         .map(|_| {
             let t = Instant::now();
