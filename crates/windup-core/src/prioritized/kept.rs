@@ -20,6 +20,9 @@
 //! below) costs about one gradient and two triangular solves per level. A level with no held
 //! bound left to price (all pinned above it) needs stationarity only: g_F in the span of the
 //! rows above, read from U, and nothing at all when those rows leave no direction of F free.
+//! A level met within round-off (the usual case for the top levels) needs neither: its
+//! residual's norm bounds its gradient, so μ = 0 proves it, with every held bound priced 0 (see
+//! [`met`]).
 //!
 //! While the working set repeats, the next tick eliminates in the same order (rows, columns,
 //! ranks; the free variables already stand in pivot order) without a search, row by row, and
@@ -796,6 +799,10 @@ where
         // at the last level only for the report).
         let mut unpinned = working.iter().filter(|&&i| !pinned[i]).count();
         let points = working.len() - unpinned;
+        let met_tolerance = STATIONARITY
+            .min(self.settings.kkt_tolerance)
+            .min(self.settings.pin_tolerance);
+        let met2 = met_tolerance * met_tolerance;
         for s in 0..=subs {
             // A level with no held bound to price (every one pinned above, and at the last level
             // no single-point box to report) needs stationarity on F alone, and none when the
@@ -804,6 +811,22 @@ where
             let priced = unpinned > 0 || (s == subs && points > 0);
             if !priced && above == k {
                 self.pending[s].clear();
+                continue;
+            }
+            if s < subs && met(kp.e2[s], kp.v2[s], kp.cmax2[s], xmax, met2) {
+                // Met within round-off: μ = 0 proves it, every held bound priced 0, none pinned.
+                let pending = &mut self.pending[s];
+                pending.clear();
+                for &i in working.iter().filter(|&&i| i < n && !pinned[i]) {
+                    pending.push((
+                        i,
+                        if state[i] == Held::Lower {
+                            Side::Lower
+                        } else {
+                            Side::Upper
+                        },
+                    ));
+                }
                 continue;
             }
             // The raw gradient and its scale (as the active-set path computes them).
@@ -962,6 +985,17 @@ where
             (report.iterations, report.converged) = (1 + usize::from(alpha.is_some()), true);
         }
     }
+}
+
+/// Whether a sub-level's residual is so small that μ = 0 proves it optimal: then each entry of
+/// its gradient, |g_i| ≤ ‖C_i‖·‖C_s·x − d_s‖ ≤ √(`cmax2`·`e2`), is within `met2` = t² of the
+/// proof's scale, √(`cmax2`·`v2`) + `cmax2`·`xmax` (squared, the scale's cross term dropped: no
+/// square root), where t is the smallest of the stationarity, price and pin tolerances. So
+/// stationarity holds with no multiplier of a level above, every held bound's price is within
+/// round-off of 0 and none reaches the pin threshold. A NaN is never met.
+#[inline(always)]
+fn met(e2: f64, v2: f64, cmax2: f64, xmax: f64, met2: f64) -> bool {
+    cmax2 * e2 <= met2 * cmax2 * (v2 + cmax2 * xmax * xmax)
 }
 
 /// The free count K, or `k` for [`RUN_TIME`].
