@@ -425,9 +425,18 @@ impl LevelReport {
         self.cost = 0.5 * e2;
         self.residual = sqrt(e2);
         self.alpha = alpha;
-        // ‖e‖ > 10⁻⁹·scale, squared: one square root (the cross term's), off the residual's.
-        let scale2 = v2 + j2 * umax * umax + 2.0 * umax * sqrt(v2 * j2);
-        self.limited = e2 > 1e-18 * scale2 || alpha.is_some_and(|a| a < 1.0 - 1e-9);
+        // ‖e‖ > 10⁻⁹·scale, squared. The square without its cross term, s, bounds it: s ≤
+        // scale² ≤ 2s, which decides all but a residual within a factor √2 of the threshold
+        // without the cross term's square root.
+        let s = v2 + j2 * umax * umax;
+        let limited = if e2 > 2e-18 * s {
+            true
+        } else if e2 <= 1e-18 * s {
+            false
+        } else {
+            e2 > 1e-18 * (s + 2.0 * umax * sqrt(v2 * j2))
+        };
+        self.limited = limited || alpha.is_some_and(|a| a < 1.0 - 1e-9);
     }
 }
 

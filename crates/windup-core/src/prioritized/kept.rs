@@ -167,6 +167,13 @@ pub(super) struct Kept {
     map_refused: bool,
     /// How this tick's steps run, once the factors are known.
     steps_path: Option<TickPath>,
+    /// Whether every level with a pivot has its rows independent on F (so that the elimination
+    /// in the kept order can take the steps' forward substitution along).
+    independent: bool,
+    /// Whether the elimination in the kept order took the steps' forward substitution along
+    /// (every pivot's rows independent on F): `res` (slot order) then holds d − C_W·x_W less
+    /// those steps, each pivot's coordinate y_p on its own slot.
+    reduced: bool,
     /// How many ticks have reused the factors (up to [`MAP_AFTER`]).
     reuses: u32,
     /// Where the held values wait until the free count is known, and this tick's x_W and
@@ -263,6 +270,8 @@ impl Kept {
             mapped: false,
             map_refused: false,
             steps_path: None,
+            reduced: false,
+            independent: false,
             reuses: 0,
             parked: vec![0.0; nv],
             x: vec![0.0; nv],
@@ -527,8 +536,6 @@ where
         xk[k..k + nw].copy_from_slice(&parked[..nw]);
         let path = self.kept_factors::<ALPHAS>(jacobian)?;
         self.kept.steps_path = Some(path);
-        // (The targets after the factors: building the map runs the steps on unit targets.)
-        self.kept_targets();
         if path == TickPath::KeptMapped {
             self.kept_apply_map::<ALPHAS>();
         } else {
@@ -561,11 +568,12 @@ where
     }
 
     /// The rows of every sub-level and their nested factors, unless J, W (and v) repeat; on
-    /// the [`MAP_AFTER`]th reuse of the same factors, the steps' map too. The path the steps
-    /// take, or `None` if a factor meets a non-positive pivot.
+    /// the [`MAP_AFTER`]th reuse of the same factors, the steps' map too; this tick's targets.
+    /// The path the steps take, or `None` if a factor meets a non-positive pivot.
     fn kept_factors<const ALPHAS: usize>(&mut self, jacobian: &[f64]) -> Option<TickPath> {
         let (m, n, nv) = (self.m(), self.n(), self.nv_for::<ALPHAS>());
         let kp = &mut self.kept;
+        kp.reduced = false;
         // (Slices of known length: compile-time sizes for a `Const` allocator.)
         let same_v = !kp.scaled || same_bits(&kp.key_v[..m], &self.v[..m]);
         let same_state = kp.key_state[..nv] == self.state[..nv];
@@ -576,6 +584,8 @@ where
                     self.kept_map::<ALPHAS>();
                 }
             }
+            // (After the map, whose columns run the steps on unit targets.)
+            self.kept_targets();
             return Some(if self.kept.mapped {
                 TickPath::KeptMapped
             } else {
@@ -588,6 +598,8 @@ where
         kp.key_state[..nv].copy_from_slice(&self.state[..nv]);
         kp.key_j[..m * n].copy_from_slice(&jacobian[..m * n]);
         kp.key_v[..m].copy_from_slice(&self.v[..m]);
+        // (Before the elimination, which reduces them for the steps in the kept order.)
+        self.kept_targets();
         self.kept_rows::<ALPHAS>(jacobian);
         let factored = self.kept_eliminate::<ALPHAS>(kept_order);
         self.kept.ordered = factored;
@@ -1019,7 +1031,16 @@ const KEPT_PIVOT_GROWTH: f64 = 4.0;
 /// a dependent level's L_sᵀ·L_s meets a non-positive pivot.
 #[inline(never)]
 fn eliminate<const K: usize>(kp: &mut Kept, nv: usize, tol2: f64, kept_order: bool) -> bool {
-    if !(kept_order && eliminate_in_order::<K>(kp, nv, tol2)) {
+    // The steps' forward substitution rides along when no pivot's level has dependent rows.
+    // (A separate copy: along part of the way, or tested in the loop, it costs more than it
+    // saves.)
+    let in_order = kept_order
+        && if kp.independent {
+            eliminate_in_order::<K, true>(kp, nv, tol2)
+        } else {
+            eliminate_in_order::<K, false>(kp, nv, tol2)
+        };
+    if !in_order {
         eliminate_with_search::<K>(kp, nv, tol2);
     }
     dependent_fits::<K>(kp, nv)
@@ -1065,19 +1086,28 @@ fn remaining(row: &[f64], p: usize) -> (f64, f64, usize) {
 /// largest entry and each multiplier on its own level within that growth, each dependent row's
 /// remaining part at most the tolerance. False (the factors then to be rebuilt) if not.
 #[inline(always)]
-fn eliminate_in_order<const K: usize>(kp: &mut Kept, nv: usize, tol2: f64) -> bool {
+fn eliminate_in_order<const K: usize, const FUSE: bool>(kp: &mut Kept, nv: usize, tol2: f64) -> bool {
     let g2 = KEPT_PIVOT_GROWTH * KEPT_PIVOT_GROWTH;
     let (c, perm, row_norm2) = (&kp.c[..], &kp.perm[..], &kp.row_norm2[..]);
     let (lu, urow) = (kp.lu.as_chunks_mut::<K>().0, kp.urow.as_chunks_mut::<K>().0);
     let inv_diag = &mut kp.inv_diag[..K];
+    // With FUSE, the steps' forward substitution too (see `eliminate`), each pivot's
+    // coordinate y_p kept in `y`.
+    let subs = kp.sub_level.len();
+    let res = &mut kp.res[..];
+    if FUSE {
+        held_targets(res, &kp.d, c, perm, &kp.x[K..nv], nv);
+    }
+    let mut y = [0.0; K];
     // Each pivot row's norm², the scale of its level's multipliers (without a division).
     let mut cap = [0.0; K];
-    for s in 0..kp.sub_level.len() {
+    for s in 0..subs {
         let (r0, r1, u0, r) = (kp.row_start[s], kp.row_start[s + 1], kp.used[s], kp.rank[s]);
         for slot in r0..r1 {
             let i = perm[slot];
             // (The rows' F columns are in pivot order: see `solve_kept_sized`.)
             let mut row: [f64; K] = c[i * nv..][..K].try_into().expect("K free");
+            let mut target = if FUSE { res[slot] } else { 0.0 };
             let (n_i, g2n_i) = (row_norm2[i], g2 * row_norm2[i]);
             let own = slot - r0;
             let p = u0 + own.min(r);
@@ -1096,6 +1126,12 @@ fn eliminate_in_order<const K: usize>(kp: &mut Kept, nv: usize, tol2: f64) -> bo
                 if b >= u0 && (scaled.is_nan() || scaled > g2n_i) {
                     return false;
                 }
+                if FUSE {
+                    target -= lb * y[b];
+                }
+            }
+            if FUSE {
+                res[slot] = target;
             }
             for (j, (out, (&e, &lj))) in lu[slot].iter_mut().zip(row.iter().zip(&l)).enumerate() {
                 *out = if j < p { lj } else { e };
@@ -1114,7 +1150,7 @@ fn eliminate_in_order<const K: usize>(kp: &mut Kept, nv: usize, tol2: f64) -> bo
                 if !(norm2 > tol2 * n_i && big <= g2 * pivot * pivot) {
                     return false;
                 }
-                (inv_diag[p], urow[p], cap[p]) = (1.0 / pivot, u, n_i);
+                (inv_diag[p], urow[p], cap[p], y[p]) = (1.0 / pivot, u, n_i, target);
                 (kp.pivot_slot[p], kp.pivot_row[p]) = (slot, i);
             } else {
                 if norm2.is_nan() || norm2 > tol2 * n_i {
@@ -1123,6 +1159,7 @@ fn eliminate_in_order<const K: usize>(kp: &mut Kept, nv: usize, tol2: f64) -> bo
             }
         }
     }
+    kp.reduced = FUSE;
     true
 }
 
@@ -1143,7 +1180,7 @@ fn eliminate_with_search<const K: usize>(kp: &mut Kept, nv: usize, tol2: f64) {
     for t in 0..rows {
         kp.lu[t * k..][..k].copy_from_slice(&kp.c[t * nv..][..k]);
     }
-    let mut p = 0;
+    let (mut p, mut independent) = (0, true);
     for s in 0..kp.sub_level.len() {
         let (r0, r1) = (kp.row_start[s], kp.row_start[s + 1]);
         kp.used[s] = p;
@@ -1185,8 +1222,11 @@ fn eliminate_with_search<const K: usize>(kp: &mut Kept, nv: usize, tol2: f64) {
             slot += 1;
         }
         kp.rank[s] = slot - r0;
+        // (A level of rank 0 has no pivot; a fit needs its level's targets before its pivots'.)
+        independent &= slot == r0 || slot == r1;
     }
     kp.final_used = p;
+    kp.independent = independent;
     // The U rows again: later pivots' column swaps moved their entries in lu.
     for a in 0..p {
         let row = &kp.lu[kp.pivot_slot[a] * k..][..k];
@@ -1306,21 +1346,11 @@ fn steps<const K: usize>(kp: &mut Kept, nv: usize) {
     let (c, d, lu, perm) = (&kp.c[..rows * nv], &kp.d[..rows], &kp.lu[..rows * k], &kp.perm[..rows]);
     let (res, w, x) = (&mut kp.res[..rows], &mut kp.w[..], &mut kp.x[..nv]);
     let (xf, xw) = x.split_at_mut(k);
-    // res as scratch, in slot order: d − C_W·x_W (one dispatch on the held count).
-    small_sizes!(
-        xw.len(),
-        held_part(res, d, c, perm, xw, k, nv),
-        {
-            for (e, &i) in res.iter_mut().zip(perm) {
-                *e = d[i];
-            }
-        },
-        {
-            for (e, &i) in res.iter_mut().zip(perm) {
-                *e = d[i] - dot_any(&c[i * nv + k..(i + 1) * nv], xw);
-            }
-        }
-    );
+    // res as scratch, in slot order: d − C_W·x_W (one dispatch on the held count), unless the
+    // elimination formed it and took the forward steps.
+    if !kp.reduced {
+        held_targets(res, d, c, perm, xw, nv);
+    }
     // y in pivot coordinates, each pivot's multiple taken from the targets of every slot below
     // it once it is known (so that each y waits on one product, not on a row's sum).
     let y = &mut kp.y[..k];
@@ -1336,6 +1366,11 @@ fn steps<const K: usize>(kp: &mut Kept, nv: usize) {
             continue;
         }
         let (r0, r1, u0) = (kp.row_start[s], kp.row_start[s + 1], kp.used[s]);
+        if kp.reduced {
+            // (Independent rows, every step of theirs taken in the elimination.)
+            y[u0..u0 + r].copy_from_slice(&res[r0..r0 + r]);
+            continue;
+        }
         let dependent = r < r1 - r0;
         if dependent {
             let (e, ys) = (&res[r0..r1], &mut y[u0..u0 + r]);
@@ -1585,6 +1620,27 @@ fn in_span(nu: &mut [f64], acc: &mut [f64], kp: &Pivots<'_>, gf: &[f64], above: 
     }
     // (A NaN fails too.)
     (above..k).all(|j| (gf[j] + acc[j]).abs() <= tol)
+}
+
+/// d − C_W·x_W for each row in `perm`'s slot order into `res` (C's rows F then W, leading
+/// dimension nv; W the last `xw.len()` columns), one dispatch on the held count.
+#[inline(always)]
+fn held_targets(res: &mut [f64], d: &[f64], c: &[f64], perm: &[usize], xw: &[f64], nv: usize) {
+    let k = nv - xw.len();
+    small_sizes!(
+        xw.len(),
+        held_part(res, d, c, perm, xw, k, nv),
+        {
+            for (e, &i) in res.iter_mut().zip(perm) {
+                *e = d[i];
+            }
+        },
+        {
+            for (e, &i) in res.iter_mut().zip(perm) {
+                *e = d[i] - dot_any(&c[i * nv + k..(i + 1) * nv], xw);
+            }
+        }
+    );
 }
 
 /// d − C_W·x_W for each row in `perm`'s slot order, NW held variables known at compile time
