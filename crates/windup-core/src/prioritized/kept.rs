@@ -167,8 +167,9 @@ pub(super) struct Kept {
     map_refused: bool,
     /// How this tick's steps run, once the factors are known.
     steps_path: Option<TickPath>,
-    /// Whether every level with a pivot has its rows independent on F (so that the elimination
-    /// in the kept order can take the steps' forward substitution along).
+    /// Whether every level with a pivot has its rows independent on F: then no level has a fit
+    /// to factor, and the elimination in the kept order takes the steps' forward substitution
+    /// along.
     independent: bool,
     /// Whether the elimination in the kept order took the steps' forward substitution along
     /// (every pivot's rows independent on F): `res` (slot order) then holds d − C_W·x_W less
@@ -1043,7 +1044,8 @@ fn eliminate<const K: usize>(kp: &mut Kept, nv: usize, tol2: f64, kept_order: bo
     if !in_order {
         eliminate_with_search::<K>(kp, nv, tol2);
     }
-    dependent_fits::<K>(kp, nv)
+    // (Independent levels have no fit to factor.)
+    kp.independent || dependent_fits::<K>(kp, nv)
 }
 
 /// [`eliminate`] for any free count: always a new search.
@@ -1360,44 +1362,46 @@ fn steps<const K: usize>(kp: &mut Kept, nv: usize) {
         lgram_inv: &kp.lgram_inv,
         nv,
     };
-    for s in 0..subs {
-        let r = kp.rank[s];
-        if r == 0 {
-            continue;
+    if kp.reduced {
+        // Every step taken in the elimination: each pivot's coordinate stands on its slot.
+        for (yp, &slot) in y[..used].iter_mut().zip(&kp.pivot_slot[..used]) {
+            *yp = res[slot];
         }
-        let (r0, r1, u0) = (kp.row_start[s], kp.row_start[s + 1], kp.used[s]);
-        if kp.reduced {
-            // (Independent rows, every step of theirs taken in the elimination.)
-            y[u0..u0 + r].copy_from_slice(&res[r0..r0 + r]);
-            continue;
-        }
-        let dependent = r < r1 - r0;
-        if dependent {
-            let (e, ys) = (&res[r0..r1], &mut y[u0..u0 + r]);
-            if r1 - r0 == r + 1 {
-                // (One dependent row, the usual case: unrolled for its rank.)
-                let (m, inv) = (&fit.lrows[(r0 + r) * nv..][..r], fit.lgram_inv[u0]);
-                let own = &lu[r0 * k + u0..];
-                small_sizes!(
-                    r,
-                    fit_one_dependent(m, inv, e, ys, own, k),
-                    {},
-                    fit_dependent(&fit, e, ys, w, (lu, k), u0, r0)
-                );
-            } else {
-                fit_dependent(&fit, e, ys, w, (lu, k), u0, r0);
+    } else {
+        for s in 0..subs {
+            let r = kp.rank[s];
+            if r == 0 {
+                continue;
             }
-        }
-        for a in 0..r {
-            let (p, slot) = (u0 + a, r0 + a);
-            // (A dependent level's own rows are done with.)
-            let below = if dependent { r1 } else { slot + 1 };
-            if !dependent {
-                y[p] = res[slot];
+            let (r0, r1, u0) = (kp.row_start[s], kp.row_start[s + 1], kp.used[s]);
+            let dependent = r < r1 - r0;
+            if dependent {
+                let (e, ys) = (&res[r0..r1], &mut y[u0..u0 + r]);
+                if r1 - r0 == r + 1 {
+                    // (One dependent row, the usual case: unrolled for its rank.)
+                    let (m, inv) = (&fit.lrows[(r0 + r) * nv..][..r], fit.lgram_inv[u0]);
+                    let own = &lu[r0 * k + u0..];
+                    small_sizes!(
+                        r,
+                        fit_one_dependent(m, inv, e, ys, own, k),
+                        {},
+                        fit_dependent(&fit, e, ys, w, (lu, k), u0, r0)
+                    );
+                } else {
+                    fit_dependent(&fit, e, ys, w, (lu, k), u0, r0);
+                }
             }
-            let yp = y[p];
-            for (t, e) in res.iter_mut().enumerate().skip(below) {
-                *e -= lu[t * k + p] * yp;
+            for a in 0..r {
+                let (p, slot) = (u0 + a, r0 + a);
+                // (A dependent level's own rows are done with.)
+                let below = if dependent { r1 } else { slot + 1 };
+                if !dependent {
+                    y[p] = res[slot];
+                }
+                let yp = y[p];
+                for (t, e) in res.iter_mut().enumerate().skip(below) {
+                    *e -= lu[t * k + p] * yp;
+                }
             }
         }
     }
