@@ -28,7 +28,11 @@
 //! ranks; the free variables already stand in pivot order) without a search, row by row, and
 //! keeps that order only if it passes what a search checks: each pivot above the rank tolerance
 //! and within [`KEPT_PIVOT_GROWTH`] of its row's largest entry, each multiplier on its level
-//! within that growth, each dependent row still dependent. Otherwise it searches again.
+//! within that growth, each dependent row still dependent. Otherwise it searches again. When
+//! every level with a pivot has independent rows (no fit: the usual case when the top levels
+//! are met), that elimination takes the steps' forward substitution along, each row's target
+//! reduced with its multipliers while the row stands in registers, and the steps are left
+//! with the back-substitution.
 //!
 //! The factors depend on J and W only (and on v where a level keeps its direction), so they are
 //! kept while those repeat bit for bit. The steps are then linear in the targets, the held
