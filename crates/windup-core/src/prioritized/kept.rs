@@ -171,10 +171,11 @@ pub(super) struct Kept {
     map_refused: bool,
     /// How this tick's steps run, once the factors are known.
     steps_path: Option<TickPath>,
-    /// Whether every level with a pivot has its rows independent on F: then no level has a fit
-    /// to factor, and the elimination in the kept order takes the steps' forward substitution
-    /// along.
+    /// Whether every level with a pivot has its rows independent on F (no level has a fit to
+    /// factor), and whether none has more than one dependent row (the elimination in the kept
+    /// order then takes the steps' forward substitution and fits along).
     independent: bool,
+    fusable: bool,
     /// Whether the elimination in the kept order took the steps' forward substitution along
     /// (every pivot's rows independent on F): `res` (slot order) then holds d − C_W·x_W less
     /// those steps, each pivot's coordinate y_p on its own slot.
@@ -277,6 +278,7 @@ impl Kept {
             steps_path: None,
             reduced: false,
             independent: false,
+            fusable: false,
             reuses: 0,
             parked: vec![0.0; nv],
             x: vec![0.0; nv],
@@ -1036,15 +1038,21 @@ const KEPT_PIVOT_GROWTH: f64 = 4.0;
 /// a dependent level's L_sᵀ·L_s meets a non-positive pivot.
 #[inline(never)]
 fn eliminate<const K: usize>(kp: &mut Kept, nv: usize, tol2: f64, kept_order: bool) -> bool {
-    // The steps' forward substitution rides along when no pivot's level has dependent rows.
-    // (A separate copy: along part of the way, or tested in the loop, it costs more than it
-    // saves.)
+    // The steps' forward substitution, and each level's fit of one dependent row, ride along
+    // when no level has more than one dependent row. (One copy per case: tested in the loop,
+    // or the fits' code beside independent levels, it costs more than it saves.)
     let in_order = kept_order
         && if kp.independent {
-            eliminate_in_order::<K, true>(kp, nv, tol2)
+            eliminate_in_order::<K, FUSE_STEPS>(kp, nv, tol2)
+        } else if kp.fusable {
+            eliminate_in_order::<K, FUSE_FITS>(kp, nv, tol2)
         } else {
-            eliminate_in_order::<K, false>(kp, nv, tol2)
+            eliminate_in_order::<K, NO_FUSE>(kp, nv, tol2)
         };
+    if in_order && kp.fusable {
+        // (The fits' factors too.)
+        return true;
+    }
     if !in_order {
         eliminate_with_search::<K>(kp, nv, tol2);
     }
@@ -1085,6 +1093,12 @@ fn remaining(row: &[f64], p: usize) -> (f64, f64, usize) {
     (norm2, big, at)
 }
 
+/// What the in-order elimination takes along: nothing, the steps' forward substitution (every
+/// level with a pivot independent), or that and each level's fit of one dependent row.
+const NO_FUSE: u8 = 0;
+const FUSE_STEPS: u8 = 1;
+const FUSE_FITS: u8 = 2;
+
 /// The elimination in the last factorisation's order (rows, columns, ranks), row by row (each
 /// reduced by every pivot before it while it stands in registers: the same operations in the
 /// same order as the search's), if that order still passes what a search checks: each pivot
@@ -1092,19 +1106,22 @@ fn remaining(row: &[f64], p: usize) -> (f64, f64, usize) {
 /// largest entry and each multiplier on its own level within that growth, each dependent row's
 /// remaining part at most the tolerance. False (the factors then to be rebuilt) if not.
 #[inline(always)]
-fn eliminate_in_order<const K: usize, const FUSE: bool>(kp: &mut Kept, nv: usize, tol2: f64) -> bool {
+fn eliminate_in_order<const K: usize, const FUSING: u8>(kp: &mut Kept, nv: usize, tol2: f64) -> bool {
+    const { assert!(FUSING <= FUSE_FITS) };
+    let fuse = FUSING != NO_FUSE;
     let g2 = KEPT_PIVOT_GROWTH * KEPT_PIVOT_GROWTH;
     let (c, perm, row_norm2) = (&kp.c[..], &kp.perm[..], &kp.row_norm2[..]);
     let (lu, urow) = (kp.lu.as_chunks_mut::<K>().0, kp.urow.as_chunks_mut::<K>().0);
     let inv_diag = &mut kp.inv_diag[..K];
-    // With FUSE, the steps' forward substitution too (see `eliminate`), each pivot's
-    // coordinate y_p kept in `y`.
+    // When fusing, the steps' forward substitution too (see `eliminate`), each pivot's
+    // coordinate y_p kept in `y`: a dependent level's pivots first as if its rows were
+    // independent, then corrected by its fit once its dependent row's target is reduced.
     let subs = kp.sub_level.len();
-    let res = &mut kp.res[..];
-    if FUSE {
+    let (res, lrows, lgram_inv) = (&mut kp.res[..], &mut kp.lrows[..], &mut kp.lgram_inv[..]);
+    if fuse {
         held_targets(res, &kp.d, c, perm, &kp.x[K..nv], nv);
     }
-    let mut y = [0.0; K];
+    let (mut y, mut dependent_target) = ([0.0; K], 0.0);
     // Each pivot row's norm², the scale of its level's multipliers (without a division).
     let mut cap = [0.0; K];
     for s in 0..subs {
@@ -1113,7 +1130,7 @@ fn eliminate_in_order<const K: usize, const FUSE: bool>(kp: &mut Kept, nv: usize
             let i = perm[slot];
             // (The rows' F columns are in pivot order: see `solve_kept_sized`.)
             let mut row: [f64; K] = c[i * nv..][..K].try_into().expect("K free");
-            let mut target = if FUSE { res[slot] } else { 0.0 };
+            let mut target = if fuse { res[slot] } else { 0.0 };
             let (n_i, g2n_i) = (row_norm2[i], g2 * row_norm2[i]);
             let own = slot - r0;
             let p = u0 + own.min(r);
@@ -1132,11 +1149,11 @@ fn eliminate_in_order<const K: usize, const FUSE: bool>(kp: &mut Kept, nv: usize
                 if b >= u0 && (scaled.is_nan() || scaled > g2n_i) {
                     return false;
                 }
-                if FUSE {
+                if fuse {
                     target -= lb * y[b];
                 }
             }
-            if FUSE {
+            if fuse {
                 res[slot] = target;
             }
             for (j, (out, (&e, &lj))) in lu[slot].iter_mut().zip(row.iter().zip(&l)).enumerate() {
@@ -1162,11 +1179,58 @@ fn eliminate_in_order<const K: usize, const FUSE: bool>(kp: &mut Kept, nv: usize
                 if norm2.is_nan() || norm2 > tol2 * n_i {
                     return false;
                 }
+                dependent_target = target;
             }
         }
+        if FUSING == FUSE_FITS && r > 0 && r1 - r0 == r + 1 {
+            fuse_one_dependent(
+                lu,
+                (r0, u0, r),
+                dependent_target,
+                &mut lrows[(r0 + r) * nv..][..r],
+                &mut lgram_inv[u0],
+                &mut y,
+            );
+        }
     }
-    kp.reduced = FUSE;
+    if fuse {
+        kp.y[..K].copy_from_slice(&y);
+    }
+    kp.reduced = fuse;
     true
+}
+
+/// A level's fit of its one dependent row inside the fused elimination: its Sherman–Morrison
+/// factors as [`dependent_fits`] forms them (m = L_P⁻ᵀ·L_Dᵀ into `m`, 1 / (1 + m·m) into
+/// `inv`), then its pivots' coordinates, `y` as if its rows were independent (y_P = L_P⁻¹·e_P),
+/// moved to the fit: y_P + ρ / (1 + m·m)·L_P⁻¹·m, where ρ = e_D − L_D·y_P is the dependent row's
+/// reduced target. The level's rows are slots r0.., its r pivots from u0.
+#[inline(always)]
+fn fuse_one_dependent<const K: usize>(
+    lu: &[[f64; K]],
+    (r0, u0, r): (usize, usize, usize),
+    rho: f64,
+    m: &mut [f64],
+    inv: &mut f64,
+    y: &mut [f64; K],
+) {
+    m.copy_from_slice(&lu[r0 + r][u0..u0 + r]);
+    for b in (0..r).rev() {
+        let mb = m[b];
+        axpy(&mut m[..b], &lu[r0 + b][u0..u0 + b], -mb);
+    }
+    *inv = 1.0 / (1.0 + dot(m, m));
+    let t = rho * *inv;
+    let mut q = [0.0; K];
+    for a in 0..r {
+        let row = &lu[r0 + a][u0..u0 + a];
+        let mut qa = m[a];
+        for (&l, &qb) in row.iter().zip(&q) {
+            qa -= l * qb;
+        }
+        q[a] = qa;
+        y[u0 + a] += t * qa;
+    }
 }
 
 /// The elimination with a new search, sub-level by sub-level: each pivot is the largest entry,
@@ -1186,7 +1250,7 @@ fn eliminate_with_search<const K: usize>(kp: &mut Kept, nv: usize, tol2: f64) {
     for t in 0..rows {
         kp.lu[t * k..][..k].copy_from_slice(&kp.c[t * nv..][..k]);
     }
-    let (mut p, mut independent) = (0, true);
+    let (mut p, mut independent, mut fusable) = (0, true, true);
     for s in 0..kp.sub_level.len() {
         let (r0, r1) = (kp.row_start[s], kp.row_start[s + 1]);
         kp.used[s] = p;
@@ -1230,9 +1294,10 @@ fn eliminate_with_search<const K: usize>(kp: &mut Kept, nv: usize, tol2: f64) {
         kp.rank[s] = slot - r0;
         // (A level of rank 0 has no pivot; a fit needs its level's targets before its pivots'.)
         independent &= slot == r0 || slot == r1;
+        fusable &= slot == r0 || slot + 1 >= r1;
     }
     kp.final_used = p;
-    kp.independent = independent;
+    (kp.independent, kp.fusable) = (independent, fusable);
     // The U rows again: later pivots' column swaps moved their entries in lu.
     for a in 0..p {
         let row = &kp.lu[kp.pivot_slot[a] * k..][..k];
@@ -1366,12 +1431,8 @@ fn steps<const K: usize>(kp: &mut Kept, nv: usize) {
         lgram_inv: &kp.lgram_inv,
         nv,
     };
-    if kp.reduced {
-        // Every step taken in the elimination: each pivot's coordinate stands on its slot.
-        for (yp, &slot) in y[..used].iter_mut().zip(&kp.pivot_slot[..used]) {
-            *yp = res[slot];
-        }
-    } else {
+    // (Every step taken in the elimination, with each pivot's coordinate in `y`, if reduced.)
+    if !kp.reduced {
         for s in 0..subs {
             let r = kp.rank[s];
             if r == 0 {
