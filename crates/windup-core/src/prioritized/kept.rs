@@ -29,10 +29,11 @@
 //! keeps that order only if it passes what a search checks: each pivot above the rank tolerance
 //! and within [`KEPT_PIVOT_GROWTH`] of its row's largest entry, each multiplier on its level
 //! within that growth, each dependent row still dependent. Otherwise it searches again. When
-//! every level with a pivot has independent rows (no fit: the usual case when the top levels
-//! are met), that elimination takes the steps' forward substitution along, each row's target
-//! reduced with its multipliers while the row stands in registers, and the steps are left
-//! with the back-substitution.
+//! no level has more than one dependent row, that elimination takes the steps' forward
+//! substitution along, each row's target reduced with its multipliers while the row stands in
+//! registers, and each level's fit of its one dependent row (its pivots first as if its rows
+//! were independent, then moved along L_P⁻¹·m by the dependent row's reduced target; see
+//! [`fuse_one_dependent`]). The steps are then left with the back-substitution.
 //!
 //! The factors depend on J and W only (and on v where a level keeps its direction), so they are
 //! kept while those repeat bit for bit. The steps are then linear in the targets, the held
@@ -176,9 +177,8 @@ pub(super) struct Kept {
     /// order then takes the steps' forward substitution and fits along).
     independent: bool,
     fusable: bool,
-    /// Whether the elimination in the kept order took the steps' forward substitution along
-    /// (every pivot's rows independent on F): `res` (slot order) then holds d − C_W·x_W less
-    /// those steps, each pivot's coordinate y_p on its own slot.
+    /// Whether the elimination in the kept order took the steps' forward substitution (and the
+    /// fits of one dependent row) along: each pivot's coordinate y_p is then in `y`.
     reduced: bool,
     /// How many ticks have reused the factors (up to [`MAP_AFTER`]).
     reuses: u32,
@@ -1292,7 +1292,8 @@ fn eliminate_with_search<const K: usize>(kp: &mut Kept, nv: usize, tol2: f64) {
             slot += 1;
         }
         kp.rank[s] = slot - r0;
-        // (A level of rank 0 has no pivot; a fit needs its level's targets before its pivots'.)
+        // (A level of rank 0 has neither pivot nor fit; the elimination in this order can take
+        // one dependent row's fit along, not the normal equations of more.)
         independent &= slot == r0 || slot == r1;
         fusable &= slot == r0 || slot + 1 >= r1;
     }
