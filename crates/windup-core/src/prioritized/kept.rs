@@ -1200,9 +1200,22 @@ fn eliminate_in_order<const K: usize, const FUSING: u8>(kp: &mut Kept, nv: usize
     true
 }
 
+/// The Sherman–Morrison factors of a level's fit of its one dependent row: m = L_P⁻ᵀ·L_Dᵀ into
+/// `m`, and 1 / (1 + m·m) returned. The level's rows are slots r0.. of `lu` (leading dimension
+/// k), its q pivots from column u0, its dependent row the last.
+#[inline(always)]
+fn one_dependent_factor(lu: &[f64], k: usize, (r0, u0, q): (usize, usize, usize), m: &mut [f64]) -> f64 {
+    // m_a = D_a − Σ_{b>a} m_b·L_P[b][a], from the last pivot up.
+    m.copy_from_slice(&lu[(r0 + q) * k + u0..][..q]);
+    for b in (0..q).rev() {
+        let mb = m[b];
+        axpy(&mut m[..b], &lu[(r0 + b) * k + u0..][..b], -mb);
+    }
+    1.0 / (1.0 + dot(m, m))
+}
+
 /// A level's fit of its one dependent row inside the fused elimination: its Sherman–Morrison
-/// factors as [`dependent_fits`] forms them (m = L_P⁻ᵀ·L_Dᵀ into `m`, 1 / (1 + m·m) into
-/// `inv`), then its pivots' coordinates, `y` as if its rows were independent (y_P = L_P⁻¹·e_P),
+/// factors (see [`one_dependent_factor`]: m into `m`, 1 / (1 + m·m) into `inv`), then its pivots' coordinates, `y` as if its rows were independent (y_P = L_P⁻¹·e_P),
 /// moved to the fit: y_P + ρ / (1 + m·m)·L_P⁻¹·m, where ρ = e_D − L_D·y_P is the dependent row's
 /// reduced target. The level's rows are slots r0.., its r pivots from u0.
 #[inline(always)]
@@ -1214,12 +1227,7 @@ fn fuse_one_dependent<const K: usize>(
     inv: &mut f64,
     y: &mut [f64; K],
 ) {
-    m.copy_from_slice(&lu[r0 + r][u0..u0 + r]);
-    for b in (0..r).rev() {
-        let mb = m[b];
-        axpy(&mut m[..b], &lu[r0 + b][u0..u0 + b], -mb);
-    }
-    *inv = 1.0 / (1.0 + dot(m, m));
+    *inv = one_dependent_factor(lu.as_flattened(), K, (r0, u0, r), m);
     let t = rho * *inv;
     let mut q = [0.0; K];
     for a in 0..r {
@@ -1342,16 +1350,8 @@ fn dependent_fits<const K: usize>(kp: &mut Kept, nv: usize) -> bool {
             continue;
         }
         if r1 - r0 == q + 1 {
-            // m_a = D_a − Σ_{b>a} m_b·L_P[b][a], from the last pivot up.
-            let dep = r0 + q;
-            let (m, lu) = (&mut kp.lrows[dep * nv..][..q], &kp.lu[..]);
-            m.copy_from_slice(&lu[dep * k + u0..][..q]);
-            for b in (0..q).rev() {
-                let mb = m[b];
-                let lb = &lu[(r0 + b) * k + u0..][..b];
-                axpy(&mut m[..b], lb, -mb);
-            }
-            kp.lgram_inv[u0] = 1.0 / (1.0 + dot(m, m));
+            let m = &mut kp.lrows[(r0 + q) * nv..][..q];
+            kp.lgram_inv[u0] = one_dependent_factor(&kp.lu, k, (r0, u0, q), m);
             continue;
         }
         for slot in r0..r1 {
