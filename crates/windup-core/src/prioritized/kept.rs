@@ -172,11 +172,10 @@ pub(super) struct Kept {
     map_refused: bool,
     /// How this tick's steps run, once the factors are known.
     steps_path: Option<TickPath>,
-    /// Whether every level with a pivot has its rows independent on F (no level has a fit to
-    /// factor), and whether none has more than one dependent row (the elimination in the kept
-    /// order then takes the steps' forward substitution and fits along).
-    independent: bool,
-    fusable: bool,
+    /// What the elimination in the kept order takes along, by the ranks the search set:
+    /// [`FUSE_STEPS`] when every level with a pivot has its rows independent on F (no fit to
+    /// factor), [`FUSE_FITS`] when none has more than one dependent row, else [`NO_FUSE`].
+    fusing: u8,
     /// Whether the elimination in the kept order took the steps' forward substitution (and the
     /// fits of one dependent row) along: each pivot's coordinate y_p is then in `y`.
     reduced: bool,
@@ -277,8 +276,7 @@ impl Kept {
             map_refused: false,
             steps_path: None,
             reduced: false,
-            independent: false,
-            fusable: false,
+            fusing: NO_FUSE,
             reuses: 0,
             parked: vec![0.0; nv],
             x: vec![0.0; nv],
@@ -1042,14 +1040,12 @@ fn eliminate<const K: usize>(kp: &mut Kept, nv: usize, tol2: f64, kept_order: bo
     // when no level has more than one dependent row. (One copy per case: tested in the loop,
     // or the fits' code beside independent levels, it costs more than it saves.)
     let in_order = kept_order
-        && if kp.independent {
-            eliminate_in_order::<K, FUSE_STEPS>(kp, nv, tol2)
-        } else if kp.fusable {
-            eliminate_in_order::<K, FUSE_FITS>(kp, nv, tol2)
-        } else {
-            eliminate_in_order::<K, NO_FUSE>(kp, nv, tol2)
+        && match kp.fusing {
+            FUSE_STEPS => eliminate_in_order::<K, FUSE_STEPS>(kp, nv, tol2),
+            FUSE_FITS => eliminate_in_order::<K, FUSE_FITS>(kp, nv, tol2),
+            _ => eliminate_in_order::<K, NO_FUSE>(kp, nv, tol2),
         };
-    if in_order && kp.fusable {
+    if in_order && kp.fusing != NO_FUSE {
         // (The fits' factors too.)
         return true;
     }
@@ -1057,7 +1053,7 @@ fn eliminate<const K: usize>(kp: &mut Kept, nv: usize, tol2: f64, kept_order: bo
         eliminate_with_search::<K>(kp, nv, tol2);
     }
     // (Independent levels have no fit to factor.)
-    kp.independent || dependent_fits::<K>(kp, nv)
+    kp.fusing == FUSE_STEPS || dependent_fits::<K>(kp, nv)
 }
 
 /// [`eliminate`] for any free count: always a new search.
@@ -1215,9 +1211,10 @@ fn one_dependent_factor(lu: &[f64], k: usize, (r0, u0, q): (usize, usize, usize)
 }
 
 /// A level's fit of its one dependent row inside the fused elimination: its Sherman–Morrison
-/// factors (see [`one_dependent_factor`]: m into `m`, 1 / (1 + m·m) into `inv`), then its pivots' coordinates, `y` as if its rows were independent (y_P = L_P⁻¹·e_P),
-/// moved to the fit: y_P + ρ / (1 + m·m)·L_P⁻¹·m, where ρ = e_D − L_D·y_P is the dependent row's
-/// reduced target. The level's rows are slots r0.., its r pivots from u0.
+/// factors (see [`one_dependent_factor`]: m into `m`, 1 / (1 + m·m) into `inv`), then its
+/// pivots' coordinates, `y` as if its rows were independent (y_P = L_P⁻¹·e_P), moved to the
+/// fit: y_P + ρ / (1 + m·m)·L_P⁻¹·m, where ρ = e_D − L_D·y_P is the dependent row's reduced
+/// target. The level's rows are slots r0.., its r pivots from u0.
 #[inline(always)]
 fn fuse_one_dependent<const K: usize>(
     lu: &[[f64; K]],
@@ -1306,7 +1303,13 @@ fn eliminate_with_search<const K: usize>(kp: &mut Kept, nv: usize, tol2: f64) {
         fusable &= slot == r0 || slot + 1 >= r1;
     }
     kp.final_used = p;
-    (kp.independent, kp.fusable) = (independent, fusable);
+    kp.fusing = if independent {
+        FUSE_STEPS
+    } else if fusable {
+        FUSE_FITS
+    } else {
+        NO_FUSE
+    };
     // The U rows again: later pivots' column swaps moved their entries in lu.
     for a in 0..p {
         let row = &kp.lu[kp.pivot_slot[a] * k..][..k];
