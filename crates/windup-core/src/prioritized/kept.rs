@@ -603,10 +603,15 @@ where
         kp.key_state[..nv].copy_from_slice(&self.state[..nv]);
         kp.key_j[..m * n].copy_from_slice(&jacobian[..m * n]);
         kp.key_v[..m].copy_from_slice(&self.v[..m]);
+        if ALPHAS == 0 && kept_order && self.kept_rows_in_order(jacobian) {
+            let factored = self.kept_finish_factors();
+            self.kept.ordered = factored;
+            return factored.then_some(TickPath::KeptFactored);
+        }
         // (Before the elimination, which reduces them for the steps in the kept order.)
         self.kept_targets();
         self.kept_rows::<ALPHAS>(jacobian);
-        let factored = self.kept_eliminate::<ALPHAS>(kept_order);
+        let factored = self.kept_eliminate::<ALPHAS>(kept_order && ALPHAS != 0);
         self.kept.ordered = factored;
         factored.then_some(TickPath::KeptFactored)
     }
@@ -710,6 +715,38 @@ where
             kp.rf[t] = if i < n { rw[i] } else { 0.0 };
         }
         kp.factored = eliminated && regularisation_factors(kp, nv);
+        kp.factored
+    }
+
+    /// With no scaled level, in the last factorisation's order: the rows, their targets and
+    /// the elimination in one pass (see [`rows_in_order`]). False, the rows unfinished, if that
+    /// order fails its checks.
+    fn kept_rows_in_order(&mut self, jacobian: &[f64]) -> bool {
+        let (m, n) = (self.m(), self.n());
+        let tol2 = self.settings.rank_tolerance * self.settings.rank_tolerance;
+        let (sq, v) = (&self.weights.sqrt_q().as_slice()[..m], &self.v[..m]);
+        let src = Source {
+            jacobian: &jacobian[..m * n],
+            m,
+            sq,
+            v,
+            working: &self.working,
+        };
+        let kp = &mut self.kept;
+        small_sizes!(kp.free.len(), rows_in_order_any(kp, &src, n, tol2), false, false)
+    }
+
+    /// After the in-order pass: the dependent fits it did not take along, R on F and the final
+    /// regularisation's factors.
+    fn kept_finish_factors(&mut self) -> bool {
+        let n = self.n();
+        let kp = &mut self.kept;
+        let fits = kp.fusing != NO_FUSE || small_sizes!(kp.free.len(), dependent_fits(kp, n), true, true);
+        let rw = self.weights.r().as_slice();
+        for (t, &i) in kp.free.iter().enumerate() {
+            kp.rf[t] = rw[i];
+        }
+        kp.factored = fits && regularisation_factors(kp, n);
         kp.factored
     }
 
@@ -1178,6 +1215,141 @@ fn eliminate_in_order<const K: usize, const FUSING: u8>(kp: &mut Kept, nv: usize
                 dependent_target = target;
             }
         }
+        if FUSING == FUSE_FITS && r > 0 && r1 - r0 == r + 1 {
+            fuse_one_dependent(
+                lu,
+                (r0, u0, r),
+                dependent_target,
+                &mut lrows[(r0 + r) * nv..][..r],
+                &mut lgram_inv[u0],
+                &mut y,
+            );
+        }
+    }
+    if fuse {
+        kp.y[..K].copy_from_slice(&y);
+    }
+    kp.reduced = fuse;
+    true
+}
+
+/// Where the in-order pass reads its rows: J (column-major, m rows), √Q, v and the held
+/// variables in the rows' order.
+struct Source<'a> {
+    jacobian: &'a [f64],
+    m: usize,
+    sq: &'a [f64],
+    v: &'a [f64],
+    working: &'a [usize],
+}
+
+#[inline(always)]
+fn rows_in_order_any<const K: usize>(kp: &mut Kept, src: &Source<'_>, nv: usize, tol2: f64) -> bool {
+    match kp.fusing {
+        FUSE_STEPS => rows_in_order::<K, FUSE_STEPS>(kp, src, nv, tol2),
+        FUSE_FITS => rows_in_order::<K, FUSE_FITS>(kp, src, nv, tol2),
+        _ => rows_in_order::<K, NO_FUSE>(kp, src, nv, tol2),
+    }
+}
+
+/// [`Prioritized::kept_rows`], [`Prioritized::kept_targets`] and [`eliminate_in_order`] in one
+/// pass, no α (nv = n): each row formed from J, measured and eliminated while it stands in
+/// registers.
+#[inline(always)]
+fn rows_in_order<const K: usize, const FUSING: u8>(kp: &mut Kept, src: &Source<'_>, nv: usize, tol2: f64) -> bool {
+    let fuse = FUSING != NO_FUSE;
+    let g2 = KEPT_PIVOT_GROWTH * KEPT_PIVOT_GROWTH;
+    let m = src.m;
+    let nw = nv - K;
+    let mut fcol = [0usize; K];
+    for (o, &i) in fcol.iter_mut().zip(&kp.free) {
+        *o = i * m;
+    }
+    let working = &src.working[..nw];
+    let (c, d, perm, row_norm2) = (&mut kp.c[..], &mut kp.d[..], &kp.perm[..], &mut kp.row_norm2[..]);
+    let (lu, urow) = (kp.lu.as_chunks_mut::<K>().0, kp.urow.as_chunks_mut::<K>().0);
+    let inv_diag = &mut kp.inv_diag[..K];
+    let (xw, colsum) = (&kp.x[K..nv], &mut kp.g[..nv]);
+    let subs = kp.sub_level.len();
+    let (res, lrows, lgram_inv) = (&mut kp.res[..], &mut kp.lrows[..], &mut kp.lgram_inv[..]);
+    let (mut y, mut dependent_target) = ([0.0; K], 0.0);
+    let mut cap = [0.0; K];
+    for s in 0..subs {
+        let (r0, r1, u0, r) = (kp.row_start[s], kp.row_start[s + 1], kp.used[s], kp.rank[s]);
+        colsum.fill(0.0);
+        let mut j2 = 0.0;
+        for slot in r0..r1 {
+            let i = perm[slot];
+            let jr = kp.output[i];
+            let (w, col) = (src.sq[jr], &src.jacobian[jr..]);
+            let ci = &mut c[i * nv..(i + 1) * nv];
+            let mut row = [0.0; K];
+            let mut n_i = 0.0;
+            for t in 0..K {
+                let x = w * col[fcol[t]];
+                (row[t], ci[t]) = (x, x);
+                colsum[t] += x * x;
+                n_i += x * x;
+            }
+            for (t, &h) in working.iter().enumerate() {
+                let x = w * col[h * m];
+                ci[K + t] = x;
+                colsum[K + t] += x * x;
+                n_i += x * x;
+            }
+            row_norm2[i] = n_i;
+            j2 += n_i;
+            let di = w * src.v[jr];
+            d[i] = di;
+            let mut target = if fuse { di - dot(&ci[K..], xw) } else { 0.0 };
+            let g2n_i = g2 * n_i;
+            let own = slot - r0;
+            let p = u0 + own.min(r);
+            let mut l = [0.0; K];
+            for b in 0..p {
+                let lb = row[b] * inv_diag[b];
+                l[b] = lb;
+                for (e, &u) in row.iter_mut().zip(&urow[b]) {
+                    *e -= lb * u;
+                }
+                let scaled = lb * lb * cap[b];
+                if b >= u0 && (scaled.is_nan() || scaled > g2n_i) {
+                    return false;
+                }
+                if fuse {
+                    target -= lb * y[b];
+                }
+            }
+            if fuse {
+                res[slot] = target;
+            }
+            for (j, (out, (&e, &lj))) in lu[slot].iter_mut().zip(row.iter().zip(&l)).enumerate() {
+                *out = if j < p { lj } else { e };
+            }
+            let (mut norm2, mut big, mut u) = (0.0, 0.0_f64, [0.0; K]);
+            for (j, (&a, uj)) in row.iter().zip(&mut u).enumerate() {
+                if j >= p {
+                    norm2 += a * a;
+                    big = big.max(a * a);
+                }
+                *uj = if j > p { a } else { 0.0 };
+            }
+            if own < r {
+                let pivot = row[p];
+                if !(norm2 > tol2 * n_i && big <= g2 * pivot * pivot) {
+                    return false;
+                }
+                (inv_diag[p], urow[p], cap[p], y[p]) = (1.0 / pivot, u, n_i, target);
+                (kp.pivot_slot[p], kp.pivot_row[p]) = (slot, i);
+            } else {
+                if norm2.is_nan() || norm2 > tol2 * n_i {
+                    return false;
+                }
+                dependent_target = target;
+            }
+        }
+        kp.cmax2[s] = colsum.iter().fold(0.0_f64, |a, &b| a.max(b));
+        kp.j2[kp.sub_level[s].0] = j2;
         if FUSING == FUSE_FITS && r > 0 && r1 - r0 == r + 1 {
             fuse_one_dependent(
                 lu,
