@@ -603,15 +603,15 @@ where
         kp.key_state[..nv].copy_from_slice(&self.state[..nv]);
         kp.key_j[..m * n].copy_from_slice(&jacobian[..m * n]);
         kp.key_v[..m].copy_from_slice(&self.v[..m]);
-        if ALPHAS == 0 && kept_order && self.kept_rows_in_order(jacobian) {
-            let factored = self.kept_finish_factors();
-            self.kept.ordered = factored;
-            return factored.then_some(TickPath::KeptFactored);
+        // With no scaled level the elimination in the kept order forms the rows as it goes; if
+        // that order fails its checks, they are formed apart and searched.
+        let formed = ALPHAS == 0 && kept_order && self.kept_rows_in_order(jacobian);
+        if !formed {
+            // (Before the elimination, which reduces them for the steps in the kept order.)
+            self.kept_targets();
+            self.kept_rows::<ALPHAS>(jacobian);
         }
-        // (Before the elimination, which reduces them for the steps in the kept order.)
-        self.kept_targets();
-        self.kept_rows::<ALPHAS>(jacobian);
-        let factored = self.kept_eliminate::<ALPHAS>(kept_order && ALPHAS != 0);
+        let factored = self.kept_eliminate::<ALPHAS>(kept_order && ALPHAS != 0, formed);
         self.kept.ordered = factored;
         factored.then_some(TickPath::KeptFactored)
     }
@@ -697,18 +697,24 @@ where
         }
     }
 
-    /// The nested elimination of every sub-level's rows on F, then the factors of the final
-    /// regularisation; false if a factor meets a non-positive pivot.
-    fn kept_eliminate<const ALPHAS: usize>(&mut self, kept_order: bool) -> bool {
+    /// The nested elimination of every sub-level's rows on F (unless `formed`, done by
+    /// [`Self::kept_rows_in_order`], which leaves only the fits of more than one dependent
+    /// row), then the factors of the final regularisation; false if a factor meets a
+    /// non-positive pivot.
+    fn kept_eliminate<const ALPHAS: usize>(&mut self, kept_order: bool, formed: bool) -> bool {
         let (n, nv) = (self.n(), self.nv_for::<ALPHAS>());
         let tol2 = self.settings.rank_tolerance * self.settings.rank_tolerance;
         let kp = &mut self.kept;
-        let eliminated = small_sizes!(
-            kp.free.len(),
-            eliminate(kp, nv, tol2, kept_order),
-            eliminate_any(kp, nv, tol2),
-            eliminate_any(kp, nv, tol2)
-        );
+        let eliminated = if formed {
+            kp.fusing != NO_FUSE || small_sizes!(kp.free.len(), dependent_fits(kp, nv), true, true)
+        } else {
+            small_sizes!(
+                kp.free.len(),
+                eliminate(kp, nv, tol2, kept_order),
+                eliminate_any(kp, nv, tol2),
+                eliminate_any(kp, nv, tol2)
+            )
+        };
         // (After the elimination, which may put the free variables in a new order.)
         let rw = self.weights.r().as_slice();
         for (t, &i) in kp.free.iter().enumerate() {
@@ -719,8 +725,8 @@ where
     }
 
     /// With no scaled level, in the last factorisation's order: the rows, their targets and
-    /// the elimination in one pass (see [`rows_in_order`]). False, the rows unfinished, if that
-    /// order fails its checks.
+    /// the elimination in one pass (see [`eliminate_in_order`]). False, the rows unfinished, if
+    /// that order fails its checks (or the free count is not one the pass is built for).
     fn kept_rows_in_order(&mut self, jacobian: &[f64]) -> bool {
         let (m, n) = (self.m(), self.n());
         let tol2 = self.settings.rank_tolerance * self.settings.rank_tolerance;
@@ -733,21 +739,7 @@ where
             working: &self.working,
         };
         let kp = &mut self.kept;
-        small_sizes!(kp.free.len(), rows_in_order_any(kp, &src, n, tol2), false, false)
-    }
-
-    /// After the in-order pass: the dependent fits it did not take along, R on F and the final
-    /// regularisation's factors.
-    fn kept_finish_factors(&mut self) -> bool {
-        let n = self.n();
-        let kp = &mut self.kept;
-        let fits = kp.fusing != NO_FUSE || small_sizes!(kp.free.len(), dependent_fits(kp, n), true, true);
-        let rw = self.weights.r().as_slice();
-        for (t, &i) in kp.free.iter().enumerate() {
-            kp.rf[t] = rw[i];
-        }
-        kp.factored = fits && regularisation_factors(kp, n);
-        kp.factored
+        small_sizes!(kp.free.len(), form_in_order(kp, &src, n, tol2), false, false)
     }
 
     /// Each sub-level's targets d_s for this tick's demand.
@@ -1078,9 +1070,9 @@ fn eliminate<const K: usize>(kp: &mut Kept, nv: usize, tol2: f64, kept_order: bo
     // or the fits' code beside independent levels, it costs more than it saves.)
     let in_order = kept_order
         && match kp.fusing {
-            FUSE_STEPS => eliminate_in_order::<K, FUSE_STEPS>(kp, nv, tol2),
-            FUSE_FITS => eliminate_in_order::<K, FUSE_FITS>(kp, nv, tol2),
-            _ => eliminate_in_order::<K, NO_FUSE>(kp, nv, tol2),
+            FUSE_STEPS => eliminate_in_order::<K, FUSE_STEPS>(kp, nv, tol2, None),
+            FUSE_FITS => eliminate_in_order::<K, FUSE_FITS>(kp, nv, tol2, None),
+            _ => eliminate_in_order::<K, NO_FUSE>(kp, nv, tol2, None),
         };
     if in_order && kp.fusing != NO_FUSE {
         // (The fits' factors too.)
@@ -1138,33 +1130,82 @@ const FUSE_FITS: u8 = 2;
 /// row's remaining part above the rank tolerance, its pivot within [`KEPT_PIVOT_GROWTH`] of its
 /// largest entry and each multiplier on its own level within that growth, each dependent row's
 /// remaining part at most the tolerance. False (the factors then to be rebuilt) if not.
+///
+/// With a `source` (no scaled level, so no α column), each row is formed there from J as it is
+/// reached, with its ‖row‖², its target and each sub-level's largest column norm² and
+/// ‖√Q_k·J_k‖²_F: [`Prioritized::kept_rows`] and [`Prioritized::kept_targets`] in the same
+/// pass, whose rows are unfinished if it fails. Without, the rows are those already formed.
 #[inline(always)]
-fn eliminate_in_order<const K: usize, const FUSING: u8>(kp: &mut Kept, nv: usize, tol2: f64) -> bool {
+fn eliminate_in_order<const K: usize, const FUSING: u8>(
+    kp: &mut Kept,
+    nv: usize,
+    tol2: f64,
+    source: Option<&Source<'_>>,
+) -> bool {
     const { assert!(FUSING <= FUSE_FITS) };
     let fuse = FUSING != NO_FUSE;
     let g2 = KEPT_PIVOT_GROWTH * KEPT_PIVOT_GROWTH;
-    let (c, perm, row_norm2) = (&kp.c[..], &kp.perm[..], &kp.row_norm2[..]);
+    // Each free variable's column of J (as an offset), in pivot order, and the held ones'.
+    let mut columns = [0; K];
+    let working: &[usize] = match source {
+        Some(src) => {
+            for (o, &i) in columns.iter_mut().zip(&kp.free) {
+                *o = i * src.m;
+            }
+            &src.working[..nv - K]
+        }
+        None => &[],
+    };
+    let (c, d, perm, row_norm2) = (&mut kp.c[..], &mut kp.d[..], &kp.perm[..], &mut kp.row_norm2[..]);
     let (lu, urow) = (kp.lu.as_chunks_mut::<K>().0, kp.urow.as_chunks_mut::<K>().0);
     let inv_diag = &mut kp.inv_diag[..K];
+    let (xw, colsum) = (&kp.x[K..nv], &mut kp.g[..nv]);
     // When fusing, the steps' forward substitution too (see `eliminate`), each pivot's
     // coordinate y_p kept in `y`: a dependent level's pivots first as if its rows were
     // independent, then corrected by its fit once its dependent row's target is reduced.
     let subs = kp.sub_level.len();
     let (res, lrows, lgram_inv) = (&mut kp.res[..], &mut kp.lrows[..], &mut kp.lgram_inv[..]);
-    if fuse {
-        held_targets(res, &kp.d, c, perm, &kp.x[K..nv], nv);
-    }
     let (mut y, mut dependent_target) = ([0.0; K], 0.0);
     // Each pivot row's norm², the scale of its level's multipliers (without a division).
     let mut cap = [0.0; K];
     for s in 0..subs {
         let (r0, r1, u0, r) = (kp.row_start[s], kp.row_start[s + 1], kp.used[s], kp.rank[s]);
+        let mut j2 = 0.0;
+        if source.is_some() {
+            colsum.fill(0.0);
+        }
         for slot in r0..r1 {
             let i = perm[slot];
+            let ci = &mut c[i * nv..(i + 1) * nv];
             // (The rows' F columns are in pivot order: see `solve_kept_sized`.)
-            let mut row: [f64; K] = c[i * nv..][..K].try_into().expect("K free");
-            let mut target = if fuse { res[slot] } else { 0.0 };
-            let (n_i, g2n_i) = (row_norm2[i], g2 * row_norm2[i]);
+            let (mut row, n_i, di) = match source {
+                Some(src) => {
+                    // √Q·J's row, F then W, summed in the order `kept_rows` sums it.
+                    let jr = kp.output[i];
+                    let (w, jrow) = (src.sq[jr], &src.jacobian[jr..]);
+                    let (mut row, mut n_i) = ([0.0; K], 0.0);
+                    for (t, &at) in columns.iter().enumerate() {
+                        let x = w * jrow[at];
+                        (row[t], ci[t]) = (x, x);
+                        colsum[t] += x * x;
+                        n_i += x * x;
+                    }
+                    for (t, &h) in working.iter().enumerate() {
+                        let x = w * jrow[h * src.m];
+                        ci[K + t] = x;
+                        colsum[K + t] += x * x;
+                        n_i += x * x;
+                    }
+                    row_norm2[i] = n_i;
+                    j2 += n_i;
+                    d[i] = w * src.v[jr];
+                    (row, n_i, d[i])
+                }
+                None => (ci[..K].try_into().expect("K free"), row_norm2[i], d[i]),
+            };
+            // d − C_W·x_W, as `held_targets` forms it.
+            let mut target = if fuse { di - dot(&ci[K..], xw) } else { 0.0 };
+            let g2n_i = g2 * n_i;
             let own = slot - r0;
             let p = u0 + own.min(r);
             // The multipliers apart from the row: U_b is 0 at b and before, so the updates
@@ -1215,6 +1256,10 @@ fn eliminate_in_order<const K: usize, const FUSING: u8>(kp: &mut Kept, nv: usize
                 dependent_target = target;
             }
         }
+        if source.is_some() {
+            kp.cmax2[s] = colsum.iter().fold(0.0_f64, |a, &b| a.max(b));
+            kp.j2[kp.sub_level[s].0] = j2;
+        }
         if FUSING == FUSE_FITS && r > 0 && r1 - r0 == r + 1 {
             fuse_one_dependent(
                 lu,
@@ -1233,8 +1278,8 @@ fn eliminate_in_order<const K: usize, const FUSING: u8>(kp: &mut Kept, nv: usize
     true
 }
 
-/// Where the in-order pass reads its rows: J (column-major, m rows), √Q, v and the held
-/// variables in the rows' order.
+/// Where [`eliminate_in_order`] forms the rows when it forms them: J (column-major, m rows),
+/// √Q and v per output, and the held variables in the rows' order.
 struct Source<'a> {
     jacobian: &'a [f64],
     m: usize,
@@ -1243,129 +1288,14 @@ struct Source<'a> {
     working: &'a [usize],
 }
 
+/// [`eliminate_in_order`] forming the rows from `src`, in the copy the ranks chose.
 #[inline(always)]
-fn rows_in_order_any<const K: usize>(kp: &mut Kept, src: &Source<'_>, nv: usize, tol2: f64) -> bool {
+fn form_in_order<const K: usize>(kp: &mut Kept, src: &Source<'_>, nv: usize, tol2: f64) -> bool {
     match kp.fusing {
-        FUSE_STEPS => rows_in_order::<K, FUSE_STEPS>(kp, src, nv, tol2),
-        FUSE_FITS => rows_in_order::<K, FUSE_FITS>(kp, src, nv, tol2),
-        _ => rows_in_order::<K, NO_FUSE>(kp, src, nv, tol2),
+        FUSE_STEPS => eliminate_in_order::<K, FUSE_STEPS>(kp, nv, tol2, Some(src)),
+        FUSE_FITS => eliminate_in_order::<K, FUSE_FITS>(kp, nv, tol2, Some(src)),
+        _ => eliminate_in_order::<K, NO_FUSE>(kp, nv, tol2, Some(src)),
     }
-}
-
-/// [`Prioritized::kept_rows`], [`Prioritized::kept_targets`] and [`eliminate_in_order`] in one
-/// pass, no α (nv = n): each row formed from J, measured and eliminated while it stands in
-/// registers.
-#[inline(always)]
-fn rows_in_order<const K: usize, const FUSING: u8>(kp: &mut Kept, src: &Source<'_>, nv: usize, tol2: f64) -> bool {
-    let fuse = FUSING != NO_FUSE;
-    let g2 = KEPT_PIVOT_GROWTH * KEPT_PIVOT_GROWTH;
-    let m = src.m;
-    let nw = nv - K;
-    let mut fcol = [0usize; K];
-    for (o, &i) in fcol.iter_mut().zip(&kp.free) {
-        *o = i * m;
-    }
-    let working = &src.working[..nw];
-    let (c, d, perm, row_norm2) = (&mut kp.c[..], &mut kp.d[..], &kp.perm[..], &mut kp.row_norm2[..]);
-    let (lu, urow) = (kp.lu.as_chunks_mut::<K>().0, kp.urow.as_chunks_mut::<K>().0);
-    let inv_diag = &mut kp.inv_diag[..K];
-    let (xw, colsum) = (&kp.x[K..nv], &mut kp.g[..nv]);
-    let subs = kp.sub_level.len();
-    let (res, lrows, lgram_inv) = (&mut kp.res[..], &mut kp.lrows[..], &mut kp.lgram_inv[..]);
-    let (mut y, mut dependent_target) = ([0.0; K], 0.0);
-    let mut cap = [0.0; K];
-    for s in 0..subs {
-        let (r0, r1, u0, r) = (kp.row_start[s], kp.row_start[s + 1], kp.used[s], kp.rank[s]);
-        colsum.fill(0.0);
-        let mut j2 = 0.0;
-        for slot in r0..r1 {
-            let i = perm[slot];
-            let jr = kp.output[i];
-            let (w, col) = (src.sq[jr], &src.jacobian[jr..]);
-            let ci = &mut c[i * nv..(i + 1) * nv];
-            let mut row = [0.0; K];
-            let mut n_i = 0.0;
-            for t in 0..K {
-                let x = w * col[fcol[t]];
-                (row[t], ci[t]) = (x, x);
-                colsum[t] += x * x;
-                n_i += x * x;
-            }
-            for (t, &h) in working.iter().enumerate() {
-                let x = w * col[h * m];
-                ci[K + t] = x;
-                colsum[K + t] += x * x;
-                n_i += x * x;
-            }
-            row_norm2[i] = n_i;
-            j2 += n_i;
-            let di = w * src.v[jr];
-            d[i] = di;
-            let mut target = if fuse { di - dot(&ci[K..], xw) } else { 0.0 };
-            let g2n_i = g2 * n_i;
-            let own = slot - r0;
-            let p = u0 + own.min(r);
-            let mut l = [0.0; K];
-            for b in 0..p {
-                let lb = row[b] * inv_diag[b];
-                l[b] = lb;
-                for (e, &u) in row.iter_mut().zip(&urow[b]) {
-                    *e -= lb * u;
-                }
-                let scaled = lb * lb * cap[b];
-                if b >= u0 && (scaled.is_nan() || scaled > g2n_i) {
-                    return false;
-                }
-                if fuse {
-                    target -= lb * y[b];
-                }
-            }
-            if fuse {
-                res[slot] = target;
-            }
-            for (j, (out, (&e, &lj))) in lu[slot].iter_mut().zip(row.iter().zip(&l)).enumerate() {
-                *out = if j < p { lj } else { e };
-            }
-            let (mut norm2, mut big, mut u) = (0.0, 0.0_f64, [0.0; K]);
-            for (j, (&a, uj)) in row.iter().zip(&mut u).enumerate() {
-                if j >= p {
-                    norm2 += a * a;
-                    big = big.max(a * a);
-                }
-                *uj = if j > p { a } else { 0.0 };
-            }
-            if own < r {
-                let pivot = row[p];
-                if !(norm2 > tol2 * n_i && big <= g2 * pivot * pivot) {
-                    return false;
-                }
-                (inv_diag[p], urow[p], cap[p], y[p]) = (1.0 / pivot, u, n_i, target);
-                (kp.pivot_slot[p], kp.pivot_row[p]) = (slot, i);
-            } else {
-                if norm2.is_nan() || norm2 > tol2 * n_i {
-                    return false;
-                }
-                dependent_target = target;
-            }
-        }
-        kp.cmax2[s] = colsum.iter().fold(0.0_f64, |a, &b| a.max(b));
-        kp.j2[kp.sub_level[s].0] = j2;
-        if FUSING == FUSE_FITS && r > 0 && r1 - r0 == r + 1 {
-            fuse_one_dependent(
-                lu,
-                (r0, u0, r),
-                dependent_target,
-                &mut lrows[(r0 + r) * nv..][..r],
-                &mut lgram_inv[u0],
-                &mut y,
-            );
-        }
-    }
-    if fuse {
-        kp.y[..K].copy_from_slice(&y);
-    }
-    kp.reduced = fuse;
-    true
 }
 
 /// The Sherman–Morrison factors of a level's fit of its one dependent row: m = L_P⁻ᵀ·L_Dᵀ into
