@@ -33,7 +33,9 @@
 //! substitution along, each row's target reduced with its multipliers while the row stands in
 //! registers, and each level's fit of its one dependent row (its pivots first as if its rows
 //! were independent, then moved along L_P⁻¹·m by the dependent row's reduced target; see
-//! [`fuse_one_dependent`]). The steps are then left with the back-substitution.
+//! [`fuse_one_dependent`]). The steps are then left with the back-substitution. With no
+//! direction-preserving level (no α column), the same pass also forms each row from J, with its
+//! norm and target, as it reaches it, instead of reading rows formed by a pass of their own.
 //!
 //! The factors depend on J and W only (and on v where a level keeps its direction), so they are
 //! kept while those repeat bit for bit. The steps are then linear in the targets, the held
@@ -729,6 +731,7 @@ where
     /// that order fails its checks (or the free count is not one the pass is built for).
     fn kept_rows_in_order(&mut self, jacobian: &[f64]) -> bool {
         let (m, n) = (self.m(), self.n());
+        debug_assert_eq!(self.nv, n, "no α");
         let tol2 = self.settings.rank_tolerance * self.settings.rank_tolerance;
         let (sq, v) = (&self.weights.sqrt_q().as_slice()[..m], &self.v[..m]);
         let src = Source {
@@ -1180,7 +1183,8 @@ fn eliminate_in_order<const K: usize, const FUSING: u8>(
             // (The rows' F columns are in pivot order: see `solve_kept_sized`.)
             let (mut row, n_i, di) = match source {
                 Some(src) => {
-                    // √Q·J's row, F then W, summed in the order `kept_rows` sums it.
+                    // √Q·J's row, F then W, its ‖row‖² summed in the order `kept_rows` sums
+                    // it (the column sums and ‖√Q_k·J_k‖²_F in slot order, not row order).
                     let jr = kp.output[i];
                     let (w, jrow) = (src.sq[jr], &src.jacobian[jr..]);
                     let (mut row, mut n_i) = ([0.0; K], 0.0);
