@@ -99,7 +99,8 @@ pub(super) struct Kept {
     /// product (a multirotor's unused force axes); `usize::MAX` for an α fit.
     row_start: Vec<usize>,
     output: Vec<usize>,
-    /// Each row's target d_r as an index into `sv`: this tick's √Q·v per output, then 0 (a
+    /// Each row's target d_r as an index into `sv` (filled by `kept_targets`; the in-order
+    /// pass forms d itself when it forms the rows): this tick's √Q·v per output, then 0 (a
     /// direction-preserving level's rows, which measure J_k·u − α·v_k) and 1 (an α fit).
     target: Vec<usize>,
     sv: Vec<f64>,
@@ -609,7 +610,8 @@ where
         // that order fails its checks, they are formed apart and searched.
         let formed = ALPHAS == 0 && kept_order && self.kept_rows_in_order(jacobian);
         if !formed {
-            // (Before the elimination, which reduces them for the steps in the kept order.)
+            // (Before the elimination, which with a scaled level reduces them for the steps in
+            // the kept order.)
             self.kept_targets();
             self.kept_rows::<ALPHAS>(jacobian);
         }
@@ -700,8 +702,8 @@ where
     }
 
     /// The nested elimination of every sub-level's rows on F (unless `formed`, done by
-    /// [`Self::kept_rows_in_order`], which leaves only the fits of more than one dependent
-    /// row), then the factors of the final regularisation; false if a factor meets a
+    /// [`Self::kept_rows_in_order`], which leaves the dependent fits when its copy took none
+    /// along), then the factors of the final regularisation; false if a factor meets a
     /// non-positive pivot.
     fn kept_eliminate<const ALPHAS: usize>(&mut self, kept_order: bool, formed: bool) -> bool {
         let (n, nv) = (self.n(), self.nv_for::<ALPHAS>());
@@ -1136,8 +1138,9 @@ const FUSE_FITS: u8 = 2;
 ///
 /// With a `source` (no scaled level, so no α column), each row is formed there from J as it is
 /// reached, with its ‖row‖², its target and each sub-level's largest column norm² and
-/// ‖√Q_k·J_k‖²_F: [`Prioritized::kept_rows`] and [`Prioritized::kept_targets`] in the same
-/// pass, whose rows are unfinished if it fails. Without, the rows are those already formed.
+/// ‖√Q_k·J_k‖²_F: what [`Prioritized::kept_rows`] and [`Prioritized::kept_targets`] leave for
+/// the later passes (their scratch, `sv`, `order` and `cols`, is not filled), unfinished if it
+/// fails. Without, the rows are those already formed.
 #[inline(always)]
 fn eliminate_in_order<const K: usize, const FUSING: u8>(
     kp: &mut Kept,
@@ -1148,7 +1151,8 @@ fn eliminate_in_order<const K: usize, const FUSING: u8>(
     const { assert!(FUSING <= FUSE_FITS) };
     let fuse = FUSING != NO_FUSE;
     let g2 = KEPT_PIVOT_GROWTH * KEPT_PIVOT_GROWTH;
-    // Each free variable's column of J (as an offset), in pivot order, and the held ones'.
+    // Where each free variable's column of J starts, in pivot order; the held variables in
+    // the rows' order.
     let mut columns = [0; K];
     let working: &[usize] = match source {
         Some(src) => {
