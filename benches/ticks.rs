@@ -15,7 +15,7 @@ use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 use windup::arm::SerialArm;
 use windup::core::{
-    ActiveSetSettings, ActiveSetWls, Allocation, Bounds, ControlAllocator, Limit, PositionLimiter, Problem,
+    ActiveSetSettings, ActiveSetWls, Allocate, Allocation, Bounds, ControlAllocator, Limit, PositionLimiter, Problem,
     RateLimiter, RefineSettings, Refined, Side, WarmStart, Weights, WindupFeedback, WindupSettings,
 };
 use windup::sim::paper::{joints_from_deg, Example};

@@ -35,8 +35,8 @@ use families::{Case, Family};
 use nalgebra::{DVector, DefaultAllocator, Dim, Dyn, OMatrix, OVector, U6};
 use timer::{median, time};
 use windup::core::{
-    ActiveSetSettings, ActiveSetWls, Allocates, Allocation, Bounds, ControlAllocator, Problem, WarmStart, Weights,
-    WindupFeedback, WindupSettings,
+    ActiveSetSettings, ActiveSetWls, Allocate, Allocates, Allocation, Bounds, ControlAllocator, Problem, WarmStart,
+    Weights, WindupFeedback, WindupSettings,
 };
 
 fn export(path: &str, fams: &[Family]) {

@@ -29,7 +29,7 @@ use nalgebra::{SMatrix, SVector};
 use problems::Case;
 use timer::time;
 use windup_core::{
-    ActiveSetSettings, ActiveSetWls, Allocation, ControlAllocator, Prioritized, PrioritizedSettings, Problem,
+    ActiveSetSettings, ActiveSetWls, Allocate, Allocation, ControlAllocator, Prioritized, PrioritizedSettings, Problem,
 };
 
 /// A mode's ticks: the 64-tick drift or steer trajectory, or the one `again` problem.

@@ -13,8 +13,8 @@ use std::hint::black_box;
 
 use nalgebra::U6;
 use windup::core::{
-    ActiveSetSettings, ActiveSetWls, Allocation, ControlAllocator, Problem, WarmStart, Weights, WindupFeedback,
-    WindupSettings,
+    ActiveSetSettings, ActiveSetWls, Allocate, Allocation, ControlAllocator, Problem, WarmStart, Weights,
+    WindupFeedback, WindupSettings,
 };
 
 fn main() {

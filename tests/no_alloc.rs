@@ -6,8 +6,8 @@ use windup_testkit::{allocations, CountingAllocator};
 use nalgebra::U6;
 use windup::arm::SerialArm;
 use windup::core::{
-    ActiveSetSettings, ActiveSetWls, Allocation, Bounds, ControlAllocator, Level, PositionLimiter, Prioritized,
-    PrioritizedSettings, RateLimiter, RefineSettings, Refined, Weights, WindupFeedback, WindupSettings,
+    ActiveSetSettings, ActiveSetWls, Allocate, Allocation, Bounds, ControlAllocator, Level, PositionLimiter,
+    Prioritized, PrioritizedSettings, RateLimiter, RefineSettings, Refined, Weights, WindupFeedback, WindupSettings,
 };
 use windup::sim::paper::{joints_from_deg, Example};
 use windup::sim::{interpolate, Linearization, Profile, SimSettings, Stepper};

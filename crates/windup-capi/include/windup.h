@@ -282,9 +282,9 @@ size_t windup_priority_memory_bytes(size_t outputs,
 //
 // The next ticks answer the exact lexicographic optimum over the box: level 0's error as
 // small as the box allows; among those commands, level 1's; and so on. The handle's settings
-// carry over: the tolerances, `max_iterations` as the cap per level (0 for the default,
-// 4·(n + scaled levels) + 16), and the warm start (each level from the previous tick's
-// working set, or from the violators for the other two starts). The call takes at most
+// carry over: the tolerances, `max_iterations` as the cap per tick (0 for the default,
+// (4·(n + scaled levels) + 16) per sub-level), and the warm start (the previous tick's
+// working set, the violators, or nothing but single-point boxes). The call takes at most
 // [`windup_priority_memory_bytes`] of heap and forgets the warm start; a level numbering with
 // a gap or a level above m − 1 is refused with [`WindupCode::BadSetting`] and the handle kept
 // as it was.

@@ -37,8 +37,8 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use nalgebra::{DMatrix, DVector, Dyn};
 use windup_core::{
-    ActiveSetSettings, ActiveSetWls, Allocation, Bounds, ControlAllocator, Level, LevelReport, Limit, Prioritized,
-    PrioritizedSettings, Problem, SetupError, Side, TickError, TickStatus, WarmStart, Weights,
+    ActiveSetSettings, ActiveSetWls, Allocate, Allocation, Bounds, ControlAllocator, Level, LevelReport, Limit,
+    Prioritized, PrioritizedSettings, Problem, SetupError, Side, TickError, TickStatus, WarmStart, Weights,
 };
 
 /// The most outputs (rows of J) a handle takes.
@@ -210,7 +210,7 @@ impl WindupAllocator {
         let weights = Weights::new(DVector::from_column_slice(q), DVector::from_column_slice(r)).map_err(setup_code)?;
         let core = core_settings(settings, n)?;
         let mut out = Allocation::new(Dyn(n));
-        out.info.unmet.reserve(m);
+        out.reserve_outputs(m);
         Ok(Self {
             solver: ActiveSetWls::new(weights.clone(), core),
             prioritized: None,
@@ -280,8 +280,10 @@ impl WindupAllocator {
     }
 }
 
-fn core_settings(s: &WindupSettings, n: usize) -> Result<ActiveSetSettings, WindupCode> {
-    let mut core = ActiveSetSettings::default()
+/// The shared active-set settings from the handle's: tolerances, warm start and, when set, the
+/// iteration cap.
+fn active_set_settings(s: &WindupSettings) -> Result<ActiveSetSettings, WindupCode> {
+    let core = ActiveSetSettings::default()
         .with_kkt_tolerance(s.kkt_tolerance)
         .and_then(|c| c.with_boundary_tolerance(s.boundary_tolerance))
         .map_err(setup_code)?
@@ -291,27 +293,23 @@ fn core_settings(s: &WindupSettings, n: usize) -> Result<ActiveSetSettings, Wind
             x if x == WindupWarmStart::Empty as u32 => WarmStart::Empty,
             _ => return Err(WindupCode::BadSetting),
         });
-    let cap = if s.max_iterations == 0 {
-        ActiveSetSettings::iteration_bound(n)
-    } else {
-        s.max_iterations as usize
-    };
-    core = core.with_max_iterations(cap).map_err(setup_code)?;
-    Ok(core)
+    match s.max_iterations {
+        0 => Ok(core),
+        cap => core.with_max_iterations(cap as usize).map_err(setup_code),
+    }
 }
 
-/// The prioritised allocator's settings from the handle's (the same tolerances; the
-/// previous-tick warm start or none).
+/// The single-level allocator's settings: the handle's, its default cap the stated bound.
+fn core_settings(s: &WindupSettings, n: usize) -> Result<ActiveSetSettings, WindupCode> {
+    let core = active_set_settings(s)?;
+    let cap = core.cap(n);
+    core.with_max_iterations(cap).map_err(setup_code)
+}
+
+/// The prioritised allocator's settings from the handle's (the same tolerances, warm start and
+/// cap per tick; by default its own bound, [`Prioritized::iteration_bound`]).
 fn prioritized_settings(s: &WindupSettings) -> Result<PrioritizedSettings, WindupCode> {
-    let mut p = PrioritizedSettings::default()
-        .with_kkt_tolerance(s.kkt_tolerance)
-        .and_then(|p| p.with_boundary_tolerance(s.boundary_tolerance))
-        .map_err(setup_code)?
-        .with_warm_start(s.warm_start == WindupWarmStart::PreviousTick as u32);
-    if s.max_iterations > 0 {
-        p = p.with_max_iterations(s.max_iterations as usize).map_err(setup_code)?;
-    }
-    Ok(p)
+    Ok(PrioritizedSettings::default().with_active_set(active_set_settings(s)?))
 }
 
 fn setup_code(e: SetupError) -> WindupCode {
@@ -425,12 +423,16 @@ pub extern "C" fn windup_memory_bytes(outputs: usize, actuators: usize) -> usize
     let (m, n) = (outputs, actuators);
     let f = size_of::<f64>();
     // The solver's workspace: √Q·J, its free columns and the J it was weighed from, the factor,
-    // the m- and n-vectors.
-    let solver = (3 * m * n + n * n + 4 * m + 8 * n) * f + 2 * n * size_of::<usize>() + n + n * 16;
+    // the m- and n-vectors, the working sets of the last good tick and of this one.
+    let solver = (3 * m * n + n * n + 4 * m + 9 * n) * f + 2 * n * size_of::<usize>() + n + 2 * n * 16;
     // The handle's copies of J and the tick's vectors, the box, the report.
     let handle = (m * n + 2 * m + 9 * n) * f + 2 * n + n * size_of::<windup_core::Conflict>();
-    let report =
-        3 * n * f + n * size_of::<windup_core::Saturation>() + n * size_of::<windup_core::Conflict>() + m.max(n) * f;
+    // The report twice: the last good tick's and the one in progress.
+    let report = 2
+        * (3 * n * f
+            + n * size_of::<windup_core::Saturation>()
+            + n * size_of::<windup_core::Conflict>()
+            + m.max(n) * f);
     // Weights (Q, √Q, R: the solver's and the handle's copy for priorities), the slew and
     // last-command vectors, the handle itself, and slack for the allocator's rounding.
     solver + handle + report + (4 * m + 5 * n) * f + size_of::<WindupAllocator>() + 512
@@ -745,39 +747,25 @@ pub extern "C" fn windup_priority_memory_bytes(
     }
     let (m, n, l, s) = (outputs, actuators, levels, scaled_levels);
     let (f, u) = (size_of::<f64>(), size_of::<usize>());
-    // Variables (actuators and one α per scaled level), sub-levels, and the kept path's rows.
-    let (nv, subs, rows) = (n + s, l + s + 1, m + s);
-    // The level QP's workspace: vectors over the variables and the outputs, the equality and
-    // objective rows, their QR and the null-space basis, the reduced factor, the indices.
-    let level_qp = (11 * nv + 6 * m + 4 * m * nv + 2 * nv * nv) * f + (3 * nv + m) * u + 2 * nv;
-    // Each sub-level's working set of the last tick and of this one.
-    let working_sets = 2 * subs * (size_of::<Vec<(usize, Side)>>() + nv * size_of::<(usize, Side)>());
-    // The kept working set's path: the rows, J's columns in their order, their elimination
-    // and its U rows, the dependent levels' fits, the regularisation's factors, J's key, 1 / √Q
-    // and the outputs of weight 0, √Q·v with the constant targets, each sub-level's sums of
-    // squares, the steps' linear map and the values parked while it is built, the pivot order.
-    let kept = (m * n
-        + 2 * m
-        + (m + 2)
-        + m * nv
-        + 3 * rows * nv
-        + 3 * rows
-        + 3 * subs
-        + l
-        + 4 * nv * nv
-        + 11 * nv
-        + (rows + nv) * nv)
-        * f
-        + (3 * subs + 1 + 3 * rows + m + 6 * nv) * u
-        + 2 * nv
-        + subs * size_of::<(usize, bool)>();
+    // Variables (actuators and one α per scaled level), sub-levels, rows (the outputs and one
+    // α fit per scaled level).
+    let (nv, subs, rows) = (n + s, l + s, m + s);
+    // The rows and targets, the iterate and its box, the regularisation, prices and gradient,
+    // the decomposition (B and the regularisation's factor, nv × nv; each row's coordinates
+    // and a least-squares copy, rows × nv), the working sets of the last good tick and this one.
+    let vectors = (3 * rows * nv + 2 * nv * nv + 14 * nv + 4 * rows + 2 * subs + m) * f
+        + (3 * nv + rows + 2 * subs) * u
+        + 3 * nv
+        + 2 * nv * size_of::<(usize, Side)>();
+    // Each sub-level's and each row's description.
+    let tables = subs * 5 * u + rows * 3 * u;
     // The levels (and the call's own list of them, returned before it does), their reports,
     // the weights' copy.
     let levels_bytes = l * (2 * size_of::<Level>() + size_of::<Option<usize>>() + size_of::<LevelReport>())
         + m * (2 * u + size_of::<Option<usize>>());
     let weights = (2 * m + n) * f;
     // (The allocator itself lives in the handle, counted by `windup_memory_bytes`.)
-    level_qp + working_sets + kept + levels_bytes + weights + 256
+    vectors + tables + levels_bytes + weights + 256
 }
 
 /// Split the outputs into priority levels: `level_of_output` (m entries) gives each output's
@@ -789,9 +777,9 @@ pub extern "C" fn windup_priority_memory_bytes(
 ///
 /// The next ticks answer the exact lexicographic optimum over the box: level 0's error as
 /// small as the box allows; among those commands, level 1's; and so on. The handle's settings
-/// carry over: the tolerances, `max_iterations` as the cap per level (0 for the default,
-/// 4·(n + scaled levels) + 16), and the warm start (each level from the previous tick's
-/// working set, or from the violators for the other two starts). The call takes at most
+/// carry over: the tolerances, `max_iterations` as the cap per tick (0 for the default,
+/// (4·(n + scaled levels) + 16) per sub-level), and the warm start (the previous tick's
+/// working set, the violators, or nothing but single-point boxes). The call takes at most
 /// [`windup_priority_memory_bytes`] of heap and forgets the warm start; a level numbering with
 /// a gap or a level above m − 1 is refused with [`WindupCode::BadSetting`] and the handle kept
 /// as it was.

@@ -10,7 +10,7 @@ use nalgebra::{DMatrix, DVector, Dyn, SVector};
 use proptest::strategy::{Strategy, ValueTree};
 use windup_arm::SerialArm;
 use windup_core::{
-    ActiveSetSettings, ActiveSetWls, Allocation, Bounds, ControlAllocator, Level, Limit, Prioritized,
+    ActiveSetSettings, ActiveSetWls, Allocate, Allocation, Bounds, ControlAllocator, Level, Limit, Prioritized,
     PrioritizedSettings, Problem, Side, Weights,
 };
 use windup_testkit::{case, Draws};

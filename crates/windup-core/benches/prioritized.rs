@@ -17,7 +17,7 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use nalgebra::{SMatrix, SVector};
 use problems::Case;
 use windup_core::{
-    ActiveSetSettings, ActiveSetWls, Allocation, ControlAllocator, Prioritized, PrioritizedSettings, Problem,
+    ActiveSetSettings, ActiveSetWls, Allocate, Allocation, ControlAllocator, Prioritized, PrioritizedSettings, Problem,
 };
 
 fn config() -> Criterion {

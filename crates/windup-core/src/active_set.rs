@@ -68,7 +68,7 @@ use core::fmt::Debug;
 
 use nalgebra::{allocator::Allocator, DefaultAllocator, Dim, OVector};
 
-use crate::allocator::{Allocates, Allocation, ControlAllocator, Demand, Problem, Saturation, Solved, UnmetSource};
+use crate::allocator::{Allocates, ControlAllocator, Demand, Draft, Problem, Saturation, Solved};
 use crate::bounds::{Bounds, Side};
 use crate::error::{SetupError, TickError};
 use crate::weights::Weights;
@@ -750,17 +750,20 @@ fn weigh_any(
 /// at every (m + 1)-th place of the column-major array, a diagonal that wraps into the next rows
 /// (about n entries of different rows and columns).
 #[inline(always)]
-fn jumped(jacobian: &[f64], j_prev: &[f64], m: usize) -> bool {
-    let j_prev = &j_prev[..jacobian.len()];
+fn jumped(jacobian: &[f64], sample: &[f64], m: usize) -> bool {
     let (mut moved, mut size) = (0.0, 0.0);
-    let mut at = 0;
-    while at < jacobian.len() {
-        let (now, before) = (jacobian[at], j_prev[at]);
+    for (&now, &before) in jacobian.iter().step_by(m + 1).zip(sample) {
         moved += (now - before) * (now - before);
         size += now * now;
-        at += m + 1;
     }
     moved > J_JUMP * J_JUMP * size
+}
+
+/// J's entries on the jump test's sample (see [`jumped`]) into `sample`.
+fn take_sample(jacobian: &[f64], sample: &mut [f64], m: usize) {
+    for (s, &j) in sample.iter_mut().zip(jacobian.iter().step_by(m + 1)) {
+        *s = j;
+    }
 }
 
 /// The subproblem's right-hand side x_F = A_Fᵀ(√Q v − A_W·u_W) + R_F·u_p,F (factor order) with M
@@ -969,7 +972,7 @@ impl Form<'_> {
 /// output residual A·u − √Q·v.
 ///
 /// ```
-/// use windup_core::{ActiveSetSettings, ActiveSetWls, Allocation, Bounds, ControlAllocator, Limit,
+/// use windup_core::{ActiveSetSettings, ActiveSetWls, Allocate, Allocation, Bounds, Limit,
 ///                   Problem, Weights};
 /// use windup_core::nalgebra::{SMatrix, SVector, U3};
 ///
@@ -1006,8 +1009,6 @@ where
     r_free: Vec<f64>,
     /// √Q·v (m).
     sv: Vec<f64>,
-    /// 1/√Q_r (0 where Q_r = 0), to turn the output residual back into output units.
-    inv_sqrt_q: Vec<f64>,
     /// An m-vector of scratch: √Q·v − A_W·u_W, or the residual A·u − √Q·v.
     out_scratch: Vec<f64>,
     /// The R anchor u_p (clamp(q) in the paper's form).
@@ -1041,11 +1042,22 @@ where
     colmax: f64,
     /// Whether `l`, `inv_diag` and `free` are the factor of the free set in `free` for `a`.
     factor_valid: bool,
-    /// The previous tick's final working set.
+    /// The last good tick's final working set, the one the next tick starts from.
     previous: Vec<(usize, Side)>,
     /// Whether `previous` is the answer of a solved tick in the target form (an empty set then
     /// means "nothing held", not "no information").
     previous_solved_target: bool,
+    /// The working set a solve staged (with its form flag), current once the tick commits; a
+    /// second solve before then (the refinement's corrections) starts from it.
+    pending: Vec<(usize, Side)>,
+    pending_solved_target: bool,
+    staged: bool,
+    /// The last good tick's J on the jump test's sample (see [`J_JUMP`]), once there is one.
+    jump_sample: Vec<f64>,
+    jump_valid: bool,
+    /// Whether the staged solve weighed its J into `j_prev` (a tick whose ideal command is
+    /// admissible does not).
+    weighed: bool,
     /// Whether this tick started from `previous` alone (no violators seeded), and whether its
     /// first iteration then asked for a restart from the violators.
     started_warm: bool,
@@ -1074,11 +1086,6 @@ where
     /// Build with other dense kernels (e.g. faer's for hundreds of actuators).
     pub fn with_kernels(weights: Weights<M, N>, settings: ActiveSetSettings, kernels: K) -> Self {
         let (m, n) = (weights.outputs(), weights.actuators());
-        let inv_sqrt_q = weights
-            .sqrt_q()
-            .iter()
-            .map(|&s| if s > 0.0 { 1.0 / s } else { 0.0 })
-            .collect();
         Self {
             weights,
             settings,
@@ -1089,7 +1096,6 @@ where
             a_free: vec![0.0; m * n],
             r_free: vec![0.0; n],
             sv: vec![0.0; m],
-            inv_sqrt_q,
             out_scratch: vec![0.0; m],
             anchor: vec![0.0; n],
             l: vec![0.0; n * n],
@@ -1110,6 +1116,12 @@ where
             factor_valid: false,
             previous: Vec::with_capacity(n),
             previous_solved_target: false,
+            pending: Vec::with_capacity(n),
+            pending_solved_target: false,
+            staged: false,
+            jump_sample: vec![0.0; n],
+            jump_valid: false,
+            weighed: false,
             started_warm: false,
             restart: false,
             seeded: 0,
@@ -1179,7 +1191,6 @@ where
             }
             return self.colmax;
         }
-        let was_valid = self.a_valid;
         self.a_valid = true;
         self.factor_valid = false;
         let n = self.n();
@@ -1194,7 +1205,8 @@ where
             }
         };
         let (a, j_prev, sv) = (&mut self.a[..], &mut self.j_prev[..], &mut self.sv[..m]);
-        self.j_jumped = was_valid && jumped(jacobian, j_prev, m);
+        self.weighed = true;
+        self.j_jumped = self.jump_valid && jumped(jacobian, &self.jump_sample, m);
         let colmax = small_sizes!(m, weigh_k(jacobian, sq, q, a, j_prev, sv, n), 0.0, {
             mid_sizes!(m, weigh_k(jacobian, sq, q, a, j_prev, sv, n), {
                 weigh_any(jacobian, sq, q, a, j_prev, sv, m, n)
@@ -1237,8 +1249,16 @@ where
             }
         }
         let warm = self.settings.warm_start == WarmStart::PreviousTick && !cold;
+        // A solve staged earlier in this tick (a refinement's correction) is the warm start;
+        // else the last committed tick.
+        let (start_len, start_target) = if self.staged {
+            (self.pending.len(), self.pending_solved_target)
+        } else {
+            (self.previous.len(), self.previous_solved_target)
+        };
         if warm {
-            for &(i, side) in &self.previous {
+            for t in 0..start_len {
+                let (i, side) = if self.staged { self.pending[t] } else { self.previous[t] };
                 let finite = match side {
                     Side::Lower => lo[i].is_finite(),
                     Side::Upper => hi[i].is_finite(),
@@ -1257,13 +1277,11 @@ where
         // about the optimum.
         let seed_violators = match self.settings.warm_start {
             _ if cold => true,
-            WarmStart::PreviousTick => {
-                self.previous.is_empty() && !(self.previous_solved_target && matches!(form, Form::Target { .. }))
-            }
+            WarmStart::PreviousTick => start_len == 0 && !(start_target && matches!(form, Form::Target { .. })),
             WarmStart::Violators => true,
             WarmStart::Empty => false,
         };
-        self.started_warm = warm && !seed_violators && !self.previous.is_empty();
+        self.started_warm = warm && !seed_violators && start_len > 0;
         self.seeded = 0;
         self.restart = false;
         if seed_violators {
@@ -1662,9 +1680,9 @@ where
     }
 
     /// One tick in either form: the answer into `out.command`, the working set into
-    /// `out.info.saturations` with its multipliers, J·u − v into `out.info.unmet`.
+    /// `out.saturations` with its multipliers; the working set staged for the next tick.
     #[inline(never)]
-    fn solve_tick(&mut self, problem: &Problem<'_, M, N>, out: &mut Allocation<N>) -> Result<Solved, TickError>
+    fn solve_tick(&mut self, problem: &Problem<'_, M, N>, out: &mut Draft<N>) -> Result<Solved, TickError>
     where
         DefaultAllocator: Allocates<M, N>,
     {
@@ -1678,36 +1696,38 @@ where
             },
         };
         if let Form::Ideal(q) = form {
-            if q == out.clipped.as_slice() {
+            if q == out.clipped().as_slice() {
                 // The ideal command is admissible: u = q (the most common tick).
-                out.command.copy_from(&out.clipped);
-                self.previous.clear();
-                self.previous_solved_target = false;
-                return Ok(Solved::unsaturated());
+                out.command_clipped();
+                self.pending.clear();
+                self.pending_solved_target = false;
+                self.staged = true;
+                return Ok(Solved::exact(0));
             }
         }
         let colmax = self.weigh(jacobian, form);
         let m = self.m();
         // The R anchor: clamp(q) in the paper's form, u_p itself in the target form.
         match form {
-            Form::Ideal(_) => self.anchor.copy_from_slice(out.clipped.as_slice()),
+            Form::Ideal(_) => self.anchor.copy_from_slice(out.clipped().as_slice()),
             Form::Target { preferred, .. } => self.anchor.copy_from_slice(preferred),
         }
         self.scale(colmax)?;
-        self.start(bounds, form, out.clipped.as_slice(), self.j_jumped);
+        self.start(bounds, form, out.clipped().as_slice(), self.j_jumped);
         let cap = self.settings.cap(self.n());
         let (mut iterations, mut converged) = self.iterate(bounds, cap)?;
         if self.restart {
             self.restart = false;
-            self.start(bounds, form, out.clipped.as_slice(), true);
+            self.start(bounds, form, out.clipped().as_slice(), true);
             self.factor_valid = false;
             let (more, done) = self.iterate(bounds, cap - 1)?;
             (iterations, converged) = (iterations + more, done);
         }
         self.factor_valid = true;
-        // Report, then keep the working set for the next tick.
-        self.previous.clear();
-        self.previous_solved_target = matches!(form, Form::Target { .. });
+        // Report, then stage the working set for the next tick.
+        self.pending.clear();
+        self.pending_solved_target = matches!(form, Form::Target { .. });
+        self.staged = true;
         for &i in &self.working {
             let side = match self.state[i] {
                 Held::Upper => Side::Upper,
@@ -1722,37 +1742,18 @@ where
                 _ => Side::Lower,
             };
             if matches!(self.state[i], Held::Lower | Held::Upper) {
-                self.previous.push((i, side));
+                self.pending.push((i, side));
             }
             let mut s = Saturation::new(i, side);
             s.multiplier = Some(self.lambda[i]);
-            out.info.saturations.push(s);
+            out.saturations.push(s);
         }
         out.command.as_mut_slice().copy_from_slice(&self.u);
-        // J·u − v from the output residual √Q(J·u − v) the last pricing left at u; a row with
-        // Q = 0 is not in the residual and is computed directly.
-        for (r, (&e, &sq)) in self.out_scratch[..m]
-            .iter()
-            .zip(self.weights.sqrt_q().as_slice())
-            .enumerate()
-        {
-            let unmet = if sq > 0.0 {
-                e * self.inv_sqrt_q[r]
-            } else {
-                let row = jacobian.iter().skip(r).step_by(m);
-                match form {
-                    Form::Ideal(q) => row.zip(self.u.iter().zip(q)).map(|(j, (u, q))| j * (u - q)).sum(),
-                    Form::Target { target, .. } => row.zip(self.u.iter()).map(|(j, u)| j * u).sum::<f64>() - target[r],
-                }
-            };
-            out.info.unmet.push(unmet);
-        }
-        let solved = if converged {
+        Ok(if converged {
             Solved::exact(iterations)
         } else {
             Solved::capped(iterations)
-        };
-        Ok(solved.with_unmet(UnmetSource::AtCommand))
+        })
     }
 }
 
@@ -1760,8 +1761,27 @@ impl<M: Dim, N: Dim, K: DenseKernels> ControlAllocator<M, N> for ActiveSetWls<M,
 where
     DefaultAllocator: Allocates<M, N>,
 {
-    fn solve_raw(&mut self, problem: &Problem<'_, M, N>, out: &mut Allocation<N>) -> Result<Solved, TickError> {
-        self.solve_tick(problem, out)
+    fn solve_raw(&mut self, problem: &Problem<'_, M, N>, draft: &mut Draft<N>) -> Result<Solved, TickError> {
+        self.weighed = false;
+        self.solve_tick(problem, draft)
+    }
+
+    fn commit(&mut self) {
+        if !self.staged {
+            return;
+        }
+        core::mem::swap(&mut self.previous, &mut self.pending);
+        self.previous_solved_target = self.pending_solved_target;
+        self.staged = false;
+        if self.weighed {
+            let m = self.m();
+            take_sample(&self.j_prev, &mut self.jump_sample, m);
+            self.jump_valid = true;
+        }
+    }
+
+    fn abort(&mut self) {
+        self.staged = false;
     }
 
     fn weights(&self) -> Option<&Weights<M, N>> {
@@ -1775,6 +1795,8 @@ where
     fn reset(&mut self) {
         self.previous.clear();
         self.previous_solved_target = false;
+        self.staged = false;
+        self.jump_valid = false;
         // A cold start remembers nothing, not even the last J's factor.
         self.a_valid = false;
         self.factor_valid = false;

@@ -1,11 +1,13 @@
 //! The allocator (solver) role: a [`Problem`] (J, the demand, the box) in, an admissible command
 //! and its report ([`Allocation`]) out.
 //!
-//! Every allocator implements one hook, [`ControlAllocator::solve_raw`], and inherits
-//! [`ControlAllocator::allocate`], which validates the problem once, runs the hook and settles
-//! the tick once ([`Allocation::settle`]): the final clamp with its tolerance check, q*, the cost
-//! of the *stated* problem, the unmet demand J·u − v, the box's conflicts and the status. No
-//! allocator fills the report by hand.
+//! Every allocator implements one hook, [`ControlAllocator::solve_raw`], which writes its answer
+//! into a [`Draft`]; the one driver, [`Allocate::allocate`] (implemented for every allocator and
+//! overridable by none), validates the problem, runs the hook and settles the tick: the box
+//! check and final clamp, q*, the cost of the *stated* problem, the unmet demand J·u − v, the
+//! box's conflicts and the status. Only a tick that settles becomes the [`Allocation`]'s report
+//! and the allocator's warm start; a failed one changes neither. No allocator fills the report
+//! by hand.
 
 use alloc::{boxed::Box, vec::Vec};
 use nalgebra::{allocator::Allocator, DefaultAllocator, Dim, OMatrix, OVector};
@@ -19,7 +21,7 @@ use crate::weights::Weights;
 /// write `DefaultAllocator: Allocates<M, N>` in generic code instead of four `Allocator` bounds.
 ///
 /// ```
-/// use windup_core::{Allocates, Allocation, ControlAllocator, Problem, TickError};
+/// use windup_core::{Allocate, Allocates, Allocation, ControlAllocator, Problem, TickError};
 /// use windup_core::nalgebra::{DefaultAllocator, Dim};
 ///
 /// fn solve_twice<M: Dim, N: Dim, A: ControlAllocator<M, N>>(
@@ -296,57 +298,29 @@ impl TickStatus {
     }
 }
 
-/// Where the unmet demand of a tick comes from (see [`Solved::unmet`]).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum UnmetSource {
-    /// [`Allocation::settle`] computes J·u − v at the settled command.
-    #[default]
-    Linear,
-    /// The hook wrote J·u − v at the command it wrote (a by-product of its solve); settle keeps
-    /// it unless the final clamp moved the command, and computes it then.
-    AtCommand,
-    /// The hook measured the unmet output itself (e.g. through the plant's forward map, as the
-    /// non-linear refinement does); settle keeps it and prices it with Q.
-    Measured,
-}
-
 /// What a [`ControlAllocator::solve_raw`] hook reports beside the command it wrote.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Solved {
-    /// Linear solves (Windup Feedback columns, active-set iterations); 0 when nothing saturated.
-    pub iterations: usize,
-    /// False when an iterative allocator stopped at its cap ([`TickStatus::IterationLimit`]).
-    pub converged: bool,
-    /// False for allocators that do not redistribute (plain clipping: [`TickStatus::Clipped`]).
-    pub compensates: bool,
-    /// Where the unmet demand comes from.
-    pub unmet: UnmetSource,
-    /// The command is the asked command itself, which lies inside the box (the hook checked):
-    /// settling skips the comparisons that would find it out.
-    pub unsaturated: bool,
+    iterations: usize,
+    converged: bool,
+    compensates: bool,
+    measured: bool,
 }
 
 impl Solved {
-    /// A converged, compensating solve after `iterations` linear solves.
+    /// A converged, compensating solve after `iterations` linear solves (Windup Feedback
+    /// columns, active-set iterations; 0 when nothing saturated).
     pub fn exact(iterations: usize) -> Self {
         Self {
             iterations,
             converged: true,
             compensates: true,
-            unmet: UnmetSource::Linear,
-            unsaturated: false,
+            measured: false,
         }
     }
 
-    /// The asked command was admissible and is the answer (no solve).
-    pub fn unsaturated() -> Self {
-        Self {
-            unsaturated: true,
-            ..Self::exact(0)
-        }
-    }
-
-    /// A solve stopped at its iteration cap after `iterations`.
+    /// A solve stopped at its iteration cap after `iterations`
+    /// ([`TickStatus::IterationLimit`]).
     pub fn capped(iterations: usize) -> Self {
         Self {
             converged: false,
@@ -354,7 +328,7 @@ impl Solved {
         }
     }
 
-    /// Clipping without redistribution.
+    /// Clipping without redistribution ([`TickStatus::Clipped`] when something saturated).
     pub fn clipped() -> Self {
         Self {
             compensates: false,
@@ -362,16 +336,23 @@ impl Solved {
         }
     }
 
-    /// The same with the unmet demand from `source`.
-    pub fn with_unmet(self, source: UnmetSource) -> Self {
-        Self { unmet: source, ..self }
+    /// The same, with the unmet output measured by the hook (through a plant's forward map,
+    /// as the non-linear refinement does) into [`Draft::measured_unmet`]: settling reports and
+    /// prices that instead of J·u − v.
+    pub fn measured(self) -> Self {
+        Self { measured: true, ..self }
+    }
+
+    /// Linear solves the hook reported.
+    pub fn iterations(&self) -> usize {
+        self.iterations
     }
 }
 
 /// What happened during a tick: which actuators saturated, in what order, and how much work it took.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct TickInfo {
-    /// Outcome (also the value [`ControlAllocator::allocate`] returns).
+    /// Outcome (also the value [`Allocate::allocate`] returns).
     pub status: TickStatus,
     /// Actuators held at a bound, in order of redistribution. Capacity is reserved once, so
     /// filling it never allocates.
@@ -416,98 +397,114 @@ impl TickInfo {
     }
 }
 
-/// The output of an allocator for one tick, written in place (no allocation once built and
-/// used for one tick: `unmet` takes its length m on the first).
+/// The tick a hook writes ([`ControlAllocator::solve_raw`]) and settling completes: it becomes
+/// the [`Allocation`]'s report only once the whole tick succeeded.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Allocation<N: Dim>
+pub struct Draft<N: Dim>
 where
     DefaultAllocator: Allocator<N>,
 {
-    /// Admissible command u (actuator units), inside the tick's box.
+    /// The hook's answer u (actuator units), inside the box up to round-off: settling refuses
+    /// a non-finite one or one farther out than the allocator's boundary tolerance, and clamps
+    /// the rest.
     pub command: OVector<f64, N>,
-    /// Supplemental command q* = u − clamp(q) (actuator units): what compensation added on top of
-    /// plain clipping (u − clamp(u_p) in the control-allocation form).
-    pub supplemental: OVector<f64, N>,
-    /// Plain clipping clamp(q, lower, upper) of the asked command (actuator units).
-    pub clipped: OVector<f64, N>,
-    /// Which actuators saturated, in what order, how many stages.
-    pub info: TickInfo,
+    /// The actuators the answer holds at a bound, in order of entry, with their multipliers
+    /// and redistributed demand where the allocator knows them (limit and overshoot are filled
+    /// by settling). Its capacity is n: pushing never allocates.
+    pub saturations: Vec<Saturation>,
+    clipped: OVector<f64, N>,
+    supplemental: OVector<f64, N>,
+    info: TickInfo,
 }
 
-impl<N: Dim> Allocation<N>
+impl<N: Dim> Draft<N>
 where
     DefaultAllocator: Allocator<N>,
 {
-    /// Storage for `n` actuators (`Const::<K>` or `Dyn(k)`).
-    pub fn new(n: N) -> Self {
+    fn new(n: N) -> Self {
         Self {
             command: OVector::zeros_generic(n, nalgebra::U1),
-            supplemental: OVector::zeros_generic(n, nalgebra::U1),
+            saturations: Vec::with_capacity(n.value()),
             clipped: OVector::zeros_generic(n, nalgebra::U1),
+            supplemental: OVector::zeros_generic(n, nalgebra::U1),
             info: TickInfo::with_capacity(n.value()),
         }
     }
 
-    /// Start a tick: check this allocation's size against the problem's n, write clamp(asked)
-    /// into `clipped`, clear the saturations and the unmet demand.
-    pub fn begin<M: Dim>(&mut self, problem: &Problem<'_, M, N>) -> Result<(), TickError>
+    /// clamp(asked) into the box: the asked command ([`Problem::asked`]) clipped (actuator
+    /// units).
+    pub fn clipped(&self) -> &OVector<f64, N> {
+        &self.clipped
+    }
+
+    /// Answer plain clipping: `command` = clamp(asked).
+    pub fn command_clipped(&mut self) {
+        self.command.copy_from(&self.clipped);
+    }
+
+    /// Where a hook that returns [`Solved::measured`] writes the unmet output it measured (one
+    /// entry per output, output units); cleared at the start of every tick.
+    pub fn measured_unmet(&mut self) -> &mut Vec<f64> {
+        &mut self.info.unmet
+    }
+
+    /// Record what the non-linear refinement did (the refinement's own hook).
+    pub(crate) fn set_refinement(&mut self, info: crate::RefinementInfo) {
+        self.info.refinement = Some(info);
+    }
+
+    /// Start a tick: check the size against the problem's n, write clamp(asked) into
+    /// `clipped`, clear the saturations and the unmet demand.
+    fn begin<M: Dim>(&mut self, problem: &Problem<'_, M, N>) -> Result<(), TickError>
     where
         DefaultAllocator: Allocator<M, N> + Allocator<M>,
     {
         check_len(Quantity::Command, problem.bounds.len(), self.command.len())?;
         problem.bounds.clamp_into(problem.asked(), &mut self.clipped);
-        self.info.saturations.clear();
+        self.saturations.clear();
         self.info.unmet.clear();
         self.info.refinement = None;
         Ok(())
     }
 
     /// The one tail of every tick, once the hook has written its answer into `command` and its
-    /// holds into `info.saturations`: refuse a non-finite answer or one farther than `tolerance`
-    /// (actuator units) outside the box ([`TickError::OutsideBox`]), clamp `command` into the box
-    /// (the largest move, round-off only, goes to `info.final_clamp`), q* = u − clamp(asked)
-    /// into `supplemental`, each saturation's overshoot from the asked command, the box's
-    /// conflicts, the iteration count, the unmet demand J·u − v (per `solved.unmet`), the cost
-    /// of the stated problem (with `weights`) and the status.
-    pub fn settle<M: Dim>(
+    /// holds into `saturations`: refuse a non-finite answer or one farther than `tolerance`
+    /// (actuator units) outside the box ([`TickError::OutsideBox`]), clamp `command` into the
+    /// box (the largest move, round-off only, goes to `final_clamp`), q* = u − clamp(asked),
+    /// each saturation's overshoot from the asked command, the box's conflicts, the iteration
+    /// count, the unmet demand J·u − v (or the measured one), the cost of the stated problem
+    /// (with `weights`) and the status.
+    fn settle<M: Dim>(
         &mut self,
         problem: &Problem<'_, M, N>,
         weights: Option<&Weights<M, N>>,
         solved: Solved,
         tolerance: f64,
-    ) -> Result<TickStatus, TickError>
+    ) -> Result<(), TickError>
     where
         DefaultAllocator: Allocator<M, N> + Allocator<M>,
     {
         let bounds = problem.bounds;
-        // The answer is plain clipping (every unsaturated tick): inside the box by construction.
-        // (With saturations the general path is right whatever the command; no comparison.)
-        let at_clipped = solved.unsaturated || (self.info.saturations.is_empty() && self.command == self.clipped);
-        if at_clipped {
-            self.info.final_clamp = 0.0;
-            self.supplemental.fill(0.0);
-        } else {
-            let (actuator, distance) = bounds.clamp_in_place_worst(self.command.as_mut_slice());
-            if distance.is_nan() || distance > tolerance {
-                // A NaN or infinite command moves by NaN or infinity.
-                if !distance.is_finite() {
-                    return Err(TickError::Overflow);
-                }
-                return Err(TickError::OutsideBox {
-                    actuator,
-                    distance,
-                    tolerance,
-                });
+        let (actuator, distance) = bounds.clamp_in_place_worst(self.command.as_mut_slice());
+        if distance.is_nan() || distance > tolerance {
+            // A NaN or infinite command moves by NaN or infinity.
+            if !distance.is_finite() {
+                return Err(TickError::Overflow);
             }
-            self.info.final_clamp = distance;
-            // On slices: nalgebra's `Dyn` operators cost several times more per entry.
-            let (u, clipped) = (self.command.as_slice(), self.clipped.as_slice());
-            for ((s, &u), &c) in self.supplemental.as_mut_slice().iter_mut().zip(u).zip(clipped) {
-                *s = u - c;
-            }
+            return Err(TickError::OutsideBox {
+                actuator,
+                distance,
+                tolerance,
+            });
+        }
+        self.info.final_clamp = distance;
+        // On slices: nalgebra's `Dyn` operators cost several times more per entry.
+        let (u, clipped) = (self.command.as_slice(), self.clipped.as_slice());
+        for ((s, &u), &c) in self.supplemental.as_mut_slice().iter_mut().zip(u).zip(clipped) {
+            *s = u - c;
         }
         let asked = problem.asked();
-        for s in &mut self.info.saturations {
+        for s in &mut self.saturations {
             let (bound, limit) = bounds.side(s.actuator, s.side);
             (s.overshoot, s.limit) = (asked[s.actuator] - bound, limit);
         }
@@ -517,21 +514,14 @@ where
         let m = problem.jacobian.nrows();
         // u = q in the paper's form: nothing is unmet and PI is exactly 0.
         let exact = match problem.demand {
-            Demand::Command(q) => solved.unsaturated || (at_clipped && *q == self.command),
+            Demand::Command(q) => *q == self.command,
             Demand::Target { .. } => false,
         };
         if exact {
             self.info.unmet.clear();
             self.info.unmet.resize(m, 0.0);
-        } else {
-            let keep = match solved.unmet {
-                UnmetSource::Linear => false,
-                UnmetSource::AtCommand => self.info.final_clamp == 0.0,
-                UnmetSource::Measured => true,
-            };
-            if !keep || self.info.unmet.len() != m {
-                self.record_unmet(problem);
-            }
+        } else if !solved.measured || self.info.unmet.len() != m {
+            self.record_unmet(problem);
         }
         self.info.cost = match weights {
             None => None,
@@ -563,14 +553,17 @@ where
                 Some(cost)
             }
         };
+        if !self.info.unmet.iter().all(|e| e.is_finite()) {
+            return Err(TickError::Overflow);
+        }
         self.info.status = if !solved.converged {
             TickStatus::IterationLimit
-        } else if !solved.compensates && !self.info.saturations.is_empty() {
+        } else if !solved.compensates && !self.saturations.is_empty() {
             TickStatus::Clipped
         } else {
-            TickStatus::from_held(self.info.saturations.len(), self.command.len())
+            TickStatus::from_held(self.saturations.len(), self.command.len())
         };
-        Ok(self.info.status)
+        Ok(())
     }
 
     /// J·u − v of the stated problem into `info.unmet`: J(u − q) in the paper's form.
@@ -600,39 +593,87 @@ where
     }
 }
 
+/// The output of an allocator for one tick, written in place (no allocation once built and
+/// used for one tick: `unmet` takes its length m on the first). It holds the last tick that
+/// succeeded: a tick that fails leaves every field as it was.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Allocation<N: Dim>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    /// Admissible command u (actuator units), inside the tick's box.
+    pub command: OVector<f64, N>,
+    /// Supplemental command q* = u − clamp(q) (actuator units): what compensation added on top of
+    /// plain clipping (u − clamp(u_p) in the control-allocation form).
+    pub supplemental: OVector<f64, N>,
+    /// Plain clipping clamp(q, lower, upper) of the asked command (actuator units).
+    pub clipped: OVector<f64, N>,
+    /// Which actuators saturated, in what order, how many stages.
+    pub info: TickInfo,
+    /// The tick in progress.
+    draft: Draft<N>,
+}
+
+impl<N: Dim> Allocation<N>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    /// Storage for `n` actuators (`Const::<K>` or `Dyn(k)`).
+    pub fn new(n: N) -> Self {
+        Self {
+            command: OVector::zeros_generic(n, nalgebra::U1),
+            supplemental: OVector::zeros_generic(n, nalgebra::U1),
+            clipped: OVector::zeros_generic(n, nalgebra::U1),
+            info: TickInfo::with_capacity(n.value()),
+            draft: Draft::new(n),
+        }
+    }
+
+    /// Room for the unmet demand of `m` outputs in the report and in the tick in progress, so
+    /// that not even the first ticks allocate when m > n.
+    pub fn reserve_outputs(&mut self, m: usize) {
+        self.info.unmet.reserve(m);
+        self.draft.info.unmet.reserve(m);
+    }
+
+    /// The settled draft becomes the report (swaps, no copy of the vectors' storage).
+    fn publish(&mut self) {
+        let d = &mut self.draft;
+        core::mem::swap(&mut self.command, &mut d.command);
+        core::mem::swap(&mut self.supplemental, &mut d.supplemental);
+        core::mem::swap(&mut self.clipped, &mut d.clipped);
+        core::mem::swap(&mut self.info, &mut d.info);
+        core::mem::swap(&mut self.info.saturations, &mut d.saturations);
+    }
+}
+
 /// An allocator: turns the demand and this tick's box into an admissible command.
 ///
 /// Implement [`ControlAllocator::solve_raw`] (and [`ControlAllocator::weights`] if the allocator
-/// minimises the weighted criterion); call [`ControlAllocator::allocate`], which validates the
-/// problem, runs the hook and settles the tick. Allocators may keep state between ticks (the
-/// previous saturation order, a warm-start active set); [`ControlAllocator::reset`] forgets it.
+/// minimises the weighted criterion); call [`Allocate::allocate`], the one driver every
+/// allocator runs through: it validates the problem, runs the hook, settles the tick and only
+/// then publishes it. Allocators may keep state between ticks (the previous saturation order, a
+/// warm-start active set): the hook stages it, [`ControlAllocator::commit`] makes it current
+/// once the tick has succeeded, and [`ControlAllocator::abort`] drops it when it has not, so a
+/// failed tick changes nothing. [`ControlAllocator::reset`] forgets it.
 pub trait ControlAllocator<M: Dim, N: Dim>
 where
     DefaultAllocator: Allocator<M, N> + Allocator<N> + Allocator<M>,
 {
-    /// The raw solve. Called by [`ControlAllocator::allocate`] with a validated problem (sizes
-    /// those of [`ControlAllocator::weights`] when given, entries finite, box non-empty) and
-    /// `out` begun ([`Allocation::begin`]: `clipped` = clamp(asked), no saturations, no unmet).
-    /// Write the answer into `out.command` (inside the box up to round-off: settling clamps it
-    /// and reports the move) and the held actuators into `out.info.saturations` (with their
-    /// multipliers and redistributed demand where known). On error the allocator's state must be
-    /// unchanged.
-    fn solve_raw(&mut self, problem: &Problem<'_, M, N>, out: &mut Allocation<N>) -> Result<Solved, TickError>;
+    /// The raw solve. Called by [`Allocate::allocate`] with a validated problem (sizes those of
+    /// [`ControlAllocator::weights`] when given, entries finite, box non-empty) and `draft`
+    /// begun (its [`Draft::clipped`] = clamp(asked), no saturations). Write the answer into
+    /// `draft.command` (inside the box up to round-off: settling refuses more and clamps the
+    /// rest) and the held actuators into `draft.saturations` (with their multipliers and
+    /// redistributed demand where known). State for the next tick is staged here and made
+    /// current by [`ControlAllocator::commit`].
+    fn solve_raw(&mut self, problem: &Problem<'_, M, N>, draft: &mut Draft<N>) -> Result<Solved, TickError>;
 
     /// The weights Q and R of the criterion the allocator minimises: they fix the sizes a
     /// problem must have and price the settled command ([`TickInfo::cost`]). `None` for
     /// allocators without a criterion.
     fn weights(&self) -> Option<&Weights<M, N>> {
         None
-    }
-
-    /// Solve one tick: validate, [`ControlAllocator::solve_raw`], settle. On error `out` is
-    /// unspecified and the allocator's state is unchanged.
-    fn allocate(&mut self, problem: &Problem<'_, M, N>, out: &mut Allocation<N>) -> Result<TickStatus, TickError> {
-        problem.validate(self.weights().map(|w| (w.outputs(), w.actuators())))?;
-        out.begin(problem)?;
-        let solved = self.solve_raw(problem, out)?;
-        out.settle(problem, self.weights(), solved, self.boundary_tolerance())
     }
 
     /// How far outside the box (actuator units) the hook's answer may lie: round-off the final
@@ -642,11 +683,68 @@ where
         0.0
     }
 
+    /// The tick the last [`ControlAllocator::solve_raw`] staged has succeeded: make its state
+    /// the one the next tick starts from.
+    fn commit(&mut self) {}
+
+    /// The tick the last [`ControlAllocator::solve_raw`] staged has failed: drop its state, so
+    /// the next tick starts from the last good one.
+    fn abort(&mut self) {}
+
     /// Forget state carried between ticks (start of a new run).
     fn reset(&mut self) {}
 
     /// A short name for tables and logs.
     fn name(&self) -> &'static str;
+}
+
+/// The driver of every allocator: validate → [`ControlAllocator::solve_raw`] → settle → publish
+/// and commit. Implemented for every [`ControlAllocator`] and for nothing else, so no allocator
+/// can skip or change a step.
+pub trait Allocate<M: Dim, N: Dim>: ControlAllocator<M, N>
+where
+    DefaultAllocator: Allocator<M, N> + Allocator<N> + Allocator<M>,
+{
+    /// Solve one tick into `out`. On error `out` and the allocator's state are those of the
+    /// last tick that succeeded.
+    fn allocate(&mut self, problem: &Problem<'_, M, N>, out: &mut Allocation<N>) -> Result<TickStatus, TickError>;
+}
+
+impl<M: Dim, N: Dim, A: ControlAllocator<M, N> + ?Sized> Allocate<M, N> for A
+where
+    DefaultAllocator: Allocator<M, N> + Allocator<N> + Allocator<M>,
+{
+    fn allocate(&mut self, problem: &Problem<'_, M, N>, out: &mut Allocation<N>) -> Result<TickStatus, TickError> {
+        match staged(self, problem, out) {
+            Ok(status) => {
+                self.commit();
+                Ok(status)
+            }
+            Err(e) => {
+                self.abort();
+                Err(e)
+            }
+        }
+    }
+}
+
+/// [`Allocate::allocate`] without the commit or abort: for an allocator that runs another inside
+/// its own hook ([`crate::Refined`]) and commits or aborts it with its own tick.
+pub(crate) fn staged<M: Dim, N: Dim, A: ControlAllocator<M, N> + ?Sized>(
+    solver: &mut A,
+    problem: &Problem<'_, M, N>,
+    out: &mut Allocation<N>,
+) -> Result<TickStatus, TickError>
+where
+    DefaultAllocator: Allocator<M, N> + Allocator<N> + Allocator<M>,
+{
+    problem.validate(solver.weights().map(|w| (w.outputs(), w.actuators())))?;
+    out.draft.begin(problem)?;
+    let solved = solver.solve_raw(problem, &mut out.draft)?;
+    out.draft
+        .settle(problem, solver.weights(), solved, solver.boundary_tolerance())?;
+    out.publish();
+    Ok(out.info.status)
 }
 
 /// The performance index of eq. (2) written in terms of the admissible command:
@@ -684,8 +782,8 @@ impl<M: Dim, N: Dim, A: ControlAllocator<M, N> + ?Sized> ControlAllocator<M, N> 
 where
     DefaultAllocator: Allocator<M, N> + Allocator<N> + Allocator<M>,
 {
-    fn solve_raw(&mut self, problem: &Problem<'_, M, N>, out: &mut Allocation<N>) -> Result<Solved, TickError> {
-        (**self).solve_raw(problem, out)
+    fn solve_raw(&mut self, problem: &Problem<'_, M, N>, draft: &mut Draft<N>) -> Result<Solved, TickError> {
+        (**self).solve_raw(problem, draft)
     }
 
     fn weights(&self) -> Option<&Weights<M, N>> {
@@ -696,8 +794,12 @@ where
         (**self).boundary_tolerance()
     }
 
-    fn allocate(&mut self, problem: &Problem<'_, M, N>, out: &mut Allocation<N>) -> Result<TickStatus, TickError> {
-        (**self).allocate(problem, out)
+    fn commit(&mut self) {
+        (**self).commit();
+    }
+
+    fn abort(&mut self) {
+        (**self).abort();
     }
 
     fn reset(&mut self) {
@@ -718,16 +820,16 @@ impl<M: Dim, N: Dim> ControlAllocator<M, N> for Clip
 where
     DefaultAllocator: Allocator<M, N> + Allocator<N> + Allocator<M>,
 {
-    fn solve_raw(&mut self, problem: &Problem<'_, M, N>, out: &mut Allocation<N>) -> Result<Solved, TickError> {
+    fn solve_raw(&mut self, problem: &Problem<'_, M, N>, draft: &mut Draft<N>) -> Result<Solved, TickError> {
         let (b, asked) = (problem.bounds, problem.asked());
         for i in 0..asked.len() {
             let excess = b.excess(i, asked[i]);
             if excess != 0.0 {
                 let side = if excess > 0.0 { Side::Upper } else { Side::Lower };
-                out.info.saturations.push(Saturation::new(i, side));
+                draft.saturations.push(Saturation::new(i, side));
             }
         }
-        out.command.copy_from(&out.clipped);
+        draft.command_clipped();
         Ok(Solved::clipped())
     }
 

@@ -166,6 +166,17 @@ where
         self.lower.is_empty()
     }
 
+    /// Make this box a copy of `other` (same size), keeping the storage (no allocation).
+    pub fn copy_from(&mut self, other: &Self) {
+        self.lower.copy_from(&other.lower);
+        self.upper.copy_from(&other.upper);
+        self.lower_limit.copy_from(&other.lower_limit);
+        self.upper_limit.copy_from(&other.upper_limit);
+        self.conflicts.clear();
+        let room = self.conflicts.capacity().min(other.conflicts.len());
+        self.conflicts.extend_from_slice(&other.conflicts[..room]);
+    }
+
     /// Make every side infinite again, keeping the storage (no allocation).
     pub fn reset(&mut self) {
         self.lower.fill(f64::NEG_INFINITY);

@@ -167,6 +167,13 @@ pub enum TickError {
         /// Redistribution stage (0-based) at which the factorisation failed.
         stage: usize,
     },
+    /// A block J_tᵀQJ_t + R of the receding-horizon QP is not numerically positive definite:
+    /// R > 0 rules it out in exact arithmetic, so the data overflowed f64.
+    #[error("the horizon QP's Hessian block of planned tick {tick} is not numerically positive definite")]
+    PlanNotPositiveDefinite {
+        /// The planned tick (0: the applied command).
+        tick: usize,
+    },
     /// An allocator's own solver failed (a decomposition that did not pass its check, a QP
     /// that did not converge).
     #[error("allocator {allocator} failed: {reason}")]

@@ -63,8 +63,8 @@ pub mod windup;
 
 pub use active_set::{kkt_violation, ActiveSetSettings, ActiveSetWls, DenseKernels, PlainKernels, WarmStart};
 pub use allocator::{
-    performance_index, Allocates, Allocation, Clip, ControlAllocator, Demand, Problem, Saturation, Solved, TickInfo,
-    TickStatus, UnmetSource,
+    performance_index, Allocate, Allocates, Allocation, Clip, ControlAllocator, Demand, Draft, Problem, Saturation,
+    Solved, TickInfo, TickStatus,
 };
 pub use bounds::{Bounds, Conflict, Limit, Side};
 pub use error::{Quantity, SetupError, TickError};
@@ -72,7 +72,9 @@ pub use limiter::{
     AccelerationLimiter, FrozenLimiter, KeepOutInterval, Limiter, PositionLimiter, RateLimiter, TickContext, Unlimited,
 };
 pub use plant::{ForwardMap, LinearPlant, Plant};
-pub use prioritized::{Level, LevelReport, Prioritized, PrioritizedSettings, TickPath};
+pub use prioritized::{
+    Level, LevelReport, Prioritized, PrioritizedSettings, TickPath, PRICE_TOLERANCE, RANK_TOLERANCE,
+};
 pub use refine::{RefineSettings, Refined, RefinementInfo};
 pub use weights::Weights;
 pub use windup::{run_sequential, MaskedGain, OrderPolicy, SequentialBackend, WindupFeedback, WindupSettings};

@@ -19,7 +19,7 @@ use crate::math::sqrt;
 use nalgebra::{DefaultAllocator, OMatrix, OVector};
 
 use crate::active_set::{ActiveSetSettings, ActiveSetWls};
-use crate::allocator::{Allocates, Allocation, ControlAllocator, Problem, Solved, TickStatus, UnmetSource};
+use crate::allocator::{staged, Allocates, Allocation, ControlAllocator, Draft, Problem, Solved, TickStatus};
 use crate::error::{SetupError, TickError};
 use crate::plant::ForwardMap;
 use crate::weights::Weights;
@@ -114,6 +114,9 @@ where
     candidate_error: OVector<f64, P::Outputs>,
     target: OVector<f64, P::Outputs>,
     preferred: OVector<f64, P::Actuators>,
+    /// The answer kept so far (the wrapped allocator's, then each accepted correction's) and
+    /// the correction being tried.
+    best: Allocation<P::Actuators>,
     candidate: Allocation<P::Actuators>,
 }
 
@@ -139,6 +142,7 @@ where
             candidate_error: OVector::zeros_generic(m, nalgebra::U1),
             target: OVector::zeros_generic(m, nalgebra::U1),
             preferred: OVector::zeros_generic(n, nalgebra::U1),
+            best: Allocation::new(n),
             candidate: Allocation::new(n),
         }
     }
@@ -173,20 +177,26 @@ where
     fn solve_raw(
         &mut self,
         problem: &Problem<'_, P::Outputs, P::Actuators>,
-        out: &mut Allocation<P::Actuators>,
+        draft: &mut Draft<P::Actuators>,
     ) -> Result<Solved, TickError> {
         let Some(command) = problem.command() else {
             return Err(TickError::UnsupportedForm { allocator: self.name() });
         };
-        self.first.allocate(problem, out)?;
+        // The wrapped allocator and the corrector are staged with this tick and committed or
+        // aborted with it.
+        staged(&mut self.first, problem, &mut self.best)?;
+        let out = &mut self.best;
         let mut iterations = out.info.iterations;
         let mut info = RefinementInfo {
             linearized_cost: out.info.cost,
             ..RefinementInfo::default()
         };
+        let converged = out.info.status != TickStatus::IterationLimit;
+        draft.command.copy_from(&out.command);
+        draft.saturations.clone_from(&out.info.saturations);
         if out.command == *command {
             // The ideal command itself: its output is the desired one, nothing to refine.
-            out.info.refinement = Some(info);
+            draft.set_refinement(info);
             return Ok(Solved::exact(iterations));
         }
         let max = self.settings.max_refinements;
@@ -202,12 +212,13 @@ where
         (info.error_before, info.error_after) = (error, error);
         // The R anchor stays the paper's clamp(q).
         self.preferred.copy_from(&out.clipped);
+        let mut converged = converged;
         while info.refinements < max && error > self.settings.tolerance {
             // v = J·u + e: the output wanted, on the linearisation at u.
-            self.target.gemv(1.0, &self.j, &out.command, 0.0);
+            self.target.gemv(1.0, &self.j, &self.best.command, 0.0);
             self.target += &self.error;
             let correction = Problem::target(&self.j, &self.target, &self.preferred, problem.bounds);
-            self.corrector.allocate(&correction, &mut self.candidate)?;
+            staged(&mut self.corrector, &correction, &mut self.candidate)?;
             iterations += self.candidate.info.iterations;
             let last = info.refinements + 1 == max;
             let reached = if last {
@@ -222,25 +233,38 @@ where
                 break;
             }
             // Take it: swap buffers, no copy, no allocation.
-            core::mem::swap(out, &mut self.candidate);
+            core::mem::swap(&mut self.best, &mut self.candidate);
             core::mem::swap(&mut self.error, &mut self.candidate_error);
             core::mem::swap(&mut self.j, &mut self.candidate_j);
             error = candidate;
-            info.linearized_cost = out.info.cost;
+            info.linearized_cost = self.best.info.cost;
             info.refinements += 1;
+            converged = self.best.info.status != TickStatus::IterationLimit;
+            draft.command.copy_from(&self.best.command);
+            draft.saturations.clone_from(&self.best.info.saturations);
         }
         info.error_after = error;
-        let converged = out.info.status != TickStatus::IterationLimit;
-        out.info.refinement = Some(info);
+        draft.set_refinement(info);
         // J·(u − q) ≈ −(forward(q) ⊖ forward(u)): the true unmet output, measured.
-        out.info.unmet.clear();
-        out.info.unmet.extend(self.error.iter().map(|e| -e));
+        let unmet = draft.measured_unmet();
+        unmet.clear();
+        unmet.extend(self.error.iter().map(|e| -e));
         let solved = if converged {
             Solved::exact(iterations)
         } else {
             Solved::capped(iterations)
         };
-        Ok(solved.with_unmet(UnmetSource::Measured))
+        Ok(solved.measured())
+    }
+
+    fn commit(&mut self) {
+        self.first.commit();
+        self.corrector.commit();
+    }
+
+    fn abort(&mut self) {
+        self.first.abort();
+        self.corrector.abort();
     }
 
     fn weights(&self) -> Option<&Weights<P::Outputs, P::Actuators>> {

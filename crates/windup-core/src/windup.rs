@@ -19,7 +19,7 @@ use alloc::vec::Vec;
 use nalgebra::{allocator::Allocator, Cholesky, DefaultAllocator, Dim, OMatrix, OVector};
 
 use crate::active_set::{ldlt_solve, DenseKernels, PlainKernels};
-use crate::allocator::{Allocation, ControlAllocator, Demand, Problem, Saturation, Solved};
+use crate::allocator::{ControlAllocator, Demand, Draft, Problem, Saturation, Solved};
 use crate::bounds::{Bounds, Side};
 use crate::error::{Quantity, SetupError, TickError};
 use crate::weights::Weights;
@@ -146,7 +146,7 @@ where
 /// | Q, R | [`Weights::q`], [`Weights::r`] |
 /// | I* | the actuators with `held == false` |
 /// | Δq | [`Saturation::redistributed`] of each held actuator |
-/// | q* | [`Allocation::supplemental`] |
+/// | q* | [`crate::Allocation::supplemental`] |
 ///
 /// The scheme starts from the ideal command q (the paper's q* is a supplement to it). Each column
 /// re-optimises the free actuators from a stationary point, so given the final held set S the
@@ -167,6 +167,8 @@ where
     ws: Workspace<M, N>,
     /// Saturation order of the previous tick (capacity n, never reallocated).
     previous_order: Vec<usize>,
+    /// This tick's order, the next tick's once it commits.
+    pending_order: Vec<usize>,
 }
 
 impl<M: Dim, N: Dim> WindupFeedback<M, N>
@@ -198,6 +200,7 @@ where
             settings,
             ws,
             previous_order: Vec::with_capacity(n.value()),
+            pending_order: Vec::with_capacity(n.value()),
         }
     }
 
@@ -441,17 +444,19 @@ where
         jacobian: &OMatrix<f64, M, N>,
         q: &OVector<f64, N>,
         bounds: &Bounds<N>,
-        out: &mut Allocation<N>,
+        out: &mut Draft<N>,
     ) -> Result<Solved, TickError> {
         self.ws.held.fill(false);
         // The paper's q* is a supplement to the *ideal* command: start from q, hold violators.
         self.ws.desired.copy_from(q);
-        let mut previous = core::mem::take(&mut self.previous_order);
+        let previous = core::mem::take(&mut self.previous_order);
         let settings = self.settings;
         let tick = Problem::ideal(jacobian, q, bounds);
-        let result = run_sequential(self, &tick, &settings, &mut previous, &mut out.info.saturations);
+        let result = run_sequential(self, &tick, &settings, &previous, &mut out.saturations);
         self.previous_order = previous;
         let stages = result?;
+        self.pending_order.clear();
+        self.pending_order.extend(out.saturations.iter().map(|s| s.actuator));
         out.command.copy_from(&self.ws.desired);
         Ok(Solved::exact(stages))
     }
@@ -479,13 +484,13 @@ where
 /// The paper's sequential scheme over `backend`, whose command starts at the ideal one: hold
 /// the next actuator outside its box in the order of `settings` (the previous tick's order
 /// first, `previous_order`, then by overshoot), redistribute its demand, until every actuator
-/// is inside its box or held. Fills `saturations` in order of holding and returns the number of
-/// columns computed; `previous_order` becomes this tick's order.
+/// is inside its box or held. Fills `saturations` in order of holding (the next tick's
+/// `previous_order`) and returns the number of columns computed.
 pub fn run_sequential<M: Dim, N: Dim, B: SequentialBackend<M, N>>(
     backend: &mut B,
     problem: &Problem<'_, M, N>,
     settings: &WindupSettings,
-    previous_order: &mut Vec<usize>,
+    previous_order: &[usize],
     saturations: &mut Vec<Saturation>,
 ) -> Result<usize, TickError>
 where
@@ -524,8 +529,6 @@ where
         backend.redistribute(i, delta, stages, saturations);
         stages += 1;
     }
-    previous_order.clear();
-    previous_order.extend(saturations.iter().map(|s| s.actuator));
     Ok(stages)
 }
 
@@ -639,8 +642,12 @@ where
 {
     /// The paper's form as the paper does it; the control-allocation form through its
     /// unconstrained optimum as the ideal command, reported in that form.
-    fn solve_raw(&mut self, problem: &Problem<'_, M, N>, out: &mut Allocation<N>) -> Result<Solved, TickError> {
-        self.with_ideal(problem, |s, q| s.sequential(problem.jacobian, q, problem.bounds, out))
+    fn solve_raw(&mut self, problem: &Problem<'_, M, N>, draft: &mut Draft<N>) -> Result<Solved, TickError> {
+        self.with_ideal(problem, |s, q| s.sequential(problem.jacobian, q, problem.bounds, draft))
+    }
+
+    fn commit(&mut self) {
+        core::mem::swap(&mut self.previous_order, &mut self.pending_order);
     }
 
     fn weights(&self) -> Option<&Weights<M, N>> {
@@ -697,7 +704,7 @@ fn masked_tick<M: Dim, N: Dim>(
     held: &mut Vec<(usize, Side)>,
     problem: &Problem<'_, M, N>,
     q: &OVector<f64, N>,
-    out: &mut Allocation<N>,
+    out: &mut Draft<N>,
 ) -> Result<Solved, TickError>
 where
     DefaultAllocator: Allocator<M, N> + Allocator<N, N> + Allocator<N> + Allocator<M>,
@@ -717,13 +724,13 @@ where
     for &(i, side) in held.iter() {
         let mut s = Saturation::new(i, side);
         s.redistributed = Some(q[i] - b.side(i, side).0);
-        out.info.saturations.push(s);
+        out.saturations.push(s);
     }
     for i in 0..q.len() {
         let x = inner.ws.desired[i];
         if !inner.ws.held[i] && b.excess(i, x) != 0.0 {
             let side = if x > b.upper[i] { Side::Upper } else { Side::Lower };
-            out.info.saturations.push(Saturation::new(i, side));
+            out.saturations.push(Saturation::new(i, side));
         }
     }
     Ok(Solved::exact(stages))
@@ -735,7 +742,7 @@ where
 {
     /// As [`WindupFeedback`]'s: the control-allocation form through its unconstrained optimum as
     /// the ideal command.
-    fn solve_raw(&mut self, problem: &Problem<'_, M, N>, out: &mut Allocation<N>) -> Result<Solved, TickError> {
+    fn solve_raw(&mut self, problem: &Problem<'_, M, N>, out: &mut Draft<N>) -> Result<Solved, TickError> {
         let mut held = core::mem::take(&mut self.held);
         let result = self
             .inner

@@ -5,8 +5,9 @@ use nalgebra::{DMatrix, DVector, Dyn, SMatrix, SVector, U3};
 use proptest::prelude::*;
 use proptest::strategy::ValueTree;
 use windup_core::{
-    kkt_violation, ActiveSetSettings, ActiveSetWls, Allocation, Bounds, Clip, ControlAllocator, Limit, Problem,
-    Quantity, SetupError, Side, Solved, TickError, TickStatus, WarmStart, Weights, WindupFeedback, WindupSettings,
+    kkt_violation, ActiveSetSettings, ActiveSetWls, Allocate, Allocation, Bounds, Clip, ControlAllocator, Draft, Limit,
+    Problem, Quantity, SetupError, Side, Solved, TickError, TickStatus, WarmStart, Weights, WindupFeedback,
+    WindupSettings,
 };
 use windup_testkit::{outside, raw_answer, Case, Draws};
 
@@ -97,12 +98,11 @@ proptest! {
         let mut out = Allocation::new(Dyn(c.n()));
         let b = c.bounds();
         let p = Problem::ideal(&c.j, &c.command, &b);
-        let solved = raw_answer(&mut solver, &p, &mut out).unwrap();
+        let (raw, status) = raw_answer(&mut solver, &p, &mut out).unwrap();
         // The hook's own answer, before the final clamp, is inside the stated limits up to the
         // solver's boundary tolerance (round-off only).
-        let (i, d) = outside(c.lower.as_slice(), c.upper.as_slice(), out.command.as_slice());
+        let (i, d) = outside(c.lower.as_slice(), c.upper.as_slice(), &raw);
         prop_assert!(d <= settings.boundary_tolerance(), "raw u[{i}] {d:e} outside its box");
-        let status = out.settle(&p, Some(solver.weights()), solved, solver.boundary_tolerance()).unwrap();
         prop_assert_ne!(status, TickStatus::IterationLimit);
         let k = violation(&c, &out.command);
         prop_assert!(k <= 1e-9, "KKT violation {k:e}");
@@ -374,9 +374,9 @@ struct Sloppy {
 }
 
 impl ControlAllocator<nalgebra::U2, U3> for Sloppy {
-    fn solve_raw(&mut self, p: &Problem<'_, nalgebra::U2, U3>, out: &mut Allocation<U3>) -> Result<Solved, TickError> {
+    fn solve_raw(&mut self, p: &Problem<'_, nalgebra::U2, U3>, out: &mut Draft<U3>) -> Result<Solved, TickError> {
         self.calls += 1;
-        out.command.copy_from(&out.clipped);
+        out.command_clipped();
         out.command[0] = p.bounds.upper[0] + self.offset;
         Ok(Solved::exact(1))
     }
@@ -472,11 +472,10 @@ fn soak_of_100k_seeded_ticks_is_admissible_optimal_and_within_the_stated_bound()
             }
             let b = c.bounds();
             let p = Problem::ideal(&c.j, &c.command, &b);
-            let solved = raw_answer(&mut solver, &p, &mut out).unwrap();
+            let (raw, status) = raw_answer(&mut solver, &p, &mut out).unwrap();
             // The warm-started iterate itself, before the final clamp, is inside the stated limits.
-            let (i, d) = outside(c.lower.as_slice(), c.upper.as_slice(), out.command.as_slice());
+            let (i, d) = outside(c.lower.as_slice(), c.upper.as_slice(), &raw);
             assert!(d <= tolerance, "raw u[{i}] {d:e} outside its box at tick {tick}: {c:?}");
-            let status = out.settle(&p, Some(solver.weights()), solved, tolerance).unwrap();
             // The stated bound is the default cap: reaching it would end the tick unproven.
             assert_ne!(status, TickStatus::IterationLimit, "{c:?}");
             assert!(

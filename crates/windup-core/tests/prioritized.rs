@@ -6,8 +6,8 @@
 use nalgebra::{DMatrix, DVector, Dyn, SMatrix, SVector, U2, U4};
 use proptest::prelude::*;
 use windup_core::{
-    ActiveSetSettings, ActiveSetWls, Allocation, Bounds, ControlAllocator, Level, Limit, Prioritized,
-    PrioritizedSettings, Problem, SetupError, TickPath, TickStatus, Weights,
+    ActiveSetSettings, ActiveSetWls, Allocate, Allocation, Bounds, ControlAllocator, Level, Limit, Prioritized,
+    PrioritizedSettings, Problem, SetupError, TickPath, TickStatus, WarmStart, Weights,
 };
 use windup_testkit::outside;
 
@@ -626,14 +626,9 @@ fn repeated_tick(c: &Lex) -> Result<(Allocation<Dyn>, Allocation<Dyn>), TestCase
         solver.allocate(&p, &mut again).unwrap();
         let path = solver.last_path();
         if tick == 2 {
-            second_kept = path == TickPath::KeptFactored;
+            second_kept = path == TickPath::Kept;
         } else if second_kept {
-            let expected = if tick < 18 {
-                TickPath::KeptReused
-            } else {
-                TickPath::KeptMapped
-            };
-            prop_assert_eq!(path, expected, "tick {}", tick);
+            prop_assert_eq!(path, TickPath::Kept, "tick {}", tick);
         }
         let (i, d) = outside(c.lower.as_slice(), c.upper.as_slice(), again.command.as_slice());
         prop_assert_eq!(d, 0.0, "tick {}: actuator {} outside the box", tick, i);
@@ -735,7 +730,7 @@ proptest! {
     fn warm_start_changes_nothing(c in lex(5, 5, true), drift in proptest::collection::vec(-0.3f64..0.3, 5)) {
         let b = c.bounds();
         let mut warm = Prioritized::new(c.weights(), &c.levels(), PrioritizedSettings::default()).unwrap();
-        let mut cold = Prioritized::new(c.weights(), &c.levels(), PrioritizedSettings::default().with_warm_start(false)).unwrap();
+        let mut cold = Prioritized::new(c.weights(), &c.levels(), PrioritizedSettings::default().with_warm_start(WarmStart::Violators)).unwrap();
         let (mut a, mut z) = (Allocation::new(Dyn(c.n())), Allocation::new(Dyn(c.n())));
         for (t, &dv) in drift.iter().enumerate() {
             let v = c.v.map(|x| x + dv * t as f64);
@@ -880,9 +875,8 @@ fn bad_levels_are_typed_errors() {
             outputs: 3
         }
     );
-    assert!(s.with_max_iterations(0).is_err());
     assert!(s.with_rank_tolerance(1.0).is_err());
-    assert!(s.with_kkt_tolerance(f64::NAN).is_err());
+    assert!(ActiveSetSettings::default().with_kkt_tolerance(f64::NAN).is_err());
 }
 
 /// The stated bound holds at a cap of one iteration per sub-level: two levels and the final
@@ -893,7 +887,8 @@ fn a_capped_tick_stays_within_the_stated_bound() {
     let levels = [Level::new([0]), Level::new([1])];
     let uncapped = Prioritized::new(w.clone(), &levels, PrioritizedSettings::default()).unwrap();
     assert_eq!(uncapped.iteration_bound(), 3 * (4 * 4 + 16));
-    let settings = PrioritizedSettings::default().with_max_iterations(1).unwrap();
+    let settings =
+        PrioritizedSettings::default().with_active_set(ActiveSetSettings::default().with_max_iterations(3).unwrap());
     let mut solver = Prioritized::new(w, &levels, settings).unwrap();
     assert_eq!(solver.iteration_bound(), 3);
     let mut out = Allocation::new(U4);
@@ -937,7 +932,7 @@ fn kept_working_set_on_the_benchmark_problems() {
         let mut cold = Prioritized::new(
             case.weights.clone(),
             &case.levels,
-            PrioritizedSettings::default().with_warm_start(false),
+            PrioritizedSettings::default().with_warm_start(WarmStart::Violators),
         )
         .unwrap();
         let (mut a, mut z) = (
@@ -969,7 +964,6 @@ fn kept_working_set_on_the_benchmark_problems() {
         // one. With J fixed and no scaled level the factors are reused (the rows do not depend
         // on v) and from their 16th reuse the steps run as their map; a scaled level puts v in
         // the key, so those ticks refactor.
-        let scaled = case.levels.iter().any(Level::is_scaled);
         let mut fresh = Prioritized::new(case.weights.clone(), &case.levels, PrioritizedSettings::default()).unwrap();
         for fixed_j in [false, true] {
             let (warm, label) = if fixed_j {
@@ -983,7 +977,7 @@ fn kept_working_set_on_the_benchmark_problems() {
                 let p = Problem::target(&j, &v, &up, &case.bounds);
                 warm.allocate(&p, &mut a).unwrap();
                 kept += usize::from(a.info.iterations == subs + 1);
-                mapped += usize::from(warm.last_path() == TickPath::KeptMapped);
+                mapped += usize::from(warm.last_path() == TickPath::Kept);
                 cold.allocate(&p, &mut z).unwrap();
                 assert!(
                     (a.command - z.command).amax() < 1e-9,
@@ -1018,10 +1012,11 @@ fn kept_working_set_on_the_benchmark_problems() {
                     kept >= 48,
                     "{name}: only {kept} of 64 drifting ticks kept their working set"
                 );
-            } else if scaled {
-                assert_eq!(mapped, 0, "{name}: a scaled level's factors follow v");
             } else {
-                assert!(mapped >= 40, "{name}: only {mapped} of 64 fixed-J ticks ran the map");
+                assert!(
+                    mapped >= 48,
+                    "{name}: only {mapped} of 64 fixed-J ticks kept their working set"
+                );
             }
         }
         // J and v both fixed: the map serves a scaled level too.
@@ -1031,7 +1026,7 @@ fn kept_working_set_on_the_benchmark_problems() {
         for _ in 0..20 {
             warm.allocate(&p, &mut a).unwrap();
         }
-        assert_eq!(warm.last_path(), TickPath::KeptMapped, "{name}");
+        assert_eq!(warm.last_path(), TickPath::Kept, "{name}");
         cold.allocate(&p, &mut z).unwrap();
         assert!((a.command - z.command).amax() < 1e-9, "{name} fixed J and v");
     }

@@ -2,8 +2,8 @@
 
 use nalgebra::{DMatrix, DVector, Dyn, Matrix3, SMatrix, SVector, Vector3, U3};
 use windup_core::{
-    Allocation, Bounds, Clip, ControlAllocator, Limit, Problem, Quantity, SetupError, Side, TickError, TickStatus,
-    Weights, WindupFeedback, WindupSettings,
+    Allocate, Allocation, Bounds, Clip, ControlAllocator, Limit, Problem, Quantity, SetupError, Side, TickError,
+    TickStatus, Weights, WindupFeedback, WindupSettings,
 };
 
 fn weights3() -> Weights<U3, U3> {
@@ -163,10 +163,7 @@ fn bad_tick_input_is_a_typed_error() {
     ));
     // The clipping allocator validates too.
     let mut out = Allocation::new(U3);
-    assert!(
-        ControlAllocator::<U3, U3>::allocate(&mut Clip, &Problem::ideal(&j, &Vector3::zeros(), &empty), &mut out)
-            .is_err()
-    );
+    assert!(Allocate::<U3, U3>::allocate(&mut Clip, &Problem::ideal(&j, &Vector3::zeros(), &empty), &mut out).is_err());
 }
 
 #[test]

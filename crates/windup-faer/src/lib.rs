@@ -26,7 +26,7 @@ use faer::{Accum, Mat, MatMut, MatRef, Par};
 use nalgebra::DVector;
 use nalgebra::Dyn;
 use windup_core::{
-    run_sequential, ActiveSetSettings, ActiveSetWls, Allocation, ControlAllocator, Demand, DenseKernels, Problem,
+    run_sequential, ActiveSetSettings, ActiveSetWls, ControlAllocator, Demand, DenseKernels, Draft, Problem,
     SequentialBackend, Solved, TickError, Weights, WindupSettings,
 };
 
@@ -48,6 +48,8 @@ pub struct FaerWindup {
     desired: Vec<f64>,
     held: Vec<bool>,
     previous_order: Vec<usize>,
+    /// This tick's order, the next tick's once it commits.
+    pending_order: Vec<usize>,
     /// The control-allocation form's unconstrained optimum, the ideal command of such a tick.
     ideal: DVector<f64>,
     /// v − J·u_p of that form (m).
@@ -87,6 +89,7 @@ impl FaerWindup {
             desired: vec![0.0; n],
             held: vec![false; n],
             previous_order: Vec::with_capacity(n),
+            pending_order: Vec::with_capacity(n),
             ideal: DVector::zeros(n),
             residual: vec![0.0; m],
             scratch: MemBuffer::new(req),
@@ -243,7 +246,7 @@ impl FaerWindup {
         &mut self,
         problem: &Problem<'_, Dyn, Dyn>,
         q: &DVector<f64>,
-        out: &mut Allocation<Dyn>,
+        out: &mut Draft<Dyn>,
     ) -> Result<Solved, TickError> {
         let n = problem.bounds.len();
         self.desired.copy_from_slice(q.as_slice());
@@ -251,11 +254,13 @@ impl FaerWindup {
         self.free.clear();
         self.free.extend(0..n);
         let tick = Problem::ideal(problem.jacobian, q, problem.bounds);
-        let mut previous = core::mem::take(&mut self.previous_order);
+        let previous = core::mem::take(&mut self.previous_order);
         let settings = self.settings;
-        let result = run_sequential(self, &tick, &settings, &mut previous, &mut out.info.saturations);
+        let result = run_sequential(self, &tick, &settings, &previous, &mut out.saturations);
         self.previous_order = previous;
         let stages = result?;
+        self.pending_order.clear();
+        self.pending_order.extend(out.saturations.iter().map(|s| s.actuator));
         out.command.as_mut_slice().copy_from_slice(&self.desired);
         Ok(Solved::exact(stages))
     }
@@ -264,7 +269,7 @@ impl FaerWindup {
 impl ControlAllocator<Dyn, Dyn> for FaerWindup {
     /// The paper's form as the paper does it; the control-allocation form through its
     /// unconstrained optimum as the ideal command, as [`windup_core::WindupFeedback`] does.
-    fn solve_raw(&mut self, problem: &Problem<'_, Dyn, Dyn>, out: &mut Allocation<Dyn>) -> Result<Solved, TickError> {
+    fn solve_raw(&mut self, problem: &Problem<'_, Dyn, Dyn>, out: &mut Draft<Dyn>) -> Result<Solved, TickError> {
         match problem.demand {
             Demand::Command(q) => self.sequential(problem, q, out),
             Demand::Target { output, preferred } => {
@@ -285,6 +290,10 @@ impl ControlAllocator<Dyn, Dyn> for FaerWindup {
 
     fn boundary_tolerance(&self) -> f64 {
         self.settings.boundary_tolerance()
+    }
+
+    fn commit(&mut self) {
+        core::mem::swap(&mut self.previous_order, &mut self.pending_order);
     }
 
     fn reset(&mut self) {

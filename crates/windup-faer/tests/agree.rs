@@ -3,7 +3,8 @@
 use nalgebra::{DMatrix, DVector, Dyn};
 use proptest::prelude::*;
 use windup_core::{
-    Allocation, Bounds, ControlAllocator, Limit, OrderPolicy, Problem, Weights, WindupFeedback, WindupSettings,
+    Allocate, Allocation, Bounds, ControlAllocator, Limit, OrderPolicy, Problem, Weights, WindupFeedback,
+    WindupSettings,
 };
 use windup_faer::FaerWindup;
 

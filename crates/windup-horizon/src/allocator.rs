@@ -4,8 +4,8 @@
 use nalgebra::{DefaultAllocator, Dim, OMatrix, OVector};
 
 use windup_core::{
-    Allocates, Allocation, Bounds, ControlAllocator, ForwardMap, Limit, Problem, Saturation, SetupError, Side, Solved,
-    TickError, TickStatus, UnmetSource, Weights,
+    AccelerationLimiter, Allocate, Allocates, Allocation, Bounds, ControlAllocator, Draft, ForwardMap, Limit, Limiter,
+    Problem, RateLimiter, Saturation, SetupError, Side, Solved, TickContext, TickError, TickStatus, Weights,
 };
 
 use crate::qp::{BandedQp, QpOutcome};
@@ -201,6 +201,40 @@ where
     P: ForwardMap,
     DefaultAllocator: Allocates<P::Outputs, P::Actuators>,
 {
+    core: Core<P>,
+    /// The streaming tick's box: the caller's, tightened by the rate and acceleration limits
+    /// from the applied command ([`HorizonAllocator::tick`] settles against it), and a zero J
+    /// of the plant's size for its problem.
+    limited: Bounds<P::Actuators>,
+    frame: OMatrix<f64, P::Outputs, P::Actuators>,
+}
+
+/// What one tick leaves for the next: committed when the tick settles.
+#[derive(Debug, Clone)]
+struct Memory<N: Dim, M: Dim>
+where
+    DefaultAllocator: nalgebra::allocator::Allocator<N> + nalgebra::allocator::Allocator<M>,
+{
+    /// The plan (flat, tick-major), its length and its linearised unmet demand.
+    plan: Vec<f64>,
+    planned_len: usize,
+    unmet: Vec<f64>,
+    /// The QP's working set shifted one tick, the next tick's warm start.
+    warm: Vec<usize>,
+    /// The applied command and its rate.
+    previous: OVector<f64, N>,
+    velocity: OVector<f64, N>,
+    report: HorizonReport,
+    _outputs: core::marker::PhantomData<M>,
+}
+
+/// The allocator's data and workspace; [`HorizonAllocator`] adds the streaming tick's box.
+#[derive(Debug)]
+struct Core<P>
+where
+    P: ForwardMap,
+    DefaultAllocator: Allocates<P::Outputs, P::Actuators>,
+{
     plant: P,
     weights: Weights<P::Outputs, P::Actuators>,
     limits: PlanLimits<P::Actuators>,
@@ -211,16 +245,16 @@ where
     /// ū (flat, tick-major).
     lin: Vec<f64>,
     guess: Vec<f64>,
-    plan: Vec<f64>,
-    planned_len: usize,
-    unmet: Vec<f64>,
-    warm: Vec<usize>,
     point: OVector<f64, P::Actuators>,
     anchor: OVector<f64, P::Actuators>,
     target: OVector<f64, P::Outputs>,
-    previous: OVector<f64, P::Actuators>,
-    velocity: OVector<f64, P::Actuators>,
-    report: HorizonReport,
+    /// The plan's rate and acceleration limits as the limiters that tighten the tick's box.
+    rate_limiter: Option<RateLimiter<P::Actuators>>,
+    acceleration_limiter: Option<AccelerationLimiter<P::Actuators>>,
+    /// The last good tick's memory, and the one the tick in progress writes.
+    now: Memory<P::Actuators, P::Outputs>,
+    next: Memory<P::Actuators, P::Outputs>,
+    staged: bool,
 }
 
 impl<P> HorizonAllocator<P>
@@ -257,83 +291,101 @@ where
                 *s = a * limits.dt * limits.dt;
             }
         }
-        Ok(Self {
-            plant,
-            weights,
-            qp,
-            jac: vec![OMatrix::zeros_generic(m, n); h],
-            residual: vec![OVector::zeros_generic(m, nalgebra::U1); h],
-            lin: vec![0.0; k * h],
-            guess: vec![0.0; k * h],
+        let memory = Memory {
             plan: vec![0.0; k * h],
             planned_len: 0,
             unmet: vec![0.0; m.value() * h],
             warm: Vec::with_capacity(k * h),
-            point: OVector::zeros_generic(n, nalgebra::U1),
-            anchor: OVector::zeros_generic(n, nalgebra::U1),
-            target: OVector::zeros_generic(m, nalgebra::U1),
             previous: OVector::zeros_generic(n, nalgebra::U1),
             velocity: OVector::zeros_generic(n, nalgebra::U1),
-            limits,
-            settings,
             report: HorizonReport::default(),
+            _outputs: core::marker::PhantomData,
+        };
+        Ok(Self {
+            core: Core {
+                plant,
+                weights,
+                qp,
+                jac: vec![OMatrix::zeros_generic(m, n); h],
+                residual: vec![OVector::zeros_generic(m, nalgebra::U1); h],
+                lin: vec![0.0; k * h],
+                guess: vec![0.0; k * h],
+                point: OVector::zeros_generic(n, nalgebra::U1),
+                anchor: OVector::zeros_generic(n, nalgebra::U1),
+                target: OVector::zeros_generic(m, nalgebra::U1),
+                next: memory.clone(),
+                now: memory,
+                staged: false,
+                rate_limiter: limits.rate.clone().map(RateLimiter::new).transpose()?,
+                acceleration_limiter: limits.acceleration.clone().map(AccelerationLimiter::new).transpose()?,
+                limits,
+                settings,
+            },
+            limited: Bounds::unbounded(n),
+            frame: OMatrix::zeros_generic(m, n),
         })
     }
 
     /// Start a run at rest at `initial` (actuator units): forget the plan.
     pub fn start(&mut self, initial: &OVector<f64, P::Actuators>) {
-        self.previous.copy_from(initial);
-        self.velocity.fill(0.0);
-        self.planned_len = 0;
-        self.warm.clear();
+        self.core.start(initial);
     }
 
     /// The last tick's QP (its data and solution), e.g. to hand the same QP to another solver.
     pub fn qp(&self) -> &BandedQp<P::Actuators> {
-        &self.qp
+        &self.core.qp
     }
 
     /// The plant.
     pub fn plant(&self) -> &P {
-        &self.plant
+        &self.core.plant
     }
 
     /// The settings.
     pub fn settings(&self) -> &HorizonSettings {
-        &self.settings
+        &self.core.settings
     }
 
     /// The weights Q and R.
     pub fn weights(&self) -> &Weights<P::Outputs, P::Actuators> {
-        &self.weights
+        &self.core.weights
     }
 
-    /// What the last tick's plan was.
+    /// What the last good tick's plan was.
     pub fn report(&self) -> &HorizonReport {
-        &self.report
+        &self.core.now.report
     }
 
-    /// Ticks in the last plan.
+    /// Ticks in the last good plan.
     pub fn planned_len(&self) -> usize {
-        self.planned_len
+        self.core.now.planned_len
     }
 
-    /// The last plan's command for planned tick `t` (0: the applied one), actuator units.
+    /// The last good plan's command for planned tick `t` (0: the applied one), actuator units.
     pub fn planned(&self, t: usize) -> &[f64] {
-        let n = self.previous.len();
-        &self.plan[t * n..(t + 1) * n]
+        let n = self.core.now.previous.len();
+        &self.core.now.plan[t * n..(t + 1) * n]
     }
 
-    /// The last plan's linearised unmet demand J_t(u_t − ū_t) − e_t at planned tick `t`
+    /// The last good plan's linearised unmet demand J_t(u_t − ū_t) − e_t at planned tick `t`
     /// (output units, the rows of J).
     pub fn planned_unmet(&self, t: usize) -> &[f64] {
-        let m = self.target.len();
-        &self.unmet[t * m..(t + 1) * m]
+        let m = self.core.target.len();
+        &self.core.now.unmet[t * m..(t + 1) * m]
+    }
+
+    /// The command applied last (actuator units): the start, or the last good tick's u_0.
+    pub fn previous(&self) -> &OVector<f64, P::Actuators> {
+        &self.core.now.previous
     }
 
     /// One tick of the streaming form: `preview` holds this tick's ideal command first, then
     /// those of the following ticks (as many as known; the first `horizon` are used), `bounds`
-    /// this tick's box from the limiters. Validates, plans, settles into `out`.
+    /// this tick's box from the caller's limiters. The allocator tightens that box itself with
+    /// its rate (and acceleration) limits from the command it applied last, so the applied
+    /// command keeps them whatever box the caller passes; then it validates, plans and settles
+    /// into `out` through the one driver ([`Allocate::allocate`]). On error `out` and the plan
+    /// are those of the last good tick.
     pub fn tick(
         &mut self,
         preview: &[OVector<f64, P::Actuators>],
@@ -347,28 +399,67 @@ where
                 found: 0,
             });
         };
-        let problem = Problem::ideal(&self.jac[0], q0, bounds);
-        let (m, n) = self.plant.dims();
-        problem.validate(Some((m.value(), n.value())))?;
-        let h = preview.len().min(self.settings.horizon);
+        bounds.validate()?;
+        let h = preview.len().min(self.core.settings.horizon);
         for q in &preview[1..h] {
-            Problem::ideal(&self.jac[0], q, bounds).validate(None)?;
+            Problem::ideal(&self.frame, q, bounds).validate(None)?;
         }
-        out.begin(&problem)?;
-        let solved = self.solve_into(preview, bounds, out)?;
-        let problem = Problem::ideal(&self.jac[0], q0, bounds);
-        out.settle(&problem, Some(&self.weights), solved, BOUNDARY_TOLERANCE)
+        self.core.tighten(bounds, &mut self.limited);
+        // The driver's problem: the tick's ideal command in the tightened box. Its J only sizes
+        // the tick (the plan linearises along ū and measures the unmet output through the
+        // forward map), so it is a zero matrix of the plant's size.
+        let problem = Problem::ideal(&self.frame, q0, &self.limited);
+        Stream {
+            core: &mut self.core,
+            preview,
+        }
+        .allocate(&problem, out)
+    }
+}
+
+impl<P> Core<P>
+where
+    P: ForwardMap,
+    DefaultAllocator: Allocates<P::Outputs, P::Actuators>,
+{
+    fn start(&mut self, initial: &OVector<f64, P::Actuators>) {
+        self.now.previous.copy_from(initial);
+        self.now.velocity.fill(0.0);
+        self.now.planned_len = 0;
+        self.now.warm.clear();
+        self.staged = false;
     }
 
-    /// The plan into `out.command` (u_0) and `out.info` (saturations, measured unmet); the
-    /// allocator's state (plan, previous command) moves on only when it succeeds.
+    /// `bounds` tightened into `out` by the plan's rate and acceleration limits from the
+    /// command applied last (the limiters every other allocator's loop runs), conflicts
+    /// resolved by the limits' priority.
+    fn tighten(&mut self, bounds: &Bounds<P::Actuators>, out: &mut Bounds<P::Actuators>) {
+        out.copy_from(bounds);
+        let ctx = TickContext {
+            previous: &self.now.previous,
+            previous_velocity: &self.now.velocity,
+            time: 0.0,
+            dt: self.limits.dt,
+        };
+        if let Some(rate) = &mut self.rate_limiter {
+            rate.tighten(&ctx, out);
+        }
+        if let Some(acceleration) = &mut self.acceleration_limiter {
+            acceleration.tighten(&ctx, out);
+        }
+        out.resolve_conflicts();
+    }
+
+    /// The plan into `out.command` (u_0), its saturations and measured unmet; `bounds` is the
+    /// tick's box already tightened by [`Core::tighten`]. What the next tick starts from is
+    /// staged in `next` and made current by [`Core::commit`].
     fn solve_into(
         &mut self,
         preview: &[OVector<f64, P::Actuators>],
         bounds: &Bounds<P::Actuators>,
-        out: &mut Allocation<P::Actuators>,
+        out: &mut Draft<P::Actuators>,
     ) -> Result<Solved, TickError> {
-        let n = self.previous.len();
+        let n = self.now.previous.len();
         let m = self.target.len();
         let h = preview.len().min(self.settings.horizon);
         self.qp.set_horizon(h);
@@ -389,14 +480,14 @@ where
                 }
             }
         }
-        self.qp.before_mut().copy_from_slice(self.previous.as_slice());
+        self.qp.before_mut().copy_from_slice(self.now.previous.as_slice());
         // The start: the previous plan shifted, else the preview.
         for t in 0..h {
             let dst = &mut self.guess[t * n..(t + 1) * n];
-            if self.planned_len >= 2 {
-                let last = self.planned_len - 1;
+            if self.now.planned_len >= 2 {
+                let last = self.now.planned_len - 1;
                 let s = (t + 1).min(last);
-                dst.copy_from_slice(&self.plan[s * n..(s + 1) * n]);
+                dst.copy_from_slice(&self.now.plan[s * n..(s + 1) * n]);
                 if t + 1 > last {
                     // Past the previous plan: its last command, moved as the ideal moves since.
                     for i in 0..n {
@@ -450,17 +541,15 @@ where
                 constant += 0.5 * r[a] * self.anchor[a] * self.anchor[a];
             }
         }
-        let outcome = self.qp.solve(&self.warm).map_err(|e| TickError::SolverFailed {
-            allocator: "horizon",
-            reason: e.to_string(),
-        })?;
+        let outcome = self.qp.solve(&self.now.warm)?;
         let x = self.qp.solution();
         if !x.iter().all(|v| v.is_finite()) {
             return Err(TickError::Overflow);
         }
-        // Commit: the plan, its unmet demand, the warm start, the previous command.
-        self.plan[..h * n].copy_from_slice(x);
-        self.planned_len = h;
+        // Staged: the plan, its unmet demand, the warm start, the applied command.
+        let next = &mut self.next;
+        next.plan[..h * n].copy_from_slice(x);
+        next.planned_len = h;
         for t in 0..h {
             let j = &self.jac[t];
             for o in 0..m {
@@ -468,11 +557,11 @@ where
                 for a in 0..n {
                     s += j[(o, a)] * (x[t * n + a] - self.lin[t * n + a]);
                 }
-                self.unmet[t * m + o] = s;
+                next.unmet[t * m + o] = s;
             }
         }
-        self.qp.shifted_working_set(&mut self.warm);
-        self.report = HorizonReport {
+        self.qp.shifted_working_set(&mut next.warm);
+        next.report = HorizonReport {
             planned: h,
             qp: outcome,
             rows_off: self.qp.rows_off(),
@@ -485,34 +574,30 @@ where
                 let side = if upper { Side::Upper } else { Side::Lower };
                 let mut s = Saturation::new(i, side);
                 s.multiplier = Some(l);
-                out.info.saturations.push(s);
+                out.saturations.push(s);
             }
         }
         // The true unmet output of u_0, measured through the forward map.
         let desired = self.plant.forward(&preview[0]);
         let reached = self.plant.forward(&out.command);
         self.plant.output_error(&desired, &reached, &mut self.target);
-        out.info.unmet.clear();
-        out.info.unmet.extend(self.target.iter().map(|e| -e));
+        let unmet = out.measured_unmet();
+        unmet.clear();
+        unmet.extend(self.target.iter().map(|e| -e));
         let dt = self.limits.dt;
         for i in 0..n {
-            self.velocity[i] = (out.command[i] - self.previous[i]) / dt;
+            self.next.velocity[i] = (out.command[i] - self.now.previous[i]) / dt;
         }
-        self.previous.copy_from(&out.command);
+        self.next.previous.copy_from(&out.command);
+        self.staged = true;
         let solved = if outcome.converged {
             Solved::exact(outcome.iterations)
         } else {
             Solved::capped(outcome.iterations)
         };
-        Ok(solved.with_unmet(UnmetSource::Measured))
+        Ok(solved.measured())
     }
-}
 
-impl<P> HorizonAllocator<P>
-where
-    P: ForwardMap,
-    DefaultAllocator: Allocates<P::Outputs, P::Actuators>,
-{
     /// The R anchor of planned tick `t`: q_t clamped into a box around the plan. At t = 0 the
     /// tick's own box, i.e. the per-tick criterion's clamp(q); at later ticks the position
     /// range intersected with one tick's reach (rate·dt, and accel·dt² where configured) around
@@ -548,6 +633,61 @@ where
             self.anchor[i] = q[i].clamp(lo, hi);
         }
     }
+
+    fn commit(&mut self) {
+        if self.staged {
+            core::mem::swap(&mut self.now, &mut self.next);
+            self.staged = false;
+        }
+    }
+
+    fn abort(&mut self) {
+        self.staged = false;
+    }
+}
+
+/// The streaming tick through the driver: the core and this tick's preview window.
+struct Stream<'a, P>
+where
+    P: ForwardMap,
+    DefaultAllocator: Allocates<P::Outputs, P::Actuators>,
+{
+    core: &'a mut Core<P>,
+    preview: &'a [OVector<f64, P::Actuators>],
+}
+
+impl<P> ControlAllocator<P::Outputs, P::Actuators> for Stream<'_, P>
+where
+    P: ForwardMap,
+    DefaultAllocator: Allocates<P::Outputs, P::Actuators>,
+{
+    fn solve_raw(
+        &mut self,
+        problem: &Problem<'_, P::Outputs, P::Actuators>,
+        draft: &mut Draft<P::Actuators>,
+    ) -> Result<Solved, TickError> {
+        self.core.solve_into(self.preview, problem.bounds, draft)
+    }
+
+    fn weights(&self) -> Option<&Weights<P::Outputs, P::Actuators>> {
+        Some(&self.core.weights)
+    }
+
+    fn boundary_tolerance(&self) -> f64 {
+        BOUNDARY_TOLERANCE
+    }
+
+    fn commit(&mut self) {
+        self.core.commit();
+    }
+
+    fn abort(&mut self) {
+        self.core.abort();
+    }
+
+    fn name(&self) -> &'static str {
+        "horizon"
+    }
 }
 
 /// How far outside the tick's box u_0 may come out of the QP (round-off of the range-space
@@ -567,7 +707,9 @@ where
     inner: HorizonAllocator<P>,
     trajectory: &'a [OVector<f64, P::Actuators>],
     initial: OVector<f64, P::Actuators>,
+    /// The next tick (committed), and the one the tick in progress moves it to.
     tick: usize,
+    next_tick: usize,
 }
 
 impl<'a, P> Previewed<'a, P>
@@ -588,6 +730,7 @@ where
             trajectory,
             initial: initial.clone(),
             tick: 0,
+            next_tick: 0,
         }
     }
 
@@ -606,7 +749,7 @@ where
     fn solve_raw(
         &mut self,
         problem: &Problem<'_, P::Outputs, P::Actuators>,
-        out: &mut Allocation<P::Actuators>,
+        out: &mut Draft<P::Actuators>,
     ) -> Result<Solved, TickError> {
         let Some(q) = problem.command() else {
             return Err(TickError::UnsupportedForm { allocator: "horizon" });
@@ -618,13 +761,24 @@ where
                 reason: format!("tick {}: the ideal command is not the trajectory's next", self.tick),
             });
         }
-        let solved = self.inner.solve_into(preview, problem.bounds, out)?;
-        self.tick += 1;
+        let HorizonAllocator { core, limited, .. } = &mut self.inner;
+        core.tighten(problem.bounds, limited);
+        let solved = core.solve_into(preview, limited, out)?;
+        self.next_tick = self.tick + 1;
         Ok(solved)
     }
 
     fn weights(&self) -> Option<&Weights<P::Outputs, P::Actuators>> {
-        Some(&self.inner.weights)
+        Some(&self.inner.core.weights)
+    }
+
+    fn commit(&mut self) {
+        self.inner.core.commit();
+        self.tick = self.next_tick;
+    }
+
+    fn abort(&mut self) {
+        self.inner.core.abort();
     }
 
     fn boundary_tolerance(&self) -> f64 {

@@ -27,7 +27,7 @@
 
 use nalgebra::{allocator::Allocator, DefaultAllocator, Dim, OMatrix};
 
-use windup_core::SetupError;
+use windup_core::{SetupError, TickError};
 
 /// Kinds of constraint rows (the middle digit of a row id).
 const BOX: usize = 0;
@@ -364,16 +364,12 @@ where
 
     /// Solve from the projected start ([`BandedQp::project`]), with the rows of `warm` (ids from
     /// [`BandedQp::shifted_working_set`]) that are active at the start as the first working set.
-    pub fn solve(&mut self, warm: &[usize]) -> Result<QpOutcome, SetupError> {
+    pub fn solve(&mut self, warm: &[usize]) -> Result<QpOutcome, TickError> {
         let (n, h) = (self.n, self.h);
         let vars = n * h;
         for t in 0..h {
             let Some(chol) = self.hess[t].clone().cholesky() else {
-                return Err(SetupError::InvalidSetting {
-                    name: "horizon Hessian block",
-                    value: t as f64,
-                    reason: "must be symmetric positive definite",
-                });
+                return Err(TickError::PlanNotPositiveDefinite { tick: t });
             };
             self.hinv[t] = chol.inverse();
         }

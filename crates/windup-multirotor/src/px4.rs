@@ -34,7 +34,7 @@
 
 use nalgebra::{DMatrix, DVector, Dyn};
 use windup_core::{
-    Allocation, ControlAllocator, Demand, Problem, Quantity, Saturation, SetupError, Side, Solved, TickError,
+    ControlAllocator, Demand, Draft, Problem, Quantity, Saturation, SetupError, Side, Solved, TickError,
 };
 
 use crate::pinv::{pseudo_inverse, PseudoInverse};
@@ -237,14 +237,14 @@ impl Px4Desaturation {
     }
 
     /// The desaturated command into `out.command`, the motors at a bound into
-    /// `out.info.saturations`.
+    /// `out.saturations`.
     fn desaturated(
         &mut self,
         j: &DMatrix<f64>,
         wrench: &DVector<f64>,
         trim: Option<&DVector<f64>>,
         bounds: &windup_core::Bounds<Dyn>,
-        out: &mut Allocation<Dyn>,
+        out: &mut Draft<Dyn>,
     ) -> Result<Solved, TickError> {
         let n = j.ncols();
         if j.nrows() != 6 || n != self.min.len() {
@@ -331,7 +331,7 @@ impl Px4Desaturation {
             };
             let mut s = Saturation::new(i, side);
             s.redistributed = Some(u[i] - bounds.side(i, side).0);
-            out.info.saturations.push(s);
+            out.saturations.push(s);
         }
         Ok(Solved::exact(0))
     }
@@ -340,7 +340,7 @@ impl Px4Desaturation {
 impl ControlAllocator<Dyn, Dyn> for Px4Desaturation {
     /// The control-allocation form: the target is the desired wrench (PX4 order), the preferred
     /// command the actuator trim. The paper's form: the desired wrench is J·q, no trim.
-    fn solve_raw(&mut self, problem: &Problem<'_, Dyn, Dyn>, out: &mut Allocation<Dyn>) -> Result<Solved, TickError> {
+    fn solve_raw(&mut self, problem: &Problem<'_, Dyn, Dyn>, out: &mut Draft<Dyn>) -> Result<Solved, TickError> {
         match problem.demand {
             Demand::Command(q) => {
                 let wrench = problem.jacobian * q;
@@ -385,7 +385,7 @@ impl ThrustTorques {
 impl ControlAllocator<Dyn, Dyn> for ThrustTorques {
     /// The six-row problem through the baseline; the tick then settles on the plant's own four
     /// rows, so the unmet demand is (T, τx, τy, τz).
-    fn solve_raw(&mut self, problem: &Problem<'_, Dyn, Dyn>, out: &mut Allocation<Dyn>) -> Result<Solved, TickError> {
+    fn solve_raw(&mut self, problem: &Problem<'_, Dyn, Dyn>, out: &mut Draft<Dyn>) -> Result<Solved, TickError> {
         if problem.jacobian.nrows() != 4 {
             return Err(TickError::DimensionMismatch {
                 quantity: Quantity::Effectiveness,

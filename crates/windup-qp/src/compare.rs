@@ -11,7 +11,7 @@ use rand::{Rng, SeedableRng};
 use serde::Serialize;
 use windup_arm::SerialArm;
 use windup_core::{
-    kkt_violation, ActiveSetSettings, ActiveSetWls, Allocation, Bounds, Clip, ControlAllocator, Level, Limit,
+    kkt_violation, ActiveSetSettings, ActiveSetWls, Allocate, Allocation, Bounds, Clip, ControlAllocator, Level, Limit,
     MaskedGain, Prioritized, PrioritizedSettings, Problem, Side, Weights, WindupFeedback, WindupSettings,
 };
 use windup_sim::paper::{reproduce, Example, PaperSettings};
@@ -216,7 +216,7 @@ fn compare_prioritized(random: usize, rng: &mut StdRng) -> Result<PrioritizedSta
         let n = case.command.len();
         let preferred = DVector::zeros(n);
         let err = |e: String| CompareError::Solve(format!("prioritized-{k}: {e}"));
-        let settings = PrioritizedSettings::default().with_warm_start(false);
+        let settings = PrioritizedSettings::default().with_warm_start(windup_core::WarmStart::Violators);
         let mut solver = Prioritized::new(case.weights.clone(), &levels, settings).map_err(|e| err(e.to_string()))?;
         let mut out = Allocation::new(Dyn(n));
         let p = Problem::target(&case.j, &v, &preferred, &case.bounds);
@@ -337,7 +337,7 @@ pub fn compare(random: usize, seed: u64, paper: &PaperSettings) -> Result<Report
             timed(&mut stats[1].times_ns, || windup.allocate(&p, o_w)).map_err(err)?;
             timed(&mut stats[2].times_ns, || masked.allocate(&p, o_m)).map_err(err)?;
             timed(&mut stats[3].times_ns, || {
-                ControlAllocator::<Dyn, Dyn>::allocate(&mut Clip, &p, o_c)
+                Allocate::<Dyn, Dyn>::allocate(&mut Clip, &p, o_c)
             })
             .map_err(err)?;
             let qerr = |e: QpError| CompareError::Solve(format!("{}: {e}", seq.name));

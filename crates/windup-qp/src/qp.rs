@@ -4,9 +4,7 @@ use clarabel::solver::{
 };
 use nalgebra::{allocator::Allocator, DMatrix, DefaultAllocator, Dim};
 use thiserror::Error;
-use windup_core::{
-    Allocation, Bounds, ControlAllocator, Demand, Problem, Saturation, Side, Solved, TickError, Weights,
-};
+use windup_core::{Bounds, ControlAllocator, Demand, Draft, Problem, Saturation, Side, Solved, TickError, Weights};
 
 /// An error of the QP references.
 #[derive(Debug, Clone, PartialEq, Error)]
@@ -317,15 +315,15 @@ where
 
     /// The hook: Clarabel's answer, polished to the exact optimum of its active set and clamped
     /// into the box (removing interior-point slack), into `out.command`; the actuators at a
-    /// bound (within 1e-9 of the box width) into `out.info.saturations`.
-    fn solve_qp(&mut self, problem: &Problem<'_, M, N>, out: &mut Allocation<N>) -> Result<Solved, QpError>
+    /// bound (within 1e-9 of the box width) into `out.saturations`.
+    fn solve_qp(&mut self, problem: &Problem<'_, M, N>, out: &mut Draft<N>) -> Result<Solved, QpError>
     where
         DefaultAllocator: Allocator<M, N>,
     {
         check_finite_box(problem.bounds)?;
         let n = problem.bounds.len();
         let b = problem.bounds;
-        let (h, g) = normal_equations(problem, &self.weights, anchor(problem, out.clipped.as_slice()));
+        let (h, g) = normal_equations(problem, &self.weights, anchor(problem, out.clipped().as_slice()));
         let idx: Vec<usize> = (0..n).collect();
         let p_vals = upper_values(&h, &idx);
         let lin: Vec<f64> = g.iter().map(|v| -v).collect();
@@ -379,7 +377,7 @@ where
                 None
             };
             if let Some(side) = side {
-                out.info.saturations.push(Saturation::new(i, side));
+                out.saturations.push(Saturation::new(i, side));
             }
         }
         Ok(Solved::exact(1))
@@ -390,7 +388,7 @@ impl<M: Dim, N: Dim> ControlAllocator<M, N> for BoxQp<M, N>
 where
     DefaultAllocator: Allocator<M, N> + Allocator<M> + Allocator<N>,
 {
-    fn solve_raw(&mut self, problem: &Problem<'_, M, N>, out: &mut Allocation<N>) -> Result<Solved, TickError> {
+    fn solve_raw(&mut self, problem: &Problem<'_, M, N>, out: &mut Draft<N>) -> Result<Solved, TickError> {
         self.solve_qp(problem, out).map_err(|e| e.into_tick("qp-box"))
     }
 
@@ -532,20 +530,20 @@ where
 {
     /// The optimum with [`ActiveSetQp::held`] at its sides, then clipped into the box (the free
     /// actuators are unconstrained in this QP): held and clipped actuators are the saturations.
-    fn solve_raw(&mut self, problem: &Problem<'_, M, N>, out: &mut Allocation<N>) -> Result<Solved, TickError> {
+    fn solve_raw(&mut self, problem: &Problem<'_, M, N>, out: &mut Draft<N>) -> Result<Solved, TickError> {
         let held = core::mem::take(&mut self.held);
         let result = self.solve_with_held(problem, &held, &mut out.command);
         self.held = held;
         result.map_err(|e| e.into_tick("qp-active"))?;
         let b = problem.bounds;
         for &(i, side) in &self.held {
-            out.info.saturations.push(Saturation::new(i, side));
+            out.saturations.push(Saturation::new(i, side));
         }
         for i in 0..b.len() {
             let x = out.command[i];
             if b.excess(i, x) != 0.0 && !self.held.iter().any(|&(k, _)| k == i) {
                 let side = if x > b.upper[i] { Side::Upper } else { Side::Lower };
-                out.info.saturations.push(Saturation::new(i, side));
+                out.saturations.push(Saturation::new(i, side));
             }
         }
         b.clamp_in_place(out.command.as_mut_slice());

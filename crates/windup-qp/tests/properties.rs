@@ -3,7 +3,8 @@
 use nalgebra::{DMatrix, DVector, Dyn};
 use proptest::prelude::*;
 use windup_core::{
-    Allocation, Bounds, ControlAllocator, MaskedGain, Problem, Side, TickError, Weights, WindupFeedback, WindupSettings,
+    Allocate, Allocation, Bounds, ControlAllocator, MaskedGain, Problem, Side, TickError, Weights, WindupFeedback,
+    WindupSettings,
 };
 use windup_qp::{ActiveSetQp, BoxQp, QpSettings};
 use windup_testkit::{outside, raw_answer, Case, Draws};
@@ -128,8 +129,8 @@ proptest! {
             Box::new(BoxQp::new(c.weights(), QpSettings::default())),
         ];
         for a in &mut allocators {
-            raw_answer(a.as_mut(), &p, &mut out).unwrap();
-            let (i, d) = outside(c.lower.as_slice(), c.upper.as_slice(), out.command.as_slice());
+            let (raw, _) = raw_answer(a.as_mut(), &p, &mut out).unwrap();
+            let (i, d) = outside(c.lower.as_slice(), c.upper.as_slice(), &raw);
             // Each allocator's stated tolerance: 1e-12 for the sequential scheme, 0 for the two
             // that clamp their own answer.
             let tol = a.boundary_tolerance();

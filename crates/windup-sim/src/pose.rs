@@ -9,8 +9,8 @@
 use nalgebra::{DVector, Dyn, Matrix4, Vector3, U6};
 use serde::Serialize;
 use windup_core::{
-    ActiveSetSettings, ActiveSetWls, Allocation, Bounds, Clip, ControlAllocator, ForwardMap, Limiter, Problem,
-    RefineSettings, Refined, TickError, Weights,
+    ActiveSetSettings, ActiveSetWls, Allocate, Allocation, Bounds, Clip, ControlAllocator, ForwardMap, Limiter,
+    Problem, RefineSettings, Refined, TickError, Weights,
 };
 
 use crate::audit::{audit, StatedLimits};

@@ -2,7 +2,8 @@
 
 use nalgebra::{allocator::Allocator, DefaultAllocator, OMatrix, OVector};
 use windup_core::{
-    Allocation, Bounds, ControlAllocator, Limiter, Plant, Problem, Saturation, TickContext, TickError, TickStatus,
+    Allocate, Allocation, Bounds, ControlAllocator, Limiter, Plant, Problem, Saturation, TickContext, TickError,
+    TickStatus,
 };
 
 /// Where the effectiveness matrix J is evaluated each tick.

@@ -11,8 +11,8 @@ use std::io::{BufRead, Write};
 use nalgebra::{DMatrix, DMatrixView, DMatrixViewMut, DVector, Dyn};
 use serde::{Deserialize, Serialize};
 use windup_core::{
-    ActiveSetSettings, ActiveSetWls, Allocation, Bounds, ControlAllocator, Level, Limit, MaskedGain, Prioritized,
-    PrioritizedSettings, Problem, Side, TickStatus, Weights, WindupFeedback, WindupSettings,
+    ActiveSetSettings, ActiveSetWls, Allocate, Allocation, Bounds, ControlAllocator, Level, Limit, MaskedGain,
+    Prioritized, PrioritizedSettings, Problem, Side, TickStatus, Weights, WindupFeedback, WindupSettings,
 };
 
 /// Which solver a line asks for.

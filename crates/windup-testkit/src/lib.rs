@@ -2,17 +2,27 @@
 //!
 //! - [`Case`]: one box-constrained allocation problem in dynamic sizes, with a mask of actuators
 //!   to hold, and [`case`], its proptest strategy (two families of draws, [`Draws`]).
-//! - [`raw_answer`]: run an allocator's hook *without* the final clamp, so a test can check what
-//!   the allocator itself computed rather than what settling clamped it to.
+//! - [`raw_answer`]: one tick through the driver that also returns the hook's answer before the
+//!   final clamp, so a test can check what the allocator itself computed rather than what
+//!   settling clamped it to.
 //! - [`outside`]: the largest distance of a command outside stated limits, written without
 //!   [`Bounds`] so that a bug in the box code cannot hide a violation.
+//! - [`trajectory`]: problems along a trajectory (J drifting, fixed or jumping; levels of a
+//!   chosen singular-value spread; failed actuators), for warm-against-cold tests.
+//! - [`lexkkt`]: the lexicographic KKT conditions of a prioritised answer, checked with nalgebra's
+//!   SVD and nothing of the allocator's.
 //! - [`CountingAllocator`] and [`allocations`]: a global allocator that counts allocations per
 //!   thread, for the tests that prove a tick allocates nothing (each test binary installs it
 //!   with `#[global_allocator]`).
 
+pub mod lexkkt;
+pub mod trajectory;
+
 use nalgebra::{allocator::Allocator, DMatrix, DVector, DefaultAllocator, Dim, Dyn};
 use proptest::prelude::*;
-use windup_core::{Allocation, Bounds, ControlAllocator, Limit, Problem, Side, Solved, TickError, Weights};
+use windup_core::{
+    Allocate, Allocation, Bounds, ControlAllocator, Draft, Limit, Problem, Side, Solved, TickError, TickStatus, Weights,
+};
 
 /// One box-constrained allocation problem (dynamic sizes; actuator and output units are
 /// whatever the test means).
@@ -146,20 +156,60 @@ pub fn case(max_m: usize, max_n: usize, draws: Draws) -> impl Strategy<Value = C
     })
 }
 
-/// Validate `problem`, begin `out` and run `allocator`'s hook, but do not settle: `out.command`
-/// is the allocator's own answer, before the final clamp. Settle it afterwards with
-/// [`Allocation::settle`] to finish the tick as [`ControlAllocator::allocate`] would.
+/// One tick of `allocator` through the driver ([`Allocate::allocate`]) into `out`, returning
+/// also the hook's own answer before settling's final clamp (so a test checks what the
+/// allocator computed, not what settling clamped it to) and the status.
 pub fn raw_answer<M: Dim, N: Dim, A: ControlAllocator<M, N> + ?Sized>(
     allocator: &mut A,
     problem: &Problem<'_, M, N>,
     out: &mut Allocation<N>,
-) -> Result<Solved, TickError>
+) -> Result<(Vec<f64>, TickStatus), TickError>
 where
     DefaultAllocator: Allocator<M, N> + Allocator<N> + Allocator<M>,
 {
-    problem.validate(allocator.weights().map(|w| (w.outputs(), w.actuators())))?;
-    out.begin(problem)?;
-    allocator.solve_raw(problem, out)
+    let mut spy = Spy {
+        inner: allocator,
+        command: Vec::new(),
+    };
+    let status = spy.allocate(problem, out)?;
+    Ok((spy.command, status))
+}
+
+/// An allocator that runs another and keeps a copy of its hook's answer.
+struct Spy<'a, A: ?Sized> {
+    inner: &'a mut A,
+    command: Vec<f64>,
+}
+
+impl<M: Dim, N: Dim, A: ControlAllocator<M, N> + ?Sized> ControlAllocator<M, N> for Spy<'_, A>
+where
+    DefaultAllocator: Allocator<M, N> + Allocator<N> + Allocator<M>,
+{
+    fn solve_raw(&mut self, problem: &Problem<'_, M, N>, draft: &mut Draft<N>) -> Result<Solved, TickError> {
+        let solved = self.inner.solve_raw(problem, draft)?;
+        self.command = draft.command.as_slice().to_vec();
+        Ok(solved)
+    }
+
+    fn weights(&self) -> Option<&Weights<M, N>> {
+        self.inner.weights()
+    }
+
+    fn boundary_tolerance(&self) -> f64 {
+        self.inner.boundary_tolerance()
+    }
+
+    fn commit(&mut self) {
+        self.inner.commit();
+    }
+
+    fn abort(&mut self) {
+        self.inner.abort();
+    }
+
+    fn name(&self) -> &'static str {
+        self.inner.name()
+    }
 }
 
 /// The largest distance of `u` outside [`lower`, `upper`] (0 when inside; +∞ for a non-finite
