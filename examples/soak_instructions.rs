@@ -21,7 +21,7 @@ use std::time::Instant;
 
 use nalgebra::Dyn;
 use proptest::strategy::{Strategy, ValueTree};
-use windup::core::{ActiveSetSettings, ActiveSetWls, Allocate, Allocation, ControlAllocator, Problem};
+use windup::core::{ActiveSetSettings, ActiveSetWls, Allocate, Allocation, Problem};
 use windup_testkit::{case, Case, Draws};
 
 const PROBLEMS: usize = 25_000;

@@ -6,9 +6,7 @@ use rand::rngs::StdRng;
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 use windup::arm::SerialArm;
-use windup::core::{
-    ActiveSetSettings, ActiveSetWls, Allocate, Allocation, Bounds, ControlAllocator, Limit, Problem, WarmStart, Weights,
-};
+use windup::core::{ActiveSetSettings, ActiveSetWls, Allocate, Allocation, Bounds, Limit, Problem, WarmStart, Weights};
 use windup::sim::paper::{joints_from_deg, reproduce, Example, PaperSettings};
 use windup::sim::Compensation;
 

@@ -750,10 +750,11 @@ pub extern "C" fn windup_priority_memory_bytes(
     // Variables (actuators and one α per scaled level), sub-levels, rows (the outputs and one
     // α fit per scaled level).
     let (nv, subs, rows) = (n + s, l + s, m + s);
-    // The rows and targets, the iterate and its box, the regularisation, prices and gradient,
-    // the decomposition (B and the regularisation's factor, nv × nv; each row's coordinates
-    // and a least-squares copy, rows × nv), the working sets of the last good tick and this one.
-    let vectors = (3 * rows * nv + 2 * nv * nv + 14 * nv + 4 * rows + 2 * subs + m) * f
+    // The rows and targets, the iterate and its box, the regularisation, prices and gradient;
+    // the decomposition: each row's coordinates, its key and a least-squares scratch (rows ×
+    // nv each, and rows² more), the reflectors, N and the regularisation's factor (nv × nv
+    // each); the working sets of the last good tick and of this one.
+    let vectors = (4 * rows * nv + rows * rows + 3 * nv * nv + 18 * nv + 5 * rows + 2 * subs + m) * f
         + (3 * nv + rows + 2 * subs) * u
         + 3 * nv
         + 2 * nv * size_of::<(usize, Side)>();

@@ -10,8 +10,8 @@ use nalgebra::{DMatrix, DVector, Dyn, SVector};
 use proptest::strategy::{Strategy, ValueTree};
 use windup_arm::SerialArm;
 use windup_core::{
-    ActiveSetSettings, ActiveSetWls, Allocate, Allocation, Bounds, ControlAllocator, Level, Limit, Prioritized,
-    PrioritizedSettings, Problem, Side, Weights,
+    ActiveSetSettings, ActiveSetWls, Allocate, Allocation, Bounds, Level, Limit, Prioritized, PrioritizedSettings,
+    Problem, Side, Weights,
 };
 use windup_testkit::{case, Draws};
 

@@ -223,11 +223,11 @@ pub struct Saturation {
     pub actuator: usize,
     /// Which side of its box it is held at.
     pub side: Side,
-    /// Which limit set that side (filled by [`Allocation::settle`]).
+    /// Which limit set that side (filled by [`Allocate::allocate`]).
     pub limit: Limit,
     /// How far the command the tick asked for ([`Problem::asked`]: q, or u_p in the
     /// control-allocation form) lies beyond the held bound (actuator units, signed: positive
-    /// above the upper bound). Set by [`Allocation::settle`], the same quantity for every
+    /// above the upper bound). Set by [`Allocate::allocate`], the same quantity for every
     /// allocator; zero or of the other sign when the answer holds an actuator whose own request
     /// lay inside its box.
     pub overshoot: f64,
@@ -245,7 +245,7 @@ pub struct Saturation {
 
 impl Saturation {
     /// Actuator `i` held at its `side` bound; `limit` and `overshoot` are filled when the tick
-    /// settles ([`Allocation::settle`]), `redistributed` and `multiplier` start as `None`.
+    /// settles ([`Allocate::allocate`]), `redistributed` and `multiplier` start as `None`.
     pub fn new(i: usize, side: Side) -> Self {
         Self {
             actuator: i,

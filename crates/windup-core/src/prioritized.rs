@@ -78,7 +78,7 @@ use core::ops::Range;
 
 use nalgebra::{allocator::Allocator, DefaultAllocator, Dim};
 
-use crate::active_set::{dot, non_negative, ActiveSetSettings, WarmStart};
+use crate::active_set::{axpy, dot, non_negative, ActiveSetSettings, WarmStart};
 use crate::allocator::{Allocates, ControlAllocator, Demand, Draft, Problem, Saturation, Solved};
 use crate::bounds::Side;
 use crate::error::{SetupError, TickError};
@@ -339,6 +339,7 @@ where
     /// The admissible iterate, its box and working set (held variables in order of entry);
     /// the largest finite bound or start value (at least 1, an α's upper bound).
     x: Vec<f64>,
+    x_start: Vec<f64>,
     span: f64,
     lo: Vec<f64>,
     hi: Vec<f64>,
@@ -454,6 +455,7 @@ where
             rho,
             p: vec![0.0; nv],
             x: vec![0.0; nv],
+            x_start: vec![0.0; nv],
             span: 1.0,
             lo: vec![0.0; nv],
             hi: vec![0.0; nv],
@@ -538,48 +540,44 @@ where
     fn form_rows(&mut self, jacobian: &[f64], m: usize) {
         let (nv, n) = (self.nv, self.n);
         let sq = self.weights.sqrt_q().as_slice();
-        for (r, kind) in self.kinds.iter().enumerate() {
-            let row = &mut self.c[r * nv..(r + 1) * nv];
+        for ((row, d), kind) in self.c.chunks_exact_mut(nv).zip(&mut self.d).zip(&self.kinds) {
+            row[n..].fill(0.0);
             match *kind {
                 RowKind::Output { output, alpha } => {
                     let w = sq[output];
-                    for (col, x) in row[..n].iter_mut().enumerate() {
-                        *x = w * jacobian[output + col * m];
+                    for (x, &j) in row[..n].iter_mut().zip(jacobian[output..].iter().step_by(m)) {
+                        *x = w * j;
                     }
-                    row[n..].fill(0.0);
+                    let wv = w * self.v[output];
                     match alpha {
-                        Some(a) => {
-                            row[a] = -w * self.v[output];
-                            self.d[r] = 0.0;
-                        }
-                        None => self.d[r] = w * self.v[output],
+                        Some(a) => (row[a], *d) = (-wv, 0.0),
+                        None => *d = wv,
                     }
                 }
                 RowKind::AlphaFit { alpha } => {
-                    row.fill(0.0);
-                    row[alpha] = 1.0;
-                    self.d[r] = 1.0;
+                    row[..n].fill(0.0);
+                    (row[alpha], *d) = (1.0, 1.0);
                 }
             }
         }
-        for (s, sub) in self.subs.iter().enumerate() {
-            let (mut frobenius, mut widest) = (0.0, 0.0_f64);
+        for ((sub, norm), widest) in self.subs.iter().zip(&mut self.norm).zip(&mut self.widest) {
+            let (mut frobenius, mut max) = (0.0, 0.0_f64);
             for row in self.c[sub.rows.start * nv..sub.rows.end * nv].chunks_exact(nv) {
                 let r2 = dot(row, row);
                 frobenius += r2;
-                widest = widest.max(r2);
+                max = max.max(r2);
             }
-            (self.norm[s], self.widest[s]) = (sqrt(frobenius), sqrt(widest));
+            (*norm, *widest) = (sqrt(frobenius), sqrt(max));
         }
     }
 
-    /// Hold variable i at `side` (moving it there) unless it is held.
+    /// Hold variable i at `side` (moving it there) unless it is held. (The caller forgets
+    /// the factor: the free set changed.)
     fn hold(&mut self, i: usize, side: Held) {
         if self.state[i] == Held::Free {
             self.state[i] = side;
             self.x[i] = if side == Held::Lower { self.lo[i] } else { self.hi[i] };
             self.working.push(i);
-            self.hls.invalidate();
         }
     }
 
@@ -587,34 +585,32 @@ where
     /// the iterate at clamp(asked) with the held variables at their bounds. Returns whether
     /// the tick started from the previous tick's working set.
     fn start(&mut self, lower: &[f64], upper: &[f64], clipped: &[f64], asked: &[f64]) -> bool {
-        let (n, nv) = (self.n, self.nv);
+        let n = self.n;
         self.working.clear();
-        self.hls.invalidate();
-        for i in 0..nv {
-            (self.lo[i], self.hi[i], self.x[i]) = if i < n {
-                (lower[i], upper[i], clipped[i])
-            } else {
-                (0.0, 1.0, 1.0)
-            };
-            self.state[i] = Held::Free;
-            self.pinned[i] = false;
-            if self.lo[i] == self.hi[i] {
+        self.lo[..n].copy_from_slice(lower);
+        self.hi[..n].copy_from_slice(upper);
+        self.x[..n].copy_from_slice(clipped);
+        self.lo[n..].fill(0.0);
+        self.hi[n..].fill(1.0);
+        self.x[n..].fill(1.0);
+        self.state.fill(Held::Free);
+        self.pinned.fill(false);
+        let mut span = 1.0_f64;
+        for i in 0..n {
+            let (lo, hi) = (self.lo[i], self.hi[i]);
+            // (The box is validated: no NaN; an infinite side does not count.)
+            for v in [lo.abs(), hi.abs()] {
+                if v > span && v < f64::INFINITY {
+                    span = v;
+                }
+            }
+            if lo == hi {
                 self.hold(i, Held::Lower);
                 self.pinned[i] = true;
                 self.pinned_by[i] = usize::MAX;
             }
         }
-        self.span =
-            self.lo.iter().chain(&self.hi).chain(&self.x).fold(
-                1.0_f64,
-                |a, v| {
-                    if v.is_finite() {
-                        a.max(v.abs())
-                    } else {
-                        a
-                    }
-                },
-            );
+        self.span = span;
         let warm = match self.settings.warm_start() {
             WarmStart::PreviousTick => self.solved_once,
             WarmStart::Violators | WarmStart::Empty => false,
@@ -628,50 +624,47 @@ where
                 }
             }
         } else if self.settings.warm_start() != WarmStart::Empty {
-            for i in 0..n {
-                if asked[i] > self.hi[i] {
+            for (i, &a) in asked.iter().enumerate() {
+                if a > self.hi[i] {
                     self.hold(i, Held::Upper);
-                } else if asked[i] < self.lo[i] {
+                } else if a < self.lo[i] {
                     self.hold(i, Held::Lower);
                 }
             }
         }
+        // The last tick's factor serves if it was made on these rows and this free set.
+        let state = &self.state;
+        self.hls.keep_if_same(&self.c, |i| state[i] == Held::Free);
         warm
     }
 
-    /// Factor what sub-level `s` needs (s = subs.len(): the regularisation) for the free set.
-    fn ensure_factored(&mut self, s: usize) -> Result<(), TickError> {
-        if self.hls.factored() == 0 && !self.hls.final_factored() {
-            self.hls.free.clear();
-            self.hls
-                .free
-                .extend((0..self.nv).filter(|&i| self.state[i] == Held::Free));
+    /// Factor the levels on the free set, unless the factor is made for it.
+    fn ensure_factored(&mut self) -> Result<(), TickError> {
+        if self.hls.valid() {
+            return Ok(());
         }
-        let upto = s.min(self.subs.len() - 1);
-        while self.hls.factored() <= upto {
-            let t = self.hls.factored();
-            let tol = self.settings.rank_tolerance * self.widest[t];
-            self.hls.factor_next(&self.c, self.subs[t].rows.clone(), tol);
-        }
-        if s == self.subs.len() && !self.hls.final_factored() {
-            while self.hls.factored() < self.subs.len() {
-                let t = self.hls.factored();
-                let tol = self.settings.rank_tolerance * self.widest[t];
-                self.hls.factor_next(&self.c, self.subs[t].rows.clone(), tol);
-            }
-            if !self.hls.factor_final(&self.rho, self.subs.len()) {
-                return Err(TickError::Overflow);
-            }
+        self.hls.free.clear();
+        self.hls
+            .free
+            .extend((0..self.nv).filter(|&i| self.state[i] == Held::Free));
+        let tau = self.settings.rank_tolerance;
+        let subs = self
+            .subs
+            .iter()
+            .zip(&self.widest)
+            .map(|(sub, &w)| (sub.rows.clone(), tau * w));
+        if !self.hls.factor(&self.c, subs, &self.rho) {
+            return Err(TickError::Overflow);
         }
         Ok(())
     }
 
-    /// Sub-level s's gradient at x into `g` (all variables); the scale of its price tests,
-    /// which uses the size of the box as well as of x (a level's gradient is not small
-    /// because x is: a scaled level's rows have no target, so at x = 0 it would vanish).
+    /// Sub-level s's gradient at x into `g` (all variables); the scale of its price tests, which
+    /// uses the size of the box (`span`, which bounds |x|) rather than of x: a level's gradient is
+    /// not small because x is (a scaled level's rows have no target, so at x = 0 it would
+    /// vanish).
     fn gradient(&mut self, s: usize) -> f64 {
         let nv = self.nv;
-        let xmax = self.x.iter().fold(self.span, |a, v| a.max(v.abs()));
         if s == self.subs.len() {
             let (mut rp, mut rmax) = (0.0_f64, 0.0_f64);
             for i in 0..nv {
@@ -679,118 +672,193 @@ where
                 rp = rp.max(self.rho[i] * self.p[i].abs());
                 rmax = rmax.max(self.rho[i]);
             }
-            return (rp + rmax * xmax).max(f64::MIN_POSITIVE);
+            return (rp + rmax * self.span).max(f64::MIN_POSITIVE);
         }
         self.g.fill(0.0);
         let rows = self.subs[s].rows.clone();
         let mut d2 = 0.0;
-        for r in rows {
-            let row = &self.c[r * nv..(r + 1) * nv];
-            let e = dot(row, &self.x) - self.d[r];
-            d2 += self.d[r] * self.d[r];
-            if e != 0.0 {
-                for (g, &a) in self.g.iter_mut().zip(row) {
-                    *g += a * e;
-                }
-            }
+        for (row, &d) in self.c[rows.start * nv..rows.end * nv]
+            .chunks_exact(nv)
+            .zip(&self.d[rows])
+        {
+            let e = dot(row, &self.x) - d;
+            d2 += d * d;
+            axpy(&mut self.g, row, e);
         }
         let norm = self.norm[s];
-        (norm * sqrt(d2) + norm * norm * xmax).max(f64::MIN_POSITIVE)
+        (norm * sqrt(d2) + norm * norm * self.span).max(f64::MIN_POSITIVE)
     }
 
-    /// One sub-level's active set from the current iterate and working set. Returns its
-    /// iterations and whether it converged; `budget` is what is left of the tick's cap.
-    fn solve_sub(&mut self, s: usize, budget: usize) -> Result<(usize, bool), TickError> {
-        let tol = self.settings.active_set.boundary_tolerance();
-        self.stuck.fill(false);
-        let mut released: Option<usize> = None;
-        let mut iterations = 0;
-        let mut scale = f64::MIN_POSITIVE;
-        let converged = loop {
-            if iterations == budget {
-                break false;
-            }
-            iterations += 1;
-            self.ensure_factored(s)?;
-            let moved = if s < self.subs.len() {
-                let rows = self.subs[s].rows.clone();
-                self.hls.sub_step(s, &self.c, &self.d, &self.x, rows, &mut self.delta)
+    /// Whether sub-level s has nothing to price: its rows independent on F (a full step then
+    /// meets them exactly, so its gradient is zero), or every held bound pinned (the
+    /// regularisation still prices a single-point box, whose side its price tells).
+    fn prices_nothing(&self, s: usize) -> bool {
+        let last = s == self.subs.len();
+        (!last && self.hls.rank(s) == self.subs[s].rows.len())
+            || self
+                .working
+                .iter()
+                .all(|&i| self.pinned[i] && (!last || self.lo[i] != self.hi[i]))
+    }
+
+    /// Price sub-level s's held bounds at x: its gradient with the multipliers of the levels
+    /// above. Returns the position in `working` of the most negative price below the KKT
+    /// threshold among the releasable bounds, or `None` — and then the bounds it priced above
+    /// the pin threshold are pinned for the sub-levels below.
+    fn price(&mut self, s: usize) -> Option<usize> {
+        let scale = self.gradient(s);
+        let threshold = -self.settings.active_set.kkt_tolerance() * scale;
+        let gmax = self.g.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
+        if gmax > -threshold {
+            let (c, subs) = (&self.c, &self.subs);
+            self.hls
+                .add_multipliers(s.min(subs.len()), c, |t| subs[t].rows.clone(), &mut self.g);
+        }
+        let mut release: Option<(usize, f64)> = None;
+        for (pos, &i) in self.working.iter().enumerate() {
+            let price = if self.state[i] == Held::Lower {
+                self.g[i]
             } else {
-                self.hls
-                    .final_step(self.subs.len(), &self.rho, &self.p, &self.x, &mut self.delta)
+                -self.g[i]
             };
-            if moved {
-                // Ratio test: the first bound the step meets (lowest position on a tie).
-                let (mut alpha, mut blocking) = (1.0, None);
-                for (k, &i) in self.hls.free.iter().enumerate() {
-                    let (xi, di) = (self.x[i], self.delta[k]);
-                    let (bound, side) = if xi + di > self.hi[i] + tol {
-                        (self.hi[i], Held::Upper)
-                    } else if xi + di < self.lo[i] - tol {
-                        (self.lo[i], Held::Lower)
-                    } else {
-                        continue;
-                    };
-                    let ratio = ((bound - xi) / di).clamp(0.0, 1.0);
-                    if ratio < alpha || blocking.is_none() {
-                        (alpha, blocking) = (ratio, Some((i, side)));
-                    }
-                }
-                for (k, &i) in self.hls.free.iter().enumerate() {
-                    self.x[i] += alpha * self.delta[k];
-                }
-                if let Some((i, side)) = blocking {
-                    if released == Some(i) && alpha == 0.0 {
-                        self.stuck[i] = true;
-                    }
-                    released = None;
-                    self.hold(i, side);
-                    continue;
-                }
+            self.lambda[i] = price;
+            if !self.pinned[i] && !self.stuck[i] && price < threshold && release.is_none_or(|(_, b)| price < b) {
+                release = Some((pos, price));
             }
-            // Price the held bounds: the gradient, with the multipliers of the levels above.
-            scale = self.gradient(s);
-            let threshold = -self.settings.active_set.kkt_tolerance() * scale;
-            let gmax = self.g.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
-            if gmax > -threshold {
-                let c = &self.c;
-                let subs = &self.subs;
-                self.hls
-                    .add_multipliers(s.min(subs.len()), c, |t| subs[t].rows.clone(), &mut self.g);
-            }
-            let mut release: Option<(usize, f64)> = None;
-            for pos in 0..self.working.len() {
-                let i = self.working[pos];
-                let price = if self.state[i] == Held::Lower {
-                    self.g[i]
-                } else {
-                    -self.g[i]
-                };
-                self.lambda[i] = price;
-                if !self.pinned[i] && !self.stuck[i] && price < threshold && release.is_none_or(|(_, b)| price < b) {
-                    release = Some((pos, price));
-                }
-            }
-            let Some((pos, _)) = release else {
-                break true;
-            };
-            let i = self.working.remove(pos);
-            self.state[i] = Held::Free;
-            self.hls.invalidate();
-            released = Some(i);
-        };
-        if s < self.subs.len() && iterations > 0 {
-            let level = self.subs[s].level;
-            let threshold = self.settings.pin_tolerance * scale;
+        }
+        if release.is_none() && s < self.subs.len() {
+            let (level, pin) = (self.subs[s].level, self.settings.pin_tolerance * scale);
             for &i in &self.working {
-                if !self.pinned[i] && self.lambda[i] > threshold {
+                if !self.pinned[i] && self.lambda[i] > pin {
                     self.pinned[i] = true;
                     self.pinned_by[i] = level;
                     self.pinned_price[i] = self.lambda[i];
                 }
             }
         }
-        Ok((iterations, converged))
+        release.map(|(pos, _)| pos)
+    }
+
+    /// Sub-level s's step from x, as far as the box lets it: returns the bound that stopped it,
+    /// or `None` after a full step (or none, when the sub-level fixes no direction).
+    fn step(&mut self, s: usize) -> Option<(usize, Held, f64)> {
+        let moved = if s < self.subs.len() {
+            let rows = self.subs[s].rows.clone();
+            self.hls.sub_step(s, &self.c, &self.d, &self.x, rows, &mut self.delta)
+        } else {
+            let pivots = self.hls.pivots();
+            self.hls
+                .final_step(pivots, &self.rho, &self.p, &self.x, &mut self.delta)
+        };
+        if !moved {
+            return None;
+        }
+        // Ratio test: the first bound the step meets (lowest position on a tie).
+        let tol = self.settings.active_set.boundary_tolerance();
+        let (mut alpha, mut blocking) = (1.0, None);
+        for (k, &i) in self.hls.free.iter().enumerate() {
+            let (xi, di) = (self.x[i], self.delta[k]);
+            let (bound, side) = if xi + di > self.hi[i] + tol {
+                (self.hi[i], Held::Upper)
+            } else if xi + di < self.lo[i] - tol {
+                (self.lo[i], Held::Lower)
+            } else {
+                continue;
+            };
+            let ratio = ((bound - xi) / di).clamp(0.0, 1.0);
+            if ratio < alpha || blocking.is_none() {
+                (alpha, blocking) = (ratio, Some((i, side)));
+            }
+        }
+        for (k, &i) in self.hls.free.iter().enumerate() {
+            self.x[i] += alpha * self.delta[k];
+        }
+        blocking.map(|(i, side)| (i, side, alpha))
+    }
+
+    /// One sub-level's active set from the current iterate and working set. Returns its
+    /// iterations and whether it converged; `budget` is what is left of the tick's cap.
+    fn solve_sub(&mut self, s: usize, budget: usize) -> Result<(usize, bool), TickError> {
+        self.stuck.fill(false);
+        let mut released: Option<usize> = None;
+        let mut iterations = 0;
+        while iterations < budget {
+            iterations += 1;
+            self.ensure_factored()?;
+            if let Some((i, side, alpha)) = self.step(s) {
+                // The anti-cycling rule: a bound just released that stops the next step at
+                // once is held again for good in this sub-level.
+                if released == Some(i) && alpha == 0.0 {
+                    self.stuck[i] = true;
+                }
+                released = None;
+                self.hold(i, side);
+                self.hls.invalidate();
+                continue;
+            }
+            if self.prices_nothing(s) {
+                return Ok((iterations, true));
+            }
+            let Some(pos) = self.price(s) else {
+                return Ok((iterations, true));
+            };
+            let i = self.working.remove(pos);
+            self.state[i] = Held::Free;
+            self.hls.invalidate();
+            released = Some(i);
+        }
+        Ok((iterations, false))
+    }
+
+    /// The kept working set in one pass: every sub-level's step at once (the steps' sum along
+    /// the directions each fixes, then the regularisation's), and the proof that the answer
+    /// is the lexicographic optimum: inside the box, and every sub-level's held bounds priced
+    /// with their signs. True if it holds (x is the answer, the pins set); false leaves x, the
+    /// working set and the pins as they were, for the active set.
+    fn solve_kept(&mut self) -> Result<bool, TickError> {
+        self.ensure_factored()?;
+        // An α whose fit fixed nothing with directions left would have to be held by value
+        // (see `pin_alpha`): the active set does that.
+        for (s, sub) in self.subs.iter().enumerate().filter(|(_, sub)| sub.alpha_fit) {
+            let a = self.alpha_var[sub.level].expect("a scaled level has an α");
+            if self.state[a] == Held::Free && self.hls.rank(s) == 0 && self.hls.left_after(s) > 0 {
+                return Ok(false);
+            }
+        }
+        let (c, d, x, subs) = (&self.c, &self.d, &self.x, &self.subs);
+        self.hls.all_steps(
+            (c, d, x),
+            |t| subs[t].rows.clone(),
+            (&self.rho, &self.p),
+            &mut self.delta,
+        );
+        let tol = self.settings.active_set.boundary_tolerance();
+        for (k, &i) in self.hls.free.iter().enumerate() {
+            let to = self.x[i] + self.delta[k];
+            if !(to >= self.lo[i] - tol && to <= self.hi[i] + tol) {
+                return Ok(false);
+            }
+        }
+        self.x_start.copy_from_slice(&self.x);
+        for (k, &i) in self.hls.free.iter().enumerate() {
+            self.x[i] += self.delta[k];
+        }
+        self.stuck.fill(false);
+        for s in 0..=self.subs.len() {
+            if !self.prices_nothing(s) && self.price(s).is_some() {
+                // Declined: back to the start, with the pins of single-point boxes only.
+                self.x.copy_from_slice(&self.x_start);
+                for i in 0..self.nv {
+                    self.pinned[i] = self.lo[i] == self.hi[i];
+                }
+                return Ok(false);
+            }
+            if let Some(sub) = self.subs.get(s).filter(|sub| sub.alpha_fit) {
+                let a = self.alpha_var[sub.level].expect("a scaled level has an α");
+                self.pin_alpha(a, s);
+            }
+        }
+        Ok(true)
     }
 
     /// One tick: the answer into `out.command`, the held actuators with their prices into
@@ -816,7 +884,6 @@ where
         };
         self.p[..n].copy_from_slice(anchor);
         self.form_rows(jacobian, m);
-        self.hls.reset_margin();
         let warm = self.start(
             bounds.lower.as_slice(),
             bounds.upper.as_slice(),
@@ -827,6 +894,16 @@ where
         let (mut total, mut converged) = (0, true);
         for r in &mut self.reports {
             (r.iterations, r.converged) = (0, true);
+        }
+        if warm && self.solve_kept()? {
+            // One solve per sub-level.
+            for sub in &self.subs {
+                self.reports[sub.level].iterations += 1;
+            }
+            self.path = TickPath::Kept;
+            self.report();
+            self.finish(out)?;
+            return Ok(Solved::exact(self.subs.len() + 1));
         }
         for s in 0..=self.subs.len() {
             let (it, ok) = self.solve_sub(s, cap - total)?;
@@ -843,9 +920,8 @@ where
                 }
             }
         }
-        let kept = warm && converged && total == self.subs.len() + 1;
-        self.path = if kept { TickPath::Kept } else { TickPath::ActiveSet };
-        self.report(jacobian, m);
+        self.path = TickPath::ActiveSet;
+        self.report();
         self.finish(out)?;
         Ok(if converged {
             Solved::exact(total)
@@ -855,18 +931,19 @@ where
     }
 
     /// After its level α stays where its fit left it. A held α is pinned, so no level below
-    /// prices it. A free one is fixed by the fit's row on F, unless that row was dependent there
-    /// (rank 0: the level's rows already fixed α up to the rank tolerance): then the levels
-    /// below could still move it along that remainder, by up to τ times their step, so it is
-    /// held where it is.
+    /// prices it. A free one is fixed by the fit's row on F, or by its level's rows when no
+    /// direction is left; but when the fit's row was dependent with directions left (the level's
+    /// rows fixed α up to the rank tolerance), the levels below could still move it along that
+    /// remainder, by up to τ times their step, so it is held where it is.
     fn pin_alpha(&mut self, a: usize, fit: usize) {
         if self.state[a] == Held::Free {
-            if self.hls.factored() > fit && self.hls.rank(fit) > 0 {
+            if self.hls.valid() && (self.hls.rank(fit) > 0 || self.hls.left_after(fit) == 0) {
                 return;
             }
             let value = self.x[a].clamp(0.0, 1.0);
             (self.lo[a], self.hi[a], self.x[a]) = (value, value, value);
             self.hold(a, Held::Lower);
+            self.hls.invalidate();
         }
         self.pinned[a] = true;
         self.pinned_by[a] = usize::MAX;
@@ -923,30 +1000,42 @@ where
         Ok(())
     }
 
-    /// Each level's achieved error and α at the tick's command.
-    fn report(&mut self, jacobian: &[f64], m: usize) {
-        let n = self.n;
-        let sq = self.weights.sqrt_q().as_slice();
-        let umax = self.x[..n].iter().fold(0.0_f64, |a, v| a.max(v.abs()));
-        for (k, level) in self.levels.iter().enumerate() {
-            let (mut e2, mut v2, mut j2) = (0.0, 0.0, 0.0);
-            for &row in &level.rows {
-                let w = sq[row];
-                let mut ju = 0.0;
-                for c in 0..n {
-                    let a = w * jacobian[row + c * m];
-                    ju += a * self.x[c];
-                    j2 += a * a;
-                }
-                let e = ju - w * self.v[row];
+    /// Each level's achieved error and α at the tick's command, from its rows √Q_k·[J_k, −v_k]:
+    /// J_k·u − v_k = (C_r·x + c_α·(1 − α)) / √Q on a scaled level's row, C_r·x − d_r on another.
+    fn report(&mut self) {
+        let nv = self.nv;
+        let umax = self.x[..self.n].iter().fold(0.0_f64, |a, v| a.max(v.abs()));
+        for (k, report) in self.reports.iter_mut().enumerate() {
+            (report.cost, report.alpha) = (0.0, self.alpha_var[k].map(|a| self.x[a]));
+        }
+        let mut sums = [0.0; 3];
+        let mut level = usize::MAX;
+        for (s, sub) in self.subs.iter().enumerate().filter(|(_, sub)| !sub.alpha_fit) {
+            let alpha = self.alpha_var[sub.level];
+            let (mut e2, mut v2) = (0.0, 0.0);
+            for (row, &d) in self.c[sub.rows.start * nv..sub.rows.end * nv]
+                .chunks_exact(nv)
+                .zip(&self.d[sub.rows.clone()])
+            {
+                let (e, wv) = match alpha {
+                    Some(a) => (dot(row, &self.x) + row[a] * (1.0 - self.x[a]), -row[a]),
+                    None => (dot(row, &self.x) - d, d),
+                };
                 e2 += e * e;
-                v2 += w * w * self.v[row] * self.v[row];
+                v2 += wv * wv;
             }
-            let r = &mut self.reports[k];
-            r.cost = 0.5 * e2;
-            r.residual = sqrt(e2);
-            r.alpha = self.alpha_var[k].map(|a| self.x[a]);
-            let scale = sqrt(v2) + sqrt(j2) * umax;
+            // ‖√Q_k·J_k‖²_F: the rows' norms without an α column.
+            let a2 = alpha.map_or(0.0, |_| v2);
+            let j2 = self.norm[s] * self.norm[s] - a2;
+            if level != sub.level {
+                level = sub.level;
+                sums = [0.0; 3];
+            }
+            sums = [sums[0] + e2, sums[1] + v2, sums[2] + j2];
+            let r = &mut self.reports[level];
+            r.cost = 0.5 * sums[0];
+            r.residual = sqrt(sums[0]);
+            let scale = sqrt(sums[1]) + sqrt(sums[2].max(0.0)) * umax;
             r.limited = r.residual > 1e-9 * scale || r.alpha.is_some_and(|a| a < 1.0 - 1e-9);
         }
     }

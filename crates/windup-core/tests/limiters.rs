@@ -2,8 +2,8 @@
 
 use nalgebra::{Vector2, Vector3, U2, U3};
 use windup_core::{
-    AccelerationLimiter, Allocate, Allocation, Bounds, ControlAllocator, FrozenLimiter, KeepOutInterval, Limit,
-    Limiter, PositionLimiter, Problem, RateLimiter, TickContext, Weights, WindupFeedback, WindupSettings,
+    AccelerationLimiter, Allocate, Allocation, Bounds, FrozenLimiter, KeepOutInterval, Limit, Limiter, PositionLimiter,
+    Problem, RateLimiter, TickContext, Weights, WindupFeedback, WindupSettings,
 };
 
 fn tick<L: Limiter<U3>>(l: &mut L, prev: Vector3<f64>, vel: Vector3<f64>, time: f64) -> Bounds<U3> {

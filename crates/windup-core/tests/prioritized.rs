@@ -6,8 +6,8 @@
 use nalgebra::{DMatrix, DVector, Dyn, SMatrix, SVector, U2, U4};
 use proptest::prelude::*;
 use windup_core::{
-    ActiveSetSettings, ActiveSetWls, Allocate, Allocation, Bounds, ControlAllocator, Level, Limit, Prioritized,
-    PrioritizedSettings, Problem, SetupError, TickPath, TickStatus, WarmStart, Weights,
+    ActiveSetSettings, ActiveSetWls, Allocate, Allocation, Bounds, Level, Limit, Prioritized, PrioritizedSettings,
+    Problem, SetupError, TickPath, TickStatus, WarmStart, Weights,
 };
 use windup_testkit::outside;
 

@@ -2,8 +2,8 @@
 
 use nalgebra::{DMatrix, DVector, Dyn, Matrix3, SMatrix, SVector, Vector3, U3};
 use windup_core::{
-    Allocate, Allocation, Bounds, Clip, ControlAllocator, Limit, Problem, Quantity, SetupError, Side, TickError,
-    TickStatus, Weights, WindupFeedback, WindupSettings,
+    Allocate, Allocation, Bounds, Clip, Limit, Problem, Quantity, SetupError, Side, TickError, TickStatus, Weights,
+    WindupFeedback, WindupSettings,
 };
 
 fn weights3() -> Weights<U3, U3> {

@@ -2,10 +2,7 @@
 
 use nalgebra::{DMatrix, DVector, Dyn};
 use proptest::prelude::*;
-use windup_core::{
-    Allocate, Allocation, Bounds, ControlAllocator, Limit, OrderPolicy, Problem, Weights, WindupFeedback,
-    WindupSettings,
-};
+use windup_core::{Allocate, Allocation, Bounds, Limit, OrderPolicy, Problem, Weights, WindupFeedback, WindupSettings};
 use windup_faer::FaerWindup;
 
 /// (J, Q, R, a few commands, lower, upper).

@@ -6,8 +6,7 @@
 use nalgebra::{Matrix6, Vector6, U6};
 use windup_arm::SerialArm;
 use windup_core::{
-    ActiveSetWls, Allocate, Allocation, Bounds, ControlAllocator, ForwardMap, Plant, PositionLimiter, Problem,
-    RateLimiter, Weights,
+    ActiveSetWls, Allocate, Allocation, Bounds, ForwardMap, Plant, PositionLimiter, Problem, RateLimiter, Weights,
 };
 use windup_horizon::{HorizonAllocator, HorizonSettings, PlanLimits, Previewed};
 use windup_sim::audit::{audit, StatedLimits};

@@ -3,9 +3,7 @@
 
 use nalgebra::{DMatrix, DVector, Dyn};
 use proptest::prelude::*;
-use windup_core::{
-    ActiveSetSettings, ActiveSetWls, Allocate, Allocation, Bounds, ControlAllocator, Limit, Problem, Weights,
-};
+use windup_core::{ActiveSetSettings, ActiveSetWls, Allocate, Allocation, Bounds, Limit, Problem, Weights};
 use windup_multirotor::{effectiveness, geometry, pseudo_inverse, spectral_norm, Px4Desaturation, Px4Settings, Rotor};
 
 /// ‖J·J⁺ − I‖ (max entry).

@@ -2,7 +2,7 @@
 //! is (no padding to 16 actuators), motors in [0, 1], airmode off; plus the airmode variants.
 
 use nalgebra::{DMatrix, DVector, Dyn};
-use windup_core::{Allocate, Allocation, Bounds, ControlAllocator, Limit, Problem};
+use windup_core::{Allocate, Allocation, Bounds, Limit, Problem};
 use windup_multirotor::{effectiveness, geometry, Airmode, Px4Desaturation, Px4Settings};
 
 const TOL: f64 = 1e-4;

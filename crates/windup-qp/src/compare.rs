@@ -11,8 +11,8 @@ use rand::{Rng, SeedableRng};
 use serde::Serialize;
 use windup_arm::SerialArm;
 use windup_core::{
-    kkt_violation, ActiveSetSettings, ActiveSetWls, Allocate, Allocation, Bounds, Clip, ControlAllocator, Level, Limit,
-    MaskedGain, Prioritized, PrioritizedSettings, Problem, Side, Weights, WindupFeedback, WindupSettings,
+    kkt_violation, ActiveSetSettings, ActiveSetWls, Allocate, Allocation, Bounds, Clip, Level, Limit, MaskedGain,
+    Prioritized, PrioritizedSettings, Problem, Side, Weights, WindupFeedback, WindupSettings,
 };
 use windup_sim::paper::{reproduce, Example, PaperSettings};
 

@@ -411,7 +411,7 @@ where
     settings: QpSettings,
     /// Solvers indexed by the number of free actuators.
     solvers: Vec<Option<DefaultSolver<f64>>>,
-    /// The held set of [`ControlAllocator::allocate`].
+    /// The held set of [`Allocate::allocate`](windup_core::Allocate::allocate).
     held: Vec<(usize, Side)>,
 }
 
@@ -430,7 +430,7 @@ where
         }
     }
 
-    /// The actuators held by [`ControlAllocator::allocate`] (each at a side), replacing the
+    /// The actuators held by [`Allocate::allocate`](windup_core::Allocate::allocate) (each at a side), replacing the
     /// previous set.
     pub fn set_held(&mut self, held: &[(usize, Side)]) -> Result<(), QpError> {
         let n = self.weights.actuators();
@@ -448,7 +448,7 @@ where
         Ok(())
     }
 
-    /// The actuators [`ControlAllocator::allocate`] holds.
+    /// The actuators [`Allocate::allocate`](windup_core::Allocate::allocate) holds.
     pub fn held(&self) -> &[(usize, Side)] {
         &self.held
     }

@@ -34,7 +34,7 @@ fn linear_plant_maps_commands_to_outputs() {
 
 #[test]
 fn px4_style_baseline_mixes_and_handles_a_dead_motor() {
-    use windup_core::{Allocate, Allocation, Bounds, ControlAllocator, Limit, Problem};
+    use windup_core::{Allocate, Allocation, Bounds, Limit, Problem};
     let hex = windup_sim::multirotor::hexacopter(0.25, 0.016).unwrap();
     let j = DMatrix::from_fn(4, 6, |r, c| hex.matrix()[(r, c)]);
     use windup_sim::multirotor::{geometry, Px4Desaturation, Px4Settings, ThrustTorques};

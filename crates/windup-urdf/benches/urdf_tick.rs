@@ -16,9 +16,7 @@ use nalgebra::{Const, SMatrix, SVector};
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 use windup_arm::SerialArm;
-use windup_core::{
-    ActiveSetSettings, ActiveSetWls, Allocate, Allocation, Bounds, ControlAllocator, Limit, Problem, Weights,
-};
+use windup_core::{ActiveSetSettings, ActiveSetWls, Allocate, Allocation, Bounds, Limit, Problem, Weights};
 use windup_urdf::UrdfArm;
 
 const PANDA: &str = include_str!("../robots/panda.urdf");

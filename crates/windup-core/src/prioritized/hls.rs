@@ -3,26 +3,74 @@
 //! final regularisation's step along what is left, and the multipliers of the levels above a
 //! sub-level (see "One working set" in the [parent module](super)).
 //!
+//! The rows of all sub-levels, restricted to F, go through one Householder QR with row pivoting
+//! sub-level by sub-level: sub-level s picks its pivots among its own rows (largest remaining
+//! norm first), and each pivot's reflector is applied to every row not yet pivoted, its own
+//! sub-level's and all below. So when sub-level s is reached its rows already stand on the
+//! directions the sub-levels above left; its r_s pivots are those directions' first r_s
+//! coordinates (V_s), and what no sub-level pivots is N. Q = H_0·H_1·… is never formed: a step
+//! is Q applied to a vector of coordinates, a multiplier's coordinates are Qᵀ applied to a
+//! gradient, and only N's columns are formed, for the regularisation.
+//!
 //! | symbol | field | meaning |
 //! |---|---|---|
 //! | A_s | rows of `c` on `free` | sub-level s's rows on F |
-//! | B = [V_1 … V_S N] | `b` | an orthogonal nf × nf matrix: V_s the directions sub-level s fixes, N the ones no sub-level fixes |
-//! | T_s = A_s·V_s | `t` | sub-level s's rows in pivot order on V_s: lower triangular on its pivot rows |
-//! | r_s | `parts[s].rank` | sub-level s's rank on the directions the sub-levels above left |
-//! | Nᵀ·diag(ρ_F)·N | `gram` | the regularisation's normal matrix (LDLᵀ) |
+//! | H_p = I − τ_p·w_p·w_pᵀ | `refl`, `tau` | pivot p's reflector, on coordinates p.. |
+//! | T_s | `t` | sub-level s's rows in pivot order, in the coordinates of Q: lower triangular on its pivot rows at columns off_s.. |
+//! | r_s, off_s | `parts` | sub-level s's rank on the directions left above it, its first pivot |
+//! | N, Nᵀ·diag(ρ_F)·N | `n_cols`, `gram` | the directions no sub-level fixes, the regularisation's normal matrix (LDLᵀ) |
+//!
+//! The decomposition depends on the rows and F only, so it is kept while both repeat bit for
+//! bit (a multirotor's fixed effectiveness, the same problem again): `key` holds the rows it
+//! was made from.
 
 use alloc::vec;
 use alloc::vec::Vec;
 use core::ops::Range;
 
-use crate::active_set::dot;
+use crate::active_set::{axpy, dot, dot_k, small_sizes};
 use crate::math::sqrt;
 
-/// Where one sub-level sits in `b`: its directions are columns `off..off + rank`.
+/// Where one sub-level sits among the pivots: its directions are coordinates `off..off + rank`.
 #[derive(Debug, Clone, Copy, Default)]
 struct Part {
     off: usize,
     rank: usize,
+}
+
+/// x ← (I − τ·w·wᵀ)·x (w at least as long as x).
+#[inline(always)]
+fn reflect(x: &mut [f64], w: &[f64], tau: f64) {
+    let s = tau * dot(x, w);
+    axpy(x, w, -s);
+}
+
+/// The reflector I − τ·w·wᵀ applied to the segment `col..col + w.len()` of every row of `rows`
+/// (consecutive rows of `nv` entries), with each row's norm² past the segment's first entry
+/// after it into `norms`. One dispatch on the length for all rows: the loops of
+/// [`reflect_rows_k`] have constant bounds and unroll, and sum in the order of [`dot`], so both
+/// give the same bits.
+fn reflect_rows(rows: &mut [f64], nv: usize, col: usize, w: &[f64], tau: f64, norms: &mut [f64]) {
+    small_sizes!(w.len(), reflect_rows_k(rows, nv, col, w, tau, norms), {}, {
+        for (row, n) in rows.chunks_exact_mut(nv).zip(norms) {
+            let x = &mut row[col..col + w.len()];
+            reflect(x, w, tau);
+            *n = dot(&x[1..], &x[1..]);
+        }
+    })
+}
+
+#[inline(always)]
+fn reflect_rows_k<const L: usize>(rows: &mut [f64], nv: usize, col: usize, w: &[f64], tau: f64, norms: &mut [f64]) {
+    let w: &[f64; L] = w.try_into().expect("L entries");
+    for (row, n) in rows.chunks_exact_mut(nv).zip(norms) {
+        let x: &mut [f64; L] = (&mut row[col..col + L]).try_into().expect("L entries");
+        let s = tau * dot_k::<L>(x, w);
+        for j in 0..L {
+            x[j] += w[j] * -s;
+        }
+        *n = dot(&x[1..], &x[1..]);
+    }
 }
 
 /// The decomposition's workspace, sized once for `nv` variables and `rows` rows.
@@ -31,30 +79,34 @@ pub(super) struct Hls {
     nv: usize,
     /// The free variables, ascending.
     pub(super) free: Vec<usize>,
-    /// B, row-major (leading dimension nv): row k belongs to variable `free[k]`.
-    b: Vec<f64>,
-    /// Each row's projection on the directions left when its sub-level was reached, then its
-    /// coordinates after the sub-level's reflectors (row-major, leading dimension nv, the
-    /// columns of `b`): T_s's row for a pivot, the remainder (below the rank tolerance) past
-    /// the rank for a dependent row.
+    /// Each slot's row on F, then in the coordinates of Q (leading dimension nv): slots follow
+    /// the caller's rows, each sub-level's in pivot order.
     t: Vec<f64>,
-    /// Rows in pivot order, slots as in the caller's rows (each sub-level its own range).
+    /// The caller's row in each slot.
     perm: Vec<usize>,
-    /// Each slot's norm² left on the directions not yet pivoted.
+    /// Each slot's norm² on the coordinates not yet pivoted.
     norm2: Vec<f64>,
     parts: Vec<Part>,
-    /// How many sub-levels are factored for `free`, and whether the regularisation is.
-    factored: usize,
-    final_factored: bool,
-    /// LDLᵀ of Nᵀ·diag(ρ_F)·N (leading dimension nv) and 1 / D.
+    /// Pivot p's reflector w_p (coordinates p..nf at `refl[p·nv + p..]`, w_p[p] = 1) and τ_p.
+    refl: Vec<f64>,
+    tau: Vec<f64>,
+    /// Whether the factor is made for `free`.
+    valid: bool,
+    /// The rows the factor was made from (the key of its reuse).
+    key: Vec<f64>,
+    /// N's columns (each nf entries, leading dimension nv), the LDLᵀ of Nᵀ·diag(ρ_F)·N (leading
+    /// dimension nv) and 1 / D.
+    n_cols: Vec<f64>,
     gram: Vec<f64>,
     inv: Vec<f64>,
-    /// The closest any rank decision since [`Hls::reset_margin`] came to its tolerance, as a
-    /// factor ≥ 1 (a pivot's norm over the tolerance, or the tolerance over the largest norm
-    /// left when the rows remaining count as dependent); +∞ with none.
+    /// The closest any rank decision of this tick's factors came to its tolerance, as a factor
+    /// ≥ 1 (a pivot's norm over the tolerance, or the tolerance over the largest norm left when
+    /// the rows remaining count as dependent); +∞ with none.
     margin: f64,
-    /// Scratch: a reflector, a sub-level's coordinates, a least-squares copy of T_s.
-    refl: Vec<f64>,
+    /// Scratch: a vector in the coordinates of Q, a point (all variables), a sub-level's
+    /// coordinates, a least-squares copy of T_s and its right-hand side.
+    v: Vec<f64>,
+    point: Vec<f64>,
     w: Vec<f64>,
     ls: Vec<f64>,
     rhs: Vec<f64>,
@@ -65,32 +117,56 @@ impl Hls {
         Self {
             nv,
             free: Vec::with_capacity(nv),
-            b: vec![0.0; nv * nv],
             t: vec![0.0; rows * nv],
             perm: vec![0; rows],
             norm2: vec![0.0; rows],
             parts: vec![Part::default(); subs],
-            factored: 0,
-            final_factored: false,
-            margin: f64::INFINITY,
+            refl: vec![0.0; nv * nv],
+            tau: vec![0.0; nv],
+            valid: false,
+            key: vec![0.0; rows * nv],
+            n_cols: vec![0.0; nv * nv],
             gram: vec![0.0; nv * nv],
             inv: vec![0.0; nv],
-            refl: vec![0.0; nv],
+            margin: f64::INFINITY,
+            v: vec![0.0; nv],
+            point: vec![0.0; nv],
             w: vec![0.0; nv.max(rows)],
-            ls: vec![0.0; rows * nv],
+            ls: vec![0.0; rows * (nv + rows)],
             rhs: vec![0.0; rows],
         }
     }
 
     /// Forget the factor: the free set changed.
     pub(super) fn invalidate(&mut self) {
-        self.factored = 0;
-        self.final_factored = false;
+        self.valid = false;
     }
 
-    /// Start a tick's count of close rank decisions.
-    pub(super) fn reset_margin(&mut self) {
-        self.margin = f64::INFINITY;
+    /// Whether the factor is made for the current free set.
+    pub(super) fn valid(&self) -> bool {
+        self.valid
+    }
+
+    /// Keep the factor for a new tick if it was made on the free set `is_free` marks and on the
+    /// same rows `c`, bit for bit (with the closeness of its rank decisions); forget it
+    /// otherwise.
+    pub(super) fn keep_if_same(&mut self, c: &[f64], is_free: impl Fn(usize) -> bool) {
+        let mut k = 0;
+        let same_free = (0..self.nv).all(|i| {
+            !is_free(i) || {
+                k += 1;
+                self.free.get(k - 1) == Some(&i)
+            }
+        }) && k == self.free.len();
+        let same_rows = c
+            .iter()
+            .zip(&self.key)
+            .fold(0, |acc, (x, y)| acc | (x.to_bits() ^ y.to_bits()))
+            == 0;
+        if !(self.valid && same_free && same_rows) {
+            self.valid = false;
+            self.margin = f64::INFINITY;
+        }
     }
 
     /// See the field.
@@ -98,168 +174,164 @@ impl Hls {
         self.margin
     }
 
-    /// How many sub-levels are factored.
-    pub(super) fn factored(&self) -> usize {
-        self.factored
-    }
-
-    /// Sub-level s's rank on F (its pivot count), once factored.
+    /// Sub-level s's rank on F (its pivot count).
     pub(super) fn rank(&self, s: usize) -> usize {
         self.parts[s].rank
     }
 
-    /// The first column of `b` no sub-level up to `s` (exclusive) fixes.
-    fn left_after(&self, s: usize) -> usize {
-        match s {
-            0 => 0,
-            _ => self.parts[s - 1].off + self.parts[s - 1].rank,
-        }
+    /// How many directions of F no sub-level up to s (inclusive) fixes.
+    pub(super) fn left_after(&self, s: usize) -> usize {
+        self.free.len() - (self.parts[s].off + self.parts[s].rank)
     }
 
-    /// Factor the next sub-level, whose rows of `c` (row-major, leading dimension nv) are
-    /// `rows`: project them on the directions the sub-levels above left, then a Householder QR
-    /// of those projections with row pivoting (largest remaining norm first, the lowest slot on
-    /// a tie). A row whose remaining norm is at most `tol` (the rank tolerance times the
-    /// sub-level's scale) is dependent, and so are all after it: the rank is decided on the
-    /// rows themselves, not on a product of them, so it resolves singular values down to
-    /// round-off of the rows.
-    pub(super) fn factor_next(&mut self, c: &[f64], rows: Range<usize>, tol: f64) {
-        let (nv, nf, s) = (self.nv, self.free.len(), self.factored);
-        if s == 0 {
-            self.b[..nf * nv].fill(0.0);
-            for k in 0..nf {
-                self.b[k * nv + k] = 1.0;
+    /// Factor every sub-level (`subs[s]` its rows of `c`, row-major with leading dimension nv;
+    /// `tol[s]` its rank tolerance times its scale) and the regularisation (weights `rho`) on
+    /// the free variables in `free`. Sub-level s's pivots are taken among its own rows, largest
+    /// remaining norm first (the lowest slot on a tie); a row whose remaining norm is at most
+    /// `tol[s]` is dependent, and so are all after it. The rank is decided on the rows
+    /// themselves, not on a product of them, so it resolves singular values down to round-off
+    /// of the rows. False if the regularisation's normal matrix is not numerically positive
+    /// definite, which R > 0 rules out unless the data overflowed.
+    pub(super) fn factor(&mut self, c: &[f64], subs: impl Iterator<Item = (Range<usize>, f64)>, rho: &[f64]) -> bool {
+        let (nv, nf) = (self.nv, self.free.len());
+        self.key.copy_from_slice(c);
+        let total = self.perm.len();
+        // Each row on F and its norm²; from then on each pivot's reflector leaves every row it
+        // touches with its norm² on the coordinates past the pivot, which is what the next
+        // pivot of any sub-level compares.
+        for (slot, ((ti, p), n2)) in self
+            .t
+            .chunks_exact_mut(nv)
+            .zip(&mut self.perm)
+            .zip(&mut self.norm2)
+            .enumerate()
+        {
+            *p = slot;
+            let row = &c[slot * nv..(slot + 1) * nv];
+            let ti = &mut ti[..nf];
+            for (x, &f) in ti.iter_mut().zip(&self.free) {
+                *x = row[f];
             }
+            *n2 = dot(ti, ti);
         }
-        let off = self.left_after(s);
-        let z = nf - off;
-        for (slot, i) in rows.clone().enumerate() {
-            let start = rows.start + slot;
-            self.perm[start] = i;
-            let (row, ti) = (&c[i * nv..(i + 1) * nv], &mut self.t[i * nv..(i + 1) * nv]);
-            if off == 0 {
-                // Nothing fixed yet: B = I.
-                for (k, &f) in self.free.iter().enumerate() {
-                    ti[k] = row[f];
-                }
-            } else {
-                ti[off..nf].fill(0.0);
-                for (k, &f) in self.free.iter().enumerate() {
-                    let a = row[f];
-                    if a != 0.0 {
-                        for (x, &bk) in ti[off..nf].iter_mut().zip(&self.b[k * nv + off..k * nv + nf]) {
-                            *x += a * bk;
-                        }
+        let mut pivots = 0;
+        for (s, (rows, tol)) in subs.enumerate() {
+            let off = pivots;
+            let tol2 = tol * tol;
+            let mut rank = 0;
+            while rank < rows.len() && pivots < nf {
+                let first = rows.start + rank;
+                let mut best = first;
+                for slot in first + 1..rows.end {
+                    if self.norm2[slot] > self.norm2[best] {
+                        best = slot;
                     }
                 }
-            }
-            self.norm2[start] = dot(&ti[off..nf], &ti[off..nf]);
-        }
-        let ns = rows.len();
-        let tol2 = tol * tol;
-        let mut rank = 0;
-        while rank < ns.min(z) {
-            let first = rows.start + rank;
-            let mut best = first;
-            for slot in first + 1..rows.end {
-                if self.norm2[slot] > self.norm2[best] {
-                    best = slot;
+                let n2 = self.norm2[best];
+                // (Also stops on NaN.)
+                if n2.partial_cmp(&tol2) != Some(core::cmp::Ordering::Greater) {
+                    if n2 > 0.0 {
+                        self.margin = self.margin.min(tol / sqrt(n2));
+                    }
+                    break;
                 }
-            }
-            // (Also stops on NaN.)
-            if !(self.norm2[best] > tol2) {
-                if self.norm2[best] > 0.0 {
-                    self.margin = self.margin.min(tol / sqrt(self.norm2[best]));
+                if tol > 0.0 {
+                    self.margin = self.margin.min(sqrt(n2) / tol);
                 }
-                break;
+                if best != first {
+                    self.perm.swap(first, best);
+                    self.norm2.swap(first, best);
+                    let (head, tail) = self.t.split_at_mut(best * nv);
+                    head[first * nv..first * nv + nf].swap_with_slice(&mut tail[..nf]);
+                }
+                // The reflector mapping the pivot's coordinates p..nf to (β, 0, …).
+                let col = pivots;
+                let (pivot, rest) = self.t[first * nv..total * nv].split_at_mut(nv);
+                let tp = &mut pivot[col..nf];
+                let norm = sqrt(n2);
+                let x0 = tp[0];
+                let beta = if x0 >= 0.0 { -norm } else { norm };
+                let v0 = x0 - beta;
+                let tau = -v0 / beta;
+                let w = &mut self.refl[col * nv + col..col * nv + nf];
+                w[0] = 1.0;
+                let inv = 1.0 / v0;
+                for (r, x) in w[1..].iter_mut().zip(&mut tp[1..]) {
+                    *r = *x * inv;
+                    *x = 0.0;
+                }
+                tp[0] = beta;
+                self.tau[col] = tau;
+                // Every row not yet pivoted, this sub-level's and all below; their norms
+                // afresh (a downdate cancels exactly when a row is dependent).
+                reflect_rows(rest, nv, col, w, tau, &mut self.norm2[first + 1..total]);
+                pivots += 1;
+                rank += 1;
             }
-            if tol > 0.0 {
-                self.margin = self.margin.min(sqrt(self.norm2[best]) / tol);
-            }
-            self.perm.swap(first, best);
-            self.norm2.swap(first, best);
-            let p = self.perm[first];
-            let col = off + rank;
-            // The reflector H = I − τ·w·wᵀ, w = (1, v), mapping row p's coordinates col..nf to
-            // (β, 0, …).
-            let tp = &mut self.t[p * nv..(p + 1) * nv];
-            let x0 = tp[col];
-            let norm = sqrt(dot(&tp[col..nf], &tp[col..nf]));
-            let beta = if x0 >= 0.0 { -norm } else { norm };
-            let v0 = x0 - beta;
-            let tau = -v0 / beta;
-            let len = nf - col;
-            self.refl[0] = 1.0;
-            for (r, &x) in self.refl[1..len].iter_mut().zip(&tp[col + 1..nf]) {
-                *r = x / v0;
-            }
-            tp[col] = beta;
-            tp[col + 1..nf].fill(0.0);
-            let w = &self.refl[..len];
-            for slot in first + 1..rows.end {
-                let q = self.perm[slot];
-                let tq = &mut self.t[q * nv + col..q * nv + nf];
-                reflect(tq, w, tau);
-                // Afresh, not downdated: a downdate cancels exactly when the row is dependent.
-                self.norm2[slot] = dot(&tq[1..], &tq[1..]);
-            }
-            for k in 0..nf {
-                reflect(&mut self.b[k * nv + col..k * nv + nf], w, tau);
-            }
-            rank += 1;
+            self.parts[s] = Part { off, rank };
         }
-        self.parts[s] = Part { off, rank };
-        self.factored += 1;
+        self.valid = self.factor_final(rho, pivots);
+        self.valid
     }
 
-    /// Factor the regularisation ½Σρ_i(x_i − p_i)² on the directions no sub-level fixes
-    /// (after all `subs` sub-levels are factored). False if its normal matrix is not
-    /// numerically positive definite, which R > 0 rules out unless the data overflowed.
-    pub(super) fn factor_final(&mut self, rho: &[f64], subs: usize) -> bool {
+    /// x ← Q·x on the coordinates of the first `upto` pivots (x in the coordinates of Q, nf
+    /// entries; afterwards on F).
+    fn apply_q(&self, x: &mut [f64], upto: usize) {
+        let (nv, nf) = (self.nv, x.len());
+        for p in (0..upto).rev() {
+            reflect(&mut x[p..], &self.refl[p * nv + p..p * nv + nf], self.tau[p]);
+        }
+    }
+
+    /// x ← Qᵀ·x through the first `upto` pivots.
+    fn apply_qt(&self, x: &mut [f64], upto: usize) {
+        let (nv, nf) = (self.nv, x.len());
+        for p in 0..upto {
+            reflect(&mut x[p..], &self.refl[p * nv + p..p * nv + nf], self.tau[p]);
+        }
+    }
+
+    /// N's columns Q·e_j, j = `off`..nf, and the LDLᵀ of Nᵀ·diag(ρ_F)·N.
+    fn factor_final(&mut self, rho: &[f64], off: usize) -> bool {
         let (nv, nf) = (self.nv, self.free.len());
-        let off = self.left_after(subs);
         let z = nf - off;
+        for j in 0..z {
+            let mut col = core::mem::take(&mut self.v);
+            col[..nf].fill(0.0);
+            col[off + j] = 1.0;
+            self.apply_q(&mut col[..nf], off);
+            self.n_cols[j * nv..j * nv + nf].copy_from_slice(&col[..nf]);
+            self.v = col;
+        }
+        // Nᵀ·diag(ρ_F)·N, lower triangle (row a: entries 0..=a), then LDLᵀ in place.
         for a in 0..z {
-            for bcol in a..z {
-                let mut s = 0.0;
-                for (k, &f) in self.free.iter().enumerate() {
-                    s += self.b[k * nv + off + a] * rho[f] * self.b[k * nv + off + bcol];
-                }
-                self.gram[bcol * nv + a] = s;
+            for b in 0..=a {
+                let (na, nb) = (&self.n_cols[a * nv..a * nv + nf], &self.n_cols[b * nv..b * nv + nf]);
+                self.gram[a * nv + b] = (0..nf).map(|k| na[k] * rho[self.free[k]] * nb[k]).sum();
             }
         }
-        // LDLᵀ, lower triangle (row bcol ≥ a at gram[bcol·nv + a]).
+        let gram = &mut self.gram;
         for j in 0..z {
-            let mut d = self.gram[j * nv + j];
+            let (done, rowj) = gram.split_at_mut(j * nv);
+            let rowj = &mut rowj[..j + 1];
             for k in 0..j {
-                let l = self.gram[j * nv + k];
-                d -= l * l * self.gram[k * nv + k];
+                let rowk = &done[k * nv..k * nv + k + 1];
+                let s = rowj[k] - (0..k).map(|i| rowj[i] * rowk[i] * done[i * nv + i]).sum::<f64>();
+                rowj[k] = s * self.inv[k];
             }
+            let d = rowj[j] - (0..j).map(|i| rowj[i] * rowj[i] * done[i * nv + i]).sum::<f64>();
             if !(d > 0.0 && d.is_finite()) {
                 return false;
             }
-            self.gram[j * nv + j] = d;
+            rowj[j] = d;
             self.inv[j] = 1.0 / d;
-            for i in j + 1..z {
-                let mut s = self.gram[i * nv + j];
-                for k in 0..j {
-                    s -= self.gram[i * nv + k] * self.gram[j * nv + k] * self.gram[k * nv + k];
-                }
-                self.gram[i * nv + j] = s * self.inv[j];
-            }
         }
-        self.final_factored = true;
         true
     }
 
-    /// Whether the regularisation is factored.
-    pub(super) fn final_factored(&self) -> bool {
-        self.final_factored
-    }
-
     /// Sub-level s's step on F into `delta` (order of `free`): the least-squares fit of its
-    /// residual d_s − C_s·x along V_s, through T_s. Returns false (and a zero step) when the
-    /// sub-level fixes no direction.
+    /// residual d_s − C_s·x along its directions, through T_s. Returns false (and a zero step)
+    /// when the sub-level fixes no direction.
     pub(super) fn sub_step(
         &mut self,
         s: usize,
@@ -271,112 +343,159 @@ impl Hls {
     ) -> bool {
         let (nv, nf) = (self.nv, self.free.len());
         let Part { off, rank } = self.parts[s];
-        delta[..nf].fill(0.0);
+        let delta = &mut delta[..nf];
+        delta.fill(0.0);
         if rank == 0 {
             return false;
         }
-        let ns = rows.len();
-        for (slot, r) in self.rhs[..ns].iter_mut().enumerate() {
-            let p = self.perm[rows.start + slot];
+        for (r, &p) in self.rhs.iter_mut().zip(&self.perm[rows.clone()]) {
             *r = d[p] - dot(&c[p * nv..(p + 1) * nv], x);
         }
-        let w = &mut self.w[..rank];
-        if ns == rank {
-            // Independent rows: T_s is lower triangular; forward substitution.
-            for l in 0..rank {
-                let tl = &self.t[self.perm[rows.start + l] * nv + off..];
-                let mut acc = self.rhs[l];
-                for j in 0..l {
-                    acc -= tl[j] * w[j];
-                }
-                w[l] = acc / tl[l];
+        self.fit(s, rows, delta);
+        self.apply_q(delta, off + rank);
+        true
+    }
+
+    /// Every sub-level's step and the regularisation's at once from x, the kept working set's
+    /// one pass: each sub-level's residual at x moved by the steps above it (on its rows'
+    /// coordinates in Q, no product with C), its fit, then Q once, then the regularisation's
+    /// step along N from there. The sum into `delta` (order of `free`).
+    pub(super) fn all_steps(
+        &mut self,
+        (c, d, x): (&[f64], &[f64], &[f64]),
+        rows: impl Fn(usize) -> Range<usize>,
+        (rho, p): (&[f64], &[f64]),
+        delta: &mut [f64],
+    ) -> bool {
+        let (nv, nf) = (self.nv, self.free.len());
+        let delta = &mut delta[..nf];
+        delta.fill(0.0);
+        for s in 0..self.parts.len() {
+            let Part { off, rank } = self.parts[s];
+            if rank == 0 {
+                continue;
             }
-        } else {
-            // Dependent rows: least squares through a Householder QR of T_s (ns × rank,
-            // column-major copy in `ls`), never its normal equations.
-            let ls = &mut self.ls[..ns * rank];
-            for slot in 0..ns {
-                let tl = &self.t[self.perm[rows.start + slot] * nv + off..];
-                for j in 0..rank {
-                    ls[j * ns + slot] = if slot < rank && j > slot { 0.0 } else { tl[j] };
-                }
+            let rows = rows(s);
+            for ((r, &q), slot) in self.rhs.iter_mut().zip(&self.perm[rows.clone()]).zip(rows.clone()) {
+                *r = d[q] - dot(&c[q * nv..(q + 1) * nv], x) - dot(&self.t[slot * nv..slot * nv + off], &delta[..off]);
             }
-            let rhs = &mut self.rhs[..ns];
-            for j in 0..rank {
-                let (head, tail) = ls.split_at_mut((j + 1) * ns);
-                let colj = &mut head[j * ns..];
-                let norm = sqrt(dot(&colj[j..], &colj[j..]));
-                let x0 = colj[j];
-                let beta = if x0 >= 0.0 { -norm } else { norm };
-                let v0 = x0 - beta;
-                let tau = -v0 / beta;
-                for v in &mut colj[j + 1..] {
-                    *v /= v0;
-                }
-                colj[j] = 1.0;
-                for col in tail.chunks_mut(ns).take(rank - j - 1) {
-                    reflect(&mut col[j..], &colj[j..], tau);
-                }
-                reflect(&mut rhs[j..], &colj[j..], tau);
-                colj[j] = beta;
-            }
-            for l in (0..rank).rev() {
-                let mut acc = rhs[l];
-                for j in l + 1..rank {
-                    acc -= ls[j * ns + l] * w[j];
-                }
-                w[l] = acc / ls[l * ns + l];
-            }
+            self.fit(s, rows, delta);
         }
-        for (k, dk) in delta[..nf].iter_mut().enumerate() {
-            *dk = dot(&self.b[k * nv + off..k * nv + off + rank], w);
+        let pivots = self.pivots();
+        self.apply_q(delta, pivots);
+        if pivots < nf {
+            // The regularisation from the point the sub-levels' steps reach.
+            let (mut point, mut extra) = (core::mem::take(&mut self.point), core::mem::take(&mut self.v));
+            for (k, &f) in self.free.iter().enumerate() {
+                point[f] = x[f] + delta[k];
+            }
+            self.final_step(pivots, rho, p, &point[..nv], &mut extra);
+            for (dk, &e) in delta.iter_mut().zip(&extra) {
+                *dk += e;
+            }
+            (self.point, self.v) = (point, extra);
         }
         true
     }
 
-    /// The regularisation's step into `delta`: min ½Σρ_i(x_i + δ_i − p_i)² along N. Returns
-    /// false when no direction is left.
-    pub(super) fn final_step(&mut self, subs: usize, rho: &[f64], p: &[f64], x: &[f64], delta: &mut [f64]) -> bool {
+    /// Sub-level s's fit through T_s of the residuals in `rhs` (its slots' order): its pivots'
+    /// coordinates into `y[off..off + rank]`.
+    fn fit(&mut self, s: usize, rows: Range<usize>, y: &mut [f64]) {
+        let nv = self.nv;
+        let Part { off, rank } = self.parts[s];
+        let ns = rows.len();
+        let t = &self.t[rows.start * nv..rows.end * nv];
+        let w = &mut y[off..off + rank];
+        if ns == rank {
+            // Independent rows: T_s is lower triangular; forward substitution.
+            for (l, tl) in t.chunks_exact(nv).enumerate() {
+                let tl = &tl[off..off + l + 1];
+                w[l] = (self.rhs[l] - dot(&tl[..l], &w[..l])) / tl[l];
+            }
+            return;
+        }
+        // Dependent rows: least squares min ‖L·w − r_P‖² + ‖D·w − r_D‖² over the pivot rows' L
+        // (lower triangular) and the dependent rows D. With u = L·w and E = D·L⁻¹ (each row
+        // eᵀ = dᵀ·L⁻¹, by back substitution), u = r_P + Eᵀ·(I + E·Eᵀ)⁻¹·(r_D − E·r_P), whose
+        // matrix is ≥ I: no normal equations of T, no loss of its conditioning squared.
+        let k = ns - rank;
+        let (e, gram) = self.ls.split_at_mut(k * rank);
+        let (rp, rd) = self.rhs[..ns].split_at_mut(rank);
+        for (j, ej) in e.chunks_exact_mut(rank).enumerate() {
+            let d = &t[(rank + j) * nv + off..(rank + j) * nv + off + rank];
+            // Lᵀ·e = d: upper triangular.
+            for l in (0..rank).rev() {
+                let acc = d[l] - (l + 1..rank).map(|i| t[i * nv + off + l] * ej[i]).sum::<f64>();
+                ej[l] = acc / t[l * nv + off + l];
+            }
+            rd[j] -= dot(ej, rp);
+        }
+        // (I + E·Eᵀ)·z = r_D − E·r_P by Cholesky (k × k, lower, row-major).
+        let gram = &mut gram[..k * k];
+        for a in 0..k {
+            for b in 0..=a {
+                let mut g = dot(&e[a * rank..(a + 1) * rank], &e[b * rank..(b + 1) * rank]);
+                if a == b {
+                    g += 1.0;
+                }
+                g -= dot(&gram[a * k..a * k + b], &gram[b * k..b * k + b]);
+                gram[a * k + b] = if a == b { sqrt(g) } else { g / gram[b * k + b] };
+            }
+        }
+        for a in 0..k {
+            rd[a] = (rd[a] - dot(&gram[a * k..a * k + a], &rd[..a])) / gram[a * k + a];
+        }
+        for a in (0..k).rev() {
+            rd[a] = (rd[a] - (a + 1..k).map(|b| gram[b * k + a] * rd[b]).sum::<f64>()) / gram[a * k + a];
+        }
+        // u = r_P + Eᵀ·z, then L·w = u.
+        for (j, &z) in rd.iter().enumerate() {
+            axpy(rp, &e[j * rank..(j + 1) * rank], z);
+        }
+        for (l, tl) in t.chunks_exact(nv).take(rank).enumerate() {
+            let tl = &tl[off..off + l + 1];
+            w[l] = (rp[l] - dot(&tl[..l], &w[..l])) / tl[l];
+        }
+    }
+
+    /// The regularisation's step into `delta`: min ½Σρ_i(x_i + δ_i − p_i)² along N (`off` the
+    /// pivot count). Returns false when no direction is left.
+    pub(super) fn final_step(&mut self, off: usize, rho: &[f64], p: &[f64], x: &[f64], delta: &mut [f64]) -> bool {
         let (nv, nf) = (self.nv, self.free.len());
-        let off = self.left_after(subs);
         let z = nf - off;
-        delta[..nf].fill(0.0);
+        let delta = &mut delta[..nf];
+        delta.fill(0.0);
         if z == 0 {
             return false;
         }
         let y = &mut self.w[..z];
-        y.fill(0.0);
-        for (k, &f) in self.free.iter().enumerate() {
-            let g = rho[f] * (p[f] - x[f]);
-            for (yc, &bk) in y.iter_mut().zip(&self.b[k * nv + off..k * nv + nf]) {
-                *yc += bk * g;
-            }
+        for (j, yj) in y.iter_mut().enumerate() {
+            let nj = &self.n_cols[j * nv..j * nv + nf];
+            *yj = self.free.iter().zip(nj).map(|(&f, n)| n * rho[f] * (p[f] - x[f])).sum();
         }
+        let gram = &self.gram;
         for j in 0..z {
-            let mut s = y[j];
-            for k in 0..j {
-                s -= self.gram[j * nv + k] * y[k];
-            }
-            y[j] = s;
+            y[j] -= dot(&gram[j * nv..j * nv + j], &y[..j]);
         }
         for j in (0..z).rev() {
-            let mut s = y[j] * self.inv[j];
-            for k in j + 1..z {
-                s -= self.gram[k * nv + j] * y[k];
-            }
-            y[j] = s;
+            y[j] = y[j] * self.inv[j] - (j + 1..z).map(|k| gram[k * nv + j] * y[k]).sum::<f64>();
         }
-        for (k, dk) in delta[..nf].iter_mut().enumerate() {
-            *dk = dot(&self.b[k * nv + off..k * nv + nf], y);
+        for (j, &yj) in y.iter().enumerate() {
+            axpy(delta, &self.n_cols[j * nv..j * nv + nf], yj);
         }
         true
     }
 
+    /// The pivot count: the directions the sub-levels fix.
+    pub(super) fn pivots(&self) -> usize {
+        self.parts.last().map_or(0, |p| p.off + p.rank)
+    }
+
     /// Add to the gradient `g` (all variables) the multipliers of sub-levels `0..upto` that
-    /// make it vanish on F, from the lowest of them up: for sub-level t, the coordinates of
-    /// −g on V_t fix its pivot rows' multipliers through T_tᵀ (its dependent rows get 0), and
-    /// C_tᵀ·μ_t is added. Rows are `rows(t)` of `c`. What is left of `g` on the held variables
-    /// are their prices.
+    /// make it vanish on F, from the lowest of them up: −g's coordinates in Q give, on each
+    /// sub-level's directions, its pivot rows' multipliers through T_tᵀ (its dependent rows get
+    /// 0), whose part on the directions above is then taken off, and C_tᵀ·μ_t is added. Rows
+    /// are `rows(t)` of `c`. What is left of `g` on the held variables are their prices.
     pub(super) fn add_multipliers(
         &mut self,
         upto: usize,
@@ -384,44 +503,36 @@ impl Hls {
         rows: impl Fn(usize) -> Range<usize>,
         g: &mut [f64],
     ) {
-        let nv = self.nv;
+        let (nv, nf) = (self.nv, self.free.len());
+        let last = match upto {
+            0 => return,
+            _ => self.parts[upto - 1].off + self.parts[upto - 1].rank,
+        };
+        let y = &mut self.v[..nf];
+        for (yk, &f) in y.iter_mut().zip(&self.free) {
+            *yk = -g[f];
+        }
+        let mut v = core::mem::take(&mut self.v);
+        self.apply_qt(&mut v[..nf], last);
+        let y = &mut v[..nf];
         for t in (0..upto).rev() {
             let Part { off, rank } = self.parts[t];
             if rank == 0 {
                 continue;
             }
             let start = rows(t).start;
-            let cv = &mut self.w[..rank];
-            cv.fill(0.0);
-            for (k, &f) in self.free.iter().enumerate() {
-                let gk = g[f];
-                for (x, &bk) in cv.iter_mut().zip(&self.b[k * nv + off..k * nv + off + rank]) {
-                    *x -= bk * gk;
-                }
-            }
-            // T_tᵀ is upper triangular on the pivot rows: back substitution.
+            let slots = &self.t[start * nv..(start + rank) * nv];
+            // T_tᵀ is upper triangular on the pivot rows: back substitution, in place.
             for l in (0..rank).rev() {
-                let mut acc = cv[l];
-                for j in l + 1..rank {
-                    acc -= self.t[self.perm[start + j] * nv + off + l] * cv[j];
-                }
-                cv[l] = acc / self.t[self.perm[start + l] * nv + off + l];
+                let acc = y[off + l] - (l + 1..rank).map(|j| slots[j * nv + off + l] * y[off + j]).sum::<f64>();
+                y[off + l] = acc / slots[l * nv + off + l];
             }
-            for (l, &mu) in cv.iter().enumerate() {
-                let row = &c[self.perm[start + l] * nv..(self.perm[start + l] + 1) * nv];
-                for (gi, &ci) in g.iter_mut().zip(row) {
-                    *gi += mu * ci;
-                }
+            for (l, tl) in slots.chunks_exact(nv).enumerate() {
+                let mu = y[off + l];
+                axpy(&mut y[..off], &tl[..off], -mu);
+                axpy(g, &c[self.perm[start + l] * nv..(self.perm[start + l] + 1) * nv], mu);
             }
         }
-    }
-}
-
-/// x ← (I − τ·w·wᵀ)·x.
-#[inline]
-fn reflect(x: &mut [f64], w: &[f64], tau: f64) {
-    let s = tau * dot(x, w);
-    for (xi, &wi) in x.iter_mut().zip(w) {
-        *xi -= s * wi;
+        self.v = v;
     }
 }
