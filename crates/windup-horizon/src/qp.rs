@@ -27,7 +27,7 @@
 
 use nalgebra::{allocator::Allocator, DefaultAllocator, Dim, OMatrix};
 
-use windup_core::{SetupError, TickError};
+use windup_core::{SetupError, TickError, RANK_TOLERANCE};
 
 /// Kinds of constraint rows (the middle digit of a row id).
 const BOX: usize = 0;
@@ -36,7 +36,7 @@ const ACCEL: usize = 2;
 const KINDS: usize = 3;
 
 /// How a solve ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct QpOutcome {
     /// Active-set iterations (equality-constrained solves).
     pub iterations: usize,
@@ -45,7 +45,20 @@ pub struct QpOutcome {
     pub converged: bool,
     /// Rows of the working set at the end.
     pub active: usize,
+    /// How far the answer lies past its worst row, the ones set aside as dependent included
+    /// (actuator units; round-off of the solves).
+    pub max_violation: f64,
+    /// Rows set aside as dependent on the working set when they would have entered it.
+    pub dependent: usize,
 }
+
+/// Steps of refinement of each equality-constrained solve on W's rows.
+const REFINEMENTS: usize = 2;
+
+/// How far past its row a solution may lie and still keep it (relative to 1 + |bound|): the
+/// round-off of the range-space solves, whose factor carries the conditioning of H. (With R of
+/// 1e-6 on a zero column of J, a rate row holds to about 2e-9 after two refinements.)
+const ROW_TOLERANCE: f64 = 1e-8;
 
 /// One constraint row: coefficients on up to three ticks of one actuator, as `row·x ≤ bound`
 /// (a lower side is stored negated).
@@ -80,8 +93,13 @@ where
     h: usize,
     /// H_t per planned tick.
     hess: Vec<OMatrix<f64, N, N>>,
-    /// H_t⁻¹ per planned tick.
-    hinv: Vec<OMatrix<f64, N, N>>,
+    /// The Cholesky factor L_t of each H_t (lower triangle), and L_t⁻¹ (lower triangle), whose
+    /// columns' inner products are H_t⁻¹'s entries: C_W·H⁻¹·C_Wᵀ is formed as the Gram matrix
+    /// of L⁻¹·C_Wᵀ, never from an inverse of H.
+    lfac: Vec<OMatrix<f64, N, N>>,
+    linv: Vec<OMatrix<f64, N, N>>,
+    /// The rows of one actuator over the ticks (scratch of the rank test, h entries each).
+    chain: Vec<f64>,
     /// g (flat, tick-major: index t·n + i), and the boxes.
     g: Vec<f64>,
     lo: Vec<f64>,
@@ -135,7 +153,9 @@ where
             capacity,
             h: capacity,
             hess: vec![OMatrix::identity_generic(n, n); capacity],
-            hinv: vec![OMatrix::identity_generic(n, n); capacity],
+            lfac: vec![OMatrix::identity_generic(n, n); capacity],
+            linv: vec![OMatrix::identity_generic(n, n); capacity],
+            chain: vec![0.0; (capacity + 1) * capacity],
             g: vec![0.0; vars],
             lo: vec![f64::NEG_INFINITY; vars],
             hi: vec![f64::INFINITY; vars],
@@ -333,7 +353,7 @@ where
             for t in 0..h {
                 let k = t * n + i;
                 let (mut lo, mut hi) = (self.lo[k], self.hi[k]);
-                let eps = 1e-12 * (1.0 + self.x[k.saturating_sub(n)].abs());
+                let eps = ROW_TOLERANCE * (1.0 + self.x[k.saturating_sub(n)].abs());
                 if t >= 1 {
                     let prev = self.x[k - n];
                     let r = self.rate_step[i];
@@ -364,45 +384,56 @@ where
 
     /// Solve from the projected start ([`BandedQp::project`]), with the rows of `warm` (ids from
     /// [`BandedQp::shifted_working_set`]) that are active at the start as the first working set.
+    ///
+    /// Each H_t is factored (Cholesky); a row that depends on the working set's rows is set aside
+    /// (the rank rule below) and checked at the end; the method ends, by the standard argument,
+    /// because a full step lowers the cost strictly and Bland's rule (the lowest row id enters
+    /// and leaves) decides every step that does not move, so no working set repeats.
+    ///
+    /// **The rank rule.** A row depends on the working set when its remainder, after the rows of
+    /// the same actuator in W are projected out (the rows of different actuators are
+    /// orthogonal), is at most [`windup_core::RANK_TOLERANCE`] times its norm: the rows' own
+    /// singular values, as for the prioritised allocator's levels, not a pivot of
+    /// C_W·H⁻¹·C_Wᵀ, which would square them and carry H's conditioning.
     pub fn solve(&mut self, warm: &[usize]) -> Result<QpOutcome, TickError> {
         let (n, h) = (self.n, self.h);
         let vars = n * h;
         for t in 0..h {
-            let Some(chol) = self.hess[t].clone().cholesky() else {
+            if !cholesky(&self.hess[t], &mut self.lfac[t], &mut self.linv[t]) {
                 return Err(TickError::PlanNotPositiveDefinite { tick: t });
-            };
-            self.hinv[t] = chol.inverse();
+            }
         }
-        self.mul_hinv_neg_g();
+        self.xu[..vars].copy_from_slice(&self.g[..vars]);
+        self.mul_hinv(true);
         for id in self.work.drain(..) {
             self.in_work[id] = false;
         }
+        let mut outcome = QpOutcome::default();
         for &id in warm {
             if let Some(row) = self.row(id) {
                 if !self.in_work[id] && (row.dot(n, &self.x) - row.bound).abs() <= 1e-12 * (1.0 + row.bound.abs()) {
+                    // Both sides of a collapsed box, a rate row between two held values: a warm
+                    // row that depends on the rows already taken is left out.
+                    if self.depends(&row) {
+                        continue;
+                    }
                     self.in_work[id] = true;
-                    self.work.push(id);
+                    let pos = self.work.partition_point(|&w| w < id);
+                    self.work.insert(pos, id);
                 }
             }
         }
-        self.work.sort_unstable();
-        // Both sides of a collapsed box (or a warm row numerically dependent on the others):
-        // drop it and refactor from there.
-        let mut from = 0;
-        while let Err(pos) = self.factor_from(from) {
-            let id = self.work.remove(pos);
-            self.in_work[id] = false;
-            from = pos;
-        }
+        self.factor_guarded(0, &mut outcome);
         self.clear_skips();
-        let mut outcome = QpOutcome::default();
+        // Bland's rule while the steps do not move.
+        let mut stalled = false;
         while outcome.iterations < self.max_iterations {
             outcome.iterations += 1;
             self.equality_solve();
             for k in 0..vars {
                 self.p[k] = self.xeq[k] - self.x[k];
             }
-            // Ratio test over the rows not in W.
+            // Ratio test over the rows not in W (the lowest id on a tie).
             let (mut alpha, mut block) = (1.0, None);
             let scale = self.p[..vars].iter().fold(0.0f64, |m, v| m.max(v.abs()));
             let size = self.x[..vars].iter().fold(1.0f64, |m, v| m.max(v.abs()));
@@ -428,39 +459,46 @@ where
                 for k in 0..vars {
                     self.x[k] += alpha * self.p[k];
                 }
+                stalled = alpha == 0.0;
+                let row = self.row(id).expect("a blocking row exists");
+                if self.depends(&row) {
+                    // A combination of W's rows: its value is fixed by them, so it cannot block a
+                    // step in W's null space; set aside until W loses a row.
+                    self.skip[id] = true;
+                    self.skipped.push(id);
+                    outcome.dependent += 1;
+                    continue;
+                }
                 let pos = self.work.partition_point(|&w| w < id);
                 self.work.insert(pos, id);
                 self.in_work[id] = true;
-                if self.factor_from(pos).is_err() {
-                    // Numerically a combination of W: its value is fixed by W's rows, so it
-                    // cannot block a step in W's null space; ignore it until W loses a row.
-                    self.work.remove(pos);
-                    self.in_work[id] = false;
-                    let _ = self.factor_from(pos);
-                    self.skip[id] = true;
-                    self.skipped.push(id);
-                }
+                self.factor_guarded(pos, &mut outcome);
                 continue;
             }
             self.x[..vars].copy_from_slice(&self.xeq[..vars]);
-            // Full step: optimal on W; drop the most negative multiplier, if any.
+            stalled &= scale <= 1e-14 * size;
+            // Full step: optimal on W; release a negative multiplier (the most negative, or the
+            // lowest row while stalled), if any.
             let big = self.lambda[..self.work.len()]
                 .iter()
                 .fold(0.0f64, |m, l| m.max(l.abs()));
             let tol = 1e-12 * (1.0 + big);
-            let mut worst = None;
+            let mut release = None;
             let mut most = -tol;
             for (pos, &l) in self.lambda[..self.work.len()].iter().enumerate() {
                 if l < most {
+                    release = Some(pos);
+                    if stalled {
+                        break;
+                    }
                     most = l;
-                    worst = Some(pos);
                 }
             }
-            match worst {
+            match release {
                 Some(pos) => {
                     let id = self.work.remove(pos);
                     self.in_work[id] = false;
-                    let _ = self.factor_from(pos);
+                    self.factor_guarded(pos, &mut outcome);
                     self.clear_skips();
                 }
                 None => {
@@ -470,7 +508,8 @@ where
             }
         }
         outcome.active = self.work.len();
-        // The held box sides exactly, not to the range-space solve's round-off.
+        // The held box sides exactly, not to the range-space solve's round-off, and every
+        // command inside its box (the difference rows keep round-off only).
         for &id in &self.work {
             let rest = id / 2;
             if rest % KINDS == BOX {
@@ -478,7 +517,60 @@ where
                 self.x[k] = if id % 2 == 1 { self.hi[k] } else { self.lo[k] };
             }
         }
+        for k in 0..vars {
+            self.x[k] = self.x[k].max(self.lo[k]).min(self.hi[k]);
+        }
+        // The final check: every row, those set aside as dependent included.
+        for id in 0..vars * KINDS * 2 {
+            if let Some(row) = self.row(id) {
+                let over = (row.dot(n, &self.x) - row.bound) / (1.0 + row.bound.abs());
+                outcome.max_violation = outcome.max_violation.max(over);
+            }
+        }
+        outcome.converged &= outcome.max_violation <= ROW_TOLERANCE;
+        self.clear_skips();
         Ok(outcome)
+    }
+
+    /// Refactor W from `pos`; a row whose pivot of C_W·H⁻¹·C_Wᵀ is not positive (which the rank
+    /// rule leaves to round-off of that matrix) is dropped and counted as dependent.
+    fn factor_guarded(&mut self, mut pos: usize, outcome: &mut QpOutcome) {
+        while let Err(bad) = self.factor_from(pos) {
+            let id = self.work.remove(bad);
+            self.in_work[id] = false;
+            outcome.dependent += 1;
+            pos = bad;
+        }
+    }
+
+    /// Whether `row` depends on the rows of W of its actuator (see "The rank rule" on
+    /// [`BandedQp::solve`]): Gram–Schmidt, twice, over those rows as vectors over the ticks.
+    fn depends(&mut self, row: &Row) -> bool {
+        let (n, h) = (self.n, self.h);
+        let dense = |r: &Row, v: &mut [f64]| {
+            v[..h].fill(0.0);
+            for e in 0..r.len {
+                v[r.ticks[e]] += r.coef[e];
+            }
+        };
+        let mut basis = 0;
+        for &id in &self.work {
+            let Some(w) = self.row(id) else { continue };
+            if w.i != row.i || basis == h {
+                continue;
+            }
+            let (done, next) = self.chain.split_at_mut(basis * h);
+            let v = &mut next[..h];
+            dense(&w, v);
+            if orthogonalize(v, done, h) > RANK_TOLERANCE {
+                basis += 1;
+            }
+        }
+        let (done, next) = self.chain.split_at_mut(basis * h);
+        let v = &mut next[..h];
+        dense(row, v);
+        let _ = n;
+        orthogonalize(v, done, h) <= RANK_TOLERANCE
     }
 
     /// The final working set (row ids) with the multipliers λ ≥ 0 of its rows, in order.
@@ -518,27 +610,48 @@ where
         }
     }
 
-    /// x_u = −H⁻¹ g, tick by tick.
-    fn mul_hinv_neg_g(&mut self) {
+    /// `xu` ← −H⁻¹·`xu` (with `negate`) or `xeq` ← `xu` − H⁻¹·`w`, tick by tick through the
+    /// Cholesky factors: two triangular solves per block.
+    fn mul_hinv(&mut self, negate: bool) {
         let n = self.n;
         for t in 0..self.h {
+            let l = &self.lfac[t];
+            let v = if negate {
+                &mut self.xu[t * n..(t + 1) * n]
+            } else {
+                &mut self.w[t * n..(t + 1) * n]
+            };
             for a in 0..n {
-                let mut s = 0.0;
-                for b in 0..n {
-                    s += self.hinv[t][(a, b)] * self.g[t * n + b];
+                let s = (0..a).fold(v[a], |s, b| s - l[(a, b)] * v[b]);
+                v[a] = s / l[(a, a)];
+            }
+            for a in (0..n).rev() {
+                let s = (a + 1..n).fold(v[a], |s, b| s - l[(b, a)] * v[b]);
+                v[a] = s / l[(a, a)];
+            }
+            if negate {
+                for x in v.iter_mut() {
+                    *x = -*x;
                 }
-                self.xu[t * n + a] = -s;
+            } else {
+                for a in 0..n {
+                    self.xeq[t * n + a] = self.xu[t * n + a] - self.w[t * n + a];
+                }
             }
         }
     }
 
-    /// Entry (r, s) of C_W H⁻¹ C_Wᵀ for two rows.
+    /// Entry (r, s) of C_W H⁻¹ C_Wᵀ for two rows: on a shared tick t, H_t⁻¹'s entry (i, j) is
+    /// the inner product of columns i and j of L_t⁻¹.
     fn m_entry(&self, r: &Row, s: &Row) -> f64 {
+        let n = self.n;
         let mut v = 0.0;
         for a in 0..r.len {
             for b in 0..s.len {
                 if r.ticks[a] == s.ticks[b] {
-                    v += r.coef[a] * s.coef[b] * self.hinv[r.ticks[a]][(r.i, s.i)];
+                    let z = &self.linv[r.ticks[a]];
+                    let hinv: f64 = (r.i.max(s.i)..n).map(|k| z[(k, r.i)] * z[(k, s.i)]).sum();
+                    v += r.coef[a] * s.coef[b] * hinv;
                 }
             }
         }
@@ -583,15 +696,32 @@ where
         Ok(())
     }
 
-    /// The equality-constrained optimum on W into `xeq`, its multipliers into `lambda`.
+    /// The equality-constrained optimum on W into `xeq`, its multipliers into `lambda`, with
+    /// one step of refinement on W's rows (the range-space solve carries H's conditioning).
     fn equality_solve(&mut self) {
-        let n = self.n;
-        let vars = n * self.h;
-        let stride = self.capacity * n;
         let len = self.work.len();
         for r in 0..len {
             let row = self.row(self.work[r]).expect("working rows exist");
-            let mut s = row.dot(n, &self.xu) - row.bound;
+            self.y[r] = row.dot(self.n, &self.xu) - row.bound;
+        }
+        self.m_solve(0.0);
+        self.apply_rows();
+        for _ in 0..REFINEMENTS {
+            for r in 0..len {
+                let row = self.row(self.work[r]).expect("working rows exist");
+                self.y[r] = row.dot(self.n, &self.xeq) - row.bound;
+            }
+            self.m_solve(1.0);
+            self.apply_rows();
+        }
+    }
+
+    /// `lambda` ← `keep`·`lambda` + (C_W H⁻¹ C_Wᵀ)⁻¹·`y` through the banded factor.
+    fn m_solve(&mut self, keep: f64) {
+        let stride = self.capacity * self.n;
+        let len = self.work.len();
+        for r in 0..len {
+            let mut s = self.y[r];
             for k in self.first[r]..r {
                 s -= self.chol[r * stride + k] * self.y[k];
             }
@@ -603,25 +733,83 @@ where
                 if self.first[j] > r {
                     break;
                 }
-                s -= self.chol[j * stride + r] * self.lambda[j];
+                s -= self.chol[j * stride + r] * self.y[j];
             }
-            self.lambda[r] = s / self.chol[r * stride + r];
+            self.y[r] = s / self.chol[r * stride + r];
         }
-        self.w[..vars].fill(0.0);
         for r in 0..len {
+            self.lambda[r] = keep * self.lambda[r] + self.y[r];
+        }
+    }
+
+    /// `xeq` ← x_u − H⁻¹·C_Wᵀ·λ.
+    fn apply_rows(&mut self) {
+        let n = self.n;
+        let vars = n * self.h;
+        self.w[..vars].fill(0.0);
+        for r in 0..self.work.len() {
             let row = self.row(self.work[r]).expect("working rows exist");
             for e in 0..row.len {
                 self.w[row.ticks[e] * n + row.i] += row.coef[e] * self.lambda[r];
             }
         }
-        for t in 0..self.h {
-            for a in 0..n {
-                let mut s = 0.0;
-                for b in 0..n {
-                    s += self.hinv[t][(a, b)] * self.w[t * n + b];
-                }
-                self.xeq[t * n + a] = self.xu[t * n + a] - s;
+        self.mul_hinv(false);
+    }
+}
+
+/// The Cholesky factor of `a` (n × n, symmetric) into `l` (lower) and L⁻¹ into `linv`; false if
+/// `a` is not numerically positive definite.
+fn cholesky<N: Dim>(a: &OMatrix<f64, N, N>, l: &mut OMatrix<f64, N, N>, linv: &mut OMatrix<f64, N, N>) -> bool
+where
+    DefaultAllocator: Allocator<N, N>,
+{
+    let n = a.nrows();
+    for j in 0..n {
+        let d = (0..j).fold(a[(j, j)], |d, k| d - l[(j, k)] * l[(j, k)]);
+        if !(d > 0.0 && d.is_finite()) {
+            return false;
+        }
+        let dj = d.sqrt();
+        l[(j, j)] = dj;
+        for i in j + 1..n {
+            let s = (0..j).fold(a[(i, j)], |s, k| s - l[(i, k)] * l[(j, k)]);
+            l[(i, j)] = s / dj;
+        }
+    }
+    // L⁻¹ column by column (forward substitution on the identity).
+    for c in 0..n {
+        for r in 0..n {
+            linv[(r, c)] = if r < c {
+                0.0
+            } else {
+                let s = (c..r).fold(if r == c { 1.0 } else { 0.0 }, |s, k| s - l[(r, k)] * linv[(k, c)]);
+                s / l[(r, r)]
+            };
+        }
+    }
+    true
+}
+
+/// Take from `v` (h entries) its projections on the `done` orthonormal vectors (each h
+/// entries), twice, and normalise what is left; returns the remainder's norm over v's.
+fn orthogonalize(v: &mut [f64], done: &[f64], h: usize) -> f64 {
+    let norm: f64 = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+    if norm == 0.0 {
+        return 0.0;
+    }
+    for _ in 0..2 {
+        for q in done.chunks_exact(h) {
+            let c: f64 = q.iter().zip(v.iter()).map(|(a, b)| a * b).sum();
+            for (x, &qk) in v.iter_mut().zip(q) {
+                *x -= c * qk;
             }
         }
     }
+    let rest: f64 = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+    if rest > 0.0 {
+        for x in v.iter_mut() {
+            *x /= rest;
+        }
+    }
+    rest / norm
 }
