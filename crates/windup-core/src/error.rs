@@ -158,13 +158,17 @@ pub enum TickError {
         /// The size given.
         found: usize,
     },
-    /// The reduced normal matrix could not be factorised. Appendix B proves this cannot happen in
-    /// exact arithmetic with R > 0; it means the data overflowed f64.
+    /// The reduced normal matrix is finite but could not be factorised. Appendix B proves this
+    /// cannot happen in exact arithmetic with R > 0; in f64 it means R is lost in JᵀQJ (their
+    /// ratio below the machine epsilon, so the free block is singular to working precision).
+    /// A matrix that overflowed is [`TickError::Overflow`] instead.
     #[error(
         "the masked normal matrix (J^T Q J + R, free actuators) is not numerically positive definite at stage {stage}"
     )]
     NotPositiveDefinite {
-        /// Redistribution stage (0-based) at which the factorisation failed.
+        /// Redistribution stage (0-based) at which the factorisation failed: the number of
+        /// actuators held when it was tried (0: the full H, also the target form's unconstrained
+        /// optimum).
         stage: usize,
     },
     /// A block J_tᵀQJ_t + R of the receding-horizon QP is not numerically positive definite:
@@ -205,4 +209,17 @@ pub enum TickError {
     /// 1e308); no command is produced rather than a meaningless one.
     #[error("the computation overflowed f64 (inputs too large to combine)")]
     Overflow,
+}
+
+impl TickError {
+    /// The error for a factorisation of `matrix` (its entries) that failed at `stage`:
+    /// [`TickError::Overflow`] when an entry is not finite (the data overflowed on the way in),
+    /// else [`TickError::NotPositiveDefinite`].
+    pub fn factor_failed<'a>(matrix: impl IntoIterator<Item = &'a f64>, stage: usize) -> Self {
+        if matrix.into_iter().all(|x| x.is_finite()) {
+            Self::NotPositiveDefinite { stage }
+        } else {
+            Self::Overflow
+        }
+    }
 }

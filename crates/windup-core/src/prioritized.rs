@@ -44,13 +44,23 @@
 //! row norm, τ = [`PrioritizedSettings::rank_tolerance`] ([`RANK_TOLERANCE`], 1e-8, by
 //! default); otherwise the row is dependent and its remainder is treated as zero. The pivots
 //! are of the rows themselves (never of a Gram matrix, which would square them), so a level
-//! whose singular values spread by 1e-6 sits 100× clear of the rule and is decided the same
-//! way every time. The largest row norm lies between σ_max/√rows and σ_max, so the rule cuts
-//! at τ/√rows to τ of the level's largest singular value. Below it the level's objective is
-//! taken as flat: the answer's level cost exceeds the exact optimum by at most about
+//! whose singular values spread by 1e-6 sits 100× clear of the rule. The largest row norm lies
+//! between σ_max/√rows and σ_max, so the rule cuts at τ/√rows to τ of the level's largest
+//! singular value. An α fit's row e_α is measured against σ/√(σ² + ‖√Q·v_k‖²), its pivot past
+//! a perfectly conditioned level (σ the level's widest row of √Q·J_k, the reference at least
+//! 1e-4): it is then decided on the level's spread, whatever the size of the demand. Below the rule the level's objective
+//! is taken as flat: the answer's level cost exceeds the exact optimum by at most about
 //! (τ·σ_max·‖Δx‖)², where Δx is how far the lower levels move the variables. The rule depends
 //! only on J, the levels and F, so every tick that ends on the same working set decides every
 //! rank the same way, whatever it started from.
+//!
+//! What the rule decides on is each sub-level *projected* past the levels above and restricted
+//! to the free variables, whose singular values can be much smaller than the level's own (a
+//! lower level nearly parallel to a higher one, few actuators left free). Where one of them
+//! lies within a few times τ, round-off decides it, and two ticks that reach the answer from
+//! different starts may decide it differently: [`Prioritized::rank_margin`] says how close the
+//! last tick came (below 10, treat its answer as decided by round-off).
+//! `crates/windup-core/tests/warm_equals_cold.rs` counts such ticks per level spread.
 //!
 //! ## The active set
 //!
@@ -133,6 +143,10 @@ impl Level {
 /// The rank tolerance τ of [`Prioritized`] by default: see "The rank rule" in the
 /// [module docs](self).
 pub const RANK_TOLERANCE: f64 = 1e-8;
+
+/// The least reference of an α fit's rank decision (see "The rank rule" in the module docs):
+/// with τ = 1e-8 its tolerance is then at least 1e-12, 10⁴ above the round-off of e_α's pivot.
+const ALPHA_FIT_FLOOR: f64 = 1e-4;
 
 /// The default relative price tolerance of [`Prioritized`]: ten round-offs. A level whose
 /// singular values spread by s moves the answer by about (tolerance / s²) for a price the
@@ -517,8 +531,9 @@ where
     /// The closest any rank decision of the last tick came to the rank tolerance, as a factor
     /// ≥ 1: a direction's pivot over the tolerance where it counted as fixed, the tolerance over
     /// the largest remainder where the rest counted as dependent; +∞ when no decision was made.
-    /// Below 100 the tick sat near the rule (a singular value within 100× of τ): an answer there
-    /// depends on which side of the rule round-off put it.
+    /// Below 10 the tick sat on the rule: its answer depends on which side of it round-off put a
+    /// pivot (from a warm start and from a cold one the answers may differ). From 10 to 100 the
+    /// answer is the cold solve's, and its KKT conditions may hold only to a few 1e-9.
     pub fn rank_margin(&self) -> f64 {
         self.hls.margin()
     }
@@ -536,39 +551,69 @@ where
     }
 
     /// The rows and targets of this tick: √Q·J (and −√Q·v in an α column) per output row,
-    /// e_α and 1 per α fit; each sub-level's ‖C_s‖_F.
-    fn form_rows(&mut self, jacobian: &[f64], m: usize) {
+    /// e_α and 1 per α fit; each sub-level's ‖C_s‖_F. A row whose squared norm overflows f64
+    /// is [`TickError::Overflow`]: the rank rule could decide nothing on it.
+    fn form_rows(&mut self, jacobian: &[f64], m: usize) -> Result<(), TickError> {
         let (nv, n) = (self.nv, self.n);
         let sq = self.weights.sqrt_q().as_slice();
-        for ((row, d), kind) in self.c.chunks_exact_mut(nv).zip(&mut self.d).zip(&self.kinds) {
-            row[n..].fill(0.0);
-            match *kind {
-                RowKind::Output { output, alpha } => {
-                    let w = sq[output];
-                    for (x, &j) in row[..n].iter_mut().zip(jacobian[output..].iter().step_by(m)) {
-                        *x = w * j;
-                    }
-                    let wv = w * self.v[output];
-                    match alpha {
-                        Some(a) => (row[a], *d) = (-wv, 0.0),
-                        None => *d = wv,
-                    }
-                }
-                RowKind::AlphaFit { alpha } => {
-                    row[..n].fill(0.0);
-                    (row[alpha], *d) = (1.0, 1.0);
-                }
-            }
-        }
+        // Per sub-level, in one pass: ‖C_s‖²_F, the widest row², the widest √Q·J row² and
+        // ‖√Q·v_k‖² (a row's α part is one entry: −√Q·v in its level's column, or the fit's 1).
+        let (mut widest_j2, mut demand2) = (0.0_f64, 0.0);
         for ((sub, norm), widest) in self.subs.iter().zip(&mut self.norm).zip(&mut self.widest) {
-            let (mut frobenius, mut max) = (0.0, 0.0_f64);
-            for row in self.c[sub.rows.start * nv..sub.rows.end * nv].chunks_exact(nv) {
-                let r2 = dot(row, row);
-                frobenius += r2;
-                max = max.max(r2);
+            let (mut frobenius, mut max, mut max_j, mut v2) = (0.0, 0.0_f64, 0.0_f64, 0.0);
+            let rows = self.c[sub.rows.start * nv..sub.rows.end * nv].chunks_exact_mut(nv);
+            let targets = &mut self.d[sub.rows.clone()];
+            for ((row, d), kind) in rows.zip(targets).zip(&self.kinds[sub.rows.clone()]) {
+                row[n..].fill(0.0);
+                let (j2, a2) = match *kind {
+                    RowKind::Output { output, alpha } => {
+                        let w = sq[output];
+                        let mut j2 = 0.0;
+                        for (x, &j) in row[..n].iter_mut().zip(jacobian[output..].iter().step_by(m)) {
+                            *x = w * j;
+                            j2 += *x * *x;
+                        }
+                        let wv = w * self.v[output];
+                        match alpha {
+                            Some(a) => {
+                                (row[a], *d) = (-wv, 0.0);
+                                (j2, wv * wv)
+                            }
+                            None => {
+                                *d = wv;
+                                (j2, 0.0)
+                            }
+                        }
+                    }
+                    RowKind::AlphaFit { alpha } => {
+                        row[..n].fill(0.0);
+                        (row[alpha], *d) = (1.0, 1.0);
+                        (0.0, 1.0)
+                    }
+                };
+                frobenius += j2 + a2;
+                max = max.max(j2 + a2);
+                max_j = max_j.max(j2);
+                v2 += a2;
             }
-            (*norm, *widest) = (sqrt(frobenius), sqrt(max));
+            if !frobenius.is_finite() {
+                return Err(TickError::Overflow);
+            }
+            *norm = sqrt(frobenius);
+            *widest = if sub.alpha_fit {
+                // e_α's pivot past the level's rows is σ/√(σ² + ‖√Q·v_k‖²) for rows of singular
+                // value σ: measured against the widest row's, the α fit is decided on the
+                // level's spread (not on the spread times σ/‖v_k‖). At least ALPHA_FIT_FLOOR,
+                // so that the tolerance stays far above the round-off of a pivot of size 1.
+                let total = widest_j2 + demand2;
+                let reference = if total > 0.0 { sqrt(widest_j2 / total) } else { 1.0 };
+                reference.max(ALPHA_FIT_FLOOR)
+            } else {
+                sqrt(max)
+            };
+            (widest_j2, demand2) = (max_j, v2);
         }
+        Ok(())
     }
 
     /// Hold variable i at `side` (moving it there) unless it is held. (The caller forgets
@@ -883,7 +928,7 @@ where
             }
         };
         self.p[..n].copy_from_slice(anchor);
-        self.form_rows(jacobian, m);
+        self.form_rows(jacobian, m)?;
         let warm = self.start(
             bounds.lower.as_slice(),
             bounds.upper.as_slice(),

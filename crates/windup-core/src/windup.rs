@@ -255,7 +255,9 @@ where
                 ws.column[k] = 0.0;
             }
         }
-        let chol = Cholesky::new(a).ok_or(TickError::NotPositiveDefinite { stage })?;
+        let Some(chol) = Cholesky::new(a) else {
+            return Err(TickError::factor_failed(ws.normal.iter(), stage));
+        };
         chol.solve_mut(&mut ws.column);
         ws.factor = Some(chol.unpack_dirty());
         for k in 0..n {
@@ -266,7 +268,8 @@ where
         Ok(())
     }
 
-    /// Factorise H = L·D·Lᵀ once per tick, only on ticks with a saturation.
+    /// Factorise H = L·D·Lᵀ once per tick, only on ticks with a saturation (or for the target
+    /// form's unconstrained optimum): no actuator is held yet, stage 0.
     fn factor_normal(&mut self) -> Result<(), TickError> {
         let ws = &mut self.ws;
         let n = ws.desired.len();
@@ -275,7 +278,7 @@ where
         if ws.factored {
             Ok(())
         } else {
-            Err(TickError::NotPositiveDefinite { stage: 0 })
+            Err(TickError::factor_failed(ws.normal.iter(), 0))
         }
     }
 

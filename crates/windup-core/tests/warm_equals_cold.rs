@@ -40,9 +40,15 @@ fn bounds(t: &Trajectory) -> Bounds<Dyn> {
 struct Tally {
     ticks: AtomicUsize,
     excepted: AtomicUsize,
+    /// Ticks and excepted ticks by the draw's smallest level spread (the index in `SPREADS`).
+    by_spread: [(AtomicUsize, AtomicUsize); 6],
     kept: AtomicUsize,
     active_set: AtomicUsize,
-    worst_kkt_milli: AtomicUsize,
+    /// Compared ticks whose KKT conditions were asserted (every decision ≥ 100× from τ).
+    kkt_checked: AtomicUsize,
+    /// The worst KKT violation (in 1e-15) where asserted, and where a decision sat 10–100× from τ.
+    worst_kkt_femto: AtomicUsize,
+    worst_kkt_near_femto: AtomicUsize,
 }
 
 /// The α of each scaled level in the order of the levels.
@@ -82,12 +88,24 @@ fn prioritized_trajectory(t: &Trajectory, tally: &Tally) -> Result<(), TestCaseE
         // variables free at either answer, projected past the rows above.
         let (aw, ac) = (alphas(&warm), alphas(&cold));
         let spreads = projected_spreads(&lex, &[(&a.command, &aw), (&z.command, &ac)]);
-        // (Also a decision the iterations took on the way, which the answers do not show.)
-        let near = spreads.iter().flatten().any(|&s| s > TAU / 1000.0 && s < TAU * 100.0)
-            || warm.rank_margin() < 100.0
-            || cold.rank_margin() < 100.0;
+        // Within 100× of τ either way, a singular value is decided by round-off. The rank margin
+        // also sees a decision the iterations took on the way, which the answers do not show;
+        // it measures pivots, which sit within a small factor of the singular values, so the
+        // answers are compared from 10× on and the KKT conditions asserted from 100× on.
+        let window = spreads
+            .iter()
+            .flatten()
+            .any(|&s| s > TAU / 1000.0 && s < TAU * 100.0 * (1.0 - 1e-3));
+        let margin = warm.rank_margin().min(cold.rank_margin());
+        let near = window || margin < 10.0;
+        let class = SPREADS
+            .iter()
+            .position(|&s| s <= t.spread())
+            .unwrap_or(SPREADS.len() - 1);
+        tally.by_spread[class].0.fetch_add(1, Ordering::Relaxed);
         if near {
             tally.excepted.fetch_add(1, Ordering::Relaxed);
+            tally.by_spread[class].1.fetch_add(1, Ordering::Relaxed);
             continue;
         }
         let s = spreads
@@ -111,17 +129,20 @@ fn prioritized_trajectory(t: &Trajectory, tally: &Tally) -> Result<(), TestCaseE
         for (w, c) in alphas(&warm).iter().zip(alphas(&cold)) {
             prop_assert!((w - c).abs() <= tol, "tick {tick}: α {w} vs {c}");
         }
-        {
-            let (kkt, _) = lex.violation(&a.command, &alphas(&warm));
-            tally
-                .worst_kkt_milli
-                .fetch_max((kkt * 1e15) as usize, Ordering::Relaxed);
-            prop_assert!(
-                kkt <= 1e-9,
-                "tick {tick}: lexicographic KKT violation {kkt:e}: u = {}",
-                a.command
-            );
+        let (kkt, _) = lex.violation(&a.command, &alphas(&warm));
+        let femto = (kkt * 1e15) as usize;
+        if margin < 100.0 {
+            tally.worst_kkt_near_femto.fetch_max(femto, Ordering::Relaxed);
+            continue;
         }
+        tally.kkt_checked.fetch_add(1, Ordering::Relaxed);
+        tally.worst_kkt_femto.fetch_max(femto, Ordering::Relaxed);
+        prop_assert!(
+            kkt <= 1e-9,
+            "tick {tick} of draw {:?}: lexicographic KKT violation {kkt:e}: u = {}",
+            t.draw,
+            a.command
+        );
     }
     Ok(())
 }
@@ -155,10 +176,20 @@ fn prioritized_warm_equals_cold_along_trajectories() {
         .unwrap();
     let (ticks, excepted) = (tally.ticks.into_inner(), tally.excepted.into_inner());
     let (kept, active) = (tally.kept.into_inner(), tally.active_set.into_inner());
+    for ((ticks, excepted), spread) in tally.by_spread.iter().zip(SPREADS) {
+        println!(
+            "smallest level spread {spread:e}: {} of {} ticks excepted",
+            excepted.load(Ordering::Relaxed),
+            ticks.load(Ordering::Relaxed)
+        );
+    }
     println!(
-        "{ticks} ticks: {excepted} excepted (a singular value within 100x of the rank tolerance), \
-         {kept} on the kept working set, {active} on the active set; worst KKT {:e}",
-        tally.worst_kkt_milli.into_inner() as f64 * 1e-15
+        "{ticks} ticks: {excepted} excepted (a singular value within 100x of the rank tolerance, or a \
+         pivot within 10x), {kept} on the kept working set, {active} on the active set; KKT asserted \
+         on {} (worst {:e}), worst with a pivot 10-100x from it {:e}",
+        tally.kkt_checked.into_inner(),
+        tally.worst_kkt_femto.into_inner() as f64 * 1e-15,
+        tally.worst_kkt_near_femto.into_inner() as f64 * 1e-15
     );
     assert!(
         kept > 0 && active > 0,

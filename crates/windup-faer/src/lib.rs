@@ -144,8 +144,20 @@ impl FaerWindup {
             stack,
             Default::default(),
         )
-        .map_err(|_| TickError::NotPositiveDefinite { stage: 0 })?;
+        .map_err(|_| self.factor_error())?;
         Ok(())
+    }
+
+    /// What a failed factorisation of H means: overflow when H is not finite, else a free
+    /// block singular to working precision (nothing is held yet: stage 0).
+    fn factor_error(&self) -> TickError {
+        let n = self.free.len();
+        let finite = (0..n).all(|j| (j..n).all(|i| self.h[(i, j)].is_finite()));
+        if finite {
+            TickError::NotPositiveDefinite { stage: 0 }
+        } else {
+            TickError::Overflow
+        }
     }
 
     /// Hold actuator `i`: delete its row and column from the factor (O(k²)), then redistribute

@@ -84,8 +84,12 @@ impl HorizonAllocator {
     }
 
     /// One tick: `preview` (k × n, k ≥ 1: this tick's ideal command, then the next ones; the
-    /// first `horizon` rows are used) and this tick's box `lower`, `upper` (n). Returns the
-    /// applied command's Allocation; the plan is in `plan`.
+    /// first `horizon` rows are used) and the box `lower`, `upper` (n, actuator units) the
+    /// caller allows this tick (the range, an obstacle). The allocator intersects it with its
+    /// own rate and acceleration limits from the command it applied last, so the applied command
+    /// keeps them whatever box is passed. Returns the applied command's Allocation; the plan is
+    /// in `plan`. On error nothing changes: the plan, the warm start and the last command are
+    /// the last good tick's.
     fn tick(
         &mut self,
         py: Python<'_>,

@@ -38,6 +38,7 @@ pub struct Allocation {
     levels: Option<Vec<LevelOut>>,
     first_limited: Option<usize>,
     path: Option<&'static str>,
+    rank_margin: Option<f64>,
 }
 
 impl Allocation {
@@ -63,6 +64,7 @@ impl Allocation {
             }),
             first_limited: prioritized.and_then(|p| p.first_limited()),
             path: prioritized.map(|p| p.last_path().name()),
+            rank_margin: prioritized.map(|p| p.rank_margin()),
             command: out.command.as_slice().to_vec(),
             supplemental: out.supplemental.as_slice().to_vec(),
             saturated: sat.iter().map(|s| s.actuator).collect(),
@@ -182,12 +184,19 @@ impl Allocation {
         self.first_limited
     }
 
-    /// How the tick was solved (`prioritized` only): `active-set`, or on the previous tick's
-    /// working set `kept-factored`, `kept-reused` or `kept-mapped`; every path gives the same
-    /// optimum.
+    /// How the tick was solved (`prioritized` only): `active-set`, or `kept` (the previous
+    /// tick's working set, solved in one pass and proven optimal); both give the same optimum.
     #[getter]
     fn path(&self) -> Option<&'static str> {
         self.path
+    }
+
+    /// How close the tick's rank decisions came to the rank tolerance, as a factor ≥ 1
+    /// (`prioritized` only; inf when none was made). Below 10 a pivot sat on the rule and
+    /// round-off decided the answer: a warm and a cold solve may then differ.
+    #[getter]
+    fn rank_margin(&self) -> Option<f64> {
+        self.rank_margin
     }
 
     fn __repr__(&self) -> String {

@@ -69,3 +69,26 @@ def test_allocate_checks_the_size():
     a = windup.Allocator(np.ones(2), np.ones(3))
     with pytest.raises(ValueError, match=r"J has shape \(3, 3\), expected \(2, 3\)"):
         a.allocate(np.eye(3), command=np.zeros(3), lower=-np.ones(3), upper=np.ones(3))
+
+
+@pytest.mark.parametrize("method, extra", [("active-set", {}), ("windup", {}), ("prioritized", {"levels": [[0, 1], [2, 3]]})])
+def test_a_failed_tick_changes_nothing(method, extra):
+    # After a good tick, ticks whose finite data overflow (J·1e200 inside the solver; a
+    # preferred command of 1e160 whose cost overflows when the answer is priced) raise, and the
+    # next tick answers, bit for bit, what an allocator that never saw them answers.
+    J, path = trajectory(seed=5)
+    Q, R, lo, hi = np.ones(4), np.full(6, 0.1), -np.ones(6), np.ones(6)
+    a, twin = windup.Allocator(Q, R, method, **extra), windup.Allocator(Q, R, method, **extra)
+    v = J @ path[3]
+    kw = dict(lower=lo, upper=hi)
+    good = a.allocate(J, target=v, preferred=np.zeros(6), **kw)
+    twin.allocate(J, target=v, preferred=np.zeros(6), **kw)
+    assert good.saturated
+    with pytest.raises(ValueError, match="overflow"):
+        a.allocate(J * 1e200, target=v, preferred=np.zeros(6), **kw)
+    with pytest.raises(ValueError, match="overflow"):
+        a.allocate(J, target=v, preferred=np.full(6, 1e160), **kw)
+    v = J @ path[4]
+    x, y = a.allocate(J, target=v, preferred=np.zeros(6), **kw), twin.allocate(J, target=v, preferred=np.zeros(6), **kw)
+    np.testing.assert_array_equal(x.command, y.command)
+    assert (x.iterations, x.saturated, x.cost) == (y.iterations, y.saturated, y.cost)

@@ -52,6 +52,42 @@ def test_planning_ahead_tracks_a_ramp_the_slow_actuator_cannot_follow_better_tha
     assert h.planned_unmet.shape[1] == 1
 
 
+def test_the_applied_command_keeps_the_rate_limit_whatever_box_is_passed():
+    # Issue 37's case: the caller passes the range only; the allocator applies its own rate
+    # limit (1/s, 0.02 s ticks: 0.02 per tick) from the command it applied last.
+    for acceleration in (None, [100.0, 100.0]):
+        h = windup.HorizonAllocator(
+            [[1.0, 1.0]], [1.0], [0.01, 0.01], 0.02, [-5.0, -5.0], [5.0, 5.0], rate=[1.0, 1.0],
+            acceleration=acceleration, horizon=1,
+        )
+        h.start([0.0, 0.0])
+        previous = np.zeros(2)
+        for target in [[0.0, 2.4], [0.0, 2.4], [-3.0, 1.0], [4.0, 4.0]]:
+            u = h.tick([target], [-5.0, -5.0], [5.0, 5.0]).command
+            assert np.all(np.abs(u - previous) <= 1.0 * 0.02 + 1e-12), (target, u, previous)
+            previous = u
+
+
+def test_a_failed_tick_changes_nothing():
+    J, dt, ideal = ramp_problem()
+    h = windup.HorizonAllocator(J, [1.0], [1.0, 1.0], dt, [-5, -5], [5, 5], rate=[1.0, 4.0], horizon=5)
+    twin = windup.HorizonAllocator(J, [1.0], [1.0, 1.0], dt, [-5, -5], [5, 5], rate=[1.0, 4.0], horizon=5)
+    h.start(ideal[0])
+    twin.start(ideal[0])
+    first = h.tick(ideal[3:], [-5, -5], [5, 5]).command
+    twin.tick(ideal[3:], [-5, -5], [5, 5])
+    plan, report = h.plan.copy(), h.report
+    with pytest.raises(ValueError):
+        h.tick(np.full((5, 2), np.nan), [-5, -5], [5, 5])
+    with pytest.raises(ValueError):
+        h.tick(ideal[3:], [1, -5], [0, 5])
+    np.testing.assert_array_equal(h.plan, plan)
+    assert h.report == report
+    a, b = h.tick(ideal[4:], [-5, -5], [5, 5]), twin.tick(ideal[4:], [-5, -5], [5, 5])
+    np.testing.assert_array_equal(a.command, b.command)
+    assert np.all(np.abs(a.command - first) <= np.array([1.0, 4.0]) * dt + 1e-12)
+
+
 def test_bad_input_raises_value_error():
     J, dt, ideal = ramp_problem()
     with pytest.raises(ValueError, match="horizon"):

@@ -1,5 +1,5 @@
 //! The lexicographic KKT conditions of a prioritised answer, from J, Q, R, the box and the
-//! levels alone (nalgebra's SVD, nothing of the allocator under test).
+//! levels alone (faer's SVD through [`crate::linalg`], nothing of the allocator under test).
 //!
 //! Over x = (u, one α per scaled level, α ∈ [0, 1]) the hierarchy is a sequence of sub-levels:
 //! a plain level's rows √Q_k·J_k with target √Q_k·v_k; a scaled level's rows √Q_k·[J_k, −v_k·e_α]
@@ -12,6 +12,8 @@
 //! minimiser of that sub-level, so the ones below may not move it.
 
 use nalgebra::{DMatrix, DVector};
+
+use crate::linalg;
 
 /// One prioritised problem in the control-allocation form.
 #[derive(Debug, Clone, Copy)]
@@ -38,6 +40,10 @@ pub struct LexProblem<'a> {
 struct Sub {
     rows: DMatrix<f64>,
     target: DVector<f64>,
+    /// The singular value a rank rule measures this sub-level's against: the rows' largest; for
+    /// an α fit e_α, its value σ/√(σ² + ‖√Q·v_k‖²) past a perfectly conditioned level (σ the
+    /// level's largest singular value of √Q·J_k).
+    reference: f64,
 }
 
 impl LexProblem<'_> {
@@ -64,13 +70,30 @@ impl LexProblem<'_> {
                     b[t] = w * self.v[r];
                 }
             }
-            subs.push(Sub { rows: a, target: b });
+            let largest = |m: DMatrix<f64>| {
+                if m.nrows() == 0 {
+                    0.0
+                } else {
+                    linalg::singular_values(&m)[0]
+                }
+            };
+            let sigma = largest(a.columns(0, n).into_owned());
+            let demand = if *scaled { a.column(alpha).norm() } else { 0.0 };
+            let reference = largest(a.clone());
+            subs.push(Sub {
+                rows: a,
+                target: b,
+                reference,
+            });
             if *scaled {
                 let mut e = DMatrix::zeros(1, nv);
                 e[(0, alpha)] = 1.0;
+                let total = sigma * sigma + demand * demand;
                 subs.push(Sub {
                     rows: e,
                     target: DVector::from_element(1, 1.0),
+                    // The allocator's floor of 1e-4 (see its rank rule).
+                    reference: (if total > 0.0 { sigma / total.sqrt() } else { 1.0 }).max(1e-4),
                 });
                 alpha += 1;
             }
@@ -78,6 +101,7 @@ impl LexProblem<'_> {
         subs.push(Sub {
             rows: DMatrix::zeros(0, nv),
             target: DVector::zeros(0),
+            reference: 0.0,
         });
         subs
     }
@@ -126,13 +150,13 @@ impl LexProblem<'_> {
                 let z = null_space(&ef, free.len());
                 worst = worst.max((&z * (z.transpose() * &gf)).amax() / scale);
             }
-            let unique = ef.nrows() == 0 || (ef.ncols() > 0 && ef.clone().svd(false, false).rank(1e-9) == ef.nrows());
+            let unique = ef.nrows() == 0 || (ef.ncols() > 0 && linalg::rank(&ef, 1e-9) == ef.nrows());
             if unique {
                 priced += 1;
                 let mu = if ef.nrows() == 0 {
                     DVector::zeros(0)
                 } else {
-                    ef.transpose().svd(true, true).solve(&(-&gf), 1e-12).expect("SVD solve")
+                    linalg::min_norm_solve(&ef.transpose(), &(-&gf), 1e-12)
                 };
                 for i in (0..nv).filter(|&i| !inside(i) && lo[i] < hi[i]) {
                     let price = g[i] + (0..above.nrows()).map(|r| above[(r, i)] * mu[r]).sum::<f64>();
@@ -141,7 +165,7 @@ impl LexProblem<'_> {
                     if !pinned[i] {
                         worst = worst.max((-signed).max(0.0) / scale);
                     }
-                    if signed > 1e-7 * scale {
+                    if signed > 1e-9 * scale {
                         pinned[i] = true;
                     }
                 }
@@ -172,29 +196,22 @@ fn null_space(a: &DMatrix<f64>, k: usize) -> DMatrix<f64> {
         .map(|c| DVector::from_fn(k, |r, _| if r == c { 1.0 } else { 0.0 }))
         .collect();
     if !cols.is_empty() {
-        // Padded to at least as many rows as columns so that V is square.
-        let rows = a.nrows().max(cols.len());
-        let mut padded = DMatrix::zeros(rows, cols.len());
-        for r in 0..a.nrows() {
+        let nonzero = DMatrix::from_fn(a.nrows(), cols.len(), |r, c| a[(r, cols[c])]);
+        let z = linalg::null_space(&nonzero, 1e-10);
+        for d in z.column_iter() {
+            let mut full = DVector::zeros(k);
             for (c, &col) in cols.iter().enumerate() {
-                padded[(r, c)] = a[(r, col)];
+                full[col] = d[c];
             }
-        }
-        let svd = padded.svd(false, true);
-        let v_t = svd.v_t.expect("V requested");
-        let smax = svd.singular_values.max().max(1e-300);
-        for i in (0..cols.len()).filter(|&i| svd.singular_values[i] <= 1e-10 * smax) {
-            let mut z = DVector::zeros(k);
-            for (c, &col) in cols.iter().enumerate() {
-                z[col] = v_t[(i, c)];
-            }
-            basis.push(z);
+            basis.push(full);
         }
     }
     DMatrix::from_fn(k, basis.len(), |r, c| basis[c][r])
 }
 
-/// The singular values, relative to the largest singular value of C_s, of each sub-level's rows
+/// The singular values, relative to the largest singular value of C_s (for an α fit, to its
+/// value past a perfectly conditioned level: see the rank rule of `windup_core::prioritized`),
+/// of each sub-level's rows
 /// on the free variables F projected on the null space of the rows above, F the variables
 /// strictly inside the box at any of `answers` (u and the α of each scaled level) or moved
 /// between them: what a rank rule decides on there, and on the directions between the
@@ -227,23 +244,19 @@ pub fn projected_spreads(problem: &LexProblem<'_>, answers: &[(&DVector<f64>, &[
             out.push(Vec::new());
             continue;
         }
-        let norm = sub.rows.clone().svd(false, false).singular_values.max().max(1e-300);
+        let norm = sub.reference.max(1e-300);
         let af = DMatrix::from_fn(sub.rows.nrows(), free.len(), |r, t| sub.rows[(r, free[t])]);
         let z = null_space(&above, free.len());
         let projected = &af * &z;
         let sv = if projected.ncols() == 0 || projected.nrows() == 0 {
             Vec::new()
         } else {
-            projected
-                .svd(false, false)
-                .singular_values
-                .iter()
-                .map(|s| s / norm)
-                .collect()
+            linalg::singular_values(&projected).iter().map(|s| s / norm).collect()
         };
         out.push(sv);
         let r0 = above.nrows();
-        let af = af / norm;
+        let own = linalg::singular_values(&sub.rows)[0].max(1e-300);
+        let af = af / own;
         above = above.resize_vertically(r0 + af.nrows(), 0.0);
         above.view_mut((r0, 0), (af.nrows(), free.len())).copy_from(&af);
     }

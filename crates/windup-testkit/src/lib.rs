@@ -9,13 +9,15 @@
 //!   [`Bounds`] so that a bug in the box code cannot hide a violation.
 //! - [`trajectory`]: problems along a trajectory (J drifting, fixed or jumping; levels of a
 //!   chosen singular-value spread; failed actuators), for warm-against-cold tests.
-//! - [`lexkkt`]: the lexicographic KKT conditions of a prioritised answer, checked with nalgebra's
-//!   SVD and nothing of the allocator's.
+//! - [`lexkkt`]: the lexicographic KKT conditions of a prioritised answer, checked with an SVD
+//!   (faer's, [`linalg`]) and nothing of the allocator's.
+//! - [`linalg`]: an accurate SVD, rank, null space and minimum-norm solve for the oracles.
 //! - [`CountingAllocator`] and [`allocations`]: a global allocator that counts allocations per
 //!   thread, for the tests that prove a tick allocates nothing (each test binary installs it
 //!   with `#[global_allocator]`).
 
 pub mod lexkkt;
+pub mod linalg;
 pub mod trajectory;
 
 use nalgebra::{allocator::Allocator, DMatrix, DVector, DefaultAllocator, Dim, Dyn};

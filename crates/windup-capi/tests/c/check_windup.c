@@ -146,12 +146,93 @@ static void check_errors(void) {
     windup_destroy(NULL);
 }
 
+/* The last good tick's report, unmet demand and held actuators. */
+typedef struct {
+    WindupReport rep;
+    double unmet[2];
+    WindupHeld held[3];
+} Snapshot;
+
+static Snapshot snapshot(const WindupAllocator *h) {
+    Snapshot s;
+    memset(&s, 0, sizeof s);
+    CHECK(windup_report(h, &s.rep) == WINDUP_CODE_OK, "report");
+    CHECK(windup_unmet(h, s.unmet) == WINDUP_CODE_OK, "unmet");
+    for (uint32_t k = 0; k < s.rep.held && k < 3; k++)
+        CHECK(windup_held(h, k, &s.held[k]) == WINDUP_CODE_OK, "held %u", k);
+    return s;
+}
+
+static int same(const Snapshot *a, const Snapshot *b) {
+    return a->rep.status == b->rep.status && a->rep.iterations == b->rep.iterations &&
+           a->rep.iteration_bound == b->rep.iteration_bound && a->rep.held == b->rep.held &&
+           a->rep.cost == b->rep.cost && a->rep.final_clamp == b->rep.final_clamp &&
+           memcmp(a->unmet, b->unmet, sizeof a->unmet) == 0 && memcmp(a->held, b->held, sizeof a->held) == 0;
+}
+
+/* A failed tick changes nothing: after a good tick that held actuators 0 and 1 and left demand
+ * unmet, ticks whose finite data overflow (inside the solver: J·1e200; or only when the answer
+ * is priced: a trim of 1e160, every actuator driven to a bound) fail, write no command, and
+ * leave the report, the unmet demand and the held actuators as the good tick left them; the
+ * next tick answers, bit for bit, what a handle that never saw the failures answers (the warm
+ * start is the good tick's). With one criterion and with two priority levels. */
+static void check_failed_tick(int prioritized) {
+    double q[2] = {1.0, 1.0}, r[3] = {0.1, 0.1, 0.1};
+    double j[6] = {1, 1, 0, 0, 0, 1}, huge[6], v[2] = {3, 0}, next[2] = {2.5, 0.3};
+    double lo[3] = {-10, -10, -10}, hi[3] = {1, 1.5, 10}, zero[3] = {0, 0, 0}, far[3] = {1e160, -1e160, 1e160};
+    uint32_t two[2] = {1, 0};
+    for (int i = 0; i < 6; i++) huge[i] = 1e200 * j[i];
+    WindupAllocator *h = NULL, *twin = NULL;
+    CHECK(windup_create(2, 3, q, r, NULL, &h) == WINDUP_CODE_OK, "create");
+    CHECK(windup_create(2, 3, q, r, NULL, &twin) == WINDUP_CODE_OK, "create the twin");
+    if (!h || !twin) return;
+    WindupAllocator *both[2] = {h, twin};
+    for (int k = 0; k < 2; k++) {
+        CHECK(windup_set_effectiveness(both[k], j, WINDUP_LAYOUT_ROW_MAJOR) == WINDUP_CODE_OK, "J");
+        CHECK(windup_set_actuator_limits(both[k], lo, hi) == WINDUP_CODE_OK, "limits");
+        if (prioritized) CHECK(windup_set_priorities(both[k], two, NULL) == WINDUP_CODE_OK, "levels");
+    }
+    double u[3], w[3];
+    CHECK(windup_allocate(h, v, u) == WINDUP_CODE_OK && windup_allocate(twin, v, w) == WINDUP_CODE_OK, "good tick");
+    Snapshot good = snapshot(h);
+    CHECK(good.rep.held >= 1 && good.held[0].actuator == 0 && fabs(good.unmet[0]) > 0.1,
+          "the good tick holds actuator 0 and leaves demand unmet (held %u, unmet %g)", good.rep.held,
+          good.unmet[0]);
+    double kept[3];
+    memcpy(kept, u, sizeof kept);
+
+    CHECK(windup_set_effectiveness(h, huge, WINDUP_LAYOUT_ROW_MAJOR) == WINDUP_CODE_OK, "a huge but finite J");
+    CHECK(windup_allocate(h, v, u) == WINDUP_CODE_SOLVER_FAILED, "an overflowing J fails");
+    Snapshot after = snapshot(h);
+    CHECK(same(&good, &after), "the report after an overflowing J (held %u, unmet %g)", after.rep.held,
+          after.unmet[0]);
+    CHECK(windup_set_effectiveness(h, j, WINDUP_LAYOUT_ROW_MAJOR) == WINDUP_CODE_OK, "J again");
+    CHECK(windup_set_trim(h, far) == WINDUP_CODE_OK, "a far trim");
+    CHECK(windup_allocate(h, v, u) == WINDUP_CODE_SOLVER_FAILED, "an overflowing cost fails");
+    after = snapshot(h);
+    CHECK(same(&good, &after), "the report after an overflowing cost (held %u, unmet %g)", after.rep.held,
+          after.unmet[0]);
+    CHECK(memcmp(kept, u, sizeof kept) == 0, "a failed tick writes no command");
+    CHECK(windup_set_trim(h, zero) == WINDUP_CODE_OK, "trim again");
+
+    CHECK(windup_allocate(h, next, u) == WINDUP_CODE_OK && windup_allocate(twin, next, w) == WINDUP_CODE_OK,
+          "next tick");
+    Snapshot mine = snapshot(h), theirs = snapshot(twin);
+    CHECK(memcmp(u, w, sizeof u) == 0 && same(&mine, &theirs),
+          "the tick after the failures differs from the twin's (iterations %u vs %u)", mine.rep.iterations,
+          theirs.rep.iterations);
+    windup_destroy(h);
+    windup_destroy(twin);
+}
+
 int main(int argc, char **argv) {
     if (argc != 3) {
         fprintf(stderr, "usage: check_windup PROBLEMS ANSWERS\n");
         return 2;
     }
     check_errors();
+    check_failed_tick(0);
+    check_failed_tick(1);
     FILE *in = fopen(argv[1], "r"), *out = fopen(argv[2], "w");
     if (!in || !out) {
         fprintf(stderr, "check_windup: cannot open the files\n");

@@ -69,9 +69,14 @@ class Allocation:
         """The first priority level (0-based) whose demand was not met (``prioritized`` only)."""
     @property
     def path(self) -> Optional[str]:
-        """How the tick was solved (``prioritized`` only): ``active-set``, or on the previous
-        tick's working set ``kept-factored``, ``kept-reused`` or ``kept-mapped``; every path gives
-        the same optimum."""
+        """How the tick was solved (``prioritized`` only): ``active-set``, or ``kept`` (the
+        previous tick's working set, solved in one pass and proven optimal); both give the same
+        optimum."""
+    @property
+    def rank_margin(self) -> Optional[float]:
+        """How close the tick's rank decisions came to the rank tolerance, as a factor >= 1
+        (``prioritized`` only; inf when none was made). Below 10 a pivot sat on the rule and
+        round-off decided the answer: a warm and a cold solve may then differ."""
 
 def solve(
     J: ArrayLike,
