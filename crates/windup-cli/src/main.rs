@@ -10,9 +10,12 @@ use windup_core::{ActiveSetSettings, OrderPolicy, RefineSettings, WindupSettings
 use windup_sim::paper::PaperSettings;
 use windup_sim::{Compensation, Linearization, Profile};
 
+/// The shipped scenarios: (file in `scenarios/`, its `description`), from the build script.
+const SHIPPED: &[(&str, &str)] = include!(concat!(env!("OUT_DIR"), "/scenarios.rs"));
+
 /// Windup Feedback control allocation (NASA TM-107330): keep the output on track when actuators saturate.
 #[derive(Parser)]
-#[command(name = "windup", version, about)]
+#[command(name = "windup", version)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -31,7 +34,7 @@ enum Command {
         /// Where the Jacobian is evaluated each tick.
         #[arg(long, value_enum, default_value_t = Linearization::Ideal)]
         linearize: Linearization,
-        /// Order of redistribution (`by-overshoot` re-sorts every tick and shows the chatter it causes).
+        /// Order of redistribution ("by-overshoot" re-sorts every tick and shows the chatter it causes).
         #[arg(long, value_enum, default_value_t = OrderPolicy::Stable)]
         order: OrderPolicy,
         /// Skip the figures (CSV and summary only).
@@ -43,35 +46,26 @@ enum Command {
         #[arg(long, value_name = "N")]
         refine: Option<usize>,
     },
-    /// Run a scenario file (TOML: plant, limits, weights, trajectory, faults, obstacles) in the
-    /// three cases and write its CSV, figures and summary.
+    /// Run a scenario file (TOML) and write its CSV, figures and summary.
+    #[command(long_about = windup_scenario::run_help())]
     Run {
-        /// The scenario file (see scenarios/README.md).
+        /// The scenario file (see scenarios/README.md; `windup scenarios` lists the shipped ones).
         scenario: PathBuf,
         /// Output directory (default `out/<scenario name>`, so runs never overwrite each other or
-        /// `reproduce`'s summary).
+        /// the summary of `reproduce`).
         #[arg(long)]
         out: Option<PathBuf>,
         /// Skip the figures.
         #[arg(long)]
         no_figures: bool,
     },
+    /// List the scenario files shipped in scenarios/, one line each.
+    Scenarios,
     /// Solve allocation problems given as JSON Lines on stdin, one answer per line on stdout.
-    ///
-    /// In: `{"J": [[..n..], ..m rows], "Q": [m], "R": [n], "lower": [n], "upper": [n]}` with either
-    /// `"command": [n]` (the paper's ideal command) or `"target": [m]` and `"preferred": [n]` (the
-    /// control-allocation form: minimise ½‖J·u − v‖²_Q + ½‖u − u_p‖²_R over the box), and
-    /// optionally `"method"`: `active-set` (default, the exact optimum) | `windup` | `masked` |
-    /// `px4-desaturation` (J's six rows in PX4's order; `"airmode": "off" | "roll-pitch" |
-    /// "full"`) | `qp-box` | `qp-active` (`--features qp`; qp-active takes `"saturated": [0-based]`).
-    ///
-    /// Out: `{"command", "supplemental", "saturated", "sides", "multipliers", "redistributed",
-    /// "unmet" (J·u − v per output), "iterations", "cost", "status"}` (null where a method does
-    /// not compute a value; status: unsaturated | compensated | exhausted | clipped |
-    /// iteration-limit) or `{"error": "line K: ..."}`. Exits non-zero if any line failed.
+    #[command(long_about = windup_solve::help())]
     Solve,
-    /// Compare the closed forms with Clarabel QPs on the paper's ticks and seeded random problems.
-    #[cfg(feature = "qp")]
+    /// Compare the closed forms with Clarabel QPs on the paper's ticks and seeded random problems
+    /// (needs the `qp` feature: `cargo run --release --features qp -- compare`).
     Compare {
         /// Number of random problems.
         #[arg(long, default_value_t = 2000)]
@@ -99,6 +93,11 @@ enum CliError {
     SolveLines { failed: usize },
     #[error("solve: stdin/stdout: {0}")]
     SolveIo(#[from] std::io::Error),
+    #[cfg(not(feature = "qp"))]
+    #[error(
+        "compare needs the Clarabel cross-check, which this build leaves out: cargo run --release --features qp -- compare"
+    )]
+    NoQp,
 }
 
 /// `windup compare`: run the comparison (library API in `windup-qp`) and write `compare.md`
@@ -172,8 +171,17 @@ fn main() -> ExitCode {
                 Err(e) => Err(CliError::SolveIo(e)),
             }
         }
+        Command::Scenarios => {
+            let width = SHIPPED.iter().map(|(f, _)| f.len()).max().unwrap_or(0);
+            for (file, description) in SHIPPED {
+                say(&format!("scenarios/{file:<width$}  {description}"));
+            }
+            Ok(())
+        }
         #[cfg(feature = "qp")]
         Command::Compare { random, seed, out } => compare(&out, random, seed),
+        #[cfg(not(feature = "qp"))]
+        Command::Compare { .. } => Err(CliError::NoQp),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

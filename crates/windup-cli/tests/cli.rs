@@ -90,6 +90,116 @@ fn solve_answers_each_line_in_order() {
     assert!(first["cost"].as_f64().unwrap() > 0.0);
 }
 
+/// `windup scenarios` lists every file shipped in scenarios/, each with its description.
+#[test]
+fn scenarios_lists_every_shipped_file() {
+    let out = windup().arg("scenarios").output().unwrap();
+    assert!(out.status.success());
+    let text = String::from_utf8(out.stdout).unwrap();
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios");
+    let mut files = 0;
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let name = entry.unwrap().file_name().into_string().unwrap();
+        if name.ends_with(".toml") {
+            files += 1;
+            let line = text
+                .lines()
+                .find(|l| l.split_whitespace().next() == Some(&format!("scenarios/{name}")))
+                .unwrap_or_else(|| panic!("{name} not listed:\n{text}"));
+            assert!(line.split_whitespace().count() > 2, "{name} has no description: {line}");
+        }
+    }
+    assert_eq!(text.lines().count(), files);
+}
+
+/// The help of `solve` and `run` is made from the tables the program dispatches on.
+#[test]
+fn help_names_every_method_key_and_case() {
+    let help = |args: &[&str]| String::from_utf8(windup().args(args).output().unwrap().stdout).unwrap();
+    let solve = help(&["solve", "--help"]);
+    for m in windup_solve::Method::ALL.iter().filter(|m| m.available()) {
+        assert!(solve.contains(m.name()), "{}", m.name());
+    }
+    for k in windup_solve::REQUEST_KEYS.iter().chain(windup_solve::ANSWER_KEYS) {
+        assert!(solve.contains(&format!("  {:<14} ", k.name)), "{}", k.name);
+    }
+    let run = help(&["run", "--help"]);
+    for c in windup_scenario::CASES
+        .iter()
+        .chain(windup_scenario::MULTIROTOR_ALLOCATORS)
+    {
+        assert!(run.contains(c.name), "{}", c.name);
+    }
+    assert!(!run.contains("three cases"));
+    let reproduce = help(&["reproduce", "--help"]);
+    assert!(!reproduce.contains("[`"), "rustdoc syntax in the help:\n{reproduce}");
+}
+
+/// Bytes that are not UTF-8 are that line's error, not the end of the stream.
+#[test]
+fn a_line_of_bad_bytes_gets_its_error_and_the_stream_goes_on() {
+    use std::io::Write;
+    let mut child = windup()
+        .arg("solve")
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut input = GOOD.as_bytes().to_vec();
+    input.extend_from_slice(b"\n\xff\xfe\n");
+    input.extend_from_slice(GOOD.as_bytes());
+    input.push(b'\n');
+    child.stdin.take().unwrap().write_all(&input).unwrap();
+    let out = child.wait_with_output().unwrap();
+    assert!(!out.status.success());
+    let lines: Vec<serde_json::Value> = String::from_utf8(out.stdout)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 3);
+    assert_eq!(lines[0]["status"], "compensated");
+    let error = lines[1]["error"].as_str().unwrap();
+    assert!(error.starts_with("line 2: not UTF-8"), "{error}");
+    assert_eq!(lines[2]["status"], "compensated");
+}
+
+/// The mistakes users make are said in their terms: no serde internals, columns not "line 1".
+#[test]
+fn errors_say_what_was_expected_in_json_terms() {
+    let cases = [
+        ("[1,2,3]", "expected a request object"),
+        ("{", "each line must be one whole request object"),
+        (
+            r#"{"J": [[1]], "Q": [1], "R": [1], "command": [NaN], "lower": [-1], "upper": [1]}"#,
+            "JSON has no NaN or Infinity",
+        ),
+        (
+            r#"{"J": [[1]], "Q": [1], "R": [1], "command": ["1"], "lower": [-1], "upper": [1]}"#,
+            "a string is not a number",
+        ),
+        (
+            r#"{"J": [[1]], "Q": [1], "R": [1], "command": [null], "lower": [-1], "upper": [1]}"#,
+            "null is not a number",
+        ),
+        (
+            r#"{"J": [[1]], "Q": [1], "R": [1], "command": [0], "upper": [1]}"#,
+            "missing key \"lower\"",
+        ),
+    ];
+    let input: Vec<&str> = cases.iter().map(|c| c.0).collect();
+    let (_, lines) = solve(&input.join("\n"));
+    assert_eq!(lines.len(), cases.len());
+    for (k, ((_, want), line)) in cases.iter().zip(&lines).enumerate() {
+        let error = line["error"].as_str().unwrap();
+        assert!(error.starts_with(&format!("line {}: ", k + 1)), "{error}");
+        assert!(error.contains(want), "{error}");
+        for internal in ["struct Request", "sequence", "at line", "f64"] {
+            assert!(!error.contains(internal), "{error}");
+        }
+    }
+}
+
 #[test]
 fn bad_lines_get_an_error_line_and_the_others_still_solve() {
     let bad = [
@@ -121,7 +231,11 @@ fn bad_lines_get_an_error_line_and_the_others_still_solve() {
     assert!(msgs[3].contains("Q[0]"), "{}", msgs[3]);
     assert!(msgs[4].contains("empty admissible box"), "{}", msgs[4]);
     assert!(msgs[5].contains("command has 2 entries"), "{}", msgs[5]);
-    assert!(msgs[6].contains("unknown variant"), "{}", msgs[6]);
+    assert!(
+        msgs[6].contains("method \"simplex\": expected active-set"),
+        "{}",
+        msgs[6]
+    );
     assert!(msgs[7].contains("unknown field"), "{}", msgs[7]);
     assert!(msgs[8].contains("only used with"), "{}", msgs[8]);
     assert!(msgs[9].contains("overflow"), "{}", msgs[9]);

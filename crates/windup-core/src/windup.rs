@@ -32,10 +32,18 @@ pub enum OrderPolicy {
     /// that newly leave their box enter after them, largest overshoot first. Prevents the
     /// limit-cycle that re-sorting causes (see the crate docs).
     #[default]
+    #[cfg_attr(
+        feature = "clap",
+        value(help = "keep last tick's order, newcomers after it by overshoot (default)")
+    )]
     Stable,
     /// Re-sort every tick by overshoot, largest first, ignoring the previous tick. Provided to
     /// show why [`OrderPolicy::Stable`] is the default: on the paper's position-limit example it
     /// makes joint 4 chatter on its rate limit.
+    #[cfg_attr(
+        feature = "clap",
+        value(help = "re-sort by overshoot every tick (joint 4 chatters on the position-limit example)")
+    )]
     ByOvershoot,
 }
 

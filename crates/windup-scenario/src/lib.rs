@@ -20,6 +20,83 @@ pub use scenario::{
     PoseSummaryFile, Scenario, ScenarioError, ScenarioReport, Summary, MAX_HORIZON, MAX_TICKS,
 };
 
+/// One case a scenario run may contain: its name (the CSV columns' prefix and the figures'
+/// legend) and when a run has it.
+#[derive(Debug, Clone, Copy)]
+pub struct Case {
+    /// The name in columns, legends and summaries.
+    pub name: &'static str,
+    /// When a run has it, and what it is.
+    pub what: &'static str,
+}
+
+/// Every case a scenario run can write, in the order the runs write them (the help of
+/// `windup run` is made from it, and a test checks every shipped run's columns against it).
+pub const CASES: &[Case] = &[
+    Case {
+        name: "ideal",
+        what: "always: the trajectory without limits",
+    },
+    Case {
+        name: "uncompensated",
+        what: "always: the ideal command clipped into each tick's box (plain saturation)",
+    },
+    Case {
+        name: "compensated",
+        what: "always: the scenario's allocator (Windup Feedback; the exact allocator with exact = true; the \
+               prioritised allocator with [priorities])",
+    },
+    Case {
+        name: "refined",
+        what: "with refine = N: the exact allocator and up to N Gauss-Newton corrections per tick",
+    },
+    Case {
+        name: "horizon",
+        what: "with horizon = H: the receding-horizon allocator planning H ticks ahead",
+    },
+];
+
+/// The multirotor scenarios' side-by-side allocators (`allocators` in the summary), in order.
+pub const MULTIROTOR_ALLOCATORS: &[Case] = &[
+    Case {
+        name: "clip",
+        what: "plain clipping",
+    },
+    Case {
+        name: "windup",
+        what: "the paper's sequential Windup Feedback",
+    },
+    Case {
+        name: "active-set",
+        what: "the exact weighted optimum",
+    },
+    Case {
+        name: "px4-desaturation",
+        what: "the PX4-style desaturation baseline",
+    },
+    Case {
+        name: "prioritized",
+        what: "with [priorities]: the exact lexicographic optimum of the levels",
+    },
+];
+
+/// `windup run --help`, from [`CASES`] and [`MULTIROTOR_ALLOCATORS`].
+pub fn run_help() -> String {
+    use std::fmt::Write as _;
+    let mut h = String::from(
+        "Run a scenario file (TOML: plant, limits, weights, trajectory, faults, obstacles; see scenarios/README.md, \
+         `windup scenarios` lists the shipped ones) and write its CSV, figures and summary.\n\nCases of a run:\n",
+    );
+    for c in CASES {
+        let _ = writeln!(h, "  {:<14} {}", c.name, c.what);
+    }
+    h.push_str("\nMultirotor runs also compare, on the same limits (summary `allocators`):\n");
+    for c in MULTIROTOR_ALLOCATORS {
+        let _ = writeln!(h, "  {:<17} {}", c.name, c.what);
+    }
+    h
+}
+
 /// What can go wrong running a scenario or the reproduction and writing its files; printed as
 /// one line, never a backtrace.
 #[derive(Debug, thiserror::Error)]

@@ -13,11 +13,20 @@ pub enum Profile {
     /// nearest endpoint, a triangular ("bell-shaped") velocity that is zero at both ends and peaks
     /// mid-run at twice the mean rate. s = 2τ² for τ ≤ ½, 1 − 2(1−τ)² after.
     #[default]
+    #[cfg_attr(
+        feature = "clap",
+        value(help = "the paper's planner: triangular velocity, peak twice the mean rate")
+    )]
     Bell,
     /// Raised cosine, s = (1 − cos πτ)/2: smooth velocity and acceleration at the ends, peak rate
     /// π/2 ≈ 1.57 times the mean.
+    #[cfg_attr(
+        feature = "clap",
+        value(help = "smooth velocity and acceleration at the ends, peak 1.57 times the mean rate")
+    )]
     RaisedCosine,
     /// Constant velocity (jumps in rate at both ends).
+    #[cfg_attr(feature = "clap", value(help = "constant velocity"))]
     Linear,
 }
 

@@ -11,17 +11,26 @@ use windup_core::{
 #[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 pub enum Linearization {
     /// At the previous tick's achieved command (the state a real controller knows).
+    #[cfg_attr(feature = "clap", value(help = "at the previous tick's achieved command"))]
     Previous,
     /// At this tick's plainly clipped command clamp(q): the admissible point nearest the ideal.
     /// `Linearization::default()`: the linearisation is then taken where the answer will be, which matters
     /// when the unmet demand is large (see `examples/custom_plant.rs`: 0.08 m tip error here
     /// against 1.09 m at the ideal command).
     #[default]
+    #[cfg_attr(
+        feature = "clap",
+        value(help = "at this tick's clipped command clamp(q), where the answer will be")
+    )]
     Clipped,
     /// At the ideal command q, as in the paper's Figure 2 where J is computed from the joint
     /// commands. The paper reproduction uses it: on the position-limit example it is the choice
     /// under which joint 4 rides its rate limit for several ticks, as the paper reports (see
     /// `docs/reproduction.md`).
+    #[cfg_attr(
+        feature = "clap",
+        value(help = "at the ideal command q, as in the paper (the reproduction's default)")
+    )]
     Ideal,
 }
 

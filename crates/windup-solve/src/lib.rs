@@ -17,7 +17,7 @@ use windup_core::{
 
 /// Which solver a line asks for.
 #[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
-#[serde(rename_all = "kebab-case")]
+#[serde(try_from = "String")]
 pub enum Method {
     /// The exact box-constrained optimum (the default).
     ActiveSet,
@@ -70,6 +70,167 @@ impl Method {
             .find(|m| m.name() == name)
             .ok_or_else(|| SolveError::UnknownMethod(name.to_string()))
     }
+
+    /// Whether this build can run it (`qp-box` and `qp-active` need the `qp` feature).
+    pub fn available(self) -> bool {
+        cfg!(feature = "qp") || !matches!(self, Method::QpBox | Method::QpActive)
+    }
+
+    /// The methods this build runs, as a line's `"method"` names them: `a, b or c`.
+    pub fn names() -> String {
+        let names: Vec<&str> = Method::ALL.iter().filter(|m| m.available()).map(|m| m.name()).collect();
+        let (last, rest) = names.split_last().expect("methods");
+        format!("{} or {last}", rest.join(", "))
+    }
+}
+
+impl TryFrom<String> for Method {
+    type Error = SolveError;
+
+    fn try_from(name: String) -> Result<Self, Self::Error> {
+        Method::from_name(&name)
+    }
+}
+
+impl Method {
+    /// One line on what the method answers, for `windup solve --help`.
+    pub fn summary(self) -> &'static str {
+        match self {
+            Method::ActiveSet => "the exact box-constrained optimum (default); multipliers price the held bounds",
+            Method::Windup => "the paper's sequential Windup Feedback",
+            Method::Masked => "one-shot eq. (3) with every out-of-box actuator held at its nearest bound, then clipped",
+            Method::Px4Desaturation => {
+                "the PX4-style desaturation: J's six rows in PX4's order (roll, pitch, yaw torque, x, y, z force)"
+            }
+            Method::QpBox => "Clarabel's box-constrained optimum (the cross-check)",
+            Method::QpActive => "Clarabel's optimum with the \"saturated\" actuators held at their nearest bounds",
+            Method::Prioritized => "the exact lexicographic optimum of priority \"levels\" of outputs over the box",
+        }
+    }
+}
+
+/// A key of a request or an answer line, for `windup solve --help`: its name, what it holds,
+/// and the only methods that take or give it (`None`: every method).
+#[derive(Debug, Clone, Copy)]
+pub struct Key {
+    /// The JSON key.
+    pub name: &'static str,
+    /// What it holds.
+    pub what: &'static str,
+    /// The methods that use it, when not every method does.
+    pub methods: Option<&'static [Method]>,
+}
+
+/// Every key a request line may have ([`Request`]'s fields; a test checks they agree).
+pub const REQUEST_KEYS: &[Key] = &[
+    Key { name: "J", what: "the effectiveness matrix: m rows of n numbers", methods: None },
+    Key { name: "Q", what: "output weights (m numbers, each >= 0)", methods: None },
+    Key { name: "R", what: "actuator weights (n numbers, each > 0)", methods: None },
+    Key { name: "command", what: "the paper's ideal command q (n numbers); or give target and preferred", methods: None },
+    Key { name: "target", what: "the desired output v (m numbers), with preferred: minimise 1/2|J u - v|^2_Q + 1/2|u - u_p|^2_R", methods: None },
+    Key { name: "preferred", what: "the preferred command u_p (n numbers), with target", methods: None },
+    Key { name: "lower", what: "each actuator's lower bound (n numbers; lower = upper holds a failed actuator)", methods: None },
+    Key { name: "upper", what: "each actuator's upper bound (n numbers)", methods: None },
+    Key { name: "method", what: "the solver's name (default active-set)", methods: None },
+    Key { name: "saturated", what: "0-based actuators held at their nearest bound", methods: Some(&[Method::QpActive]) },
+    Key { name: "airmode", what: "PX4's MC_AIRMODE: \"off\" (default), \"roll-pitch\" or \"full\"", methods: Some(&[Method::Px4Desaturation]) },
+    Key { name: "levels", what: "priority levels, highest first: each a list of 0-based output rows, or {\"rows\": [...], \"scale\": true} to keep its direction and scale its magnitude", methods: Some(&[Method::Prioritized]) },
+];
+
+/// Every key of an answer line ([`Response`]'s fields; a test checks they agree).
+pub const ANSWER_KEYS: &[Key] = &[
+    Key {
+        name: "command",
+        what: "the admissible command u (n)",
+        methods: None,
+    },
+    Key {
+        name: "supplemental",
+        what: "q* = u - clamp(q), what compensation added to clipping (n)",
+        methods: None,
+    },
+    Key {
+        name: "saturated",
+        what: "0-based actuators held at a bound, in order of holding",
+        methods: None,
+    },
+    Key {
+        name: "sides",
+        what: "\"lower\" or \"upper\", one per held actuator",
+        methods: None,
+    },
+    Key {
+        name: "multipliers",
+        what: "each held bound's price (null where the method computes none)",
+        methods: None,
+    },
+    Key {
+        name: "redistributed",
+        what: "the demand each held actuator left to redistribute (null where not computed)",
+        methods: None,
+    },
+    Key {
+        name: "unmet",
+        what: "the unmet output demand J u - v (m)",
+        methods: None,
+    },
+    Key {
+        name: "iterations",
+        what: "linear solves (active-set iterations, Windup Feedback columns)",
+        methods: None,
+    },
+    Key {
+        name: "cost",
+        what: "1/2|J u - v|^2_Q + 1/2|u - u_p|^2_R (null for px4-desaturation)",
+        methods: None,
+    },
+    Key {
+        name: "status",
+        what: "unsaturated, compensated, exhausted (every actuator at a bound), clipped or iteration-limit",
+        methods: None,
+    },
+    Key {
+        name: "levels",
+        what: "per level: rows, cost, residual, alpha (a direction-preserving level's scale, else null), limited",
+        methods: Some(&[Method::Prioritized]),
+    },
+    Key {
+        name: "first_limited",
+        what: "the first level whose demand was not met (null if none)",
+        methods: Some(&[Method::Prioritized]),
+    },
+];
+
+/// `windup solve --help`, from [`Method::ALL`] (what this build runs), [`REQUEST_KEYS`] and
+/// [`ANSWER_KEYS`]: the tables the program reads and writes by.
+pub fn help() -> String {
+    use std::fmt::Write as _;
+    let mut h = String::from(
+        "Solve allocation problems given as JSON Lines on stdin: one request object per line, one answer line per request \
+         on stdout, in order. Blank lines are skipped; a line that is not a request (bad bytes, bad JSON, a refused \
+         value) gets {\"error\": \"line K: ...\"} and the others still solve. Exits non-zero if any line failed.\n",
+    );
+    let keys = |h: &mut String, title: &str, keys: &[Key]| {
+        let _ = writeln!(h, "\n{title}");
+        for k in keys {
+            let only = k.methods.map_or(String::new(), |ms| {
+                let names: Vec<&str> = ms.iter().map(|m| m.name()).collect();
+                format!(" [{} only]", names.join(", "))
+            });
+            let _ = writeln!(h, "  {:<14} {}{only}", k.name, k.what);
+        }
+    };
+    keys(&mut h, "Request keys:", REQUEST_KEYS);
+    let _ = writeln!(h, "\nMethods (\"method\"):");
+    for m in Method::ALL {
+        if m.available() {
+            let _ = writeln!(h, "  {:<17} {}", m.name(), m.summary());
+        } else {
+            let _ = writeln!(h, "  {:<17} (build with --features qp) {}", m.name(), m.summary());
+        }
+    }
+    keys(&mut h, "Answer keys:", ANSWER_KEYS);
+    h
 }
 
 /// One input line.
@@ -212,11 +373,19 @@ pub struct Response {
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum SolveError {
-    /// The line is not a request.
-    #[error("invalid JSON: {0}")]
-    Json(#[from] serde_json::Error),
+    /// The line is not UTF-8 text.
+    #[error("not UTF-8 text: byte 0x{byte:02x} at column {column} (JSON is UTF-8)")]
+    NotUtf8 {
+        /// The first invalid byte.
+        byte: u8,
+        /// Its 1-based column (in bytes).
+        column: usize,
+    },
+    /// The line is not a request: what was expected, where, in the user's terms.
+    #[error("{0}")]
+    Json(String),
     /// A method name that is not one of [`Method::ALL`].
-    #[error("method \"{0}\": expected active-set, windup, masked, px4-desaturation, qp-box, qp-active or prioritized")]
+    #[error("method \"{0}\": expected {names}", names = Method::names())]
     UnknownMethod(String),
     /// A setting the method does not have, or an invalid value of one.
     #[error("{0}")]
@@ -785,27 +954,124 @@ fn finish(status: TickStatus, out: &Allocation<Dyn>) -> Result<Response, SolveEr
 
 /// Read JSON Lines from `input`, write one line per non-blank input line to `output`.
 /// Returns the number of failed lines.
-pub fn run(input: impl BufRead, mut output: impl Write) -> std::io::Result<usize> {
+pub fn run(mut input: impl BufRead, mut output: impl Write) -> std::io::Result<usize> {
     let mut failures = 0;
-    for (k, line) in input.lines().enumerate() {
-        let line = line?;
-        if line.trim().is_empty() {
+    let mut line = Vec::new();
+    for k in 1.. {
+        line.clear();
+        if input.read_until(b'\n', &mut line)? == 0 {
+            break;
+        }
+        // Bytes, not a UTF-8 stream: a bad line is that line's error, not the end of the input.
+        let bytes = line.strip_suffix(b"\n").unwrap_or(&line);
+        let bytes = bytes.strip_suffix(b"\r").unwrap_or(bytes);
+        if bytes.iter().all(u8::is_ascii_whitespace) {
             continue;
         }
-        let result = serde_json::from_str::<Request>(&line)
-            .map_err(SolveError::from)
-            .and_then(|r| solve_request(&r));
+        let result = parse_request(bytes).and_then(|r| solve_request(&r));
         let text = match result {
             Ok(resp) => serde_json::to_string(&resp).map_err(std::io::Error::other)?,
             Err(msg) => {
                 failures += 1;
-                serde_json::json!({ "error": format!("line {}: {msg}", k + 1) }).to_string()
+                serde_json::json!({ "error": format!("line {k}: {msg}") }).to_string()
             }
         };
         writeln!(output, "{text}")?;
     }
     output.flush()?;
     Ok(failures)
+}
+
+/// One line's request, or what is wrong with it in the user's terms.
+pub fn parse_request(bytes: &[u8]) -> Result<Request, SolveError> {
+    let text = std::str::from_utf8(bytes).map_err(|e| SolveError::NotUtf8 {
+        byte: bytes[e.valid_up_to()],
+        column: e.valid_up_to() + 1,
+    })?;
+    // A line that is not an object is said so before serde reads a request from an array.
+    let first = text.trim_start().chars().next().unwrap_or(' ');
+    let found = match first {
+        '{' => None,
+        '[' => Some("an array"),
+        '"' => Some("a string"),
+        '0'..='9' | '-' => Some("a number"),
+        't' | 'f' => Some("true or false"),
+        'n' => Some("null"),
+        _ => Some("text that is not JSON"),
+    };
+    if let Some(found) = found {
+        return Err(SolveError::Json(format!(
+            "expected a request object {REQUEST_SHAPE}, found {found}; {WHOLE_LINE}"
+        )));
+    }
+    serde_json::from_str::<Request>(text).map_err(|e| SolveError::Json(explain(&e, text)))
+}
+
+const REQUEST_SHAPE: &str = "{\"J\": [[...]], \"Q\": [...], ...}";
+const WHOLE_LINE: &str =
+    "each line must be one whole request object (pretty-printed JSON spans several lines: print it compactly)";
+
+/// serde_json's error, said without its internals: what was expected in JSON's words (an
+/// object, an array, a number), the column (the line is the caller's), and what to do where
+/// the mistake is a common one (NaN, quoted numbers, JSON spread over several lines).
+fn explain(e: &serde_json::Error, text: &str) -> String {
+    use serde_json::error::Category;
+    let message = e.to_string();
+    // serde_json appends " at line L column C"; the line is always 1 here.
+    let core = message.rsplit_once(" at line ").map_or(message.as_str(), |(m, _)| m);
+    let at = text.get(e.column().saturating_sub(1)..).unwrap_or("");
+    let said = match e.classify() {
+        Category::Eof => format!("the line ends inside a JSON value; {WHOLE_LINE}"),
+        Category::Syntax
+            if ["NaN", "Infinity", "-Infinity", "nan", "inf", "-inf"]
+                .iter()
+                .any(|t| at.starts_with(t)) =>
+        {
+            "JSON has no NaN or Infinity: give finite numbers (null is refused and a string is not a number; \
+             for an unbounded side use a large bound such as 1e300)"
+                .to_string()
+        }
+        Category::Syntax if core == "trailing characters" => {
+            format!("unexpected text after the request object; {WHOLE_LINE}")
+        }
+        Category::Syntax => format!("{} (not valid JSON)", words(core)),
+        _ => words(core),
+    };
+    let column = e.column();
+    if column > 0 {
+        format!("{said} (column {column})")
+    } else {
+        said
+    }
+}
+
+/// A serde message in JSON's words: types by their JSON names, keys in quotes.
+fn words(core: &str) -> String {
+    if let Some(rest) = core.strip_prefix("invalid type: ") {
+        if let Some((found, expected)) = rest.split_once(", expected ") {
+            let expected = match expected {
+                "f64" => "a number",
+                "usize" | "u64" | "u32" => "a non-negative integer",
+                "a sequence" => "an array",
+                "struct Request" => "a request object",
+                "a boolean" | "bool" => "true or false",
+                other => other,
+            };
+            let found = found.replace("sequence", "an array").replace("map", "an object");
+            let hint = if found.starts_with("string") && expected == "a number" {
+                ": a string is not a number, write it without quotes"
+            } else if found == "null" && expected == "a number" {
+                ": JSON has no NaN, and null is not a number"
+            } else {
+                ""
+            };
+            return format!("expected {expected}, found {found}{hint}");
+        }
+    }
+    if let Some(field) = core.strip_prefix("missing field ") {
+        return format!("missing key {}", field.replace('`', "\""));
+    }
+    core.replace('`', "\"")
 }
 
 #[cfg(test)]
@@ -974,6 +1240,80 @@ mod fuzz {
                 }
             },
         )
+    }
+
+    /// The help's key tables are the parser's and the writer's keys: the request keys are the
+    /// ones serde lists for an unknown key, the answer keys the ones a prioritised answer has.
+    #[test]
+    fn the_help_tables_are_the_keys_read_and_written() {
+        let err = super::parse_request(br#"{"not a key": 1}"#).unwrap_err().to_string();
+        let listed = err.split("expected one of ").nth(1).unwrap();
+        let parsed: Vec<&str> = listed
+            .split(", ")
+            .map(|k| k.split(" (column").next().unwrap().trim_matches('"'))
+            .collect();
+        let table: Vec<&str> = super::REQUEST_KEYS.iter().map(|k| k.name).collect();
+        assert_eq!(parsed, table);
+        let line = json!({"J": [[1, 0], [0, 1]], "Q": [1, 1], "R": [0.1, 0.1], "target": [3, 0.5],
+            "preferred": [0, 0], "lower": [-1, -1], "upper": [1, 1], "method": "prioritized",
+            "levels": [[0], [1]]});
+        let answer =
+            serde_json::to_value(super::solve_request(&serde_json::from_value(line).unwrap()).unwrap()).unwrap();
+        let written: Vec<&str> = answer.as_object().unwrap().keys().map(String::as_str).collect();
+        let mut table: Vec<&str> = super::ANSWER_KEYS.iter().map(|k| k.name).collect();
+        let mut written = written;
+        written.sort_unstable();
+        table.sort_unstable();
+        assert_eq!(written, table);
+        let help = super::help();
+        for m in super::Method::ALL {
+            assert!(help.contains(&format!("  {:<17} ", m.name())), "{}", m.name());
+        }
+    }
+
+    /// A stream of valid lines with random byte strings (no newline among them) in between.
+    fn mixed_stream() -> impl Strategy<Value = (Vec<u8>, Vec<bool>)> {
+        let junk = proptest::collection::vec(any::<u8>().prop_filter("one line", |b| *b != b'\n'), 1..40);
+        let line = prop_oneof![
+            (0..valid_lines().len()).prop_map(|k| (valid_lines()[k].to_string().into_bytes(), true)),
+            junk.prop_map(|b| (b, false)),
+        ];
+        proptest::collection::vec(line, 1..12).prop_map(|lines| {
+            let mut stream = Vec::new();
+            let mut good = Vec::new();
+            for (bytes, valid) in lines {
+                // A junk line of blanks only is skipped, as every blank line is.
+                if bytes.iter().all(u8::is_ascii_whitespace) {
+                    continue;
+                }
+                stream.extend_from_slice(&bytes);
+                stream.push(b'\n');
+                good.push(valid);
+            }
+            (stream, good)
+        })
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(2_000))]
+        #[test]
+        fn random_bytes_between_good_lines_keep_one_answer_per_line((stream, good) in mixed_stream()) {
+            let mut out = Vec::new();
+            let failures = super::run(stream.as_slice(), &mut out).unwrap();
+            let text = String::from_utf8(out).unwrap();
+            let answers: Vec<Value> = text.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+            prop_assert_eq!(answers.len(), good.len());
+            let mut bad = 0;
+            for (k, (answer, &valid)) in answers.iter().zip(&good).enumerate() {
+                if valid {
+                    prop_assert!(answer.get("error").is_none(), "line {}: {}", k + 1, answer);
+                } else if let Some(e) = answer.get("error") {
+                    bad += 1;
+                    prop_assert!(e.as_str().unwrap().starts_with(&format!("line {}: ", k + 1)), "{}", e);
+                }
+            }
+            prop_assert_eq!(failures, bad);
+        }
     }
 
     proptest! {
