@@ -12,7 +12,7 @@ use windup_sim::paper::{
 };
 use windup_sim::Compensation;
 
-use windup_scenario::figures::figures;
+use windup_scenario::figures::{figures, Labels};
 use windup_scenario::{write_table, RunError};
 
 #[derive(Serialize)]
@@ -110,7 +110,8 @@ pub fn run(out: &Path, settings: &PaperSettings, with_figures: bool) -> Result<(
             &windup_sim::paper::table(&rows),
         )?;
         if with_figures {
-            for (stem, fig) in figures(&rep, &rows) {
+            let labels = Labels::new(&settings.compensation, "in");
+            for (stem, fig) in figures(&rep, &rows, &labels, &[]) {
                 fig.write(out, &stem)?;
             }
         }

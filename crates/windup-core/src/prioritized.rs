@@ -569,8 +569,9 @@ where
                     RowKind::Output { output, alpha } => {
                         let w = sq[output];
                         let mut j2 = 0.0;
-                        for (x, &j) in row[..n].iter_mut().zip(jacobian[output..].iter().step_by(m)) {
-                            *x = w * j;
+                        // J is column-major: entry (output, c) of column c.
+                        for (x, column) in row[..n].iter_mut().zip(jacobian.chunks_exact(m)) {
+                            *x = w * column[output];
                             j2 += *x * *x;
                         }
                         let wv = w * self.v[output];

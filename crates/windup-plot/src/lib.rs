@@ -61,8 +61,18 @@ pub struct Series {
     pub kind: LineKind,
 }
 
+/// A limit drawn as a shaded band: the region below `lower` and above `upper` (the values a
+/// quantity may not take) in light grey.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Band {
+    /// The lowest admissible value, if any.
+    pub lower: Option<f64>,
+    /// The highest admissible value, if any.
+    pub upper: Option<f64>,
+}
+
 /// One 2-D plot: axes, labels and curves.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Default)]
 pub struct Panel {
     /// Panel caption.
     pub title: String,
@@ -72,6 +82,62 @@ pub struct Panel {
     pub y_label: String,
     /// The curves.
     pub series: Vec<Series>,
+    /// A logarithmic y axis (points with y ≤ 0 are left out): for curves that differ by orders
+    /// of magnitude.
+    pub log_y: bool,
+    /// Limits shaded beyond (see [`Band`]).
+    pub bands: Vec<Band>,
+}
+
+impl Panel {
+    /// Whether the positive curves of the panel span more than `ratio` between their largest
+    /// values (a log scale then shows all of them).
+    pub fn spans_decades(&self, ratio: f64) -> bool {
+        let peaks: Vec<f64> = self
+            .series
+            .iter()
+            .map(|s| {
+                s.points
+                    .iter()
+                    .map(|p| p.1)
+                    .filter(|v| v.is_finite())
+                    .fold(0.0, f64::max)
+            })
+            .filter(|&m| m > 0.0)
+            .collect();
+        let (lo, hi) = peaks
+            .iter()
+            .fold((f64::INFINITY, 0.0_f64), |(a, b), &m| (a.min(m), b.max(m)));
+        peaks.len() > 1 && hi > ratio * lo
+    }
+}
+
+/// For each series, the name of an earlier one it lies on (every point within 1/500 of the
+/// panel's y span: less than a pixel apart), so that the legend can say so and the later line
+/// is drawn thinner, on top.
+fn coincident(series: &[Series]) -> Vec<Option<String>> {
+    let (lo, hi) = series
+        .iter()
+        .flat_map(|s| s.points.iter().map(|p| p.1))
+        .filter(|v| v.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
+    let span = (hi - lo).max(f64::MIN_POSITIVE);
+    series
+        .iter()
+        .enumerate()
+        .map(|(k, s)| {
+            series[..k]
+                .iter()
+                .find(|e| {
+                    e.points.len() == s.points.len()
+                        && e.points
+                            .iter()
+                            .zip(&s.points)
+                            .all(|(a, b)| a.0 == b.0 && (a.1 - b.1).abs() <= span / 500.0)
+                })
+                .map(|e| e.name.clone())
+        })
+        .collect()
 }
 
 /// A figure: a title over a grid of panels.
@@ -202,33 +268,85 @@ fn draw_panel<DB: DrawingBackend>(
     x: (f64, f64),
     y: (f64, f64),
 ) -> DrawResult<DB> {
-    let (xs, ys) = (x.1 - x.0, y.1 - y.0);
-    let x_fmt = move |v: &f64| tick_label(*v, xs);
-    let y_fmt = move |v: &f64| tick_label(*v, ys);
-    let mut chart = ChartBuilder::on(area)
-        .caption(&panel.title, ("sans-serif", 18))
-        .margin(8)
-        .x_label_area_size(40)
-        .y_label_area_size(64)
-        .build_cartesian_2d(x.0..x.1, y.0..y.1)?;
-    chart
-        .configure_mesh()
-        .x_desc(&panel.x_label)
-        .y_desc(&panel.y_label)
-        .label_style(("sans-serif", 13))
-        .axis_desc_style(("sans-serif", 14))
-        .light_line_style(RGBColor(235, 235, 235))
-        .x_label_formatter(&x_fmt)
-        .y_label_formatter(&y_fmt)
-        .draw()?;
-    for s in &panel.series {
+    let builder = |area| {
+        let mut b = ChartBuilder::on(area);
+        b.caption(&panel.title, ("sans-serif", 18))
+            .margin(8)
+            .x_label_area_size(40)
+            .y_label_area_size(64);
+        b
+    };
+    if panel.log_y {
+        let mut chart = builder(area).build_cartesian_2d(x.0..x.1, (y.0..y.1).log_scale())?;
+        let xs = x.1 - x.0;
+        let x_fmt = move |v: &f64| tick_label(*v, xs);
+        let y_fmt = |v: &f64| format!("{v:.0e}");
+        chart
+            .configure_mesh()
+            .x_desc(&panel.x_label)
+            .y_desc(format!("{} (log scale)", panel.y_label))
+            .label_style(("sans-serif", 13))
+            .axis_desc_style(("sans-serif", 14))
+            .light_line_style(RGBColor(235, 235, 235))
+            .x_label_formatter(&x_fmt)
+            .y_label_formatter(&y_fmt)
+            .draw()?;
+        draw_curves(&mut chart, panel, x, y, |p| p.1 > 0.0)
+    } else {
+        let mut chart = builder(area).build_cartesian_2d(x.0..x.1, y.0..y.1)?;
+        let (xs, ys) = (x.1 - x.0, y.1 - y.0);
+        let x_fmt = move |v: &f64| tick_label(*v, xs);
+        let y_fmt = move |v: &f64| tick_label(*v, ys);
+        chart
+            .configure_mesh()
+            .x_desc(&panel.x_label)
+            .y_desc(&panel.y_label)
+            .label_style(("sans-serif", 13))
+            .axis_desc_style(("sans-serif", 14))
+            .light_line_style(RGBColor(235, 235, 235))
+            .x_label_formatter(&x_fmt)
+            .y_label_formatter(&y_fmt)
+            .draw()?;
+        let shade = RGBColor(220, 220, 220).mix(0.6).filled();
+        for b in &panel.bands {
+            if let Some(lo) = b.lower.filter(|&lo| lo > y.0) {
+                chart.draw_series(std::iter::once(Rectangle::new([(x.0, y.0), (x.1, lo)], shade)))?;
+            }
+            if let Some(hi) = b.upper.filter(|&hi| hi < y.1) {
+                chart.draw_series(std::iter::once(Rectangle::new([(x.0, hi), (x.1, y.1)], shade)))?;
+            }
+        }
+        draw_curves(&mut chart, panel, x, y, |_| true)
+    }
+}
+
+/// The curves and the legend of a panel on `chart`, points failing `keep` left out. A curve that
+/// lies on an earlier one is drawn thinner on top of it and its legend says so.
+fn draw_curves<'a, DB: DrawingBackend + 'a, X, Y>(
+    chart: &mut ChartContext<'a, DB, Cartesian2d<X, Y>>,
+    panel: &Panel,
+    x: (f64, f64),
+    y: (f64, f64),
+    keep: impl Fn(&(f64, f64)) -> bool + Copy,
+) -> DrawResult<DB>
+where
+    X: Ranged<ValueType = f64>,
+    Y: Ranged<ValueType = f64>,
+{
+    let on = coincident(&panel.series);
+    for (s, on) in panel.series.iter().zip(&on) {
         let c = color(s.color);
         let style = ShapeStyle {
             color: c.to_rgba(),
             filled: false,
-            stroke_width: 2,
+            stroke_width: if on.is_some() { 1 } else { 2 },
         };
-        let pts = s.points.iter().copied().filter(|(a, b)| a.is_finite() && b.is_finite());
+        let pts = s
+            .points
+            .iter()
+            .copied()
+            .filter(|(a, b)| a.is_finite() && b.is_finite())
+            .filter(keep);
         let anno = match s.kind {
             LineKind::Solid => chart.draw_series(LineSeries::new(pts, style))?,
             LineKind::Dashed => chart.draw_series(DashedLineSeries::new(pts, 8, 5, style))?,
@@ -237,7 +355,11 @@ fn draw_panel<DB: DrawingBackend>(
                 chart.draw_series(LineSeries::new(pts, style))?
             }
         };
-        anno.label(&s.name)
+        let label = match on {
+            Some(earlier) => format!("{} (on {earlier})", s.name),
+            None => s.name.clone(),
+        };
+        anno.label(label)
             .legend(move |(lx, ly)| PathElement::new(vec![(lx, ly), (lx + 20, ly)], style));
     }
     if panel.series.iter().any(|s| !s.name.is_empty()) {
@@ -314,6 +436,16 @@ fn draw_path3d<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, fig: &Path3d, r
         chart.draw_series(LineSeries::new(pts.iter().map(|p| (p[0], p[2], y1)), thin))?;
         chart.draw_series(LineSeries::new(pts.iter().map(|p| (x0, p[2], p[1])), thin))?;
     }
+    // Axis names at the far end of each axis (plotters' 3-D axes carry no description).
+    let axis = ("sans-serif", 16).into_font().color(&BLACK);
+    let ends = [
+        (&fig.labels[0], (r[0].1, r[2].0, r[1].0)),
+        (&fig.labels[1], (r[0].0, r[2].0, r[1].1)),
+        (&fig.labels[2], (r[0].0, r[2].1, r[1].0)),
+    ];
+    for (label, at) in ends {
+        chart.draw_series(std::iter::once(Text::new(label.clone(), at, axis.clone())))?;
+    }
     chart
         .configure_series_labels()
         .background_style(WHITE.mix(0.85))
@@ -321,7 +453,7 @@ fn draw_path3d<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, fig: &Path3d, r
         .label_font(("sans-serif", 14))
         .position(SeriesLabelPosition::UpperRight)
         .draw()?;
-    // Axis names: plotters' 3-D axes carry no description, so say it under the title.
+    // And under the title, with how to read the figure.
     let note = format!(
         "axes: {}, {}, {}; dots mark where each path ends; thin lines are projections on the back planes",
         fig.labels[0], fig.labels[1], fig.labels[2]
@@ -347,7 +479,21 @@ impl Figure {
                     panel: p.title.clone(),
                 };
                 let x = range(p.series.iter().flat_map(|s| s.points.iter().map(|q| q.0))).ok_or_else(no_data)?;
-                let y = range(p.series.iter().flat_map(|s| s.points.iter().map(|q| q.1))).ok_or_else(no_data)?;
+                let ys = p.series.iter().flat_map(|s| s.points.iter().map(|q| q.1));
+                let y = if p.log_y {
+                    // A factor of 2 either way around the positive values.
+                    let (lo, hi) = ys
+                        .filter(|v| v.is_finite() && *v > 0.0)
+                        .fold((f64::INFINITY, 0.0_f64), |(a, b), v| (a.min(v), b.max(v)));
+                    if lo > hi {
+                        return Err(no_data());
+                    }
+                    (lo / 2.0, hi * 2.0)
+                } else {
+                    // The limits stay in view, with a margin to shade.
+                    let limits = p.bands.iter().flat_map(|b| [b.lower, b.upper]).flatten();
+                    range(ys.chain(limits)).ok_or_else(no_data)?
+                };
                 Ok((x, y))
             })
             .collect()
@@ -396,5 +542,42 @@ impl Path3d {
         let png = dir.join(format!("{stem}.png"));
         draw_path3d(BitMapBackend::new(&png, self.size).into_drawing_area(), self, r).map_err(to_plot_err(&png))?;
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn series(name: &str, ys: &[f64]) -> Series {
+        Series {
+            name: name.into(),
+            points: ys.iter().enumerate().map(|(i, &y)| (i as f64, y)).collect(),
+            color: 0,
+            kind: LineKind::Solid,
+        }
+    }
+
+    #[test]
+    fn a_line_under_another_is_named_and_a_pixel_apart_is_not() {
+        // Span 10: 1/500 of it is 0.02.
+        let s = [
+            series("a", &[0.0, 5.0, 10.0]),
+            series("b", &[0.0, 5.01, 10.0]),
+            series("c", &[0.0, 5.05, 10.0]),
+        ];
+        assert_eq!(coincident(&s), [None, Some("a".to_string()), None]);
+    }
+
+    #[test]
+    fn decades_are_counted_between_the_curves_peaks() {
+        let panel = |ys: [f64; 2]| Panel {
+            series: vec![series("big", &[0.0, ys[0]]), series("small", &[0.0, ys[1]])],
+            ..Panel::default()
+        };
+        assert!(panel([94.0, 1.3]).spans_decades(30.0));
+        assert!(!panel([94.0, 10.0]).spans_decades(30.0));
+        // A curve that is zero throughout has no peak to compare.
+        assert!(!panel([94.0, 0.0]).spans_decades(30.0));
     }
 }

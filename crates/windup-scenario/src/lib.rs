@@ -16,7 +16,7 @@ use std::path::Path;
 use windup_sim::Table;
 
 pub use scenario::{
-    AllocatorReport, ArmSummary, CustomRun, HorizonLength, HorizonSummary, KeepOutReport, LinearSummaryFile,
+    AllocatorReport, ArmSummary, AxisUnmet, CustomRun, HorizonLength, HorizonSummary, KeepOutReport, LinearSummaryFile,
     PoseSummaryFile, Scenario, ScenarioError, ScenarioReport, Summary, MAX_HORIZON, MAX_TICKS,
 };
 

@@ -263,6 +263,16 @@ impl PlantKind {
         }
     }
 
+    /// The unit of an arm's lengths, as figures and summaries print it: the paper's arm in
+    /// inches, the PUMA 560 and URDF arms in metres, a DH table in the unit its links give.
+    pub(crate) fn length_unit(self) -> &'static str {
+        match self {
+            PlantKind::ElbowArm => "in",
+            PlantKind::Puma560 | PlantKind::Urdf => "m",
+            _ => "length unit",
+        }
+    }
+
     /// A vehicle whose runs compare every allocator (the hexacopter, a multirotor preset).
     pub(crate) fn is_multirotor(self) -> bool {
         matches!(self, PlantKind::Hexacopter | PlantKind::Multirotor)
@@ -376,11 +386,26 @@ impl ProfileName {
     }
 }
 
+/// What a linear plant's waypoints (or CSV rows) are.
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "kebab-case")]
+pub(crate) enum SetpointKind {
+    /// Actuator commands, one per actuator (the default).
+    #[default]
+    Command,
+    /// Output setpoints, one per output (a multirotor's wrench: what a flight controller asks
+    /// for), mixed into ideal commands by the healthy plant's pseudo-inverse.
+    Output,
+}
+
 /// `[trajectory]`.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct TrajectorySpec {
     pub dt: Sp<f64>,
+    /// What the waypoints are: `command` (default) or `output` (linear plants).
+    #[serde(default)]
+    pub setpoint: Option<Sp<SetpointKind>>,
     #[serde(default)]
     pub profile: Option<Sp<ProfileName>>,
     pub waypoints: Option<Sp<Vec<Vec<f64>>>>,

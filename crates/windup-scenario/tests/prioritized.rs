@@ -109,3 +109,39 @@ fn bad_levels_are_refused_at_their_key() {
         .to_string();
     assert!(err.contains("only used with"), "{err}");
 }
+
+#[test]
+fn the_summary_leads_with_what_the_priorities_buy() {
+    // Ranked by the weighted wrench error the prioritised allocator looks worse than the
+    // single-level one; per axis it is the only one that ends with roll and pitch met.
+    for name in ["quad-x-motor-failure-prioritized", "octo-opposite-pair-prioritized"] {
+        let report = load(name).execute().unwrap();
+        let Summary::Linear(l) = &report.summary else {
+            panic!("a multirotor summary")
+        };
+        let axis = |allocator: &str, axis: &str| {
+            let a = l.allocators.iter().find(|a| a.allocator == allocator).unwrap();
+            a.unmet.iter().find(|u| u.axis == axis).unwrap().clone()
+        };
+        for a in ["roll", "pitch"] {
+            assert!(
+                axis("prioritized", a).last <= 1e-9,
+                "{name} {a}: {:?}",
+                axis("prioritized", a)
+            );
+        }
+        assert!(
+            report.text.starts_with(&format!("{name}: unmet demand per axis")),
+            "{}",
+            report.text
+        );
+    }
+    let report = load("quad-x-motor-failure-prioritized").execute().unwrap();
+    let Summary::Linear(l) = &report.summary else { panic!() };
+    let single = l.allocators.iter().find(|a| a.allocator == "active-set").unwrap();
+    assert!(single.unmet.iter().find(|u| u.axis == "roll").unwrap().last > 0.1);
+    assert_eq!(
+        single.unmet.iter().map(|u| u.unit).collect::<Vec<_>>(),
+        ["N·m", "N·m", "N·m", "N"]
+    );
+}

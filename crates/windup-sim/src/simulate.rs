@@ -290,12 +290,21 @@ impl Default for Compensation {
 }
 
 impl Compensation {
-    /// The allocator's name (`windup` or `active-set`).
+    /// The allocator's name (`windup`, `active-set` or `prioritized`).
     pub fn name(&self) -> &'static str {
         match self {
             Compensation::Windup(_) => "windup",
             Compensation::ActiveSet(_) => "active-set",
             Compensation::Prioritized(..) => "prioritized",
+        }
+    }
+
+    /// The allocator as a figure's legend and a summary say it.
+    pub fn title(&self) -> &'static str {
+        match self {
+            Compensation::Windup(_) => "Windup Feedback",
+            Compensation::ActiveSet(_) => "exact allocator",
+            Compensation::Prioritized(..) => "prioritised allocator",
         }
     }
 }

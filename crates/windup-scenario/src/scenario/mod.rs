@@ -23,7 +23,8 @@ use windup_urdf::UrdfChain;
 use crate::figures::{figures, linear_figures, Fig};
 use crate::spec::{
     ArmPoint, LevelToml, LimitsSpec, LinearizationName, MethodName, ObstacleSpec, OrderName, OutputName, PaperExample,
-    PlantKind, PlantSpec, RotorPreset, ScenarioFile, SolverSpec, Sp, TrajectorySpec, WeightsPreset, WeightsSpec,
+    PlantKind, PlantSpec, RotorPreset, ScenarioFile, SetpointKind, SolverSpec, Sp, TrajectorySpec, WeightsPreset,
+    WeightsSpec,
 };
 use crate::RunError;
 

@@ -131,23 +131,36 @@ impl Summary {
     }
 }
 
-/// One allocator on a multirotor run, weighed like the compensated case.
+/// One allocator on a multirotor run: what it left unmet on each axis, then weighed like the
+/// compensated case.
 #[derive(Debug, Clone, Serialize)]
 pub struct AllocatorReport {
-    /// The allocator's name (`clip`, `windup`, `active-set`, `px4-desaturation`).
+    /// The allocator's name (one of [`crate::MULTIROTOR_ALLOCATORS`]).
     pub allocator: &'static str,
+    /// The unmet demand |v − J·u| on roll, pitch, yaw torque and thrust.
+    pub unmet: Vec<AxisUnmet>,
     /// Largest ‖√Q·(y_ideal − y)‖ over the run (output units).
     pub max_output_error: f64,
     /// ‖√Q·(y_ideal − y)‖ at the last sample.
     pub final_output_error: f64,
     /// Largest |y_ideal − y| of each output.
     pub max_abs_error_per_output: Vec<f64>,
-    /// Largest thrust error (N): collective thrust (hexacopter) or z force (multirotor).
-    pub max_thrust_error: f64,
-    /// Largest yaw-torque error (N·m): the yaw transient.
-    pub max_yaw_error: f64,
     /// Whether every command lay in its box.
     pub admissible: bool,
+}
+
+/// The unmet demand of one axis of a multirotor over a run.
+#[derive(Debug, Clone, Serialize)]
+pub struct AxisUnmet {
+    /// `roll`, `pitch`, `yaw` or `thrust`.
+    pub axis: &'static str,
+    /// `N·m` or `N`.
+    pub unit: &'static str,
+    /// The largest |v − J·u| over the run (a rotor loss's transient included).
+    pub max: f64,
+    /// |v − J·u| at the last sample.
+    #[serde(rename = "final")]
+    pub last: f64,
 }
 
 /// What a scenario run produced ([`Scenario::execute`]): the per-tick table, the summary, the

@@ -332,13 +332,20 @@ impl Scenario {
                     .run(arm, &path, || fresh(limiters))
                     .map_err(|e| self.tick_error(e))?;
                 let rows = rep.rows();
-                #[cfg(feature = "figures")]
-                let figures = figures(&rep, &rows);
                 let mut summary = rep.summary();
                 let (conflict_ticks, conflict_joints) = windup_sim::metrics::conflicts(&rep.compensated);
                 let horizon_run = match self.horizon {
                     Some(h) => Some((h, self.run_arm_horizon(h)?)),
                     None => None,
+                };
+                #[cfg(feature = "figures")]
+                let figures = {
+                    let labels = crate::figures::Labels::new(&compensation, kind.length_unit());
+                    let extras: Vec<crate::figures::ExtraCase> = horizon_run
+                        .iter()
+                        .map(|(h, r)| horizon_case(arm, *h, &r.records))
+                        .collect();
+                    figures(&rep, &rows, &labels, &extras)
                 };
                 let keep_outs: Vec<KeepOutReport> = keep_outs
                     .iter()
@@ -460,34 +467,61 @@ impl Scenario {
                 )
                 .map_err(|e| self.tick_error(e))?;
                 #[cfg(feature = "figures")]
-                let mut figures = linear_figures(&run, kind.name());
-                let summary = run.summary();
-                let _ = writeln!(
-                    text,
-                    "{}: max weighted output error {:.4} compensated vs {:.4} uncompensated, admissible: {}",
-                    self.name,
-                    summary.max_output_error.compensated,
-                    summary.max_output_error.uncompensated,
-                    summary.admissible
+                let mut figures = linear_figures(
+                    &run,
+                    kind.name(),
+                    &crate::figures::Labels::new(&compensation, kind.length_unit()),
                 );
+                let summary = run.summary();
+                // A multirotor's table below leads instead: per axis, every allocator.
+                if !kind.is_multirotor() {
+                    let _ = writeln!(
+                        text,
+                        "{}: max weighted output error {:.4} compensated vs {:.4} uncompensated, admissible: {}",
+                        self.name,
+                        summary.max_output_error.compensated,
+                        summary.max_output_error.uncompensated,
+                        summary.admissible
+                    );
+                }
                 let (allocators, outputs) = if kind.is_multirotor() {
                     self.compare_allocators(plant, *kind, weights, limiters, &path, &run)
                         .map_err(|e| self.tick_error(e))?
                 } else {
                     (Vec::new(), Vec::new())
                 };
-                for a in &allocators {
+                if !allocators.is_empty() {
                     let _ = writeln!(
                         text,
-                        "{}: {:<17} max weighted wrench error {:.4}, final {:.4}, thrust {:.3} N, yaw {:.4} N·m, admissible: {}",
-                        self.name,
-                        a.allocator,
-                        a.max_output_error,
-                        a.final_output_error,
-                        a.max_thrust_error,
-                        a.max_yaw_error,
-                        a.admissible
+                        "{}: unmet demand per axis, largest over the run / at the end:",
+                        self.name
                     );
+                    let head: Vec<String> = allocators[0]
+                        .unmet
+                        .iter()
+                        .map(|u| format!("{:<21}", format!("{} ({})", u.axis, u.unit)))
+                        .collect();
+                    let _ = writeln!(
+                        text,
+                        "  {:<17} {} weighted (max / end)  admissible",
+                        "allocator",
+                        head.join(" ")
+                    );
+                    for a in &allocators {
+                        let axes: Vec<String> = a
+                            .unmet
+                            .iter()
+                            .map(|u| format!("{:<21}", format!("{} / {}", short(u.max), short(u.last))))
+                            .collect();
+                        let _ = writeln!(
+                            text,
+                            "  {:<17} {} {:<22} {}",
+                            a.allocator,
+                            axes.join(" "),
+                            format!("{:.4} / {:.4}", a.max_output_error, a.final_output_error),
+                            a.admissible
+                        );
+                    }
                 }
                 #[cfg(not(feature = "figures"))]
                 let _ = &outputs;
@@ -500,6 +534,7 @@ impl Scenario {
                         format!("{}: wrench by allocator", self.name),
                         kind.name(),
                         &rows,
+                        self.dt,
                         &run.outputs[0],
                         &outputs,
                     );
@@ -638,7 +673,10 @@ impl Scenario {
         Ok(ScenarioReport {
             table: run.table(),
             #[cfg(feature = "figures")]
-            figures: crate::figures::pose_figures(&run),
+            figures: {
+                let (lo, hi): (Vec<f64>, Vec<f64>) = joints.iter().map(|j| (j.lower, j.upper)).unzip();
+                crate::figures::pose_figures(&run, &crate::figures::Labels::new(&compensation, "m"), Some((&lo, &hi)))
+            },
             summary: Summary::Pose(PoseSummaryFile {
                 scenario: self.name.clone(),
                 plant: "urdf".into(),
@@ -681,10 +719,12 @@ impl Scenario {
         let run_with = |mut a: Box<dyn ControlAllocator<Dyn, Dyn>>| {
             windup_sim::simulate(plant, &mut fresh(limiters), &mut a, &path[0], path, settings)
         };
-        let (healthy, thrust_row, yaw_row) = if kind == PlantKind::Hexacopter {
-            (geometry::px4_rows_from_thrust_torques(plant.matrix()), 0, 3)
+        // The rows of roll, pitch, yaw torque and thrust: the hexacopter's (thrust, τx, τy, τz),
+        // the multirotors' PX4 order (roll, pitch, yaw, x, y, z).
+        let (healthy, axes) = if kind == PlantKind::Hexacopter {
+            (geometry::px4_rows_from_thrust_torques(plant.matrix()), [1, 2, 3, 0])
         } else {
-            (plant.matrix().clone(), 5, 2)
+            (plant.matrix().clone(), [0, 1, 2, 5])
         };
         let px4 = Px4Desaturation::new(
             &healthy,
@@ -738,17 +778,68 @@ impl Scenario {
             let per_output: Vec<f64> = (0..m)
                 .map(|i| errs.iter().map(|e| e[i].abs()).fold(0.0, f64::max))
                 .collect();
+            let unmet = ["roll", "pitch", "yaw", "thrust"]
+                .into_iter()
+                .zip(axes)
+                .map(|(axis, row)| AxisUnmet {
+                    axis,
+                    unit: if axis == "thrust" { "N" } else { "N·m" },
+                    max: per_output[row],
+                    last: errs.last().map_or(0.0, |e| e[row].abs()),
+                })
+                .collect();
             reports.push(AllocatorReport {
                 allocator: name,
+                unmet,
                 max_output_error: weighted.iter().copied().fold(0.0, f64::max),
                 final_output_error: weighted.last().copied().unwrap_or(0.0),
-                max_thrust_error: per_output[thrust_row],
-                max_yaw_error: per_output[yaw_row],
                 max_abs_error_per_output: per_output,
                 admissible: self.audit(&recs),
             });
             outputs.push((name, ys));
         }
         Ok((reports, outputs))
+    }
+}
+
+/// The receding-horizon case of an arm run as the figures draw it, one entry per tick: joint
+/// commands in degrees, the gripper position and its errors against the ideal pose.
+#[cfg(feature = "figures")]
+fn horizon_case(
+    arm: &windup_arm::SerialArm<6>,
+    horizon: HorizonLength,
+    records: &[windup_sim::TickRecord<U6>],
+) -> crate::figures::ExtraCase {
+    use windup_sim::paper::{approach_error_deg, position_error};
+    let name = match horizon {
+        HorizonLength::All => "receding horizon (the rest of the move)".to_string(),
+        other => format!("receding horizon ({} ticks)", other.ticks(records.len())),
+    };
+    let mut case = crate::figures::ExtraCase {
+        name,
+        q_deg: Vec::new(),
+        xyz: Vec::new(),
+        position_error: Vec::new(),
+        approach_error_deg: Vec::new(),
+    };
+    for r in records {
+        let (ideal, pose) = (arm.forward_kinematics(&r.ideal), arm.forward_kinematics(&r.command));
+        case.q_deg.push(std::array::from_fn(|j| r.command[j].to_degrees()));
+        let p = windup_arm::position(&pose);
+        case.xyz.push([p[0], p[1], p[2]]);
+        case.position_error.push(position_error(&ideal, &pose));
+        case.approach_error_deg.push(approach_error_deg(&ideal, &pose));
+    }
+    case
+}
+
+/// A magnitude in four significant digits, a round-off zero as `0`.
+fn short(v: f64) -> String {
+    if v < 1e-12 {
+        "0".into()
+    } else if (1e-3..1e4).contains(&v) {
+        format!("{v:.4}")
+    } else {
+        format!("{v:.3e}")
     }
 }

@@ -85,8 +85,34 @@ impl Scenario {
                         );
                     }
                 }
-                let (dt, path, waypoints) = parse_trajectory(&cx, t, n, dir)?;
-                (dt, path, waypoints, None)
+                let outputs = t
+                    .setpoint
+                    .as_ref()
+                    .is_some_and(|s| *s.get_ref() == SetpointKind::Output);
+                if !outputs {
+                    let (dt, path, waypoints) = parse_trajectory(&cx, t, n, dir)?;
+                    (dt, path, waypoints, None)
+                } else {
+                    let Plant::Linear { plant, .. } = &plant else {
+                        return cx.err(
+                            "trajectory.setpoint",
+                            span_of(&t.setpoint),
+                            "`output` setpoints are for linear plants (a multirotor's wrench); an arm takes joint commands",
+                        );
+                    };
+                    // The healthy plant's mixer: the least-norm command that meets each setpoint.
+                    let mix = match windup_sim::multirotor::pseudo_inverse(plant.matrix(), 0.0) {
+                        Ok(p) => p.matrix,
+                        Err(e) => return cx.err("trajectory.setpoint", span_of(&t.setpoint), e.to_string()),
+                    };
+                    let (dt, setpoints, waypoints) = parse_trajectory(&cx, t, m, dir)?;
+                    let mixed =
+                        |v: &Vec<f64>| -> Vec<f64> { (&mix * DVector::from_column_slice(v)).iter().copied().collect() };
+                    let path = setpoints.iter().map(mixed).collect();
+                    let waypoints =
+                        waypoints.map(|(w, ticks, profile)| (w.iter().map(mixed).collect(), ticks, profile));
+                    (dt, path, waypoints, None)
+                }
             }
         };
         // The run starts at rest at the first command: it must be admissible.
