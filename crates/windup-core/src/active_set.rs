@@ -135,72 +135,31 @@ impl ActiveSetSettings {
         self.max_iterations.unwrap_or(Self::iteration_bound(n))
     }
 
+    /// Cap the iterations per tick (≥ 1).
+    pub fn with_max_iterations(mut self, max_iterations: usize) -> Result<Self, SetupError> {
+        self.max_iterations = Some(SetupError::iteration_cap(max_iterations)?);
+        Ok(self)
+    }
+}
+
+crate::settings_accessors!(ActiveSetSettings {
     /// Relative tolerance on the multipliers: a held bound is released when its multiplier is
     /// below −tolerance · (max|b| + max H_ii · max|u|).
-    pub fn kkt_tolerance(&self) -> f64 {
-        self.kkt_tolerance
-    }
+    fn kkt_tolerance -> f64;
+    /// Set the relative multiplier tolerance (finite, ≥ 0).
+    fn with_kkt_tolerance = |t| SetupError::non_negative("kkt_tolerance", t);
 
     /// How far outside its box (actuator units) a subproblem solution may lie and still count as
     /// inside (round-off); the final clamp removes at most this much.
-    pub fn boundary_tolerance(&self) -> f64 {
-        self.boundary_tolerance
-    }
+    fn boundary_tolerance -> f64;
+    /// Set the boundary tolerance (actuator units, finite, ≥ 0).
+    fn with_boundary_tolerance = |t| SetupError::non_negative("boundary_tolerance", t);
 
     /// Where each tick's working set starts.
-    pub fn warm_start(&self) -> WarmStart {
-        self.warm_start
-    }
-
-    /// Cap the iterations per tick (≥ 1).
-    pub fn with_max_iterations(mut self, max_iterations: usize) -> Result<Self, SetupError> {
-        self.max_iterations = Some(iteration_cap(max_iterations)?);
-        Ok(self)
-    }
-
-    /// Set the relative multiplier tolerance (finite, ≥ 0).
-    pub fn with_kkt_tolerance(mut self, tolerance: f64) -> Result<Self, SetupError> {
-        self.kkt_tolerance = non_negative("kkt_tolerance", tolerance)?;
-        Ok(self)
-    }
-
-    /// Set the boundary tolerance (actuator units, finite, ≥ 0).
-    pub fn with_boundary_tolerance(mut self, tolerance: f64) -> Result<Self, SetupError> {
-        self.boundary_tolerance = non_negative("boundary_tolerance", tolerance)?;
-        Ok(self)
-    }
-
+    fn warm_start -> WarmStart;
     /// Set the warm-start policy.
-    pub fn with_warm_start(mut self, warm_start: WarmStart) -> Self {
-        self.warm_start = warm_start;
-        self
-    }
-}
-
-/// An iteration cap setting: at least 1, else a typed refusal.
-pub(crate) fn iteration_cap(max_iterations: usize) -> Result<usize, SetupError> {
-    if max_iterations == 0 {
-        return Err(SetupError::InvalidSetting {
-            name: "max_iterations",
-            value: 0.0,
-            reason: "must be at least 1",
-        });
-    }
-    Ok(max_iterations)
-}
-
-/// A tolerance setting: finite and ≥ 0, else a typed refusal naming it.
-pub(crate) fn non_negative(name: &'static str, value: f64) -> Result<f64, SetupError> {
-    if value.is_finite() && value >= 0.0 {
-        Ok(value)
-    } else {
-        Err(SetupError::InvalidSetting {
-            name,
-            value,
-            reason: "must be finite and >= 0",
-        })
-    }
-}
+    fn with_warm_start;
+});
 
 /// The two dense kernels whose cost grows fastest with size, so that a large-size backend (faer)
 /// can replace them; everything else in [`ActiveSetWls`] is O(mn + k²) per iteration.
@@ -258,42 +217,31 @@ fn gathered_free_block<K: DenseKernels + ?Sized>(
     kernels.free_block(&a_free[..m * k], m, k, &r_free[..k], l, ld);
 }
 
-/// `$f::<K>($args)` for a run-time `$k` of 1 to 8 (compile-time loop bounds, which unroll),
-/// `$zero` for 0 and `$other` beyond 8.
-macro_rules! small_sizes {
-    ($k:expr, $f:ident($($arg:expr),*), $zero:expr, $other:expr) => {
+/// `$f::<K>$args` for a run-time `$k` among the listed sizes (compile-time loop bounds, which
+/// unroll), else the further arms: the one dispatch behind [`small_sizes!`] and [`mid_sizes!`].
+macro_rules! const_sizes {
+    ($k:expr, $f:ident $args:tt, [$($n:literal)*], $($pat:pat => $e:expr),*) => {
         match $k {
-            0 => $zero,
-            1 => $f::<1>($($arg),*),
-            2 => $f::<2>($($arg),*),
-            3 => $f::<3>($($arg),*),
-            4 => $f::<4>($($arg),*),
-            5 => $f::<5>($($arg),*),
-            6 => $f::<6>($($arg),*),
-            7 => $f::<7>($($arg),*),
-            8 => $f::<8>($($arg),*),
-            _ => $other,
+            $($n => $f::<$n> $args,)*
+            $($pat => $e),*
         }
     };
 }
 
-pub(crate) use small_sizes;
+/// `$f::<K>($args)` for a run-time `$k` of 1 to 8, `$zero` for 0 and `$other` beyond 8.
+macro_rules! small_sizes {
+    ($k:expr, $f:ident $args:tt, $zero:expr, $other:expr) => {
+        $crate::active_set::const_sizes!($k, $f $args, [1 2 3 4 5 6 7 8], 0 => $zero, _ => $other)
+    };
+}
+
+pub(crate) use {const_sizes, small_sizes};
 
 /// [`small_sizes!`]'s next range, 9 to 16, for the factor's kernels: a 6 × 12 tick holds about
 /// three bounds, so its free block is 9 to 12 actuators.
 macro_rules! mid_sizes {
-    ($k:expr, $f:ident($($arg:expr),*), $other:expr) => {
-        match $k {
-            9 => $f::<9>($($arg),*),
-            10 => $f::<10>($($arg),*),
-            11 => $f::<11>($($arg),*),
-            12 => $f::<12>($($arg),*),
-            13 => $f::<13>($($arg),*),
-            14 => $f::<14>($($arg),*),
-            15 => $f::<15>($($arg),*),
-            16 => $f::<16>($($arg),*),
-            _ => $other,
-        }
+    ($k:expr, $f:ident $args:tt, $other:expr) => {
+        $crate::active_set::const_sizes!($k, $f $args, [9 10 11 12 13 14 15 16], _ => $other)
     };
 }
 

@@ -277,6 +277,15 @@ pub enum TickStatus {
 }
 
 impl TickStatus {
+    /// Every status, in the order of their codes (Python's `windup.STATUS`).
+    pub const ALL: [TickStatus; 5] = [
+        TickStatus::Unsaturated,
+        TickStatus::Compensated,
+        TickStatus::Exhausted,
+        TickStatus::Clipped,
+        TickStatus::IterationLimit,
+    ];
+
     /// The status of a tick that held `held` of `n` actuators at a bound.
     pub fn from_held(held: usize, n: usize) -> Self {
         match held {

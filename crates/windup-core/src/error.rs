@@ -124,6 +124,74 @@ pub enum SetupError {
     },
 }
 
+/// Getters and `with_*` setters of a settings struct's plain fields, so that the settings
+/// structs of the workspace read and validate one way. Each entry is `fn field -> Type;` (the
+/// getter) then `fn with_field;` (a setter that stores the value as given) or
+/// `fn with_field = check;` (one that stores `check(value)?`, `check` returning
+/// `Result<Type, SetupError>`, and returns that `Result`); doc comments go before each `fn`.
+#[macro_export]
+macro_rules! settings_accessors {
+    ($ty:ty { $($(#[$get:meta])* fn $field:ident -> $t:ty; $(#[$set:meta])* fn $with:ident $(= $check:expr)?;)* }) => {
+        impl $ty {
+            $(
+                $(#[$get])*
+                pub fn $field(&self) -> $t {
+                    self.$field
+                }
+
+                $crate::settings_accessors!(@with $(#[$set])* $with, $field: $t $(= $check)?);
+            )*
+        }
+    };
+    (@with $(#[$set:meta])* $with:ident, $field:ident: $t:ty) => {
+        $(#[$set])*
+        pub fn $with(mut self, value: $t) -> Self {
+            self.$field = value;
+            self
+        }
+    };
+    (@with $(#[$set:meta])* $with:ident, $field:ident: $t:ty = $check:expr) => {
+        $(#[$set])*
+        pub fn $with(mut self, value: $t) -> Result<Self, $crate::SetupError> {
+            self.$field = ($check)(value)?;
+            Ok(self)
+        }
+    };
+}
+
+/// The checks of the settings structs' validating `with_*` setters, shared so that every
+/// refusal has one shape.
+impl SetupError {
+    /// `value` when `ok`, else [`SetupError::InvalidSetting`] naming the setting and `reason`.
+    pub fn check_setting(name: &'static str, value: f64, ok: bool, reason: &'static str) -> Result<f64, SetupError> {
+        if ok {
+            Ok(value)
+        } else {
+            Err(SetupError::InvalidSetting { name, value, reason })
+        }
+    }
+
+    /// A tolerance: finite and ≥ 0.
+    pub fn non_negative(name: &'static str, value: f64) -> Result<f64, SetupError> {
+        Self::check_setting(
+            name,
+            value,
+            value.is_finite() && value >= 0.0,
+            "must be finite and >= 0",
+        )
+    }
+
+    /// An iteration cap: at least 1.
+    pub fn iteration_cap(max_iterations: usize) -> Result<usize, SetupError> {
+        Self::at_least_one("max_iterations", max_iterations, "must be at least 1")
+    }
+
+    /// A count (iterations, ticks): at least 1.
+    pub fn at_least_one(name: &'static str, count: usize, reason: &'static str) -> Result<usize, SetupError> {
+        Self::check_setting(name, 0.0, count > 0, reason).map(|_| count)
+    }
+}
+
 /// An error that stops one tick. The previous tick's state is left untouched.
 #[derive(Debug, Clone, PartialEq, Error)]
 #[non_exhaustive]

@@ -104,6 +104,35 @@ where
     fn tighten(&mut self, _ctx: &TickContext<'_, N>, _bounds: &mut Bounds<N>) {}
 }
 
+/// Refuse a position range `lower[i] <= u[i] <= upper[i]` of mismatched lengths (`what` names
+/// the upper bounds in the refusal) or with an empty or NaN entry; infinite sides are allowed.
+pub fn check_position_range<N: Dim>(
+    what: &'static str,
+    lower: &OVector<f64, N>,
+    upper: &OVector<f64, N>,
+) -> Result<(), SetupError>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    if lower.len() != upper.len() {
+        return Err(SetupError::DimensionMismatch {
+            what,
+            expected: lower.len(),
+            found: upper.len(),
+        });
+    }
+    for i in 0..lower.len() {
+        let (lo, hi) = (lower[i], upper[i]);
+        if lo.is_nan() || hi.is_nan() || lo > hi || lo == f64::INFINITY || hi == f64::NEG_INFINITY {
+            return Err(SetupError::InvalidLimit {
+                actuator: i,
+                reason: format!("position range [{lo}, {hi}] is empty or NaN"),
+            });
+        }
+    }
+    Ok(())
+}
+
 /// A fixed position range per actuator, e.g. Table I's joint ranges (actuator units).
 #[derive(Debug, Clone, PartialEq)]
 pub struct PositionLimiter<N: Dim>
@@ -120,22 +149,7 @@ where
 {
     /// A position range `lower[i] <= u[i] <= upper[i]` (actuator units). Infinite sides are allowed.
     pub fn new(lower: OVector<f64, N>, upper: OVector<f64, N>) -> Result<Self, SetupError> {
-        if lower.len() != upper.len() {
-            return Err(SetupError::DimensionMismatch {
-                what: "position limit upper bounds",
-                expected: lower.len(),
-                found: upper.len(),
-            });
-        }
-        for i in 0..lower.len() {
-            let (lo, hi) = (lower[i], upper[i]);
-            if lo.is_nan() || hi.is_nan() || lo > hi || lo == f64::INFINITY || hi == f64::NEG_INFINITY {
-                return Err(SetupError::InvalidLimit {
-                    actuator: i,
-                    reason: format!("position range [{lo}, {hi}] is empty or NaN"),
-                });
-            }
-        }
+        check_position_range("position limit upper bounds", &lower, &upper)?;
         Ok(Self { lower, upper })
     }
 

@@ -88,7 +88,7 @@ use core::ops::Range;
 
 use nalgebra::{allocator::Allocator, DefaultAllocator, Dim};
 
-use crate::active_set::{axpy, dot, non_negative, ActiveSetSettings, WarmStart};
+use crate::active_set::{axpy, dot, ActiveSetSettings, WarmStart};
 use crate::allocator::{Allocates, ControlAllocator, Demand, Draft, Problem, Saturation, Solved};
 use crate::bounds::Side;
 use crate::error::{SetupError, TickError};
@@ -184,17 +184,6 @@ impl PrioritizedSettings {
         &self.active_set
     }
 
-    /// Relative price above which a level's held bound is pinned for the levels below it.
-    pub fn pin_tolerance(&self) -> f64 {
-        self.pin_tolerance
-    }
-
-    /// The rank tolerance τ, relative to each sub-level's ‖C_s‖_F (see "The rank rule" in the
-    /// [module docs](self)).
-    pub fn rank_tolerance(&self) -> f64 {
-        self.rank_tolerance
-    }
-
     /// Whether each tick starts from the previous tick's working set.
     pub fn warm_start(&self) -> WarmStart {
         self.active_set.warm_start()
@@ -206,33 +195,29 @@ impl PrioritizedSettings {
         self
     }
 
-    /// Set the relative pinning threshold (finite, ≥ 0; keep it well above the KKT tolerance:
-    /// pinning a bound whose price is round-off would wrongly fix it for the levels below).
-    pub fn with_pin_tolerance(mut self, tolerance: f64) -> Result<Self, SetupError> {
-        self.pin_tolerance = non_negative("pin_tolerance", tolerance)?;
-        Ok(self)
-    }
-
-    /// Set the rank tolerance τ (finite, in [0, 1e-4]: a larger one would call independent
-    /// rows of an ordinary level dependent).
-    pub fn with_rank_tolerance(mut self, tolerance: f64) -> Result<Self, SetupError> {
-        if !(0.0..=1e-4).contains(&tolerance) {
-            return Err(SetupError::InvalidSetting {
-                name: "rank_tolerance",
-                value: tolerance,
-                reason: "must be finite, >= 0 and <= 1e-4",
-            });
-        }
-        self.rank_tolerance = tolerance;
-        Ok(self)
-    }
-
     /// Where each tick's working set starts ([`WarmStart::PreviousTick`] by default).
     pub fn with_warm_start(mut self, warm_start: WarmStart) -> Self {
         self.active_set = self.active_set.with_warm_start(warm_start);
         self
     }
 }
+
+crate::settings_accessors!(PrioritizedSettings {
+    /// Relative price above which a level's held bound is pinned for the levels below it.
+    fn pin_tolerance -> f64;
+    /// Set the relative pinning threshold (finite, ≥ 0; keep it well above the KKT tolerance:
+    /// pinning a bound whose price is round-off would wrongly fix it for the levels below).
+    fn with_pin_tolerance = |t| SetupError::non_negative("pin_tolerance", t);
+
+    /// The rank tolerance τ, relative to each sub-level's ‖C_s‖_F (see "The rank rule" in the
+    /// [module docs](self)).
+    fn rank_tolerance -> f64;
+    /// Set the rank tolerance τ (finite, in [0, 1e-4]: a larger one would call independent
+    /// rows of an ordinary level dependent).
+    fn with_rank_tolerance = |t: f64| {
+        SetupError::check_setting("rank_tolerance", t, (0.0..=1e-4).contains(&t), "must be finite, >= 0 and <= 1e-4")
+    };
+});
 
 /// What one level achieved in the last tick.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]

@@ -41,37 +41,18 @@ impl Default for RefineSettings {
     }
 }
 
-impl RefineSettings {
+crate::settings_accessors!(RefineSettings {
     /// At most this many corrections per tick (0: the wrapped allocator's answer as it is).
-    pub fn max_refinements(&self) -> usize {
-        self.max_refinements
-    }
+    fn max_refinements -> usize;
+    /// Set the number of corrections per tick.
+    fn with_max_refinements;
 
     /// Stop when the weighted output error ‖e‖_Q is at or below this (output units weighted by
     /// √Q).
-    pub fn tolerance(&self) -> f64 {
-        self.tolerance
-    }
-
-    /// Set the number of corrections per tick.
-    pub fn with_max_refinements(mut self, max_refinements: usize) -> Self {
-        self.max_refinements = max_refinements;
-        self
-    }
-
+    fn tolerance -> f64;
     /// Set the tolerance (finite, ≥ 0).
-    pub fn with_tolerance(mut self, tolerance: f64) -> Result<Self, SetupError> {
-        if !(tolerance.is_finite() && tolerance >= 0.0) {
-            return Err(SetupError::InvalidSetting {
-                name: "tolerance",
-                value: tolerance,
-                reason: "must be finite and >= 0",
-            });
-        }
-        self.tolerance = tolerance;
-        Ok(self)
-    }
-}
+    fn with_tolerance = |t| SetupError::non_negative("tolerance", t);
+});
 
 /// What the refinement did in one tick ([`crate::TickInfo::refinement`]).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]

@@ -73,37 +73,18 @@ impl Default for WindupSettings {
     }
 }
 
-impl WindupSettings {
+crate::settings_accessors!(WindupSettings {
     /// The order policy.
-    pub fn order(&self) -> OrderPolicy {
-        self.order
-    }
+    fn order -> OrderPolicy;
+    /// Set the order policy.
+    fn with_order;
 
     /// How far outside its box (actuator units) a command may lie and still be clamped silently
     /// instead of being treated as a saturation (absorbs round-off of earlier columns).
-    pub fn boundary_tolerance(&self) -> f64 {
-        self.boundary_tolerance
-    }
-
-    /// Set the order policy.
-    pub fn with_order(mut self, order: OrderPolicy) -> Self {
-        self.order = order;
-        self
-    }
-
+    fn boundary_tolerance -> f64;
     /// Set the boundary tolerance (actuator units, finite and ≥ 0).
-    pub fn with_boundary_tolerance(mut self, tolerance: f64) -> Result<Self, SetupError> {
-        if !(tolerance.is_finite() && tolerance >= 0.0) {
-            return Err(SetupError::InvalidSetting {
-                name: "boundary_tolerance",
-                value: tolerance,
-                reason: "must be finite and >= 0",
-            });
-        }
-        self.boundary_tolerance = tolerance;
-        Ok(self)
-    }
-}
+    fn with_boundary_tolerance = |t| SetupError::non_negative("boundary_tolerance", t);
+});
 
 /// Per-size scratch space, built once; a tick only writes into it.
 #[derive(Debug, Clone)]

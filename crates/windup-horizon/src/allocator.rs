@@ -32,29 +32,8 @@ where
     /// Tick period `dt` (s, finite, > 0) and the position range [lower, upper] (actuator units;
     /// infinite sides allowed).
     pub fn new(dt: f64, lower: OVector<f64, N>, upper: OVector<f64, N>) -> Result<Self, SetupError> {
-        if !(dt.is_finite() && dt > 0.0) {
-            return Err(SetupError::InvalidSetting {
-                name: "dt",
-                value: dt,
-                reason: "must be finite and > 0",
-            });
-        }
-        if lower.len() != upper.len() {
-            return Err(SetupError::DimensionMismatch {
-                what: "plan position upper bounds",
-                expected: lower.len(),
-                found: upper.len(),
-            });
-        }
-        for i in 0..lower.len() {
-            let (lo, hi) = (lower[i], upper[i]);
-            if lo.is_nan() || hi.is_nan() || lo > hi || lo == f64::INFINITY || hi == f64::NEG_INFINITY {
-                return Err(SetupError::InvalidLimit {
-                    actuator: i,
-                    reason: format!("position range [{lo}, {hi}] is empty or NaN"),
-                });
-            }
-        }
+        SetupError::check_setting("dt", dt, dt.is_finite() && dt > 0.0, "must be finite and > 0")?;
+        windup_core::limiter::check_position_range("plan position upper bounds", &lower, &upper)?;
         Ok(Self {
             dt,
             lower,
@@ -132,27 +111,13 @@ impl HorizonSettings {
 
     /// Set the horizon (≥ 1 tick). A preview shorter than this plans over what it has.
     pub fn with_horizon(mut self, horizon: usize) -> Result<Self, SetupError> {
-        if horizon == 0 {
-            return Err(SetupError::InvalidSetting {
-                name: "horizon",
-                value: 0.0,
-                reason: "must be at least 1 tick",
-            });
-        }
-        self.horizon = horizon;
+        self.horizon = SetupError::at_least_one("horizon", horizon, "must be at least 1 tick")?;
         Ok(self)
     }
 
     /// Cap the active-set iterations of one tick's QP (≥ 1).
     pub fn with_max_iterations(mut self, max_iterations: usize) -> Result<Self, SetupError> {
-        if max_iterations == 0 {
-            return Err(SetupError::InvalidSetting {
-                name: "max_iterations",
-                value: 0.0,
-                reason: "must be at least 1",
-            });
-        }
-        self.max_iterations = Some(max_iterations);
+        self.max_iterations = Some(SetupError::iteration_cap(max_iterations)?);
         Ok(self)
     }
 }

@@ -138,13 +138,7 @@ where
     /// Storage for up to `capacity` planned ticks of `n` actuators (`Const::<K>` or `Dyn(k)`),
     /// with or without acceleration rows.
     pub fn new(n: N, capacity: usize, acceleration: bool) -> Result<Self, SetupError> {
-        if capacity == 0 {
-            return Err(SetupError::InvalidSetting {
-                name: "horizon",
-                value: 0.0,
-                reason: "must be at least 1 tick",
-            });
-        }
+        SetupError::at_least_one("horizon", capacity, "must be at least 1 tick")?;
         let k = n.value();
         let vars = k * capacity;
         let rows = vars * KINDS * 2;

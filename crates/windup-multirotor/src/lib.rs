@@ -36,20 +36,18 @@ use windup_core::{LinearPlant, SetupError};
 ///
 /// `arm_length` L in metres, `yaw_coefficient` κ in N·m per N (drag torque over thrust).
 pub fn hexacopter(arm_length: f64, yaw_coefficient: f64) -> Result<LinearPlant<U4, U6>, SetupError> {
-    if !(arm_length > 0.0 && arm_length.is_finite()) {
-        return Err(SetupError::InvalidSetting {
-            name: "arm_length",
-            value: arm_length,
-            reason: "must be > 0",
-        });
-    }
-    if !(yaw_coefficient > 0.0 && yaw_coefficient.is_finite()) {
-        return Err(SetupError::InvalidSetting {
-            name: "yaw_coefficient",
-            value: yaw_coefficient,
-            reason: "must be > 0",
-        });
-    }
+    SetupError::check_setting(
+        "arm_length",
+        arm_length,
+        arm_length > 0.0 && arm_length.is_finite(),
+        "must be > 0",
+    )?;
+    SetupError::check_setting(
+        "yaw_coefficient",
+        yaw_coefficient,
+        yaw_coefficient > 0.0 && yaw_coefficient.is_finite(),
+        "must be > 0",
+    )?;
     let j = SMatrix::<f64, 4, 6>::from_fn(|r, i| {
         let phi = (60.0 * i as f64).to_radians();
         let spin = if i % 2 == 0 { 1.0 } else { -1.0 };

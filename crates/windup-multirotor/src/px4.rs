@@ -70,50 +70,23 @@ impl Default for Px4Settings {
     }
 }
 
-impl Px4Settings {
+windup_core::settings_accessors!(Px4Settings {
     /// The airmode.
-    pub fn airmode(&self) -> Airmode {
-        self.airmode
-    }
+    fn airmode -> Airmode;
+    /// Set the airmode.
+    fn with_airmode;
 
     /// The yaw margin: share of each motor's range above its maximum that yaw may use
     /// before thrust is reduced (PX4's `MC_YAW_MARGIN` / 100).
-    pub fn yaw_margin(&self) -> f64 {
-        self.yaw_margin
-    }
-
-    /// Set the airmode.
-    pub fn with_airmode(mut self, airmode: Airmode) -> Self {
-        self.airmode = airmode;
-        self
-    }
-
+    fn yaw_margin -> f64;
     /// Set the yaw margin (0 to 0.3, PX4's range).
-    pub fn with_yaw_margin(mut self, margin: f64) -> Result<Self, SetupError> {
-        if !(0.0..=0.3).contains(&margin) {
-            return Err(SetupError::InvalidSetting {
-                name: "yaw_margin",
-                value: margin,
-                reason: "must be in [0, 0.3]",
-            });
-        }
-        self.yaw_margin = margin;
-        Ok(self)
-    }
+    fn with_yaw_margin = |m: f64| SetupError::check_setting("yaw_margin", m, (0.0..=0.3).contains(&m), "must be in [0, 0.3]");
 
+    /// The weak-actuator cutoff, relative to the column's largest entry.
+    fn weak_cutoff -> f64;
     /// Set the weak-actuator cutoff (relative to the column's largest entry, in [0, 1)).
-    pub fn with_weak_cutoff(mut self, cutoff: f64) -> Result<Self, SetupError> {
-        if !(0.0..1.0).contains(&cutoff) {
-            return Err(SetupError::InvalidSetting {
-                name: "weak_cutoff",
-                value: cutoff,
-                reason: "must be in [0, 1)",
-            });
-        }
-        self.weak_cutoff = cutoff;
-        Ok(self)
-    }
-}
+    fn with_weak_cutoff = |c: f64| SetupError::check_setting("weak_cutoff", c, (0.0..1.0).contains(&c), "must be in [0, 1)");
+});
 
 const ROLL: usize = 0;
 const PITCH: usize = 1;
