@@ -24,47 +24,15 @@ enum AnyArm {
 /// Run `$body` with `$a` bound to the arm and `N` to its joint count.
 macro_rules! with_arm {
     ($arm:expr, $a:ident, $n:ident => $body:expr) => {
+        with_arm!(@arms $arm, $a, $n => $body, [A1 1, A2 2, A3 3, A4 4, A5 5, A6 6, A7 7, A8 8])
+    };
+    (@arms $arm:expr, $a:ident, $n:ident => $body:expr, [$($variant:ident $count:literal),*]) => {
         match $arm {
-            AnyArm::A1($a) => {
+            $(AnyArm::$variant($a) => {
                 #[allow(dead_code)]
-                const $n: usize = 1;
+                const $n: usize = $count;
                 $body
-            }
-            AnyArm::A2($a) => {
-                #[allow(dead_code)]
-                const $n: usize = 2;
-                $body
-            }
-            AnyArm::A3($a) => {
-                #[allow(dead_code)]
-                const $n: usize = 3;
-                $body
-            }
-            AnyArm::A4($a) => {
-                #[allow(dead_code)]
-                const $n: usize = 4;
-                $body
-            }
-            AnyArm::A5($a) => {
-                #[allow(dead_code)]
-                const $n: usize = 5;
-                $body
-            }
-            AnyArm::A6($a) => {
-                #[allow(dead_code)]
-                const $n: usize = 6;
-                $body
-            }
-            AnyArm::A7($a) => {
-                #[allow(dead_code)]
-                const $n: usize = 7;
-                $body
-            }
-            AnyArm::A8($a) => {
-                #[allow(dead_code)]
-                const $n: usize = 8;
-                $body
-            }
+            })*
         }
     };
 }

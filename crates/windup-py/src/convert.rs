@@ -3,9 +3,9 @@
 use std::borrow::Cow;
 use std::fmt::Display;
 
-use numpy::{AllowTypeChange, PyArrayLike1, PyArrayLike2};
+use numpy::{AllowTypeChange, PyArray1, PyArrayLike1, PyArrayLike2};
 use pyo3::exceptions::PyValueError;
-use pyo3::PyErr;
+use pyo3::prelude::*;
 
 /// A vector argument: a float64 array, or anything numpy turns into one.
 pub type Vector<'py> = PyArrayLike1<'py, f64, AllowTypeChange>;
@@ -28,4 +28,30 @@ pub fn entries<'a>(v: &'a Vector<'_>) -> Cow<'a, [f64]> {
 /// The entries of an optional vector argument.
 pub fn optional<'a>(v: &'a Option<Vector<'_>>) -> Option<Cow<'a, [f64]>> {
     v.as_ref().map(entries)
+}
+
+/// A vector field that Python reads (`#[pyo3(get)]`) as a new 1-D numpy array each time.
+pub struct Array1<T>(pub Vec<T>);
+
+impl<T> std::ops::Deref for Array1<T> {
+    type Target = Vec<T>;
+    fn deref(&self) -> &Vec<T> {
+        &self.0
+    }
+}
+
+impl<T> std::ops::DerefMut for Array1<T> {
+    fn deref_mut(&mut self) -> &mut Vec<T> {
+        &mut self.0
+    }
+}
+
+impl<'py, T: numpy::Element + Copy> IntoPyObject<'py> for &Array1<T> {
+    type Target = PyArray1<T>;
+    type Output = Bound<'py, PyArray1<T>>;
+    type Error = std::convert::Infallible;
+
+    fn into_pyobject(self, py: Python<'py>) -> Result<Self::Output, Self::Error> {
+        Ok(PyArray1::from_slice(py, &self.0))
+    }
 }

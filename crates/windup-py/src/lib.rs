@@ -16,27 +16,25 @@ mod tracker;
 
 use pyo3::prelude::*;
 
+/// `m.add_function` and `m.add_class` for each listed item.
+macro_rules! add {
+    ($m:ident; functions: $($f:path),*; classes: $($c:ty),*) => {
+        $($m.add_function(wrap_pyfunction!($f, $m)?)?;)*
+        $($m.add_class::<$c>()?;)*
+    };
+}
+
 #[pymodule]
 fn _windup(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add_function(wrap_pyfunction!(solve::solve, m)?)?;
-    m.add_function(wrap_pyfunction!(solve::solve_batch, m)?)?;
-    m.add_function(wrap_pyfunction!(solve::rust_solve_seconds, m)?)?;
-    m.add_class::<solve::Allocation>()?;
-    m.add_class::<solve::Allocator>()?;
-    m.add_class::<solve::BatchResult>()?;
-    m.add_class::<horizon::HorizonAllocator>()?;
-    m.add_class::<arm::SerialArm>()?;
-    m.add_class::<tracker::PoseTracker>()?;
-    m.add_class::<limiters::Limiter>()?;
-    m.add_class::<limiters::PositionLimiter>()?;
-    m.add_class::<limiters::RateLimiter>()?;
-    m.add_class::<limiters::AccelerationLimiter>()?;
-    m.add_class::<limiters::FrozenLimiter>()?;
-    m.add_class::<limiters::KeepOutInterval>()?;
-    m.add_function(wrap_pyfunction!(limiters::admissible_box, m)?)?;
-    m.add_function(wrap_pyfunction!(scenario::run_scenario, m)?)?;
+    add! { m;
+        functions: solve::solve, solve::solve_batch, solve::rust_solve_seconds, limiters::admissible_box,
+            scenario::run_scenario;
+        classes: solve::Allocation, solve::Allocator, solve::BatchResult, horizon::HorizonAllocator, arm::SerialArm,
+            tracker::PoseTracker, limiters::Limiter, limiters::PositionLimiter, limiters::RateLimiter,
+            limiters::AccelerationLimiter, limiters::FrozenLimiter, limiters::KeepOutInterval
+    }
     let methods: Vec<&str> = windup_solve::Method::ALL.iter().map(|m| m.name()).collect();
     m.add("METHODS", methods)?;
-    m.add("STATUS", solve::STATUS.to_vec())?;
+    m.add("STATUS", solve::status_names())?;
     Ok(())
 }

@@ -50,10 +50,12 @@ impl Limiter {
     /// This tick's box `(lower, upper)` from the previous command (actuator units), its rate
     /// (units per second), the tick's time and period (seconds), starting from the box
     /// [`lower`, `upper`] (unbounded by default).
+    // Twin of `admissible_box` below (its keyword arguments): kept apart because pyo3 needs
+    // each Python signature spelled out; the work is done once, there.
     #[pyo3(signature = (previous, *, previous_velocity=None, time=0.0, dt=0.02, lower=None, upper=None))]
     #[allow(clippy::too_many_arguments)]
     fn tighten<'py>(
-        &mut self,
+        slf: PyRefMut<'_, Self>,
         py: Python<'py>,
         previous: Vector<'_>,
         previous_velocity: Option<Vector<'_>>,
@@ -62,15 +64,7 @@ impl Limiter {
         lower: Option<Vector<'_>>,
         upper: Option<Vector<'_>>,
     ) -> PyResult<BoxPair<'py>> {
-        let tick = Tick {
-            previous: &previous,
-            previous_velocity: &previous_velocity,
-            time,
-            dt,
-            lower: &lower,
-            upper: &upper,
-        };
-        tick.tighten(py, &mut [self])
+        admissible_box(py, vec![slf], previous, previous_velocity, time, dt, lower, upper)
     }
 
     /// Forget state (a frozen actuator's held value) at the start of a new run.
@@ -93,96 +87,66 @@ pub fn admissible_box<'py>(
     lower: Option<Vector<'_>>,
     upper: Option<Vector<'_>>,
 ) -> PyResult<BoxPair<'py>> {
-    let mut refs: Vec<&mut Limiter> = limiters.iter_mut().map(|l| &mut **l).collect();
-    let tick = Tick {
-        previous: &previous,
-        previous_velocity: &previous_velocity,
-        time,
-        dt,
-        lower: &lower,
-        upper: &upper,
-    };
-    tick.tighten(py, &mut refs)
-}
-
-/// A tick's context as the caller gave it.
-struct Tick<'a, 'py> {
-    previous: &'a Vector<'py>,
-    previous_velocity: &'a Option<Vector<'py>>,
-    time: f64,
-    dt: f64,
-    lower: &'a Option<Vector<'py>>,
-    upper: &'a Option<Vector<'py>>,
-}
-
-impl Tick<'_, '_> {
-    /// The box after every limiter in `limiters` has tightened it, starting from [`lower`,
-    /// `upper`] (unbounded by default).
-    fn tighten<'py>(&self, py: Python<'py>, limiters: &mut [&mut Limiter]) -> PyResult<BoxPair<'py>> {
-        let previous = entries(self.previous);
-        let (velocity, lower, upper) = (
-            optional(self.previous_velocity),
-            optional(self.lower),
-            optional(self.upper),
-        );
-        let (n, dt, time) = (previous.len(), self.dt, self.time);
-        if !(dt.is_finite() && dt > 0.0) {
-            return Err(value_error(format!("dt is {dt}, must be a finite period > 0 (s)")));
+    // Twin of `Limiter::tighten` above (its keyword arguments), which calls this.
+    let previous = entries(&previous);
+    let (velocity, lower, upper) = (optional(&previous_velocity), optional(&lower), optional(&upper));
+    let n = previous.len();
+    if !(dt.is_finite() && dt > 0.0) {
+        return Err(value_error(format!("dt is {dt}, must be a finite period > 0 (s)")));
+    }
+    if !time.is_finite() {
+        return Err(value_error(format!("time is {time}, must be finite (s)")));
+    }
+    for (name, v) in [("previous_velocity", &velocity), ("lower", &lower), ("upper", &upper)] {
+        if let Some(v) = v.as_ref().filter(|v| v.len() != n) {
+            return Err(value_error(format!(
+                "{name} has {} entries, expected {n} (as previous)",
+                v.len()
+            )));
         }
-        if !time.is_finite() {
-            return Err(value_error(format!("time is {time}, must be finite (s)")));
-        }
-        for (name, v) in [("previous_velocity", &velocity), ("lower", &lower), ("upper", &upper)] {
-            if let Some(v) = v.as_ref().filter(|v| v.len() != n) {
+    }
+    for (k, l) in limiters.iter().enumerate() {
+        match l.applies_to {
+            AppliesTo::All(s) if s != n => {
                 return Err(value_error(format!(
-                    "{name} has {} entries, expected {n} (as previous)",
-                    v.len()
+                    "limiter {k} is for {s} actuators, previous has {n}"
                 )));
             }
-        }
-        for (k, l) in limiters.iter().enumerate() {
-            match l.applies_to {
-                AppliesTo::All(s) if s != n => {
-                    return Err(value_error(format!(
-                        "limiter {k} is for {s} actuators, previous has {n}"
-                    )));
-                }
-                AppliesTo::One(i) if i >= n => {
-                    return Err(value_error(format!(
-                        "limiter {k} is for actuator {i} (0-based), previous has only {n} actuators"
-                    )));
-                }
-                _ => {}
+            AppliesTo::One(i) if i >= n => {
+                return Err(value_error(format!(
+                    "limiter {k} is for actuator {i} (0-based), previous has only {n} actuators"
+                )));
             }
+            _ => {}
         }
-        if let Some((i, v)) = previous.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-            return Err(value_error(format!("previous[{i}] is {v}, must be finite")));
-        }
-        let prev = DVector::from_column_slice(&previous);
-        let vel = velocity.map_or_else(|| DVector::zeros(n), |v| DVector::from_column_slice(&v));
-        let mut bounds = Bounds::unbounded(Dyn(n));
-        if let Some(lo) = &lower {
-            bounds.lower.copy_from_slice(lo);
-        }
-        if let Some(hi) = &upper {
-            bounds.upper.copy_from_slice(hi);
-        }
-        bounds.validate().map_err(value_error)?;
-        let ctx = TickContext {
-            previous: &prev,
-            previous_velocity: &vel,
-            time,
-            dt,
-        };
-        for l in limiters.iter_mut() {
-            l.inner.tighten(&ctx, &mut bounds);
-        }
-        bounds.resolve_conflicts();
-        Ok((
-            PyArray1::from_slice(py, bounds.lower.as_slice()),
-            PyArray1::from_slice(py, bounds.upper.as_slice()),
-        ))
     }
+    if let Some((i, v)) = previous.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+        return Err(value_error(format!("previous[{i}] is {v}, must be finite")));
+    }
+    let prev = DVector::from_column_slice(&previous);
+    let vel = velocity.map_or_else(|| DVector::zeros(n), |v| DVector::from_column_slice(&v));
+    let mut bounds = Bounds::unbounded(Dyn(n));
+    if let Some(lo) = &lower {
+        bounds.lower.copy_from_slice(lo);
+    }
+    if let Some(hi) = &upper {
+        bounds.upper.copy_from_slice(hi);
+    }
+    bounds.validate().map_err(value_error)?;
+    let ctx = TickContext {
+        previous: &prev,
+        previous_velocity: &vel,
+        time,
+        dt,
+    };
+    for l in limiters.iter_mut() {
+        l.inner.tighten(&ctx, &mut bounds);
+    }
+    bounds.resolve_conflicts();
+    Ok((
+        PyArray1::from_slice(py, bounds.lower.as_slice()),
+        PyArray1::from_slice(py, bounds.upper.as_slice()),
+    ))
 }
 
 fn vector(v: &Vector<'_>) -> DVector<f64> {

@@ -11,33 +11,69 @@ use rayon::prelude::*;
 use windup_core::{ActiveSetSettings, OrderPolicy, Side, TickStatus, WarmStart, WindupSettings};
 use windup_solve::{AirmodeArg, Input, LevelOut, Method, SolveError, Solver};
 
-use crate::convert::{entries, optional, value_error, Matrix, Vector};
+use crate::convert::{entries, optional, value_error, Array1, Matrix, Vector};
 
 /// Outcome names, indexed by [`BatchResult`]'s status codes.
-pub const STATUS: [&str; 5] = ["unsaturated", "compensated", "exhausted", "clipped", "iteration-limit"];
+pub fn status_names() -> Vec<&'static str> {
+    TickStatus::ALL.iter().map(|s| s.name()).collect()
+}
 
 fn status_code(s: TickStatus) -> i8 {
-    let name = s.name();
-    STATUS.iter().position(|n| *n == name).map_or(-1, |i| i as i8)
+    TickStatus::ALL.iter().position(|t| *t == s).map_or(-1, |i| i as i8)
 }
 
 /// The answer to one problem.
 #[pyclass(module = "windup", frozen)]
 pub struct Allocation {
-    command: Vec<f64>,
-    supplemental: Vec<f64>,
+    /// The admissible command u (n), actuator units.
+    #[pyo3(get)]
+    command: Array1<f64>,
+    /// q* = u − clamp(q) (n): what compensation added to plain clipping.
+    #[pyo3(get)]
+    supplemental: Array1<f64>,
+    /// 0-based actuators held at a bound, in order of holding.
+    #[pyo3(get)]
     saturated: Vec<usize>,
+    /// "lower" or "upper", one per entry of `saturated`.
+    #[pyo3(get)]
     sides: Vec<&'static str>,
+    /// The price λ ≥ 0 of each held bound, one per entry of `saturated` (None where the method
+    /// does not compute it; the JSON protocol's null).
+    #[pyo3(get)]
     multipliers: Vec<Option<f64>>,
+    /// The demand each held actuator's working command left to redistribute (the sequential
+    /// scheme's Δq, the PX4-style excess), one per entry of `saturated` (None where the method
+    /// solves for the held set at once).
+    #[pyo3(get)]
     redistributed: Vec<Option<f64>>,
-    unmet: Vec<f64>,
+    /// Unmet output demand J·u − v (m); J(u − q) in the paper's form.
+    #[pyo3(get)]
+    unmet: Array1<f64>,
+    /// ½‖J·u − v‖²_Q + ½‖u − u_p‖²_R (v = J·q and u_p = clamp(q) in the paper's form); None
+    /// for `px4-desaturation`, which has no weighted criterion.
+    #[pyo3(get)]
     cost: Option<f64>,
+    /// "unsaturated", "compensated", "exhausted", "clipped" or "iteration-limit".
+    #[pyo3(get)]
     status: &'static str,
+    /// Linear solves: active-set iterations, or Windup Feedback columns.
+    #[pyo3(get)]
     iterations: usize,
+    /// The largest move of the final clamp into the box (round-off only).
+    #[pyo3(get)]
     final_clamp: f64,
     levels: Option<Vec<LevelOut>>,
+    /// The first priority level (0-based) whose demand was not met (`prioritized` only).
+    #[pyo3(get)]
     first_limited: Option<usize>,
+    /// How the tick was solved (`prioritized` only): `active-set`, or `kept` (the previous
+    /// tick's working set, solved in one pass and proven optimal); both give the same optimum.
+    #[pyo3(get)]
     path: Option<&'static str>,
+    /// How close the tick's rank decisions came to the rank tolerance, as a factor ≥ 1
+    /// (`prioritized` only; inf when none was made). Below 10 a pivot sat on the rule and
+    /// round-off decided the answer: a warm and a cold solve may then differ.
+    #[pyo3(get)]
     rank_margin: Option<f64>,
 }
 
@@ -49,24 +85,12 @@ impl Allocation {
     ) -> Self {
         let sat = &out.info.saturations;
         Self {
-            levels: prioritized.map(|p| {
-                p.levels()
-                    .iter()
-                    .zip(p.reports())
-                    .map(|(l, r)| LevelOut {
-                        rows: l.rows().to_vec(),
-                        cost: r.cost,
-                        residual: r.residual,
-                        alpha: r.alpha,
-                        limited: r.limited,
-                    })
-                    .collect()
-            }),
+            levels: prioritized.map(LevelOut::all),
             first_limited: prioritized.and_then(|p| p.first_limited()),
             path: prioritized.map(|p| p.last_path().name()),
             rank_margin: prioritized.map(|p| p.rank_margin()),
-            command: out.command.as_slice().to_vec(),
-            supplemental: out.supplemental.as_slice().to_vec(),
+            command: Array1(out.command.as_slice().to_vec()),
+            supplemental: Array1(out.supplemental.as_slice().to_vec()),
             saturated: sat.iter().map(|s| s.actuator).collect(),
             sides: sat
                 .iter()
@@ -74,7 +98,7 @@ impl Allocation {
                 .collect(),
             multipliers: sat.iter().map(|s| s.multiplier).collect(),
             redistributed: sat.iter().map(|s| s.redistributed).collect(),
-            unmet: out.info.unmet.clone(),
+            unmet: Array1(out.info.unmet.clone()),
             cost: out.info.cost,
             status: status.name(),
             iterations: out.info.iterations,
@@ -85,76 +109,6 @@ impl Allocation {
 
 #[pymethods]
 impl Allocation {
-    /// The admissible command u (n), actuator units.
-    #[getter]
-    fn command<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        PyArray1::from_slice(py, &self.command)
-    }
-
-    /// q* = u − clamp(q) (n): what compensation added to plain clipping.
-    #[getter]
-    fn supplemental<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        PyArray1::from_slice(py, &self.supplemental)
-    }
-
-    /// 0-based actuators held at a bound, in order of holding.
-    #[getter]
-    fn saturated(&self) -> Vec<usize> {
-        self.saturated.clone()
-    }
-
-    /// "lower" or "upper", one per entry of `saturated`.
-    #[getter]
-    fn sides(&self) -> Vec<&'static str> {
-        self.sides.clone()
-    }
-
-    /// The price λ ≥ 0 of each held bound, one per entry of `saturated` (None where the method
-    /// does not compute it; the JSON protocol's null).
-    #[getter]
-    fn multipliers(&self) -> Vec<Option<f64>> {
-        self.multipliers.clone()
-    }
-
-    /// The demand each held actuator's working command left to redistribute (the sequential
-    /// scheme's Δq, the PX4-style excess), one per entry of `saturated` (None where the method
-    /// solves for the held set at once).
-    #[getter]
-    fn redistributed(&self) -> Vec<Option<f64>> {
-        self.redistributed.clone()
-    }
-
-    /// Unmet output demand J·u − v (m); J(u − q) in the paper's form.
-    #[getter]
-    fn unmet<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        PyArray1::from_slice(py, &self.unmet)
-    }
-
-    /// ½‖J·u − v‖²_Q + ½‖u − u_p‖²_R (v = J·q and u_p = clamp(q) in the paper's form); None
-    /// for `px4-desaturation`, which has no weighted criterion.
-    #[getter]
-    fn cost(&self) -> Option<f64> {
-        self.cost
-    }
-
-    /// "unsaturated", "compensated", "exhausted", "clipped" or "iteration-limit".
-    #[getter]
-    fn status(&self) -> &'static str {
-        self.status
-    }
-
-    /// Linear solves: active-set iterations, or Windup Feedback columns.
-    #[getter]
-    fn iterations(&self) -> usize {
-        self.iterations
-    }
-
-    /// The largest move of the final clamp into the box (round-off only).
-    #[getter]
-    fn final_clamp(&self) -> f64 {
-        self.final_clamp
-    }
-
     /// Per priority level, highest first (`prioritized` only; None otherwise): a dict with
     /// `rows`, `cost` (½‖J_k·u − v_k‖²_{Q_k}), `residual` (‖J_k·u − v_k‖_{Q_k}), `alpha` (the
     /// scale of a direction-preserving level, else None) and `limited` (demand not met).
@@ -176,27 +130,6 @@ impl Allocation {
             })
             .collect::<PyResult<Vec<_>>>()
             .map(Some)
-    }
-
-    /// The first priority level (0-based) whose demand was not met (`prioritized` only).
-    #[getter]
-    fn first_limited(&self) -> Option<usize> {
-        self.first_limited
-    }
-
-    /// How the tick was solved (`prioritized` only): `active-set`, or `kept` (the previous
-    /// tick's working set, solved in one pass and proven optimal); both give the same optimum.
-    #[getter]
-    fn path(&self) -> Option<&'static str> {
-        self.path
-    }
-
-    /// How close the tick's rank decisions came to the rank tolerance, as a factor ≥ 1
-    /// (`prioritized` only; inf when none was made). Below 10 a pivot sat on the rule and
-    /// round-off decided the answer: a warm and a cold solve may then differ.
-    #[getter]
-    fn rank_margin(&self) -> Option<f64> {
-        self.rank_margin
     }
 
     fn __repr__(&self) -> String {
@@ -644,9 +577,15 @@ pub struct BatchResult {
     supplemental: Vec<f64>,
     unmet: Vec<f64>,
     sides: Vec<i8>,
-    cost: Vec<f64>,
-    iterations: Vec<u32>,
-    status: Vec<i8>,
+    /// PI(u) per problem, shape (k,).
+    #[pyo3(get)]
+    cost: Array1<f64>,
+    /// Linear solves per problem, shape (k,).
+    #[pyo3(get)]
+    iterations: Array1<u32>,
+    /// Outcome per problem as an index into `windup.STATUS`, shape (k,).
+    #[pyo3(get)]
+    status: Array1<i8>,
 }
 
 fn rows<'py>(py: Python<'py>, v: &[f64], k: usize, w: usize) -> PyResult<Bound<'py, PyArray2<f64>>> {
@@ -684,24 +623,6 @@ impl BatchResult {
     fn saturated<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<bool>>> {
         let held: Vec<bool> = self.sides.iter().map(|&s| s != 0).collect();
         PyArray1::from_vec(py, held).reshape([self.k, self.n])
-    }
-
-    /// PI(u) per problem, shape (k,).
-    #[getter]
-    fn cost<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        PyArray1::from_slice(py, &self.cost)
-    }
-
-    /// Linear solves per problem, shape (k,).
-    #[getter]
-    fn iterations<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<u32>> {
-        PyArray1::from_slice(py, &self.iterations)
-    }
-
-    /// Outcome per problem as an index into `windup.STATUS`, shape (k,).
-    #[getter]
-    fn status<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<i8>> {
-        PyArray1::from_slice(py, &self.status)
     }
 
     fn __len__(&self) -> usize {
@@ -945,9 +866,9 @@ pub fn solve_batch(
         supplemental: vec![0.0; k * n],
         unmet: vec![0.0; k * m],
         sides: vec![0; k * n],
-        cost: vec![0.0; k],
-        iterations: vec![0; k],
-        status: vec![0; k],
+        cost: Array1(vec![0.0; k]),
+        iterations: Array1(vec![0; k]),
+        status: Array1(vec![0; k]),
     };
     let batch = Batch {
         method,

@@ -315,6 +315,23 @@ pub struct LevelOut {
     pub limited: bool,
 }
 
+impl LevelOut {
+    /// Each level of `p` with what it achieved in the last tick, highest first.
+    pub fn all(p: &Prioritized<Dyn, Dyn>) -> Vec<LevelOut> {
+        p.levels()
+            .iter()
+            .zip(p.reports())
+            .map(|(l, r)| LevelOut {
+                rows: l.rows().to_vec(),
+                cost: r.cost,
+                residual: r.residual,
+                alpha: r.alpha,
+                limited: r.limited,
+            })
+            .collect()
+    }
+}
+
 /// PX4's airmode, as a line gives it.
 #[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
 #[serde(rename_all = "kebab-case")]
@@ -521,19 +538,7 @@ pub fn solve_request(req: &Request) -> Result<Response, SolveError> {
     let status = solver.solve(input, &req.lower, &req.upper)?;
     let mut response = finish(status, solver.allocation())?;
     if let Some(p) = solver.prioritized() {
-        response.levels = Some(
-            p.levels()
-                .iter()
-                .zip(p.reports())
-                .map(|(l, r)| LevelOut {
-                    rows: l.rows().to_vec(),
-                    cost: r.cost,
-                    residual: r.residual,
-                    alpha: r.alpha,
-                    limited: r.limited,
-                })
-                .collect(),
-        );
+        response.levels = Some(LevelOut::all(p));
         response.first_limited = Some(p.first_limited());
     }
     Ok(response)

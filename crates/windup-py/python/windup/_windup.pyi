@@ -78,6 +78,8 @@ class Allocation:
         (``prioritized`` only; inf when none was made). Below 10 a pivot sat on the rule and
         round-off decided the answer: a warm and a cold solve may then differ."""
 
+# Twin of solve_batch below (the problem keywords): kept apart because a stub must spell out
+# each function's signature for type checkers; both mirror windup-py/src/solve.rs.
 def solve(
     J: ArrayLike,
     Q: ArrayLike,
@@ -222,6 +224,7 @@ class BatchResult:
         """(k,): index into ``STATUS``."""
     def __len__(self) -> int: ...
 
+# Twin of solve above (the problem keywords): see there.
 def solve_batch(
     J: ArrayLike,
     Q: ArrayLike,
