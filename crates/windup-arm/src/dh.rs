@@ -1,6 +1,5 @@
-use nalgebra::{Matrix4, SMatrix, SVector, Vector3, U6};
+use nalgebra::{Matrix4, SMatrix, SVector, Vector3};
 use windup_core::error::SetupError;
-use windup_core::{ForwardMap, Plant};
 
 /// Degrees to radians.
 pub fn deg_to_rad(x: f64) -> f64 {
@@ -425,46 +424,28 @@ impl<const N: usize> windup_core::Limiter<nalgebra::Const<N>> for WorkspaceKeepO
     }
 }
 
-impl<const N: usize> Plant for SerialArm<N> {
-    type Outputs = U6;
-    type Actuators = nalgebra::Const<N>;
+crate::serial_arm_plant!(SerialArm, paul_error);
 
-    fn dims(&self) -> (U6, nalgebra::Const<N>) {
-        (U6, nalgebra::Const::<N>)
-    }
-
-    fn effectiveness(&self, command: &SVector<f64, N>, j: &mut SMatrix<f64, 6, N>) {
-        self.jacobian_into(command, j);
-    }
-}
-
-impl<const N: usize> ForwardMap for SerialArm<N> {
-    type Output = Matrix4<f64>;
-
-    fn forward(&self, command: &SVector<f64, N>) -> Matrix4<f64> {
-        self.forward_kinematics(command)
-    }
-
-    fn forward_and_effectiveness(&self, command: &SVector<f64, N>, j: &mut SMatrix<f64, 6, N>) -> Matrix4<f64> {
-        self.forward_and_jacobian(command, j)
-    }
-
-    /// Paul's differential motion from `actual` to `desired` in gripper coordinates:
-    /// actual⁻¹·desired ≈ I + Δ, read as (d_x, d_y, d_z, δ_x, δ_y, δ_z).
-    fn output_error(&self, desired: &Matrix4<f64>, actual: &Matrix4<f64>, out: &mut SVector<f64, 6>) {
-        // Δ = actual⁻¹·desired without forming it: Δ_ij = (column i of R_a)·(column j of R_d)
-        // for the rotation part, Δ_p = R_aᵀ(p_d − p_a); only the entries read below.
-        let col = |t: &Matrix4<f64>, c: usize| Vector3::new(t[(0, c)], t[(1, c)], t[(2, c)]);
-        let (ra, rd) = ([0, 1, 2].map(|c| col(actual, c)), [0, 1, 2].map(|c| col(desired, c)));
-        let dp = col(desired, 3) - col(actual, 3);
-        let d = |i: usize, j: usize| ra[i].dot(&rd[j]);
-        out[0] = ra[0].dot(&dp);
-        out[1] = ra[1].dot(&dp);
-        out[2] = ra[2].dot(&dp);
-        out[3] = 0.5 * (d(2, 1) - d(1, 2));
-        out[4] = 0.5 * (d(0, 2) - d(2, 0));
-        out[5] = 0.5 * (d(1, 0) - d(0, 1));
-    }
+/// Paul's differential motion from `actual` to `desired` in gripper coordinates:
+/// actual⁻¹·desired ≈ I + Δ, read as (d_x, d_y, d_z, δ_x, δ_y, δ_z).
+fn paul_error<const N: usize>(
+    _: &SerialArm<N>,
+    desired: &Matrix4<f64>,
+    actual: &Matrix4<f64>,
+    out: &mut SVector<f64, 6>,
+) {
+    // Δ = actual⁻¹·desired without forming it: Δ_ij = (column i of R_a)·(column j of R_d)
+    // for the rotation part, Δ_p = R_aᵀ(p_d − p_a); only the entries read below.
+    let col = |t: &Matrix4<f64>, c: usize| Vector3::new(t[(0, c)], t[(1, c)], t[(2, c)]);
+    let (ra, rd) = ([0, 1, 2].map(|c| col(actual, c)), [0, 1, 2].map(|c| col(desired, c)));
+    let dp = col(desired, 3) - col(actual, 3);
+    let d = |i: usize, j: usize| ra[i].dot(&rd[j]);
+    out[0] = ra[0].dot(&dp);
+    out[1] = ra[1].dot(&dp);
+    out[2] = ra[2].dot(&dp);
+    out[3] = 0.5 * (d(2, 1) - d(1, 2));
+    out[4] = 0.5 * (d(0, 2) - d(2, 0));
+    out[5] = 0.5 * (d(1, 0) - d(0, 1));
 }
 
 /// Inverse of a homogeneous rigid transform (Rᵀ, −Rᵀp).

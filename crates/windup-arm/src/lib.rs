@@ -38,6 +38,61 @@
 
 mod dh;
 
+#[doc(hidden)]
+pub use windup_core as __core;
+
+/// [`Plant`](windup_core::Plant) (6 outputs, N actuators) and
+/// [`ForwardMap`](windup_core::ForwardMap) (the pose, a `Matrix4`) for a serial arm type
+/// `$arm<N>` of N joints from its inherent `jacobian_into`, `forward_kinematics` and
+/// `forward_and_jacobian`, with `$error(self, desired, actual, out)` as the output error: the
+/// impls the DH arm here and `windup_urdf::UrdfArm` share.
+#[macro_export]
+macro_rules! serial_arm_plant {
+    ($arm:ident, $error:path) => {
+        impl<const N: usize> $crate::__core::Plant for $arm<N> {
+            type Outputs = $crate::__core::nalgebra::U6;
+            type Actuators = $crate::__core::nalgebra::Const<N>;
+
+            fn dims(&self) -> (Self::Outputs, Self::Actuators) {
+                ($crate::__core::nalgebra::U6, $crate::__core::nalgebra::Const::<N>)
+            }
+
+            fn effectiveness(
+                &self,
+                command: &$crate::__core::nalgebra::SVector<f64, N>,
+                j: &mut $crate::__core::nalgebra::SMatrix<f64, 6, N>,
+            ) {
+                self.jacobian_into(command, j);
+            }
+        }
+
+        impl<const N: usize> $crate::__core::ForwardMap for $arm<N> {
+            type Output = $crate::__core::nalgebra::Matrix4<f64>;
+
+            fn forward(&self, command: &$crate::__core::nalgebra::SVector<f64, N>) -> Self::Output {
+                self.forward_kinematics(command)
+            }
+
+            fn forward_and_effectiveness(
+                &self,
+                command: &$crate::__core::nalgebra::SVector<f64, N>,
+                j: &mut $crate::__core::nalgebra::SMatrix<f64, 6, N>,
+            ) -> Self::Output {
+                self.forward_and_jacobian(command, j)
+            }
+
+            fn output_error(
+                &self,
+                desired: &Self::Output,
+                actual: &Self::Output,
+                out: &mut $crate::__core::nalgebra::SVector<f64, 6>,
+            ) {
+                $error(self, desired, actual, out)
+            }
+        }
+    };
+}
+
 pub use dh::{
     approach, deg_to_rad, position, rad_to_deg, rigid_inverse, DhLink, JointKind, SerialArm, WorkspaceKeepOut,
 };

@@ -41,6 +41,8 @@ use windup_core::{
     Prioritized, PrioritizedSettings, Problem, SetupError, Side, TickError, TickStatus, WarmStart, Weights,
 };
 
+// Twin of include/windup.h: kept apart because cbindgen generates the header from this file
+// (tests/header.rs fails when it is stale), so every type here stands again there in C.
 /// The most outputs (rows of J) a handle takes.
 pub const WINDUP_MAX_OUTPUTS: usize = 32;
 /// The most actuators (columns of J) a handle takes.

@@ -1,7 +1,6 @@
 //! The fixed-size arm: N known at compile time, everything on the stack.
 
-use nalgebra::{Const, Matrix4, SMatrix, SVector, U6};
-use windup_core::{ForwardMap, Plant};
+use nalgebra::{Const, Matrix4, SMatrix, SVector};
 
 use crate::chain::{ChainJoint, UrdfChain};
 use crate::error::UrdfError;
@@ -13,7 +12,7 @@ use crate::kin::{self, Frame, Segment};
 /// Same conventions as [`UrdfChain`]: joint variables in radians (revolute, continuous) or
 /// metres (prismatic), the pose is the tool point's 4 × 4 transform in the base link's frame
 /// (metres), and J is 6 × N with rows (v_x, v_y, v_z, ω_x, ω_y, ω_z) **in the base frame**
-/// (m and rad per joint unit). [`ForwardMap::output_error`] is in the same base frame, so
+/// (m and rad per joint unit). [`windup_core::ForwardMap::output_error`] is in the same base frame, so
 /// `J·du ≈ output_error(forward(q + du), forward(q))` and the non-linear refinement
 /// (`windup_core::Refined`) works on it unchanged.
 ///
@@ -111,34 +110,16 @@ impl<const N: usize> UrdfArm<N> {
     }
 }
 
-impl<const N: usize> Plant for UrdfArm<N> {
-    type Outputs = U6;
-    type Actuators = Const<N>;
+windup_arm::serial_arm_plant!(UrdfArm, base_frame_error);
 
-    fn dims(&self) -> (U6, Const<N>) {
-        (U6, Const::<N>)
-    }
-
-    fn effectiveness(&self, command: &SVector<f64, N>, j: &mut SMatrix<f64, 6, N>) {
-        self.jacobian_into(command, j);
-    }
-}
-
-impl<const N: usize> ForwardMap for UrdfArm<N> {
-    type Output = Matrix4<f64>;
-
-    fn forward(&self, command: &SVector<f64, N>) -> Matrix4<f64> {
-        self.forward_kinematics(command)
-    }
-
-    fn forward_and_effectiveness(&self, command: &SVector<f64, N>, j: &mut SMatrix<f64, 6, N>) -> Matrix4<f64> {
-        self.forward_and_jacobian(command, j)
-    }
-
-    /// (p_d − p_a, δ) in the base frame, with R_d ≈ (I + \[δ\]×)·R_a (metres, radians).
-    fn output_error(&self, desired: &Matrix4<f64>, actual: &Matrix4<f64>, out: &mut SVector<f64, 6>) {
-        let mut e = [0.0; 6];
-        kin::base_frame_error(desired, actual, &mut e);
-        *out = SVector::from(e);
-    }
+/// (p_d − p_a, δ) in the base frame, with R_d ≈ (I + \[δ\]×)·R_a (metres, radians).
+fn base_frame_error<const N: usize>(
+    _: &UrdfArm<N>,
+    desired: &Matrix4<f64>,
+    actual: &Matrix4<f64>,
+    out: &mut SVector<f64, 6>,
+) {
+    let mut e = [0.0; 6];
+    kin::base_frame_error(desired, actual, &mut e);
+    *out = SVector::from(e);
 }

@@ -237,6 +237,20 @@ impl Scenario {
         }
     }
 
+    /// The horizon case's line of the text summary; `what` names its error.
+    fn horizon_line(&self, text: &mut String, what: &str, s: &HorizonSummary) {
+        let horizon = if s.whole_move {
+            "all".to_string()
+        } else {
+            s.horizon.to_string()
+        };
+        let _ = writeln!(
+            text,
+            "{}: horizon {horizon}: max {what} error {:.4}, final {:.4}, admissible: {}",
+            self.name, s.max_error, s.final_error, s.admissible
+        );
+    }
+
     /// Whether every command of `records` keeps the stated limits (the audit; round-off 1e-9 in
     /// the plant's units). The run starts at rest at the first ideal command.
     pub(super) fn audit<N: nalgebra::Dim>(&self, records: &[windup_sim::TickRecord<N>]) -> bool
@@ -409,25 +423,10 @@ impl Scenario {
                         s.admissible &= keep_outs
                             .iter()
                             .all(|k| k.min_clearance_horizon.is_none_or(|c| c >= 0.0));
-                        let _ = writeln!(
-                            text,
-                            "{}: horizon {}: max position error {:.4}, final {:.4}, admissible: {}",
-                            self.name,
-                            if s.whole_move {
-                                "all".to_string()
-                            } else {
-                                s.horizon.to_string()
-                            },
-                            s.max_error,
-                            s.final_error,
-                            s.admissible
-                        );
-                        table.columns.extend((1..=6).map(|i| format!("horizon_q{i}")));
-                        table.columns.push("horizon_position_error".into());
-                        for ((row, rec), e) in table.rows.iter_mut().zip(&run.records).zip(&run.errors) {
-                            row.extend(rec.command.iter().map(|v| windup_arm::rad_to_deg(*v)));
-                            row.push(*e);
-                        }
+                        self.horizon_line(&mut text, "position", &s);
+                        horizon_columns(&mut table, &run, ("horizon_q", 6), "horizon_position_error", |v| {
+                            windup_arm::rad_to_deg(v)
+                        });
                         Some(s)
                     }
                     None => None,
@@ -550,26 +549,9 @@ impl Scenario {
                     Some(h) => {
                         let hr = self.run_linear_horizon(h)?;
                         let s = self.horizon_summary(h, &hr);
-                        let _ = writeln!(
-                            text,
-                            "{}: horizon {}: max weighted output error {:.4}, final {:.4}, admissible: {}",
-                            self.name,
-                            if s.whole_move {
-                                "all".to_string()
-                            } else {
-                                s.horizon.to_string()
-                            },
-                            s.max_error,
-                            s.final_error,
-                            s.admissible
-                        );
+                        self.horizon_line(&mut text, "weighted output", &s);
                         let n = plant.matrix().ncols();
-                        table.columns.extend((1..=n).map(|i| format!("horizon_u{i}")));
-                        table.columns.push("horizon_output_error".into());
-                        for ((row, rec), e) in table.rows.iter_mut().zip(&hr.records).zip(&hr.errors) {
-                            row.extend(rec.command.iter().copied());
-                            row.push(*e);
-                        }
+                        horizon_columns(&mut table, &hr, ("horizon_u", n), "horizon_output_error", |v| v);
                         Some(s)
                     }
                     None => None,
@@ -841,5 +823,24 @@ fn short(v: f64) -> String {
         format!("{v:.4}")
     } else {
         format!("{v:.3e}")
+    }
+}
+
+/// The horizon case's columns beside a run's table: `{prefix}{i}` for its `n` commands (each
+/// through `unit`), then its error as `error_column`.
+fn horizon_columns<N: nalgebra::Dim>(
+    table: &mut windup_sim::Table,
+    run: &CustomRun<N>,
+    (prefix, n): (&str, usize),
+    error_column: &str,
+    unit: impl Fn(f64) -> f64,
+) where
+    nalgebra::DefaultAllocator: nalgebra::allocator::Allocator<N>,
+{
+    table.columns.extend((1..=n).map(|i| format!("{prefix}{i}")));
+    table.columns.push(error_column.into());
+    for ((row, rec), e) in table.rows.iter_mut().zip(&run.records).zip(&run.errors) {
+        row.extend(rec.command.iter().map(|v| unit(*v)));
+        row.push(*e);
     }
 }
