@@ -37,6 +37,7 @@
 //! (tested in the workspace's `tests/paper_reproduction.rs`).
 
 mod dh;
+mod ik;
 
 #[doc(hidden)]
 pub use windup_core as __core;
@@ -96,3 +97,4 @@ macro_rules! serial_arm_plant {
 pub use dh::{
     approach, deg_to_rad, position, rad_to_deg, rigid_inverse, DhLink, JointKind, SerialArm, WorkspaceKeepOut,
 };
+pub use ik::{solve_ik, IkSettings, IkSolution};

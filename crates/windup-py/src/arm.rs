@@ -38,13 +38,22 @@ macro_rules! with_arm {
 }
 
 fn joints<const N: usize>(q: &[f64]) -> PyResult<SVector<f64, N>> {
-    if q.len() != N {
+    check_joints("q", q, N)?;
+    Ok(SVector::from_column_slice(q))
+}
+
+/// A joint vector argument: `n` finite entries.
+pub(crate) fn check_joints(name: &str, q: &[f64], n: usize) -> PyResult<()> {
+    if q.len() != n {
         return Err(value_error(format!(
-            "q has {} entries, expected {N} (one per joint)",
+            "{name} has {} entries, expected {n} (one per joint)",
             q.len()
         )));
     }
-    Ok(SVector::from_column_slice(q))
+    match q.iter().position(|v| !v.is_finite()) {
+        Some(i) => Err(value_error(format!("{name}[{i}] = {} is not finite", q[i]))),
+        None => Ok(()),
+    }
 }
 
 fn build<const N: usize>(
@@ -108,18 +117,19 @@ impl SerialArm {
                    c => (c.lower().as_slice().to_vec(), c.upper().as_slice().to_vec(), c.max_rate().as_slice().to_vec()))
     }
 
-    /// The pose at `q` (length `dof`, checked by the caller) and J written into `j` (6 × dof).
-    pub(crate) fn pose_and_jacobian(&self, q: &[f64], j: &mut nalgebra::DMatrix<f64>) -> nalgebra::Matrix4<f64> {
+    /// The pose at `q` (length `dof`, checked by the caller) and J written into `j` (6 × dof),
+    /// from one pass and without allocating.
+    pub(crate) fn pose_and_jacobian(
+        &self,
+        q: &nalgebra::DVector<f64>,
+        j: &mut nalgebra::OMatrix<f64, nalgebra::U6, nalgebra::Dyn>,
+    ) -> nalgebra::Matrix4<f64> {
         with_kind!(&self.arm, a, N => {
             let mut js = nalgebra::SMatrix::<f64, 6, N>::zeros();
-            let t = a.forward_and_jacobian(&SVector::from_column_slice(q), &mut js);
+            let t = a.forward_and_jacobian(&SVector::from_column_slice(q.as_slice()), &mut js);
             j.copy_from(&js);
             t
-        }, c => {
-            let (t, jd) = c.forward_and_jacobian(q).expect("the caller checks the length");
-            j.copy_from(&jd);
-            t
-        })
+        }, c => windup_core::ForwardMap::forward_and_effectiveness(c, q, j))
     }
 
     /// [`windup_core::ForwardMap::output_error`] of the arm.
@@ -135,7 +145,8 @@ impl SerialArm {
     }
 }
 
-/// A 4 × 4 pose argument.
+/// A 4 × 4 pose argument: finite, bottom row (0, 0, 0, 1), a rotation (RᵀR = I and det R = 1
+/// to 1e-6) in the top left.
 pub(crate) fn pose_arg(name: &str, m: &Matrix<'_>) -> PyResult<nalgebra::Matrix4<f64>> {
     let a = m.as_array();
     if a.shape() != [4, 4] {
@@ -144,7 +155,31 @@ pub(crate) fn pose_arg(name: &str, m: &Matrix<'_>) -> PyResult<nalgebra::Matrix4
             a.shape()
         )));
     }
-    Ok(nalgebra::Matrix4::from_fn(|i, j| a[(i, j)]))
+    let t = nalgebra::Matrix4::from_fn(|i, j| a[(i, j)]);
+    if let Some(k) = t.iter().position(|v| !v.is_finite()) {
+        return Err(value_error(format!(
+            "{name}[{}, {}] = {} is not finite",
+            k % 4,
+            k / 4,
+            t[k]
+        )));
+    }
+    let bottom = [t[(3, 0)], t[(3, 1)], t[(3, 2)], t[(3, 3)]];
+    if bottom != [0.0, 0.0, 0.0, 1.0] {
+        return Err(value_error(format!(
+            "{name} has bottom row {bottom:?}, expected [0, 0, 0, 1] (a homogeneous transform)"
+        )));
+    }
+    let r = t.fixed_view::<3, 3>(0, 0);
+    let off = (r.transpose() * r - nalgebra::Matrix3::identity()).abs().max();
+    if off > 1e-6 || (r.determinant() - 1.0).abs() > 1e-6 {
+        return Err(value_error(format!(
+            "{name}'s top-left 3 × 3 block is not a rotation (|RᵀR − I| = {off:.3e}, det R = {:.6}): \
+             a pose is [[R, p], [0, 0, 0, 1]] with R orthonormal",
+            r.determinant()
+        )));
+    }
+    Ok(t)
 }
 
 #[pymethods]
@@ -256,7 +291,7 @@ impl SerialArm {
 
     /// Number of joints.
     #[getter]
-    fn dof(&self) -> usize {
+    pub(crate) fn dof(&self) -> usize {
         with_kind!(&self.arm, _a, N => N, c => c.dof())
     }
 
@@ -302,6 +337,7 @@ impl SerialArm {
     /// transform in the base frame.
     fn forward<'py>(&self, py: Python<'py>, q: Vector<'_>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let q = entries(&q);
+        check_joints("q", &q, self.dof())?;
         let t = with_kind!(&self.arm, a, N => a.forward_kinematics(&joints::<N>(&q)?),
                            c => c.forward_kinematics(&q).map_err(value_error)?);
         t.transpose().as_slice().to_pyarray(py).reshape([4, 4])
@@ -327,6 +363,7 @@ impl SerialArm {
     /// (v_x, v_y, v_z, ω_x, ω_y, ω_z). See `jacobian_frame`.
     fn jacobian<'py>(&self, py: Python<'py>, q: Vector<'_>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let q = entries(&q);
+        check_joints("q", &q, self.dof())?;
         with_kind!(&self.arm, a, N => {
             let j = a.jacobian(&joints::<N>(&q)?);
             j.transpose().as_slice().to_pyarray(py).reshape([6, N])

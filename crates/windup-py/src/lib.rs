@@ -9,6 +9,7 @@
 mod arm;
 mod convert;
 mod horizon;
+mod ik;
 mod limiters;
 mod scenario;
 mod solve;
@@ -28,13 +29,14 @@ macro_rules! add {
 fn _windup(m: &Bound<'_, PyModule>) -> PyResult<()> {
     add! { m;
         functions: solve::solve, solve::solve_batch, solve::rust_solve_seconds, limiters::admissible_box,
-            scenario::run_scenario;
-        classes: solve::Allocation, solve::Allocator, solve::BatchResult, horizon::HorizonAllocator, arm::SerialArm,
+            scenario::run_scenario, ik::solve_ik;
+        classes: ik::IkResult, solve::Allocation, solve::Allocator, solve::BatchResult, horizon::HorizonAllocator, arm::SerialArm,
             tracker::PoseTracker, limiters::Limiter, limiters::PositionLimiter, limiters::RateLimiter,
             limiters::AccelerationLimiter, limiters::FrozenLimiter, limiters::KeepOutInterval
     }
     let methods: Vec<&str> = windup_solve::Method::ALL.iter().map(|m| m.name()).collect();
     m.add("METHODS", methods)?;
     m.add("STATUS", solve::status_names())?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -1,6 +1,6 @@
 //! `PoseTracker`: one differential-IK tick of an arm toward a pose, entirely on the Rust side.
 
-use nalgebra::DMatrix;
+use nalgebra::{DVector, Dyn, OMatrix, U6};
 use numpy::PyArray1;
 use pyo3::prelude::*;
 use windup_solve::{Input, Method, Solver};
@@ -23,7 +23,9 @@ pub struct PoseTracker {
     solver: Solver,
     refine: usize,
     limits: (Vec<f64>, Vec<f64>, Vec<f64>),
-    j: DMatrix<f64>,
+    j: OMatrix<f64, U6, Dyn>,
+    /// The point of linearisation as the arm reads it.
+    at: DVector<f64>,
     zeros: Vec<f64>,
     /// Per-tick buffers (n each), built once: the step's box, the step so far, the point of
     /// linearisation, what is left of the box.
@@ -53,7 +55,8 @@ impl PoseTracker {
             solver,
             refine,
             limits,
-            j: DMatrix::zeros(6, n),
+            j: OMatrix::<f64, U6, Dyn>::zeros(n),
+            at: DVector::zeros(n),
             zeros: vec![0.0; n],
             scratch: core::array::from_fn(|_| vec![0.0; n]),
         })
@@ -70,12 +73,7 @@ impl PoseTracker {
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let q = entries(&q);
         let n = self.zeros.len();
-        if q.len() != n {
-            return Err(value_error(format!(
-                "q has {} entries, expected {n} (one per joint)",
-                q.len()
-            )));
-        }
+        crate::arm::check_joints("q", &q, n)?;
         if !(dt.is_finite() && dt > 0.0) {
             return Err(value_error(format!("dt = {dt} must be finite and > 0")));
         }
@@ -91,7 +89,8 @@ impl PoseTracker {
         step.fill(0.0);
         at.copy_from_slice(&q);
         for _ in 0..=self.refine {
-            let t = arm.pose_and_jacobian(at, &mut self.j);
+            self.at.copy_from_slice(at);
+            let t = arm.pose_and_jacobian(&self.at, &mut self.j);
             let e = arm.error(&desired, &t);
             self.solver.jacobian_mut().copy_from(&self.j);
             for i in 0..n {

@@ -47,6 +47,7 @@ def test_the_stub_names_exactly_the_modules_public_names():
         elif isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name):
             names.add(node.target.id)
     aliases = {"ArrayLike", "FloatArray", "Method", "Status"}
-    public = {n for n in dir(ext) if not n.startswith("_")}
+    # The public names, and the one dunder the package promises.
+    public = {n for n in dir(ext) if not n.startswith("_")} | {"__version__"}
     assert names - aliases - {"Any"} == public
     assert set(windup.__all__) == public

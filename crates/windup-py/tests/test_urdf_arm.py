@@ -118,7 +118,7 @@ def test_refusals_raise_value_error_naming_the_element(tmp_path):
     truncated.write_text(PANDA.read_text()[:2000])
     with pytest.raises(ValueError, match="malformed URDF"):
         windup.SerialArm.from_urdf(truncated, "panda_link0", "panda_link8")
-    with pytest.raises(ValueError, match="q has 6 entries, the chain 7"):
+    with pytest.raises(ValueError, match=r"q has 6 entries, expected 7 \(one per joint\)"):
         panda().forward(np.zeros(6))
 
 

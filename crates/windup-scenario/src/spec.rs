@@ -265,6 +265,7 @@ impl PlantKind {
 
     /// The unit of an arm's lengths, as figures and summaries print it: the paper's arm in
     /// inches, the PUMA 560 and URDF arms in metres, a DH table in the unit its links give.
+    #[cfg(feature = "figures")]
     pub(crate) fn length_unit(self) -> &'static str {
         match self {
             PlantKind::ElbowArm => "in",

@@ -2,8 +2,8 @@
 
 When actuators saturate, redistribute the unmet demand over the actuators that still have room so
 that the output keeps tracking. ``solve`` answers one problem, ``Allocator`` keeps state from tick
-to tick, ``solve_batch`` answers thousands in parallel; ``SerialArm``, the limiters and
-``run_scenario`` bring the rest of the Rust workspace. Arrays are float64, any memory order.
+to tick, ``solve_batch`` answers thousands in parallel; ``SerialArm``, ``solve_ik``, the limiters
+and ``run_scenario`` bring the rest of the Rust workspace. Arrays are float64, any memory order.
 """
 
 from ._windup import (
@@ -15,6 +15,7 @@ from ._windup import (
     BatchResult,
     FrozenLimiter,
     HorizonAllocator,
+    IkResult,
     KeepOutInterval,
     Limiter,
     PoseTracker,
@@ -24,8 +25,10 @@ from ._windup import (
     admissible_box,
     run_scenario,
     rust_solve_seconds,
+    __version__,
     solve,
     solve_batch,
+    solve_ik,
 )
 
 __all__ = [
@@ -37,6 +40,7 @@ __all__ = [
     "BatchResult",
     "FrozenLimiter",
     "HorizonAllocator",
+    "IkResult",
     "KeepOutInterval",
     "Limiter",
     "PoseTracker",
@@ -48,4 +52,6 @@ __all__ = [
     "rust_solve_seconds",
     "solve",
     "solve_batch",
+    "solve_ik",
+    "__version__",
 ]

@@ -353,3 +353,37 @@ def admissible_box(
 def run_scenario(path: Union[str, PathLike[str]]) -> dict[str, Any]:
     """Run a scenario file; returns name, plant, columns (name → per-tick array), saturated,
     summary (as in summary.json) and text."""
+
+#: The package's version (the Rust workspace's).
+__version__: str
+
+class IkResult:
+    """What ``solve_ik`` found."""
+
+    #: The joint vector, inside every joint limit (continuous joints wrapped to (−π, π]).
+    q: FloatArray
+    #: Whether the position and orientation errors are both within the tolerance.
+    success: bool
+    #: (position error in the arm's length unit — metres for URDF arms —, orientation error in rad).
+    error: Tuple[float, float]
+    #: Levenberg–Marquardt steps over all attempts.
+    iterations: int
+    #: Random restarts after the first attempt.
+    restarts: int
+
+def solve_ik(
+    arm: SerialArm,
+    pose: ArrayLike,
+    *,
+    seed: Optional[ArrayLike] = None,
+    tolerance: float = 1e-5,
+    timeout: float = 5e-3,
+    position_only: bool = False,
+    random_seed: int = 0,
+) -> IkResult:
+    """Joint values of ``arm`` whose tool pose is ``pose`` (4 × 4), inside every joint limit.
+
+    Levenberg–Marquardt steps solved by the exact box-constrained allocator; random restarts
+    inside the limits until ``tolerance`` (length unit and rad) is met or ``timeout`` seconds are
+    spent. ``seed`` is the first start (default: the middle of the limits).
+    """
