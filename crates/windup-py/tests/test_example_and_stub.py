@@ -51,3 +51,15 @@ def test_the_stub_names_exactly_the_modules_public_names():
     public = {n for n in dir(ext) if not n.startswith("_")} | {"__version__"}
     assert names - aliases - {"Any"} == public
     assert set(windup.__all__) == public
+
+
+def test_the_readme_python_block_runs_and_prints():
+    readme = (ROOT / "README.md").read_text()
+    start = readme.index("```python\n") + len("```python\n")
+    code = readme[start : readme.index("```", start)]
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
+    assert done.returncode == 0, done.stderr
+    lines = done.stdout.splitlines()
+    assert lines[0].startswith(windup.__version__)
+    assert any(line.startswith("True (") for line in lines), "solve_ik's line"
+    assert len(lines) >= 12
