@@ -1,0 +1,96 @@
+"""windup.mujoco: allocation problems read from MuJoCo models, and closed loops on the engine.
+
+Every figure asserted here is measured from the engine's state (data.qpos), not from the
+allocator's report. Runs are shortened (a few seconds after the failure) to keep the suite fast.
+"""
+
+import json
+
+import numpy as np
+import pytest
+
+mujoco = pytest.importorskip("mujoco")
+
+from windup.mujoco import __main__ as cli  # noqa: E402
+from windup.mujoco import arm_problem, fly, load, metrics, rotor_effectiveness  # noqa: E402
+
+FAIL = 1.0
+
+
+def test_quad_effectiveness_from_rotor_sites():
+    r = rotor_effectiveness(load("iris_quad_x"))
+    # iris.sdf rotor poses: τx = y·f, τy = −x·f, yaw ±0.06 per newton, thrust along z.
+    xy = np.array([[0.13, -0.22], [-0.13, 0.20], [0.13, 0.22], [-0.13, -0.20]])
+    np.testing.assert_allclose(r.wrench[0], xy[:, 1])
+    np.testing.assert_allclose(r.wrench[1], -xy[:, 0])
+    np.testing.assert_allclose(r.wrench[2], [-0.06, -0.06, 0.06, 0.06])
+    np.testing.assert_allclose(r.wrench[3:5], 0.0)
+    np.testing.assert_allclose(r.wrench[5], 1.0)
+    np.testing.assert_allclose(r.upper, 5.84e-6 * 1100.0**2)
+    np.testing.assert_allclose(r.yaw_moment, [-0.06, -0.06, 0.06, 0.06])
+
+
+def test_arm_problem_jacobian_matches_the_engine_by_finite_differences():
+    xml = """<mujoco><compiler angle="radian"/><worldbody><body><joint name="a" type="hinge" axis="0 0 1" range="-1 1"/>
+      <geom type="capsule" fromto="0 0 0 0.5 0 0" size="0.02"/>
+      <body pos="0.5 0 0"><joint name="b" type="hinge" axis="0 1 0" range="-2 0.5"/>
+      <geom type="capsule" fromto="0 0 0 0.4 0 0" size="0.02"/><site name="tip" pos="0.4 0 0"/>
+      </body></body></worldbody>
+      <actuator><position joint="a" ctrlrange="-1 1"/><position joint="b" ctrlrange="-2 0.5"/></actuator></mujoco>"""
+    model = mujoco.MjModel.from_xml_string(xml)
+    data = mujoco.MjData(model)
+    data.qpos[:] = [0.3, -0.4]
+    mujoco.mj_forward(model, data)
+    p = arm_problem(model, data, "tip")
+    base = data.site_xpos[0].copy()
+    for j in range(2):
+        data.qpos[j] += 1e-6
+        mujoco.mj_forward(model, data)
+        np.testing.assert_allclose((data.site_xpos[0] - base) / 1e-6, p.jacobian[:3, j], atol=1e-5)
+        data.qpos[j] -= 1e-6
+    np.testing.assert_allclose(p.joint_lower, [-1.0, -2.0])
+    np.testing.assert_allclose(p.joint_upper, [1.0, 0.5])
+    np.testing.assert_allclose(p.ctrl_upper, [1.0, 0.5])
+
+
+@pytest.fixture(scope="module")
+def hexa():
+    return {case: metrics(fly("iris_hexa_x", case, duration=5.0, fail_time=FAIL))
+            for case in ["clip", "px4-desaturation", "active-set", "prioritized"]}
+
+
+@pytest.mark.parametrize("case", ["active-set", "prioritized"])
+def test_hexa_motor_loss_exact_and_prioritised_hold_position_and_attitude(hexa, case):
+    m = hexa[case]
+    assert m["status"] == "ok"
+    assert m["max_position_error_m"] < 0.3
+    assert m["max_tilt_deg"] < 15.0
+    assert m["commands_in_range"] and m["commands_in_slew"]
+
+
+def test_hexa_motor_loss_baselines_measured_beside(hexa):
+    # Measured, not targets: clipping loses altitude, the PX4-style mixer (airmode off) crashes
+    # in this run; both keep their commands inside range and slew.
+    for case in ["clip", "px4-desaturation"]:
+        m = hexa[case]
+        assert m["commands_in_range"] and m["commands_in_slew"]
+        assert m["max_position_error_m"] > hexa["active-set"]["max_position_error_m"]
+
+
+@pytest.mark.xfail(strict=True, reason="not met: the reduced-attitude controller does not reach the "
+                   "relaxed hover from hover after the motor loss (see docs/closed-loop.md)")
+def test_quad_motor_loss_reduced_attitude_holds_altitude():
+    m = metrics(fly("iris_quad_x", "reduced-attitude", duration=FAIL + 10.0, fail_time=FAIL))
+    assert m["status"] == "ok" and m["max_altitude_error_m"] < 0.5
+
+
+def test_cli_writes_state_csv_and_summary(tmp_path):
+    summary = cli.run("hexa-motor-loss", tmp_path, allocator="active-set", duration=2.5)
+    rows = np.loadtxt(tmp_path / "active-set.csv", delimiter=",", skiprows=1)
+    header = (tmp_path / "active-set.csv").read_text().splitlines()[0].split(",")
+    assert header[:8] == ["t", "x", "y", "z", "qw", "qx", "qy", "qz"] and len(header) == 14
+    assert rows.shape[0] == 1001 and rows.shape[1] == 14
+    on_disk = json.loads((tmp_path / "summary.json").read_text())
+    assert on_disk["limits"]["slew_N_per_s"] == summary["limits"]["slew_N_per_s"] > 0
+    assert on_disk["cases"][0]["case"] == "active-set"
+    assert (tmp_path / "hexa-motor-loss.png").stat().st_size > 0
