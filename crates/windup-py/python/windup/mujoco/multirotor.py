@@ -231,7 +231,9 @@ def relaxed_hover(rotors: Rotors, inertia, mass, dead: int, kf: float, drag: flo
     for share in np.linspace(0.02, 0.9, 45):
         f = np.zeros(4)
         f[far] = share * rotors.upper[far]
-        p = np.array([0.5 * mass * g, 0.0, 0.0, -20.0 * np.sign(rotors.yaw_moment[side[0]] or 1.0) * -1.0])
+        # Start: side rotors share the weight, n = body z, spinning the way the side rotors' yaw
+        # moment turns the body.
+        p = np.array([0.5 * mass * g, 0.0, 0.0, 10.0 * np.sign(rotors.yaw_moment[side[0]])])
         for _ in range(60):
             r0 = _steady_residual(p, rotors, inertia, mass, g, f, side, kf, drag)
             if np.linalg.norm(r0) < 1e-10:
