@@ -10,6 +10,7 @@
 use std::path::Path;
 use std::sync::Once;
 
+use plotters::coord::ranged1d::ValueFormatter;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::{register_font, FontStyle};
@@ -281,32 +282,20 @@ fn draw_panel<DB: DrawingBackend>(
         let xs = x.1 - x.0;
         let x_fmt = move |v: &f64| tick_label(*v, xs);
         let y_fmt = |v: &f64| format!("{v:.0e}");
-        chart
-            .configure_mesh()
-            .x_desc(&panel.x_label)
-            .y_desc(format!("{} (log scale)", panel.y_label))
-            .label_style(("sans-serif", 13))
-            .axis_desc_style(("sans-serif", 14))
-            .light_line_style(RGBColor(235, 235, 235))
-            .x_label_formatter(&x_fmt)
-            .y_label_formatter(&y_fmt)
-            .draw()?;
+        draw_mesh(
+            &mut chart,
+            panel,
+            &format!("{} (log scale)", panel.y_label),
+            &x_fmt,
+            &y_fmt,
+        )?;
         draw_curves(&mut chart, panel, x, y, |p| p.1 > 0.0)
     } else {
         let mut chart = builder(area).build_cartesian_2d(x.0..x.1, y.0..y.1)?;
         let (xs, ys) = (x.1 - x.0, y.1 - y.0);
         let x_fmt = move |v: &f64| tick_label(*v, xs);
         let y_fmt = move |v: &f64| tick_label(*v, ys);
-        chart
-            .configure_mesh()
-            .x_desc(&panel.x_label)
-            .y_desc(&panel.y_label)
-            .label_style(("sans-serif", 13))
-            .axis_desc_style(("sans-serif", 14))
-            .light_line_style(RGBColor(235, 235, 235))
-            .x_label_formatter(&x_fmt)
-            .y_label_formatter(&y_fmt)
-            .draw()?;
+        draw_mesh(&mut chart, panel, &panel.y_label, &x_fmt, &y_fmt)?;
         let shade = RGBColor(220, 220, 220).mix(0.6).filled();
         for b in &panel.bands {
             if let Some(lo) = b.lower.filter(|&lo| lo > y.0) {
@@ -322,6 +311,30 @@ fn draw_panel<DB: DrawingBackend>(
 
 /// The curves and the legend of a panel on `chart`, points failing `keep` left out. A curve that
 /// lies on an earlier one is drawn thinner on top of it and its legend says so.
+/// The panel's grid and axes: `y_desc` names the y axis, the formatters write the tick labels.
+fn draw_mesh<DB: DrawingBackend, X, Y>(
+    chart: &mut ChartContext<'_, DB, Cartesian2d<X, Y>>,
+    panel: &Panel,
+    y_desc: &str,
+    x_fmt: &dyn Fn(&f64) -> String,
+    y_fmt: &dyn Fn(&f64) -> String,
+) -> DrawResult<DB>
+where
+    X: Ranged<ValueType = f64> + ValueFormatter<f64>,
+    Y: Ranged<ValueType = f64> + ValueFormatter<f64>,
+{
+    chart
+        .configure_mesh()
+        .x_desc(&panel.x_label)
+        .y_desc(y_desc)
+        .label_style(("sans-serif", 13))
+        .axis_desc_style(("sans-serif", 14))
+        .light_line_style(RGBColor(235, 235, 235))
+        .x_label_formatter(x_fmt)
+        .y_label_formatter(y_fmt)
+        .draw()
+}
+
 fn draw_curves<'a, DB: DrawingBackend + 'a, X, Y>(
     chart: &mut ChartContext<'a, DB, Cartesian2d<X, Y>>,
     panel: &Panel,

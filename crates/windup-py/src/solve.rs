@@ -302,6 +302,8 @@ fn load_jacobian(solver: &mut Solver, name: &str, j: ArrayView2<'_, f64>) -> PyR
 /// Returns an `Allocation`; bad input raises ValueError with the Rust side's message.
 #[pyfunction]
 #[pyo3(signature = (J, Q, R, *, command=None, target=None, preferred=None, lower, upper, method="active-set", airmode=None, saturated=None, levels=None, scale=None))]
+// Twin of `Allocator::allocate` below (the problem's parameters): kept apart because pyo3 needs
+// each Python signature spelled out; both hand the arrays to `Given::solve_with`.
 #[allow(non_snake_case, clippy::too_many_arguments)]
 pub fn solve(
     py: Python<'_>,
@@ -321,31 +323,23 @@ pub fn solve(
 ) -> PyResult<Allocation> {
     let method = Method::from_name(method).map_err(value_error)?;
     let (q, r) = (entries(&Q), entries(&R));
+    let problem = Given {
+        j: J,
+        command,
+        target,
+        preferred,
+        lower,
+        upper,
+    };
     if levels.is_some() || scale.is_some() {
         // Levels of `prioritized`: a one-off solver, the per-thread one is left alone.
         let s = Solver::new(method, &q, &r).map_err(value_error)?;
         let mut solver = with_levels(s, levels, scale).map_err(value_error)?;
-        let problem = Given {
-            j: &J,
-            command: &command,
-            target: &target,
-            preferred: &preferred,
-            lower: &lower,
-            upper: &upper,
-        };
         return problem.solve_with(py, &mut solver);
     }
     if let Some(held) = saturated {
         // `qp-active`'s held set: a one-off solver, the per-thread one is left alone.
         let mut solver = with_held(Solver::new(method, &q, &r).map_err(value_error)?, held)?;
-        let problem = Given {
-            j: &J,
-            command: &command,
-            target: &target,
-            preferred: &preferred,
-            lower: &lower,
-            upper: &upper,
-        };
         return problem.solve_with(py, &mut solver);
     }
     LAST.with_borrow_mut(|last| {
@@ -366,35 +360,31 @@ pub fn solve(
             }
         };
         let (solver, _) = last.insert(solver);
-        let problem = Given {
-            j: &J,
-            command: &command,
-            target: &target,
-            preferred: &preferred,
-            lower: &lower,
-            upper: &upper,
-        };
         problem.solve_with(py, solver)
     })
 }
 
 /// One problem's arrays as the caller gave them.
-struct Given<'a, 'py> {
-    j: &'a Matrix<'py>,
-    command: &'a Option<Vector<'py>>,
-    target: &'a Option<Vector<'py>>,
-    preferred: &'a Option<Vector<'py>>,
-    lower: &'a Vector<'py>,
-    upper: &'a Vector<'py>,
+struct Given<'py> {
+    j: Matrix<'py>,
+    command: Option<Vector<'py>>,
+    target: Option<Vector<'py>>,
+    preferred: Option<Vector<'py>>,
+    lower: Vector<'py>,
+    upper: Vector<'py>,
 }
 
-impl Given<'_, '_> {
+impl Given<'_> {
     /// Load J into `solver` and solve without the GIL.
     fn solve_with(&self, py: Python<'_>, solver: &mut Solver) -> PyResult<Allocation> {
         load_jacobian(solver, "J", self.j.as_array())?;
-        let (c, t, p) = (optional(self.command), optional(self.target), optional(self.preferred));
+        let (c, t, p) = (
+            optional(&self.command),
+            optional(&self.target),
+            optional(&self.preferred),
+        );
         let input = Input::from_parts(c.as_deref(), t.as_deref(), p.as_deref()).map_err(value_error)?;
-        let (lo, hi) = (entries(self.lower), entries(self.upper));
+        let (lo, hi) = (entries(&self.lower), entries(&self.upper));
         let status = py.detach(|| solver.solve(input, &lo, &hi)).map_err(value_error)?;
         Ok(Allocation::new(status, solver.allocation(), solver.prioritized()))
     }
@@ -516,6 +506,7 @@ impl Allocator {
     /// Solve one tick: J (m × n), either `command` (n) or `target` (m) with `preferred` (n), and
     /// the box `lower`, `upper` (n).
     #[pyo3(signature = (J, *, command=None, target=None, preferred=None, lower, upper))]
+    // Twin of `solve` above (the problem's parameters): see there.
     #[allow(non_snake_case, clippy::too_many_arguments)]
     fn allocate(
         &mut self,
@@ -528,12 +519,12 @@ impl Allocator {
         upper: Vector<'_>,
     ) -> PyResult<Allocation> {
         let problem = Given {
-            j: &J,
-            command: &command,
-            target: &target,
-            preferred: &preferred,
-            lower: &lower,
-            upper: &upper,
+            j: J,
+            command,
+            target,
+            preferred,
+            lower,
+            upper,
         };
         problem.solve_with(py, &mut self.solver)
     }

@@ -173,20 +173,23 @@ pub struct PrioritizedStats {
     pub reference_median_time_us: f64,
 }
 
+/// Fisher–Yates, from the last entry down.
+fn shuffle(v: &mut [usize], rng: &mut StdRng) {
+    for i in (1..v.len()).rev() {
+        v.swap(i, rng.random_range(0..=i));
+    }
+}
+
 /// One random prioritised problem: J, Q, R, v, u_p, box and levels.
 fn random_levels(rng: &mut StdRng) -> (Case, DVector<f64>, Vec<Level>) {
     let case = random_case(rng);
     let m = case.j.nrows();
     let target = &case.j * &case.command;
     let mut rows: Vec<usize> = (0..m).collect();
-    for i in (1..m).rev() {
-        rows.swap(i, rng.random_range(0..=i));
-    }
+    shuffle(&mut rows, rng);
     let count = rng.random_range(2..=m.min(3));
     let mut cuts: Vec<usize> = (1..m).collect();
-    for i in (1..cuts.len()).rev() {
-        cuts.swap(i, rng.random_range(0..=i));
-    }
+    shuffle(&mut cuts, rng);
     cuts.truncate(count - 1);
     cuts.sort_unstable();
     cuts.push(m);

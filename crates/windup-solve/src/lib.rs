@@ -687,49 +687,39 @@ impl Solver {
         })
     }
 
-    /// Refuse settings of `method` given to another method.
-    fn settings_for(&self, method: Method) -> Result<(), SolveError> {
-        if self.method == method {
-            return Ok(());
+    /// Change the settings of `method` and rebuild; refused when the solver runs another method.
+    fn with_settings_of(mut self, method: Method, change: impl FnOnce(&mut Settings)) -> Result<Self, SolveError> {
+        if self.method != method {
+            return Err(SolveError::Setting(format!(
+                "{} settings given to method \"{}\"",
+                method.name(),
+                self.method.name()
+            )));
         }
-        Err(SolveError::Setting(format!(
-            "{} settings given to method \"{}\"",
-            method.name(),
-            self.method.name()
-        )))
+        change(&mut self.settings);
+        self.rebuild()?;
+        Ok(self)
     }
 
     /// The exact allocator's settings (`active-set` only).
-    pub fn with_active_set_settings(mut self, settings: ActiveSetSettings) -> Result<Self, SolveError> {
-        self.settings_for(Method::ActiveSet)?;
-        self.settings.active_set = settings;
-        self.rebuild()?;
-        Ok(self)
+    pub fn with_active_set_settings(self, settings: ActiveSetSettings) -> Result<Self, SolveError> {
+        self.with_settings_of(Method::ActiveSet, |s| s.active_set = settings)
     }
 
     /// The sequential scheme's settings (`windup` only).
-    pub fn with_windup_settings(mut self, settings: WindupSettings) -> Result<Self, SolveError> {
-        self.settings_for(Method::Windup)?;
-        self.settings.windup = settings;
-        self.rebuild()?;
-        Ok(self)
+    pub fn with_windup_settings(self, settings: WindupSettings) -> Result<Self, SolveError> {
+        self.with_settings_of(Method::Windup, |s| s.windup = settings)
     }
 
     /// The priority levels, highest first (`prioritized` only; one level of every output
     /// until given).
-    pub fn with_levels(mut self, levels: Vec<Level>) -> Result<Self, SolveError> {
-        self.settings_for(Method::Prioritized)?;
-        self.settings.levels = Some(levels);
-        self.rebuild()?;
-        Ok(self)
+    pub fn with_levels(self, levels: Vec<Level>) -> Result<Self, SolveError> {
+        self.with_settings_of(Method::Prioritized, |s| s.levels = Some(levels))
     }
 
     /// The prioritised allocator's settings (`prioritized` only).
-    pub fn with_prioritized_settings(mut self, settings: PrioritizedSettings) -> Result<Self, SolveError> {
-        self.settings_for(Method::Prioritized)?;
-        self.settings.prioritized = settings;
-        self.rebuild()?;
-        Ok(self)
+    pub fn with_prioritized_settings(self, settings: PrioritizedSettings) -> Result<Self, SolveError> {
+        self.with_settings_of(Method::Prioritized, |s| s.prioritized = settings)
     }
 
     /// The prioritised allocator, with its per-level report of the last solve (`prioritized`

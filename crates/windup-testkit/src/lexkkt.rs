@@ -15,6 +15,7 @@ use nalgebra::{DMatrix, DVector};
 
 use crate::linalg;
 
+// Twin of windup-qp/src/lex.rs's `LexProblem`: see there.
 /// One prioritised problem in the control-allocation form.
 #[derive(Debug, Clone, Copy)]
 pub struct LexProblem<'a> {
@@ -49,6 +50,27 @@ struct Sub {
 impl LexProblem<'_> {
     fn scaled(&self) -> usize {
         self.levels.iter().filter(|l| l.1).count()
+    }
+
+    /// x = (u, α) (α in the order of the scaled levels).
+    fn point(&self, u: &DVector<f64>, alphas: &[f64]) -> DVector<f64> {
+        let n = self.j.ncols();
+        DVector::from_fn(n + self.scaled(), |i, _| if i < n { u[i] } else { alphas[i - n] })
+    }
+
+    /// The box over x (each α in [0, 1]) and its span, 1 + the largest finite |bound|: the scale
+    /// of the tests whether a variable is strictly inside.
+    fn box_of_x(&self) -> (DVector<f64>, DVector<f64>, f64) {
+        let n = self.j.ncols();
+        let nv = n + self.scaled();
+        let lo = DVector::from_fn(nv, |i, _| if i < n { self.lower[i] } else { 0.0 });
+        let hi = DVector::from_fn(nv, |i, _| if i < n { self.upper[i] } else { 1.0 });
+        let span = 1.0
+            + lo.iter()
+                .chain(hi.iter())
+                .filter(|v| v.is_finite())
+                .fold(0.0f64, |a, v| a.max(v.abs()));
+        (lo, hi, span)
     }
 
     /// The sub-levels' rows over x (n + scaled columns), the regularisation last (empty).
@@ -111,14 +133,8 @@ impl LexProblem<'_> {
     pub fn violation(&self, u: &DVector<f64>, alphas: &[f64]) -> (f64, usize) {
         let n = self.j.ncols();
         let nv = n + self.scaled();
-        let x = DVector::from_fn(nv, |i, _| if i < n { u[i] } else { alphas[i - n] });
-        let lo = DVector::from_fn(nv, |i, _| if i < n { self.lower[i] } else { 0.0 });
-        let hi = DVector::from_fn(nv, |i, _| if i < n { self.upper[i] } else { 1.0 });
-        let span = 1.0
-            + lo.iter()
-                .chain(hi.iter())
-                .filter(|v| v.is_finite())
-                .fold(0.0f64, |a, v| a.max(v.abs()));
+        let x = self.point(u, alphas);
+        let (lo, hi, span) = self.box_of_x();
         let tol_box = 1e-10 * span;
         let inside = |i: usize| x[i] > lo[i] + tol_box && x[i] < hi[i] - tol_box;
         let free: Vec<usize> = (0..nv).filter(|&i| inside(i)).collect();
@@ -218,20 +234,10 @@ fn null_space(a: &DMatrix<f64>, k: usize) -> DMatrix<f64> {
 /// answers. Empty entries for the
 /// regularisation.
 pub fn projected_spreads(problem: &LexProblem<'_>, answers: &[(&DVector<f64>, &[f64])]) -> Vec<Vec<f64>> {
-    let n = problem.j.ncols();
-    let nv = n + problem.scaled();
-    let lo = DVector::from_fn(nv, |i, _| if i < n { problem.lower[i] } else { 0.0 });
-    let hi = DVector::from_fn(nv, |i, _| if i < n { problem.upper[i] } else { 1.0 });
-    let span = 1.0
-        + lo.iter()
-            .chain(hi.iter())
-            .filter(|v| v.is_finite())
-            .fold(0.0f64, |a, v| a.max(v.abs()));
+    let nv = problem.j.ncols() + problem.scaled();
+    let (lo, hi, span) = problem.box_of_x();
     let inside = |x: &DVector<f64>, i: usize| x[i] > lo[i] + 1e-10 * span && x[i] < hi[i] - 1e-10 * span;
-    let points: Vec<DVector<f64>> = answers
-        .iter()
-        .map(|(u, alphas)| DVector::from_fn(nv, |i, _| if i < n { u[i] } else { alphas[i - n] }))
-        .collect();
+    let points: Vec<DVector<f64>> = answers.iter().map(|(u, alphas)| problem.point(u, alphas)).collect();
     // Free: strictly inside the box at an answer, or moved between two of them.
     let moved = |i: usize| points.iter().any(|x| (x[i] - points[0][i]).abs() > 1e-10 * span);
     let free: Vec<usize> = (0..nv)

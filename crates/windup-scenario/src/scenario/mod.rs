@@ -150,6 +150,20 @@ impl Ctx<'_> {
         }
         Ok(())
     }
+
+    /// Refuse the first of `keys` (under `table`, with the span of its value when given) that
+    /// is there: keys of another kind of scenario.
+    pub(crate) fn absent(
+        &self,
+        table: &str,
+        keys: &[(&str, Option<Range<usize>>)],
+        message: &str,
+    ) -> Result<(), ScenarioError> {
+        match keys.iter().find(|(_, span)| span.is_some()) {
+            Some((key, span)) => self.err(&format!("{table}.{key}"), span.clone(), message),
+            None => Ok(()),
+        }
+    }
 }
 
 /// The plant of a scenario, with its default limits (actuator units: degrees for arms).

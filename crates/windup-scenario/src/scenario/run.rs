@@ -416,21 +416,18 @@ impl Scenario {
                     }
                 }
                 let mut table = windup_sim::paper::table(&rows);
-                let horizon = match horizon_run {
-                    Some((h, run)) => {
-                        let mut s = self.horizon_summary(h, &run);
-                        // Admissible: the audit, and no half-space entered.
-                        s.admissible &= keep_outs
-                            .iter()
-                            .all(|k| k.min_clearance_horizon.is_none_or(|c| c >= 0.0));
-                        self.horizon_line(&mut text, "position", &s);
-                        horizon_columns(&mut table, &run, ("horizon_q", 6), "horizon_position_error", |v| {
-                            windup_arm::rad_to_deg(v)
-                        });
-                        Some(s)
-                    }
-                    None => None,
-                };
+                let horizon = horizon_run.map(|(h, run)| {
+                    let mut s = self.horizon_summary(h, &run);
+                    // Admissible: the audit, and no half-space entered.
+                    s.admissible &= keep_outs
+                        .iter()
+                        .all(|k| k.min_clearance_horizon.is_none_or(|c| c >= 0.0));
+                    self.horizon_line(&mut text, "position", &s);
+                    horizon_columns(&mut table, &run, ("horizon_q", 6), "horizon_position_error", |v| {
+                        windup_arm::rad_to_deg(v)
+                    });
+                    s
+                });
                 Ok(ScenarioReport {
                     table,
                     summary: Summary::Arm(ArmSummary {

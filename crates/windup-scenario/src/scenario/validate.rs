@@ -71,20 +71,16 @@ impl Scenario {
             }
             _ => {
                 let t = &raw.trajectory;
-                for (key, span) in [
-                    ("start", span_of(&t.start)),
-                    ("line", span_of(&t.line)),
-                    ("duration", span_of(&t.duration)),
-                    ("posture", span_of(&t.posture)),
-                ] {
-                    if span.is_some() {
-                        return cx.err(
-                            &format!("trajectory.{key}"),
-                            span,
-                            "is for `urdf` plants (a tool line); this plant takes `waypoints` or `csv`",
-                        );
-                    }
-                }
+                cx.absent(
+                    "trajectory",
+                    &[
+                        ("start", span_of(&t.start)),
+                        ("line", span_of(&t.line)),
+                        ("duration", span_of(&t.duration)),
+                        ("posture", span_of(&t.posture)),
+                    ],
+                    "is for `urdf` plants (a tool line); this plant takes `waypoints` or `csv`",
+                )?;
                 let outputs = t
                     .setpoint
                     .as_ref()
@@ -811,19 +807,15 @@ pub(super) fn parse_pose_trajectory(
     if !(dt.is_finite() && dt > 0.0) {
         return cx.err("trajectory.dt", Some(t.dt.span()), format!("{dt} must be > 0 (s)"));
     }
-    for (key, span) in [
-        ("waypoints", span_of(&t.waypoints)),
-        ("segment_duration", span_of(&t.segment_duration)),
-        ("csv", span_of(&t.csv)),
-    ] {
-        if span.is_some() {
-            return cx.err(
-                &format!("trajectory.{key}"),
-                span,
-                "a `urdf` plant follows a tool line (`start`, `line`, `duration`)",
-            );
-        }
-    }
+    cx.absent(
+        "trajectory",
+        &[
+            ("waypoints", span_of(&t.waypoints)),
+            ("segment_duration", span_of(&t.segment_duration)),
+            ("csv", span_of(&t.csv)),
+        ],
+        "a `urdf` plant follows a tool line (`start`, `line`, `duration`)",
+    )?;
     let profile = t.profile.as_ref().map_or(Profile::Bell, |p| p.get_ref().profile());
     let (Some(start), Some(line), Some(duration)) = (&t.start, &t.line, &t.duration) else {
         return cx.err(
