@@ -159,6 +159,9 @@ impl<const N: usize> SerialArm<N> {
         &self.links
     }
 
+    // Twin of windup-urdf/src/arm.rs's limit getters (`UrdfArm::lower`, `upper`, `max_rate`):
+    // kept apart because each documents its own units; the trait impls they share are
+    // `serial_arm_plant!`.
     /// Lower joint limits (radians or inches).
     pub fn lower(&self) -> &SVector<f64, N> {
         &self.lower

@@ -48,6 +48,9 @@ pub const WINDUP_MAX_OUTPUTS: usize = 32;
 /// The most actuators (columns of J) a handle takes.
 pub const WINDUP_MAX_ACTUATORS: usize = 64;
 
+// Twins of each other: WindupCode, WindupStatus, WindupSide, WindupWarmStart and WindupLayout
+// below (a documented #[repr(C)] enum of numbered variants). Kept written out, not made by a
+// macro, because cbindgen reads this file without expanding macros.
 /// What a call did.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -180,6 +180,9 @@ pub trait DenseKernels: Debug {
     /// [`DenseKernels::free_block`] for the columns `free` of A (m × n, column-major) and the
     /// entries `free` of r: by default they are gathered into the scratch `a_free` (m × n) and
     /// `r_free` (n) first; [`PlainKernels`] reads them in place.
+    // Twin of `gathered_free_block` and `PlainKernels::free_block_of` below (the parameter list):
+    // kept apart because Rust has each implementation restate the trait's signature, and both
+    // this default and the override call the free function.
     #[allow(clippy::too_many_arguments)]
     fn free_block_of(
         &mut self,
@@ -269,6 +272,7 @@ impl DenseKernels for PlainKernels {
         small_sizes!(k, ldlt_k(l, ld, inv_d), true, ldlt_mid(l, ld, k, inv_d))
     }
 
+    // Twin of the trait's `free_block_of` above (the signature): see there.
     #[inline]
     fn free_block_of(
         &mut self,

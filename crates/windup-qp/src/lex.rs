@@ -10,6 +10,9 @@ use windup_core::Level;
 use crate::qp::status_ok;
 use crate::{QpError, QpSettings};
 
+// Twin of windup-testkit/src/lexkkt.rs's `LexProblem` (the same problem data): kept apart
+// because the two references stay independent (the testkit's KKT check does not pull in this
+// crate's Clarabel), and that one carries its levels.
 /// One problem for [`lexicographic`] (dynamic sizes; the control-allocation form).
 #[derive(Debug, Clone)]
 pub struct LexProblem<'a> {

@@ -71,6 +71,7 @@ impl<const N: usize> UrdfArm<N> {
         &self.chain
     }
 
+    // Twin of windup-arm/src/dh.rs's limit getters (`SerialArm::lower`, ...): see there.
     /// Lower position limits (rad or m; −∞ for continuous joints).
     pub fn lower(&self) -> &SVector<f64, N> {
         &self.lower
