@@ -285,7 +285,17 @@ impl SerialArm {
             options = options.with_default_velocity(v);
         }
         let chain =
-            windup_urdf::UrdfChain::from_file_with(&path, base_link, tip_link, &options).map_err(value_error)?;
+            windup_urdf::UrdfChain::from_file_with(&path, base_link, tip_link, &options).map_err(|e| match e {
+                // Name the keyword of this function, not the Rust option.
+                windup_urdf::UrdfError::MissingVelocityLimit { joint } => value_error(format!(
+                    "joint `{joint}` has no velocity limit in the file (velocity absent or 0): pass \
+                 default_velocity= (rad/s or m/s) for such joints"
+                )),
+                windup_urdf::UrdfError::InvalidDefaultVelocity { value } => value_error(format!(
+                    "default_velocity = {value} must be > 0 (rad/s or m/s; inf leaves such joints unlimited)"
+                )),
+                e => value_error(e),
+            })?;
         Ok(Self { arm: Kind::Urdf(chain) })
     }
 

@@ -34,7 +34,12 @@ fn _windup(m: &Bound<'_, PyModule>) -> PyResult<()> {
             tracker::PoseTracker, limiters::Limiter, limiters::PositionLimiter, limiters::RateLimiter,
             limiters::AccelerationLimiter, limiters::FrozenLimiter, limiters::KeepOutInterval
     }
-    let methods: Vec<&str> = windup_solve::Method::ALL.iter().map(|m| m.name()).collect();
+    // The methods this build runs (`qp-*` need the `qp` feature).
+    let methods: Vec<&str> = windup_solve::Method::ALL
+        .iter()
+        .filter(|m| m.available())
+        .map(|m| m.name())
+        .collect();
     m.add("METHODS", methods)?;
     m.add("STATUS", solve::status_names())?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;

@@ -255,6 +255,12 @@ fn with_levels(
     let Some(levels) = levels else {
         return match scale {
             Some(_) => Err(SolveError::Setting("\"scale\" needs \"levels\"".into())),
+            // One level of every output is the single-level problem: asked for by name, the
+            // levels are what the method is for, so their absence is a mistake, not a default.
+            None if solver.method() == Method::Prioritized => Err(SolveError::Setting(
+                "method \"prioritized\" needs levels=[[rows], ...] (0-based output rows, highest priority first)"
+                    .into(),
+            )),
             None => Ok(solver),
         };
     };
@@ -331,7 +337,7 @@ pub fn solve(
         lower,
         upper,
     };
-    if levels.is_some() || scale.is_some() {
+    if levels.is_some() || scale.is_some() || method == Method::Prioritized {
         // Levels of `prioritized`: a one-off solver, the per-thread one is left alone.
         let s = Solver::new(method, &q, &r).map_err(value_error)?;
         let mut solver = with_levels(s, levels, scale).map_err(value_error)?;

@@ -8,6 +8,9 @@ use windup_solve::{Input, Method, Solver};
 use crate::arm::{pose_arg, SerialArm};
 use crate::convert::{entries, value_error, Matrix, Vector};
 
+/// The most Gauss–Newton corrections per tick (the scenarios' cap).
+const MAX_REFINE: usize = 20;
+
 /// Drives an arm's tool toward a pose, one tick at a time, inside its position and rate limits.
 ///
 /// Each `step(q, desired, dt)`: the box Δq ∈ [clamp(lower − q), clamp(upper − q)], each clamped
@@ -37,8 +40,33 @@ impl PoseTracker {
     #[new]
     #[pyo3(signature = (arm, Q, R, method="active-set", refine=0))]
     #[allow(non_snake_case)]
-    fn new(arm: Bound<'_, SerialArm>, Q: Vector<'_>, R: Vector<'_>, method: &str, refine: usize) -> PyResult<Self> {
+    fn new(arm: Bound<'_, SerialArm>, Q: Vector<'_>, R: Vector<'_>, method: &str, refine: i64) -> PyResult<Self> {
         let method = Method::from_name(method).map_err(value_error)?;
+        // An arm's methods: the exact allocators and the paper's schemes. The PX4 baseline
+        // desaturates a multirotor's thrust and yaw rows, which an arm does not have.
+        let arm_methods = [
+            Method::ActiveSet,
+            Method::Windup,
+            Method::Masked,
+            Method::QpBox,
+            Method::QpActive,
+        ];
+        if !arm_methods.contains(&method) || !method.available() {
+            let names: Vec<&str> = arm_methods.iter().filter(|m| m.available()).map(|m| m.name()).collect();
+            return Err(value_error(format!(
+                "method {:?} does not track an arm; one of {}",
+                method.name(),
+                names.join(", ")
+            )));
+        }
+        let refine = usize::try_from(refine)
+            .ok()
+            .filter(|&r| r <= MAX_REFINE)
+            .ok_or_else(|| {
+                value_error(format!(
+                    "refine = {refine} must be 0 to {MAX_REFINE} (Gauss–Newton corrections per tick)"
+                ))
+            })?;
         let (q, r) = (entries(&Q), entries(&R));
         let limits = arm.get().limits();
         let n = limits.0.len();

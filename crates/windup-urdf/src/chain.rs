@@ -277,14 +277,9 @@ fn movable_joint(joint: &urdf_rs::Joint, kind: JointKind, options: &ChainOptions
                 reason: format!("velocity {v} is negative"),
             })
         }
+        // The default is checked before the file is read.
         0.0 => match options.default_velocity {
-            Some(d) if d > 0.0 && (d.is_infinite() || d <= MAX_ABS) => d,
-            Some(d) => {
-                return Err(UrdfError::InvalidLimit {
-                    joint: name,
-                    reason: format!("default velocity {d} must be > 0 and at most {MAX_ABS} (or +inf)"),
-                })
-            }
+            Some(d) => d,
             None => return Err(UrdfError::MissingVelocityLimit { joint: name }),
         },
         v => v,
@@ -339,6 +334,11 @@ impl UrdfChain {
         tip_link: &str,
         options: &ChainOptions,
     ) -> Result<Self, UrdfError> {
+        if let Some(d) = options.default_velocity {
+            if !(d > 0.0 && (d.is_infinite() || d <= MAX_ABS)) {
+                return Err(UrdfError::InvalidDefaultVelocity { value: d });
+            }
+        }
         let robot = parse(xml)?;
         let mut link_index: HashMap<&str, usize> = HashMap::with_capacity(robot.links.len());
         for (i, l) in robot.links.iter().enumerate() {
@@ -392,14 +392,13 @@ impl UrdfChain {
                 link: robot.links[l].name.clone(),
             });
         }
-        let base = *link_index.get(base_link).ok_or_else(|| UrdfError::MissingLink {
-            role: "base",
-            link: base_link.to_string(),
-        })?;
-        let tip = *link_index.get(tip_link).ok_or_else(|| UrdfError::MissingLink {
-            role: "tip",
-            link: tip_link.to_string(),
-        })?;
+        let missing = |role, link: &str| UrdfError::MissingLink {
+            role,
+            link: link.to_string(),
+            links: robot.links.iter().map(|l| l.name.clone()).collect(),
+        };
+        let base = *link_index.get(base_link).ok_or_else(|| missing("base", base_link))?;
+        let tip = *link_index.get(tip_link).ok_or_else(|| missing("tip", tip_link))?;
         // Up from the tip to the base (the tree check bounds this walk).
         let mut path = Vec::new();
         let mut cur = tip;

@@ -50,12 +50,14 @@ pub enum UrdfError {
         joint: String,
     },
     /// The base or tip link asked for is not in the file.
-    #[error("the {role} link `{link}` is not in the file")]
+    #[error("the {role} link `{link}` is not in the file; its links: {}", links.join(", "))]
     MissingLink {
         /// `"base"` or `"tip"`.
         role: &'static str,
         /// The name asked for.
         link: String,
+        /// The file's links, in its order.
+        links: Vec<String>,
     },
     /// A joint's `<parent>` or `<child>` names a link that is not in the file.
     #[error("joint `{joint}`: its {role} link `{link}` is not in the file")]
@@ -149,10 +151,16 @@ pub enum UrdfError {
     },
     /// A joint's velocity limit is 0 or absent and no default was given
     /// ([`crate::ChainOptions::default_velocity`]).
-    #[error("joint `{joint}` has no velocity limit in the file (give ChainOptions::default_velocity)")]
+    #[error("joint `{joint}` has no velocity limit in the file (velocity absent or 0); give a default velocity (rad/s or m/s) for such joints")]
     MissingVelocityLimit {
         /// The joint.
         joint: String,
+    },
+    /// The default velocity limit given for joints without one is not > 0 (it may be +∞).
+    #[error("default velocity {value} must be > 0 (rad/s or m/s; inf leaves such joints unlimited)")]
+    InvalidDefaultVelocity {
+        /// The value given.
+        value: f64,
     },
     /// Base to tip holds no revolute, continuous or prismatic joint.
     #[error("no movable joint between `{base}` and `{tip}`")]

@@ -98,14 +98,16 @@ fn missing_base_or_tip() {
         UrdfChain::from_urdf_str(&xml, "nope", "c").unwrap_err(),
         UrdfError::MissingLink {
             role: "base",
-            link: "nope".into()
+            link: "nope".into(),
+            links: vec!["a".into(), "b".into(), "c".into()]
         }
     );
     assert_eq!(
         UrdfChain::from_urdf_str(&xml, "a", "nope").unwrap_err(),
         UrdfError::MissingLink {
             role: "tip",
-            link: "nope".into()
+            link: "nope".into(),
+            links: vec!["a".into(), "b".into(), "c".into()]
         }
     );
 }
@@ -376,11 +378,14 @@ fn velocity_limits() {
         let c = UrdfChain::from_urdf_str_with(xml, "a", "c", &opts).unwrap();
         assert_eq!(c.max_rate()[1], 1.5);
     }
+    // A default that is not a speed is refused before the file is read, used or not.
     let bad = ChainOptions::default().with_default_velocity(-1.0);
-    assert!(matches!(
-        UrdfChain::from_urdf_str_with(&zero, "a", "c", &bad).unwrap_err(),
-        UrdfError::InvalidLimit { .. }
-    ));
+    for xml in [&zero, &robot(BC, "")] {
+        assert_eq!(
+            UrdfChain::from_urdf_str_with(xml, "a", "c", &bad).unwrap_err(),
+            UrdfError::InvalidDefaultVelocity { value: -1.0 }
+        );
+    }
     // Negative velocity.
     let neg = bc_with(
         r#"type="revolute""#,
