@@ -279,9 +279,17 @@ where
             let mut v_hi = v + a * dt;
             let mut v_lo = v - a * dt;
             if let Some((lo, hi)) = &self.range {
-                // Fastest approach from which a stop inside the range is still possible.
-                v_hi = v_hi.min(sqrt(2.0 * a * (hi[i] - x).max(0.0)));
-                v_lo = v_lo.max(-sqrt(2.0 * a * (x - lo[i]).max(0.0)));
+                // The fastest approach from which a stop inside the range is still possible in
+                // whole ticks: this tick's move v·dt, then v − a·dt, v − 2a·dt, … each for a
+                // tick, sum to v·(v + a·dt)/(2a) + a·dt²/8 at most (the last term for a v that
+                // is not a whole number of a·dt). The continuous v ≤ √(2a·d) would let the last
+                // ticks brake harder than a.
+                let fastest = |d: f64| {
+                    let h = 0.5 * a * dt;
+                    sqrt(h * h + 2.0 * a * (d - 0.25 * h * dt).max(0.0)) - h
+                };
+                v_hi = v_hi.min(fastest(hi[i] - x));
+                v_lo = v_lo.max(-fastest(x - lo[i]));
             }
             bounds.tighten_to(i, x + v_lo * dt, x + v_hi * dt, Limit::Acceleration);
         }

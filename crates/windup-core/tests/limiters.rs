@@ -66,6 +66,45 @@ fn acceleration_limits_the_change_of_velocity() {
     assert!(AccelerationLimiter::new(Vector3::new(1.0, 0.0, 1.0)).is_err());
 }
 
+/// A joint driven at full acceleration toward its stop, taking the upper edge of its box every
+/// tick, stops inside its range without ever changing its velocity by more than a·dt: the braking
+/// is planned in whole ticks.
+#[test]
+fn braking_for_the_range_never_asks_for_more_than_the_acceleration_limit() {
+    let (a, dt) = (15.0, 0.01);
+    let mut braking = AccelerationLimiter::new(Vector3::new(a, a, a))
+        .unwrap()
+        .with_stopping_range(Vector3::new(-1.0, -1.0, -1.0), Vector3::new(1.0, 0.3, 0.0123))
+        .unwrap();
+    let (mut x, mut v) = (Vector3::zeros(), Vector3::zeros());
+    for _ in 0..400 {
+        let mut b = Bounds::unbounded(U3);
+        braking.tighten(
+            &TickContext {
+                previous: &x,
+                previous_velocity: &v,
+                time: 0.0,
+                dt,
+            },
+            &mut b,
+        );
+        let next = b.upper;
+        let v_next = (next - x) / dt;
+        for i in 0..3 {
+            assert!(
+                (v_next[i] - v[i]).abs() <= a * dt * (1.0 + 1e-9),
+                "joint {i}: velocity {} -> {} at {}",
+                v[i],
+                v_next[i],
+                x[i]
+            );
+        }
+        (x, v) = (next, v_next);
+    }
+    assert!(x[0] <= 1.0 && x[1] <= 0.3 && x[2] <= 0.0123, "{x}");
+    assert!((x[1] - 0.3).abs() < 1e-3, "it gets to its stop: {x}");
+}
+
 #[test]
 fn frozen_actuator_holds_from_its_failure_time() {
     let mut f = FrozenLimiter::new(1, 0.5, None).unwrap();
