@@ -190,12 +190,17 @@ class TaskTracker:
         e = np.zeros(self.m)
         errors = []
         r = 0
+        # Tasks on one chain (position and orientation of a frame) share its kinematics.
+        kinematics = {}
         for task, k, axes in self.rows:
             if isinstance(task, FrameTask):
                 d = task.chain.dof
                 qc = q[:d]
-                err = task.chain.output_error(task.target, task.chain.forward(qc))
-                J[r : r + len(axes), :d] = task.chain.jacobian(qc)[axes]
+                if id(task.chain) not in kinematics:
+                    kinematics[id(task.chain)] = (task.chain.forward(qc), task.chain.jacobian(qc))
+                pose, jac = kinematics[id(task.chain)]
+                err = task.chain.output_error(task.target, pose)
+                J[r : r + len(axes), :d] = jac[axes]
                 e[r : r + len(axes)] = err[axes]
                 pos = [a for a in axes if a < 3]
                 rot = [a for a in axes if a >= 3]
@@ -230,6 +235,8 @@ class TaskTracker:
         met = max(first.first_limited if first.first_limited is not None else len(self.levels), 1)
         rows = self.level_of_row < met
         for _ in range(self.refine):
+            if np.max(np.abs(e[rows])) <= 1e-14:
+                break  # the levels met are met to round-off: a correction would change nothing
             a = self.prefix[met - 1].allocate(
                 J[rows], target=e[rows], preferred=np.zeros(self.n), lower=step_lo - dq, upper=step_hi - dq
             )
