@@ -34,8 +34,11 @@
 //! - **Projected steps.** While at most two have been taken in a tick, an iteration whose
 //!   subproblem answer leaves the box at two or more actuators clamps it into the box and holds
 //!   all of them at once, instead of stepping to the first bound met. Such a step need not
-//!   descend, which is why they are few: the textbook steps that follow end the tick as before.
-//!   A warm start from an unrelated tick, or a cold start, then needs far fewer iterations.
+//!   descend, which is why those are few. Past two, a step that leaves the box at four or more
+//!   is projected too when the clamped point lowers the cost, so that the cost still falls at
+//!   every step and no working set repeats. A warm start from an unrelated tick, or a cold
+//!   start, then needs far fewer iterations: on the adversarial draws of
+//!   `examples/bound_search.rs` no tick reaches the iteration cap (152 of 352 000 did with two).
 //! - **Seed pricing.** When a start held two or more violators of the asked command and the
 //!   first subproblem answer leaves the box, the held bounds are first priced at that answer
 //!   and those priced negative are released, the iterate staying where it is. A violator that
@@ -121,11 +124,12 @@ impl ActiveSetSettings {
     /// solves. At the bound the tick returns its best admissible iterate with
     /// [`TickStatus::IterationLimit`](crate::TickStatus::IterationLimit).
     ///
-    /// A primal active-set method has no polynomial bound in theory; this one, 3n + 8, is set
-    /// from the seeded 10⁵-tick soak (`tests/active_set.rs`, sizes up to 12 × 32, warm and
-    /// cold starts), whose worst share of it is 67 % (66 iterations of a 30-actuator tick) and
-    /// whose median tick takes 1. (Four projected steps instead of two sent a degenerate
-    /// 3 × 4 draw of the KKT property test past its bound of 20.)
+    /// A primal active-set method has no polynomial bound in theory; 3n + 8 is a cap, checked
+    /// by the seeded 10⁵-tick soak (`tests/active_set.rs`, sizes up to 12 × 32, warm and cold
+    /// starts; worst share 60 %, median tick 1 iteration) and by an adversarial search over
+    /// every size the C ABI accepts (`examples/bound_search.rs`, up to 32 × 64: degenerate J,
+    /// demands far outside the box, sides that flip, warm starts from unrelated problems;
+    /// worst share 86 %). Neither reaches it.
     pub const fn iteration_bound(n: usize) -> usize {
         3 * n + 8
     }
@@ -858,9 +862,14 @@ fn residual_any(a: &[f64], u: &[f64], sv: &[f64], e: &mut [f64]) {
     }
 }
 
-/// How many projected steps a tick may take (see the [module docs](self)): enough to recover
-/// from a poor start, few enough that the worst tick stays within the stated bound.
+/// How many projected steps a tick may take whether or not they lower the cost (see the
+/// [module docs](self)); later ones must lower it.
 const PROJECTED_STEPS: usize = 2;
+
+/// A projected step past [`PROJECTED_STEPS`] is priced only when the answer leaves the box at
+/// this many actuators: with two or three the ratio test's single steps cost little, and pricing
+/// every such step cost the soak's mean tick 6 % (4: 2.6 %).
+const PRICED_PROJECTION_MISSES: usize = 4;
 
 /// A warm start whose first subproblem leaves the box on this many actuators or more is taken
 /// for a previous tick unrelated to this one, and the tick restarts from the violators. Along
@@ -965,6 +974,9 @@ where
     out_scratch: Vec<f64>,
     /// The R anchor u_p (clamp(q) in the paper's form).
     anchor: Vec<f64>,
+    /// A projected step's candidate iterate (n) and its output residual (m), to price it.
+    trial: Vec<f64>,
+    trial_e: Vec<f64>,
     /// LDLᵀ factor of H_FF in the order of `free` (leading dimension n): L below the diagonal,
     /// D on it.
     l: Vec<f64>,
@@ -1050,6 +1062,8 @@ where
             sv: vec![0.0; m],
             out_scratch: vec![0.0; m],
             anchor: vec![0.0; n],
+            trial: vec![0.0; n],
+            trial_e: vec![0.0; m],
             l: vec![0.0; n * n],
             inv_diag: vec![0.0; n],
             free: Vec::with_capacity(n),
@@ -1436,6 +1450,33 @@ where
         ldlt_solve(&self.l, n, k, &self.inv_diag, &mut self.x);
     }
 
+    /// Whether clamping the subproblem's answer into the box lowers the cost strictly: past
+    /// the first [`PROJECTED_STEPS`], a projected step is taken only then, so that the cost
+    /// falls at every step and no working set can repeat.
+    fn projection_descends(&mut self, lo: &[f64], hi: &[f64]) -> bool {
+        self.trial.copy_from_slice(&self.u);
+        for (t, &i) in self.free.iter().enumerate() {
+            self.trial[i] = self.x[t].clamp(lo[i], hi[i]);
+        }
+        let r = self.weights.r().as_slice();
+        let cost = |u: &[f64], e: &mut [f64], a: &[f64], sv: &[f64], anchor: &[f64]| {
+            residual_any(a, u, sv, e);
+            let fit: f64 = e.iter().map(|v| v * v).sum();
+            let pull: f64 = u
+                .iter()
+                .zip(anchor)
+                .zip(r)
+                .map(|((u, p), r)| r * (u - p) * (u - p))
+                .sum();
+            fit + pull
+        };
+        let m = self.m();
+        let (a, sv, anchor) = (&self.a[..], &self.sv[..m], &self.anchor[..]);
+        let now = cost(&self.u, &mut self.trial_e, a, sv, anchor);
+        let then = cost(&self.trial, &mut self.trial_e, a, sv, anchor);
+        then < now * (1.0 - 1e-12)
+    }
+
     /// The output residual A·u − √Q v into `out_scratch`.
     fn residual(&mut self) {
         let m = self.m();
@@ -1577,7 +1618,10 @@ where
             if iterations == 1 && self.seeded >= SEEDS_TO_PRICE && misses > 0 && self.release_wrong_seeds(iterations)? {
                 continue;
             }
-            if misses >= 2 && projections < PROJECTED_STEPS {
+            if misses >= 2
+                && (projections < PROJECTED_STEPS
+                    || (misses >= PRICED_PROJECTION_MISSES && self.projection_descends(lo, hi)))
+            {
                 projections += 1;
                 // A projected first step: the start need not be a descent step, only
                 // admissible, so the first subproblem's answer is clamped into the box and every

@@ -16,6 +16,7 @@
 //!   thread, for the tests that prove a tick allocates nothing (each test binary installs it
 //!   with `#[global_allocator]`).
 
+pub mod bound_search;
 pub mod lexkkt;
 pub mod linalg;
 pub mod trajectory;
