@@ -2,7 +2,7 @@
 //!
 //! ```sh
 //! cargo bench -p windup --bench ticks
-//! cargo run --release --example bench_report
+//! cargo run --release -p windup --example bench_report
 //! ```
 
 use std::collections::BTreeMap;

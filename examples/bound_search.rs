@@ -4,7 +4,7 @@
 //! `Prioritized::iteration_bound`). The draws are described in `windup_testkit::bound_search`.
 //!
 //! ```sh
-//! cargo run --release --example bound_search -- [PROBLEMS_PER_SIZE] [SEED]
+//! cargo run --release -p windup --example bound_search -- [PROBLEMS_PER_SIZE] [SEED]
 //! ```
 //!
 //! Prints one row per size, family and allocator: the worst and median iteration count, the cap,

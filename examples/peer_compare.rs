@@ -2,9 +2,9 @@
 //! and write those problems for the peer, so that both can be compared in one run.
 //!
 //! ```sh
-//! cargo run --release --example peer_compare -- export problems.txt   # the families as text
-//! cargo run --release --example peer_compare -- time ours.csv         # our per-problem medians
-//! cargo run --release --example peer_compare -- table ours.csv peer.csv [peer-warm.csv]
+//! cargo run --release -p windup --example peer_compare -- export problems.txt   # the families as text
+//! cargo run --release -p windup --example peer_compare -- time ours.csv         # our per-problem medians
+//! cargo run --release -p windup --example peer_compare -- table ours.csv peer.csv [peer-warm.csv]
 //! ```
 //!
 //! `table` also takes comma-separated lists of runs (`ours1.csv,ours2.csv`): per problem it

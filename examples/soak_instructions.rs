@@ -4,7 +4,7 @@
 //! for `valgrind --tool=callgrind`, which counts instructions repeatably on a shared machine.
 //!
 //! ```sh
-//! cargo build --release --example soak_instructions
+//! cargo build --release -p windup --example soak_instructions
 //! B=target/release/examples/soak_instructions
 //! $B rank                        # the worst tick (most iterations) and a median tick (by time)
 //! valgrind --tool=callgrind $B replay TICK 200   # minus the same with 0: instructions of TICK

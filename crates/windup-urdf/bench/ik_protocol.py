@@ -37,6 +37,11 @@ try:
 except ImportError:
     TracIK = None
 
+try:  # Debian's python3-pykdl, for Debian's Python (a venv with --system-site-packages)
+    import PyKDL as kdl
+except ImportError:
+    kdl = None
+
 # (name, URDF inside example-robot-data, base link, tip link)
 ROBOTS = [
     ("Panda", "panda_description/urdf/panda.urdf", "panda_link0", "panda_link8"),
@@ -81,6 +86,72 @@ class Judge:
                 self.q[i] = v
         pin.framesForwardKinematics(self.model, self.data, self.q)
         return (self.data.oMf[self.base].inverse() * self.data.oMf[self.tip]).homogeneous
+
+
+def kdl_chain(path: str, base: str, tip: str):
+    """The KDL chain base -> tip of a URDF file, built as kdl_parser builds it: each joint's
+    origin as its segment's tip frame, its axis turned into the parent's frame."""
+    import xml.etree.ElementTree as ET
+
+    root = ET.parse(path).getroot()
+    by_child = {j.find("child").get("link"): j for j in root.findall("joint")}
+    joints, link = [], tip
+    while link != base:
+        j = by_child[link]
+        joints.append(j)
+        link = j.find("parent").get("link")
+    chain = kdl.Chain()
+    for j in reversed(joints):
+        o = j.find("origin")
+        xyz = [float(v) for v in (o.get("xyz", "0 0 0") if o is not None else "0 0 0").split()]
+        rpy = [float(v) for v in (o.get("rpy", "0 0 0") if o is not None else "0 0 0").split()]
+        frame = kdl.Frame(kdl.Rotation.RPY(*rpy), kdl.Vector(*xyz))
+        kind = j.get("type")
+        if kind in ("revolute", "continuous", "prismatic"):
+            a = j.find("axis")
+            axis = [float(v) for v in (a.get("xyz") if a is not None else "1 0 0").split()]
+            axis = frame.M * kdl.Vector(*axis)
+            jtype = kdl.Joint.TransAxis if kind == "prismatic" else kdl.Joint.RotAxis
+            joint = kdl.Joint(j.get("name"), frame.p, axis, jtype)
+        else:
+            joint = kdl.Joint(j.get("name"), kdl.Joint.Fixed)
+        chain.addSegment(kdl.Segment(j.find("child").get("link"), joint, frame))
+    return chain
+
+
+def kdl_solver(path, base, tip, lo, hi):
+    """KDL's Newton–Raphson solver with joint limits, and a solve with random restarts inside the
+    limits until the timeout (TRAC-IK's protocol for KDL)."""
+    chain = kdl_chain(path, base, tip)
+    n = chain.getNrOfJoints()
+    big = 1e6
+    qmin, qmax = kdl.JntArray(n), kdl.JntArray(n)
+    for i in range(n):
+        qmin[i], qmax[i] = max(lo[i], -big), min(hi[i], big)
+    fk = kdl.ChainFkSolverPos_recursive(chain)
+    vel = kdl.ChainIkSolverVel_pinv(chain)
+    ik = kdl.ChainIkSolverPos_NR_JL(chain, qmin, qmax, fk, vel, 100, TOLERANCE)
+    # KDL's solvers hold references to these: they must outlive this function.
+    alive = (chain, qmin, qmax, fk, vel)
+    draw_lo, draw_hi = np.maximum(lo, -np.pi), np.minimum(hi, np.pi)
+
+    def solve(t: np.ndarray, seed: np.ndarray, rng) -> np.ndarray | None:
+        rot = kdl.Rotation(*[float(v) for v in t[:3, :3].ravel()])
+        target = kdl.Frame(rot, kdl.Vector(*[float(v) for v in t[:3, 3]]))
+        assert alive
+        start, out = kdl.JntArray(n), kdl.JntArray(n)
+        q0 = seed
+        deadline = time.perf_counter() + TIMEOUT
+        while True:
+            for i in range(n):
+                start[i] = q0[i]
+            if ik.CartToJnt(start, target, out) >= 0:
+                return np.array([out[i] for i in range(n)])
+            if time.perf_counter() >= deadline:
+                return None
+            q0 = rng.uniform(draw_lo, draw_hi)
+
+    return solve
 
 
 def pose_error(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
@@ -148,6 +219,20 @@ def run(poses: int, seed: int) -> list[dict]:
                 row["trac_ik"] = (ok / poses, total / poses)
             except Exception as e:  # a chain TRAC-IK's URDF reader refuses
                 row["trac_ik_error"] = f"{type(e).__name__}: {e}"
+        if kdl is not None:
+            solve = kdl_solver(path, base, tip, lo, hi)
+            kdl_rng = np.random.default_rng(seed + 1)
+            ok, total = 0, 0.0
+            for t in targets:
+                t0 = time.perf_counter()
+                q = solve(t, mid, kdl_rng)
+                total += time.perf_counter() - t0
+                if q is None:
+                    continue
+                p, o = pose_error(judge.pose(q), t)
+                if inside(q, lo, hi) and p <= np.sqrt(3) * TOLERANCE and o <= np.sqrt(3) * TOLERANCE:
+                    ok += 1
+            row["kdl"] = (ok / poses, total / poses)
         rows.append(row)
         print(f"{name}: done", file=sys.stderr, flush=True)
     return rows
@@ -158,8 +243,8 @@ def table(rows: list[dict], poses: int) -> str:
         f"{poses} poses per robot, tolerance {TOLERANCE:g}, timeout {TIMEOUT * 1e3:g} ms, "
         f"{platform.processor() or platform.machine()}, windup {windup.__version__}",
         "",
-        "| robot | joints | windup solve rate | windup mean time | iterations / restarts per solve | TRAC-IK solve rate | TRAC-IK mean time |",
-        "|---|---|---|---|---|---|---|",
+        "| robot | joints | windup solve rate | windup mean time | iterations / restarts per solve | TRAC-IK solve rate | TRAC-IK mean time | KDL solve rate | KDL mean time |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         rate, t, it, rs = r["windup"]
@@ -168,8 +253,13 @@ def table(rows: list[dict], poses: int) -> str:
             peer = f"{100 * tr:.2f} % | {tt * 1e3:.3f} ms"
         else:
             peer = f"{r.get('trac_ik_error', 'not installed')} | –"
+        if "kdl" in r:
+            kr, kt = r["kdl"]
+            kdl_cols = f"{100 * kr:.2f} % | {kt * 1e3:.3f} ms"
+        else:
+            kdl_cols = "not installed | –"
         out.append(
-            f"| {r['robot']} | {r['dof']} | {100 * rate:.2f} % | {t * 1e3:.3f} ms | {it:.1f} / {rs:.2f} | {peer} |"
+            f"| {r['robot']} | {r['dof']} | {100 * rate:.2f} % | {t * 1e3:.3f} ms | {it:.1f} / {rs:.2f} | {peer} | {kdl_cols} |"
         )
     gap = max(r["fk_gap"] for r in rows)
     out.append("")
