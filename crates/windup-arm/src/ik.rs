@@ -191,7 +191,8 @@ where
 
     let mut pose = plant.forward_and_effectiveness(&q, &mut j);
     let (mut cost, mut p, mut o) = measure(&pose, &mut e);
-    let mut best = (cost, q.clone(), p, o);
+    // The best point of every attempt so far: its cost, q, and the two error norms.
+    let (mut best, mut best_q) = ((cost, p, o), q.clone());
     let (mut iterations, mut restarts, mut attempt) = (0, 0, 0);
     // Damping relative to the scale of JᵀQJ, so that it means the same on any arm.
     let mut lambda = 1e-3;
@@ -245,16 +246,18 @@ where
             (cost, p, o) = (trial_cost, tp, to);
             lambda = (lambda / 10.0).max(1e-12);
             if cost < best.0 {
-                best = (cost, q.clone(), p, o);
+                best = (cost, p, o);
+                best_q.copy_from(&q);
             }
         } else {
             lambda *= 10.0;
         }
     }
     if cost < best.0 || met(p, o) {
-        best = (cost, q.clone(), p, o);
+        best = (cost, p, o);
+        best_q.copy_from(&q);
     }
-    let (_, mut q, p, o) = best;
+    let ((_, p, o), mut q) = (best, best_q);
     for i in 0..n {
         if !lower[i].is_finite() && !upper[i].is_finite() {
             q[i] = wrap(q[i]);
