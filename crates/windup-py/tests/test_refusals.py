@@ -2,7 +2,6 @@
 and, where it helps, listing what is valid."""
 
 import pathlib
-import re
 
 import numpy as np
 import pytest

@@ -371,7 +371,7 @@ def fly(
 
 def tilt(qpos: np.ndarray) -> np.ndarray:
     """Angle between body z and world z (rad), from the engine's quaternions."""
-    w, x, y, z = qpos[:, 3], qpos[:, 4], qpos[:, 5], qpos[:, 6]
+    x, y = qpos[:, 4], qpos[:, 5]  # the quaternion (w, x, y, z) is qpos[3:7]
     cos = 1.0 - 2.0 * (x * x + y * y)
     return np.arccos(np.clip(cos, -1.0, 1.0))
 
