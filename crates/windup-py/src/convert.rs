@@ -4,7 +4,7 @@ use std::borrow::Cow;
 use std::fmt::Display;
 
 use numpy::{AllowTypeChange, PyArray1, PyArrayLike1, PyArrayLike2};
-use pyo3::exceptions::PyValueError;
+use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 
 /// A vector argument: a float64 array, or anything numpy turns into one.
@@ -54,4 +54,21 @@ impl<'py, T: numpy::Element + Copy> IntoPyObject<'py> for &Array1<T> {
     fn into_pyobject(self, py: Python<'py>) -> Result<Self::Output, Self::Error> {
         Ok(PyArray1::from_slice(py, &self.0))
     }
+}
+
+/// A matrix argument read by name: an array of the wrong dimension is refused naming the
+/// argument and the dimension numpy read (the conversion's own error names neither).
+pub fn matrix_arg<'py>(name: &str, v: &Bound<'py, PyAny>) -> PyResult<Matrix<'py>> {
+    v.extract().map_err(|e: PyErr| {
+        let ndim = v
+            .py()
+            .import("numpy")
+            .and_then(|np| np.call_method1("asarray", (v,)))
+            .and_then(|a| a.getattr("ndim"))
+            .and_then(|d| d.extract::<usize>());
+        match ndim {
+            Ok(d) if d != 2 => PyTypeError::new_err(format!("{name} must be a 2-D array (rows × columns), got {d}-D")),
+            _ => PyTypeError::new_err(format!("{name}: {e}")),
+        }
+    })
 }

@@ -7,7 +7,7 @@ use pyo3::types::PyDict;
 use windup_core::{Bounds, Limit, LinearPlant, Weights};
 use windup_horizon::{HorizonSettings, PlanLimits};
 
-use crate::convert::{entries, optional, value_error, Matrix, Vector};
+use crate::convert::{entries, matrix_arg, optional, value_error, Matrix, Vector};
 use crate::solve::Allocation;
 
 /// Plans `horizon` ticks of a linear plant y = J·u each tick against the position range and the
@@ -32,7 +32,7 @@ impl HorizonAllocator {
     #[pyo3(signature = (J, Q, R, dt, lower, upper, *, rate=None, acceleration=None, horizon=10, max_iterations=None))]
     #[allow(non_snake_case, clippy::too_many_arguments)]
     fn new(
-        J: Matrix<'_>,
+        J: Bound<'_, PyAny>,
         Q: Vector<'_>,
         R: Vector<'_>,
         dt: f64,
@@ -43,6 +43,7 @@ impl HorizonAllocator {
         horizon: usize,
         max_iterations: Option<usize>,
     ) -> PyResult<Self> {
+        let J = matrix_arg("J", &J)?;
         let j = J.as_array();
         let (m, n) = j.dim();
         let j = DMatrix::from_fn(m, n, |r, c| j[(r, c)]);

@@ -11,7 +11,7 @@ use rayon::prelude::*;
 use windup_core::{ActiveSetSettings, OrderPolicy, Side, TickStatus, WarmStart, WindupSettings};
 use windup_solve::{AirmodeArg, Input, LevelOut, Method, SolveError, Solver};
 
-use crate::convert::{entries, optional, value_error, Array1, Matrix, Vector};
+use crate::convert::{entries, matrix_arg, optional, value_error, Array1, Matrix, Vector};
 
 /// Outcome names, indexed by [`BatchResult`]'s status codes.
 pub fn status_names() -> Vec<&'static str> {
@@ -313,7 +313,7 @@ fn load_jacobian(solver: &mut Solver, name: &str, j: ArrayView2<'_, f64>) -> PyR
 #[allow(non_snake_case, clippy::too_many_arguments)]
 pub fn solve(
     py: Python<'_>,
-    J: Matrix<'_>,
+    J: Bound<'_, PyAny>,
     Q: Vector<'_>,
     R: Vector<'_>,
     command: Option<Vector<'_>>,
@@ -330,7 +330,7 @@ pub fn solve(
     let method = Method::from_name(method).map_err(value_error)?;
     let (q, r) = (entries(&Q), entries(&R));
     let problem = Given {
-        j: J,
+        j: matrix_arg("J", &J)?,
         command,
         target,
         preferred,
@@ -517,7 +517,7 @@ impl Allocator {
     fn allocate(
         &mut self,
         py: Python<'_>,
-        J: Matrix<'_>,
+        J: Bound<'_, PyAny>,
         command: Option<Vector<'_>>,
         target: Option<Vector<'_>>,
         preferred: Option<Vector<'_>>,
@@ -525,7 +525,7 @@ impl Allocator {
         upper: Vector<'_>,
     ) -> PyResult<Allocation> {
         let problem = Given {
-            j: J,
+            j: matrix_arg("J", &J)?,
             command,
             target,
             preferred,

@@ -78,3 +78,15 @@ def test_one_status_vocabulary_across_solve_and_solve_batch():
                                lower=[-1, -1], upper=[1, 1])
     assert windup.STATUS[batch.status[0]] == one.status
     assert set(windup.STATUS) >= {"unsaturated", "compensated", "exhausted", "clipped", "iteration-limit"}
+
+
+@pytest.mark.parametrize("J, ndim", [([1.0, 2.0], 1), (np.ones((1, 1, 2)), 3)])
+def test_a_jacobian_of_the_wrong_dimension_is_named(J, ndim):
+    kw = dict(Q=[1], R=[1, 1], command=[0, 0], lower=[-1, -1], upper=[1, 1])
+    message = rf"J must be a 2-D array \(rows × columns\), got {ndim}-D"
+    with pytest.raises(TypeError, match=message):
+        windup.solve(J, **kw)
+    with pytest.raises(TypeError, match=message):
+        windup.Allocator(Q=[1], R=[1, 1]).allocate(J, command=[0, 0], lower=[-1, -1], upper=[1, 1])
+    with pytest.raises(TypeError, match=message):
+        windup.HorizonAllocator(J, [1], [1, 1], 0.02, [-1, -1], [1, 1])
