@@ -8,13 +8,13 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use nalgebra::{DVector, Dyn};
 use proptest::prelude::{prop_assert, prop_assert_ne};
-use proptest::test_runner::{Config, RngAlgorithm, TestCaseError, TestRng, TestRunner};
+use proptest::test_runner::TestCaseError;
 use windup_core::{
     ActiveSetSettings, ActiveSetWls, Allocate, Allocation, Bounds, Level, Limit, Prioritized, PrioritizedSettings,
     Problem, TickPath, TickStatus, WarmStart, Weights,
 };
 use windup_testkit::lexkkt::{projected_spreads, LexProblem};
-use windup_testkit::trajectory::{trajectory, Trajectory};
+use windup_testkit::trajectory::{runner, trajectory, Trajectory};
 
 /// The rank tolerance τ of the default settings: answers whose decided matrices have a
 /// singular value (relative to the level's largest) within 100× of it either way are excepted
@@ -154,16 +154,6 @@ fn cases() -> u32 {
         .ok()
         .and_then(|v| v.parse().ok())
         .unwrap_or(1000)
-}
-
-/// A runner with a fixed seed, so that CI draws the same trajectories every run.
-fn runner(cases: u32) -> TestRunner {
-    let config = Config {
-        cases,
-        failure_persistence: None,
-        ..Config::default()
-    };
-    TestRunner::new_with_rng(config, TestRng::deterministic_rng(RngAlgorithm::ChaCha))
 }
 
 #[test]

@@ -5,10 +5,10 @@
 
 use nalgebra::Dyn;
 use proptest::prelude::{prop_assert, prop_assert_ne};
-use proptest::test_runner::{Config, RngAlgorithm, TestCaseError, TestRng, TestRunner};
+use proptest::test_runner::TestCaseError;
 use windup_core::{ActiveSetSettings, Allocate, Allocation, Bounds, Limit, Problem, TickStatus, WarmStart, Weights};
 use windup_faer::faer_active_set;
-use windup_testkit::trajectory::{trajectory, Trajectory};
+use windup_testkit::trajectory::{runner, trajectory, Trajectory};
 
 const SPREADS: &[f64] = &[1.0, 0.3, 1e-2, 1e-4, 1e-6, 1e-8];
 
@@ -37,16 +37,6 @@ fn warm_equals_cold(t: &Trajectory) -> Result<(), TestCaseError> {
         );
     }
     Ok(())
-}
-
-/// A runner with a fixed seed, so that CI draws the same trajectories every run.
-fn runner(cases: u32) -> TestRunner {
-    let config = Config {
-        cases,
-        failure_persistence: None,
-        ..Config::default()
-    };
-    TestRunner::new_with_rng(config, TestRng::deterministic_rng(RngAlgorithm::ChaCha))
 }
 
 #[test]

@@ -5,6 +5,7 @@
 
 use nalgebra::{DMatrix, DVector};
 use proptest::prelude::*;
+use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
 
 /// How J moves along the run.
 #[derive(Debug, Clone, PartialEq)]
@@ -237,4 +238,15 @@ pub fn draw((m, n, motion, seed): (usize, usize, u8, u64), ticks: usize, scaled:
             draw: (m, n, motion_code, seed),
         }
     }
+}
+
+/// A runner of `cases` trajectories with a fixed seed, so that CI draws the same ones every run
+/// (and no failure file is written).
+pub fn runner(cases: u32) -> TestRunner {
+    let config = Config {
+        cases,
+        failure_persistence: None,
+        ..Config::default()
+    };
+    TestRunner::new_with_rng(config, TestRng::deterministic_rng(RngAlgorithm::ChaCha))
 }
