@@ -65,7 +65,6 @@
 //! The iterate is admissible at every iteration, so a hit iteration cap
 //! ([`TickStatus::IterationLimit`](crate::TickStatus::IterationLimit)) still returns an admissible command: the best found.
 
-use crate::math::sqrt;
 use alloc::{vec, vec::Vec};
 use core::fmt::Debug;
 
@@ -74,6 +73,7 @@ use nalgebra::{allocator::Allocator, DefaultAllocator, Dim, OVector};
 use crate::allocator::{Allocates, ControlAllocator, Demand, Draft, Problem, Saturation, Solved};
 use crate::bounds::{Bounds, Side};
 use crate::error::{SetupError, TickError};
+use crate::real::Real;
 use crate::weights::Weights;
 
 /// Where a tick's working set starts.
@@ -95,31 +95,44 @@ pub enum WarmStart {
 
 /// Settings of [`ActiveSetWls`].
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ActiveSetSettings {
+pub struct ActiveSetSettings<T: Real = f64> {
     max_iterations: Option<usize>,
-    kkt_tolerance: f64,
-    boundary_tolerance: f64,
+    kkt_tolerance: T,
+    boundary_tolerance: T,
     warm_start: WarmStart,
 }
 
-impl Default for ActiveSetSettings {
+impl<T: Real> Default for ActiveSetSettings<T> {
     fn default() -> Self {
         Self {
             max_iterations: None,
-            kkt_tolerance: 1e-12,
-            boundary_tolerance: 1e-12,
+            kkt_tolerance: T::TOLERANCE,
+            boundary_tolerance: T::TOLERANCE,
             warm_start: WarmStart::PreviousTick,
         }
     }
 }
 
-impl ActiveSetSettings {
+impl<T: Real> ActiveSetSettings<T> {
     /// The iteration cap (subproblem solves per tick) set with [`Self::with_max_iterations`];
-    /// `None` means [`Self::iteration_bound`] of the tick's size.
+    /// `None` means [`ActiveSetSettings::iteration_bound`] of the tick's size.
     pub fn max_iterations(&self) -> Option<usize> {
         self.max_iterations
     }
 
+    /// The cap a tick with `n` actuators runs under.
+    pub fn cap(&self, n: usize) -> usize {
+        self.max_iterations.unwrap_or(ActiveSetSettings::iteration_bound(n))
+    }
+
+    /// Cap the iterations per tick (≥ 1).
+    pub fn with_max_iterations(mut self, max_iterations: usize) -> Result<Self, SetupError> {
+        self.max_iterations = Some(SetupError::iteration_cap(max_iterations)?);
+        Ok(self)
+    }
+}
+
+impl ActiveSetSettings {
     /// The iteration bound for `n` actuators, the default cap: no tick takes more subproblem
     /// solves. At the bound the tick returns its best admissible iterate with
     /// [`TickStatus::IterationLimit`](crate::TickStatus::IterationLimit).
@@ -133,29 +146,18 @@ impl ActiveSetSettings {
     pub const fn iteration_bound(n: usize) -> usize {
         3 * n + 8
     }
-
-    /// The cap a tick with `n` actuators runs under.
-    pub fn cap(&self, n: usize) -> usize {
-        self.max_iterations.unwrap_or(Self::iteration_bound(n))
-    }
-
-    /// Cap the iterations per tick (≥ 1).
-    pub fn with_max_iterations(mut self, max_iterations: usize) -> Result<Self, SetupError> {
-        self.max_iterations = Some(SetupError::iteration_cap(max_iterations)?);
-        Ok(self)
-    }
 }
 
-crate::settings_accessors!(ActiveSetSettings {
+crate::settings_accessors!(@[T: Real] ActiveSetSettings<T> {
     /// Relative tolerance on the multipliers: a held bound is released when its multiplier is
     /// below −tolerance · (max|b| + max H_ii · max|u|).
-    fn kkt_tolerance -> f64;
+    fn kkt_tolerance -> T;
     /// Set the relative multiplier tolerance (finite, ≥ 0).
     fn with_kkt_tolerance = |t| SetupError::non_negative("kkt_tolerance", t);
 
     /// How far outside its box (actuator units) a subproblem solution may lie and still count as
     /// inside (round-off); the final clamp removes at most this much.
-    fn boundary_tolerance -> f64;
+    fn boundary_tolerance -> T;
     /// Set the boundary tolerance (actuator units, finite, ≥ 0).
     fn with_boundary_tolerance = |t| SetupError::non_negative("boundary_tolerance", t);
 
@@ -169,17 +171,17 @@ crate::settings_accessors!(ActiveSetSettings {
 /// can replace them; everything else in [`ActiveSetWls`] is O(mn + k²) per iteration.
 ///
 /// Matrices are column-major slices.
-pub trait DenseKernels: Debug {
+pub trait DenseKernels<T: Real = f64>: Debug {
     /// Write the lower triangle of A_FᵀA_F + diag(r_F) (k × k) into the leading block of `l`
     /// (leading dimension `ld`), where `a_free` holds the k free columns of A (m × k).
-    fn free_block(&mut self, a_free: &[f64], m: usize, k: usize, r_free: &[f64], l: &mut [f64], ld: usize);
+    fn free_block(&mut self, a_free: &[T], m: usize, k: usize, r_free: &[T], l: &mut [T], ld: usize);
 
     /// Factor the leading k × k block of `l` (leading dimension `ld`, lower triangle read and
     /// written) in place as L·D·Lᵀ: L unit lower triangular in the strict lower triangle, D on
     /// the diagonal; write 1 / D_jj into `inv_d[..k]`. Returns false if the block is not
     /// numerically positive definite. (No square roots: the factor's critical path is one
     /// division per column.)
-    fn ldlt(&mut self, l: &mut [f64], ld: usize, k: usize, inv_d: &mut [f64]) -> bool;
+    fn ldlt(&mut self, l: &mut [T], ld: usize, k: usize, inv_d: &mut [T]) -> bool;
 
     /// [`DenseKernels::free_block`] for the columns `free` of A (m × n, column-major) and the
     /// entries `free` of r: by default they are gathered into the scratch `a_free` (m × n) and
@@ -190,12 +192,12 @@ pub trait DenseKernels: Debug {
     #[allow(clippy::too_many_arguments)]
     fn free_block_of(
         &mut self,
-        a: &[f64],
+        a: &[T],
         m: usize,
         free: &[usize],
-        r: &[f64],
-        scratch: (&mut [f64], &mut [f64]),
-        l: &mut [f64],
+        r: &[T],
+        scratch: (&mut [T], &mut [T]),
+        l: &mut [T],
         ld: usize,
     ) {
         gathered_free_block(self, a, m, free, r, scratch, l, ld);
@@ -205,14 +207,14 @@ pub trait DenseKernels: Debug {
 /// [`DenseKernels::free_block_of`] by gathering the free columns of A and entries of r into
 /// `scratch`, then [`DenseKernels::free_block`].
 #[allow(clippy::too_many_arguments)]
-fn gathered_free_block<K: DenseKernels + ?Sized>(
+fn gathered_free_block<T: Real, K: DenseKernels<T> + ?Sized>(
     kernels: &mut K,
-    a: &[f64],
+    a: &[T],
     m: usize,
     free: &[usize],
-    r: &[f64],
-    scratch: (&mut [f64], &mut [f64]),
-    l: &mut [f64],
+    r: &[T],
+    scratch: (&mut [T], &mut [T]),
+    l: &mut [T],
     ld: usize,
 ) {
     let (a_free, r_free) = scratch;
@@ -227,6 +229,12 @@ fn gathered_free_block<K: DenseKernels + ?Sized>(
 /// `$f::<K>$args` for a run-time `$k` among the listed sizes (compile-time loop bounds, which
 /// unroll), else the further arms: the one dispatch behind [`small_sizes!`] and [`mid_sizes!`].
 macro_rules! const_sizes {
+    ($k:expr, $f:ident::<_> $args:tt, [$($n:literal)*], $($pat:pat => $e:expr),*) => {
+        match $k {
+            $($n => $f::<_, $n> $args,)*
+            $($pat => $e),*
+        }
+    };
     ($k:expr, $f:ident $args:tt, [$($n:literal)*], $($pat:pat => $e:expr),*) => {
         match $k {
             $($n => $f::<$n> $args,)*
@@ -237,6 +245,9 @@ macro_rules! const_sizes {
 
 /// `$f::<K>($args)` for a run-time `$k` of 1 to 8, `$zero` for 0 and `$other` beyond 8.
 macro_rules! small_sizes {
+    ($k:expr, $f:ident::<_> $args:tt, $zero:expr, $other:expr) => {
+        $crate::active_set::const_sizes!($k, $f::<_> $args, [1 2 3 4 5 6 7 8], 0 => $zero, _ => $other)
+    };
     ($k:expr, $f:ident $args:tt, $zero:expr, $other:expr) => {
         $crate::active_set::const_sizes!($k, $f $args, [1 2 3 4 5 6 7 8], 0 => $zero, _ => $other)
     };
@@ -247,6 +258,9 @@ pub(crate) use {const_sizes, small_sizes};
 /// [`small_sizes!`]'s next range, 9 to 16, for the factor's kernels: a 6 × 12 tick holds about
 /// three bounds, so its free block is 9 to 12 actuators.
 macro_rules! mid_sizes {
+    ($k:expr, $f:ident::<_> $args:tt, $other:expr) => {
+        $crate::active_set::const_sizes!($k, $f::<_> $args, [9 10 11 12 13 14 15 16], _ => $other)
+    };
     ($k:expr, $f:ident $args:tt, $other:expr) => {
         $crate::active_set::const_sizes!($k, $f $args, [9 10 11 12 13 14 15 16], _ => $other)
     };
@@ -257,10 +271,10 @@ macro_rules! mid_sizes {
 #[derive(Debug, Clone, Copy, Default)]
 pub struct PlainKernels;
 
-impl DenseKernels for PlainKernels {
+impl<T: Real> DenseKernels<T> for PlainKernels {
     #[inline]
-    fn free_block(&mut self, a_free: &[f64], m: usize, k: usize, r_free: &[f64], l: &mut [f64], ld: usize) {
-        small_sizes!(k, free_block_k(a_free, m, r_free, l, ld), {}, {
+    fn free_block(&mut self, a_free: &[T], m: usize, k: usize, r_free: &[T], l: &mut [T], ld: usize) {
+        small_sizes!(k, free_block_k::<_>(a_free, m, r_free, l, ld), {}, {
             for (c, ac) in a_free.chunks_exact(m).take(k).enumerate() {
                 for (r, ar) in a_free.chunks_exact(m).take(k).enumerate().skip(c) {
                     l[r + c * ld] = dot(ar, ac);
@@ -271,29 +285,29 @@ impl DenseKernels for PlainKernels {
     }
 
     #[inline]
-    fn ldlt(&mut self, l: &mut [f64], ld: usize, k: usize, inv_d: &mut [f64]) -> bool {
+    fn ldlt(&mut self, l: &mut [T], ld: usize, k: usize, inv_d: &mut [T]) -> bool {
         // Small blocks get loop nests of constant bounds, which the compiler unrolls.
-        small_sizes!(k, ldlt_k(l, ld, inv_d), true, ldlt_mid(l, ld, k, inv_d))
+        small_sizes!(k, ldlt_k::<_>(l, ld, inv_d), true, ldlt_mid(l, ld, k, inv_d))
     }
 
     // Twin of the trait's `free_block_of` above (the signature): see there.
     #[inline]
     fn free_block_of(
         &mut self,
-        a: &[f64],
+        a: &[T],
         m: usize,
         free: &[usize],
-        r: &[f64],
-        scratch: (&mut [f64], &mut [f64]),
-        l: &mut [f64],
+        r: &[T],
+        scratch: (&mut [T], &mut [T]),
+        l: &mut [T],
         ld: usize,
     ) {
-        small_sizes!(free.len(), free_block_of_k(a, m, free, r, l, ld), {}, {
+        small_sizes!(free.len(), free_block_of_k::<_>(a, m, free, r, l, ld), {}, {
             // Up to 16 outputs the columns are read in place with a constant length; beyond,
             // contiguous copies make the O(m·k²) products cheaper than indexing scattered ones
             // (measured at 12 × 32, 2 % fewer instructions, before 12 outputs had constant sizes).
-            small_sizes!(m, free_block_of_m(a, free, r, l, ld), {}, {
-                mid_sizes!(m, free_block_of_m(a, free, r, l, ld), {
+            small_sizes!(m, free_block_of_m::<_>(a, free, r, l, ld), {}, {
+                mid_sizes!(m, free_block_of_m::<_>(a, free, r, l, ld), {
                     gathered_free_block(self, a, m, free, r, scratch, l, ld)
                 })
             })
@@ -303,7 +317,7 @@ impl DenseKernels for PlainKernels {
 
 /// [`PlainKernels::free_block_of`] for K free columns known at compile time.
 #[inline(always)]
-fn free_block_of_k<const K: usize>(a: &[f64], m: usize, free: &[usize], r: &[f64], l: &mut [f64], ld: usize) {
+fn free_block_of_k<T: Real, const K: usize>(a: &[T], m: usize, free: &[usize], r: &[T], l: &mut [T], ld: usize) {
     let free: &[usize; K] = free.try_into().expect("K free columns");
     let col = |i: usize| &a[i * m..(i + 1) * m];
     for c in 0..K {
@@ -318,12 +332,12 @@ fn free_block_of_k<const K: usize>(a: &[f64], m: usize, free: &[usize], r: &[f64
 /// [`PlainKernels::free_block_of`] for M outputs known at compile time and any number of free
 /// columns: one dispatch on M for the whole block, not one per product.
 #[inline(never)]
-fn free_block_of_m<const M: usize>(a: &[f64], free: &[usize], r: &[f64], l: &mut [f64], ld: usize) {
-    let col = |i: usize| -> &[f64; M] { a[i * M..(i + 1) * M].try_into().expect("M rows") };
+fn free_block_of_m<T: Real, const M: usize>(a: &[T], free: &[usize], r: &[T], l: &mut [T], ld: usize) {
+    let col = |i: usize| -> &[T; M] { a[i * M..(i + 1) * M].try_into().expect("M rows") };
     for (c, &i) in free.iter().enumerate() {
         let ac = col(i);
         for (row, &j) in free.iter().enumerate().skip(c) {
-            l[row + c * ld] = dot_k::<M>(col(j), ac);
+            l[row + c * ld] = dot_k::<_, M>(col(j), ac);
         }
         l[c + c * ld] += r[i];
     }
@@ -331,32 +345,32 @@ fn free_block_of_m<const M: usize>(a: &[f64], free: &[usize], r: &[f64], l: &mut
 
 /// Whether an LDLᵀ pivot is usable: finite and > 0 (false for NaN).
 #[inline(always)]
-fn positive_pivot(d: f64) -> bool {
-    d > 0.0 && d < f64::INFINITY
+fn positive_pivot<T: Real>(d: T) -> bool {
+    d > T::ZERO && d < T::INFINITY
 }
 
 /// 1 / D_jj of the factor's j-th pivot, also stored in `inv_d[j]`; `None` unless the pivot is
 /// finite and > 0 (the block is not numerically positive definite).
 #[inline(always)]
-fn pivot_inverse(l: &[f64], ld: usize, j: usize, inv_d: &mut [f64]) -> Option<f64> {
+fn pivot_inverse<T: Real>(l: &[T], ld: usize, j: usize, inv_d: &mut [T]) -> Option<T> {
     let d = l[j + j * ld];
     if !positive_pivot(d) {
         return None;
     }
-    let inv = 1.0 / d;
+    let inv = T::ONE / d;
     inv_d[j] = inv;
     Some(inv)
 }
 
 /// The factor beyond the small sizes, out of line like [`ldlt_solve_mid`].
 #[inline(never)]
-fn ldlt_mid(l: &mut [f64], ld: usize, k: usize, inv_d: &mut [f64]) -> bool {
-    mid_sizes!(k, ldlt_k(l, ld, inv_d), ldlt_blocked(l, ld, k, inv_d))
+fn ldlt_mid<T: Real>(l: &mut [T], ld: usize, k: usize, inv_d: &mut [T]) -> bool {
+    mid_sizes!(k, ldlt_k::<_>(l, ld, inv_d), ldlt_blocked(l, ld, k, inv_d))
 }
 
 /// The same factor for a size known only at run time, on column slices so that the inner
 /// loops vectorise.
-fn ldlt_blocked(l: &mut [f64], ld: usize, k: usize, inv_d: &mut [f64]) -> bool {
+fn ldlt_blocked<T: Real>(l: &mut [T], ld: usize, k: usize, inv_d: &mut [T]) -> bool {
     for j in 0..k {
         let Some(inv) = pivot_inverse(l, ld, j, inv_d) else {
             return false;
@@ -366,7 +380,7 @@ fn ldlt_blocked(l: &mut [f64], ld: usize, k: usize, inv_d: &mut [f64]) -> bool {
             let (head, tail) = l.split_at_mut(c * ld);
             let src = &head[c + j * ld..k + j * ld];
             for (dst, t) in tail[c..k].iter_mut().zip(src) {
-                *dst -= t * f;
+                *dst -= *t * f;
             }
         }
         for v in &mut l[j + 1 + j * ld..k + j * ld] {
@@ -378,7 +392,7 @@ fn ldlt_blocked(l: &mut [f64], ld: usize, k: usize, inv_d: &mut [f64]) -> bool {
 
 /// The lower triangle of A_FᵀA_F + R_F, K as for [`ldlt_k`].
 #[inline(always)]
-fn free_block_k<const K: usize>(a_free: &[f64], m: usize, r_free: &[f64], l: &mut [f64], ld: usize) {
+fn free_block_k<T: Real, const K: usize>(a_free: &[T], m: usize, r_free: &[T], l: &mut [T], ld: usize) {
     let k = K;
     for c in 0..k {
         let ac = &a_free[c * m..(c + 1) * m];
@@ -395,9 +409,9 @@ fn free_block_k<const K: usize>(a_free: &[f64], m: usize, r_free: &[f64], l: &mu
 // measured 1 % more instructions per tick).
 #[allow(clippy::needless_range_loop)]
 #[inline(always)]
-fn ldlt_k<const K: usize>(l: &mut [f64], ld: usize, inv_d: &mut [f64]) -> bool {
+fn ldlt_k<T: Real, const K: usize>(l: &mut [T], ld: usize, inv_d: &mut [T]) -> bool {
     // The block is factored in a local copy: constant indices, no bounds checks in the nest.
-    let mut b = [[0.0; K]; K];
+    let mut b = [[T::ZERO; K]; K];
     for (c, col) in b.iter_mut().enumerate() {
         if K > 8 {
             // Only the lower triangle: the upper one stays zero (see the update below).
@@ -406,13 +420,13 @@ fn ldlt_k<const K: usize>(l: &mut [f64], ld: usize, inv_d: &mut [f64]) -> bool {
             col.copy_from_slice(&l[c * ld..c * ld + K]);
         }
     }
-    let mut inv = [0.0; K];
+    let mut inv = [T::ZERO; K];
     for j in 0..K {
         let d = b[j][j];
         if !positive_pivot(d) {
             return false;
         }
-        inv[j] = 1.0 / d;
+        inv[j] = T::ONE / d;
         // A_rc −= t_r·t_c / d with t the unscaled column j; then scale it to L's column.
         for c in j + 1..K {
             let f = b[j][c] * inv[j];
@@ -444,9 +458,9 @@ fn ldlt_k<const K: usize>(l: &mut [f64], ld: usize, inv_d: &mut [f64]) -> bool {
 /// Solve L·D·Lᵀ·x = x in place for the leading k entries (unit L below the diagonal of `l`,
 /// leading dimension `ld`, 1/D in `inv`), K as for [`ldlt_k`].
 #[inline(always)]
-fn ldlt_solve_k<const K: usize>(l: &[f64], ld: usize, inv: &[f64], x: &mut [f64]) {
-    let col = |c: usize| -> &[f64; K] { l[c * ld..c * ld + K].try_into().expect("K rows") };
-    let mut y: [f64; K] = x[..K].try_into().expect("K entries");
+fn ldlt_solve_k<T: Real, const K: usize>(l: &[T], ld: usize, inv: &[T], x: &mut [T]) {
+    let col = |c: usize| -> &[T; K] { l[c * ld..c * ld + K].try_into().expect("K rows") };
+    let mut y: [T; K] = x[..K].try_into().expect("K entries");
     for c in 0..K {
         let (lc, yc) = (col(c), y[c]);
         for r in c + 1..K {
@@ -458,7 +472,7 @@ fn ldlt_solve_k<const K: usize>(l: &[f64], ld: usize, inv: &[f64], x: &mut [f64]
     }
     for c in (0..K).rev() {
         let lc = col(c);
-        let mut d = 0.0;
+        let mut d = T::ZERO;
         for r in c + 1..K {
             d += lc[r] * y[r];
         }
@@ -467,21 +481,26 @@ fn ldlt_solve_k<const K: usize>(l: &[f64], ld: usize, inv: &[f64], x: &mut [f64]
     x[..K].copy_from_slice(&y);
 }
 
-pub(crate) fn ldlt_solve(l: &[f64], ld: usize, k: usize, inv: &[f64], x: &mut [f64]) {
-    small_sizes!(k, ldlt_solve_k(l, ld, inv, x), {}, ldlt_solve_mid(l, ld, k, inv, x))
+pub(crate) fn ldlt_solve<T: Real>(l: &[T], ld: usize, k: usize, inv: &[T], x: &mut [T]) {
+    small_sizes!(
+        k,
+        ldlt_solve_k::<_>(l, ld, inv, x),
+        {},
+        ldlt_solve_mid(l, ld, k, inv, x)
+    )
 }
 
 /// [`ldlt_solve`] beyond the small sizes, out of line so that the small ones' code stays as
 /// compact as before.
 #[inline(never)]
-fn ldlt_solve_mid(l: &[f64], ld: usize, k: usize, inv: &[f64], x: &mut [f64]) {
-    mid_sizes!(k, ldlt_solve_k(l, ld, inv, x), {
+fn ldlt_solve_mid<T: Real>(l: &[T], ld: usize, k: usize, inv: &[T], x: &mut [T]) {
+    mid_sizes!(k, ldlt_solve_k::<_>(l, ld, inv, x), {
         // Run-time size: column slices, so that the inner loops vectorise.
         let x = &mut x[..k];
         for c in 0..k {
             let xc = x[c];
             for (xr, lr) in x[c + 1..].iter_mut().zip(&l[c + 1 + c * ld..k + c * ld]) {
-                *xr -= lr * xc;
+                *xr -= *lr * xc;
             }
         }
         for (xc, &ic) in x.iter_mut().zip(inv) {
@@ -497,7 +516,7 @@ fn ldlt_solve_mid(l: &[f64], ld: usize, k: usize, inv: &[f64], x: &mut [f64]) {
 /// max as one instruction, for the scales of validated data: `f64::max` also orders NaN, which
 /// such data never holds (an overflow is +inf, which this keeps).
 #[inline(always)]
-fn fmax(a: f64, b: f64) -> f64 {
+fn fmax<T: Real>(a: T, b: T) -> T {
     if a > b {
         a
     } else {
@@ -510,25 +529,25 @@ fn fmax(a: f64, b: f64) -> f64 {
 /// entry alone, which settles a J that moved, then one pass without an early exit, which
 /// vectorises.
 #[inline(always)]
-pub(crate) fn same_bits(a: &[f64], b: &[f64]) -> bool {
-    let bits = |x: Option<&f64>| x.map(|x| x.to_bits());
+pub(crate) fn same_bits<T: Real>(a: &[T], b: &[T]) -> bool {
+    let bits = |x: Option<&T>| x.map(|x| x.bits());
     a.len() == b.len()
         && bits(a.first()) == bits(b.first())
-        && a.iter().zip(b).fold(0, |acc, (x, y)| acc | (x.to_bits() ^ y.to_bits())) == 0
+        && a.iter().zip(b).fold(0, |acc, (x, y)| acc | (x.bits() ^ y.bits())) == 0
 }
 
 /// aᵀb of two slices of the same length (the unrolled sizes check it).
 #[inline(always)]
-pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
+pub(crate) fn dot<T: Real>(a: &[T], b: &[T]) -> T {
     // Lengths up to 8 (the outputs of most plants) get constant trip counts, which unroll; the
     // match folds away wherever the length is a compile-time size.
-    small_sizes!(a.len(), dot_k(a, b), 0.0, dot_any(a, b))
+    small_sizes!(a.len(), dot_k::<_>(a, b), T::ZERO, dot_any(a, b))
 }
 
 /// y += a·x over y's entries (x at least as long), sizes up to 8 unrolled as for [`dot`].
 #[inline(always)]
-pub(crate) fn axpy(y: &mut [f64], x: &[f64], a: f64) {
-    small_sizes!(y.len(), axpy_k(y, x, a), {}, {
+pub(crate) fn axpy<T: Real>(y: &mut [T], x: &[T], a: T) {
+    small_sizes!(y.len(), axpy_k::<_>(y, x, a), {}, {
         for (y, &x) in y.iter_mut().zip(x) {
             *y += x * a;
         }
@@ -536,8 +555,8 @@ pub(crate) fn axpy(y: &mut [f64], x: &[f64], a: f64) {
 }
 
 #[inline(always)]
-fn axpy_k<const M: usize>(y: &mut [f64], x: &[f64], a: f64) {
-    let (y, x): (&mut [f64; M], &[f64; M]) = ((&mut y[..M]).try_into().expect("M"), x[..M].try_into().expect("M"));
+fn axpy_k<T: Real, const M: usize>(y: &mut [T], x: &[T], a: T) {
+    let (y, x): (&mut [T; M], &[T; M]) = ((&mut y[..M]).try_into().expect("M"), x[..M].try_into().expect("M"));
     for r in 0..M {
         y[r] += x[r] * a;
     }
@@ -545,9 +564,9 @@ fn axpy_k<const M: usize>(y: &mut [f64], x: &[f64], a: f64) {
 
 /// [`dot`] of M entries, summed in the same order as [`dot_any`].
 #[inline(always)]
-pub(crate) fn dot_k<const M: usize>(a: &[f64], b: &[f64]) -> f64 {
-    let (a, b): (&[f64; M], &[f64; M]) = (a[..M].try_into().expect("M"), b[..M].try_into().expect("M"));
-    let mut s = -0.0;
+pub(crate) fn dot_k<T: Real, const M: usize>(a: &[T], b: &[T]) -> T {
+    let (a, b): (&[T; M], &[T; M]) = (a[..M].try_into().expect("M"), b[..M].try_into().expect("M"));
+    let mut s = -T::ZERO;
     for r in 0..M {
         s += a[r] * b[r];
     }
@@ -555,44 +574,44 @@ pub(crate) fn dot_k<const M: usize>(a: &[f64], b: &[f64]) -> f64 {
 }
 
 #[inline(always)]
-pub(crate) fn dot_any(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
+pub(crate) fn dot_any<T: Real>(a: &[T], b: &[T]) -> T {
+    a.iter().zip(b).map(|(&x, &y)| x * y).sum()
 }
 
 /// [`ActiveSetWls::append_to_factor`]'s new row for M outputs known at compile time: column i
 /// stays in registers for the k products (see [`append_row`]).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn append_row_k<const M: usize>(
-    a: &[f64],
+fn append_row_k<T: Real, const M: usize>(
+    a: &[T],
     i: usize,
-    ri: f64,
+    ri: T,
     free: &[usize],
-    l: &mut [f64],
+    l: &mut [T],
     n: usize,
-    x: &mut [f64],
-    inv_diag: &[f64],
-) -> f64 {
-    let col = |j: usize| -> &[f64; M] { a[j * M..(j + 1) * M].try_into().expect("M rows") };
+    x: &mut [T],
+    inv_diag: &[T],
+) -> T {
+    let col = |j: usize| -> &[T; M] { a[j * M..(j + 1) * M].try_into().expect("M rows") };
     let ai = col(i);
-    append_row(free, l, n, x, inv_diag, dot_k::<M>(ai, ai) + ri, |j| {
-        dot_k::<M>(col(j), ai)
+    append_row(free, l, n, x, inv_diag, dot_k::<_, M>(ai, ai) + ri, |j| {
+        dot_k::<_, M>(col(j), ai)
     })
 }
 
 /// [`append_row_k`] for any number of outputs.
 #[allow(clippy::too_many_arguments)]
-fn append_row_any(
-    a: &[f64],
+fn append_row_any<T: Real>(
+    a: &[T],
     m: usize,
     i: usize,
-    ri: f64,
+    ri: T,
     free: &[usize],
-    l: &mut [f64],
+    l: &mut [T],
     n: usize,
-    x: &mut [f64],
-    inv_diag: &[f64],
-) -> f64 {
+    x: &mut [T],
+    inv_diag: &[T],
+) -> T {
     let col = |j: usize| &a[j * m..(j + 1) * m];
     append_row(free, l, n, x, inv_diag, dot(col(i), col(i)) + ri, |j| {
         dot(col(j), col(i))
@@ -602,15 +621,15 @@ fn append_row_any(
 /// Solve L·z = A_Fᵀa_i (unit L, `product(j)` = a_jᵀa_i), write ℓ = D⁻¹z into row k of the
 /// factor (z kept in `x`) and return the pivot H_ii − zᵀℓ, `h_ii` = a_iᵀa_i + r_i.
 #[inline(always)]
-fn append_row(
+fn append_row<T: Real>(
     free: &[usize],
-    l: &mut [f64],
+    l: &mut [T],
     n: usize,
-    x: &mut [f64],
-    inv_diag: &[f64],
-    h_ii: f64,
-    product: impl Fn(usize) -> f64,
-) -> f64 {
+    x: &mut [T],
+    inv_diag: &[T],
+    h_ii: T,
+    product: impl Fn(usize) -> T,
+) -> T {
     let k = free.len();
     let mut d = h_ii;
     for r in 0..k {
@@ -631,23 +650,23 @@ fn append_row(
 /// (the same operations in the same order as [`weigh_any`], so the same bits).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn weigh_k<const M: usize>(
-    jacobian: &[f64],
-    sq: &[f64],
-    q: Option<&[f64]>,
-    a: &mut [f64],
-    j_prev: &mut [f64],
-    sv: &mut [f64],
+fn weigh_k<T: Real, const M: usize>(
+    jacobian: &[T],
+    sq: &[T],
+    q: Option<&[T]>,
+    a: &mut [T],
+    j_prev: &mut [T],
+    sv: &mut [T],
     n: usize,
-) -> f64 {
-    let sq: &[f64; M] = sq[..M].try_into().expect("M rows");
-    let mut acc = [0.0; M];
-    let mut colmax = 0.0_f64;
+) -> T {
+    let sq: &[T; M] = sq[..M].try_into().expect("M rows");
+    let mut acc = [T::ZERO; M];
+    let mut colmax = T::ZERO;
     // Columns as arrays: no bounds check per column.
     let (src_cols, a_cols) = (&jacobian.as_chunks::<M>().0[..n], &mut a.as_chunks_mut::<M>().0[..n]);
     for (c, (src, dst)) in src_cols.iter().zip(a_cols.iter_mut()).enumerate() {
-        let mut col = [0.0; M];
-        let mut norm = 0.0;
+        let mut col = [T::ZERO; M];
+        let mut norm = T::ZERO;
         for r in 0..M {
             col[r] = sq[r] * src[r];
             norm += col[r] * col[r];
@@ -669,25 +688,25 @@ fn weigh_k<const M: usize>(
 
 /// [`weigh_k`] for any number of outputs.
 #[allow(clippy::too_many_arguments)]
-fn weigh_any(
-    jacobian: &[f64],
-    sq: &[f64],
-    q: Option<&[f64]>,
-    a: &mut [f64],
-    j_prev: &mut [f64],
-    sv: &mut [f64],
+fn weigh_any<T: Real>(
+    jacobian: &[T],
+    sq: &[T],
+    q: Option<&[T]>,
+    a: &mut [T],
+    j_prev: &mut [T],
+    sv: &mut [T],
     m: usize,
     n: usize,
-) -> f64 {
+) -> T {
     j_prev.copy_from_slice(jacobian);
     if q.is_some() {
-        sv.fill(0.0);
+        sv.fill(T::ZERO);
     }
-    let mut colmax = 0.0_f64;
+    let mut colmax = T::ZERO;
     // Column slices by index, not `chunks_exact(m)`, which refuses m = 0.
     for c in 0..n {
         let (col, src) = (&mut a[c * m..(c + 1) * m], &jacobian[c * m..(c + 1) * m]);
-        let mut norm = 0.0;
+        let mut norm = T::ZERO;
         for ((dst, &j), &s) in col.iter_mut().zip(src).zip(sq) {
             *dst = s * j;
             norm += *dst * *dst;
@@ -706,17 +725,17 @@ fn weigh_any(
 /// at every (m + 1)-th place of the column-major array, a diagonal that wraps into the next rows
 /// (about n entries of different rows and columns).
 #[inline(always)]
-fn jumped(jacobian: &[f64], sample: &[f64], m: usize) -> bool {
-    let (mut moved, mut size) = (0.0, 0.0);
+fn jumped<T: Real>(jacobian: &[T], sample: &[T], m: usize) -> bool {
+    let (mut moved, mut size) = (T::ZERO, T::ZERO);
     for (&now, &before) in jacobian.iter().step_by(m + 1).zip(sample) {
         moved += (now - before) * (now - before);
         size += now * now;
     }
-    moved > J_JUMP * J_JUMP * size
+    moved > T::lit(J_JUMP * J_JUMP) * size
 }
 
 /// J's entries on the jump test's sample (see [`jumped`]) into `sample`.
-fn take_sample(jacobian: &[f64], sample: &mut [f64], m: usize) {
+fn take_sample<T: Real>(jacobian: &[T], sample: &mut [T], m: usize) {
     for (s, &j) in sample.iter_mut().zip(jacobian.iter().step_by(m + 1)) {
         *s = j;
     }
@@ -727,22 +746,22 @@ fn take_sample(jacobian: &[f64], sample: &mut [f64], m: usize) {
 /// the same order as the run-time-size loop in [`ActiveSetWls::solve_subproblem`]).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn subproblem_rhs_k<const M: usize>(
-    a: &[f64],
-    sv: &[f64],
+fn subproblem_rhs_k<T: Real, const M: usize>(
+    a: &[T],
+    sv: &[T],
     working: &[usize],
-    u: &[f64],
+    u: &[T],
     free: &[usize],
-    r: &[f64],
-    anchor: &[f64],
-    x: &mut [f64],
+    r: &[T],
+    anchor: &[T],
+    x: &mut [T],
 ) {
     // Columns as arrays: one bounds check per column, none per entry.
     let cols = a.as_chunks::<M>().0;
-    let mut e: [f64; M] = sv.try_into().expect("M outputs");
+    let mut e: [T; M] = sv.try_into().expect("M outputs");
     for &j in working {
         let uj = u[j];
-        if uj != 0.0 {
+        if uj != T::ZERO {
             let col = &cols[j];
             for r in 0..M {
                 e[r] -= col[r] * uj;
@@ -750,7 +769,7 @@ fn subproblem_rhs_k<const M: usize>(
         }
     }
     for (x, &i) in x.iter_mut().zip(free) {
-        *x = dot_k::<M>(&cols[i], &e) + r[i] * anchor[i];
+        *x = dot_k::<_, M>(&cols[i], &e) + r[i] * anchor[i];
     }
 }
 
@@ -760,20 +779,20 @@ fn subproblem_rhs_k<const M: usize>(
 /// coordinate, −g / h with h = ‖a_i‖² + R_i (`curvature`), crosses its box: then it is held at
 /// the other side, where it stays admissible (a compensating joint in a narrow rate box).
 #[inline(always)]
-fn keeps_seed(
+fn keeps_seed<T: Real>(
     state: &mut [Held],
-    u: &mut [f64],
-    (lo, hi): (&[f64], &[f64]),
+    u: &mut [T],
+    (lo, hi): (&[T], &[T]),
     i: usize,
-    g: f64,
-    curvature: impl Fn() -> f64,
+    g: T,
+    curvature: impl Fn() -> T,
 ) -> bool {
     let price = match state[i] {
         Held::Lower => g,
         Held::Upper => -g,
         _ => return true,
     };
-    if price >= 0.0 {
+    if price >= T::ZERO {
         return true;
     }
     let to = u[i] - g / curvature();
@@ -794,17 +813,17 @@ fn keeps_seed(
 /// bounds kept are compacted to the front of `working`, their number returned.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn release_seeds_k<const M: usize>(
-    a: &[f64],
-    r: &[f64],
+fn release_seeds_k<T: Real, const M: usize>(
+    a: &[T],
+    r: &[T],
     working: &mut [usize],
-    u: &mut [f64],
-    q: &[f64],
-    bounds: (&[f64], &[f64]),
+    u: &mut [T],
+    q: &[T],
+    bounds: (&[T], &[T]),
     state: &mut [Held],
 ) -> usize {
     let cols = a.as_chunks::<M>().0;
-    let mut e = [0.0; M];
+    let mut e = [T::ZERO; M];
     for &i in working.iter() {
         let (col, d) = (&cols[i], u[i] - q[i]);
         for r in 0..M {
@@ -814,8 +833,8 @@ fn release_seeds_k<const M: usize>(
     // A seed moved to its other side leaves e as it was: the later seeds are priced at the
     // start either way (a guess the iterations correct).
     retain_seeds(working, |i| {
-        let g = dot_k::<M>(&cols[i], &e);
-        keeps_seed(state, u, bounds, i, g, || dot_k::<M>(&cols[i], &cols[i]) + r[i])
+        let g = dot_k::<_, M>(&cols[i], &e);
+        keeps_seed(state, u, bounds, i, g, || dot_k::<_, M>(&cols[i], &cols[i]) + r[i])
     })
 }
 
@@ -836,8 +855,8 @@ fn retain_seeds(working: &mut [usize], mut keep: impl FnMut(usize) -> bool) -> u
 /// e = A·u − √Q v with M outputs known at compile time (e in registers; the same operations in
 /// the same order as [`residual_any`]).
 #[inline(always)]
-fn residual_k<const M: usize>(a: &[f64], u: &[f64], sv: &[f64], e: &mut [f64]) {
-    let mut acc = [0.0; M];
+fn residual_k<T: Real, const M: usize>(a: &[T], u: &[T], sv: &[T], e: &mut [T]) {
+    let mut acc = [T::ZERO; M];
     for r in 0..M {
         acc[r] = -sv[r];
     }
@@ -850,7 +869,7 @@ fn residual_k<const M: usize>(a: &[f64], u: &[f64], sv: &[f64], e: &mut [f64]) {
 }
 
 /// [`residual_k`] for any number of outputs.
-fn residual_any(a: &[f64], u: &[f64], sv: &[f64], e: &mut [f64]) {
+fn residual_any<T: Real>(a: &[T], u: &[T], sv: &[T], e: &mut [T]) {
     let m = e.len();
     for (e, &s) in e.iter_mut().zip(sv) {
         *e = -s;
@@ -906,16 +925,16 @@ enum Held {
 
 /// Which problem form a tick was given.
 #[derive(Clone, Copy)]
-enum Form<'a> {
+enum Form<'a, T> {
     /// The paper's: the ideal command q (v = J·q, u_p = clamp(q)).
-    Ideal(&'a [f64]),
+    Ideal(&'a [T]),
     /// The control-allocation form: desired output v and preferred command u_p.
-    Target { target: &'a [f64], preferred: &'a [f64] },
+    Target { target: &'a [T], preferred: &'a [T] },
 }
 
-impl Form<'_> {
+impl<T> Form<'_, T> {
     /// The command asked for: ideal q or preferred u_p.
-    fn asked(&self) -> &[f64] {
+    fn asked(&self) -> &[T] {
         match self {
             Form::Ideal(q) => q,
             Form::Target { preferred, .. } => preferred,
@@ -951,59 +970,59 @@ impl Form<'_> {
 /// assert!(out.info.saturations[0].multiplier.unwrap() > 0.0); // the bound has a price
 /// ```
 #[derive(Debug, Clone)]
-pub struct ActiveSetWls<M: Dim, N: Dim, K = PlainKernels>
+pub struct ActiveSetWls<M: Dim, N: Dim, K = PlainKernels, T: Real = f64>
 where
     DefaultAllocator: Allocator<M> + Allocator<N>,
 {
-    weights: Weights<M, N>,
-    settings: ActiveSetSettings,
+    weights: Weights<M, N, T>,
+    settings: ActiveSetSettings<T>,
     kernels: K,
     /// m and n for `Dyn` sizes (for `Const` sizes [`Self::m`] and [`Self::n`] are constants, so
     /// the loops over them unroll).
     m_len: usize,
     n_len: usize,
     /// √Q·J (m × n, column-major).
-    a: Vec<f64>,
+    a: Vec<T>,
     /// The free columns of A in factor order, gathered for the kernel (m × k).
-    a_free: Vec<f64>,
+    a_free: Vec<T>,
     /// R of the free actuators in factor order.
-    r_free: Vec<f64>,
+    r_free: Vec<T>,
     /// √Q·v (m).
-    sv: Vec<f64>,
+    sv: Vec<T>,
     /// An m-vector of scratch: √Q·v − A_W·u_W, or the residual A·u − √Q·v.
-    out_scratch: Vec<f64>,
+    out_scratch: Vec<T>,
     /// The R anchor u_p (clamp(q) in the paper's form).
-    anchor: Vec<f64>,
+    anchor: Vec<T>,
     /// A projected step's candidate iterate (n) and its output residual (m), to price it.
-    trial: Vec<f64>,
-    trial_e: Vec<f64>,
+    trial: Vec<T>,
+    trial_e: Vec<T>,
     /// LDLᵀ factor of H_FF in the order of `free` (leading dimension n): L below the diagonal,
     /// D on it.
-    l: Vec<f64>,
+    l: Vec<T>,
     /// 1 / D: the solves multiply instead of dividing on their critical path.
-    inv_diag: Vec<f64>,
+    inv_diag: Vec<T>,
     /// Free actuators in factor order.
     free: Vec<usize>,
     state: Vec<Held>,
     /// Held actuators in order of entry (pinned ones first).
     working: Vec<usize>,
     /// Multiplier of each held actuator at the last optimality check.
-    lambda: Vec<f64>,
+    lambda: Vec<T>,
     /// The admissible iterate.
-    u: Vec<f64>,
+    u: Vec<T>,
     /// Right-hand side, then solution, of a subproblem (factor order).
-    x: Vec<f64>,
+    x: Vec<T>,
     /// Rank-one update vector of a factor deletion.
-    w: Vec<f64>,
+    w: Vec<T>,
     /// The scale of the multiplier test, (bmax + hmax · max|u|): see [`Self::scale`].
-    bmax: f64,
-    hmax: f64,
+    bmax: T,
+    hmax: T,
     /// The multiplier below which the last pricing releases a held bound.
-    release_threshold: f64,
+    release_threshold: T,
     /// The J that `a` was weighed from (m × n), valid when `a_valid`; its max ‖a_i‖².
-    j_prev: Vec<f64>,
+    j_prev: Vec<T>,
     a_valid: bool,
-    colmax: f64,
+    colmax: T,
     /// Whether `l`, `inv_diag` and `free` are the factor of the free set in `free` for `a`.
     factor_valid: bool,
     /// The last good tick's final working set, the one the next tick starts from.
@@ -1017,7 +1036,7 @@ where
     pending_solved_target: bool,
     staged: bool,
     /// The last good tick's J on the jump test's sample (see [`J_JUMP`]), once there is one.
-    jump_sample: Vec<f64>,
+    jump_sample: Vec<T>,
     jump_valid: bool,
     /// Whether the staged solve weighed its J into `j_prev` (a tick whose ideal command is
     /// admissible does not).
@@ -1033,22 +1052,22 @@ where
     j_jumped: bool,
 }
 
-impl<M: Dim, N: Dim> ActiveSetWls<M, N, PlainKernels>
+impl<M: Dim, N: Dim, T: Real> ActiveSetWls<M, N, PlainKernels, T>
 where
     DefaultAllocator: Allocator<M> + Allocator<N>,
 {
     /// Build the allocator and its workspace for the sizes of `weights`.
-    pub fn new(weights: Weights<M, N>, settings: ActiveSetSettings) -> Self {
+    pub fn new(weights: Weights<M, N, T>, settings: ActiveSetSettings<T>) -> Self {
         Self::with_kernels(weights, settings, PlainKernels)
     }
 }
 
-impl<M: Dim, N: Dim, K: DenseKernels> ActiveSetWls<M, N, K>
+impl<M: Dim, N: Dim, T: Real, K: DenseKernels<T>> ActiveSetWls<M, N, K, T>
 where
     DefaultAllocator: Allocator<M> + Allocator<N>,
 {
     /// Build with other dense kernels (e.g. faer's for hundreds of actuators).
-    pub fn with_kernels(weights: Weights<M, N>, settings: ActiveSetSettings, kernels: K) -> Self {
+    pub fn with_kernels(weights: Weights<M, N, T>, settings: ActiveSetSettings<T>, kernels: K) -> Self {
         let (m, n) = (weights.outputs(), weights.actuators());
         Self {
             weights,
@@ -1056,36 +1075,36 @@ where
             kernels,
             m_len: m,
             n_len: n,
-            a: vec![0.0; m * n],
-            a_free: vec![0.0; m * n],
-            r_free: vec![0.0; n],
-            sv: vec![0.0; m],
-            out_scratch: vec![0.0; m],
-            anchor: vec![0.0; n],
-            trial: vec![0.0; n],
-            trial_e: vec![0.0; m],
-            l: vec![0.0; n * n],
-            inv_diag: vec![0.0; n],
+            a: vec![T::ZERO; m * n],
+            a_free: vec![T::ZERO; m * n],
+            r_free: vec![T::ZERO; n],
+            sv: vec![T::ZERO; m],
+            out_scratch: vec![T::ZERO; m],
+            anchor: vec![T::ZERO; n],
+            trial: vec![T::ZERO; n],
+            trial_e: vec![T::ZERO; m],
+            l: vec![T::ZERO; n * n],
+            inv_diag: vec![T::ZERO; n],
             free: Vec::with_capacity(n),
             state: vec![Held::Free; n],
             working: Vec::with_capacity(n),
-            lambda: vec![0.0; n],
-            u: vec![0.0; n],
-            x: vec![0.0; n],
-            w: vec![0.0; n],
-            bmax: 0.0,
-            hmax: 0.0,
-            release_threshold: 0.0,
-            j_prev: vec![0.0; m * n],
+            lambda: vec![T::ZERO; n],
+            u: vec![T::ZERO; n],
+            x: vec![T::ZERO; n],
+            w: vec![T::ZERO; n],
+            bmax: T::ZERO,
+            hmax: T::ZERO,
+            release_threshold: T::ZERO,
+            j_prev: vec![T::ZERO; m * n],
             a_valid: false,
-            colmax: 0.0,
+            colmax: T::ZERO,
             factor_valid: false,
             previous: Vec::with_capacity(n),
             previous_solved_target: false,
             pending: Vec::with_capacity(n),
             pending_solved_target: false,
             staged: false,
-            jump_sample: vec![0.0; n],
+            jump_sample: vec![T::ZERO; n],
             jump_valid: false,
             weighed: false,
             started_warm: false,
@@ -1096,7 +1115,7 @@ where
     }
 
     /// The weights Q and R.
-    pub fn weights(&self) -> &Weights<M, N> {
+    pub fn weights(&self) -> &Weights<M, N, T> {
         &self.weights
     }
 
@@ -1111,7 +1130,7 @@ where
     }
 
     /// The settings.
-    pub fn settings(&self) -> &ActiveSetSettings {
+    pub fn settings(&self) -> &ActiveSetSettings<T> {
         &self.settings
     }
 
@@ -1122,7 +1141,7 @@ where
 
     /// Column i of A = √Q·J.
     #[inline(always)]
-    fn col(&self, i: usize) -> &[f64] {
+    fn col(&self, i: usize) -> &[T] {
         let m = self.m();
         &self.a[i * m..(i + 1) * m]
     }
@@ -1134,7 +1153,7 @@ where
     // The tick's stages stay out of line: inlined together into `allocate` they took 9% more
     // instructions per paper arm tick (callgrind), from register pressure.
     #[inline(never)]
-    fn weigh(&mut self, jacobian: &[f64], form: Form<'_>) -> f64 {
+    fn weigh(&mut self, jacobian: &[T], form: Form<'_, T>) -> T {
         let m = self.m();
         let same = self.a_valid && same_bits(jacobian, &self.j_prev);
         self.j_jumped = false;
@@ -1142,7 +1161,7 @@ where
             match form {
                 Form::Ideal(q) => {
                     let e = &mut self.sv[..m];
-                    e.fill(0.0);
+                    e.fill(T::ZERO);
                     for (c, &qc) in q.iter().enumerate() {
                         for (s, &a) in e.iter_mut().zip(&self.a[c * m..(c + 1) * m]) {
                             *s += a * qc;
@@ -1173,8 +1192,8 @@ where
         let (a, j_prev, sv) = (&mut self.a[..], &mut self.j_prev[..], &mut self.sv[..m]);
         self.weighed = true;
         self.j_jumped = self.jump_valid && jumped(jacobian, &self.jump_sample, m);
-        let colmax = small_sizes!(m, weigh_k(jacobian, sq, q, a, j_prev, sv, n), 0.0, {
-            mid_sizes!(m, weigh_k(jacobian, sq, q, a, j_prev, sv, n), {
+        let colmax = small_sizes!(m, weigh_k::<_>(jacobian, sq, q, a, j_prev, sv, n), T::ZERO, {
+            mid_sizes!(m, weigh_k::<_>(jacobian, sq, q, a, j_prev, sv, n), {
                 weigh_any(jacobian, sq, q, a, j_prev, sv, m, n)
             })
         });
@@ -1185,15 +1204,15 @@ where
     /// The scale of the multiplier test: an upper bound of max|b| (b = Aᵀ·√Q v + R·u_p, by
     /// Cauchy–Schwarz: max ‖a_i‖·‖√Q v‖ + max R_i |u_p,i|) and max H_ii; and the overflow check
     /// of the data.
-    fn scale(&mut self, colmax: f64) -> Result<(), TickError> {
+    fn scale(&mut self, colmax: T) -> Result<(), TickError> {
         let r = self.weights.r().as_slice();
-        let svnorm = sqrt(dot(&self.sv, &self.sv));
-        let (mut rp, mut rmax) = (0.0_f64, 0.0_f64);
+        let svnorm = dot(&self.sv, &self.sv).sqrt();
+        let (mut rp, mut rmax) = (T::ZERO, T::ZERO);
         for (&ri, &p) in r.iter().zip(&self.anchor) {
             rp = fmax(rp, ri * p.abs());
             rmax = fmax(rmax, ri);
         }
-        let (bmax, hmax) = (sqrt(colmax) * svnorm + rp, colmax + rmax);
+        let (bmax, hmax) = (colmax.sqrt() * svnorm + rp, colmax + rmax);
         if !(bmax.is_finite() && hmax.is_finite()) {
             return Err(TickError::Overflow);
         }
@@ -1203,7 +1222,7 @@ where
 
     /// The initial working set and admissible iterate.
     #[inline(never)]
-    fn start(&mut self, bounds: &Bounds<N>, form: Form<'_>, clipped: &[f64], cold: bool) {
+    fn start(&mut self, bounds: &Bounds<N, T>, form: Form<'_, T>, clipped: &[T], cold: bool) {
         let asked = form.asked();
         let (lo, hi) = (bounds.lower.as_slice(), bounds.upper.as_slice());
         self.state.fill(Held::Free);
@@ -1293,7 +1312,7 @@ where
     /// Released where they stand (u_i = clamp(q_i)), or held at their other side (see
     /// [`keeps_seed`]), the iterate stays admissible.
     #[inline(never)]
-    fn price_seeds_at_start(&mut self, q: &[f64], bounds: (&[f64], &[f64])) {
+    fn price_seeds_at_start(&mut self, q: &[T], bounds: (&[T], &[T])) {
         let m = self.m();
         let (a, r, u, state) = (
             &self.a[..],
@@ -1303,17 +1322,22 @@ where
         );
         let working = &mut self.working[..];
         // (No outputs: every price is zero and every seed stays; the k < m gate never gets here.)
-        let kept = small_sizes!(m, release_seeds_k(a, r, working, u, q, bounds, state), working.len(), {
-            let e = &mut self.out_scratch[..m];
-            e.fill(0.0);
-            for &i in working.iter() {
-                axpy(e, &a[i * m..(i + 1) * m], u[i] - q[i]);
+        let kept = small_sizes!(
+            m,
+            release_seeds_k::<_>(a, r, working, u, q, bounds, state),
+            working.len(),
+            {
+                let e = &mut self.out_scratch[..m];
+                e.fill(T::ZERO);
+                for &i in working.iter() {
+                    axpy(e, &a[i * m..(i + 1) * m], u[i] - q[i]);
+                }
+                retain_seeds(working, |i| {
+                    let col = &a[i * m..(i + 1) * m];
+                    keeps_seed(state, u, bounds, i, dot(col, e), || dot(col, col) + r[i])
+                })
             }
-            retain_seeds(working, |i| {
-                let col = &a[i * m..(i + 1) * m];
-                keeps_seed(state, u, bounds, i, dot(col, e), || dot(col, col) + r[i])
-            })
-        });
+        );
         self.seeded -= self.working.len() - kept;
         self.working.truncate(kept);
     }
@@ -1345,7 +1369,7 @@ where
     fn invert_diagonal(&mut self, from: usize, to: usize) {
         let n = self.n();
         for j in from..to {
-            self.inv_diag[j] = 1.0 / self.l[j + j * n];
+            self.inv_diag[j] = T::ONE / self.l[j + j * n];
         }
     }
 
@@ -1401,19 +1425,19 @@ where
         );
         let d = small_sizes!(
             m,
-            append_row_k(a, i, ri, free, l, n, x, inv_diag),
+            append_row_k::<_>(a, i, ri, free, l, n, x, inv_diag),
             { append_row_any(a, m, i, ri, free, l, n, x, inv_diag) },
             {
-                mid_sizes!(m, append_row_k(a, i, ri, free, l, n, x, inv_diag), {
+                mid_sizes!(m, append_row_k::<_>(a, i, ri, free, l, n, x, inv_diag), {
                     append_row_any(a, m, i, ri, free, l, n, x, inv_diag)
                 })
             }
         );
-        if d.is_nan() || d <= 0.0 {
+        if d.is_nan_value() || d <= T::ZERO {
             return false;
         }
         self.l[k + k * n] = d;
-        self.inv_diag[k] = 1.0 / d;
+        self.inv_diag[k] = T::ONE / d;
         self.free.push(i);
         true
     }
@@ -1429,14 +1453,14 @@ where
         let (working, free, x) = (&self.working[..], &self.free[..], &mut self.x[..]);
         small_sizes!(
             m,
-            subproblem_rhs_k(a, sv, working, u, free, r, anchor, x),
-            x[..k].fill(0.0),
-            mid_sizes!(m, subproblem_rhs_k(a, sv, working, u, free, r, anchor, x), {
+            subproblem_rhs_k::<_>(a, sv, working, u, free, r, anchor, x),
+            x[..k].fill(T::ZERO),
+            mid_sizes!(m, subproblem_rhs_k::<_>(a, sv, working, u, free, r, anchor, x), {
                 let e = &mut self.out_scratch[..m];
                 e.copy_from_slice(sv);
                 for &j in working {
                     let uj = u[j];
-                    if uj != 0.0 {
+                    if uj != T::ZERO {
                         for (e, &a) in e.iter_mut().zip(&a[j * m..(j + 1) * m]) {
                             *e -= a * uj;
                         }
@@ -1453,20 +1477,20 @@ where
     /// Whether clamping the subproblem's answer into the box lowers the cost strictly: past
     /// the first [`PROJECTED_STEPS`], a projected step is taken only then, so that the cost
     /// falls at every step and no working set can repeat.
-    fn projection_descends(&mut self, lo: &[f64], hi: &[f64]) -> bool {
+    fn projection_descends(&mut self, lo: &[T], hi: &[T]) -> bool {
         self.trial.copy_from_slice(&self.u);
         for (t, &i) in self.free.iter().enumerate() {
             self.trial[i] = self.x[t].clamp(lo[i], hi[i]);
         }
         let r = self.weights.r().as_slice();
-        let cost = |u: &[f64], e: &mut [f64], a: &[f64], sv: &[f64], anchor: &[f64]| {
+        let cost = |u: &[T], e: &mut [T], a: &[T], sv: &[T], anchor: &[T]| {
             residual_any(a, u, sv, e);
-            let fit: f64 = e.iter().map(|v| v * v).sum();
-            let pull: f64 = u
+            let fit: T = e.iter().map(|&v| v * v).sum();
+            let pull: T = u
                 .iter()
                 .zip(anchor)
                 .zip(r)
-                .map(|((u, p), r)| r * (u - p) * (u - p))
+                .map(|((&u, &p), &r)| r * (u - p) * (u - p))
                 .sum();
             fit + pull
         };
@@ -1474,7 +1498,7 @@ where
         let (a, sv, anchor) = (&self.a[..], &self.sv[..m], &self.anchor[..]);
         let now = cost(&self.u, &mut self.trial_e, a, sv, anchor);
         let then = cost(&self.trial, &mut self.trial_e, a, sv, anchor);
-        then < now * (1.0 - 1e-12)
+        then < now * (T::ONE - T::TOLERANCE)
     }
 
     /// The output residual A·u − √Q v into `out_scratch`.
@@ -1486,14 +1510,14 @@ where
             self.u.as_slice(),
             &self.sv[..m],
         );
-        small_sizes!(m, residual_k(a, u, sv, e), {}, {
-            mid_sizes!(m, residual_k(a, u, sv, e), residual_any(a, u, sv, e))
+        small_sizes!(m, residual_k::<_>(a, u, sv, e), {}, {
+            mid_sizes!(m, residual_k::<_>(a, u, sv, e), residual_any(a, u, sv, e))
         });
     }
 
     /// The multiplier of held actuator i from the residual in `out_scratch` (≥ 0 at the
     /// optimum); for a single-point box, the magnitude of the gradient.
-    fn multiplier(&self, i: usize) -> f64 {
+    fn multiplier(&self, i: usize) -> T {
         let g = dot(self.col(i), &self.out_scratch[..self.m()])
             + self.weights.r().as_slice()[i] * (self.u[i] - self.anchor[i]);
         match self.state[i] {
@@ -1508,10 +1532,10 @@ where
     #[inline(never)]
     fn price_held(&mut self) -> Option<usize> {
         self.residual();
-        let umax = self.u.iter().fold(0.0_f64, |acc, v| fmax(acc, v.abs()));
+        let umax = self.u.iter().fold(T::ZERO, |acc, v| fmax(acc, v.abs()));
         let threshold = -self.settings.kkt_tolerance * (self.bmax + self.hmax * umax);
         self.release_threshold = threshold;
-        let mut release: Option<(usize, f64)> = None;
+        let mut release: Option<(usize, T)> = None;
         for pos in 0..self.working.len() {
             let i = self.working[pos];
             let lambda = self.multiplier(i);
@@ -1574,7 +1598,7 @@ where
 
     /// The active-set iterations from the start in `state`/`u`. Returns (iterations, converged).
     #[inline(never)]
-    fn iterate(&mut self, bounds: &Bounds<N>, cap: usize) -> Result<(usize, bool), TickError> {
+    fn iterate(&mut self, bounds: &Bounds<N, T>, cap: usize) -> Result<(usize, bool), TickError> {
         let (lo, hi) = (bounds.lower.as_slice(), bounds.upper.as_slice());
         let tol = self.settings.boundary_tolerance;
         // The last tick's factor serves when J and the free set are the same (in any order of
@@ -1592,7 +1616,7 @@ where
             iterations += 1;
             self.solve_subproblem();
             // Ratio test: the first bound the step u → x meets (lowest index on a tie).
-            let mut step = 1.0;
+            let mut step = T::ONE;
             let mut blocking: Option<(usize, Held)> = None;
             let mut misses = 0;
             for (t, &i) in self.free.iter().enumerate() {
@@ -1605,7 +1629,7 @@ where
                     continue;
                 };
                 misses += 1;
-                let ratio = ((bound - ui) / (xi - ui)).clamp(0.0, 1.0);
+                let ratio = ((bound - ui) / (xi - ui)).clamp(T::ZERO, T::ONE);
                 if ratio < step || blocking.is_none() {
                     step = ratio;
                     blocking = Some((t, side));
@@ -1647,7 +1671,8 @@ where
             }
             if let Some((t, side)) = blocking {
                 for (s, &i) in self.free.iter().enumerate() {
-                    self.u[i] += step * (self.x[s] - self.u[i]);
+                    let ui = self.u[i];
+                    self.u[i] = ui + step * (self.x[s] - ui);
                 }
                 let i = self.free[t];
                 self.u[i] = if side == Held::Upper { hi[i] } else { lo[i] };
@@ -1678,7 +1703,7 @@ where
     /// One tick in either form: the answer into `out.command`, the working set into
     /// `out.saturations` with its multipliers; the working set staged for the next tick.
     #[inline(never)]
-    fn solve_tick(&mut self, problem: &Problem<'_, M, N>, out: &mut Draft<N>) -> Result<Solved, TickError>
+    fn solve_tick(&mut self, problem: &Problem<'_, M, N, T>, out: &mut Draft<N, T>) -> Result<Solved, TickError>
     where
         DefaultAllocator: Allocates<M, N>,
     {
@@ -1731,7 +1756,7 @@ where
                 // A single-point box: report the side whose relaxation would lower the cost.
                 _ if dot(self.col(i), &self.out_scratch[..m])
                     + self.weights.r().as_slice()[i] * (self.u[i] - self.anchor[i])
-                    < 0.0 =>
+                    < T::ZERO =>
                 {
                     Side::Upper
                 }
@@ -1753,11 +1778,11 @@ where
     }
 }
 
-impl<M: Dim, N: Dim, K: DenseKernels> ControlAllocator<M, N> for ActiveSetWls<M, N, K>
+impl<M: Dim, N: Dim, T: Real, K: DenseKernels<T>> ControlAllocator<M, N, T> for ActiveSetWls<M, N, K, T>
 where
     DefaultAllocator: Allocates<M, N>,
 {
-    fn solve_raw(&mut self, problem: &Problem<'_, M, N>, draft: &mut Draft<N>) -> Result<Solved, TickError> {
+    fn solve_raw(&mut self, problem: &Problem<'_, M, N, T>, draft: &mut Draft<N, T>) -> Result<Solved, TickError> {
         self.weighed = false;
         self.solve_tick(problem, draft)
     }
@@ -1780,11 +1805,11 @@ where
         self.staged = false;
     }
 
-    fn weights(&self) -> Option<&Weights<M, N>> {
+    fn weights(&self) -> Option<&Weights<M, N, T>> {
         Some(&self.weights)
     }
 
-    fn boundary_tolerance(&self) -> f64 {
+    fn boundary_tolerance(&self) -> T {
         self.settings.boundary_tolerance
     }
 

@@ -15,6 +15,7 @@ use nalgebra::{allocator::Allocator, DefaultAllocator, Dim, OMatrix, OVector};
 use crate::active_set::axpy;
 use crate::bounds::{Bounds, Conflict, Limit, Side};
 use crate::error::{Quantity, TickError};
+use crate::real::Real;
 use crate::weights::Weights;
 
 /// Every nalgebra storage an allocator over m outputs and n actuators needs, in one bound:
@@ -40,26 +41,26 @@ impl<M: Dim, N: Dim, T> Allocates<M, N> for T where T: Allocator<M, N> + Allocat
 
 /// What a tick asks for.
 #[derive(Debug)]
-pub enum Demand<'a, M: Dim, N: Dim>
+pub enum Demand<'a, M: Dim, N: Dim, T: Real = f64>
 where
     DefaultAllocator: Allocator<N> + Allocator<M>,
 {
     /// The paper's form: the ideal command q (actuator units), the command the plant would get
     /// without limits. The criterion is PI(u) = ½‖J(u − q)‖²_Q + ½‖u − clamp(q)‖²_R (eq. 2),
     /// i.e. the control-allocation form with v = J·q and u_p = clamp(q).
-    Command(&'a OVector<f64, N>),
+    Command(&'a OVector<T, N>),
     /// The control-allocation form that flight-control users write: minimise
     /// ½‖J·u − v‖²_Q + ½‖u − u_p‖²_R over the box.
     Target {
         /// Desired output v (m, output units), e.g. a wrench in N and N·m.
-        output: &'a OVector<f64, M>,
+        output: &'a OVector<T, M>,
         /// Preferred command u_p (n, actuator units): where the actuators should sit when the
         /// output leaves them free (trim, the previous command, or the ideal command).
-        preferred: &'a OVector<f64, N>,
+        preferred: &'a OVector<T, N>,
     },
 }
 
-impl<M: Dim, N: Dim> Clone for Demand<'_, M, N>
+impl<M: Dim, N: Dim, T: Real> Clone for Demand<'_, M, N, T>
 where
     DefaultAllocator: Allocator<N> + Allocator<M>,
 {
@@ -68,26 +69,26 @@ where
     }
 }
 
-impl<M: Dim, N: Dim> Copy for Demand<'_, M, N> where DefaultAllocator: Allocator<N> + Allocator<M> {}
+impl<M: Dim, N: Dim, T: Real> Copy for Demand<'_, M, N, T> where DefaultAllocator: Allocator<N> + Allocator<M> {}
 
 /// The data of one tick: J, what is asked, and this tick's admissible box.
 ///
 /// Build it with [`Problem::ideal`] (the paper's ideal command) or [`Problem::target`] (a
 /// desired output and a preferred command).
 #[derive(Debug)]
-pub struct Problem<'a, M: Dim, N: Dim>
+pub struct Problem<'a, M: Dim, N: Dim, T: Real = f64>
 where
     DefaultAllocator: Allocator<M, N> + Allocator<N> + Allocator<M>,
 {
     /// Effectiveness matrix J (m × n): output change per unit actuator change.
-    pub jacobian: &'a OMatrix<f64, M, N>,
+    pub jacobian: &'a OMatrix<T, M, N>,
     /// The ideal command, or the desired output with a preferred command.
-    pub demand: Demand<'a, M, N>,
+    pub demand: Demand<'a, M, N, T>,
     /// This tick's admissible box (actuator units).
-    pub bounds: &'a Bounds<N>,
+    pub bounds: &'a Bounds<N, T>,
 }
 
-impl<M: Dim, N: Dim> Clone for Problem<'_, M, N>
+impl<M: Dim, N: Dim, T: Real> Clone for Problem<'_, M, N, T>
 where
     DefaultAllocator: Allocator<M, N> + Allocator<N> + Allocator<M>,
 {
@@ -96,14 +97,17 @@ where
     }
 }
 
-impl<M: Dim, N: Dim> Copy for Problem<'_, M, N> where DefaultAllocator: Allocator<M, N> + Allocator<N> + Allocator<M> {}
+impl<M: Dim, N: Dim, T: Real> Copy for Problem<'_, M, N, T> where
+    DefaultAllocator: Allocator<M, N> + Allocator<N> + Allocator<M>
+{
+}
 
-impl<'a, M: Dim, N: Dim> Problem<'a, M, N>
+impl<'a, M: Dim, N: Dim, T: Real> Problem<'a, M, N, T>
 where
     DefaultAllocator: Allocator<M, N> + Allocator<N> + Allocator<M>,
 {
     /// The paper's form: ideal command `command` (actuator units).
-    pub fn ideal(jacobian: &'a OMatrix<f64, M, N>, command: &'a OVector<f64, N>, bounds: &'a Bounds<N>) -> Self {
+    pub fn ideal(jacobian: &'a OMatrix<T, M, N>, command: &'a OVector<T, N>, bounds: &'a Bounds<N, T>) -> Self {
         Self {
             jacobian,
             demand: Demand::Command(command),
@@ -114,10 +118,10 @@ where
     /// The control-allocation form: desired output `output` (output units) and preferred command
     /// `preferred` (actuator units).
     pub fn target(
-        jacobian: &'a OMatrix<f64, M, N>,
-        output: &'a OVector<f64, M>,
-        preferred: &'a OVector<f64, N>,
-        bounds: &'a Bounds<N>,
+        jacobian: &'a OMatrix<T, M, N>,
+        output: &'a OVector<T, M>,
+        preferred: &'a OVector<T, N>,
+        bounds: &'a Bounds<N, T>,
     ) -> Self {
         Self {
             jacobian,
@@ -129,7 +133,7 @@ where
     /// The command the tick asks of the actuators (actuator units): q in the paper's form, u_p
     /// in the control-allocation form. Clipping it gives [`Allocation::clipped`], and each
     /// saturation's [`Saturation::overshoot`] is measured from it.
-    pub fn asked(&self) -> &'a OVector<f64, N> {
+    pub fn asked(&self) -> &'a OVector<T, N> {
         match self.demand {
             Demand::Command(q) => q,
             Demand::Target { preferred, .. } => preferred,
@@ -137,7 +141,7 @@ where
     }
 
     /// The ideal command q, in the paper's form only.
-    pub fn command(&self) -> Option<&'a OVector<f64, N>> {
+    pub fn command(&self) -> Option<&'a OVector<T, N>> {
         match self.demand {
             Demand::Command(q) => Some(q),
             Demand::Target { .. } => None,
@@ -145,7 +149,7 @@ where
     }
 
     /// The same problem with another J (same demand and box).
-    pub fn with_jacobian<'b>(&self, jacobian: &'b OMatrix<f64, M, N>) -> Problem<'b, M, N>
+    pub fn with_jacobian<'b>(&self, jacobian: &'b OMatrix<T, M, N>) -> Problem<'b, M, N, T>
     where
         'a: 'b,
     {
@@ -198,27 +202,28 @@ pub(crate) fn check_len(quantity: Quantity, expected: usize, found: usize) -> Re
 /// or comparisons so that the compiler vectorises it with baseline SSE2 (which has no 64-bit
 /// integer compare). Adding one exponent unit to the masked exponent carries into the sign bit
 /// exactly when the exponent is all ones (infinity or NaN).
-pub(crate) fn all_finite(values: &[f64]) -> bool {
-    const EXPONENT: u64 = 0x7ff0_0000_0000_0000;
-    const UNIT: u64 = 0x0010_0000_0000_0000;
-    const SIGN: u64 = 0x8000_0000_0000_0000;
-    values.iter().fold(0, |acc, v| acc | ((v.to_bits() & EXPONENT) + UNIT)) & SIGN == 0
+pub(crate) fn all_finite<T: Real>(values: &[T]) -> bool {
+    T::all_finite(values)
 }
 
 /// The fast path is [`all_finite`]; the culprit is located only on failure.
-fn check_finite(quantity: Quantity, values: &[f64]) -> Result<(), TickError> {
+fn check_finite<T: Real>(quantity: Quantity, values: &[T]) -> Result<(), TickError> {
     if all_finite(values) {
         return Ok(());
     }
     match values.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-        Some((index, &value)) => Err(TickError::NonFinite { quantity, index, value }),
+        Some((index, &value)) => Err(TickError::NonFinite {
+            quantity,
+            index,
+            value: value.widen(),
+        }),
         None => Ok(()),
     }
 }
 
 /// One actuator held at a bound during a tick.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Saturation {
+pub struct Saturation<T: Real = f64> {
     /// 0-based actuator index.
     pub actuator: usize,
     /// Which side of its box it is held at.
@@ -230,20 +235,20 @@ pub struct Saturation {
     /// above the upper bound). Set by [`Allocate::allocate`], the same quantity for every
     /// allocator; zero or of the other sign when the answer holds an actuator whose own request
     /// lay inside its box.
-    pub overshoot: f64,
+    pub overshoot: T,
     /// How far the allocator's own working command lay beyond the bound when it held the
     /// actuator (actuator units, signed like `overshoot`): for the sequential scheme the paper's
     /// Δq, the demand it redistributes over the actuators still free; for the PX4-style
     /// desaturation the desaturated command's excess. `None` for allocators that solve for the
     /// whole held set at once (the active set, the QPs) and for plain clipping.
-    pub redistributed: Option<f64>,
+    pub redistributed: Option<T>,
     /// The price of the bound: the Lagrange multiplier λ ≥ 0 of the held side at the answer,
     /// i.e. how fast the cost would fall per actuator unit the bound were relaxed (cost units per
     /// actuator unit). `None` for allocators that do not compute it.
-    pub multiplier: Option<f64>,
+    pub multiplier: Option<T>,
 }
 
-impl Saturation {
+impl<T: Real> Saturation<T> {
     /// Actuator `i` held at its `side` bound; `limit` and `overshoot` are filled when the tick
     /// settles ([`Allocate::allocate`]), `redistributed` and `multiplier` start as `None`.
     pub fn new(i: usize, side: Side) -> Self {
@@ -251,7 +256,7 @@ impl Saturation {
             actuator: i,
             side,
             limit: Limit::None,
-            overshoot: 0.0,
+            overshoot: T::ZERO,
             redistributed: None,
             multiplier: None,
         }
@@ -360,12 +365,12 @@ impl Solved {
 
 /// What happened during a tick: which actuators saturated, in what order, and how much work it took.
 #[derive(Debug, Clone, PartialEq, Default)]
-pub struct TickInfo {
+pub struct TickInfo<T: Real = f64> {
     /// Outcome (also the value [`Allocate::allocate`] returns).
     pub status: TickStatus,
     /// Actuators held at a bound, in order of redistribution. Capacity is reserved once, so
     /// filling it never allocates.
-    pub saturations: Vec<Saturation>,
+    pub saturations: Vec<Saturation<T>>,
     /// Number of linear solves: Windup Feedback columns for the sequential scheme, subproblem
     /// solves (iterations) for [`crate::ActiveSetWls`]; 0 when nothing saturated.
     pub iterations: usize,
@@ -373,23 +378,23 @@ pub struct TickInfo {
     /// paper's form PI(u) = ½‖J(u − q)‖²_Q + ½‖u − clamp(q)‖²_R (eq. 2). `None` for allocators
     /// without weights ([`Clip`], the PX4-style baseline). Through [`crate::Refined`], the output
     /// term is the true output error measured by the plant's forward map.
-    pub cost: Option<f64>,
+    pub cost: Option<T>,
     /// Limit conflicts resolved in this tick's box (copied from [`Bounds::conflicts`]).
-    pub conflicts: Vec<Conflict>,
+    pub conflicts: Vec<Conflict<T>>,
     /// Unmet output demand J·u − v, one entry per output (output units): J(u − q) in the paper's
     /// form; what an outer loop's anti-windup needs. Through [`crate::Refined`] it is the true
     /// output error forward(u) ⊖ forward(q) through the plant's forward map. Every allocator
     /// fills it.
-    pub unmet: Vec<f64>,
+    pub unmet: Vec<T>,
     /// The largest distance the final clamp into the box moved any actuator (actuator units):
     /// round-off only, never more than the allocator's boundary tolerance.
-    pub final_clamp: f64,
+    pub final_clamp: T,
     /// What the non-linear refinement did this tick; `None` unless the tick ran through
     /// [`crate::Refined`].
     pub refinement: Option<crate::RefinementInfo>,
 }
 
-impl TickInfo {
+impl<T: Real> TickInfo<T> {
     /// Info with room for `n` saturations.
     pub fn with_capacity(n: usize) -> Self {
         Self {
@@ -409,24 +414,24 @@ impl TickInfo {
 /// The tick a hook writes ([`ControlAllocator::solve_raw`]) and settling completes: it becomes
 /// the [`Allocation`]'s report only once the whole tick succeeded.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Draft<N: Dim>
+pub struct Draft<N: Dim, T: Real = f64>
 where
     DefaultAllocator: Allocator<N>,
 {
     /// The hook's answer u (actuator units), inside the box up to round-off: settling refuses
     /// a non-finite one or one farther out than the allocator's boundary tolerance, and clamps
     /// the rest.
-    pub command: OVector<f64, N>,
+    pub command: OVector<T, N>,
     /// The actuators the answer holds at a bound, in order of entry, with their multipliers
     /// and redistributed demand where the allocator knows them (limit and overshoot are filled
     /// by settling). Its capacity is n: pushing never allocates.
-    pub saturations: Vec<Saturation>,
-    clipped: OVector<f64, N>,
-    supplemental: OVector<f64, N>,
-    info: TickInfo,
+    pub saturations: Vec<Saturation<T>>,
+    clipped: OVector<T, N>,
+    supplemental: OVector<T, N>,
+    info: TickInfo<T>,
 }
 
-impl<N: Dim> Draft<N>
+impl<N: Dim, T: Real> Draft<N, T>
 where
     DefaultAllocator: Allocator<N>,
 {
@@ -442,7 +447,7 @@ where
 
     /// clamp(asked) into the box: the asked command ([`Problem::asked`]) clipped (actuator
     /// units).
-    pub fn clipped(&self) -> &OVector<f64, N> {
+    pub fn clipped(&self) -> &OVector<T, N> {
         &self.clipped
     }
 
@@ -453,7 +458,7 @@ where
 
     /// Where a hook that returns [`Solved::measured`] writes the unmet output it measured (one
     /// entry per output, output units); cleared at the start of every tick.
-    pub fn measured_unmet(&mut self) -> &mut Vec<f64> {
+    pub fn measured_unmet(&mut self) -> &mut Vec<T> {
         &mut self.info.unmet
     }
 
@@ -464,7 +469,7 @@ where
 
     /// Start a tick: check the size against the problem's n, write clamp(asked) into
     /// `clipped`, clear the saturations and the unmet demand.
-    fn begin<M: Dim>(&mut self, problem: &Problem<'_, M, N>) -> Result<(), TickError>
+    fn begin<M: Dim>(&mut self, problem: &Problem<'_, M, N, T>) -> Result<(), TickError>
     where
         DefaultAllocator: Allocator<M, N> + Allocator<M>,
     {
@@ -485,25 +490,25 @@ where
     /// (with `weights`) and the status.
     fn settle<M: Dim>(
         &mut self,
-        problem: &Problem<'_, M, N>,
-        weights: Option<&Weights<M, N>>,
+        problem: &Problem<'_, M, N, T>,
+        weights: Option<&Weights<M, N, T>>,
         solved: Solved,
-        tolerance: f64,
+        tolerance: T,
     ) -> Result<(), TickError>
     where
         DefaultAllocator: Allocator<M, N> + Allocator<M>,
     {
         let bounds = problem.bounds;
         let (actuator, distance) = bounds.clamp_in_place_worst(self.command.as_mut_slice());
-        if distance.is_nan() || distance > tolerance {
+        if distance.is_nan_value() || distance > tolerance {
             // A NaN or infinite command moves by NaN or infinity.
             if !distance.is_finite() {
                 return Err(TickError::Overflow);
             }
             return Err(TickError::OutsideBox {
                 actuator,
-                distance,
-                tolerance,
+                distance: distance.widen(),
+                tolerance: tolerance.widen(),
             });
         }
         self.info.final_clamp = distance;
@@ -528,34 +533,34 @@ where
         };
         if exact {
             self.info.unmet.clear();
-            self.info.unmet.resize(m, 0.0);
+            self.info.unmet.resize(m, T::ZERO);
         } else if !solved.measured || self.info.unmet.len() != m {
             self.record_unmet(problem);
         }
         self.info.cost = match weights {
             None => None,
-            Some(_) if exact => Some(0.0),
+            Some(_) if exact => Some(T::ZERO),
             Some(w) => {
-                let output: f64 = self
+                let output: T = self
                     .info
                     .unmet
                     .iter()
                     .zip(w.q().as_slice())
-                    .map(|(e, q)| q * e * e)
+                    .map(|(&e, &q)| q * e * e)
                     .sum();
                 let anchor = match problem.demand {
                     Demand::Command(_) => &self.clipped,
                     Demand::Target { preferred, .. } => preferred,
                 };
-                let actuator: f64 = self
+                let actuator: T = self
                     .command
                     .as_slice()
                     .iter()
                     .zip(anchor.as_slice())
                     .zip(w.r().as_slice())
-                    .map(|((u, a), r)| r * (u - a) * (u - a))
+                    .map(|((&u, &a), &r)| r * (u - a) * (u - a))
                     .sum();
-                let cost = 0.5 * (output + actuator);
+                let cost = T::HALF * (output + actuator);
                 if !cost.is_finite() {
                     return Err(TickError::Overflow);
                 }
@@ -576,7 +581,7 @@ where
     }
 
     /// J·u − v of the stated problem into `info.unmet`: J(u − q) in the paper's form.
-    fn record_unmet<M: Dim>(&mut self, problem: &Problem<'_, M, N>)
+    fn record_unmet<M: Dim>(&mut self, problem: &Problem<'_, M, N, T>)
     where
         DefaultAllocator: Allocator<M, N> + Allocator<M>,
     {
@@ -584,8 +589,8 @@ where
         let (m, n) = j.shape();
         self.info.unmet.clear();
         match problem.demand {
-            Demand::Command(_) => self.info.unmet.resize(m, 0.0),
-            Demand::Target { output, .. } => self.info.unmet.extend(output.iter().map(|v| -v)),
+            Demand::Command(_) => self.info.unmet.resize(m, T::ZERO),
+            Demand::Target { output, .. } => self.info.unmet.extend(output.iter().map(|&v| -v)),
         }
         let q = problem.command();
         // Column slices of the column-major J, so the inner loop vectorises.
@@ -595,7 +600,7 @@ where
                 Some(q) => self.command[c] - q[c],
                 None => self.command[c],
             };
-            if d != 0.0 {
+            if d != T::ZERO {
                 axpy(e, &js[c * m..(c + 1) * m], d);
             }
         }
@@ -606,24 +611,24 @@ where
 /// used for one tick: `unmet` takes its length m on the first). It holds the last tick that
 /// succeeded: a tick that fails leaves every field as it was.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Allocation<N: Dim>
+pub struct Allocation<N: Dim, T: Real = f64>
 where
     DefaultAllocator: Allocator<N>,
 {
     /// Admissible command u (actuator units), inside the tick's box.
-    pub command: OVector<f64, N>,
+    pub command: OVector<T, N>,
     /// Supplemental command q* = u − clamp(q) (actuator units): what compensation added on top of
     /// plain clipping (u − clamp(u_p) in the control-allocation form).
-    pub supplemental: OVector<f64, N>,
+    pub supplemental: OVector<T, N>,
     /// Plain clipping clamp(q, lower, upper) of the asked command (actuator units).
-    pub clipped: OVector<f64, N>,
+    pub clipped: OVector<T, N>,
     /// Which actuators saturated, in what order, how many stages.
-    pub info: TickInfo,
+    pub info: TickInfo<T>,
     /// The tick in progress.
-    draft: Draft<N>,
+    draft: Draft<N, T>,
 }
 
-impl<N: Dim> Allocation<N>
+impl<N: Dim, T: Real> Allocation<N, T>
 where
     DefaultAllocator: Allocator<N>,
 {
@@ -665,7 +670,7 @@ where
 /// warm-start active set): the hook stages it, [`ControlAllocator::commit`] makes it current
 /// once the tick has succeeded, and [`ControlAllocator::abort`] drops it when it has not, so a
 /// failed tick changes nothing. [`ControlAllocator::reset`] forgets it.
-pub trait ControlAllocator<M: Dim, N: Dim>
+pub trait ControlAllocator<M: Dim, N: Dim, T: Real = f64>
 where
     DefaultAllocator: Allocator<M, N> + Allocator<N> + Allocator<M>,
 {
@@ -676,20 +681,20 @@ where
     /// rest) and the held actuators into `draft.saturations` (with their multipliers and
     /// redistributed demand where known). State for the next tick is staged here and made
     /// current by [`ControlAllocator::commit`].
-    fn solve_raw(&mut self, problem: &Problem<'_, M, N>, draft: &mut Draft<N>) -> Result<Solved, TickError>;
+    fn solve_raw(&mut self, problem: &Problem<'_, M, N, T>, draft: &mut Draft<N, T>) -> Result<Solved, TickError>;
 
     /// The weights Q and R of the criterion the allocator minimises: they fix the sizes a
     /// problem must have and price the settled command ([`TickInfo::cost`]). `None` for
     /// allocators without a criterion.
-    fn weights(&self) -> Option<&Weights<M, N>> {
+    fn weights(&self) -> Option<&Weights<M, N, T>> {
         None
     }
 
     /// How far outside the box (actuator units) the hook's answer may lie: round-off the final
     /// clamp removes. Farther is an allocator bug, refused with [`TickError::OutsideBox`]. The
     /// default, 0, suits allocators that clamp their own answer.
-    fn boundary_tolerance(&self) -> f64 {
-        0.0
+    fn boundary_tolerance(&self) -> T {
+        T::ZERO
     }
 
     /// The tick the last [`ControlAllocator::solve_raw`] staged has succeeded: make its state
@@ -710,20 +715,25 @@ where
 /// The driver of every allocator: validate → [`ControlAllocator::solve_raw`] → settle → publish
 /// and commit. Implemented for every [`ControlAllocator`] and for nothing else, so no allocator
 /// can skip or change a step.
-pub trait Allocate<M: Dim, N: Dim>: ControlAllocator<M, N>
+pub trait Allocate<M: Dim, N: Dim, T: Real = f64>: ControlAllocator<M, N, T>
 where
     DefaultAllocator: Allocator<M, N> + Allocator<N> + Allocator<M>,
 {
     /// Solve one tick into `out`. On error `out` and the allocator's state are those of the
     /// last tick that succeeded.
-    fn allocate(&mut self, problem: &Problem<'_, M, N>, out: &mut Allocation<N>) -> Result<TickStatus, TickError>;
+    fn allocate(&mut self, problem: &Problem<'_, M, N, T>, out: &mut Allocation<N, T>)
+        -> Result<TickStatus, TickError>;
 }
 
-impl<M: Dim, N: Dim, A: ControlAllocator<M, N> + ?Sized> Allocate<M, N> for A
+impl<M: Dim, N: Dim, T: Real, A: ControlAllocator<M, N, T> + ?Sized> Allocate<M, N, T> for A
 where
     DefaultAllocator: Allocator<M, N> + Allocator<N> + Allocator<M>,
 {
-    fn allocate(&mut self, problem: &Problem<'_, M, N>, out: &mut Allocation<N>) -> Result<TickStatus, TickError> {
+    fn allocate(
+        &mut self,
+        problem: &Problem<'_, M, N, T>,
+        out: &mut Allocation<N, T>,
+    ) -> Result<TickStatus, TickError> {
         match staged(self, problem, out) {
             Ok(status) => {
                 self.commit();
@@ -739,10 +749,10 @@ where
 
 /// [`Allocate::allocate`] without the commit or abort: for an allocator that runs another inside
 /// its own hook ([`crate::Refined`]) and commits or aborts it with its own tick.
-pub(crate) fn staged<M: Dim, N: Dim, A: ControlAllocator<M, N> + ?Sized>(
+pub(crate) fn staged<M: Dim, N: Dim, T: Real, A: ControlAllocator<M, N, T> + ?Sized>(
     solver: &mut A,
-    problem: &Problem<'_, M, N>,
-    out: &mut Allocation<N>,
+    problem: &Problem<'_, M, N, T>,
+    out: &mut Allocation<N, T>,
 ) -> Result<TickStatus, TickError>
 where
     DefaultAllocator: Allocator<M, N> + Allocator<N> + Allocator<M>,
@@ -759,47 +769,47 @@ where
 /// The performance index of eq. (2) written in terms of the admissible command:
 /// PI(u) = ½‖J(u − q)‖²_Q + ½‖u − c‖²_R with c = clamp(q) — computed without allocation for
 /// fixed sizes.
-pub fn performance_index<M: Dim, N: Dim>(
-    jacobian: &OMatrix<f64, M, N>,
-    weights: &Weights<M, N>,
-    command: &OVector<f64, N>,
-    clipped: &OVector<f64, N>,
-    u: &OVector<f64, N>,
-) -> f64
+pub fn performance_index<M: Dim, N: Dim, T: Real>(
+    jacobian: &OMatrix<T, M, N>,
+    weights: &Weights<M, N, T>,
+    command: &OVector<T, N>,
+    clipped: &OVector<T, N>,
+    u: &OVector<T, N>,
+) -> T
 where
     DefaultAllocator: Allocator<M, N> + Allocator<N> + Allocator<M>,
 {
-    let mut output_term = 0.0;
+    let mut output_term = T::ZERO;
     for (row, &qw) in weights.q().iter().enumerate() {
-        let mut e = 0.0;
+        let mut e = T::ZERO;
         for col in 0..u.len() {
             e += jacobian[(row, col)] * (u[col] - command[col]);
         }
         output_term += qw * e * e;
     }
-    let mut actuator_term = 0.0;
+    let mut actuator_term = T::ZERO;
     for (i, &rw) in weights.r().iter().enumerate() {
         let d = u[i] - clipped[i];
         actuator_term += rw * d * d;
     }
-    0.5 * (output_term + actuator_term)
+    T::HALF * (output_term + actuator_term)
 }
 
 /// A boxed allocator is one: a list of `Box<dyn ControlAllocator<M, N>>` runs through the same
 /// loop as a concrete one.
-impl<M: Dim, N: Dim, A: ControlAllocator<M, N> + ?Sized> ControlAllocator<M, N> for Box<A>
+impl<M: Dim, N: Dim, T: Real, A: ControlAllocator<M, N, T> + ?Sized> ControlAllocator<M, N, T> for Box<A>
 where
     DefaultAllocator: Allocator<M, N> + Allocator<N> + Allocator<M>,
 {
-    fn solve_raw(&mut self, problem: &Problem<'_, M, N>, draft: &mut Draft<N>) -> Result<Solved, TickError> {
+    fn solve_raw(&mut self, problem: &Problem<'_, M, N, T>, draft: &mut Draft<N, T>) -> Result<Solved, TickError> {
         (**self).solve_raw(problem, draft)
     }
 
-    fn weights(&self) -> Option<&Weights<M, N>> {
+    fn weights(&self) -> Option<&Weights<M, N, T>> {
         (**self).weights()
     }
 
-    fn boundary_tolerance(&self) -> f64 {
+    fn boundary_tolerance(&self) -> T {
         (**self).boundary_tolerance()
     }
 
@@ -825,16 +835,16 @@ where
 #[derive(Debug, Clone, Copy, Default)]
 pub struct Clip;
 
-impl<M: Dim, N: Dim> ControlAllocator<M, N> for Clip
+impl<M: Dim, N: Dim, T: Real> ControlAllocator<M, N, T> for Clip
 where
     DefaultAllocator: Allocator<M, N> + Allocator<N> + Allocator<M>,
 {
-    fn solve_raw(&mut self, problem: &Problem<'_, M, N>, draft: &mut Draft<N>) -> Result<Solved, TickError> {
+    fn solve_raw(&mut self, problem: &Problem<'_, M, N, T>, draft: &mut Draft<N, T>) -> Result<Solved, TickError> {
         let (b, asked) = (problem.bounds, problem.asked());
         for i in 0..asked.len() {
             let excess = b.excess(i, asked[i]);
-            if excess != 0.0 {
-                let side = if excess > 0.0 { Side::Upper } else { Side::Lower };
+            if excess != T::ZERO {
+                let side = if excess > T::ZERO { Side::Upper } else { Side::Lower };
                 draft.saturations.push(Saturation::new(i, side));
             }
         }
@@ -844,40 +854,5 @@ where
 
     fn name(&self) -> &'static str {
         "clip"
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::all_finite;
-
-    #[test]
-    fn all_finite_agrees_with_is_finite_on_every_class_of_float() {
-        let specials = [
-            0.0,
-            -0.0,
-            1.0,
-            -1.5,
-            f64::MAX,
-            f64::MIN,
-            f64::MIN_POSITIVE,
-            f64::MIN_POSITIVE / 4.0, // subnormal
-            f64::from_bits(0x7fef_ffff_ffff_ffff),
-            f64::from_bits(0xffef_ffff_ffff_ffff),
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-            f64::NAN,
-            -f64::NAN,
-            f64::from_bits(0x7ff0_0000_0000_0001), // signalling NaN
-            f64::from_bits(0xfff8_0000_0000_0001),
-        ];
-        for (i, &a) in specials.iter().enumerate() {
-            assert_eq!(all_finite(&[a]), a.is_finite(), "{a:e}");
-            for &b in &specials[i..] {
-                let v = [1.0, a, 2.0, b, 3.0];
-                assert_eq!(all_finite(&v), v.iter().all(|x| x.is_finite()), "{a:e} {b:e}");
-            }
-        }
-        assert!(all_finite(&[]));
     }
 }

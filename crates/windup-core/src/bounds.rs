@@ -4,6 +4,7 @@ use alloc::vec::Vec;
 use nalgebra::{allocator::Allocator, DefaultAllocator, Dim, OVector};
 
 use crate::error::{Quantity, SetupError, TickError};
+use crate::real::Real;
 
 /// Why a side of an actuator's box is where it is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
@@ -66,13 +67,13 @@ pub enum Side {
 
 /// Two limits that left an actuator's box empty this tick, and how it was resolved.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Conflict {
+pub struct Conflict<T: Real = f64> {
     /// 0-based actuator index.
     pub actuator: usize,
     /// The lower bound asked for (actuator units).
-    pub lower: f64,
+    pub lower: T,
     /// The upper bound asked for (actuator units), below `lower`.
-    pub upper: f64,
+    pub upper: T,
     /// The limit that set the lower bound.
     pub lower_limit: Limit,
     /// The limit that set the upper bound.
@@ -87,25 +88,25 @@ pub struct Conflict {
 /// Limiters build it by intersection ([`Bounds::tighten_lower`], [`Bounds::tighten_upper`]),
 /// starting from [`Bounds::unbounded`] or [`Bounds::reset`].
 #[derive(Debug, PartialEq)]
-pub struct Bounds<N: Dim>
+pub struct Bounds<N: Dim, T: Real = f64>
 where
     DefaultAllocator: Allocator<N>,
 {
     /// Lower bound per actuator (actuator units; `-inf` when unbounded).
-    pub lower: OVector<f64, N>,
+    pub lower: OVector<T, N>,
     /// Upper bound per actuator (actuator units; `+inf` when unbounded).
-    pub upper: OVector<f64, N>,
+    pub upper: OVector<T, N>,
     /// Which limit set each lower bound.
     pub lower_limit: OVector<Limit, N>,
     /// Which limit set each upper bound.
     pub upper_limit: OVector<Limit, N>,
     /// Conflicts resolved by [`Bounds::resolve_conflicts`] this tick (capacity n, no allocation).
-    pub conflicts: Vec<Conflict>,
+    pub conflicts: Vec<Conflict<T>>,
 }
 
 /// A clone keeps room for n conflicts, so a cloned box records them without allocating (a
 /// derived clone would copy only the conflicts present, with no spare capacity).
-impl<N: Dim> Clone for Bounds<N>
+impl<N: Dim, T: Real> Clone for Bounds<N, T>
 where
     DefaultAllocator: Allocator<N>,
 {
@@ -122,15 +123,15 @@ where
     }
 }
 
-impl<N: Dim> Bounds<N>
+impl<N: Dim, T: Real> Bounds<N, T>
 where
     DefaultAllocator: Allocator<N>,
 {
     /// A box with every side infinite, for `n` actuators (`n` is `Const::<K>` or `Dyn(k)`).
     pub fn unbounded(n: N) -> Self {
         Self {
-            lower: OVector::from_element_generic(n, nalgebra::U1, f64::NEG_INFINITY),
-            upper: OVector::from_element_generic(n, nalgebra::U1, f64::INFINITY),
+            lower: OVector::from_element_generic(n, nalgebra::U1, T::NEG_INFINITY),
+            upper: OVector::from_element_generic(n, nalgebra::U1, T::INFINITY),
             lower_limit: OVector::from_element_generic(n, nalgebra::U1, Limit::None),
             upper_limit: OVector::from_element_generic(n, nalgebra::U1, Limit::None),
             conflicts: Vec::with_capacity(n.value()),
@@ -139,7 +140,7 @@ where
 
     /// A box from explicit bounds; every side is tagged with `limit`. The two vectors must have
     /// the same length (only possible to get wrong with `Dyn` sizes).
-    pub fn from_bounds(lower: OVector<f64, N>, upper: OVector<f64, N>, limit: Limit) -> Result<Self, SetupError> {
+    pub fn from_bounds(lower: OVector<T, N>, upper: OVector<T, N>, limit: Limit) -> Result<Self, SetupError> {
         if lower.len() != upper.len() {
             return Err(SetupError::DimensionMismatch {
                 what: "upper bounds",
@@ -179,8 +180,8 @@ where
 
     /// Make every side infinite again, keeping the storage (no allocation).
     pub fn reset(&mut self) {
-        self.lower.fill(f64::NEG_INFINITY);
-        self.upper.fill(f64::INFINITY);
+        self.lower.fill(T::NEG_INFINITY);
+        self.upper.fill(T::INFINITY);
         self.lower_limit.fill(Limit::None);
         self.upper_limit.fill(Limit::None);
         self.conflicts.clear();
@@ -218,7 +219,7 @@ where
     }
 
     /// Raise the lower bound of actuator `i` to `value` if that is tighter, recording `limit`.
-    pub fn tighten_lower(&mut self, i: usize, value: f64, limit: Limit) {
+    pub fn tighten_lower(&mut self, i: usize, value: T, limit: Limit) {
         if value > self.lower[i] {
             self.lower[i] = value;
             self.lower_limit[i] = limit;
@@ -226,7 +227,7 @@ where
     }
 
     /// Lower the upper bound of actuator `i` to `value` if that is tighter, recording `limit`.
-    pub fn tighten_upper(&mut self, i: usize, value: f64, limit: Limit) {
+    pub fn tighten_upper(&mut self, i: usize, value: T, limit: Limit) {
         if value < self.upper[i] {
             self.upper[i] = value;
             self.upper_limit[i] = limit;
@@ -234,13 +235,13 @@ where
     }
 
     /// Tighten actuator `i` to [`lower`, `upper`] (each side only if tighter), recording `limit`.
-    pub fn tighten_to(&mut self, i: usize, lower: f64, upper: f64, limit: Limit) {
+    pub fn tighten_to(&mut self, i: usize, lower: T, upper: T, limit: Limit) {
         self.tighten_lower(i, lower, limit);
         self.tighten_upper(i, upper, limit);
     }
 
     /// Set both sides of actuator `i` to `value` (a frozen actuator), recording `limit`.
-    pub fn pin(&mut self, i: usize, value: f64, limit: Limit) {
+    pub fn pin(&mut self, i: usize, value: T, limit: Limit) {
         self.lower[i] = value;
         self.upper[i] = value;
         self.lower_limit[i] = limit;
@@ -248,7 +249,7 @@ where
     }
 
     /// The value and the limit of side `side` of actuator `i`'s box.
-    pub fn side(&self, i: usize, side: Side) -> (f64, Limit) {
+    pub fn side(&self, i: usize, side: Side) -> (T, Limit) {
         match side {
             Side::Upper => (self.upper.as_slice()[i], self.upper_limit.as_slice()[i]),
             Side::Lower => (self.lower.as_slice()[i], self.lower_limit.as_slice()[i]),
@@ -265,32 +266,32 @@ where
             .iter()
             .zip(self.upper.as_slice())
             .fold(true, |acc, (&lo, &hi)| {
-                acc & (lo <= hi) & (lo != f64::INFINITY) & (hi != f64::NEG_INFINITY)
+                acc & (lo <= hi) & (lo != T::INFINITY) & (hi != T::NEG_INFINITY)
             });
         if ok {
             return Ok(());
         }
         for i in 0..self.len() {
             let (lo, hi) = (self.lower[i], self.upper[i]);
-            if lo.is_nan() || lo == f64::INFINITY {
+            if lo.is_nan_value() || lo == T::INFINITY {
                 return Err(TickError::NonFinite {
                     quantity: Quantity::LowerBound,
                     index: i,
-                    value: lo,
+                    value: lo.widen(),
                 });
             }
-            if hi.is_nan() || hi == f64::NEG_INFINITY {
+            if hi.is_nan_value() || hi == T::NEG_INFINITY {
                 return Err(TickError::NonFinite {
                     quantity: Quantity::UpperBound,
                     index: i,
-                    value: hi,
+                    value: hi.widen(),
                 });
             }
             if lo > hi {
                 return Err(TickError::EmptyBox {
                     actuator: i,
-                    lower: lo,
-                    upper: hi,
+                    lower: lo.widen(),
+                    upper: hi.widen(),
                 });
             }
         }
@@ -298,7 +299,7 @@ where
     }
 
     /// Whether `u` lies in the box, each side widened by `tolerance` (actuator units).
-    pub fn contains(&self, u: &OVector<f64, N>, tolerance: f64) -> bool {
+    pub fn contains(&self, u: &OVector<T, N>, tolerance: T) -> bool {
         u.iter()
             .zip(self.lower.iter().zip(self.upper.iter()))
             .all(|(&x, (&lo, &hi))| x >= lo - tolerance && x <= hi + tolerance)
@@ -307,14 +308,14 @@ where
     /// Write `clamp(q, lower, upper)` into `out` (plain clipping); returns the largest distance
     /// any entry moved (actuator units).
     #[inline]
-    pub fn clamp_into(&self, q: &OVector<f64, N>, out: &mut OVector<f64, N>) -> f64 {
+    pub fn clamp_into(&self, q: &OVector<T, N>, out: &mut OVector<T, N>) -> T {
         self.clamp_into_slice(q.as_slice(), out.as_mut_slice())
     }
 
     /// [`Bounds::clamp_into`] on slices of the same length.
     #[inline]
-    pub fn clamp_into_slice(&self, q: &[f64], out: &mut [f64]) -> f64 {
-        let mut moved = 0.0_f64;
+    pub fn clamp_into_slice(&self, q: &[T], out: &mut [T]) -> T {
+        let mut moved = T::ZERO;
         let bounds = self.lower.as_slice().iter().zip(self.upper.as_slice());
         for ((o, &x), (&lo, &hi)) in out.iter_mut().zip(q).zip(bounds) {
             *o = clamp(x, lo, hi);
@@ -327,16 +328,16 @@ where
     /// (actuator units; (0, 0) when `u` was inside; an infinite move for an infinite entry).
     /// At the first NaN entry it stops and returns that entry's index and NaN, `u` then being
     /// partly clamped: the caller's finiteness check and its clamp are one pass.
-    pub fn clamp_in_place_worst(&self, u: &mut [f64]) -> (usize, f64) {
-        let mut worst = (0, 0.0_f64);
+    pub fn clamp_in_place_worst(&self, u: &mut [T]) -> (usize, T) {
+        let mut worst = (0, T::ZERO);
         let bounds = self.lower.as_slice().iter().zip(self.upper.as_slice());
         for (i, (x, (&lo, &hi))) in u.iter_mut().zip(bounds).enumerate() {
             let c = clamp(*x, lo, hi);
             let moved = (c - *x).abs();
             if moved > worst.1 {
                 worst = (i, moved);
-            } else if moved.is_nan() {
-                return (i, f64::NAN);
+            } else if moved.is_nan_value() {
+                return (i, T::NAN);
             }
             *x = c;
         }
@@ -344,8 +345,8 @@ where
     }
 
     /// Clamp `u` into the box in place; returns the largest distance any entry moved.
-    pub fn clamp_in_place(&self, u: &mut [f64]) -> f64 {
-        let mut moved = 0.0_f64;
+    pub fn clamp_in_place(&self, u: &mut [T]) -> T {
+        let mut moved = T::ZERO;
         let bounds = self.lower.as_slice().iter().zip(self.upper.as_slice());
         for (x, (&lo, &hi)) in u.iter_mut().zip(bounds) {
             let c = clamp(*x, lo, hi);
@@ -357,13 +358,13 @@ where
 
     /// Signed distance of `x` outside actuator `i`'s box: positive above `upper`, negative below
     /// `lower`, zero inside.
-    pub fn excess(&self, i: usize, x: f64) -> f64 {
+    pub fn excess(&self, i: usize, x: T) -> T {
         if x > self.upper[i] {
             x - self.upper[i]
         } else if x < self.lower[i] {
             x - self.lower[i]
         } else {
-            0.0
+            T::ZERO
         }
     }
 }
@@ -372,7 +373,7 @@ where
 /// `f64::min` also order NaN, at several), and unlike `f64::clamp` it never panics, even on an
 /// unvalidated box. A NaN x stays NaN, as with `f64::clamp`.
 #[inline(always)]
-fn clamp(x: f64, lo: f64, hi: f64) -> f64 {
+fn clamp<T: Real>(x: T, lo: T, hi: T) -> T {
     if x < lo {
         lo
     } else if x > hi {

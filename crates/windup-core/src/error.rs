@@ -131,8 +131,8 @@ pub enum SetupError {
 /// `Result<Type, SetupError>`, and returns that `Result`); doc comments go before each `fn`.
 #[macro_export]
 macro_rules! settings_accessors {
-    ($ty:ty { $($(#[$get:meta])* fn $field:ident -> $t:ty; $(#[$set:meta])* fn $with:ident $(= $check:expr)?;)* }) => {
-        impl $ty {
+    ($(@[$($generics:tt)*])? $ty:ty { $($(#[$get:meta])* fn $field:ident -> $t:ty; $(#[$set:meta])* fn $with:ident $(= $check:expr)?;)* }) => {
+        impl $(<$($generics)*>)? $ty {
             $(
                 $(#[$get])*
                 pub fn $field(&self) -> $t {
@@ -171,14 +171,15 @@ impl SetupError {
         }
     }
 
-    /// A tolerance: finite and ≥ 0.
-    pub fn non_negative(name: &'static str, value: f64) -> Result<f64, SetupError> {
+    /// A tolerance: finite and ≥ 0 (in either precision).
+    pub fn non_negative<T: crate::Real>(name: &'static str, value: T) -> Result<T, SetupError> {
         Self::check_setting(
             name,
-            value,
-            value.is_finite() && value >= 0.0,
+            value.widen(),
+            value.is_finite() && value >= T::ZERO,
             "must be finite and >= 0",
         )
+        .map(|_| value)
     }
 
     /// An iteration cap: at least 1.
@@ -283,7 +284,7 @@ impl TickError {
     /// The error for a factorisation of `matrix` (its entries) that failed at `stage`:
     /// [`TickError::Overflow`] when an entry is not finite (the data overflowed on the way in),
     /// else [`TickError::NotPositiveDefinite`].
-    pub fn factor_failed<'a>(matrix: impl IntoIterator<Item = &'a f64>, stage: usize) -> Self {
+    pub fn factor_failed<'a, T: crate::Real>(matrix: impl IntoIterator<Item = &'a T>, stage: usize) -> Self {
         if matrix.into_iter().all(|x| x.is_finite()) {
             Self::NotPositiveDefinite { stage }
         } else {

@@ -57,6 +57,7 @@ pub mod limiter;
 mod math;
 pub mod plant;
 pub mod prioritized;
+pub mod real;
 pub mod refine;
 pub mod weights;
 pub mod windup;
@@ -75,6 +76,7 @@ pub use plant::{ForwardMap, LinearPlant, Plant};
 pub use prioritized::{
     Level, LevelReport, Prioritized, PrioritizedSettings, TickPath, PRICE_TOLERANCE, RANK_TOLERANCE,
 };
+pub use real::Real;
 pub use refine::{RefineSettings, Refined, RefinementInfo};
 pub use weights::Weights;
 pub use windup::{run_sequential, MaskedGain, OrderPolicy, SequentialBackend, WindupFeedback, WindupSettings};

@@ -4,47 +4,54 @@
 use nalgebra::{allocator::Allocator, DefaultAllocator, Dim, OVector, U6};
 
 use crate::error::SetupError;
+use crate::real::Real;
 
 /// Diagonal weights of the performance index (eq. 2), validated on construction.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Weights<M: Dim, N: Dim>
+pub struct Weights<M: Dim, N: Dim, T: Real = f64>
 where
     DefaultAllocator: Allocator<M> + Allocator<N>,
 {
-    q: OVector<f64, M>,
-    r: OVector<f64, N>,
+    q: OVector<T, M>,
+    r: OVector<T, N>,
     /// √Q, kept so that forming √Q·J costs no square roots per tick.
-    sqrt_q: OVector<f64, M>,
+    sqrt_q: OVector<T, M>,
 }
 
-impl<M: Dim, N: Dim> Weights<M, N>
+impl<M: Dim, N: Dim, T: Real> Weights<M, N, T>
 where
     DefaultAllocator: Allocator<M> + Allocator<N>,
 {
     /// Q = diag(`q`) (each finite and ≥ 0) and R = diag(`r`) (each finite and > 0).
-    pub fn new(q: OVector<f64, M>, r: OVector<f64, N>) -> Result<Self, SetupError> {
-        if let Some((index, &value)) = q.iter().enumerate().find(|(_, v)| !(v.is_finite() && **v >= 0.0)) {
-            return Err(SetupError::InvalidOutputWeight { index, value });
+    pub fn new(q: OVector<T, M>, r: OVector<T, N>) -> Result<Self, SetupError> {
+        if let Some((index, &value)) = q.iter().enumerate().find(|(_, v)| !(v.is_finite() && **v >= T::ZERO)) {
+            return Err(SetupError::InvalidOutputWeight {
+                index,
+                value: value.widen(),
+            });
         }
-        if let Some((index, &value)) = r.iter().enumerate().find(|(_, v)| !(v.is_finite() && **v > 0.0)) {
-            return Err(SetupError::InvalidActuatorWeight { index, value });
+        if let Some((index, &value)) = r.iter().enumerate().find(|(_, v)| !(v.is_finite() && **v > T::ZERO)) {
+            return Err(SetupError::InvalidActuatorWeight {
+                index,
+                value: value.widen(),
+            });
         }
-        let sqrt_q = q.map(crate::math::sqrt);
+        let sqrt_q = q.map(|x| x.sqrt());
         Ok(Self { q, r, sqrt_q })
     }
 
     /// The diagonal of Q (one weight per output).
-    pub fn q(&self) -> &OVector<f64, M> {
+    pub fn q(&self) -> &OVector<T, M> {
         &self.q
     }
 
     /// The diagonal of √Q.
-    pub fn sqrt_q(&self) -> &OVector<f64, M> {
+    pub fn sqrt_q(&self) -> &OVector<T, M> {
         &self.sqrt_q
     }
 
     /// The diagonal of R (one weight per actuator).
-    pub fn r(&self) -> &OVector<f64, N> {
+    pub fn r(&self) -> &OVector<T, N> {
         &self.r
     }
 

@@ -22,6 +22,7 @@ use crate::active_set::{ldlt_solve, DenseKernels, PlainKernels};
 use crate::allocator::{ControlAllocator, Demand, Draft, Problem, Saturation, Solved};
 use crate::bounds::{Bounds, Side};
 use crate::error::{Quantity, SetupError, TickError};
+use crate::real::Real;
 use crate::weights::Weights;
 
 /// The order in which actuators that leave their box are held and redistributed.
@@ -59,21 +60,21 @@ impl OrderPolicy {
 
 /// Settings of [`WindupFeedback`].
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct WindupSettings {
+pub struct WindupSettings<T: Real = f64> {
     order: OrderPolicy,
-    boundary_tolerance: f64,
+    boundary_tolerance: T,
 }
 
-impl Default for WindupSettings {
+impl<T: Real> Default for WindupSettings<T> {
     fn default() -> Self {
         Self {
             order: OrderPolicy::Stable,
-            boundary_tolerance: 1e-12,
+            boundary_tolerance: T::TOLERANCE,
         }
     }
 }
 
-crate::settings_accessors!(WindupSettings {
+crate::settings_accessors!(@[T: Real] WindupSettings<T> {
     /// The order policy.
     fn order -> OrderPolicy;
     /// Set the order policy.
@@ -81,49 +82,49 @@ crate::settings_accessors!(WindupSettings {
 
     /// How far outside its box (actuator units) a command may lie and still be clamped silently
     /// instead of being treated as a saturation (absorbs round-off of earlier columns).
-    fn boundary_tolerance -> f64;
+    fn boundary_tolerance -> T;
     /// Set the boundary tolerance (actuator units, finite and ≥ 0).
     fn with_boundary_tolerance = |t| SetupError::non_negative("boundary_tolerance", t);
 });
 
 /// Per-size scratch space, built once; a tick only writes into it.
 #[derive(Debug, Clone)]
-struct Workspace<M: Dim, N: Dim>
+struct Workspace<M: Dim, N: Dim, T: Real>
 where
     DefaultAllocator: Allocator<M, N> + Allocator<N, N> + Allocator<N> + Allocator<M>,
 {
     /// √Q·J, so that JᵀQJ = (√Q J)ᵀ(√Q J).
-    weighted_j: OMatrix<f64, M, N>,
+    weighted_j: OMatrix<T, M, N>,
     /// H = JᵀQJ + R, the full normal matrix.
-    normal: OMatrix<f64, N, N>,
+    normal: OMatrix<T, N, N>,
     /// The masked copy of H handed to the Cholesky factorisation (taken and put back each stage).
-    factor: Option<OMatrix<f64, N, N>>,
+    factor: Option<OMatrix<T, N, N>>,
     /// The command being built: q plus the supplements so far, held actuators at their bound.
-    desired: OVector<f64, N>,
+    desired: OVector<T, N>,
     /// Right-hand side, then solution, of one column's solve.
-    column: OVector<f64, N>,
+    column: OVector<T, N>,
     /// Unmet demand q − anchor of stage 0.
-    demand: OVector<f64, N>,
+    demand: OVector<T, N>,
     /// The tick's factor H = L·D·Lᵀ (unit L below the diagonal, D on it), by the exact
     /// allocator's small-size kernels.
-    ldl: OMatrix<f64, N, N>,
+    ldl: OMatrix<T, N, N>,
     /// 1 / D.
-    ldl_inv: OVector<f64, N>,
+    ldl_inv: OVector<T, N>,
     /// Whether `ldl` holds this tick's factor.
     factored: bool,
     /// Column l: the inverse column of the actuator held at stage l, downdated for the stages
     /// before it.
-    columns: OMatrix<f64, N, N>,
+    columns: OMatrix<T, N, N>,
     /// Whether each actuator is held at a bound.
     held: OVector<bool, N>,
     /// The control-allocation form's unconstrained optimum, the ideal command handed to the
     /// scheme (taken and put back, so no allocation).
-    ideal: Option<OVector<f64, N>>,
+    ideal: Option<OVector<T, N>>,
     /// The closed form's anchor: clamp(q) with the held actuators at their bounds (taken and
     /// put back).
-    anchor: Option<OVector<f64, N>>,
+    anchor: Option<OVector<T, N>>,
     /// An m-vector of scratch for that form.
-    output: OVector<f64, M>,
+    output: OVector<T, M>,
 }
 
 /// The paper's sequential Windup Feedback allocator (eq. 3), allocation-free per tick.
@@ -147,25 +148,25 @@ where
 /// ideal command is outside its box but which the supplements bring back inside: the sequential
 /// scheme anchors its R penalty at the ideal command, PI at the clipped one.
 #[derive(Debug, Clone)]
-pub struct WindupFeedback<M: Dim, N: Dim>
+pub struct WindupFeedback<M: Dim, N: Dim, T: Real = f64>
 where
     DefaultAllocator: Allocator<M, N> + Allocator<N, N> + Allocator<N> + Allocator<M>,
 {
-    weights: Weights<M, N>,
-    settings: WindupSettings,
-    ws: Workspace<M, N>,
+    weights: Weights<M, N, T>,
+    settings: WindupSettings<T>,
+    ws: Workspace<M, N, T>,
     /// Saturation order of the previous tick (capacity n, never reallocated).
     previous_order: Vec<usize>,
     /// This tick's order, the next tick's once it commits.
     pending_order: Vec<usize>,
 }
 
-impl<M: Dim, N: Dim> WindupFeedback<M, N>
+impl<M: Dim, N: Dim, T: Real> WindupFeedback<M, N, T>
 where
     DefaultAllocator: Allocator<M, N> + Allocator<N, N> + Allocator<N> + Allocator<M>,
 {
     /// Build the allocator and its workspace for the sizes of `weights`.
-    pub fn new(weights: Weights<M, N>, settings: WindupSettings) -> Self {
+    pub fn new(weights: Weights<M, N, T>, settings: WindupSettings<T>) -> Self {
         let m = M::from_usize(weights.outputs());
         let n = N::from_usize(weights.actuators());
         let ws = Workspace {
@@ -194,12 +195,12 @@ where
     }
 
     /// The weights Q and R.
-    pub fn weights(&self) -> &Weights<M, N> {
+    pub fn weights(&self) -> &Weights<M, N, T> {
         &self.weights
     }
 
     /// The settings.
-    pub fn settings(&self) -> &WindupSettings {
+    pub fn settings(&self) -> &WindupSettings<T> {
         &self.settings
     }
 
@@ -210,13 +211,13 @@ where
     }
 
     /// Form H = JᵀQJ + R.
-    fn form_normal(&mut self, jacobian: &OMatrix<f64, M, N>) {
+    fn form_normal(&mut self, jacobian: &OMatrix<T, M, N>) {
         let ws = &mut self.ws;
         ws.weighted_j.copy_from(jacobian);
         for mut col in ws.weighted_j.column_iter_mut() {
             col.component_mul_assign(self.weights.sqrt_q());
         }
-        ws.normal.gemm_tr(1.0, &ws.weighted_j, &ws.weighted_j, 0.0);
+        ws.normal.gemm_tr(T::ONE, &ws.weighted_j, &ws.weighted_j, T::ZERO);
         for (i, &rw) in self.weights.r().iter().enumerate() {
             ws.normal[(i, i)] += rw;
         }
@@ -238,10 +239,10 @@ where
         a.copy_from(&ws.normal);
         for k in 0..n {
             if ws.held[k] {
-                a.row_mut(k).fill(0.0);
-                a.column_mut(k).fill(0.0);
-                a[(k, k)] = 1.0;
-                ws.column[k] = 0.0;
+                a.row_mut(k).fill(T::ZERO);
+                a.column_mut(k).fill(T::ZERO);
+                a[(k, k)] = T::ONE;
+                ws.column[k] = T::ZERO;
             }
         }
         let Some(chol) = Cholesky::new(a) else {
@@ -272,7 +273,7 @@ where
     }
 
     /// x ← H⁻¹x with the tick's factor.
-    fn solve_normal(ws: &Workspace<M, N>, x: &mut OVector<f64, N>) {
+    fn solve_normal(ws: &Workspace<M, N, T>, x: &mut OVector<T, N>) {
         let n = x.len();
         ldlt_solve(ws.ldl.as_slice(), n, n, ws.ldl_inv.as_slice(), x.as_mut_slice());
     }
@@ -284,19 +285,19 @@ where
     /// off B. B's column i is H⁻¹e_i (one pair of triangular solves with the tick's single LDLᵀ)
     /// minus the rank-1 downdates of the stages before, c_l·c_l,i / c_l,i_l (entries i and i_l
     /// of c_l) — O(n²) per stage, no refactorisation.
-    fn redistribute(&mut self, i: usize, delta: f64, stage: usize, earlier: &[Saturation]) {
+    fn redistribute(&mut self, i: usize, delta: T, stage: usize, earlier: &[Saturation<T>]) {
         let ws = &mut self.ws;
         if !ws.factored {
             return;
         }
-        ws.column.fill(0.0);
-        ws.column[i] = 1.0;
+        ws.column.fill(T::ZERO);
+        ws.column[i] = T::ONE;
         let n = ws.column.len();
         ldlt_solve(ws.ldl.as_slice(), n, n, ws.ldl_inv.as_slice(), ws.column.as_mut_slice());
         for (l, sat) in earlier.iter().enumerate().take(stage) {
             let cl = ws.columns.column(l);
             let coef = cl[i] / cl[sat.actuator];
-            ws.column.axpy(-coef, &cl, 1.0);
+            ws.column.axpy(-coef, &cl, T::ONE);
         }
         ws.columns.set_column(stage, &ws.column);
         let bii = ws.column[i];
@@ -312,19 +313,19 @@ where
     /// desired_F = anchor_F + (I*ᵀHI*)⁻¹ I*ᵀ JᵀQJ (q − anchor). Returns the number of solves (0 or 1).
     fn solve_from_anchor(
         &mut self,
-        command: &OVector<f64, N>,
-        anchor: &OVector<f64, N>,
+        command: &OVector<T, N>,
+        anchor: &OVector<T, N>,
         stage: usize,
     ) -> Result<usize, TickError> {
         let ws = &mut self.ws;
         ws.demand.copy_from(command);
         ws.demand -= anchor;
         ws.desired.copy_from(anchor);
-        if ws.demand.iter().all(|d| *d == 0.0) {
+        if ws.demand.iter().all(|d| *d == T::ZERO) {
             return Ok(0);
         }
         // JᵀQJ·Δ = H·Δ − R·Δ.
-        ws.column.gemv(1.0, &ws.normal, &ws.demand, 0.0);
+        ws.column.gemv(T::ONE, &ws.normal, &ws.demand, T::ZERO);
         for (k, &rw) in self.weights.r().iter().enumerate() {
             ws.column[k] -= rw * ws.demand[k];
         }
@@ -337,9 +338,9 @@ where
     /// unconstrained. Marks `ws.held`; returns the number of solves.
     fn closed_form(
         &mut self,
-        jacobian: &OMatrix<f64, M, N>,
-        q: &OVector<f64, N>,
-        bounds: &Bounds<N>,
+        jacobian: &OMatrix<T, M, N>,
+        q: &OVector<T, N>,
+        bounds: &Bounds<N, T>,
         held: &[(usize, Side)],
     ) -> Result<usize, TickError> {
         self.form_normal(jacobian);
@@ -373,9 +374,9 @@ where
     /// form the ideal command is the form's unconstrained optimum.
     pub fn solve_with_held(
         &mut self,
-        problem: &Problem<'_, M, N>,
+        problem: &Problem<'_, M, N, T>,
         held: &[(usize, Side)],
-        u: &mut OVector<f64, N>,
+        u: &mut OVector<T, N>,
     ) -> Result<(), TickError> {
         problem.validate(Some((self.weights.outputs(), self.weights.actuators())))?;
         self.with_ideal(problem, |s, q| s.closed_form(problem.jacobian, q, problem.bounds, held))?;
@@ -386,11 +387,11 @@ where
     /// Run `tick` on the ideal command of `problem`: q itself in the paper's form, the
     /// unconstrained optimum q = u_p + (JᵀQJ + R)⁻¹·JᵀQ·(v − J·u_p) of the control-allocation
     /// form (which the scheme then supplements as it does the paper's ideal command).
-    fn with_ideal<T>(
+    fn with_ideal<R>(
         &mut self,
-        problem: &Problem<'_, M, N>,
-        tick: impl FnOnce(&mut Self, &OVector<f64, N>) -> Result<T, TickError>,
-    ) -> Result<T, TickError> {
+        problem: &Problem<'_, M, N, T>,
+        tick: impl FnOnce(&mut Self, &OVector<T, N>) -> Result<R, TickError>,
+    ) -> Result<R, TickError> {
         let (output, preferred) = match problem.demand {
             Demand::Command(q) => return tick(self, q),
             Demand::Target { output, preferred } => (output, preferred),
@@ -408,18 +409,18 @@ where
     /// The control-allocation form's unconstrained optimum into `ideal`.
     fn ideal_from_target(
         &mut self,
-        jacobian: &OMatrix<f64, M, N>,
-        output: &OVector<f64, M>,
-        preferred: &OVector<f64, N>,
-        ideal: &mut OVector<f64, N>,
+        jacobian: &OMatrix<T, M, N>,
+        output: &OVector<T, M>,
+        preferred: &OVector<T, N>,
+        ideal: &mut OVector<T, N>,
     ) -> Result<(), TickError> {
         self.form_normal(jacobian);
         let ws = &mut self.ws;
         // e = √Q(v − J·u_p), then JᵀQ(v − J·u_p) = (√Q J)ᵀ e.
-        ws.output.gemv(-1.0, jacobian, preferred, 0.0);
+        ws.output.gemv(-T::ONE, jacobian, preferred, T::ZERO);
         ws.output += output;
         ws.output.component_mul_assign(self.weights.sqrt_q());
-        ideal.gemv_tr(1.0, &ws.weighted_j, &ws.output, 0.0);
+        ideal.gemv_tr(T::ONE, &ws.weighted_j, &ws.output, T::ZERO);
         self.factor_normal()?;
         Self::solve_normal(&self.ws, ideal);
         *ideal += preferred;
@@ -433,10 +434,10 @@ where
     /// redistribute; the answer into `out.command`, the holds into `out.info.saturations`.
     fn sequential(
         &mut self,
-        jacobian: &OMatrix<f64, M, N>,
-        q: &OVector<f64, N>,
-        bounds: &Bounds<N>,
-        out: &mut Draft<N>,
+        jacobian: &OMatrix<T, M, N>,
+        q: &OVector<T, N>,
+        bounds: &Bounds<N, T>,
+        out: &mut Draft<N, T>,
     ) -> Result<Solved, TickError> {
         self.ws.held.fill(false);
         // The paper's q* is a supplement to the *ideal* command: start from q, hold violators.
@@ -456,21 +457,21 @@ where
 
 /// The linear algebra of one implementation of the sequential scheme (fixed-size nalgebra,
 /// faer for large n); [`run_sequential`] is the scheme itself, the same for all.
-pub trait SequentialBackend<M: Dim, N: Dim>
+pub trait SequentialBackend<M: Dim, N: Dim, T: Real = f64>
 where
     DefaultAllocator: Allocator<M, N> + Allocator<N> + Allocator<M>,
 {
     /// The command being built (actuator units) and which actuators are held, both of length n.
-    fn state(&mut self) -> (&mut [f64], &mut [bool]);
+    fn state(&mut self) -> (&mut [T], &mut [bool]);
 
     /// Form H = JᵀQJ + R for this tick and factor it: called once, on the first saturation, so
     /// ticks without one pay for neither.
-    fn factor(&mut self, problem: &Problem<'_, M, N>) -> Result<(), TickError>;
+    fn factor(&mut self, problem: &Problem<'_, M, N, T>) -> Result<(), TickError>;
 
     /// Redistribute the unmet demand `delta` of actuator `i`, just held at stage `stage`, over
     /// the actuators still free (one column of eq. 3); `saturations` lists the holds so far,
     /// `i`'s last.
-    fn redistribute(&mut self, i: usize, delta: f64, stage: usize, saturations: &[Saturation]);
+    fn redistribute(&mut self, i: usize, delta: T, stage: usize, saturations: &[Saturation<T>]);
 }
 
 /// The paper's sequential scheme over `backend`, whose command starts at the ideal one: hold
@@ -478,12 +479,12 @@ where
 /// first, `previous_order`, then by overshoot), redistribute its demand, until every actuator
 /// is inside its box or held. Fills `saturations` in order of holding (the next tick's
 /// `previous_order`) and returns the number of columns computed.
-pub fn run_sequential<M: Dim, N: Dim, B: SequentialBackend<M, N>>(
+pub fn run_sequential<M: Dim, N: Dim, T: Real, B: SequentialBackend<M, N, T>>(
     backend: &mut B,
-    problem: &Problem<'_, M, N>,
-    settings: &WindupSettings,
+    problem: &Problem<'_, M, N, T>,
+    settings: &WindupSettings<T>,
     previous_order: &[usize],
-    saturations: &mut Vec<Saturation>,
+    saturations: &mut Vec<Saturation<T>>,
 ) -> Result<usize, TickError>
 where
     DefaultAllocator: Allocator<M, N> + Allocator<N> + Allocator<M>,
@@ -527,14 +528,14 @@ where
 /// Hold actuator `i` at the `side` bound of its box: set `desired[i]` to the bound, mark it held,
 /// record the saturation, and return the demand δ = desired − bound it leaves to redistribute
 /// (the paper's Δq, [`Saturation::redistributed`]).
-fn hold_at_bound<N: Dim>(
-    bounds: &Bounds<N>,
+fn hold_at_bound<N: Dim, T: Real>(
+    bounds: &Bounds<N, T>,
     i: usize,
     side: Side,
-    desired: &mut [f64],
+    desired: &mut [T],
     held: &mut [bool],
-    saturations: &mut Vec<Saturation>,
-) -> f64
+    saturations: &mut Vec<Saturation<T>>,
+) -> T
 where
     DefaultAllocator: Allocator<N>,
 {
@@ -550,21 +551,21 @@ where
 
 /// The redistribution order of the sequential scheme, on plain slices.
 #[derive(Debug, Clone, Copy)]
-struct Selection<'a> {
+struct Selection<'a, T> {
     /// Order policy.
     order: OrderPolicy,
     /// The previous tick's saturation order (0-based indices).
     previous_order: &'a [usize],
     /// How far outside its box a command may lie before it counts (actuator units).
-    tolerance: f64,
+    tolerance: T,
     /// Lower bounds.
-    lower: &'a [f64],
+    lower: &'a [T],
     /// Upper bounds.
-    upper: &'a [f64],
+    upper: &'a [T],
 }
 
-impl Selection<'_> {
-    fn side_of(&self, i: usize, x: f64) -> Option<Side> {
+impl<T: Real> Selection<'_, T> {
+    fn side_of(&self, i: usize, x: T) -> Option<Side> {
         if x > self.upper[i] + self.tolerance {
             Some(Side::Upper)
         } else if x < self.lower[i] - self.tolerance {
@@ -578,7 +579,7 @@ impl Selection<'_> {
     /// under [`OrderPolicy::Stable`] the previous tick's saturated actuators first, in their order
     /// (`prev_cursor` walks that list and starts at 0 each tick); then the free actuator with the
     /// largest overshoot.
-    fn next(&self, desired: &[f64], held: &[bool], prev_cursor: &mut usize) -> Option<(usize, Side)> {
+    fn next(&self, desired: &[T], held: &[bool], prev_cursor: &mut usize) -> Option<(usize, Side)> {
         if self.order == OrderPolicy::Stable {
             while *prev_cursor < self.previous_order.len() {
                 let i = self.previous_order[*prev_cursor];
@@ -590,7 +591,7 @@ impl Selection<'_> {
                 }
             }
         }
-        let mut best: Option<(usize, Side, f64)> = None;
+        let mut best: Option<(usize, Side, T)> = None;
         for (i, &x) in desired.iter().enumerate() {
             if held[i] {
                 continue;
@@ -610,31 +611,31 @@ impl Selection<'_> {
     }
 }
 
-impl<M: Dim, N: Dim> SequentialBackend<M, N> for WindupFeedback<M, N>
+impl<M: Dim, N: Dim, T: Real> SequentialBackend<M, N, T> for WindupFeedback<M, N, T>
 where
     DefaultAllocator: Allocator<M, N> + Allocator<N, N> + Allocator<N> + Allocator<M>,
 {
-    fn state(&mut self) -> (&mut [f64], &mut [bool]) {
+    fn state(&mut self) -> (&mut [T], &mut [bool]) {
         (self.ws.desired.as_mut_slice(), self.ws.held.as_mut_slice())
     }
 
-    fn factor(&mut self, problem: &Problem<'_, M, N>) -> Result<(), TickError> {
+    fn factor(&mut self, problem: &Problem<'_, M, N, T>) -> Result<(), TickError> {
         self.form_normal(problem.jacobian);
         self.factor_normal()
     }
 
-    fn redistribute(&mut self, i: usize, delta: f64, stage: usize, saturations: &[Saturation]) {
+    fn redistribute(&mut self, i: usize, delta: T, stage: usize, saturations: &[Saturation<T>]) {
         WindupFeedback::redistribute(self, i, delta, stage, saturations);
     }
 }
 
-impl<M: Dim, N: Dim> ControlAllocator<M, N> for WindupFeedback<M, N>
+impl<M: Dim, N: Dim, T: Real> ControlAllocator<M, N, T> for WindupFeedback<M, N, T>
 where
     DefaultAllocator: Allocator<M, N> + Allocator<N, N> + Allocator<N> + Allocator<M>,
 {
     /// The paper's form as the paper does it; the control-allocation form through its
     /// unconstrained optimum as the ideal command, reported in that form.
-    fn solve_raw(&mut self, problem: &Problem<'_, M, N>, draft: &mut Draft<N>) -> Result<Solved, TickError> {
+    fn solve_raw(&mut self, problem: &Problem<'_, M, N, T>, draft: &mut Draft<N, T>) -> Result<Solved, TickError> {
         self.with_ideal(problem, |s, q| s.sequential(problem.jacobian, q, problem.bounds, draft))
     }
 
@@ -642,11 +643,11 @@ where
         core::mem::swap(&mut self.previous_order, &mut self.pending_order);
     }
 
-    fn weights(&self) -> Option<&Weights<M, N>> {
+    fn weights(&self) -> Option<&Weights<M, N, T>> {
         Some(&self.weights)
     }
 
-    fn boundary_tolerance(&self) -> f64 {
+    fn boundary_tolerance(&self) -> T {
         self.settings.boundary_tolerance
     }
 

@@ -258,7 +258,7 @@ fn a_wrongly_seeded_bound_whose_own_step_crosses_its_box_is_held_at_the_other_si
 fn a_held_bound_with_the_wrong_price_is_released() {
     // Both ideals lie outside the box, but with actuator 1 at its lower bound the output
     // overshoots, so the optimum pulls actuator 0 back inside: the violator start must release it.
-    let j = DMatrix::from_row_slice(1, 2, &[1.0, 1.0]);
+    let j = DMatrix::from_row_slice(1, 2, &[1.0_f64, 1.0]);
     let w = Weights::new(DVector::from_vec(vec![1.0]), DVector::from_vec(vec![0.01, 0.01])).unwrap();
     let b = Bounds::from_bounds(
         DVector::from_vec(vec![-1.0, -1.0]),
@@ -356,7 +356,7 @@ fn bad_input_gets_typed_errors() {
     let err = solver.allocate(&Problem::ideal(&huge, &q, &b), &mut out).unwrap_err();
     assert_eq!(err, TickError::Overflow);
     assert!(matches!(
-        ActiveSetSettings::default().with_max_iterations(0),
+        ActiveSetSettings::<f64>::default().with_max_iterations(0),
         Err(SetupError::InvalidSetting {
             name: "max_iterations",
             ..

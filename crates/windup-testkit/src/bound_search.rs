@@ -152,7 +152,7 @@ pub fn search(m: usize, n: usize, family: &'static str, problems: usize, rng: &m
     };
     let mut prio = Prioritized::new(weights(&first), &levels, PrioritizedSettings::default()).expect("two levels");
     let mut tallies = [Tally::default(), Tally::default(), Tally::default()];
-    tallies[0].cap = ActiveSetSettings::default().cap(n);
+    tallies[0].cap = ActiveSetSettings::iteration_bound(n);
     tallies[1].cap = tallies[0].cap;
     tallies[2].cap = prio.iteration_bound();
     let mut out = Allocation::new(Dyn(n));

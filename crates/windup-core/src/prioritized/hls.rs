@@ -65,7 +65,7 @@ fn reflect_rows_k<const L: usize>(rows: &mut [f64], nv: usize, col: usize, w: &[
     let w: &[f64; L] = w.try_into().expect("L entries");
     for (row, n) in rows.chunks_exact_mut(nv).zip(norms) {
         let x: &mut [f64; L] = (&mut row[col..col + L]).try_into().expect("L entries");
-        let s = tau * dot_k::<L>(x, w);
+        let s = tau * dot_k::<_, L>(x, w);
         for j in 0..L {
             x[j] += w[j] * -s;
         }

@@ -1,0 +1,198 @@
+//! The scalar the single-level allocators compute in: `f64` by default, `f32` for flight
+//! controllers whose FPU is single precision (Cortex-M4F, M7 without its double unit), where
+//! `f64` runs in software.
+//!
+//! The same code serves both; only the constants below differ, and every tolerance is derived
+//! from the type's machine epsilon ε by one rule ([`Real::TOLERANCE`]).
+
+use core::fmt::{Debug, Display};
+use core::iter::Sum;
+
+use nalgebra::RealField;
+
+/// A floating-point type the allocators are generic over (`f32` or `f64`).
+pub trait Real: RealField + Copy + Sum + Debug + Display + Default + Send + Sync + 'static {
+    /// 0.
+    const ZERO: Self;
+    /// 1.
+    const ONE: Self;
+    /// ½.
+    const HALF: Self;
+    /// +∞.
+    const INFINITY: Self;
+    /// −∞.
+    const NEG_INFINITY: Self;
+    /// NaN.
+    const NAN: Self;
+    /// The machine epsilon ε: the gap between 1 and the next number.
+    const EPSILON: Self;
+    /// The smallest positive normal number.
+    const MIN_POSITIVE: Self;
+    /// The default boundary and multiplier tolerance of the allocators (relative to the
+    /// problem's scale for multipliers, in actuator units for the box): 2¹² ε, 9.1e-13 in
+    /// `f64` and 4.9e-4 in `f32`.
+    ///
+    /// Why 2¹² ε: a multiplier is a dot product of up to m + n ≤ 96 terms (the C ABI's sizes)
+    /// on top of a subproblem solve, each of which loses a few ε of the problem's scale
+    /// (|fl(aᵀb) − aᵀb| ≤ γₖ |a|ᵀ|b| with γₖ ≈ kε); a bound priced between −2¹² ε and 0 is
+    /// zero to working precision, and releasing it would chase round-off. Below that the
+    /// seeded soaks of both precisions cycle on degenerate draws; above it answers lose
+    /// optimality the checks can see.
+    const TOLERANCE: Self;
+    /// The type's name, `"f32"` or `"f64"`.
+    const NAME: &'static str;
+
+    /// `x` rounded to this type (exact for `f64`).
+    fn lit(x: f64) -> Self;
+
+    /// This value as an `f64` (exact), for error reports and checks.
+    fn widen(self) -> f64;
+
+    /// The value's bit pattern, widened to 64 bits (equal bits, equal numbers, ±0 apart).
+    fn bits(self) -> u64;
+
+    /// Whether this value is NaN.
+    fn is_nan_value(self) -> bool;
+
+    /// Whether every value is finite, by one pass without an early exit (which vectorises): a
+    /// value is finite exactly when its exponent is not all ones.
+    fn all_finite(values: &[Self]) -> bool;
+}
+
+impl Real for f64 {
+    const ZERO: Self = 0.0;
+    const ONE: Self = 1.0;
+    const HALF: Self = 0.5;
+    const INFINITY: Self = f64::INFINITY;
+    const NEG_INFINITY: Self = f64::NEG_INFINITY;
+    const NAN: Self = f64::NAN;
+    const EPSILON: Self = f64::EPSILON;
+    const MIN_POSITIVE: Self = f64::MIN_POSITIVE;
+    const TOLERANCE: Self = 4096.0 * f64::EPSILON;
+    const NAME: &'static str = "f64";
+
+    #[inline(always)]
+    fn lit(x: f64) -> Self {
+        x
+    }
+
+    #[inline(always)]
+    fn widen(self) -> f64 {
+        self
+    }
+
+    #[inline(always)]
+    fn bits(self) -> u64 {
+        self.to_bits()
+    }
+
+    #[inline(always)]
+    fn is_nan_value(self) -> bool {
+        self.is_nan()
+    }
+
+    #[inline(always)]
+    fn all_finite(values: &[Self]) -> bool {
+        const EXPONENT: u64 = 0x7ff0_0000_0000_0000;
+        const UNIT: u64 = 0x0010_0000_0000_0000;
+        const SIGN: u64 = 0x8000_0000_0000_0000;
+        values.iter().fold(0, |acc, v| acc | ((v.to_bits() & EXPONENT) + UNIT)) & SIGN == 0
+    }
+}
+
+impl Real for f32 {
+    const ZERO: Self = 0.0;
+    const ONE: Self = 1.0;
+    const HALF: Self = 0.5;
+    const INFINITY: Self = f32::INFINITY;
+    const NEG_INFINITY: Self = f32::NEG_INFINITY;
+    const NAN: Self = f32::NAN;
+    const EPSILON: Self = f32::EPSILON;
+    const MIN_POSITIVE: Self = f32::MIN_POSITIVE;
+    const TOLERANCE: Self = 4096.0 * f32::EPSILON;
+    const NAME: &'static str = "f32";
+
+    #[inline(always)]
+    fn lit(x: f64) -> Self {
+        x as f32
+    }
+
+    #[inline(always)]
+    fn widen(self) -> f64 {
+        f64::from(self)
+    }
+
+    #[inline(always)]
+    fn bits(self) -> u64 {
+        u64::from(self.to_bits())
+    }
+
+    #[inline(always)]
+    fn is_nan_value(self) -> bool {
+        self.is_nan()
+    }
+
+    #[inline(always)]
+    fn all_finite(values: &[Self]) -> bool {
+        const EXPONENT: u32 = 0x7f80_0000;
+        const UNIT: u32 = 0x0080_0000;
+        const SIGN: u32 = 0x8000_0000;
+        values.iter().fold(0, |acc, v| acc | ((v.to_bits() & EXPONENT) + UNIT)) & SIGN == 0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Real;
+
+    fn agrees<T: Real + core::fmt::LowerExp>(specials: &[T]) {
+        for (i, &a) in specials.iter().enumerate() {
+            assert_eq!(T::all_finite(&[a]), a.is_finite(), "{a:e}");
+            for &b in &specials[i..] {
+                let v = [T::ONE, a, T::lit(2.0), b, T::lit(3.0)];
+                assert_eq!(T::all_finite(&v), v.iter().all(|x| x.is_finite()), "{a:e} {b:e}");
+            }
+        }
+        assert!(T::all_finite(&[]));
+    }
+
+    #[test]
+    fn all_finite_agrees_with_is_finite_on_every_class_of_float() {
+        agrees::<f64>(&[
+            0.0,
+            -0.0,
+            1.0,
+            -1.5,
+            f64::MAX,
+            f64::MIN,
+            f64::MIN_POSITIVE,
+            f64::MIN_POSITIVE / 4.0, // subnormal
+            f64::from_bits(0x7fef_ffff_ffff_ffff),
+            f64::from_bits(0xffef_ffff_ffff_ffff),
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+            -f64::NAN,
+            f64::from_bits(0x7ff0_0000_0000_0001), // signalling NaN
+            f64::from_bits(0xfff8_0000_0000_0001),
+        ]);
+        agrees::<f32>(&[
+            0.0,
+            -0.0,
+            1.0,
+            -1.5,
+            f32::MAX,
+            f32::MIN,
+            f32::MIN_POSITIVE,
+            f32::MIN_POSITIVE / 4.0,
+            f32::from_bits(0x7f7f_ffff),
+            f32::from_bits(0xff7f_ffff),
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NAN,
+            -f32::NAN,
+            f32::from_bits(0x7f80_0001),
+            f32::from_bits(0xffc0_0001),
+        ]);
+    }
+}
