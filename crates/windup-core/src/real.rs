@@ -29,15 +29,16 @@ pub trait Real: RealField + Copy + Sum + Debug + Display + Default + Send + Sync
     /// The smallest positive normal number.
     const MIN_POSITIVE: Self;
     /// The default boundary and multiplier tolerance of the allocators (relative to the
-    /// problem's scale for multipliers, in actuator units for the box): 2¹² ε, 9.1e-13 in
-    /// `f64` and 4.9e-4 in `f32`.
+    /// problem's scale for multipliers, in actuator units for the box): three quarters of the
+    /// type's digits, 2^round(¾·log₂ε): 2⁻³⁹ ≈ 1.8e-12 in `f64`, 2⁻¹⁷ ≈ 7.6e-6 in `f32`.
     ///
-    /// Why 2¹² ε: a multiplier is a dot product of up to m + n ≤ 96 terms (the C ABI's sizes)
-    /// on top of a subproblem solve, each of which loses a few ε of the problem's scale
-    /// (|fl(aᵀb) − aᵀb| ≤ γₖ |a|ᵀ|b| with γₖ ≈ kε); a bound priced between −2¹² ε and 0 is
-    /// zero to working precision, and releasing it would chase round-off. Below that the
-    /// seeded soaks of both precisions cycle on degenerate draws; above it answers lose
-    /// optimality the checks can see.
+    /// Why a fixed share of the digits: a multiplier is a dot product of up to m + n terms on
+    /// top of a subproblem solve, and both lose a multiple of ε that grows with the size and
+    /// the conditioning of the free block; the last quarter of the digits (a margin of about
+    /// 8 000 ε in `f64`, 64 ε in `f32`) absorbs that, so a bound priced between −tolerance and
+    /// 0 is zero to working precision and is not released to chase round-off. A larger share
+    /// stops early: with 2¹² ε in `f32` (4.9e-4) the seeded comparison with `f64`
+    /// (`tests/single_precision.rs`) found answers 13 % apart at its 99th percentile.
     const TOLERANCE: Self;
     /// The type's name, `"f32"` or `"f64"`.
     const NAME: &'static str;
@@ -68,7 +69,7 @@ impl Real for f64 {
     const NAN: Self = f64::NAN;
     const EPSILON: Self = f64::EPSILON;
     const MIN_POSITIVE: Self = f64::MIN_POSITIVE;
-    const TOLERANCE: Self = 4096.0 * f64::EPSILON;
+    const TOLERANCE: Self = 1.818_989_403_545_856_5e-12; // 2^-39
     const NAME: &'static str = "f64";
 
     #[inline(always)]
@@ -109,7 +110,7 @@ impl Real for f32 {
     const NAN: Self = f32::NAN;
     const EPSILON: Self = f32::EPSILON;
     const MIN_POSITIVE: Self = f32::MIN_POSITIVE;
-    const TOLERANCE: Self = 4096.0 * f32::EPSILON;
+    const TOLERANCE: Self = 7.629_394_5e-6; // 2^-17
     const NAME: &'static str = "f32";
 
     #[inline(always)]
@@ -154,6 +155,15 @@ mod tests {
             }
         }
         assert!(T::all_finite(&[]));
+    }
+
+    #[test]
+    fn the_tolerance_is_three_quarters_of_the_digits() {
+        fn rule<T: Real>() -> f64 {
+            libm::exp2(libm::round(0.75 * libm::log2(T::EPSILON.widen())))
+        }
+        assert_eq!(f64::TOLERANCE, rule::<f64>());
+        assert_eq!(f64::from(f32::TOLERANCE), rule::<f32>());
     }
 
     #[test]

@@ -24,7 +24,8 @@ pub mod trajectory;
 use nalgebra::{allocator::Allocator, DMatrix, DVector, DefaultAllocator, Dim, Dyn};
 use proptest::prelude::*;
 use windup_core::{
-    Allocate, Allocation, Bounds, ControlAllocator, Draft, Limit, Problem, Side, Solved, TickError, TickStatus, Weights,
+    Allocate, Allocation, Bounds, ControlAllocator, Draft, Limit, Problem, Real, Side, Solved, TickError, TickStatus,
+    Weights,
 };
 
 /// One box-constrained allocation problem (dynamic sizes; actuator and output units are
@@ -162,11 +163,11 @@ pub fn case(max_m: usize, max_n: usize, draws: Draws) -> impl Strategy<Value = C
 /// One tick of `allocator` through the driver ([`Allocate::allocate`]) into `out`, returning
 /// also the hook's own answer before settling's final clamp (so a test checks what the
 /// allocator computed, not what settling clamped it to) and the status.
-pub fn raw_answer<M: Dim, N: Dim, A: ControlAllocator<M, N> + ?Sized>(
+pub fn raw_answer<M: Dim, N: Dim, T: Real, A: ControlAllocator<M, N, T> + ?Sized>(
     allocator: &mut A,
-    problem: &Problem<'_, M, N>,
-    out: &mut Allocation<N>,
-) -> Result<(Vec<f64>, TickStatus), TickError>
+    problem: &Problem<'_, M, N, T>,
+    out: &mut Allocation<N, T>,
+) -> Result<(Vec<T>, TickStatus), TickError>
 where
     DefaultAllocator: Allocator<M, N> + Allocator<N> + Allocator<M>,
 {
@@ -179,26 +180,26 @@ where
 }
 
 /// An allocator that runs another and keeps a copy of its hook's answer.
-struct Spy<'a, A: ?Sized> {
+struct Spy<'a, A: ?Sized, T> {
     inner: &'a mut A,
-    command: Vec<f64>,
+    command: Vec<T>,
 }
 
-impl<M: Dim, N: Dim, A: ControlAllocator<M, N> + ?Sized> ControlAllocator<M, N> for Spy<'_, A>
+impl<M: Dim, N: Dim, T: Real, A: ControlAllocator<M, N, T> + ?Sized> ControlAllocator<M, N, T> for Spy<'_, A, T>
 where
     DefaultAllocator: Allocator<M, N> + Allocator<N> + Allocator<M>,
 {
-    fn solve_raw(&mut self, problem: &Problem<'_, M, N>, draft: &mut Draft<N>) -> Result<Solved, TickError> {
+    fn solve_raw(&mut self, problem: &Problem<'_, M, N, T>, draft: &mut Draft<N, T>) -> Result<Solved, TickError> {
         let solved = self.inner.solve_raw(problem, draft)?;
         self.command = draft.command.as_slice().to_vec();
         Ok(solved)
     }
 
-    fn weights(&self) -> Option<&Weights<M, N>> {
+    fn weights(&self) -> Option<&Weights<M, N, T>> {
         self.inner.weights()
     }
 
-    fn boundary_tolerance(&self) -> f64 {
+    fn boundary_tolerance(&self) -> T {
         self.inner.boundary_tolerance()
     }
 
