@@ -31,15 +31,25 @@
 // The C boundary: every raw pointer from the caller is checked for null and read for exactly
 // the length the header documents.
 #![allow(unsafe_code)]
+#![cfg_attr(not(feature = "std"), no_std)]
 
-use std::ffi::c_char;
-use std::panic::{catch_unwind, AssertUnwindSafe};
+extern crate alloc;
+
+use alloc::{boxed::Box, vec::Vec};
+use core::ffi::c_char;
+use core::mem::size_of;
 
 use nalgebra::{DMatrix, DVector, Dyn};
 use windup_core::{
     ActiveSetSettings, ActiveSetWls, Allocate, Allocation, Bounds, ControlAllocator, Level, LevelReport, Limit,
-    Prioritized, PrioritizedSettings, Problem, SetupError, Side, TickError, TickStatus, WarmStart, Weights,
+    PlainKernels, Prioritized, PrioritizedSettings, Problem, Real, SetupError, Side, TickError, TickStatus, WarmStart,
+    Weights,
 };
+
+#[cfg(feature = "firmware")]
+pub mod firmware;
+#[cfg(feature = "firmware")]
+pub use firmware::{windup_memory_init, windup_memory_used};
 
 // Twin of include/windup.h: kept apart because cbindgen generates the header from this file
 // (tests/header.rs fails when it is stale), so every type here stands again there in C.
@@ -183,95 +193,112 @@ pub struct WindupReport {
     pub final_clamp: f64,
 }
 
-/// An allocator for one size, created by [`windup_create`] and freed by [`windup_destroy`].
+/// An allocator for one size in double precision, created by [`windup_create`] and freed by
+/// [`windup_destroy`].
 #[derive(Debug)]
 pub struct WindupAllocator {
-    solver: ActiveSetWls<Dyn, Dyn>,
+    handle: Handle<f64>,
     /// The prioritised allocator, once [`windup_set_priorities`] gave levels: it then answers
     /// the ticks.
     prioritized: Option<Prioritized<Dyn, Dyn>>,
-    weights: Weights<Dyn, Dyn>,
+}
+
+/// An allocator for one size in single precision (the flight controller's float), created by
+/// [`windup_f32_create`] and freed by [`windup_f32_destroy`]: the same exact single-level
+/// allocator, the same code, in `float`.
+#[derive(Debug)]
+pub struct WindupAllocatorF32 {
+    handle: Handle<f32>,
+}
+
+/// What both precisions' handles hold: the solver, this tick's data and the last good report.
+#[derive(Debug)]
+struct Handle<T: Real> {
+    solver: ActiveSetWls<Dyn, Dyn, PlainKernels, T>,
+    weights: Weights<Dyn, Dyn, T>,
     settings: WindupSettings,
-    jacobian: DMatrix<f64>,
-    min: DVector<f64>,
-    max: DVector<f64>,
-    /// Max change per tick (actuator units), used when `slew_on`.
-    slew: DVector<f64>,
-    slew_on: bool,
-    trim: DVector<f64>,
-    target: DVector<f64>,
-    ideal: DVector<f64>,
-    bounds: Bounds<Dyn>,
-    out: Allocation<Dyn>,
-    /// The last command written, the centre of the slew box once `has_last`.
-    last: DVector<f64>,
-    has_last: bool,
+    data: TickData<T>,
+    out: Allocation<Dyn, T>,
     status: WindupStatus,
     poisoned: bool,
 }
 
-impl WindupAllocator {
-    fn new(m: usize, n: usize, q: &[f64], r: &[f64], settings: &WindupSettings) -> Result<Self, WindupCode> {
+/// The caller's data for the next tick: J, the limits, the trim and the setpoint, and the box
+/// built from them.
+#[derive(Debug)]
+struct TickData<T: Real> {
+    jacobian: DMatrix<T>,
+    min: DVector<T>,
+    max: DVector<T>,
+    /// Max change per tick (actuator units), used when `slew_on`.
+    slew: DVector<T>,
+    slew_on: bool,
+    trim: DVector<T>,
+    target: DVector<T>,
+    ideal: DVector<T>,
+    bounds: Bounds<Dyn, T>,
+    /// The last command written, the centre of the slew box once `has_last`.
+    last: DVector<T>,
+    has_last: bool,
+}
+
+impl<T: Real> Handle<T> {
+    fn new(m: usize, n: usize, q: &[T], r: &[T], settings: &WindupSettings) -> Result<Self, WindupCode> {
         let weights = Weights::new(DVector::from_column_slice(q), DVector::from_column_slice(r)).map_err(setup_code)?;
-        let core = core_settings(settings, n)?;
+        let core = core_settings::<T>(settings, n)?;
         let mut out = Allocation::new(Dyn(n));
         out.reserve_outputs(m);
         Ok(Self {
             solver: ActiveSetWls::new(weights.clone(), core),
-            prioritized: None,
             weights,
             settings: *settings,
-            jacobian: DMatrix::zeros(m, n),
-            min: DVector::from_element(n, f64::NEG_INFINITY),
-            max: DVector::from_element(n, f64::INFINITY),
-            slew: DVector::zeros(n),
-            slew_on: false,
-            trim: DVector::zeros(n),
-            target: DVector::zeros(m),
-            ideal: DVector::zeros(n),
-            bounds: Bounds::unbounded(Dyn(n)),
+            data: TickData {
+                jacobian: DMatrix::zeros(m, n),
+                min: DVector::from_element(n, T::NEG_INFINITY),
+                max: DVector::from_element(n, T::INFINITY),
+                slew: DVector::zeros(n),
+                slew_on: false,
+                trim: DVector::zeros(n),
+                target: DVector::zeros(m),
+                ideal: DVector::zeros(n),
+                bounds: Bounds::unbounded(Dyn(n)),
+                last: DVector::zeros(n),
+                has_last: false,
+            },
             out,
-            last: DVector::zeros(n),
-            has_last: false,
             status: WindupStatus::None,
             poisoned: false,
         })
     }
 
     fn m(&self) -> usize {
-        self.jacobian.nrows()
+        self.data.jacobian.nrows()
     }
 
     fn n(&self) -> usize {
-        self.jacobian.ncols()
+        self.data.jacobian.ncols()
     }
 
-    /// This tick's box: [min, max] ∩ [last − slew, last + slew], conflicts resolved by the
-    /// core's rule (the position range wins over the slew limit).
-    fn fill_bounds(&mut self) {
-        self.bounds.reset();
-        for i in 0..self.n() {
-            self.bounds.tighten_to(i, self.min[i], self.max[i], Limit::Position);
-            if self.slew_on && self.has_last {
-                let (last, step) = (self.last[i], self.slew[i]);
-                self.bounds.tighten_to(i, last - step, last + step, Limit::Rate);
-            }
-        }
-        self.bounds.resolve_conflicts();
-    }
-
-    fn tick(&mut self, ideal: bool, command: &mut [f64]) -> Result<(), WindupCode> {
-        self.fill_bounds();
+    /// One tick by `solve` (the single-level solver unless the f64 handle has priorities):
+    /// the box, the problem, the answer into `command` and the warm start of the slew box.
+    fn tick(
+        &mut self,
+        ideal: bool,
+        command: &mut [T],
+        solve: impl FnOnce(
+            &mut ActiveSetWls<Dyn, Dyn, PlainKernels, T>,
+            &Problem<'_, Dyn, Dyn, T>,
+            &mut Allocation<Dyn, T>,
+        ) -> Result<TickStatus, TickError>,
+    ) -> Result<(), WindupCode> {
+        let d = &mut self.data;
+        d.fill_bounds();
         let problem = if ideal {
-            Problem::ideal(&self.jacobian, &self.ideal, &self.bounds)
+            Problem::ideal(&d.jacobian, &d.ideal, &d.bounds)
         } else {
-            Problem::target(&self.jacobian, &self.target, &self.trim, &self.bounds)
+            Problem::target(&d.jacobian, &d.target, &d.trim, &d.bounds)
         };
-        let status = match &mut self.prioritized {
-            Some(p) => p.allocate(&problem, &mut self.out),
-            None => self.solver.allocate(&problem, &mut self.out),
-        }
-        .map_err(tick_code)?;
+        let status = solve(&mut self.solver, &problem, &mut self.out).map_err(tick_code)?;
         self.status = match status {
             TickStatus::Unsaturated => WindupStatus::Unsaturated,
             TickStatus::Exhausted => WindupStatus::Exhausted,
@@ -279,18 +306,157 @@ impl WindupAllocator {
             _ => WindupStatus::Compensated,
         };
         command.copy_from_slice(self.out.command.as_slice());
-        self.last.copy_from(&self.out.command);
-        self.has_last = true;
+        self.data.last.copy_from(&self.out.command);
+        self.data.has_last = true;
         Ok(())
+    }
+
+    /// Set J from `src` (m·n numbers in `layout`).
+    fn set_effectiveness(&mut self, src: &[T], layout: u32) -> Result<(), WindupCode> {
+        let (m, n) = (self.m(), self.n());
+        let j = &mut self.data.jacobian;
+        match layout {
+            x if x == WindupLayout::ColumnMajor as u32 => j.as_mut_slice().copy_from_slice(src),
+            x if x == WindupLayout::RowMajor as u32 => {
+                for r in 0..m {
+                    for c in 0..n {
+                        j[(r, c)] = src[r * n + c];
+                    }
+                }
+            }
+            _ => return Err(WindupCode::BadSetting),
+        }
+        Ok(())
+    }
+
+    fn set_limits(&mut self, lo: &[T], hi: &[T]) -> Result<(), WindupCode> {
+        // Refused here, where the caller can tell which call was wrong; the tick would only
+        // see the box the conflict rule makes of it.
+        if lo
+            .iter()
+            .zip(hi)
+            .any(|(&l, &u)| l.is_nan_value() || u.is_nan_value() || l > u || l == T::INFINITY || u == T::NEG_INFINITY)
+        {
+            return Err(WindupCode::BadInput);
+        }
+        self.data.min.as_mut_slice().copy_from_slice(lo);
+        self.data.max.as_mut_slice().copy_from_slice(hi);
+        Ok(())
+    }
+
+    fn set_slew(&mut self, step: Option<&[T]>) -> Result<(), WindupCode> {
+        let Some(step) = step else {
+            self.data.slew_on = false;
+            return Ok(());
+        };
+        if step.iter().any(|&s| s.is_nan_value() || s < T::ZERO) {
+            return Err(WindupCode::BadSetting);
+        }
+        self.data.slew.as_mut_slice().copy_from_slice(step);
+        self.data.slew_on = true;
+        Ok(())
+    }
+
+    /// The report of the last good tick, its cap `bound`.
+    fn report(&self, bound: usize) -> WindupReport {
+        let info = &self.out.info;
+        WindupReport {
+            status: self.status,
+            iterations: u32::try_from(info.iterations).unwrap_or(u32::MAX),
+            iteration_bound: u32::try_from(bound).unwrap_or(u32::MAX),
+            held: info.saturations.len() as u32,
+            cost: info.cost.map_or(0.0, Real::widen),
+            final_clamp: info.final_clamp.widen(),
+        }
+    }
+
+    fn held(&self, k: usize) -> Result<WindupHeld, WindupCode> {
+        let s = self.out.info.saturations.get(k).ok_or(WindupCode::BadIndex)?;
+        Ok(WindupHeld {
+            actuator: s.actuator as u32,
+            side: match s.side {
+                Side::Lower => WindupSide::Lower,
+                Side::Upper => WindupSide::Upper,
+            },
+            multiplier: s.multiplier.map_or(0.0, Real::widen),
+        })
+    }
+
+    fn unmet(&self, dst: &mut [T]) {
+        match self.out.info.unmet.len() {
+            0 => dst.fill(T::ZERO),
+            _ => dst.copy_from_slice(&self.out.info.unmet),
+        }
+    }
+}
+
+impl<T: Real> TickData<T> {
+    /// This tick's box: [min, max] ∩ [last − slew, last + slew], conflicts resolved by the
+    /// core's rule (the position range wins over the slew limit). Written side by side rather
+    /// than reset and tightened: the box is most of what a multirotor tick does besides the
+    /// solve (a hexa X's median tick on a Cortex-M4 took 11 % fewer instructions).
+    fn fill_bounds(&mut self) {
+        let slewed = self.slew_on && self.has_last;
+        let b = &mut self.bounds;
+        b.conflicts.clear();
+        let mut empty = false;
+        for i in 0..self.jacobian.ncols() {
+            let (mut lo, mut lo_limit, mut hi, mut hi_limit) =
+                (self.min[i], Limit::Position, self.max[i], Limit::Position);
+            if slewed {
+                let (last, step) = (self.last[i], self.slew[i]);
+                if last - step > lo {
+                    (lo, lo_limit) = (last - step, Limit::Rate);
+                }
+                if last + step < hi {
+                    (hi, hi_limit) = (last + step, Limit::Rate);
+                }
+            }
+            (b.lower[i], b.lower_limit[i], b.upper[i], b.upper_limit[i]) = (lo, lo_limit, hi, hi_limit);
+            empty |= lo > hi;
+        }
+        if empty {
+            b.resolve_conflicts();
+        }
+    }
+}
+
+/// The single-level allocator's tick, the default `solve` of [`Handle::tick`].
+fn single_level<T: Real>(
+    solver: &mut ActiveSetWls<Dyn, Dyn, PlainKernels, T>,
+    problem: &Problem<'_, Dyn, Dyn, T>,
+    out: &mut Allocation<Dyn, T>,
+) -> Result<TickStatus, TickError> {
+    solver.allocate(problem, out)
+}
+
+impl WindupAllocator {
+    fn tick(&mut self, ideal: bool, command: &mut [f64]) -> Result<(), WindupCode> {
+        match &mut self.prioritized {
+            Some(p) => self
+                .handle
+                .tick(ideal, command, |_, problem, out| p.allocate(problem, out)),
+            None => self.handle.tick(ideal, command, single_level),
+        }
     }
 }
 
 /// The shared active-set settings from the handle's: tolerances, warm start and, when set, the
 /// iteration cap.
-fn active_set_settings(s: &WindupSettings) -> Result<ActiveSetSettings, WindupCode> {
-    let core = ActiveSetSettings::default()
-        .with_kkt_tolerance(s.kkt_tolerance)
-        .and_then(|c| c.with_boundary_tolerance(s.boundary_tolerance))
+fn active_set_settings<T: Real>(s: &WindupSettings) -> Result<ActiveSetSettings<T>, WindupCode> {
+    let narrow = |x: f64| {
+        let t = T::lit(x);
+        // A tolerance f32 cannot hold (beyond its range) is refused, not rounded to infinity.
+        if x.is_finite() && !t.is_finite() {
+            Err(WindupCode::BadSetting)
+        } else {
+            Ok(t)
+        }
+    };
+    let (kkt, boundary) = (narrow(s.kkt_tolerance)?, narrow(s.boundary_tolerance)?);
+    let core = ActiveSetSettings::<T>::default()
+        .with_kkt_tolerance(kkt)
+        .and_then(|c| c.with_boundary_tolerance(boundary))
         .map_err(setup_code)?
         .with_warm_start(match s.warm_start {
             x if x == WindupWarmStart::PreviousTick as u32 => WarmStart::PreviousTick,
@@ -305,8 +471,8 @@ fn active_set_settings(s: &WindupSettings) -> Result<ActiveSetSettings, WindupCo
 }
 
 /// The single-level allocator's settings: the handle's, its default cap the stated bound.
-fn core_settings(s: &WindupSettings, n: usize) -> Result<ActiveSetSettings, WindupCode> {
-    let core = active_set_settings(s)?;
+fn core_settings<T: Real>(s: &WindupSettings, n: usize) -> Result<ActiveSetSettings<T>, WindupCode> {
+    let core = active_set_settings::<T>(s)?;
     let cap = core.cap(n);
     core.with_max_iterations(cap).map_err(setup_code)
 }
@@ -332,82 +498,199 @@ fn tick_code(e: TickError) -> WindupCode {
     }
 }
 
+/// Both precisions' handles, for the boundary's shared checks.
+trait Live {
+    fn poisoned(&mut self) -> &mut bool;
+}
+
+impl Live for WindupAllocator {
+    fn poisoned(&mut self) -> &mut bool {
+        &mut self.handle.poisoned
+    }
+}
+
+impl Live for WindupAllocatorF32 {
+    fn poisoned(&mut self) -> &mut bool {
+        &mut self.handle.poisoned
+    }
+}
+
+/// `f()`, a panic turned into `Err(())` where panics unwind (the host build); the firmware build
+/// aborts on a panic instead ([`firmware`]).
+#[cfg(feature = "std")]
+fn guarded<R>(f: impl FnOnce() -> R) -> Result<R, ()> {
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)).map_err(|_| ())
+}
+
+#[cfg(not(feature = "std"))]
+fn guarded<R>(f: impl FnOnce() -> R) -> Result<R, ()> {
+    Ok(f())
+}
+
 /// Run `f` on a live handle; a panic poisons it and becomes [`WindupCode::Panicked`].
-fn with_handle(
-    handle: *mut WindupAllocator,
-    f: impl FnOnce(&mut WindupAllocator) -> Result<(), WindupCode>,
-) -> WindupCode {
-    // SAFETY: a non-null handle comes from `windup_create` and is not yet destroyed (the
+fn with_handle<H: Live>(handle: *mut H, f: impl FnOnce(&mut H) -> Result<(), WindupCode>) -> WindupCode {
+    // SAFETY: a non-null handle comes from its create call and is not yet destroyed (the
     // header's contract), and the caller does not use it from two threads at once.
     let Some(h) = (unsafe { handle.as_mut() }) else {
         return WindupCode::NullPointer;
     };
-    if h.poisoned {
+    if *h.poisoned() {
         return WindupCode::Panicked;
     }
-    match catch_unwind(AssertUnwindSafe(|| f(&mut *h))) {
+    match guarded(|| f(&mut *h)) {
         Ok(Ok(())) => WindupCode::Ok,
         Ok(Err(code)) => code,
-        Err(_) => {
-            h.poisoned = true;
+        Err(()) => {
+            *h.poisoned() = true;
             WindupCode::Panicked
         }
     }
 }
 
 /// Run `f` on a live handle that it only reads.
-fn with_ref(handle: *const WindupAllocator, f: impl FnOnce(&WindupAllocator) -> Result<(), WindupCode>) -> WindupCode {
-    // SAFETY: as for `with_handle`.
-    let Some(h) = (unsafe { handle.as_ref() }) else {
+fn with_ref<H: Live>(handle: *const H, f: impl FnOnce(&H) -> Result<(), WindupCode>) -> WindupCode {
+    // SAFETY: as for `with_handle`; the poison flag is read, not written, here.
+    let Some(h) = (unsafe { handle.cast_mut().as_mut() }) else {
         return WindupCode::NullPointer;
     };
-    if h.poisoned {
+    if *h.poisoned() {
         return WindupCode::Panicked;
     }
-    catch_unwind(AssertUnwindSafe(|| f(h)))
+    guarded(|| f(h))
         .unwrap_or(Err(WindupCode::Panicked))
         .err()
         .unwrap_or(WindupCode::Ok)
 }
 
-/// `len` doubles from the caller.
-fn read<'a>(ptr: *const f64, len: usize) -> Result<&'a [f64], WindupCode> {
+/// `len` numbers from the caller.
+fn read<'a, T>(ptr: *const T, len: usize) -> Result<&'a [T], WindupCode> {
     if ptr.is_null() {
         return Err(WindupCode::NullPointer);
     }
-    // SAFETY: non-null, and the header documents that it points to `len` readable doubles.
-    Ok(unsafe { std::slice::from_raw_parts(ptr, len) })
+    // SAFETY: non-null, and the header documents that it points to `len` readable numbers.
+    Ok(unsafe { core::slice::from_raw_parts(ptr, len) })
 }
 
-/// Room for `len` doubles from the caller.
-fn write<'a>(ptr: *mut f64, len: usize) -> Result<&'a mut [f64], WindupCode> {
+/// Room for `len` numbers from the caller.
+fn write<'a, T>(ptr: *mut T, len: usize) -> Result<&'a mut [T], WindupCode> {
     if ptr.is_null() {
         return Err(WindupCode::NullPointer);
     }
-    // SAFETY: non-null, and the header documents that it points to `len` writable doubles
+    // SAFETY: non-null, and the header documents that it points to `len` writable numbers
     // that alias nothing else passed in the same call.
-    Ok(unsafe { std::slice::from_raw_parts_mut(ptr, len) })
+    Ok(unsafe { core::slice::from_raw_parts_mut(ptr, len) })
 }
 
-/// The default settings: the stated iteration bound, tolerances 1e-12, previous-tick warm start.
+/// A handle for `outputs` × `actuators` into `*out` (null on failure), both precisions.
+fn create<T: Real, H>(
+    outputs: usize,
+    actuators: usize,
+    q_weights: *const T,
+    r_weights: *const T,
+    settings: Option<WindupSettings>,
+    out: *mut *mut H,
+    wrap: impl FnOnce(Handle<T>) -> H,
+) -> WindupCode {
+    if out.is_null() {
+        return WindupCode::NullPointer;
+    }
+    // SAFETY: non-null, writable per the contract.
+    unsafe { *out = core::ptr::null_mut() };
+    if !supported(outputs, actuators) || !fits(memory_bytes::<T>(outputs, actuators)) {
+        return WindupCode::BadSize;
+    }
+    let made = guarded(|| {
+        let q = read(q_weights, outputs)?;
+        let r = read(r_weights, actuators)?;
+        let s = settings.unwrap_or_else(default_settings::<T>);
+        Handle::new(outputs, actuators, q, r, &s).map(wrap)
+    });
+    match made {
+        Ok(Ok(h)) => {
+            // SAFETY: non-null, writable per the contract.
+            unsafe { *out = Box::into_raw(Box::new(h)) };
+            WindupCode::Ok
+        }
+        Ok(Err(code)) => code,
+        Err(()) => WindupCode::Panicked,
+    }
+}
+
+/// Whether `bytes` more fit where handles live: always on the host's heap; in the firmware
+/// build, in what is left of the region given to `windup_memory_init`.
+fn fits(bytes: usize) -> bool {
+    #[cfg(feature = "firmware")]
+    return firmware::room() >= bytes;
+    #[cfg(not(feature = "firmware"))]
+    return bytes > 0;
+}
+
+/// The settings the caller passed, or `None` for the defaults.
+fn given(settings: *const WindupSettings) -> Option<WindupSettings> {
+    // SAFETY: null or one readable `WindupSettings`, per the contract.
+    unsafe { settings.as_ref() }.copied()
+}
+
+/// The default settings of precision `T`: the stated iteration bound, `T`'s tolerance
+/// ([`Real::TOLERANCE`]), the previous-tick warm start.
+fn default_settings<T: Real>() -> WindupSettings {
+    let d = ActiveSetSettings::<T>::default();
+    WindupSettings {
+        max_iterations: 0,
+        kkt_tolerance: d.kkt_tolerance().widen(),
+        boundary_tolerance: d.boundary_tolerance().widen(),
+        warm_start: WindupWarmStart::PreviousTick as u32,
+    }
+}
+
+fn write_settings<T: Real>(settings: *mut WindupSettings) -> WindupCode {
+    // SAFETY: null or one writable `WindupSettings`, per the contract.
+    let Some(s) = (unsafe { settings.as_mut() }) else {
+        return WindupCode::NullPointer;
+    };
+    *s = default_settings::<T>();
+    WindupCode::Ok
+}
+
+/// An upper bound of the bytes a handle of precision `T` takes for m × n.
+fn memory_bytes<T: Real>(m: usize, n: usize) -> usize {
+    let f = size_of::<T>();
+    // The solver's workspace: √Q·J, its free columns and the J it was weighed from, the factor,
+    // the m- and n-vectors, the working sets of the last good tick and of this one.
+    let solver = (3 * m * n + n * n + 4 * m + 9 * n) * f + 2 * n * size_of::<usize>() + n + 2 * n * 16;
+    // The handle's copies of J and the tick's vectors, the box, the report.
+    let handle = (m * n + 2 * m + 9 * n) * f + 2 * n + n * size_of::<windup_core::Conflict<T>>();
+    // The report twice: the last good tick's and the one in progress.
+    let report = 2
+        * (3 * n * f
+            + n * size_of::<windup_core::Saturation<T>>()
+            + n * size_of::<windup_core::Conflict<T>>()
+            + m.max(n) * f);
+    // Weights (Q, √Q, R: the solver's and the handle's copy for priorities), the slew and
+    // last-command vectors, the handle itself, and slack for the allocator's rounding (and,
+    // in the firmware build's arena, each allocation's alignment).
+    solver + handle + report + (4 * m + 5 * n) * f + size_of::<WindupAllocator>() + 512
+}
+
+/// The default settings: the stated iteration bound, the f64 tolerance 2⁻³⁹ ≈ 1.8e-12 (three
+/// quarters of the digits), previous-tick warm start.
 ///
 /// # Safety
 /// `settings` is null (then nothing happens and the result is [`WindupCode::NullPointer`]) or
 /// points to writable memory for one [`WindupSettings`].
 #[no_mangle]
 pub unsafe extern "C" fn windup_settings_default(settings: *mut WindupSettings) -> WindupCode {
-    // SAFETY: the caller's contract above.
-    let Some(s) = (unsafe { settings.as_mut() }) else {
-        return WindupCode::NullPointer;
-    };
-    let d = ActiveSetSettings::default();
-    *s = WindupSettings {
-        max_iterations: 0,
-        kkt_tolerance: d.kkt_tolerance(),
-        boundary_tolerance: d.boundary_tolerance(),
-        warm_start: WindupWarmStart::PreviousTick as u32,
-    };
-    WindupCode::Ok
+    write_settings::<f64>(settings)
+}
+
+/// The default settings of a single-precision handle: as [`windup_settings_default`] with the
+/// f32 tolerance 2⁻¹⁷ ≈ 7.6e-6 (three quarters of float's digits).
+///
+/// # Safety
+/// As for [`windup_settings_default`].
+#[no_mangle]
+pub unsafe extern "C" fn windup_f32_settings_default(settings: *mut WindupSettings) -> WindupCode {
+    write_settings::<f32>(settings)
 }
 
 /// The iteration bound a handle for `actuators` actuators runs under by default: no tick
@@ -418,29 +701,24 @@ pub extern "C" fn windup_iteration_bound(actuators: usize) -> u32 {
     u32::try_from(ActiveSetSettings::iteration_bound(actuators)).unwrap_or(u32::MAX)
 }
 
-/// An upper bound of the heap bytes [`windup_create`] takes for this size (all of it at
-/// creation; a tick takes none); 0 if the size is not supported.
+/// An upper bound of the bytes [`windup_create`] takes for this size (all of it at creation; a
+/// tick takes none): from the heap on the host, from the memory given to
+/// `windup_memory_init` in the firmware build. 0 if the size is not supported.
 #[no_mangle]
 pub extern "C" fn windup_memory_bytes(outputs: usize, actuators: usize) -> usize {
-    if !supported(outputs, actuators) {
-        return 0;
+    match supported(outputs, actuators) {
+        true => memory_bytes::<f64>(outputs, actuators),
+        false => 0,
     }
-    let (m, n) = (outputs, actuators);
-    let f = size_of::<f64>();
-    // The solver's workspace: √Q·J, its free columns and the J it was weighed from, the factor,
-    // the m- and n-vectors, the working sets of the last good tick and of this one.
-    let solver = (3 * m * n + n * n + 4 * m + 9 * n) * f + 2 * n * size_of::<usize>() + n + 2 * n * 16;
-    // The handle's copies of J and the tick's vectors, the box, the report.
-    let handle = (m * n + 2 * m + 9 * n) * f + 2 * n + n * size_of::<windup_core::Conflict>();
-    // The report twice: the last good tick's and the one in progress.
-    let report = 2
-        * (3 * n * f
-            + n * size_of::<windup_core::Saturation>()
-            + n * size_of::<windup_core::Conflict>()
-            + m.max(n) * f);
-    // Weights (Q, √Q, R: the solver's and the handle's copy for priorities), the slew and
-    // last-command vectors, the handle itself, and slack for the allocator's rounding.
-    solver + handle + report + (4 * m + 5 * n) * f + size_of::<WindupAllocator>() + 512
+}
+
+/// As [`windup_memory_bytes`] for a single-precision handle ([`windup_f32_create`]).
+#[no_mangle]
+pub extern "C" fn windup_f32_memory_bytes(outputs: usize, actuators: usize) -> usize {
+    match supported(outputs, actuators) {
+        true => memory_bytes::<f32>(outputs, actuators),
+        false => 0,
+    }
 }
 
 fn supported(m: usize, n: usize) -> bool {
@@ -464,43 +742,47 @@ pub unsafe extern "C" fn windup_create(
     settings: *const WindupSettings,
     out: *mut *mut WindupAllocator,
 ) -> WindupCode {
-    if out.is_null() {
-        return WindupCode::NullPointer;
-    }
-    // SAFETY: non-null, writable per the contract.
-    unsafe { *out = std::ptr::null_mut() };
-    if !supported(outputs, actuators) {
-        return WindupCode::BadSize;
-    }
-    let made = catch_unwind(|| {
-        let q = read(q_weights, outputs)?;
-        let r = read(r_weights, actuators)?;
-        let mut s = WindupSettings {
-            max_iterations: 0,
-            kkt_tolerance: 0.0,
-            boundary_tolerance: 0.0,
-            warm_start: 0,
-        };
-        // SAFETY: null or one readable `WindupSettings`, per the contract.
-        match unsafe { settings.as_ref() } {
-            Some(given) => s = *given,
-            // SAFETY: `s` is a live local.
-            None => _ = unsafe { windup_settings_default(&mut s) },
-        }
-        WindupAllocator::new(outputs, actuators, q, r, &s)
-    });
-    match made {
-        Ok(Ok(h)) => {
-            // SAFETY: non-null, writable per the contract.
-            unsafe { *out = Box::into_raw(Box::new(h)) };
-            WindupCode::Ok
-        }
-        Ok(Err(code)) => code,
-        Err(_) => WindupCode::Panicked,
-    }
+    create(
+        outputs,
+        actuators,
+        q_weights,
+        r_weights,
+        given(settings),
+        out,
+        |handle| WindupAllocator {
+            handle,
+            prioritized: None,
+        },
+    )
 }
 
-/// Free a handle (null is ignored). The handle must not be used afterwards.
+/// [`windup_create`] in single precision: Q and R as floats, and every later call of the
+/// handle takes and gives floats. The same exact allocator (no priority levels).
+///
+/// # Safety
+/// As for [`windup_create`], with floats.
+#[no_mangle]
+pub unsafe extern "C" fn windup_f32_create(
+    outputs: usize,
+    actuators: usize,
+    q_weights: *const f32,
+    r_weights: *const f32,
+    settings: *const WindupSettings,
+    out: *mut *mut WindupAllocatorF32,
+) -> WindupCode {
+    create(
+        outputs,
+        actuators,
+        q_weights,
+        r_weights,
+        given(settings),
+        out,
+        |handle| WindupAllocatorF32 { handle },
+    )
+}
+
+/// Free a handle (null is ignored). The handle must not be used afterwards. (In the firmware
+/// build its memory returns to the arena only with the next `windup_memory_init`.)
 ///
 /// # Safety
 /// `handle` is null or came from [`windup_create`] and was not destroyed before.
@@ -508,6 +790,18 @@ pub unsafe extern "C" fn windup_create(
 pub unsafe extern "C" fn windup_destroy(handle: *mut WindupAllocator) {
     if !handle.is_null() {
         // SAFETY: it came from `Box::into_raw` in `windup_create`, once.
+        drop(unsafe { Box::from_raw(handle) });
+    }
+}
+
+/// [`windup_destroy`] for a single-precision handle.
+///
+/// # Safety
+/// `handle` is null or came from [`windup_f32_create`] and was not destroyed before.
+#[no_mangle]
+pub unsafe extern "C" fn windup_f32_destroy(handle: *mut WindupAllocatorF32) {
+    if !handle.is_null() {
+        // SAFETY: it came from `Box::into_raw` in `windup_f32_create`, once.
         drop(unsafe { Box::from_raw(handle) });
     }
 }
@@ -524,20 +818,24 @@ pub unsafe extern "C" fn windup_set_effectiveness(
     layout: u32,
 ) -> WindupCode {
     with_handle(handle, |h| {
-        let (m, n) = (h.m(), h.n());
-        let src = read(matrix, m * n)?;
-        match layout {
-            x if x == WindupLayout::ColumnMajor as u32 => h.jacobian.as_mut_slice().copy_from_slice(src),
-            x if x == WindupLayout::RowMajor as u32 => {
-                for r in 0..m {
-                    for c in 0..n {
-                        h.jacobian[(r, c)] = src[r * n + c];
-                    }
-                }
-            }
-            _ => return Err(WindupCode::BadSetting),
-        }
-        Ok(())
+        let len = h.handle.m() * h.handle.n();
+        h.handle.set_effectiveness(read(matrix, len)?, layout)
+    })
+}
+
+/// [`windup_set_effectiveness`] for a single-precision handle (m·n floats).
+///
+/// # Safety
+/// `handle` is live; `matrix` points to m·n floats.
+#[no_mangle]
+pub unsafe extern "C" fn windup_f32_set_effectiveness(
+    handle: *mut WindupAllocatorF32,
+    matrix: *const f32,
+    layout: u32,
+) -> WindupCode {
+    with_handle(handle, |h| {
+        let len = h.handle.m() * h.handle.n();
+        h.handle.set_effectiveness(read(matrix, len)?, layout)
     })
 }
 
@@ -554,20 +852,24 @@ pub unsafe extern "C" fn windup_set_actuator_limits(
     max: *const f64,
 ) -> WindupCode {
     with_handle(handle, |h| {
-        let n = h.n();
-        let (lo, hi) = (read(min, n)?, read(max, n)?);
-        // Refused here, where the caller can tell which call was wrong; the tick would only
-        // see the box the conflict rule makes of it.
-        if lo
-            .iter()
-            .zip(hi)
-            .any(|(l, u)| l.is_nan() || u.is_nan() || l > u || *l == f64::INFINITY || *u == f64::NEG_INFINITY)
-        {
-            return Err(WindupCode::BadInput);
-        }
-        h.min.as_mut_slice().copy_from_slice(lo);
-        h.max.as_mut_slice().copy_from_slice(hi);
-        Ok(())
+        let n = h.handle.n();
+        h.handle.set_limits(read(min, n)?, read(max, n)?)
+    })
+}
+
+/// [`windup_set_actuator_limits`] for a single-precision handle (n floats each).
+///
+/// # Safety
+/// `handle` is live; `min` and `max` point to n floats.
+#[no_mangle]
+pub unsafe extern "C" fn windup_f32_set_actuator_limits(
+    handle: *mut WindupAllocatorF32,
+    min: *const f32,
+    max: *const f32,
+) -> WindupCode {
+    with_handle(handle, |h| {
+        let n = h.handle.n();
+        h.handle.set_limits(read(min, n)?, read(max, n)?)
     })
 }
 
@@ -581,18 +883,31 @@ pub unsafe extern "C" fn windup_set_actuator_limits(
 #[no_mangle]
 pub unsafe extern "C" fn windup_set_slew_limits(handle: *mut WindupAllocator, max_step: *const f64) -> WindupCode {
     with_handle(handle, |h| {
-        if max_step.is_null() {
-            h.slew_on = false;
-            return Ok(());
-        }
-        let n = h.n();
-        let step = read(max_step, n)?;
-        if step.iter().any(|s| s.is_nan() || *s < 0.0) {
-            return Err(WindupCode::BadSetting);
-        }
-        h.slew.as_mut_slice().copy_from_slice(step);
-        h.slew_on = true;
-        Ok(())
+        let step = if max_step.is_null() {
+            None
+        } else {
+            Some(read(max_step, h.handle.n())?)
+        };
+        h.handle.set_slew(step)
+    })
+}
+
+/// [`windup_set_slew_limits`] for a single-precision handle (n floats, or null).
+///
+/// # Safety
+/// `handle` is live; `max_step` is null or points to n floats.
+#[no_mangle]
+pub unsafe extern "C" fn windup_f32_set_slew_limits(
+    handle: *mut WindupAllocatorF32,
+    max_step: *const f32,
+) -> WindupCode {
+    with_handle(handle, |h| {
+        let step = if max_step.is_null() {
+            None
+        } else {
+            Some(read(max_step, h.handle.n())?)
+        };
+        h.handle.set_slew(step)
     })
 }
 
@@ -604,8 +919,21 @@ pub unsafe extern "C" fn windup_set_slew_limits(handle: *mut WindupAllocator, ma
 #[no_mangle]
 pub unsafe extern "C" fn windup_set_trim(handle: *mut WindupAllocator, trim: *const f64) -> WindupCode {
     with_handle(handle, |h| {
-        let n = h.n();
-        h.trim.as_mut_slice().copy_from_slice(read(trim, n)?);
+        let n = h.handle.n();
+        h.handle.data.trim.as_mut_slice().copy_from_slice(read(trim, n)?);
+        Ok(())
+    })
+}
+
+/// [`windup_set_trim`] for a single-precision handle (n floats).
+///
+/// # Safety
+/// `handle` is live; `trim` points to n floats.
+#[no_mangle]
+pub unsafe extern "C" fn windup_f32_set_trim(handle: *mut WindupAllocatorF32, trim: *const f32) -> WindupCode {
+    with_handle(handle, |h| {
+        let n = h.handle.n();
+        h.handle.data.trim.as_mut_slice().copy_from_slice(read(trim, n)?);
         Ok(())
     })
 }
@@ -625,9 +953,35 @@ pub unsafe extern "C" fn windup_allocate(
     actuator_setpoint: *mut f64,
 ) -> WindupCode {
     with_handle(handle, |h| {
-        let (m, n) = (h.m(), h.n());
-        h.target.as_mut_slice().copy_from_slice(read(control_setpoint, m)?);
+        let (m, n) = (h.handle.m(), h.handle.n());
+        h.handle
+            .data
+            .target
+            .as_mut_slice()
+            .copy_from_slice(read(control_setpoint, m)?);
         h.tick(false, write(actuator_setpoint, n)?)
+    })
+}
+
+/// [`windup_allocate`] for a single-precision handle (m floats in, n floats out).
+///
+/// # Safety
+/// `handle` is live; `control_setpoint` points to m floats, `actuator_setpoint` to n writable
+/// floats.
+#[no_mangle]
+pub unsafe extern "C" fn windup_f32_allocate(
+    handle: *mut WindupAllocatorF32,
+    control_setpoint: *const f32,
+    actuator_setpoint: *mut f32,
+) -> WindupCode {
+    with_handle(handle, |h| {
+        let (m, n) = (h.handle.m(), h.handle.n());
+        h.handle
+            .data
+            .target
+            .as_mut_slice()
+            .copy_from_slice(read(control_setpoint, m)?);
+        h.handle.tick(false, write(actuator_setpoint, n)?, single_level)
     })
 }
 
@@ -644,9 +998,26 @@ pub unsafe extern "C" fn windup_allocate_ideal(
     command: *mut f64,
 ) -> WindupCode {
     with_handle(handle, |h| {
-        let n = h.n();
-        h.ideal.as_mut_slice().copy_from_slice(read(ideal, n)?);
+        let n = h.handle.n();
+        h.handle.data.ideal.as_mut_slice().copy_from_slice(read(ideal, n)?);
         h.tick(true, write(command, n)?)
+    })
+}
+
+/// [`windup_allocate_ideal`] for a single-precision handle (n floats in and out).
+///
+/// # Safety
+/// `handle` is live; `ideal` points to n floats, `command` to n writable floats.
+#[no_mangle]
+pub unsafe extern "C" fn windup_f32_allocate_ideal(
+    handle: *mut WindupAllocatorF32,
+    ideal: *const f32,
+    command: *mut f32,
+) -> WindupCode {
+    with_handle(handle, |h| {
+        let n = h.handle.n();
+        h.handle.data.ideal.as_mut_slice().copy_from_slice(read(ideal, n)?);
+        h.handle.tick(true, write(command, n)?, single_level)
     })
 }
 
@@ -657,23 +1028,24 @@ pub unsafe extern "C" fn windup_allocate_ideal(
 #[no_mangle]
 pub unsafe extern "C" fn windup_report(handle: *const WindupAllocator, report: *mut WindupReport) -> WindupCode {
     with_ref(handle, |h| {
-        // SAFETY: null or one writable report, per the contract.
-        let Some(r) = (unsafe { report.as_mut() }) else {
-            return Err(WindupCode::NullPointer);
+        let bound = match &h.prioritized {
+            Some(p) => p.iteration_bound(),
+            None => h.handle.solver.settings().cap(h.handle.n()),
         };
-        let info = &h.out.info;
-        *r = WindupReport {
-            status: h.status,
-            iterations: u32::try_from(info.iterations).unwrap_or(u32::MAX),
-            iteration_bound: u32::try_from(match &h.prioritized {
-                Some(p) => p.iteration_bound(),
-                None => h.solver.settings().cap(h.n()),
-            })
-            .unwrap_or(u32::MAX),
-            held: info.saturations.len() as u32,
-            cost: info.cost.unwrap_or(0.0),
-            final_clamp: info.final_clamp,
-        };
+        *write(report, 1)?.first_mut().ok_or(WindupCode::NullPointer)? = h.handle.report(bound);
+        Ok(())
+    })
+}
+
+/// [`windup_report`] for a single-precision handle (the report's numbers widened to double).
+///
+/// # Safety
+/// `handle` is live; `report` points to one writable [`WindupReport`].
+#[no_mangle]
+pub unsafe extern "C" fn windup_f32_report(handle: *const WindupAllocatorF32, report: *mut WindupReport) -> WindupCode {
+    with_ref(handle, |h| {
+        let bound = h.handle.solver.settings().cap(h.handle.n());
+        *write(report, 1)?.first_mut().ok_or(WindupCode::NullPointer)? = h.handle.report(bound);
         Ok(())
     })
 }
@@ -686,19 +1058,25 @@ pub unsafe extern "C" fn windup_report(handle: *const WindupAllocator, report: *
 #[no_mangle]
 pub unsafe extern "C" fn windup_held(handle: *const WindupAllocator, k: usize, held: *mut WindupHeld) -> WindupCode {
     with_ref(handle, |h| {
-        // SAFETY: null or one writable entry, per the contract.
-        let Some(out) = (unsafe { held.as_mut() }) else {
-            return Err(WindupCode::NullPointer);
-        };
-        let s = h.out.info.saturations.get(k).ok_or(WindupCode::BadIndex)?;
-        *out = WindupHeld {
-            actuator: s.actuator as u32,
-            side: match s.side {
-                Side::Lower => WindupSide::Lower,
-                Side::Upper => WindupSide::Upper,
-            },
-            multiplier: s.multiplier.unwrap_or(0.0),
-        };
+        let out = write(held, 1)?.first_mut().ok_or(WindupCode::NullPointer)?;
+        *out = h.handle.held(k)?;
+        Ok(())
+    })
+}
+
+/// [`windup_held`] for a single-precision handle.
+///
+/// # Safety
+/// `handle` is live; `held` points to one writable [`WindupHeld`].
+#[no_mangle]
+pub unsafe extern "C" fn windup_f32_held(
+    handle: *const WindupAllocatorF32,
+    k: usize,
+    held: *mut WindupHeld,
+) -> WindupCode {
+    with_ref(handle, |h| {
+        let out = write(held, 1)?.first_mut().ok_or(WindupCode::NullPointer)?;
+        *out = h.handle.held(k)?;
         Ok(())
     })
 }
@@ -711,11 +1089,19 @@ pub unsafe extern "C" fn windup_held(handle: *const WindupAllocator, k: usize, h
 #[no_mangle]
 pub unsafe extern "C" fn windup_unmet(handle: *const WindupAllocator, unmet: *mut f64) -> WindupCode {
     with_ref(handle, |h| {
-        let dst = write(unmet, h.m())?;
-        match h.out.info.unmet.len() {
-            0 => dst.fill(0.0),
-            _ => dst.copy_from_slice(&h.out.info.unmet),
-        }
+        h.handle.unmet(write(unmet, h.handle.m())?);
+        Ok(())
+    })
+}
+
+/// [`windup_unmet`] for a single-precision handle (m floats).
+///
+/// # Safety
+/// `handle` is live; `unmet` points to m writable floats.
+#[no_mangle]
+pub unsafe extern "C" fn windup_f32_unmet(handle: *const WindupAllocatorF32, unmet: *mut f32) -> WindupCode {
+    with_ref(handle, |h| {
+        h.handle.unmet(write(unmet, h.handle.m())?);
         Ok(())
     })
 }
@@ -727,11 +1113,24 @@ pub unsafe extern "C" fn windup_unmet(handle: *const WindupAllocator, unmet: *mu
 #[no_mangle]
 pub unsafe extern "C" fn windup_reset(handle: *mut WindupAllocator) -> WindupCode {
     with_handle(handle, |h| {
-        h.solver.reset();
+        h.handle.solver.reset();
         if let Some(p) = &mut h.prioritized {
             p.reset();
         }
-        h.has_last = false;
+        h.handle.data.has_last = false;
+        Ok(())
+    })
+}
+
+/// [`windup_reset`] for a single-precision handle.
+///
+/// # Safety
+/// `handle` is live.
+#[no_mangle]
+pub unsafe extern "C" fn windup_f32_reset(handle: *mut WindupAllocatorF32) -> WindupCode {
+    with_handle(handle, |h| {
+        h.handle.solver.reset();
+        h.handle.data.has_last = false;
         Ok(())
     })
 }
@@ -804,9 +1203,9 @@ pub unsafe extern "C" fn windup_set_priorities(
             h.prioritized = None;
             return Ok(());
         }
-        let m = h.m();
+        let m = h.handle.m();
         // SAFETY: non-null, and the header documents m readable entries.
-        let owner = unsafe { std::slice::from_raw_parts(level_of_output, m) };
+        let owner = unsafe { core::slice::from_raw_parts(level_of_output, m) };
         let count = owner.iter().map(|&k| k as usize + 1).max().unwrap_or(0);
         if count > m {
             return Err(WindupCode::BadSetting);
@@ -815,9 +1214,10 @@ pub unsafe extern "C" fn windup_set_priorities(
             None
         } else {
             // SAFETY: non-null, and the header documents one readable entry per level.
-            Some(unsafe { std::slice::from_raw_parts(scaled, count) })
+            Some(unsafe { core::slice::from_raw_parts(scaled, count) })
         };
         let mut levels = Vec::with_capacity(count);
+        let mut scaled_levels = 0;
         for k in 0..count {
             let rows: Vec<usize> = (0..m).filter(|&r| owner[r] as usize == k).collect();
             let scale = match flags.map(|f| f[k]) {
@@ -825,10 +1225,14 @@ pub unsafe extern "C" fn windup_set_priorities(
                 Some(1) => true,
                 Some(_) => return Err(WindupCode::BadSetting),
             };
+            scaled_levels += usize::from(scale);
             levels.push(Level::new(rows).with_scale(scale));
         }
-        let settings = prioritized_settings(&h.settings)?;
-        h.prioritized = Some(Prioritized::new(h.weights.clone(), &levels, settings).map_err(setup_code)?);
+        let settings = prioritized_settings(&h.handle.settings)?;
+        if !fits(windup_priority_memory_bytes(m, h.handle.n(), count, scaled_levels)) {
+            return Err(WindupCode::BadSize);
+        }
+        h.prioritized = Some(Prioritized::new(h.handle.weights.clone(), &levels, settings).map_err(setup_code)?);
         Ok(())
     })
 }

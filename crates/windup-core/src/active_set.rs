@@ -255,14 +255,47 @@ macro_rules! small_sizes {
 
 pub(crate) use {const_sizes, small_sizes};
 
+/// [`small_sizes!`] for the kernels a flash-bound build can do without (the factor's, by the
+/// free block's size k, and the cold ones): with the `compact` feature every size takes the
+/// run-time-size loops (the same bits, less code).
+#[cfg(not(feature = "compact"))]
+macro_rules! compact_sizes {
+    ($k:expr, $f:ident::<_> $args:tt, $zero:expr, $other:expr) => {
+        small_sizes!($k, $f::<_> $args, $zero, $other)
+    };
+}
+
+#[cfg(feature = "compact")]
+macro_rules! compact_sizes {
+    ($k:expr, $f:ident::<_> $args:tt, $zero:expr, $other:expr) => {
+        match $k {
+            0 => $zero,
+            _ => $other,
+        }
+    };
+}
+
 /// [`small_sizes!`]'s next range, 9 to 16, for the factor's kernels: a 6 × 12 tick holds about
 /// three bounds, so its free block is 9 to 12 actuators.
+#[cfg(not(feature = "compact"))]
 macro_rules! mid_sizes {
     ($k:expr, $f:ident::<_> $args:tt, $other:expr) => {
         $crate::active_set::const_sizes!($k, $f::<_> $args, [9 10 11 12 13 14 15 16], _ => $other)
     };
     ($k:expr, $f:ident $args:tt, $other:expr) => {
         $crate::active_set::const_sizes!($k, $f $args, [9 10 11 12 13 14 15 16], _ => $other)
+    };
+}
+
+/// With the `compact` feature (flash-bound firmware) sizes 9 to 16 take the run-time-size
+/// loops, which give the same bits: only the code for them goes.
+#[cfg(feature = "compact")]
+macro_rules! mid_sizes {
+    ($k:expr, $f:ident::<_> $args:tt, $other:expr) => {
+        $other
+    };
+    ($k:expr, $f:ident $args:tt, $other:expr) => {
+        $other
     };
 }
 
@@ -274,7 +307,7 @@ pub struct PlainKernels;
 impl<T: Real> DenseKernels<T> for PlainKernels {
     #[inline]
     fn free_block(&mut self, a_free: &[T], m: usize, k: usize, r_free: &[T], l: &mut [T], ld: usize) {
-        small_sizes!(k, free_block_k::<_>(a_free, m, r_free, l, ld), {}, {
+        compact_sizes!(k, free_block_k::<_>(a_free, m, r_free, l, ld), {}, {
             for (c, ac) in a_free.chunks_exact(m).take(k).enumerate() {
                 for (r, ar) in a_free.chunks_exact(m).take(k).enumerate().skip(c) {
                     l[r + c * ld] = dot(ar, ac);
@@ -287,7 +320,7 @@ impl<T: Real> DenseKernels<T> for PlainKernels {
     #[inline]
     fn ldlt(&mut self, l: &mut [T], ld: usize, k: usize, inv_d: &mut [T]) -> bool {
         // Small blocks get loop nests of constant bounds, which the compiler unrolls.
-        small_sizes!(k, ldlt_k::<_>(l, ld, inv_d), true, ldlt_mid(l, ld, k, inv_d))
+        compact_sizes!(k, ldlt_k::<_>(l, ld, inv_d), true, ldlt_mid(l, ld, k, inv_d))
     }
 
     // Twin of the trait's `free_block_of` above (the signature): see there.
@@ -302,7 +335,7 @@ impl<T: Real> DenseKernels<T> for PlainKernels {
         l: &mut [T],
         ld: usize,
     ) {
-        small_sizes!(free.len(), free_block_of_k::<_>(a, m, free, r, l, ld), {}, {
+        compact_sizes!(free.len(), free_block_of_k::<_>(a, m, free, r, l, ld), {}, {
             // Up to 16 outputs the columns are read in place with a constant length; beyond,
             // contiguous copies make the O(m·k²) products cheaper than indexing scattered ones
             // (measured at 12 × 32, 2 % fewer instructions, before 12 outputs had constant sizes).
@@ -1322,7 +1355,7 @@ where
         );
         let working = &mut self.working[..];
         // (No outputs: every price is zero and every seed stays; the k < m gate never gets here.)
-        let kept = small_sizes!(
+        let kept = compact_sizes!(
             m,
             release_seeds_k::<_>(a, r, working, u, q, bounds, state),
             working.len(),
@@ -1423,7 +1456,7 @@ where
             &mut self.x[..],
             &self.inv_diag[..],
         );
-        let d = small_sizes!(
+        let d = compact_sizes!(
             m,
             append_row_k::<_>(a, i, ri, free, l, n, x, inv_diag),
             { append_row_any(a, m, i, ri, free, l, n, x, inv_diag) },
