@@ -2,9 +2,14 @@
  *
  * A handle is created once (windup_create) for m outputs and n actuators; every tick
  * (windup_allocate, windup_allocate_ideal) then allocates nothing. Every function returns a
- * WindupCode; none unwinds or aborts on bad input. Arrays are of doubles, of the lengths
- * stated beside each function. Units are the caller's: actuator units for commands and
- * limits, output units for the control setpoint. Not thread-safe per handle.
+ * WindupCode; none unwinds or aborts on bad input. Arrays are of doubles (of floats for the
+ * single-precision handle, windup_f32_*), of the lengths stated beside each function. Units
+ * are the caller's: actuator units for commands and limits, output units for the control
+ * setpoint. Not thread-safe per handle.
+ *
+ * The firmware build (no_std; define WINDUP_FIRMWARE before including this header) takes the
+ * handles' memory from one region given to windup_memory_init, and calls windup_panic, which
+ * the integrator defines, on an internal bug.
  */
 
 #ifndef WINDUP_H
@@ -81,8 +86,14 @@ typedef enum WindupWarmStart {
   WINDUP_WARM_START_EMPTY = 2,
 } WindupWarmStart;
 
-// An allocator for one size, created by [`windup_create`] and freed by [`windup_destroy`].
+// An allocator for one size in double precision, created by [`windup_create`] and freed by
+// [`windup_destroy`].
 typedef struct WindupAllocator WindupAllocator;
+
+// An allocator for one size in single precision (the flight controller's float), created by
+// [`windup_f32_create`] and freed by [`windup_f32_destroy`]: the same exact single-level
+// allocator, the same code, in `float`.
+typedef struct WindupAllocatorF32 WindupAllocatorF32;
 
 // Solver settings; fill with [`windup_settings_default`], then change fields.
 typedef struct WindupSettings {
@@ -142,21 +153,33 @@ typedef struct WindupLevelReport {
 extern "C" {
 #endif // __cplusplus
 
-// The default settings: the stated iteration bound, tolerances 1e-12, previous-tick warm start.
+// The default settings: the stated iteration bound, the f64 tolerance 2⁻³⁹ ≈ 1.8e-12 (three
+// quarters of the digits), previous-tick warm start.
 //
 // # Safety
 // `settings` is null (then nothing happens and the result is [`WindupCode::NullPointer`]) or
 // points to writable memory for one [`WindupSettings`].
 enum WindupCode windup_settings_default(struct WindupSettings *settings);
 
+// The default settings of a single-precision handle: as [`windup_settings_default`] with the
+// f32 tolerance 2⁻¹⁷ ≈ 7.6e-6 (three quarters of float's digits).
+//
+// # Safety
+// As for [`windup_settings_default`].
+enum WindupCode windup_f32_settings_default(struct WindupSettings *settings);
+
 // The iteration bound a handle for `actuators` actuators runs under by default: no tick
 // takes more subproblem solves (at the bound it returns its best admissible iterate with
 // [`WindupStatus::IterationLimit`]).
 uint32_t windup_iteration_bound(size_t actuators);
 
-// An upper bound of the heap bytes [`windup_create`] takes for this size (all of it at
-// creation; a tick takes none); 0 if the size is not supported.
+// An upper bound of the bytes [`windup_create`] takes for this size (all of it at creation; a
+// tick takes none): from the heap on the host, from the memory given to
+// `windup_memory_init` in the firmware build. 0 if the size is not supported.
 size_t windup_memory_bytes(size_t outputs, size_t actuators);
+
+// As [`windup_memory_bytes`] for a single-precision handle ([`windup_f32_create`]).
+size_t windup_f32_memory_bytes(size_t outputs, size_t actuators);
 
 // Create an allocator for `outputs` × `actuators` (m × n) with output weights Q (`q_weights`,
 // m entries ≥ 0) and actuator weights R (`r_weights`, n entries > 0). `settings` may be null
@@ -173,11 +196,30 @@ enum WindupCode windup_create(size_t outputs,
                               const struct WindupSettings *settings,
                               struct WindupAllocator **out);
 
-// Free a handle (null is ignored). The handle must not be used afterwards.
+// [`windup_create`] in single precision: Q and R as floats, and every later call of the
+// handle takes and gives floats. The same exact allocator (no priority levels).
+//
+// # Safety
+// As for [`windup_create`], with floats.
+enum WindupCode windup_f32_create(size_t outputs,
+                                  size_t actuators,
+                                  const float *q_weights,
+                                  const float *r_weights,
+                                  const struct WindupSettings *settings,
+                                  struct WindupAllocatorF32 **out);
+
+// Free a handle (null is ignored). The handle must not be used afterwards. (In the firmware
+// build its memory returns to the arena only with the next `windup_memory_init`.)
 //
 // # Safety
 // `handle` is null or came from [`windup_create`] and was not destroyed before.
 void windup_destroy(struct WindupAllocator *handle);
+
+// [`windup_destroy`] for a single-precision handle.
+//
+// # Safety
+// `handle` is null or came from [`windup_f32_create`] and was not destroyed before.
+void windup_f32_destroy(struct WindupAllocatorF32 *handle);
 
 // Set the effectiveness matrix J (m × n, output units per actuator unit) from `matrix`
 // (m·n doubles in `layout`, a [`WindupLayout`] value). Finite entries are checked at the next tick.
@@ -187,6 +229,14 @@ void windup_destroy(struct WindupAllocator *handle);
 enum WindupCode windup_set_effectiveness(struct WindupAllocator *handle,
                                          const double *matrix,
                                          uint32_t layout);
+
+// [`windup_set_effectiveness`] for a single-precision handle (m·n floats).
+//
+// # Safety
+// `handle` is live; `matrix` points to m·n floats.
+enum WindupCode windup_f32_set_effectiveness(struct WindupAllocatorF32 *handle,
+                                             const float *matrix,
+                                             uint32_t layout);
 
 // Set each actuator's range [min, max] (n doubles each, actuator units; ±infinity for none).
 // min = max pins a failed actuator. A NaN, min > max, or an infinite side on the wrong side
@@ -198,6 +248,14 @@ enum WindupCode windup_set_actuator_limits(struct WindupAllocator *handle,
                                            const double *min,
                                            const double *max);
 
+// [`windup_set_actuator_limits`] for a single-precision handle (n floats each).
+//
+// # Safety
+// `handle` is live; `min` and `max` point to n floats.
+enum WindupCode windup_f32_set_actuator_limits(struct WindupAllocatorF32 *handle,
+                                               const float *min,
+                                               const float *max);
+
 // Limit each actuator's change per tick to ± `max_step` (n doubles ≥ 0, actuator units per
 // tick) from the last command written; null removes the limit. The first tick after
 // creation or [`windup_reset`] has no last command and is not slew-limited. Where the slew
@@ -207,12 +265,25 @@ enum WindupCode windup_set_actuator_limits(struct WindupAllocator *handle,
 // `handle` is live; `max_step` is null or points to n doubles.
 enum WindupCode windup_set_slew_limits(struct WindupAllocator *handle, const double *max_step);
 
+// [`windup_set_slew_limits`] for a single-precision handle (n floats, or null).
+//
+// # Safety
+// `handle` is live; `max_step` is null or points to n floats.
+enum WindupCode windup_f32_set_slew_limits(struct WindupAllocatorF32 *handle,
+                                           const float *max_step);
+
 // Set the trim u_p (n doubles, actuator units): the command preferred when several meet the
 // demand equally, the anchor of the R term in [`windup_allocate`].
 //
 // # Safety
 // `handle` is live; `trim` points to n doubles.
 enum WindupCode windup_set_trim(struct WindupAllocator *handle, const double *trim);
+
+// [`windup_set_trim`] for a single-precision handle (n floats).
+//
+// # Safety
+// `handle` is live; `trim` points to n floats.
+enum WindupCode windup_f32_set_trim(struct WindupAllocatorF32 *handle, const float *trim);
 
 // One tick in the control-allocation form: the command u in this tick's box minimising
 // ½‖J·u − v‖²_Q + ½‖u − u_p‖²_R, v = `control_setpoint` (m doubles, output units), written to
@@ -226,6 +297,15 @@ enum WindupCode windup_allocate(struct WindupAllocator *handle,
                                 const double *control_setpoint,
                                 double *actuator_setpoint);
 
+// [`windup_allocate`] for a single-precision handle (m floats in, n floats out).
+//
+// # Safety
+// `handle` is live; `control_setpoint` points to m floats, `actuator_setpoint` to n writable
+// floats.
+enum WindupCode windup_f32_allocate(struct WindupAllocatorF32 *handle,
+                                    const float *control_setpoint,
+                                    float *actuator_setpoint);
+
 // One tick in the paper's form (NASA TM-107330): `ideal` (n doubles) is the command an
 // unlimited system would get; the answer minimises ½‖J(u − q)‖²_Q + ½‖u − clamp(q)‖²_R over the
 // box and goes to `command` (n doubles). Allocates nothing. On an error nothing is written.
@@ -236,11 +316,26 @@ enum WindupCode windup_allocate_ideal(struct WindupAllocator *handle,
                                       const double *ideal,
                                       double *command);
 
+// [`windup_allocate_ideal`] for a single-precision handle (n floats in and out).
+//
+// # Safety
+// `handle` is live; `ideal` points to n floats, `command` to n writable floats.
+enum WindupCode windup_f32_allocate_ideal(struct WindupAllocatorF32 *handle,
+                                          const float *ideal,
+                                          float *command);
+
 // The last successful tick's summary into `report`.
 //
 // # Safety
 // `handle` is live; `report` points to one writable [`WindupReport`].
 enum WindupCode windup_report(const struct WindupAllocator *handle, struct WindupReport *report);
+
+// [`windup_report`] for a single-precision handle (the report's numbers widened to double).
+//
+// # Safety
+// `handle` is live; `report` points to one writable [`WindupReport`].
+enum WindupCode windup_f32_report(const struct WindupAllocatorF32 *handle,
+                                  struct WindupReport *report);
 
 // The k-th actuator the last tick held at a bound (in order of entry), k < `held` of
 // [`windup_report`].
@@ -251,6 +346,14 @@ enum WindupCode windup_held(const struct WindupAllocator *handle,
                             size_t k,
                             struct WindupHeld *held);
 
+// [`windup_held`] for a single-precision handle.
+//
+// # Safety
+// `handle` is live; `held` points to one writable [`WindupHeld`].
+enum WindupCode windup_f32_held(const struct WindupAllocatorF32 *handle,
+                                size_t k,
+                                struct WindupHeld *held);
+
 // The last tick's unmet demand J·u − v (m doubles, output units) into `unmet`: zero where
 // the demand was met. PX4's "unallocated control" is its negative.
 //
@@ -258,11 +361,23 @@ enum WindupCode windup_held(const struct WindupAllocator *handle,
 // `handle` is live; `unmet` points to m writable doubles.
 enum WindupCode windup_unmet(const struct WindupAllocator *handle, double *unmet);
 
+// [`windup_unmet`] for a single-precision handle (m floats).
+//
+// # Safety
+// `handle` is live; `unmet` points to m writable floats.
+enum WindupCode windup_f32_unmet(const struct WindupAllocatorF32 *handle, float *unmet);
+
 // Forget the warm start and the last command (a new run: the next tick is not slew-limited).
 //
 // # Safety
 // `handle` is live.
 enum WindupCode windup_reset(struct WindupAllocator *handle);
+
+// [`windup_reset`] for a single-precision handle.
+//
+// # Safety
+// `handle` is live.
+enum WindupCode windup_f32_reset(struct WindupAllocatorF32 *handle);
 
 // An upper bound of the heap bytes [`windup_set_priorities`] takes for `levels` levels of
 // which `scaled_levels` keep their direction, on a handle of this size (all of it at that
@@ -315,6 +430,29 @@ enum WindupCode windup_first_limited_level(const struct WindupAllocator *handle,
 
 // A static, NUL-terminated English description of `code` (a [`WindupCode`] value).
 const char *windup_code_message(uint32_t code);
+
+#if defined(WINDUP_FIRMWARE)
+// Give the library `bytes` bytes at `memory` (any alignment; at most 2 GiB) for the handles
+// created from now on; handles created before become invalid. Size it as the sum of
+// `windup_memory_bytes` (or `windup_f32_memory_bytes`) of each handle, plus
+// `windup_priority_memory_bytes` for each `windup_set_priorities`.
+//
+// # Safety
+// `memory` points to `bytes` writable bytes that nothing else uses while the library lives.
+enum WindupCode windup_memory_init(void *memory, size_t bytes);
+#endif
+
+#if defined(WINDUP_FIRMWARE)
+// Bytes of the region given to [`windup_memory_init`] that the handles have taken.
+size_t windup_memory_used(void);
+#endif
+
+#if defined(WINDUP_FIRMWARE)
+// Called on a panic, a bug in the library (the firmware build cannot unwind into C): the
+// integrator defines it (log, reset, enter a failsafe) and it must not return. A firmware
+// image where no panic is reachable does not reference it at all.
+extern void windup_panic(void);
+#endif
 
 #ifdef __cplusplus
 }  // extern "C"
