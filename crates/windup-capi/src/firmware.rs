@@ -49,7 +49,9 @@ unsafe impl GlobalAlloc for Arena {
     unsafe fn dealloc(&self, _ptr: *mut u8, _layout: Layout) {}
 }
 
-#[global_allocator]
+// The global allocator only without std: a build with both features (`--all-features`) is a
+// host build.
+#[cfg_attr(not(feature = "std"), global_allocator)]
 static ARENA: Arena = Arena {
     start: AtomicUsize::new(0),
     next: AtomicUsize::new(0),
@@ -57,6 +59,7 @@ static ARENA: Arena = Arena {
 };
 
 /// Bytes left in the arena.
+#[cfg_attr(feature = "std", allow(dead_code))]
 pub(crate) fn room() -> usize {
     ARENA
         .end
@@ -96,6 +99,7 @@ pub extern "C" fn windup_memory_used() -> usize {
         .saturating_sub(ARENA.start.load(Ordering::Relaxed))
 }
 
+#[cfg_attr(feature = "std", allow(dead_code))]
 extern "C" {
     /// Called on a panic, a bug in the library (the firmware build cannot unwind into C): the
     /// integrator defines it (log, reset, enter a failsafe) and it must not return. A firmware
@@ -103,6 +107,7 @@ extern "C" {
     fn windup_panic() -> !;
 }
 
+#[cfg(not(feature = "std"))]
 #[panic_handler]
 fn panic(_: &core::panic::PanicInfo<'_>) -> ! {
     // SAFETY: the integrator's function, which takes nothing and does not return.

@@ -619,9 +619,9 @@ fn create<T: Real, H>(
 /// Whether `bytes` more fit where handles live: always on the host's heap; in the firmware
 /// build, in what is left of the region given to `windup_memory_init`.
 fn fits(bytes: usize) -> bool {
-    #[cfg(feature = "firmware")]
+    #[cfg(all(feature = "firmware", not(feature = "std")))]
     return firmware::room() >= bytes;
-    #[cfg(not(feature = "firmware"))]
+    #[cfg(not(all(feature = "firmware", not(feature = "std"))))]
     return bytes > 0;
 }
 

@@ -258,14 +258,14 @@ pub(crate) use {const_sizes, small_sizes};
 /// [`small_sizes!`] for the kernels a flash-bound build can do without (the factor's, by the
 /// free block's size k, and the cold ones): with the `compact` feature every size takes the
 /// run-time-size loops (the same bits, less code).
-#[cfg(not(feature = "compact"))]
+#[cfg(not(windup_compact))]
 macro_rules! compact_sizes {
     ($k:expr, $f:ident::<_> $args:tt, $zero:expr, $other:expr) => {
         small_sizes!($k, $f::<_> $args, $zero, $other)
     };
 }
 
-#[cfg(feature = "compact")]
+#[cfg(windup_compact)]
 macro_rules! compact_sizes {
     ($k:expr, $f:ident::<_> $args:tt, $zero:expr, $other:expr) => {
         match $k {
@@ -277,7 +277,7 @@ macro_rules! compact_sizes {
 
 /// [`small_sizes!`]'s next range, 9 to 16, for the factor's kernels: a 6 × 12 tick holds about
 /// three bounds, so its free block is 9 to 12 actuators.
-#[cfg(not(feature = "compact"))]
+#[cfg(not(windup_compact))]
 macro_rules! mid_sizes {
     ($k:expr, $f:ident::<_> $args:tt, $other:expr) => {
         $crate::active_set::const_sizes!($k, $f::<_> $args, [9 10 11 12 13 14 15 16], _ => $other)
@@ -287,9 +287,9 @@ macro_rules! mid_sizes {
     };
 }
 
-/// With the `compact` feature (flash-bound firmware) sizes 9 to 16 take the run-time-size
+/// With `--cfg windup_compact` (flash-bound firmware: `firmware/.cargo/config.toml`) sizes 9 to 16 take the run-time-size
 /// loops, which give the same bits: only the code for them goes.
-#[cfg(feature = "compact")]
+#[cfg(windup_compact)]
 macro_rules! mid_sizes {
     ($k:expr, $f:ident::<_> $args:tt, $other:expr) => {
         $other
@@ -350,6 +350,8 @@ impl<T: Real> DenseKernels<T> for PlainKernels {
 
 /// [`PlainKernels::free_block_of`] for K free columns known at compile time.
 #[inline(always)]
+// Unused with --cfg windup_compact, whose kernels take the run-time-size loops.
+#[cfg_attr(windup_compact, allow(dead_code))]
 fn free_block_of_k<T: Real, const K: usize>(a: &[T], m: usize, free: &[usize], r: &[T], l: &mut [T], ld: usize) {
     let free: &[usize; K] = free.try_into().expect("K free columns");
     let col = |i: usize| &a[i * m..(i + 1) * m];
@@ -425,6 +427,8 @@ fn ldlt_blocked<T: Real>(l: &mut [T], ld: usize, k: usize, inv_d: &mut [T]) -> b
 
 /// The lower triangle of A_FᵀA_F + R_F, K as for [`ldlt_k`].
 #[inline(always)]
+// Unused with --cfg windup_compact, whose kernels take the run-time-size loops.
+#[cfg_attr(windup_compact, allow(dead_code))]
 fn free_block_k<T: Real, const K: usize>(a_free: &[T], m: usize, r_free: &[T], l: &mut [T], ld: usize) {
     let k = K;
     for c in 0..k {
@@ -442,6 +446,8 @@ fn free_block_k<T: Real, const K: usize>(a_free: &[T], m: usize, r_free: &[T], l
 // measured 1 % more instructions per tick).
 #[allow(clippy::needless_range_loop)]
 #[inline(always)]
+// Unused with --cfg windup_compact, whose kernels take the run-time-size loops.
+#[cfg_attr(windup_compact, allow(dead_code))]
 fn ldlt_k<T: Real, const K: usize>(l: &mut [T], ld: usize, inv_d: &mut [T]) -> bool {
     // The block is factored in a local copy: constant indices, no bounds checks in the nest.
     let mut b = [[T::ZERO; K]; K];
@@ -615,6 +621,8 @@ pub(crate) fn dot_any<T: Real>(a: &[T], b: &[T]) -> T {
 /// stays in registers for the k products (see [`append_row`]).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
+// Unused with --cfg windup_compact, whose kernels take the run-time-size loops.
+#[cfg_attr(windup_compact, allow(dead_code))]
 fn append_row_k<T: Real, const M: usize>(
     a: &[T],
     i: usize,
@@ -846,6 +854,8 @@ fn keeps_seed<T: Real>(
 /// bounds kept are compacted to the front of `working`, their number returned.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
+// Unused with --cfg windup_compact, whose kernels take the run-time-size loops.
+#[cfg_attr(windup_compact, allow(dead_code))]
 fn release_seeds_k<T: Real, const M: usize>(
     a: &[T],
     r: &[T],

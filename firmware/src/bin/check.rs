@@ -18,7 +18,9 @@ static mut ARENA: [u8; 64 * 1024] = [0; 64 * 1024];
 pub extern "C" fn windup_panic() -> ! {
     hprintln!("windup_panic: a panic in the library");
     debug::exit(debug::EXIT_FAILURE);
-    loop {}
+    loop {
+        cortex_m::asm::wfi();
+    }
 }
 
 /// A line of output, built without a heap.
@@ -219,5 +221,7 @@ fn main() -> ! {
     }
     hprintln!("done");
     debug::exit(debug::EXIT_SUCCESS);
-    loop {}
+    loop {
+        cortex_m::asm::wfi();
+    }
 }

@@ -11,7 +11,9 @@ static mut ARENA: [u8; 4096] = [0; 4096];
 
 #[no_mangle]
 pub extern "C" fn windup_panic() -> ! {
-    loop {}
+    loop {
+        cortex_m::asm::wfi();
+    }
 }
 
 #[entry]
