@@ -5,7 +5,7 @@
 //
 // Build (from the repository root, after `cargo build --release -p windup-capi`):
 //   g++ -std=c++17 -Icrates/windup-capi/include crates/windup-capi/examples/px4_style.cpp
-//       target/release/libwindup_c.a -lpthread -ldl -lm -o px4_style && ./px4_style
+//       target/release/libwindup_c.a -lm -o px4_style && ./px4_style
 
 #include <array>
 #include <cstdio>

@@ -5,7 +5,7 @@
  *
  * Build (from the repository root, after `cargo build --release -p windup-capi`):
  *   gcc -std=c11 -Icrates/windup-capi/include crates/windup-capi/examples/quad_motor_loss.c \
- *       target/release/libwindup_c.a -lpthread -ldl -lm -o quad_motor_loss && ./quad_motor_loss
+ *       target/release/libwindup_c.a -lm -o quad_motor_loss && ./quad_motor_loss
  *
  * Outputs: roll, pitch, yaw torque (N·m) and thrust (N). Actuators: motor thrusts (N), each in
  * [0, 8] N and slewing at most 0.8 N per 2.5 ms tick. */

@@ -50,6 +50,8 @@ use windup_core::{
 pub mod firmware;
 #[cfg(feature = "firmware")]
 pub use firmware::{windup_memory_init, windup_memory_used};
+#[cfg(not(any(feature = "std", feature = "firmware")))]
+mod lean;
 
 // Twin of include/windup.h: kept apart because cbindgen generates the header from this file
 // (tests/header.rs fails when it is stale), so every type here stands again there in C.

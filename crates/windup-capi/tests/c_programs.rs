@@ -15,8 +15,9 @@ use windup_core::{
 };
 use windup_testkit::{case, Draws};
 
-/// The native libraries a Rust static library needs on Linux.
-const NATIVE: [&str; 3] = ["-lpthread", "-ldl", "-lm"];
+/// The native libraries the static library needs on Linux (glibc 2.34 and later hold the
+/// thread and dynamic-loading functions std uses in libc itself).
+const NATIVE: [&str; 1] = ["-lm"];
 const WRAPPED: &str = "-Wl,--wrap=malloc,--wrap=calloc,--wrap=realloc,--wrap=posix_memalign,--wrap=aligned_alloc";
 
 fn crate_dir() -> &'static Path {

@@ -253,6 +253,8 @@ macro_rules! small_sizes {
     };
 }
 
+// (`small_sizes!` is reached through `compact_sizes!`, which --cfg windup_compact empties.)
+#[cfg_attr(windup_compact, allow(unused_imports))]
 pub(crate) use {const_sizes, small_sizes};
 
 /// [`small_sizes!`] for the kernels a flash-bound build can do without (the factor's, by the
@@ -261,7 +263,10 @@ pub(crate) use {const_sizes, small_sizes};
 #[cfg(not(windup_compact))]
 macro_rules! compact_sizes {
     ($k:expr, $f:ident::<_> $args:tt, $zero:expr, $other:expr) => {
-        small_sizes!($k, $f::<_> $args, $zero, $other)
+        $crate::active_set::small_sizes!($k, $f::<_> $args, $zero, $other)
+    };
+    ($k:expr, $f:ident $args:tt, $zero:expr, $other:expr) => {
+        $crate::active_set::small_sizes!($k, $f $args, $zero, $other)
     };
 }
 
@@ -273,7 +278,15 @@ macro_rules! compact_sizes {
             _ => $other,
         }
     };
+    ($k:expr, $f:ident $args:tt, $zero:expr, $other:expr) => {
+        match $k {
+            0 => $zero,
+            _ => $other,
+        }
+    };
 }
+
+pub(crate) use compact_sizes;
 
 /// [`small_sizes!`]'s next range, 9 to 16, for the factor's kernels: a 6 × 12 tick holds about
 /// three bounds, so its free block is 9 to 12 actuators.

@@ -28,7 +28,7 @@ use alloc::vec;
 use alloc::vec::Vec;
 use core::ops::Range;
 
-use crate::active_set::{axpy, dot, dot_k, small_sizes};
+use crate::active_set::{axpy, compact_sizes, dot, dot_k};
 use crate::math::sqrt;
 
 /// Where one sub-level sits among the pivots: its directions are coordinates `off..off + rank`.
@@ -51,7 +51,7 @@ fn reflect(x: &mut [f64], w: &[f64], tau: f64) {
 /// [`reflect_rows_k`] have constant bounds and unroll, and sum in the order of [`dot`], so both
 /// give the same bits.
 fn reflect_rows(rows: &mut [f64], nv: usize, col: usize, w: &[f64], tau: f64, norms: &mut [f64]) {
-    small_sizes!(w.len(), reflect_rows_k(rows, nv, col, w, tau, norms), {}, {
+    compact_sizes!(w.len(), reflect_rows_k(rows, nv, col, w, tau, norms), {}, {
         for (row, n) in rows.chunks_exact_mut(nv).zip(norms) {
             let x = &mut row[col..col + w.len()];
             reflect(x, w, tau);
@@ -60,6 +60,8 @@ fn reflect_rows(rows: &mut [f64], nv: usize, col: usize, w: &[f64], tau: f64, no
     })
 }
 
+// Unused with --cfg windup_compact, whose kernels take the run-time-size loops.
+#[cfg_attr(windup_compact, allow(dead_code))]
 #[inline(always)]
 fn reflect_rows_k<const L: usize>(rows: &mut [f64], nv: usize, col: usize, w: &[f64], tau: f64, norms: &mut [f64]) {
     let w: &[f64; L] = w.try_into().expect("L entries");
