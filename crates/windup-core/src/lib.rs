@@ -14,7 +14,11 @@
 //!   answer); [`Clip`] is plain clipping.
 //!
 //! All types are generic over nalgebra dimensions: `Const<N>` gives stack-allocated fixed-size
-//! matrices (the allocation-free tick path), `Dyn` gives heap storage sized once.
+//! matrices (the allocation-free tick path), `Dyn` gives heap storage sized once. The
+//! single-level allocators ([`ActiveSetWls`], [`WindupFeedback`], [`Clip`]) and what they take
+//! ([`Bounds`], [`Weights`], [`Problem`], [`Allocation`]) are also generic over the scalar,
+//! [`Real`]: `f64` by default, `f32` for flight controllers with a single-precision FPU, one
+//! code for both, each tolerance three quarters of the type's digits ([`Real::TOLERANCE`]).
 //!
 //! ## Without the standard library
 //!
