@@ -268,19 +268,22 @@ impl SerialArm {
     /// in order from the base (fixed joints are folded in); `lower`, `upper` and `max_rate` come
     /// from the file (continuous joints: ±inf). `forward(q)` is the tip link's pose in the base
     /// link's frame; `jacobian(q)` is the geometric Jacobian **in the base frame** (rows v_x,
-    /// v_y, v_z, ω_x, ω_y, ω_z). A joint whose file gives no velocity limit (or 0) is refused
-    /// unless `default_velocity` (rad/s or m/s) is given. Meshes, materials, transmissions and
+    /// v_y, v_z, ω_x, ω_y, ω_z). A joint whose file gives no velocity limit is refused unless
+    /// `default_velocity` (rad/s or m/s) is given; one whose file says `velocity="0"` is refused
+    /// too, unless `replace_zero_velocity=True` lets the default stand in for such zeros (some
+    /// exporters write 0 for "unknown"). Meshes, materials, transmissions and
     /// gazebo tags are ignored; mimic, planar and floating joints on the chain, closed chains,
     /// missing links and malformed files raise `ValueError` naming the element.
     #[staticmethod]
-    #[pyo3(signature = (path, base_link, tip_link, default_velocity=None))]
+    #[pyo3(signature = (path, base_link, tip_link, default_velocity=None, replace_zero_velocity=false))]
     fn from_urdf(
         path: std::path::PathBuf,
         base_link: &str,
         tip_link: &str,
         default_velocity: Option<f64>,
+        replace_zero_velocity: bool,
     ) -> PyResult<Self> {
-        let mut options = windup_urdf::ChainOptions::default();
+        let mut options = windup_urdf::ChainOptions::default().with_replace_zero_velocity(replace_zero_velocity);
         if let Some(v) = default_velocity {
             options = options.with_default_velocity(v);
         }
@@ -288,8 +291,13 @@ impl SerialArm {
             windup_urdf::UrdfChain::from_file_with(&path, base_link, tip_link, &options).map_err(|e| match e {
                 // Name the keyword of this function, not the Rust option.
                 windup_urdf::UrdfError::MissingVelocityLimit { joint } => value_error(format!(
-                    "joint `{joint}` has no velocity limit in the file (velocity absent or 0): pass \
-                 default_velocity= (rad/s or m/s) for such joints"
+                    "joint `{joint}` has no velocity limit in the file: pass default_velocity= (rad/s \
+                     or m/s) for such joints"
+                )),
+                windup_urdf::UrdfError::ZeroVelocityLimit { joint } => value_error(format!(
+                    "joint `{joint}` has velocity=\"0\" in the file, so it could never move: fix the \
+                     file, or pass default_velocity= (rad/s or m/s) with replace_zero_velocity=True \
+                     if the exporter wrote 0 for unknown"
                 )),
                 windup_urdf::UrdfError::InvalidDefaultVelocity { value } => value_error(format!(
                     "default_velocity = {value} must be > 0 (rad/s or m/s; inf leaves such joints unlimited)"

@@ -21,14 +21,18 @@ def test_a_default_velocity_that_is_not_a_speed_is_refused_even_when_unused(v):
         windup.SerialArm.from_urdf(PANDA, "panda_link0", "panda_link8", default_velocity=v)
 
 
-def test_a_missing_velocity_limit_names_the_python_keyword(tmp_path):
-    # urdf-rs reads an absent velocity as a malformed file; 0 is the case to refuse by name.
+def test_an_explicit_zero_velocity_is_refused_unless_asked_to_replace_it(tmp_path):
+    # urdf-rs reads velocity="0" as it reads no velocity; the file's text tells them apart, and
+    # a 0 the file states is never replaced by the default unasked.
     text = PANDA.read_text().replace('velocity="2.1750"', 'velocity="0"', 1)
-    path = tmp_path / "no_velocity.urdf"
+    path = tmp_path / "zero_velocity.urdf"
     path.write_text(text)
-    with pytest.raises(ValueError, match=r"panda_joint1.*pass default_velocity="):
-        windup.SerialArm.from_urdf(path, "panda_link0", "panda_link8")
-    arm = windup.SerialArm.from_urdf(path, "panda_link0", "panda_link8", default_velocity=1.5)
+    for kwargs in ({}, {"default_velocity": 1.5}):
+        with pytest.raises(ValueError, match=r'panda_joint1.*velocity="0".*replace_zero_velocity=True'):
+            windup.SerialArm.from_urdf(path, "panda_link0", "panda_link8", **kwargs)
+    arm = windup.SerialArm.from_urdf(
+        path, "panda_link0", "panda_link8", default_velocity=1.5, replace_zero_velocity=True
+    )
     assert arm.max_rate[0] == 1.5
 
 

@@ -1,6 +1,6 @@
 //! From URDF text to a validated serial chain.
 
-use std::collections::{HashMap, VecDeque};
+use std::collections::{HashMap, HashSet, VecDeque};
 
 use nalgebra::{DMatrix, DVector, Dyn, Matrix4, OMatrix, OVector, Vector3, U6};
 use urdf_rs::JointType;
@@ -44,11 +44,14 @@ pub struct ChainJoint {
 #[derive(Debug, Clone, Default, PartialEq)]
 #[non_exhaustive]
 pub struct ChainOptions {
-    /// The velocity limit (rad/s or m/s) of a joint whose file gives none — velocity 0, which
-    /// is also how `urdf-rs` reads a missing `<limit>` element. `None` (the default) refuses
-    /// such a joint with [`UrdfError::MissingVelocityLimit`]; `Some(f64::INFINITY)` leaves it
-    /// unlimited.
+    /// The velocity limit (rad/s or m/s) of a joint whose `<limit>` has no `velocity`
+    /// attribute. `None` (the default) refuses such a joint with
+    /// [`UrdfError::MissingVelocityLimit`]; `Some(f64::INFINITY)` leaves it unlimited.
     pub default_velocity: Option<f64>,
+    /// Whether an explicit `velocity="0"` (a joint that could never move; some exporters write
+    /// it for "unknown") also takes [`ChainOptions::default_velocity`]. By default it is refused
+    /// with [`UrdfError::ZeroVelocityLimit`], so that a file's 0 is never replaced unasked.
+    pub replace_zero_velocity: bool,
 }
 
 impl ChainOptions {
@@ -56,6 +59,42 @@ impl ChainOptions {
     pub fn with_default_velocity(mut self, v: f64) -> Self {
         self.default_velocity = Some(v);
         self
+    }
+
+    /// Let an explicit `velocity="0"` take the default velocity too.
+    pub fn with_replace_zero_velocity(mut self, replace: bool) -> Self {
+        self.replace_zero_velocity = replace;
+        self
+    }
+}
+
+/// The joints whose `<limit>` says `velocity="0"` (or another spelling of zero) outright:
+/// `urdf-rs` reads an absent attribute as 0 too, and only the text tells them apart. A file
+/// the reader cannot scan yields none (`urdf-rs` then reports what is malformed).
+fn joints_with_zero_velocity(xml: &str) -> HashSet<String> {
+    use quick_xml::events::Event;
+    let mut reader = quick_xml::Reader::from_str(xml);
+    let mut zero = HashSet::new();
+    let mut joint: Option<String> = None;
+    let attribute = |e: &quick_xml::events::BytesStart<'_>, key: &str| {
+        e.try_get_attribute(key)
+            .ok()
+            .flatten()
+            .and_then(|a| a.unescape_value().ok().map(|v| v.trim().to_string()))
+    };
+    loop {
+        match reader.read_event() {
+            Ok(Event::Start(e)) if e.name().as_ref() == b"joint" => joint = attribute(&e, "name"),
+            Ok(Event::End(e)) if e.name().as_ref() == b"joint" => joint = None,
+            Ok(Event::Start(e) | Event::Empty(e)) if e.name().as_ref() == b"limit" => {
+                let v = attribute(&e, "velocity").and_then(|v| v.parse::<f64>().ok());
+                if let (Some(name), true) = (&joint, v == Some(0.0)) {
+                    zero.insert(name.clone());
+                }
+            }
+            Ok(Event::Eof) | Err(_) => return zero,
+            _ => {}
+        }
     }
 }
 
@@ -237,7 +276,12 @@ fn joint_origin(joint: &urdf_rs::Joint) -> Result<Frame, UrdfError> {
     Ok(Frame::from_xyz_rpy(joint.origin.xyz.0, joint.origin.rpy.0))
 }
 
-fn movable_joint(joint: &urdf_rs::Joint, kind: JointKind, options: &ChainOptions) -> Result<ChainJoint, UrdfError> {
+fn movable_joint(
+    joint: &urdf_rs::Joint,
+    kind: JointKind,
+    options: &ChainOptions,
+    zero_velocity: &HashSet<String>,
+) -> Result<ChainJoint, UrdfError> {
     let element = format!("joint `{}`", joint.name);
     let name = joint.name.clone();
     for &v in joint.axis.xyz.iter() {
@@ -276,6 +320,9 @@ fn movable_joint(joint: &urdf_rs::Joint, kind: JointKind, options: &ChainOptions
                 joint: name,
                 reason: format!("velocity {v} is negative"),
             })
+        }
+        0.0 if zero_velocity.contains(&joint.name) && !options.replace_zero_velocity => {
+            return Err(UrdfError::ZeroVelocityLimit { joint: name })
         }
         // The default is checked before the file is read.
         0.0 => match options.default_velocity {
@@ -340,6 +387,7 @@ impl UrdfChain {
             }
         }
         let robot = parse(xml)?;
+        let zero_velocity = joints_with_zero_velocity(xml);
         let mut link_index: HashMap<&str, usize> = HashMap::with_capacity(robot.links.len());
         for (i, l) in robot.links.iter().enumerate() {
             if link_index.insert(l.name.as_str(), i).is_some() {
@@ -451,7 +499,7 @@ impl UrdfChain {
                 }
             };
             let origin = joint_origin(j)?;
-            let info = movable_joint(j, kind, options)?;
+            let info = movable_joint(j, kind, options, &zero_velocity)?;
             segments.push((pending.then(&origin), info.axis, motion));
             joints.push(info);
             pending = Frame::identity();

@@ -149,10 +149,20 @@ pub enum UrdfError {
         /// What is wrong.
         reason: String,
     },
-    /// A joint's velocity limit is 0 or absent and no default was given
+    /// A joint's `<limit>` has no velocity and no default was given
     /// ([`crate::ChainOptions::default_velocity`]).
-    #[error("joint `{joint}` has no velocity limit in the file (velocity absent or 0); give a default velocity (rad/s or m/s) for such joints")]
+    #[error(
+        "joint `{joint}` has no velocity limit in the file; give a default velocity (rad/s or m/s) for such joints"
+    )]
     MissingVelocityLimit {
+        /// The joint.
+        joint: String,
+    },
+    /// A joint's `<limit>` says `velocity="0"`: the joint could never move. Some exporters
+    /// write 0 for "unknown"; [`crate::ChainOptions::replace_zero_velocity`] with a default
+    /// velocity reads it so.
+    #[error("joint `{joint}` has velocity=\"0\" in the file, so it could never move; fix the file, make the joint fixed, or give a default velocity (rad/s or m/s) and ask for it to replace zeros")]
+    ZeroVelocityLimit {
         /// The joint.
         joint: String,
     },

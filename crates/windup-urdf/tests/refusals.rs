@@ -359,14 +359,16 @@ fn position_limits() {
 
 #[test]
 fn velocity_limits() {
-    // Velocity 0 or no <limit>: refused without a default, the default used with one.
+    // No velocity (a continuous joint without <limit>): refused without a default, the default
+    // used with one. An explicit velocity="0" is never replaced unasked: refused, default or not,
+    // unless the options say zeros take the default too.
     let zero = bc_with(
         r#"type="revolute""#,
         r#"<limit lower="-1" upper="1" velocity="0" effort="1"/>"#,
     );
-    assert_eq!(
-        load(&zero).unwrap_err(),
-        UrdfError::MissingVelocityLimit { joint: "bc".into() }
+    let zero_spelled = bc_with(
+        r#"type="revolute""#,
+        r#"<limit lower="-1" upper="1" velocity=" 0.000 " effort="1"/>"#,
     );
     let continuous = bc_with(r#"type="continuous""#, "");
     assert_eq!(
@@ -374,8 +376,21 @@ fn velocity_limits() {
         UrdfError::MissingVelocityLimit { joint: "bc".into() }
     );
     let opts = ChainOptions::default().with_default_velocity(1.5);
-    for xml in [&zero, &continuous] {
-        let c = UrdfChain::from_urdf_str_with(xml, "a", "c", &opts).unwrap();
+    for xml in [&zero, &zero_spelled] {
+        assert_eq!(
+            load(xml).unwrap_err(),
+            UrdfError::ZeroVelocityLimit { joint: "bc".into() }
+        );
+        assert_eq!(
+            UrdfChain::from_urdf_str_with(xml, "a", "c", &opts).unwrap_err(),
+            UrdfError::ZeroVelocityLimit { joint: "bc".into() }
+        );
+    }
+    let c = UrdfChain::from_urdf_str_with(&continuous, "a", "c", &opts).unwrap();
+    assert_eq!(c.max_rate()[1], 1.5);
+    let replacing = opts.clone().with_replace_zero_velocity(true);
+    for xml in [&zero, &zero_spelled, &continuous] {
+        let c = UrdfChain::from_urdf_str_with(xml, "a", "c", &replacing).unwrap();
         assert_eq!(c.max_rate()[1], 1.5);
     }
     // A default that is not a speed is refused before the file is read, used or not.

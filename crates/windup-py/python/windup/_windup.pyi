@@ -265,8 +265,12 @@ class SerialArm:
         base_link: str,
         tip_link: str,
         default_velocity: Optional[float] = None,
+        replace_zero_velocity: bool = False,
     ) -> SerialArm:
-        """The chain base_link → tip_link of a URDF file (metres, radians); limits from the file."""
+        """The chain base_link → tip_link of a URDF file (metres, radians); limits from the file.
+
+        A joint without a velocity limit needs `default_velocity`; an explicit velocity="0"
+        is refused unless `replace_zero_velocity=True` lets the default replace it."""
     @property
     def dof(self) -> int: ...
     @property
