@@ -31,6 +31,9 @@ pub(crate) struct ScenarioFile {
     pub description: Option<String>,
     /// Number and name the figures as the paper's example does (`reproduce`'s fig03… files).
     pub paper_figures: Option<Sp<PaperExample>>,
+    /// The unit of the file's joint angles, stated: `"degrees"`, the only one scenario files
+    /// take. Stating it lets limits that would otherwise look like radians stand.
+    pub angles: Option<Sp<String>>,
     pub plant: SpannedTable,
     #[serde(default)]
     pub limits: LimitsSpec,

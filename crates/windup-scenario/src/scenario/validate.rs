@@ -57,7 +57,27 @@ impl Scenario {
             Plant::Arm { .. } | Plant::Urdf { .. } => 6,
             Plant::Linear { plant, .. } => plant.matrix().nrows(),
         };
-        let limits = parse_limits(&cx, &raw.limits, &plant, n)?;
+        let angles_stated = match &raw.angles {
+            None => false,
+            Some(a) if a.get_ref() == "degrees" => {
+                if matches!(plant, Plant::Linear { .. }) {
+                    return cx.err("angles", Some(a.span()), "is for arm plants, whose joints are angles");
+                }
+                true
+            }
+            Some(a) => {
+                return cx.err(
+                    "angles",
+                    Some(a.span()),
+                    format!(
+                        "`{}`: scenario files give joint angles in degrees (\"degrees\"); radians are what \
+                         the Python package and URDF files take",
+                        a.get_ref()
+                    ),
+                )
+            }
+        };
+        let limits = parse_limits(&cx, &raw.limits, &plant, n, angles_stated)?;
         let (weights_q, weights_r) = parse_weights(&cx, raw.weights.as_ref(), &plant, m, n)?;
         let (dt, path, waypoints, pose) = match &plant {
             Plant::Urdf { chain } => {
@@ -514,7 +534,74 @@ pub(super) fn parse_plant(cx: &Ctx<'_>, table: &crate::spec::SpannedTable, dir: 
     }
 }
 
-pub(super) fn parse_limits(cx: &Ctx<'_>, l: &LimitsSpec, plant: &Plant, n: usize) -> Result<Limits, ScenarioError> {
+/// The most a revolute joint's stated limits can be, in degrees, before they look like
+/// radians: 2π (a range within ±6.3°, or a rate under 6.3°/s, is a radian value misread far
+/// more often than a real joint).
+const LOOKS_LIKE_RADIANS: f64 = std::f64::consts::TAU;
+
+/// Refuse `[limits] key` when every revolute joint's entry (of `values`, scenario units) is
+/// within 2π of zero, at least one not zero, and the file did not state `angles = "degrees"`:
+/// such a file almost surely gives radians where degrees are read, and every joint would
+/// saturate silently.
+fn refuse_radians(
+    cx: &Ctx<'_>,
+    key: &str,
+    spec: &Option<Sp<Vec<f64>>>,
+    revolute: &[bool],
+    per_second: bool,
+) -> Result<(), ScenarioError> {
+    let Some(values) = spec else { return Ok(()) };
+    let angles: Vec<f64> = values
+        .get_ref()
+        .iter()
+        .zip(revolute)
+        .filter(|(_, r)| **r)
+        .map(|(v, _)| v.abs())
+        .collect();
+    if angles.is_empty() || angles.iter().any(|v| *v > LOOKS_LIKE_RADIANS) || angles.iter().all(|v| *v == 0.0) {
+        return Ok(());
+    }
+    let unit = if per_second { "degrees per second" } else { "degrees" };
+    cx.err(
+        key,
+        Some(values.span()),
+        format!(
+            "every revolute joint's value is within 2π (6.28) of zero: scenario files take {unit}, so \
+             these look like radians (multiply by 180/π = 57.2958); if they are {unit}, say so with \
+             `angles = \"degrees\"` at the top of the file"
+        ),
+    )
+}
+
+pub(super) fn parse_limits(
+    cx: &Ctx<'_>,
+    l: &LimitsSpec,
+    plant: &Plant,
+    n: usize,
+    angles_stated: bool,
+) -> Result<Limits, ScenarioError> {
+    let revolute: Vec<bool> = match plant {
+        Plant::Arm { .. } => vec![true; n],
+        Plant::Linear { .. } => vec![false; n],
+        Plant::Urdf { chain } => chain
+            .joints()
+            .iter()
+            .map(|j| j.kind != windup_urdf::JointKind::Prismatic)
+            .collect(),
+    };
+    if !angles_stated {
+        refuse_radians(cx, "limits.rate", &l.rate, &revolute, true)?;
+        if let (Some(lo), Some(hi)) = (&l.lower, &l.upper) {
+            let both: Vec<f64> = lo
+                .get_ref()
+                .iter()
+                .zip(hi.get_ref())
+                .map(|(a, b)| a.abs().max(b.abs()))
+                .collect();
+            let span = toml::Spanned::new(lo.span(), both);
+            refuse_radians(cx, "limits.lower", &Some(span), &revolute, false)?;
+        }
+    }
     let (default_lo, default_hi, default_rate) = match plant {
         Plant::Arm { arm, .. } => (
             arm.lower().iter().map(|v| v.to_degrees()).collect::<Vec<_>>(),
