@@ -310,7 +310,10 @@ fn main() {
         }
     }
     std::fs::write(answers_path, answers).expect("answers written");
-    println!("wrench gap worst {:.3e} at {}", worst_w.0, worst_w.1);
+    println!(
+        "host f32 against f64: the weighted wrench J·u agrees to {:.1e} of the demand's scale (worst: {})",
+        worst_w.0, worst_w.1
+    );
     println!("host f32 against f64: worst {} ({:.3} of the bound)", worst.1, worst.0);
     if failed {
         eprintln!("an f32 answer lies farther from the f64 one than the stated bound");

@@ -153,16 +153,17 @@ typedef struct WindupLevelReport {
 extern "C" {
 #endif // __cplusplus
 
-// The default settings: the stated iteration bound, the f64 tolerance 2⁻³⁹ ≈ 1.8e-12 (three
-// quarters of the digits), previous-tick warm start.
+// The default settings: the stated iteration bound, the multiplier tolerance 8 ε ≈ 1.8e-15 and
+// the boundary tolerance 2⁻³⁹ ≈ 1.8e-12 (three quarters of the digits), previous-tick warm
+// start.
 //
 // # Safety
 // `settings` is null (then nothing happens and the result is [`WindupCode::NullPointer`]) or
 // points to writable memory for one [`WindupSettings`].
 enum WindupCode windup_settings_default(struct WindupSettings *settings);
 
-// The default settings of a single-precision handle: as [`windup_settings_default`] with the
-// f32 tolerance 2⁻¹⁷ ≈ 7.6e-6 (three quarters of float's digits).
+// The default settings of a single-precision handle: as [`windup_settings_default`] with
+// float's tolerances, 8 ε ≈ 9.5e-7 and 2⁻¹⁷ ≈ 7.6e-6.
 //
 // # Safety
 // As for [`windup_settings_default`].

@@ -634,7 +634,7 @@ fn given(settings: *const WindupSettings) -> Option<WindupSettings> {
 }
 
 /// The default settings of precision `T`: the stated iteration bound, `T`'s tolerance
-/// ([`Real::TOLERANCE`]), the previous-tick warm start.
+/// ([`Real::KKT_TOLERANCE`], [`Real::BOUNDARY_TOLERANCE`]), the previous-tick warm start.
 fn default_settings<T: Real>() -> WindupSettings {
     let d = ActiveSetSettings::<T>::default();
     WindupSettings {
@@ -674,8 +674,9 @@ fn memory_bytes<T: Real>(m: usize, n: usize) -> usize {
     solver + handle + report + (4 * m + 5 * n) * f + size_of::<WindupAllocator>() + 512
 }
 
-/// The default settings: the stated iteration bound, the f64 tolerance 2⁻³⁹ ≈ 1.8e-12 (three
-/// quarters of the digits), previous-tick warm start.
+/// The default settings: the stated iteration bound, the multiplier tolerance 8 ε ≈ 1.8e-15 and
+/// the boundary tolerance 2⁻³⁹ ≈ 1.8e-12 (three quarters of the digits), previous-tick warm
+/// start.
 ///
 /// # Safety
 /// `settings` is null (then nothing happens and the result is [`WindupCode::NullPointer`]) or
@@ -685,8 +686,8 @@ pub unsafe extern "C" fn windup_settings_default(settings: *mut WindupSettings) 
     write_settings::<f64>(settings)
 }
 
-/// The default settings of a single-precision handle: as [`windup_settings_default`] with the
-/// f32 tolerance 2⁻¹⁷ ≈ 7.6e-6 (three quarters of float's digits).
+/// The default settings of a single-precision handle: as [`windup_settings_default`] with
+/// float's tolerances, 8 ε ≈ 9.5e-7 and 2⁻¹⁷ ≈ 7.6e-6.
 ///
 /// # Safety
 /// As for [`windup_settings_default`].

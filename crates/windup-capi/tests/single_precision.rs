@@ -128,7 +128,8 @@ fn the_f32_boundary_refuses_what_it_cannot_use() {
         // A tolerance beyond float's range is refused, not rounded to infinity.
         let mut s = std::mem::zeroed();
         assert_eq!(windup_f32_settings_default(&mut s), WindupCode::Ok);
-        assert_eq!(s.kkt_tolerance, f64::from(f32::TOLERANCE));
+        assert_eq!(s.kkt_tolerance, f64::from(f32::KKT_TOLERANCE));
+        assert_eq!(s.boundary_tolerance, f64::from(f32::BOUNDARY_TOLERANCE));
         let huge = WindupSettings {
             kkt_tolerance: 1e300,
             ..s
@@ -161,4 +162,98 @@ fn the_f32_boundary_refuses_what_it_cannot_use() {
     }
     assert!(windup_f32_memory_bytes(4, 8) < windup_memory_bytes(4, 8));
     assert_eq!(windup_f32_memory_bytes(33, 8), 0);
+}
+
+/// A slew-limited hexa X in both precisions along the firmware check's wrench setpoints: the
+/// regularisation's prices (R = 1e-3 against a problem scale of about 240) are what the
+/// multiplier tolerance must resolve. With it at 8 ε the single-precision ticks take the
+/// double-precision ticks' iterations and stay close; at 2⁻¹⁷ they drifted 1.7 N along the null
+/// space of J and took up to 12 iterations.
+#[test]
+fn a_slew_limited_hexacopter_in_f32_follows_the_f64_one() {
+    use windup_multirotor::geometry::{effectiveness, hexa_x};
+    let full = effectiveness(&hexa_x(0.25, 1.0, 0.016)).unwrap();
+    let n = 6;
+    let full = &full;
+    let j64: Vec<f64> = [0, 1, 2, 5]
+        .iter()
+        .flat_map(|&r| (0..n).map(move |c| full[(r, c)]))
+        .collect();
+    let q64 = [100.0, 100.0, 1.0, 10.0];
+    let r64 = [1e-3; 6];
+    let (lo, hi, slew, trim) = ([0.0; 6], [8.0; 6], [0.4; 6], [4.8; 6]);
+    let narrow = |v: &[f64]| v.iter().map(|&x| x as f32).collect::<Vec<f32>>();
+    let (mut h64, mut h32) = (std::ptr::null_mut(), std::ptr::null_mut());
+    // SAFETY: live arrays of the lengths the header asks for.
+    unsafe {
+        assert_eq!(
+            windup_create(4, n, q64.as_ptr(), r64.as_ptr(), std::ptr::null(), &mut h64),
+            WindupCode::Ok
+        );
+        windup_set_effectiveness(h64, j64.as_ptr(), WindupLayout::RowMajor as u32);
+        windup_set_actuator_limits(h64, lo.as_ptr(), hi.as_ptr());
+        windup_set_slew_limits(h64, slew.as_ptr());
+        windup_set_trim(h64, trim.as_ptr());
+        let (q, r) = (narrow(&q64), narrow(&r64));
+        assert_eq!(
+            windup_f32_create(4, n, q.as_ptr(), r.as_ptr(), std::ptr::null(), &mut h32),
+            WindupCode::Ok
+        );
+        windup_f32_set_effectiveness(h32, narrow(&j64).as_ptr(), WindupLayout::RowMajor as u32);
+        windup_f32_set_actuator_limits(h32, narrow(&lo).as_ptr(), narrow(&hi).as_ptr());
+        windup_f32_set_slew_limits(h32, narrow(&slew).as_ptr());
+        windup_f32_set_trim(h32, narrow(&trim).as_ptr());
+    }
+    let (mut worst_gap, mut worst_extra) = (0.0_f64, 0_i64);
+    for k in 0..200 {
+        let t = k as f64 * 0.0025;
+        let v = [
+            1.2 * (7.0 * t).sin(),
+            0.9 * (5.0 * t + 0.4).sin(),
+            0.25 * (3.0 * t).cos(),
+            -(14.4 + 4.0 * (2.0 * t).sin()),
+        ];
+        let (mut u64_, mut u32_) = ([0.0_f64; 6], [0.0_f32; 6]);
+        let report = |f: &dyn Fn(*mut WindupReport) -> WindupCode| {
+            let mut r = WindupReport {
+                status: WindupStatus::None,
+                iterations: 0,
+                iteration_bound: 0,
+                held: 0,
+                cost: 0.0,
+                final_clamp: 0.0,
+            };
+            assert_eq!(f(&mut r), WindupCode::Ok);
+            r.iterations as i64
+        };
+        // SAFETY: as above.
+        let (it64, it32) = unsafe {
+            assert_eq!(windup_allocate(h64, v.as_ptr(), u64_.as_mut_ptr()), WindupCode::Ok);
+            assert_eq!(
+                windup_f32_allocate(h32, narrow(&v).as_ptr(), u32_.as_mut_ptr()),
+                WindupCode::Ok
+            );
+            (
+                report(&|r| windup_report(h64, r)),
+                report(&|r| windup_f32_report(h32, r)),
+            )
+        };
+        let gap = u64_
+            .iter()
+            .zip(&u32_)
+            .map(|(a, &b)| (a - f64::from(b)).abs())
+            .fold(0.0, f64::max);
+        worst_gap = worst_gap.max(gap);
+        worst_extra = worst_extra.max(it32 - it64);
+    }
+    // SAFETY: created above, destroyed once.
+    unsafe {
+        windup_destroy(h64);
+        windup_f32_destroy(h32);
+    }
+    assert!(
+        worst_extra <= 1,
+        "an f32 tick took {worst_extra} more iterations than its f64 twin"
+    );
+    assert!(worst_gap <= 0.25, "f32 commands {worst_gap} N from f64's");
 }

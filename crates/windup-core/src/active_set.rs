@@ -106,8 +106,8 @@ impl<T: Real> Default for ActiveSetSettings<T> {
     fn default() -> Self {
         Self {
             max_iterations: None,
-            kkt_tolerance: T::TOLERANCE,
-            boundary_tolerance: T::TOLERANCE,
+            kkt_tolerance: T::KKT_TOLERANCE,
+            boundary_tolerance: T::BOUNDARY_TOLERANCE,
             warm_start: WarmStart::PreviousTick,
         }
     }
@@ -1554,7 +1554,7 @@ where
         let (a, sv, anchor) = (&self.a[..], &self.sv[..m], &self.anchor[..]);
         let now = cost(&self.u, &mut self.trial_e, a, sv, anchor);
         let then = cost(&self.trial, &mut self.trial_e, a, sv, anchor);
-        then < now * (T::ONE - T::TOLERANCE)
+        then < now * (T::ONE - T::KKT_TOLERANCE)
     }
 
     /// The output residual A·u − √Q v into `out_scratch`.

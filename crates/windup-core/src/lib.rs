@@ -18,7 +18,8 @@
 //! single-level allocators ([`ActiveSetWls`], [`WindupFeedback`], [`Clip`]) and what they take
 //! ([`Bounds`], [`Weights`], [`Problem`], [`Allocation`]) are also generic over the scalar,
 //! [`Real`]: `f64` by default, `f32` for flight controllers with a single-precision FPU, one
-//! code for both, each tolerance three quarters of the type's digits ([`Real::TOLERANCE`]).
+//! code for both, each default tolerance derived from the type's ε ([`Real::KKT_TOLERANCE`],
+//! [`Real::BOUNDARY_TOLERANCE`]).
 //!
 //! ## Without the standard library
 //!

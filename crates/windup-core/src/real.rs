@@ -3,7 +3,7 @@
 //! `f64` runs in software.
 //!
 //! The same code serves both; only the constants below differ, and every tolerance is derived
-//! from the type's machine epsilon ε by one rule ([`Real::TOLERANCE`]).
+//! from the type's machine epsilon ε ([`Real::KKT_TOLERANCE`], [`Real::BOUNDARY_TOLERANCE`]).
 
 use core::fmt::{Debug, Display};
 use core::iter::Sum;
@@ -28,18 +28,25 @@ pub trait Real: RealField + Copy + Sum + Debug + Display + Default + Send + Sync
     const EPSILON: Self;
     /// The smallest positive normal number.
     const MIN_POSITIVE: Self;
-    /// The default boundary and multiplier tolerance of the allocators (relative to the
-    /// problem's scale for multipliers, in actuator units for the box): three quarters of the
-    /// type's digits, 2^round(¾·log₂ε): 2⁻³⁹ ≈ 1.8e-12 in `f64`, 2⁻¹⁷ ≈ 7.6e-6 in `f32`.
+    /// The default multiplier tolerance of the exact allocator's optimality test, relative to
+    /// the problem's scale: 8 ε, 1.8e-15 in `f64` and 9.5e-7 in `f32`.
     ///
-    /// Why a fixed share of the digits: a multiplier is a dot product of up to m + n terms on
-    /// top of a subproblem solve, and both lose a multiple of ε that grows with the size and
-    /// the conditioning of the free block; the last quarter of the digits (a margin of about
-    /// 8 000 ε in `f64`, 64 ε in `f32`) absorbs that, so a bound priced between −tolerance and
-    /// 0 is zero to working precision and is not released to chase round-off. A larger share
-    /// stops early: with 2¹² ε in `f32` (4.9e-4) the seeded comparison with `f64`
-    /// (`tests/single_precision.rs`) found answers 13 % apart at its 99th percentile.
-    const TOLERANCE: Self;
+    /// Why 8 ε: the test compares each held bound's price with −tolerance × (max|b| + max H_ii ·
+    /// max|u|), an upper bound of the terms the price is computed from, whose round-off is a
+    /// few ε of that scale; 8 ε is that noise floor with a margin, so a bound priced between
+    /// −8 ε and 0 of the scale is zero to working precision and is not released to chase
+    /// round-off. A looser test stops with bounds held whose true price is negative: with 2⁻¹⁷
+    /// in `f32`, the regularisation's prices of a slew-limited hexacopter (R = 1e-3 against
+    /// a scale of about 240) fell inside it, the answers drifted 1.7 N from `f64`'s along the
+    /// null space of J and the warm start needed up to 12 iterations (`tests/single_precision.rs`
+    /// and docs/c-abi.md).
+    const KKT_TOLERANCE: Self;
+    /// The default boundary tolerance (actuator units: how far outside its box a subproblem
+    /// answer may lie and count as inside, which the final clamp removes): three quarters of
+    /// the type's digits, 2^round(¾·log₂ε), 1.8e-12 in `f64` and 7.6e-6 in `f32`. It is
+    /// absolute, so it leaves room for the round-off of commands of a few thousand units in
+    /// `f64` and of tens in `f32`.
+    const BOUNDARY_TOLERANCE: Self;
     /// The type's name, `"f32"` or `"f64"`.
     const NAME: &'static str;
 
@@ -69,7 +76,8 @@ impl Real for f64 {
     const NAN: Self = f64::NAN;
     const EPSILON: Self = f64::EPSILON;
     const MIN_POSITIVE: Self = f64::MIN_POSITIVE;
-    const TOLERANCE: Self = 1.818_989_403_545_856_5e-12; // 2^-39
+    const KKT_TOLERANCE: Self = 8.0 * f64::EPSILON;
+    const BOUNDARY_TOLERANCE: Self = 1.818_989_403_545_856_5e-12; // 2^-39
     const NAME: &'static str = "f64";
 
     #[inline(always)]
@@ -110,7 +118,8 @@ impl Real for f32 {
     const NAN: Self = f32::NAN;
     const EPSILON: Self = f32::EPSILON;
     const MIN_POSITIVE: Self = f32::MIN_POSITIVE;
-    const TOLERANCE: Self = 7.629_394_5e-6; // 2^-17
+    const KKT_TOLERANCE: Self = 8.0 * f32::EPSILON;
+    const BOUNDARY_TOLERANCE: Self = 7.629_394_5e-6; // 2^-17
     const NAME: &'static str = "f32";
 
     #[inline(always)]
@@ -158,12 +167,14 @@ mod tests {
     }
 
     #[test]
-    fn the_tolerance_is_three_quarters_of_the_digits() {
-        fn rule<T: Real>() -> f64 {
+    fn the_tolerances_follow_their_rules() {
+        fn three_quarters<T: Real>() -> f64 {
             libm::exp2(libm::round(0.75 * libm::log2(T::EPSILON.widen())))
         }
-        assert_eq!(f64::TOLERANCE, rule::<f64>());
-        assert_eq!(f64::from(f32::TOLERANCE), rule::<f32>());
+        assert_eq!(f64::BOUNDARY_TOLERANCE, three_quarters::<f64>());
+        assert_eq!(f64::from(f32::BOUNDARY_TOLERANCE), three_quarters::<f32>());
+        assert_eq!(f64::KKT_TOLERANCE, 8.0 * f64::EPSILON);
+        assert_eq!(f32::KKT_TOLERANCE, 8.0 * f32::EPSILON);
     }
 
     #[test]

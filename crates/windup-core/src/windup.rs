@@ -69,7 +69,7 @@ impl<T: Real> Default for WindupSettings<T> {
     fn default() -> Self {
         Self {
             order: OrderPolicy::Stable,
-            boundary_tolerance: T::TOLERANCE,
+            boundary_tolerance: T::BOUNDARY_TOLERANCE,
         }
     }
 }

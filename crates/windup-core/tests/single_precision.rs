@@ -71,7 +71,7 @@ fn check_exact(c: &Case) -> Result<(), TestCaseError> {
     let raw: Vec<f64> = raw.iter().map(|&x| f64::from(x)).collect();
     let (i, d) = outside(c.lower.as_slice(), c.upper.as_slice(), &raw);
     prop_assert!(
-        d <= f64::from(f32::TOLERANCE),
+        d <= f64::from(f32::BOUNDARY_TOLERANCE),
         "actuator {i} {d:e} outside before the clamp"
     );
     let u = widen(&out.command);
