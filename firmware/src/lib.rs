@@ -140,48 +140,8 @@ pub fn calibrate() -> (u32, u32) {
 
 #[inline(never)]
 fn nops_256() {
-    macro_rules! nop16 {
-        () => {
-            core::arch::asm!(
-                "nop",
-                "nop",
-                "nop",
-                "nop",
-                "nop",
-                "nop",
-                "nop",
-                "nop",
-                "nop",
-                "nop",
-                "nop",
-                "nop",
-                "nop",
-                "nop",
-                "nop",
-                "nop",
-                options(nomem, nostack, preserves_flags)
-            )
-        };
-    }
     // SAFETY: nops.
-    unsafe {
-        nop16!();
-        nop16!();
-        nop16!();
-        nop16!();
-        nop16!();
-        nop16!();
-        nop16!();
-        nop16!();
-        nop16!();
-        nop16!();
-        nop16!();
-        nop16!();
-        nop16!();
-        nop16!();
-        nop16!();
-        nop16!();
-    }
+    unsafe { core::arch::asm!(".rept 256", "nop", ".endr", options(nomem, nostack, preserves_flags)) }
 }
 
 /// The core this runs on, from the CPUID register: "cortex-m4", "cortex-m7" or "cortex-m".

@@ -674,6 +674,10 @@ fn memory_bytes<T: Real>(m: usize, n: usize) -> usize {
     solver + handle + report + (4 * m + 5 * n) * f + size_of::<WindupAllocator>() + 512
 }
 
+// Each `windup_f32_*` entry point below is the twin of the `windup_*` one before it (the same
+// handle code on floats): kept written out because cbindgen reads this file without expanding
+// macros, so every function must stand in it for the header.
+
 /// The default settings: the stated iteration bound, the multiplier tolerance 8 ε ≈ 1.8e-15 and
 /// the boundary tolerance 2⁻³⁹ ≈ 1.8e-12 (three quarters of the digits), previous-tick warm
 /// start.

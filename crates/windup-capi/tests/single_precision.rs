@@ -13,6 +13,18 @@ use windup_testkit::{case, Case, Draws};
 #[global_allocator]
 static GLOBAL: windup_testkit::CountingAllocator = windup_testkit::CountingAllocator;
 
+/// A report to be written by `windup_*_report`.
+fn empty_report() -> WindupReport {
+    WindupReport {
+        status: WindupStatus::None,
+        iterations: 0,
+        iteration_bound: 0,
+        held: 0,
+        cost: 0.0,
+        final_clamp: 0.0,
+    }
+}
+
 fn narrow(v: &[f64]) -> Vec<f32> {
     v.iter().map(|&x| x as f32).collect()
 }
@@ -73,14 +85,7 @@ fn both(c: &Case) -> Result<(), TestCaseError> {
         solver.allocate(&Problem::ideal(&j32, &qv, &b), &mut out).unwrap();
         let bits = |x: &[f32]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
         prop_assert_eq!(bits(&u), bits(out.command.as_slice()), "tick {}", tick);
-        let mut report = WindupReport {
-            status: WindupStatus::None,
-            iterations: 0,
-            iteration_bound: 0,
-            held: 0,
-            cost: 0.0,
-            final_clamp: 0.0,
-        };
+        let mut report = empty_report();
         // SAFETY: as above.
         prop_assert_eq!(unsafe { windup_f32_report(h, &mut report) }, WindupCode::Ok);
         prop_assert_eq!(report.held as usize, out.info.saturations.len());
@@ -215,14 +220,7 @@ fn a_slew_limited_hexacopter_in_f32_follows_the_f64_one() {
         ];
         let (mut u64_, mut u32_) = ([0.0_f64; 6], [0.0_f32; 6]);
         let report = |f: &dyn Fn(*mut WindupReport) -> WindupCode| {
-            let mut r = WindupReport {
-                status: WindupStatus::None,
-                iterations: 0,
-                iteration_bound: 0,
-                held: 0,
-                cost: 0.0,
-                final_clamp: 0.0,
-            };
+            let mut r = empty_report();
             assert_eq!(f(&mut r), WindupCode::Ok);
             r.iterations as i64
         };

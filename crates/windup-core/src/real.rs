@@ -67,89 +67,63 @@ pub trait Real: RealField + Copy + Sum + Debug + Display + Default + Send + Sync
     fn all_finite(values: &[Self]) -> bool;
 }
 
-impl Real for f64 {
-    const ZERO: Self = 0.0;
-    const ONE: Self = 1.0;
-    const HALF: Self = 0.5;
-    const INFINITY: Self = f64::INFINITY;
-    const NEG_INFINITY: Self = f64::NEG_INFINITY;
-    const NAN: Self = f64::NAN;
-    const EPSILON: Self = f64::EPSILON;
-    const MIN_POSITIVE: Self = f64::MIN_POSITIVE;
-    const KKT_TOLERANCE: Self = 8.0 * f64::EPSILON;
-    const BOUNDARY_TOLERANCE: Self = 1.818_989_403_545_856_5e-12; // 2^-39
-    const NAME: &'static str = "f64";
+/// `Real` for `$t`, whose bits are a `$bits` with exponent mask `$exponent`: the constants come
+/// from the type; the boundary tolerance `$boundary` is 2^round(¾·log₂ε), checked by a test.
+macro_rules! real {
+    ($t:ident, $bits:ty, $exponent:expr, $boundary:expr) => {
+        impl Real for $t {
+            const ZERO: Self = 0.0;
+            const ONE: Self = 1.0;
+            const HALF: Self = 0.5;
+            const INFINITY: Self = $t::INFINITY;
+            const NEG_INFINITY: Self = $t::NEG_INFINITY;
+            const NAN: Self = $t::NAN;
+            const EPSILON: Self = $t::EPSILON;
+            const MIN_POSITIVE: Self = $t::MIN_POSITIVE;
+            const KKT_TOLERANCE: Self = 8.0 * $t::EPSILON;
+            const BOUNDARY_TOLERANCE: Self = $boundary;
+            const NAME: &'static str = stringify!($t);
 
-    #[inline(always)]
-    fn lit(x: f64) -> Self {
-        x
-    }
+            #[inline(always)]
+            fn lit(x: f64) -> Self {
+                // Exact for f64; rounded to nearest for f32.
+                x as $t
+            }
 
-    #[inline(always)]
-    fn widen(self) -> f64 {
-        self
-    }
+            #[inline(always)]
+            fn widen(self) -> f64 {
+                f64::from(self)
+            }
 
-    #[inline(always)]
-    fn bits(self) -> u64 {
-        self.to_bits()
-    }
+            #[inline(always)]
+            fn bits(self) -> u64 {
+                u64::from(self.to_bits())
+            }
 
-    #[inline(always)]
-    fn is_nan_value(self) -> bool {
-        self.is_nan()
-    }
+            #[inline(always)]
+            fn is_nan_value(self) -> bool {
+                self.is_nan()
+            }
 
-    #[inline(always)]
-    fn all_finite(values: &[Self]) -> bool {
-        const EXPONENT: u64 = 0x7ff0_0000_0000_0000;
-        const UNIT: u64 = 0x0010_0000_0000_0000;
-        const SIGN: u64 = 0x8000_0000_0000_0000;
-        values.iter().fold(0, |acc, v| acc | ((v.to_bits() & EXPONENT) + UNIT)) & SIGN == 0
-    }
+            #[inline(always)]
+            fn all_finite(values: &[Self]) -> bool {
+                // Adding one exponent unit to the masked exponent carries into the sign bit
+                // exactly when the exponent is all ones (infinity or NaN).
+                const EXPONENT: $bits = $exponent;
+                const UNIT: $bits = EXPONENT & EXPONENT.wrapping_neg();
+                const SIGN: $bits = !(<$bits>::MAX >> 1);
+                values
+                    .iter()
+                    .fold(0, |acc, v| acc | ((v.to_bits() & EXPONENT) + UNIT))
+                    & SIGN
+                    == 0
+            }
+        }
+    };
 }
 
-impl Real for f32 {
-    const ZERO: Self = 0.0;
-    const ONE: Self = 1.0;
-    const HALF: Self = 0.5;
-    const INFINITY: Self = f32::INFINITY;
-    const NEG_INFINITY: Self = f32::NEG_INFINITY;
-    const NAN: Self = f32::NAN;
-    const EPSILON: Self = f32::EPSILON;
-    const MIN_POSITIVE: Self = f32::MIN_POSITIVE;
-    const KKT_TOLERANCE: Self = 8.0 * f32::EPSILON;
-    const BOUNDARY_TOLERANCE: Self = 7.629_394_5e-6; // 2^-17
-    const NAME: &'static str = "f32";
-
-    #[inline(always)]
-    fn lit(x: f64) -> Self {
-        x as f32
-    }
-
-    #[inline(always)]
-    fn widen(self) -> f64 {
-        f64::from(self)
-    }
-
-    #[inline(always)]
-    fn bits(self) -> u64 {
-        u64::from(self.to_bits())
-    }
-
-    #[inline(always)]
-    fn is_nan_value(self) -> bool {
-        self.is_nan()
-    }
-
-    #[inline(always)]
-    fn all_finite(values: &[Self]) -> bool {
-        const EXPONENT: u32 = 0x7f80_0000;
-        const UNIT: u32 = 0x0080_0000;
-        const SIGN: u32 = 0x8000_0000;
-        values.iter().fold(0, |acc, v| acc | ((v.to_bits() & EXPONENT) + UNIT)) & SIGN == 0
-    }
-}
+real!(f64, u64, 0x7ff0_0000_0000_0000, 1.818_989_403_545_856_5e-12);
+real!(f32, u32, 0x7f80_0000, 7.629_394_5e-6);
 
 #[cfg(test)]
 mod tests {

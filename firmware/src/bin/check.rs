@@ -73,6 +73,8 @@ fn report(case: &Case<'_>, precision: &str, k: usize, r: &WindupReport, bits: &[
     hprintln!("count {} {} {} {} {}", core_name(), precision, case.name, k, ticks);
 }
 
+// Twins: `run_f64` and `run_f32` (the same calls through the double- and the single-precision
+// handle, which are distinct C types with distinct functions).
 fn run_f64(case: &Case<'_>) {
     let (m, n) = (case.m, case.n);
     let mut h = core::ptr::null_mut();
