@@ -255,11 +255,11 @@ fn run_f32(c: &Case, answers: &mut String) -> Vec<Vec<f32>> {
     commands
 }
 
-/// κ(H) of the case, H = JᵀQJ + R (the box does not enter the bound).
-fn condition(c: &Case) -> f64 {
-    let j = DMatrix::from_row_slice(M, c.n, &c.j);
-    let h = j.transpose() * DMatrix::from_diagonal(&nalgebra::DVector::from_column_slice(&Q)) * &j
-        + DMatrix::identity(c.n, c.n) * R;
+/// κ(H) of a case's J, H = JᵀQJ + R (the box does not enter the bound).
+fn condition(j: &DMatrix<f64>) -> f64 {
+    let n = j.ncols();
+    let h = j.transpose() * DMatrix::from_diagonal(&nalgebra::DVector::from_column_slice(&Q)) * j
+        + DMatrix::identity(n, n) * R;
     let ev = h.symmetric_eigenvalues();
     ev.max() / ev.min()
 }
@@ -282,8 +282,8 @@ fn main() {
             continue;
         }
         let single = run_f32(c, &mut answers);
-        let bound = 64.0 * condition(c) * f64::from(f32::EPSILON);
         let jm = DMatrix::from_row_slice(M, c.n, &c.j);
+        let bound = 64.0 * condition(&jm) * f64::from(f32::EPSILON);
         for (k, (d, s)) in double.iter().zip(&single).enumerate() {
             let du = nalgebra::DVector::from_iterator(c.n, d.iter().zip(s).map(|(a, &b)| a - f64::from(b)));
             let dw = &jm * &du;
@@ -294,12 +294,7 @@ fn main() {
                 worst_w = (wgap, format!("{} tick {k}", c.name));
             }
             let scale = 1.0 + d.iter().fold(0.0_f64, |a, x| a.max(x.abs()));
-            let gap = d
-                .iter()
-                .zip(s)
-                .map(|(a, &b)| (a - f64::from(b)).abs())
-                .fold(0.0, f64::max)
-                / scale;
+            let gap = du.amax() / scale;
             if gap / bound > worst.0 {
                 worst = (
                     gap / bound,

@@ -502,18 +502,29 @@ fn tick_code(e: TickError) -> WindupCode {
 
 /// Both precisions' handles, for the boundary's shared checks.
 trait Live {
-    fn poisoned(&mut self) -> &mut bool;
+    /// Whether a panic was caught in one of its calls.
+    fn poisoned(&self) -> bool;
+    /// Mark it unusable after a caught panic.
+    fn poison(&mut self);
 }
 
 impl Live for WindupAllocator {
-    fn poisoned(&mut self) -> &mut bool {
-        &mut self.handle.poisoned
+    fn poisoned(&self) -> bool {
+        self.handle.poisoned
+    }
+
+    fn poison(&mut self) {
+        self.handle.poisoned = true;
     }
 }
 
 impl Live for WindupAllocatorF32 {
-    fn poisoned(&mut self) -> &mut bool {
-        &mut self.handle.poisoned
+    fn poisoned(&self) -> bool {
+        self.handle.poisoned
+    }
+
+    fn poison(&mut self) {
+        self.handle.poisoned = true;
     }
 }
 
@@ -536,14 +547,14 @@ fn with_handle<H: Live>(handle: *mut H, f: impl FnOnce(&mut H) -> Result<(), Win
     let Some(h) = (unsafe { handle.as_mut() }) else {
         return WindupCode::NullPointer;
     };
-    if *h.poisoned() {
+    if h.poisoned() {
         return WindupCode::Panicked;
     }
     match guarded(|| f(&mut *h)) {
         Ok(Ok(())) => WindupCode::Ok,
         Ok(Err(code)) => code,
         Err(()) => {
-            *h.poisoned() = true;
+            h.poison();
             WindupCode::Panicked
         }
     }
@@ -551,11 +562,11 @@ fn with_handle<H: Live>(handle: *mut H, f: impl FnOnce(&mut H) -> Result<(), Win
 
 /// Run `f` on a live handle that it only reads.
 fn with_ref<H: Live>(handle: *const H, f: impl FnOnce(&H) -> Result<(), WindupCode>) -> WindupCode {
-    // SAFETY: as for `with_handle`; the poison flag is read, not written, here.
-    let Some(h) = (unsafe { handle.cast_mut().as_mut() }) else {
+    // SAFETY: as for `with_handle`.
+    let Some(h) = (unsafe { handle.as_ref() }) else {
         return WindupCode::NullPointer;
     };
-    if *h.poisoned() {
+    if h.poisoned() {
         return WindupCode::Panicked;
     }
     guarded(|| f(h))
@@ -620,11 +631,14 @@ fn create<T: Real, H>(
 
 /// Whether `bytes` more fit where handles live: always on the host's heap; in the firmware
 /// build, in what is left of the region given to `windup_memory_init`.
+#[cfg(all(feature = "firmware", not(feature = "std")))]
 fn fits(bytes: usize) -> bool {
-    #[cfg(all(feature = "firmware", not(feature = "std")))]
-    return firmware::room() >= bytes;
-    #[cfg(not(all(feature = "firmware", not(feature = "std"))))]
-    return bytes > 0;
+    firmware::room() >= bytes
+}
+
+#[cfg(not(all(feature = "firmware", not(feature = "std"))))]
+fn fits(_bytes: usize) -> bool {
+    true
 }
 
 /// The settings the caller passed, or `None` for the defaults.

@@ -198,17 +198,9 @@ pub(crate) fn check_len(quantity: Quantity, expected: usize, found: usize) -> Re
     Ok(())
 }
 
-/// Whether every entry is finite: an integer test of the exponent bits, folded without branches
-/// or comparisons so that the compiler vectorises it with baseline SSE2 (which has no 64-bit
-/// integer compare). Adding one exponent unit to the masked exponent carries into the sign bit
-/// exactly when the exponent is all ones (infinity or NaN).
-pub(crate) fn all_finite<T: Real>(values: &[T]) -> bool {
-    T::all_finite(values)
-}
-
-/// The fast path is [`all_finite`]; the culprit is located only on failure.
+/// The fast path is [`Real::all_finite`]; the culprit is located only on failure.
 fn check_finite<T: Real>(quantity: Quantity, values: &[T]) -> Result<(), TickError> {
-    if all_finite(values) {
+    if T::all_finite(values) {
         return Ok(());
     }
     match values.iter().enumerate().find(|(_, v)| !v.is_finite()) {

@@ -107,8 +107,10 @@ macro_rules! real {
 
             #[inline(always)]
             fn all_finite(values: &[Self]) -> bool {
-                // Adding one exponent unit to the masked exponent carries into the sign bit
-                // exactly when the exponent is all ones (infinity or NaN).
+                // Folded without branches or comparisons, so that it vectorises with baseline
+                // SSE2 (which has no 64-bit integer compare): adding one exponent unit to the
+                // masked exponent carries into the sign bit exactly when the exponent is all
+                // ones (infinity or NaN).
                 const EXPONENT: $bits = $exponent;
                 const UNIT: $bits = EXPONENT & EXPONENT.wrapping_neg();
                 const SIGN: $bits = !(<$bits>::MAX >> 1);
