@@ -94,3 +94,75 @@ def test_cli_writes_state_csv_and_summary(tmp_path):
     assert on_disk["limits"]["slew_N_per_s"] == summary["limits"]["slew_N_per_s"] > 0
     assert on_disk["cases"][0]["case"] == "active-set"
     assert (tmp_path / "hexa-motor-loss.png").stat().st_size > 0
+
+
+# The Panda: the engine's model is the package's panda.urdf, whose kinematics and limits must be
+# the project's (crates/windup-urdf/robots/panda.urdf) and whose engine pose must be the chain's.
+PROJECT_PANDA = __import__("pathlib").Path(__file__).resolve().parents[3] / "crates" / "windup-urdf" / "robots" / "panda.urdf"
+
+
+def test_panda_model_is_the_projects_panda_with_inertials_and_the_engine_agrees():
+    import windup
+    from windup.mujoco import arm
+
+    ours = windup.SerialArm.from_urdf(arm.URDF, "panda_link0", arm.TOOL)
+    project = windup.SerialArm.from_urdf(PROJECT_PANDA, "panda_link0", "panda_hand_tcp")
+    for name in ("lower", "upper", "max_rate"):
+        np.testing.assert_array_equal(getattr(ours, name), getattr(project, name))
+    model = arm.panda_model()
+    data = mujoco.MjData(model)
+    tool = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, arm.TOOL)
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        q = rng.uniform(ours.lower, ours.upper)
+        data.qpos[:] = q
+        mujoco.mj_kinematics(model, data)
+        pose = project.forward(q)
+        np.testing.assert_allclose(ours.forward(q), pose, atol=1e-12)
+        np.testing.assert_allclose(data.xpos[tool], pose[:3, 3], atol=1e-12)
+        np.testing.assert_allclose(data.xmat[tool].reshape(3, 3), pose[:3, :3], atol=1e-12)
+    assert model.body_mass.sum() > 15.0  # the links' published masses, 18.5 kg in all
+    np.testing.assert_allclose(model.jnt_actfrcrange[:, 1], arm.TORQUE_LIMIT)
+
+
+@pytest.fixture(scope="module")
+def panda_line():
+    from windup.mujoco import arm
+
+    return {case: arm.metrics(arm.run_case("panda-line", case, duration=1.2)) for case in arm.CASES}
+
+
+def test_panda_line_tool_stays_on_the_line_with_the_base_joint_on_its_stop(panda_line):
+    m = panda_line["windup"]
+    assert m["time_on_joint1_stop_s"] > 0.3
+    assert m["max_distance_to_line_on_stop_m"] < 5e-3
+    assert m["max_distance_to_line_m"] < 5e-3
+    # In the engine, not only in the commands.
+    assert m["max_position_limit_excess_rad"] <= 0.0
+    assert m["max_velocity_limit_excess_rad_s"] <= 0.0
+
+
+def test_panda_line_mink_measured_beside(panda_line):
+    m = panda_line["mink"]
+    assert np.isfinite(m["max_distance_to_line_m"]) and m["median_tick_us"] > 0
+
+
+def test_panda_jam_keeps_the_tool_on_the_line_and_gives_up_orientation():
+    from windup.mujoco import arm
+
+    m = arm.metrics(arm.run_case("panda-jam", "windup", duration=1.2))
+    assert m["max_distance_to_line_m"] < 5e-3
+    assert m["final_orientation_error_deg"] > 1.0  # the jammed elbow leaves five freedoms
+    assert m["max_position_limit_excess_rad"] <= 0.0 and m["max_velocity_limit_excess_rad_s"] <= 0.0
+
+
+def test_cli_writes_the_pandas_state_csv_and_summary(tmp_path):
+    summary = cli.run("panda-jam", tmp_path, allocator="windup", duration=0.5)
+    header = (tmp_path / "windup.csv").read_text().splitlines()[0].split(",")
+    assert header == ["t", "tool_x", "tool_y", "tool_z"] + [f"q{i}" for i in range(1, 8)] + [f"dq{i}" for i in range(1, 8)]
+    rows = np.loadtxt(tmp_path / "windup.csv", delimiter=",", skiprows=1)
+    assert rows.shape == (500, 18)
+    on_disk = json.loads((tmp_path / "summary.json").read_text())
+    assert on_disk["limits"]["torque_Nm"] == summary["limits"]["torque_Nm"] == [87.0] * 4 + [12.0] * 3
+    assert on_disk["jam"] == {"joint": 4, "time_s": 0.4}
+    assert (tmp_path / "panda-jam.png").stat().st_size > 0

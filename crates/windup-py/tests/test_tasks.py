@@ -78,3 +78,23 @@ def test_bad_tasks_are_refused():
     tracker = TaskTracker(arm, [[PostureTask(np.zeros(7))]])
     with pytest.raises(ValueError, match="finite"):
         tracker.step([np.nan] * 7, DT)
+
+
+def test_a_joint_frozen_mid_run_stays_where_it_froze_and_the_others_take_over():
+    arm = windup.SerialArm.from_urdf(PANDA, "panda_link0", "panda_link8")
+    q = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
+    goal = arm.forward(q + np.array([0.2, 0.2, -0.1, 0.2, 0.1, -0.1, 0.2]))
+    position = FrameTask.position_only(arm, goal)
+    tracker = TaskTracker(arm, [[position], [PostureTask(q, 1e-3)]], max_acceleration=PANDA_ACCELERATION)
+    for k in range(300):
+        if k == 20:
+            frozen_at = q[3]
+            tracker.freeze(3, frozen_at)
+            assert tracker.velocity[3] == 0.0
+        step = tracker.step(q, DT)
+        if k >= 20:
+            assert step.q[3] == frozen_at
+        q = step.q
+    assert np.linalg.norm(arm.output_error(goal, arm.forward(q))[:3]) < 1e-9
+    with pytest.raises(ValueError, match="joint = 7"):
+        tracker.freeze(7, 0.0)

@@ -181,3 +181,105 @@ def test_the_pose_tracker_refuses_bad_input():
         t.step(np.zeros(7), np.eye(4), 0.0)
     with pytest.raises(ValueError, match=r"desired has shape"):
         t.step(np.zeros(7), np.eye(3), 0.01)
+
+
+READY = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
+
+
+LINE_START = np.radians([160.428, -44.977, 0.0, -134.989, 0.0, 90.012, 44.977])
+ACCELERATION = np.array([15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0])
+
+
+def line_targets(arm, line, steps):
+    """scenarios/panda-joint-limit.toml's motion: the tool along ``line`` (m) at constant
+    orientation, raised-cosine profile over ``steps`` ticks, from the scenario's start."""
+    start = arm.forward(LINE_START)
+    for k in range(steps):
+        target = start.copy()
+        target[:3, 3] += 0.5 * (1 - np.cos(np.pi * (k + 1) / steps)) * np.asarray(line)
+        yield target
+
+
+def test_the_pose_tracker_keeps_position_first_when_a_frozen_joint_leaves_too_few():
+    # Elbow frozen: the shoulder–wrist distance is fixed, so along the line position and
+    # orientation cannot both be met; levels [position] > [orientation] keep the position,
+    # the orientation gives way; one level trades some of each.
+    arm = panda()
+    levels = windup.PoseTracker(arm, Q=[1.0] * 6, R=[1e-9] * 7, method="prioritized", refine=2, levels=[[0, 1, 2], [3, 4, 5]])
+    flat = windup.PoseTracker(arm, Q=[1.0] * 6, R=[1e-9] * 7, refine=2)
+    worst = {"levels": [0.0, 0.0], "flat": [0.0, 0.0]}
+    for name, tracker in (("levels", levels), ("flat", flat)):
+        tracker.freeze(3, LINE_START[3])
+        q = LINE_START.copy()
+        for target in line_targets(arm, [0.0, 0.0, -0.15], 300):
+            q = tracker.step(q, target, 0.005)
+            assert q[3] == LINE_START[3]
+            err = arm.output_error(target, arm.forward(q))
+            worst[name] = [max(worst[name][0], np.linalg.norm(err[:3])), max(worst[name][1], np.linalg.norm(err[3:]))]
+    assert worst["levels"][0] < 1e-9 and worst["levels"][1] > 1e-2
+    assert worst["flat"][0] > 1e-4
+
+
+def test_the_pose_tracker_keeps_its_acceleration_limit_and_brakes_for_the_stop():
+    # Joint 1 runs into its stop a third of the way along the line: with the acceleration
+    # limit it must arrive slow enough to stop there (a position box alone would stop it dead).
+    arm = windup.SerialArm.from_urdf(PANDA, "panda_link0", "panda_hand_tcp")
+    tracker = windup.PoseTracker(arm, Q=[1.0] * 6, R=[1e-9] * 7, method="prioritized", refine=2,
+                                 levels=[[0, 1, 2], [3, 4, 5]], max_acceleration=ACCELERATION)
+    q, v, dt = LINE_START.copy(), np.zeros(7), 0.001
+    on_stop, worst = 0, 0.0
+    for target in line_targets(arm, [-0.134, -0.377, 0.0], 1500):
+        nxt = tracker.step(q, target, dt)
+        v_new = (nxt - q) / dt
+        np.testing.assert_allclose(tracker.velocity, v_new, rtol=0, atol=1e-9)
+        assert np.all(np.abs(v_new - v) <= ACCELERATION * dt * (1 + 1e-9) + 1e-9)
+        assert np.all(nxt <= arm.upper) and np.all(nxt >= arm.lower)
+        q, v = nxt, v_new
+        on_stop += q[0] > arm.upper[0] - 1e-5  # braking in whole ticks stops it 2e-6 short
+        worst = max(worst, np.linalg.norm(arm.output_error(target, arm.forward(q))[:3]))
+    assert on_stop > 100 and worst < 1e-9
+
+
+def test_the_pose_tracker_takes_given_limits_and_a_posture():
+    arm = panda()
+    lower, upper = arm.lower + 0.1, arm.upper - 0.1
+    posture = READY + np.array([0.0, 0.0, 0.6, 0.0, 0.0, 0.0, 0.0])
+    tracker = windup.PoseTracker(
+        arm, Q=[1.0] * 6, R=[1e-9] * 7, method="prioritized", levels=[[0, 1, 2, 3, 4, 5]],
+        posture=posture, lower=lower, upper=upper, max_rate=arm.max_rate / 2,
+    )
+    goal = arm.forward(READY)
+    q = READY.copy()
+    for _ in range(400):
+        nxt = tracker.step(q, goal, 0.01)
+        assert np.all(np.abs(nxt - q) <= arm.max_rate / 2 * 0.01 * (1 + 1e-12))
+        assert np.all(nxt >= lower) and np.all(nxt <= upper)
+        q = nxt
+    # The pose held while the self-motion went toward the posture.
+    assert np.linalg.norm(arm.output_error(goal, arm.forward(q))) < 1e-9
+    assert np.linalg.norm(q - posture) < np.linalg.norm(READY - posture) - 0.05
+
+
+def test_the_pose_tracker_refuses_bad_options():
+    arm = panda()
+    with pytest.raises(ValueError, match="levels need method"):
+        windup.PoseTracker(arm, Q=[1.0] * 6, R=[1.0] * 7, levels=[[0, 1, 2]])
+    with pytest.raises(ValueError, match="max_acceleration has 6 entries"):
+        windup.PoseTracker(arm, Q=[1.0] * 6, R=[1.0] * 7, max_acceleration=[1.0] * 6)
+    with pytest.raises(ValueError, match="must be > 0"):
+        windup.PoseTracker(arm, Q=[1.0] * 6, R=[1.0] * 7, max_acceleration=[1.0] * 6 + [0.0])
+    with pytest.raises(ValueError, match="joint 0: lower 1 > upper 0"):
+        windup.PoseTracker(arm, Q=[1.0] * 6, R=[1.0] * 7, lower=[1.0] * 7, upper=[0.0] * 7)
+    with pytest.raises(ValueError, match=r"max_rate\[2\] = 0 must be > 0"):
+        windup.PoseTracker(arm, Q=[1.0] * 6, R=[1.0] * 7, max_rate=[1.0, 1.0, 0.0, 1.0, 1.0, 1.0, 1.0])
+    with pytest.raises(ValueError, match="posture has 3 entries"):
+        windup.PoseTracker(arm, Q=[1.0] * 6, R=[1.0] * 7, posture=[0.0] * 3)
+    t = windup.PoseTracker(arm, Q=[1.0] * 6, R=[1.0] * 7)
+    with pytest.raises(ValueError, match="joint = 7 must be an index from 0 to 6"):
+        t.freeze(7, 0.0)
+    with pytest.raises(ValueError, match="must be finite"):
+        t.freeze(1, float("nan"))
+    t.freeze(1, 0.2)
+    t.reset()  # a new run: nothing frozen
+    q = t.step(READY, arm.forward(READY + 0.1), 0.01)
+    assert q[1] != 0.2

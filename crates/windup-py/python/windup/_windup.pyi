@@ -301,11 +301,36 @@ class PoseTracker:
     per joint.
     """
 
-    def __init__(self, arm: SerialArm, Q: ArrayLike, R: ArrayLike, method: Method = "active-set", refine: int = 0) -> None: ...
+    def __init__(
+        self,
+        arm: SerialArm,
+        Q: ArrayLike,
+        R: ArrayLike,
+        method: Method = "active-set",
+        refine: int = 0,
+        *,
+        levels: Optional[Sequence[Sequence[int]]] = None,
+        max_acceleration: Optional[ArrayLike] = None,
+        posture: Optional[ArrayLike] = None,
+        lower: Optional[ArrayLike] = None,
+        upper: Optional[ArrayLike] = None,
+        max_rate: Optional[ArrayLike] = None,
+    ) -> None:
+        """``levels``: rows of ``arm.jacobian`` per priority level, highest first (needs
+        ``method="prioritized"``). ``max_acceleration`` (rad/s²): each step also keeps
+        |Δq/dt − last velocity| ≤ a·dt and brakes in time for the position range. ``posture``
+        (rad): the step R prefers is posture − q, so the freedom the pose leaves goes toward it.
+        ``lower``/``upper`` (rad) and ``max_rate`` (rad/s) replace the arm's limits."""
     def step(self, q: ArrayLike, desired: ArrayLike, dt: float) -> FloatArray:
         """The next joint variables from ``q`` toward the 4 × 4 pose ``desired`` over ``dt`` s."""
+    def freeze(self, joint: int, value: float) -> None:
+        """Hold ``joint`` (0-based) at ``value`` (rad) from the next step on (a jammed joint);
+        its velocity is taken as 0."""
+    @property
+    def velocity(self) -> FloatArray:
+        """The last step's Δq/dt (rad/s)."""
     def reset(self) -> None:
-        """Forget the allocator's warm start."""
+        """Start a new run: the warm start forgotten, the velocity 0, no joint frozen."""
     @property
     def refine(self) -> int: ...
 

@@ -27,6 +27,7 @@ import numpy as np
 from ._windup import (
     AccelerationLimiter,
     Allocator,
+    FrozenLimiter,
     PositionLimiter,
     RateLimiter,
     SerialArm,
@@ -253,6 +254,17 @@ class TaskTracker:
             before=before,
             after=after,
         )
+
+    def freeze(self, joint: int, value: float) -> None:
+        """Hold ``joint`` at ``value`` (rad) from the next tick on: a jammed or failed joint.
+        Its velocity is taken as 0 (a jammed joint has stopped), so the acceleration limit
+        does not ask it to slow down first."""
+        if not (isinstance(joint, (int, np.integer)) and 0 <= joint < self.n):
+            raise ValueError(f"joint = {joint!r} must be an index from 0 to {self.n - 1}")
+        if not np.isfinite(value):
+            raise ValueError(f"value = {value!r} must be finite (rad)")
+        self.limiters.append(FrozenLimiter(int(joint), 0.0, float(value)))
+        self.velocity[joint] = 0.0
 
     def reset(self) -> None:
         """Start a new run: the previous velocity back to 0, the allocator's warm start forgotten."""

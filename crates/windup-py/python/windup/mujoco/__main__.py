@@ -1,8 +1,10 @@
 """``python -m windup.mujoco RUN --out DIR [--allocator NAME]``: one closed-loop run on MuJoCo.
 
-Writes DIR/<case>.csv (the engine's state every step: t, x, y, z, qw, qx, qy, qz, then each
-motor's command), DIR/summary.json (the limits used and each case's figures, all from the
-engine's state) and DIR/<run>.png (position, tilt, motor commands against their limits).
+Writes DIR/<case>.csv (the engine's state every step; vehicles: t, x, y, z, qw, qx, qy, qz, then
+each motor's command; the Panda: t, tool_x, tool_y, tool_z, q1..q7, dq1..dq7), DIR/summary.json
+(the limits used and each case's figures, all from the engine's state) and DIR/<run>.png
+(vehicles: position, tilt, motor commands against their limits; the Panda: the tool's path,
+its distance from the line, joints against their ranges and velocity limits).
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import arm
 from . import multirotor as mr
 
 RUNS = {
@@ -60,7 +63,26 @@ def figure(name: str, runs: list, path: Path) -> None:
     plt.close(fig)
 
 
+def run_arm(name: str, out: Path, allocator: str | None = None, duration: float | None = None) -> dict:
+    cases = arm.CASES
+    if allocator is not None:
+        if allocator not in cases:
+            raise SystemExit(f"{name}: no case {allocator!r}; cases: {cases}")
+        cases = [allocator]
+    out.mkdir(parents=True, exist_ok=True)
+    runs = [arm.run_case(name, case, duration) for case in cases]
+    for r in runs:
+        arm.write_csv(r, out / f"{r.case}.csv")
+    summary = arm.summary(name, runs, duration)
+    summary["command"] = f"python -m windup.mujoco {name} --out {out}" + (f" --allocator {allocator}" if allocator else "")
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    arm.figure(name, runs, out / f"{name}.png")
+    return summary
+
+
 def run(name: str, out: Path, allocator: str | None = None, duration: float | None = None) -> dict:
+    if name in arm.TASKS:
+        return run_arm(name, out, allocator, duration)
     vehicle, cases, full, fail = RUNS[name]
     if allocator is not None:
         if allocator not in cases:
@@ -97,12 +119,19 @@ def run(name: str, out: Path, allocator: str | None = None, duration: float | No
 
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(prog="python -m windup.mujoco", description=__doc__)
-    p.add_argument("run", choices=sorted(RUNS))
+    p.add_argument("run", choices=sorted(RUNS) + sorted(arm.TASKS))
     p.add_argument("--out", type=Path, required=True)
-    p.add_argument("--allocator", help="one case: " + ", ".join(mr.CASES))
+    p.add_argument("--allocator", help="one case: " + ", ".join(mr.CASES) + " (vehicles); " + ", ".join(arm.CASES) + " (the Panda)")
     p.add_argument("--duration", type=float, help="seconds (default: the run's)")
     a = p.parse_args(argv)
     summary = run(a.run, a.out, a.allocator, a.duration)
+    if a.run in arm.TASKS:
+        for c in summary["cases"]:
+            print(f"{c['case']:8s} max distance from the line {c['max_distance_to_line_m'] * 1e3:7.3f} mm  "
+                  f"past a position limit {max(c['max_position_limit_excess_rad'], 0.0):.2e} rad  "
+                  f"past a velocity limit {max(c['max_velocity_limit_excess_rad_s'], 0.0):.2e} rad/s  "
+                  f"tracker step median {c['median_tick_us']:.1f} us")
+        return
     for c in summary["cases"]:
         print(f"{c['case']:18s} {c['status']:8s} flown {c['flown_s']:5.2f} s  max |e_x| {c['max_position_error_m']:.3f} m  "
               f"max |e_z| {c['max_altitude_error_m']:.3f} m  max tilt {c['max_tilt_deg']:6.1f} deg  "
