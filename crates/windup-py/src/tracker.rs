@@ -119,7 +119,10 @@ impl PoseTracker {
             )));
         }
         if let Some(i) = (0..n).find(|&i| !(limits.2[i] > 0.0)) {
-            return Err(value_error(format!("max_rate[{i}] = {} must be > 0 (rad/s)", limits.2[i])));
+            return Err(value_error(format!(
+                "max_rate[{i}] = {} must be > 0 (rad/s)",
+                limits.2[i]
+            )));
         }
         if q.len() != 6 || r.len() != n {
             return Err(value_error(format!(
@@ -261,7 +264,10 @@ impl PoseTracker {
     fn freeze(&mut self, joint: usize, value: f64) -> PyResult<()> {
         let n = self.velocity.len();
         if joint >= n {
-            return Err(value_error(format!("joint = {joint} must be an index from 0 to {}", n - 1)));
+            return Err(value_error(format!(
+                "joint = {joint} must be an index from 0 to {}",
+                n - 1
+            )));
         }
         if !value.is_finite() {
             return Err(value_error(format!("value = {value} must be finite (rad)")));
