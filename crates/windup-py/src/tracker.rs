@@ -112,13 +112,13 @@ impl PoseTracker {
                 own.copy_from_slice(&v);
             }
         }
-        if let Some(i) = (0..n).find(|&i| !(limits.0[i] <= limits.1[i])) {
+        if let Some(i) = (0..n).find(|&i| limits.0[i] > limits.1[i]) {
             return Err(value_error(format!(
                 "joint {i}: lower {} > upper {} (rad)",
                 limits.0[i], limits.1[i]
             )));
         }
-        if let Some(i) = (0..n).find(|&i| !(limits.2[i] > 0.0)) {
+        if let Some(i) = (0..n).find(|&i| limits.2[i] <= 0.0) {
             return Err(value_error(format!(
                 "max_rate[{i}] = {} must be > 0 (rad/s)",
                 limits.2[i]
