@@ -77,11 +77,25 @@ def test_hexa_motor_loss_baselines_measured_beside(hexa):
         assert m["max_position_error_m"] > hexa["active-set"]["max_position_error_m"]
 
 
-@pytest.mark.xfail(strict=True, reason="not met: the reduced-attitude controller does not reach the "
-                   "relaxed hover from hover after the motor loss (see docs/closed-loop.md)")
-def test_quad_motor_loss_reduced_attitude_holds_altitude():
-    m = metrics(fly("iris_quad_x", "reduced-attitude", duration=FAIL + 10.0, fail_time=FAIL))
-    assert m["status"] == "ok" and m["max_altitude_error_m"] < 0.5
+@pytest.fixture(scope="module")
+def quad_reduced_attitude():
+    run = fly("iris_quad_x", "reduced-attitude", duration=FAIL + 10.0, fail_time=FAIL)
+    return run, metrics(run)
+
+
+def test_quad_motor_loss_reduced_attitude_stays_up_spinning_and_returns(quad_reduced_attitude):
+    # What holds: aloft the 10 s after the loss, spinning (yaw given up), back at the setpoint.
+    run, m = quad_reduced_attitude
+    assert m["status"] == "ok" and run.t[-1] >= FAIL + 10.0 - 1e-9
+    assert abs(m["mean_yaw_rate_rad_s"]) > 5.0
+    assert np.all(np.abs(run.qpos[-400:, :3] - run.setpoint).max(axis=0) < 0.2)  # the last second
+    assert m["commands_in_range"] and m["commands_in_slew"]
+
+
+@pytest.mark.xfail(strict=True, reason="not met: the vehicle drops about 1.8 m while it spins up "
+                   "after the loss (see docs/closed-loop.md)")
+def test_quad_motor_loss_reduced_attitude_holds_altitude(quad_reduced_attitude):
+    assert quad_reduced_attitude[1]["max_altitude_error_m"] < 0.5
 
 
 def test_cli_writes_state_csv_and_summary(tmp_path):

@@ -71,23 +71,81 @@ def se3_wrench(R, omega, f_d, yaw_d, inertia, gains: Gains) -> np.ndarray:
     return np.array([*moment, f_d @ R[:, 2]])
 
 
-def reduced_attitude_wrench(R, omega, f_d, inertia, gains: Gains, axis: np.ndarray, spin: float) -> np.ndarray:
-    """Reduced attitude (Mueller and D'Andrea, ICRA 2014): steer the body-fixed ``axis`` n, about
-    which the vehicle spins at its relaxed hover, along F_d; yaw about n is given up.
+def _drag_torque(rotors: Rotors, omega: np.ndarray, f: np.ndarray, kf: float, drag: float) -> np.ndarray:
+    """The Gazebo rotor drag's torque about the CoM (body frame) from rotation alone: each rotor
+    at (x, y, 0) moving at Ω × r across its axis pushes back with −|ω_rotor|·c·v⊥."""
+    tau = np.zeros(3)
+    for k, (x, y) in enumerate(_rotor_positions(rotors)):
+        r = np.array([x, y, 0.0])
+        vel = np.cross(omega, r)
+        vel[2] = 0.0
+        tau += np.cross(r, -np.sqrt(max(f[k], 0.0) / kf) * drag * vel)
+    return tau
 
-    e = Rᵀ(n_d × R n) has no component along n; the rate error is Ω's part across n, so the
-    spin about n is not fought, only nudged toward the relaxed hover's ``spin``. Ω × JΩ is
-    kept (Lee's term): at the relaxed hover it is the steady torque the rotors must supply.
-    The thrust is what puts F_d·n_d along n on average: f = (F_d·R n) / (n·e3)."""
-    n_d = f_d / np.linalg.norm(f_d)
-    n_w = R @ axis
-    e = R.T @ np.cross(n_d, n_w)
-    across = omega - (omega @ axis) * axis
-    moment = inertia * (-gains.attitude[0] * e - gains.rate[0] * across) + np.cross(omega, inertia * omega)
-    # The spin toward the relaxed hover's, asked of the yaw row only: yaw is the lowest level,
-    # so it gets what roll, pitch and thrust leave.
-    moment[2] += inertia[2] * gains.rate[2] * (spin - omega @ axis)
-    return np.array([*moment, (f_d @ n_w) / axis[2]])
+
+@dataclass
+class ReducedAttitude:
+    """Mueller and D'Andrea's (ICRA 2014) reduced-attitude controller for a quad that has lost
+    a rotor: an LQR on the dynamics linearised at the relaxed hover (spinning at ω̄ about the
+    body-fixed axis n̄, thrusts f̄). The state is the body rate across n̄ (p, q along e1, e2) and
+    the desired thrust direction seen from the body, ñ = Rᵀ n_d, across n̄ (ñ·e1, ñ·e2); the
+    spin about n̄ is left free (yaw given up). The inputs are the roll and pitch torques, the
+    thrust held: the three live rotors carry (τx, τy, thrust), and yaw gets what is left.
+    ``gain`` is K (2 × 4), u = −K x; ``steady_yaw`` the relaxed hover's yaw torque (N m)."""
+
+    axis: np.ndarray
+    spin: float
+    thrusts: np.ndarray
+    e1: np.ndarray
+    e2: np.ndarray
+    gain: np.ndarray
+    steady_yaw: float
+
+    @classmethod
+    def design(cls, rotors: Rotors, inertia, relaxed, dead: int, kf: float, drag: float,
+               weights=(1.0, 1.0, 100.0, 100.0), torque_weight: float = 1.0) -> "ReducedAttitude":
+        """K from the continuous-time Riccati equation; ``weights`` on (p, q, ñ·e1, ñ·e2)
+        (rad/s, rad), ``torque_weight`` on each torque (N m). The linearisation is numerical
+        (central differences of the rigid-body and rotor-drag model)."""
+        from scipy.linalg import solve_continuous_are
+
+        axis, spin, f_bar = relaxed
+        live = [k for k in range(rotors.n) if k != dead]
+        rows = rotors.rows4()
+        mix = np.linalg.inv(rows[[ROLL, PITCH, THRUST]][:, live])
+        e1 = np.cross([0.0, 1.0, 0.0], axis)
+        e1 /= np.linalg.norm(e1)
+        e2 = np.cross(axis, e1)
+
+        def rates(x, u):
+            omega = spin * axis + x[0] * e1 + x[1] * e2
+            n = axis + x[2] * e1 + x[3] * e2
+            n /= np.linalg.norm(n)
+            f = f_bar.copy()
+            f[live] += mix @ np.array([u[0], u[1], 0.0])
+            tau = rows[:3] @ f + _drag_torque(rotors, omega, f, kf, drag)
+            w_dot = (tau - np.cross(omega, inertia * omega)) / inertia
+            n_dot = -np.cross(omega, n)
+            return np.array([w_dot @ e1, w_dot @ e2, n_dot @ e1, n_dot @ e2])
+
+        h = 1e-6
+        A = np.column_stack([(rates(h * d, np.zeros(2)) - rates(-h * d, np.zeros(2))) / (2 * h) for d in np.eye(4)])
+        B = np.column_stack([(rates(np.zeros(4), h * d) - rates(np.zeros(4), -h * d)) / (2 * h) for d in np.eye(2)])
+        Qc, Rc = np.diag(weights), torque_weight * np.eye(2)
+        P = solve_continuous_are(A, B, Qc, Rc)
+        gain = np.linalg.solve(Rc, B.T @ P)
+        return cls(axis=axis, spin=spin, thrusts=f_bar, e1=e1, e2=e2, gain=gain, steady_yaw=float(rows[YAW] @ f_bar))
+
+    def wrench(self, R, omega, f_d, inertia) -> np.ndarray:
+        """(τx, τy, τz, thrust): the LQR's torques about the gyroscopic torque Ω × JΩ of the
+        measured rate (which the relaxed hover's rotors supply in steady state), the steady
+        yaw torque (lowest level: it gets what is left), and the thrust that puts |F_d| along
+        n_d: the rotors push along body z, at ñ_z to n_d."""
+        n = R.T @ (f_d / np.linalg.norm(f_d))
+        x = np.array([omega @ self.e1, omega @ self.e2, n @ self.e1, n @ self.e2])
+        torque = np.cross(omega, inertia * omega)
+        torque[:2] -= self.gain @ x
+        return np.array([torque[0], torque[1], self.steady_yaw, np.linalg.norm(f_d) / max(n[2], 0.3)])
 
 
 class Motors:
@@ -269,7 +327,6 @@ def fly(
     gains: Optional[Gains] = None,
     Q=None,
     R=None,
-    blend: float = 1.0,
 ) -> Run:
     """Hover at ``setpoint``; motor ``dead`` stops at ``fail_time``; run ``duration`` s."""
     model = load(vehicle)
@@ -307,9 +364,10 @@ def fly(
     log_u[0] = previous
     log_w[0] = motors.thrust
     log_lo[0], log_hi[0] = rotors.lower, rotors.upper
-    relaxed = None
+    reduced = None
     if case == "reduced-attitude":
         relaxed = relaxed_hover(rotors, inertia, mass, dead, kf, drag, g)
+        reduced = ReducedAttitude.design(rotors, inertia, relaxed, dead, kf, drag)
     status = "ok"
     last = steps
     for k in range(steps):
@@ -320,13 +378,8 @@ def fly(
         R_b = _rotation(data.qpos[3:7])
         x, v, omega = data.qpos[:3], data.qvel[:3], data.qvel[3:6]
         f_d = force_setpoint(x, v, x_d, mass, gains, g)
-        if relaxed is not None and failed:
-            # The controlled axis moves from body z to the relaxed hover's n over ``blend`` s: a
-            # step of the axis is a tilt error the three rotors cannot answer at once.
-            s_ = min(1.0, (t - fail_time) / blend) if blend > 0 else 1.0
-            axis = (1.0 - s_) * E3 + s_ * relaxed[0]
-            axis /= np.linalg.norm(axis)
-            demand = reduced_attitude_wrench(R_b, omega, f_d, inertia, gains, axis, s_ * relaxed[1])
+        if reduced is not None and failed:
+            demand = reduced.wrench(R_b, omega, f_d, inertia)
         else:
             demand = se3_wrench(R_b, omega, f_d, yaw_setpoint, inertia, gains)
         lower = np.maximum(rotors.lower, previous - slew * dt)
