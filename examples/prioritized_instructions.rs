@@ -3,7 +3,8 @@
 //! CASE MODE SOLVER N` for N ticks and for N = 0; the difference over N is one tick. CASE is
 //! `6x6`, `quad` or `6x7` (the problems of `cargo bench -p windup-core --bench prioritized`),
 //! MODE `again`, `drift` or `steer` (the drift's demands with J held), SOLVER `prioritized` or
-//! `active_set`.
+//! `active_set`, each warm from the tick before, or with `-cold` (`prioritized-cold`) reset
+//! before every tick: the cold tick, as after a fault or a restart, from the violators.
 //!
 //! Three more commands serve a side-by-side run with another solver (issue 17's comparison with
 //! DAQP's hierarchical mode, kept outside the repository):
@@ -44,7 +45,7 @@ fn trajectory<const M: usize, const N: usize>(
     }
 }
 
-fn run<const M: usize, const N: usize>(case: Case<M, N>, mode: &str, prioritized: bool, ticks: usize) {
+fn run<const M: usize, const N: usize>(case: Case<M, N>, mode: &str, prioritized: bool, cold: bool, ticks: usize) {
     let up = SVector::<f64, N>::zeros();
     let mut solver = solver_for(&case, prioritized);
     let trajectory = trajectory(&case, mode);
@@ -57,6 +58,9 @@ fn run<const M: usize, const N: usize>(case: Case<M, N>, mode: &str, prioritized
     for t in 0..ticks {
         let (j, v) = &trajectory[t % trajectory.len()];
         let p = Problem::target(j, v, &up, &case.bounds);
+        if cold {
+            solver.reset();
+        }
         black_box(solver.allocate(black_box(&p), &mut out).unwrap());
         iterations += out.info.iterations;
     }
@@ -256,7 +260,7 @@ fn main() {
         return;
     }
     let usage =
-        "usage: prioritized_instructions 6x6|quad|6x7 again|drift|steer prioritized|active_set N | export PATH | time | ratio";
+        "usage: prioritized_instructions 6x6|quad|6x7 again|drift|steer prioritized|active_set[-cold] N | export PATH | time | ratio";
     let (Some(case), Some(mode), Some(solver), Some(ticks)) = (
         args.get(1),
         args.get(2),
@@ -270,11 +274,19 @@ fn main() {
         eprintln!("{usage}");
         std::process::exit(2);
     }
-    let prioritized = solver == "prioritized";
+    let (name, cold) = match solver.strip_suffix("-cold") {
+        Some(name) => (name, true),
+        None => (solver.as_str(), false),
+    };
+    if !matches!(name, "prioritized" | "active_set") {
+        eprintln!("{usage}");
+        std::process::exit(2);
+    }
+    let prioritized = name == "prioritized";
     match case.as_str() {
-        "6x6" => run(problems::two_level_6x6(), mode, prioritized, ticks),
-        "quad" => run(problems::three_level_quad(), mode, prioritized, ticks),
-        "6x7" => run(problems::scaled_6x7(), mode, prioritized, ticks),
+        "6x6" => run(problems::two_level_6x6(), mode, prioritized, cold, ticks),
+        "quad" => run(problems::three_level_quad(), mode, prioritized, cold, ticks),
+        "6x7" => run(problems::scaled_6x7(), mode, prioritized, cold, ticks),
         _ => {
             eprintln!("{usage}");
             std::process::exit(2);
