@@ -23,11 +23,13 @@ const MAX_REFINE: usize = 20;
 /// radians); Q weighs the six rows of the arm's `jacobian`, R the joints.
 ///
 /// Options: `levels` (rows of the jacobian per priority level, highest first; method
-/// `prioritized`), `max_acceleration` (rad/s²: the step's box also keeps |Δq/dt − q̇_prev| ≤
-/// a·dt and brakes in time for the position range, q̇_prev the last step's velocity),
-/// `posture` (rad: the step R prefers is posture − q, so the freedom the pose leaves goes
-/// there), `lower`/`upper` (rad) and `max_rate` (rad/s) in place of the arm's, and
-/// `freeze(joint, value)` (a jammed joint: its step pins it to the value).
+/// `prioritized`), `max_acceleration` (per s²: the step's box also keeps |Δq/dt − q̇_prev| ≤
+/// a·dt and brakes in time for the position range, q̇_prev the last step's commanded velocity;
+/// a joint outside its range returns at that acceleration), `posture` (the step R prefers is
+/// posture − q, so the freedom the pose leaves goes there; a single-level method trades a
+/// little pose error for it, by R's weight), `lower`/`upper` and `max_rate` in place of the
+/// arm's, and `freeze(joint, value)` / `unfreeze(joint)` (a jammed joint). Joint units: rad, m
+/// for a prismatic joint.
 #[pyclass(module = "windup")]
 pub struct PoseTracker {
     arm: Py<SerialArm>,
@@ -52,6 +54,17 @@ pub struct PoseTracker {
     /// Per-tick buffers (n each), built once: the step's box, the step so far, the point of
     /// linearisation, what is left of the box.
     scratch: [Vec<f64>; 6],
+}
+
+impl PoseTracker {
+    /// A joint index from Python: an integer from 0 to n − 1.
+    fn joint_index(&self, joint: i64) -> PyResult<usize> {
+        let n = self.velocity.len();
+        usize::try_from(joint)
+            .ok()
+            .filter(|&i| i < n)
+            .ok_or_else(|| value_error(format!("joint = {joint} must be an index from 0 to {}", n - 1)))
+    }
 }
 
 #[pymethods]
@@ -201,12 +214,25 @@ impl PoseTracker {
             hi[i] = (upper[i] - q[i]).clamp(-reach, reach);
         }
         if let Some(limiter) = &mut self.acceleration {
-            // The limiter works in joint values: the box about q, tightened, shifted back.
+            // The limiter works in joint values: the box about q, tightened, shifted back. A
+            // side set by the range or the rate is a hard limit that beats an acceleration it
+            // contradicts (braking that came too late stops at the stop), except where it would
+            // pull a joint that is outside its range back in: that return then keeps to the
+            // acceleration limit instead of jumping (`Limit::None` loses every conflict).
             self.previous.copy_from_slice(&q);
             self.previous_velocity.copy_from_slice(&self.velocity);
             self.bounds.reset();
             for i in 0..n {
-                self.bounds.tighten_to(i, q[i] + lo[i], q[i] + hi[i], Limit::Position);
+                let reach = rate[i] * dt;
+                let side = |inward: bool, by_rate: bool| match (inward, by_rate) {
+                    (true, _) => Limit::None,
+                    (false, true) => Limit::Rate,
+                    (false, false) => Limit::Position,
+                };
+                self.bounds
+                    .tighten_lower(i, q[i] + lo[i], side(lower[i] > q[i], lo[i] == -reach));
+                self.bounds
+                    .tighten_upper(i, q[i] + hi[i], side(upper[i] < q[i], hi[i] == reach));
             }
             let ctx = TickContext {
                 previous: &self.previous,
@@ -215,17 +241,17 @@ impl PoseTracker {
                 dt,
             };
             limiter.tighten(&ctx, &mut self.bounds);
-            // Braking in time for the range can ask more than a·dt when the last step came in
-            // fast; the box then collapses by the core's rule (the braking side, upper on a tie).
             self.bounds.resolve_conflicts();
             for i in 0..n {
                 lo[i] = self.bounds.lower[i] - q[i];
                 hi[i] = self.bounds.upper[i] - q[i];
             }
         }
+        // A frozen joint goes to its value, no faster than its rate limit (q may not be there).
         for &(i, value) in &self.frozen {
-            lo[i] = value - q[i];
-            hi[i] = value - q[i];
+            let reach = rate[i] * dt;
+            let to = (value - q[i]).clamp(-reach, reach);
+            (lo[i], hi[i]) = (to, to);
         }
         step.fill(0.0);
         at.copy_from_slice(&q);
@@ -259,26 +285,33 @@ impl PoseTracker {
         Ok(PyArray1::from_slice(py, at))
     }
 
-    /// Hold `joint` (0-based) at `value` (rad) from the next step on: a jammed joint. Its
-    /// velocity is taken as 0 (it has stopped), so the acceleration limit asks no braking.
-    fn freeze(&mut self, joint: usize, value: f64) -> PyResult<()> {
-        let n = self.velocity.len();
-        if joint >= n {
+    /// Hold `joint` (0-based) at `value` (joint units: rad, m for a prismatic joint) from the
+    /// next step on: a jammed joint. Its velocity is taken as 0 (it has stopped), so the
+    /// acceleration limit asks no braking; a q away from `value` moves there at the rate limit.
+    /// `value` must lie in the joint's range.
+    fn freeze(&mut self, joint: i64, value: f64) -> PyResult<()> {
+        let i = self.joint_index(joint)?;
+        let (lower, upper) = (self.limits.0[i], self.limits.1[i]);
+        if !(value.is_finite() && lower <= value && value <= upper) {
             return Err(value_error(format!(
-                "joint = {joint} must be an index from 0 to {}",
-                n - 1
+                "value = {value} must be finite and in joint {i}'s range [{lower}, {upper}]"
             )));
         }
-        if !value.is_finite() {
-            return Err(value_error(format!("value = {value} must be finite (rad)")));
-        }
-        self.frozen.retain(|&(i, _)| i != joint);
-        self.frozen.push((joint, value));
-        self.velocity[joint] = 0.0;
+        self.frozen.retain(|&(k, _)| k != i);
+        self.frozen.push((i, value));
+        self.velocity[i] = 0.0;
         Ok(())
     }
 
-    /// The last step's velocity Δq/dt (rad/s).
+    /// Free a joint `freeze` held (nothing if it was not frozen).
+    fn unfreeze(&mut self, joint: i64) -> PyResult<()> {
+        let i = self.joint_index(joint)?;
+        self.frozen.retain(|&(k, _)| k != i);
+        Ok(())
+    }
+
+    /// The last step's velocity Δq/dt (joint units per second): the commanded velocity, which
+    /// the next step's acceleration limit starts from.
     #[getter]
     fn velocity(&self) -> &Array1<f64> {
         &self.velocity

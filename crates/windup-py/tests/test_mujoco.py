@@ -135,7 +135,7 @@ def test_panda_model_is_the_projects_panda_with_inertials_and_the_engine_agrees(
         np.testing.assert_allclose(ours.forward(q), pose, atol=1e-12)
         np.testing.assert_allclose(data.xpos[tool], pose[:3, 3], atol=1e-12)
         np.testing.assert_allclose(data.xmat[tool].reshape(3, 3), pose[:3, :3], atol=1e-12)
-    assert model.body_mass.sum() > 15.0  # the links' published masses, 18.5 kg in all
+    assert abs(model.body_mass.sum() - 17.4219) < 1e-4  # the links' published masses and the hand
     np.testing.assert_allclose(model.jnt_actfrcrange[:, 1], arm.TORQUE_LIMIT)
 
 
@@ -143,11 +143,11 @@ def test_panda_model_is_the_projects_panda_with_inertials_and_the_engine_agrees(
 def panda_line():
     from windup.mujoco import arm
 
-    return {case: arm.metrics(arm.run_case("panda-line", case, duration=1.2)) for case in arm.CASES}
+    return arm.metrics(arm.run_case("panda-line", "windup", duration=1.2))
 
 
 def test_panda_line_tool_stays_on_the_line_with_the_base_joint_on_its_stop(panda_line):
-    m = panda_line["windup"]
+    m = panda_line
     assert m["time_on_joint1_stop_s"] > 0.3
     assert m["max_distance_to_line_on_stop_m"] < 5e-3
     assert m["max_distance_to_line_m"] < 5e-3
@@ -156,9 +156,14 @@ def test_panda_line_tool_stays_on_the_line_with_the_base_joint_on_its_stop(panda
     assert m["max_velocity_limit_excess_rad_s"] <= 0.0
 
 
-def test_panda_line_mink_measured_beside(panda_line):
-    m = panda_line["mink"]
-    assert np.isfinite(m["max_distance_to_line_m"]) and m["median_tick_us"] > 0
+def test_panda_line_mink_measured_beside():
+    pytest.importorskip("mink")
+    from windup.mujoco import arm
+
+    m = arm.metrics(arm.run_case("panda-line", "mink", duration=1.2))
+    # mink keeps its configuration limit (with the same margin) in the engine too.
+    assert m["max_position_limit_excess_rad"] <= 0.0
+    assert m["time_on_joint1_stop_s"] > 0.3 and m["max_distance_to_line_m"] < 5e-3
 
 
 def test_panda_jam_keeps_the_tool_on_the_line_and_gives_up_orientation():

@@ -98,3 +98,16 @@ def test_a_joint_frozen_mid_run_stays_where_it_froze_and_the_others_take_over():
     assert np.linalg.norm(arm.output_error(goal, arm.forward(q))[:3]) < 1e-9
     with pytest.raises(ValueError, match="joint = 7"):
         tracker.freeze(7, 0.0)
+    with pytest.raises(ValueError, match="joint = True"):
+        tracker.freeze(True, 0.0)
+    with pytest.raises(ValueError, match="range"):
+        tracker.freeze(3, 1.0)
+    # Freezing again replaces; unfreeze and reset free it.
+    tracker.freeze(3, q[3] - 0.01)
+    tracker.freeze(3, q[3])
+    assert len(tracker.frozen) == 1
+    tracker.unfreeze(3)
+    assert not tracker.frozen
+    tracker.freeze(3, q[3])
+    tracker.reset()
+    assert not tracker.frozen

@@ -242,7 +242,9 @@ def test_the_pose_tracker_keeps_its_acceleration_limit_and_brakes_for_the_stop()
 
 def test_the_pose_tracker_takes_given_limits_and_a_posture():
     arm = panda()
+    # Joint 3's given range stops the posture's pull on it at 0.05 rad (unbound it goes to 0.128).
     lower, upper = arm.lower + 0.1, arm.upper - 0.1
+    upper[2] = READY[2] + 0.05
     posture = READY + np.array([0.0, 0.0, 0.6, 0.0, 0.0, 0.0, 0.0])
     tracker = windup.PoseTracker(
         arm, Q=[1.0] * 6, R=[1e-9] * 7, method="prioritized", levels=[[0, 1, 2, 3, 4, 5]],
@@ -255,9 +257,44 @@ def test_the_pose_tracker_takes_given_limits_and_a_posture():
         assert np.all(np.abs(nxt - q) <= arm.max_rate / 2 * 0.01 * (1 + 1e-12))
         assert np.all(nxt >= lower) and np.all(nxt <= upper)
         q = nxt
-    # The pose held while the self-motion went toward the posture.
+    # The pose held while the self-motion went toward the posture, as far as joint 3's bound.
     assert np.linalg.norm(arm.output_error(goal, arm.forward(q))) < 1e-9
-    assert np.linalg.norm(q - posture) < np.linalg.norm(READY - posture) - 0.05
+    assert q[2] == upper[2]
+    assert np.linalg.norm(q - posture) < np.linalg.norm(READY - posture) - 0.02
+
+
+def test_the_pose_tracker_brings_a_joint_outside_its_range_back_at_its_acceleration_limit():
+    # 10 mrad past joint 1's stop, at rest: without the acceleration limit the step would jump
+    # back at the full rate; with it the velocity grows by at most a·dt a tick.
+    arm = windup.SerialArm.from_urdf(PANDA, "panda_link0", "panda_hand_tcp")
+    tracker = windup.PoseTracker(arm, Q=[1.0] * 6, R=[1e-9] * 7, max_acceleration=ACCELERATION)
+    q = LINE_START.copy()
+    q[0] = arm.upper[0] + 0.01
+    goal = arm.forward(q)
+    v, dt = np.zeros(7), 0.001
+    for _ in range(200):
+        nxt = tracker.step(q, goal, dt)
+        v_new = (nxt - q) / dt
+        assert np.all(np.abs(v_new - v) <= ACCELERATION * dt * (1 + 1e-9) + 1e-9)
+        assert nxt[0] <= q[0] + 1e-15  # never further out
+        q, v = nxt, v_new
+    assert q[0] <= arm.upper[0] + 1e-9
+
+
+def test_a_frozen_joint_goes_to_its_value_at_the_rate_limit_and_unfreezes():
+    arm = panda()
+    tracker = windup.PoseTracker(arm, Q=[1.0] * 6, R=[1e-9] * 7)
+    q = READY.copy()
+    tracker.freeze(3, READY[3] - 0.05)
+    goal = arm.forward(READY)
+    for _ in range(10):
+        nxt = tracker.step(q, goal, 0.01)
+        assert abs(nxt[3] - q[3]) <= arm.max_rate[3] * 0.01 * (1 + 1e-12)
+        q = nxt
+    assert q[3] == READY[3] - 0.05
+    tracker.unfreeze(3)
+    q = tracker.step(q, goal, 0.01)
+    assert q[3] != READY[3] - 0.05  # free again: the pose pulls it back
 
 
 def test_the_pose_tracker_refuses_bad_options():
@@ -277,8 +314,12 @@ def test_the_pose_tracker_refuses_bad_options():
     t = windup.PoseTracker(arm, Q=[1.0] * 6, R=[1.0] * 7)
     with pytest.raises(ValueError, match="joint = 7 must be an index from 0 to 6"):
         t.freeze(7, 0.0)
+    with pytest.raises(ValueError, match="joint = -1 must be an index from 0 to 6"):
+        t.freeze(-1, 0.0)
     with pytest.raises(ValueError, match="must be finite"):
         t.freeze(1, float("nan"))
+    with pytest.raises(ValueError, match=r"in joint 3's range \[-3.0718, -0.0698\]"):
+        t.freeze(3, 1.0)
     t.freeze(1, 0.2)
     t.reset()  # a new run: nothing frozen
     q = t.step(READY, arm.forward(READY + 0.1), 0.01)

@@ -316,19 +316,26 @@ class PoseTracker:
         upper: Optional[ArrayLike] = None,
         max_rate: Optional[ArrayLike] = None,
     ) -> None:
-        """``levels``: rows of ``arm.jacobian`` per priority level, highest first (needs
-        ``method="prioritized"``). ``max_acceleration`` (rad/s²): each step also keeps
-        |Δq/dt − last velocity| ≤ a·dt and brakes in time for the position range. ``posture``
-        (rad): the step R prefers is posture − q, so the freedom the pose leaves goes toward it.
-        ``lower``/``upper`` (rad) and ``max_rate`` (rad/s) replace the arm's limits."""
+        """Joint units are rad (m for a prismatic joint). ``levels``: rows of ``arm.jacobian``
+        per priority level, highest first (needs ``method="prioritized"``).
+        ``max_acceleration`` (per s²): each step also keeps |Δq/dt − last velocity| ≤ a·dt and
+        brakes in time for the position range; a joint outside its range returns at that
+        acceleration. ``posture``: the step R prefers is posture − q, so the freedom the pose
+        leaves goes toward it (with ``prioritized``; a single-level method trades some pose
+        error for it, by R's weight). ``lower``/``upper`` and ``max_rate`` (finite) replace the
+        arm's limits."""
     def step(self, q: ArrayLike, desired: ArrayLike, dt: float) -> FloatArray:
         """The next joint variables from ``q`` toward the 4 × 4 pose ``desired`` over ``dt`` s."""
     def freeze(self, joint: int, value: float) -> None:
-        """Hold ``joint`` (0-based) at ``value`` (rad) from the next step on (a jammed joint);
-        its velocity is taken as 0."""
+        """Hold ``joint`` (0-based) at ``value`` (joint units, in its range) from the next step
+        on (a jammed joint): its velocity is taken as 0, and a q away from ``value`` moves
+        there at the rate limit."""
+    def unfreeze(self, joint: int) -> None:
+        """Free a joint ``freeze`` held."""
     @property
     def velocity(self) -> FloatArray:
-        """The last step's Δq/dt (rad/s)."""
+        """The last step's commanded Δq/dt (joint units per second), which the next step's
+        acceleration limit starts from."""
     def reset(self) -> None:
         """Start a new run: the warm start forgotten, the velocity 0, no joint frozen."""
     @property

@@ -135,7 +135,10 @@ class TaskTracker:
         for name, v in (("lower", lo), ("upper", hi), ("max_rate", rate)):
             if v.shape != (n,):
                 raise ValueError(f"{name} has shape {v.shape}, expected ({n},) (one per joint)")
+        self.lower, self.upper = lo, hi
         self.limiters = [PositionLimiter(lo, hi), RateLimiter(rate)]
+        # Frozen joints' limiters by joint, added to the others each tick.
+        self.frozen = {}
         if max_acceleration is not None:
             acc = np.asarray(max_acceleration, dtype=float)
             if acc.shape != (n,):
@@ -222,7 +225,7 @@ class TaskTracker:
             raise ValueError(f"q must be {self.n} finite joint values, got {q!r}")
         if not (np.isfinite(dt) and dt > 0):
             raise ValueError(f"dt = {dt!r} must be finite and > 0 (seconds)")
-        lo, hi = admissible_box(self.limiters, q, previous_velocity=self.velocity, dt=dt)
+        lo, hi = admissible_box(self.limiters + list(self.frozen.values()), q, previous_velocity=self.velocity, dt=dt)
         step_lo, step_hi = lo - q, hi - q
         dq = np.zeros(self.n)
         J, e, before = self._stack(q)
@@ -256,19 +259,28 @@ class TaskTracker:
         )
 
     def freeze(self, joint: int, value: float) -> None:
-        """Hold ``joint`` at ``value`` (rad) from the next tick on: a jammed or failed joint.
-        Its velocity is taken as 0 (a jammed joint has stopped), so the acceleration limit
-        does not ask it to slow down first."""
-        if not (isinstance(joint, (int, np.integer)) and 0 <= joint < self.n):
+        """Hold ``joint`` at ``value`` (joint units: rad, m for a prismatic joint) from the next
+        tick on: a jammed or failed joint. ``value`` must lie in the joint's range. Its velocity
+        is taken as 0 (a jammed joint has stopped), so the acceleration limit does not ask it to
+        slow down first; the step pins it there (pass a ``q`` at ``value``). ``unfreeze``
+        frees it; ``reset`` frees every joint."""
+        if isinstance(joint, bool) or not (isinstance(joint, (int, np.integer)) and 0 <= joint < self.n):
             raise ValueError(f"joint = {joint!r} must be an index from 0 to {self.n - 1}")
-        if not np.isfinite(value):
-            raise ValueError(f"value = {value!r} must be finite (rad)")
-        self.limiters.append(FrozenLimiter(int(joint), 0.0, float(value)))
+        lo, hi = self.lower[joint], self.upper[joint]
+        if not (np.isfinite(value) and lo <= value <= hi):
+            raise ValueError(f"value = {value!r} must be finite and in joint {joint}'s range [{lo}, {hi}]")
+        self.frozen[int(joint)] = FrozenLimiter(int(joint), 0.0, float(value))
         self.velocity[joint] = 0.0
 
+    def unfreeze(self, joint: int) -> None:
+        """Free a joint ``freeze`` held (nothing if it was not frozen)."""
+        self.frozen.pop(int(joint), None)
+
     def reset(self) -> None:
-        """Start a new run: the previous velocity back to 0, the allocator's warm start forgotten."""
+        """Start a new run: the previous velocity back to 0, the allocator's warm start
+        forgotten, no joint frozen."""
         self.velocity = np.zeros(self.n)
+        self.frozen.clear()
         self.allocator.reset()
         for a in self.prefix:
             a.reset()

@@ -1,11 +1,12 @@
-"""The Franka Panda in MuJoCo, its tool on a line, tracked by windup's ``TaskTracker`` and by
+"""The Franka Panda in MuJoCo, its tool on a line, tracked by windup's ``PoseTracker`` and by
 mink on the same model in the same run.
 
 The model is ``models/panda.urdf`` (Franka's kinematics and limits with its links' inertials)
 loaded by MuJoCo's URDF importer, with what a URDF cannot say added here: gravity compensation
 counted against each joint's torque limit (the Panda's controller compensates gravity; MuJoCo's
 ``actuatorgravcomp``), the joint torque limits τ_max as the actuator force range, and a
-position servo per joint with libfranka's default joint stiffness. Every step, a tracker moves
+position servo per joint with libfranka's default joint stiffness. No rotor inertia (armature)
+is modelled: the real Panda's reflected motor inertia is larger, its servo slower. Every step, a tracker moves
 its joint reference q_ref by one differential-IK step of the model's timestep and the servo
 follows it, torque ``k_p (q_ref − q) + k_v (q̇_ref − q̇)`` (the velocity feed-forward enters as
 ``ctrl = q_ref + k_v/k_p · q̇_ref``), saturated at τ_max by the engine.
@@ -114,7 +115,7 @@ class Task:
         return 0.5 * (1.0 - np.cos(np.pi * s))
 
 
-#: The runs: ``panda-line`` is scenarios/panda-joint-limit.toml's motion (joint 1 starts 5.3°
+#: The runs: ``panda-line`` is scenarios/panda-joint-limit.toml's motion (joint 1 starts 5.6°
 #: below its 166° stop and reaches it a third of the way along); ``panda-jam`` moves from
 #: Franka's ready posture 0.3 m sideways and 0.1 m down, the elbow jamming 0.4 s in.
 TASKS = {
@@ -311,6 +312,8 @@ def metrics(run: ArmRun) -> dict:
     lag = np.linalg.norm(run.tool - run.tool_target, axis=1)
     over = np.maximum(run.qpos - run.upper, run.lower - run.qpos).max(axis=0)
     fast = (np.abs(run.qvel) - run.velocity_limit).max(axis=0)
+    # The engine's joint accelerations against q̈_max, by differences of data.qvel.
+    accel = np.abs(np.diff(run.qvel, axis=0)) / (run.t[1] - run.t[0])
     # On the stop: within twice the trackers' margin of the published limit.
     on_stop = run.qpos[:, 0] >= run.upper[0] - 2 * POSITION_MARGIN
     return {
@@ -324,6 +327,7 @@ def metrics(run: ArmRun) -> dict:
         "time_on_joint1_stop_s": float(on_stop.sum() * (run.t[1] - run.t[0])),
         "max_position_limit_excess_rad": float(over.max()),
         "max_velocity_limit_excess_rad_s": float(fast.max()),
+        "max_acceleration_over_limit": float((accel / ACCELERATION_LIMIT).max()),
         "median_tick_us": float(np.median(run.tick_seconds) * 1e6),
         "p99_tick_us": float(np.percentile(run.tick_seconds, 99) * 1e6),
     }

@@ -91,7 +91,8 @@ class ReducedAttitude:
     the desired thrust direction seen from the body, ñ = Rᵀ n_d, across n̄ (ñ·e1, ñ·e2); the
     spin about n̄ is left free (yaw given up). The inputs are the roll and pitch torques, the
     thrust held: the three live rotors carry (τx, τy, thrust), and yaw gets what is left.
-    ``gain`` is K (2 × 4), u = −K x; ``steady_yaw`` the relaxed hover's yaw torque (N m)."""
+    ``gain`` is K (2 × 4), u = −K x; ``hover_torque`` and ``steady_yaw`` the relaxed hover's
+    roll, pitch and yaw torques (N m)."""
 
     axis: np.ndarray
     spin: float
@@ -99,11 +100,12 @@ class ReducedAttitude:
     e1: np.ndarray
     e2: np.ndarray
     gain: np.ndarray
+    hover_torque: np.ndarray
     steady_yaw: float
 
     @classmethod
     def design(cls, rotors: Rotors, inertia, relaxed, dead: int, kf: float, drag: float,
-               weights=(1.0, 1.0, 100.0, 100.0), torque_weight: float = 1.0) -> "ReducedAttitude":
+               weights=(0.3, 0.3, 30.0, 30.0), torque_weight: float = 1.0) -> "ReducedAttitude":
         """K from the continuous-time Riccati equation; ``weights`` on (p, q, ñ·e1, ñ·e2)
         (rad/s, rad), ``torque_weight`` on each torque (N m). The linearisation is numerical
         (central differences of the rigid-body and rotor-drag model)."""
@@ -134,17 +136,18 @@ class ReducedAttitude:
         Qc, Rc = np.diag(weights), torque_weight * np.eye(2)
         P = solve_continuous_are(A, B, Qc, Rc)
         gain = np.linalg.solve(Rc, B.T @ P)
-        return cls(axis=axis, spin=spin, thrusts=f_bar, e1=e1, e2=e2, gain=gain, steady_yaw=float(rows[YAW] @ f_bar))
+        return cls(axis=axis, spin=spin, thrusts=f_bar, e1=e1, e2=e2, gain=gain,
+                   hover_torque=rows[[ROLL, PITCH]] @ f_bar, steady_yaw=float(rows[YAW] @ f_bar))
 
-    def wrench(self, R, omega, f_d, inertia) -> np.ndarray:
-        """(τx, τy, τz, thrust): the LQR's torques about the gyroscopic torque Ω × JΩ of the
-        measured rate (which the relaxed hover's rotors supply in steady state), the steady
-        yaw torque (lowest level: it gets what is left), and the thrust that puts |F_d| along
-        n_d: the rotors push along body z, at ñ_z to n_d."""
+    def wrench(self, R, omega, f_d) -> np.ndarray:
+        """(τx, τy, τz, thrust): the relaxed hover's torques plus the LQR's, −K x, as designed
+        (u is the deviation from the hover thrusts' torques); the relaxed hover's yaw torque
+        (the lowest level: with three rotors the levels above fix every thrust, so it is what
+        is left); and the thrust that puts |F_d| along n_d: the rotors push along body z, at
+        ñ_z to n_d."""
         n = R.T @ (f_d / np.linalg.norm(f_d))
         x = np.array([omega @ self.e1, omega @ self.e2, n @ self.e1, n @ self.e2])
-        torque = np.cross(omega, inertia * omega)
-        torque[:2] -= self.gain @ x
+        torque = self.hover_torque - self.gain @ x
         return np.array([torque[0], torque[1], self.steady_yaw, np.linalg.norm(f_d) / max(n[2], 0.3)])
 
 
@@ -379,7 +382,7 @@ def fly(
         x, v, omega = data.qpos[:3], data.qvel[:3], data.qvel[3:6]
         f_d = force_setpoint(x, v, x_d, mass, gains, g)
         if reduced is not None and failed:
-            demand = reduced.wrench(R_b, omega, f_d, inertia)
+            demand = reduced.wrench(R_b, omega, f_d)
         else:
             demand = se3_wrench(R_b, omega, f_d, yaw_setpoint, inertia, gains)
         lower = np.maximum(rotors.lower, previous - slew * dt)

@@ -1,10 +1,14 @@
 <?xml version="1.0"?>
 <!--
-  Franka Emika Panda arm, kinematics and limits only (no meshes, no inertias).
+  Franka Emika Panda arm, kinematics, limits and inertials (no meshes), for windup.mujoco.
 
-  Written for windup from Franka Emika's published parameters ("Robot and interface
-  specifications" of the Franka Control Interface documentation); not derived from any
-  third-party URDF file.
+  The kinematics and limits are crates/windup-urdf/robots/panda.urdf's, written for windup from
+  Franka Emika's published parameters ("Robot and interface specifications" of the Franka
+  Control Interface documentation); a test checks that the two files agree. Each link's mass,
+  centre of mass and inertia (in the link frames below, which are Franka's) are typed from
+  franka_ros (franka_description/robots/panda/panda.urdf.xacro, Franka Emika, Apache-2.0),
+  values not files; the hand is one body of 0.73 kg (its fingers' 0.03 kg left out): 17.42 kg
+  in all.
 
   Kinematics: Franka's table of modified (Craig) Denavit-Hartenberg parameters,
   T(i-1,i) = Rot(x, alpha_(i-1)) Trans(x, a_(i-1)) Rot(z, theta_i) Trans(z, d_i):
