@@ -28,7 +28,7 @@
 //! updated in O(k²) per change: a deleted row and column is a rank-one update of the trailing
 //! block, an appended one a triangular solve.
 //!
-//! Six departures from the textbook method cut iterations and work without giving up
+//! Seven departures from the textbook method cut iterations and work without giving up
 //! exactness:
 //!
 //! - **Projected steps.** While at most two have been taken in a tick, an iteration whose
@@ -52,6 +52,11 @@
 //! - **Bulk release.** At a subproblem minimiser every held bound with a negative price is
 //!   released together. The step to the larger free set's minimiser still descends (the iterate
 //!   lies in that set's affine hull and the cost is convex along the step).
+//! - **Zero steps together.** A step blocked at once (the iterate already on the bound the
+//!   answer leaves through) holds every free actuator in that position in one iteration, not
+//!   one zero step each: after a bulk release, bounds priced one at a time with the others held
+//!   often want back together. The iterate does not move and the working set only grows until
+//!   the next full step, so the method stays finite.
 //! - **Restart.** A warm start whose first subproblem answer leaves the box at two or more
 //!   actuators is taken for the working set of an unrelated tick: that one iteration is counted
 //!   and the tick starts again from the violators (as [`WarmStart::Violators`] would).
@@ -1726,6 +1731,28 @@ where
                 continue;
             }
             if let Some((t, side)) = blocking {
+                if step == T::ZERO {
+                    // A zero step: the iterate stands on the bounds of every free actuator whose
+                    // answer leaves the box through them (a bulk release's prices, each valid
+                    // with the others held, need not be valid together). All of them join W at
+                    // once instead of one zero step each; the iterate does not move, and W only
+                    // grows until the next full step, so the method stays finite.
+                    for t in (0..self.free.len()).rev() {
+                        let (i, xi) = (self.free[t], self.x[t]);
+                        let side = if xi > hi[i] + tol && self.u[i] >= hi[i] {
+                            Held::Upper
+                        } else if xi < lo[i] - tol && self.u[i] <= lo[i] {
+                            Held::Lower
+                        } else {
+                            continue;
+                        };
+                        self.u[i] = if side == Held::Upper { hi[i] } else { lo[i] };
+                        self.state[i] = side;
+                        self.working.push(i);
+                        self.delete_from_factor(t);
+                    }
+                    continue;
+                }
                 for (s, &i) in self.free.iter().enumerate() {
                     let ui = self.u[i];
                     self.u[i] = ui + step * (self.x[s] - ui);

@@ -507,6 +507,10 @@ fn soak_of_100k_seeded_ticks_is_admissible_optimal_and_within_the_stated_bound()
     }
     // A soak of ticks that never saturate would prove nothing about the active set.
     assert!(saturated > 50_000, "only {saturated} of 100 000 ticks saturated");
+    // The tail a loop must budget for: with zero steps holding every blocked actuator at once,
+    // 59 warm ticks take 30 iterations or more (218 when each zero step held one).
+    let long = all.iter().filter(|&&it| it >= 30).count();
+    assert!(long < 100, "{long} warm ticks took 30 iterations or more");
     all.sort_unstable();
     eprintln!(
         "soak: {saturated} of 100 000 ticks saturated, worst KKT violation {worst_kkt:e}, worst raw distance outside \
