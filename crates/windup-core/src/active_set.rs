@@ -1657,6 +1657,38 @@ where
         Ok(())
     }
 
+    /// Hold the free actuators whose subproblem answer x leaves the box, at the bound it leaves
+    /// through. `project`: every such actuator, the others moved to x (a projected step);
+    /// otherwise nothing moves and only those already on that bound are held (a zero step).
+    // (Indexing by `get`: the firmware build links no bounds-check panic from here.)
+    fn hold_misses(&mut self, lo: &[T], hi: &[T], project: bool) {
+        let tol = self.settings.boundary_tolerance;
+        for t in (0..self.free.len()).rev() {
+            let (Some(&i), Some(&xi)) = (self.free.get(t), self.x.get(t)) else {
+                continue;
+            };
+            let (Some(&l), Some(&h), Some(u)) = (lo.get(i), hi.get(i), self.u.get_mut(i)) else {
+                continue;
+            };
+            let side = if xi > h + tol && (project || *u >= h) {
+                Held::Upper
+            } else if xi < l - tol && (project || *u <= l) {
+                Held::Lower
+            } else {
+                if project {
+                    *u = xi.clamp(l, h);
+                }
+                continue;
+            };
+            *u = if side == Held::Upper { h } else { l };
+            if let Some(state) = self.state.get_mut(i) {
+                *state = side;
+            }
+            self.working.push(i);
+            self.delete_from_factor(t);
+        }
+    }
+
     /// The active-set iterations from the start in `state`/`u`. Returns (iterations, converged).
     #[inline(never)]
     fn iterate(&mut self, bounds: &Bounds<N, T>, cap: usize) -> Result<(usize, bool), TickError> {
@@ -1713,21 +1745,7 @@ where
                 // actuator it leaves the box with joins the working set at once. A warm start
                 // from an unrelated tick then costs one iteration where the ratio test would
                 // add its misses one per iteration.
-                for t in (0..self.free.len()).rev() {
-                    let (i, xi) = (self.free[t], self.x[t]);
-                    let side = if xi > hi[i] + tol {
-                        Held::Upper
-                    } else if xi < lo[i] - tol {
-                        Held::Lower
-                    } else {
-                        self.u[i] = xi.clamp(lo[i], hi[i]);
-                        continue;
-                    };
-                    self.u[i] = if side == Held::Upper { hi[i] } else { lo[i] };
-                    self.state[i] = side;
-                    self.working.push(i);
-                    self.delete_from_factor(t);
-                }
+                self.hold_misses(lo, hi, true);
                 continue;
             }
             if let Some((t, side)) = blocking {
@@ -1737,20 +1755,7 @@ where
                     // with the others held, need not be valid together). All of them join W at
                     // once instead of one zero step each; the iterate does not move, and W only
                     // grows until the next full step, so the method stays finite.
-                    for t in (0..self.free.len()).rev() {
-                        let (i, xi) = (self.free[t], self.x[t]);
-                        let side = if xi > hi[i] + tol && self.u[i] >= hi[i] {
-                            Held::Upper
-                        } else if xi < lo[i] - tol && self.u[i] <= lo[i] {
-                            Held::Lower
-                        } else {
-                            continue;
-                        };
-                        self.u[i] = if side == Held::Upper { hi[i] } else { lo[i] };
-                        self.state[i] = side;
-                        self.working.push(i);
-                        self.delete_from_factor(t);
-                    }
+                    self.hold_misses(lo, hi, false);
                     continue;
                 }
                 for (s, &i) in self.free.iter().enumerate() {
