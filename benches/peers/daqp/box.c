@@ -59,6 +59,7 @@
 
 #include "api.h"
 #include "utils.h"
+#include "read.h"
 
 /* ------------------------------------------------------------------ file */
 
@@ -74,34 +75,6 @@ typedef struct {
     Prob *pr; /* pointers into the global array */
 } Family;
 
-static char *buf, *cur;
-
-static char *tok(void){
-    while(*cur == ' ' || *cur == '\n' || *cur == '\t' || *cur == '\r') cur++;
-    if(!*cur) return NULL;
-    char *s = cur;
-    while(*cur && *cur != ' ' && *cur != '\n' && *cur != '\t' && *cur != '\r') cur++;
-    if(*cur) *cur++ = 0;
-    return s;
-}
-static void expect(const char *w){
-    char *t = tok();
-    if(!t || strcmp(t, w)){ fprintf(stderr, "parse error: expected '%s', got '%s'\n", w, t ? t : "EOF"); exit(2); }
-}
-static int geti(void){ char *t = tok(); if(!t){ fprintf(stderr,"parse error: EOF\n"); exit(2);} return atoi(t); }
-static double getd(void){
-    char *t = tok(), *e;
-    if(!t){ fprintf(stderr,"parse error: EOF\n"); exit(2); }
-    double x = strtod(t, &e);
-    if(*e){ fprintf(stderr, "parse error: bad number '%s'\n", t); exit(2); }
-    return x;
-}
-static double *getvec(const char *key, int len){
-    expect(key);
-    double *x = malloc(sizeof(double) * (len > 0 ? len : 1));
-    for(int i = 0; i < len; i++) x[i] = getd();
-    return x;
-}
 
 static int read_families(const char *path, Family **out){
     FILE *fp = fopen(path, "rb");

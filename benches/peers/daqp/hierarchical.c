@@ -27,6 +27,7 @@
 
 #include "api.h"
 #include "utils.h"
+#include "read.h"
 
 /* ------------------------------------------------------------------ file */
 
@@ -40,28 +41,6 @@ typedef struct {
     Tick *tk; /* 1 + nticks: [0] = again tick, [1..] = drift ticks */
 } Case;
 
-static char *buf, *cur;
-
-static char *tok(void){
-    while(*cur == ' ' || *cur == '\n' || *cur == '\t' || *cur == '\r') cur++;
-    if(!*cur) return NULL;
-    char *s = cur;
-    while(*cur && *cur != ' ' && *cur != '\n' && *cur != '\t' && *cur != '\r') cur++;
-    if(*cur) *cur++ = 0;
-    return s;
-}
-static void expect(const char *w){
-    char *t = tok();
-    if(!t || strcmp(t, w)){ fprintf(stderr, "parse error: expected '%s', got '%s'\n", w, t ? t : "EOF"); exit(2); }
-}
-static int geti(void){ char *t = tok(); if(!t){ fprintf(stderr,"parse error: EOF\n"); exit(2);} return atoi(t); }
-static double getd(void){ char *t = tok(); if(!t){ fprintf(stderr,"parse error: EOF\n"); exit(2);} return strtod(t, NULL); }
-static double *getvec(const char *key, int len){
-    expect(key);
-    double *x = malloc(sizeof(double) * (len > 0 ? len : 1));
-    for(int i = 0; i < len; i++) x[i] = getd();
-    return x;
-}
 
 static int read_cases(const char *path, Case **out){
     FILE *fp = fopen(path, "rb");
