@@ -75,14 +75,8 @@ typedef struct {
     Prob *pr; /* pointers into the global array */
 } Family;
 
-
 static int read_families(const char *path, Family **out){
-    FILE *fp = fopen(path, "rb");
-    if(!fp){ perror(path); exit(2); }
-    fseek(fp, 0, SEEK_END); long sz = ftell(fp); fseek(fp, 0, SEEK_SET);
-    buf = malloc(sz + 1);
-    if(fread(buf, 1, sz, fp) != (size_t)sz){ fprintf(stderr, "read error\n"); exit(2); }
-    buf[sz] = 0; fclose(fp); cur = buf;
+    load(path);
 
     expect("windup-problems"); geti(); int np = geti(); /* header: windup-problems 1 548 */
     Prob *all = calloc(np, sizeof(Prob));

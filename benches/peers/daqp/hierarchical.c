@@ -41,14 +41,8 @@ typedef struct {
     Tick *tk; /* 1 + nticks: [0] = again tick, [1..] = drift ticks */
 } Case;
 
-
 static int read_cases(const char *path, Case **out){
-    FILE *fp = fopen(path, "rb");
-    if(!fp){ perror(path); exit(2); }
-    fseek(fp, 0, SEEK_END); long sz = ftell(fp); fseek(fp, 0, SEEK_SET);
-    buf = malloc(sz + 1);
-    if(fread(buf, 1, sz, fp) != (size_t)sz){ fprintf(stderr, "read error\n"); exit(2); }
-    buf[sz] = 0; fclose(fp); cur = buf;
+    load(path);
 
     tok(); geti(); int ncases = geti(); /* header: windup-prioritized 1 3 */
     Case *cs = calloc(ncases, sizeof(Case));

@@ -12,6 +12,16 @@
 
 static char *buf, *cur;
 
+/* The whole file into `buf`, the tokens read from its start. */
+static void load(const char *path){
+    FILE *fp = fopen(path, "rb");
+    if(!fp){ perror(path); exit(2); }
+    fseek(fp, 0, SEEK_END); long sz = ftell(fp); fseek(fp, 0, SEEK_SET);
+    buf = malloc(sz + 1);
+    if(fread(buf, 1, sz, fp) != (size_t)sz){ fprintf(stderr, "read error\n"); exit(2); }
+    buf[sz] = 0; fclose(fp); cur = buf;
+}
+
 static char *tok(void){
     while(*cur == ' ' || *cur == '\n' || *cur == '\t' || *cur == '\r') cur++;
     if(!*cur) return NULL;
