@@ -92,10 +92,26 @@ def test_quad_motor_loss_reduced_attitude_stays_up_spinning_and_returns(quad_red
     assert m["commands_in_range"] and m["commands_in_slew"]
 
 
-@pytest.mark.xfail(strict=True, reason="not met: the vehicle drops about 1.8 m while it spins up "
-                   "after the loss (see docs/closed-loop.md)")
+@pytest.mark.xfail(strict=True, reason="not met for a front rotor: the vehicle drops 0.68 m while it "
+                   "spins up after the loss (see docs/closed-loop.md)")
 def test_quad_motor_loss_reduced_attitude_holds_altitude(quad_reduced_attitude):
     assert quad_reduced_attitude[1]["max_altitude_error_m"] < 0.5
+
+
+@pytest.mark.parametrize("dead", [1, 3])
+def test_quad_rear_motor_loss_reduced_attitude_holds_altitude(dead):
+    # A rear rotor lost (the Iris's rear arms are shorter): the altitude target holds.
+    run = fly("iris_quad_x", "reduced-attitude", duration=FAIL + 10.0, fail_time=FAIL, dead=dead)
+    m = metrics(run)
+    assert m["status"] == "ok" and run.t[-1] >= FAIL + 10.0 - 1e-9
+    assert m["max_altitude_error_m"] < 0.5
+    assert abs(m["mean_yaw_rate_rad_s"]) > 5.0
+    assert m["commands_in_range"] and m["commands_in_slew"]
+
+
+def test_fly_refuses_a_motor_the_vehicle_does_not_have():
+    with pytest.raises(ValueError, match="motor 4 does not exist"):
+        fly("iris_quad_x", "reduced-attitude", duration=0.1, fail_time=0.05, dead=4)
 
 
 def test_cli_writes_state_csv_and_summary(tmp_path):

@@ -1,4 +1,5 @@
-"""``python -m windup.mujoco RUN --out DIR [--allocator NAME]``: one closed-loop run on MuJoCo.
+"""``python -m windup.mujoco RUN --out DIR [--allocator NAME] [--motor K]``: one closed-loop run on
+MuJoCo (``--motor``: which motor of a vehicle dies, PX4's order; 0 by default).
 
 Writes DIR/<case>.csv (the engine's state every step; vehicles: t, x, y, z, qw, qx, qy, qz, then
 each motor's command; the Panda: t, tool_x, tool_y, tool_z, q1..q7, dq1..dq7), DIR/summary.json
@@ -80,7 +81,7 @@ def run_arm(name: str, out: Path, allocator: str | None = None, duration: float 
     return summary
 
 
-def run(name: str, out: Path, allocator: str | None = None, duration: float | None = None) -> dict:
+def run(name: str, out: Path, allocator: str | None = None, duration: float | None = None, motor: int = 0) -> dict:
     if name in arm.TASKS:
         return run_arm(name, out, allocator, duration)
     vehicle, cases, full, fail = RUNS[name]
@@ -91,7 +92,7 @@ def run(name: str, out: Path, allocator: str | None = None, duration: float | No
     out.mkdir(parents=True, exist_ok=True)
     runs, figures = [], []
     for case in cases:
-        r = mr.fly(vehicle, case, duration=duration or full, fail_time=fail)
+        r = mr.fly(vehicle, case, duration=duration or full, fail_time=fail, dead=motor)
         write_csv(r, out / f"{case}.csv")
         runs.append(r)
         figures.append(mr.metrics(r))
@@ -108,9 +109,11 @@ def run(name: str, out: Path, allocator: str | None = None, duration: float | No
             "slew_N_per_s": first.slew,
             "dead_motor_box": [0.0, 0.0],
         },
-        "levels": {"prioritized": "[roll, pitch] > [thrust] > [yaw]"},
+        "levels": {"prioritized": "[roll, pitch] > [thrust] > [yaw]",
+                   "reduced-attitude": "[torque across the primary axis, thrust] > [torque along it]"},
         "cases": figures,
-        "command": f"python -m windup.mujoco {name} --out {out}" + (f" --allocator {allocator}" if allocator else ""),
+        "command": f"python -m windup.mujoco {name} --out {out}" + (f" --allocator {allocator}" if allocator else "")
+        + (f" --motor {motor}" if motor else ""),
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     figure(name, runs, out / f"{name}.png")
@@ -123,8 +126,14 @@ def main(argv=None) -> None:
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--allocator", help="one case: " + ", ".join(mr.CASES) + " (vehicles); " + ", ".join(arm.CASES) + " (the Panda)")
     p.add_argument("--duration", type=float, help="seconds (default: the run's)")
+    p.add_argument("--motor", type=int, default=0, help="the motor that dies (vehicles; PX4's order; default 0)")
     a = p.parse_args(argv)
-    summary = run(a.run, a.out, a.allocator, a.duration)
+    if a.run in arm.TASKS and a.motor:
+        p.error("--motor is for the vehicle runs")
+    try:
+        summary = run(a.run, a.out, a.allocator, a.duration, a.motor)
+    except ValueError as e:  # a motor the vehicle does not have
+        p.error(str(e))
     if a.run in arm.TASKS:
         for c in summary["cases"]:
             print(f"{c['case']:8s} max distance from the line {c['max_distance_to_line_m'] * 1e3:7.3f} mm  "

@@ -9,7 +9,7 @@ allocator's report.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Optional
 
 import mujoco
@@ -37,6 +37,9 @@ class Gains:
     attitude: np.ndarray = field(default_factory=lambda: np.array([225.0, 225.0, 25.0]))  # 15, 15, 5 rad/s
     rate: np.ndarray = field(default_factory=lambda: np.array([24.0, 24.0, 8.0]))  # ζ = 0.8
     max_tilt: float = np.radians(30.0)
+    #: k_x and k_v along z when they differ from the horizontal ones (None: the same).
+    vertical_position: Optional[float] = None
+    vertical_velocity: Optional[float] = None
 
 
 def _vee(m: np.ndarray) -> np.ndarray:
@@ -50,8 +53,14 @@ def _rotation(quat: np.ndarray) -> np.ndarray:
 
 
 def force_setpoint(x, v, x_d, mass, gains: Gains, g=9.81) -> np.ndarray:
-    """Lee's F_d = −k_x e_x − k_v e_v + m g e3 (z up), its tilt capped at ``max_tilt``."""
-    f = mass * (-gains.position * (x - x_d) - gains.velocity * v + g * E3)
+    """Lee's F_d = −k_x e_x − k_v e_v + m g e3 (z up; m, s, N), its tilt capped at ``max_tilt``."""
+    kx = np.full(3, gains.position)
+    kv = np.full(3, gains.velocity)
+    if gains.vertical_position is not None:
+        kx[2] = gains.vertical_position
+    if gains.vertical_velocity is not None:
+        kv[2] = gains.vertical_velocity
+    f = mass * (-kx * (x - x_d) - kv * v + g * E3)
     horizontal = np.hypot(f[0], f[1])
     cap = f[2] * np.tan(gains.max_tilt)
     if horizontal > cap > 0.0:
@@ -71,11 +80,12 @@ def se3_wrench(R, omega, f_d, yaw_d, inertia, gains: Gains) -> np.ndarray:
     return np.array([*moment, f_d @ R[:, 2]])
 
 
-def _drag_torque(rotors: Rotors, omega: np.ndarray, f: np.ndarray, kf: float, drag: float) -> np.ndarray:
+def _drag_torque(xy: np.ndarray, omega: np.ndarray, f: np.ndarray, kf: float, drag: float) -> np.ndarray:
     """The Gazebo rotor drag's torque about the CoM (body frame) from rotation alone: each rotor
-    at (x, y, 0) moving at Ω × r across its axis pushes back with −|ω_rotor|·c·v⊥."""
+    at (x, y, 0) (rows of ``xy``) moving at Ω × r across its axis pushes back with
+    −|ω_rotor|·c·v⊥."""
     tau = np.zeros(3)
-    for k, (x, y) in enumerate(_rotor_positions(rotors)):
+    for k, (x, y) in enumerate(xy):
         r = np.array([x, y, 0.0])
         vel = np.cross(omega, r)
         vel[2] = 0.0
@@ -85,70 +95,74 @@ def _drag_torque(rotors: Rotors, omega: np.ndarray, f: np.ndarray, kf: float, dr
 
 @dataclass
 class ReducedAttitude:
-    """Mueller and D'Andrea's (ICRA 2014) reduced-attitude controller for a quad that has lost
-    a rotor: an LQR on the dynamics linearised at the relaxed hover (spinning at ω̄ about the
-    body-fixed axis n̄, thrusts f̄). The state is the body rate across n̄ (p, q along e1, e2) and
-    the desired thrust direction seen from the body, ñ = Rᵀ n_d, across n̄ (ñ·e1, ñ·e2); the
-    spin about n̄ is left free (yaw given up). The inputs are the roll and pitch torques, the
-    thrust held: the three live rotors carry (τx, τy, thrust), and yaw gets what is left.
-    ``gain`` is K (2 × 4), u = −K x; ``hover_torque`` and ``steady_yaw`` the relaxed hover's
-    roll, pitch and yaw torques (N m)."""
+    """Reduced-attitude control of a quad that has lost a rotor, after Mueller and D'Andrea (ICRA
+    2014): a body-fixed axis a is steered along the desired force F_d and the spin about it is
+    given up. At their relaxed hover a is n̄, the body spins at ω̄ about it, and the gyroscopic
+    torque ω̄²·n̄ × Jn̄ balances what the three rotors cannot cancel; without spin no such balance
+    exists, so a moves from body z to n̄ as the measured spin r = Ω·n̄ builds up,
+    a ∝ (1 − s)·e3 + s·n̄ with s = clip(r / ω̄, 0, 1)^``schedule``.
+
+    The law is a dynamic inversion, so it holds at every spin rate, not only about one point:
+    the rate across a that turns a toward ñ = Rᵀ F_d/|F_d| is Ω_d = k_a·(a × ñ); the angular
+    acceleration across a is α = k_Ω·(Ω_d − Ω⊥) + Ω̇_d (with ñ's turn in the body frame, −Ω × ñ),
+    and the torque τ = Jα + Ω × JΩ − τ_drag(Ω, f), the rotor drag's torque at the thrusts f the
+    motors are estimated to give. The rows the allocator gets are the torque across a (two), the
+    torque along a and the thrust; [across a, thrust] > [along a]: with three rotors the first
+    level fixes every thrust, so the spin gets what is left."""
 
     axis: np.ndarray
     spin: float
-    thrusts: np.ndarray
-    e1: np.ndarray
-    e2: np.ndarray
-    gain: np.ndarray
-    hover_torque: np.ndarray
-    steady_yaw: float
+    inertia: np.ndarray
+    xy: np.ndarray
+    kf: float
+    drag: float
+    attitude: float = 8.0  # k_a, 1/s
+    rate: float = 20.0  # k_Ω, 1/s
+    schedule: float = 0.25
+
+    #: The levels of the rows `wrench` returns (across a ×2, along a, thrust).
+    LEVELS = [[0, 1, 3], [2]]
+
+    @staticmethod
+    def position_gains(gains: Gains) -> Gains:
+        """The position loop after the loss: the altitude first. Tilt asked of the thrust
+        direction capped at 5° (the spin-up has no thrust to spare for it) and z stiffer, k_x =
+        16 /s², k_v = 14.4 /s (4 rad/s, ζ = 1.8), to win back what the spin-up loses."""
+        return replace(gains, max_tilt=np.radians(5.0), vertical_position=16.0, vertical_velocity=14.4)
 
     @classmethod
-    def design(cls, rotors: Rotors, inertia, relaxed, dead: int, kf: float, drag: float,
-               weights=(0.3, 0.3, 30.0, 30.0), torque_weight: float = 1.0) -> "ReducedAttitude":
-        """K from the continuous-time Riccati equation; ``weights`` on (p, q, ñ·e1, ñ·e2)
-        (rad/s, rad), ``torque_weight`` on each torque (N m). The linearisation is numerical
-        (central differences of the rigid-body and rotor-drag model)."""
-        from scipy.linalg import solve_continuous_are
+    def design(cls, rotors: Rotors, inertia, relaxed, kf: float, drag: float, **gains) -> "ReducedAttitude":
+        """From the relaxed hover (n̄, ω̄, thrusts) of `relaxed_hover`."""
+        axis, spin, _ = relaxed
+        return cls(axis=np.asarray(axis, dtype=float), spin=float(spin), inertia=np.asarray(inertia, dtype=float),
+                   xy=_rotor_positions(rotors), kf=kf, drag=drag, **gains)
 
-        axis, spin, f_bar = relaxed
-        live = [k for k in range(rotors.n) if k != dead]
-        rows = rotors.rows4()
-        mix = np.linalg.inv(rows[[ROLL, PITCH, THRUST]][:, live])
-        e1 = np.cross([0.0, 1.0, 0.0], axis)
-        e1 /= np.linalg.norm(e1)
-        e2 = np.cross(axis, e1)
+    def primary_axis(self, omega) -> np.ndarray:
+        """a for the measured body rate (rad/s)."""
+        s = np.clip((omega @ self.axis) / self.spin, 0.0, 1.0) ** self.schedule
+        a = (1.0 - s) * E3 + s * self.axis
+        return a / np.linalg.norm(a)
 
-        def rates(x, u):
-            omega = spin * axis + x[0] * e1 + x[1] * e2
-            n = axis + x[2] * e1 + x[3] * e2
-            n /= np.linalg.norm(n)
-            f = f_bar.copy()
-            f[live] += mix @ np.array([u[0], u[1], 0.0])
-            tau = rows[:3] @ f + _drag_torque(rotors, omega, f, kf, drag)
-            w_dot = (tau - np.cross(omega, inertia * omega)) / inertia
-            n_dot = -np.cross(omega, n)
-            return np.array([w_dot @ e1, w_dot @ e2, n_dot @ e1, n_dot @ e2])
-
-        h = 1e-6
-        A = np.column_stack([(rates(h * d, np.zeros(2)) - rates(-h * d, np.zeros(2))) / (2 * h) for d in np.eye(4)])
-        B = np.column_stack([(rates(np.zeros(4), h * d) - rates(np.zeros(4), -h * d)) / (2 * h) for d in np.eye(2)])
-        Qc, Rc = np.diag(weights), torque_weight * np.eye(2)
-        P = solve_continuous_are(A, B, Qc, Rc)
-        gain = np.linalg.solve(Rc, B.T @ P)
-        return cls(axis=axis, spin=spin, thrusts=f_bar, e1=e1, e2=e2, gain=gain,
-                   hover_torque=rows[[ROLL, PITCH]] @ f_bar, steady_yaw=float(rows[YAW] @ f_bar))
-
-    def wrench(self, R, omega, f_d) -> np.ndarray:
-        """(τx, τy, τz, thrust): the relaxed hover's torques plus the LQR's, −K x, as designed
-        (u is the deviation from the hover thrusts' torques); the relaxed hover's yaw torque
-        (the lowest level: with three rotors the levels above fix every thrust, so it is what
-        is left); and the thrust that puts |F_d| along n_d: the rotors push along body z, at
-        ñ_z to n_d."""
+    def wrench(self, R, omega, f_d, thrusts, rows4) -> tuple[np.ndarray, np.ndarray]:
+        """(J, target): the rows (across a, across a, along a, thrust) of the effectiveness
+        ``rows4`` (τx, τy, τz, thrust) and their targets (N m, N); ``thrusts`` the motors'
+        estimated thrusts (N). The thrust puts |F_d| along F_d: the rotors push along body z,
+        at ñ_z to it."""
+        a = self.primary_axis(omega)
         n = R.T @ (f_d / np.linalg.norm(f_d))
-        x = np.array([omega @ self.e1, omega @ self.e2, n @ self.e1, n @ self.e2])
-        torque = self.hover_torque - self.gain @ x
-        return np.array([torque[0], torque[1], self.steady_yaw, np.linalg.norm(f_d) / max(n[2], 0.3)])
+        across = omega - (omega @ a) * a
+        turn = self.attitude * np.cross(a, n)
+        alpha = self.rate * (turn - across) + self.attitude * np.cross(a, -np.cross(omega, n))
+        tau = self.inertia * alpha + np.cross(omega, self.inertia * omega) - self._drag_torque(omega, thrusts)
+        e1 = np.cross([0.0, 1.0, 0.0], a)
+        e1 /= np.linalg.norm(e1)
+        e2 = np.cross(a, e1)
+        basis = np.vstack([e1, e2, a])
+        J = np.vstack([basis @ rows4[:3], rows4[3]])
+        return J, np.array([*(basis @ tau), np.linalg.norm(f_d) / max(n[2], 0.3)])
+
+    def _drag_torque(self, omega, f) -> np.ndarray:
+        return _drag_torque(self.xy, omega, f, self.kf, self.drag)
 
 
 class Motors:
@@ -225,12 +239,15 @@ class Allocation:
             self.allocator = windup.Allocator(np.ones(6), np.ones(rotors.n), "px4-desaturation")
         elif case == "active-set":
             self.allocator = windup.Allocator(Q, R, "active-set")
-        elif case in ("prioritized", "reduced-attitude"):
+        elif case == "prioritized":
             self.allocator = windup.Allocator(Q, R, "prioritized", levels=LEVELS)
+        elif case == "reduced-attitude":
+            self.allocator = windup.Allocator(Q, R, "prioritized", levels=ReducedAttitude.LEVELS)
         else:
             raise ValueError(f"unknown case {case!r}; cases: {CASES}")
 
-    def __call__(self, demand, previous, lower, upper, dead_mask):
+    def __call__(self, demand, previous, lower, upper, dead_mask, J=None):
+        """``J`` replaces the effectiveness's rows (the reduced-attitude rows after the loss)."""
         if self.case == "clip":
             # The healthy mix with the dead motor's column removed, then clipped to the box.
             J = self.J.copy()
@@ -246,7 +263,8 @@ class Allocation:
             a = self.allocator.allocate(self.rotors.rows_px4(), target=wrench,
                                         preferred=np.zeros(self.rotors.n), lower=lo, upper=hi)
             return np.clip(a.command, lower, upper)
-        a = self.allocator.allocate(self.J, target=demand, preferred=previous, lower=lower, upper=upper)
+        J = self.J if J is None else J
+        a = self.allocator.allocate(J, target=demand, preferred=previous, lower=lower, upper=upper)
         return a.command
 
 
@@ -264,13 +282,7 @@ def _steady_residual(p, rotors: Rotors, inertia, mass, g, f, side, kf, drag):
     nz = np.sqrt(max(1.0 - nx * nx - ny * ny, 1e-9))
     axis = np.array([nx, ny, nz])
     omega = spin * axis
-    tau = rotors.rows4()[:3] @ f
-    xy = _rotor_positions(rotors)
-    for k in range(rotors.n):
-        r = np.array([xy[k, 0], xy[k, 1], 0.0])
-        vel = np.cross(omega, r)
-        vel[2] = 0.0
-        tau += np.cross(r, -np.sqrt(max(f[k], 0.0) / kf) * drag * vel)
+    tau = rotors.rows4()[:3] @ f + _drag_torque(_rotor_positions(rotors), omega, f, kf, drag)
     gyro = np.cross(omega, inertia * omega)
     return np.array([*(gyro - tau), f.sum() * nz - mass * g])
 
@@ -335,6 +347,8 @@ def fly(
     model = load(vehicle)
     data = mujoco.MjData(model)
     rotors = rotor_effectiveness(model)
+    if not 0 <= dead < rotors.n:
+        raise ValueError(f"motor {dead} does not exist: {vehicle} has motors 0..{rotors.n - 1}")
     gains = gains or Gains()
     dt = model.opt.timestep
     mass = float(model.body_subtreemass[rotors.body])
@@ -355,6 +369,7 @@ def fly(
     data.qpos[:3] = x_d
     mujoco.mj_forward(model, data)
     motors = Motors(tau_up, tau_down, dt, hover)
+    estimate = Motors(tau_up, tau_down, dt, hover)
     previous = hover.copy()
     steps = int(round(duration / dt))
     n = rotors.n
@@ -370,7 +385,8 @@ def fly(
     reduced = None
     if case == "reduced-attitude":
         relaxed = relaxed_hover(rotors, inertia, mass, dead, kf, drag, g)
-        reduced = ReducedAttitude.design(rotors, inertia, relaxed, dead, kf, drag)
+        reduced = ReducedAttitude.design(rotors, inertia, relaxed, kf, drag)
+        after_loss = ReducedAttitude.position_gains(gains)
     status = "ok"
     last = steps
     for k in range(steps):
@@ -380,16 +396,21 @@ def fly(
         dead_mask[dead] = failed
         R_b = _rotation(data.qpos[3:7])
         x, v, omega = data.qpos[:3], data.qvel[:3], data.qvel[3:6]
-        f_d = force_setpoint(x, v, x_d, mass, gains, g)
+        rows = None
         if reduced is not None and failed:
-            demand = reduced.wrench(R_b, omega, f_d)
+            f_d = force_setpoint(x, v, x_d, mass, after_loss, g)
+            # The controller's estimate of the thrusts is the motor model run on its own
+            # commands (the same lags as the simulated motors).
+            rows, demand = reduced.wrench(R_b, omega, f_d, estimate.thrust, J4)
         else:
+            f_d = force_setpoint(x, v, x_d, mass, gains, g)
             demand = se3_wrench(R_b, omega, f_d, yaw_setpoint, inertia, gains)
         lower = np.maximum(rotors.lower, previous - slew * dt)
         upper = np.minimum(rotors.upper, previous + slew * dt)
         lower[dead_mask] = upper[dead_mask] = 0.0
-        command = alloc(demand, previous, lower, upper, dead_mask)
+        command = alloc(demand, previous, lower, upper, dead_mask, rows)
         thrust = motors.step(command, dead_mask)
+        estimate.step(command, dead_mask)
         data.ctrl[rotors.actuators] = thrust
         force, torque = rotor_drag(model, data, rotors, thrust, kf, drag)
         data.xfrc_applied[rotors.body, :3] = force
