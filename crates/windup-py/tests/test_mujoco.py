@@ -92,8 +92,8 @@ def test_quad_motor_loss_reduced_attitude_stays_up_spinning_and_returns(quad_red
     assert m["commands_in_range"] and m["commands_in_slew"]
 
 
-@pytest.mark.xfail(strict=True, reason="not met for a front rotor: the vehicle drops 0.68 m while it "
-                   "spins up after the loss (see docs/closed-loop.md)")
+@pytest.mark.xfail(strict=True, reason="not met for a front rotor: the vehicle drops about 0.7 m while "
+                   "it spins up after the loss (see docs/closed-loop.md)")
 def test_quad_motor_loss_reduced_attitude_holds_altitude(quad_reduced_attitude):
     assert quad_reduced_attitude[1]["max_altitude_error_m"] < 0.5
 
@@ -112,6 +112,17 @@ def test_quad_rear_motor_loss_reduced_attitude_holds_altitude(dead):
 def test_fly_refuses_a_motor_the_vehicle_does_not_have():
     with pytest.raises(ValueError, match="motor 4 does not exist"):
         fly("iris_quad_x", "reduced-attitude", duration=0.1, fail_time=0.05, dead=4)
+
+
+def test_cli_motor_picks_the_motor_that_dies(tmp_path):
+    # The run's loss is at 2 s: 0.2 s past it, motor 1's commands are zero, the side rotors' (2, 3) not.
+    summary = cli.run("quad-motor-loss", tmp_path, allocator="reduced-attitude", duration=2.2, motor=1)
+    assert summary["failure"]["motor"] == 1 and summary["command"].endswith("--motor 1")
+    rows = np.loadtxt(tmp_path / "reduced-attitude.csv", delimiter=",", skiprows=1)
+    after = rows[rows[:, 0] > 2.0 + 1e-9]
+    assert len(after) > 0 and np.all(after[:, 9] == 0.0) and np.all(after[:, 10:12] > 0.0)
+    with pytest.raises(SystemExit, match="no motor 4"):
+        cli.run("quad-motor-loss", tmp_path, allocator="reduced-attitude", duration=0.1, motor=4)
 
 
 def test_cli_writes_state_csv_and_summary(tmp_path):

@@ -89,6 +89,9 @@ def run(name: str, out: Path, allocator: str | None = None, duration: float | No
         if allocator not in cases:
             raise SystemExit(f"{name}: no case {allocator!r}; cases: {cases}")
         cases = [allocator]
+    motors = mr.rotor_effectiveness(mr.load(vehicle)).n
+    if not 0 <= motor < motors:
+        raise SystemExit(f"{name}: no motor {motor}; {vehicle} has motors 0..{motors - 1}")
     out.mkdir(parents=True, exist_ok=True)
     runs, figures = [], []
     for case in cases:
@@ -110,7 +113,8 @@ def run(name: str, out: Path, allocator: str | None = None, duration: float | No
             "dead_motor_box": [0.0, 0.0],
         },
         "levels": {"prioritized": "[roll, pitch] > [thrust] > [yaw]",
-                   "reduced-attitude": "[torque across the primary axis, thrust] > [torque along it]"},
+                   "reduced-attitude": "as prioritized until the loss, then [torque across the primary axis, "
+                                       "thrust] > [torque along it]"},
         "cases": figures,
         "command": f"python -m windup.mujoco {name} --out {out}" + (f" --allocator {allocator}" if allocator else "")
         + (f" --motor {motor}" if motor else ""),
@@ -130,10 +134,7 @@ def main(argv=None) -> None:
     a = p.parse_args(argv)
     if a.run in arm.TASKS and a.motor:
         p.error("--motor is for the vehicle runs")
-    try:
-        summary = run(a.run, a.out, a.allocator, a.duration, a.motor)
-    except ValueError as e:  # a motor the vehicle does not have
-        p.error(str(e))
+    summary = run(a.run, a.out, a.allocator, a.duration, a.motor)
     if a.run in arm.TASKS:
         for c in summary["cases"]:
             print(f"{c['case']:8s} max distance from the line {c['max_distance_to_line_m'] * 1e3:7.3f} mm  "

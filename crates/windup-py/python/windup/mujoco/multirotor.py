@@ -102,13 +102,16 @@ class ReducedAttitude:
     exists, so a moves from body z to n̄ as the measured spin r = Ω·n̄ builds up,
     a ∝ (1 − s)·e3 + s·n̄ with s = clip(r / ω̄, 0, 1)^``schedule``.
 
-    The law is a dynamic inversion, so it holds at every spin rate, not only about one point:
-    the rate across a that turns a toward ñ = Rᵀ F_d/|F_d| is Ω_d = k_a·(a × ñ); the angular
-    acceleration across a is α = k_Ω·(Ω_d − Ω⊥) + Ω̇_d (with ñ's turn in the body frame, −Ω × ñ),
+    The law inverts the rigid-body equations at the measured rate (not a linearisation about
+    one point): the rate across a that turns a toward ñ = Rᵀ F_d/|F_d| is Ω_d = k_a·(a × ñ); the
+    angular acceleration across a is α = k_Ω·(Ω_d − Ω⊥) + k_a·(a × ñ̇) with ñ̇ = −Ω × ñ (ñ's turn
+    in the body frame; a's own drift with the schedule and F_d's change are not fed forward),
     and the torque τ = Jα + Ω × JΩ − τ_drag(Ω, f), the rotor drag's torque at the thrusts f the
     motors are estimated to give. The rows the allocator gets are the torque across a (two), the
     torque along a and the thrust; [across a, thrust] > [along a]: with three rotors the first
-    level fixes every thrust, so the spin gets what is left."""
+    level fixes every thrust, so the spin gets what is left. (What the along-a row misses turns
+    partly into acceleration across a, J not being isotropic; rows of acceleration, J⁻¹ applied,
+    were measured to fly the same.)"""
 
     axis: np.ndarray
     spin: float
@@ -242,7 +245,9 @@ class Allocation:
         elif case == "prioritized":
             self.allocator = windup.Allocator(Q, R, "prioritized", levels=LEVELS)
         elif case == "reduced-attitude":
-            self.allocator = windup.Allocator(Q, R, "prioritized", levels=ReducedAttitude.LEVELS)
+            # The prioritised case's allocator until the loss, then one on the reduced rows.
+            self.allocator = windup.Allocator(Q, R, "prioritized", levels=LEVELS)
+            self.after_loss = windup.Allocator(Q, R, "prioritized", levels=ReducedAttitude.LEVELS)
         else:
             raise ValueError(f"unknown case {case!r}; cases: {CASES}")
 
@@ -263,8 +268,9 @@ class Allocation:
             a = self.allocator.allocate(self.rotors.rows_px4(), target=wrench,
                                         preferred=np.zeros(self.rotors.n), lower=lo, upper=hi)
             return np.clip(a.command, lower, upper)
+        allocator = self.allocator if J is None else self.after_loss
         J = self.J if J is None else J
-        a = self.allocator.allocate(J, target=demand, preferred=previous, lower=lower, upper=upper)
+        a = allocator.allocate(J, target=demand, preferred=previous, lower=lower, upper=upper)
         return a.command
 
 
@@ -399,8 +405,8 @@ def fly(
         rows = None
         if reduced is not None and failed:
             f_d = force_setpoint(x, v, x_d, mass, after_loss, g)
-            # The controller's estimate of the thrusts is the motor model run on its own
-            # commands (the same lags as the simulated motors).
+            # The controller's estimate of the thrusts: the motor model run on its own commands.
+            # It is the simulated motors' own model, so here the estimate is exact.
             rows, demand = reduced.wrench(R_b, omega, f_d, estimate.thrust, J4)
         else:
             f_d = force_setpoint(x, v, x_d, mass, gains, g)
