@@ -53,7 +53,10 @@ def _rotation(quat: np.ndarray) -> np.ndarray:
 
 
 def force_setpoint(x, v, x_d, mass, gains: Gains, g=9.81) -> np.ndarray:
-    """Lee's F_d = −k_x e_x − k_v e_v + m g e3 (z up; m, s, N), its tilt capped at ``max_tilt``."""
+    """Lee's F_d = −k_x e_x − k_v e_v + m g e3 (z up; m, s, N), its tilt capped at ``max_tilt``.
+    Its vertical part is kept at a tenth of the weight or more: the rotors cannot push down, and
+    the direction the attitude law steers toward must stay above the horizon for the cap to
+    hold."""
     kx = np.full(3, gains.position)
     kv = np.full(3, gains.velocity)
     if gains.vertical_position is not None:
@@ -61,9 +64,10 @@ def force_setpoint(x, v, x_d, mass, gains: Gains, g=9.81) -> np.ndarray:
     if gains.vertical_velocity is not None:
         kv[2] = gains.vertical_velocity
     f = mass * (-kx * (x - x_d) - kv * v + g * E3)
+    f[2] = max(f[2], 0.1 * mass * g)
     horizontal = np.hypot(f[0], f[1])
     cap = f[2] * np.tan(gains.max_tilt)
-    if horizontal > cap > 0.0:
+    if horizontal > cap:
         f[:2] *= cap / horizontal
     return f
 
