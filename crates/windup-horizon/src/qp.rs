@@ -285,12 +285,17 @@ where
     /// The row of id `id`, or `None` when it does not exist in this problem (a difference row at
     /// tick 0, an unconfigured limit, an infinite side, a row switched off).
     fn row(&self, id: usize) -> Option<Row> {
-        let upper = id % 2 == 1;
         let rest = id / 2;
-        let kind = rest % KINDS;
         let ti = rest / KINDS;
-        let (t, i) = (ti / self.n, ti % self.n);
-        if t >= self.h || self.off[rest] {
+        self.row_at(ti / self.n, ti % self.n, rest % KINDS, id % 2 == 1)
+    }
+
+    /// The row of actuator i at tick t of `kind`, its upper side or its lower: [`BandedQp::row`]
+    /// without decoding an id (id = ((t·n + i)·KINDS + kind)·2 + upper).
+    #[inline]
+    fn row_at(&self, t: usize, i: usize, kind: usize, upper: bool) -> Option<Row> {
+        let ti = t * self.n + i;
+        if t >= self.h || self.off[ti * KINDS + kind] {
             return None;
         }
         let (ticks, coef, len, lo, hi) = match kind {
@@ -377,7 +382,8 @@ where
     }
 
     /// Solve from the projected start ([`BandedQp::project`]), with the rows of `warm` (ids from
-    /// [`BandedQp::shifted_working_set`]) that are active at the start as the first working set.
+    /// [`BandedQp::shifted_working_set`]) that are active at the start as the first working set;
+    /// with no warm rows (a cold solve), every row active at the start.
     ///
     /// Each H_t is factored (Cholesky); a row that depends on the working set's rows is set aside
     /// (the rank rule below) and checked at the end; the method ends, by the standard argument,
@@ -403,10 +409,14 @@ where
             self.in_work[id] = false;
         }
         let mut outcome = QpOutcome::default();
-        for &id in warm {
+        // A cold solve (no warm rows) starts from every row the projected start meets: the
+        // projection's clamps are most of the answer's working set, which would otherwise enter
+        // one iteration each.
+        let every_row = 0..if warm.is_empty() { vars * KINDS * 2 } else { 0 };
+        for id in warm.iter().copied().chain(every_row) {
             if let Some(row) = self.row(id) {
                 if !self.in_work[id] && (row.dot(n, &self.x) - row.bound).abs() <= 1e-12 * (1.0 + row.bound.abs()) {
-                    // Both sides of a collapsed box, a rate row between two held values: a warm
+                    // Both sides of a collapsed box, a rate row between two held values: a
                     // row that depends on the rows already taken is left out.
                     if self.depends(&row) {
                         continue;
@@ -433,19 +443,31 @@ where
             let size = self.x[..vars].iter().fold(1.0f64, |m, v| m.max(v.abs()));
             // A step of round-off size is no step: its ratio test would block on noise.
             if scale > 1e-14 * size {
-                for id in 0..vars * KINDS * 2 {
-                    if self.in_work[id] || self.skip[id] {
-                        continue;
-                    }
-                    let Some(row) = self.row(id) else { continue };
-                    let rp = row.dot(n, &self.p);
-                    if rp <= 1e-14 * scale {
-                        continue;
-                    }
-                    let slack = (row.bound - row.dot(n, &self.x)).max(0.0);
-                    if slack < alpha * rp {
-                        alpha = slack / rp;
-                        block = Some(id);
+                // Rows in id order (the lowest id wins a tie), each built from its tick and
+                // actuator rather than decoded from its id.
+                let mut id = 0;
+                for t in 0..h {
+                    for i in 0..n {
+                        for kind in 0..KINDS {
+                            for upper in [false, true] {
+                                id += 1;
+                                if self.in_work[id - 1] || self.skip[id - 1] {
+                                    continue;
+                                }
+                                let Some(row) = self.row_at(t, i, kind, upper) else {
+                                    continue;
+                                };
+                                let rp = row.dot(n, &self.p);
+                                if rp <= 1e-14 * scale {
+                                    continue;
+                                }
+                                let slack = (row.bound - row.dot(n, &self.x)).max(0.0);
+                                if slack < alpha * rp {
+                                    alpha = slack / rp;
+                                    block = Some(id - 1);
+                                }
+                            }
+                        }
                     }
                 }
             }
@@ -539,32 +561,63 @@ where
 
     /// Whether `row` depends on the rows of W of its actuator (see "The rank rule" on
     /// [`BandedQp::solve`]): Gram–Schmidt, twice, over those rows as vectors over the ticks.
+    /// Only the rows linked to `row` through overlapping ticks take part, over the window of
+    /// ticks they span: the others have no tick in it, so their products with it are exact
+    /// zeros and leaving them out changes no bit of the decision.
     fn depends(&mut self, row: &Row) -> bool {
-        let (n, h) = (self.n, self.h);
+        let (first, last) = (row.ticks[0], row.ticks[row.len - 1]);
+        let (mut a, mut b) = (first, last);
+        loop {
+            let before = (a, b);
+            for &id in &self.work {
+                let (i, lo, hi) = self.span(id);
+                if i == row.i && lo <= b && hi >= a {
+                    (a, b) = (a.min(lo), b.max(hi));
+                }
+            }
+            if (a, b) == before {
+                break;
+            }
+        }
+        let len = b - a + 1;
         let dense = |r: &Row, v: &mut [f64]| {
-            v[..h].fill(0.0);
+            v[..len].fill(0.0);
             for e in 0..r.len {
-                v[r.ticks[e]] += r.coef[e];
+                v[r.ticks[e] - a] += r.coef[e];
             }
         };
         let mut basis = 0;
         for &id in &self.work {
-            let Some(w) = self.row(id) else { continue };
-            if w.i != row.i || basis == h {
+            let (i, lo, hi) = self.span(id);
+            if i != row.i || lo > b || hi < a || basis == len {
                 continue;
             }
-            let (done, next) = self.chain.split_at_mut(basis * h);
-            let v = &mut next[..h];
+            let Some(w) = self.row(id) else { continue };
+            let (done, next) = self.chain.split_at_mut(basis * len);
+            let v = &mut next[..len];
             dense(&w, v);
-            if orthogonalize(v, done, h) > RANK_TOLERANCE {
+            if orthogonalize(v, done, len) > RANK_TOLERANCE {
                 basis += 1;
             }
         }
-        let (done, next) = self.chain.split_at_mut(basis * h);
-        let v = &mut next[..h];
+        let (done, next) = self.chain.split_at_mut(basis * len);
+        let v = &mut next[..len];
         dense(row, v);
-        let _ = n;
-        orthogonalize(v, done, h) <= RANK_TOLERANCE
+        orthogonalize(v, done, len) <= RANK_TOLERANCE
+    }
+
+    /// A row id's actuator and the first and last tick it touches (tick 0's acceleration row
+    /// reaches back to the applied command, a constant).
+    fn span(&self, id: usize) -> (usize, usize, usize) {
+        let rest = id / 2;
+        let ti = rest / KINDS;
+        let (t, i) = (ti / self.n, ti % self.n);
+        let back = match rest % KINDS {
+            BOX => 0,
+            RATE => 1,
+            _ => 2,
+        };
+        (i, t.saturating_sub(back), t)
     }
 
     /// The final working set (row ids) with the multipliers λ ≥ 0 of its rows, in order.

@@ -1,0 +1,57 @@
+//! A cold solve starts from the rows its projected start meets, not from an empty working set.
+
+use nalgebra::Const;
+use windup_horizon::BandedQp;
+
+/// Two actuators over 12 ticks, H_t = I, targets that jump by ±0.8 every tick (far past the
+/// rate step 0.1) and sit partly outside the box ±1: most box and rate rows end active.
+fn jumping() -> BandedQp<Const<2>> {
+    let h = 12;
+    let mut qp = BandedQp::new(Const::<2>, h, false).unwrap();
+    qp.set_horizon(h);
+    qp.rate_step_mut().fill(0.1);
+    qp.before_mut().fill(0.0);
+    let mut guess = Vec::new();
+    for t in 0..h {
+        let target = [if t % 2 == 0 { 1.4 } else { -0.6 }, if t % 3 == 0 { -1.5 } else { 0.7 }];
+        let hm = qp.hessian_mut(t);
+        hm.fill_with_identity();
+        let g = qp.gradient_mut(t);
+        g[0] = -target[0];
+        g[1] = -target[1];
+        let (lo, hi) = qp.box_mut(t);
+        lo.fill(-1.0);
+        hi.fill(1.0);
+        guess.extend(target.iter().map(|v| v.clamp(-1.0, 1.0)));
+    }
+    qp.project(&guess);
+    qp
+}
+
+#[test]
+fn a_cold_solve_takes_fewer_iterations_than_the_rows_it_ends_with() {
+    // From an empty working set each iteration adds at most one row, so it would take at
+    // least as many iterations as rows end active.
+    let mut qp = jumping();
+    let outcome = qp.solve(&[]).unwrap();
+    assert!(outcome.converged, "{outcome:?}");
+    assert!(outcome.active >= 12, "{outcome:?}");
+    assert!(outcome.iterations < outcome.active, "{outcome:?}");
+}
+
+#[test]
+fn the_cold_answer_is_the_warm_one() {
+    // The same problem warm-started from the cold answer's own working set: one iteration,
+    // the same plan.
+    let mut cold = jumping();
+    cold.solve(&[]).unwrap();
+    let (work, _) = cold.working_set();
+    let work = work.to_vec();
+    let mut warm = jumping();
+    warm.project(cold.solution());
+    let outcome = warm.solve(&work).unwrap();
+    assert!(outcome.converged && outcome.iterations == 1, "{outcome:?}");
+    for (a, b) in cold.solution().iter().zip(warm.solution()) {
+        assert!((a - b).abs() <= 1e-12, "{a} vs {b}");
+    }
+}
