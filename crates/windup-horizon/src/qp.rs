@@ -294,28 +294,7 @@ where
     /// without decoding an id (id = ((t·n + i)·KINDS + kind)·2 + upper).
     #[inline]
     fn row_at(&self, t: usize, i: usize, kind: usize, upper: bool) -> Option<Row> {
-        let ti = t * self.n + i;
-        if t >= self.h || self.off[ti * KINDS + kind] {
-            return None;
-        }
-        let (ticks, coef, len, lo, hi) = match kind {
-            BOX => ([t, 0, 0], [1.0, 0.0, 0.0], 1, self.lo[ti], self.hi[ti]),
-            RATE if t >= 1 => {
-                let r = self.rate_step[i];
-                ([t - 1, t, 0], [-1.0, 1.0, 0.0], 2, -r, r)
-            }
-            ACCEL if t >= 1 => {
-                let a = self.accel_step.as_ref()?[i];
-                if t == 1 {
-                    // u_1 − 2u_0 + p: the applied command p is a constant.
-                    let p = self.before[i];
-                    ([0, 1, 0], [-2.0, 1.0, 0.0], 2, -a - p, a - p)
-                } else {
-                    ([t - 2, t - 1, t], [1.0, -2.0, 1.0], 3, -a, a)
-                }
-            }
-            _ => return None,
-        };
+        let (ticks, coef, len, lo, hi) = self.pair(t, i, kind)?;
         let bound = if upper { hi } else { -lo };
         if !bound.is_finite() {
             return None;
@@ -333,6 +312,35 @@ where
             }
         }
         Some(row)
+    }
+
+    /// Both sides of the rows of actuator i at tick t of `kind`, as lo ≤ coef·u ≤ hi over `ticks`
+    /// (`len` of them); `None` when the pair does not exist in this problem.
+    #[inline]
+    #[allow(clippy::type_complexity)]
+    fn pair(&self, t: usize, i: usize, kind: usize) -> Option<([usize; 3], [f64; 3], usize, f64, f64)> {
+        let ti = t * self.n + i;
+        if t >= self.h || self.off[ti * KINDS + kind] {
+            return None;
+        }
+        match kind {
+            BOX => Some(([t, 0, 0], [1.0, 0.0, 0.0], 1, self.lo[ti], self.hi[ti])),
+            RATE if t >= 1 => {
+                let r = self.rate_step[i];
+                Some(([t - 1, t, 0], [-1.0, 1.0, 0.0], 2, -r, r))
+            }
+            ACCEL if t >= 1 => {
+                let a = self.accel_step.as_ref()?[i];
+                if t == 1 {
+                    // u_1 − 2u_0 + p: the applied command p is a constant.
+                    let p = self.before[i];
+                    Some(([0, 1, 0], [-2.0, 1.0, 0.0], 2, -a - p, a - p))
+                } else {
+                    Some(([t - 2, t - 1, t], [1.0, -2.0, 1.0], 3, -a, a))
+                }
+            }
+            _ => None,
+        }
     }
 
     /// The last tick a row id touches (its sort key).
@@ -443,29 +451,30 @@ where
             let size = self.x[..vars].iter().fold(1.0f64, |m, v| m.max(v.abs()));
             // A step of round-off size is no step: its ratio test would block on noise.
             if scale > 1e-14 * size {
-                // Rows in id order (the lowest id wins a tie), each built from its tick and
-                // actuator rather than decoded from its id.
-                let mut id = 0;
+                // Rows in id order (the lowest id wins a tie), by pairs: the two sides of a pair
+                // move by ±(coef·p), so at most one of them can block.
+                let mut base = 0;
                 for t in 0..h {
                     for i in 0..n {
                         for kind in 0..KINDS {
-                            for upper in [false, true] {
-                                id += 1;
-                                if self.in_work[id - 1] || self.skip[id - 1] {
-                                    continue;
-                                }
-                                let Some(row) = self.row_at(t, i, kind, upper) else {
-                                    continue;
-                                };
-                                let rp = row.dot(n, &self.p);
-                                if rp <= 1e-14 * scale {
-                                    continue;
-                                }
-                                let slack = (row.bound - row.dot(n, &self.x)).max(0.0);
-                                if slack < alpha * rp {
-                                    alpha = slack / rp;
-                                    block = Some(id - 1);
-                                }
+                            base += 2;
+                            let Some((ticks, coef, len, lo, hi)) = self.pair(t, i, kind) else {
+                                continue;
+                            };
+                            let along = |v: &[f64]| (0..len).map(|e| coef[e] * v[ticks[e] * n + i]).sum::<f64>();
+                            let d = along(&self.p);
+                            let (id, rp, bound, sign) = if d > 0.0 {
+                                (base - 1, d, hi, 1.0)
+                            } else {
+                                (base - 2, -d, -lo, -1.0)
+                            };
+                            if rp <= 1e-14 * scale || !bound.is_finite() || self.in_work[id] || self.skip[id] {
+                                continue;
+                            }
+                            let slack = (bound - sign * along(&self.x)).max(0.0);
+                            if slack < alpha * rp {
+                                alpha = slack / rp;
+                                block = Some(id);
                             }
                         }
                     }
@@ -565,11 +574,16 @@ where
     /// ticks they span: the others have no tick in it, so their products with it are exact
     /// zeros and leaving them out changes no bit of the decision.
     fn depends(&mut self, row: &Row) -> bool {
-        let (first, last) = (row.ticks[0], row.ticks[row.len - 1]);
-        let (mut a, mut b) = (first, last);
+        let (mut a, mut b) = (row.ticks[0], row.ticks[row.len - 1]);
+        // W is sorted by each row's last tick, and a row reaches back at most two ticks: the
+        // rows that can overlap ticks a..=b end in a..=b + 2.
+        let within = |work: &[usize], a: usize, b: usize, tick_of: &dyn Fn(usize) -> usize| {
+            work.partition_point(|&w| tick_of(w) < a)..work.partition_point(|&w| tick_of(w) <= b + 2)
+        };
+        let tick_of = |id: usize| self.tick_of(id);
         loop {
             let before = (a, b);
-            for &id in &self.work {
+            for &id in &self.work[within(&self.work, a, b, &tick_of)] {
                 let (i, lo, hi) = self.span(id);
                 if i == row.i && lo <= b && hi >= a {
                     (a, b) = (a.min(lo), b.max(hi));
@@ -579,6 +593,7 @@ where
                 break;
             }
         }
+        let linked = within(&self.work, a, b, &tick_of);
         let len = b - a + 1;
         let dense = |r: &Row, v: &mut [f64]| {
             v[..len].fill(0.0);
@@ -587,7 +602,8 @@ where
             }
         };
         let mut basis = 0;
-        for &id in &self.work {
+        for k in linked {
+            let id = self.work[k];
             let (i, lo, hi) = self.span(id);
             if i != row.i || lo > b || hi < a || basis == len {
                 continue;
