@@ -93,11 +93,12 @@ where
     h: usize,
     /// H_t per planned tick.
     hess: Vec<OMatrix<f64, N, N>>,
-    /// The Cholesky factor L_t of each H_t (lower triangle), and L_t⁻¹ (lower triangle), whose
-    /// columns' inner products are H_t⁻¹'s entries: C_W·H⁻¹·C_Wᵀ is formed as the Gram matrix
-    /// of L⁻¹·C_Wᵀ, never from an inverse of H.
+    /// The Cholesky factor L_t of each H_t (lower triangle), and H_t⁻¹ as the inner products of
+    /// L_t⁻¹'s columns: C_W·H⁻¹·C_Wᵀ is the Gram matrix of L⁻¹·C_Wᵀ, never formed from an
+    /// inverse of H. (`linv` is L_t⁻¹'s scratch.)
     lfac: Vec<OMatrix<f64, N, N>>,
-    linv: Vec<OMatrix<f64, N, N>>,
+    hinv: Vec<OMatrix<f64, N, N>>,
+    linv: OMatrix<f64, N, N>,
     /// The rows of one actuator over the ticks (scratch of the rank test, h entries each).
     chain: Vec<f64>,
     /// g (flat, tick-major: index t·n + i), and the boxes.
@@ -148,7 +149,8 @@ where
             h: capacity,
             hess: vec![OMatrix::identity_generic(n, n); capacity],
             lfac: vec![OMatrix::identity_generic(n, n); capacity],
-            linv: vec![OMatrix::identity_generic(n, n); capacity],
+            hinv: vec![OMatrix::identity_generic(n, n); capacity],
+            linv: OMatrix::identity_generic(n, n),
             chain: vec![0.0; (capacity + 1) * capacity],
             g: vec![0.0; vars],
             lo: vec![f64::NEG_INFINITY; vars],
@@ -407,8 +409,14 @@ where
         let (n, h) = (self.n, self.h);
         let vars = n * h;
         for t in 0..h {
-            if !cholesky(&self.hess[t], &mut self.lfac[t], &mut self.linv[t]) {
+            if !cholesky(&self.hess[t], &mut self.lfac[t], &mut self.linv) {
                 return Err(TickError::PlanNotPositiveDefinite { tick: t });
+            }
+            let (z, hinv) = (&self.linv, &mut self.hinv[t]);
+            for a in 0..n {
+                for b in 0..n {
+                    hinv[(a, b)] = (a.max(b)..n).map(|k| z[(k, a)] * z[(k, b)]).sum();
+                }
             }
         }
         self.xu[..vars].copy_from_slice(&self.g[..vars]);
@@ -704,17 +712,13 @@ where
         }
     }
 
-    /// Entry (r, s) of C_W H⁻¹ C_Wᵀ for two rows: on a shared tick t, H_t⁻¹'s entry (i, j) is
-    /// the inner product of columns i and j of L_t⁻¹.
+    /// Entry (r, s) of C_W H⁻¹ C_Wᵀ for two rows: on a shared tick t, H_t⁻¹'s entry (i, j).
     fn m_entry(&self, r: &Row, s: &Row) -> f64 {
-        let n = self.n;
         let mut v = 0.0;
         for a in 0..r.len {
             for b in 0..s.len {
                 if r.ticks[a] == s.ticks[b] {
-                    let z = &self.linv[r.ticks[a]];
-                    let hinv: f64 = (r.i.max(s.i)..n).map(|k| z[(k, r.i)] * z[(k, s.i)]).sum();
-                    v += r.coef[a] * s.coef[b] * hinv;
+                    v += r.coef[a] * s.coef[b] * self.hinv[r.ticks[a]][(r.i, s.i)];
                 }
             }
         }
