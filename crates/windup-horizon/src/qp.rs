@@ -23,6 +23,10 @@
 //! row added or dropped at position p refactors only rows ≥ p. The method starts from a feasible
 //! point (the shifted previous plan, projected) and stays feasible, so it never adds a row that
 //! depends on W, and it ends at the exact optimum (x solved from the final W, up to round-off).
+//! A cold solve, with no previous working set, first runs a few primal–dual active-set rounds
+//! (every row's membership decided at once from the multipliers and the violations) to propose
+//! one: changing W one row at a time from a poor start costs as many refactorings as rows
+//! change, which grows with the horizon.
 //! Storage is sized once for the largest horizon: a solve allocates nothing.
 
 use nalgebra::{allocator::Allocator, DefaultAllocator, Dim, OMatrix};
@@ -51,6 +55,9 @@ pub struct QpOutcome {
     /// Rows set aside as dependent on the working set when they would have entered it.
     pub dependent: usize,
 }
+
+/// The most primal–dual rounds a cold solve takes before its primal active set.
+const PRIMAL_DUAL_ROUNDS: usize = 8;
 
 /// Steps of refinement of each equality-constrained solve on W's rows.
 const REFINEMENTS: usize = 2;
@@ -124,6 +131,10 @@ where
     /// Rows found dependent on W (ignored until W loses a row), and their list.
     skip: Vec<bool>,
     skipped: Vec<usize>,
+    /// The next working set of a primal–dual round (row ids, sorted), and the projected start
+    /// the rounds began from.
+    next_work: Vec<usize>,
+    start: Vec<f64>,
     lambda: Vec<f64>,
     y: Vec<f64>,
     /// Envelope Cholesky factor of C_W H⁻¹ C_Wᵀ, row-major with stride `capacity·n`.
@@ -168,6 +179,8 @@ where
             in_work: vec![false; rows],
             skip: vec![false; rows],
             skipped: Vec::with_capacity(rows),
+            next_work: Vec::with_capacity(rows),
+            start: vec![0.0; vars],
             lambda: vec![0.0; vars],
             y: vec![0.0; vars],
             chol: vec![0.0; vars * vars],
@@ -392,8 +405,10 @@ where
     }
 
     /// Solve from the projected start ([`BandedQp::project`]), with the rows of `warm` (ids from
-    /// [`BandedQp::shifted_working_set`]) that are active at the start as the first working set;
-    /// with no warm rows (a cold solve), every row active at the start.
+    /// [`BandedQp::shifted_working_set`]) that are active at the start as the first working set.
+    /// With no warm rows (a cold solve) the first working set is proposed by primal–dual rounds
+    /// (from every row active at the start; see `primal_dual_rounds`): their plan is projected
+    /// and the rows it meets start the primal active set.
     ///
     /// Each H_t is factored (Cholesky); a row that depends on the working set's rows is set aside
     /// (the rank rule below) and checked at the end; the method ends, by the standard argument,
@@ -425,25 +440,28 @@ where
             self.in_work[id] = false;
         }
         let mut outcome = QpOutcome::default();
-        // A cold solve (no warm rows) starts from every row the projected start meets: the
-        // projection's clamps are most of the answer's working set, which would otherwise enter
-        // one iteration each.
-        let every_row = 0..if warm.is_empty() { vars * KINDS * 2 } else { 0 };
-        for id in warm.iter().copied().chain(every_row) {
-            if let Some(row) = self.row(id) {
-                if !self.in_work[id] && (row.dot(n, &self.x) - row.bound).abs() <= 1e-12 * (1.0 + row.bound.abs()) {
-                    // Both sides of a collapsed box, a rate row between two held values: a
-                    // row that depends on the rows already taken is left out.
-                    if self.depends(&row) {
-                        continue;
-                    }
-                    self.in_work[id] = true;
-                    let pos = self.work.partition_point(|&w| w < id);
-                    self.work.insert(pos, id);
-                }
-            }
-        }
+        self.seed(warm);
         self.factor_guarded(0, &mut outcome);
+        // (Not when the projection had to switch rows off: a start from another plan could
+        // switch off others.)
+        if warm.is_empty() && self.rows_off() == 0 && self.primal_dual_rounds(&mut outcome) {
+            // Start again from their plan, made feasible, and the rows it meets; from the first
+            // start if that plan cannot be made feasible with every row on.
+            self.start[..vars].copy_from_slice(&self.x[..vars]);
+            let plan = core::mem::take(&mut self.xeq);
+            self.project(&plan);
+            self.xeq = plan;
+            if self.rows_off() > 0 {
+                let start = core::mem::take(&mut self.start);
+                self.project(&start);
+                self.start = start;
+            }
+            for id in self.work.drain(..) {
+                self.in_work[id] = false;
+            }
+            self.seed(&[]);
+            self.factor_guarded(0, &mut outcome);
+        }
         self.clear_skips();
         // Bland's rule while the steps do not move.
         let mut stalled = false;
@@ -563,6 +581,84 @@ where
         outcome.converged &= outcome.max_violation <= ROW_TOLERANCE;
         self.clear_skips();
         Ok(outcome)
+    }
+
+    /// The first working set: the rows of `warm` active at the start, or with no warm rows (a
+    /// cold solve) every row active at the start (the projection's clamps are most of the
+    /// answer's working set, which would otherwise enter one iteration each). A row that depends
+    /// on the rows already taken (both sides of a collapsed box, a rate row between two held
+    /// values) is left out.
+    fn seed(&mut self, warm: &[usize]) {
+        let (n, vars) = (self.n, self.n * self.h);
+        let every_row = 0..if warm.is_empty() { vars * KINDS * 2 } else { 0 };
+        for id in warm.iter().copied().chain(every_row) {
+            if let Some(row) = self.row(id) {
+                if !self.in_work[id]
+                    && (row.dot(n, &self.x) - row.bound).abs() <= 1e-12 * (1.0 + row.bound.abs())
+                    && !self.depends(&row)
+                {
+                    self.in_work[id] = true;
+                    let pos = self.work.partition_point(|&w| w < id);
+                    self.work.insert(pos, id);
+                }
+            }
+        }
+    }
+
+    /// Primal–dual active-set rounds for a cold start (Hintermüller, Ito and Kunisch's rule):
+    /// solve on W, then keep W's rows whose multipliers are positive and add every row the
+    /// solution violates, all at once, until W repeats or [`PRIMAL_DUAL_ROUNDS`] have run. The
+    /// rounds need not stay feasible or end optimal; they only propose a start, which the
+    /// primal active set then makes exact. Returns whether a round ran (`xeq` holds its plan).
+    fn primal_dual_rounds(&mut self, outcome: &mut QpOutcome) -> bool {
+        let (n, h) = (self.n, self.h);
+        let mut ran = false;
+        for _ in 0..PRIMAL_DUAL_ROUNDS {
+            self.equality_solve();
+            outcome.iterations += 1;
+            ran = true;
+            let big = self.lambda[..self.work.len()]
+                .iter()
+                .fold(0.0f64, |m, l| m.max(l.abs()));
+            let tol = 1e-12 * (1.0 + big);
+            self.next_work.clear();
+            let (mut pos, mut base) = (0, 0);
+            for t in 0..h {
+                for i in 0..n {
+                    for kind in 0..KINDS {
+                        base += 2;
+                        let Some((ticks, coef, len, lo, hi)) = self.pair(t, i, kind) else {
+                            continue;
+                        };
+                        let value = (0..len).map(|e| coef[e] * self.xeq[ticks[e] * n + i]).sum::<f64>();
+                        for (id, over) in [(base - 2, lo - value), (base - 1, value - hi)] {
+                            let held = self.work.get(pos) == Some(&id);
+                            let keep = if held {
+                                pos += 1;
+                                self.lambda[pos - 1] > tol
+                            } else {
+                                over > 1e-12 * (1.0 + if id % 2 == 1 { hi.abs() } else { lo.abs() })
+                            };
+                            if keep {
+                                self.next_work.push(id);
+                            }
+                        }
+                    }
+                }
+            }
+            if self.next_work == self.work {
+                break;
+            }
+            for &id in &self.work {
+                self.in_work[id] = false;
+            }
+            core::mem::swap(&mut self.work, &mut self.next_work);
+            for &id in &self.work {
+                self.in_work[id] = true;
+            }
+            self.factor_guarded(0, outcome);
+        }
+        ran
     }
 
     /// Refactor W from `pos`; a row whose pivot of C_W·H⁻¹·C_Wᵀ is not positive (which the rank

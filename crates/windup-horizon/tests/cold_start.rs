@@ -1,4 +1,5 @@
-//! A cold solve starts from the rows its projected start meets, not from an empty working set.
+//! A cold solve proposes its first working set by primal–dual rounds and starts from the rows
+//! that proposal's plan, made feasible, meets; never from an empty working set.
 
 use nalgebra::Const;
 use windup_horizon::BandedQp;
@@ -54,4 +55,14 @@ fn the_cold_answer_is_the_warm_one() {
     for (a, b) in cold.solution().iter().zip(warm.solution()) {
         assert!((a - b).abs() <= 1e-12, "{a} vs {b}");
     }
+}
+
+#[test]
+fn the_primal_dual_rounds_find_most_of_the_working_set_at_once() {
+    // 22 rows end active. From the rows its projected start meets alone, the primal active set
+    // takes 13 iterations here; the primal–dual rounds take the count to 4.
+    let mut qp = jumping();
+    let outcome = qp.solve(&[]).unwrap();
+    assert!(outcome.converged && outcome.active == 22, "{outcome:?}");
+    assert!(4 * outcome.iterations <= outcome.active, "{outcome:?}");
 }
