@@ -59,7 +59,8 @@ pub struct QpOutcome {
 /// The most primal–dual rounds a cold solve takes before its primal active set.
 const PRIMAL_DUAL_ROUNDS: usize = 8;
 
-/// Steps of refinement of each equality-constrained solve on W's rows.
+/// The most steps of refinement of each equality-constrained solve on W's rows (fewer when the
+/// rows already hold to round-off).
 const REFINEMENTS: usize = 2;
 
 /// How far past its row a solution may lie and still keep it (relative to 1 + |bound|): the
@@ -69,7 +70,7 @@ const ROW_TOLERANCE: f64 = 1e-8;
 
 /// One constraint row: coefficients on up to three ticks of one actuator, as `row·x ≤ bound`
 /// (a lower side is stored negated).
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, Default)]
 struct Row {
     i: usize,
     ticks: [usize; 3],
@@ -125,8 +126,10 @@ where
     xeq: Vec<f64>,
     p: Vec<f64>,
     w: Vec<f64>,
-    /// Working set: row ids, sorted (tick-major).
+    /// Working set: row ids, sorted (tick-major), and their rows (made with the factor: valid
+    /// wherever it is).
     work: Vec<usize>,
+    work_rows: Vec<Row>,
     in_work: Vec<bool>,
     /// Rows found dependent on W (ignored until W loses a row), and their list.
     skip: Vec<bool>,
@@ -176,6 +179,7 @@ where
             p: vec![0.0; vars],
             w: vec![0.0; vars],
             work: Vec::with_capacity(vars),
+            work_rows: Vec::with_capacity(vars),
             in_work: vec![false; rows],
             skip: vec![false; rows],
             skipped: Vec::with_capacity(rows),
@@ -827,6 +831,7 @@ where
         let n = self.n;
         let stride = self.capacity * n;
         let span = if self.accel_step.is_some() { 2 } else { 1 };
+        self.work_rows.truncate(from);
         for r in from..self.work.len() {
             // More rows than variables: dependent, whatever round-off says.
             if r >= n * self.h {
@@ -834,13 +839,13 @@ where
             }
             let id_r = self.work[r];
             let row_r = self.row(id_r).expect("working rows exist");
+            self.work_rows.push(row_r);
             let t_r = self.tick_of(id_r);
             let lo_tick = t_r.saturating_sub(span);
             let f = self.work.partition_point(|&w| self.tick_of(w) < lo_tick);
             self.first[r] = f;
             for j in f..=r {
-                let row_j = self.row(self.work[j]).expect("working rows exist");
-                let mut s = self.m_entry(&row_r, &row_j);
+                let mut s = self.m_entry(&row_r, &self.work_rows[j]);
                 for k in f..j {
                     s -= self.chol[r * stride + k] * self.chol[j * stride + k];
                 }
@@ -864,15 +869,21 @@ where
     fn equality_solve(&mut self) {
         let len = self.work.len();
         for r in 0..len {
-            let row = self.row(self.work[r]).expect("working rows exist");
+            let row = &self.work_rows[r];
             self.y[r] = row.dot(self.n, &self.xu) - row.bound;
         }
         self.m_solve(0.0);
         self.apply_rows();
         for _ in 0..REFINEMENTS {
+            // A residual at round-off of the rows' bounds leaves nothing to refine.
+            let mut worst = 0.0f64;
             for r in 0..len {
-                let row = self.row(self.work[r]).expect("working rows exist");
+                let row = &self.work_rows[r];
                 self.y[r] = row.dot(self.n, &self.xeq) - row.bound;
+                worst = worst.max(self.y[r].abs() / (1.0 + row.bound.abs()));
+            }
+            if worst <= 4.0 * f64::EPSILON {
+                break;
             }
             self.m_solve(1.0);
             self.apply_rows();
@@ -911,7 +922,7 @@ where
         let vars = n * self.h;
         self.w[..vars].fill(0.0);
         for r in 0..self.work.len() {
-            let row = self.row(self.work[r]).expect("working rows exist");
+            let row = self.work_rows[r];
             for e in 0..row.len {
                 self.w[row.ticks[e] * n + row.i] += row.coef[e] * self.lambda[r];
             }
