@@ -682,26 +682,27 @@ where
     /// ticks they span: the others have no tick in it, so their products with it are exact
     /// zeros and leaving them out changes no bit of the decision.
     fn depends(&mut self, row: &Row) -> bool {
+        let (n, h, i) = (self.n, self.h, row.i);
         let (mut a, mut b) = (row.ticks[0], row.ticks[row.len - 1]);
-        // W is sorted by each row's last tick, and a row reaches back at most two ticks: the
-        // rows that can overlap ticks a..=b end in a..=b + 2.
-        let within = |work: &[usize], a: usize, b: usize, tick_of: &dyn Fn(usize) -> usize| {
-            work.partition_point(|&w| tick_of(w) < a)..work.partition_point(|&w| tick_of(w) <= b + 2)
-        };
-        let tick_of = |id: usize| self.tick_of(id);
+        // W's rows of actuator i ending at tick t: ids ((t·n + i)·KINDS + kind)·2 + side; a row
+        // reaches back at most two ticks, so the ones that can overlap ticks a..=b end in
+        // a..=b + 2. Grow the window until no row of W links to it.
+        let reach = [0, 1, 2];
         loop {
             let before = (a, b);
-            for &id in &self.work[within(&self.work, a, b, &tick_of)] {
-                let (i, lo, hi) = self.span(id);
-                if i == row.i && lo <= b && hi >= a {
-                    (a, b) = (a.min(lo), b.max(hi));
+            for t in a..=(b + 2).min(h - 1) {
+                for kind in 0..KINDS {
+                    let id = ((t * n + i) * KINDS + kind) * 2;
+                    let lo = t.saturating_sub(reach[kind]);
+                    if (self.in_work[id] || self.in_work[id + 1]) && lo <= b {
+                        (a, b) = (a.min(lo), b.max(t));
+                    }
                 }
             }
             if (a, b) == before {
                 break;
             }
         }
-        let linked = within(&self.work, a, b, &tick_of);
         let len = b - a + 1;
         let dense = |r: &Row, v: &mut [f64]| {
             v[..len].fill(0.0);
@@ -709,39 +710,29 @@ where
                 v[r.ticks[e] - a] += r.coef[e];
             }
         };
+        // Gram–Schmidt over the linked rows in W's order (ascending id).
         let mut basis = 0;
-        for k in linked {
-            let id = self.work[k];
-            let (i, lo, hi) = self.span(id);
-            if i != row.i || lo > b || hi < a || basis == len {
-                continue;
-            }
-            let Some(w) = self.row(id) else { continue };
-            let (done, next) = self.chain.split_at_mut(basis * len);
-            let v = &mut next[..len];
-            dense(&w, v);
-            if orthogonalize(v, done, len) > RANK_TOLERANCE {
-                basis += 1;
+        for t in a..=(b + 2).min(h - 1) {
+            for kind in 0..KINDS {
+                for side in 0..2 {
+                    let id = ((t * n + i) * KINDS + kind) * 2 + side;
+                    if !self.in_work[id] || t.saturating_sub(reach[kind]) > b || basis == len {
+                        continue;
+                    }
+                    let Some(w) = self.row(id) else { continue };
+                    let (done, next) = self.chain.split_at_mut(basis * len);
+                    let v = &mut next[..len];
+                    dense(&w, v);
+                    if orthogonalize(v, done, len) > RANK_TOLERANCE {
+                        basis += 1;
+                    }
+                }
             }
         }
         let (done, next) = self.chain.split_at_mut(basis * len);
         let v = &mut next[..len];
         dense(row, v);
         orthogonalize(v, done, len) <= RANK_TOLERANCE
-    }
-
-    /// A row id's actuator and the first and last tick it touches (tick 0's acceleration row
-    /// reaches back to the applied command, a constant).
-    fn span(&self, id: usize) -> (usize, usize, usize) {
-        let rest = id / 2;
-        let ti = rest / KINDS;
-        let (t, i) = (ti / self.n, ti % self.n);
-        let back = match rest % KINDS {
-            BOX => 0,
-            RATE => 1,
-            _ => 2,
-        };
-        (i, t.saturating_sub(back), t)
     }
 
     /// The final working set (row ids) with the multipliers λ ≥ 0 of its rows, in order.
