@@ -689,19 +689,20 @@ where
         // a..=b + 2. Grow the window until no row of W links to it.
         let reach = [0, 1, 2];
         loop {
-            let before = (a, b);
+            let (mut grown_a, mut grown_b) = (a, b);
             for t in a..=(b + 2).min(h - 1) {
                 for kind in 0..KINDS {
                     let id = ((t * n + i) * KINDS + kind) * 2;
                     let lo = t.saturating_sub(reach[kind]);
                     if (self.in_work[id] || self.in_work[id + 1]) && lo <= b {
-                        (a, b) = (a.min(lo), b.max(t));
+                        (grown_a, grown_b) = (grown_a.min(lo), grown_b.max(t));
                     }
                 }
             }
-            if (a, b) == before {
+            if (grown_a, grown_b) == (a, b) {
                 break;
             }
+            (a, b) = (grown_a, grown_b);
         }
         let len = b - a + 1;
         let dense = |r: &Row, v: &mut [f64]| {
