@@ -687,13 +687,14 @@ where
         // W's rows of actuator i ending at tick t: ids ((t·n + i)·KINDS + kind)·2 + side; a row
         // reaches back at most two ticks, so the ones that can overlap ticks a..=b end in
         // a..=b + 2. Grow the window until no row of W links to it.
-        let reach = [0, 1, 2];
+        // How far back each kind of row reaches (tick 1's acceleration row: to tick 0).
+        let reach: [usize; KINDS] = [0, 1, 2];
         loop {
             let (mut grown_a, mut grown_b) = (a, b);
             for t in a..=(b + 2).min(h - 1) {
-                for kind in 0..KINDS {
+                for (kind, &back) in reach.iter().enumerate() {
                     let id = ((t * n + i) * KINDS + kind) * 2;
-                    let lo = t.saturating_sub(reach[kind]);
+                    let lo = t.saturating_sub(back);
                     if (self.in_work[id] || self.in_work[id + 1]) && lo <= b {
                         (grown_a, grown_b) = (grown_a.min(lo), grown_b.max(t));
                     }
@@ -714,10 +715,10 @@ where
         // Gram–Schmidt over the linked rows in W's order (ascending id).
         let mut basis = 0;
         for t in a..=(b + 2).min(h - 1) {
-            for kind in 0..KINDS {
+            for (kind, &back) in reach.iter().enumerate() {
                 for side in 0..2 {
                     let id = ((t * n + i) * KINDS + kind) * 2 + side;
-                    if !self.in_work[id] || t.saturating_sub(reach[kind]) > b || basis == len {
+                    if !self.in_work[id] || t.saturating_sub(back) > b || basis == len {
                         continue;
                     }
                     let Some(w) = self.row(id) else { continue };
