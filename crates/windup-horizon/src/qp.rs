@@ -335,7 +335,7 @@ where
 
     /// Both sides of the rows of actuator i at tick t of `kind`, as lo ≤ coef·u ≤ hi over `ticks`
     /// (`len` of them); `None` when the pair does not exist in this problem.
-    #[inline]
+    #[inline(always)]
     #[allow(clippy::type_complexity)]
     fn pair(&self, t: usize, i: usize, kind: usize) -> Option<([usize; 3], [f64; 3], usize, f64, f64)> {
         let ti = t * self.n + i;
