@@ -575,11 +575,21 @@ where
         for k in 0..vars {
             self.x[k] = self.x[k].max(self.lo[k]).min(self.hi[k]);
         }
-        // The final check: every row, those set aside as dependent included.
-        for id in 0..vars * KINDS * 2 {
-            if let Some(row) = self.row(id) {
-                let over = (row.dot(n, &self.x) - row.bound) / (1.0 + row.bound.abs());
-                outcome.max_violation = outcome.max_violation.max(over);
+        // The final check: every row, those set aside as dependent included (both sides of a
+        // pair at once).
+        for t in 0..h {
+            for i in 0..n {
+                for kind in 0..KINDS {
+                    let Some((ticks, coef, len, lo, hi)) = self.pair(t, i, kind) else {
+                        continue;
+                    };
+                    let value = (0..len).map(|e| coef[e] * self.x[ticks[e] * n + i]).sum::<f64>();
+                    for (over, bound) in [(-value - -lo, -lo), (value - hi, hi)] {
+                        if bound.is_finite() {
+                            outcome.max_violation = outcome.max_violation.max(over / (1.0 + bound.abs()));
+                        }
+                    }
+                }
             }
         }
         outcome.converged &= outcome.max_violation <= ROW_TOLERANCE;
