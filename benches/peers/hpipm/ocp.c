@@ -9,7 +9,7 @@
  *
  *   ocp FILE MODE START REPS
  *
- * MODE: speed | balance | robust (HPIPM's presets); START: cold (HPIPM's own initial point) or
+ * MODE: speed_abs | speed | balance | robust (HPIPM's presets); START: cold (HPIPM's own initial point) or
  * shifted (the QPs are one receding move: each starts from the previous answer one stage on,
  * HPIPM's primal warm start); REPS passes over the QPs.
  *
@@ -44,7 +44,7 @@ static double read_num(FILE *f) {
 
 int main(int argc, char **argv) {
     if (argc != 5) {
-        fprintf(stderr, "usage: ocp FILE speed|balance|robust cold|shifted REPS\n");
+        fprintf(stderr, "usage: ocp FILE speed_abs|speed|balance|robust cold|shifted REPS\n");
         return 2;
     }
     FILE *f = fopen(argv[1], "r");
@@ -52,7 +52,10 @@ int main(int argc, char **argv) {
         perror(argv[1]);
         return 2;
     }
-    enum hpipm_mode mode = !strcmp(argv[2], "speed") ? SPEED : !strcmp(argv[2], "balance") ? BALANCE : ROBUST;
+    enum hpipm_mode mode = !strcmp(argv[2], "speed_abs") ? SPEED_ABS
+                           : !strcmp(argv[2], "speed")   ? SPEED
+                           : !strcmp(argv[2], "balance") ? BALANCE
+                                                         : ROBUST;
     int shifted = !strcmp(argv[3], "shifted");
     int reps = atoi(argv[4]);
     int n = (int)read_num(f), h = (int)read_num(f), count = (int)read_num(f);
