@@ -23,10 +23,10 @@
 //! row added or dropped at position p refactors only rows ≥ p. The method starts from a feasible
 //! point (the shifted previous plan, projected) and stays feasible, so it never adds a row that
 //! depends on W, and it ends at the exact optimum (x solved from the final W, up to round-off).
-//! A cold solve, with no previous working set, first runs a few primal–dual active-set rounds
-//! (every row's membership decided at once from the multipliers and the violations) to propose
-//! one: changing W one row at a time from a poor start costs as many refactorings as rows
-//! change, which grows with the horizon.
+//! A cold solve (no previous working set) without acceleration rows first runs a few
+//! primal–dual active-set rounds, every row's membership decided at once from the multipliers
+//! and the violations, to propose one: changing W one row at a time from a poor start costs as
+//! many refactorings as rows change, which grows with the horizon.
 //! Storage is sized once for the largest horizon: a solve allocates nothing.
 
 use nalgebra::{allocator::Allocator, DefaultAllocator, Dim, OMatrix};
@@ -412,7 +412,8 @@ where
     /// [`BandedQp::shifted_working_set`]) that are active at the start as the first working set.
     /// With no warm rows (a cold solve) the first working set is proposed by primal–dual rounds
     /// (from every row active at the start; see `primal_dual_rounds`): their plan is projected
-    /// and the rows it meets start the primal active set.
+    /// and the rows it meets start the primal active set. With acceleration rows a cold solve
+    /// starts from an empty working set.
     ///
     /// Each H_t is factored (Cholesky); a row that depends on the working set's rows is set aside
     /// (the rank rule below) and checked at the end; the method ends, by the standard argument,
@@ -444,11 +445,17 @@ where
             self.in_work[id] = false;
         }
         let mut outcome = QpOutcome::default();
-        self.seed(warm);
+        // With acceleration rows a cold solve starts from an empty working set: the projection's
+        // forward pass brakes on acceleration rows that the answer mostly releases (on the
+        // shipped acceleration scenario, 48 iterations from nothing, 140 from the rows met).
+        let guessed = warm.is_empty() && self.accel_step.is_none();
+        if guessed || !warm.is_empty() {
+            self.seed(warm);
+        }
         self.factor_guarded(0, &mut outcome);
         // (Not when the projection had to switch rows off: a start from another plan could
         // switch off others.)
-        if warm.is_empty() && self.rows_off() == 0 && self.primal_dual_rounds(&mut outcome) {
+        if guessed && self.rows_off() == 0 && self.primal_dual_rounds(&mut outcome) {
             // Start again from their plan, made feasible, and the rows it meets; from the first
             // start if that plan cannot be made feasible with every row on.
             self.start[..vars].copy_from_slice(&self.x[..vars]);
