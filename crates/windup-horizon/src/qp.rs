@@ -333,6 +333,24 @@ where
         Some(row)
     }
 
+    /// Every pair of rows that exists, in id order: `f(lower side's id, actuator, pair)` (the
+    /// upper side's id is one more).
+    #[inline(always)]
+    #[allow(clippy::type_complexity)]
+    fn for_each_pair(&self, mut f: impl FnMut(usize, usize, ([usize; 3], [f64; 3], usize, f64, f64))) {
+        let mut low = 0;
+        for t in 0..self.h {
+            for i in 0..self.n {
+                for kind in 0..KINDS {
+                    if let Some(pair) = self.pair(t, i, kind) {
+                        f(low, i, pair);
+                    }
+                    low += 2;
+                }
+            }
+        }
+    }
+
     /// Both sides of the rows of actuator i at tick t of `kind`, as lo ≤ coef·u ≤ hi over `ticks`
     /// (`len` of them); `None` when the pair does not exist in this problem.
     #[inline(always)]
@@ -490,32 +508,24 @@ where
             if scale > 1e-14 * size {
                 // Rows in id order (the lowest id wins a tie), by pairs: the two sides of a pair
                 // move by ±(coef·p), so at most one of them can block.
-                let mut base = 0;
-                for t in 0..h {
-                    for i in 0..n {
-                        for kind in 0..KINDS {
-                            base += 2;
-                            let Some((ticks, coef, len, lo, hi)) = self.pair(t, i, kind) else {
-                                continue;
-                            };
-                            let along = |v: &[f64]| (0..len).map(|e| coef[e] * v[ticks[e] * n + i]).sum::<f64>();
-                            let d = along(&self.p);
-                            let (id, rp, bound, sign) = if d > 0.0 {
-                                (base - 1, d, hi, 1.0)
-                            } else {
-                                (base - 2, -d, -lo, -1.0)
-                            };
-                            if rp <= 1e-14 * scale || !bound.is_finite() || self.in_work[id] || self.skip[id] {
-                                continue;
-                            }
-                            let slack = (bound - sign * along(&self.x)).max(0.0);
-                            if slack < alpha * rp {
-                                alpha = slack / rp;
-                                block = Some(id);
-                            }
-                        }
+                let (p, x, in_work, skip) = (&self.p, &self.x, &self.in_work, &self.skip);
+                self.for_each_pair(|low, i, (ticks, coef, len, lo, hi)| {
+                    let along = |v: &[f64]| (0..len).map(|e| coef[e] * v[ticks[e] * n + i]).sum::<f64>();
+                    let d = along(p);
+                    let (id, rp, bound, sign) = if d > 0.0 {
+                        (low + 1, d, hi, 1.0)
+                    } else {
+                        (low, -d, -lo, -1.0)
+                    };
+                    if rp <= 1e-14 * scale || !bound.is_finite() || in_work[id] || skip[id] {
+                        return;
                     }
-                }
+                    let slack = (bound - sign * along(x)).max(0.0);
+                    if slack < alpha * rp {
+                        alpha = slack / rp;
+                        block = Some(id);
+                    }
+                });
             }
             if let Some(id) = block {
                 for k in 0..vars {
@@ -584,21 +594,16 @@ where
         }
         // The final check: every row, those set aside as dependent included (both sides of a
         // pair at once).
-        for t in 0..h {
-            for i in 0..n {
-                for kind in 0..KINDS {
-                    let Some((ticks, coef, len, lo, hi)) = self.pair(t, i, kind) else {
-                        continue;
-                    };
-                    let value = (0..len).map(|e| coef[e] * self.x[ticks[e] * n + i]).sum::<f64>();
-                    for (over, bound) in [(-value - -lo, -lo), (value - hi, hi)] {
-                        if bound.is_finite() {
-                            outcome.max_violation = outcome.max_violation.max(over / (1.0 + bound.abs()));
-                        }
-                    }
+        let (x, mut worst) = (&self.x, outcome.max_violation);
+        self.for_each_pair(|_, i, (ticks, coef, len, lo, hi)| {
+            let value = (0..len).map(|e| coef[e] * x[ticks[e] * n + i]).sum::<f64>();
+            for (over, bound) in [(-value - -lo, -lo), (value - hi, hi)] {
+                if bound.is_finite() {
+                    worst = worst.max(over / (1.0 + bound.abs()));
                 }
             }
-        }
+        });
+        outcome.max_violation = worst;
         outcome.converged &= outcome.max_violation <= ROW_TOLERANCE;
         self.clear_skips();
         Ok(outcome)
@@ -632,7 +637,7 @@ where
     /// rounds need not stay feasible or end optimal; they only propose a start, which the
     /// primal active set then makes exact. Returns whether a round ran (`xeq` holds its plan).
     fn primal_dual_rounds(&mut self, outcome: &mut QpOutcome) -> bool {
-        let (n, h) = (self.n, self.h);
+        let n = self.n;
         let mut ran = false;
         for _ in 0..PRIMAL_DUAL_ROUNDS {
             self.equality_solve();
@@ -642,31 +647,24 @@ where
                 .iter()
                 .fold(0.0f64, |m, l| m.max(l.abs()));
             let tol = 1e-12 * (1.0 + big);
-            self.next_work.clear();
-            let (mut pos, mut base) = (0, 0);
-            for t in 0..h {
-                for i in 0..n {
-                    for kind in 0..KINDS {
-                        base += 2;
-                        let Some((ticks, coef, len, lo, hi)) = self.pair(t, i, kind) else {
-                            continue;
-                        };
-                        let value = (0..len).map(|e| coef[e] * self.xeq[ticks[e] * n + i]).sum::<f64>();
-                        for (id, over) in [(base - 2, lo - value), (base - 1, value - hi)] {
-                            let held = self.work.get(pos) == Some(&id);
-                            let keep = if held {
-                                pos += 1;
-                                self.lambda[pos - 1] > tol
-                            } else {
-                                over > 1e-12 * (1.0 + if id % 2 == 1 { hi.abs() } else { lo.abs() })
-                            };
-                            if keep {
-                                self.next_work.push(id);
-                            }
-                        }
+            let mut next = core::mem::take(&mut self.next_work);
+            next.clear();
+            let (xeq, work, lambda, mut pos) = (&self.xeq, &self.work, &self.lambda, 0);
+            self.for_each_pair(|low, i, (ticks, coef, len, lo, hi)| {
+                let value = (0..len).map(|e| coef[e] * xeq[ticks[e] * n + i]).sum::<f64>();
+                for (id, over, bound) in [(low, lo - value, lo), (low + 1, value - hi, hi)] {
+                    let keep = if work.get(pos) == Some(&id) {
+                        pos += 1;
+                        lambda[pos - 1] > tol
+                    } else {
+                        over > 1e-12 * (1.0 + bound.abs())
+                    };
+                    if keep {
+                        next.push(id);
                     }
                 }
-            }
+            });
+            self.next_work = next;
             if self.next_work == self.work {
                 break;
             }
