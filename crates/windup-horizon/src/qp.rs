@@ -89,6 +89,27 @@ impl Row {
     }
 }
 
+/// Both sides of one row: `lo ≤ coef·u ≤ hi` over up to three ticks of actuator `i`.
+#[derive(Debug, Clone, Copy)]
+struct Pair {
+    i: usize,
+    ticks: [usize; 3],
+    coef: [f64; 3],
+    len: usize,
+    lo: f64,
+    hi: f64,
+}
+
+impl Pair {
+    /// coef·v (v tick-major over n actuators).
+    #[inline(always)]
+    fn value(&self, n: usize, v: &[f64]) -> f64 {
+        (0..self.len)
+            .map(|e| self.coef[e] * v[self.ticks[e] * n + self.i])
+            .sum()
+    }
+}
+
 /// The horizon QP's data and workspace (see the [module docs](self)), for up to `capacity`
 /// planned ticks of n actuators.
 #[derive(Debug, Clone)]
@@ -313,7 +334,14 @@ where
     /// without decoding an id (id = ((t·n + i)·KINDS + kind)·2 + upper).
     #[inline]
     fn row_at(&self, t: usize, i: usize, kind: usize, upper: bool) -> Option<Row> {
-        let (ticks, coef, len, lo, hi) = self.pair(t, i, kind)?;
+        let Pair {
+            ticks,
+            coef,
+            len,
+            lo,
+            hi,
+            ..
+        } = self.pair(t, i, kind)?;
         let bound = if upper { hi } else { -lo };
         if !bound.is_finite() {
             return None;
@@ -333,17 +361,16 @@ where
         Some(row)
     }
 
-    /// Every pair of rows that exists, in id order: `f(lower side's id, actuator, pair)` (the
-    /// upper side's id is one more).
+    /// Every pair of rows that exists, in id order: `f(lower side's id, pair)` (the upper side's
+    /// id is one more).
     #[inline(always)]
-    #[allow(clippy::type_complexity)]
-    fn for_each_pair(&self, mut f: impl FnMut(usize, usize, ([usize; 3], [f64; 3], usize, f64, f64))) {
+    fn for_each_pair(&self, mut f: impl FnMut(usize, Pair)) {
         let mut low = 0;
         for t in 0..self.h {
             for i in 0..self.n {
                 for kind in 0..KINDS {
                     if let Some(pair) = self.pair(t, i, kind) {
-                        f(low, i, pair);
+                        f(low, pair);
                     }
                     low += 2;
                 }
@@ -351,33 +378,40 @@ where
         }
     }
 
-    /// Both sides of the rows of actuator i at tick t of `kind`, as lo ≤ coef·u ≤ hi over `ticks`
-    /// (`len` of them); `None` when the pair does not exist in this problem.
+    /// Both sides of the rows of actuator i at tick t of `kind`; `None` when the pair does not
+    /// exist in this problem.
     #[inline(always)]
-    #[allow(clippy::type_complexity)]
-    fn pair(&self, t: usize, i: usize, kind: usize) -> Option<([usize; 3], [f64; 3], usize, f64, f64)> {
+    fn pair(&self, t: usize, i: usize, kind: usize) -> Option<Pair> {
         let ti = t * self.n + i;
         if t >= self.h || self.off[ti * KINDS + kind] {
             return None;
         }
-        match kind {
-            BOX => Some(([t, 0, 0], [1.0, 0.0, 0.0], 1, self.lo[ti], self.hi[ti])),
+        let (ticks, coef, len, lo, hi) = match kind {
+            BOX => ([t, 0, 0], [1.0, 0.0, 0.0], 1, self.lo[ti], self.hi[ti]),
             RATE if t >= 1 => {
                 let r = self.rate_step[i];
-                Some(([t - 1, t, 0], [-1.0, 1.0, 0.0], 2, -r, r))
+                ([t - 1, t, 0], [-1.0, 1.0, 0.0], 2, -r, r)
             }
             ACCEL if t >= 1 => {
                 let a = self.accel_step.as_ref()?[i];
                 if t == 1 {
                     // u_1 − 2u_0 + p: the applied command p is a constant.
                     let p = self.before[i];
-                    Some(([0, 1, 0], [-2.0, 1.0, 0.0], 2, -a - p, a - p))
+                    ([0, 1, 0], [-2.0, 1.0, 0.0], 2, -a - p, a - p)
                 } else {
-                    Some(([t - 2, t - 1, t], [1.0, -2.0, 1.0], 3, -a, a))
+                    ([t - 2, t - 1, t], [1.0, -2.0, 1.0], 3, -a, a)
                 }
             }
-            _ => None,
-        }
+            _ => return None,
+        };
+        Some(Pair {
+            i,
+            ticks,
+            coef,
+            len,
+            lo,
+            hi,
+        })
     }
 
     /// The last tick a row id touches (its sort key).
@@ -509,18 +543,17 @@ where
                 // Rows in id order (the lowest id wins a tie), by pairs: the two sides of a pair
                 // move by ±(coef·p), so at most one of them can block.
                 let (p, x, in_work, skip) = (&self.p, &self.x, &self.in_work, &self.skip);
-                self.for_each_pair(|low, i, (ticks, coef, len, lo, hi)| {
-                    let along = |v: &[f64]| (0..len).map(|e| coef[e] * v[ticks[e] * n + i]).sum::<f64>();
-                    let d = along(p);
+                self.for_each_pair(|low, pair| {
+                    let d = pair.value(n, p);
                     let (id, rp, bound, sign) = if d > 0.0 {
-                        (low + 1, d, hi, 1.0)
+                        (low + 1, d, pair.hi, 1.0)
                     } else {
-                        (low, -d, -lo, -1.0)
+                        (low, -d, -pair.lo, -1.0)
                     };
                     if rp <= 1e-14 * scale || !bound.is_finite() || in_work[id] || skip[id] {
                         return;
                     }
-                    let slack = (bound - sign * along(x)).max(0.0);
+                    let slack = (bound - sign * pair.value(n, x)).max(0.0);
                     if slack < alpha * rp {
                         alpha = slack / rp;
                         block = Some(id);
@@ -595,8 +628,8 @@ where
         // The final check: every row, those set aside as dependent included (both sides of a
         // pair at once).
         let (x, mut worst) = (&self.x, outcome.max_violation);
-        self.for_each_pair(|_, i, (ticks, coef, len, lo, hi)| {
-            let value = (0..len).map(|e| coef[e] * x[ticks[e] * n + i]).sum::<f64>();
+        self.for_each_pair(|_, pair| {
+            let (value, lo, hi) = (pair.value(n, x), pair.lo, pair.hi);
             for (over, bound) in [(-value - -lo, -lo), (value - hi, hi)] {
                 if bound.is_finite() {
                     worst = worst.max(over / (1.0 + bound.abs()));
@@ -650,8 +683,8 @@ where
             let mut next = core::mem::take(&mut self.next_work);
             next.clear();
             let (xeq, work, lambda, mut pos) = (&self.xeq, &self.work, &self.lambda, 0);
-            self.for_each_pair(|low, i, (ticks, coef, len, lo, hi)| {
-                let value = (0..len).map(|e| coef[e] * xeq[ticks[e] * n + i]).sum::<f64>();
+            self.for_each_pair(|low, pair| {
+                let (value, lo, hi) = (pair.value(n, xeq), pair.lo, pair.hi);
                 for (id, over, bound) in [(low, lo - value, lo), (low + 1, value - hi, hi)] {
                     let keep = if work.get(pos) == Some(&id) {
                         pos += 1;
