@@ -100,8 +100,8 @@ def _drag_torque(xy: np.ndarray, omega: np.ndarray, f: np.ndarray, kf: float, dr
 @dataclass
 class ReducedAttitude:
     """Reduced-attitude control of a quad that has lost a rotor, after Mueller and D'Andrea (ICRA
-    2014): a body-fixed axis a is steered along the desired force F_d and the spin about it is
-    given up. At their relaxed hover a is n̄, the body spins at ω̄ about it, and the gyroscopic
+    2014): an axis a, fixed in the body at a given spin rate, is steered along the desired force
+    F_d and the spin about it is given up. At their relaxed hover a is n̄, the body spins at ω̄ about it, and the gyroscopic
     torque ω̄²·n̄ × Jn̄ balances what the three rotors cannot cancel; without spin no such balance
     exists, so a moves from body z to n̄ as the measured spin r = Ω·n̄ builds up,
     a ∝ (1 − s)·e3 + s·n̄ with s = clip(r / ω̄, 0, 1)^``schedule``.
@@ -160,16 +160,14 @@ class ReducedAttitude:
         across = omega - (omega @ a) * a
         turn = self.attitude * np.cross(a, n)
         alpha = self.rate * (turn - across) + self.attitude * np.cross(a, -np.cross(omega, n))
-        tau = self.inertia * alpha + np.cross(omega, self.inertia * omega) - self._drag_torque(omega, thrusts)
+        drag = _drag_torque(self.xy, omega, thrusts, self.kf, self.drag)
+        tau = self.inertia * alpha + np.cross(omega, self.inertia * omega) - drag
         e1 = np.cross([0.0, 1.0, 0.0], a)
         e1 /= np.linalg.norm(e1)
         e2 = np.cross(a, e1)
         basis = np.vstack([e1, e2, a])
         J = np.vstack([basis @ rows4[:3], rows4[3]])
         return J, np.array([*(basis @ tau), np.linalg.norm(f_d) / max(n[2], 0.3)])
-
-    def _drag_torque(self, omega, f) -> np.ndarray:
-        return _drag_torque(self.xy, omega, f, self.kf, self.drag)
 
 
 class Motors:
