@@ -69,6 +69,14 @@
 //!
 //! The iterate is admissible at every iteration, so a hit iteration cap
 //! ([`TickStatus::IterationLimit`](crate::TickStatus::IterationLimit)) still returns an admissible command: the best found.
+//!
+//! **Indexing.** The indices a tick uses (actuators of the working and free sets, positions of
+//! the factor) are in range by construction, but the compiler cannot see that, and each
+//! `x[i]` it cannot prove would link a bounds-check panic. The code the firmware build reaches
+//! therefore reads through `get`, `first_chunk` and zipped iterators, and falls back on
+//! `out_of_range` where an index could only miss through a bug: debug builds (the tests) stop
+//! there, release builds go on without a panic, and the firmware image links with no panic
+//! handler at all (`scripts/firmware-check`).
 
 use alloc::{vec, vec::Vec};
 use core::fmt::Debug;
@@ -386,13 +394,20 @@ fn free_block_of_k<T: Real, const K: usize>(a: &[T], m: usize, free: &[usize], r
 /// columns: one dispatch on M for the whole block, not one per product.
 #[inline(never)]
 fn free_block_of_m<T: Real, const M: usize>(a: &[T], free: &[usize], r: &[T], l: &mut [T], ld: usize) {
-    let col = |i: usize| -> &[T; M] { a[i * M..(i + 1) * M].try_into().expect("M rows") };
+    let (cols, zero) = (a.as_chunks::<M>().0, [T::ZERO; M]);
+    let col = |i: usize| cols.get(i).unwrap_or_else(|| out_of_range(&zero));
+    let k = free.len();
     for (c, &i) in free.iter().enumerate() {
+        let (Some(lc), Some(&ri)) = (l.get_mut(c * ld..).and_then(|l| l.get_mut(..k)), r.get(i)) else {
+            return out_of_range(());
+        };
         let ac = col(i);
-        for (row, &j) in free.iter().enumerate().skip(c) {
-            l[row + c * ld] = dot_k::<_, M>(col(j), ac);
+        for (lr, &j) in lc.iter_mut().zip(free).skip(c) {
+            *lr = dot_k::<_, M>(col(j), ac);
         }
-        l[c + c * ld] += r[i];
+        if let Some(d) = lc.get_mut(c) {
+            *d += ri;
+        }
     }
 }
 
@@ -406,12 +421,14 @@ fn positive_pivot<T: Real>(d: T) -> bool {
 /// finite and > 0 (the block is not numerically positive definite).
 #[inline(always)]
 fn pivot_inverse<T: Real>(l: &[T], ld: usize, j: usize, inv_d: &mut [T]) -> Option<T> {
-    let d = l[j + j * ld];
+    let (Some(&d), Some(inv_dj)) = (l.get(j + j * ld), inv_d.get_mut(j)) else {
+        return out_of_range(None);
+    };
     if !positive_pivot(d) {
         return None;
     }
     let inv = T::ONE / d;
-    inv_d[j] = inv;
+    *inv_dj = inv;
     Some(inv)
 }
 
@@ -429,14 +446,22 @@ fn ldlt_blocked<T: Real>(l: &mut [T], ld: usize, k: usize, inv_d: &mut [T]) -> b
             return false;
         };
         for c in j + 1..k {
-            let f = l[c + j * ld] * inv;
-            let (head, tail) = l.split_at_mut(c * ld);
-            let src = &head[c + j * ld..k + j * ld];
-            for (dst, t) in tail[c..k].iter_mut().zip(src) {
+            // Column j (rows c..k) from the head, column c from the tail.
+            let Some((head, tail)) = l.split_at_mut_checked(c * ld) else {
+                return out_of_range(false);
+            };
+            let (Some(src), Some(dst)) = (head.get(c + j * ld..k + j * ld), tail.get_mut(c..k)) else {
+                return out_of_range(false);
+            };
+            let Some(&f) = src.first() else {
+                return out_of_range(false);
+            };
+            let f = f * inv;
+            for (dst, t) in dst.iter_mut().zip(src) {
                 *dst -= *t * f;
             }
         }
-        for v in &mut l[j + 1 + j * ld..k + j * ld] {
+        for v in l.get_mut(j + 1 + j * ld..k + j * ld).unwrap_or_default() {
             *v *= inv;
         }
     }
@@ -516,8 +541,16 @@ fn ldlt_k<T: Real, const K: usize>(l: &mut [T], ld: usize, inv_d: &mut [T]) -> b
 /// leading dimension `ld`, 1/D in `inv`), K as for [`ldlt_k`].
 #[inline(always)]
 fn ldlt_solve_k<T: Real, const K: usize>(l: &[T], ld: usize, inv: &[T], x: &mut [T]) {
-    let col = |c: usize| -> &[T; K] { l[c * ld..c * ld + K].try_into().expect("K rows") };
-    let mut y: [T; K] = x[..K].try_into().expect("K entries");
+    let zero = [T::ZERO; K];
+    let col = |c: usize| {
+        l.get(c * ld..)
+            .and_then(|l| l.first_chunk::<K>())
+            .unwrap_or_else(|| out_of_range(&zero))
+    };
+    let (Some(x), Some(inv)) = (x.first_chunk_mut::<K>(), inv.first_chunk::<K>()) else {
+        return out_of_range(());
+    };
+    let mut y = *x;
     for c in 0..K {
         let (lc, yc) = (col(c), y[c]);
         for r in c + 1..K {
@@ -535,7 +568,7 @@ fn ldlt_solve_k<T: Real, const K: usize>(l: &[T], ld: usize, inv: &[T], x: &mut 
         }
         y[c] -= d;
     }
-    x[..K].copy_from_slice(&y);
+    *x = y;
 }
 
 pub(crate) fn ldlt_solve<T: Real>(l: &[T], ld: usize, k: usize, inv: &[T], x: &mut [T]) {
@@ -553,21 +586,79 @@ pub(crate) fn ldlt_solve<T: Real>(l: &[T], ld: usize, k: usize, inv: &[T], x: &m
 fn ldlt_solve_mid<T: Real>(l: &[T], ld: usize, k: usize, inv: &[T], x: &mut [T]) {
     mid_sizes!(k, ldlt_solve_k::<_>(l, ld, inv, x), {
         // Run-time size: column slices, so that the inner loops vectorise.
-        let x = &mut x[..k];
+        let Some(x) = x.get_mut(..k) else {
+            return out_of_range(());
+        };
+        let below = |c: usize| l.get(c + 1 + c * ld..k + c * ld).unwrap_or_else(|| out_of_range(&[]));
         for c in 0..k {
-            let xc = x[c];
-            for (xr, lr) in x[c + 1..].iter_mut().zip(&l[c + 1 + c * ld..k + c * ld]) {
-                *xr -= *lr * xc;
+            let Some((xc, rest)) = x.get_mut(c..).and_then(|x| x.split_first_mut()) else {
+                return out_of_range(());
+            };
+            for (xr, lr) in rest.iter_mut().zip(below(c)) {
+                *xr -= *lr * *xc;
             }
         }
         for (xc, &ic) in x.iter_mut().zip(inv) {
             *xc *= ic;
         }
         for c in (0..k).rev() {
-            let d = dot(&l[c + 1 + c * ld..k + c * ld], &x[c + 1..]);
-            x[c] -= d;
+            let Some((xc, rest)) = x.get_mut(c..).and_then(|x| x.split_first_mut()) else {
+                return out_of_range(());
+            };
+            *xc -= dot(below(c), rest);
         }
     })
+}
+
+/// What a kernel goes on with when an index misses its slice, which the working-set invariants
+/// rule out (see "Indexing" in the [module docs](self)): a debug build stops, a release build
+/// takes `value` instead of linking a panic.
+#[inline(always)]
+pub(crate) fn out_of_range<R>(value: R) -> R {
+    debug_assert!(false, "an index past the end of a workspace slice");
+    value
+}
+
+/// Column `j` of the column-major matrix `a` with `m` rows (exactly `m` entries), or `None` past
+/// its end.
+#[inline(always)]
+pub(crate) fn column<T>(a: &[T], j: usize, m: usize) -> Option<&[T]> {
+    a.get(j * m..).and_then(|c| c.get(..m))
+}
+
+/// What a tick returns past an [`out_of_range`] miss.
+const BUG: TickError = TickError::Internal {
+    allocator: "active-set",
+};
+
+/// Push `x` onto a list built with room for all it can hold (one entry per actuator): never
+/// grows, so no allocation (nor its failure's panic) is linked into a tick.
+#[inline(always)]
+fn push_within<T>(list: &mut Vec<T>, x: T) {
+    if list.len() < list.capacity() {
+        list.push(x);
+    } else {
+        out_of_range(());
+    }
+}
+
+/// `s.copy_within(src, dest)`, checked first (see "Indexing" in the [module docs](self)).
+#[inline(always)]
+fn move_within<T: Copy>(s: &mut [T], src: core::ops::Range<usize>, dest: usize) {
+    if src.start <= src.end && src.end <= s.len() && dest <= s.len() - (src.end - src.start) {
+        s.copy_within(src, dest);
+    } else {
+        out_of_range(());
+    }
+}
+
+/// `src` into the front of `dst` (as long as `src`, by the callers' sizes).
+#[inline(always)]
+fn copy_prefix<T: Copy>(dst: &mut [T], src: &[T]) {
+    match dst.get_mut(..src.len()) {
+        Some(dst) => dst.copy_from_slice(src),
+        None => out_of_range(()),
+    }
 }
 
 /// max as one instruction, for the scales of validated data: `f64::max` also orders NaN, which
@@ -593,7 +684,7 @@ pub(crate) fn same_bits<T: Real>(a: &[T], b: &[T]) -> bool {
         && a.iter().zip(b).fold(0, |acc, (x, y)| acc | (x.bits() ^ y.bits())) == 0
 }
 
-/// aᵀb of two slices of the same length (the unrolled sizes check it).
+/// aᵀb of two slices of the same length.
 #[inline(always)]
 pub(crate) fn dot<T: Real>(a: &[T], b: &[T]) -> T {
     // Lengths up to 8 (the outputs of most plants) get constant trip counts, which unroll; the
@@ -613,16 +704,20 @@ pub(crate) fn axpy<T: Real>(y: &mut [T], x: &[T], a: T) {
 
 #[inline(always)]
 fn axpy_k<T: Real, const M: usize>(y: &mut [T], x: &[T], a: T) {
-    let (y, x): (&mut [T; M], &[T; M]) = ((&mut y[..M]).try_into().expect("M"), x[..M].try_into().expect("M"));
+    let (Some(y), Some(x)) = (y.first_chunk_mut::<M>(), x.first_chunk::<M>()) else {
+        return out_of_range(());
+    };
     for r in 0..M {
         y[r] += x[r] * a;
     }
 }
 
-/// [`dot`] of M entries, summed in the same order as [`dot_any`].
+/// [`dot`] of the first M entries, summed in the same order as [`dot_any`].
 #[inline(always)]
 pub(crate) fn dot_k<T: Real, const M: usize>(a: &[T], b: &[T]) -> T {
-    let (a, b): (&[T; M], &[T; M]) = (a[..M].try_into().expect("M"), b[..M].try_into().expect("M"));
+    let (Some(a), Some(b)) = (a.first_chunk::<M>(), b.first_chunk::<M>()) else {
+        return out_of_range(T::ZERO);
+    };
     let mut s = -T::ZERO;
     for r in 0..M {
         s += a[r] * b[r];
@@ -651,7 +746,8 @@ fn append_row_k<T: Real, const M: usize>(
     x: &mut [T],
     inv_diag: &[T],
 ) -> T {
-    let col = |j: usize| -> &[T; M] { a[j * M..(j + 1) * M].try_into().expect("M rows") };
+    let (cols, zero) = (a.as_chunks::<M>().0, [T::ZERO; M]);
+    let col = |j: usize| cols.get(j).unwrap_or_else(|| out_of_range(&zero));
     let ai = col(i);
     append_row(free, l, n, x, inv_diag, dot_k::<_, M>(ai, ai) + ri, |j| {
         dot_k::<_, M>(col(j), ai)
@@ -671,7 +767,7 @@ fn append_row_any<T: Real>(
     x: &mut [T],
     inv_diag: &[T],
 ) -> T {
-    let col = |j: usize| &a[j * m..(j + 1) * m];
+    let col = |j: usize| column(a, j, m).unwrap_or_else(|| out_of_range(&[]));
     append_row(free, l, n, x, inv_diag, dot(col(i), col(i)) + ri, |j| {
         dot(col(j), col(i))
     })
@@ -690,15 +786,20 @@ fn append_row<T: Real>(
     product: impl Fn(usize) -> T,
 ) -> T {
     let k = free.len();
+    let (Some(x), Some(inv_diag)) = (x.get_mut(..k), inv_diag.get(..k)) else {
+        return out_of_range(T::NAN);
+    };
     let mut d = h_ii;
     for r in 0..k {
         let mut acc = product(free[r]);
-        for c in 0..r {
-            acc -= l[r + c * n] * x[c];
+        for (c, &xc) in x.iter().enumerate().take(r) {
+            acc -= l.get(r + c * n).copied().unwrap_or_else(|| out_of_range(T::ZERO)) * xc;
         }
         x[r] = acc;
         let lr = acc * inv_diag[r];
-        l[k + r * n] = lr;
+        if let Some(l) = l.get_mut(k + r * n) {
+            *l = lr;
+        }
         d -= acc * lr;
     }
     d
@@ -718,11 +819,18 @@ fn weigh_k<T: Real, const M: usize>(
     sv: &mut [T],
     n: usize,
 ) -> T {
-    let sq: &[T; M] = sq[..M].try_into().expect("M rows");
+    let (Some(sq), Some(sv)) = (sq.first_chunk::<M>(), sv.first_chunk_mut::<M>()) else {
+        return out_of_range(T::ZERO);
+    };
     let mut acc = [T::ZERO; M];
     let mut colmax = T::ZERO;
     // Columns as arrays: no bounds check per column.
-    let (src_cols, a_cols) = (&jacobian.as_chunks::<M>().0[..n], &mut a.as_chunks_mut::<M>().0[..n]);
+    let (Some(src_cols), Some(a_cols)) = (
+        jacobian.as_chunks::<M>().0.get(..n),
+        a.as_chunks_mut::<M>().0.get_mut(..n),
+    ) else {
+        return out_of_range(T::ZERO);
+    };
     for (c, (src, dst)) in src_cols.iter().zip(a_cols.iter_mut()).enumerate() {
         let mut col = [T::ZERO; M];
         let mut norm = T::ZERO;
@@ -732,15 +840,16 @@ fn weigh_k<T: Real, const M: usize>(
         }
         colmax = fmax(colmax, norm);
         if let Some(q) = q {
+            let qc = q.get(c).copied().unwrap_or_else(|| out_of_range(T::ZERO));
             for r in 0..M {
-                acc[r] += col[r] * q[c];
+                acc[r] += col[r] * qc;
             }
         }
         *dst = col;
     }
-    j_prev[..n * M].copy_from_slice(&jacobian[..n * M]);
+    copy_prefix(j_prev, jacobian);
     if q.is_some() {
-        sv.copy_from_slice(&acc);
+        *sv = acc;
     }
     colmax
 }
@@ -757,23 +866,25 @@ fn weigh_any<T: Real>(
     m: usize,
     n: usize,
 ) -> T {
-    j_prev.copy_from_slice(jacobian);
+    copy_prefix(j_prev, jacobian);
     if q.is_some() {
         sv.fill(T::ZERO);
     }
     let mut colmax = T::ZERO;
     // Column slices by index, not `chunks_exact(m)`, which refuses m = 0.
     for c in 0..n {
-        let (col, src) = (&mut a[c * m..(c + 1) * m], &jacobian[c * m..(c + 1) * m]);
+        let (Some(col), Some(src)) = (a.get_mut(c * m..).and_then(|a| a.get_mut(..m)), column(jacobian, c, m)) else {
+            return out_of_range(colmax);
+        };
         let mut norm = T::ZERO;
         for ((dst, &j), &s) in col.iter_mut().zip(src).zip(sq) {
             *dst = s * j;
             norm += *dst * *dst;
         }
         colmax = fmax(colmax, norm);
-        if let Some(q) = q {
+        if let Some(&qc) = q.and_then(|q| q.get(c)) {
             for (s, &a) in sv.iter_mut().zip(col.iter()) {
-                *s += a * q[c];
+                *s += a * qc;
             }
         }
     }
@@ -786,7 +897,7 @@ fn weigh_any<T: Real>(
 #[inline(always)]
 fn jumped<T: Real>(jacobian: &[T], sample: &[T], m: usize) -> bool {
     let (mut moved, mut size) = (T::ZERO, T::ZERO);
-    for (&now, &before) in jacobian.iter().step_by(m + 1).zip(sample) {
+    for (&now, &before) in jacobian.iter().step_by(m.saturating_add(1)).zip(sample) {
         moved += (now - before) * (now - before);
         size += now * now;
     }
@@ -795,7 +906,7 @@ fn jumped<T: Real>(jacobian: &[T], sample: &[T], m: usize) -> bool {
 
 /// J's entries on the jump test's sample (see [`jumped`]) into `sample`.
 fn take_sample<T: Real>(jacobian: &[T], sample: &mut [T], m: usize) {
-    for (s, &j) in sample.iter_mut().zip(jacobian.iter().step_by(m + 1)) {
+    for (s, &j) in sample.iter_mut().zip(jacobian.iter().step_by(m.saturating_add(1))) {
         *s = j;
     }
 }
@@ -817,18 +928,25 @@ fn subproblem_rhs_k<T: Real, const M: usize>(
 ) {
     // Columns as arrays: one bounds check per column, none per entry.
     let cols = a.as_chunks::<M>().0;
-    let mut e: [T; M] = sv.try_into().expect("M outputs");
+    let Some(&sv) = sv.first_chunk::<M>() else {
+        return out_of_range(());
+    };
+    let mut e = sv;
     for &j in working {
-        let uj = u[j];
+        let (Some(&uj), Some(col)) = (u.get(j), cols.get(j)) else {
+            return out_of_range(());
+        };
         if uj != T::ZERO {
-            let col = &cols[j];
             for r in 0..M {
                 e[r] -= col[r] * uj;
             }
         }
     }
     for (x, &i) in x.iter_mut().zip(free) {
-        *x = dot_k::<_, M>(&cols[i], &e) + r[i] * anchor[i];
+        let (Some(col), Some(&ri), Some(&pi)) = (cols.get(i), r.get(i), anchor.get(i)) else {
+            return out_of_range(());
+        };
+        *x = dot_k::<_, M>(col, &e) + ri * pi;
     }
 }
 
@@ -846,7 +964,10 @@ fn keeps_seed<T: Real>(
     g: T,
     curvature: impl Fn() -> T,
 ) -> bool {
-    let price = match state[i] {
+    let (Some(state), Some(u), Some(&lo), Some(&hi)) = (state.get_mut(i), u.get_mut(i), lo.get(i), hi.get(i)) else {
+        return out_of_range(true);
+    };
+    let price = match *state {
         Held::Lower => g,
         Held::Upper => -g,
         _ => return true,
@@ -854,16 +975,16 @@ fn keeps_seed<T: Real>(
     if price >= T::ZERO {
         return true;
     }
-    let to = u[i] - g / curvature();
-    if state[i] == Held::Upper && to < lo[i] {
-        (state[i], u[i]) = (Held::Lower, lo[i]);
+    let to = *u - g / curvature();
+    if *state == Held::Upper && to < lo {
+        (*state, *u) = (Held::Lower, lo);
         return true;
     }
-    if state[i] == Held::Lower && to > hi[i] {
-        (state[i], u[i]) = (Held::Upper, hi[i]);
+    if *state == Held::Lower && to > hi {
+        (*state, *u) = (Held::Upper, hi);
         return true;
     }
-    state[i] = Held::Free;
+    *state = Held::Free;
     false
 }
 
@@ -883,10 +1004,14 @@ fn release_seeds_k<T: Real, const M: usize>(
     bounds: (&[T], &[T]),
     state: &mut [Held],
 ) -> usize {
-    let cols = a.as_chunks::<M>().0;
+    let (cols, zero) = (a.as_chunks::<M>().0, [T::ZERO; M]);
+    let col = |i: usize| cols.get(i).unwrap_or_else(|| out_of_range(&zero));
     let mut e = [T::ZERO; M];
     for &i in working.iter() {
-        let (col, d) = (&cols[i], u[i] - q[i]);
+        let (Some(&ui), Some(&qi)) = (u.get(i), q.get(i)) else {
+            return out_of_range(working.len());
+        };
+        let (col, d) = (col(i), ui - qi);
         for r in 0..M {
             e[r] += col[r] * d;
         }
@@ -894,8 +1019,10 @@ fn release_seeds_k<T: Real, const M: usize>(
     // A seed moved to its other side leaves e as it was: the later seeds are priced at the
     // start either way (a guess the iterations correct).
     retain_seeds(working, |i| {
-        let g = dot_k::<_, M>(&cols[i], &e);
-        keeps_seed(state, u, bounds, i, g, || dot_k::<_, M>(&cols[i], &cols[i]) + r[i])
+        let g = dot_k::<_, M>(col(i), &e);
+        keeps_seed(state, u, bounds, i, g, || {
+            dot_k::<_, M>(col(i), col(i)) + r.get(i).copied().unwrap_or_else(|| out_of_range(T::ZERO))
+        })
     })
 }
 
@@ -906,7 +1033,10 @@ fn retain_seeds(working: &mut [usize], mut keep: impl FnMut(usize) -> bool) -> u
     for p in 0..working.len() {
         let i = working[p];
         if keep(i) {
-            working[kept] = i;
+            // kept ≤ p < working.len()
+            if let Some(slot) = working.get_mut(kept) {
+                *slot = i;
+            }
             kept += 1;
         }
     }
@@ -917,6 +1047,9 @@ fn retain_seeds(working: &mut [usize], mut keep: impl FnMut(usize) -> bool) -> u
 /// the same order as [`residual_any`]).
 #[inline(always)]
 fn residual_k<T: Real, const M: usize>(a: &[T], u: &[T], sv: &[T], e: &mut [T]) {
+    let (Some(sv), Some(e)) = (sv.first_chunk::<M>(), e.first_chunk_mut::<M>()) else {
+        return out_of_range(());
+    };
     let mut acc = [T::ZERO; M];
     for r in 0..M {
         acc[r] = -sv[r];
@@ -926,7 +1059,7 @@ fn residual_k<T: Real, const M: usize>(a: &[T], u: &[T], sv: &[T], e: &mut [T]) 
             acc[r] += col[r] * uc;
         }
     }
-    e.copy_from_slice(&acc);
+    *e = acc;
 }
 
 /// [`residual_k`] for any number of outputs.
@@ -936,7 +1069,7 @@ fn residual_any<T: Real>(a: &[T], u: &[T], sv: &[T], e: &mut [T]) {
         *e = -s;
     }
     for (c, &uc) in u.iter().enumerate() {
-        for (e, &a) in e.iter_mut().zip(&a[c * m..(c + 1) * m]) {
+        for (e, &a) in e.iter_mut().zip(column(a, c, m).unwrap_or_else(|| out_of_range(&[]))) {
             *e += a * uc;
         }
     }
@@ -1203,8 +1336,7 @@ where
     /// Column i of A = √Q·J.
     #[inline(always)]
     fn col(&self, i: usize) -> &[T] {
-        let m = self.m();
-        &self.a[i * m..(i + 1) * m]
+        column(&self.a, i, self.m()).unwrap_or_else(|| out_of_range(&[]))
     }
 
     /// √Q·J into `a` and √Q·v into `sv` (v = J·q in the paper's form, accumulated in the same
@@ -1221,10 +1353,12 @@ where
         if same {
             match form {
                 Form::Ideal(q) => {
-                    let e = &mut self.sv[..m];
+                    let Some(e) = self.sv.get_mut(..m) else {
+                        return out_of_range(self.colmax);
+                    };
                     e.fill(T::ZERO);
                     for (c, &qc) in q.iter().enumerate() {
-                        for (s, &a) in e.iter_mut().zip(&self.a[c * m..(c + 1) * m]) {
+                        for (s, &a) in e.iter_mut().zip(column(&self.a, c, m).unwrap_or_default()) {
                             *s += a * qc;
                         }
                     }
@@ -1250,7 +1384,10 @@ where
                 None
             }
         };
-        let (a, j_prev, sv) = (&mut self.a[..], &mut self.j_prev[..], &mut self.sv[..m]);
+        let (a, j_prev) = (&mut self.a[..], &mut self.j_prev[..]);
+        let Some(sv) = self.sv.get_mut(..m) else {
+            return out_of_range(T::ZERO);
+        };
         self.weighed = true;
         self.j_jumped = self.jump_valid && jumped(jacobian, &self.jump_sample, m);
         let colmax = small_sizes!(m, weigh_k::<_>(jacobian, sq, q, a, j_prev, sv, n), T::ZERO, {
@@ -1288,10 +1425,10 @@ where
         let (lo, hi) = (bounds.lower.as_slice(), bounds.upper.as_slice());
         self.state.fill(Held::Free);
         self.working.clear();
-        for i in 0..self.n() {
-            if lo[i] == hi[i] {
-                self.state[i] = Held::Pinned;
-                self.working.push(i);
+        for (i, ((state, &l), &h)) in self.state.iter_mut().zip(lo).zip(hi).enumerate() {
+            if l == h {
+                *state = Held::Pinned;
+                push_within(&mut self.working, i);
             }
         }
         let warm = self.settings.warm_start == WarmStart::PreviousTick && !cold;
@@ -1303,15 +1440,19 @@ where
             (self.previous.len(), self.previous_solved_target)
         };
         if warm {
-            for t in 0..start_len {
-                let (i, side) = if self.staged { self.pending[t] } else { self.previous[t] };
-                let finite = match side {
-                    Side::Lower => lo[i].is_finite(),
-                    Side::Upper => hi[i].is_finite(),
+            let from = if self.staged { &self.pending } else { &self.previous };
+            for &(i, side) in from {
+                let (Some(state), Some(&l), Some(&h)) = (self.state.get_mut(i), lo.get(i), hi.get(i)) else {
+                    out_of_range(());
+                    continue;
                 };
-                if self.state[i] == Held::Free && finite {
-                    self.state[i] = if side == Side::Lower { Held::Lower } else { Held::Upper };
-                    self.working.push(i);
+                let finite = match side {
+                    Side::Lower => l.is_finite(),
+                    Side::Upper => h.is_finite(),
+                };
+                if *state == Held::Free && finite {
+                    *state = if side == Side::Lower { Held::Lower } else { Held::Upper };
+                    push_within(&mut self.working, i);
                 }
             }
         }
@@ -1331,30 +1472,30 @@ where
         self.seeded = 0;
         self.restart = false;
         if seed_violators {
-            for (i, &x) in asked.iter().enumerate() {
-                let side = if x > hi[i] {
+            for (i, (((&x, &l), &h), state)) in asked.iter().zip(lo).zip(hi).zip(&mut self.state).enumerate() {
+                let side = if x > h {
                     Held::Upper
-                } else if x < lo[i] {
+                } else if x < l {
                     Held::Lower
                 } else {
                     continue;
                 };
-                match self.state[i] {
+                match *state {
                     Held::Free => {
-                        self.state[i] = side;
-                        self.working.push(i);
+                        *state = side;
+                        push_within(&mut self.working, i);
                         self.seeded += 1;
                     }
                     Held::Pinned => {}
-                    _ => self.state[i] = side,
+                    _ => *state = side,
                 }
             }
         }
-        for i in 0..self.n() {
-            self.u[i] = match self.state[i] {
-                Held::Free => clipped[i],
-                Held::Lower | Held::Pinned => lo[i],
-                Held::Upper => hi[i],
+        for ((((u, state), &c), &l), &h) in self.u.iter_mut().zip(&self.state).zip(clipped).zip(lo).zip(hi) {
+            *u = match state {
+                Held::Free => c,
+                Held::Lower | Held::Pinned => l,
+                Held::Upper => h,
             };
         }
         if let Form::Ideal(q) = form {
@@ -1388,14 +1529,19 @@ where
             release_seeds_k::<_>(a, r, working, u, q, bounds, state),
             working.len(),
             {
-                let e = &mut self.out_scratch[..m];
+                let e = self.out_scratch.get_mut(..m).unwrap_or_default();
                 e.fill(T::ZERO);
+                let col = |i: usize| column(a, i, m).unwrap_or_else(|| out_of_range(&[]));
                 for &i in working.iter() {
-                    axpy(e, &a[i * m..(i + 1) * m], u[i] - q[i]);
+                    let (Some(&ui), Some(&qi)) = (u.get(i), q.get(i)) else {
+                        out_of_range(());
+                        continue;
+                    };
+                    axpy(e, col(i), ui - qi);
                 }
                 retain_seeds(working, |i| {
-                    let col = &a[i * m..(i + 1) * m];
-                    keeps_seed(state, u, bounds, i, dot(col, e), || dot(col, col) + r[i])
+                    let ri = r.get(i).copied().unwrap_or_else(|| out_of_range(T::ZERO));
+                    keeps_seed(state, u, bounds, i, dot(col(i), e), || dot(col(i), col(i)) + ri)
                 })
             }
         );
@@ -1408,7 +1554,11 @@ where
     fn refactor(&mut self, stage: usize) -> Result<(), TickError> {
         let (m, n) = (self.m(), self.n());
         self.free.clear();
-        self.free.extend((0..n).filter(|&i| self.state[i] == Held::Free));
+        for (i, &state) in self.state.iter().enumerate() {
+            if state == Held::Free {
+                push_within(&mut self.free, i);
+            }
+        }
         let k = self.free.len();
         self.kernels.free_block_of(
             &self.a,
@@ -1429,8 +1579,11 @@ where
     /// Refresh 1 / D_jj for positions `from..to` (independent divisions, pipelined).
     fn invert_diagonal(&mut self, from: usize, to: usize) {
         let n = self.n();
-        for j in from..to {
-            self.inv_diag[j] = T::ONE / self.l[j + j * n];
+        let Some(inv_diag) = self.inv_diag.get_mut(from..to) else {
+            return out_of_range(());
+        };
+        for (j, inv) in (from..to).zip(inv_diag) {
+            *inv = T::ONE / self.l.get(j + j * n).copied().unwrap_or_else(|| out_of_range(T::ZERO));
         }
     }
 
@@ -1440,34 +1593,45 @@ where
     #[inline(never)]
     fn delete_from_factor(&mut self, p: usize) {
         let (n, k) = (self.n(), self.free.len());
+        if p >= k {
+            return out_of_range(());
+        }
         let l = &mut self.l;
         let len = k - 1 - p;
-        let mut alpha = l[p + p * n];
-        for t in 0..len {
-            self.w[t] = l[p + 1 + t + p * n];
-        }
+        let (Some(&d_p), Some(w_p)) = (l.get(p + p * n), l.get(p + 1 + p * n..k + p * n)) else {
+            return out_of_range(());
+        };
+        let mut alpha = d_p;
+        copy_prefix(&mut self.w, w_p);
         // Rows below p move up one; columns from p on move left one (and up one).
         for c in 0..p {
-            l.copy_within(p + 1 + c * n..k + c * n, p + c * n);
+            move_within(l, p + 1 + c * n..k + c * n, p + c * n);
         }
         for c in p..k - 1 {
-            l.copy_within(c + 1 + (c + 1) * n..k + (c + 1) * n, c + c * n);
+            move_within(l, c + 1 + (c + 1) * n..k + (c + 1) * n, c + c * n);
         }
-        let w = &mut self.w[..len];
+        let w = self.w.get_mut(..len).unwrap_or_default();
         for j in 0..len {
             let dj = p + j;
-            let (pj, d) = (w[j], l[dj + dj * n]);
-            let dbar = d + alpha * pj * pj;
+            // The pivot and the column below it (rows dj + 1..k), and w's entries j and past it.
+            let (Some((d, below)), Some((&mut pj, w_below))) = (
+                l.get_mut(dj + dj * n..k + dj * n).and_then(|c| c.split_first_mut()),
+                w.get_mut(j..).and_then(|w| w.split_first_mut()),
+            ) else {
+                return out_of_range(());
+            };
+            let dbar = *d + alpha * pj * pj;
             let beta = pj * alpha / dbar;
-            alpha *= d / dbar;
-            l[dj + dj * n] = dbar;
-            for i in j + 1..len {
-                let lij = &mut l[p + i + dj * n];
-                w[i] -= pj * *lij;
-                *lij += beta * w[i];
+            alpha *= *d / dbar;
+            *d = dbar;
+            for (wi, lij) in w_below.iter_mut().zip(below) {
+                *wi -= pj * *lij;
+                *lij += beta * *wi;
             }
         }
-        self.free.remove(p);
+        if p < self.free.len() {
+            self.free.remove(p);
+        }
         self.invert_diagonal(p, k - 1);
     }
 
@@ -1476,7 +1640,9 @@ where
     #[inline(never)]
     fn append_to_factor(&mut self, i: usize) -> bool {
         let (m, n, k) = (self.m(), self.n(), self.free.len());
-        let ri = self.weights.r().as_slice()[i];
+        let Some(&ri) = self.weights.r().as_slice().get(i) else {
+            return out_of_range(false);
+        };
         let (a, free, l, x, inv_diag) = (
             &self.a[..],
             &self.free[..],
@@ -1497,9 +1663,12 @@ where
         if d.is_nan_value() || d <= T::ZERO {
             return false;
         }
-        self.l[k + k * n] = d;
-        self.inv_diag[k] = T::ONE / d;
-        self.free.push(i);
+        let (Some(pivot), Some(inv)) = (self.l.get_mut(k + k * n), self.inv_diag.get_mut(k)) else {
+            return out_of_range(false);
+        };
+        *pivot = d;
+        *inv = T::ONE / d;
+        push_within(&mut self.free, i);
         true
     }
 
@@ -1510,25 +1679,31 @@ where
         let (m, n) = (self.m(), self.n());
         let k = self.free.len();
         let r = self.weights.r().as_slice();
-        let (a, sv, u, anchor) = (&self.a[..], &self.sv[..m], self.u.as_slice(), &self.anchor[..]);
+        let (a, u, anchor) = (&self.a[..], self.u.as_slice(), &self.anchor[..]);
         let (working, free, x) = (&self.working[..], &self.free[..], &mut self.x[..]);
+        let (Some(sv), Some(e)) = (self.sv.get(..m), self.out_scratch.get_mut(..m)) else {
+            return out_of_range(());
+        };
         small_sizes!(
             m,
             subproblem_rhs_k::<_>(a, sv, working, u, free, r, anchor, x),
-            x[..k].fill(T::ZERO),
+            x.iter_mut().take(k).for_each(|x| *x = T::ZERO),
             mid_sizes!(m, subproblem_rhs_k::<_>(a, sv, working, u, free, r, anchor, x), {
-                let e = &mut self.out_scratch[..m];
+                let col = |j: usize| column(a, j, m).unwrap_or_else(|| out_of_range(&[]));
                 e.copy_from_slice(sv);
                 for &j in working {
-                    let uj = u[j];
+                    let uj = u.get(j).copied().unwrap_or_else(|| out_of_range(T::ZERO));
                     if uj != T::ZERO {
-                        for (e, &a) in e.iter_mut().zip(&a[j * m..(j + 1) * m]) {
+                        for (e, &a) in e.iter_mut().zip(col(j)) {
                             *e -= a * uj;
                         }
                     }
                 }
-                for (t, &i) in free.iter().enumerate() {
-                    x[t] = dot(&a[i * m..(i + 1) * m], e) + r[i] * anchor[i];
+                for (x, &i) in x.iter_mut().zip(free) {
+                    let (Some(&ri), Some(&pi)) = (r.get(i), anchor.get(i)) else {
+                        return out_of_range(());
+                    };
+                    *x = dot(col(i), e) + ri * pi;
                 }
             })
         );
@@ -1539,9 +1714,12 @@ where
     /// the first [`PROJECTED_STEPS`], a projected step is taken only then, so that the cost
     /// falls at every step and no working set can repeat.
     fn projection_descends(&mut self, lo: &[T], hi: &[T]) -> bool {
-        self.trial.copy_from_slice(&self.u);
-        for (t, &i) in self.free.iter().enumerate() {
-            self.trial[i] = self.x[t].clamp(lo[i], hi[i]);
+        copy_prefix(&mut self.trial, &self.u);
+        for (&xt, &i) in self.x.iter().zip(&self.free) {
+            let (Some(trial), Some(&l), Some(&h)) = (self.trial.get_mut(i), lo.get(i), hi.get(i)) else {
+                return out_of_range(false);
+            };
+            *trial = xt.clamp(l, h);
         }
         let r = self.weights.r().as_slice();
         let cost = |u: &[T], e: &mut [T], a: &[T], sv: &[T], anchor: &[T]| {
@@ -1556,7 +1734,7 @@ where
             fit + pull
         };
         let m = self.m();
-        let (a, sv, anchor) = (&self.a[..], &self.sv[..m], &self.anchor[..]);
+        let (a, sv, anchor) = (&self.a[..], self.sv.get(..m).unwrap_or_default(), &self.anchor[..]);
         let now = cost(&self.u, &mut self.trial_e, a, sv, anchor);
         let then = cost(&self.trial, &mut self.trial_e, a, sv, anchor);
         then < now * (T::ONE - T::KKT_TOLERANCE)
@@ -1565,12 +1743,10 @@ where
     /// The output residual A·u − √Q v into `out_scratch`.
     fn residual(&mut self) {
         let m = self.m();
-        let (e, a, u, sv) = (
-            &mut self.out_scratch[..m],
-            &self.a[..],
-            self.u.as_slice(),
-            &self.sv[..m],
-        );
+        let (Some(e), Some(sv)) = (self.out_scratch.get_mut(..m), self.sv.get(..m)) else {
+            return out_of_range(());
+        };
+        let (a, u) = (&self.a[..], self.u.as_slice());
         small_sizes!(m, residual_k::<_>(a, u, sv, e), {}, {
             mid_sizes!(m, residual_k::<_>(a, u, sv, e), residual_any(a, u, sv, e))
         });
@@ -1579,9 +1755,17 @@ where
     /// The multiplier of held actuator i from the residual in `out_scratch` (≥ 0 at the
     /// optimum); for a single-point box, the magnitude of the gradient.
     fn multiplier(&self, i: usize) -> T {
-        let g = dot(self.col(i), &self.out_scratch[..self.m()])
-            + self.weights.r().as_slice()[i] * (self.u[i] - self.anchor[i]);
-        match self.state[i] {
+        let (Some(e), Some(&ri), Some(&ui), Some(&pi), Some(state)) = (
+            self.out_scratch.get(..self.m()),
+            self.weights.r().as_slice().get(i),
+            self.u.get(i),
+            self.anchor.get(i),
+            self.state.get(i),
+        ) else {
+            return out_of_range(T::ZERO);
+        };
+        let g = dot(self.col(i), e) + ri * (ui - pi);
+        match state {
             Held::Lower => g,
             Held::Upper => -g,
             Held::Pinned | Held::Free => g.abs(),
@@ -1597,11 +1781,13 @@ where
         let threshold = -self.settings.kkt_tolerance * (self.bmax + self.hmax * umax);
         self.release_threshold = threshold;
         let mut release: Option<(usize, T)> = None;
-        for pos in 0..self.working.len() {
-            let i = self.working[pos];
+        for (pos, &i) in self.working.iter().enumerate() {
             let lambda = self.multiplier(i);
-            self.lambda[i] = lambda;
-            if self.state[i] != Held::Pinned && lambda < threshold && release.is_none_or(|(_, best)| lambda < best) {
+            let (Some(slot), Some(&state)) = (self.lambda.get_mut(i), self.state.get(i)) else {
+                return out_of_range(None);
+            };
+            *slot = lambda;
+            if state != Held::Pinned && lambda < threshold && release.is_none_or(|(_, best)| lambda < best) {
                 release = Some((pos, lambda));
             }
         }
@@ -1617,13 +1803,17 @@ where
     #[inline(never)]
     fn release_wrong_seeds(&mut self, stage: usize) -> Result<bool, TickError> {
         // The residual at x: u's free entries swapped for x's for the pricing, then restored.
-        let k = self.free.len();
-        for (t, &i) in self.free.iter().enumerate() {
-            (self.w[t], self.u[i]) = (self.u[i], self.x[t]);
+        for ((w, &x), &i) in self.w.iter_mut().zip(&self.x).zip(&self.free) {
+            let Some(u) = self.u.get_mut(i) else {
+                return out_of_range(Err(BUG));
+            };
+            (*w, *u) = (*u, x);
         }
         let release = self.price_held();
-        for t in 0..k {
-            self.u[self.free[t]] = self.w[t];
+        for (&w, &i) in self.w.iter().zip(&self.free) {
+            if let Some(u) = self.u.get_mut(i) {
+                *u = w;
+            }
         }
         let Some(pos) = release else {
             return Ok(false);
@@ -1643,9 +1833,12 @@ where
         let mut p = from;
         while p < self.working.len() {
             let i = self.working[p];
-            if self.state[i] != Held::Pinned && self.lambda[i] < threshold {
+            let (Some(state), Some(&lambda)) = (self.state.get_mut(i), self.lambda.get(i)) else {
+                return out_of_range(Err(BUG));
+            };
+            if *state != Held::Pinned && lambda < threshold {
+                *state = Held::Free;
                 self.working.remove(p);
-                self.state[i] = Held::Free;
                 factored = factored && self.append_to_factor(i);
             } else {
                 p += 1;
@@ -1660,7 +1853,6 @@ where
     /// Hold the free actuators whose subproblem answer x leaves the box, at the bound it leaves
     /// through. `project`: every such actuator, the others moved to x (a projected step);
     /// otherwise nothing moves and only those already on that bound are held (a zero step).
-    // (Indexing by `get`: the firmware build links no bounds-check panic from here.)
     fn hold_misses(&mut self, lo: &[T], hi: &[T], project: bool) {
         let tol = self.settings.boundary_tolerance;
         for t in (0..self.free.len()).rev() {
@@ -1684,7 +1876,7 @@ where
             if let Some(state) = self.state.get_mut(i) {
                 *state = side;
             }
-            self.working.push(i);
+            push_within(&mut self.working, i);
             self.delete_from_factor(t);
         }
     }
@@ -1698,7 +1890,7 @@ where
         // entry: the factor's order is `free`'s).
         let reuse = self.factor_valid
             && self.state.iter().filter(|&&s| s == Held::Free).count() == self.free.len()
-            && self.free.iter().all(|&i| self.state[i] == Held::Free);
+            && self.free.iter().all(|&i| self.state.get(i) == Some(&Held::Free));
         self.factor_valid = false;
         if !reuse {
             self.refactor(0)?;
@@ -1712,12 +1904,14 @@ where
             let mut step = T::ONE;
             let mut blocking: Option<(usize, Held)> = None;
             let mut misses = 0;
-            for (t, &i) in self.free.iter().enumerate() {
-                let (xi, ui) = (self.x[t], self.u[i]);
-                let (bound, side) = if xi > hi[i] + tol {
-                    (hi[i], Held::Upper)
-                } else if xi < lo[i] - tol {
-                    (lo[i], Held::Lower)
+            for (t, (&xi, &i)) in self.x.iter().zip(&self.free).enumerate() {
+                let (Some(&ui), Some(&l), Some(&h)) = (self.u.get(i), lo.get(i), hi.get(i)) else {
+                    return out_of_range(Err(BUG));
+                };
+                let (bound, side) = if xi > h + tol {
+                    (h, Held::Upper)
+                } else if xi < l - tol {
+                    (l, Held::Lower)
                 } else {
                     continue;
                 };
@@ -1758,19 +1952,29 @@ where
                     self.hold_misses(lo, hi, false);
                     continue;
                 }
-                for (s, &i) in self.free.iter().enumerate() {
-                    let ui = self.u[i];
-                    self.u[i] = ui + step * (self.x[s] - ui);
+                for (&xs, &i) in self.x.iter().zip(&self.free) {
+                    if let Some(u) = self.u.get_mut(i) {
+                        *u += step * (xs - *u);
+                    }
                 }
-                let i = self.free[t];
-                self.u[i] = if side == Held::Upper { hi[i] } else { lo[i] };
-                self.state[i] = side;
-                self.working.push(i);
+                let Some(&i) = self.free.get(t) else {
+                    return out_of_range(Err(BUG));
+                };
+                let (Some(u), Some(state), Some(&l), Some(&h)) =
+                    (self.u.get_mut(i), self.state.get_mut(i), lo.get(i), hi.get(i))
+                else {
+                    return out_of_range(Err(BUG));
+                };
+                *u = if side == Held::Upper { h } else { l };
+                *state = side;
+                push_within(&mut self.working, i);
                 self.delete_from_factor(t);
                 continue;
             }
-            for (t, &i) in self.free.iter().enumerate() {
-                self.u[i] = self.x[t];
+            for (&xt, &i) in self.x.iter().zip(&self.free) {
+                if let Some(u) = self.u.get_mut(i) {
+                    *u = xt;
+                }
             }
             // Optimal unless some held bound has a negative price.
             let Some(pos) = self.price_held() else {
@@ -1818,8 +2022,8 @@ where
         let m = self.m();
         // The R anchor: clamp(q) in the paper's form, u_p itself in the target form.
         match form {
-            Form::Ideal(_) => self.anchor.copy_from_slice(out.clipped().as_slice()),
-            Form::Target { preferred, .. } => self.anchor.copy_from_slice(preferred),
+            Form::Ideal(_) => copy_prefix(&mut self.anchor, out.clipped().as_slice()),
+            Form::Target { preferred, .. } => copy_prefix(&mut self.anchor, preferred),
         }
         self.scale(colmax)?;
         self.start(bounds, form, out.clipped().as_slice(), self.j_jumped);
@@ -1837,27 +2041,35 @@ where
         self.pending.clear();
         self.pending_solved_target = matches!(form, Form::Target { .. });
         self.staged = true;
+        let (r, e) = (
+            self.weights.r().as_slice(),
+            self.out_scratch.get(..m).unwrap_or_default(),
+        );
         for &i in &self.working {
-            let side = match self.state[i] {
+            let (Some(&state), Some(&ri), Some(&ui), Some(&pi), Some(&lambda)) = (
+                self.state.get(i),
+                r.get(i),
+                self.u.get(i),
+                self.anchor.get(i),
+                self.lambda.get(i),
+            ) else {
+                return out_of_range(Err(BUG));
+            };
+            let side = match state {
                 Held::Upper => Side::Upper,
                 Held::Lower => Side::Lower,
                 // A single-point box: report the side whose relaxation would lower the cost.
-                _ if dot(self.col(i), &self.out_scratch[..m])
-                    + self.weights.r().as_slice()[i] * (self.u[i] - self.anchor[i])
-                    < T::ZERO =>
-                {
-                    Side::Upper
-                }
+                _ if dot(self.col(i), e) + ri * (ui - pi) < T::ZERO => Side::Upper,
                 _ => Side::Lower,
             };
-            if matches!(self.state[i], Held::Lower | Held::Upper) {
-                self.pending.push((i, side));
+            if matches!(state, Held::Lower | Held::Upper) {
+                push_within(&mut self.pending, (i, side));
             }
             let mut s = Saturation::new(i, side);
-            s.multiplier = Some(self.lambda[i]);
-            out.saturations.push(s);
+            s.multiplier = Some(lambda);
+            push_within(&mut out.saturations, s);
         }
-        out.command.as_mut_slice().copy_from_slice(&self.u);
+        copy_prefix(out.command.as_mut_slice(), &self.u);
         Ok(if converged {
             Solved::exact(iterations)
         } else {

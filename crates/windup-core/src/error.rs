@@ -247,6 +247,14 @@ pub enum TickError {
         /// The planned tick (0: the applied command).
         tick: usize,
     },
+    /// A bug: an index that the allocator's own invariants keep in range missed its
+    /// workspace. Debug builds stop at the miss; release builds return this rather than panic
+    /// (the firmware build links no panic at all).
+    #[error("allocator {allocator} broke one of its own invariants (a bug)")]
+    Internal {
+        /// The allocator's [`crate::ControlAllocator::name`].
+        allocator: &'static str,
+    },
     /// An allocator's own solver failed (a decomposition that did not pass its check, a QP
     /// that did not converge).
     #[error("allocator {allocator} failed: {reason}")]
