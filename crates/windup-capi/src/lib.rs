@@ -40,6 +40,7 @@ use core::ffi::c_char;
 use core::mem::size_of;
 
 use nalgebra::{DMatrix, DVector, Dyn};
+use windup_core::fallible::{try_dmatrix, try_dvector};
 use windup_core::{
     ActiveSetSettings, ActiveSetWls, Allocate, Allocation, Bounds, ControlAllocator, Level, LevelReport, Limit,
     PlainKernels, Prioritized, PrioritizedSettings, Problem, Real, SetupError, Side, TickError, TickStatus, WarmStart,
@@ -217,7 +218,6 @@ pub struct WindupAllocatorF32 {
 #[derive(Debug)]
 struct Handle<T: Real> {
     solver: ActiveSetWls<Dyn, Dyn, PlainKernels, T>,
-    weights: Weights<Dyn, Dyn, T>,
     settings: WindupSettings,
     data: TickData<T>,
     out: Allocation<Dyn, T>,
@@ -245,29 +245,29 @@ struct TickData<T: Real> {
 }
 
 impl<T: Real> Handle<T> {
+    /// Everything through `try_` constructors ([`windup_core::fallible`]): the firmware build
+    /// links no allocation failure handler, which would panic.
     fn new(m: usize, n: usize, q: &[T], r: &[T], settings: &WindupSettings) -> Result<Self, WindupCode> {
-        let weights = Weights::new(DVector::from_column_slice(q), DVector::from_column_slice(r)).map_err(setup_code)?;
+        let weights = Weights::try_from_slices(q, r).map_err(setup_code)?;
         let core = core_settings::<T>(settings, n)?;
-        let mut out = Allocation::new(Dyn(n));
-        out.reserve_outputs(m);
+        let zeros = |len| try_dvector(len, T::ZERO).map_err(setup_code);
         Ok(Self {
-            solver: ActiveSetWls::new(weights.clone(), core),
-            weights,
+            solver: ActiveSetWls::try_with_kernels(weights, core, PlainKernels).map_err(setup_code)?,
             settings: *settings,
             data: TickData {
-                jacobian: DMatrix::zeros(m, n),
-                min: DVector::from_element(n, T::NEG_INFINITY),
-                max: DVector::from_element(n, T::INFINITY),
-                slew: DVector::zeros(n),
+                jacobian: try_dmatrix(m, n, T::ZERO).map_err(setup_code)?,
+                min: try_dvector(n, T::NEG_INFINITY).map_err(setup_code)?,
+                max: try_dvector(n, T::INFINITY).map_err(setup_code)?,
+                slew: zeros(n)?,
                 slew_on: false,
-                trim: DVector::zeros(n),
-                target: DVector::zeros(m),
-                ideal: DVector::zeros(n),
-                bounds: Bounds::unbounded(Dyn(n)),
-                last: DVector::zeros(n),
+                trim: zeros(n)?,
+                target: zeros(m)?,
+                ideal: zeros(n)?,
+                bounds: Bounds::try_unbounded(n).map_err(setup_code)?,
+                last: zeros(n)?,
                 has_last: false,
             },
-            out,
+            out: Allocation::try_new(n, m).map_err(setup_code)?,
             status: WindupStatus::None,
             poisoned: false,
         })
@@ -307,8 +307,8 @@ impl<T: Real> Handle<T> {
             TickStatus::IterationLimit => WindupStatus::IterationLimit,
             _ => WindupStatus::Compensated,
         };
-        command.copy_from_slice(self.out.command.as_slice());
-        self.data.last.copy_from(&self.out.command);
+        copy(command, self.out.command.as_slice());
+        copy(self.data.last.as_mut_slice(), self.out.command.as_slice());
         self.data.has_last = true;
         Ok(())
     }
@@ -318,11 +318,14 @@ impl<T: Real> Handle<T> {
         let (m, n) = (self.m(), self.n());
         let j = &mut self.data.jacobian;
         match layout {
-            x if x == WindupLayout::ColumnMajor as u32 => j.as_mut_slice().copy_from_slice(src),
+            x if x == WindupLayout::ColumnMajor as u32 => copy(j.as_mut_slice(), src),
             x if x == WindupLayout::RowMajor as u32 => {
+                let j = j.as_mut_slice();
                 for r in 0..m {
                     for c in 0..n {
-                        j[(r, c)] = src[r * n + c];
+                        if let (Some(dst), Some(&x)) = (j.get_mut(r + c * m), src.get(r * n + c)) {
+                            *dst = x;
+                        }
                     }
                 }
             }
@@ -341,8 +344,8 @@ impl<T: Real> Handle<T> {
         {
             return Err(WindupCode::BadInput);
         }
-        self.data.min.as_mut_slice().copy_from_slice(lo);
-        self.data.max.as_mut_slice().copy_from_slice(hi);
+        copy(self.data.min.as_mut_slice(), lo);
+        copy(self.data.max.as_mut_slice(), hi);
         Ok(())
     }
 
@@ -354,7 +357,7 @@ impl<T: Real> Handle<T> {
         if step.iter().any(|&s| s.is_nan_value() || s < T::ZERO) {
             return Err(WindupCode::BadSetting);
         }
-        self.data.slew.as_mut_slice().copy_from_slice(step);
+        copy(self.data.slew.as_mut_slice(), step);
         self.data.slew_on = true;
         Ok(())
     }
@@ -387,7 +390,7 @@ impl<T: Real> Handle<T> {
     fn unmet(&self, dst: &mut [T]) {
         match self.out.info.unmet.len() {
             0 => dst.fill(T::ZERO),
-            _ => dst.copy_from_slice(&self.out.info.unmet),
+            _ => copy(dst, &self.out.info.unmet),
         }
     }
 }
@@ -402,11 +405,16 @@ impl<T: Real> TickData<T> {
         let b = &mut self.bounds;
         b.conflicts.clear();
         let mut empty = false;
-        for i in 0..self.jacobian.ncols() {
-            let (mut lo, mut lo_limit, mut hi, mut hi_limit) =
-                (self.min[i], Limit::Position, self.max[i], Limit::Position);
+        // Slices: nalgebra's strided iterators cost several times more per entry.
+        let lower = b.lower.as_mut_slice().iter_mut().zip(b.lower_limit.as_mut_slice());
+        let upper = b.upper.as_mut_slice().iter_mut().zip(b.upper_limit.as_mut_slice());
+        let limits = self.min.as_slice().iter().zip(self.max.as_slice());
+        let slew = self.last.as_slice().iter().zip(self.slew.as_slice());
+        let sides = lower.zip(upper);
+        let limits = limits.zip(slew);
+        for (((lower, lower_limit), (upper, upper_limit)), ((&min, &max), (&last, &step))) in sides.zip(limits) {
+            let (mut lo, mut lo_limit, mut hi, mut hi_limit) = (min, Limit::Position, max, Limit::Position);
             if slewed {
-                let (last, step) = (self.last[i], self.slew[i]);
                 if last - step > lo {
                     (lo, lo_limit) = (last - step, Limit::Rate);
                 }
@@ -414,7 +422,7 @@ impl<T: Real> TickData<T> {
                     (hi, hi_limit) = (last + step, Limit::Rate);
                 }
             }
-            (b.lower[i], b.lower_limit[i], b.upper[i], b.upper_limit[i]) = (lo, lo_limit, hi, hi_limit);
+            (*lower, *lower_limit, *upper, *upper_limit) = (lo, lo_limit, hi, hi_limit);
             empty |= lo > hi;
         }
         if empty {
@@ -487,7 +495,7 @@ fn prioritized_settings(s: &WindupSettings) -> Result<PrioritizedSettings, Windu
 
 fn setup_code(e: SetupError) -> WindupCode {
     match e {
-        SetupError::DimensionMismatch { .. } => WindupCode::BadSize,
+        SetupError::DimensionMismatch { .. } | SetupError::OutOfMemory { .. } => WindupCode::BadSize,
         _ => WindupCode::BadSetting,
     }
 }
@@ -497,6 +505,25 @@ fn tick_code(e: TickError) -> WindupCode {
         TickError::DimensionMismatch { .. } => WindupCode::BadSize,
         TickError::NonFinite { .. } | TickError::EmptyBox { .. } => WindupCode::BadInput,
         _ => WindupCode::SolverFailed,
+    }
+}
+
+/// `value` on the heap, or `None` when the allocator has no room (`Box::new` would end in the
+/// allocation failure handler, a panic the firmware build must not link). The block is one
+/// `H` reserved exactly, `Box<H>`'s layout, so the destroy functions free it with
+/// `Box::from_raw`.
+fn try_box<H>(value: H) -> Option<*mut H> {
+    let mut v = Vec::new();
+    v.try_reserve_exact(1).ok()?;
+    v.push(value);
+    Some(v.leak().as_mut_ptr())
+}
+
+/// `src` into `dst`, entry by entry: the lengths are equal by the handle's sizes, but the
+/// slices' and nalgebra's own copies check that and would link a panic into the firmware build.
+fn copy<T: Copy>(dst: &mut [T], src: &[T]) {
+    for (d, &s) in dst.iter_mut().zip(src) {
+        *d = s;
     }
 }
 
@@ -620,8 +647,11 @@ fn create<T: Real, H>(
     });
     match made {
         Ok(Ok(h)) => {
+            let Some(h) = try_box(h) else {
+                return WindupCode::BadSize;
+            };
             // SAFETY: non-null, writable per the contract.
-            unsafe { *out = Box::into_raw(Box::new(h)) };
+            unsafe { *out = h };
             WindupCode::Ok
         }
         Ok(Err(code)) => code,
@@ -810,7 +840,7 @@ pub unsafe extern "C" fn windup_f32_create(
 #[no_mangle]
 pub unsafe extern "C" fn windup_destroy(handle: *mut WindupAllocator) {
     if !handle.is_null() {
-        // SAFETY: it came from `Box::into_raw` in `windup_create`, once.
+        // SAFETY: it came from `try_box` in `windup_create` (a `Box<WindupAllocator>`'s layout), once.
         drop(unsafe { Box::from_raw(handle) });
     }
 }
@@ -822,7 +852,7 @@ pub unsafe extern "C" fn windup_destroy(handle: *mut WindupAllocator) {
 #[no_mangle]
 pub unsafe extern "C" fn windup_f32_destroy(handle: *mut WindupAllocatorF32) {
     if !handle.is_null() {
-        // SAFETY: it came from `Box::into_raw` in `windup_f32_create`, once.
+        // SAFETY: it came from `try_box` in `windup_f32_create` (a `Box<WindupAllocatorF32>`'s layout), once.
         drop(unsafe { Box::from_raw(handle) });
     }
 }
@@ -941,7 +971,7 @@ pub unsafe extern "C" fn windup_f32_set_slew_limits(
 pub unsafe extern "C" fn windup_set_trim(handle: *mut WindupAllocator, trim: *const f64) -> WindupCode {
     with_handle(handle, |h| {
         let n = h.handle.n();
-        h.handle.data.trim.as_mut_slice().copy_from_slice(read(trim, n)?);
+        copy(h.handle.data.trim.as_mut_slice(), read(trim, n)?);
         Ok(())
     })
 }
@@ -954,7 +984,7 @@ pub unsafe extern "C" fn windup_set_trim(handle: *mut WindupAllocator, trim: *co
 pub unsafe extern "C" fn windup_f32_set_trim(handle: *mut WindupAllocatorF32, trim: *const f32) -> WindupCode {
     with_handle(handle, |h| {
         let n = h.handle.n();
-        h.handle.data.trim.as_mut_slice().copy_from_slice(read(trim, n)?);
+        copy(h.handle.data.trim.as_mut_slice(), read(trim, n)?);
         Ok(())
     })
 }
@@ -975,11 +1005,7 @@ pub unsafe extern "C" fn windup_allocate(
 ) -> WindupCode {
     with_handle(handle, |h| {
         let (m, n) = (h.handle.m(), h.handle.n());
-        h.handle
-            .data
-            .target
-            .as_mut_slice()
-            .copy_from_slice(read(control_setpoint, m)?);
+        copy(h.handle.data.target.as_mut_slice(), read(control_setpoint, m)?);
         h.tick(false, write(actuator_setpoint, n)?)
     })
 }
@@ -997,11 +1023,7 @@ pub unsafe extern "C" fn windup_f32_allocate(
 ) -> WindupCode {
     with_handle(handle, |h| {
         let (m, n) = (h.handle.m(), h.handle.n());
-        h.handle
-            .data
-            .target
-            .as_mut_slice()
-            .copy_from_slice(read(control_setpoint, m)?);
+        copy(h.handle.data.target.as_mut_slice(), read(control_setpoint, m)?);
         h.handle.tick(false, write(actuator_setpoint, n)?, single_level)
     })
 }
@@ -1020,7 +1042,7 @@ pub unsafe extern "C" fn windup_allocate_ideal(
 ) -> WindupCode {
     with_handle(handle, |h| {
         let n = h.handle.n();
-        h.handle.data.ideal.as_mut_slice().copy_from_slice(read(ideal, n)?);
+        copy(h.handle.data.ideal.as_mut_slice(), read(ideal, n)?);
         h.tick(true, write(command, n)?)
     })
 }
@@ -1037,7 +1059,7 @@ pub unsafe extern "C" fn windup_f32_allocate_ideal(
 ) -> WindupCode {
     with_handle(handle, |h| {
         let n = h.handle.n();
-        h.handle.data.ideal.as_mut_slice().copy_from_slice(read(ideal, n)?);
+        copy(h.handle.data.ideal.as_mut_slice(), read(ideal, n)?);
         h.handle.tick(true, write(command, n)?, single_level)
     })
 }
@@ -1253,7 +1275,8 @@ pub unsafe extern "C" fn windup_set_priorities(
         if !fits(windup_priority_memory_bytes(m, h.handle.n(), count, scaled_levels)) {
             return Err(WindupCode::BadSize);
         }
-        h.prioritized = Some(Prioritized::new(h.handle.weights.clone(), &levels, settings).map_err(setup_code)?);
+        let weights = h.handle.solver.weights().try_clone().map_err(setup_code)?;
+        h.prioritized = Some(Prioritized::new(weights, &levels, settings).map_err(setup_code)?);
         Ok(())
     })
 }

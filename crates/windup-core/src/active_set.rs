@@ -69,23 +69,17 @@
 //!
 //! The iterate is admissible at every iteration, so a hit iteration cap
 //! ([`TickStatus::IterationLimit`](crate::TickStatus::IterationLimit)) still returns an admissible command: the best found.
-//!
-//! **Indexing.** The indices a tick uses (actuators of the working and free sets, positions of
-//! the factor) are in range by construction, but the compiler cannot see that, and each
-//! `x[i]` it cannot prove would link a bounds-check panic. The code the firmware build reaches
-//! therefore reads through `get`, `first_chunk` and zipped iterators, and falls back on
-//! `out_of_range` where an index could only miss through a bug: debug builds (the tests) stop
-//! there, release builds go on without a panic, and the firmware image links with no panic
-//! handler at all (`scripts/firmware-check`).
 
-use alloc::{vec, vec::Vec};
+use alloc::vec::Vec;
 use core::fmt::Debug;
 
 use nalgebra::{allocator::Allocator, DefaultAllocator, Dim, OVector};
 
 use crate::allocator::{Allocates, ControlAllocator, Demand, Draft, Problem, Saturation, Solved};
 use crate::bounds::{Bounds, Side};
+use crate::checked::{column, column_mut, copy_prefix, move_within, out_of_range, push_within, remove_at};
 use crate::error::{SetupError, TickError};
+use crate::fallible::{try_vec, try_with_capacity};
 use crate::real::Real;
 use crate::weights::Weights;
 
@@ -232,11 +226,17 @@ fn gathered_free_block<T: Real, K: DenseKernels<T> + ?Sized>(
 ) {
     let (a_free, r_free) = scratch;
     let k = free.len();
-    for (t, &i) in free.iter().enumerate() {
-        a_free[t * m..(t + 1) * m].copy_from_slice(&a[i * m..(i + 1) * m]);
-        r_free[t] = r[i];
+    for ((t, &i), r_free) in free.iter().enumerate().zip(r_free.iter_mut()) {
+        let (Some(dst), Some(src), Some(&ri)) = (column_mut(a_free, t, m), column(a, i, m), r.get(i)) else {
+            return out_of_range(());
+        };
+        dst.copy_from_slice(src);
+        *r_free = ri;
     }
-    kernels.free_block(&a_free[..m * k], m, k, &r_free[..k], l, ld);
+    let (Some(a_free), Some(r_free)) = (a_free.get(..m * k), r_free.get(..k)) else {
+        return out_of_range(());
+    };
+    kernels.free_block(a_free, m, k, r_free, l, ld);
 }
 
 /// `$f::<K>$args` for a run-time `$k` among the listed sizes (compile-time loop bounds, which
@@ -334,11 +334,17 @@ impl<T: Real> DenseKernels<T> for PlainKernels {
     #[inline]
     fn free_block(&mut self, a_free: &[T], m: usize, k: usize, r_free: &[T], l: &mut [T], ld: usize) {
         compact_sizes!(k, free_block_k::<_>(a_free, m, r_free, l, ld), {}, {
-            for (c, ac) in a_free.chunks_exact(m).take(k).enumerate() {
-                for (r, ar) in a_free.chunks_exact(m).take(k).enumerate().skip(c) {
-                    l[r + c * ld] = dot(ar, ac);
+            let col = |c: usize| column(a_free, c, m).unwrap_or_else(|| out_of_range(&[]));
+            for (c, &rc) in r_free.iter().enumerate().take(k) {
+                let Some(lc) = column_mut(l, c, ld).and_then(|l| l.get_mut(..k)) else {
+                    return out_of_range(());
+                };
+                for (r, lr) in lc.iter_mut().enumerate().skip(c) {
+                    *lr = dot(col(r), col(c));
                 }
-                l[c + c * ld] += r_free[c];
+                if let Some(d) = lc.get_mut(c) {
+                    *d += rc;
+                }
             }
         })
     }
@@ -610,56 +616,10 @@ fn ldlt_solve_mid<T: Real>(l: &[T], ld: usize, k: usize, inv: &[T], x: &mut [T])
     })
 }
 
-/// What a kernel goes on with when an index misses its slice, which the working-set invariants
-/// rule out (see "Indexing" in the [module docs](self)): a debug build stops, a release build
-/// takes `value` instead of linking a panic.
-#[inline(always)]
-pub(crate) fn out_of_range<R>(value: R) -> R {
-    debug_assert!(false, "an index past the end of a workspace slice");
-    value
-}
-
-/// Column `j` of the column-major matrix `a` with `m` rows (exactly `m` entries), or `None` past
-/// its end.
-#[inline(always)]
-pub(crate) fn column<T>(a: &[T], j: usize, m: usize) -> Option<&[T]> {
-    a.get(j * m..).and_then(|c| c.get(..m))
-}
-
-/// What a tick returns past an [`out_of_range`] miss.
+/// What a tick returns past an `out_of_range` miss (see [`crate::checked`]).
 const BUG: TickError = TickError::Internal {
     allocator: "active-set",
 };
-
-/// Push `x` onto a list built with room for all it can hold (one entry per actuator): never
-/// grows, so no allocation (nor its failure's panic) is linked into a tick.
-#[inline(always)]
-fn push_within<T>(list: &mut Vec<T>, x: T) {
-    if list.len() < list.capacity() {
-        list.push(x);
-    } else {
-        out_of_range(());
-    }
-}
-
-/// `s.copy_within(src, dest)`, checked first (see "Indexing" in the [module docs](self)).
-#[inline(always)]
-fn move_within<T: Copy>(s: &mut [T], src: core::ops::Range<usize>, dest: usize) {
-    if src.start <= src.end && src.end <= s.len() && dest <= s.len() - (src.end - src.start) {
-        s.copy_within(src, dest);
-    } else {
-        out_of_range(());
-    }
-}
-
-/// `src` into the front of `dst` (as long as `src`, by the callers' sizes).
-#[inline(always)]
-fn copy_prefix<T: Copy>(dst: &mut [T], src: &[T]) {
-    match dst.get_mut(..src.len()) {
-        Some(dst) => dst.copy_from_slice(src),
-        None => out_of_range(()),
-    }
-}
 
 /// max as one instruction, for the scales of validated data: `f64::max` also orders NaN, which
 /// such data never holds (an overflow is +inf, which this keeps).
@@ -873,7 +833,7 @@ fn weigh_any<T: Real>(
     let mut colmax = T::ZERO;
     // Column slices by index, not `chunks_exact(m)`, which refuses m = 0.
     for c in 0..n {
-        let (Some(col), Some(src)) = (a.get_mut(c * m..).and_then(|a| a.get_mut(..m)), column(jacobian, c, m)) else {
+        let (Some(col), Some(src)) = (column_mut(a, c, m), column(jacobian, c, m)) else {
             return out_of_range(colmax);
         };
         let mut norm = T::ZERO;
@@ -1262,50 +1222,60 @@ where
 {
     /// Build with other dense kernels (e.g. faer's for hundreds of actuators).
     pub fn with_kernels(weights: Weights<M, N, T>, settings: ActiveSetSettings<T>, kernels: K) -> Self {
+        Self::try_with_kernels(weights, settings, kernels).unwrap_or_else(|e| panic!("{e}"))
+    }
+
+    /// [`ActiveSetWls::with_kernels`] through [`crate::fallible`]: a full allocator is
+    /// [`SetupError::OutOfMemory`], not an abort.
+    pub fn try_with_kernels(
+        weights: Weights<M, N, T>,
+        settings: ActiveSetSettings<T>,
+        kernels: K,
+    ) -> Result<Self, SetupError> {
         let (m, n) = (weights.outputs(), weights.actuators());
-        Self {
+        Ok(Self {
             weights,
             settings,
             kernels,
             m_len: m,
             n_len: n,
-            a: vec![T::ZERO; m * n],
-            a_free: vec![T::ZERO; m * n],
-            r_free: vec![T::ZERO; n],
-            sv: vec![T::ZERO; m],
-            out_scratch: vec![T::ZERO; m],
-            anchor: vec![T::ZERO; n],
-            trial: vec![T::ZERO; n],
-            trial_e: vec![T::ZERO; m],
-            l: vec![T::ZERO; n * n],
-            inv_diag: vec![T::ZERO; n],
-            free: Vec::with_capacity(n),
-            state: vec![Held::Free; n],
-            working: Vec::with_capacity(n),
-            lambda: vec![T::ZERO; n],
-            u: vec![T::ZERO; n],
-            x: vec![T::ZERO; n],
-            w: vec![T::ZERO; n],
+            a: try_vec(m * n, T::ZERO)?,
+            a_free: try_vec(m * n, T::ZERO)?,
+            r_free: try_vec(n, T::ZERO)?,
+            sv: try_vec(m, T::ZERO)?,
+            out_scratch: try_vec(m, T::ZERO)?,
+            anchor: try_vec(n, T::ZERO)?,
+            trial: try_vec(n, T::ZERO)?,
+            trial_e: try_vec(m, T::ZERO)?,
+            l: try_vec(n * n, T::ZERO)?,
+            inv_diag: try_vec(n, T::ZERO)?,
+            free: try_with_capacity(n)?,
+            state: try_vec(n, Held::Free)?,
+            working: try_with_capacity(n)?,
+            lambda: try_vec(n, T::ZERO)?,
+            u: try_vec(n, T::ZERO)?,
+            x: try_vec(n, T::ZERO)?,
+            w: try_vec(n, T::ZERO)?,
             bmax: T::ZERO,
             hmax: T::ZERO,
             release_threshold: T::ZERO,
-            j_prev: vec![T::ZERO; m * n],
+            j_prev: try_vec(m * n, T::ZERO)?,
             a_valid: false,
             colmax: T::ZERO,
             factor_valid: false,
-            previous: Vec::with_capacity(n),
+            previous: try_with_capacity(n)?,
             previous_solved_target: false,
-            pending: Vec::with_capacity(n),
+            pending: try_with_capacity(n)?,
             pending_solved_target: false,
             staged: false,
-            jump_sample: vec![T::ZERO; n],
+            jump_sample: try_vec(n, T::ZERO)?,
             jump_valid: false,
             weighed: false,
             started_warm: false,
             restart: false,
             seeded: 0,
             j_jumped: false,
-        }
+        })
     }
 
     /// The weights Q and R.
@@ -1629,9 +1599,7 @@ where
                 *lij += beta * *wi;
             }
         }
-        if p < self.free.len() {
-            self.free.remove(p);
-        }
+        remove_at(&mut self.free, p);
         self.invert_diagonal(p, k - 1);
     }
 
@@ -1833,12 +1801,14 @@ where
         let mut p = from;
         while p < self.working.len() {
             let i = self.working[p];
-            let (Some(state), Some(&lambda)) = (self.state.get_mut(i), self.lambda.get(i)) else {
+            let (Some(&state), Some(&lambda)) = (self.state.get(i), self.lambda.get(i)) else {
                 return out_of_range(Err(BUG));
             };
-            if *state != Held::Pinned && lambda < threshold {
-                *state = Held::Free;
-                self.working.remove(p);
+            if state != Held::Pinned && lambda < threshold {
+                remove_at(&mut self.working, p);
+                if let Some(state) = self.state.get_mut(i) {
+                    *state = Held::Free;
+                }
                 factored = factored && self.append_to_factor(i);
             } else {
                 p += 1;

@@ -10,11 +10,13 @@
 //! by hand.
 
 use alloc::{boxed::Box, vec::Vec};
-use nalgebra::{allocator::Allocator, DefaultAllocator, Dim, OMatrix, OVector};
+use nalgebra::{allocator::Allocator, DefaultAllocator, Dim, Dyn, OMatrix, OVector};
 
 use crate::active_set::axpy;
 use crate::bounds::{Bounds, Conflict, Limit, Side};
-use crate::error::{Quantity, TickError};
+use crate::checked::{column, copy_prefix, out_of_range, try_extend, try_resize};
+use crate::error::{Quantity, SetupError, TickError};
+use crate::fallible::{try_dvector, try_with_capacity};
 use crate::real::Real;
 use crate::weights::Weights;
 
@@ -397,6 +399,17 @@ impl<T: Real> TickInfo<T> {
         }
     }
 
+    /// Info with room for `n` saturations and conflicts and `m` outputs' unmet demand, through
+    /// [`crate::fallible`]: a full allocator is [`SetupError::OutOfMemory`], not an abort.
+    pub fn try_with_capacity(n: usize, m: usize) -> Result<Self, SetupError> {
+        Ok(Self {
+            saturations: try_with_capacity(n)?,
+            conflicts: try_with_capacity(n)?,
+            unmet: try_with_capacity(m)?,
+            ..Self::default()
+        })
+    }
+
     /// Whether actuator `i` was held at a bound.
     pub fn is_saturated(&self, i: usize) -> bool {
         self.saturations.iter().any(|s| s.actuator == i)
@@ -436,7 +449,24 @@ where
             info: TickInfo::with_capacity(n.value()),
         }
     }
+}
 
+impl<T: Real> Draft<Dyn, T> {
+    fn try_new(n: usize, m: usize) -> Result<Self, SetupError> {
+        Ok(Self {
+            command: try_dvector(n, T::ZERO)?,
+            saturations: try_with_capacity(n)?,
+            clipped: try_dvector(n, T::ZERO)?,
+            supplemental: try_dvector(n, T::ZERO)?,
+            info: TickInfo::try_with_capacity(n, m)?,
+        })
+    }
+}
+
+impl<N: Dim, T: Real> Draft<N, T>
+where
+    DefaultAllocator: Allocator<N>,
+{
     /// clamp(asked) into the box: the asked command ([`Problem::asked`]) clipped (actuator
     /// units).
     pub fn clipped(&self) -> &OVector<T, N> {
@@ -445,7 +475,8 @@ where
 
     /// Answer plain clipping: `command` = clamp(asked).
     pub fn command_clipped(&mut self) {
-        self.command.copy_from(&self.clipped);
+        // (Slices, not nalgebra's `copy_from`, whose shape check links a panic.)
+        copy_prefix(self.command.as_mut_slice(), self.clipped.as_slice());
     }
 
     /// Where a hook that returns [`Solved::measured`] writes the unmet output it measured (one
@@ -485,7 +516,7 @@ where
         problem: &Problem<'_, M, N, T>,
         weights: Option<&Weights<M, N, T>>,
         solved: Solved,
-        tolerance: T,
+        (tolerance, name): (T, &'static str),
     ) -> Result<(), TickError>
     where
         DefaultAllocator: Allocator<M, N> + Allocator<M>,
@@ -509,13 +540,17 @@ where
         for ((s, &u), &c) in self.supplemental.as_mut_slice().iter_mut().zip(u).zip(clipped) {
             *s = u - c;
         }
-        let asked = problem.asked();
+        let asked = problem.asked().as_slice();
         for s in &mut self.saturations {
-            let (bound, limit) = bounds.side(s.actuator, s.side);
-            (s.overshoot, s.limit) = (asked[s.actuator] - bound, limit);
+            let (Some(&asked), Some((bound, limit))) = (asked.get(s.actuator), bounds.get_side(s.actuator, s.side))
+            else {
+                // A hook that reports a held actuator past n.
+                return Err(TickError::Internal { allocator: name });
+            };
+            (s.overshoot, s.limit) = (asked - bound, limit);
         }
         self.info.conflicts.clear();
-        self.info.conflicts.extend_from_slice(&bounds.conflicts);
+        try_extend(&mut self.info.conflicts, &bounds.conflicts)?;
         self.info.iterations = solved.iterations;
         let m = problem.jacobian.nrows();
         // u = q in the paper's form: nothing is unmet and PI is exactly 0.
@@ -525,9 +560,9 @@ where
         };
         if exact {
             self.info.unmet.clear();
-            self.info.unmet.resize(m, T::ZERO);
+            try_resize(&mut self.info.unmet, m, T::ZERO)?;
         } else if !solved.measured || self.info.unmet.len() != m {
-            self.record_unmet(problem);
+            self.record_unmet(problem)?;
         }
         self.info.cost = match weights {
             None => None,
@@ -573,29 +608,32 @@ where
     }
 
     /// J·u − v of the stated problem into `info.unmet`: J(u − q) in the paper's form.
-    fn record_unmet<M: Dim>(&mut self, problem: &Problem<'_, M, N, T>)
+    fn record_unmet<M: Dim>(&mut self, problem: &Problem<'_, M, N, T>) -> Result<(), TickError>
     where
         DefaultAllocator: Allocator<M, N> + Allocator<M>,
     {
         let j = problem.jacobian;
         let (m, n) = j.shape();
         self.info.unmet.clear();
-        match problem.demand {
-            Demand::Command(_) => self.info.unmet.resize(m, T::ZERO),
-            Demand::Target { output, .. } => self.info.unmet.extend(output.iter().map(|&v| -v)),
-        }
-        let q = problem.command();
-        // Column slices of the column-major J, so the inner loop vectorises.
-        let (js, e) = (j.as_slice(), self.info.unmet.as_mut_slice());
-        for c in 0..n {
-            let d = match q {
-                Some(q) => self.command[c] - q[c],
-                None => self.command[c],
-            };
-            if d != T::ZERO {
-                axpy(e, &js[c * m..(c + 1) * m], d);
+        try_resize(&mut self.info.unmet, m, T::ZERO)?;
+        if let Demand::Target { output, .. } = problem.demand {
+            for (e, &v) in self.info.unmet.iter_mut().zip(output.as_slice()) {
+                *e = -v;
             }
         }
+        let q = problem.command().map(|q| q.as_slice());
+        // Column slices of the column-major J, so the inner loop vectorises.
+        let (js, e) = (j.as_slice(), self.info.unmet.as_mut_slice());
+        for (c, &u) in self.command.as_slice().iter().enumerate().take(n) {
+            let d = match q {
+                Some(q) => u - q.get(c).copied().unwrap_or_else(|| out_of_range(u)),
+                None => u,
+            };
+            if d != T::ZERO {
+                axpy(e, column(js, c, m).unwrap_or_else(|| out_of_range(&[])), d);
+            }
+        }
+        Ok(())
     }
 }
 
@@ -650,6 +688,21 @@ where
         core::mem::swap(&mut self.clipped, &mut d.clipped);
         core::mem::swap(&mut self.info, &mut d.info);
         core::mem::swap(&mut self.info.saturations, &mut d.saturations);
+    }
+}
+
+impl<T: Real> Allocation<Dyn, T> {
+    /// Storage for `n` actuators and `m` outputs ([`Allocation::new`] with
+    /// [`Allocation::reserve_outputs`]) through [`crate::fallible`]: a full allocator is
+    /// [`SetupError::OutOfMemory`], not an abort.
+    pub fn try_new(n: usize, m: usize) -> Result<Self, SetupError> {
+        Ok(Self {
+            command: try_dvector(n, T::ZERO)?,
+            supplemental: try_dvector(n, T::ZERO)?,
+            clipped: try_dvector(n, T::ZERO)?,
+            info: TickInfo::try_with_capacity(n, m)?,
+            draft: Draft::try_new(n, m)?,
+        })
     }
 }
 
@@ -752,8 +805,12 @@ where
     problem.validate(solver.weights().map(|w| (w.outputs(), w.actuators())))?;
     out.draft.begin(problem)?;
     let solved = solver.solve_raw(problem, &mut out.draft)?;
-    out.draft
-        .settle(problem, solver.weights(), solved, solver.boundary_tolerance())?;
+    out.draft.settle(
+        problem,
+        solver.weights(),
+        solved,
+        (solver.boundary_tolerance(), solver.name()),
+    )?;
     out.publish();
     Ok(out.info.status)
 }

@@ -1,9 +1,10 @@
 //! The admissible box `lower <= u <= upper` of one tick, with the reason for each side.
 
 use alloc::vec::Vec;
-use nalgebra::{allocator::Allocator, DefaultAllocator, Dim, OVector};
+use nalgebra::{allocator::Allocator, DefaultAllocator, Dim, Dyn, OVector};
 
 use crate::error::{Quantity, SetupError, TickError};
+use crate::fallible::{try_dvector, try_with_capacity};
 use crate::real::Real;
 
 /// Why a side of an actuator's box is where it is.
@@ -123,6 +124,20 @@ where
     }
 }
 
+impl<T: Real> Bounds<Dyn, T> {
+    /// [`Bounds::unbounded`] through [`crate::fallible`]: a full allocator is
+    /// [`SetupError::OutOfMemory`], not an abort.
+    pub fn try_unbounded(n: usize) -> Result<Self, SetupError> {
+        Ok(Self {
+            lower: try_dvector(n, T::NEG_INFINITY)?,
+            upper: try_dvector(n, T::INFINITY)?,
+            lower_limit: try_dvector(n, Limit::None)?,
+            upper_limit: try_dvector(n, Limit::None)?,
+            conflicts: try_with_capacity(n)?,
+        })
+    }
+}
+
 impl<N: Dim, T: Real> Bounds<N, T>
 where
     DefaultAllocator: Allocator<N>,
@@ -193,16 +208,20 @@ where
     /// therefore always hold against an obstacle bound; a frozen actuator stays where it is.
     /// Call it after all limiters have tightened; returns the number of conflicts.
     pub fn resolve_conflicts(&mut self) -> usize {
-        for i in 0..self.len() {
-            let (lo, hi) = (self.lower[i], self.upper[i]);
+        // Slices, zipped: nalgebra's indexing would link a bounds-check panic into a tick.
+        let values = self.lower.as_mut_slice().iter_mut().zip(self.upper.as_mut_slice());
+        let limits = self
+            .lower_limit
+            .as_mut_slice()
+            .iter_mut()
+            .zip(self.upper_limit.as_mut_slice());
+        for (i, ((lower, upper), (lower_limit, upper_limit))) in values.zip(limits).enumerate() {
+            let (lo, hi) = (*lower, *upper);
             if lo > hi {
-                let (ll, ul) = (self.lower_limit[i], self.upper_limit[i]);
+                let (ll, ul) = (*lower_limit, *upper_limit);
                 let keep_lower = ll.priority() > ul.priority();
                 let (v, kept) = if keep_lower { (lo, ll) } else { (hi, ul) };
-                self.lower[i] = v;
-                self.upper[i] = v;
-                self.lower_limit[i] = kept;
-                self.upper_limit[i] = kept;
+                (*lower, *upper, *lower_limit, *upper_limit) = (v, v, kept, kept);
                 if self.conflicts.len() < self.conflicts.capacity() {
                     self.conflicts.push(Conflict {
                         actuator: i,
@@ -248,12 +267,22 @@ where
         self.upper_limit[i] = limit;
     }
 
-    /// The value and the limit of side `side` of actuator `i`'s box.
+    /// The value and the limit of side `side` of actuator `i`'s box. Panics unless `i` < n
+    /// ([`Bounds::get_side`] does not).
     pub fn side(&self, i: usize, side: Side) -> (T, Limit) {
         match side {
             Side::Upper => (self.upper.as_slice()[i], self.upper_limit.as_slice()[i]),
             Side::Lower => (self.lower.as_slice()[i], self.lower_limit.as_slice()[i]),
         }
+    }
+
+    /// [`Bounds::side`], or `None` when `i` is not an actuator.
+    pub fn get_side(&self, i: usize, side: Side) -> Option<(T, Limit)> {
+        let (values, limits) = match side {
+            Side::Upper => (&self.upper, &self.upper_limit),
+            Side::Lower => (&self.lower, &self.lower_limit),
+        };
+        Some((*values.as_slice().get(i)?, *limits.as_slice().get(i)?))
     }
 
     /// Check that no side is NaN, that `lower <= upper` and that no side is `+inf` below or `-inf` above.
@@ -271,8 +300,7 @@ where
         if ok {
             return Ok(());
         }
-        for i in 0..self.len() {
-            let (lo, hi) = (self.lower[i], self.upper[i]);
+        for (i, (&lo, &hi)) in self.lower.as_slice().iter().zip(self.upper.as_slice()).enumerate() {
             if lo.is_nan_value() || lo == T::INFINITY {
                 return Err(TickError::NonFinite {
                     quantity: Quantity::LowerBound,

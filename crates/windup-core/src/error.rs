@@ -122,6 +122,13 @@ pub enum SetupError {
         /// The row.
         row: usize,
     },
+    /// The allocator had no room for a workspace (a firmware region smaller than the sizes
+    /// need).
+    #[error("no room for a workspace of {bytes} bytes")]
+    OutOfMemory {
+        /// The bytes asked for.
+        bytes: usize,
+    },
 }
 
 /// Getters and `with_*` setters of a settings struct's plain fields, so that the settings
@@ -246,6 +253,13 @@ pub enum TickError {
     PlanNotPositiveDefinite {
         /// The planned tick (0: the applied command).
         tick: usize,
+    },
+    /// The allocator had no room for a report's storage (the first tick of an
+    /// [`crate::Allocation`] built without room for its outputs).
+    #[error("no room for a report of {bytes} bytes")]
+    OutOfMemory {
+        /// The bytes asked for.
+        bytes: usize,
     },
     /// A bug: an index that the allocator's own invariants keep in range missed its
     /// workspace. Debug builds stop at the miss; release builds return this rather than panic

@@ -9,13 +9,6 @@ use windup_c::*;
 
 static mut ARENA: [u8; 4096] = [0; 4096];
 
-#[no_mangle]
-pub extern "C" fn windup_panic() -> ! {
-    loop {
-        cortex_m::asm::wfi();
-    }
-}
-
 #[entry]
 fn main() -> ! {
     let (a, k) = (0.177_f32, 0.016_f32);

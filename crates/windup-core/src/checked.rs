@@ -1,0 +1,105 @@
+//! Access without panics, for the code a tick runs.
+//!
+//! The indices a tick uses (actuators of a working or free set, positions in a factor, rows of
+//! a level) are in range by construction, but the compiler cannot see that, and each `x[i]` it
+//! cannot prove links a bounds-check panic. The tick's code therefore reads through `get`,
+//! `first_chunk` and zipped iterators, and where an index could miss only through a bug it goes
+//! on with [`out_of_range`]'s value: a debug build (the tests) stops there, a release build
+//! takes the value, and the allocator reports [`TickError::Internal`](crate::TickError::Internal)
+//! where it can. Lists that a tick fills have room for all they can hold from the start, and
+//! the helpers here never grow them. So the firmware image links no panic at all
+//! (`scripts/firmware-check` proves it by linking without a panic handler's symbol).
+
+use alloc::vec::Vec;
+use core::ops::Range;
+
+use crate::error::TickError;
+
+/// What the code goes on with when an index misses its slice, which its invariants rule out: a
+/// debug build stops, a release build takes `value` instead of linking a panic.
+#[inline(always)]
+pub(crate) fn out_of_range<R>(value: R) -> R {
+    debug_assert!(false, "an index past the end of a workspace slice");
+    value
+}
+
+/// Column `j` of the column-major matrix `a` with `m` rows (exactly `m` entries), or `None` past
+/// its end.
+#[inline(always)]
+pub(crate) fn column<T>(a: &[T], j: usize, m: usize) -> Option<&[T]> {
+    a.get(j * m..).and_then(|c| c.get(..m))
+}
+
+/// Column `j` of `a` as [`column`] does, mutable.
+#[inline(always)]
+pub(crate) fn column_mut<T>(a: &mut [T], j: usize, m: usize) -> Option<&mut [T]> {
+    a.get_mut(j * m..).and_then(|c| c.get_mut(..m))
+}
+
+/// Push `x` onto a list built with room for all it can hold: never grows, so no allocation
+/// (nor its failure's panic) is linked into a tick.
+#[inline(always)]
+pub(crate) fn push_within<T>(list: &mut Vec<T>, x: T) {
+    if list.len() < list.capacity() {
+        list.push(x);
+    } else {
+        out_of_range(());
+    }
+}
+
+/// `list.resize(len, value)`, growing the list through `try_reserve` when it has no room
+/// (the first tick of an [`Allocation`](crate::Allocation) built without room for its outputs):
+/// [`TickError::OutOfMemory`] if the allocator has none, not the infallible growth's panic.
+#[inline(always)]
+pub(crate) fn try_resize<T: Clone>(list: &mut Vec<T>, len: usize, value: T) -> Result<(), TickError> {
+    reserve(list, len.saturating_sub(list.len()))?;
+    list.resize(len, value);
+    Ok(())
+}
+
+/// `list.extend_from_slice(src)`, growing as [`try_resize`] does.
+#[inline(always)]
+pub(crate) fn try_extend<T: Clone>(list: &mut Vec<T>, src: &[T]) -> Result<(), TickError> {
+    reserve(list, src.len())?;
+    list.extend_from_slice(src);
+    Ok(())
+}
+
+/// Room for `more` entries past the list's length.
+#[inline(always)]
+fn reserve<T>(list: &mut Vec<T>, more: usize) -> Result<(), TickError> {
+    list.try_reserve(more).map_err(|_| TickError::OutOfMemory {
+        bytes: more.saturating_mul(core::mem::size_of::<T>()),
+    })
+}
+
+/// `s.copy_within(src, dest)`, checked first.
+#[inline(always)]
+pub(crate) fn move_within<T: Copy>(s: &mut [T], src: Range<usize>, dest: usize) {
+    if src.start <= src.end && src.end <= s.len() && dest <= s.len() - (src.end - src.start) {
+        s.copy_within(src, dest);
+    } else {
+        out_of_range(());
+    }
+}
+
+/// `list.remove(p)`, checked first (`Vec::remove`'s own check stays linked even behind one).
+#[inline(always)]
+pub(crate) fn remove_at<T: Copy>(list: &mut Vec<T>, p: usize) {
+    let len = list.len();
+    if p < len {
+        move_within(list, p + 1..len, p);
+        list.truncate(len - 1);
+    } else {
+        out_of_range(());
+    }
+}
+
+/// `src` into the front of `dst` (as long as `src`, by the callers' sizes).
+#[inline(always)]
+pub(crate) fn copy_prefix<T: Copy>(dst: &mut [T], src: &[T]) {
+    match dst.get_mut(..src.len()) {
+        Some(dst) => dst.copy_from_slice(src),
+        None => out_of_range(()),
+    }
+}
