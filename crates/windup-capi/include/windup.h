@@ -8,8 +8,9 @@
  * setpoint. Not thread-safe per handle.
  *
  * The firmware build (no_std; define WINDUP_FIRMWARE before including this header) takes the
- * handles' memory from one region given to windup_memory_init, and calls windup_panic, which
- * the integrator defines, on an internal bug.
+ * handles' memory from one region given to windup_memory_init. No panic is reachable in it
+ * (proven at link time: docs/c-abi.md), so windup_panic, the hook a panic would call, is never
+ * referenced and need not be defined.
  */
 
 #ifndef WINDUP_H
@@ -449,9 +450,9 @@ size_t windup_memory_used(void);
 #endif
 
 #if defined(WINDUP_FIRMWARE)
-// Called on a panic, a bug in the library (the firmware build cannot unwind into C): the
-// integrator defines it (log, reset, enter a failsafe) and it must not return. A firmware
-// image where no panic is reachable does not reference it at all.
+// What a panic would call (the firmware build cannot unwind into C). None is reachable, so
+// no image references it and the integrator need not define it; one that does (log, reset,
+// enter a failsafe) must not return.
 extern void windup_panic(void);
 #endif
 

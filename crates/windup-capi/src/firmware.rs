@@ -1,6 +1,8 @@
 //! The firmware build (`--no-default-features --features firmware`, `no_std`, `panic =
 //! "abort"`): the memory every handle takes comes from one region the caller gives
-//! ([`windup_memory_init`]), and a panic calls the integrator's `windup_panic`.
+//! ([`windup_memory_init`]). No panic is reachable from any entry point: an image that calls
+//! them all links without `windup_panic`, the symbol the panic handler calls
+//! (`firmware/src/bin/panic_free.rs`, linked by `scripts/firmware-check`).
 //!
 //! The region is a bump arena: each handle's workspace is carved from it at creation (the
 //! stated [`crate::windup_memory_bytes`] or [`crate::windup_f32_memory_bytes`] per handle,
@@ -101,9 +103,9 @@ pub extern "C" fn windup_memory_used() -> usize {
 
 #[cfg_attr(feature = "std", allow(dead_code))]
 extern "C" {
-    /// Called on a panic, a bug in the library (the firmware build cannot unwind into C): the
-    /// integrator defines it (log, reset, enter a failsafe) and it must not return. A firmware
-    /// image where no panic is reachable does not reference it at all.
+    /// What a panic would call (the firmware build cannot unwind into C). None is reachable, so
+    /// no image references it and the integrator need not define it; one that does (log, reset,
+    /// enter a failsafe) must not return.
     fn windup_panic() -> !;
 }
 

@@ -40,7 +40,7 @@ use core::ffi::c_char;
 use core::mem::size_of;
 
 use nalgebra::{DMatrix, DVector, Dyn};
-use windup_core::fallible::{try_dmatrix, try_dvector};
+use windup_core::fallible::{try_dmatrix, try_dvector, try_vec};
 use windup_core::{
     ActiveSetSettings, ActiveSetWls, Allocate, Allocation, Bounds, ControlAllocator, Level, LevelReport, Limit,
     PlainKernels, Prioritized, PrioritizedSettings, Problem, Real, SetupError, Side, TickError, TickStatus, WarmStart,
@@ -1259,17 +1259,28 @@ pub unsafe extern "C" fn windup_set_priorities(
             // SAFETY: non-null, and the header documents one readable entry per level.
             Some(unsafe { core::slice::from_raw_parts(scaled, count) })
         };
-        let mut levels = Vec::with_capacity(count);
+        // Vectors through `try_vec` (windup_core::fallible), as in `Handle::new`.
+        let mut levels = try_vec(count, Level::new(Vec::new())).map_err(setup_code)?;
         let mut scaled_levels = 0;
-        for k in 0..count {
-            let rows: Vec<usize> = (0..m).filter(|&r| owner[r] as usize == k).collect();
-            let scale = match flags.map(|f| f[k]) {
-                None | Some(0) => false,
-                Some(1) => true,
+        for (k, level) in levels.iter_mut().enumerate() {
+            let owned = || {
+                owner
+                    .iter()
+                    .enumerate()
+                    .filter(move |&(_, &o)| o as usize == k)
+                    .map(|(r, _)| r)
+            };
+            let mut rows = try_vec(owned().count(), 0).map_err(setup_code)?;
+            for (slot, r) in rows.iter_mut().zip(owned()) {
+                *slot = r;
+            }
+            let scale = match flags.map(|f| f.get(k).copied()) {
+                None | Some(Some(0)) => false,
+                Some(Some(1)) => true,
                 Some(_) => return Err(WindupCode::BadSetting),
             };
             scaled_levels += usize::from(scale);
-            levels.push(Level::new(rows).with_scale(scale));
+            *level = Level::new(rows).with_scale(scale);
         }
         let settings = prioritized_settings(&h.handle.settings)?;
         if !fits(windup_priority_memory_bytes(m, h.handle.n(), count, scaled_levels)) {

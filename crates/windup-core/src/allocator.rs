@@ -14,7 +14,7 @@ use nalgebra::{allocator::Allocator, DefaultAllocator, Dim, Dyn, OMatrix, OVecto
 
 use crate::active_set::axpy;
 use crate::bounds::{Bounds, Conflict, Limit, Side};
-use crate::checked::{column, copy_prefix, out_of_range, try_extend, try_resize};
+use crate::checked::{column, copy_prefix, out_of_range, try_extend, try_extend_negated, try_resize};
 use crate::error::{Quantity, SetupError, TickError};
 use crate::fallible::{try_dvector, try_with_capacity};
 use crate::real::Real;
@@ -615,11 +615,9 @@ where
         let j = problem.jacobian;
         let (m, n) = j.shape();
         self.info.unmet.clear();
-        try_resize(&mut self.info.unmet, m, T::ZERO)?;
-        if let Demand::Target { output, .. } = problem.demand {
-            for (e, &v) in self.info.unmet.iter_mut().zip(output.as_slice()) {
-                *e = -v;
-            }
+        match problem.demand {
+            Demand::Command(_) => try_resize(&mut self.info.unmet, m, T::ZERO)?,
+            Demand::Target { output, .. } => try_extend_negated(&mut self.info.unmet, output.as_slice())?,
         }
         let q = problem.command().map(|q| q.as_slice());
         // Column slices of the column-major J, so the inner loop vectorises.

@@ -12,6 +12,7 @@
 
 use alloc::vec::Vec;
 use core::ops::Range;
+use core::slice::SliceIndex;
 
 use crate::error::TickError;
 
@@ -60,14 +61,33 @@ pub(crate) fn try_resize<T: Clone>(list: &mut Vec<T>, len: usize, value: T) -> R
 /// `list.extend_from_slice(src)`, growing as [`try_resize`] does.
 #[inline(always)]
 pub(crate) fn try_extend<T: Clone>(list: &mut Vec<T>, src: &[T]) -> Result<(), TickError> {
+    if src.is_empty() {
+        return Ok(());
+    }
     reserve(list, src.len())?;
     list.extend_from_slice(src);
+    Ok(())
+}
+
+/// −`src` appended to `list`, growing as [`try_resize`] does.
+#[inline(always)]
+pub(crate) fn try_extend_negated<T: Copy + core::ops::Neg<Output = T>>(
+    list: &mut Vec<T>,
+    src: &[T],
+) -> Result<(), TickError> {
+    reserve(list, src.len())?;
+    for &x in src {
+        push_within(list, -x);
+    }
     Ok(())
 }
 
 /// Room for `more` entries past the list's length.
 #[inline(always)]
 fn reserve<T>(list: &mut Vec<T>, more: usize) -> Result<(), TickError> {
+    if more <= list.capacity() - list.len() {
+        return Ok(());
+    }
     list.try_reserve(more).map_err(|_| TickError::OutOfMemory {
         bytes: more.saturating_mul(core::mem::size_of::<T>()),
     })
@@ -101,5 +121,55 @@ pub(crate) fn copy_prefix<T: Copy>(dst: &mut [T], src: &[T]) {
     match dst.get_mut(..src.len()) {
         Some(dst) => dst.copy_from_slice(src),
         None => out_of_range(()),
+    }
+}
+
+/// Slices read and written through `get`, for index arithmetic the compiler cannot follow (the
+/// prioritised allocator's decomposition): a miss, which the callers' sizes rule out, reads
+/// `T::default()` or an empty span and drops a write, through [`out_of_range`].
+pub(crate) trait Span<T> {
+    /// Entry i.
+    fn at(&self, i: usize) -> T;
+    /// Entries `r`.
+    fn span<I: SliceIndex<[T], Output = [T]>>(&self, r: I) -> &[T];
+    /// Entries `r`, mutable.
+    fn span_mut<I: SliceIndex<[T], Output = [T]>>(&mut self, r: I) -> &mut [T];
+    /// Entry i becomes `value`.
+    fn put(&mut self, i: usize, value: T);
+    /// Entries a and b change places.
+    fn exchange(&mut self, a: usize, b: usize);
+}
+
+impl<T: Copy + Default> Span<T> for [T] {
+    #[inline(always)]
+    fn at(&self, i: usize) -> T {
+        self.get(i).copied().unwrap_or_else(|| out_of_range(T::default()))
+    }
+
+    #[inline(always)]
+    fn span<I: SliceIndex<[T], Output = [T]>>(&self, r: I) -> &[T] {
+        self.get(r).unwrap_or_else(|| out_of_range(&[]))
+    }
+
+    #[inline(always)]
+    fn span_mut<I: SliceIndex<[T], Output = [T]>>(&mut self, r: I) -> &mut [T] {
+        self.get_mut(r).unwrap_or_else(|| out_of_range(&mut []))
+    }
+
+    #[inline(always)]
+    fn put(&mut self, i: usize, value: T) {
+        match self.get_mut(i) {
+            Some(x) => *x = value,
+            None => out_of_range(()),
+        }
+    }
+
+    #[inline(always)]
+    fn exchange(&mut self, a: usize, b: usize) {
+        if a < self.len() && b < self.len() {
+            self.swap(a, b);
+        } else {
+            out_of_range(());
+        }
     }
 }

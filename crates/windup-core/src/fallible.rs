@@ -12,6 +12,7 @@ use alloc::vec::Vec;
 
 use nalgebra::{DMatrix, DVector, Dyn, Scalar, VecStorage, U1};
 
+use crate::checked::push_within;
 use crate::error::SetupError;
 
 /// An empty vector with room for exactly `capacity` entries.
@@ -26,14 +27,20 @@ pub fn try_with_capacity<T>(capacity: usize) -> Result<Vec<T>, SetupError> {
 /// `len` copies of `value`.
 pub fn try_vec<T: Clone>(len: usize, value: T) -> Result<Vec<T>, SetupError> {
     let mut v = try_with_capacity(len)?;
-    v.resize(len, value);
+    // Pushes within the room, not `resize`, whose growth path stays linked where the compiler
+    // loses track of the room reserved.
+    for _ in 0..len {
+        push_within(&mut v, value.clone());
+    }
     Ok(v)
 }
 
 /// A copy of `src`.
 pub fn try_vec_from_slice<T: Clone>(src: &[T]) -> Result<Vec<T>, SetupError> {
     let mut v = try_with_capacity(src.len())?;
-    v.extend_from_slice(src);
+    for x in src {
+        push_within(&mut v, x.clone());
+    }
     Ok(v)
 }
 
@@ -55,9 +62,10 @@ pub fn try_dvector_from_slice<T: Scalar>(src: &[T]) -> Result<DVector<T>, SetupE
 /// An m × n matrix of `value`.
 pub fn try_dmatrix<T: Scalar>(m: usize, n: usize, value: T) -> Result<DMatrix<T>, SetupError> {
     let len = m.checked_mul(n).ok_or(SetupError::OutOfMemory { bytes: usize::MAX })?;
-    Ok(DMatrix::from_data(VecStorage::new(
-        Dyn(m),
-        Dyn(n),
-        try_vec(len, value)?,
-    )))
+    let v = try_vec(len, value)?;
+    // (Checked here, so that the storage's own check of the same sizes folds away.)
+    if v.len() != len {
+        return Err(SetupError::OutOfMemory { bytes: usize::MAX });
+    }
+    Ok(DMatrix::from_data(VecStorage::new(Dyn(m), Dyn(n), v)))
 }

@@ -82,7 +82,6 @@
 //! move it ([`TickPath::ActiveSet`]). Both end on a working set whose every sub-level's KKT
 //! conditions hold, so a warm tick gives the cold tick's answer.
 
-use alloc::vec;
 use alloc::vec::Vec;
 use core::ops::Range;
 
@@ -91,7 +90,9 @@ use nalgebra::{allocator::Allocator, DefaultAllocator, Dim};
 use crate::active_set::{axpy, dot, ActiveSetSettings, WarmStart};
 use crate::allocator::{Allocates, ControlAllocator, Demand, Draft, Problem, Saturation, Solved};
 use crate::bounds::Side;
+use crate::checked::{copy_prefix, out_of_range, push_within, remove_at, Span};
 use crate::error::{SetupError, TickError};
+use crate::fallible::{try_vec, try_vec_from_slice, try_with_capacity};
 use crate::math::sqrt;
 use crate::weights::Weights;
 
@@ -261,9 +262,21 @@ impl TickPath {
     }
 }
 
+/// What a tick returns past an `out_of_range` miss (see [`crate::checked`]).
+const BUG: TickError = TickError::Internal {
+    allocator: "prioritized",
+};
+
+/// Sub-level t's rows of `c` (none past the last).
+#[inline(always)]
+fn rows_of(subs: &[Sub], t: usize) -> Range<usize> {
+    subs.get(t).map_or(0..0, |sub| sub.rows.clone())
+}
+
 /// Where a variable stands in the working set.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 enum Held {
+    #[default]
     Free,
     Lower,
     Upper,
@@ -377,7 +390,9 @@ where
         if levels.is_empty() {
             return Err(SetupError::NoLevels);
         }
-        let mut owner: Vec<Option<usize>> = vec![None; m];
+        // Every vector through `try_` (crate::fallible): a full allocator is an error, not an
+        // abort, so the firmware build links no allocation failure handler.
+        let mut owner: Vec<Option<usize>> = try_vec(m, None)?;
         for (k, level) in levels.iter().enumerate() {
             if level.rows.is_empty() {
                 return Err(SetupError::EmptyLevel { level: k });
@@ -390,86 +405,99 @@ where
                         outputs: m,
                     });
                 }
-                if let Some(first) = owner[row] {
+                if let Some(first) = owner.at(row) {
                     return Err(SetupError::OverlappingLevels { row, first, second: k });
                 }
-                owner[row] = Some(k);
+                owner.put(row, Some(k));
             }
         }
         if let Some(row) = owner.iter().position(Option::is_none) {
             return Err(SetupError::MissingRow { row });
         }
         let mut nv = n;
-        let alpha_var: Vec<Option<usize>> = levels
-            .iter()
-            .map(|l| {
-                l.scale.then(|| {
-                    nv += 1;
-                    nv - 1
-                })
-            })
-            .collect();
-        // A row of weight 0 is zero in every product (a multirotor's unused force axes): no row.
-        let q = weights.q();
-        let (mut subs, mut kinds) = (Vec::new(), Vec::new());
-        for (k, level) in levels.iter().enumerate() {
-            let start = kinds.len();
-            for &output in level.rows.iter().filter(|&&r| q[r] > 0.0) {
-                kinds.push(RowKind::Output {
-                    output,
-                    alpha: alpha_var[k],
-                });
-            }
-            subs.push(Sub {
-                level: k,
-                rows: start..kinds.len(),
-                alpha_fit: false,
-            });
-            if let Some(alpha) = alpha_var[k] {
-                kinds.push(RowKind::AlphaFit { alpha });
-                subs.push(Sub {
-                    level: k,
-                    rows: kinds.len() - 1..kinds.len(),
-                    alpha_fit: true,
-                });
+        let mut alpha_var: Vec<Option<usize>> = try_vec(levels.len(), None)?;
+        for (alpha, level) in alpha_var.iter_mut().zip(levels) {
+            if level.scale {
+                *alpha = Some(nv);
+                nv += 1;
             }
         }
+        // A row of weight 0 is zero in every product (a multirotor's unused force axes): no row.
+        let q = weights.q().as_slice();
+        // At most one row per output and an α fit per level; two sub-levels per level.
+        let (mut subs, mut kinds) = (
+            try_with_capacity(2 * levels.len())?,
+            try_with_capacity(m + levels.len())?,
+        );
+        let mut copies = try_with_capacity(levels.len())?;
+        for ((k, level), &alpha) in levels.iter().enumerate().zip(&alpha_var) {
+            let start = kinds.len();
+            for &output in level.rows.iter().filter(|&&r| q.at(r) > 0.0) {
+                push_within(&mut kinds, RowKind::Output { output, alpha });
+            }
+            push_within(
+                &mut subs,
+                Sub {
+                    level: k,
+                    rows: start..kinds.len(),
+                    alpha_fit: false,
+                },
+            );
+            if let Some(alpha) = alpha {
+                push_within(&mut kinds, RowKind::AlphaFit { alpha });
+                push_within(
+                    &mut subs,
+                    Sub {
+                        level: k,
+                        rows: kinds.len() - 1..kinds.len(),
+                        alpha_fit: true,
+                    },
+                );
+            }
+            push_within(
+                &mut copies,
+                Level {
+                    rows: try_vec_from_slice(&level.rows)?,
+                    scale: level.scale,
+                },
+            );
+        }
         let rows = kinds.len();
-        let mut rho = vec![0.0; nv];
-        rho[..n].copy_from_slice(weights.r().as_slice());
+        let mut rho = try_vec(nv, 0.0)?;
+        copy_prefix(&mut rho, weights.r().as_slice());
         Ok(Self {
             settings,
-            levels: levels.to_vec(),
+            levels: copies,
             alpha_var,
             n,
             nv,
-            reports: vec![LevelReport::default(); levels.len()],
-            c: vec![0.0; rows * nv],
-            d: vec![0.0; rows],
-            norm: vec![0.0; subs.len()],
-            widest: vec![0.0; subs.len()],
-            hls: Hls::new(nv, rows, subs.len()),
+            reports: try_vec(levels.len(), LevelReport::default())?,
+            c: try_vec(rows * nv, 0.0)?,
+            d: try_vec(rows, 0.0)?,
+            norm: try_vec(subs.len(), 0.0)?,
+            widest: try_vec(subs.len(), 0.0)?,
+            hls: Hls::new(nv, rows, subs.len())?,
             subs,
             kinds,
             rho,
-            p: vec![0.0; nv],
-            x: vec![0.0; nv],
-            x_start: vec![0.0; nv],
+            p: try_vec(nv, 0.0)?,
+            x: try_vec(nv, 0.0)?,
+            x_start: try_vec(nv, 0.0)?,
             span: 1.0,
-            lo: vec![0.0; nv],
-            hi: vec![0.0; nv],
-            state: vec![Held::Free; nv],
-            working: Vec::with_capacity(nv),
-            pinned: vec![false; nv],
-            pinned_by: vec![0; nv],
-            pinned_price: vec![0.0; nv],
-            stuck: vec![false; nv],
-            lambda: vec![0.0; nv],
-            g: vec![0.0; nv],
-            delta: vec![0.0; nv],
-            v: vec![0.0; m],
-            previous: Vec::with_capacity(nv),
-            pending: Vec::with_capacity(nv),
+            lo: try_vec(nv, 0.0)?,
+            hi: try_vec(nv, 0.0)?,
+            state: try_vec(nv, Held::Free)?,
+            working: try_with_capacity(nv)?,
+            pinned: try_vec(nv, false)?,
+            pinned_by: try_vec(nv, 0)?,
+            pinned_price: try_vec(nv, 0.0)?,
+            stuck: try_vec(nv, false)?,
+            lambda: try_vec(nv, 0.0)?,
+            g: try_vec(nv, 0.0)?,
+            delta: try_vec(nv, 0.0)?,
+            v: try_vec(m, 0.0)?,
+            previous: try_with_capacity(nv)?,
+            pending: try_with_capacity(nv)?,
             solved_once: false,
             path: TickPath::ActiveSet,
             weights,
@@ -532,7 +560,7 @@ where
     /// held it with a positive price, `None` if it was free, held only by the final
     /// regularisation, or its box is a single point.
     pub fn pinned_by(&self, i: usize) -> Option<usize> {
-        (i < self.n && self.pinned[i] && self.pinned_by[i] < self.levels.len()).then(|| self.pinned_by[i])
+        (i < self.n && self.pinned.at(i) && self.pinned_by.at(i) < self.levels.len()).then(|| self.pinned_by.at(i))
     }
 
     /// The rows and targets of this tick: √Q·J (and −√Q·v in an α column) per output row,
@@ -540,29 +568,39 @@ where
     /// is [`TickError::Overflow`]: the rank rule could decide nothing on it.
     fn form_rows(&mut self, jacobian: &[f64], m: usize) -> Result<(), TickError> {
         let (nv, n) = (self.nv, self.n);
+        if nv == 0 || m == 0 {
+            return out_of_range(Err(BUG));
+        }
         let sq = self.weights.sqrt_q().as_slice();
         // Per sub-level, in one pass: ‖C_s‖²_F, the widest row², the widest √Q·J row² and
         // ‖√Q·v_k‖² (a row's α part is one entry: −√Q·v in its level's column, or the fit's 1).
         let (mut widest_j2, mut demand2) = (0.0_f64, 0.0);
         for ((sub, norm), widest) in self.subs.iter().zip(&mut self.norm).zip(&mut self.widest) {
             let (mut frobenius, mut max, mut max_j, mut v2) = (0.0, 0.0_f64, 0.0_f64, 0.0);
-            let rows = self.c[sub.rows.start * nv..sub.rows.end * nv].chunks_exact_mut(nv);
-            let targets = &mut self.d[sub.rows.clone()];
-            for ((row, d), kind) in rows.zip(targets).zip(&self.kinds[sub.rows.clone()]) {
-                row[n..].fill(0.0);
+            let rows = self
+                .c
+                .span_mut(sub.rows.start * nv..sub.rows.end * nv)
+                .chunks_exact_mut(nv);
+            let targets = self.d.span_mut(sub.rows.clone());
+            for ((row, d), kind) in rows
+                .zip(targets)
+                .zip(self.kinds.get(sub.rows.clone()).unwrap_or_default())
+            {
+                row.span_mut(n..).fill(0.0);
                 let (j2, a2) = match *kind {
                     RowKind::Output { output, alpha } => {
-                        let w = sq[output];
+                        let w = sq.at(output);
                         let mut j2 = 0.0;
                         // J is column-major: entry (output, c) of column c.
-                        for (x, column) in row[..n].iter_mut().zip(jacobian.chunks_exact(m)) {
-                            *x = w * column[output];
+                        for (x, column) in row.span_mut(..n).iter_mut().zip(jacobian.chunks_exact(m)) {
+                            *x = w * column.at(output);
                             j2 += *x * *x;
                         }
-                        let wv = w * self.v[output];
+                        let wv = w * self.v.at(output);
                         match alpha {
                             Some(a) => {
-                                (row[a], *d) = (-wv, 0.0);
+                                row.put(a, -wv);
+                                *d = 0.0;
                                 (j2, wv * wv)
                             }
                             None => {
@@ -572,8 +610,9 @@ where
                         }
                     }
                     RowKind::AlphaFit { alpha } => {
-                        row[..n].fill(0.0);
-                        (row[alpha], *d) = (1.0, 1.0);
+                        row.span_mut(..n).fill(0.0);
+                        row.put(alpha, 1.0);
+                        *d = 1.0;
                         (0.0, 1.0)
                     }
                 };
@@ -605,10 +644,17 @@ where
     /// Hold variable i at `side` (moving it there) unless it is held. (The caller forgets
     /// the factor: the free set changed.)
     fn hold(&mut self, i: usize, side: Held) {
-        if self.state[i] == Held::Free {
-            self.state[i] = side;
-            self.x[i] = if side == Held::Lower { self.lo[i] } else { self.hi[i] };
-            self.working.push(i);
+        if self.state.at(i) == Held::Free {
+            self.state.put(i, side);
+            self.x.put(
+                i,
+                if side == Held::Lower {
+                    self.lo.at(i)
+                } else {
+                    self.hi.at(i)
+                },
+            );
+            push_within(&mut self.working, i);
         }
     }
 
@@ -618,17 +664,17 @@ where
     fn start(&mut self, lower: &[f64], upper: &[f64], clipped: &[f64], asked: &[f64]) -> bool {
         let n = self.n;
         self.working.clear();
-        self.lo[..n].copy_from_slice(lower);
-        self.hi[..n].copy_from_slice(upper);
-        self.x[..n].copy_from_slice(clipped);
-        self.lo[n..].fill(0.0);
-        self.hi[n..].fill(1.0);
-        self.x[n..].fill(1.0);
+        copy_prefix(&mut self.lo, lower);
+        copy_prefix(&mut self.hi, upper);
+        copy_prefix(&mut self.x, clipped);
+        self.lo.span_mut(n..).fill(0.0);
+        self.hi.span_mut(n..).fill(1.0);
+        self.x.span_mut(n..).fill(1.0);
         self.state.fill(Held::Free);
         self.pinned.fill(false);
         let mut span = 1.0_f64;
         for i in 0..n {
-            let (lo, hi) = (self.lo[i], self.hi[i]);
+            let (lo, hi) = (self.lo.at(i), self.hi.at(i));
             // (The box is validated: no NaN; an infinite side does not count.)
             for v in [lo.abs(), hi.abs()] {
                 if v > span && v < f64::INFINITY {
@@ -637,8 +683,8 @@ where
             }
             if lo == hi {
                 self.hold(i, Held::Lower);
-                self.pinned[i] = true;
-                self.pinned_by[i] = usize::MAX;
+                self.pinned.put(i, true);
+                self.pinned_by.put(i, usize::MAX);
             }
         }
         self.span = span;
@@ -648,24 +694,30 @@ where
         };
         if warm {
             for t in 0..self.previous.len() {
-                let (i, side) = self.previous[t];
-                let bound = if side == Side::Lower { self.lo[i] } else { self.hi[i] };
+                let Some(&(i, side)) = self.previous.get(t) else {
+                    break;
+                };
+                let bound = if side == Side::Lower {
+                    self.lo.at(i)
+                } else {
+                    self.hi.at(i)
+                };
                 if bound.is_finite() {
                     self.hold(i, if side == Side::Lower { Held::Lower } else { Held::Upper });
                 }
             }
         } else if self.settings.warm_start() != WarmStart::Empty {
             for (i, &a) in asked.iter().enumerate() {
-                if a > self.hi[i] {
+                if a > self.hi.at(i) {
                     self.hold(i, Held::Upper);
-                } else if a < self.lo[i] {
+                } else if a < self.lo.at(i) {
                     self.hold(i, Held::Lower);
                 }
             }
         }
         // The last tick's factor serves if it was made on these rows and this free set.
         let state = &self.state;
-        self.hls.keep_if_same(&self.c, |i| state[i] == Held::Free);
+        self.hls.keep_if_same(&self.c, |i| state.at(i) == Held::Free);
         warm
     }
 
@@ -675,9 +727,11 @@ where
             return Ok(());
         }
         self.hls.free.clear();
-        self.hls
-            .free
-            .extend((0..self.nv).filter(|&i| self.state[i] == Held::Free));
+        for (i, &state) in self.state.iter().enumerate() {
+            if state == Held::Free {
+                push_within(&mut self.hls.free, i);
+            }
+        }
         let tau = self.settings.rank_tolerance;
         let subs = self
             .subs
@@ -698,25 +752,30 @@ where
         let nv = self.nv;
         if s == self.subs.len() {
             let (mut rp, mut rmax) = (0.0_f64, 0.0_f64);
-            for i in 0..nv {
-                self.g[i] = self.rho[i] * (self.x[i] - self.p[i]);
-                rp = rp.max(self.rho[i] * self.p[i].abs());
-                rmax = rmax.max(self.rho[i]);
+            for (((g, &rho), &x), &p) in self.g.iter_mut().zip(&self.rho).zip(&self.x).zip(&self.p).take(nv) {
+                *g = rho * (x - p);
+                rp = rp.max(rho * p.abs());
+                rmax = rmax.max(rho);
             }
             return (rp + rmax * self.span).max(f64::MIN_POSITIVE);
         }
         self.g.fill(0.0);
-        let rows = self.subs[s].rows.clone();
+        let (Some(sub), false) = (self.subs.get(s), nv == 0) else {
+            return out_of_range(f64::MIN_POSITIVE);
+        };
+        let rows = sub.rows.clone();
         let mut d2 = 0.0;
-        for (row, &d) in self.c[rows.start * nv..rows.end * nv]
+        for (row, &d) in self
+            .c
+            .span(rows.start * nv..rows.end * nv)
             .chunks_exact(nv)
-            .zip(&self.d[rows])
+            .zip(self.d.span(rows))
         {
             let e = dot(row, &self.x) - d;
             d2 += d * d;
             axpy(&mut self.g, row, e);
         }
-        let norm = self.norm[s];
+        let norm = self.norm.at(s);
         (norm * sqrt(d2) + norm * norm * self.span).max(f64::MIN_POSITIVE)
     }
 
@@ -725,11 +784,11 @@ where
     /// regularisation still prices a single-point box, whose side its price tells).
     fn prices_nothing(&self, s: usize) -> bool {
         let last = s == self.subs.len();
-        (!last && self.hls.rank(s) == self.subs[s].rows.len())
+        (!last && self.subs.get(s).is_some_and(|sub| self.hls.rank(s) == sub.rows.len()))
             || self
                 .working
                 .iter()
-                .all(|&i| self.pinned[i] && (!last || self.lo[i] != self.hi[i]))
+                .all(|&i| self.pinned.at(i) && (!last || self.lo.at(i) != self.hi.at(i)))
     }
 
     /// Price sub-level s's held bounds at x: its gradient with the multipliers of the levels
@@ -743,27 +802,27 @@ where
         if gmax > -threshold {
             let (c, subs) = (&self.c, &self.subs);
             self.hls
-                .add_multipliers(s.min(subs.len()), c, |t| subs[t].rows.clone(), &mut self.g);
+                .add_multipliers(s.min(subs.len()), c, |t| rows_of(subs, t), &mut self.g);
         }
         let mut release: Option<(usize, f64)> = None;
         for (pos, &i) in self.working.iter().enumerate() {
-            let price = if self.state[i] == Held::Lower {
-                self.g[i]
+            let price = if self.state.at(i) == Held::Lower {
+                self.g.at(i)
             } else {
-                -self.g[i]
+                -self.g.at(i)
             };
-            self.lambda[i] = price;
-            if !self.pinned[i] && !self.stuck[i] && price < threshold && release.is_none_or(|(_, b)| price < b) {
+            self.lambda.put(i, price);
+            if !self.pinned.at(i) && !self.stuck.at(i) && price < threshold && release.is_none_or(|(_, b)| price < b) {
                 release = Some((pos, price));
             }
         }
-        if release.is_none() && s < self.subs.len() {
-            let (level, pin) = (self.subs[s].level, self.settings.pin_tolerance * scale);
+        if let (None, Some(sub)) = (release, self.subs.get(s)) {
+            let (level, pin) = (sub.level, self.settings.pin_tolerance * scale);
             for &i in &self.working {
-                if !self.pinned[i] && self.lambda[i] > pin {
-                    self.pinned[i] = true;
-                    self.pinned_by[i] = level;
-                    self.pinned_price[i] = self.lambda[i];
+                if !self.pinned.at(i) && self.lambda.at(i) > pin {
+                    self.pinned.put(i, true);
+                    self.pinned_by.put(i, level);
+                    self.pinned_price.put(i, self.lambda.at(i));
                 }
             }
         }
@@ -773,8 +832,8 @@ where
     /// Sub-level s's step from x, as far as the box lets it: returns the bound that stopped it,
     /// or `None` after a full step (or none, when the sub-level fixes no direction).
     fn step(&mut self, s: usize) -> Option<(usize, Held, f64)> {
-        let moved = if s < self.subs.len() {
-            let rows = self.subs[s].rows.clone();
+        let moved = if let Some(sub) = self.subs.get(s) {
+            let rows = sub.rows.clone();
             self.hls.sub_step(s, &self.c, &self.d, &self.x, rows, &mut self.delta)
         } else {
             let pivots = self.hls.pivots();
@@ -787,12 +846,12 @@ where
         // Ratio test: the first bound the step meets (lowest position on a tie).
         let tol = self.settings.active_set.boundary_tolerance();
         let (mut alpha, mut blocking) = (1.0, None);
-        for (k, &i) in self.hls.free.iter().enumerate() {
-            let (xi, di) = (self.x[i], self.delta[k]);
-            let (bound, side) = if xi + di > self.hi[i] + tol {
-                (self.hi[i], Held::Upper)
-            } else if xi + di < self.lo[i] - tol {
-                (self.lo[i], Held::Lower)
+        for (&i, &di) in self.hls.free.iter().zip(&self.delta) {
+            let (xi, lo, hi) = (self.x.at(i), self.lo.at(i), self.hi.at(i));
+            let (bound, side) = if xi + di > hi + tol {
+                (hi, Held::Upper)
+            } else if xi + di < lo - tol {
+                (lo, Held::Lower)
             } else {
                 continue;
             };
@@ -801,8 +860,9 @@ where
                 (alpha, blocking) = (ratio, Some((i, side)));
             }
         }
-        for (k, &i) in self.hls.free.iter().enumerate() {
-            self.x[i] += alpha * self.delta[k];
+        for (&i, &di) in self.hls.free.iter().zip(&self.delta) {
+            let xi = self.x.at(i);
+            self.x.put(i, xi + alpha * di);
         }
         blocking.map(|(i, side)| (i, side, alpha))
     }
@@ -820,7 +880,7 @@ where
                 // The anti-cycling rule: a bound just released that stops the next step at
                 // once is held again for good in this sub-level.
                 if released == Some(i) && alpha == 0.0 {
-                    self.stuck[i] = true;
+                    self.stuck.put(i, true);
                 }
                 released = None;
                 self.hold(i, side);
@@ -833,8 +893,11 @@ where
             let Some(pos) = self.price(s) else {
                 return Ok((iterations, true));
             };
-            let i = self.working.remove(pos);
-            self.state[i] = Held::Free;
+            let Some(&i) = self.working.get(pos) else {
+                return out_of_range(Err(BUG));
+            };
+            remove_at(&mut self.working, pos);
+            self.state.put(i, Held::Free);
             self.hls.invalidate();
             released = Some(i);
         }
@@ -851,41 +914,42 @@ where
         // An α whose fit fixed nothing with directions left would have to be held by value
         // (see `pin_alpha`): the active set does that.
         for (s, sub) in self.subs.iter().enumerate().filter(|(_, sub)| sub.alpha_fit) {
-            let a = self.alpha_var[sub.level].expect("a scaled level has an α");
-            if self.state[a] == Held::Free && self.hls.rank(s) == 0 && self.hls.left_after(s) > 0 {
+            let Some(a) = self.alpha_var.at(sub.level) else {
+                return out_of_range(Err(BUG));
+            };
+            if self.state.at(a) == Held::Free && self.hls.rank(s) == 0 && self.hls.left_after(s) > 0 {
                 return Ok(false);
             }
         }
         let (c, d, x, subs) = (&self.c, &self.d, &self.x, &self.subs);
-        self.hls.all_steps(
-            (c, d, x),
-            |t| subs[t].rows.clone(),
-            (&self.rho, &self.p),
-            &mut self.delta,
-        );
+        self.hls
+            .all_steps((c, d, x), |t| rows_of(subs, t), (&self.rho, &self.p), &mut self.delta);
         let tol = self.settings.active_set.boundary_tolerance();
-        for (k, &i) in self.hls.free.iter().enumerate() {
-            let to = self.x[i] + self.delta[k];
-            if !(to >= self.lo[i] - tol && to <= self.hi[i] + tol) {
+        for (&i, &di) in self.hls.free.iter().zip(&self.delta) {
+            let to = self.x.at(i) + di;
+            if !(to >= self.lo.at(i) - tol && to <= self.hi.at(i) + tol) {
                 return Ok(false);
             }
         }
-        self.x_start.copy_from_slice(&self.x);
-        for (k, &i) in self.hls.free.iter().enumerate() {
-            self.x[i] += self.delta[k];
+        copy_prefix(&mut self.x_start, &self.x);
+        for (&i, &di) in self.hls.free.iter().zip(&self.delta) {
+            let xi = self.x.at(i);
+            self.x.put(i, xi + di);
         }
         self.stuck.fill(false);
         for s in 0..=self.subs.len() {
             if !self.prices_nothing(s) && self.price(s).is_some() {
                 // Declined: back to the start, with the pins of single-point boxes only.
-                self.x.copy_from_slice(&self.x_start);
-                for i in 0..self.nv {
-                    self.pinned[i] = self.lo[i] == self.hi[i];
+                copy_prefix(&mut self.x, &self.x_start);
+                for ((pinned, &lo), &hi) in self.pinned.iter_mut().zip(&self.lo).zip(&self.hi).take(self.nv) {
+                    *pinned = lo == hi;
                 }
                 return Ok(false);
             }
             if let Some(sub) = self.subs.get(s).filter(|sub| sub.alpha_fit) {
-                let a = self.alpha_var[sub.level].expect("a scaled level has an α");
+                let Some(a) = self.alpha_var.at(sub.level) else {
+                    return out_of_range(Err(BUG));
+                };
                 self.pin_alpha(a, s);
             }
         }
@@ -903,17 +967,23 @@ where
         let bounds = problem.bounds;
         let anchor: &[f64] = match problem.demand {
             Demand::Command(q) => {
-                for r in 0..m {
-                    self.v[r] = (0..n).map(|c| jacobian[r + c * m] * q[c]).sum();
+                let q = q.as_slice();
+                for (r, v) in self.v.iter_mut().enumerate().take(m) {
+                    *v = q
+                        .iter()
+                        .enumerate()
+                        .take(n)
+                        .map(|(c, &qc)| jacobian.at(r + c * m) * qc)
+                        .sum();
                 }
                 out.clipped().as_slice()
             }
             Demand::Target { output, preferred } => {
-                self.v.copy_from_slice(output.as_slice());
+                copy_prefix(&mut self.v, output.as_slice());
                 preferred.as_slice()
             }
         };
-        self.p[..n].copy_from_slice(anchor);
+        copy_prefix(&mut self.p, anchor);
         self.form_rows(jacobian, m)?;
         let warm = self.start(
             bounds.lower.as_slice(),
@@ -929,7 +999,9 @@ where
         if warm && self.solve_kept()? {
             // One solve per sub-level.
             for sub in &self.subs {
-                self.reports[sub.level].iterations += 1;
+                if let Some(report) = self.reports.get_mut(sub.level) {
+                    report.iterations += 1;
+                }
             }
             self.path = TickPath::Kept;
             self.report();
@@ -937,16 +1009,19 @@ where
             return Ok(Solved::exact(self.subs.len() + 1));
         }
         for s in 0..=self.subs.len() {
-            let (it, ok) = self.solve_sub(s, cap - total)?;
+            let (it, ok) = self.solve_sub(s, cap.saturating_sub(total))?;
             total += it;
             converged &= ok;
             if let Some(sub) = self.subs.get(s) {
-                let report = &mut self.reports[sub.level];
-                report.iterations += it;
-                report.converged &= ok;
+                if let Some(report) = self.reports.get_mut(sub.level) {
+                    report.iterations += it;
+                    report.converged &= ok;
+                }
                 if sub.alpha_fit {
                     // α stays where its fit left it for the levels below.
-                    let a = self.alpha_var[sub.level].expect("a scaled level has an α");
+                    let Some(a) = self.alpha_var.at(sub.level) else {
+                        return out_of_range(Err(BUG));
+                    };
                     self.pin_alpha(a, s);
                 }
             }
@@ -967,66 +1042,64 @@ where
     /// rows fixed α up to the rank tolerance), the levels below could still move it along that
     /// remainder, by up to τ times their step, so it is held where it is.
     fn pin_alpha(&mut self, a: usize, fit: usize) {
-        if self.state[a] == Held::Free {
+        if self.state.at(a) == Held::Free {
             if self.hls.valid() && (self.hls.rank(fit) > 0 || self.hls.left_after(fit) == 0) {
                 return;
             }
-            let value = self.x[a].clamp(0.0, 1.0);
-            (self.lo[a], self.hi[a], self.x[a]) = (value, value, value);
+            let value = self.x.at(a).clamp(0.0, 1.0);
+            for bound in [&mut self.lo, &mut self.hi, &mut self.x] {
+                bound.put(a, value);
+            }
             self.hold(a, Held::Lower);
             self.hls.invalidate();
         }
-        self.pinned[a] = true;
-        self.pinned_by[a] = usize::MAX;
+        self.pinned.put(a, true);
+        self.pinned_by.put(a, usize::MAX);
     }
 
     /// The answer and the held actuators with their prices; this tick's working set staged
     /// for the next.
     fn finish(&mut self, out: &mut Draft<N>) -> Result<(), TickError> {
         let n = self.n;
-        if !self.x[..n].iter().all(|v| v.is_finite()) {
+        let x = self.x.span(..n);
+        if !x.iter().all(|v| v.is_finite()) {
             return Err(TickError::Overflow);
         }
-        out.command.as_mut_slice().copy_from_slice(&self.x[..n]);
+        copy_prefix(out.command.as_mut_slice(), x);
         self.pending.clear();
         for &i in &self.working {
-            let single_point = self.lo[i] == self.hi[i];
-            if i >= n {
-                // An α at a bound of [0, 1] (not one held where its fit left it).
-                if !single_point {
-                    let side = if self.state[i] == Held::Lower {
-                        Side::Lower
-                    } else {
-                        Side::Upper
-                    };
-                    self.pending.push((i, side));
-                }
-                continue;
-            }
-            let side = if single_point {
-                // The side whose relaxation would lower the final cost.
-                if self.g[i] < 0.0 {
-                    Side::Upper
-                } else {
-                    Side::Lower
-                }
-            } else if self.state[i] == Held::Lower {
+            let single_point = self.lo.at(i) == self.hi.at(i);
+            let held = if self.state.at(i) == Held::Lower {
                 Side::Lower
             } else {
                 Side::Upper
             };
+            if i >= n {
+                // An α at a bound of [0, 1] (not one held where its fit left it).
+                if !single_point {
+                    push_within(&mut self.pending, (i, held));
+                }
+                continue;
+            }
+            let g = self.g.at(i);
+            // A single-point box: the side whose relaxation would lower the final cost.
+            let side = match single_point {
+                true if g < 0.0 => Side::Upper,
+                true => Side::Lower,
+                false => held,
+            };
             if !single_point {
-                self.pending.push((i, side));
+                push_within(&mut self.pending, (i, side));
             }
             let mut s = Saturation::new(i, side);
-            s.multiplier = Some(if self.pinned[i] && self.pinned_by[i] != usize::MAX {
-                self.pinned_price[i]
+            s.multiplier = Some(if self.pinned.at(i) && self.pinned_by.at(i) != usize::MAX {
+                self.pinned_price.at(i)
             } else if side == Side::Lower {
-                self.g[i]
+                g
             } else {
-                -self.g[i]
+                -g
             });
-            out.saturations.push(s);
+            push_within(&mut out.saturations, s);
         }
         Ok(())
     }
@@ -1035,21 +1108,26 @@ where
     /// J_k·u − v_k = (C_r·x + c_α·(1 − α)) / √Q on a scaled level's row, C_r·x − d_r on another.
     fn report(&mut self) {
         let nv = self.nv;
-        let umax = self.x[..self.n].iter().fold(0.0_f64, |a, v| a.max(v.abs()));
-        for (k, report) in self.reports.iter_mut().enumerate() {
-            (report.cost, report.alpha) = (0.0, self.alpha_var[k].map(|a| self.x[a]));
+        if nv == 0 {
+            return out_of_range(());
+        }
+        let umax = self.x.span(..self.n).iter().fold(0.0_f64, |a, v| a.max(v.abs()));
+        for (report, alpha) in self.reports.iter_mut().zip(&self.alpha_var) {
+            (report.cost, report.alpha) = (0.0, alpha.map(|a| self.x.at(a)));
         }
         let mut sums = [0.0; 3];
         let mut level = usize::MAX;
         for (s, sub) in self.subs.iter().enumerate().filter(|(_, sub)| !sub.alpha_fit) {
-            let alpha = self.alpha_var[sub.level];
+            let alpha = self.alpha_var.at(sub.level);
             let (mut e2, mut v2) = (0.0, 0.0);
-            for (row, &d) in self.c[sub.rows.start * nv..sub.rows.end * nv]
+            for (row, &d) in self
+                .c
+                .span(sub.rows.start * nv..sub.rows.end * nv)
                 .chunks_exact(nv)
-                .zip(&self.d[sub.rows.clone()])
+                .zip(self.d.span(sub.rows.clone()))
             {
                 let (e, wv) = match alpha {
-                    Some(a) => (dot(row, &self.x) + row[a] * (1.0 - self.x[a]), -row[a]),
+                    Some(a) => (dot(row, &self.x) + row.at(a) * (1.0 - self.x.at(a)), -row.at(a)),
                     None => (dot(row, &self.x) - d, d),
                 };
                 e2 += e * e;
@@ -1057,13 +1135,15 @@ where
             }
             // ‖√Q_k·J_k‖²_F: the rows' norms without an α column.
             let a2 = alpha.map_or(0.0, |_| v2);
-            let j2 = self.norm[s] * self.norm[s] - a2;
+            let j2 = self.norm.at(s) * self.norm.at(s) - a2;
             if level != sub.level {
                 level = sub.level;
                 sums = [0.0; 3];
             }
             sums = [sums[0] + e2, sums[1] + v2, sums[2] + j2];
-            let r = &mut self.reports[level];
+            let Some(r) = self.reports.get_mut(level) else {
+                return out_of_range(());
+            };
             r.cost = 0.5 * sums[0];
             r.residual = sqrt(sums[0]);
             let scale = sqrt(sums[1]) + sqrt(sums[2].max(0.0)) * umax;

@@ -24,11 +24,13 @@
 //! bit (a multirotor's fixed effectiveness, the same problem again): `key` holds the rows it
 //! was made from.
 
-use alloc::vec;
 use alloc::vec::Vec;
 use core::ops::Range;
 
 use crate::active_set::{axpy, compact_sizes, dot, dot_k};
+use crate::checked::{copy_prefix, out_of_range, Span};
+use crate::error::SetupError;
+use crate::fallible::{try_vec, try_with_capacity};
 use crate::math::sqrt;
 
 /// Where one sub-level sits among the pivots: its directions are coordinates `off..off + rank`.
@@ -51,11 +53,14 @@ fn reflect(x: &mut [f64], w: &[f64], tau: f64) {
 /// [`reflect_rows_k`] have constant bounds and unroll, and sum in the order of [`dot`], so both
 /// give the same bits.
 fn reflect_rows(rows: &mut [f64], nv: usize, col: usize, w: &[f64], tau: f64, norms: &mut [f64]) {
+    if nv == 0 {
+        return out_of_range(());
+    }
     compact_sizes!(w.len(), reflect_rows_k(rows, nv, col, w, tau, norms), {}, {
         for (row, n) in rows.chunks_exact_mut(nv).zip(norms) {
-            let x = &mut row[col..col + w.len()];
+            let x = row.span_mut(col..col + w.len());
             reflect(x, w, tau);
-            *n = dot(&x[1..], &x[1..]);
+            *n = dot(x.span(1..), x.span(1..));
         }
     })
 }
@@ -115,28 +120,28 @@ pub(super) struct Hls {
 }
 
 impl Hls {
-    pub(super) fn new(nv: usize, rows: usize, subs: usize) -> Self {
-        Self {
+    pub(super) fn new(nv: usize, rows: usize, subs: usize) -> Result<Self, SetupError> {
+        Ok(Self {
             nv,
-            free: Vec::with_capacity(nv),
-            t: vec![0.0; rows * nv],
-            perm: vec![0; rows],
-            norm2: vec![0.0; rows],
-            parts: vec![Part::default(); subs],
-            refl: vec![0.0; nv * nv],
-            tau: vec![0.0; nv],
+            free: try_with_capacity(nv)?,
+            t: try_vec(rows * nv, 0.0)?,
+            perm: try_vec(rows, 0)?,
+            norm2: try_vec(rows, 0.0)?,
+            parts: try_vec(subs, Part::default())?,
+            refl: try_vec(nv * nv, 0.0)?,
+            tau: try_vec(nv, 0.0)?,
             valid: false,
-            key: vec![0.0; rows * nv],
-            n_cols: vec![0.0; nv * nv],
-            gram: vec![0.0; nv * nv],
-            inv: vec![0.0; nv],
+            key: try_vec(rows * nv, 0.0)?,
+            n_cols: try_vec(nv * nv, 0.0)?,
+            gram: try_vec(nv * nv, 0.0)?,
+            inv: try_vec(nv, 0.0)?,
             margin: f64::INFINITY,
-            v: vec![0.0; nv],
-            point: vec![0.0; nv],
-            w: vec![0.0; nv.max(rows)],
-            ls: vec![0.0; rows * (nv + rows)],
-            rhs: vec![0.0; rows],
-        }
+            v: try_vec(nv, 0.0)?,
+            point: try_vec(nv, 0.0)?,
+            w: try_vec(nv.max(rows), 0.0)?,
+            ls: try_vec(rows * (nv + rows), 0.0)?,
+            rhs: try_vec(rows, 0.0)?,
+        })
     }
 
     /// Forget the factor: the free set changed.
@@ -178,12 +183,13 @@ impl Hls {
 
     /// Sub-level s's rank on F (its pivot count).
     pub(super) fn rank(&self, s: usize) -> usize {
-        self.parts[s].rank
+        self.parts.at(s).rank
     }
 
     /// How many directions of F no sub-level up to s (inclusive) fixes.
     pub(super) fn left_after(&self, s: usize) -> usize {
-        self.free.len() - (self.parts[s].off + self.parts[s].rank)
+        let Part { off, rank } = self.parts.at(s);
+        self.free.len() - (off + rank)
     }
 
     /// Factor every sub-level (`subs[s]` its rows of `c`, row-major with leading dimension nv;
@@ -196,7 +202,10 @@ impl Hls {
     /// definite, which R > 0 rules out unless the data overflowed.
     pub(super) fn factor(&mut self, c: &[f64], subs: impl Iterator<Item = (Range<usize>, f64)>, rho: &[f64]) -> bool {
         let (nv, nf) = (self.nv, self.free.len());
-        self.key.copy_from_slice(c);
+        if nv == 0 {
+            return out_of_range(false);
+        }
+        copy_prefix(&mut self.key, c);
         let total = self.perm.len();
         // Each row on F and its norm²; from then on each pivot's reflector leaves every row it
         // touches with its norm² on the coordinates past the pivot, which is what the next
@@ -209,10 +218,10 @@ impl Hls {
             .enumerate()
         {
             *p = slot;
-            let row = &c[slot * nv..(slot + 1) * nv];
-            let ti = &mut ti[..nf];
+            let row = c.span(slot * nv..(slot + 1) * nv);
+            let ti = ti.span_mut(..nf);
             for (x, &f) in ti.iter_mut().zip(&self.free) {
-                *x = row[f];
+                *x = row.at(f);
             }
             *n2 = dot(ti, ti);
         }
@@ -225,11 +234,11 @@ impl Hls {
                 let first = rows.start + rank;
                 let mut best = first;
                 for slot in first + 1..rows.end {
-                    if self.norm2[slot] > self.norm2[best] {
+                    if self.norm2.at(slot) > self.norm2.at(best) {
                         best = slot;
                     }
                 }
-                let n2 = self.norm2[best];
+                let n2 = self.norm2.at(best);
                 // (Also stops on NaN.)
                 if n2.partial_cmp(&tol2) != Some(core::cmp::Ordering::Greater) {
                     if n2 > 0.0 {
@@ -241,36 +250,46 @@ impl Hls {
                     self.margin = self.margin.min(sqrt(n2) / tol);
                 }
                 if best != first {
-                    self.perm.swap(first, best);
-                    self.norm2.swap(first, best);
-                    let (head, tail) = self.t.split_at_mut(best * nv);
-                    head[first * nv..first * nv + nf].swap_with_slice(&mut tail[..nf]);
+                    self.perm.exchange(first, best);
+                    self.norm2.exchange(first, best);
+                    let Some((head, tail)) = self.t.split_at_mut_checked(best * nv) else {
+                        return out_of_range(false);
+                    };
+                    for (a, b) in head
+                        .span_mut(first * nv..first * nv + nf)
+                        .iter_mut()
+                        .zip(tail.span_mut(..nf))
+                    {
+                        core::mem::swap(a, b);
+                    }
                 }
                 // The reflector mapping the pivot's coordinates p..nf to (β, 0, …).
                 let col = pivots;
-                let (pivot, rest) = self.t[first * nv..total * nv].split_at_mut(nv);
-                let tp = &mut pivot[col..nf];
+                let Some((pivot, rest)) = self.t.span_mut(first * nv..total * nv).split_at_mut_checked(nv) else {
+                    return out_of_range(false);
+                };
+                let tp = pivot.span_mut(col..nf);
                 let norm = sqrt(n2);
-                let x0 = tp[0];
+                let x0 = tp.at(0);
                 let beta = if x0 >= 0.0 { -norm } else { norm };
                 let v0 = x0 - beta;
                 let tau = -v0 / beta;
-                let w = &mut self.refl[col * nv + col..col * nv + nf];
-                w[0] = 1.0;
+                let w = self.refl.span_mut(col * nv + col..col * nv + nf);
+                w.put(0, 1.0);
                 let inv = 1.0 / v0;
-                for (r, x) in w[1..].iter_mut().zip(&mut tp[1..]) {
+                for (r, x) in w.span_mut(1..).iter_mut().zip(tp.span_mut(1..)) {
                     *r = *x * inv;
                     *x = 0.0;
                 }
-                tp[0] = beta;
-                self.tau[col] = tau;
+                tp.put(0, beta);
+                self.tau.put(col, tau);
                 // Every row not yet pivoted, this sub-level's and all below; their norms
                 // afresh (a downdate cancels exactly when a row is dependent).
-                reflect_rows(rest, nv, col, w, tau, &mut self.norm2[first + 1..total]);
+                reflect_rows(rest, nv, col, w, tau, self.norm2.span_mut(first + 1..total));
                 pivots += 1;
                 rank += 1;
             }
-            self.parts[s] = Part { off, rank };
+            self.parts.put(s, Part { off, rank });
         }
         self.valid = self.factor_final(rho, pivots);
         self.valid
@@ -281,7 +300,7 @@ impl Hls {
     fn apply_q(&self, x: &mut [f64], upto: usize) {
         let (nv, nf) = (self.nv, x.len());
         for p in (0..upto).rev() {
-            reflect(&mut x[p..], &self.refl[p * nv + p..p * nv + nf], self.tau[p]);
+            reflect(x.span_mut(p..), self.refl.span(p * nv + p..p * nv + nf), self.tau.at(p));
         }
     }
 
@@ -289,7 +308,7 @@ impl Hls {
     fn apply_qt(&self, x: &mut [f64], upto: usize) {
         let (nv, nf) = (self.nv, x.len());
         for p in 0..upto {
-            reflect(&mut x[p..], &self.refl[p * nv + p..p * nv + nf], self.tau[p]);
+            reflect(x.span_mut(p..), self.refl.span(p * nv + p..p * nv + nf), self.tau.at(p));
         }
     }
 
@@ -299,34 +318,57 @@ impl Hls {
         let z = nf - off;
         for j in 0..z {
             let mut col = core::mem::take(&mut self.v);
-            col[..nf].fill(0.0);
-            col[off + j] = 1.0;
-            self.apply_q(&mut col[..nf], off);
-            self.n_cols[j * nv..j * nv + nf].copy_from_slice(&col[..nf]);
+            col.span_mut(..nf).fill(0.0);
+            col.put(off + j, 1.0);
+            self.apply_q(col.span_mut(..nf), off);
+            copy_prefix(self.n_cols.span_mut(j * nv..j * nv + nf), col.span(..nf));
             self.v = col;
         }
         // Nᵀ·diag(ρ_F)·N, lower triangle (row a: entries 0..=a), then LDLᵀ in place.
         for a in 0..z {
             for b in 0..=a {
-                let (na, nb) = (&self.n_cols[a * nv..a * nv + nf], &self.n_cols[b * nv..b * nv + nf]);
-                self.gram[a * nv + b] = (0..nf).map(|k| na[k] * rho[self.free[k]] * nb[k]).sum();
+                let (na, nb) = (
+                    self.n_cols.span(a * nv..a * nv + nf),
+                    self.n_cols.span(b * nv..b * nv + nf),
+                );
+                let g = na
+                    .iter()
+                    .zip(&self.free)
+                    .zip(nb)
+                    .map(|((&x, &f), &y)| x * rho.at(f) * y)
+                    .sum();
+                self.gram.put(a * nv + b, g);
             }
         }
         let gram = &mut self.gram;
         for j in 0..z {
-            let (done, rowj) = gram.split_at_mut(j * nv);
-            let rowj = &mut rowj[..j + 1];
+            let Some((done, rowj)) = gram.split_at_mut_checked(j * nv) else {
+                return out_of_range(false);
+            };
+            let rowj = rowj.span_mut(..j + 1);
             for k in 0..j {
-                let rowk = &done[k * nv..k * nv + k + 1];
-                let s = rowj[k] - (0..k).map(|i| rowj[i] * rowk[i] * done[i * nv + i]).sum::<f64>();
-                rowj[k] = s * self.inv[k];
+                let rowk = done.span(k * nv..k * nv + k + 1);
+                let dot_d = rowj
+                    .iter()
+                    .zip(rowk)
+                    .take(k)
+                    .enumerate()
+                    .map(|(i, (&a, &b))| a * b * done.at(i * nv + i));
+                let s = rowj.at(k) - dot_d.sum::<f64>();
+                rowj.put(k, s * self.inv.at(k));
             }
-            let d = rowj[j] - (0..j).map(|i| rowj[i] * rowj[i] * done[i * nv + i]).sum::<f64>();
+            let d = rowj.at(j)
+                - rowj
+                    .iter()
+                    .take(j)
+                    .enumerate()
+                    .map(|(i, &a)| a * a * done.at(i * nv + i))
+                    .sum::<f64>();
             if !(d > 0.0 && d.is_finite()) {
                 return false;
             }
-            rowj[j] = d;
-            self.inv[j] = 1.0 / d;
+            rowj.put(j, d);
+            self.inv.put(j, 1.0 / d);
         }
         true
     }
@@ -344,16 +386,18 @@ impl Hls {
         delta: &mut [f64],
     ) -> bool {
         let (nv, nf) = (self.nv, self.free.len());
-        let Part { off, rank } = self.parts[s];
-        let delta = &mut delta[..nf];
+        let Part { off, rank } = self.parts.at(s);
+        let delta = delta.span_mut(..nf);
         delta.fill(0.0);
         if rank == 0 {
             return false;
         }
-        for (r, &p) in self.rhs.iter_mut().zip(&self.perm[rows.clone()]) {
-            *r = d[p] - dot(&c[p * nv..(p + 1) * nv], x);
+        for (r, &p) in self.rhs.iter_mut().zip(self.perm.span(rows.clone())) {
+            *r = d.at(p) - dot(c.span(p * nv..(p + 1) * nv), x);
         }
-        self.fit(s, rows, delta);
+        if self.fit(s, rows, delta).is_none() {
+            return out_of_range(false);
+        }
         self.apply_q(delta, off + rank);
         true
     }
@@ -370,28 +414,32 @@ impl Hls {
         delta: &mut [f64],
     ) -> bool {
         let (nv, nf) = (self.nv, self.free.len());
-        let delta = &mut delta[..nf];
+        let delta = delta.span_mut(..nf);
         delta.fill(0.0);
         for s in 0..self.parts.len() {
-            let Part { off, rank } = self.parts[s];
+            let Part { off, rank } = self.parts.at(s);
             if rank == 0 {
                 continue;
             }
             let rows = rows(s);
-            for ((r, &q), slot) in self.rhs.iter_mut().zip(&self.perm[rows.clone()]).zip(rows.clone()) {
-                *r = d[q] - dot(&c[q * nv..(q + 1) * nv], x) - dot(&self.t[slot * nv..slot * nv + off], &delta[..off]);
+            for ((r, &q), slot) in self.rhs.iter_mut().zip(self.perm.span(rows.clone())).zip(rows.clone()) {
+                *r = d.at(q)
+                    - dot(c.span(q * nv..(q + 1) * nv), x)
+                    - dot(self.t.span(slot * nv..slot * nv + off), delta.span(..off));
             }
-            self.fit(s, rows, delta);
+            if self.fit(s, rows, delta).is_none() {
+                return out_of_range(false);
+            }
         }
         let pivots = self.pivots();
         self.apply_q(delta, pivots);
         if pivots < nf {
             // The regularisation from the point the sub-levels' steps reach.
             let (mut point, mut extra) = (core::mem::take(&mut self.point), core::mem::take(&mut self.v));
-            for (k, &f) in self.free.iter().enumerate() {
-                point[f] = x[f] + delta[k];
+            for (&f, &dk) in self.free.iter().zip(delta.iter()) {
+                point.put(f, x.at(f) + dk);
             }
-            self.final_step(pivots, rho, p, &point[..nv], &mut extra);
+            self.final_step(pivots, rho, p, point.span(..nv), &mut extra);
             for (dk, &e) in delta.iter_mut().zip(&extra) {
                 *dk += e;
             }
@@ -401,63 +449,83 @@ impl Hls {
     }
 
     /// Sub-level s's fit through T_s of the residuals in `rhs` (its slots' order): its pivots'
-    /// coordinates into `y[off..off + rank]`.
-    fn fit(&mut self, s: usize, rows: Range<usize>, y: &mut [f64]) {
+    /// coordinates into `y[off..off + rank]`. `None` only past a slice's end (a bug: the
+    /// callers report it); each access is a `get(..)?`, a branch like an index's bounds check.
+    fn fit(&mut self, s: usize, rows: Range<usize>, y: &mut [f64]) -> Option<()> {
         let nv = self.nv;
-        let Part { off, rank } = self.parts[s];
+        let Part { off, rank } = *self.parts.get(s)?;
+        if rank == 0 || nv == 0 {
+            return Some(());
+        }
         let ns = rows.len();
-        let t = &self.t[rows.start * nv..rows.end * nv];
-        let w = &mut y[off..off + rank];
+        let t = self.t.get(rows.start * nv..rows.end * nv)?;
+        let w = y.get_mut(off..off + rank)?;
         if ns == rank {
             // Independent rows: T_s is lower triangular; forward substitution.
             for (l, tl) in t.chunks_exact(nv).enumerate() {
-                let tl = &tl[off..off + l + 1];
-                w[l] = (self.rhs[l] - dot(&tl[..l], &w[..l])) / tl[l];
+                let tl = tl.get(off..off + l + 1)?;
+                let (head, wl) = w.split_at_mut_checked(l)?;
+                *wl.first_mut()? = (*self.rhs.get(l)? - dot(tl.get(..l)?, head)) / *tl.get(l)?;
             }
-            return;
+            return Some(());
         }
         // Dependent rows: least squares min ‖L·w − r_P‖² + ‖D·w − r_D‖² over the pivot rows' L
         // (lower triangular) and the dependent rows D. With u = L·w and E = D·L⁻¹ (each row
         // eᵀ = dᵀ·L⁻¹, by back substitution), u = r_P + Eᵀ·(I + E·Eᵀ)⁻¹·(r_D − E·r_P), whose
         // matrix is ≥ I: no normal equations of T, no loss of its conditioning squared.
         let k = ns - rank;
-        let (e, gram) = self.ls.split_at_mut(k * rank);
-        let (rp, rd) = self.rhs[..ns].split_at_mut(rank);
+        let (e, gram) = self.ls.split_at_mut_checked(k * rank)?;
+        let (rp, rd) = self.rhs.get_mut(..ns)?.split_at_mut_checked(rank)?;
         for (j, ej) in e.chunks_exact_mut(rank).enumerate() {
-            let d = &t[(rank + j) * nv + off..(rank + j) * nv + off + rank];
+            let d = t.get((rank + j) * nv + off..(rank + j) * nv + off + rank)?;
             // Lᵀ·e = d: upper triangular.
             for l in (0..rank).rev() {
-                let acc = d[l] - (l + 1..rank).map(|i| t[i * nv + off + l] * ej[i]).sum::<f64>();
-                ej[l] = acc / t[l * nv + off + l];
+                let mut acc = *d.get(l)?;
+                let mut below = -0.0;
+                for i in l + 1..rank {
+                    below += *t.get(i * nv + off + l)? * *ej.get(i)?;
+                }
+                acc -= below;
+                *ej.get_mut(l)? = acc / *t.get(l * nv + off + l)?;
             }
-            rd[j] -= dot(ej, rp);
+            *rd.get_mut(j)? -= dot(ej, rp);
         }
         // (I + E·Eᵀ)·z = r_D − E·r_P by Cholesky (k × k, lower, row-major).
-        let gram = &mut gram[..k * k];
+        let gram = gram.get_mut(..k * k)?;
         for a in 0..k {
             for b in 0..=a {
-                let mut g = dot(&e[a * rank..(a + 1) * rank], &e[b * rank..(b + 1) * rank]);
+                let mut g = dot(e.get(a * rank..(a + 1) * rank)?, e.get(b * rank..(b + 1) * rank)?);
                 if a == b {
                     g += 1.0;
                 }
-                g -= dot(&gram[a * k..a * k + b], &gram[b * k..b * k + b]);
-                gram[a * k + b] = if a == b { sqrt(g) } else { g / gram[b * k + b] };
+                g -= dot(gram.get(a * k..a * k + b)?, gram.get(b * k..b * k + b)?);
+                let entry = if a == b { sqrt(g) } else { g / *gram.get(b * k + b)? };
+                *gram.get_mut(a * k + b)? = entry;
             }
         }
         for a in 0..k {
-            rd[a] = (rd[a] - dot(&gram[a * k..a * k + a], &rd[..a])) / gram[a * k + a];
+            let (head, tail) = rd.split_at_mut_checked(a)?;
+            let ra = tail.first_mut()?;
+            *ra = (*ra - dot(gram.get(a * k..a * k + a)?, head)) / *gram.get(a * k + a)?;
         }
         for a in (0..k).rev() {
-            rd[a] = (rd[a] - (a + 1..k).map(|b| gram[b * k + a] * rd[b]).sum::<f64>()) / gram[a * k + a];
+            let mut later = -0.0;
+            for b in a + 1..k {
+                later += *gram.get(b * k + a)? * *rd.get(b)?;
+            }
+            let ra = rd.get_mut(a)?;
+            *ra = (*ra - later) / *gram.get(a * k + a)?;
         }
         // u = r_P + Eᵀ·z, then L·w = u.
         for (j, &z) in rd.iter().enumerate() {
-            axpy(rp, &e[j * rank..(j + 1) * rank], z);
+            axpy(rp, e.get(j * rank..(j + 1) * rank)?, z);
         }
         for (l, tl) in t.chunks_exact(nv).take(rank).enumerate() {
-            let tl = &tl[off..off + l + 1];
-            w[l] = (rp[l] - dot(&tl[..l], &w[..l])) / tl[l];
+            let tl = tl.get(off..off + l + 1)?;
+            let (head, wl) = w.split_at_mut_checked(l)?;
+            *wl.first_mut()? = (*rp.get(l)? - dot(tl.get(..l)?, head)) / *tl.get(l)?;
         }
+        Some(())
     }
 
     /// The regularisation's step into `delta`: min ½Σρ_i(x_i + δ_i − p_i)² along N (`off` the
@@ -465,25 +533,32 @@ impl Hls {
     pub(super) fn final_step(&mut self, off: usize, rho: &[f64], p: &[f64], x: &[f64], delta: &mut [f64]) -> bool {
         let (nv, nf) = (self.nv, self.free.len());
         let z = nf - off;
-        let delta = &mut delta[..nf];
+        let delta = delta.span_mut(..nf);
         delta.fill(0.0);
         if z == 0 {
             return false;
         }
-        let y = &mut self.w[..z];
+        let y = self.w.span_mut(..z);
         for (j, yj) in y.iter_mut().enumerate() {
-            let nj = &self.n_cols[j * nv..j * nv + nf];
-            *yj = self.free.iter().zip(nj).map(|(&f, n)| n * rho[f] * (p[f] - x[f])).sum();
+            let nj = self.n_cols.span(j * nv..j * nv + nf);
+            *yj = self
+                .free
+                .iter()
+                .zip(nj)
+                .map(|(&f, n)| n * rho.at(f) * (p.at(f) - x.at(f)))
+                .sum();
         }
         let gram = &self.gram;
         for j in 0..z {
-            y[j] -= dot(&gram[j * nv..j * nv + j], &y[..j]);
+            let v = y.at(j) - dot(gram.span(j * nv..j * nv + j), y.span(..j));
+            y.put(j, v);
         }
         for j in (0..z).rev() {
-            y[j] = y[j] * self.inv[j] - (j + 1..z).map(|k| gram[k * nv + j] * y[k]).sum::<f64>();
+            let v = y.at(j) * self.inv.at(j) - (j + 1..z).map(|k| gram.at(k * nv + j) * y.at(k)).sum::<f64>();
+            y.put(j, v);
         }
         for (j, &yj) in y.iter().enumerate() {
-            axpy(delta, &self.n_cols[j * nv..j * nv + nf], yj);
+            axpy(delta, self.n_cols.span(j * nv..j * nv + nf), yj);
         }
         true
     }
@@ -508,33 +583,43 @@ impl Hls {
         let (nv, nf) = (self.nv, self.free.len());
         let last = match upto {
             0 => return,
-            _ => self.parts[upto - 1].off + self.parts[upto - 1].rank,
+            _ => self.pivots_through(upto - 1),
         };
-        let y = &mut self.v[..nf];
+        let y = self.v.span_mut(..nf);
         for (yk, &f) in y.iter_mut().zip(&self.free) {
-            *yk = -g[f];
+            *yk = -g.at(f);
         }
         let mut v = core::mem::take(&mut self.v);
-        self.apply_qt(&mut v[..nf], last);
-        let y = &mut v[..nf];
+        self.apply_qt(v.span_mut(..nf), last);
+        let y = v.span_mut(..nf);
         for t in (0..upto).rev() {
-            let Part { off, rank } = self.parts[t];
-            if rank == 0 {
+            let Part { off, rank } = self.parts.at(t);
+            if rank == 0 || nv == 0 {
                 continue;
             }
             let start = rows(t).start;
-            let slots = &self.t[start * nv..(start + rank) * nv];
+            let slots = self.t.span(start * nv..(start + rank) * nv);
             // T_tᵀ is upper triangular on the pivot rows: back substitution, in place.
             for l in (0..rank).rev() {
-                let acc = y[off + l] - (l + 1..rank).map(|j| slots[j * nv + off + l] * y[off + j]).sum::<f64>();
-                y[off + l] = acc / slots[l * nv + off + l];
+                let acc = y.at(off + l)
+                    - (l + 1..rank)
+                        .map(|j| slots.at(j * nv + off + l) * y.at(off + j))
+                        .sum::<f64>();
+                y.put(off + l, acc / slots.at(l * nv + off + l));
             }
             for (l, tl) in slots.chunks_exact(nv).enumerate() {
-                let mu = y[off + l];
-                axpy(&mut y[..off], &tl[..off], -mu);
-                axpy(g, &c[self.perm[start + l] * nv..(self.perm[start + l] + 1) * nv], mu);
+                let mu = y.at(off + l);
+                axpy(y.span_mut(..off), tl.span(..off), -mu);
+                let row = self.perm.at(start + l);
+                axpy(g, c.span(row * nv..(row + 1) * nv), mu);
             }
         }
         self.v = v;
+    }
+
+    /// The pivots of sub-levels 0..=s.
+    fn pivots_through(&self, s: usize) -> usize {
+        let Part { off, rank } = self.parts.at(s);
+        off + rank
     }
 }
