@@ -430,36 +430,20 @@ where
             try_with_capacity(m + levels.len())?,
         );
         let mut copies = try_with_capacity(levels.len())?;
+        let sub = |level, rows, alpha_fit| Sub { level, rows, alpha_fit };
         for ((k, level), &alpha) in levels.iter().enumerate().zip(&alpha_var) {
             let start = kinds.len();
             for &output in level.rows.iter().filter(|&&r| q.at(r) > 0.0) {
                 push_within(&mut kinds, RowKind::Output { output, alpha });
             }
-            push_within(
-                &mut subs,
-                Sub {
-                    level: k,
-                    rows: start..kinds.len(),
-                    alpha_fit: false,
-                },
-            );
+            push_within(&mut subs, sub(k, start..kinds.len(), false));
             if let Some(alpha) = alpha {
                 push_within(&mut kinds, RowKind::AlphaFit { alpha });
-                push_within(
-                    &mut subs,
-                    Sub {
-                        level: k,
-                        rows: kinds.len() - 1..kinds.len(),
-                        alpha_fit: true,
-                    },
-                );
+                push_within(&mut subs, sub(k, kinds.len() - 1..kinds.len(), true));
             }
             push_within(
                 &mut copies,
-                Level {
-                    rows: try_vec_from_slice(&level.rows)?,
-                    scale: level.scale,
-                },
+                Level::new(try_vec_from_slice(&level.rows)?).with_scale(level.scale),
             );
         }
         let rows = kinds.len();

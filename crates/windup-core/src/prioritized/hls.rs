@@ -395,9 +395,7 @@ impl Hls {
         for (r, &p) in self.rhs.iter_mut().zip(self.perm.span(rows.clone())) {
             *r = d.at(p) - dot(c.span(p * nv..(p + 1) * nv), x);
         }
-        if self.fit(s, rows, delta).is_none() {
-            return out_of_range(false);
-        }
+        self.fit(s, rows, delta);
         self.apply_q(delta, off + rank);
         true
     }
@@ -427,9 +425,7 @@ impl Hls {
                     - dot(c.span(q * nv..(q + 1) * nv), x)
                     - dot(self.t.span(slot * nv..slot * nv + off), delta.span(..off));
             }
-            if self.fit(s, rows, delta).is_none() {
-                return out_of_range(false);
-            }
+            self.fit(s, rows, delta);
         }
         let pivots = self.pivots();
         self.apply_q(delta, pivots);
@@ -449,83 +445,73 @@ impl Hls {
     }
 
     /// Sub-level s's fit through T_s of the residuals in `rhs` (its slots' order): its pivots'
-    /// coordinates into `y[off..off + rank]`. `None` only past a slice's end (a bug: the
-    /// callers report it); each access is a `get(..)?`, a branch like an index's bounds check.
-    fn fit(&mut self, s: usize, rows: Range<usize>, y: &mut [f64]) -> Option<()> {
+    /// coordinates into `y[off..off + rank]`.
+    fn fit(&mut self, s: usize, rows: Range<usize>, y: &mut [f64]) {
         let nv = self.nv;
-        let Part { off, rank } = *self.parts.get(s)?;
+        let Part { off, rank } = self.parts.at(s);
         if rank == 0 || nv == 0 {
-            return Some(());
+            return;
         }
         let ns = rows.len();
-        let t = self.t.get(rows.start * nv..rows.end * nv)?;
-        let w = y.get_mut(off..off + rank)?;
+        let t = self.t.span(rows.start * nv..rows.end * nv);
+        let w = y.span_mut(off..off + rank);
         if ns == rank {
             // Independent rows: T_s is lower triangular; forward substitution.
             for (l, tl) in t.chunks_exact(nv).enumerate() {
-                let tl = tl.get(off..off + l + 1)?;
-                let (head, wl) = w.split_at_mut_checked(l)?;
-                *wl.first_mut()? = (*self.rhs.get(l)? - dot(tl.get(..l)?, head)) / *tl.get(l)?;
+                let tl = tl.span(off..off + l + 1);
+                w.put(l, (self.rhs.at(l) - dot(tl.span(..l), w.span(..l))) / tl.at(l));
             }
-            return Some(());
+            return;
         }
         // Dependent rows: least squares min ‖L·w − r_P‖² + ‖D·w − r_D‖² over the pivot rows' L
         // (lower triangular) and the dependent rows D. With u = L·w and E = D·L⁻¹ (each row
         // eᵀ = dᵀ·L⁻¹, by back substitution), u = r_P + Eᵀ·(I + E·Eᵀ)⁻¹·(r_D − E·r_P), whose
         // matrix is ≥ I: no normal equations of T, no loss of its conditioning squared.
         let k = ns - rank;
-        let (e, gram) = self.ls.split_at_mut_checked(k * rank)?;
-        let (rp, rd) = self.rhs.get_mut(..ns)?.split_at_mut_checked(rank)?;
+        let (Some((e, gram)), Some((rp, rd))) = (
+            self.ls.split_at_mut_checked(k * rank),
+            self.rhs.span_mut(..ns).split_at_mut_checked(rank),
+        ) else {
+            return out_of_range(());
+        };
         for (j, ej) in e.chunks_exact_mut(rank).enumerate() {
-            let d = t.get((rank + j) * nv + off..(rank + j) * nv + off + rank)?;
+            let d = t.span((rank + j) * nv + off..(rank + j) * nv + off + rank);
             // Lᵀ·e = d: upper triangular.
             for l in (0..rank).rev() {
-                let mut acc = *d.get(l)?;
-                let mut below = -0.0;
-                for i in l + 1..rank {
-                    below += *t.get(i * nv + off + l)? * *ej.get(i)?;
-                }
-                acc -= below;
-                *ej.get_mut(l)? = acc / *t.get(l * nv + off + l)?;
+                let acc = d.at(l) - (l + 1..rank).map(|i| t.at(i * nv + off + l) * ej.at(i)).sum::<f64>();
+                ej.put(l, acc / t.at(l * nv + off + l));
             }
-            *rd.get_mut(j)? -= dot(ej, rp);
+            rd.put(j, rd.at(j) - dot(ej, rp));
         }
         // (I + E·Eᵀ)·z = r_D − E·r_P by Cholesky (k × k, lower, row-major).
-        let gram = gram.get_mut(..k * k)?;
+        let gram = gram.span_mut(..k * k);
         for a in 0..k {
             for b in 0..=a {
-                let mut g = dot(e.get(a * rank..(a + 1) * rank)?, e.get(b * rank..(b + 1) * rank)?);
+                let mut g = dot(e.span(a * rank..(a + 1) * rank), e.span(b * rank..(b + 1) * rank));
                 if a == b {
                     g += 1.0;
                 }
-                g -= dot(gram.get(a * k..a * k + b)?, gram.get(b * k..b * k + b)?);
-                let entry = if a == b { sqrt(g) } else { g / *gram.get(b * k + b)? };
-                *gram.get_mut(a * k + b)? = entry;
+                g -= dot(gram.span(a * k..a * k + b), gram.span(b * k..b * k + b));
+                let entry = if a == b { sqrt(g) } else { g / gram.at(b * k + b) };
+                gram.put(a * k + b, entry);
             }
         }
         for a in 0..k {
-            let (head, tail) = rd.split_at_mut_checked(a)?;
-            let ra = tail.first_mut()?;
-            *ra = (*ra - dot(gram.get(a * k..a * k + a)?, head)) / *gram.get(a * k + a)?;
+            let z = (rd.at(a) - dot(gram.span(a * k..a * k + a), rd.span(..a))) / gram.at(a * k + a);
+            rd.put(a, z);
         }
         for a in (0..k).rev() {
-            let mut later = -0.0;
-            for b in a + 1..k {
-                later += *gram.get(b * k + a)? * *rd.get(b)?;
-            }
-            let ra = rd.get_mut(a)?;
-            *ra = (*ra - later) / *gram.get(a * k + a)?;
+            let z = (rd.at(a) - (a + 1..k).map(|b| gram.at(b * k + a) * rd.at(b)).sum::<f64>()) / gram.at(a * k + a);
+            rd.put(a, z);
         }
         // u = r_P + Eᵀ·z, then L·w = u.
         for (j, &z) in rd.iter().enumerate() {
-            axpy(rp, e.get(j * rank..(j + 1) * rank)?, z);
+            axpy(rp, e.span(j * rank..(j + 1) * rank), z);
         }
         for (l, tl) in t.chunks_exact(nv).take(rank).enumerate() {
-            let tl = tl.get(off..off + l + 1)?;
-            let (head, wl) = w.split_at_mut_checked(l)?;
-            *wl.first_mut()? = (*rp.get(l)? - dot(tl.get(..l)?, head)) / *tl.get(l)?;
+            let tl = tl.span(off..off + l + 1);
+            w.put(l, (rp.at(l) - dot(tl.span(..l), w.span(..l))) / tl.at(l));
         }
-        Some(())
     }
 
     /// The regularisation's step into `delta`: min ½Σρ_i(x_i + δ_i − p_i)² along N (`off` the
