@@ -77,9 +77,11 @@ use nalgebra::{allocator::Allocator, DefaultAllocator, Dim, OVector};
 
 use crate::allocator::{Allocates, ControlAllocator, Demand, Draft, Problem, Saturation, Solved};
 use crate::bounds::{Bounds, Side};
-use crate::checked::{column, column_mut, copy_prefix, move_within, out_of_range, push_within, remove_at};
+use crate::checked::{
+    column, column_mut, copy_prefix, move_within, out_of_range, push_or_grow, push_within, remove_at, Room,
+};
 use crate::error::{SetupError, TickError};
-use crate::fallible::{try_vec, try_with_capacity};
+use crate::fallible::try_vec;
 use crate::real::Real;
 use crate::weights::Weights;
 
@@ -1156,10 +1158,10 @@ where
     /// 1 / D: the solves multiply instead of dividing on their critical path.
     inv_diag: Vec<T>,
     /// Free actuators in factor order.
-    free: Vec<usize>,
+    free: Room<usize>,
     state: Vec<Held>,
     /// Held actuators in order of entry (pinned ones first).
-    working: Vec<usize>,
+    working: Room<usize>,
     /// Multiplier of each held actuator at the last optimality check.
     lambda: Vec<T>,
     /// The admissible iterate.
@@ -1180,13 +1182,13 @@ where
     /// Whether `l`, `inv_diag` and `free` are the factor of the free set in `free` for `a`.
     factor_valid: bool,
     /// The last good tick's final working set, the one the next tick starts from.
-    previous: Vec<(usize, Side)>,
+    previous: Room<(usize, Side)>,
     /// Whether `previous` is the answer of a solved tick in the target form (an empty set then
     /// means "nothing held", not "no information").
     previous_solved_target: bool,
     /// The working set a solve staged (with its form flag), current once the tick commits; a
     /// second solve before then (the refinement's corrections) starts from it.
-    pending: Vec<(usize, Side)>,
+    pending: Room<(usize, Side)>,
     pending_solved_target: bool,
     staged: bool,
     /// The last good tick's J on the jump test's sample (see [`J_JUMP`]), once there is one.
@@ -1249,9 +1251,9 @@ where
             trial_e: try_vec(m, T::ZERO)?,
             l: try_vec(n * n, T::ZERO)?,
             inv_diag: try_vec(n, T::ZERO)?,
-            free: try_with_capacity(n)?,
+            free: Room::try_new(n)?,
             state: try_vec(n, Held::Free)?,
-            working: try_with_capacity(n)?,
+            working: Room::try_new(n)?,
             lambda: try_vec(n, T::ZERO)?,
             u: try_vec(n, T::ZERO)?,
             x: try_vec(n, T::ZERO)?,
@@ -1263,9 +1265,9 @@ where
             a_valid: false,
             colmax: T::ZERO,
             factor_valid: false,
-            previous: try_with_capacity(n)?,
+            previous: Room::try_new(n)?,
             previous_solved_target: false,
-            pending: try_with_capacity(n)?,
+            pending: Room::try_new(n)?,
             pending_solved_target: false,
             staged: false,
             jump_sample: try_vec(n, T::ZERO)?,
@@ -2037,7 +2039,7 @@ where
             }
             let mut s = Saturation::new(i, side);
             s.multiplier = Some(lambda);
-            push_within(&mut out.saturations, s);
+            push_or_grow(&mut out.saturations, s);
         }
         copy_prefix(out.command.as_mut_slice(), &self.u);
         Ok(if converged {

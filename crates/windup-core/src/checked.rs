@@ -14,7 +14,8 @@ use alloc::vec::Vec;
 use core::ops::Range;
 use core::slice::SliceIndex;
 
-use crate::error::TickError;
+use crate::error::{SetupError, TickError};
+use crate::fallible::try_with_capacity;
 
 /// What the code goes on with when an index misses its slice, which its invariants rule out: a
 /// debug build stops, a release build takes `value` instead of linking a panic.
@@ -38,7 +39,8 @@ pub(crate) fn column_mut<T>(a: &mut [T], j: usize, m: usize) -> Option<&mut [T]>
 }
 
 /// Push `x` onto a list built with room for all it can hold: never grows, so no allocation
-/// (nor its failure's panic) is linked into a tick.
+/// (nor its failure's panic) is linked into a tick. (A list a clone must keep whole is a
+/// [`Room`]; [`push_or_grow`] is for one a caller may clone as a plain `Vec`.)
 #[inline(always)]
 pub(crate) fn push_within<T>(list: &mut Vec<T>, x: T) {
     if list.len() < list.capacity() {
@@ -48,13 +50,77 @@ pub(crate) fn push_within<T>(list: &mut Vec<T>, x: T) {
     }
 }
 
+/// [`push_within`] for a list a caller may have cloned (a public `Vec` of a report: a cloned
+/// `Vec` keeps only its length): without room it grows through `try_reserve`, never through
+/// the infallible growth; should even that fail, the entry is dropped through [`out_of_range`].
+#[inline(always)]
+pub(crate) fn push_or_grow<T>(list: &mut Vec<T>, x: T) {
+    if list.len() == list.capacity() {
+        grow(list);
+    }
+    push_within(list, x);
+}
+
+/// Room for one more entry, through `try_reserve`.
+#[cold]
+#[inline(never)]
+fn grow<T>(list: &mut Vec<T>) {
+    let _ = list.try_reserve(1);
+}
+
+/// A list with room reserved for all it can hold, which a clone keeps (a cloned `Vec` keeps
+/// only its length), so that [`push_within`] on a cloned allocator's lists still finds room.
+#[derive(Debug, Default)]
+pub(crate) struct Room<T>(Vec<T>);
+
+impl<T> Room<T> {
+    /// An empty list with room for `capacity` entries, through [`crate::fallible`].
+    pub(crate) fn try_new(capacity: usize) -> Result<Self, SetupError> {
+        Ok(Self(try_with_capacity(capacity)?))
+    }
+}
+
+impl<T: Clone> Clone for Room<T> {
+    fn clone(&self) -> Self {
+        let mut v = Vec::with_capacity(self.0.capacity());
+        v.extend_from_slice(&self.0);
+        Self(v)
+    }
+}
+
+impl<'a, T> IntoIterator for &'a Room<T> {
+    type Item = &'a T;
+    type IntoIter = core::slice::Iter<'a, T>;
+    fn into_iter(self) -> Self::IntoIter {
+        self.0.iter()
+    }
+}
+
+impl<T> core::ops::Deref for Room<T> {
+    type Target = Vec<T>;
+    fn deref(&self) -> &Vec<T> {
+        &self.0
+    }
+}
+
+impl<T> core::ops::DerefMut for Room<T> {
+    fn deref_mut(&mut self) -> &mut Vec<T> {
+        &mut self.0
+    }
+}
+
 /// `list.resize(len, value)`, growing the list through `try_reserve` when it has no room
 /// (the first tick of an [`Allocation`](crate::Allocation) built without room for its outputs):
 /// [`TickError::OutOfMemory`] if the allocator has none, not the infallible growth's panic.
 #[inline(always)]
 pub(crate) fn try_resize<T: Clone>(list: &mut Vec<T>, len: usize, value: T) -> Result<(), TickError> {
     reserve(list, len.saturating_sub(list.len()))?;
-    list.resize(len, value);
+    // Entry by entry within the room: `Vec::resize`, where the compiler keeps it out of line,
+    // links its infallible growth.
+    list.truncate(len);
+    while list.len() < len {
+        push_within(list, value.clone());
+    }
     Ok(())
 }
 
@@ -65,7 +131,9 @@ pub(crate) fn try_extend<T: Clone>(list: &mut Vec<T>, src: &[T]) -> Result<(), T
         return Ok(());
     }
     reserve(list, src.len())?;
-    list.extend_from_slice(src);
+    for x in src {
+        push_within(list, x.clone());
+    }
     Ok(())
 }
 

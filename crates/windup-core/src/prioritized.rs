@@ -90,7 +90,7 @@ use nalgebra::{allocator::Allocator, DefaultAllocator, Dim};
 use crate::active_set::{axpy, dot, ActiveSetSettings, WarmStart};
 use crate::allocator::{Allocates, ControlAllocator, Demand, Draft, Problem, Saturation, Solved};
 use crate::bounds::Side;
-use crate::checked::{copy_prefix, out_of_range, push_within, remove_at, Span};
+use crate::checked::{copy_prefix, out_of_range, push_or_grow, push_within, remove_at, Room, Span};
 use crate::error::{SetupError, TickError};
 use crate::fallible::{try_vec, try_vec_from_slice, try_with_capacity};
 use crate::math::sqrt;
@@ -356,7 +356,7 @@ where
     lo: Vec<f64>,
     hi: Vec<f64>,
     state: Vec<Held>,
-    working: Vec<usize>,
+    working: Room<usize>,
     /// Held for the rest of the tick: a single-point box, or a bound a level priced; the level
     /// that pinned it (`usize::MAX` for a single-point box) and its price there.
     pinned: Vec<bool>,
@@ -372,8 +372,8 @@ where
     /// The demanded output v (J·q in the paper's form).
     v: Vec<f64>,
     /// The last good tick's final working set, and this tick's until it settles.
-    previous: Vec<(usize, Side)>,
-    pending: Vec<(usize, Side)>,
+    previous: Room<(usize, Side)>,
+    pending: Room<(usize, Side)>,
     solved_once: bool,
     path: TickPath,
 }
@@ -471,7 +471,7 @@ where
             lo: try_vec(nv, 0.0)?,
             hi: try_vec(nv, 0.0)?,
             state: try_vec(nv, Held::Free)?,
-            working: try_with_capacity(nv)?,
+            working: Room::try_new(nv)?,
             pinned: try_vec(nv, false)?,
             pinned_by: try_vec(nv, 0)?,
             pinned_price: try_vec(nv, 0.0)?,
@@ -480,8 +480,8 @@ where
             g: try_vec(nv, 0.0)?,
             delta: try_vec(nv, 0.0)?,
             v: try_vec(m, 0.0)?,
-            previous: try_with_capacity(nv)?,
-            pending: try_with_capacity(nv)?,
+            previous: Room::try_new(nv)?,
+            pending: Room::try_new(nv)?,
             solved_once: false,
             path: TickPath::ActiveSet,
             weights,
@@ -1083,7 +1083,7 @@ where
             } else {
                 -g
             });
-            push_within(&mut out.saturations, s);
+            push_or_grow(&mut out.saturations, s);
         }
         Ok(())
     }

@@ -28,9 +28,9 @@ use alloc::vec::Vec;
 use core::ops::Range;
 
 use crate::active_set::{axpy, compact_sizes, dot, dot_k};
-use crate::checked::{copy_prefix, out_of_range, Span};
+use crate::checked::{copy_prefix, out_of_range, Room, Span};
 use crate::error::SetupError;
-use crate::fallible::{try_vec, try_with_capacity};
+use crate::fallible::try_vec;
 use crate::math::sqrt;
 
 /// Where one sub-level sits among the pivots: its directions are coordinates `off..off + rank`.
@@ -85,7 +85,7 @@ fn reflect_rows_k<const L: usize>(rows: &mut [f64], nv: usize, col: usize, w: &[
 pub(super) struct Hls {
     nv: usize,
     /// The free variables, ascending.
-    pub(super) free: Vec<usize>,
+    pub(super) free: Room<usize>,
     /// Each slot's row on F, then in the coordinates of Q (leading dimension nv): slots follow
     /// the caller's rows, each sub-level's in pivot order.
     t: Vec<f64>,
@@ -123,7 +123,7 @@ impl Hls {
     pub(super) fn new(nv: usize, rows: usize, subs: usize) -> Result<Self, SetupError> {
         Ok(Self {
             nv,
-            free: try_with_capacity(nv)?,
+            free: Room::try_new(nv)?,
             t: try_vec(rows * nv, 0.0)?,
             perm: try_vec(rows, 0)?,
             norm2: try_vec(rows, 0.0)?,
