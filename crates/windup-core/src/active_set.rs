@@ -336,7 +336,7 @@ impl<T: Real> DenseKernels<T> for PlainKernels {
     #[inline]
     fn free_block(&mut self, a_free: &[T], m: usize, k: usize, r_free: &[T], l: &mut [T], ld: usize) {
         compact_sizes!(k, free_block_k::<_>(a_free, m, r_free, l, ld), {}, {
-            let col = |c: usize| column(a_free, c, m).unwrap_or_else(|| out_of_range(&[]));
+            let col = |c: usize| column(a_free, c, m).unwrap_or_else(|| out_of_range(&a_free[..0]));
             for (c, &rc) in r_free.iter().enumerate().take(k) {
                 let Some(lc) = column_mut(l, c, ld).and_then(|l| l.get_mut(..k)) else {
                     return out_of_range(());
@@ -402,19 +402,21 @@ fn free_block_of_k<T: Real, const K: usize>(a: &[T], m: usize, free: &[usize], r
 /// columns: one dispatch on M for the whole block, not one per product.
 #[inline(never)]
 fn free_block_of_m<T: Real, const M: usize>(a: &[T], free: &[usize], r: &[T], l: &mut [T], ld: usize) {
-    let (cols, zero) = (a.as_chunks::<M>().0, [T::ZERO; M]);
-    let col = |i: usize| cols.get(i).unwrap_or_else(|| out_of_range(&zero));
-    let k = free.len();
+    let cols = a.as_chunks::<M>().0;
     for (c, &i) in free.iter().enumerate() {
-        let (Some(lc), Some(&ri)) = (l.get_mut(c * ld..).and_then(|l| l.get_mut(..k)), r.get(i)) else {
-            return out_of_range(());
+        // (A miss skips the column rather than reading a stand-in: a reference that may point
+        // elsewhere than A costs the products their speed.)
+        let (Some(ac), Some(&ri)) = (cols.get(i), r.get(i)) else {
+            out_of_range(());
+            continue;
         };
-        let ac = col(i);
-        for (lr, &j) in lc.iter_mut().zip(free).skip(c) {
-            *lr = dot_k::<_, M>(col(j), ac);
+        for (row, &j) in free.iter().enumerate().skip(c) {
+            if let (Some(aj), Some(x)) = (cols.get(j), l.get_mut(row + c * ld)) {
+                *x = dot_k::<_, M>(aj, ac);
+            }
         }
-        if let Some(d) = lc.get_mut(c) {
-            *d += ri;
+        if let Some(x) = l.get_mut(c + c * ld) {
+            *x += ri;
         }
     }
 }
@@ -549,18 +551,18 @@ fn ldlt_k<T: Real, const K: usize>(l: &mut [T], ld: usize, inv_d: &mut [T]) -> b
 /// leading dimension `ld`, 1/D in `inv`), K as for [`ldlt_k`].
 #[inline(always)]
 fn ldlt_solve_k<T: Real, const K: usize>(l: &[T], ld: usize, inv: &[T], x: &mut [T]) {
-    let zero = [T::ZERO; K];
-    let col = |c: usize| {
-        l.get(c * ld..)
-            .and_then(|l| l.first_chunk::<K>())
-            .unwrap_or_else(|| out_of_range(&zero))
-    };
+    // (A miss returns rather than reading a stand-in column: a reference that may point
+    // elsewhere than the factor costs the loops their speed.)
+    let col = |c: usize| l.get(c * ld..).and_then(|l| l.first_chunk::<K>());
     let (Some(x), Some(inv)) = (x.first_chunk_mut::<K>(), inv.first_chunk::<K>()) else {
         return out_of_range(());
     };
     let mut y = *x;
     for c in 0..K {
-        let (lc, yc) = (col(c), y[c]);
+        let Some(lc) = col(c) else {
+            return out_of_range(());
+        };
+        let yc = y[c];
         for r in c + 1..K {
             y[r] -= lc[r] * yc;
         }
@@ -569,7 +571,9 @@ fn ldlt_solve_k<T: Real, const K: usize>(l: &[T], ld: usize, inv: &[T], x: &mut 
         y[c] *= inv[c];
     }
     for c in (0..K).rev() {
-        let lc = col(c);
+        let Some(lc) = col(c) else {
+            return out_of_range(());
+        };
         let mut d = T::ZERO;
         for r in c + 1..K {
             d += lc[r] * y[r];
@@ -597,7 +601,10 @@ fn ldlt_solve_mid<T: Real>(l: &[T], ld: usize, k: usize, inv: &[T], x: &mut [T])
         let Some(x) = x.get_mut(..k) else {
             return out_of_range(());
         };
-        let below = |c: usize| l.get(c + 1 + c * ld..k + c * ld).unwrap_or_else(|| out_of_range(&[]));
+        let below = |c: usize| {
+            l.get(c + 1 + c * ld..k + c * ld)
+                .unwrap_or_else(|| out_of_range(&l[..0]))
+        };
         for c in 0..k {
             let Some((xc, rest)) = x.get_mut(c..).and_then(|x| x.split_first_mut()) else {
                 return out_of_range(());
@@ -708,11 +715,15 @@ fn append_row_k<T: Real, const M: usize>(
     x: &mut [T],
     inv_diag: &[T],
 ) -> T {
-    let (cols, zero) = (a.as_chunks::<M>().0, [T::ZERO; M]);
-    let col = |j: usize| cols.get(j).unwrap_or_else(|| out_of_range(&zero));
-    let ai = col(i);
+    let cols = a.as_chunks::<M>().0;
+    let Some(ai) = cols.get(i) else {
+        return out_of_range(T::NAN);
+    };
     append_row(free, l, n, x, inv_diag, dot_k::<_, M>(ai, ai) + ri, |j| {
-        dot_k::<_, M>(col(j), ai)
+        match cols.get(j) {
+            Some(aj) => dot_k::<_, M>(aj, ai),
+            None => out_of_range(T::ZERO),
+        }
     })
 }
 
@@ -729,7 +740,7 @@ fn append_row_any<T: Real>(
     x: &mut [T],
     inv_diag: &[T],
 ) -> T {
-    let col = |j: usize| column(a, j, m).unwrap_or_else(|| out_of_range(&[]));
+    let col = |j: usize| column(a, j, m).unwrap_or_else(|| out_of_range(&a[..0]));
     append_row(free, l, n, x, inv_diag, dot(col(i), col(i)) + ri, |j| {
         dot(col(j), col(i))
     })
@@ -966,14 +977,13 @@ fn release_seeds_k<T: Real, const M: usize>(
     bounds: (&[T], &[T]),
     state: &mut [Held],
 ) -> usize {
-    let (cols, zero) = (a.as_chunks::<M>().0, [T::ZERO; M]);
-    let col = |i: usize| cols.get(i).unwrap_or_else(|| out_of_range(&zero));
+    let cols = a.as_chunks::<M>().0;
     let mut e = [T::ZERO; M];
     for &i in working.iter() {
-        let (Some(&ui), Some(&qi)) = (u.get(i), q.get(i)) else {
+        let (Some(&ui), Some(&qi), Some(col)) = (u.get(i), q.get(i), cols.get(i)) else {
             return out_of_range(working.len());
         };
-        let (col, d) = (col(i), ui - qi);
+        let d = ui - qi;
         for r in 0..M {
             e[r] += col[r] * d;
         }
@@ -981,10 +991,11 @@ fn release_seeds_k<T: Real, const M: usize>(
     // A seed moved to its other side leaves e as it was: the later seeds are priced at the
     // start either way (a guess the iterations correct).
     retain_seeds(working, |i| {
-        let g = dot_k::<_, M>(col(i), &e);
-        keeps_seed(state, u, bounds, i, g, || {
-            dot_k::<_, M>(col(i), col(i)) + r.get(i).copied().unwrap_or_else(|| out_of_range(T::ZERO))
-        })
+        let (Some(col), Some(&ri)) = (cols.get(i), r.get(i)) else {
+            return out_of_range(true);
+        };
+        let g = dot_k::<_, M>(col, &e);
+        keeps_seed(state, u, bounds, i, g, || dot_k::<_, M>(col, col) + ri)
     })
 }
 
@@ -1031,7 +1042,10 @@ fn residual_any<T: Real>(a: &[T], u: &[T], sv: &[T], e: &mut [T]) {
         *e = -s;
     }
     for (c, &uc) in u.iter().enumerate() {
-        for (e, &a) in e.iter_mut().zip(column(a, c, m).unwrap_or_else(|| out_of_range(&[]))) {
+        for (e, &a) in e
+            .iter_mut()
+            .zip(column(a, c, m).unwrap_or_else(|| out_of_range(&a[..0])))
+        {
             *e += a * uc;
         }
     }
@@ -1308,7 +1322,7 @@ where
     /// Column i of A = √Q·J.
     #[inline(always)]
     fn col(&self, i: usize) -> &[T] {
-        column(&self.a, i, self.m()).unwrap_or_else(|| out_of_range(&[]))
+        column(&self.a, i, self.m()).unwrap_or_else(|| out_of_range(&self.a[..0]))
     }
 
     /// √Q·J into `a` and √Q·v into `sv` (v = J·q in the paper's form, accumulated in the same
@@ -1503,7 +1517,7 @@ where
             {
                 let e = self.out_scratch.get_mut(..m).unwrap_or_default();
                 e.fill(T::ZERO);
-                let col = |i: usize| column(a, i, m).unwrap_or_else(|| out_of_range(&[]));
+                let col = |i: usize| column(a, i, m).unwrap_or_else(|| out_of_range(&a[..0]));
                 for &i in working.iter() {
                     let (Some(&ui), Some(&qi)) = (u.get(i), q.get(i)) else {
                         out_of_range(());
@@ -1659,7 +1673,7 @@ where
             subproblem_rhs_k::<_>(a, sv, working, u, free, r, anchor, x),
             x.iter_mut().take(k).for_each(|x| *x = T::ZERO),
             mid_sizes!(m, subproblem_rhs_k::<_>(a, sv, working, u, free, r, anchor, x), {
-                let col = |j: usize| column(a, j, m).unwrap_or_else(|| out_of_range(&[]));
+                let col = |j: usize| column(a, j, m).unwrap_or_else(|| out_of_range(&a[..0]));
                 e.copy_from_slice(sv);
                 for &j in working {
                     let uj = u.get(j).copied().unwrap_or_else(|| out_of_range(T::ZERO));

@@ -628,7 +628,7 @@ where
                 None => u,
             };
             if d != T::ZERO {
-                axpy(e, column(js, c, m).unwrap_or_else(|| out_of_range(&[])), d);
+                axpy(e, column(js, c, m).unwrap_or_else(|| out_of_range(&js[..0])), d);
             }
         }
         Ok(())

@@ -216,7 +216,9 @@ impl<T: Copy + Default> Span<T> for [T] {
 
     #[inline(always)]
     fn span<I: SliceIndex<[T], Output = [T]>>(&self, r: I) -> &[T] {
-        self.get(r).unwrap_or_else(|| out_of_range(&[]))
+        // (The stand-in is an empty part of the same slice, so the compiler still knows what
+        // the span may alias.)
+        self.get(r).unwrap_or_else(|| out_of_range(&self[..0]))
     }
 
     #[inline(always)]
