@@ -14,7 +14,7 @@ use nalgebra::{allocator::Allocator, DefaultAllocator, Dim, Dyn, OMatrix, OVecto
 
 use crate::active_set::axpy;
 use crate::bounds::{Bounds, Conflict, Limit, Side};
-use crate::checked::{column, copy_prefix, out_of_range, try_extend, try_extend_negated, try_resize};
+use crate::checked::{column, copy_prefix, out_of_range, try_extend, try_resize};
 use crate::error::{Quantity, SetupError, TickError};
 use crate::fallible::{try_dvector, try_with_capacity};
 use crate::real::Real;
@@ -550,7 +550,7 @@ where
             (s.overshoot, s.limit) = (asked - bound, limit);
         }
         self.info.conflicts.clear();
-        try_extend(&mut self.info.conflicts, &bounds.conflicts)?;
+        try_extend(&mut self.info.conflicts, bounds.conflicts.iter().cloned())?;
         self.info.iterations = solved.iterations;
         let m = problem.jacobian.nrows();
         // u = q in the paper's form: nothing is unmet and PI is exactly 0.
@@ -617,7 +617,7 @@ where
         self.info.unmet.clear();
         match problem.demand {
             Demand::Command(_) => try_resize(&mut self.info.unmet, m, T::ZERO)?,
-            Demand::Target { output, .. } => try_extend_negated(&mut self.info.unmet, output.as_slice())?,
+            Demand::Target { output, .. } => try_extend(&mut self.info.unmet, output.as_slice().iter().map(|&v| -v))?,
         }
         let q = problem.command().map(|q| q.as_slice());
         // Column slices of the column-major J, so the inner loop vectorises.

@@ -6,9 +6,10 @@
 //! `first_chunk` and zipped iterators, and where an index could miss only through a bug it goes
 //! on with [`out_of_range`]'s value: a debug build (the tests) stops there, a release build
 //! takes the value, and the allocator reports [`TickError::Internal`](crate::TickError::Internal)
-//! where it can. Lists that a tick fills have room for all they can hold from the start, and
-//! the helpers here never grow them. So the firmware image links no panic at all
-//! (`scripts/firmware-check` proves it by linking without a panic handler's symbol).
+//! where it can. Lists that a tick fills have room for all they can hold from the start; the
+//! few that may lack it (a cloned report, one built without room for its outputs) grow only
+//! through `try_reserve`. So the firmware image links no panic at all (`scripts/firmware-check`
+//! proves it by linking without a panic handler's symbol).
 
 use alloc::vec::Vec;
 use core::ops::Range;
@@ -124,28 +125,12 @@ pub(crate) fn try_resize<T: Clone>(list: &mut Vec<T>, len: usize, value: T) -> R
     Ok(())
 }
 
-/// `list.extend_from_slice(src)`, growing as [`try_resize`] does.
+/// `src`'s entries appended to `list`, growing as [`try_resize`] does.
 #[inline(always)]
-pub(crate) fn try_extend<T: Clone>(list: &mut Vec<T>, src: &[T]) -> Result<(), TickError> {
-    if src.is_empty() {
-        return Ok(());
-    }
+pub(crate) fn try_extend<T>(list: &mut Vec<T>, src: impl ExactSizeIterator<Item = T>) -> Result<(), TickError> {
     reserve(list, src.len())?;
     for x in src {
-        push_within(list, x.clone());
-    }
-    Ok(())
-}
-
-/// −`src` appended to `list`, growing as [`try_resize`] does.
-#[inline(always)]
-pub(crate) fn try_extend_negated<T: Copy + core::ops::Neg<Output = T>>(
-    list: &mut Vec<T>,
-    src: &[T],
-) -> Result<(), TickError> {
-    reserve(list, src.len())?;
-    for &x in src {
-        push_within(list, -x);
+        push_within(list, x);
     }
     Ok(())
 }
