@@ -8,9 +8,10 @@
  * setpoint. Not thread-safe per handle.
  *
  * The firmware build (no_std; define WINDUP_FIRMWARE before including this header) takes the
- * handles' memory from one region given to windup_memory_init. No panic is reachable in it
- * (proven at link time: docs/c-abi.md), so windup_panic, the hook a panic would call, is never
- * referenced and need not be defined.
+ * handles' memory from one region given to windup_memory_init. Built as firmware/ builds it
+ * (fat LTO, one codegen unit, opt-level 3), no panic is reachable in it (proven at link time:
+ * docs/c-abi.md), so windup_panic, the hook a panic would call, is never referenced and need
+ * not be defined; another build should define it (it must not return).
  */
 
 #ifndef WINDUP_H
@@ -450,9 +451,10 @@ size_t windup_memory_used(void);
 #endif
 
 #if defined(WINDUP_FIRMWARE)
-// What a panic would call (the firmware build cannot unwind into C). None is reachable, so
-// no image references it and the integrator need not define it; one that does (log, reset,
-// enter a failsafe) must not return.
+// What a panic would call (the firmware build cannot unwind into C). None is reachable in
+// the build `firmware/` makes (fat LTO, one codegen unit), so no such image references it
+// and the integrator need not define it; a definition (log, reset, enter a failsafe) must
+// not return.
 extern void windup_panic(void);
 #endif
 

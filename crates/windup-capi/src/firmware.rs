@@ -1,8 +1,9 @@
 //! The firmware build (`--no-default-features --features firmware`, `no_std`, `panic =
 //! "abort"`): the memory every handle takes comes from one region the caller gives
-//! ([`windup_memory_init`]). No panic is reachable from any entry point: an image that calls
-//! them all links without `windup_panic`, the symbol the panic handler calls
-//! (`firmware/src/bin/panic_free.rs`, linked by `scripts/firmware-check`).
+//! ([`windup_memory_init`]). Built as `firmware/` builds it (fat LTO, one codegen unit), no
+//! panic is reachable from any entry point: an image that calls them all links without
+//! `windup_panic`, the symbol the panic handler calls (`firmware/src/bin/panic_free.rs`,
+//! linked by `scripts/firmware-check`).
 //!
 //! The region is a bump arena: each handle's workspace is carved from it at creation (the
 //! stated [`crate::windup_memory_bytes`] or [`crate::windup_f32_memory_bytes`] per handle,
@@ -103,9 +104,10 @@ pub extern "C" fn windup_memory_used() -> usize {
 
 #[cfg_attr(feature = "std", allow(dead_code))]
 extern "C" {
-    /// What a panic would call (the firmware build cannot unwind into C). None is reachable, so
-    /// no image references it and the integrator need not define it; one that does (log, reset,
-    /// enter a failsafe) must not return.
+    /// What a panic would call (the firmware build cannot unwind into C). None is reachable in
+    /// the build `firmware/` makes (fat LTO, one codegen unit), so no such image references it
+    /// and the integrator need not define it; a definition (log, reset, enter a failsafe) must
+    /// not return.
     fn windup_panic() -> !;
 }
 

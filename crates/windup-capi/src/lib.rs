@@ -712,9 +712,9 @@ fn memory_bytes<T: Real>(m: usize, n: usize) -> usize {
             + n * size_of::<windup_core::Saturation<T>>()
             + n * size_of::<windup_core::Conflict<T>>()
             + m.max(n) * f);
-    // Weights (Q, √Q, R: the solver's and the handle's copy for priorities), the slew and
-    // last-command vectors, the handle itself, and slack for the allocator's rounding (and,
-    // in the firmware build's arena, each allocation's alignment).
+    // The weights (Q, √Q, R) with a margin of m + n more vectors' room over what the lines
+    // above count, the handle itself, and slack for the allocator's rounding (and, in the
+    // firmware build's arena, each allocation's alignment): a bound, not an exact count.
     solver + handle + report + (4 * m + 5 * n) * f + size_of::<WindupAllocator>() + 512
 }
 

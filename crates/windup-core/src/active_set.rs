@@ -2053,7 +2053,7 @@ where
             }
             let mut s = Saturation::new(i, side);
             s.multiplier = Some(lambda);
-            push_or_grow(&mut out.saturations, s);
+            push_or_grow(&mut out.saturations, s)?;
         }
         copy_prefix(out.command.as_mut_slice(), &self.u);
         Ok(if converged {

@@ -5,10 +5,12 @@
 //! cannot prove links a bounds-check panic. The tick's code therefore reads through `get`,
 //! `first_chunk` and zipped iterators, and where an index could miss only through a bug it goes
 //! on with [`out_of_range`]'s value: a debug build (the tests) stops there, a release build
-//! takes the value, and the allocator reports [`TickError::Internal`](crate::TickError::Internal)
-//! where it can. Lists that a tick fills have room for all they can hold from the start; the
-//! few that may lack it (a cloned report, one built without room for its outputs) grow only
-//! through `try_reserve`. So the firmware image links no panic at all (`scripts/firmware-check`
+//! takes the value (a zero, an empty span, a dropped write), and the allocator reports
+//! [`TickError::Internal`](crate::TickError::Internal) where the code that missed returns a
+//! result; elsewhere such a bug can leave that tick's answer wrong instead of panicking. Lists
+//! that a tick fills have room for all they can hold from the start; the few that may lack it
+//! (a cloned report, one built without room for its outputs) grow only through `try_reserve`.
+//! So the firmware image links no panic at all (`scripts/firmware-check`
 //! proves it by linking without a panic handler's symbol).
 
 use alloc::vec::Vec;
@@ -53,20 +55,21 @@ pub(crate) fn push_within<T>(list: &mut Vec<T>, x: T) {
 
 /// [`push_within`] for a list a caller may have cloned (a public `Vec` of a report: a cloned
 /// `Vec` keeps only its length): without room it grows through `try_reserve`, never through
-/// the infallible growth; should even that fail, the entry is dropped through [`out_of_range`].
+/// the infallible growth, and [`TickError::OutOfMemory`] if even that fails.
 #[inline(always)]
-pub(crate) fn push_or_grow<T>(list: &mut Vec<T>, x: T) {
+pub(crate) fn push_or_grow<T>(list: &mut Vec<T>, x: T) -> Result<(), TickError> {
     if list.len() == list.capacity() {
-        grow(list);
+        grow(list)?;
     }
     push_within(list, x);
+    Ok(())
 }
 
 /// Room for one more entry, through `try_reserve`.
 #[cold]
 #[inline(never)]
-fn grow<T>(list: &mut Vec<T>) {
-    let _ = list.try_reserve(1);
+fn grow<T>(list: &mut Vec<T>) -> Result<(), TickError> {
+    reserve(list, 1)
 }
 
 /// A list with room reserved for all it can hold, which a clone keeps (a cloned `Vec` keeps

@@ -262,8 +262,9 @@ pub enum TickError {
         bytes: usize,
     },
     /// A bug: an index that the allocator's own invariants keep in range missed its
-    /// workspace. Debug builds stop at the miss; release builds return this rather than panic
-    /// (the firmware build links no panic at all).
+    /// workspace, or an allocator's hook reported a held actuator past n. In this crate's
+    /// allocators debug builds stop at the miss; release builds return this where the code that
+    /// missed can (the firmware build links no panic at all).
     #[error("allocator {allocator} broke one of its own invariants (a bug)")]
     Internal {
         /// The allocator's [`crate::ControlAllocator::name`].

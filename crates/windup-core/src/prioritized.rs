@@ -568,7 +568,7 @@ where
             let targets = self.d.span_mut(sub.rows.clone());
             for ((row, d), kind) in rows
                 .zip(targets)
-                .zip(self.kinds.get(sub.rows.clone()).unwrap_or_default())
+                .zip(self.kinds.get(sub.rows.clone()).unwrap_or_else(|| out_of_range(&[])))
             {
                 row.span_mut(n..).fill(0.0);
                 let (j2, a2) = match *kind {
@@ -1083,7 +1083,7 @@ where
             } else {
                 -g
             });
-            push_or_grow(&mut out.saturations, s);
+            push_or_grow(&mut out.saturations, s)?;
         }
         Ok(())
     }

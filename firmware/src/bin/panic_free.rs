@@ -147,6 +147,5 @@ fn main() -> ! {
             let (a, i) = ([0u8; 4], black_box(4usize));
             black_box(a[i]);
         }
-        let _ = null::<u8>();
     }
 }

@@ -1,6 +1,5 @@
 //! The allocator and its C ABI as a flight controller links them: one single-precision quad
-//! X handle created and ticked. Its image minus `bare`'s is their flash; scripts/firmware-check
-//! also counts the panic call sites left in it.
+//! X handle created and ticked. Its image minus `bare`'s is their flash (scripts/firmware-check).
 #![no_std]
 #![no_main]
 
