@@ -698,12 +698,17 @@ fn write_settings<T: Real>(settings: *mut WindupSettings) -> WindupCode {
     WindupCode::Ok
 }
 
+/// The single-level solver's workspace of precision `T` for m × n: √Q·J, its free columns and
+/// the J it was weighed from, the factor, the m- and n-vectors, the working sets of the last
+/// good tick and of this one.
+fn solver_bytes<T: Real>(m: usize, n: usize) -> usize {
+    (3 * m * n + n * n + 4 * m + 9 * n) * size_of::<T>() + 2 * n * size_of::<usize>() + n + 2 * n * 16
+}
+
 /// An upper bound of the bytes a handle of precision `T` takes for m × n.
 fn memory_bytes<T: Real>(m: usize, n: usize) -> usize {
     let f = size_of::<T>();
-    // The solver's workspace: √Q·J, its free columns and the J it was weighed from, the factor,
-    // the m- and n-vectors, the working sets of the last good tick and of this one.
-    let solver = (3 * m * n + n * n + 4 * m + 9 * n) * f + 2 * n * size_of::<usize>() + n + 2 * n * 16;
+    let solver = solver_bytes::<T>(m, n);
     // The handle's copies of J and the tick's vectors, the box, the report.
     let handle = (m * n + 2 * m + 9 * n) * f + 2 * n + n * size_of::<windup_core::Conflict<T>>();
     // The report twice: the last good tick's and the one in progress.
@@ -1208,12 +1213,13 @@ pub extern "C" fn windup_priority_memory_bytes(
     // Each sub-level's and each row's description.
     let tables = subs * 5 * u + rows * 3 * u;
     // The levels (and the call's own list of them, returned before it does), their reports,
-    // the weights' copy.
+    // the weights' copy, and the cold start's guess (a single-level solver).
     let levels_bytes = l * (2 * size_of::<Level>() + size_of::<Option<usize>>() + size_of::<LevelReport>())
         + m * (2 * u + size_of::<Option<usize>>());
     let weights = (2 * m + n) * f;
+    let guess = solver_bytes::<f64>(m, n);
     // (The allocator itself lives in the handle, counted by `windup_memory_bytes`.)
-    vectors + tables + levels_bytes + weights + 256
+    vectors + tables + levels_bytes + weights + guess + 256
 }
 
 /// Split the outputs into priority levels: `level_of_output` (m entries) gives each output's

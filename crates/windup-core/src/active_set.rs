@@ -81,7 +81,7 @@ use crate::checked::{
     column, column_mut, copy_prefix, move_within, out_of_range, push_or_grow, push_within, remove_at, Room,
 };
 use crate::error::{SetupError, TickError};
-use crate::fallible::try_vec;
+use crate::fallible::{try_vec, try_vec_from_slice};
 use crate::real::Real;
 use crate::weights::Weights;
 
@@ -96,7 +96,8 @@ pub enum WarmStart {
     PreviousTick,
     /// Only the actuators whose asked-for command (ideal in the paper's form, preferred in the
     /// target form) lies outside the box, at the side they violate: the Windup Feedback pass's
-    /// first held set.
+    /// first held set. ([`crate::Prioritized`] starts such a tick from its cold start's guess,
+    /// which begins from them.)
     Violators,
     /// Nothing held but single-point boxes: a cold start.
     Empty,
@@ -300,8 +301,6 @@ macro_rules! compact_sizes {
         }
     };
 }
-
-pub(crate) use compact_sizes;
 
 /// [`small_sizes!`]'s next range, 9 to 16, for the factor's kernels: a 6 × 12 tick holds about
 /// three bounds, so its free block is 9 to 12 actuators.
@@ -1145,6 +1144,9 @@ where
     DefaultAllocator: Allocator<M> + Allocator<N>,
 {
     weights: Weights<M, N, T>,
+    /// √Q per output row as this solver weighs J: the weights' own, unless the prioritised
+    /// allocator's start guess scaled them by level (see [`ActiveSetWls::scale_output_rows`]).
+    sqrt_q: Vec<T>,
     settings: ActiveSetSettings<T>,
     kernels: K,
     /// m and n for `Dyn` sizes (for `Const` sizes [`Self::m`] and [`Self::n`] are constants, so
@@ -1250,6 +1252,7 @@ where
     ) -> Result<Self, SetupError> {
         let (m, n) = (weights.outputs(), weights.actuators());
         Ok(Self {
+            sqrt_q: try_vec_from_slice(weights.sqrt_q().as_slice())?,
             weights,
             settings,
             kernels,
@@ -1297,6 +1300,17 @@ where
     /// The weights Q and R.
     pub fn weights(&self) -> &Weights<M, N, T> {
         &self.weights
+    }
+
+    /// Weigh output row r by `factor(r)`² × Q_r from now on (√Q_r by `factor(r)`), while
+    /// [`Self::weights`] (which prices the settled command) stays as it was. Forgets the
+    /// weighed J.
+    pub(crate) fn scale_output_rows(&mut self, factor: impl Fn(usize) -> T) {
+        for ((r, s), &w) in self.sqrt_q.iter_mut().enumerate().zip(self.weights.sqrt_q().iter()) {
+            *s = w * factor(r);
+        }
+        self.a_valid = false;
+        self.factor_valid = false;
     }
 
     #[inline(always)]
@@ -1350,7 +1364,7 @@ where
                     }
                 }
                 Form::Target { target, .. } => {
-                    for ((s, &v), &w) in self.sv.iter_mut().zip(target).zip(self.weights.sqrt_q().iter()) {
+                    for ((s, &v), &w) in self.sv.iter_mut().zip(target).zip(&self.sqrt_q) {
                         *s = w * v;
                     }
                 }
@@ -1360,7 +1374,7 @@ where
         self.a_valid = true;
         self.factor_valid = false;
         let n = self.n();
-        let sq = self.weights.sqrt_q().as_slice();
+        let sq = &self.sqrt_q[..];
         let q = match form {
             Form::Ideal(q) => Some(q),
             Form::Target { target, .. } => {

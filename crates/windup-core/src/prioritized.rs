@@ -76,18 +76,21 @@
 //! [`PrioritizedSettings::pin_tolerance`] × its scale hold at every minimiser of it and are
 //! pinned for the sub-levels below.
 //!
-//! The first tick starts from the actuators whose asked command leaves the box; each later one
-//! from the working set the previous tick ended with. When that set is still optimal every
-//! sub-level takes one iteration on one factor ([`TickPath::Kept`]); otherwise the iterations
-//! move it ([`TickPath::ActiveSet`]). Both end on a working set whose every sub-level's KKT
-//! conditions hold, so a warm tick gives the cold tick's answer.
+//! A warm tick starts from the working set the previous tick ended with; a cold one (the
+//! first, or after [`reset`](crate::ControlAllocator::reset)) without scaled levels from a
+//! guess, the held bounds of the single-level optimum ([`crate::ActiveSetWls`]) with each
+//! level's rows weighed 100× in Q over the next's, and otherwise from the actuators whose
+//! asked command leaves the box. When the start is optimal every sub-level takes one iteration on one
+//! factor ([`TickPath::Kept`]); otherwise the iterations move it ([`TickPath::ActiveSet`]),
+//! from the violators after a wrong guess. Both end on a working set whose every sub-level's
+//! KKT conditions hold, so a warm tick gives the cold tick's answer.
 
 use alloc::vec::Vec;
 use core::ops::Range;
 
 use nalgebra::{allocator::Allocator, DefaultAllocator, Dim};
 
-use crate::active_set::{axpy, dot, ActiveSetSettings, WarmStart};
+use crate::active_set::{axpy, dot, ActiveSetSettings, ActiveSetWls, PlainKernels, WarmStart};
 use crate::allocator::{Allocates, ControlAllocator, Demand, Draft, Problem, Saturation, Solved};
 use crate::bounds::Side;
 use crate::checked::{copy_prefix, out_of_range, push_or_grow, push_within, remove_at, Room, Span};
@@ -148,6 +151,10 @@ pub const RANK_TOLERANCE: f64 = 1e-8;
 /// The least reference of an α fit's rank decision (see "The rank rule" in the module docs):
 /// with τ = 1e-8 its tolerance is then at least 1e-12, 10⁴ above the round-off of e_α's pivot.
 const ALPHA_FIT_FLOOR: f64 = 1e-4;
+
+/// A cold tick's guess weighs each level's rows 10² in Q (10 in √Q) over the next level's, up to
+/// four levels apart: enough for right guesses, far from the conditioning larger ratios cost.
+const GUESS_LEVEL_FACTOR: f64 = 10.0;
 
 /// The default relative price tolerance of [`Prioritized`]: ten round-offs. A level whose
 /// singular values spread by s moves the answer by about (tolerance / s²) for a price the
@@ -248,7 +255,8 @@ pub enum TickPath {
     /// The working set moved during the tick (or no tick was solved yet).
     #[default]
     ActiveSet,
-    /// The previous tick's working set was optimal: one factor, one iteration per sub-level.
+    /// The start's working set (the previous tick's, or a cold tick's guess) was optimal: one
+    /// factor, one iteration per sub-level.
     Kept,
 }
 
@@ -327,7 +335,9 @@ pub struct Prioritized<M: Dim, N: Dim>
 where
     DefaultAllocator: Allocator<M> + Allocator<N>,
 {
-    weights: Weights<M, N>,
+    /// The cold start's guess of the working set: the single-level allocator on Q scaled by
+    /// level. It holds the weights (Q and R as given), which price the settled command.
+    guess: ActiveSetWls<M, N>,
     settings: PrioritizedSettings,
     levels: Vec<Level>,
     /// The α variable of each level (its index in x), for scaled levels.
@@ -351,7 +361,6 @@ where
     /// The admissible iterate, its box and working set (held variables in order of entry);
     /// the largest finite bound or start value (at least 1, an α's upper bound).
     x: Vec<f64>,
-    x_start: Vec<f64>,
     span: f64,
     lo: Vec<f64>,
     hi: Vec<f64>,
@@ -376,6 +385,16 @@ where
     pending: Room<(usize, Side)>,
     solved_once: bool,
     path: TickPath,
+}
+
+/// Where a tick's working set starts: the previous tick's, a cold tick's guess, the
+/// actuators whose asked command leaves the box, or nothing held.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Start {
+    Previous,
+    Guess,
+    Violators,
+    Empty,
 }
 
 impl<M: Dim, N: Dim> Prioritized<M, N>
@@ -449,6 +468,10 @@ where
         let rows = kinds.len();
         let mut rho = try_vec(nv, 0.0)?;
         copy_prefix(&mut rho, weights.r().as_slice());
+        let guess_settings = settings.active_set.with_warm_start(WarmStart::Violators);
+        let mut guess = ActiveSetWls::try_with_kernels(weights, guess_settings, PlainKernels)?;
+        let below = |r| (levels.len() - 1 - owner.at(r).unwrap_or(levels.len() - 1)).min(4);
+        guess.scale_output_rows(|r| (0..below(r)).fold(1.0, |f, _| f * GUESS_LEVEL_FACTOR));
         Ok(Self {
             settings,
             levels: copies,
@@ -466,7 +489,6 @@ where
             rho,
             p: try_vec(nv, 0.0)?,
             x: try_vec(nv, 0.0)?,
-            x_start: try_vec(nv, 0.0)?,
             span: 1.0,
             lo: try_vec(nv, 0.0)?,
             hi: try_vec(nv, 0.0)?,
@@ -484,13 +506,13 @@ where
             pending: Room::try_new(nv)?,
             solved_once: false,
             path: TickPath::ActiveSet,
-            weights,
+            guess,
         })
     }
 
     /// The weights Q and R.
     pub fn weights(&self) -> &Weights<M, N> {
-        &self.weights
+        self.guess.weights()
     }
 
     /// The settings.
@@ -508,16 +530,18 @@ where
         &self.reports
     }
 
-    /// The most iterations (subproblem solves) a tick takes: the iteration cap of the
-    /// settings, or by default 4·nv + 16 per sub-level (two per direction-preserving level, one
-    /// per other level, one for the final regularisation), nv = n + the scaled levels. A tick
-    /// that reaches it returns its best admissible iterate, reported as not converged.
+    /// The most iterations (subproblem solves) a tick takes, a cold tick's guess (module docs)
+    /// included: the iteration cap of the settings, or by default 4·nv + 16 per sub-level (two
+    /// per direction-preserving level, one per other level, one for the final regularisation),
+    /// nv = n + the scaled levels, plus the single-level bound of n for the guess
+    /// ([`ActiveSetSettings::iteration_bound`]). A tick that reaches it returns its best
+    /// admissible iterate, reported as not converged.
     pub fn iteration_bound(&self) -> usize {
         let per_sub = 4 * self.nv + 16;
         self.settings
             .active_set
             .max_iterations()
-            .unwrap_or(per_sub * (self.subs.len() + 1))
+            .unwrap_or(per_sub * (self.subs.len() + 1) + ActiveSetSettings::iteration_bound(self.n))
     }
 
     /// How the last tick was solved.
@@ -555,7 +579,7 @@ where
         if nv == 0 || m == 0 {
             return out_of_range(Err(BUG));
         }
-        let sq = self.weights.sqrt_q().as_slice();
+        let sq = self.guess.weights().sqrt_q().as_slice();
         // Per sub-level, in one pass: ‖C_s‖²_F, the widest row², the widest √Q·J row² and
         // ‖√Q·v_k‖² (a row's α part is one entry: −√Q·v in its level's column, or the fit's 1).
         let (mut widest_j2, mut demand2) = (0.0_f64, 0.0);
@@ -642,10 +666,9 @@ where
         }
     }
 
-    /// The start of a tick: the box, single-point boxes pinned, the warm or cold working set,
-    /// the iterate at clamp(asked) with the held variables at their bounds. Returns whether
-    /// the tick started from the previous tick's working set.
-    fn start(&mut self, lower: &[f64], upper: &[f64], clipped: &[f64], asked: &[f64]) -> bool {
+    /// The start of a tick: the box, single-point boxes pinned, the working set `from` says,
+    /// the iterate at clamp(asked) with the held variables at their bounds.
+    fn start(&mut self, lower: &[f64], upper: &[f64], clipped: &[f64], asked: &[f64], from: Start) {
         let n = self.n;
         self.working.clear();
         copy_prefix(&mut self.lo, lower);
@@ -672,13 +695,13 @@ where
             }
         }
         self.span = span;
-        let warm = match self.settings.warm_start() {
-            WarmStart::PreviousTick => self.solved_once,
-            WarmStart::Violators | WarmStart::Empty => false,
-        };
-        if warm {
-            for t in 0..self.previous.len() {
-                let Some(&(i, side)) = self.previous.get(t) else {
+        if matches!(from, Start::Previous | Start::Guess) {
+            for t in 0.. {
+                let entry = match from {
+                    Start::Previous => self.previous.get(t),
+                    _ => self.guess.previous_working_set().get(t),
+                };
+                let Some(&(i, side)) = entry else {
                     break;
                 };
                 let bound = if side == Side::Lower {
@@ -690,7 +713,7 @@ where
                     self.hold(i, if side == Side::Lower { Held::Lower } else { Held::Upper });
                 }
             }
-        } else if self.settings.warm_start() != WarmStart::Empty {
+        } else if from == Start::Violators {
             for (i, &a) in asked.iter().enumerate() {
                 if a > self.hi.at(i) {
                     self.hold(i, Held::Upper);
@@ -702,7 +725,6 @@ where
         // The last tick's factor serves if it was made on these rows and this free set.
         let state = &self.state;
         self.hls.keep_if_same(&self.c, |i| state.at(i) == Held::Free);
-        warm
     }
 
     /// Factor the levels on the free set, unless the factor is made for it.
@@ -891,8 +913,8 @@ where
     /// The kept working set in one pass: every sub-level's step at once (the steps' sum along
     /// the directions each fixes, then the regularisation's), and the proof that the answer
     /// is the lexicographic optimum: inside the box, and every sub-level's held bounds priced
-    /// with their signs. True if it holds (x is the answer, the pins set); false leaves x, the
-    /// working set and the pins as they were, for the active set.
+    /// with their signs. True if it holds (x is the answer, the pins set); false leaves x and
+    /// the pins for the caller to start again.
     fn solve_kept(&mut self) -> Result<bool, TickError> {
         self.ensure_factored()?;
         // An α whose fit fixed nothing with directions left would have to be held by value
@@ -915,7 +937,6 @@ where
                 return Ok(false);
             }
         }
-        copy_prefix(&mut self.x_start, &self.x);
         for (&i, &di) in self.hls.free.iter().zip(&self.delta) {
             let xi = self.x.at(i);
             self.x.put(i, xi + di);
@@ -923,11 +944,6 @@ where
         self.stuck.fill(false);
         for s in 0..=self.subs.len() {
             if !self.prices_nothing(s) && self.price(s).is_some() {
-                // Declined: back to the start, with the pins of single-point boxes only.
-                copy_prefix(&mut self.x, &self.x_start);
-                for ((pinned, &lo), &hi) in self.pinned.iter_mut().zip(&self.lo).zip(&self.hi).take(self.nv) {
-                    *pinned = lo == hi;
-                }
                 return Ok(false);
             }
             if let Some(sub) = self.subs.get(s).filter(|sub| sub.alpha_fit) {
@@ -969,18 +985,40 @@ where
         };
         copy_prefix(&mut self.p, anchor);
         self.form_rows(jacobian, m)?;
-        let warm = self.start(
-            bounds.lower.as_slice(),
-            bounds.upper.as_slice(),
-            out.clipped().as_slice(),
-            problem.asked().as_slice(),
-        );
-        let cap = self.iteration_bound();
-        let (mut total, mut converged) = (0, true);
+        let (from, mut guessing) = match self.settings.warm_start() {
+            WarmStart::PreviousTick if self.solved_once => (Start::Previous, 0),
+            WarmStart::Empty => (Start::Empty, 0),
+            // α is outside the guess's criterion (right on 1/6 of random cold ticks with it, 2/3 without).
+            _ if self.nv > self.n => (Start::Violators, 0),
+            _ => {
+                // The guess (module docs) writes `out`, cleared for the tick; failed, the violators.
+                let guessed = self.guess.solve_raw(problem, out);
+                self.guess.commit();
+                out.saturations.clear();
+                guessed.map_or((Start::Violators, 0), |g| (Start::Guess, g.iterations()))
+            }
+        };
+        let (lower, upper) = (bounds.lower.as_slice(), bounds.upper.as_slice());
+        let (clipped, asked) = (out.clipped().as_slice(), problem.asked().as_slice());
+        self.start(lower, upper, clipped, asked, from);
         for r in &mut self.reports {
             (r.iterations, r.converged) = (0, true);
         }
-        if warm && self.solve_kept()? {
+        // The kept pass counts one iteration per sub-level: only within the cap.
+        let tried = matches!(from, Start::Previous | Start::Guess)
+            && self.iteration_bound().saturating_sub(guessing) > self.subs.len();
+        let kept = tried && self.solve_kept()?;
+        if !kept && (tried || from == Start::Guess) {
+            // A wrong guess is dropped, not corrected: from it the iterations can end on another
+            // decision of a level near the rank rule than from the violators.
+            let guessed = from == Start::Guess;
+            let again = if guessed { Start::Violators } else { from };
+            guessing += usize::from(guessed && tried) * (self.subs.len() + 1);
+            self.start(lower, upper, clipped, asked, again);
+        }
+        let cap = self.iteration_bound().saturating_sub(guessing);
+        let (mut total, mut converged) = (0, true);
+        if kept {
             // One solve per sub-level.
             for sub in &self.subs {
                 if let Some(report) = self.reports.get_mut(sub.level) {
@@ -990,7 +1028,7 @@ where
             self.path = TickPath::Kept;
             self.report();
             self.finish(out)?;
-            return Ok(Solved::exact(self.subs.len() + 1));
+            return Ok(Solved::exact(guessing + self.subs.len() + 1));
         }
         for s in 0..=self.subs.len() {
             let (it, ok) = self.solve_sub(s, cap.saturating_sub(total))?;
@@ -1014,9 +1052,9 @@ where
         self.report();
         self.finish(out)?;
         Ok(if converged {
-            Solved::exact(total)
+            Solved::exact(guessing + total)
         } else {
-            Solved::capped(total)
+            Solved::capped(guessing + total)
         })
     }
 
@@ -1150,7 +1188,7 @@ where
     }
 
     fn weights(&self) -> Option<&Weights<M, N>> {
-        Some(&self.weights)
+        Some(self.guess.weights())
     }
 
     fn boundary_tolerance(&self) -> f64 {
@@ -1161,6 +1199,7 @@ where
         self.previous.clear();
         self.pending.clear();
         self.solved_once = false;
+        self.guess.reset();
     }
 
     fn name(&self) -> &'static str {

@@ -880,13 +880,17 @@ fn bad_levels_are_typed_errors() {
 }
 
 /// The stated bound holds at a cap of one iteration per sub-level: two levels and the final
-/// regularisation, 3 iterations, and the tick that needs more stops there, admissible.
+/// regularisation, 3 iterations (the cold start's guess counted in them), and the tick that
+/// needs more stops there, admissible.
 #[test]
 fn a_capped_tick_stays_within_the_stated_bound() {
     let FourActuators { j, w, b, v, p } = four_actuators();
     let levels = [Level::new([0]), Level::new([1])];
     let uncapped = Prioritized::new(w.clone(), &levels, PrioritizedSettings::default()).unwrap();
-    assert_eq!(uncapped.iteration_bound(), 3 * (4 * 4 + 16));
+    assert_eq!(
+        uncapped.iteration_bound(),
+        3 * (4 * 4 + 16) + ActiveSetSettings::iteration_bound(4)
+    );
     let settings =
         PrioritizedSettings::default().with_active_set(ActiveSetSettings::default().with_max_iterations(3).unwrap());
     let mut solver = Prioritized::new(w, &levels, settings).unwrap();

@@ -44,6 +44,10 @@ struct Tally {
     by_spread: [(AtomicUsize, AtomicUsize); 6],
     kept: AtomicUsize,
     active_set: AtomicUsize,
+    /// Cold ticks without scaled levels whose guess was the optimum's working set (the kept
+    /// path), and those whose guess was dropped for the violators (the active set).
+    guess_kept: AtomicUsize,
+    guess_dropped: AtomicUsize,
     /// Compared ticks whose KKT conditions were asserted (every decision ≥ 100× from τ).
     kkt_checked: AtomicUsize,
     /// The worst KKT violation (in 1e-15) where asserted, and where a decision sat 10–100× from τ.
@@ -72,6 +76,11 @@ fn prioritized_trajectory(t: &Trajectory, tally: &Tally) -> Result<(), TestCaseE
         match warm.last_path() {
             TickPath::Kept => tally.kept.fetch_add(1, Ordering::Relaxed),
             _ => tally.active_set.fetch_add(1, Ordering::Relaxed),
+        };
+        match (cold.last_path(), t.levels.iter().any(|l| l.1)) {
+            (_, true) => 0,
+            (TickPath::Kept, _) => tally.guess_kept.fetch_add(1, Ordering::Relaxed),
+            _ => tally.guess_dropped.fetch_add(1, Ordering::Relaxed),
         };
         tally.ticks.fetch_add(1, Ordering::Relaxed);
         let lex = LexProblem {
@@ -181,9 +190,12 @@ fn prioritized_warm_equals_cold_along_trajectories() {
         tally.worst_kkt_femto.into_inner() as f64 * 1e-15,
         tally.worst_kkt_near_femto.into_inner() as f64 * 1e-15
     );
+    let (guess_kept, guess_dropped) = (tally.guess_kept.into_inner(), tally.guess_dropped.into_inner());
+    println!("cold ticks: the guess kept on {guess_kept}, dropped for the violators on {guess_dropped}");
     assert!(
-        kept > 0 && active > 0,
-        "each path reached: kept {kept}, active set {active}"
+        kept > 0 && active > 0 && guess_kept > 0 && guess_dropped > 0,
+        "each path reached: kept {kept}, active set {active}; cold: guess kept {guess_kept}, dropped \
+         {guess_dropped}"
     );
     assert!(excepted * 2 < ticks, "{excepted} of {ticks} ticks excepted");
 }

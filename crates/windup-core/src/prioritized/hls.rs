@@ -27,7 +27,7 @@
 use alloc::vec::Vec;
 use core::ops::Range;
 
-use crate::active_set::{axpy, compact_sizes, dot, dot_k};
+use crate::active_set::{axpy, dot};
 use crate::checked::{copy_prefix, out_of_range, Room, Span};
 use crate::error::SetupError;
 use crate::fallible::try_vec;
@@ -49,34 +49,15 @@ fn reflect(x: &mut [f64], w: &[f64], tau: f64) {
 
 /// The reflector I − τ·w·wᵀ applied to the segment `col..col + w.len()` of every row of `rows`
 /// (consecutive rows of `nv` entries), with each row's norm² past the segment's first entry
-/// after it into `norms`. One dispatch on the length for all rows: the loops of
-/// [`reflect_rows_k`] have constant bounds and unroll, and sum in the order of [`dot`], so both
-/// give the same bits.
+/// after it into `norms`.
 fn reflect_rows(rows: &mut [f64], nv: usize, col: usize, w: &[f64], tau: f64, norms: &mut [f64]) {
     if nv == 0 {
         return out_of_range(());
     }
-    compact_sizes!(w.len(), reflect_rows_k(rows, nv, col, w, tau, norms), {}, {
-        for (row, n) in rows.chunks_exact_mut(nv).zip(norms) {
-            let x = row.span_mut(col..col + w.len());
-            reflect(x, w, tau);
-            *n = dot(x.span(1..), x.span(1..));
-        }
-    })
-}
-
-// Unused with --cfg windup_compact, whose kernels take the run-time-size loops.
-#[cfg_attr(windup_compact, allow(dead_code))]
-#[inline(always)]
-fn reflect_rows_k<const L: usize>(rows: &mut [f64], nv: usize, col: usize, w: &[f64], tau: f64, norms: &mut [f64]) {
-    let w: &[f64; L] = w.try_into().expect("L entries");
     for (row, n) in rows.chunks_exact_mut(nv).zip(norms) {
-        let x: &mut [f64; L] = (&mut row[col..col + L]).try_into().expect("L entries");
-        let s = tau * dot_k::<_, L>(x, w);
-        for j in 0..L {
-            x[j] += w[j] * -s;
-        }
-        *n = dot(&x[1..], &x[1..]);
+        let x = row.span_mut(col..col + w.len());
+        reflect(x, w, tau);
+        *n = dot(x.span(1..), x.span(1..));
     }
 }
 
