@@ -72,8 +72,8 @@ def test_quad_motor_failure_keeps_roll_and_pitch():
 
 def test_repeated_tick_reports_its_path():
     # A fixed J and demand, as a multirotor's allocator sees them tick after tick: the first
-    # tick runs the active set, the next ones solve the kept working set in one pass, always
-    # with the same answer.
+    # (cold) tick's guess of the working set is already the optimum's, so it and every later
+    # tick solve a kept working set in one pass, always with the same answer.
     l, k = 0.25 / np.sqrt(2.0), 0.016
     J = np.array([[-l, l, l, -l], [l, -l, l, -l], [k, k, -k, -k], [0] * 4, [0] * 4, [-1.0] * 4])
     alloc = windup.Allocator(
@@ -82,7 +82,7 @@ def test_repeated_tick_reports_its_path():
     kw = dict(target=[0.1, -0.05, 0.0, 0, 0, -17.2], preferred=[4.3] * 4, lower=[0.0] * 4, upper=[0.0, 8, 8, 8])
     ticks = [alloc.allocate(J, **kw) for _ in range(20)]
     paths = [a.path for a in ticks]
-    assert paths == ["active-set"] + ["kept"] * 19
+    assert paths == ["kept"] * 20
     for a in ticks[1:]:
         np.testing.assert_allclose(a.command, ticks[0].command, atol=1e-12)
 
