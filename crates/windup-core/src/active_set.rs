@@ -96,8 +96,8 @@ pub enum WarmStart {
     PreviousTick,
     /// Only the actuators whose asked-for command (ideal in the paper's form, preferred in the
     /// target form) lies outside the box, at the side they violate: the Windup Feedback pass's
-    /// first held set. ([`crate::Prioritized`] starts such a tick from its cold start's guess,
-    /// which begins from them.)
+    /// first held set. ([`crate::Prioritized`] without scaled levels starts such a tick from
+    /// its cold start's guess, which begins from them.)
     Violators,
     /// Nothing held but single-point boxes: a cold start.
     Empty,

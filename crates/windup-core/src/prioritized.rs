@@ -80,8 +80,8 @@
 //! first, or after [`reset`](crate::ControlAllocator::reset)) without scaled levels from a
 //! guess, the held bounds of the single-level optimum ([`crate::ActiveSetWls`]) with each
 //! level's rows weighed 100× in Q over the next's, and otherwise from the actuators whose
-//! asked command leaves the box. When the start is optimal every sub-level takes one iteration on one
-//! factor ([`TickPath::Kept`]); otherwise the iterations move it ([`TickPath::ActiveSet`]),
+//! asked command leaves the box. When the start is optimal every sub-level takes one
+//! iteration on one factor ([`TickPath::Kept`]); otherwise the iterations move it ([`TickPath::ActiveSet`]),
 //! from the violators after a wrong guess. Both end on a working set whose every sub-level's
 //! KKT conditions hold, so a warm tick gives the cold tick's answer.
 
