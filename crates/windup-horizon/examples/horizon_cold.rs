@@ -83,13 +83,17 @@ fn trajectory(h: usize, count: usize, rng: &mut rand::rngs::StdRng) -> Vec<Qp> {
 }
 
 /// Set up QP `p`; with `previous` (the last plan and its working set, shifted) start from the
-/// previous plan one tick on, else from the per-tick optimum clipped.
+/// previous plan one tick on, past its end its last command moved as the per-tick optimum moves
+/// (what `HorizonAllocator` does with its preview), else from the per-tick optimum clipped.
 fn start(qp: &mut BandedQp<Const<N>>, p: &Qp, previous: Option<&[f64]>) {
     load(qp, p);
     if let Some(plan) = previous {
         let h = p.hess.len();
         let mut guess = plan[N..h * N].to_vec();
-        guess.extend_from_slice(&plan[(h - 1) * N..h * N]);
+        let (last, before) = (&p.guess[(h - 1) * N..h * N], &p.guess[(h - 2) * N..(h - 1) * N]);
+        for i in 0..N {
+            guess.push(plan[(h - 1) * N + i] + last[i] - before[i]);
+        }
         qp.project(&guess);
     }
 }

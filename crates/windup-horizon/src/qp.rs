@@ -68,8 +68,8 @@ const REFINEMENTS: usize = 2;
 /// 1e-6 on a zero column of J, a rate row holds to about 2e-9 after two refinements.)
 const ROW_TOLERANCE: f64 = 1e-8;
 
-/// One constraint row: coefficients on up to three ticks of one actuator, as `row·x ≤ bound`
-/// (a lower side is stored negated).
+/// One constraint row: coefficients on up to three consecutive ticks of one actuator (ascending),
+/// as `row·x ≤ bound` (a lower side is stored negated).
 #[derive(Debug, Clone, Copy, Default)]
 struct Row {
     i: usize,
@@ -642,14 +642,16 @@ where
         Ok(outcome)
     }
 
-    /// The first working set: the rows of `warm` active at the start, or with no warm rows (a
-    /// cold solve) every row active at the start (the projection's clamps are most of the
-    /// answer's working set, which would otherwise enter one iteration each). A row that depends
-    /// on the rows already taken (both sides of a collapsed box, a rate row between two held
-    /// values) is left out.
+    /// The first working set: the rows of `warm` active at the start and the rows of the last
+    /// tick active at the start (a shifted working set cannot speak for that tick), or with no
+    /// warm rows (a cold solve) every row active at the start (the projection's clamps are most
+    /// of the answer's working set, which would otherwise enter one iteration each, by steps of
+    /// length zero). A row that depends on the rows already taken (both sides of a collapsed
+    /// box, a rate row between two held values) is left out.
     fn seed(&mut self, warm: &[usize]) {
-        let (n, vars) = (self.n, self.n * self.h);
-        let every_row = 0..if warm.is_empty() { vars * KINDS * 2 } else { 0 };
+        let (n, h) = (self.n, self.h);
+        let per_tick = 2 * KINDS * n;
+        let every_row = if warm.is_empty() { 0 } else { (h - 1) * per_tick }..h * per_tick;
         for id in warm.iter().copied().chain(every_row) {
             if let Some(row) = self.row(id) {
                 if !self.in_work[id]
@@ -725,11 +727,47 @@ where
     }
 
     /// Whether `row` depends on the rows of W of its actuator (see "The rank rule" on
-    /// [`BandedQp::solve`]): Gram–Schmidt, twice, over those rows as vectors over the ticks.
+    /// [`BandedQp::solve`]). Without acceleration rows those rows are the edges of a graph on
+    /// the actuator's ticks and a ground node (a box row joins its tick to ground, a rate row
+    /// two consecutive ticks), and a set of them is dependent exactly when it holds a cycle: the
+    /// remainder of such a row over its norm is either zero or at least 1/√(2h) (the matrix-tree
+    /// theorem on the Gram determinants), so the graph decides what the remainder would, at the
+    /// cost of a walk along the rate rows.
+    fn depends(&mut self, row: &Row) -> bool {
+        if self.accel_step.is_some() {
+            return self.depends_numerically(row);
+        }
+        let (n, h, i) = (self.n, self.h, row.i);
+        let held = |t: usize, kind: usize| {
+            let id = ((t * n + i) * KINDS + kind) * 2;
+            self.in_work[id] || self.in_work[id + 1]
+        };
+        // Whether the ticks joined to t by W's rate rows include a held box row.
+        let grounded = |t: usize| {
+            let (mut a, mut b) = (t, t);
+            while a >= 1 && held(a, RATE) {
+                a -= 1;
+            }
+            while b + 1 < h && held(b + 1, RATE) {
+                b += 1;
+            }
+            (a..=b).any(|s| held(s, BOX))
+        };
+        let t = row.ticks[row.len - 1];
+        if row.len == 1 {
+            grounded(t)
+        } else {
+            // A rate row: its other side, or two ticks both already tied to ground.
+            held(t, RATE) || (grounded(t - 1) && grounded(t))
+        }
+    }
+
+    /// [`BandedQp::depends`] for any rows: Gram–Schmidt, twice, over W's rows of the actuator
+    /// as vectors over the ticks.
     /// Only the rows linked to `row` through overlapping ticks take part, over the window of
     /// ticks they span: the others have no tick in it, so their products with it are exact
     /// zeros and leaving them out changes no bit of the decision.
-    fn depends(&mut self, row: &Row) -> bool {
+    fn depends_numerically(&mut self, row: &Row) -> bool {
         let (n, h, i) = (self.n, self.h, row.i);
         let (mut a, mut b) = (row.ticks[0], row.ticks[row.len - 1]);
         // W's rows of actuator i ending at tick t: ids ((t·n + i)·KINDS + kind)·2 + side; a row
@@ -855,15 +893,12 @@ where
 
     /// Entry (r, s) of C_W H⁻¹ C_Wᵀ for two rows: on a shared tick t, H_t⁻¹'s entry (i, j).
     fn m_entry(&self, r: &Row, s: &Row) -> f64 {
-        let mut v = 0.0;
-        for a in 0..r.len {
-            for b in 0..s.len {
-                if r.ticks[a] == s.ticks[b] {
-                    v += r.coef[a] * s.coef[b] * self.hinv[r.ticks[a]][(r.i, s.i)];
-                }
-            }
-        }
-        v
+        // A row's ticks are consecutive and ascending: the shared ones are one range.
+        let (r0, s0) = (r.ticks[0], s.ticks[0]);
+        let last = (r0 + r.len).min(s0 + s.len);
+        (r0.max(s0)..last)
+            .map(|t| r.coef[t - r0] * s.coef[t - s0] * self.hinv[t][(r.i, s.i)])
+            .sum()
     }
 
     /// Refactor rows ≥ `from` of the envelope Cholesky factor of C_W H⁻¹ C_Wᵀ. `Err(pos)`: the
@@ -1027,4 +1062,43 @@ fn orthogonalize(v: &mut [f64], done: &[f64], h: usize) -> f64 {
         }
     }
     rest / norm
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Dyn;
+    use proptest::prelude::*;
+
+    proptest! {
+        /// The graph rule of `depends` decides as Gram–Schmidt does, for any rows of box and rate
+        /// rows held (independent or not) and any row tested.
+        #[test]
+        fn graph_rank_rule_agrees_with_gram_schmidt(
+            n in 1usize..=3,
+            h in 1usize..=12,
+            held in proptest::collection::vec(prop::bool::weighted(0.35), 12 * 3 * 2 * 2),
+            candidate in 0usize..12 * 3 * 2 * 2,
+        ) {
+            let mut qp = BandedQp::new(Dyn(n), h, false).expect("sizes");
+            qp.rate_step_mut().fill(0.1);
+            for t in 0..h {
+                let (lo, hi) = qp.box_mut(t);
+                lo.fill(-1.0);
+                hi.fill(1.0);
+            }
+            // Ids of box and rate rows (kinds 0 and 1) in this problem.
+            let ids: Vec<usize> = (0..h * n * KINDS * 2)
+                .filter(|id| (id / 2) % KINDS != ACCEL && qp.row(*id).is_some())
+                .collect();
+            for (k, &id) in ids.iter().enumerate() {
+                qp.in_work[id] = held[k];
+            }
+            let id = ids[candidate % ids.len()];
+            qp.in_work[id] = false;
+            let row = qp.row(id).expect("exists");
+            let by_graph = qp.depends(&row);
+            prop_assert_eq!(by_graph, qp.depends_numerically(&row));
+        }
+    }
 }
