@@ -642,16 +642,22 @@ where
         Ok(outcome)
     }
 
-    /// The first working set: the rows of `warm` active at the start and the rows of the last
-    /// tick active at the start (a shifted working set cannot speak for that tick), or with no
-    /// warm rows (a cold solve) every row active at the start (the projection's clamps are most
-    /// of the answer's working set, which would otherwise enter one iteration each, by steps of
-    /// length zero). A row that depends on the rows already taken (both sides of a collapsed
-    /// box, a rate row between two held values) is left out.
+    /// The first working set: the rows of `warm` active at the start and, without acceleration
+    /// rows, the rows of the last tick active at the start (a shifted working set cannot speak
+    /// for that tick); with no warm rows (a cold solve) every row active at the start. The
+    /// projection's clamps are most of the answer's working set, which would otherwise enter
+    /// one iteration each, by steps of length zero; with acceleration rows its braking rows are
+    /// mostly released again (on the `acceleration` scenario at H = 20 seeding the last tick's
+    /// took 8 % more instructions). A row that depends on the rows already taken (both sides of
+    /// a collapsed box, a rate row between two held values) is left out.
     fn seed(&mut self, warm: &[usize]) {
         let (n, h) = (self.n, self.h);
         let per_tick = 2 * KINDS * n;
-        let every_row = if warm.is_empty() { 0 } else { (h - 1) * per_tick }..h * per_tick;
+        let every_row = match (warm.is_empty(), self.accel_step.is_some()) {
+            (true, _) => 0..h * per_tick,
+            (false, false) => (h - 1) * per_tick..h * per_tick,
+            (false, true) => 0..0,
+        };
         for id in warm.iter().copied().chain(every_row) {
             if let Some(row) = self.row(id) {
                 if !self.in_work[id]
