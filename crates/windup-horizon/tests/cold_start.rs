@@ -1,5 +1,6 @@
 //! A cold solve proposes its first working set by primal–dual rounds and starts from the rows
-//! that proposal's plan, made feasible, meets; never from an empty working set.
+//! that proposal's plan, made feasible, meets; never from an empty working set. A warm solve
+//! starts from the shifted working set and the new last tick's rows its start meets.
 
 use nalgebra::Const;
 use windup_horizon::BandedQp;
@@ -65,4 +66,55 @@ fn the_primal_dual_rounds_find_most_of_the_working_set_at_once() {
     let outcome = qp.solve(&[]).unwrap();
     assert!(outcome.converged && outcome.active == 22, "{outcome:?}");
     assert!(4 * outcome.iterations <= outcome.active, "{outcome:?}");
+}
+
+/// Two actuators over ticks `first..first + 8`, H_t = I, targets ramping by 0.3 a tick against
+/// a rate step of 0.1 (every rate row ends active, no box side): the QP `first` ticks into the
+/// move.
+fn ramp(first: usize) -> (BandedQp<Const<2>>, Vec<f64>) {
+    let h = 8;
+    let mut qp = BandedQp::new(Const::<2>, h, false).unwrap();
+    qp.set_horizon(h);
+    qp.rate_step_mut().fill(0.1);
+    let mut targets = Vec::new();
+    for t in 0..h {
+        let target = [0.3 * (first + t + 1) as f64, -0.3 * (first + t + 1) as f64];
+        qp.hessian_mut(t).fill_with_identity();
+        let g = qp.gradient_mut(t);
+        g[0] = -target[0];
+        g[1] = -target[1];
+        let (lo, hi) = qp.box_mut(t);
+        lo.fill(-10.0);
+        hi.fill(10.0);
+        targets.extend(target);
+    }
+    (qp, targets)
+}
+
+#[test]
+fn a_warm_start_takes_the_new_last_ticks_rows_active_at_its_start() {
+    // The next QP of the move from the previous plan one tick on, its last command moved as
+    // the target moves (as `HorizonAllocator` does), and the previous working set shifted: the
+    // new last tick's rate rows hold at the projected start and join the shifted set, so one
+    // equality solve is the optimum (without them each would enter by a zero step: 3
+    // iterations).
+    let (mut before, targets) = ramp(0);
+    before.project(&targets);
+    let first = before.solve(&[]).unwrap();
+    assert!(first.converged && first.active == 14, "{first:?}");
+    let mut shifted = Vec::new();
+    before.shifted_working_set(&mut shifted);
+    let plan = before.solution();
+    let mut start = plan[2..].to_vec();
+    start.extend([plan[14] + 0.3, plan[15] - 0.3]);
+    let (mut next, next_targets) = ramp(1);
+    next.project(&start);
+    let warm = next.solve(&shifted).unwrap();
+    assert!(warm.converged && warm.iterations == 1 && warm.active == 14, "{warm:?}");
+    let (mut cold, _) = ramp(1);
+    cold.project(&next_targets);
+    cold.solve(&[]).unwrap();
+    for (a, b) in cold.solution().iter().zip(next.solution()) {
+        assert!((a - b).abs() <= 1e-12, "{a} vs {b}");
+    }
 }
