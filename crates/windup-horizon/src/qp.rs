@@ -649,7 +649,9 @@ where
     /// one iteration each, by steps of length zero; with acceleration rows its braking rows are
     /// mostly released again (on the `acceleration` scenario at H = 20 seeding the last tick's
     /// took 8 % more instructions). A row that depends on the rows already taken (both sides of
-    /// a collapsed box, a rate row between two held values) is left out.
+    /// a collapsed box, a rate row between two held values) is left out: by the graph rule of
+    /// [`BandedQp::depends`], or with acceleration rows by Gram–Schmidt against the actuator's
+    /// rows taken so far, kept orthonormalised as they are taken.
     fn seed(&mut self, warm: &[usize]) {
         let (n, h) = (self.n, self.h);
         let per_tick = 2 * KINDS * n;
@@ -658,18 +660,52 @@ where
             (false, false) => (h - 1) * per_tick..h * per_tick,
             (false, true) => 0..0,
         };
-        for id in warm.iter().copied().chain(every_row) {
-            if let Some(row) = self.row(id) {
-                if !self.in_work[id]
-                    && (row.dot(n, &self.x) - row.bound).abs() <= 1e-12 * (1.0 + row.bound.abs())
-                    && !self.depends(&row)
-                {
-                    self.in_work[id] = true;
-                    let pos = self.work.partition_point(|&w| w < id);
-                    self.work.insert(pos, id);
+        if self.accel_step.is_none() {
+            for id in warm.iter().copied().chain(every_row) {
+                if let Some(row) = self.seed_candidate(id) {
+                    if !self.depends(&row) {
+                        self.take(id);
+                    }
+                }
+            }
+            return;
+        }
+        // With acceleration rows (warm rows only), actuator by actuator: the rows of actuator i
+        // taken so far, orthonormalised over the ticks (h entries each), test each candidate
+        // once, instead of `depends` orthonormalising its chain again for every row.
+        for i in 0..n {
+            let mut basis = 0;
+            for &id in warm {
+                if (id / 2 / KINDS) % n != i {
+                    continue;
+                }
+                let Some(row) = self.seed_candidate(id) else { continue };
+                let (done, next) = self.chain.split_at_mut(basis * h);
+                let v = &mut next[..h];
+                v.fill(0.0);
+                for e in 0..row.len {
+                    v[row.ticks[e]] += row.coef[e];
+                }
+                if orthogonalize(v, done, h) > RANK_TOLERANCE {
+                    basis += 1;
+                    self.take(id);
                 }
             }
         }
+    }
+
+    /// The row of id `id` when it exists, is not in W and is active at the start.
+    fn seed_candidate(&self, id: usize) -> Option<Row> {
+        let row = self.row(id)?;
+        let active = (row.dot(self.n, &self.x) - row.bound).abs() <= 1e-12 * (1.0 + row.bound.abs());
+        (active && self.in_work.get(id) == Some(&false)).then_some(row)
+    }
+
+    /// Put row `id` into W (sorted).
+    fn take(&mut self, id: usize) {
+        self.in_work[id] = true;
+        let pos = self.work.partition_point(|&w| w < id);
+        self.work.insert(pos, id);
     }
 
     /// Primal–dual active-set rounds for a cold start (Hintermüller, Ito and Kunisch's rule):
@@ -1105,6 +1141,49 @@ mod tests {
             let row = qp.row(id).expect("exists");
             let by_graph = qp.depends(&row);
             prop_assert_eq!(by_graph, qp.depends_numerically(&row));
+        }
+
+        /// A warm seed takes an independent set (each row independent of all the others) and
+        /// leaves out only rows that depend on it, with or without acceleration rows, as
+        /// `depends_numerically` decides: on a plan of 0, ±1 that holds many box, rate and
+        /// acceleration rows at once, from any warm list.
+        #[test]
+        fn a_seed_takes_an_independent_set_and_leaves_out_only_dependent_rows(
+            n in 1usize..=3,
+            h in 1usize..=10,
+            accel in any::<bool>(),
+            plan in proptest::collection::vec(-1i8..=1, 30),
+            warm in proptest::collection::vec(prop::bool::weighted(0.6), 10 * 3 * KINDS * 2),
+        ) {
+            let mut qp = BandedQp::new(Dyn(n), h, accel).expect("sizes");
+            qp.rate_step_mut().fill(1.0);
+            if let Some(a) = qp.accel_step_mut() {
+                a.fill(1.0);
+            }
+            qp.before_mut().fill(0.0);
+            for t in 0..h {
+                let (lo, hi) = qp.box_mut(t);
+                lo.fill(-1.0);
+                hi.fill(1.0);
+            }
+            for k in 0..h * n {
+                qp.x[k] = f64::from(plan[k % plan.len()]);
+            }
+            let ids: Vec<usize> = (0..h * n * KINDS * 2).filter(|&id| warm[id]).collect();
+            qp.seed(&ids);
+            let active = |qp: &BandedQp<Dyn>, id: usize| {
+                qp.row(id).is_some_and(|r| (r.dot(n, &qp.x) - r.bound).abs() <= 1e-12)
+            };
+            for &id in &ids {
+                let Some(row) = qp.row(id) else { continue };
+                if qp.in_work[id] {
+                    qp.in_work[id] = false;
+                    prop_assert!(!qp.depends_numerically(&row), "seeded row {} depends on the others", id);
+                    qp.in_work[id] = true;
+                } else if active(&qp, id) {
+                    prop_assert!(qp.depends_numerically(&row), "active row {} left out, independent", id);
+                }
+            }
         }
     }
 }
