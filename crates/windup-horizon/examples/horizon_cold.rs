@@ -90,9 +90,14 @@ fn start(qp: &mut BandedQp<Const<N>>, p: &Qp, previous: Option<&[f64]>) {
     if let Some(plan) = previous {
         let h = p.hess.len();
         let mut guess = plan[N..h * N].to_vec();
-        let (last, before) = (&p.guess[(h - 1) * N..h * N], &p.guess[(h - 2) * N..(h - 1) * N]);
         for i in 0..N {
-            guess.push(plan[(h - 1) * N + i] + last[i] - before[i]);
+            // (With one planned tick there is no change to follow: the last command again.)
+            let moved = if h >= 2 {
+                p.guess[(h - 1) * N + i] - p.guess[(h - 2) * N + i]
+            } else {
+                0.0
+            };
+            guess.push(plan[(h - 1) * N + i] + moved);
         }
         qp.project(&guess);
     }

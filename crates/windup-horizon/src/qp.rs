@@ -175,6 +175,7 @@ where
     /// with or without acceleration rows.
     pub fn new(n: N, capacity: usize, acceleration: bool) -> Result<Self, SetupError> {
         SetupError::at_least_one("horizon", capacity, "must be at least 1 tick")?;
+        SetupError::at_least_one("actuators", n.value(), "must be at least 1")?;
         let k = n.value();
         let vars = k * capacity;
         let rows = vars * KINDS * 2;
@@ -461,7 +462,8 @@ where
     }
 
     /// Solve from the projected start ([`BandedQp::project`]), with the rows of `warm` (ids from
-    /// [`BandedQp::shifted_working_set`]) that are active at the start as the first working set.
+    /// [`BandedQp::shifted_working_set`]) that are active at the start as the first working set,
+    /// and without acceleration rows the last tick's rows active at the start.
     /// With no warm rows (a cold solve) the first working set is proposed by primal–dual rounds
     /// (from every row active at the start; see `primal_dual_rounds`): their plan is projected
     /// and the rows it meets start the primal active set. With acceleration rows a cold solve
@@ -644,23 +646,21 @@ where
 
     /// The first working set: the rows of `warm` active at the start and, without acceleration
     /// rows, the rows of the last tick active at the start (a shifted working set cannot speak
-    /// for that tick); with no warm rows (a cold solve) every row active at the start. The
-    /// projection's clamps are most of the answer's working set, which would otherwise enter
-    /// one iteration each, by steps of length zero; with acceleration rows its braking rows are
-    /// mostly released again (on the `acceleration` scenario at H = 20 seeding the last tick's
-    /// took 8 % more instructions). A row that depends on the rows already taken (both sides of
-    /// a collapsed box, a rate row between two held values) is left out: by the graph rule of
-    /// [`BandedQp::depends`], or with acceleration rows by Gram–Schmidt against the actuator's
-    /// rows taken so far, kept orthonormalised as they are taken.
+    /// for that tick); with no warm rows (a cold solve, never with acceleration rows) every row
+    /// active at the start. The projection's clamps are most of the answer's working set, which
+    /// would otherwise enter one iteration each, by steps of length zero. (Not the last tick's
+    /// with acceleration rows: the rows the projection brakes on are mostly released again, and
+    /// seeding them costs 8 % more instructions on the `acceleration` scenario at H = 20.) A row
+    /// that depends on the rows already taken (both sides of a collapsed box, a rate row between
+    /// two held values) is left out: by the graph rule of [`BandedQp::depends`], or with
+    /// acceleration rows by Gram–Schmidt against the actuator's rows taken so far, kept
+    /// orthonormalised as they are taken.
     fn seed(&mut self, warm: &[usize]) {
         let (n, h) = (self.n, self.h);
-        let per_tick = 2 * KINDS * n;
-        let every_row = match (warm.is_empty(), self.accel_step.is_some()) {
-            (true, _) => 0..h * per_tick,
-            (false, false) => (h - 1) * per_tick..h * per_tick,
-            (false, true) => 0..0,
-        };
         if self.accel_step.is_none() {
+            let per_tick = 2 * KINDS * n;
+            let first = if warm.is_empty() { 0 } else { h - 1 };
+            let every_row = first * per_tick..h * per_tick;
             for id in warm.iter().copied().chain(every_row) {
                 if let Some(row) = self.seed_candidate(id) {
                     if !self.depends(&row) {
@@ -678,6 +678,10 @@ where
             for &id in warm {
                 if (id / 2 / KINDS) % n != i {
                     continue;
+                }
+                if basis == h {
+                    // h independent rows span the actuator's ticks: every further one depends.
+                    break;
                 }
                 let Some(row) = self.seed_candidate(id) else { continue };
                 let (done, next) = self.chain.split_at_mut(basis * h);
@@ -773,8 +777,8 @@ where
     /// the actuator's ticks and a ground node (a box row joins its tick to ground, a rate row
     /// two consecutive ticks), and a set of them is dependent exactly when it holds a cycle: the
     /// remainder of such a row over its norm is either zero or at least 1/√(2h) (the matrix-tree
-    /// theorem on the Gram determinants), so the graph decides what the remainder would, at the
-    /// cost of a walk along the rate rows.
+    /// theorem on the Gram determinants), far above [`RANK_TOLERANCE`] for any horizon, so the
+    /// graph decides what the remainder would, at the cost of a walk along the rate rows.
     fn depends(&mut self, row: &Row) -> bool {
         if self.accel_step.is_some() {
             return self.depends_numerically(row);
@@ -1112,27 +1116,37 @@ mod tests {
     use nalgebra::Dyn;
     use proptest::prelude::*;
 
+    /// The largest sizes the tests draw, and the row ids they span.
+    const MAX_N: usize = 3;
+    const MAX_H: usize = 12;
+    const MAX_IDS: usize = MAX_H * MAX_N * KINDS * 2;
+
     proptest! {
-        /// The graph rule of `depends` decides as Gram–Schmidt does, for any rows of box and rate
-        /// rows held (independent or not) and any row tested.
+        /// The graph rule of `depends` decides as Gram–Schmidt does, whichever box and rate rows
+        /// are held (a dependent set too) and whichever row is tested, with some sides infinite
+        /// and some actuators without a rate limit.
         #[test]
         fn graph_rank_rule_agrees_with_gram_schmidt(
-            n in 1usize..=3,
-            h in 1usize..=12,
-            held in proptest::collection::vec(prop::bool::weighted(0.35), 12 * 3 * 2 * 2),
-            candidate in 0usize..12 * 3 * 2 * 2,
+            n in 1usize..=MAX_N,
+            h in 1usize..=MAX_H,
+            held in proptest::collection::vec(prop::bool::weighted(0.35), MAX_IDS),
+            open in proptest::collection::vec(prop::bool::weighted(0.1), MAX_IDS),
+            unlimited in proptest::collection::vec(prop::bool::weighted(0.2), MAX_N),
+            candidate in 0usize..MAX_IDS,
         ) {
             let mut qp = BandedQp::new(Dyn(n), h, false).expect("sizes");
-            qp.rate_step_mut().fill(0.1);
+            for (step, &none) in qp.rate_step_mut().iter_mut().zip(&unlimited) {
+                *step = if none { f64::INFINITY } else { 0.1 };
+            }
             for t in 0..h {
                 let (lo, hi) = qp.box_mut(t);
-                lo.fill(-1.0);
-                hi.fill(1.0);
+                for i in 0..n {
+                    lo[i] = if open[2 * (t * n + i)] { f64::NEG_INFINITY } else { -1.0 };
+                    hi[i] = if open[2 * (t * n + i) + 1] { f64::INFINITY } else { 1.0 };
+                }
             }
-            // Ids of box and rate rows (kinds 0 and 1) in this problem.
-            let ids: Vec<usize> = (0..h * n * KINDS * 2)
-                .filter(|id| (id / 2) % KINDS != ACCEL && qp.row(*id).is_some())
-                .collect();
+            let ids: Vec<usize> = (0..h * n * KINDS * 2).filter(|&id| qp.row(id).is_some()).collect();
+            prop_assume!(!ids.is_empty());
             for (k, &id) in ids.iter().enumerate() {
                 qp.in_work[id] = held[k];
             }
@@ -1146,14 +1160,15 @@ mod tests {
         /// A warm seed takes an independent set (each row independent of all the others) and
         /// leaves out only rows that depend on it, with or without acceleration rows, as
         /// `depends_numerically` decides: on a plan of 0, ±1 that holds many box, rate and
-        /// acceleration rows at once, from any warm list.
+        /// acceleration rows at once, from a warm list in any order, with repeats and ids past
+        /// the horizon. Without acceleration rows the last tick's active rows are seeded too.
         #[test]
         fn a_seed_takes_an_independent_set_and_leaves_out_only_dependent_rows(
-            n in 1usize..=3,
-            h in 1usize..=10,
+            n in 1usize..=MAX_N,
+            h in 1usize..=MAX_H,
             accel in any::<bool>(),
-            plan in proptest::collection::vec(-1i8..=1, 30),
-            warm in proptest::collection::vec(prop::bool::weighted(0.6), 10 * 3 * KINDS * 2),
+            plan in proptest::collection::vec(-1i8..=1, MAX_H * MAX_N),
+            warm in proptest::collection::vec(0usize..2 * MAX_IDS, 0..2 * MAX_IDS),
         ) {
             let mut qp = BandedQp::new(Dyn(n), h, accel).expect("sizes");
             qp.rate_step_mut().fill(1.0);
@@ -1166,24 +1181,30 @@ mod tests {
                 lo.fill(-1.0);
                 hi.fill(1.0);
             }
-            for k in 0..h * n {
-                qp.x[k] = f64::from(plan[k % plan.len()]);
+            for (x, &v) in qp.x.iter_mut().zip(&plan).take(h * n) {
+                *x = f64::from(v);
             }
-            let ids: Vec<usize> = (0..h * n * KINDS * 2).filter(|&id| warm[id]).collect();
-            qp.seed(&ids);
-            let active = |qp: &BandedQp<Dyn>, id: usize| {
-                qp.row(id).is_some_and(|r| (r.dot(n, &qp.x) - r.bound).abs() <= 1e-12)
-            };
-            for &id in &ids {
-                let Some(row) = qp.row(id) else { continue };
+            qp.seed(&warm);
+            let per_tick = 2 * KINDS * n;
+            let last_tick = if accel || warm.is_empty() { 0..0 } else { (h - 1) * per_tick..h * per_tick };
+            for id in warm.iter().copied().chain(last_tick) {
+                let Some(row) = qp.row(id) else {
+                    prop_assert!(qp.in_work.get(id) != Some(&true), "row {} does not exist, seeded", id);
+                    continue;
+                };
+                let active = (row.dot(n, &qp.x) - row.bound).abs() <= 1e-12;
                 if qp.in_work[id] {
+                    prop_assert!(active, "row {} seeded, not active", id);
                     qp.in_work[id] = false;
                     prop_assert!(!qp.depends_numerically(&row), "seeded row {} depends on the others", id);
                     qp.in_work[id] = true;
-                } else if active(&qp, id) {
+                } else if active {
                     prop_assert!(qp.depends_numerically(&row), "active row {} left out, independent", id);
                 }
             }
+            let seeded = qp.in_work.iter().filter(|&&w| w).count();
+            prop_assert_eq!(seeded, qp.work.len());
+            prop_assert!(qp.work.windows(2).all(|w| w[0] < w[1]), "W sorted, no repeats");
         }
     }
 }

@@ -1,6 +1,7 @@
 //! A cold solve proposes its first working set by primal–dual rounds and starts from the rows
 //! that proposal's plan, made feasible, meets; never from an empty working set. A warm solve
-//! starts from the shifted working set and the new last tick's rows its start meets.
+//! without acceleration rows starts from the shifted working set and the new last tick's rows
+//! its start meets.
 
 use nalgebra::Const;
 use windup_horizon::BandedQp;
@@ -74,7 +75,6 @@ fn the_primal_dual_rounds_find_most_of_the_working_set_at_once() {
 fn ramp(first: usize) -> (BandedQp<Const<2>>, Vec<f64>) {
     let h = 8;
     let mut qp = BandedQp::new(Const::<2>, h, false).unwrap();
-    qp.set_horizon(h);
     qp.rate_step_mut().fill(0.1);
     let mut targets = Vec::new();
     for t in 0..h {
