@@ -6,27 +6,35 @@
 use nalgebra::Const;
 use windup_horizon::BandedQp;
 
-/// Two actuators over 12 ticks, H_t = I, targets that jump by ±0.8 every tick (far past the
-/// rate step 0.1) and sit partly outside the box ±1: most box and rate rows end active.
-fn jumping() -> BandedQp<Const<2>> {
-    let h = 12;
+/// Two actuators over h ticks, H_t = I and g_t = −target(t) (each tick's optimum is its
+/// target), boxes ±`bound`, rate step 0.1; returns the targets too (tick-major).
+fn two_actuators(h: usize, bound: f64, target: impl Fn(usize) -> [f64; 2]) -> (BandedQp<Const<2>>, Vec<f64>) {
     let mut qp = BandedQp::new(Const::<2>, h, false).unwrap();
-    qp.set_horizon(h);
     qp.rate_step_mut().fill(0.1);
     qp.before_mut().fill(0.0);
-    let mut guess = Vec::new();
+    let mut targets = Vec::new();
     for t in 0..h {
-        let target = [if t % 2 == 0 { 1.4 } else { -0.6 }, if t % 3 == 0 { -1.5 } else { 0.7 }];
-        let hm = qp.hessian_mut(t);
-        hm.fill_with_identity();
+        let target = target(t);
+        qp.hessian_mut(t).fill_with_identity();
         let g = qp.gradient_mut(t);
         g[0] = -target[0];
         g[1] = -target[1];
         let (lo, hi) = qp.box_mut(t);
-        lo.fill(-1.0);
-        hi.fill(1.0);
-        guess.extend(target.iter().map(|v| v.clamp(-1.0, 1.0)));
+        lo.fill(-bound);
+        hi.fill(bound);
+        targets.extend(target);
     }
+    (qp, targets)
+}
+
+/// Two actuators over 12 ticks, targets that jump by ±0.8 every tick (far past the rate step
+/// 0.1) and sit partly outside the box ±1, from the targets clipped: most box and rate rows end
+/// active.
+fn jumping() -> BandedQp<Const<2>> {
+    let (mut qp, targets) = two_actuators(12, 1.0, |t| {
+        [if t % 2 == 0 { 1.4 } else { -0.6 }, if t % 3 == 0 { -1.5 } else { 0.7 }]
+    });
+    let guess: Vec<f64> = targets.iter().map(|v| v.clamp(-1.0, 1.0)).collect();
     qp.project(&guess);
     qp
 }
@@ -69,26 +77,14 @@ fn the_primal_dual_rounds_find_most_of_the_working_set_at_once() {
     assert!(4 * outcome.iterations <= outcome.active, "{outcome:?}");
 }
 
-/// Two actuators over ticks `first..first + 8`, H_t = I, targets ramping by 0.3 a tick against
-/// a rate step of 0.1 (every rate row ends active, no box side): the QP `first` ticks into the
+/// Two actuators over ticks `first..first + 8`, targets ramping by 0.3 a tick against the rate
+/// step 0.1 (every rate row ends active, no box side ±10 reached): the QP `first` ticks into the
 /// move.
 fn ramp(first: usize) -> (BandedQp<Const<2>>, Vec<f64>) {
-    let h = 8;
-    let mut qp = BandedQp::new(Const::<2>, h, false).unwrap();
-    qp.rate_step_mut().fill(0.1);
-    let mut targets = Vec::new();
-    for t in 0..h {
-        let target = [0.3 * (first + t + 1) as f64, -0.3 * (first + t + 1) as f64];
-        qp.hessian_mut(t).fill_with_identity();
-        let g = qp.gradient_mut(t);
-        g[0] = -target[0];
-        g[1] = -target[1];
-        let (lo, hi) = qp.box_mut(t);
-        lo.fill(-10.0);
-        hi.fill(10.0);
-        targets.extend(target);
-    }
-    (qp, targets)
+    two_actuators(8, 10.0, |t| {
+        let ramp = 0.3 * (first + t + 1) as f64;
+        [ramp, -ramp]
+    })
 }
 
 #[test]
