@@ -80,6 +80,14 @@ struct Row {
 }
 
 impl Row {
+    /// The row as a dense vector over ticks `first..first + v.len()` of its actuator.
+    fn write_dense(&self, first: usize, v: &mut [f64]) {
+        v.fill(0.0);
+        for e in 0..self.len {
+            v[self.ticks[e] - first] += self.coef[e];
+        }
+    }
+
     fn dot(&self, n: usize, v: &[f64]) -> f64 {
         let mut s = 0.0;
         for e in 0..self.len {
@@ -686,10 +694,7 @@ where
                 let Some(row) = self.seed_candidate(id) else { continue };
                 let (done, next) = self.chain.split_at_mut(basis * h);
                 let v = &mut next[..h];
-                v.fill(0.0);
-                for e in 0..row.len {
-                    v[row.ticks[e]] += row.coef[e];
-                }
+                row.write_dense(0, v);
                 if orthogonalize(v, done, h) > RANK_TOLERANCE {
                     basis += 1;
                     self.take(id);
@@ -702,7 +707,7 @@ where
     fn seed_candidate(&self, id: usize) -> Option<Row> {
         let row = self.row(id)?;
         let active = (row.dot(self.n, &self.x) - row.bound).abs() <= 1e-12 * (1.0 + row.bound.abs());
-        (active && self.in_work.get(id) == Some(&false)).then_some(row)
+        (active && !self.in_work[id]).then_some(row)
     }
 
     /// Put row `id` into W (sorted).
@@ -838,12 +843,6 @@ where
             (a, b) = (grown_a, grown_b);
         }
         let len = b - a + 1;
-        let dense = |r: &Row, v: &mut [f64]| {
-            v[..len].fill(0.0);
-            for e in 0..r.len {
-                v[r.ticks[e] - a] += r.coef[e];
-            }
-        };
         // Gram–Schmidt over the linked rows in W's order (ascending id).
         let mut basis = 0;
         for t in a..=(b + 2).min(h - 1) {
@@ -856,7 +855,7 @@ where
                     let Some(w) = self.row(id) else { continue };
                     let (done, next) = self.chain.split_at_mut(basis * len);
                     let v = &mut next[..len];
-                    dense(&w, v);
+                    w.write_dense(a, v);
                     if orthogonalize(v, done, len) > RANK_TOLERANCE {
                         basis += 1;
                     }
@@ -865,7 +864,7 @@ where
         }
         let (done, next) = self.chain.split_at_mut(basis * len);
         let v = &mut next[..len];
-        dense(row, v);
+        row.write_dense(a, v);
         orthogonalize(v, done, len) <= RANK_TOLERANCE
     }
 
